@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# The test command: installs what the tests need beyond the Rust toolchain (the Python
+# packages that check our output against other implementations), then runs every test.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ -f tests/python/requirements.txt ]; then
+  python3 -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
+fi
+cargo test --all-targets

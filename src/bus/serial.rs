@@ -1,0 +1,292 @@
+//! The serial-port transport, over the `serialport` crate.
+//!
+//! Opening a port also asks Linux for low-latency mode and reads a USB-serial adapter's
+//! latency timer: FTDI adapters default to holding received bytes for 16 ms, which
+//! caps a read-then-write control loop near 30 Hz. [`SerialTransport::latency_warning`]
+//! says so, with the fix.
+
+use std::io::{Read, Write};
+use std::path::Path;
+use std::time::Duration;
+
+use super::{Instant, Transport, TransportError};
+
+/// A real serial port.
+pub struct SerialTransport {
+    port: serialport::TTYPort,
+    name: String,
+    baud: u32,
+    epoch: std::time::Instant,
+    latency_timer_ms: Option<u32>,
+}
+
+impl std::fmt::Debug for SerialTransport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SerialTransport").field("name", &self.name).field("baud", &self.baud).finish()
+    }
+}
+
+/// The serial ports this machine has, by path.
+pub fn available_ports() -> Vec<String> {
+    let mut ports: Vec<String> =
+        serialport::available_ports().unwrap_or_default().into_iter().map(|p| p.port_name).collect();
+    ports.sort();
+    ports
+}
+
+impl SerialTransport {
+    /// Opens `path` at `baud`, 8N1, and sets low-latency mode where the driver has it.
+    pub fn open(path: &str, baud: u32) -> Result<Self, TransportError> {
+        if !Path::new(path).exists() {
+            return Err(TransportError::NoSuchPort { port: path.to_string(), available: available_ports() });
+        }
+        let port = serialport::new(path, baud)
+            .data_bits(serialport::DataBits::Eight)
+            .parity(serialport::Parity::None)
+            .stop_bits(serialport::StopBits::One)
+            .flow_control(serialport::FlowControl::None)
+            .timeout(Duration::from_millis(1))
+            .open_native()
+            .map_err(|e| open_error(path, baud, e))?;
+        let mut transport = SerialTransport {
+            port,
+            name: path.to_string(),
+            baud,
+            epoch: std::time::Instant::now(),
+            latency_timer_ms: None,
+        };
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::fd::AsRawFd;
+            // Best effort: ptys and CDC-ACM devices have no such flag.
+            let _ = linux::set_low_latency(transport.port.as_raw_fd());
+        }
+        transport.latency_timer_ms = read_latency_timer_ms(path);
+        Ok(transport)
+    }
+
+    /// The USB-serial adapter's latency timer, if it has one.
+    pub fn latency_timer_ms(&self) -> Option<u32> {
+        self.latency_timer_ms
+    }
+
+    /// A warning when the adapter's latency timer will slow every read down.
+    pub fn latency_warning(&self) -> Option<String> {
+        let ms = self.latency_timer_ms?;
+        (ms > 1).then(|| {
+            let dev = device_name(&self.name).unwrap_or_else(|| "ttyUSB0".into());
+            format!(
+                "{} holds received bytes for {ms} ms (USB latency timer), which limits the loop to about {} Hz; \
+                 fix: echo 1 | sudo tee /sys/bus/usb-serial/devices/{dev}/latency_timer \
+                 (or a udev rule: ACTION==\"add\", SUBSYSTEM==\"usb-serial\", DRIVER==\"ftdi_sio\", ATTR{{latency_timer}}=\"1\")",
+                self.name,
+                1000 / (2 * ms)
+            )
+        })
+    }
+}
+
+fn open_error(path: &str, baud: u32, e: serialport::Error) -> TransportError {
+    match e.kind() {
+        serialport::ErrorKind::NoDevice => {
+            TransportError::NoSuchPort { port: path.to_string(), available: available_ports() }
+        }
+        serialport::ErrorKind::InvalidInput => {
+            TransportError::UnsupportedBaud { port: path.to_string(), baud }
+        }
+        serialport::ErrorKind::Io(std::io::ErrorKind::PermissionDenied) => {
+            TransportError::PermissionDenied { port: path.to_string(), group: port_group(path) }
+        }
+        serialport::ErrorKind::Io(std::io::ErrorKind::NotFound) => {
+            TransportError::NoSuchPort { port: path.to_string(), available: available_ports() }
+        }
+        serialport::ErrorKind::Io(kind) => {
+            TransportError::Io { port: path.to_string(), source: std::io::Error::new(kind, e.description) }
+        }
+        serialport::ErrorKind::Unknown => {
+            TransportError::Io { port: path.to_string(), source: std::io::Error::other(e.description) }
+        }
+    }
+}
+
+/// The group owning the device node (usually `dialout`), for the permission hint.
+fn port_group(path: &str) -> String {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let Ok(meta) = std::fs::metadata(path) {
+            if let Ok(group) = std::fs::read_to_string("/etc/group") {
+                for line in group.lines() {
+                    let mut fields = line.split(':');
+                    let (Some(name), _, Some(gid)) = (fields.next(), fields.next(), fields.next()) else {
+                        continue;
+                    };
+                    if gid.parse::<u32>().ok() == Some(meta.gid()) {
+                        return name.to_string();
+                    }
+                }
+            }
+        }
+    }
+    "dialout".to_string()
+}
+
+fn device_name(path: &str) -> Option<String> {
+    let real = std::fs::canonicalize(path).ok()?;
+    Some(real.file_name()?.to_string_lossy().into_owned())
+}
+
+fn read_latency_timer_ms(path: &str) -> Option<u32> {
+    let dev = device_name(path)?;
+    let text = std::fs::read_to_string(format!("/sys/bus/usb-serial/devices/{dev}/latency_timer")).ok()?;
+    text.trim().parse().ok()
+}
+
+impl SerialTransport {
+    fn io_error(&self, source: std::io::Error) -> TransportError {
+        TransportError::Io { port: self.name.clone(), source }
+    }
+}
+
+impl Transport for SerialTransport {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn baud_rate(&self) -> u32 {
+        self.baud
+    }
+
+    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
+        use serialport::SerialPort;
+        self.port
+            .set_baud_rate(baud)
+            .map_err(|_| TransportError::UnsupportedBaud { port: self.name.clone(), baud })?;
+        self.baud = baud;
+        Ok(())
+    }
+
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.port.write_all(bytes).map_err(|e| self.io_error(e))?;
+        self.port.flush().map_err(|e| self.io_error(e))
+    }
+
+    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
+        use serialport::SerialPort;
+        let now = self.now();
+        if now >= deadline {
+            // Still take what has already arrived.
+            let waiting = self.port.bytes_to_read().unwrap_or(0);
+            if waiting == 0 {
+                return Ok(0);
+            }
+        }
+        let timeout = (deadline - now).max(Duration::from_micros(100));
+        self.port.set_timeout(timeout).map_err(|e| self.io_error(std::io::Error::other(e.description)))?;
+        match self.port.read(buf) {
+            Ok(0) => Err(TransportError::Disconnected { port: self.name.clone() }),
+            Ok(n) => Ok(n),
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => Ok(0),
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => Ok(0),
+            Err(e) => Err(self.io_error(e)),
+        }
+    }
+
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        use serialport::SerialPort;
+        self.port
+            .clear(serialport::ClearBuffer::Input)
+            .map_err(|e| self.io_error(std::io::Error::other(e.description)))
+    }
+
+    fn now(&self) -> Instant {
+        Instant(self.epoch.elapsed())
+    }
+
+    fn sleep(&mut self, duration: Duration) {
+        std::thread::sleep(duration);
+    }
+}
+
+#[cfg(target_os = "linux")]
+mod linux {
+    //! `ASYNC_LOW_LATENCY` through `TIOCSSERIAL`, as `setserial low_latency` does; the
+    //! `ftdi_sio` driver maps it to a 1 ms latency timer.
+
+    const TIOCGSERIAL: libc::c_ulong = 0x541E;
+    const TIOCSSERIAL: libc::c_ulong = 0x541F;
+    const ASYNC_LOW_LATENCY: libc::c_int = 1 << 13;
+
+    /// Linux's `struct serial_struct`.
+    #[repr(C)]
+    struct SerialStruct {
+        kind: libc::c_int,
+        line: libc::c_int,
+        port: libc::c_uint,
+        irq: libc::c_int,
+        flags: libc::c_int,
+        xmit_fifo_size: libc::c_int,
+        custom_divisor: libc::c_int,
+        baud_base: libc::c_int,
+        close_delay: libc::c_ushort,
+        io_type: libc::c_char,
+        reserved_char: [libc::c_char; 1],
+        hub6: libc::c_int,
+        closing_wait: libc::c_ushort,
+        closing_wait2: libc::c_ushort,
+        iomem_base: *mut libc::c_uchar,
+        iomem_reg_shift: libc::c_ushort,
+        port_high: libc::c_uint,
+        iomap_base: libc::c_ulong,
+    }
+
+    pub fn set_low_latency(fd: libc::c_int) -> std::io::Result<()> {
+        // SAFETY: `SerialStruct` matches the kernel's layout and is plain data; the
+        // ioctls only read and write that struct.
+        unsafe {
+            let mut s: SerialStruct = std::mem::zeroed();
+            if libc::ioctl(fd, TIOCGSERIAL as _, &mut s) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            s.flags |= ASYNC_LOW_LATENCY;
+            if libc::ioctl(fd, TIOCSSERIAL as _, &s) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serialport::SerialPort;
+
+    #[test]
+    fn a_missing_port_is_named_with_the_ports_that_exist() {
+        let err = SerialTransport::open("/dev/tendon-no-such-port", 1_000_000).unwrap_err();
+        let text = err.to_string();
+        assert!(matches!(err, TransportError::NoSuchPort { .. }), "{text}");
+        assert!(text.contains("/dev/tendon-no-such-port"), "{text}");
+        assert!(text.contains("ports found"), "{text}");
+    }
+
+    #[test]
+    fn opens_a_pseudo_terminal_and_moves_bytes() {
+        let (mut master, slave) = serialport::TTYPort::pair().expect("pty pair");
+        let name = slave.name().expect("slave name");
+        drop(slave);
+        let mut port = SerialTransport::open(&name, 1_000_000).expect("open pty");
+        port.write_all(&[1, 2, 3]).unwrap();
+        let mut buf = [0u8; 3];
+        master.read_exact(&mut buf).unwrap();
+        assert_eq!(buf, [1, 2, 3]);
+        master.write_all(&[9]).unwrap();
+        let deadline = port.now() + Duration::from_millis(500);
+        let mut got = [0u8; 4];
+        assert_eq!(port.read(&mut got, deadline).unwrap(), 1);
+        assert_eq!(got[0], 9);
+        let deadline = port.now() + Duration::from_millis(5);
+        assert_eq!(port.read(&mut got, deadline).unwrap(), 0, "nothing more arrives");
+    }
+}

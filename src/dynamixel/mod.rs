@@ -1,0 +1,10 @@
+//! The Dynamixel protocol: framing, instructions, status and hardware errors, control
+//! tables, and the driver that runs them over a [`crate::bus::Transport`].
+//!
+//! This layer knows nothing of tendons. The framing ([`packet`], [`crc`], [`stuffing`])
+//! is sans-I/O and shared by the driver and the simulated servos, so both speak
+//! exactly the same bytes.
+
+pub mod crc;
+pub mod packet;
+pub mod stuffing;

@@ -1,0 +1,26 @@
+//! `tendon`: a controller for tendon-driven robot hands whose tendons are wound on
+//! ROBOTIS Dynamixel servo spools.
+//!
+//! Layers, each knowing only the ones below it (see `DESIGN.md` in the repository):
+//!
+//! - [`control`]: trajectories, the fixed-rate loop, safety checks, logging.
+//! - [`solve`]: joint angles <-> tendon lengths, moment arms, fingertip IK.
+//! - [`hand`]: the hand description (RON): bodies, joints, limits, tendon routing.
+//! - [`spool`]: tendon length <-> servo ticks.
+//! - [`calib`]: spool calibration and its file format.
+//! - [`dynamixel`]: Protocol 2.0 and 1.0 packets, instructions, control tables, the driver.
+//! - [`bus`]: the [`bus::Transport`] trait and the serial port behind it.
+//! - [`sim`]: virtual servos that answer real packets, and the tendon plant behind them.
+//!
+//! Conventions, written once: lengths in millimetres and angles in radians inside the
+//! library (degrees only at the edges: files and the command line), right-handed frames,
+//! transforms named `parent_from_child`, points named `thing_in_frame`.
+
+pub mod bus;
+pub mod calib;
+pub mod control;
+pub mod dynamixel;
+pub mod hand;
+pub mod sim;
+pub mod solve;
+pub mod spool;
