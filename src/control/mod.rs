@@ -1,1 +1,65 @@
-//! (scope to be written with the layer)
+//! Control: the parts of moving a hand that are pure computation.
+//!
+//! Scope: minimum-jerk trajectories in joint space ([`trajectory`]); safety limits as
+//! clamping decorators over whatever receives the commands ([`safety`]); the fault policy
+//! that turns each cycle's servo readings into "continue", "freeze" or "go to the safe
+//! state" ([`fault`]); the per-cycle CSV log ([`log`]); loop timing statistics
+//! ([`timing`]); and the typing hand's keyboard layout and press/release plan
+//! ([`keyboard`]).
+//!
+//! Not here: the bus, the hand model and the solver. Where this layer meets them it is
+//! generic over the small traits below (or over closures), so everything is tested
+//! without hardware and the loop that joins the layers stays thin. Nothing here reads the
+//! wall clock: time is passed in, from a [`Clock`] or as seconds.
+
+pub mod error;
+pub mod fault;
+pub mod keyboard;
+pub mod log;
+pub mod safety;
+pub mod timing;
+pub mod trajectory;
+
+use std::time::Duration;
+
+pub use error::ControlError;
+
+/// A monotonic clock: the wall clock on hardware, the simulator's virtual clock in tests.
+pub trait Clock {
+    /// Time since the clock's epoch.
+    fn now(&self) -> Duration;
+}
+
+/// A clock that only moves when told to (tests, offline planning).
+#[derive(Debug, Default)]
+pub struct ManualClock {
+    now: std::cell::Cell<Duration>,
+}
+
+impl ManualClock {
+    pub fn new(start: Duration) -> Self {
+        Self { now: std::cell::Cell::new(start) }
+    }
+
+    pub fn advance(&self, by: Duration) {
+        self.now.set(self.now.get() + by);
+    }
+
+    pub fn set(&self, to: Duration) {
+        self.now.set(to);
+    }
+}
+
+impl Clock for ManualClock {
+    fn now(&self) -> Duration {
+        self.now.get()
+    }
+}
+
+/// Where the loop's commands go once the limiters have passed them: joint targets, tendon
+/// lengths or goal currents, one value per channel. The solver, the spool mapping and the
+/// bus sit behind implementations of this; [`safety::Limited`] wraps one in a limiter.
+pub trait CommandSink {
+    type Error;
+    fn send(&mut self, values: &[f64]) -> Result<(), Self::Error>;
+}

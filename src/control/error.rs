@@ -1,0 +1,43 @@
+//! The control layer's one error type.
+
+/// Errors of the control layer. Each names what is at fault and carries the evidence.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ControlError {
+    /// Two vectors that must match in length do not.
+    #[error("{what}: expected {expected} values, got {actual}")]
+    LengthMismatch { what: &'static str, expected: usize, actual: usize },
+    /// A value that must be a finite number is not.
+    #[error("{what} `{name}` is not a finite number: {value}")]
+    NotFinite { what: &'static str, name: String, value: f64 },
+    /// A duration or rate that must be positive is not.
+    #[error("{what} must be positive and finite, got {value}")]
+    NotPositive { what: &'static str, value: f64 },
+    /// A range whose minimum lies above its maximum.
+    #[error("{what} `{name}`: minimum {min} is above maximum {max}")]
+    EmptyRange { what: &'static str, name: String, min: f64, max: f64 },
+    /// An index into the joint vector that does not exist.
+    #[error("{what} refers to joint index {index}, but there are {count} joints")]
+    NoSuchJoint { what: &'static str, index: usize, count: usize },
+    /// A table that must be sorted by its first column is not.
+    #[error("{what}: row {row} ({value}) is not above the row before it ({previous})")]
+    NotSorted { what: &'static str, row: usize, value: f64, previous: f64 },
+    /// The same name or servo ID given twice.
+    #[error("{what} `{name}` is given twice")]
+    Duplicate { what: &'static str, name: String },
+    /// A servo ID that was not configured.
+    #[error("servo {id} has no configured limits")]
+    UnknownServo { id: u8 },
+    /// A name that cannot appear in a CSV header.
+    #[error("column name `{name}` contains a comma, quote or line break")]
+    BadColumnName { name: String },
+    /// A key label the layout does not have.
+    #[error("keyboard layout has no key `{label}`")]
+    NoSuchKey { label: String },
+    /// A keyboard layout file that is not valid RON for the layout format.
+    #[error("keyboard layout {source_name}:{line}:{column}: {message}")]
+    Layout { source_name: String, line: usize, column: usize, message: String },
+    /// Writing the log failed.
+    #[error("writing the cycle log: {0}")]
+    Io(#[from] std::io::Error),
+}
