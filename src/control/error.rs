@@ -37,6 +37,12 @@ pub enum ControlError {
     /// A keyboard layout file that is not valid RON for the layout format.
     #[error("keyboard layout {source_name}:{line}:{column}: {message}")]
     Layout { source_name: String, line: usize, column: usize, message: String },
+    /// A keyboard layout that parses but does not make sense.
+    #[error("keyboard layout {source_name}: {message}")]
+    BadLayout { source_name: String, message: String },
+    /// A file could not be read.
+    #[error("reading {path}: {source}")]
+    ReadFile { path: String, source: std::io::Error },
     /// Writing the log failed.
     #[error("writing the cycle log: {0}")]
     Io(#[from] std::io::Error),
