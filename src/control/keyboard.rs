@@ -222,23 +222,13 @@ impl KeyboardLayout {
                     let Some(home) = self.home_key(d) else { continue };
                     let dist = (home.position_mm.y - key.position_mm.y).abs();
                     // Strictly nearer only: a tie stays with the finger nearer the thumb.
-                    if best.is_none_or_greater(dist) {
+                    if best.map_or(true, |(nearest, _)| dist < nearest - 1e-9) {
                         best = Some((dist, d));
                     }
                 }
                 best.map(|(_, d)| d)
             }
         }
-    }
-}
-
-trait NearestSoFar {
-    fn is_none_or_greater(&self, dist: f64) -> bool;
-}
-
-impl NearestSoFar for Option<(f64, Digit)> {
-    fn is_none_or_greater(&self, dist: f64) -> bool {
-        self.map_or(true, |(best, _)| dist < best - 1e-9)
     }
 }
 

@@ -4,14 +4,16 @@
 //! clamping decorators over whatever receives the commands ([`safety`]); the fault policy
 //! that turns each cycle's servo readings into "continue", "freeze" or "go to the safe
 //! state" ([`fault`]); the per-cycle CSV log ([`log`]); loop timing statistics
-//! ([`timing`]); and the typing hand's keyboard layout and press/release plan
-//! ([`keyboard`]).
+//! ([`timing`]); the typing hand's keyboard layout and press/release plan
+//! ([`keyboard`]); and one cycle's command from trajectory to limited tendon lengths
+//! ([`cycle`]).
 //!
 //! Not here: the bus, the hand model and the solver. Where this layer meets them it is
 //! generic over the small traits below (or over closures), so everything is tested
 //! without hardware and the loop that joins the layers stays thin. Nothing here reads the
 //! wall clock: time is passed in, from a [`Clock`] or as seconds.
 
+pub mod cycle;
 pub mod error;
 pub mod fault;
 pub mod keyboard;
@@ -55,6 +57,8 @@ impl Clock for ManualClock {
         self.now.get()
     }
 }
+
+pub use cycle::TendonModel;
 
 /// Where the loop's commands go once the limiters have passed them: joint targets, tendon
 /// lengths or goal currents, one value per channel. The solver, the spool mapping and the
