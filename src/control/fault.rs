@@ -107,7 +107,7 @@ pub enum ThermalHold {
 }
 
 /// The policy's settings (see the module docs). Seconds and degrees Celsius, as in files.
-#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FaultPolicy {
     pub safe_state: SafeState,
@@ -394,7 +394,7 @@ impl FaultMonitor {
             });
         }
 
-        let p = self.policy.clone();
+        let p = self.policy;
         let mut faults = Vec::new();
         let mut notices = Vec::new();
         let mut reboot = Vec::new();
