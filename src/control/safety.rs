@@ -5,6 +5,9 @@
 //! changed (name, requested, applied, which limit). Bad input (wrong length, a NaN) is an
 //! error and changes nothing. [`Limited`] wraps any [`CommandSink`] in a limiter, so the
 //! loop cannot send a value past a limit however the target was produced.
+//!
+//! The fault policy (safe state, reboot budget, thermal hold) is in
+//! [`fault`](crate::control::fault).
 
 use std::fmt;
 

@@ -36,7 +36,10 @@ impl FixedRate {
     /// Start of slot `k`; its deadline is the start of slot `k + 1`.
     #[must_use]
     pub fn slot(&self, k: u64) -> Duration {
-        self.start + self.period.saturating_mul(u32::try_from(k).unwrap_or(u32::MAX))
+        let ns = self.period.as_nanos().saturating_mul(u128::from(k));
+        let secs = u64::try_from(ns / 1_000_000_000).unwrap_or(u64::MAX);
+        let nanos = u32::try_from(ns % 1_000_000_000).unwrap_or(0);
+        self.start.saturating_add(Duration::new(secs, nanos))
     }
 
     /// The first slot starting at or after `now`, with its index: a loop that overran
@@ -245,6 +248,7 @@ mod tests {
         let r = FixedRate::new(ms(1000), 250.0).unwrap();
         assert_eq!(r.period(), ms(4));
         assert_eq!(r.slot(3), ms(1012));
+        assert_eq!(r.slot(5_000_000_000), ms(1000) + Duration::from_secs(20_000_000), "past u32 slots");
         assert_eq!(r.next_slot(ms(1000)), (0, ms(1000)));
         assert_eq!(r.next_slot(ms(1001)), (1, ms(1004)));
         assert_eq!(r.next_slot(ms(1004)), (1, ms(1004)));
