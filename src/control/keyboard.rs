@@ -319,6 +319,18 @@ pub struct Stroke {
     pub reach_error_mm: Option<f64>,
 }
 
+impl fmt::Display for Stroke {
+    /// One line of the typing report: key, finger, reach error, press time.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{:<6} {:<6}", format!("{:?}", self.ch), self.digit.name())?;
+        match self.reach_error_mm {
+            Some(e) => write!(f, " reach error {e:5.1} mm")?,
+            None => write!(f, " reach not checked")?,
+        }
+        write!(f, "  pressed at {:.3} s", self.pressed_at_s)
+    }
+}
+
 /// Why a character of the text is not typed.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SkipReason {
@@ -724,6 +736,9 @@ mod tests {
         assert!(unreachable.contains('o') && unreachable.contains('q'), "{unreachable}");
         let typed: String = p.strokes.iter().map(|s| s.ch).collect();
         assert!(typed.contains('h') && typed.contains('b') && typed.contains(' '), "{typed}");
+        let space = p.strokes.iter().find(|s| s.ch == ' ').unwrap();
+        let line = space.to_string();
+        assert!(line.starts_with("' '    thumb  reach error   0.0 mm  pressed at "), "{line}");
         let o = p.skipped.iter().find(|s| s.ch == 'o').unwrap();
         assert!(o.to_string().contains("key `o` is out of the little's reach by"), "{o}");
         assert!(plan_typing_within_reach(&k, text, Assignment::OneHandByPosition, &timing, &toy_reach, -1.0)
