@@ -1,1 +1,74 @@
-//! (scope to be written with the layer)
+//! Spool calibration: the calibration file format (`calib/<hand>.ron`), the pure math
+//! that turns measurements into spool parameters, and the plot of the result.
+//!
+//! - [`file`]: the strict RON format, atomic saving with a backup, per-tendon upsert.
+//! - [`fit`]: least-squares radius and zero offset, taut detection, the guards that fail
+//!   one tendon with a clear reason, and the bounded re-drive decision.
+//! - [`svg`]: each tendon's measured points against its fitted model.
+//!
+//! Driving the servos (the procedure itself) sits above this module and only calls it.
+
+pub mod file;
+pub mod fit;
+pub mod svg;
+
+use std::path::PathBuf;
+
+pub use file::{CalibFile, CalibStatus, SaveOptions, TendonCalib};
+
+/// One measurement: the spool position reached with the hand at a known pose, and the
+/// tendon model's predicted path-length change at that pose relative to the reference
+/// pose (negative when the path got shorter).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibPoint {
+    pub ticks: i32,
+    pub length_change_mm: f64,
+}
+
+/// Errors of the calibration layer.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CalibError {
+    /// The file is not valid RON for this format.
+    #[error("{}:{line}:{col}: {message}", path.display())]
+    Parse { path: PathBuf, line: usize, col: usize, message: String },
+    /// The file parses but its content is inconsistent.
+    #[error("{}: tendon {tendon}: {reason}", path.display())]
+    Invalid { path: PathBuf, tendon: String, reason: String },
+    /// Saving would replace a file that does not parse.
+    #[error(
+        "refusing to overwrite {}: it is corrupt ({line}:{col}: {message}); fix or move it, or save with \
+         overwrite_corrupt (it is then kept as .ron.corrupt)",
+        path.display()
+    )]
+    CorruptTarget { path: PathBuf, line: usize, col: usize, message: String },
+    /// The file on disk belongs to another hand.
+    #[error("{} holds the calibration of hand `{found}`, not `{expected}`", path.display())]
+    HandMismatch { path: PathBuf, expected: String, found: String },
+    /// A file-system operation failed; nothing was replaced.
+    #[error("{action} {}: {source}", path.display())]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Serialising the file failed (a bug, or a value RON cannot write).
+    #[error("could not write the calibration as RON: {message}")]
+    Serialize { message: String },
+    /// A fit was given fewer usable points than it needs.
+    #[error("fit needs at least {needed} points, got {found}")]
+    TooFewPoints { needed: usize, found: usize },
+    /// Every point has the same spool position: nothing to fit a slope to.
+    #[error("spool did not move: every point is at {ticks} ticks")]
+    NoSpoolMotion { ticks: i32 },
+    /// The predicted length changes do not change with the spool position.
+    #[error(
+        "predicted length change does not vary with spool position (slope {slope_mm_per_tick:e} mm/tick)"
+    )]
+    FlatFit { slope_mm_per_tick: f64 },
+    /// A point with a NaN or infinite value.
+    #[error("point {index} has a non-finite length change ({value})")]
+    NotFinite { index: usize, value: f64 },
+}

@@ -1,0 +1,751 @@
+//! The calibration file `calib/<hand>.ron`: what was measured for each tendon's spool,
+//! when, on which servo, and how well the model fitted.
+//!
+//! Saving never leaves a partial file behind: the new content goes to a temporary file
+//! in the same directory, is fsynced, then renamed over the target, and the directory is
+//! fsynced. The previous version is kept as `<name>.ron.bak`. A target that does not
+//! parse is never replaced unless the caller says so ([`SaveOptions::overwrite_corrupt`]),
+//! and then it is kept as `<name>.ron.corrupt`.
+
+use super::{CalibError, CalibPoint};
+use crate::spool::{MeasuredSpool, Winding, MAX_EXTENDED_TICKS, MIN_EXTENDED_TICKS};
+use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
+use std::ffi::OsString;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+/// The calibration of one hand.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibFile {
+    /// The hand's name, as in its hand file.
+    pub hand: String,
+    /// When the file was last written, UTC ISO-8601 (`2026-12-13T05:12:10Z`).
+    pub date: String,
+    pub tendons: Vec<TendonCalib>,
+}
+
+/// The calibration of one tendon's spool.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TendonCalib {
+    pub tendon: String,
+    pub servo_id: u8,
+    pub model_number: u16,
+    pub firmware_version: u8,
+    /// The tick at which the tendon is just taut at the reference pose.
+    pub zero_offset_ticks: Option<i32>,
+    /// Effective radius: mm of tendon per spool radian.
+    pub radius_mm: Option<f64>,
+    pub direction: Option<Winding>,
+    /// Root-mean-square residual of the radius fit.
+    pub residual_mm_rms: Option<f64>,
+    /// Number of measured points; equals `points.len()`.
+    pub point_count: usize,
+    pub points: Vec<CalibPoint>,
+    pub status: CalibStatus,
+}
+
+/// Whether a tendon's calibration succeeded.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum CalibStatus {
+    Ok,
+    Failed { reason: String },
+}
+
+impl TendonCalib {
+    /// The measured spool parameters, only when calibration succeeded.
+    pub fn measured(&self) -> Option<MeasuredSpool> {
+        match (&self.status, self.zero_offset_ticks, self.radius_mm, self.direction) {
+            (CalibStatus::Ok, Some(zero_offset_ticks), Some(radius_mm), Some(direction)) => {
+                Some(MeasuredSpool { zero_offset_ticks, radius_mm, direction })
+            }
+            _ => None,
+        }
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if self.point_count != self.points.len() {
+            return Err(format!(
+                "point_count is {} but {} points are listed",
+                self.point_count,
+                self.points.len()
+            ));
+        }
+        if self.servo_id > crate::dynamixel::packet::MAX_ID {
+            return Err(format!("servo_id {} is above {}", self.servo_id, crate::dynamixel::packet::MAX_ID));
+        }
+        if let Some(z) = self.zero_offset_ticks {
+            if !(MIN_EXTENDED_TICKS..=MAX_EXTENDED_TICKS).contains(&z) {
+                return Err(format!(
+                    "zero_offset_ticks {z} is outside [{MIN_EXTENDED_TICKS}, {MAX_EXTENDED_TICKS}]"
+                ));
+            }
+        }
+        if let Some(r) = self.radius_mm {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(format!("radius_mm {r} is not a positive finite number"));
+            }
+        }
+        if let Some(e) = self.residual_mm_rms {
+            if !(e.is_finite() && e >= 0.0) {
+                return Err(format!("residual_mm_rms {e} is not a non-negative finite number"));
+            }
+        }
+        if let Some(i) = self.points.iter().position(|p| !p.length_change_mm.is_finite()) {
+            return Err(format!("point {i} has a non-finite length_change_mm"));
+        }
+        match &self.status {
+            CalibStatus::Ok => {
+                let missing: Vec<&str> = [
+                    ("zero_offset_ticks", self.zero_offset_ticks.is_none()),
+                    ("radius_mm", self.radius_mm.is_none()),
+                    ("direction", self.direction.is_none()),
+                    ("residual_mm_rms", self.residual_mm_rms.is_none()),
+                ]
+                .into_iter()
+                .filter_map(|(name, absent)| absent.then_some(name))
+                .collect();
+                if !missing.is_empty() {
+                    return Err(format!("status is Ok but {} missing", missing.join(", ")));
+                }
+            }
+            CalibStatus::Failed { reason } if reason.trim().is_empty() => {
+                return Err("status is Failed with an empty reason".into());
+            }
+            CalibStatus::Failed { .. } => {}
+        }
+        Ok(())
+    }
+}
+
+impl CalibFile {
+    /// An empty calibration of `hand`, dated now.
+    pub fn new(hand: impl Into<String>, now: SystemTime) -> CalibFile {
+        CalibFile { hand: hand.into(), date: iso8601_utc(now), tendons: Vec::new() }
+    }
+
+    pub fn tendon(&self, name: &str) -> Option<&TendonCalib> {
+        self.tendons.iter().find(|t| t.tendon == name)
+    }
+
+    /// Replace the tendon of the same name, or append it.
+    pub fn upsert(&mut self, tendon: TendonCalib) {
+        match self.tendons.iter_mut().find(|t| t.tendon == tendon.tendon) {
+            Some(slot) => *slot = tendon,
+            None => self.tendons.push(tendon),
+        }
+    }
+
+    /// Checks what serde cannot: consistency within each tendon, unique names, the date.
+    pub fn validate(&self, path: &Path) -> Result<(), CalibError> {
+        let invalid = |tendon: &str, reason: String| CalibError::Invalid {
+            path: path.to_owned(),
+            tendon: tendon.to_owned(),
+            reason,
+        };
+        if parse_iso8601_utc(&self.date).is_none() {
+            return Err(invalid(
+                "-",
+                format!("date `{}` is not UTC ISO-8601 (YYYY-MM-DDTHH:MM:SSZ)", self.date),
+            ));
+        }
+        let mut seen = HashSet::new();
+        for t in &self.tendons {
+            if !seen.insert(t.tendon.as_str()) {
+                return Err(invalid(&t.tendon, "listed twice".into()));
+            }
+            t.check().map_err(|reason| invalid(&t.tendon, reason))?;
+        }
+        Ok(())
+    }
+
+    /// Parses and validates; `path` is only used in error messages.
+    pub fn parse(text: &str, path: &Path) -> Result<CalibFile, CalibError> {
+        let file: CalibFile = ron_options().from_str(text).map_err(|e| CalibError::Parse {
+            path: path.to_owned(),
+            line: e.position.line,
+            col: e.position.col,
+            message: e.code.to_string(),
+        })?;
+        file.validate(path)?;
+        Ok(file)
+    }
+
+    /// The file's text as `save` writes it.
+    pub fn to_text(&self) -> Result<String, CalibError> {
+        let pretty = ron::ser::PrettyConfig::new().depth_limit(3).struct_names(false);
+        let body = ron_options()
+            .to_string_pretty(self, pretty)
+            .map_err(|e| CalibError::Serialize { message: e.to_string() })?;
+        Ok(format!(
+            "// Spool calibration of hand `{}`, written by `tendon calibrate`.\n\
+             // Saved atomically; the previous version is kept as <name>.ron.bak.\n{body}\n",
+            self.hand
+        ))
+    }
+}
+
+fn ron_options() -> ron::Options {
+    ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+}
+
+/// What to do when the target does not parse.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SaveOptions {
+    /// Replace a corrupt target (kept as `<name>.ron.corrupt`) instead of refusing.
+    pub overwrite_corrupt: bool,
+}
+
+/// What `save` did besides writing the target.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SaveReport {
+    /// Where the previous version went, if there was one.
+    pub previous_kept_as: Option<PathBuf>,
+}
+
+/// The file-system operations saving needs, so that tests can make any one of them fail.
+pub trait CalibFs {
+    /// The file's content, `None` if it does not exist.
+    fn read_to_string(&mut self, path: &Path) -> io::Result<Option<String>>;
+    /// Create or truncate `path`, write all of `bytes`, fsync it.
+    fn write_synced(&mut self, path: &Path, bytes: &[u8]) -> io::Result<()>;
+    /// Atomically replace `to` with `from`.
+    fn rename(&mut self, from: &Path, to: &Path) -> io::Result<()>;
+    /// Fsync a directory so that a rename in it is durable.
+    fn sync_dir(&mut self, dir: &Path) -> io::Result<()>;
+    fn remove_file(&mut self, path: &Path) -> io::Result<()>;
+}
+
+/// The real file system.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RealFs;
+
+impl CalibFs for RealFs {
+    fn read_to_string(&mut self, path: &Path) -> io::Result<Option<String>> {
+        match std::fs::read_to_string(path) {
+            Ok(s) => Ok(Some(s)),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+    fn write_synced(&mut self, path: &Path, bytes: &[u8]) -> io::Result<()> {
+        let mut f = std::fs::File::create(path)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    }
+    fn rename(&mut self, from: &Path, to: &Path) -> io::Result<()> {
+        std::fs::rename(from, to)
+    }
+    fn sync_dir(&mut self, dir: &Path) -> io::Result<()> {
+        std::fs::File::open(dir)?.sync_all()
+    }
+    fn remove_file(&mut self, path: &Path) -> io::Result<()> {
+        std::fs::remove_file(path)
+    }
+}
+
+/// Loads and validates a calibration file.
+pub fn load(path: &Path) -> Result<CalibFile, CalibError> {
+    match load_if_present(path)? {
+        Some(file) => Ok(file),
+        None => Err(CalibError::Io {
+            action: "reading",
+            path: path.to_owned(),
+            source: io::Error::from(io::ErrorKind::NotFound),
+        }),
+    }
+}
+
+/// Like [`load`], but a missing file is `None` (the hand is not calibrated yet); a
+/// corrupt one is still an error.
+pub fn load_if_present(path: &Path) -> Result<Option<CalibFile>, CalibError> {
+    let text = RealFs.read_to_string(path).map_err(|source| CalibError::Io {
+        action: "reading",
+        path: path.to_owned(),
+        source,
+    })?;
+    text.map(|t| CalibFile::parse(&t, path)).transpose()
+}
+
+/// Saves atomically to `path` on the real file system. See [`save_with`].
+pub fn save(path: &Path, file: &CalibFile, options: SaveOptions) -> Result<SaveReport, CalibError> {
+    save_with(&mut RealFs, path, file, options)
+}
+
+/// `<path><suffix>`, e.g. `test-finger.ron.bak`.
+fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
+    let mut s: OsString = path.as_os_str().to_owned();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
+/// Saves atomically: validate, write a temporary file beside the target and fsync it,
+/// keep the previous version as `.bak` (written the same way), rename over the target,
+/// fsync the directory. Any failure before the final rename leaves the target as it was
+/// and removes the temporary files.
+pub fn save_with(
+    fs: &mut dyn CalibFs,
+    path: &Path,
+    file: &CalibFile,
+    options: SaveOptions,
+) -> Result<SaveReport, CalibError> {
+    file.validate(path)?;
+    let text = file.to_text()?;
+    // Never write what we could not read back.
+    CalibFile::parse(&text, path)?;
+
+    let io_err = |action: &'static str, p: &Path| {
+        let p = p.to_owned();
+        move |source| CalibError::Io { action, path: p, source }
+    };
+    let previous = fs.read_to_string(path).map_err(io_err("reading", path))?;
+    let keep = match previous {
+        None => None,
+        Some(old) => match CalibFile::parse(&old, path) {
+            Ok(_) => Some((with_suffix(path, ".bak"), old)),
+            Err(e) => {
+                let (line, col, message) = match e {
+                    CalibError::Parse { line, col, message, .. } => (line, col, message),
+                    other => (0, 0, other.to_string()),
+                };
+                if !options.overwrite_corrupt {
+                    return Err(CalibError::CorruptTarget { path: path.to_owned(), line, col, message });
+                }
+                Some((with_suffix(path, ".corrupt"), old))
+            }
+        },
+    };
+
+    let tag = format!(".tmp-{}", std::process::id());
+    let tmp = with_suffix(path, &tag);
+    let result = (|| {
+        fs.write_synced(&tmp, text.as_bytes()).map_err(io_err("writing", &tmp))?;
+        if let Some((kept, old)) = &keep {
+            let kept_tmp = with_suffix(kept, &tag);
+            let written = fs
+                .write_synced(&kept_tmp, old.as_bytes())
+                .map_err(io_err("writing", &kept_tmp))
+                .and_then(|()| fs.rename(&kept_tmp, kept).map_err(io_err("renaming to", kept)));
+            if written.is_err() {
+                let _ = fs.remove_file(&kept_tmp);
+            }
+            written?;
+        }
+        fs.rename(&tmp, path).map_err(io_err("renaming to", path))
+    })();
+    if let Err(e) = result {
+        let _ = fs.remove_file(&tmp);
+        return Err(e);
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    fs.sync_dir(dir).map_err(io_err("syncing directory", dir))?;
+    Ok(SaveReport { previous_kept_as: keep.map(|(p, _)| p) })
+}
+
+/// Records one tendon's result in the file at `path` (created if missing) and saves it
+/// atomically; called after each tendon so that an interrupted run keeps what it did.
+pub fn upsert_tendon(
+    path: &Path,
+    hand: &str,
+    tendon: TendonCalib,
+    now: SystemTime,
+    options: SaveOptions,
+) -> Result<CalibFile, CalibError> {
+    upsert_tendon_with(&mut RealFs, path, hand, tendon, now, options)
+}
+
+/// [`upsert_tendon`] on any [`CalibFs`].
+pub fn upsert_tendon_with(
+    fs: &mut dyn CalibFs,
+    path: &Path,
+    hand: &str,
+    tendon: TendonCalib,
+    now: SystemTime,
+    options: SaveOptions,
+) -> Result<CalibFile, CalibError> {
+    let existing = fs.read_to_string(path).map_err(|source| CalibError::Io {
+        action: "reading",
+        path: path.to_owned(),
+        source,
+    })?;
+    let mut file = match existing {
+        None => CalibFile::new(hand, now),
+        Some(text) => match CalibFile::parse(&text, path) {
+            Ok(file) => file,
+            Err(_) if options.overwrite_corrupt => CalibFile::new(hand, now),
+            Err(CalibError::Parse { path, line, col, message }) => {
+                return Err(CalibError::CorruptTarget { path, line, col, message })
+            }
+            Err(e) => return Err(e),
+        },
+    };
+    if file.hand != hand {
+        return Err(CalibError::HandMismatch {
+            path: path.to_owned(),
+            expected: hand.into(),
+            found: file.hand,
+        });
+    }
+    file.upsert(tendon);
+    file.date = iso8601_utc(now);
+    save_with(fs, path, &file, options)?;
+    Ok(file)
+}
+
+/// `YYYY-MM-DDTHH:MM:SSZ` for a time at or after 1970 (earlier times print as 1970).
+pub fn iso8601_utc(t: SystemTime) -> String {
+    let secs = t.duration_since(UNIX_EPOCH).unwrap_or(Duration::ZERO).as_secs();
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    let (y, m, d) = civil_from_days(days as i64);
+    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// Seconds since 1970 for `YYYY-MM-DDTHH:MM:SSZ`, `None` if malformed or out of range.
+pub fn parse_iso8601_utc(s: &str) -> Option<u64> {
+    let b = s.as_bytes();
+    if b.len() != 20 || b[4] != b'-' || b[7] != b'-' || b[10] != b'T' || b[13] != b':' || b[16] != b':' {
+        return None;
+    }
+    if b[19] != b'Z' {
+        return None;
+    }
+    let num = |r: std::ops::Range<usize>| -> Option<i64> {
+        let part = s.get(r)?;
+        part.bytes().all(|c| c.is_ascii_digit()).then(|| part.parse().ok())?
+    };
+    let (y, mo, d, h, mi, se) =
+        (num(0..4)?, num(5..7)?, num(8..10)?, num(11..13)?, num(14..16)?, num(17..19)?);
+    if y < 1970 || !(1..=12).contains(&mo) || d < 1 || h > 23 || mi > 59 || se > 59 {
+        return None;
+    }
+    let days = days_from_civil(y, mo, d);
+    if civil_from_days(days) != (y, mo, d) {
+        return None; // e.g. February 30th
+    }
+    Some((days * 86_400 + h * 3600 + mi * 60 + se) as u64)
+}
+
+// Proleptic Gregorian calendar <-> days since 1970-01-01 (H. Hinnant's algorithms).
+fn civil_from_days(z: i64) -> (i64, i64, i64) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
+fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y.rem_euclid(400);
+    let mp = if m > 2 { m - 3 } else { m + 9 };
+    let doy = (153 * mp + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    fn scratch_dir(name: &str) -> PathBuf {
+        static N: AtomicUsize = AtomicUsize::new(0);
+        let dir = std::env::temp_dir().join(format!(
+            "tendon-calib-{name}-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    fn at(secs: u64) -> SystemTime {
+        UNIX_EPOCH + Duration::from_secs(secs)
+    }
+
+    fn ok_tendon(name: &str, id: u8, zero: i32) -> TendonCalib {
+        let points = vec![
+            CalibPoint { ticks: zero, length_change_mm: 0.0 },
+            CalibPoint { ticks: zero + 1000, length_change_mm: -9.2 },
+        ];
+        TendonCalib {
+            tendon: name.into(),
+            servo_id: id,
+            model_number: 1220,
+            firmware_version: 52,
+            zero_offset_ticks: Some(zero),
+            radius_mm: Some(6.0),
+            direction: Some(Winding::Positive),
+            residual_mm_rms: Some(0.01),
+            point_count: points.len(),
+            points,
+            status: CalibStatus::Ok,
+        }
+    }
+
+    fn sample() -> CalibFile {
+        let mut f = CalibFile::new("test-finger", at(1_797_000_000));
+        f.upsert(ok_tendon("fdp", 1, 1234));
+        f.upsert(TendonCalib {
+            zero_offset_ticks: None,
+            radius_mm: None,
+            direction: None,
+            residual_mm_rms: None,
+            point_count: 0,
+            points: vec![],
+            status: CalibStatus::Failed { reason: "never taut after 2 turns".into() },
+            ..ok_tendon("edc", 2, 0)
+        });
+        f
+    }
+
+    #[test]
+    fn dates_are_utc_iso8601() {
+        assert_eq!(iso8601_utc(at(0)), "1970-01-01T00:00:00Z");
+        assert_eq!(iso8601_utc(at(951_782_400)), "2000-02-29T00:00:00Z");
+        assert_eq!(iso8601_utc(at(1_797_000_000)), "2026-12-11T14:40:00Z");
+        assert_eq!(iso8601_utc(at(4_107_542_399)), "2100-02-28T23:59:59Z");
+        for secs in [0, 951_782_400, 1_797_000_000, 4_107_542_399, 1_234_567_890] {
+            assert_eq!(parse_iso8601_utc(&iso8601_utc(at(secs))), Some(secs));
+        }
+        assert_eq!(parse_iso8601_utc("2026-02-30T00:00:00Z"), None);
+        assert_eq!(parse_iso8601_utc("2026-12-13 05:12:10Z"), None);
+        assert_eq!(parse_iso8601_utc("2026-12-13T05:12:10+01"), None);
+        assert_eq!(parse_iso8601_utc("2026-12-13T25:12:10Z"), None);
+    }
+
+    #[test]
+    fn text_round_trips() {
+        let f = sample();
+        let text = f.to_text().unwrap();
+        assert_eq!(CalibFile::parse(&text, Path::new("x.ron")).unwrap(), f);
+        assert_eq!(f.tendon("fdp").unwrap().measured().unwrap().zero_offset_ticks, 1234);
+        assert_eq!(f.tendon("edc").unwrap().measured(), None);
+    }
+
+    #[test]
+    fn unknown_fields_and_syntax_errors_report_line_and_column() {
+        let text = sample().to_text().unwrap().replace("servo_id: 2,", "servo_id: 2,\n            spool: 3,");
+        match CalibFile::parse(&text, Path::new("calib/x.ron")) {
+            Err(CalibError::Parse { line, col, message, .. }) => {
+                assert!(message.contains("spool"), "{message}");
+                let bad_line = text.lines().position(|l| l.contains("spool: 3")).unwrap() + 1;
+                assert_eq!(line, bad_line);
+                assert!(col > 1);
+            }
+            other => panic!("expected a parse error, got {other:?}"),
+        }
+        let err = CalibFile::parse("(hand: \"x\", date: ", Path::new("calib/x.ron")).unwrap_err();
+        assert!(err.to_string().starts_with("calib/x.ron:1:"), "{err}");
+    }
+
+    #[test]
+    fn inconsistent_content_is_rejected_naming_the_tendon() {
+        let mut f = sample();
+        f.tendons[0].point_count = 5;
+        let err = f.validate(Path::new("c.ron")).unwrap_err();
+        assert!(
+            matches!(&err, CalibError::Invalid { tendon, reason, .. }
+            if tendon == "fdp" && reason.contains("point_count is 5 but 2")),
+            "{err}"
+        );
+
+        let mut f = sample();
+        f.tendons[0].radius_mm = None;
+        let err = f.validate(Path::new("c.ron")).unwrap_err();
+        assert!(err.to_string().contains("radius_mm missing"), "{err}");
+
+        let mut f = sample();
+        f.tendons[1].tendon = "fdp".into();
+        assert!(f.validate(Path::new("c.ron")).unwrap_err().to_string().contains("listed twice"));
+
+        let mut f = sample();
+        f.date = "yesterday".into();
+        assert!(f.validate(Path::new("c.ron")).is_err());
+
+        let mut f = sample();
+        f.tendons[0].zero_offset_ticks = Some(2_000_000);
+        assert!(f.validate(Path::new("c.ron")).is_err());
+    }
+
+    #[test]
+    fn save_keeps_the_previous_version_as_bak() {
+        let dir = scratch_dir("bak");
+        let path = dir.join("test-finger.ron");
+        let first = sample();
+        assert_eq!(save(&path, &first, SaveOptions::default()).unwrap().previous_kept_as, None);
+        let mut second = first.clone();
+        second.tendons[0].radius_mm = Some(6.5);
+        let report = save(&path, &second, SaveOptions::default()).unwrap();
+        assert_eq!(report.previous_kept_as, Some(dir.join("test-finger.ron.bak")));
+        assert_eq!(load(&path).unwrap(), second);
+        assert_eq!(load(&dir.join("test-finger.ron.bak")).unwrap(), first);
+        let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names.len(), 2, "no temporary files left: {names:?}");
+    }
+
+    #[test]
+    fn a_corrupt_file_is_never_overwritten_silently() {
+        let dir = scratch_dir("corrupt");
+        let path = dir.join("h.ron");
+        let garbage = "(hand: \"h\", date: \"2026-12-13T05:12:10Z\", tendons: [ (tendon: \"x\",";
+        std::fs::write(&path, garbage).unwrap();
+        let err = save(&path, &sample(), SaveOptions::default()).unwrap_err();
+        assert!(matches!(err, CalibError::CorruptTarget { line: 1, .. }), "{err}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), garbage);
+        let err =
+            upsert_tendon(&path, "h", ok_tendon("fdp", 1, 0), at(0), SaveOptions::default()).unwrap_err();
+        assert!(matches!(err, CalibError::CorruptTarget { .. }), "{err}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), garbage);
+        assert!(load_if_present(&path).is_err());
+
+        let report = save(&path, &sample(), SaveOptions { overwrite_corrupt: true }).unwrap();
+        assert_eq!(report.previous_kept_as, Some(dir.join("h.ron.corrupt")));
+        assert_eq!(std::fs::read_to_string(dir.join("h.ron.corrupt")).unwrap(), garbage);
+        assert_eq!(load(&path).unwrap(), sample());
+    }
+
+    /// The real file system, except that the `fail_at`-th operation (counting from 0)
+    /// fails; a failing write leaves half of its bytes behind, as a crash would.
+    struct FailingFs {
+        ops: usize,
+        fail_at: usize,
+    }
+
+    impl FailingFs {
+        fn step(&mut self) -> io::Result<()> {
+            let n = self.ops;
+            self.ops += 1;
+            if n == self.fail_at {
+                Err(io::Error::other(format!("injected failure at operation {n}")))
+            } else {
+                Ok(())
+            }
+        }
+    }
+
+    impl CalibFs for FailingFs {
+        fn read_to_string(&mut self, path: &Path) -> io::Result<Option<String>> {
+            self.step()?;
+            RealFs.read_to_string(path)
+        }
+        fn write_synced(&mut self, path: &Path, bytes: &[u8]) -> io::Result<()> {
+            if let Err(e) = self.step() {
+                std::fs::write(path, &bytes[..bytes.len() / 2])?;
+                return Err(e);
+            }
+            RealFs.write_synced(path, bytes)
+        }
+        fn rename(&mut self, from: &Path, to: &Path) -> io::Result<()> {
+            self.step()?;
+            RealFs.rename(from, to)
+        }
+        fn sync_dir(&mut self, dir: &Path) -> io::Result<()> {
+            self.step()?;
+            RealFs.sync_dir(dir)
+        }
+        fn remove_file(&mut self, path: &Path) -> io::Result<()> {
+            // Cleanup is not counted: it must work for the test to mean anything.
+            RealFs.remove_file(path)
+        }
+    }
+
+    #[test]
+    fn a_failure_at_any_step_leaves_the_old_file_intact() {
+        // Operations of a save over an existing file: read, write tmp, write bak tmp,
+        // rename bak, rename target, sync dir.
+        for fail_at in 0..6 {
+            let dir = scratch_dir("inject");
+            let path = dir.join("test-finger.ron");
+            let old = sample();
+            save(&path, &old, SaveOptions::default()).unwrap();
+            let old_text = std::fs::read_to_string(&path).unwrap();
+            let mut new = old.clone();
+            new.upsert(ok_tendon("fds", 3, 777));
+
+            let mut fs = FailingFs { ops: 0, fail_at };
+            let err = save_with(&mut fs, &path, &new, SaveOptions::default()).unwrap_err();
+            assert!(matches!(err, CalibError::Io { .. }), "step {fail_at}: {err}");
+            assert!(err.to_string().contains("injected failure"), "{err}");
+            let now = std::fs::read_to_string(&path).unwrap();
+            if fail_at < 5 {
+                assert_eq!(now, old_text, "failure at step {fail_at} changed the file");
+            } else {
+                // The rename happened; only its durability is in doubt. The file is whole.
+                assert_eq!(CalibFile::parse(&now, &path).unwrap(), new);
+            }
+            let mut names: Vec<String> = std::fs::read_dir(&dir)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            names.sort();
+            assert!(names.iter().all(|n| !n.contains(".tmp")), "step {fail_at}: temporaries left: {names:?}");
+            if let Some(bak) = names.iter().find(|n| n.ends_with(".bak")) {
+                assert_eq!(load(&dir.join(bak)).unwrap(), old, "step {fail_at}: the backup is whole");
+            }
+        }
+    }
+
+    #[test]
+    fn a_partial_temporary_from_a_crash_does_not_disturb_loading() {
+        let dir = scratch_dir("crash");
+        let path = dir.join("h.ron");
+        save(&path, &sample(), SaveOptions::default()).unwrap();
+        std::fs::write(dir.join("h.ron.tmp-99999"), "(hand: \"h\", da").unwrap();
+        assert_eq!(load(&path).unwrap(), sample());
+    }
+
+    #[test]
+    fn upsert_replaces_one_tendon_and_keeps_the_others() {
+        let dir = scratch_dir("upsert");
+        let path = dir.join("test-finger.ron");
+        let f = upsert_tendon(&path, "test-finger", ok_tendon("fdp", 1, 10), at(100), SaveOptions::default())
+            .unwrap();
+        assert_eq!(f.tendons.len(), 1);
+        upsert_tendon(&path, "test-finger", ok_tendon("edc", 2, 20), at(200), SaveOptions::default())
+            .unwrap();
+        let f = upsert_tendon(&path, "test-finger", ok_tendon("fdp", 1, 30), at(300), SaveOptions::default())
+            .unwrap();
+        let loaded = load(&path).unwrap();
+        assert_eq!(loaded, f);
+        assert_eq!(loaded.date, iso8601_utc(at(300)));
+        let zeros: Vec<_> = loaded.tendons.iter().map(|t| (t.tendon.as_str(), t.zero_offset_ticks)).collect();
+        assert_eq!(zeros, [("fdp", Some(30)), ("edc", Some(20))]);
+        let err = upsert_tendon(&path, "robot-hand", ok_tendon("x", 1, 0), at(0), SaveOptions::default())
+            .unwrap_err();
+        assert!(matches!(err, CalibError::HandMismatch { .. }), "{err}");
+        assert_eq!(load(&path).unwrap(), f);
+    }
+
+    #[test]
+    fn an_invalid_tendon_is_refused_before_anything_is_written() {
+        let dir = scratch_dir("invalid");
+        let path = dir.join("h.ron");
+        let mut bad = ok_tendon("fdp", 1, 0);
+        bad.radius_mm = Some(-2.0);
+        let err = upsert_tendon(&path, "h", bad, at(0), SaveOptions::default()).unwrap_err();
+        assert!(matches!(err, CalibError::Invalid { .. }), "{err}");
+        assert!(!path.exists());
+    }
+
+    #[test]
+    fn the_shipped_sample_parses() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/test-finger.ron");
+        let f = load(&path).unwrap();
+        assert_eq!(f.hand, "test-finger");
+        assert!(f.tendons.iter().any(|t| t.measured().is_some()));
+    }
+}
