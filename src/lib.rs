@@ -8,6 +8,7 @@
 //! - [`hand`]: the hand description (RON): bodies, joints, limits, tendon routing.
 //! - [`spool`]: tendon length <-> servo ticks.
 //! - [`calib`]: spool calibration and its file format.
+//! - [`config`]: servo configuration files and the register writes that apply them.
 //! - [`dynamixel`]: Protocol 2.0 and 1.0 packets, instructions, control tables, the driver.
 //! - [`bus`]: the [`bus::Transport`] trait and the serial port behind it.
 //! - [`sim`]: virtual servos that answer real packets, and the tendon plant behind them.
@@ -18,6 +19,7 @@
 
 pub mod bus;
 pub mod calib;
+pub mod config;
 pub mod control;
 pub mod dynamixel;
 pub mod hand;

@@ -1,0 +1,601 @@
+//! Servo configuration (`firmware-config/<hand>.ron`): the settings every spool servo of
+//! a hand must carry, in the units people think in, checked against each model's limits,
+//! and turned into the register writes that put them on a servo.
+//!
+//! - [`models`]: the per-model maxima and units this needs.
+//! - [`registers`]: settings -> ordered (register, raw value) writes, and back.
+//!
+//! Applying, diffing and pulling over the bus sit above this module.
+
+pub mod models;
+pub mod registers;
+
+use models::{baud_code, find_model, ModelLimits, MODELS};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+pub use registers::{register_writes, Area, RegisterWrite};
+
+/// Errors of the configuration layer.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// Not valid RON for this format.
+    #[error("{}:{line}:{col}: {message}", path.display())]
+    Parse { path: PathBuf, line: usize, col: usize, message: String },
+    /// A value that no servo of that model accepts, or that breaks a rule of the file.
+    #[error("{}: servo {id}: {field}: {reason}", path.display())]
+    Invalid { path: PathBuf, id: u8, field: &'static str, reason: String },
+    /// The file as a whole is unusable (no servos, no hand name).
+    #[error("{}: {reason}", path.display())]
+    Empty { path: PathBuf, reason: String },
+    #[error("reading {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("could not write the configuration as RON: {message}")]
+    Serialize { message: String },
+    /// A register value read from a servo that the configuration cannot express.
+    #[error("servo {id}: register {register} holds {raw}, which {reason}")]
+    BadRegister { id: u8, register: &'static str, raw: u32, reason: String },
+    /// A register needed to describe a servo was not supplied.
+    #[error("servo {id}: register {register} was not read")]
+    MissingRegister { id: u8, register: &'static str },
+}
+
+/// The servo configuration of one hand.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoConfigFile {
+    pub hand: String,
+    pub servos: Vec<ServoConfig>,
+}
+
+/// Everything configured on one servo.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoConfig {
+    pub id: u8,
+    /// Model name as the manufacturer writes it: `XC330-T288`.
+    pub model: String,
+    pub baud: u32,
+    /// Return Delay Time, in µs (the register counts 2 µs).
+    pub return_delay_us: u32,
+    pub drive_mode: DriveMode,
+    pub operating_mode: OperatingMode,
+    /// Current Limit: the ceiling on Goal Current, so on tendon tension.
+    pub current_limit_ma: f64,
+    /// Min/Max Position Limit (used by single-turn position mode only).
+    pub position_limits: PositionLimits,
+    pub gains: Gains,
+    pub profile: Profile,
+    pub status_return_level: StatusReturnLevel,
+    /// Conditions that latch a hardware error and drop torque.
+    pub shutdown: Vec<ShutdownCondition>,
+    /// Bus Watchdog in ms (multiples of 20; 0 = off): the servo stops when the controller
+    /// goes quiet this long.
+    pub bus_watchdog_ms: u32,
+}
+
+/// Drive Mode bits other than the profile type, which [`Profile`] sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveMode {
+    /// Bit 0: reverse the direction of position and velocity.
+    pub reverse: bool,
+    /// Bit 3: a goal written with torque off turns torque on.
+    pub torque_on_by_goal_update: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum OperatingMode {
+    Current,
+    Velocity,
+    Position,
+    ExtendedPosition,
+    CurrentBasedPosition,
+    Pwm,
+}
+
+impl OperatingMode {
+    pub fn raw(self) -> u8 {
+        match self {
+            OperatingMode::Current => 0,
+            OperatingMode::Velocity => 1,
+            OperatingMode::Position => 3,
+            OperatingMode::ExtendedPosition => 4,
+            OperatingMode::CurrentBasedPosition => 5,
+            OperatingMode::Pwm => 16,
+        }
+    }
+
+    pub fn from_raw(raw: u8) -> Option<OperatingMode> {
+        [
+            OperatingMode::Current,
+            OperatingMode::Velocity,
+            OperatingMode::Position,
+            OperatingMode::ExtendedPosition,
+            OperatingMode::CurrentBasedPosition,
+            OperatingMode::Pwm,
+        ]
+        .into_iter()
+        .find(|m| m.raw() == raw)
+    }
+
+    /// Multi-turn modes, the only ones a spool can use: a spool's range crosses the
+    /// 0/4095 wrap of single-turn position mode.
+    pub fn suits_a_spool(self) -> bool {
+        matches!(self, OperatingMode::ExtendedPosition | OperatingMode::CurrentBasedPosition)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PositionLimits {
+    pub min_ticks: u32,
+    pub max_ticks: u32,
+}
+
+/// Controller gains, raw as the servo takes them (0..=16383).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gains {
+    pub position_p: u16,
+    pub position_i: u16,
+    pub position_d: u16,
+    pub velocity_p: u16,
+    pub velocity_i: u16,
+}
+
+/// The servo's own motion profile; `Off` when the controller streams its own trajectory.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Profile {
+    Off,
+    /// Speed and acceleration caps (0.229 rpm and 214.577 rev/min² units on the servo).
+    VelocityBased {
+        velocity_rpm: f64,
+        acceleration_rev_per_min2: f64,
+    },
+    /// Each move takes `duration_ms`, accelerating for `acceleration_ms`.
+    TimeBased {
+        duration_ms: u32,
+        acceleration_ms: u32,
+    },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StatusReturnLevel {
+    /// Replies to Ping only.
+    PingOnly,
+    /// Replies to Ping and reads.
+    Read,
+    /// Replies to every instruction.
+    All,
+}
+
+impl StatusReturnLevel {
+    pub fn raw(self) -> u8 {
+        self as u8
+    }
+    pub fn from_raw(raw: u8) -> Option<StatusReturnLevel> {
+        [StatusReturnLevel::PingOnly, StatusReturnLevel::Read, StatusReturnLevel::All]
+            .get(usize::from(raw))
+            .copied()
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ShutdownCondition {
+    InputVoltage,
+    Overheating,
+    MotorEncoder,
+    ElectricalShock,
+    Overload,
+}
+
+impl ShutdownCondition {
+    pub const ALL: [ShutdownCondition; 5] = [
+        ShutdownCondition::InputVoltage,
+        ShutdownCondition::Overheating,
+        ShutdownCondition::MotorEncoder,
+        ShutdownCondition::ElectricalShock,
+        ShutdownCondition::Overload,
+    ];
+
+    /// Its bit in the Shutdown and Hardware Error Status registers.
+    pub fn mask(self) -> u8 {
+        match self {
+            ShutdownCondition::InputVoltage => 0x01,
+            ShutdownCondition::Overheating => 0x04,
+            ShutdownCondition::MotorEncoder => 0x08,
+            ShutdownCondition::ElectricalShock => 0x10,
+            ShutdownCondition::Overload => 0x20,
+        }
+    }
+}
+
+/// Largest raw gain.
+pub const MAX_GAIN: u16 = 16_383;
+/// Largest raw Profile Velocity / Profile Acceleration.
+pub const MAX_PROFILE_RAW: u32 = 32_767;
+/// Largest Return Delay Time in µs (254 units of 2 µs).
+pub const MAX_RETURN_DELAY_US: u32 = 508;
+/// Largest Bus Watchdog in ms (127 units of 20 ms).
+pub const MAX_BUS_WATCHDOG_MS: u32 = 2540;
+/// Largest single-turn position.
+pub const MAX_SINGLE_TURN_TICKS: u32 = 4095;
+
+impl ServoConfig {
+    /// Checks every value against `model`'s limits; the error names servo and field.
+    pub fn validate(&self, path: &Path, model: &ModelLimits) -> Result<(), ConfigError> {
+        let bad = |field: &'static str, reason: String| ConfigError::Invalid {
+            path: path.to_owned(),
+            id: self.id,
+            field,
+            reason,
+        };
+        if self.id > crate::dynamixel::packet::MAX_ID {
+            return Err(bad(
+                "id",
+                format!("{} is above {}, the largest servo ID", self.id, crate::dynamixel::packet::MAX_ID),
+            ));
+        }
+        if baud_code(model, self.baud).is_none() {
+            let supported: Vec<String> = models::BAUD_RATES[..=usize::from(model.max_baud_code)]
+                .iter()
+                .map(|b| b.to_string())
+                .collect();
+            return Err(bad(
+                "baud",
+                format!(
+                    "{} cannot run at {} bps; it supports {}",
+                    model.name,
+                    self.baud,
+                    supported.join(", ")
+                ),
+            ));
+        }
+        if self.return_delay_us > MAX_RETURN_DELAY_US || self.return_delay_us % 2 != 0 {
+            return Err(bad(
+                "return_delay_us",
+                format!(
+                    "{} µs is not an even number of µs in 0..={MAX_RETURN_DELAY_US}",
+                    self.return_delay_us
+                ),
+            ));
+        }
+        if !self.operating_mode.suits_a_spool() {
+            return Err(bad(
+                "operating_mode",
+                format!(
+                    "{:?} cannot drive a spool: use ExtendedPosition or CurrentBasedPosition (multi-turn)",
+                    self.operating_mode
+                ),
+            ));
+        }
+        let max_ma = model.current_limit_max_ma();
+        if !(self.current_limit_ma.is_finite() && self.current_limit_ma >= 0.0) {
+            return Err(bad(
+                "current_limit_ma",
+                format!("{} is not a non-negative number", self.current_limit_ma),
+            ));
+        }
+        if registers::current_raw(self.current_limit_ma, model) > u32::from(model.current_limit_max_raw) {
+            return Err(bad(
+                "current_limit_ma",
+                format!("{} mA is above the {} maximum of {max_ma:.0} mA", self.current_limit_ma, model.name),
+            ));
+        }
+        let PositionLimits { min_ticks, max_ticks } = self.position_limits;
+        if max_ticks > MAX_SINGLE_TURN_TICKS || min_ticks > max_ticks {
+            return Err(bad(
+                "position_limits",
+                format!("min {min_ticks}, max {max_ticks}: need min <= max <= {MAX_SINGLE_TURN_TICKS}"),
+            ));
+        }
+        let g = self.gains;
+        for (name, v) in [
+            ("position_p", g.position_p),
+            ("position_i", g.position_i),
+            ("position_d", g.position_d),
+            ("velocity_p", g.velocity_p),
+            ("velocity_i", g.velocity_i),
+        ] {
+            if v > MAX_GAIN {
+                return Err(bad("gains", format!("{name} {v} is above {MAX_GAIN}")));
+            }
+        }
+        match self.profile {
+            Profile::Off => {}
+            Profile::VelocityBased { velocity_rpm, acceleration_rev_per_min2 } => {
+                if !(velocity_rpm.is_finite() && velocity_rpm > 0.0) {
+                    return Err(bad(
+                        "profile",
+                        format!("velocity_rpm {velocity_rpm} must be positive (use Off for no profile)"),
+                    ));
+                }
+                for (what, v, unit) in [
+                    ("velocity_rpm", velocity_rpm, registers::PROFILE_VELOCITY_UNIT_RPM),
+                    (
+                        "acceleration_rev_per_min2",
+                        acceleration_rev_per_min2,
+                        registers::PROFILE_ACCELERATION_UNIT,
+                    ),
+                ] {
+                    // Acceleration 0 is a rectangular velocity profile.
+                    if !(v.is_finite() && v >= 0.0) {
+                        return Err(bad("profile", format!("{what} {v} must be a non-negative number")));
+                    }
+                    if (v / unit).round() > f64::from(MAX_PROFILE_RAW) {
+                        return Err(bad(
+                            "profile",
+                            format!(
+                                "{what} {v} is above the maximum {:.1}",
+                                f64::from(MAX_PROFILE_RAW) * unit
+                            ),
+                        ));
+                    }
+                }
+            }
+            Profile::TimeBased { duration_ms, acceleration_ms } => {
+                if duration_ms == 0 || duration_ms > MAX_PROFILE_RAW {
+                    return Err(bad(
+                        "profile",
+                        format!("duration_ms {duration_ms} is not in 1..={MAX_PROFILE_RAW}"),
+                    ));
+                }
+                if acceleration_ms > duration_ms / 2 {
+                    return Err(bad(
+                        "profile",
+                        format!("acceleration_ms {acceleration_ms} is more than half of duration_ms {duration_ms}"),
+                    ));
+                }
+            }
+        }
+        let mut seen = Vec::new();
+        for c in &self.shutdown {
+            if seen.contains(c) {
+                return Err(bad("shutdown", format!("{c:?} is listed twice")));
+            }
+            seen.push(*c);
+        }
+        if self.bus_watchdog_ms > MAX_BUS_WATCHDOG_MS || self.bus_watchdog_ms % 20 != 0 {
+            return Err(bad(
+                "bus_watchdog_ms",
+                format!(
+                    "{} ms is not a multiple of 20 ms in 0..={MAX_BUS_WATCHDOG_MS}",
+                    self.bus_watchdog_ms
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl ServoConfigFile {
+    /// Validates against the built-in model table.
+    pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        self.validate_with(path, MODELS)
+    }
+
+    /// Validates against `models` (a control-table module can supply its own).
+    pub fn validate_with(&self, path: &Path, models: &[ModelLimits]) -> Result<(), ConfigError> {
+        if self.hand.trim().is_empty() {
+            return Err(ConfigError::Empty { path: path.to_owned(), reason: "hand name is empty".into() });
+        }
+        if self.servos.is_empty() {
+            return Err(ConfigError::Empty { path: path.to_owned(), reason: "no servos listed".into() });
+        }
+        let mut first_entry: HashMap<u8, usize> = HashMap::new();
+        for (i, servo) in self.servos.iter().enumerate() {
+            if let Some(prev) = first_entry.insert(servo.id, i) {
+                return Err(ConfigError::Invalid {
+                    path: path.to_owned(),
+                    id: servo.id,
+                    field: "id",
+                    reason: format!("duplicate: entries {} and {} both use it", prev + 1, i + 1),
+                });
+            }
+            let model = find_model(models, &servo.model).ok_or_else(|| ConfigError::Invalid {
+                path: path.to_owned(),
+                id: servo.id,
+                field: "model",
+                reason: format!(
+                    "unknown model `{}`; known: {}",
+                    servo.model,
+                    models.iter().map(|m| m.name).collect::<Vec<_>>().join(", ")
+                ),
+            })?;
+            servo.validate(path, model)?;
+        }
+        Ok(())
+    }
+
+    /// Parses and validates; `path` is only used in messages.
+    pub fn parse(text: &str, path: &Path) -> Result<ServoConfigFile, ConfigError> {
+        let file: ServoConfigFile = ron::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_owned(),
+            line: e.position.line,
+            col: e.position.col,
+            message: e.code.to_string(),
+        })?;
+        file.validate(path)?;
+        Ok(file)
+    }
+
+    pub fn load(path: &Path) -> Result<ServoConfigFile, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Io { path: path.to_owned(), source })?;
+        Self::parse(&text, path)
+    }
+
+    /// The file as RON text (for `config pull`).
+    pub fn to_text(&self) -> Result<String, ConfigError> {
+        let pretty = ron::ser::PrettyConfig::new().depth_limit(4);
+        ron::ser::to_string_pretty(self, pretty)
+            .map(|s| s + "\n")
+            .map_err(|e| ConfigError::Serialize { message: e.to_string() })
+    }
+
+    pub fn servo(&self, id: u8) -> Option<&ServoConfig> {
+        self.servos.iter().find(|s| s.id == id)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn spool_servo(id: u8) -> ServoConfig {
+        ServoConfig {
+            id,
+            model: "XC330-T288".into(),
+            baud: 1_000_000,
+            return_delay_us: 0,
+            drive_mode: DriveMode { reverse: false, torque_on_by_goal_update: false },
+            operating_mode: OperatingMode::CurrentBasedPosition,
+            current_limit_ma: 500.0,
+            position_limits: PositionLimits { min_ticks: 0, max_ticks: 4095 },
+            gains: Gains { position_p: 900, position_i: 0, position_d: 0, velocity_p: 40, velocity_i: 1200 },
+            profile: Profile::Off,
+            status_return_level: StatusReturnLevel::All,
+            shutdown: vec![
+                ShutdownCondition::Overheating,
+                ShutdownCondition::ElectricalShock,
+                ShutdownCondition::Overload,
+            ],
+            bus_watchdog_ms: 100,
+        }
+    }
+
+    fn file_of(servos: Vec<ServoConfig>) -> ServoConfigFile {
+        ServoConfigFile { hand: "h".into(), servos }
+    }
+
+    fn invalid_field(file: &ServoConfigFile) -> (u8, &'static str, String) {
+        match file.validate(Path::new("f.ron")) {
+            Err(ConfigError::Invalid { id, field, reason, .. }) => (id, field, reason),
+            other => panic!("expected Invalid, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_good_file_round_trips_through_text() {
+        let file = file_of(vec![spool_servo(1), spool_servo(2)]);
+        file.validate(Path::new("f.ron")).unwrap();
+        let text = file.to_text().unwrap();
+        assert_eq!(ServoConfigFile::parse(&text, Path::new("f.ron")).unwrap(), file);
+    }
+
+    #[test]
+    fn duplicate_and_out_of_range_ids_are_refused() {
+        let (id, field, reason) =
+            invalid_field(&file_of(vec![spool_servo(3), spool_servo(4), spool_servo(3)]));
+        assert_eq!((id, field), (3, "id"));
+        assert!(reason.contains("entries 1 and 3"), "{reason}");
+        let (id, field, _) = invalid_field(&file_of(vec![spool_servo(253)]));
+        assert_eq!((id, field), (253, "id"));
+    }
+
+    #[test]
+    fn values_beyond_the_model_are_refused() {
+        let mut s = spool_servo(1);
+        s.current_limit_ma = 911.0;
+        let (_, field, reason) = invalid_field(&file_of(vec![s.clone()]));
+        assert_eq!(field, "current_limit_ma");
+        assert!(reason.contains("910 mA") && reason.contains("XC330-T288"), "{reason}");
+        // The same current is fine on an XM430 (2.69 mA units, up to 3209 mA).
+        s.model = "XM430-W350".into();
+        file_of(vec![s.clone()]).validate(Path::new("f.ron")).unwrap();
+        s.current_limit_ma = 3300.0;
+        assert_eq!(invalid_field(&file_of(vec![s])).1, "current_limit_ma");
+
+        let mut s = spool_servo(1);
+        s.baud = 4_500_000;
+        let (_, field, reason) = invalid_field(&file_of(vec![s]));
+        assert_eq!(field, "baud");
+        assert!(reason.contains("4000000"), "{reason}");
+
+        type Breaker = fn(&mut ServoConfig);
+        let cases: Vec<(Breaker, &str)> = vec![
+            (|s| s.model = "XH540".into(), "model"),
+            (|s| s.return_delay_us = 3, "return_delay_us"),
+            (|s| s.return_delay_us = 510, "return_delay_us"),
+            (|s| s.operating_mode = OperatingMode::Position, "operating_mode"),
+            (|s| s.current_limit_ma = f64::NAN, "current_limit_ma"),
+            (|s| s.position_limits = PositionLimits { min_ticks: 10, max_ticks: 5 }, "position_limits"),
+            (|s| s.position_limits.max_ticks = 4096, "position_limits"),
+            (|s| s.gains.position_d = 16_384, "gains"),
+            (
+                |s| {
+                    s.profile = Profile::VelocityBased { velocity_rpm: 0.0, acceleration_rev_per_min2: 100.0 }
+                },
+                "profile",
+            ),
+            (
+                |s| {
+                    s.profile =
+                        Profile::VelocityBased { velocity_rpm: 8000.0, acceleration_rev_per_min2: 100.0 }
+                },
+                "profile",
+            ),
+            (|s| s.profile = Profile::TimeBased { duration_ms: 100, acceleration_ms: 60 }, "profile"),
+            (|s| s.shutdown.push(ShutdownCondition::Overload), "shutdown"),
+            (|s| s.bus_watchdog_ms = 30, "bus_watchdog_ms"),
+            (|s| s.bus_watchdog_ms = 2560, "bus_watchdog_ms"),
+        ];
+        for (break_it, expected_field) in cases {
+            let mut s = spool_servo(7);
+            break_it(&mut s);
+            let (id, field, reason) = invalid_field(&file_of(vec![s]));
+            assert_eq!((id, field), (7, expected_field), "{reason}");
+        }
+    }
+
+    #[test]
+    fn model_maxima_can_come_from_the_caller() {
+        let strict = [ModelLimits { current_limit_max_raw: 300, ..MODELS[2] }];
+        let file = file_of(vec![spool_servo(1)]);
+        assert!(file.validate(Path::new("f.ron")).is_ok());
+        assert!(matches!(
+            file.validate_with(Path::new("f.ron"), &strict),
+            Err(ConfigError::Invalid { field: "current_limit_ma", .. })
+        ));
+    }
+
+    #[test]
+    fn parse_errors_carry_line_and_column() {
+        let text = file_of(vec![spool_servo(1)]).to_text().unwrap().replace("baud:", "baud_rate:");
+        match ServoConfigFile::parse(&text, Path::new("firmware-config/x.ron")) {
+            Err(ConfigError::Parse { line, col, message, .. }) => {
+                let expected = text.lines().position(|l| l.contains("baud_rate")).unwrap() + 1;
+                assert_eq!(line, expected, "{message}");
+                assert!(col > 1);
+                assert!(message.contains("baud_rate"), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(ServoConfigFile::parse("(hand: \"h\", servos: [])", Path::new("x")).is_err());
+    }
+
+    #[test]
+    fn the_shipped_configurations_parse() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware-config");
+        let finger = ServoConfigFile::load(&dir.join("test-finger.ron")).unwrap();
+        assert_eq!(finger.hand, "test-finger");
+        assert_eq!(finger.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=4).collect::<Vec<_>>());
+        let hand = ServoConfigFile::load(&dir.join("robot-hand.ron")).unwrap();
+        assert_eq!(hand.hand, "robot-hand");
+        assert_eq!(hand.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=16).collect::<Vec<_>>());
+        for s in finger.servos.iter().chain(&hand.servos) {
+            assert_eq!(s.model, "XC330-T288");
+            assert!(s.operating_mode.suits_a_spool());
+            assert!(s.bus_watchdog_ms > 0, "servo {}: the watchdog must be set", s.id);
+            register_writes(s).unwrap();
+        }
+    }
+}

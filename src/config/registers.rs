@@ -1,0 +1,458 @@
+//! Servo settings <-> control-table registers: the ordered writes that apply a
+//! [`ServoConfig`], the unit conversions, and the way back from register values (for
+//! pulling a configuration off a bus and for diffing).
+//!
+//! Order matters. Torque goes off first (EEPROM is locked while it is on), then EEPROM
+//! items, the operating mode before anything it resets (gains, profile), then RAM items,
+//! the Status Return Level last (it may silence the replies that confirm the others).
+//! The ID and the baud rate are not in the list: they are the servo's address on the bus,
+//! and changing them needs its own procedure (no two servos on one ID, the new baud
+//! confirmed); [`baud_code`] gives the value to write.
+
+use super::models::{baud_code, baud_from_code, find_model, ModelLimits, MODELS};
+use super::{
+    ConfigError, DriveMode, Gains, OperatingMode, PositionLimits, Profile, ServoConfig, ShutdownCondition,
+    StatusReturnLevel,
+};
+use std::path::Path;
+
+/// rpm per Profile Velocity unit (velocity-based profile).
+pub const PROFILE_VELOCITY_UNIT_RPM: f64 = 0.229;
+/// rev/min² per Profile Acceleration unit (velocity-based profile).
+pub const PROFILE_ACCELERATION_UNIT: f64 = 214.577;
+/// µs per Return Delay Time unit.
+pub const RETURN_DELAY_UNIT_US: u32 = 2;
+/// ms per Bus Watchdog unit.
+pub const BUS_WATCHDOG_UNIT_MS: u32 = 20;
+
+const DRIVE_REVERSE: u32 = 0x01;
+const DRIVE_TIME_BASED: u32 = 0x04;
+const DRIVE_TORQUE_ON_BY_GOAL: u32 = 0x08;
+
+/// Which memory a register lives in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Area {
+    /// Kept over power cycles; writable only with torque off.
+    Eeprom,
+    /// Reset at every power-on and reboot: re-apply after each.
+    Ram,
+}
+
+/// A control-table item this module reads or writes (same names as the manufacturer's).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Register {
+    pub name: &'static str,
+    pub address: u16,
+    pub size: u8,
+    pub area: Area,
+}
+
+const fn reg(name: &'static str, address: u16, size: u8, area: Area) -> Register {
+    Register { name, address, size, area }
+}
+
+pub const ID: Register = reg("id", 7, 1, Area::Eeprom);
+pub const BAUD_RATE: Register = reg("baud_rate", 8, 1, Area::Eeprom);
+pub const RETURN_DELAY_TIME: Register = reg("return_delay_time", 9, 1, Area::Eeprom);
+pub const DRIVE_MODE: Register = reg("drive_mode", 10, 1, Area::Eeprom);
+pub const OPERATING_MODE: Register = reg("operating_mode", 11, 1, Area::Eeprom);
+pub const CURRENT_LIMIT: Register = reg("current_limit", 38, 2, Area::Eeprom);
+pub const MAX_POSITION_LIMIT: Register = reg("max_position_limit", 48, 4, Area::Eeprom);
+pub const MIN_POSITION_LIMIT: Register = reg("min_position_limit", 52, 4, Area::Eeprom);
+pub const SHUTDOWN: Register = reg("shutdown", 63, 1, Area::Eeprom);
+pub const TORQUE_ENABLE: Register = reg("torque_enable", 64, 1, Area::Ram);
+pub const STATUS_RETURN_LEVEL: Register = reg("status_return_level", 68, 1, Area::Ram);
+pub const VELOCITY_I_GAIN: Register = reg("velocity_i_gain", 76, 2, Area::Ram);
+pub const VELOCITY_P_GAIN: Register = reg("velocity_p_gain", 78, 2, Area::Ram);
+pub const POSITION_D_GAIN: Register = reg("position_d_gain", 80, 2, Area::Ram);
+pub const POSITION_I_GAIN: Register = reg("position_i_gain", 82, 2, Area::Ram);
+pub const POSITION_P_GAIN: Register = reg("position_p_gain", 84, 2, Area::Ram);
+pub const BUS_WATCHDOG: Register = reg("bus_watchdog", 98, 1, Area::Ram);
+pub const PROFILE_ACCELERATION: Register = reg("profile_acceleration", 108, 4, Area::Ram);
+pub const PROFILE_VELOCITY: Register = reg("profile_velocity", 112, 4, Area::Ram);
+
+/// Every register a [`ServoConfig`] covers, in write order (ID and baud rate first, for
+/// reading; [`register_writes`] leaves them out).
+pub const CONFIG_REGISTERS: [Register; 17] = [
+    ID,
+    BAUD_RATE,
+    RETURN_DELAY_TIME,
+    DRIVE_MODE,
+    OPERATING_MODE,
+    CURRENT_LIMIT,
+    MAX_POSITION_LIMIT,
+    MIN_POSITION_LIMIT,
+    SHUTDOWN,
+    VELOCITY_I_GAIN,
+    VELOCITY_P_GAIN,
+    POSITION_D_GAIN,
+    POSITION_I_GAIN,
+    POSITION_P_GAIN,
+    PROFILE_ACCELERATION,
+    PROFILE_VELOCITY,
+    BUS_WATCHDOG,
+];
+
+/// One write: which register, the raw value, and the value in its units for people.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegisterWrite {
+    pub register: Register,
+    pub raw: u32,
+    /// E.g. `500 mA (raw 500)`.
+    pub shown: String,
+}
+
+impl RegisterWrite {
+    /// The little-endian bytes the Write instruction carries.
+    pub fn data(&self) -> Vec<u8> {
+        self.raw.to_le_bytes()[..usize::from(self.register.size)].to_vec()
+    }
+}
+
+/// Raw Current Limit / Goal Current for `ma` on `model` (rounded to nearest).
+pub fn current_raw(ma: f64, model: &ModelLimits) -> u32 {
+    (ma / model.current_unit_ma).round().clamp(0.0, f64::from(u32::MAX)) as u32
+}
+
+/// The value of `register` at `raw` in its units; `time_based` says how to read the
+/// profile registers.
+pub fn describe(register: Register, raw: u32, model: &ModelLimits, time_based: bool) -> String {
+    let shown = match register.name {
+        "baud_rate" => match baud_from_code(raw.min(255) as u8) {
+            Some(b) => format!("{b} bps"),
+            None => "unknown code".into(),
+        },
+        "return_delay_time" => format!("{} µs", raw * RETURN_DELAY_UNIT_US),
+        "current_limit" => format!("{:.0} mA", f64::from(raw) * model.current_unit_ma),
+        "bus_watchdog" if raw == 0 => "off".into(),
+        "bus_watchdog" if raw > 127 => "tripped".into(),
+        "bus_watchdog" => format!("{} ms", raw * BUS_WATCHDOG_UNIT_MS),
+        "operating_mode" => match OperatingMode::from_raw(raw.min(255) as u8) {
+            Some(m) => format!("{m:?}"),
+            None => "unknown mode".into(),
+        },
+        "status_return_level" => match StatusReturnLevel::from_raw(raw.min(255) as u8) {
+            Some(l) => format!("{l:?}"),
+            None => "unknown level".into(),
+        },
+        "shutdown" => {
+            let names: Vec<String> = ShutdownCondition::ALL
+                .iter()
+                .filter(|c| raw & u32::from(c.mask()) != 0)
+                .map(|c| format!("{c:?}"))
+                .collect();
+            format!("[{}]", names.join(", "))
+        }
+        "drive_mode" => format!("0x{raw:02X}"),
+        "profile_velocity" | "profile_acceleration" if raw == 0 => "0 (no limit)".into(),
+        "profile_velocity" | "profile_acceleration" if time_based => format!("{raw} ms"),
+        "profile_velocity" => format!("{:.3} rpm", f64::from(raw) * PROFILE_VELOCITY_UNIT_RPM),
+        "profile_acceleration" => format!("{:.3} rev/min²", f64::from(raw) * PROFILE_ACCELERATION_UNIT),
+        "max_position_limit" | "min_position_limit" => format!("{raw} ticks"),
+        _ => return format!("{raw}"),
+    };
+    format!("{shown} (raw {raw})")
+}
+
+/// The writes that put `servo` on the wire, in order, after validating it against the
+/// built-in model table.
+pub fn register_writes(servo: &ServoConfig) -> Result<Vec<RegisterWrite>, ConfigError> {
+    let model = find_model(MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
+        path: "(servo configuration)".into(),
+        id: servo.id,
+        field: "model",
+        reason: format!("unknown model `{}`", servo.model),
+    })?;
+    register_writes_with(servo, model)
+}
+
+/// [`register_writes`] against a given model.
+pub fn register_writes_with(
+    servo: &ServoConfig,
+    model: &ModelLimits,
+) -> Result<Vec<RegisterWrite>, ConfigError> {
+    servo.validate(Path::new("(servo configuration)"), model)?;
+    let (drive_profile_bit, velocity_raw, acceleration_raw) = match servo.profile {
+        Profile::Off => (0, 0, 0),
+        Profile::VelocityBased { velocity_rpm, acceleration_rev_per_min2 } => (
+            0,
+            (velocity_rpm / PROFILE_VELOCITY_UNIT_RPM).round() as u32,
+            (acceleration_rev_per_min2 / PROFILE_ACCELERATION_UNIT).round() as u32,
+        ),
+        Profile::TimeBased { duration_ms, acceleration_ms } => {
+            (DRIVE_TIME_BASED, duration_ms, acceleration_ms)
+        }
+    };
+    let time_based = drive_profile_bit != 0;
+    let mut drive = drive_profile_bit;
+    if servo.drive_mode.reverse {
+        drive |= DRIVE_REVERSE;
+    }
+    if servo.drive_mode.torque_on_by_goal_update {
+        drive |= DRIVE_TORQUE_ON_BY_GOAL;
+    }
+    let shutdown = servo.shutdown.iter().fold(0u32, |m, c| m | u32::from(c.mask()));
+    let g = servo.gains;
+    let items: [(Register, u32); 17] = [
+        (TORQUE_ENABLE, 0),
+        (RETURN_DELAY_TIME, servo.return_delay_us / RETURN_DELAY_UNIT_US),
+        (DRIVE_MODE, drive),
+        (OPERATING_MODE, u32::from(servo.operating_mode.raw())),
+        (CURRENT_LIMIT, current_raw(servo.current_limit_ma, model)),
+        (MAX_POSITION_LIMIT, servo.position_limits.max_ticks),
+        (MIN_POSITION_LIMIT, servo.position_limits.min_ticks),
+        (SHUTDOWN, shutdown),
+        (VELOCITY_I_GAIN, u32::from(g.velocity_i)),
+        (VELOCITY_P_GAIN, u32::from(g.velocity_p)),
+        (POSITION_D_GAIN, u32::from(g.position_d)),
+        (POSITION_I_GAIN, u32::from(g.position_i)),
+        (POSITION_P_GAIN, u32::from(g.position_p)),
+        (PROFILE_ACCELERATION, acceleration_raw),
+        (PROFILE_VELOCITY, velocity_raw),
+        (BUS_WATCHDOG, servo.bus_watchdog_ms / BUS_WATCHDOG_UNIT_MS),
+        (STATUS_RETURN_LEVEL, u32::from(servo.status_return_level.raw())),
+    ];
+    Ok(items
+        .into_iter()
+        .map(|(register, raw)| RegisterWrite {
+            register,
+            raw,
+            shown: describe(register, raw, model, time_based),
+        })
+        .collect())
+}
+
+/// The configuration a servo holds, from its register values (`read` returns the raw
+/// value of a register by name, `None` if it was not read). For `config pull` and for
+/// diffing a file against a bus.
+pub fn servo_config_from_registers(
+    model: &ModelLimits,
+    read: &dyn Fn(&'static str) -> Option<u32>,
+) -> Result<ServoConfig, ConfigError> {
+    let id_raw = read(ID.name).ok_or(ConfigError::MissingRegister { id: 0, register: ID.name })?;
+    let id = u8::try_from(id_raw).map_err(|_| ConfigError::BadRegister {
+        id: 0,
+        register: ID.name,
+        raw: id_raw,
+        reason: "is not a byte".into(),
+    })?;
+    let get = |r: Register| read(r.name).ok_or(ConfigError::MissingRegister { id, register: r.name });
+    let bad = |r: Register, raw: u32, reason: &str| ConfigError::BadRegister {
+        id,
+        register: r.name,
+        raw,
+        reason: reason.to_owned(),
+    };
+    let small = |r: Register, max: u32| -> Result<u32, ConfigError> {
+        let raw = get(r)?;
+        if raw > max {
+            return Err(bad(r, raw, &format!("is above {max}")));
+        }
+        Ok(raw)
+    };
+
+    let baud_raw = get(BAUD_RATE)?;
+    let baud = u8::try_from(baud_raw)
+        .ok()
+        .filter(|c| *c <= model.max_baud_code)
+        .and_then(baud_from_code)
+        .ok_or_else(|| bad(BAUD_RATE, baud_raw, &format!("is not a baud code of {}", model.name)))?;
+    debug_assert!(baud_code(model, baud).is_some());
+
+    let drive = get(DRIVE_MODE)?;
+    if drive & !(DRIVE_REVERSE | DRIVE_TIME_BASED | DRIVE_TORQUE_ON_BY_GOAL) != 0 {
+        return Err(bad(DRIVE_MODE, drive, "has bits this configuration does not describe"));
+    }
+    let mode_raw = get(OPERATING_MODE)?;
+    let operating_mode = u8::try_from(mode_raw)
+        .ok()
+        .and_then(OperatingMode::from_raw)
+        .ok_or_else(|| bad(OPERATING_MODE, mode_raw, "is not an operating mode"))?;
+    let srl_raw = get(STATUS_RETURN_LEVEL)?;
+    let status_return_level = u8::try_from(srl_raw)
+        .ok()
+        .and_then(StatusReturnLevel::from_raw)
+        .ok_or_else(|| bad(STATUS_RETURN_LEVEL, srl_raw, "is not a status return level"))?;
+    let shutdown_raw = get(SHUTDOWN)?;
+    let shutdown: Vec<ShutdownCondition> =
+        ShutdownCondition::ALL.into_iter().filter(|c| shutdown_raw & u32::from(c.mask()) != 0).collect();
+    let watchdog = small(BUS_WATCHDOG, 127)?;
+
+    let velocity = small(PROFILE_VELOCITY, super::MAX_PROFILE_RAW)?;
+    let acceleration = small(PROFILE_ACCELERATION, super::MAX_PROFILE_RAW)?;
+    let profile = if velocity == 0 {
+        Profile::Off
+    } else if drive & DRIVE_TIME_BASED != 0 {
+        Profile::TimeBased { duration_ms: velocity, acceleration_ms: acceleration }
+    } else {
+        Profile::VelocityBased {
+            velocity_rpm: f64::from(velocity) * PROFILE_VELOCITY_UNIT_RPM,
+            acceleration_rev_per_min2: f64::from(acceleration) * PROFILE_ACCELERATION_UNIT,
+        }
+    };
+    let gain = |r: Register| small(r, u32::from(super::MAX_GAIN)).map(|v| v as u16);
+
+    Ok(ServoConfig {
+        id,
+        model: model.name.to_owned(),
+        baud,
+        return_delay_us: small(RETURN_DELAY_TIME, 254)? * RETURN_DELAY_UNIT_US,
+        drive_mode: DriveMode {
+            reverse: drive & DRIVE_REVERSE != 0,
+            torque_on_by_goal_update: drive & DRIVE_TORQUE_ON_BY_GOAL != 0,
+        },
+        operating_mode,
+        current_limit_ma: f64::from(small(CURRENT_LIMIT, u32::from(model.current_limit_max_raw))?)
+            * model.current_unit_ma,
+        position_limits: PositionLimits {
+            min_ticks: small(MIN_POSITION_LIMIT, super::MAX_SINGLE_TURN_TICKS)?,
+            max_ticks: small(MAX_POSITION_LIMIT, super::MAX_SINGLE_TURN_TICKS)?,
+        },
+        gains: Gains {
+            position_p: gain(POSITION_P_GAIN)?,
+            position_i: gain(POSITION_I_GAIN)?,
+            position_d: gain(POSITION_D_GAIN)?,
+            velocity_p: gain(VELOCITY_P_GAIN)?,
+            velocity_i: gain(VELOCITY_I_GAIN)?,
+        },
+        profile,
+        status_return_level,
+        shutdown,
+        bus_watchdog_ms: watchdog * BUS_WATCHDOG_UNIT_MS,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::tests::spool_servo;
+    use std::collections::HashMap;
+
+    fn by_name(writes: &[RegisterWrite]) -> HashMap<&'static str, u32> {
+        writes.iter().map(|w| (w.register.name, w.raw)).collect()
+    }
+
+    #[test]
+    fn writes_go_torque_off_then_eeprom_then_ram() {
+        let writes = register_writes(&spool_servo(1)).unwrap();
+        assert_eq!(writes[0].register.name, "torque_enable");
+        assert_eq!(writes[0].raw, 0);
+        let areas: Vec<Area> = writes[1..].iter().map(|w| w.register.area).collect();
+        let first_ram = areas.iter().position(|a| *a == Area::Ram).unwrap();
+        assert!(first_ram > 0 && areas[first_ram..].iter().all(|a| *a == Area::Ram), "{areas:?}");
+        let pos = |n: &str| writes.iter().position(|w| w.register.name == n).unwrap();
+        assert!(pos("operating_mode") < pos("position_p_gain"), "mode change resets gains");
+        assert!(pos("drive_mode") < pos("profile_velocity"));
+        assert_eq!(writes.last().unwrap().register.name, "status_return_level");
+        assert!(writes.iter().all(|w| w.register.name != "id" && w.register.name != "baud_rate"));
+        let names: std::collections::HashSet<_> = writes.iter().map(|w| w.register.name).collect();
+        assert_eq!(names.len(), writes.len(), "each register once");
+    }
+
+    #[test]
+    fn units_are_converted() {
+        let mut s = spool_servo(1);
+        s.return_delay_us = 250;
+        s.bus_watchdog_ms = 100;
+        s.current_limit_ma = 500.0;
+        s.shutdown = vec![ShutdownCondition::Overload, ShutdownCondition::Overheating];
+        s.profile = Profile::VelocityBased { velocity_rpm: 22.9, acceleration_rev_per_min2: 2145.77 };
+        s.drive_mode.reverse = true;
+        let w = by_name(&register_writes(&s).unwrap());
+        assert_eq!(w["return_delay_time"], 125);
+        assert_eq!(w["bus_watchdog"], 5);
+        assert_eq!(w["current_limit"], 500, "X330: 1 mA per unit");
+        assert_eq!(w["shutdown"], 0x24);
+        assert_eq!(w["profile_velocity"], 100);
+        assert_eq!(w["profile_acceleration"], 10);
+        assert_eq!(w["drive_mode"], 0x01);
+        assert_eq!(w["operating_mode"], 5);
+        assert_eq!(w["status_return_level"], 2);
+
+        s.model = "XM430-W350".into();
+        s.current_limit_ma = 1000.0;
+        s.profile = Profile::TimeBased { duration_ms: 800, acceleration_ms: 200 };
+        s.drive_mode.torque_on_by_goal_update = true;
+        let writes = register_writes(&s).unwrap();
+        let w = by_name(&writes);
+        assert_eq!(w["current_limit"], 372, "XM430: 2.69 mA per unit, rounded");
+        assert_eq!(w["drive_mode"], 0x0D);
+        assert_eq!((w["profile_velocity"], w["profile_acceleration"]), (800, 200));
+        let cl = writes.iter().find(|w| w.register.name == "current_limit").unwrap();
+        assert_eq!(cl.shown, "1001 mA (raw 372)");
+        assert_eq!(cl.data(), vec![0x74, 0x01]);
+        let pv = writes.iter().find(|w| w.register.name == "profile_velocity").unwrap();
+        assert_eq!(pv.shown, "800 ms (raw 800)");
+        assert_eq!(pv.data().len(), 4);
+    }
+
+    #[test]
+    fn invalid_settings_produce_no_writes() {
+        let mut s = spool_servo(1);
+        s.current_limit_ma = 2000.0;
+        assert!(matches!(register_writes(&s), Err(ConfigError::Invalid { field: "current_limit_ma", .. })));
+        s.model = "nope".into();
+        assert!(matches!(register_writes(&s), Err(ConfigError::Invalid { field: "model", .. })));
+    }
+
+    #[test]
+    fn registers_read_back_give_the_same_configuration() {
+        let mut variants = vec![spool_servo(9)];
+        let mut s = spool_servo(10);
+        s.profile = Profile::TimeBased { duration_ms: 500, acceleration_ms: 100 };
+        s.drive_mode = DriveMode { reverse: true, torque_on_by_goal_update: true };
+        s.baud = 4_000_000;
+        s.status_return_level = StatusReturnLevel::Read;
+        variants.push(s);
+        let mut s = spool_servo(11);
+        s.model = "XM430-W350".into();
+        s.current_limit_ma = 2.69 * 300.0;
+        s.profile = Profile::VelocityBased { velocity_rpm: 0.229 * 40.0, acceleration_rev_per_min2: 0.0 };
+        s.baud = 4_500_000;
+        variants.push(s);
+        for servo in variants {
+            let model = find_model(MODELS, &servo.model).unwrap();
+            let mut regs = by_name(&register_writes(&servo).unwrap());
+            regs.insert("id", u32::from(servo.id));
+            regs.insert("baud_rate", u32::from(baud_code(model, servo.baud).unwrap()));
+            let back = servo_config_from_registers(model, &|name| regs.get(name).copied()).unwrap();
+            // Float fields come back through the register units; compare those raw.
+            assert_eq!(
+                register_writes(&back).unwrap(),
+                register_writes(&servo).unwrap(),
+                "servo {}",
+                servo.id
+            );
+            assert_eq!(back.id, servo.id);
+            assert_eq!(back.baud, servo.baud);
+            assert_eq!(back.shutdown, servo.shutdown);
+            assert_eq!(back.drive_mode, servo.drive_mode);
+        }
+    }
+
+    #[test]
+    fn unreadable_or_strange_registers_are_reported() {
+        let model = &MODELS[2];
+        let servo = spool_servo(3);
+        let mut regs = by_name(&register_writes(&servo).unwrap());
+        regs.insert("id", 3);
+        regs.insert("baud_rate", 3);
+        let mut missing = regs.clone();
+        missing.remove("position_p_gain");
+        assert!(matches!(
+            servo_config_from_registers(model, &|n| missing.get(n).copied()),
+            Err(ConfigError::MissingRegister { id: 3, register: "position_p_gain" })
+        ));
+        let mut strange = regs.clone();
+        strange.insert("baud_rate", 7);
+        let err = servo_config_from_registers(model, &|n| strange.get(n).copied()).unwrap_err();
+        assert!(err.to_string().contains("XC330-T288"), "{err}");
+        let mut tripped = regs.clone();
+        tripped.insert("bus_watchdog", 0xFF);
+        assert!(matches!(
+            servo_config_from_registers(model, &|n| tripped.get(n).copied()),
+            Err(ConfigError::BadRegister { register: "bus_watchdog", raw: 255, .. })
+        ));
+        assert_eq!(describe(BUS_WATCHDOG, 255, model, false), "tripped (raw 255)");
+    }
+}
