@@ -7,6 +7,7 @@
 //! parse is never replaced unless the caller says so ([`SaveOptions::overwrite_corrupt`]),
 //! and then it is kept as `<name>.ron.corrupt`.
 
+use super::fit::SpoolFit;
 use super::{CalibError, CalibPoint};
 use crate::spool::{MeasuredSpool, Winding, MAX_EXTENDED_TICKS, MIN_EXTENDED_TICKS};
 use serde::{Deserialize, Serialize};
@@ -56,7 +57,59 @@ pub enum CalibStatus {
     Failed { reason: String },
 }
 
+/// The servo a spool is on, as read from the bus.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ServoInfo {
+    pub servo_id: u8,
+    pub model_number: u16,
+    pub firmware_version: u8,
+}
+
 impl TendonCalib {
+    /// A successful calibration from a fit and the points it was made from.
+    pub fn calibrated(
+        tendon: &str,
+        servo: ServoInfo,
+        fit: &SpoolFit,
+        points: Vec<CalibPoint>,
+    ) -> TendonCalib {
+        TendonCalib {
+            tendon: tendon.to_owned(),
+            servo_id: servo.servo_id,
+            model_number: servo.model_number,
+            firmware_version: servo.firmware_version,
+            zero_offset_ticks: Some(fit.zero_offset_ticks),
+            radius_mm: Some(fit.radius_mm),
+            direction: Some(fit.direction),
+            residual_mm_rms: Some(fit.residual_mm_rms),
+            point_count: points.len(),
+            points,
+            status: CalibStatus::Ok,
+        }
+    }
+
+    /// A failed calibration; `points` are whatever was measured before it stopped.
+    pub fn failed(
+        tendon: &str,
+        servo: ServoInfo,
+        reason: impl std::fmt::Display,
+        points: Vec<CalibPoint>,
+    ) -> TendonCalib {
+        TendonCalib {
+            tendon: tendon.to_owned(),
+            servo_id: servo.servo_id,
+            model_number: servo.model_number,
+            firmware_version: servo.firmware_version,
+            zero_offset_ticks: None,
+            radius_mm: None,
+            direction: None,
+            residual_mm_rms: None,
+            point_count: points.len(),
+            points,
+            status: CalibStatus::Failed { reason: reason.to_string() },
+        }
+    }
+
     /// The measured spool parameters, only when calibration succeeded.
     pub fn measured(&self) -> Option<MeasuredSpool> {
         match (&self.status, self.zero_offset_ticks, self.radius_mm, self.direction) {
@@ -148,10 +201,7 @@ impl CalibFile {
             reason,
         };
         if parse_iso8601_utc(&self.date).is_none() {
-            return Err(invalid(
-                "-",
-                format!("date `{}` is not UTC ISO-8601 (YYYY-MM-DDTHH:MM:SSZ)", self.date),
-            ));
+            return Err(CalibError::BadDate { path: path.to_owned(), date: self.date.clone() });
         }
         let mut seen = HashSet::new();
         for t in &self.tendons {
@@ -307,13 +357,12 @@ pub fn save_with(
         None => None,
         Some(old) => match CalibFile::parse(&old, path) {
             Ok(_) => Some((with_suffix(path, ".bak"), old)),
-            Err(e) => {
-                let (line, col, message) = match e {
-                    CalibError::Parse { line, col, message, .. } => (line, col, message),
-                    other => (0, 0, other.to_string()),
-                };
+            Err(problem) => {
                 if !options.overwrite_corrupt {
-                    return Err(CalibError::CorruptTarget { path: path.to_owned(), line, col, message });
+                    return Err(CalibError::CorruptTarget {
+                        path: path.to_owned(),
+                        problem: Box::new(problem),
+                    });
                 }
                 Some((with_suffix(path, ".corrupt"), old))
             }
@@ -380,10 +429,9 @@ pub fn upsert_tendon_with(
         Some(text) => match CalibFile::parse(&text, path) {
             Ok(file) => file,
             Err(_) if options.overwrite_corrupt => CalibFile::new(hand, now),
-            Err(CalibError::Parse { path, line, col, message }) => {
-                return Err(CalibError::CorruptTarget { path, line, col, message })
+            Err(problem) => {
+                return Err(CalibError::CorruptTarget { path: path.to_owned(), problem: Box::new(problem) })
             }
-            Err(e) => return Err(e),
         },
     };
     if file.hand != hand {
@@ -604,7 +652,13 @@ mod tests {
         let garbage = "(hand: \"h\", date: \"2026-12-13T05:12:10Z\", tendons: [ (tendon: \"x\",";
         std::fs::write(&path, garbage).unwrap();
         let err = save(&path, &sample(), SaveOptions::default()).unwrap_err();
-        assert!(matches!(err, CalibError::CorruptTarget { line: 1, .. }), "{err}");
+        match &err {
+            CalibError::CorruptTarget { problem, .. } => {
+                assert!(matches!(**problem, CalibError::Parse { line: 1, col, .. } if col > 1), "{problem}")
+            }
+            other => panic!("{other}"),
+        }
+        assert!(err.to_string().contains("h.ron:1:"), "{err}");
         assert_eq!(std::fs::read_to_string(&path).unwrap(), garbage);
         let err =
             upsert_tendon(&path, "h", ok_tendon("fdp", 1, 0), at(0), SaveOptions::default()).unwrap_err();
@@ -739,6 +793,41 @@ mod tests {
         let err = upsert_tendon(&path, "h", bad, at(0), SaveOptions::default()).unwrap_err();
         assert!(matches!(err, CalibError::Invalid { .. }), "{err}");
         assert!(!path.exists());
+    }
+
+    #[test]
+    fn records_built_from_a_fit_and_from_a_guard_are_valid() {
+        use crate::calib::fit::{fit_spool, Guards};
+        let servo = ServoInfo { servo_id: 4, model_number: 1220, firmware_version: 52 };
+        let points = ok_tendon("x", 1, 500).points;
+        let fit = fit_spool(&points).unwrap();
+        let ok = TendonCalib::calibrated("fdp", servo, &fit, points.clone());
+        let guard = Guards::default().check_taut_search(9000, false).unwrap_err();
+        let failed = TendonCalib::failed("edc", servo, &guard, vec![]);
+        let mut f = CalibFile::new("h", at(0));
+        f.upsert(ok.clone());
+        f.upsert(failed.clone());
+        f.validate(Path::new("h.ron")).unwrap();
+        let m = ok.measured().unwrap();
+        assert_eq!((m.zero_offset_ticks, m.direction), (500, Winding::Positive));
+        assert!((m.radius_mm - 9.2 / (1000.0 * crate::spool::RAD_PER_TICK)).abs() < 1e-9);
+        assert_eq!(failed.measured(), None);
+        assert!(matches!(&failed.status, CalibStatus::Failed { reason } if reason.contains("never taut")));
+    }
+
+    proptest::proptest! {
+        /// A damaged file is an error, never a panic; what still parses still validates.
+        #[test]
+        fn damaged_calib_text_never_panics(cut in 0usize..5000, byte in proptest::prelude::any::<u8>()) {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/test-finger.ron");
+            let mut text = std::fs::read(&path).unwrap();
+            let at = cut % text.len();
+            text[at] = byte;
+            if let Ok(file) = CalibFile::parse(&String::from_utf8_lossy(&text), &path) {
+                proptest::prop_assert!(file.validate(&path).is_ok());
+                proptest::prop_assert!(file.to_text().is_ok());
+            }
+        }
     }
 
     #[test]

@@ -14,7 +14,7 @@ pub mod svg;
 
 use std::path::PathBuf;
 
-pub use file::{CalibFile, CalibStatus, SaveOptions, TendonCalib};
+pub use file::{CalibFile, CalibStatus, SaveOptions, ServoInfo, TendonCalib};
 
 /// One measurement: the spool position reached with the hand at a known pose, and the
 /// tendon model's predicted path-length change at that pose relative to the reference
@@ -36,13 +36,21 @@ pub enum CalibError {
     /// The file parses but its content is inconsistent.
     #[error("{}: tendon {tendon}: {reason}", path.display())]
     Invalid { path: PathBuf, tendon: String, reason: String },
-    /// Saving would replace a file that does not parse.
+    /// Saving would replace a file that does not load (`problem` says where and why:
+    /// a [`CalibError::Parse`] with line and column, or [`CalibError::Invalid`]).
     #[error(
-        "refusing to overwrite {}: it is corrupt ({line}:{col}: {message}); fix or move it, or save with \
-         overwrite_corrupt (it is then kept as .ron.corrupt)",
+        "refusing to overwrite {}: it is corrupt ({problem}); fix or move it, or save with overwrite_corrupt \
+         (it is then kept as .ron.corrupt)",
         path.display()
     )]
-    CorruptTarget { path: PathBuf, line: usize, col: usize, message: String },
+    CorruptTarget {
+        path: PathBuf,
+        #[source]
+        problem: Box<CalibError>,
+    },
+    /// The date is not UTC ISO-8601.
+    #[error("{}: date `{date}` is not UTC ISO-8601 (YYYY-MM-DDTHH:MM:SSZ)", path.display())]
+    BadDate { path: PathBuf, date: String },
     /// The file on disk belongs to another hand.
     #[error("{} holds the calibration of hand `{found}`, not `{expected}`", path.display())]
     HandMismatch { path: PathBuf, expected: String, found: String },

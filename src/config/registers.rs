@@ -456,3 +456,125 @@ mod tests {
         assert_eq!(describe(BUS_WATCHDOG, 255, model, false), "tripped (raw 255)");
     }
 }
+
+#[cfg(test)]
+mod properties {
+    use super::*;
+    use crate::config::tests::spool_servo;
+    use proptest::prelude::*;
+    use std::collections::HashMap;
+
+    fn any_profile() -> impl Strategy<Value = Profile> {
+        prop_oneof![
+            Just(Profile::Off),
+            (-10.0f64..8000.0, prop_oneof![Just(0.0), -10.0f64..8_000_000.0]).prop_map(
+                |(velocity_rpm, acceleration_rev_per_min2)| {
+                    Profile::VelocityBased { velocity_rpm, acceleration_rev_per_min2 }
+                }
+            ),
+            (0u32..40_000, 0u32..20_000).prop_map(|(duration_ms, acceleration_ms)| Profile::TimeBased {
+                duration_ms,
+                acceleration_ms
+            }),
+        ]
+    }
+
+    fn any_servo() -> impl Strategy<Value = ServoConfig> {
+        (
+            // Biased towards valid values so that both outcomes are common.
+            (
+                prop_oneof![3 => 0u8..=252, 1 => any::<u8>()],
+                prop_oneof![6 => 0usize..3, 1 => Just(3usize)],
+                prop_oneof![6 => 0usize..7, 1 => 7usize..9],
+                prop_oneof![4 => (0u32..=254).prop_map(|x| x * 2), 1 => 0u32..600],
+                any::<bool>(),
+                any::<bool>(),
+                prop_oneof![6 => 4u8..=5, 1 => 0u8..17],
+            ),
+            (
+                prop_oneof![4 => 0.0f64..900.0, 1 => -10.0f64..4000.0],
+                0u32..4200,
+                prop_oneof![3 => 4000u32..4096, 1 => 0u32..5000],
+                prop::array::uniform5(prop_oneof![6 => 0u16..=16_383, 1 => 0u16..17_000]),
+            ),
+            (
+                any_profile(),
+                0u8..3,
+                prop::collection::vec(0usize..5, 0..3),
+                prop_oneof![4 => (0u32..=127).prop_map(|x| x * 20), 1 => 0u32..3000],
+            ),
+        )
+            .prop_map(
+                |((id, model, baud, rdt, reverse, goal, mode), (ma, lo, hi, g), (profile, srl, sd, wd))| {
+                    let mut s = spool_servo(id);
+                    s.model = ["XM430-W350", "XL330-M288", "XC330-T288", "XH430"][model].into();
+                    s.baud = [
+                        9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
+                        250_000,
+                    ][baud];
+                    s.return_delay_us = rdt;
+                    s.drive_mode = DriveMode { reverse, torque_on_by_goal_update: goal };
+                    s.operating_mode =
+                        OperatingMode::from_raw(mode).unwrap_or(OperatingMode::CurrentBasedPosition);
+                    s.current_limit_ma = ma;
+                    s.position_limits = PositionLimits { min_ticks: lo, max_ticks: hi };
+                    s.gains = Gains {
+                        position_p: g[0],
+                        position_i: g[1],
+                        position_d: g[2],
+                        velocity_p: g[3],
+                        velocity_i: g[4],
+                    };
+                    s.profile = profile;
+                    s.status_return_level = StatusReturnLevel::from_raw(srl).unwrap();
+                    s.shutdown = sd.into_iter().map(|i| ShutdownCondition::ALL[i]).collect();
+                    s.bus_watchdog_ms = wd;
+                    s
+                },
+            )
+    }
+
+    proptest! {
+        /// Whatever passes validation can be written: every raw value fits its register,
+        /// nothing exceeds the model's current limit, and reading it back gives the same writes.
+        #[test]
+        fn valid_settings_always_produce_writes_that_fit_and_read_back(servo in any_servo()) {
+            let valid = crate::config::ServoConfigFile { hand: "h".into(), servos: vec![servo.clone()] }
+                .validate(Path::new("p"))
+                .is_ok();
+            let writes = register_writes(&servo);
+            prop_assert_eq!(valid, writes.is_ok());
+            if let Ok(writes) = writes {
+                let model = find_model(MODELS, &servo.model).unwrap();
+                for w in &writes {
+                    let bits = 8 * u32::from(w.register.size);
+                    prop_assert!(u64::from(w.raw) < 1u64 << bits, "{} = {}", w.register.name, w.raw);
+                    if w.register == CURRENT_LIMIT {
+                        prop_assert!(w.raw <= u32::from(model.current_limit_max_raw));
+                    }
+                }
+                let mut regs: HashMap<&str, u32> = writes.iter().map(|w| (w.register.name, w.raw)).collect();
+                regs.insert("id", u32::from(servo.id));
+                regs.insert("baud_rate", u32::from(baud_code(model, servo.baud).unwrap()));
+                let back = servo_config_from_registers(model, &|n| regs.get(n).copied()).unwrap();
+                let again = register_writes(&back).unwrap();
+                prop_assert_eq!(again, writes);
+            }
+        }
+
+        /// Damaged files give an error, never a panic, and anything that still parses is valid.
+        #[test]
+        fn damaged_config_text_never_panics(cut in 0usize..4000, byte in any::<u8>()) {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware-config/test-finger.ron");
+            let mut text = std::fs::read(&path).unwrap();
+            let at = cut % text.len();
+            text[at] = byte;
+            let text = String::from_utf8_lossy(&text);
+            if let Ok(file) = crate::config::ServoConfigFile::parse(&text, &path) {
+                for s in &file.servos {
+                    prop_assert!(register_writes(s).is_ok());
+                }
+            }
+        }
+    }
+}
