@@ -162,6 +162,60 @@ pub fn detect_taut(currents_ma: &[f64], threshold_ma: f64, debounce: usize) -> O
     currents_ma.iter().find_map(|&c| d.push(c))
 }
 
+/// Refines a taut onset to the spool position where tension began, to a fraction of a
+/// tick: the line fitted to |current| against ticks from the onset on, intersected with
+/// the slack level (mean |current| before it), repeated with the split moved to that
+/// intersection (the samples between the true start of tension and the threshold
+/// crossing would otherwise raise the slack level). Pass the series up to where the
+/// spool stalled; samples that did not advance the spool are skipped. `None` when there
+/// is no slack level before the onset or no rise after it.
+pub fn taut_tick(ticks: &[i32], currents_ma: &[f64], onset: TautOnset) -> Option<f64> {
+    let n = ticks.len().min(currents_ma.len());
+    if onset.first_index == 0 || onset.first_index >= n {
+        return None;
+    }
+    let winding = (i64::from(ticks[n - 1]) - i64::from(ticks[0])).signum() as f64;
+    let mut split = onset.first_index;
+    let mut estimate = knee(&ticks[..n], &currents_ma[..n], split)?;
+    for _ in 0..4 {
+        let next = (1..n).find(|&i| (f64::from(ticks[i]) - estimate) * winding >= 0.0).unwrap_or(split);
+        if next == split || next + 2 > n {
+            break;
+        }
+        split = next;
+        estimate = knee(&ticks[..n], &currents_ma[..n], split)?;
+    }
+    Some(estimate)
+}
+
+/// Slack level from samples before `split`, rising line from `split` on, intersected.
+fn knee(ticks: &[i32], currents_ma: &[f64], split: usize) -> Option<f64> {
+    let slack: Vec<f64> = currents_ma[..split].iter().filter(|c| c.is_finite()).map(|c| c.abs()).collect();
+    if slack.is_empty() {
+        return None;
+    }
+    let slack_ma = slack.iter().sum::<f64>() / slack.len() as f64;
+    let mut rise: Vec<(f64, f64)> = Vec::new();
+    let mut last = ticks[split - 1];
+    for (&t, &c) in ticks[split..].iter().zip(&currents_ma[split..]) {
+        if t != last && c.is_finite() {
+            rise.push((f64::from(t), c.abs()));
+            last = t;
+        }
+    }
+    if rise.len() < 2 {
+        return None;
+    }
+    let m = rise.len() as f64;
+    let (mt, mc) = (rise.iter().map(|p| p.0).sum::<f64>() / m, rise.iter().map(|p| p.1).sum::<f64>() / m);
+    let (stt, stc) =
+        rise.iter().fold((0.0, 0.0), |(a, b), (t, c)| (a + (t - mt) * (t - mt), b + (t - mt) * (c - mc)));
+    if stt == 0.0 || stc == 0.0 {
+        return None;
+    }
+    Some(mt + (slack_ma - mc) / (stc / stt))
+}
+
 /// Why one tendon's calibration stopped; its `Display` is the reason in the file.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum GuardFailure {
@@ -444,6 +498,34 @@ mod tests {
         // 60 mA is crossed at about sample 225.
         assert!((220..=232).contains(&onset.first_index), "{onset:?}");
         assert_eq!(onset.confirmed_index, onset.first_index + 4);
+    }
+
+    #[test]
+    fn the_taut_tick_is_found_below_the_threshold_crossing() {
+        // Slack at 10 mA until tick 1000, then +0.5 mA per tick; winding towards lower
+        // ticks this time, 3 ticks a sample, noise 2 mA.
+        let mut noise = Noise(7);
+        let ticks: Vec<i32> = (0..300).map(|i| 1300 - 3 * i).collect();
+        let currents: Vec<f64> = ticks
+            .iter()
+            .map(|&t| -(10.0 + 0.5 * f64::from((1000 - t).max(0)) + noise.gaussian(2.0)))
+            .collect();
+        let onset = detect_taut(&currents, 40.0, 3).unwrap();
+        let crossing = ticks[onset.first_index];
+        assert!(
+            (930..=950).contains(&crossing),
+            "threshold crossed near 940, not at the taut point: {crossing}"
+        );
+        let taut = taut_tick(&ticks, &currents, onset).unwrap();
+        assert!((taut - 1000.0).abs() < 2.0, "{taut}");
+        assert_eq!(taut_tick(&ticks, &currents, TautOnset { first_index: 0, confirmed_index: 2 }), None);
+        // A stall after the onset (the spool stops, current saturates) does not bias it.
+        let mut stalled_ticks = ticks[..onset.first_index + 40].to_vec();
+        let mut stalled_currents = currents[..onset.first_index + 40].to_vec();
+        stalled_ticks.extend([*stalled_ticks.last().unwrap(); 50]);
+        stalled_currents.extend([-200.0; 50]);
+        let taut = taut_tick(&stalled_ticks, &stalled_currents, onset).unwrap();
+        assert!((taut - 1000.0).abs() < 2.0, "{taut}");
     }
 
     #[test]
