@@ -225,6 +225,20 @@ impl CalibFile {
         Ok(file)
     }
 
+    /// Like [`CalibFile::parse`], for raw file content: bytes that are not UTF-8 are a
+    /// parse error at their line and column.
+    pub fn parse_bytes(bytes: &[u8], path: &Path) -> Result<CalibFile, CalibError> {
+        match std::str::from_utf8(bytes) {
+            Ok(text) => CalibFile::parse(text, path),
+            Err(e) => {
+                let good = &bytes[..e.valid_up_to()];
+                let line = 1 + good.iter().filter(|&&b| b == b'\n').count();
+                let col = 1 + good.iter().rev().take_while(|&&b| b != b'\n').count();
+                Err(CalibError::Parse { path: path.to_owned(), line, col, message: "not UTF-8 text".into() })
+            }
+        }
+    }
+
     /// The file's text as `save` writes it.
     pub fn to_text(&self) -> Result<String, CalibError> {
         let pretty = ron::ser::PrettyConfig::new().depth_limit(3).struct_names(false);
@@ -259,8 +273,8 @@ pub struct SaveReport {
 
 /// The file-system operations saving needs, so that tests can make any one of them fail.
 pub trait CalibFs {
-    /// The file's content, `None` if it does not exist.
-    fn read_to_string(&mut self, path: &Path) -> io::Result<Option<String>>;
+    /// The file's bytes, `None` if it does not exist.
+    fn read(&mut self, path: &Path) -> io::Result<Option<Vec<u8>>>;
     /// Create or truncate `path`, write all of `bytes`, fsync it.
     fn write_synced(&mut self, path: &Path, bytes: &[u8]) -> io::Result<()>;
     /// Atomically replace `to` with `from`.
@@ -275,8 +289,8 @@ pub trait CalibFs {
 pub struct RealFs;
 
 impl CalibFs for RealFs {
-    fn read_to_string(&mut self, path: &Path) -> io::Result<Option<String>> {
-        match std::fs::read_to_string(path) {
+    fn read(&mut self, path: &Path) -> io::Result<Option<Vec<u8>>> {
+        match std::fs::read(path) {
             Ok(s) => Ok(Some(s)),
             Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(e),
@@ -313,17 +327,35 @@ pub fn load(path: &Path) -> Result<CalibFile, CalibError> {
 /// Like [`load`], but a missing file is `None` (the hand is not calibrated yet); a
 /// corrupt one is still an error.
 pub fn load_if_present(path: &Path) -> Result<Option<CalibFile>, CalibError> {
-    let text = RealFs.read_to_string(path).map_err(|source| CalibError::Io {
+    let bytes = RealFs.read(path).map_err(|source| CalibError::Io {
         action: "reading",
         path: path.to_owned(),
         source,
     })?;
-    text.map(|t| CalibFile::parse(&t, path)).transpose()
+    bytes.map(|b| CalibFile::parse_bytes(&b, path)).transpose()
 }
 
-/// Saves atomically to `path` on the real file system. See [`save_with`].
+/// Saves atomically to `path` on the real file system, creating its directory if
+/// needed. See [`save_with`].
 pub fn save(path: &Path, file: &CalibFile, options: SaveOptions) -> Result<SaveReport, CalibError> {
+    create_parent(path)?;
     save_with(&mut RealFs, path, file, options)
+}
+
+fn parent_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+fn create_parent(path: &Path) -> Result<(), CalibError> {
+    let dir = parent_dir(path);
+    std::fs::create_dir_all(dir).map_err(|source| CalibError::Io {
+        action: "creating directory",
+        path: dir.to_owned(),
+        source,
+    })
 }
 
 /// `<path><suffix>`, e.g. `test-finger.ron.bak`.
@@ -352,10 +384,10 @@ pub fn save_with(
         let p = p.to_owned();
         move |source| CalibError::Io { action, path: p, source }
     };
-    let previous = fs.read_to_string(path).map_err(io_err("reading", path))?;
+    let previous = fs.read(path).map_err(io_err("reading", path))?;
     let keep = match previous {
         None => None,
-        Some(old) => match CalibFile::parse(&old, path) {
+        Some(old) => match CalibFile::parse_bytes(&old, path) {
             Ok(_) => Some((with_suffix(path, ".bak"), old)),
             Err(problem) => {
                 if !options.overwrite_corrupt {
@@ -376,7 +408,7 @@ pub fn save_with(
         if let Some((kept, old)) = &keep {
             let kept_tmp = with_suffix(kept, &tag);
             let written = fs
-                .write_synced(&kept_tmp, old.as_bytes())
+                .write_synced(&kept_tmp, old)
                 .map_err(io_err("writing", &kept_tmp))
                 .and_then(|()| fs.rename(&kept_tmp, kept).map_err(io_err("renaming to", kept)));
             if written.is_err() {
@@ -390,15 +422,13 @@ pub fn save_with(
         let _ = fs.remove_file(&tmp);
         return Err(e);
     }
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
+    let dir = parent_dir(path);
     fs.sync_dir(dir).map_err(io_err("syncing directory", dir))?;
     Ok(SaveReport { previous_kept_as: keep.map(|(p, _)| p) })
 }
 
-/// Records one tendon's result in the file at `path` (created if missing) and saves it
+/// Records one tendon's result in the file at `path` (created, with its directory, if
+/// missing) and saves it
 /// atomically; called after each tendon so that an interrupted run keeps what it did.
 pub fn upsert_tendon(
     path: &Path,
@@ -407,6 +437,7 @@ pub fn upsert_tendon(
     now: SystemTime,
     options: SaveOptions,
 ) -> Result<CalibFile, CalibError> {
+    create_parent(path)?;
     upsert_tendon_with(&mut RealFs, path, hand, tendon, now, options)
 }
 
@@ -419,14 +450,14 @@ pub fn upsert_tendon_with(
     now: SystemTime,
     options: SaveOptions,
 ) -> Result<CalibFile, CalibError> {
-    let existing = fs.read_to_string(path).map_err(|source| CalibError::Io {
+    let existing = fs.read(path).map_err(|source| CalibError::Io {
         action: "reading",
         path: path.to_owned(),
         source,
     })?;
     let mut file = match existing {
         None => CalibFile::new(hand, now),
-        Some(text) => match CalibFile::parse(&text, path) {
+        Some(bytes) => match CalibFile::parse_bytes(&bytes, path) {
             Ok(file) => file,
             Err(_) if options.overwrite_corrupt => CalibFile::new(hand, now),
             Err(problem) => {
@@ -692,9 +723,9 @@ mod tests {
     }
 
     impl CalibFs for FailingFs {
-        fn read_to_string(&mut self, path: &Path) -> io::Result<Option<String>> {
+        fn read(&mut self, path: &Path) -> io::Result<Option<Vec<u8>>> {
             self.step()?;
-            RealFs.read_to_string(path)
+            RealFs.read(path)
         }
         fn write_synced(&mut self, path: &Path, bytes: &[u8]) -> io::Result<()> {
             if let Err(e) = self.step() {
@@ -754,6 +785,25 @@ mod tests {
     }
 
     #[test]
+    fn a_binary_file_is_corrupt_not_an_io_error() {
+        let dir = scratch_dir("binary");
+        let path = dir.join("h.ron");
+        let junk = b"(hand: \"h\",\n  da\xff\xfete".to_vec();
+        std::fs::write(&path, &junk).unwrap();
+        match load(&path) {
+            Err(CalibError::Parse { line: 2, col: 5, message, .. }) => assert!(message.contains("UTF-8")),
+            other => panic!("{other:?}"),
+        }
+        assert!(matches!(
+            save(&path, &sample(), SaveOptions::default()),
+            Err(CalibError::CorruptTarget { .. })
+        ));
+        save(&path, &sample(), SaveOptions { overwrite_corrupt: true }).unwrap();
+        assert_eq!(std::fs::read(dir.join("h.ron.corrupt")).unwrap(), junk, "kept byte for byte");
+        assert_eq!(load(&path).unwrap(), sample());
+    }
+
+    #[test]
     fn a_partial_temporary_from_a_crash_does_not_disturb_loading() {
         let dir = scratch_dir("crash");
         let path = dir.join("h.ron");
@@ -765,7 +815,7 @@ mod tests {
     #[test]
     fn upsert_replaces_one_tendon_and_keeps_the_others() {
         let dir = scratch_dir("upsert");
-        let path = dir.join("test-finger.ron");
+        let path = dir.join("calib").join("test-finger.ron");
         let f = upsert_tendon(&path, "test-finger", ok_tendon("fdp", 1, 10), at(100), SaveOptions::default())
             .unwrap();
         assert_eq!(f.tendons.len(), 1);
