@@ -15,7 +15,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-pub use registers::{register_writes, Area, RegisterWrite};
+pub use registers::{
+    diff_registers, register_writes, servo_config_from_registers, Area, Register, RegisterDiff, RegisterWrite,
+};
 
 /// Errors of the configuration layer.
 #[derive(Debug, thiserror::Error)]

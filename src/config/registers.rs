@@ -222,6 +222,60 @@ pub fn register_writes_with(
         .collect())
 }
 
+/// One register whose value on the servo is not the configured one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegisterDiff {
+    pub register: Register,
+    pub wanted_raw: u32,
+    /// `None`: the register was not read (no reply, or not asked).
+    pub actual_raw: Option<u32>,
+    /// Both values in their units, for people.
+    pub wanted_shown: String,
+    pub actual_shown: String,
+}
+
+/// The registers of `servo`'s configuration whose values `read` (raw values from the
+/// bus, by register name) does not match; empty when the servo is as configured. Torque
+/// Enable is a state, not configuration, and is not compared. Used by `config diff` and
+/// by `config apply` to verify what it wrote.
+pub fn diff_registers(
+    servo: &ServoConfig,
+    read: &dyn Fn(&'static str) -> Option<u32>,
+) -> Result<Vec<RegisterDiff>, ConfigError> {
+    let model = find_model(MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
+        path: "(servo configuration)".into(),
+        id: servo.id,
+        field: "model",
+        reason: format!("unknown model `{}`", servo.model),
+    })?;
+    let writes = register_writes_with(servo, model)?;
+    let wanted_time_based = writes.iter().any(|w| w.register == DRIVE_MODE && w.raw & DRIVE_TIME_BASED != 0);
+    let actual_time_based = read(DRIVE_MODE.name).map_or(wanted_time_based, |d| d & DRIVE_TIME_BASED != 0);
+    Ok(writes
+        .into_iter()
+        .filter(|w| w.register != TORQUE_ENABLE)
+        .filter_map(|w| {
+            let actual = read(w.register.name);
+            (actual != Some(w.raw)).then(|| RegisterDiff {
+                register: w.register,
+                wanted_raw: w.raw,
+                actual_raw: actual,
+                wanted_shown: w.shown,
+                actual_shown: match actual {
+                    Some(raw) => describe(w.register, raw, model, actual_time_based),
+                    None => "not read".into(),
+                },
+            })
+        })
+        .collect())
+}
+
+/// Keeps pulled files readable (807 mA, not 807.0000000000001); far below one register
+/// unit, so the raw values round-trip.
+fn round_to_thousandths(v: f64) -> f64 {
+    (v * 1000.0).round() / 1000.0
+}
+
 /// The configuration a servo holds, from its register values (`read` returns the raw
 /// value of a register by name, `None` if it was not read). For `config pull` and for
 /// diffing a file against a bus.
@@ -286,8 +340,10 @@ pub fn servo_config_from_registers(
         Profile::TimeBased { duration_ms: velocity, acceleration_ms: acceleration }
     } else {
         Profile::VelocityBased {
-            velocity_rpm: f64::from(velocity) * PROFILE_VELOCITY_UNIT_RPM,
-            acceleration_rev_per_min2: f64::from(acceleration) * PROFILE_ACCELERATION_UNIT,
+            velocity_rpm: round_to_thousandths(f64::from(velocity) * PROFILE_VELOCITY_UNIT_RPM),
+            acceleration_rev_per_min2: round_to_thousandths(
+                f64::from(acceleration) * PROFILE_ACCELERATION_UNIT,
+            ),
         }
     };
     let gain = |r: Register| small(r, u32::from(super::MAX_GAIN)).map(|v| v as u16);
@@ -302,8 +358,9 @@ pub fn servo_config_from_registers(
             torque_on_by_goal_update: drive & DRIVE_TORQUE_ON_BY_GOAL != 0,
         },
         operating_mode,
-        current_limit_ma: f64::from(small(CURRENT_LIMIT, u32::from(model.current_limit_max_raw))?)
-            * model.current_unit_ma,
+        current_limit_ma: round_to_thousandths(
+            f64::from(small(CURRENT_LIMIT, u32::from(model.current_limit_max_raw))?) * model.current_unit_ma,
+        ),
         position_limits: PositionLimits {
             min_ticks: small(MIN_POSITION_LIMIT, super::MAX_SINGLE_TURN_TICKS)?,
             max_ticks: small(MAX_POSITION_LIMIT, super::MAX_SINGLE_TURN_TICKS)?,
@@ -428,6 +485,29 @@ mod tests {
             assert_eq!(back.shutdown, servo.shutdown);
             assert_eq!(back.drive_mode, servo.drive_mode);
         }
+    }
+
+    #[test]
+    fn diff_lists_only_the_registers_that_differ_with_units() {
+        let servo = spool_servo(5);
+        let mut regs = by_name(&register_writes(&servo).unwrap());
+        regs.insert("torque_enable", 1);
+        assert_eq!(diff_registers(&servo, &|n| regs.get(n).copied()).unwrap(), vec![]);
+        regs.insert("current_limit", 910);
+        regs.insert("return_delay_time", 250);
+        regs.remove("bus_watchdog");
+        let diff = diff_registers(&servo, &|n| regs.get(n).copied()).unwrap();
+        let rows: Vec<(&str, String, String)> =
+            diff.iter().map(|d| (d.register.name, d.wanted_shown.clone(), d.actual_shown.clone())).collect();
+        assert_eq!(
+            rows,
+            vec![
+                ("return_delay_time", "0 µs (raw 0)".to_string(), "500 µs (raw 250)".to_string()),
+                ("current_limit", "500 mA (raw 500)".to_string(), "910 mA (raw 910)".to_string()),
+                ("bus_watchdog", "100 ms (raw 5)".to_string(), "not read".to_string()),
+            ]
+        );
+        assert_eq!(diff[2].actual_raw, None);
     }
 
     #[test]
