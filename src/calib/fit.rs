@@ -217,26 +217,43 @@ fn knee(ticks: &[i32], currents_ma: &[f64], split: usize) -> Option<f64> {
 }
 
 /// Why one tendon's calibration stopped; its `Display` is the reason in the file.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+/// Not an error of the program: an outcome recorded as the tendon's `Failed` status.
+#[derive(Clone, Debug, PartialEq)]
 pub enum GuardFailure {
-    #[error(
-        "never taut after {travel_ticks} ticks of spool travel (limit {limit_ticks}): slack, snapped or unhooked"
-    )]
     NeverTaut { travel_ticks: i64, limit_ticks: i64 },
-    #[error(
-        "spool did not move: commanded {commanded_ticks} ticks, moved {moved_ticks} (less than {min_motion_ticks}): \
-         stalled, latched or blocked"
-    )]
     SpoolDidNotMove { commanded_ticks: i64, moved_ticks: i64, min_motion_ticks: i64 },
-    #[error("limits closer than plausible: {span_rad:.4} rad of spool travel between the stops, at least {min_span_rad} rad expected")]
     LimitsTooClose { span_rad: f64, min_span_rad: f64 },
-    #[error("time limit: {:.1} s spent, limit {:.1} s", elapsed.as_secs_f64(), limit.as_secs_f64())]
     TimedOut { elapsed: Duration, limit: Duration },
-    #[error(
-        "travel much shorter than predicted: {measured_mm:.2} mm measured vs {predicted_mm:.2} mm predicted after \
-         {redrives} re-drive(s), last at {current_ma:.0} mA: over-tensioned or sticking tendon"
-    )]
     TravelShort { measured_mm: f64, predicted_mm: f64, redrives: u32, current_ma: f64 },
+}
+
+impl std::fmt::Display for GuardFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GuardFailure::NeverTaut { travel_ticks, limit_ticks } => write!(
+                f,
+                "never taut after {travel_ticks} ticks of spool travel (limit {limit_ticks}): slack, snapped or unhooked"
+            ),
+            GuardFailure::SpoolDidNotMove { commanded_ticks, moved_ticks, min_motion_ticks } => write!(
+                f,
+                "spool did not move: commanded {commanded_ticks} ticks, moved {moved_ticks} (less than \
+                 {min_motion_ticks}): stalled, latched or blocked"
+            ),
+            GuardFailure::LimitsTooClose { span_rad, min_span_rad } => write!(
+                f,
+                "limits closer than plausible: {span_rad:.4} rad of spool travel between the stops, at least \
+                 {min_span_rad} rad expected"
+            ),
+            GuardFailure::TimedOut { elapsed, limit } => {
+                write!(f, "time limit: {:.1} s spent, limit {:.1} s", elapsed.as_secs_f64(), limit.as_secs_f64())
+            }
+            GuardFailure::TravelShort { measured_mm, predicted_mm, redrives, current_ma } => write!(
+                f,
+                "travel much shorter than predicted: {measured_mm:.2} mm measured vs {predicted_mm:.2} mm predicted \
+                 after {redrives} re-drive(s), last at {current_ma:.0} mA: over-tensioned or sticking tendon"
+            ),
+        }
+    }
 }
 
 /// Bounds that fail one tendon with a clear reason while the others go on.

@@ -118,12 +118,19 @@ fn panel(s: &mut String, t: &TendonCalib, x0: f64, y0: f64) {
         escape(&t.tendon),
         t.servo_id
     );
+    // A long reason is cut to the panel's width; the full text is the tooltip.
+    let cut: String = if status.chars().count() > 72 {
+        status.chars().take(71).chain(std::iter::once('…')).collect()
+    } else {
+        status.clone()
+    };
     let _ = writeln!(
         s,
-        r#"<text x="{:.1}" y="{:.1}" font-size="9">{}</text>"#,
+        r#"<text x="{:.1}" y="{:.1}" font-size="9"><title>{}</title>{}</text>"#,
         x0 + LEFT,
         y0 + 28.0,
-        escape(&status)
+        escape(&status),
+        escape(&cut)
     );
     let fitted = model(t);
     if t.points.is_empty() && fitted.is_none() {
@@ -435,6 +442,17 @@ mod tests {
         }
         assert!(svg.contains("spool position (ticks)") && svg.contains("predicted length change (mm)"));
         assert!(svg.contains("fit: r = 6.020 mm"));
+        // The failed tendon's reason is cut on the panel and whole in its tooltip.
+        let reason = match &file.tendons.iter().find(|t| t.measured().is_none()).unwrap().status {
+            CalibStatus::Failed { reason } => reason.clone(),
+            CalibStatus::Ok => unreachable!(),
+        };
+        assert!(
+            format!("failed: {reason}").chars().count() > 72,
+            "the sample's reason is long enough to be cut"
+        );
+        assert!(svg.contains(&format!("<title>failed: {reason}</title>")));
+        assert!(svg.contains('…'));
     }
 
     #[test]
