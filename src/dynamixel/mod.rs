@@ -5,6 +5,8 @@
 //! is sans-I/O and shared by the driver and the simulated servos, so both speak
 //! exactly the same bytes.
 
+pub mod control_table;
 pub mod crc;
+pub mod device;
 pub mod packet;
 pub mod stuffing;
