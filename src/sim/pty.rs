@@ -1,0 +1,1 @@
+//! (pty server: below)

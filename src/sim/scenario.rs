@@ -1,0 +1,322 @@
+//! Scenario files (`sim/*.ron`): which servos sit on which IDs and baud, their
+//! settings, the faults and their seed, and the plant with its hidden "true"
+//! parameters. Parsing is strict (unknown fields are errors, with line and column),
+//! and everything is checked before a bus is built: a bad scenario starts nothing.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::faults::{at_least, Fault, FaultInjector};
+use super::plant::{SpringStop, SpringStopPlant};
+use super::servo::{ServoPhysics, VirtualServo};
+use super::{SimBus, SimError};
+use crate::dynamixel::control_table::{baud_code, Area, Model};
+
+fn default_baud() -> u32 {
+    1_000_000
+}
+
+/// A simulated bus and what hangs on it.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    /// The bus baud rate (bit/s); servos configured for another rate hear nothing.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// Seed of the fault dice.
+    #[serde(default)]
+    pub seed: u64,
+    pub servos: Vec<ServoSpec>,
+    #[serde(default)]
+    pub faults: Vec<Fault>,
+    /// Springs and hard stops on spools (the test plant).
+    #[serde(default)]
+    pub springs: Vec<SpringStop>,
+    /// The hand behind the spools and its hidden true parameters.
+    #[serde(default)]
+    pub plant: Option<PlantSpec>,
+    /// Answer packets with a bad CRC with a CRC error status (default: silent).
+    #[serde(default)]
+    pub answer_crc_errors: bool,
+    /// Firmware turnaround added to each reply's return delay (µs).
+    #[serde(default)]
+    pub processing_latency_us: u32,
+}
+
+/// One servo of a scenario.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoSpec {
+    pub id: u8,
+    /// Model name, e.g. "XC330-T288".
+    pub model: String,
+    /// The servo's baud rate (bit/s); default: the bus's.
+    #[serde(default)]
+    pub baud: Option<u32>,
+    #[serde(default)]
+    pub firmware_version: Option<u8>,
+    /// Control-table items set before power-on, by name, in raw units. EEPROM items
+    /// persist over reboots, RAM items do not.
+    #[serde(default)]
+    pub settings: BTreeMap<String, i64>,
+    #[serde(default)]
+    pub supply_voltage_v: Option<f64>,
+    /// Spool angle at power-on (degrees, physical).
+    #[serde(default)]
+    pub initial_angle_deg: Option<f64>,
+}
+
+/// The plant: a hand description and the true parameters of its spools and tendons,
+/// which the controller does not know (it has to calibrate them).
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSpec {
+    /// Path of the hand description (RON), relative to the scenario file.
+    #[serde(default)]
+    pub hand: Option<String>,
+    #[serde(default)]
+    pub spools: Vec<TrueSpool>,
+}
+
+/// The hidden truth about one spool and its tendon.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrueSpool {
+    /// Servo driving this spool.
+    pub id: u8,
+    /// Name of the tendon in the hand file.
+    #[serde(default)]
+    pub tendon: Option<String>,
+    pub radius_mm: f64,
+    /// Present Position (ticks) at which the tendon is just taut.
+    pub zero_offset_ticks: i64,
+    /// Tendon stiffness (N/mm).
+    pub tendon_stiffness_n_per_mm: f64,
+    /// Slack (mm) to take up before the tendon pulls.
+    #[serde(default)]
+    pub slack_mm: f64,
+    /// +1 if positive rotation winds the tendon, -1 if it unwinds it.
+    #[serde(default = "one")]
+    pub direction: i8,
+}
+
+fn one() -> i8 {
+    1
+}
+
+impl Scenario {
+    /// Parses a scenario; `origin` names the text in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Scenario, SimError> {
+        // Optional fields take a bare value (`baud: 57600`), as people write them.
+        let options =
+            ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        let scenario: Scenario = options.from_str(text).map_err(|e| SimError::Parse {
+            path: origin.to_string(),
+            line: e.position.line,
+            column: e.position.col,
+            message: e.code.to_string(),
+        })?;
+        scenario.validate(origin)?;
+        Ok(scenario)
+    }
+
+    /// Reads and parses a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, SimError> {
+        let origin = path.display().to_string();
+        let text =
+            std::fs::read_to_string(path).map_err(|source| SimError::Io { path: origin.clone(), source })?;
+        Scenario::parse(&text, &origin)
+    }
+
+    /// Checks everything a bus needs, so that building it cannot fail half way.
+    pub fn validate(&self, origin: &str) -> Result<(), SimError> {
+        let bad = |message: String| SimError::Invalid { path: origin.to_string(), message };
+        if self.baud == 0 {
+            return Err(bad("baud must be > 0".into()));
+        }
+        let mut seen = [false; 256];
+        for s in &self.servos {
+            if s.id > crate::dynamixel::packet::MAX_ID {
+                return Err(bad(format!("servo ID {} is above 252", s.id)));
+            }
+            if std::mem::replace(&mut seen[usize::from(s.id)], true) {
+                return Err(bad(format!("servo ID {} appears twice", s.id)));
+            }
+            let model = Model::from_name(&s.model).map_err(|e| bad(format!("servo {}: {e}", s.id)))?;
+            let table = model.table();
+            if let Some(baud) = s.baud {
+                let code = baud_code(baud).ok_or_else(|| {
+                    bad(format!("servo {}: {baud} bit/s is not a Dynamixel baud rate", s.id))
+                })?;
+                table
+                    .try_register("baud_rate")
+                    .and_then(|r| r.check(i64::from(code)))
+                    .map_err(|_| bad(format!("servo {}: {model} does not support {baud} bit/s", s.id)))?;
+            }
+            for (name, &value) in &s.settings {
+                let reg = table.try_register(name).map_err(|e| bad(format!("servo {}: {e}", s.id)))?;
+                if name == "id" || name == "baud_rate" {
+                    return Err(bad(format!(
+                        "servo {}: set {name} with the `id`/`baud` fields, not settings",
+                        s.id
+                    )));
+                }
+                if !reg.is_writable() {
+                    return Err(bad(format!("servo {}: {name} is read-only", s.id)));
+                }
+                reg.check(value).map_err(|e| bad(format!("servo {}: {e}", s.id)))?;
+            }
+            if let Some(v) = s.supply_voltage_v {
+                if !(v >= 0.0 && v.is_finite()) {
+                    return Err(bad(format!("servo {}: supply_voltage_v {v} must be >= 0", s.id)));
+                }
+            }
+        }
+        let known = |id: u8| self.servos.iter().any(|s| s.id == id);
+        for f in &self.faults {
+            f.validate().map_err(|m| bad(format!("fault {f:?}: {m}")))?;
+            if let Some(id) = f.id() {
+                if !known(id) {
+                    return Err(bad(format!(
+                        "fault {f:?} names servo {id}, which the scenario does not have"
+                    )));
+                }
+            }
+        }
+        for s in &self.springs {
+            if !known(s.id) {
+                return Err(bad(format!("spring on servo {}, which the scenario does not have", s.id)));
+            }
+            if !at_least(s.stop_max_rad, s.stop_min_rad) {
+                return Err(bad(format!("spring on servo {}: stop_min_rad > stop_max_rad", s.id)));
+            }
+        }
+        if let Some(plant) = &self.plant {
+            for t in &plant.spools {
+                if !known(t.id) {
+                    return Err(bad(format!(
+                        "true spool for servo {}, which the scenario does not have",
+                        t.id
+                    )));
+                }
+                if t.radius_mm.is_nan()
+                    || t.radius_mm <= 0.0
+                    || t.tendon_stiffness_n_per_mm.is_nan()
+                    || t.tendon_stiffness_n_per_mm <= 0.0
+                    || !at_least(t.slack_mm, 0.0)
+                {
+                    return Err(bad(format!(
+                        "true spool {}: radius_mm and tendon_stiffness_n_per_mm must be > 0, slack_mm >= 0",
+                        t.id
+                    )));
+                }
+                if t.direction != 1 && t.direction != -1 {
+                    return Err(bad(format!("true spool {}: direction must be 1 or -1", t.id)));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Builds the bus this scenario describes (the spring plant if it has springs; the
+    /// tendon plant of `plant` is not built yet, its spools run free).
+    pub fn build_bus(&self) -> Result<SimBus, SimError> {
+        self.validate(&self.name)?;
+        let mut bus = SimBus::new(self.baud);
+        for spec in &self.servos {
+            let model = Model::from_name(&spec.model)
+                .map_err(|e| SimError::Invalid { path: self.name.clone(), message: e.to_string() })?;
+            let mut servo = VirtualServo::new(model, spec.id);
+            let mut physics = ServoPhysics::for_model(model);
+            if let Some(v) = spec.supply_voltage_v {
+                physics.supply_voltage_v = v;
+            }
+            if let Some(deg) = spec.initial_angle_deg {
+                physics.initial_angle_rad = deg.to_radians();
+            }
+            servo.set_physics(physics);
+            if let Some(fw) = spec.firmware_version {
+                servo.set_firmware_version(fw);
+            }
+            let baud = spec.baud.unwrap_or(self.baud);
+            let mut settings: Vec<(&str, i64)> = Vec::new();
+            if let Some(code) = baud_code(baud) {
+                settings.push(("baud_rate", i64::from(code)));
+            }
+            // EEPROM first: RAM settings would be lost to the power-on an EEPROM one implies.
+            let table = model.table();
+            let mut ordered: Vec<(&String, &i64)> = spec.settings.iter().collect();
+            ordered.sort_by_key(|(name, _)| table.register(name).map(|r| r.area == Area::Ram));
+            settings.extend(ordered.into_iter().map(|(n, &v)| (n.as_str(), v)));
+            for (name, value) in settings {
+                servo.configure(name, value).map_err(|e| SimError::Invalid {
+                    path: self.name.clone(),
+                    message: format!("servo {}: {e}", spec.id),
+                })?;
+            }
+            bus.add_servo(servo)?;
+        }
+        if !self.springs.is_empty() {
+            bus.set_plant(Box::new(SpringStopPlant::new(self.springs.clone())));
+        }
+        bus.set_faults(FaultInjector::new(self.seed, self.faults.clone()));
+        bus.set_answer_crc_errors(self.answer_crc_errors);
+        bus.set_processing_latency(std::time::Duration::from_micros(u64::from(self.processing_latency_us)));
+        Ok(bus)
+    }
+}
+
+impl SimBus {
+    /// The bus a scenario describes ([`Scenario::build_bus`]).
+    pub fn from_scenario(scenario: &Scenario) -> Result<SimBus, SimError> {
+        scenario.build_bus()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_carry_line_and_column() {
+        let text = "(\n  name: \"x\",\n  servos: [],\n  colour: 3,\n)";
+        let err = Scenario::parse(text, "bad.ron").unwrap_err();
+        let SimError::Parse { line, column, .. } = &err else { panic!("{err}") };
+        assert_eq!(*line, 4, "{err}");
+        assert!(*column >= 3, "{err}");
+        assert!(err.to_string().starts_with("bad.ron:4:"), "{err}");
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let text = r#"(name: "x", servos: [(id: 1, model: "XC330-T288", settings: {"goal_positon": 5})])"#;
+        let err = Scenario::parse(text, "s.ron").unwrap_err().to_string();
+        assert!(err.contains("goal_positon") && err.contains("servo 1"), "{err}");
+        let text =
+            r#"(name: "x", servos: [(id: 1, model: "XC330-T288", settings: {"current_limit": 5000})])"#;
+        let err = Scenario::parse(text, "s.ron").unwrap_err().to_string();
+        assert!(err.contains("current_limit") && err.contains("5000"), "{err}");
+        let text = r#"(name: "x", servos: [(id: 1, model: "XC330-T281")])"#;
+        assert!(Scenario::parse(text, "s.ron").unwrap_err().to_string().contains("XC330-T281"));
+        let text = r#"(name: "x", servos: [(id: 1, model: "XC330-T288", baud: 4500000)])"#;
+        let err = Scenario::parse(text, "s.ron").unwrap_err().to_string();
+        assert!(err.contains("4500000"), "{err}");
+        let text = r#"(name: "x", servos: [(id: 1, model: "XC330-T288")], faults: [NoReply(id: 2)])"#;
+        assert!(Scenario::parse(text, "s.ron").unwrap_err().to_string().contains("servo 2"));
+    }
+
+    #[test]
+    fn settings_reach_the_servos() {
+        let text = r#"(name: "x", baud: 2000000, servos: [
+            (id: 3, model: "XL330-M288", settings: {"return_delay_time": 0, "operating_mode": 5, "goal_current": 100}),
+        ])"#;
+        let scenario = Scenario::parse(text, "s.ron").unwrap();
+        let mut bus = scenario.build_bus().unwrap();
+        let s = bus.servo_mut(3).unwrap();
+        assert_eq!(s.register_value("baud_rate"), Some(4));
+        assert_eq!(s.register_value("return_delay_time"), Some(0));
+        assert_eq!(s.register_value("operating_mode"), Some(5));
+        assert_eq!(s.register_value("goal_current"), Some(100));
+    }
+}
