@@ -573,7 +573,11 @@ impl VirtualServo {
     pub fn execute(&mut self, request: &DeviceRequest<'_>, via: Addressed, data: &mut Vec<u8>) -> Answer {
         let secondary = via == Addressed::Secondary;
         let result: Result<(), u8> = match *request {
-            DeviceRequest::Ping => Ok(()),
+            DeviceRequest::Ping => {
+                data.extend_from_slice(&self.model.number().to_le_bytes());
+                data.push(self.firmware_version());
+                Ok(())
+            }
             DeviceRequest::Read { address, length } => {
                 if via != Addressed::Own {
                     return Answer::Silent;
