@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod ports;
+mod sim;
 
 /// Options every bus subcommand takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -36,12 +37,15 @@ pub struct Cli {
 pub enum Command {
     /// List the serial ports on this machine.
     Ports(ports::Args),
+    /// Serve a simulated servo bus on a pseudo-terminal.
+    Sim(sim::Args),
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ports(args) => ports::run(args),
+        Command::Sim(args) => sim::run(args, cli.verbose),
     }
 }
 

@@ -1,0 +1,97 @@
+//! `tendon sim`: serves a simulated servo bus on a pseudo-terminal until interrupted.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use tendon::sim::pty::{self, Direction, PtyServer};
+use tendon::sim::Scenario;
+
+/// The scenario served when none is given: the one-finger test rig.
+const DEFAULT_SCENARIO: &str = include_str!("../../sim/test-finger.ron");
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Path of the link to create to the pty (e.g. /tmp/tendon-bus); must not exist,
+    /// unless it is a stale link left by an earlier `tendon sim`.
+    #[arg(long)]
+    pub link: PathBuf,
+    /// Scenario file (RON, see sim/*.ron); default: the one-finger test rig.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Bus baud rate in bit/s (default: the scenario's); servos set to another rate
+    /// hear nothing.
+    #[arg(long)]
+    pub baud: Option<u32>,
+    /// Send replies when their last byte would arrive on a real wire.
+    #[arg(long)]
+    pub realtime: bool,
+}
+
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
+    let scenario = match &args.scenario {
+        Some(path) => Scenario::load(path)?,
+        None => Scenario::parse(DEFAULT_SCENARIO, "sim/test-finger.ron (built in)")?,
+    };
+    let mut bus = scenario.build_bus()?;
+    if let Some(baud) = args.baud {
+        tendon::bus::Transport::set_baud_rate(&mut bus, baud).context("setting the bus baud rate")?;
+    }
+    let baud = tendon::bus::Transport::baud_rate(&bus);
+    let ids: Vec<String> = bus.servos().iter().map(|s| format!("{} ({})", s.id(), s.model())).collect();
+    let stop = pty::install_stop_signals();
+    let mut server = PtyServer::open(bus, &args.link, args.realtime)?;
+    eprintln!(
+        "tendon sim: scenario {:?}, {} servos [{}] at {baud} bit/s on {} -> {}{}; Ctrl-C to stop",
+        scenario.name,
+        ids.len(),
+        ids.join(", "),
+        args.link.display(),
+        server.slave_path().display(),
+        if args.realtime { ", real-time pacing" } else { "" }
+    );
+    let mut log = |dir: Direction, bytes: &[u8]| {
+        if verbose > 0 {
+            let arrow = if dir == Direction::ToServos { "->" } else { "<-" };
+            eprintln!("{arrow} {}", pty::hex(bytes));
+        }
+    };
+    let result = server.serve(stop, &mut log);
+    let link = server.link().display().to_string();
+    drop(server);
+    result?;
+    eprintln!("tendon sim: stopped, removed {link}");
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::cli::{Cli, Command};
+    use clap::Parser;
+
+    #[test]
+    fn parses_the_sim_command_line() {
+        let cli = Cli::try_parse_from([
+            "tendon",
+            "-v",
+            "sim",
+            "--link",
+            "/tmp/bus",
+            "--baud",
+            "3000000",
+            "--realtime",
+        ])
+        .unwrap();
+        let Command::Sim(args) = cli.command else { panic!("not sim") };
+        assert_eq!(args.link, std::path::PathBuf::from("/tmp/bus"));
+        assert_eq!(args.baud, Some(3_000_000));
+        assert!(args.realtime && args.scenario.is_none());
+        assert_eq!(cli.verbose, 1);
+        assert!(Cli::try_parse_from(["tendon", "sim"]).is_err(), "--link is required");
+    }
+
+    #[test]
+    fn the_built_in_scenario_parses() {
+        assert!(tendon::sim::Scenario::parse(super::DEFAULT_SCENARIO, "built in").is_ok());
+    }
+}
