@@ -266,3 +266,44 @@ fn mode_change_resets_profile_and_goal_limits() {
     // Extended position: goals beyond one turn are fine now.
     assert_eq!(write(&mut bus, 1, addr::GOAL_POSITION, &50_000i32.to_le_bytes()).unwrap().error, 0);
 }
+
+#[test]
+fn indirect_addresses_map_reads_and_writes() {
+    let mut bus = bus_with(1);
+    // Indirect Address 1-4 -> Present Position (132-135), 5-8 -> Goal Position (116-119).
+    let mut map = Vec::new();
+    for target in (132u16..136).chain(116..120) {
+        map.extend_from_slice(&target.to_le_bytes());
+    }
+    assert_eq!(write(&mut bus, 1, 168, &map).unwrap().error, 0);
+    write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
+    assert_eq!(
+        write(&mut bus, 1, 212, &1500i32.to_le_bytes()).unwrap().error,
+        0,
+        "goal through indirect data 5-8"
+    );
+    assert_eq!(read(&mut bus, 1, addr::GOAL_POSITION, 4).unwrap().i32(), 1500);
+    bus.sleep(Duration::from_secs(2));
+    let direct = read(&mut bus, 1, addr::PRESENT_POSITION, 4).unwrap().i32();
+    let indirect = read(&mut bus, 1, 208, 8).unwrap();
+    assert_eq!(indirect.i32(), direct, "present position through indirect data 1-4");
+    assert!((direct - 1500).abs() <= 3);
+    // An indirect address outside RAM is a range error.
+    assert_eq!(write(&mut bus, 1, 168, &10u16.to_le_bytes()).unwrap().error, DATA_RANGE);
+}
+
+#[test]
+fn realtime_tick_counts_milliseconds_and_wraps() {
+    let mut bus = bus_with(1);
+    let tick = |bus: &mut tendon::sim::SimBus| {
+        let r = read(bus, 1, addr::REALTIME_TICK, 2).unwrap();
+        u16::from_le_bytes([r.data[0], r.data[1]])
+    };
+    let a = tick(&mut bus);
+    bus.sleep(Duration::from_millis(250));
+    let b = tick(&mut bus);
+    assert!((249..=251).contains(&(b - a)), "{a} -> {b}");
+    bus.sleep(Duration::from_millis(32_768));
+    let c = tick(&mut bus);
+    assert!(c < 32_768 && c.abs_diff(b) <= 1, "wrapped back to about {b}: {c}");
+}

@@ -421,6 +421,8 @@ impl SimBus {
         let baud = self.baud;
         match *request {
             DeviceRequest::Ping => {
+                // IDs can have changed since the servos were added; answer in ID order.
+                self.servos.sort_by_key(|s| s.id());
                 let mut t = end_ns;
                 for k in 0..self.servos.len() {
                     let s = &self.servos[k];

@@ -1289,4 +1289,55 @@ mod tests {
         assert!((got - 200).abs() <= 2, "capped at goal current, got {got}");
         assert!(s.spool_velocity_rad_s() < -0.1, "the load wins and back-drives the spool");
     }
+
+    #[test]
+    fn velocity_mode_holds_the_goal_velocity_under_load() {
+        let mut s = servo();
+        s.write(addr::OPERATING_MODE, &[mode::VELOCITY], false).unwrap();
+        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
+        s.write(addr::GOAL_VELOCITY, &150i32.to_le_bytes(), false).unwrap();
+        run(&mut s, 1.0, -0.2);
+        let v = s.register_value("present_velocity").unwrap();
+        assert!((v - 150).abs() <= 2, "{v}");
+    }
+
+    #[test]
+    fn pwm_mode_runs_at_a_fraction_of_no_load_speed() {
+        let mut s = servo();
+        s.write(addr::OPERATING_MODE, &[mode::PWM], false).unwrap();
+        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
+        s.write(addr::GOAL_PWM, &442i16.to_le_bytes(), false).unwrap();
+        run(&mut s, 0.5, 0.0);
+        let half = Model::Xc330T288.motor().no_load_speed_rad_s() * 442.0 / 885.0;
+        assert!((s.spool_velocity_rad_s() - half).abs() < 0.05 * half, "{}", s.spool_velocity_rad_s());
+        assert_eq!(s.register_value("present_pwm"), Some(442));
+    }
+
+    #[test]
+    fn a_time_based_profile_arrives_on_time() {
+        let mut s = servo();
+        s.write(addr::DRIVE_MODE, &[0x04], false).unwrap();
+        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
+        s.write(addr::PROFILE_VELOCITY, &1000u32.to_le_bytes(), false).unwrap(); // 1 s in all
+        s.write(addr::PROFILE_ACCELERATION, &250u32.to_le_bytes(), false).unwrap(); // 0.25 s ramps
+        s.write(addr::GOAL_POSITION, &2048i32.to_le_bytes(), false).unwrap();
+        run(&mut s, 0.5, 0.0);
+        let mid = s.register_value("position_trajectory").unwrap();
+        assert!((mid - 1024).abs() <= 10, "half way at half time: {mid}");
+        run(&mut s, 0.55, 0.0);
+        assert_eq!(s.register_value("position_trajectory"), Some(2048));
+        assert_eq!(s.register_value("moving_status").map(|m| m & 0x02), Some(0), "profile done");
+    }
+
+    #[test]
+    fn reverse_drive_mode_mirrors_the_position() {
+        let mut s = servo();
+        s.set_physics(ServoPhysics { initial_angle_rad: 1.0, ..*s.physics() });
+        let forward = s.register_value("present_position").unwrap();
+        s.write(addr::DRIVE_MODE, &[0x01], false).unwrap();
+        s.write(addr::OPERATING_MODE, &[mode::EXTENDED_POSITION], false).unwrap();
+        let reverse = s.register_value("present_position").unwrap();
+        assert_eq!(forward, (1.0 / RAD_PER_PULSE).round() as i64);
+        assert_eq!(reverse, -forward, "extended mode keeps the sign: no reset within a turn");
+    }
 }
