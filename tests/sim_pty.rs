@@ -62,11 +62,22 @@ fn transact(
     params: &[u8],
     expect: usize,
 ) -> Vec<Status> {
+    transact_within(port, id, instruction, params, expect, Duration::from_secs(2))
+}
+
+fn transact_within(
+    port: &mut SerialTransport,
+    id: u8,
+    instruction: u8,
+    params: &[u8],
+    expect: usize,
+    wait: Duration,
+) -> Vec<Status> {
     let mut out = Vec::new();
     packet::encode_instruction(id, instruction, params, &mut out);
     port.discard_input().unwrap();
     port.write_all(&out).unwrap();
-    let deadline = port.now() + Duration::from_secs(2);
+    let deadline = port.now() + wait;
     let mut wire = Vec::new();
     let mut buf = [0u8; 256];
     while decode_all(&wire).len() < expect {
@@ -95,6 +106,11 @@ fn pings_over_the_pty_and_removes_the_link_on_sigint() {
     // Read Present Temperature of ID 3.
     let got = transact(&mut port, 3, 0x02, &[146, 0, 1, 0], 1);
     assert_eq!(got[0].data, vec![25]);
+    // The bus follows the client's baud rate: at 57600 the 1 Mbit/s servos hear nothing.
+    port.set_baud_rate(57_600).unwrap();
+    assert!(transact_within(&mut port, 0xFE, PING, &[], 4, Duration::from_millis(300)).is_empty());
+    port.set_baud_rate(1_000_000).unwrap();
+    assert_eq!(transact(&mut port, 2, PING, &[], 1).len(), 1);
     drop(port);
     // SAFETY: plain kill(2) of our own child.
     assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);

@@ -19,8 +19,9 @@ pub struct Args {
     /// Scenario file (RON, see sim/*.ron); default: the one-finger test rig.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Bus baud rate in bit/s (default: the scenario's); servos set to another rate
-    /// hear nothing.
+    /// Fix the bus baud rate (bit/s); servos set to another rate hear nothing.
+    /// Default: follow the rate the client sets on the port (the scenario's until it
+    /// sets a Dynamixel rate).
     #[arg(long)]
     pub baud: Option<u32>,
     /// Send replies when their last byte would arrive on a real wire.
@@ -40,12 +41,13 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
     let baud = tendon::bus::Transport::baud_rate(&bus);
     let ids: Vec<String> = bus.servos().iter().map(|s| format!("{} ({})", s.id(), s.model())).collect();
     let stop = pty::install_stop_signals();
-    let mut server = PtyServer::open(bus, &args.link, args.realtime)?;
+    let mut server = PtyServer::open_with(bus, &args.link, args.realtime, args.baud.is_none())?;
     eprintln!(
-        "tendon sim: scenario {:?}, {} servos [{}] at {baud} bit/s on {} -> {}{}; Ctrl-C to stop",
+        "tendon sim: scenario {:?}, {} servos [{}] at {baud} bit/s{} on {} -> {}{}; Ctrl-C to stop",
         scenario.name,
         ids.len(),
         ids.join(", "),
+        if args.baud.is_none() { " (following the client's rate)" } else { "" },
         args.link.display(),
         server.slave_path().display(),
         if args.realtime { ", real-time pacing" } else { "" }

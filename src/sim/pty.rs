@@ -3,7 +3,9 @@
 //! feeds what the client writes to a [`SimBus`] and writes its replies back.
 //!
 //! The bus's virtual clock follows the wall clock, so the servos' physics runs in real
-//! time. Replies go out at once, or, with `realtime`, when their last byte would have
+//! time. Unless told a fixed baud rate, the bus follows the rate the client set on the
+//! pty (when it is a Dynamixel rate): a scan over baud rates then finds each servo at
+//! its own rate only, as on a real bus. Replies go out at once, or, with `realtime`, when their last byte would have
 //! arrived on a real wire (return delay and wire time included), so loop rates
 //! measured against the pty mean something.
 
@@ -14,6 +16,7 @@ use std::time::Duration;
 
 use super::{SimBus, SimError};
 use crate::bus::{Instant, Transport};
+use crate::dynamixel::control_table::BAUD_RATES;
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -50,6 +53,7 @@ pub struct PtyServer {
     link: PathBuf,
     bus: SimBus,
     realtime: bool,
+    follow_client_baud: bool,
     epoch: std::time::Instant,
 }
 
@@ -87,6 +91,17 @@ impl PtyServer {
     /// Creates the pty and the link at `link` to it. Refuses to replace anything at
     /// `link` that is not a stale link of its own.
     pub fn open(bus: SimBus, link: &Path, realtime: bool) -> Result<PtyServer, SimError> {
+        PtyServer::open_with(bus, link, realtime, true)
+    }
+
+    /// Like [`PtyServer::open`]; with `follow_client_baud` false the bus keeps its own
+    /// baud rate whatever the client sets.
+    pub fn open_with(
+        bus: SimBus,
+        link: &Path,
+        realtime: bool,
+        follow_client_baud: bool,
+    ) -> Result<PtyServer, SimError> {
         prepare_link(link)?;
         let (mut master, slave) = serialport::TTYPort::pair().map_err(|e| SimError::Pty(e.to_string()))?;
         let slave_path =
@@ -102,6 +117,7 @@ impl PtyServer {
             link: link.to_path_buf(),
             bus,
             realtime,
+            follow_client_baud,
             epoch: std::time::Instant::now(),
         })
     }
@@ -117,6 +133,22 @@ impl PtyServer {
 
     pub fn bus(&self) -> &SimBus {
         &self.bus
+    }
+
+    /// The baud rate the client last set on the pty, if the system tells.
+    pub fn client_baud(&self) -> Option<u32> {
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::fd::AsRawFd;
+            // SAFETY: TCGETS2 fills a `termios2`, which is plain data.
+            unsafe {
+                let mut t: libc::termios2 = std::mem::zeroed();
+                if libc::ioctl(self._slave.as_raw_fd(), libc::TCGETS2 as _, &mut t) == 0 {
+                    return Some(t.c_ospeed);
+                }
+            }
+        }
+        None
     }
 
     fn wall(&self) -> Instant {
@@ -147,6 +179,13 @@ impl PtyServer {
             };
             if n == 0 {
                 continue;
+            }
+            if self.follow_client_baud {
+                if let Some(baud) = self.client_baud().filter(|b| BAUD_RATES.contains(b)) {
+                    if baud != self.bus.baud_rate() {
+                        self.bus.set_baud_rate(baud).map_err(|e| SimError::Pty(e.to_string()))?;
+                    }
+                }
             }
             log(Direction::ToServos, &buf[..n]);
             self.bus.advance_to(self.wall());
@@ -215,6 +254,23 @@ mod tests {
         assert_eq!(std::fs::read_link(&stale).unwrap(), server.slave_path());
         drop(server);
         assert!(std::fs::symlink_metadata(&stale).is_err(), "link removed");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn sees_the_baud_rate_the_client_sets() {
+        let dir = std::env::temp_dir().join(format!("tendon-pty-baud-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let link = dir.join("bus");
+        let server = PtyServer::open(SimBus::new(1_000_000), &link, false).unwrap();
+        let mut client = crate::bus::serial::SerialTransport::open(link.to_str().unwrap(), 57_600).unwrap();
+        if cfg!(target_os = "linux") {
+            assert_eq!(server.client_baud(), Some(57_600));
+            client.set_baud_rate(3_000_000).unwrap();
+            assert_eq!(server.client_baud(), Some(3_000_000));
+        }
+        drop(client);
+        drop(server);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
