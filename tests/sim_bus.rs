@@ -312,3 +312,26 @@ fn a_stalled_spool_fault_fires_at_its_time() {
     assert!(bus.servo(1).unwrap().spool_locked());
     assert_eq!(bus.servo(1).unwrap().spool_velocity_rad_s(), 0.0);
 }
+
+#[test]
+fn two_servos_with_one_id_collide_on_the_wire() {
+    let mut bus = bus_with(2);
+    write(&mut bus, 2, addr::RETURN_DELAY_TIME, &[0]);
+    assert_eq!(write(&mut bus, 2, addr::ID, &[1]).unwrap().error, 0, "ID 2 becomes 1");
+    assert_eq!(bus.servos().iter().filter(|s| s.id() == 1).count(), 2);
+    // Both answer at once. Identical replies (same temperature) overlay intact...
+    let (got, _) = exchange_raw(&mut bus, &packet_read(146, 1), WAIT);
+    assert_eq!(got.len(), 1);
+    // ...different ones (one servo's supply changed) garble each other.
+    bus.servo_mut(1).unwrap().set_supply_voltage(12.0);
+    let (got, _) = exchange_raw(&mut bus, &packet_read(144, 2), WAIT);
+    assert!(got.is_empty(), "different replies garble each other: {got:?}");
+}
+
+fn packet_read(address: u16, length: u16) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut p = address.to_le_bytes().to_vec();
+    p.extend_from_slice(&length.to_le_bytes());
+    packet::encode_instruction(1, 0x02, &p, &mut out);
+    out
+}

@@ -398,23 +398,38 @@ impl SimBus {
                 }
             }
         }
-        let Some(k) = self.hearing(id) else { return };
-        self.data.clear();
-        let mut data = std::mem::take(&mut self.data);
-        let answer = match &request {
-            Ok(request) => self.servos[k].execute(request, Addressed::Own, &mut data),
-            Err(e) => self.servos[k].refuse(e.status_error()),
-        };
-        if let (Answer::Status(error), false) = (answer, self.faults.is_silent(id)) {
-            if error & 0x7F != 0 {
-                data.clear();
+        // Usually one servo; two with one ID (a classic after unboxing) both execute
+        // and answer at once, and their bytes collide on the wire.
+        let mut collided: Option<Vec<u8>> = None;
+        let mut start_ns = None;
+        for k in 0..self.servos.len() {
+            if self.servos[k].id() != id || self.servos[k].baud_bps() != baud {
+                continue;
             }
-            self.reply.clear();
-            packet::encode_status(id, error, &data, &mut self.reply);
-            let start = end_ns + self.servos[k].return_delay_ns() + self.processing_ns;
+            self.data.clear();
+            let mut data = std::mem::take(&mut self.data);
+            let answer = match &request {
+                Ok(request) => self.servos[k].execute(request, Addressed::Own, &mut data),
+                Err(e) => self.servos[k].refuse(e.status_error()),
+            };
+            if let (Answer::Status(error), false) = (answer, self.faults.is_silent(id)) {
+                if error & 0x7F != 0 {
+                    data.clear();
+                }
+                self.reply.clear();
+                packet::encode_status(id, error, &data, &mut self.reply);
+                start_ns.get_or_insert(end_ns + self.servos[k].return_delay_ns() + self.processing_ns);
+                collided = Some(match collided.take() {
+                    None => self.reply.clone(),
+                    Some(other) => collide(&other, &self.reply),
+                });
+            }
+            self.data = data;
+        }
+        if let (Some(bytes), Some(start)) = (collided, start_ns) {
+            self.reply = bytes;
             self.queue_reply(start);
         }
-        self.data = data;
     }
 
     fn execute_broadcast(&mut self, request: &DeviceRequest<'_>, end_ns: u64) {
@@ -562,6 +577,17 @@ impl SimBus {
         }
         self.data = data;
     }
+}
+
+/// Two replies sent at once: a TTL bus line is low when either driver pulls it low,
+/// so the host sees the bitwise AND (the longer reply's tail survives).
+fn collide(a: &[u8], b: &[u8]) -> Vec<u8> {
+    let (long, short) = if a.len() >= b.len() { (a, b) } else { (b, a) };
+    let mut out = long.to_vec();
+    for (o, s) in out.iter_mut().zip(short) {
+        *o &= s;
+    }
+    out
 }
 
 impl Transport for SimBus {
