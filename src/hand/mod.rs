@@ -1,1 +1,414 @@
-//! (scope to be written with the layer)
+//! The hand description: chains of bones (fingers, thumb, optional wrist), their joints and
+//! limits, the constraints between joints, and the tendons with their routing and spools.
+//! Loaded from RON (`hands/*.ron`, format in `docs/hand-format.md`) and checked once, so the
+//! solver works on plain fixed-size data.
+//!
+//! # Frames (written once)
+//!
+//! - **Hand frame**: origin at the base of the palm (the wrist centre when there is a wrist),
+//!   +y distal (towards the fingertips of the extended middle finger), +z dorsal (out of the
+//!   back of the hand), +x = y × z (towards the little finger of a right hand).
+//! - **Chain base frame** (one per finger, placed by the finger's `base` transform in the hand
+//!   frame): +x along the metacarpal towards the fingertip with all joints at zero, +z dorsal,
+//!   +y = z × x (towards the thumb side for a right hand). A finger pointing distally has base
+//!   rotation 90° about z.
+//! - **Segment frame**: each bone's frame has its origin at the bone's base joint and +x along
+//!   the bone; the bone ends `length_mm` down +x, where the next segment's frame starts. Joints
+//!   belong to the segment they move and rotate it about their axis, given in the frame of the
+//!   segment before it (two joints on one segment: the second axis is in the frame the first
+//!   one rotated). Angles are right-handed about the axis.
+//! - **Positive directions** in the shipped files: flexion is a positive rotation about +y (the
+//!   bone swings from +x towards -z, into the palm); abduction is a positive rotation about +z
+//!   (towards +y, the thumb side). Extension and hyperextension are negative flexion.
+//! - **Wrist** (optional): a chain fixed in the forearm frame; the hand frame sits at the end
+//!   of its last segment, with that segment's axes.
+//! - Moment arm of a tendon at a joint: `-dl/dq` (mm); positive means pulling the tendon
+//!   drives the joint to larger angles (flexion, abduction).
+//!
+//! Joints are named `chain.joint` (`index.mcp_flex`, `thumb.cmc_abd`, `wrist.flex`), bodies
+//! `chain.segment` plus `palm` (the hand frame) and, with a wrist, `forearm`.
+
+// Parallel fixed-size arrays are indexed together; index loops read clearer than zips.
+#![allow(clippy::needless_range_loop)]
+
+mod error;
+pub mod file;
+mod load;
+
+use glam::{DAffine3, DVec3};
+
+pub use error::{FilePos, HandError};
+pub use file::{ChainKind, Winding};
+
+/// Most joints in one chain (finger MCP 2 + PIP + DIP, thumb CMC 2 + MCP 2 + IP).
+pub const MAX_JOINTS: usize = 5;
+/// Most segments in one chain.
+pub const MAX_SEGMENTS: usize = 5;
+/// Most tendons acting on one chain.
+pub const MAX_TENDONS: usize = 8;
+/// Most points on one tendon path.
+pub const MAX_POINTS: usize = 10;
+
+/// One revolute joint of a chain, in radians and N·mm/rad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Joint {
+    /// Unit axis in the frame of the segment before the joint.
+    pub axis: DVec3,
+    /// The segment this joint moves (local index in the chain).
+    pub segment: usize,
+    pub min_rad: f64,
+    pub max_rad: f64,
+    pub stiffness_nmm_per_rad: f64,
+    pub rest_rad: f64,
+}
+
+/// One bone of a chain.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Segment {
+    pub length_mm: f64,
+    /// Local index of the first joint moving this segment.
+    pub first_joint: usize,
+    pub joint_count: usize,
+}
+
+/// A tendon path point: on a segment of the chain (coordinates in that segment's frame) or
+/// fixed (`segment: None`, coordinates in the chain's base frame).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PathPoint {
+    pub segment: Option<usize>,
+    pub point_mm: DVec3,
+}
+
+/// How a tendon runs across its chain's joints.
+// Fixed-size on purpose: chains are `Copy` and the solver never allocates.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Routing {
+    /// Straight segments through `points[..count]`. With `muscle_toward` (unit, chain base
+    /// frame; the first point is then fixed) the first segment is measured as the projection
+    /// `(p2 - p1) . (-muscle_toward)`: the muscle is far away along that line.
+    Path { points: [PathPoint; MAX_POINTS], count: usize, muscle_toward: Option<DVec3> },
+    /// `l = length_at_zero_mm - sum_j radius_mm[j] * q_j` over the chain's local joints.
+    Pulleys { length_at_zero_mm: f64, radius_mm: [f64; MAX_JOINTS] },
+}
+
+/// Abduction limits scaled by `1 - k * clamp(flex, 0, flex_max) / flex_max`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AbductionLimit {
+    /// Local joint indices.
+    pub abduction: usize,
+    pub flexion: usize,
+    pub k: f64,
+}
+
+/// `q[follower] = ratio * q[leader]` (local joint indices).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coupling {
+    pub follower: usize,
+    pub leader: usize,
+    pub ratio: f64,
+}
+
+/// The numbers of one chain, `Copy` and fixed-size so the solver never allocates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainModel {
+    /// Hand frame from the chain base frame (forearm frame from it, for the wrist).
+    pub parent_from_base: DAffine3,
+    pub segments: [Segment; MAX_SEGMENTS],
+    pub segment_count: usize,
+    pub joints: [Joint; MAX_JOINTS],
+    pub joint_count: usize,
+    /// Routing of the tendons acting on this chain (local tendon index).
+    pub tendons: [Routing; MAX_TENDONS],
+    /// Stiffness of each local tendon, N/mm.
+    pub tendon_stiffness_n_per_mm: [f64; MAX_TENDONS],
+    pub tendon_count: usize,
+    pub abduction_limit: Option<AbductionLimit>,
+    pub coupling: Option<Coupling>,
+}
+
+/// A finger, the thumb or the wrist.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Chain {
+    pub name: String,
+    pub kind: ChainKind,
+    pub segment_names: Vec<String>,
+    /// Global index of the chain's first joint; its joints are contiguous.
+    pub first_joint: usize,
+    /// Global indices of the tendons acting on the chain, by local index.
+    pub tendon_ids: Vec<usize>,
+    pub model: ChainModel,
+}
+
+/// A joint in the hand-wide joint vector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointInfo {
+    /// `chain.joint`.
+    pub name: String,
+    pub chain: usize,
+    pub local: usize,
+}
+
+/// The spool a tendon is wound on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spool {
+    pub servo_id: u8,
+    pub radius_mm: f64,
+    pub winding: Winding,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tendon {
+    pub name: String,
+    pub spool: Spool,
+    pub min_length_mm: f64,
+    pub max_length_mm: f64,
+    pub max_tension_n: f64,
+    pub stiffness_n_per_mm: f64,
+    pub chain: usize,
+    /// Index among its chain's tendons.
+    pub local: usize,
+    /// Global joints the tendon crosses (path: between its first and last moving point;
+    /// pulleys: nonzero radius), proximal first.
+    pub crossed: Vec<usize>,
+    /// Global joints in the order the puppet solve flexes them.
+    pub puppet_order: Vec<usize>,
+    /// Body name of each path point as written in the file (empty for pulleys).
+    pub point_bodies: Vec<String>,
+}
+
+/// A named pose (`open`, `fist`, ...): every joint of the hand, radians.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedPose {
+    pub name: String,
+    pub joints_rad: Vec<f64>,
+}
+
+/// A checked hand.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hand {
+    pub name: String,
+    /// Fingers in file order, then the wrist if any.
+    pub chains: Vec<Chain>,
+    pub joints: Vec<JointInfo>,
+    pub tendons: Vec<Tendon>,
+    pub poses: Vec<NamedPose>,
+    /// Chain index of the wrist.
+    pub wrist: Option<usize>,
+}
+
+impl Hand {
+    /// Reads and checks a hand file.
+    pub fn load(path: impl AsRef<std::path::Path>) -> Result<Hand, HandError> {
+        let path = path.as_ref();
+        let source = std::fs::read_to_string(path)
+            .map_err(|source| HandError::Io { path: path.display().to_string(), source })?;
+        Self::from_ron_str(&source)
+    }
+
+    /// Parses and checks a hand description.
+    pub fn from_ron_str(source: &str) -> Result<Hand, HandError> {
+        load::load(source)
+    }
+
+    pub fn joint_count(&self) -> usize {
+        self.joints.len()
+    }
+
+    pub fn tendon_count(&self) -> usize {
+        self.tendons.len()
+    }
+
+    /// Global index of `chain.joint`.
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    pub fn tendon_index(&self, name: &str) -> Option<usize> {
+        self.tendons.iter().position(|t| t.name == name)
+    }
+
+    pub fn chain_index(&self, name: &str) -> Option<usize> {
+        self.chains.iter().position(|c| c.name == name)
+    }
+
+    /// The global joint range of a chain.
+    pub fn chain_joints(&self, chain: usize) -> std::ops::Range<usize> {
+        let c = &self.chains[chain];
+        c.first_joint..c.first_joint + c.model.joint_count
+    }
+
+    /// Every joint at its rest angle, with couplings applied.
+    pub fn rest_pose(&self) -> Vec<f64> {
+        let mut q: Vec<f64> = self.joints.iter().map(|j| self.joint(j).rest_rad).collect();
+        for (ci, c) in self.chains.iter().enumerate() {
+            let r = self.chain_joints(ci);
+            c.model.apply_coupling(&mut q[r]);
+        }
+        q
+    }
+
+    /// The joint model behind a global joint.
+    pub fn joint(&self, info: &JointInfo) -> &Joint {
+        &self.chains[info.chain].model.joints[info.local]
+    }
+
+    /// A named pose from the file.
+    pub fn pose(&self, name: &str) -> Option<&[f64]> {
+        self.poses.iter().find(|p| p.name == name).map(|p| p.joints_rad.as_slice())
+    }
+
+    /// A pose from `(joint name, degrees)` pairs; unnamed joints at rest, couplings applied
+    /// (a coupled follower may not be named). Checked against limits and constraints.
+    pub fn pose_from_degrees(&self, joints_deg: &[(&str, f64)]) -> Result<Vec<f64>, PoseError> {
+        let mut q = self.rest_pose();
+        for &(name, deg) in joints_deg {
+            let Some(i) = self.joint_index(name) else {
+                return Err(PoseError::UnknownJoint {
+                    joint: name.to_string(),
+                    known: self.joints.iter().map(|j| j.name.as_str()).collect::<Vec<_>>().join(", "),
+                });
+            };
+            let info = &self.joints[i];
+            if let Some(c) = self.chains[info.chain].model.coupling {
+                if c.follower == info.local {
+                    let leader = &self.joints[self.chains[info.chain].first_joint + c.leader].name;
+                    return Err(PoseError::CoupledJoint { joint: name.to_string(), leader: leader.clone() });
+                }
+            }
+            q[i] = deg.to_radians();
+        }
+        for (ci, c) in self.chains.iter().enumerate() {
+            let r = self.chain_joints(ci);
+            c.model.apply_coupling(&mut q[r]);
+        }
+        self.check_pose(&q)?;
+        Ok(q)
+    }
+
+    /// Checks a full joint vector against joint limits, the abduction limit and couplings.
+    pub fn check_pose(&self, q: &[f64]) -> Result<(), PoseError> {
+        if q.len() != self.joints.len() {
+            return Err(PoseError::WrongLength { expected: self.joints.len(), actual: q.len() });
+        }
+        const TOL: f64 = 1e-9;
+        for (ci, c) in self.chains.iter().enumerate() {
+            let r = self.chain_joints(ci);
+            let qc = &q[r.clone()];
+            for (local, &v) in qc.iter().enumerate() {
+                let (lo, hi) = c.model.bounds(local, qc);
+                if !(v >= lo - TOL && v <= hi + TOL) {
+                    return Err(PoseError::OutOfLimits {
+                        joint: self.joints[r.start + local].name.clone(),
+                        value_deg: v.to_degrees(),
+                        min_deg: lo.to_degrees(),
+                        max_deg: hi.to_degrees(),
+                    });
+                }
+            }
+            if let Some(cp) = c.model.coupling {
+                let expected = cp.ratio * qc[cp.leader];
+                if (qc[cp.follower] - expected).abs() > 1e-9 {
+                    return Err(PoseError::CouplingBroken {
+                        joint: self.joints[r.start + cp.follower].name.clone(),
+                        value_deg: qc[cp.follower].to_degrees(),
+                        expected_deg: expected.to_degrees(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A joint vector that does not fit the hand.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PoseError {
+    #[error("no joint named `{joint}` (joints: {known})")]
+    UnknownJoint { joint: String, known: String },
+    #[error("joint `{joint}` follows `{leader}` by a coupling; set `{leader}` instead")]
+    CoupledJoint { joint: String, leader: String },
+    #[error("joint `{joint}` at {value_deg:.4} deg is outside [{min_deg:.4}, {max_deg:.4}] deg")]
+    OutOfLimits { joint: String, value_deg: f64, min_deg: f64, max_deg: f64 },
+    #[error("joint `{joint}` at {value_deg:.4} deg breaks its coupling (expected {expected_deg:.4} deg)")]
+    CouplingBroken { joint: String, value_deg: f64, expected_deg: f64 },
+    #[error("joint vector has {actual} values, the hand has {expected} joints")]
+    WrongLength { expected: usize, actual: usize },
+}
+
+impl ChainModel {
+    /// Bounds of local joint `j` given the rest of the chain's pose (the abduction range
+    /// depends on the flexion angle).
+    #[inline]
+    pub fn bounds(&self, j: usize, q: &[f64]) -> (f64, f64) {
+        let joint = &self.joints[j];
+        if let Some(a) = self.abduction_limit {
+            if a.abduction == j {
+                let s = self.abduction_scale(q[a.flexion]);
+                return (joint.min_rad * s, joint.max_rad * s);
+            }
+        }
+        (joint.min_rad, joint.max_rad)
+    }
+
+    /// `1 - k * clamp(flex, 0, flex_max) / flex_max`.
+    #[inline]
+    pub fn abduction_scale(&self, flex_rad: f64) -> f64 {
+        match self.abduction_limit {
+            Some(a) => {
+                let flex_max = self.joints[a.flexion].max_rad;
+                if flex_max <= 0.0 {
+                    return 1.0;
+                }
+                1.0 - a.k * (flex_rad.clamp(0.0, flex_max) / flex_max)
+            }
+            None => 1.0,
+        }
+    }
+
+    /// Sets a coupled follower from its leader.
+    #[inline]
+    pub fn apply_coupling(&self, q: &mut [f64]) {
+        if let Some(c) = self.coupling {
+            q[c.follower] = c.ratio * q[c.leader];
+        }
+    }
+
+    /// Clamps a chain pose into its limits and constraints (flexion before the abduction it
+    /// scales, couplings last).
+    pub fn clamp(&self, q: &mut [f64]) {
+        for j in 0..self.joint_count {
+            let is_abd = self.abduction_limit.is_some_and(|a| a.abduction == j);
+            if !is_abd {
+                q[j] = q[j].clamp(self.joints[j].min_rad, self.joints[j].max_rad);
+            }
+        }
+        if let Some(a) = self.abduction_limit {
+            let (lo, hi) = self.bounds(a.abduction, q);
+            q[a.abduction] = q[a.abduction].clamp(lo, hi);
+        }
+        if let Some(c) = self.coupling {
+            let f = &self.joints[c.follower];
+            let (lo, hi) = ordered(f.min_rad / c.ratio, f.max_rad / c.ratio);
+            q[c.leader] = q[c.leader]
+                .clamp(lo.max(self.joints[c.leader].min_rad), hi.min(self.joints[c.leader].max_rad));
+            q[c.follower] = c.ratio * q[c.leader];
+        }
+    }
+
+    /// Length of the chain from its base to the fingertip with all joints straight.
+    pub fn reach_mm(&self) -> f64 {
+        self.segments[..self.segment_count].iter().map(|s| s.length_mm).sum()
+    }
+}
+
+fn ordered(a: f64, b: f64) -> (f64, f64) {
+    if a <= b {
+        (a, b)
+    } else {
+        (b, a)
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,1 +1,93 @@
-//! (scope to be written with the layer)
+//! The tendon solver: joint angles <-> tendon lengths on a checked [`crate::hand::Hand`].
+//!
+//! - [`forward`]: joint angles -> every tendon's path length, the moment-arm matrix
+//!   (`-dl/dq`, analytic), fingertips and segment frames.
+//! - [`puppet`]: the one-string mode: one tendon's length -> joint angles, the joints it
+//!   crosses flexing one at a time in its configured order, each until its limit.
+//! - [`simultaneous`]: all tendon lengths at once, two formulations (see that module):
+//!   `Spring` (tendons as one-sided springs, lowest energy within the limits: the physics) and
+//!   `Exact` (the commanded lengths as hard constraints on taut tendons, least squares).
+//! - [`reach`]: fingertip IK, a target position (optionally the distal direction) -> joint
+//!   angles within limits and constraints -> tendon lengths.
+//!
+//! Chains (fingers, thumb, wrist) share no tendon, so every solve runs chain by chain on
+//! fixed-size arrays; the hot paths do not allocate.
+
+// Parallel fixed-size arrays are indexed together; index loops read clearer than zips.
+#![allow(clippy::needless_range_loop)]
+
+pub mod forward;
+
+pub use forward::{
+    fingertip, forward, segment_frames, tendon_lengths, tendon_path_points, Forward, MomentArms,
+};
+
+use crate::hand::PoseError;
+
+/// A fingertip target no pose within the limits reaches.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutOfReach {
+    pub finger: String,
+    pub target_mm: [f64; 3],
+    /// The nearest reachable point.
+    pub nearest_mm: [f64; 3],
+    pub distance_mm: f64,
+    /// Joints at a limit in the nearest pose (full names).
+    pub joints_at_limit: Vec<String>,
+    /// The nearest pose (global joint vector, rad).
+    pub nearest_pose_rad: Vec<f64>,
+}
+
+impl std::fmt::Display for OutOfReach {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [tx, ty, tz] = self.target_mm;
+        let [nx, ny, nz] = self.nearest_mm;
+        write!(
+            f,
+            "target ({tx:.3}, {ty:.3}, {tz:.3}) mm is out of reach of `{}`: nearest reachable point \
+             ({nx:.3}, {ny:.3}, {nz:.3}) mm, {:.3} mm away",
+            self.finger, self.distance_mm
+        )?;
+        if !self.joints_at_limit.is_empty() {
+            write!(f, "; at its limit: {}", self.joints_at_limit.join(", "))?;
+        }
+        Ok(())
+    }
+}
+
+/// Errors of the solver layer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    #[error("{what}: expected {expected} values, got {actual}")]
+    WrongLength { what: &'static str, expected: usize, actual: usize },
+    #[error("no chain {index} (the hand has {count})")]
+    NoSuchChain { index: usize, count: usize },
+    #[error("no tendon {index} (the hand has {count})")]
+    NoSuchTendon { index: usize, count: usize },
+    #[error(transparent)]
+    Pose(#[from] PoseError),
+    #[error(
+        "tendon `{tendon}`: commanded length {length_mm:.4} mm is outside its limits \
+         [{min_mm:.4}, {max_mm:.4}] mm"
+    )]
+    LengthOutOfLimits { tendon: String, length_mm: f64, min_mm: f64, max_mm: f64 },
+    #[error("{0}")]
+    OutOfReach(Box<OutOfReach>),
+    #[error(
+        "no pose satisfies the commanded lengths; closest pose leaves: {}",
+        tendons.join(", ")
+    )]
+    Unsatisfiable {
+        /// The closest pose (global joint vector, rad).
+        closest_pose_rad: Vec<f64>,
+        /// The tendons that over-constrain it, worst first.
+        tendons: Vec<String>,
+    },
+    #[error(
+        "chain `{chain}` cannot hold this pose with every tendon taut (tendon `{tendon}` would \
+         need {tension_n:.3} N, below the pretension floor); the chain is not fully controllable here"
+    )]
+    TensionInfeasible { chain: String, tendon: String, tension_n: f64 },
+    #[error("{what} did not converge in {iterations} iterations (residual {residual:e})")]
+    NoConvergence { what: &'static str, iterations: usize, residual: f64 },
+}

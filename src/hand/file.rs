@@ -1,0 +1,185 @@
+//! The hand file as written on disk (RON). Strict: every struct denies unknown fields.
+//! Angles are in degrees and lengths in millimetres here; [`super::load`] converts and checks.
+//! The format is documented in `docs/hand-format.md`.
+
+use serde::Deserialize;
+
+/// A whole hand file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Hand")]
+pub struct HandFile {
+    pub name: String,
+    pub fingers: Vec<FingerFile>,
+    #[serde(default)]
+    pub wrist: Option<WristFile>,
+    pub tendons: Vec<TendonFile>,
+    #[serde(default)]
+    pub poses: Vec<PoseFile>,
+}
+
+/// Finger or thumb; informational (the chain's segments and joints say what it is).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+pub enum ChainKind {
+    #[default]
+    Finger,
+    Thumb,
+    Wrist,
+}
+
+/// A finger or the thumb: a chain of segments from its base.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Finger")]
+pub struct FingerFile {
+    pub name: String,
+    #[serde(default)]
+    pub kind: ChainKind,
+    /// Where the chain's base frame sits in the hand frame.
+    pub base: TransformFile,
+    pub segments: Vec<SegmentFile>,
+    #[serde(default)]
+    pub abduction_limit: Option<AbductionLimitFile>,
+    #[serde(default)]
+    pub coupling: Option<CouplingFile>,
+}
+
+/// The optional wrist: a chain whose base is fixed in the forearm and whose last segment
+/// carries the hand frame at its end.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Wrist")]
+pub struct WristFile {
+    /// Where the wrist's base frame sits in the forearm frame.
+    pub base: TransformFile,
+    pub segments: Vec<SegmentFile>,
+}
+
+/// A rigid transform: rotate about z, then the new y, then the new x, then translate.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransformFile {
+    pub translation_mm: (f64, f64, f64),
+    #[serde(default)]
+    pub rotation_zyx_deg: (f64, f64, f64),
+}
+
+/// A bone. Its frame's +x runs along it; it ends `length_mm` down its +x.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Segment")]
+pub struct SegmentFile {
+    pub name: String,
+    pub length_mm: f64,
+    /// Joints at the segment's base, applied in order (the second axis is in the frame the
+    /// first one has rotated).
+    #[serde(default)]
+    pub joints: Vec<JointFile>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Joint")]
+pub struct JointFile {
+    pub name: String,
+    /// Rotation axis in the parent segment's frame (normalised on load).
+    pub axis: (f64, f64, f64),
+    /// (min, max) in degrees.
+    pub limits_deg: (f64, f64),
+    /// Passive stiffness about the rest angle, N·mm/rad.
+    pub stiffness_nmm_per_rad: f64,
+    #[serde(default)]
+    pub rest_deg: f64,
+}
+
+/// The abduction range shrinks as MCP flexion grows:
+/// limits scaled by `1 - k * clamp(flex, 0, flex_max) / flex_max`, `flex_max` the flexion
+/// joint's upper limit.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AbductionLimitFile {
+    pub abduction: String,
+    pub flexion: String,
+    pub k: f64,
+}
+
+/// `follower = ratio * leader` (e.g. DIP = 2/3 PIP).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingFile {
+    pub follower: String,
+    pub leader: String,
+    pub ratio: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Tendon")]
+pub struct TendonFile {
+    pub name: String,
+    pub spool: SpoolFile,
+    /// (min, max) path length in mm the controller may command.
+    pub length_limits_mm: (f64, f64),
+    pub max_tension_n: f64,
+    /// One-sided spring: tension = stiffness * max(0, path length - available string).
+    pub stiffness_n_per_mm: f64,
+    pub routing: RoutingFile,
+    /// Joints (full names) flexed one at a time by the puppet solve; default: the joints it
+    /// crosses, distal first.
+    #[serde(default)]
+    pub puppet_order: Vec<String>,
+}
+
+/// Which way the spool winds the tendon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub enum Winding {
+    /// A positive servo rotation winds string on (shortens the available length).
+    Positive,
+    /// A negative servo rotation winds string on.
+    Negative,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpoolFile {
+    pub servo_id: u8,
+    pub radius_mm: f64,
+    pub winding: Winding,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub enum RoutingFile {
+    /// Straight segments between points fixed in bodies, origin first, insertion last.
+    Path(PathFile),
+    /// Pulleys of fixed signed radius per joint: `l = length_at_zero_mm - sum r_j q_j`.
+    Pulleys(PulleysFile),
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathFile {
+    /// When set, the muscle lies far from the first point in this direction (in the first
+    /// point's body frame, which must be fixed): the first segment's length is measured as
+    /// the projection of the second point onto the line, `(p2 - p1) . (-toward)`.
+    #[serde(default)]
+    pub muscle_toward: Option<(f64, f64, f64)>,
+    pub points: Vec<PointFile>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Point")]
+pub struct PointFile {
+    /// `palm`, `forearm` (with a wrist) or `finger.segment`.
+    pub body: String,
+    pub at_mm: (f64, f64, f64),
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PulleysFile {
+    pub length_at_zero_mm: f64,
+    /// (joint full name, signed radius mm); positive: flexing the joint shortens the path.
+    pub radii_mm: Vec<(String, f64)>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Pose")]
+pub struct PoseFile {
+    pub name: String,
+    /// (joint full name, degrees); unnamed joints stay at rest.
+    pub joints_deg: Vec<(String, f64)>,
+}

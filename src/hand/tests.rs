@@ -1,0 +1,213 @@
+use super::*;
+
+fn shipped(name: &str) -> String {
+    let path = format!("{}/hands/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+#[test]
+fn test_finger_loads() {
+    let hand = Hand::from_ron_str(&shipped("test-finger.ron")).unwrap();
+    assert_eq!(hand.joint_count(), 4);
+    assert_eq!(hand.tendon_count(), 5);
+}
+
+#[test]
+fn robot_hand_loads() {
+    let hand = Hand::from_ron_str(&shipped("robot-hand.ron")).unwrap();
+    assert_eq!(hand.chains.len(), 5);
+    assert_eq!(hand.tendon_count(), 20);
+    let ids: Vec<u8> = hand.tendons.iter().map(|t| t.spool.servo_id).collect();
+    assert_eq!(ids, (1..=20).collect::<Vec<u8>>());
+    assert!(hand.joint_index("index.mcp_flex").is_some());
+    assert!(hand.pose("fist").is_some());
+}
+
+const SMALL: &str = r#"Hand(
+    name: "small",
+    fingers: [
+        Finger(
+            name: "index",
+            base: (translation_mm: (0.0, 0.0, 0.0), rotation_zyx_deg: (90.0, 0.0, 0.0)),
+            segments: [
+                (name: "metacarpal", length_mm: 60.0),
+                (name: "proximal", length_mm: 40.0, joints: [
+                    (name: "mcp_flex", axis: (0.0, 1.0, 0.0), limits_deg: (-20.0, 90.0),
+                     stiffness_nmm_per_rad: 40.0),
+                ]),
+            ],
+        ),
+    ],
+    tendons: [
+        (
+            name: "flexor",
+            spool: (servo_id: 1, radius_mm: 8.0, winding: Positive),
+            length_limits_mm: (10.0, 100.0),
+            max_tension_n: 40.0,
+            stiffness_n_per_mm: 40.0,
+            routing: Path((points: [
+                (body: "index.metacarpal", at_mm: (40.0, 0.0, -8.0)),
+                (body: "index.proximal", at_mm: (20.0, 0.0, -8.0)),
+            ])),
+        ),
+    ],
+)"#;
+
+fn with(from: &str, to: &str) -> String {
+    assert!(SMALL.contains(from), "{from}");
+    SMALL.replacen(from, to, 1)
+}
+
+fn line_of(src: &str, needle: &str) -> usize {
+    src[..src.find(needle).unwrap()].matches('\n').count() + 1
+}
+
+#[test]
+fn the_small_hand_loads() {
+    let hand = Hand::from_ron_str(SMALL).unwrap();
+    assert_eq!(hand.joints[0].name, "index.mcp_flex");
+    assert_eq!(hand.tendons[0].crossed, vec![0]);
+}
+
+#[test]
+fn an_unknown_field_is_reported_with_line_and_column() {
+    let src = with("length_mm: 40.0,", "length_mm: 40.0, colour: 3,");
+    let err = Hand::from_ron_str(&src).unwrap_err();
+    let HandError::Parse { at, message } = &err else { panic!("{err}") };
+    assert_eq!(at.line, line_of(&src, "colour"));
+    assert!(message.contains("colour"), "{message}");
+}
+
+#[test]
+fn an_inverted_limit_names_the_joint_and_its_line() {
+    let src = with("(-20.0, 90.0)", "(90.0, -20.0)");
+    let err = Hand::from_ron_str(&src).unwrap_err();
+    match &err {
+        HandError::LimitInverted { at, joint, min_deg, max_deg } => {
+            assert_eq!(joint, "index.mcp_flex");
+            assert_eq!((*min_deg, *max_deg), (90.0, -20.0));
+            assert_eq!(at.line, line_of(&src, "\"mcp_flex\""));
+        }
+        other => panic!("{other}"),
+    }
+}
+
+#[test]
+fn a_via_point_on_a_missing_body_names_it() {
+    let src = with("\"index.proximal\", at_mm", "\"index.middle\", at_mm");
+    let err = Hand::from_ron_str(&src).unwrap_err();
+    match &err {
+        HandError::UnknownBody { at, tendon, body, known } => {
+            assert_eq!((tendon.as_str(), body.as_str()), ("flexor", "index.middle"));
+            assert_eq!(at.line, line_of(&src, "\"index.middle\""));
+            assert!(known.contains("index.proximal"), "{known}");
+        }
+        other => panic!("{other}"),
+    }
+}
+
+#[test]
+fn a_tendon_crossing_no_joint_is_refused() {
+    let src = with("(body: \"index.proximal\", at_mm: (20.0", "(body: \"index.metacarpal\", at_mm: (20.0");
+    let err = Hand::from_ron_str(&src).unwrap_err();
+    match &err {
+        HandError::CrossesNoJoint { at, tendon } => {
+            assert_eq!(tendon, "flexor");
+            assert_eq!(at.line, line_of(&src, "\"flexor\""));
+        }
+        other => panic!("{other}"),
+    }
+}
+
+#[test]
+fn duplicate_names_are_refused() {
+    let src = with("name: \"proximal\"", "name: \"metacarpal\"");
+    let err = Hand::from_ron_str(&src).unwrap_err();
+    match &err {
+        HandError::DuplicateName { at, what, name } => {
+            assert_eq!((*what, name.as_str()), ("segment", "index.metacarpal"));
+            // The second occurrence is the duplicate.
+            let second = src.rfind("name: \"metacarpal\"").unwrap();
+            assert_eq!(at.line, src[..second].matches('\n').count() + 1);
+        }
+        other => panic!("{other}"),
+    }
+    let two_tendons = SMALL.to_string();
+    let t_start = two_tendons.find("        (\n            name: \"flexor\"").unwrap();
+    let t_end = two_tendons.rfind("    ],\n)").unwrap();
+    let tendon_text = &two_tendons[t_start..t_end];
+    let doubled = format!("{}{}{}", &two_tendons[..t_end], tendon_text, &two_tendons[t_end..]);
+    let err = Hand::from_ron_str(&doubled).unwrap_err();
+    assert!(matches!(&err, HandError::DuplicateName { what: "tendon", .. }), "{err}");
+}
+
+#[test]
+fn a_parse_error_reports_its_position() {
+    let src = with("length_mm: 60.0", "length_mm: sixty");
+    let err = Hand::from_ron_str(&src).unwrap_err();
+    let at = err.position().unwrap();
+    assert_eq!(at.line, line_of(&src, "sixty"));
+}
+
+#[test]
+fn a_tendon_coupling_two_fingers_is_refused() {
+    let src = SMALL.replacen(
+        "    tendons: [",
+        r#"    wrist: (base: (translation_mm: (0.0, 0.0, 0.0)), segments: [(name: "carpus", length_mm: 0.0,
+        joints: [(name: "flex", axis: (1.0, 0.0, 0.0), limits_deg: (-60.0, 60.0), stiffness_nmm_per_rad: 100.0)])]),
+    tendons: ["#,
+        1,
+    )
+    .replacen("\"index.metacarpal\", at_mm: (40.0", "\"forearm\", at_mm: (40.0", 1);
+    let err = Hand::from_ron_str(&src).unwrap_err();
+    assert!(matches!(&err, HandError::CouplesChains { tendon, .. } if tendon == "flexor"), "{err}");
+}
+
+#[test]
+fn out_of_range_values_are_refused_with_the_name() {
+    for (from, to, name) in [
+        ("length_mm: 40.0", "length_mm: -4.0", "proximal"),
+        ("radius_mm: 8.0", "radius_mm: 0.0", "flexor"),
+        ("stiffness_n_per_mm: 40.0", "stiffness_n_per_mm: -1.0", "flexor"),
+        ("servo_id: 1", "servo_id: 253", "flexor"),
+    ] {
+        let err = Hand::from_ron_str(&with(from, to)).unwrap_err();
+        assert!(err.to_string().contains(name), "{to}: {err}");
+        assert!(err.position().is_some());
+    }
+    let err = Hand::from_ron_str(&with("(10.0, 100.0)", "(100.0, 10.0)")).unwrap_err();
+    assert!(matches!(err, HandError::LengthLimitInverted { .. }), "{err}");
+}
+
+#[test]
+fn poses_with_unknown_joints_or_outside_limits_are_refused() {
+    let src =
+        SMALL.replacen("\n)", "\n    poses: [(name: \"bad\", joints_deg: [(\"index.pip\", 10.0)])],\n)", 1);
+    let err = Hand::from_ron_str(&src).unwrap_err();
+    assert!(matches!(&err, HandError::UnknownJoint { joint, .. } if joint == "index.pip"), "{err}");
+    let src = SMALL.replacen(
+        "\n)",
+        "\n    poses: [(name: \"far\", joints_deg: [(\"index.mcp_flex\", 120.0)])],\n)",
+        1,
+    );
+    let err = Hand::from_ron_str(&src).unwrap_err();
+    assert!(err.to_string().contains("far") && err.to_string().contains("120"), "{err}");
+}
+
+#[test]
+fn every_shipped_hand_parses_and_validates() {
+    let dir = format!("{}/hands", env!("CARGO_MANIFEST_DIR"));
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "ron") {
+            let hand = Hand::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            for p in &hand.poses {
+                hand.check_pose(&p.joints_rad).unwrap();
+            }
+            hand.check_pose(&hand.rest_pose()).unwrap();
+            n += 1;
+        }
+    }
+    assert!(n >= 2, "expected the shipped hands, found {n}");
+}

@@ -1,0 +1,294 @@
+//! Forward: joint angles -> segment frames, fingertips, every tendon's path length and its
+//! moment arms (`-dl/dq`, analytic). Per chain on fixed-size arrays; nothing allocates.
+
+use glam::{DAffine3, DMat3, DVec3};
+
+use crate::hand::{ChainModel, Hand, Routing, MAX_JOINTS, MAX_POINTS, MAX_SEGMENTS, MAX_TENDONS};
+
+use super::SolveError;
+
+/// One chain's kinematics at one pose, in the chain base frame.
+#[derive(Debug, Clone, Copy)]
+pub struct ChainKinematics {
+    /// `base_from_segment` rotation of each segment.
+    pub rotation: [DMat3; MAX_SEGMENTS],
+    /// Origin (base joint) of each segment.
+    pub origin_mm: [DVec3; MAX_SEGMENTS],
+    /// Each joint's axis, in the base frame.
+    pub joint_axis: [DVec3; MAX_JOINTS],
+    /// The end of the last segment.
+    pub tip_mm: DVec3,
+}
+
+impl ChainKinematics {
+    /// Frames of a chain at local joint angles `q` (`q.len() >= joint_count`).
+    #[inline]
+    pub fn new(m: &ChainModel, q: &[f64]) -> ChainKinematics {
+        let mut k = ChainKinematics {
+            rotation: [DMat3::IDENTITY; MAX_SEGMENTS],
+            origin_mm: [DVec3::ZERO; MAX_SEGMENTS],
+            joint_axis: [DVec3::ZERO; MAX_JOINTS],
+            tip_mm: DVec3::ZERO,
+        };
+        let mut rot = DMat3::IDENTITY;
+        let mut origin = DVec3::ZERO;
+        for s in 0..m.segment_count {
+            let seg = &m.segments[s];
+            for j in seg.first_joint..seg.first_joint + seg.joint_count {
+                let axis = m.joints[j].axis;
+                k.joint_axis[j] = rot * axis;
+                rot *= DMat3::from_axis_angle(axis, q[j]);
+            }
+            k.rotation[s] = rot;
+            k.origin_mm[s] = origin;
+            origin += rot.x_axis * seg.length_mm;
+        }
+        k.tip_mm = origin;
+        k
+    }
+
+    /// `base_from_segment` as an affine transform.
+    pub fn base_from_segment(&self, segment: usize) -> DAffine3 {
+        DAffine3 { matrix3: self.rotation[segment], translation: self.origin_mm[segment] }
+    }
+}
+
+/// Length and moment arms (`-dl/dq_j`, mm) of local tendon `t` of a chain.
+#[inline]
+pub fn tendon_length_and_arms(
+    m: &ChainModel,
+    k: &ChainKinematics,
+    q: &[f64],
+    t: usize,
+) -> (f64, [f64; MAX_JOINTS]) {
+    let mut arms = [0.0; MAX_JOINTS];
+    match m.tendons[t] {
+        Routing::Pulleys { length_at_zero_mm, radius_mm } => {
+            let mut length = length_at_zero_mm;
+            for j in 0..m.joint_count {
+                length -= radius_mm[j] * q[j];
+            }
+            arms[..m.joint_count].copy_from_slice(&radius_mm[..m.joint_count]);
+            (length, arms)
+        }
+        Routing::Path { points, count, muscle_toward } => {
+            let mut p = [DVec3::ZERO; MAX_POINTS];
+            let mut seg = [-1i64; MAX_POINTS];
+            for i in 0..count {
+                let pt = &points[i];
+                match pt.segment {
+                    Some(s) => {
+                        p[i] = k.origin_mm[s] + k.rotation[s] * pt.point_mm;
+                        seg[i] = s as i64;
+                    }
+                    None => p[i] = pt.point_mm,
+                }
+            }
+            // u[i]: unit direction of segment i (p[i] -> p[i+1]).
+            let mut u = [DVec3::ZERO; MAX_POINTS];
+            let mut length = 0.0;
+            for i in 0..count - 1 {
+                let d = p[i + 1] - p[i];
+                if i == 0 {
+                    if let Some(toward) = muscle_toward {
+                        u[0] = -toward;
+                        length += d.dot(-toward);
+                        continue;
+                    }
+                }
+                let l = d.length();
+                length += l;
+                if l > 1e-12 {
+                    u[i] = d / l;
+                }
+            }
+            // dl/dq_j = w_j . sum over points moved by j of (p - o_j) x f, f = u[i-1] - u[i].
+            // Suffix sums by segment make it one pass.
+            let mut moment = [DVec3::ZERO; MAX_SEGMENTS]; // sum p x f of points on segment s
+            let mut force = [DVec3::ZERO; MAX_SEGMENTS]; // sum f
+            for i in 0..count {
+                if seg[i] < 0 {
+                    continue;
+                }
+                let f = if i > 0 { u[i - 1] } else { DVec3::ZERO }
+                    - if i + 1 < count { u[i] } else { DVec3::ZERO };
+                let s = seg[i] as usize;
+                moment[s] += p[i].cross(f);
+                force[s] += f;
+            }
+            for s in (0..m.segment_count.saturating_sub(1)).rev() {
+                moment[s] += moment[s + 1];
+                force[s] += force[s + 1];
+            }
+            for j in 0..m.joint_count {
+                let s = m.joints[j].segment;
+                let o = k.origin_mm[s];
+                let dl = k.joint_axis[j].dot(moment[s] - o.cross(force[s]));
+                arms[j] = -dl;
+            }
+            (length, arms)
+        }
+    }
+}
+
+/// Lengths and moment arms of all of a chain's tendons at local joint angles `q`.
+#[derive(Debug, Clone, Copy)]
+pub struct ChainForward {
+    pub length_mm: [f64; MAX_TENDONS],
+    /// `arm_mm[t][j] = -dl_t/dq_j`.
+    pub arm_mm: [[f64; MAX_JOINTS]; MAX_TENDONS],
+    pub kinematics: ChainKinematics,
+}
+
+impl ChainForward {
+    #[inline]
+    pub fn new(m: &ChainModel, q: &[f64]) -> ChainForward {
+        let kinematics = ChainKinematics::new(m, q);
+        let mut out = ChainForward {
+            length_mm: [0.0; MAX_TENDONS],
+            arm_mm: [[0.0; MAX_JOINTS]; MAX_TENDONS],
+            kinematics,
+        };
+        for t in 0..m.tendon_count {
+            let (l, arms) = tendon_length_and_arms(m, &kinematics, q, t);
+            out.length_mm[t] = l;
+            out.arm_mm[t] = arms;
+        }
+        out
+    }
+}
+
+/// The moment-arm matrix of a hand: one row per tendon, one column per joint, mm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MomentArms {
+    tendons: usize,
+    joints: usize,
+    data: Vec<f64>,
+}
+
+impl MomentArms {
+    pub fn new(hand: &Hand) -> MomentArms {
+        MomentArms {
+            tendons: hand.tendon_count(),
+            joints: hand.joint_count(),
+            data: vec![0.0; hand.tendon_count() * hand.joint_count()],
+        }
+    }
+    /// `-dl_tendon/dq_joint`, mm (global indices).
+    pub fn get(&self, tendon: usize, joint: usize) -> f64 {
+        self.data[tendon * self.joints + joint]
+    }
+    /// One tendon's row.
+    pub fn row(&self, tendon: usize) -> &[f64] {
+        &self.data[tendon * self.joints..(tendon + 1) * self.joints]
+    }
+    pub fn tendon_count(&self) -> usize {
+        self.tendons
+    }
+    pub fn joint_count(&self) -> usize {
+        self.joints
+    }
+}
+
+/// Every tendon's length and the moment-arm matrix of a hand at one pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Forward {
+    pub lengths_mm: Vec<f64>,
+    pub moment_arms: MomentArms,
+}
+
+impl Forward {
+    /// Buffers sized for `hand`; reuse them so the forward solve does not allocate.
+    pub fn new(hand: &Hand) -> Forward {
+        Forward { lengths_mm: vec![0.0; hand.tendon_count()], moment_arms: MomentArms::new(hand) }
+    }
+}
+
+pub(crate) fn check_len(what: &'static str, expected: usize, actual: usize) -> Result<(), SolveError> {
+    if expected == actual {
+        Ok(())
+    } else {
+        Err(SolveError::WrongLength { what, expected, actual })
+    }
+}
+
+/// Joint angles (global vector, rad) -> every tendon's length and the moment-arm matrix.
+pub fn forward(hand: &Hand, q: &[f64], out: &mut Forward) -> Result<(), SolveError> {
+    check_len("joint angles", hand.joint_count(), q.len())?;
+    check_len("tendon lengths", hand.tendon_count(), out.lengths_mm.len())?;
+    check_len("moment-arm rows", hand.tendon_count(), out.moment_arms.tendons)?;
+    check_len("moment-arm columns", hand.joint_count(), out.moment_arms.joints)?;
+    let nj = out.moment_arms.joints;
+    for chain in &hand.chains {
+        let m = &chain.model;
+        let qc = &q[chain.first_joint..chain.first_joint + m.joint_count];
+        let f = ChainForward::new(m, qc);
+        for (local, &t) in chain.tendon_ids.iter().enumerate() {
+            out.lengths_mm[t] = f.length_mm[local];
+            let row = &mut out.moment_arms.data[t * nj..(t + 1) * nj];
+            row.fill(0.0);
+            row[chain.first_joint..chain.first_joint + m.joint_count]
+                .copy_from_slice(&f.arm_mm[local][..m.joint_count]);
+        }
+    }
+    Ok(())
+}
+
+/// Joint angles -> every tendon's path length (mm), into `lengths_mm`.
+pub fn tendon_lengths(hand: &Hand, q: &[f64], lengths_mm: &mut [f64]) -> Result<(), SolveError> {
+    check_len("joint angles", hand.joint_count(), q.len())?;
+    check_len("tendon lengths", hand.tendon_count(), lengths_mm.len())?;
+    for chain in &hand.chains {
+        let m = &chain.model;
+        let f = ChainForward::new(m, &q[chain.first_joint..chain.first_joint + m.joint_count]);
+        for (local, &t) in chain.tendon_ids.iter().enumerate() {
+            lengths_mm[t] = f.length_mm[local];
+        }
+    }
+    Ok(())
+}
+
+/// A chain's fingertip (end of its last segment) in the hand frame (the forearm frame for the
+/// wrist chain), from the global joint vector.
+pub fn fingertip(hand: &Hand, chain: usize, q: &[f64]) -> Result<DVec3, SolveError> {
+    check_len("joint angles", hand.joint_count(), q.len())?;
+    let c =
+        hand.chains.get(chain).ok_or(SolveError::NoSuchChain { index: chain, count: hand.chains.len() })?;
+    let k = ChainKinematics::new(&c.model, &q[hand.chain_joints(chain)]);
+    Ok(c.model.parent_from_base.transform_point3(k.tip_mm))
+}
+
+/// `hand_from_segment` (forearm frame for the wrist chain) of every segment of a chain, for
+/// drawing and export; the tip is the end of the last one.
+pub fn segment_frames(hand: &Hand, chain: usize, q: &[f64]) -> Result<Vec<DAffine3>, SolveError> {
+    check_len("joint angles", hand.joint_count(), q.len())?;
+    let c =
+        hand.chains.get(chain).ok_or(SolveError::NoSuchChain { index: chain, count: hand.chains.len() })?;
+    let k = ChainKinematics::new(&c.model, &q[hand.chain_joints(chain)]);
+    Ok((0..c.model.segment_count).map(|s| c.model.parent_from_base * k.base_from_segment(s)).collect())
+}
+
+/// Every point of every tendon path in the hand frame (forearm frame for wrist tendons);
+/// empty for pulley-routed tendons.
+pub fn tendon_path_points(hand: &Hand, tendon: usize, q: &[f64]) -> Result<Vec<DVec3>, SolveError> {
+    check_len("joint angles", hand.joint_count(), q.len())?;
+    let t = hand
+        .tendons
+        .get(tendon)
+        .ok_or(SolveError::NoSuchTendon { index: tendon, count: hand.tendon_count() })?;
+    let c = &hand.chains[t.chain];
+    let k = ChainKinematics::new(&c.model, &q[hand.chain_joints(t.chain)]);
+    Ok(match c.model.tendons[t.local] {
+        Routing::Pulleys { .. } => Vec::new(),
+        Routing::Path { points, count, .. } => points[..count]
+            .iter()
+            .map(|pt| {
+                let in_base = match pt.segment {
+                    Some(s) => k.origin_mm[s] + k.rotation[s] * pt.point_mm,
+                    None => pt.point_mm,
+                };
+                c.model.parent_from_base.transform_point3(in_base)
+            })
+            .collect(),
+    })
+}
