@@ -9,7 +9,7 @@ fn load(name: &str) -> Hand {
     Hand::load(format!("{}/hands/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap()
 }
 
-pub const SHIPPED: [&str; 3] = ["test-finger.ron", "robot-hand.ron", "robot-hand.ron"];
+pub const SHIPPED: [&str; 3] = ["test-finger.ron", "robot-hand.ron", "human.ron"];
 
 /// A pose within joint limits (ignoring couplings: forward does not need them).
 fn pose_from_unit(hand: &Hand, u: &[f64]) -> Vec<f64> {

@@ -209,5 +209,5 @@ fn every_shipped_hand_parses_and_validates() {
             n += 1;
         }
     }
-    assert!(n >= 2, "expected the shipped hands, found {n}");
+    assert!(n >= 3, "expected the three shipped hands, found {n}");
 }
