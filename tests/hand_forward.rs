@@ -1,15 +1,12 @@
 //! Forward solve on the shipped hands: analytic moment arms against finite differences,
 //! fingertip kinematics against hand-computed geometry.
 
+mod common;
+
+use common::{load, SHIPPED};
 use proptest::prelude::*;
 use tendon::hand::Hand;
 use tendon::solve::{self, Forward};
-
-fn load(name: &str) -> Hand {
-    Hand::load(format!("{}/hands/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap()
-}
-
-pub const SHIPPED: [&str; 3] = ["test-finger.ron", "robot-hand.ron", "human.ron"];
 
 /// A pose within joint limits (ignoring couplings: forward does not need them).
 fn pose_from_unit(hand: &Hand, u: &[f64]) -> Vec<f64> {

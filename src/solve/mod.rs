@@ -17,9 +17,19 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod forward;
+mod linalg;
+pub mod puppet;
+pub mod reach;
+pub mod simultaneous;
 
 pub use forward::{
     fingertip, forward, segment_frames, tendon_lengths, tendon_path_points, Forward, MomentArms,
+};
+pub use puppet::{puppet, PuppetResult};
+pub use reach::{reach, ReachResult, ReachTarget};
+pub use simultaneous::{
+    lengths_for_pose, lengths_for_pose_with, solve_lengths, Equilibrium, OverConstraint, Pretension,
+    PretensionedLengths, SimultaneousMode, SimultaneousOptions,
 };
 
 use crate::hand::PoseError;
@@ -75,19 +85,21 @@ pub enum SolveError {
     OutOfReach(Box<OutOfReach>),
     #[error(
         "no pose satisfies the commanded lengths; closest pose leaves: {}",
-        tendons.join(", ")
+        tendons.iter().map(|t| t.to_string()).collect::<Vec<_>>().join(", ")
     )]
     Unsatisfiable {
         /// The closest pose (global joint vector, rad).
         closest_pose_rad: Vec<f64>,
         /// The tendons that over-constrain it, worst first.
-        tendons: Vec<String>,
+        tendons: Vec<OverConstraint>,
     },
     #[error(
         "chain `{chain}` cannot hold this pose with every tendon taut (tendon `{tendon}` would \
          need {tension_n:.3} N, below the pretension floor); the chain is not fully controllable here"
     )]
     TensionInfeasible { chain: String, tendon: String, tension_n: f64 },
+    #[error("tendon `{tendon}` would need {tension_n:.3} N to hold this pose, above its maximum {max_n} N")]
+    TensionAboveLimit { tendon: String, tension_n: f64, max_n: f64 },
     #[error("{what} did not converge in {iterations} iterations (residual {residual:e})")]
     NoConvergence { what: &'static str, iterations: usize, residual: f64 },
 }

@@ -1,0 +1,130 @@
+//! Puppet mode (one string pulled): a tendon's length -> joint angles. Starting from a pose,
+//! the joints the tendon crosses move one at a time in its configured order (for a deep
+//! flexor: DIP, then PIP, then MCP), each in the direction that shortens the path, until
+//! the path is exactly the commanded length or the joint reaches its limit, when the next
+//! joint takes over. Each stage is solved exactly: a bracketed 1-D root find on the path
+//! length (Newton steps with the analytic moment arm, bisection as the safeguard). For a
+//! straight string this is the cosine rule of the dorsal-interosseous model; for a string
+//! whose muscle is far along the metacarpal it is the deep-flexor construction (both
+//! reproduced in the tests).
+//!
+//! A coupled follower is not moved on its own: it follows its leader's stage. Moving a flexion
+//! joint shrinks the abduction range; the abduction is clamped into it after the stage.
+
+use crate::hand::{Hand, MAX_JOINTS};
+
+use super::forward::{check_len, tendon_length_and_arms, ChainKinematics};
+use super::linalg::Free;
+use super::SolveError;
+
+/// What the puppet solve did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PuppetResult {
+    /// The joint that took up the string (global index), if any.
+    pub moving_joint: Option<usize>,
+    /// Joints driven to their limit on the way, in order (global indices).
+    pub at_limit: Vec<usize>,
+    /// The path was already no longer than the length at the start pose: nothing moved.
+    pub slack: bool,
+    /// Every joint in the order is at its limit and the path is still longer than the length.
+    pub fully_flexed: bool,
+    /// Path length at the resulting pose.
+    pub path_length_mm: f64,
+}
+
+/// One tendon's commanded length -> joint angles, from `start` (global joint vector, within
+/// limits), into `out`. Joints the tendon does not cross keep their start values.
+pub fn puppet(
+    hand: &Hand,
+    tendon: usize,
+    length_mm: f64,
+    start: &[f64],
+    out: &mut [f64],
+) -> Result<PuppetResult, SolveError> {
+    check_len("start pose", hand.joint_count(), start.len())?;
+    check_len("output pose", hand.joint_count(), out.len())?;
+    let td = hand
+        .tendons
+        .get(tendon)
+        .ok_or(SolveError::NoSuchTendon { index: tendon, count: hand.tendon_count() })?;
+    hand.check_pose(start)?;
+    out.copy_from_slice(start);
+    let chain = &hand.chains[td.chain];
+    let m = &chain.model;
+    let first = chain.first_joint;
+    let mut q = [0.0; MAX_JOINTS];
+    q[..m.joint_count].copy_from_slice(&start[first..first + m.joint_count]);
+    let length_at = |q: &[f64; MAX_JOINTS]| {
+        let k = ChainKinematics::new(m, q);
+        tendon_length_and_arms(m, &k, q, td.local)
+    };
+    let free = Free::new(m);
+    let mut result = PuppetResult {
+        moving_joint: None,
+        at_limit: Vec::new(),
+        slack: false,
+        fully_flexed: false,
+        path_length_mm: length_at(&q).0,
+    };
+    if result.path_length_mm <= length_mm {
+        result.slack = true;
+        return Ok(result);
+    }
+    for &g in &td.puppet_order {
+        let j = g - first;
+        let Some(i) = (0..free.n).find(|&i| free.joint[i] == j) else { continue };
+        let (l_now, arms) = length_at(&q);
+        // Effective arm of the stage (a leader drags its follower).
+        let arm = free.project(m, &arms)[i];
+        if arm.abs() < 1e-12 || l_now <= length_mm {
+            continue;
+        }
+        let (lo, hi) = free.bounds(m, i, &q);
+        let bound = if arm > 0.0 { hi } else { lo };
+        let set = |q: &mut [f64; MAX_JOINTS], x: f64| {
+            q[j] = x;
+            m.apply_coupling(&mut q[..m.joint_count]);
+        };
+        let mut at_bound = q;
+        set(&mut at_bound, bound);
+        let (l_bound, _) = length_at(&at_bound);
+        if l_bound > length_mm {
+            q = at_bound;
+            m.clamp(&mut q[..m.joint_count]);
+            result.at_limit.push(g);
+            continue;
+        }
+        // Bracket [a, b] with l(a) > L >= l(b); Newton inside it, bisection when it leaves.
+        let (mut a, mut b) = (q[j], bound);
+        let mut x = q[j];
+        for _ in 0..200 {
+            let mut trial = q;
+            set(&mut trial, x);
+            let (l, arms) = length_at(&trial);
+            let r = l - length_mm;
+            if r.abs() < 1e-12 {
+                break;
+            }
+            if r > 0.0 {
+                a = x;
+            } else {
+                b = x;
+            }
+            let slope = -free.project(m, &arms)[i];
+            let newton = if slope != 0.0 { x - r / slope } else { f64::NAN };
+            let inside = (newton - a) * (newton - b) < 0.0;
+            x = if inside { newton } else { 0.5 * (a + b) };
+            if (a - b).abs() < 1e-15 {
+                break;
+            }
+        }
+        set(&mut q, x);
+        m.clamp(&mut q[..m.joint_count]);
+        result.moving_joint = Some(g);
+        break;
+    }
+    result.path_length_mm = length_at(&q).0;
+    result.fully_flexed = result.moving_joint.is_none() && result.path_length_mm > length_mm;
+    out[first..first + m.joint_count].copy_from_slice(&q[..m.joint_count]);
+    Ok(result)
+}
