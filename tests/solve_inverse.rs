@@ -66,6 +66,11 @@ proptest! {
             Err(SolveError::TensionInfeasible { .. } | SolveError::TensionAboveLimit { .. }) => return Ok(()),
             other => other.unwrap(),
         }
+        // Strings pulling over a joint can balance it unstably (a saddle of the energy): no
+        // minimiser returns such a pose, and the hand would not stay there either.
+        if !common::is_stable_minimum(&hand, &q, &cmd.lengths_mm) {
+            return Ok(());
+        }
         let mut eq = Equilibrium::new(&hand);
         for (j, x) in eq.joints_rad.iter_mut().enumerate() {
             *x = q[j] + 0.05 * p[j]; // up to ~3 degrees away

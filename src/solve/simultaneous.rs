@@ -56,7 +56,7 @@ impl Default for SimultaneousOptions {
     fn default() -> Self {
         SimultaneousOptions {
             mode: SimultaneousMode::Spring,
-            max_iterations: 60,
+            max_iterations: 200,
             step_tolerance_rad: 1e-12,
             length_tolerance_mm: 1e-6,
             pretension_n: 5.0,

@@ -41,3 +41,65 @@ pub fn pose_inside(hand: &Hand, u: &[f64], margin: f64) -> Vec<f64> {
     }
     q
 }
+
+/// The spring energy of the simultaneous solve at a pose, for commanded lengths.
+pub fn energy(hand: &Hand, q: &[f64], commanded_mm: &[f64]) -> f64 {
+    let mut l = vec![0.0; hand.tendon_count()];
+    tendon::solve::tendon_lengths(hand, q, &mut l).unwrap();
+    let mut e = 0.0;
+    for (j, info) in hand.joints.iter().enumerate() {
+        let joint = hand.joint(info);
+        e += 0.5 * joint.stiffness_nmm_per_rad * (q[j] - joint.rest_rad).powi(2);
+    }
+    for (t, td) in hand.tendons.iter().enumerate() {
+        e += 0.5 * td.stiffness_n_per_mm * (l[t] - commanded_mm[t]).max(0.0).powi(2);
+    }
+    e
+}
+
+/// Whether the energy has a strict minimum at `q` (finite-difference Hessian positive
+/// definite), i.e. the pose is a stable equilibrium. Hands without couplings only.
+pub fn is_stable_minimum(hand: &Hand, q: &[f64], commanded_mm: &[f64]) -> bool {
+    let n = hand.joint_count();
+    let h = 1e-4;
+    let e = |q: &[f64]| energy(hand, q, commanded_mm);
+    let mut hess = vec![vec![0.0; n]; n];
+    for a in 0..n {
+        for b in 0..=a {
+            let mut pp = q.to_vec();
+            let mut pm = q.to_vec();
+            let mut mp = q.to_vec();
+            let mut mm = q.to_vec();
+            pp[a] += h;
+            pp[b] += h;
+            pm[a] += h;
+            pm[b] -= h;
+            mp[a] -= h;
+            mp[b] += h;
+            mm[a] -= h;
+            mm[b] -= h;
+            let v = (e(&pp) - e(&pm) - e(&mp) + e(&mm)) / (4.0 * h * h);
+            hess[a][b] = v;
+            hess[b][a] = v;
+        }
+    }
+    // Cholesky: positive definite iff every pivot is positive.
+    let mut l = vec![vec![0.0; n]; n];
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = hess[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                if s <= 1e-6 {
+                    return false;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    true
+}
