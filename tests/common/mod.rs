@@ -1,5 +1,5 @@
 //! Shared helpers of the solver tests.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::needless_range_loop)]
 
 use tendon::hand::Hand;
 
