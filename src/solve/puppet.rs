@@ -74,20 +74,28 @@ pub fn puppet(
         let j = g - first;
         let Some(i) = (0..free.n).find(|&i| free.joint[i] == j) else { continue };
         let (l_now, arms) = length_at(&q);
-        // Effective arm of the stage (a leader drags its follower).
-        let arm = free.project(m, &arms)[i];
-        if arm.abs() < 1e-12 || l_now <= length_mm {
+        if l_now <= length_mm {
             continue;
         }
-        let (lo, hi) = free.bounds(m, i, &q);
-        let bound = if arm > 0.0 { hi } else { lo };
         let set = |q: &mut [f64; MAX_JOINTS], x: f64| {
             q[j] = x;
             m.apply_coupling(&mut q[..m.joint_count]);
         };
-        let mut at_bound = q;
-        set(&mut at_bound, bound);
-        let (l_bound, _) = length_at(&at_bound);
+        // The stage moves towards the limit that shortens the path: the moment arm's sign
+        // (a leader drags its follower), or, where the arm vanishes (a string straight over
+        // the joint), whichever limit leaves the shorter path.
+        let arm = free.project(m, &arms)[i];
+        let (lo, hi) = free.bounds(m, i, &q);
+        let mut at_hi = q;
+        set(&mut at_hi, hi);
+        let mut at_lo = q;
+        set(&mut at_lo, lo);
+        let (l_hi, l_lo) = (length_at(&at_hi).0, length_at(&at_lo).0);
+        let towards_hi = if arm.abs() > 1e-9 { arm > 0.0 } else { l_hi < l_lo };
+        let (bound, at_bound, l_bound) = if towards_hi { (hi, at_hi, l_hi) } else { (lo, at_lo, l_lo) };
+        if l_bound >= l_now {
+            continue; // this joint cannot shorten the path
+        }
         if l_bound > length_mm {
             q = at_bound;
             m.clamp(&mut q[..m.joint_count]);
