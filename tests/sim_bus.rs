@@ -335,3 +335,28 @@ fn packet_read(address: u16, length: u16) -> Vec<u8> {
     packet::encode_instruction(1, 0x02, &p, &mut out);
     out
 }
+
+#[test]
+fn replies_are_byte_stuffed_when_their_data_holds_a_header() {
+    let mut bus = bus_with(1);
+    write(&mut bus, 1, addr::OPERATING_MODE, &[4]);
+    // -131073 = FF FF FD FF little-endian: the header pattern inside the data.
+    let r = write(&mut bus, 1, addr::GOAL_POSITION, &(-131_073i32).to_le_bytes()).unwrap();
+    assert_eq!(r.error, 0);
+    let request = packet_read(addr::GOAL_POSITION, 4);
+    bus.write_all(&request).unwrap();
+    let deadline = bus.now() + WAIT;
+    let mut wire = Vec::new();
+    let mut buf = [0u8; 64];
+    loop {
+        let n = bus.read(&mut buf, deadline).unwrap();
+        if n == 0 {
+            break;
+        }
+        wire.extend_from_slice(&buf[..n]);
+    }
+    assert_eq!(&wire[9..14], &[0xFF, 0xFF, 0xFD, 0xFD, 0xFF], "stuffed on the wire");
+    assert_eq!(wire.len(), 15 + 1, "one stuffing byte more");
+    let got = decode_all(&wire);
+    assert_eq!(got[0].i32(), -131_073, "and read back whole");
+}

@@ -287,11 +287,14 @@ impl VirtualServo {
     ) -> Result<(), crate::dynamixel::control_table::ControlTableError> {
         let reg = *self.table.try_register(name)?;
         reg.check(raw)?;
-        self.put(&reg, raw);
         if reg.area == Area::Eeprom {
+            self.put(&reg, raw);
             self.power_on();
         } else {
-            self.after_write(reg.address, reg.end());
+            // With the side effects of a bus write (torque on, goals), minus its checks.
+            let mut bytes = [0u8; 4];
+            reg.encode(raw, &mut bytes);
+            self.apply_write(reg.address, &bytes[..usize::from(reg.size)]);
         }
         Ok(())
     }
