@@ -307,3 +307,28 @@ fn realtime_tick_counts_milliseconds_and_wraps() {
     let c = tick(&mut bus);
     assert!(c < 32_768 && c.abs_diff(b) <= 1, "wrapped back to about {b}: {c}");
 }
+
+#[test]
+fn control_table_backup_restores_gains_at_startup_when_asked() {
+    let mut bus = bus_with(1);
+    write(&mut bus, 1, addr::POSITION_P_GAIN, &1234u16.to_le_bytes());
+    write(&mut bus, 1, addr::STARTUP_CONFIGURATION, &[0x02]);
+    let store = [0x01, b'C', b'T', b'R', b'L'];
+    write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
+    let (got, _) = exchange(&mut bus, 1, 0x20, &store, WAIT);
+    assert_eq!(got[0].error, RESULT_FAIL, "not with torque on");
+    write(&mut bus, 1, addr::TORQUE_ENABLE, &[0]);
+    let (got, _) = exchange(&mut bus, 1, 0x20, &store, WAIT);
+    assert_eq!(got[0].error, 0);
+    assert_eq!(read(&mut bus, 1, 147, 1).unwrap().data, vec![1], "backup ready");
+    write(&mut bus, 1, addr::POSITION_P_GAIN, &100u16.to_le_bytes());
+    exchange(&mut bus, 1, REBOOT, &[], WAIT);
+    assert_eq!(read(&mut bus, 1, addr::POSITION_P_GAIN, 2).unwrap().data, 1234u16.to_le_bytes().to_vec());
+    write(&mut bus, 1, addr::STARTUP_CONFIGURATION, &[0]);
+    exchange(&mut bus, 1, REBOOT, &[], WAIT);
+    assert_eq!(
+        read(&mut bus, 1, addr::POSITION_P_GAIN, 2).unwrap().data,
+        900u16.to_le_bytes().to_vec(),
+        "default"
+    );
+}

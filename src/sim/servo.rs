@@ -532,6 +532,9 @@ impl VirtualServo {
         self.current_a = 0.0;
         self.pwm_fraction = 0.0;
         self.set_u8(addr::BACKUP_READY, u8::from(self.backup.is_some()));
+        if self.u8_at(addr::STARTUP_CONFIGURATION) & 0x02 != 0 {
+            self.restore_ram_backup();
+        }
         self.reset_turns();
         self.hold_here();
         if self.u8_at(addr::STARTUP_CONFIGURATION) & 0x01 != 0 {
@@ -917,6 +920,20 @@ impl VirtualServo {
         self.mem[usize::from(addr::ID)..eeprom].copy_from_slice(&saved[usize::from(addr::ID)..eeprom]);
         self.power_on();
         Ok(())
+    }
+
+    /// Startup Configuration bit 1: the RAM items a backup keeps (gains, profile,
+    /// indirect addresses) come back from it at power-on.
+    fn restore_ram_backup(&mut self) {
+        let Some(saved) = self.backup.as_ref() else { return };
+        let mut ranges = vec![(76usize, 92usize), (108, 116)];
+        ranges.extend(self.table.indirect_blocks().iter().map(|b| {
+            let start = usize::from(b.address_start);
+            (start, start + 2 * b.count)
+        }));
+        for (a, e) in ranges {
+            self.mem[a..e].copy_from_slice(&saved[a..e]);
+        }
     }
 
     fn is_moving(&self) -> bool {
