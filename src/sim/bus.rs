@@ -119,6 +119,30 @@ impl SimBus {
         }
     }
 
+    /// A bus at `baud` with one `model` servo per ID in `ids`, each set to listen at
+    /// `baud` (factory-fresh servos listen at 57600), all else as shipped (Return Delay
+    /// Time 250 = 500 µs).
+    pub fn with_servos(
+        baud: u32,
+        model: crate::dynamixel::control_table::Model,
+        ids: impl IntoIterator<Item = u8>,
+    ) -> Result<SimBus, SimError> {
+        let code = crate::dynamixel::control_table::baud_code(baud).ok_or_else(|| SimError::Invalid {
+            path: "sim bus".into(),
+            message: format!("{baud} bit/s is not a Dynamixel baud rate"),
+        })?;
+        let mut bus = SimBus::new(baud);
+        for id in ids {
+            let mut servo = VirtualServo::new(model, id);
+            servo.configure("baud_rate", i64::from(code)).map_err(|e| SimError::Invalid {
+                path: "sim bus".into(),
+                message: format!("servo {id}: {e}"),
+            })?;
+            bus.add_servo(servo)?;
+        }
+        Ok(bus)
+    }
+
     /// Adds a servo; its ID must be free.
     pub fn add_servo(&mut self, servo: VirtualServo) -> Result<(), SimError> {
         if self.servos.iter().any(|s| s.id() == servo.id()) {

@@ -6,6 +6,30 @@
 //!
 //! It knows nothing of the controller that talks to it: tests check the controller
 //! against the hidden truth the servos and the plant keep ([`bus::SimBus::servo`]).
+//!
+//! ```
+//! use std::time::Duration;
+//! use tendon::bus::Transport;
+//! use tendon::dynamixel::control_table::Model;
+//! use tendon::dynamixel::packet::{self, Decode};
+//! use tendon::sim::SimBus;
+//!
+//! let mut bus = SimBus::with_servos(1_000_000, Model::Xc330T288, 1..=4).unwrap();
+//! let mut ping = Vec::new();
+//! packet::encode_instruction(3, 0x01, &[], &mut ping);
+//! let sent_at = bus.now();
+//! bus.write_all(&ping).unwrap();
+//! let mut buf = [0u8; 64];
+//! let n = bus.read(&mut buf, sent_at + Duration::from_millis(5)).unwrap();
+//! let mut params = Vec::new();
+//! let Decode::Packet(info) = packet::decode(&buf[..n], &mut params) else { panic!() };
+//! assert_eq!((info.id, params[0]), (3, 0)); // ID 3, no error
+//! assert_eq!(u16::from_le_bytes([params[1], params[2]]), 1220); // XC330-T288
+//! // 10 bytes out, 500 µs return delay, 14 bytes back, at 10 µs a byte:
+//! assert_eq!(bus.now() - sent_at, Duration::from_micros(100 + 500 + 140));
+//! // The hidden truth behind the reply:
+//! assert_eq!(bus.servo(3).unwrap().spool_angle_rad(), 0.0);
+//! ```
 
 pub mod bus;
 pub mod faults;
