@@ -137,20 +137,16 @@ pub struct ChainForward {
     pub length_mm: [f64; MAX_TENDONS],
     /// `arm_mm[t][j] = -dl_t/dq_j`.
     pub arm_mm: [[f64; MAX_JOINTS]; MAX_TENDONS],
-    pub kinematics: ChainKinematics,
 }
 
 impl ChainForward {
     #[inline]
     pub fn new(m: &ChainModel, q: &[f64]) -> ChainForward {
-        let kinematics = ChainKinematics::new(m, q);
-        let mut out = ChainForward {
-            length_mm: [0.0; MAX_TENDONS],
-            arm_mm: [[0.0; MAX_JOINTS]; MAX_TENDONS],
-            kinematics,
-        };
+        let mut kinematics = None;
+        let mut out =
+            ChainForward { length_mm: [0.0; MAX_TENDONS], arm_mm: [[0.0; MAX_JOINTS]; MAX_TENDONS] };
         for t in 0..m.tendon_count {
-            let (l, arms) = tendon_length_and_arms(m, &kinematics, q, t);
+            let (l, arms) = length_and_arms_lazy(m, &mut kinematics, q, t);
             out.length_mm[t] = l;
             out.arm_mm[t] = arms;
         }
@@ -213,6 +209,8 @@ pub(crate) fn check_len(what: &'static str, expected: usize, actual: usize) -> R
 }
 
 /// Joint angles (global vector, rad) -> every tendon's length and the moment-arm matrix.
+/// `out` must have been made for this hand ([`Forward::new`]): entries outside a tendon's
+/// chain are never written and stay zero.
 pub fn forward(hand: &Hand, q: &[f64], out: &mut Forward) -> Result<(), SolveError> {
     check_len("joint angles", hand.joint_count(), q.len())?;
     check_len("tendon lengths", hand.tendon_count(), out.lengths_mm.len())?;
@@ -221,17 +219,39 @@ pub fn forward(hand: &Hand, q: &[f64], out: &mut Forward) -> Result<(), SolveErr
     let nj = out.moment_arms.joints;
     for chain in &hand.chains {
         let m = &chain.model;
-        let qc = &q[chain.first_joint..chain.first_joint + m.joint_count];
-        let f = ChainForward::new(m, qc);
+        let first = chain.first_joint;
+        let qc = &q[first..first + m.joint_count];
+        let mut k = None;
         for (local, &t) in chain.tendon_ids.iter().enumerate() {
-            out.lengths_mm[t] = f.length_mm[local];
-            let row = &mut out.moment_arms.data[t * nj..(t + 1) * nj];
-            row.fill(0.0);
-            row[chain.first_joint..chain.first_joint + m.joint_count]
-                .copy_from_slice(&f.arm_mm[local][..m.joint_count]);
+            let (length, arms) = length_and_arms_lazy(m, &mut k, qc, local);
+            out.lengths_mm[t] = length;
+            let row = t * nj + first;
+            out.moment_arms.data[row..row + m.joint_count].copy_from_slice(&arms[..m.joint_count]);
         }
     }
     Ok(())
+}
+
+/// [`tendon_length_and_arms`], computing the chain's frames only when a path needs them
+/// (pulleys need no trigonometry).
+#[inline]
+fn length_and_arms_lazy(
+    m: &ChainModel,
+    k: &mut Option<ChainKinematics>,
+    q: &[f64],
+    t: usize,
+) -> (f64, [f64; MAX_JOINTS]) {
+    if let Routing::Pulleys { length_at_zero_mm, radius_mm } = &m.tendons[t] {
+        let mut length = *length_at_zero_mm;
+        let mut arms = [0.0; MAX_JOINTS];
+        for j in 0..m.joint_count {
+            length -= radius_mm[j] * q[j];
+            arms[j] = radius_mm[j];
+        }
+        return (length, arms);
+    }
+    let k = k.get_or_insert_with(|| ChainKinematics::new(m, q));
+    tendon_length_and_arms(m, k, q, t)
 }
 
 /// Joint angles -> every tendon's path length (mm), into `lengths_mm`.

@@ -199,7 +199,9 @@ pub(crate) fn minimize(m: &ChainModel, p: &impl Problem, q: &mut [f64; MAX_JOINT
             }
         }
         outcome.projected_gradient = pg.sqrt();
-        if cost <= stop.cost {
+        // A Newton step of about `step_rad` or less: nothing left to gain.
+        let curvature = (0..n).map(|a| h[a][a]).fold(0.0, f64::max);
+        if cost <= stop.cost || outcome.projected_gradient <= stop.step_rad * curvature {
             outcome.converged = true;
             break;
         }
