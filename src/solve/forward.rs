@@ -62,9 +62,9 @@ pub fn tendon_length_and_arms(
     t: usize,
 ) -> (f64, [f64; MAX_JOINTS]) {
     let mut arms = [0.0; MAX_JOINTS];
-    match m.tendons[t] {
+    match &m.tendons[t] {
         Routing::Pulleys { length_at_zero_mm, radius_mm } => {
-            let mut length = length_at_zero_mm;
+            let mut length = *length_at_zero_mm;
             for j in 0..m.joint_count {
                 length -= radius_mm[j] * q[j];
             }
@@ -72,6 +72,7 @@ pub fn tendon_length_and_arms(
             (length, arms)
         }
         Routing::Path { points, count, muscle_toward } => {
+            let (count, muscle_toward) = (*count, *muscle_toward);
             let mut p = [DVec3::ZERO; MAX_POINTS];
             let mut seg = [-1i64; MAX_POINTS];
             for i in 0..count {
