@@ -264,3 +264,38 @@ fn pulling_one_flexor_against_slack_antagonists_balances_the_passive_joints() {
         assert!((r * t - torque - follower).abs() < 1e-6, "{name}: {} vs {}", r * t, torque + follower);
     }
 }
+
+#[test]
+fn lengths_that_would_stretch_a_tendon_past_its_maximum_tension_are_refused_with_the_closest_pose() {
+    let hand = load("robot-hand.ron");
+    let q = hand.rest_pose();
+    let mut lengths = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(&hand, &q, &mut lengths).unwrap();
+    let flex = hand.tendon_index("flex_middle").unwrap();
+    let ext = hand.tendon_index("ext_middle").unwrap();
+    // Flexor and extensor both 3 mm short of their paths: they fight, the springs stretch.
+    lengths[flex] -= 3.0;
+    lengths[ext] -= 3.0;
+    let mut eq = Equilibrium::new(&hand);
+    let err = solve::solve_lengths(&hand, &lengths, &SimultaneousOptions::default(), &mut eq).unwrap_err();
+    let SolveError::Unsatisfiable { tendons, closest_pose_rad } = &err else { panic!("{err}") };
+    let names: Vec<&str> = tendons.iter().map(|t| t.tendon.as_str()).collect();
+    assert!(names.contains(&"flex_middle") && names.contains(&"ext_middle"), "{err}");
+    assert!(tendons.iter().all(|t| t.tension_n > 80.0), "{err}");
+    hand.check_pose(closest_pose_rad).unwrap();
+    assert_eq!(&eq.joints_rad, closest_pose_rad);
+    assert!(err.to_string().contains("flex_middle"));
+}
+
+#[test]
+fn pretensioned_lengths_refuse_poses_outside_the_limits() {
+    let hand = load("robot-hand.ron");
+    let mut q = hand.rest_pose();
+    q[hand.joint_index("index.mcp_flex").unwrap()] = 2.0; // 115 deg, limit 95
+    let mut cmd = PretensionedLengths::new(&hand);
+    let err = solve::lengths_for_pose(&hand, &q, 5.0, &mut cmd).unwrap_err();
+    assert!(
+        matches!(&err, SolveError::Pose(tendon::hand::PoseError::OutOfLimits { joint, .. }) if joint == "index.mcp_flex"),
+        "{err}"
+    );
+}

@@ -211,3 +211,44 @@ fn every_shipped_hand_parses_and_validates() {
     }
     assert!(n >= 3, "expected the three shipped hands, found {n}");
 }
+
+#[test]
+fn the_abduction_range_shrinks_as_the_mcp_flexes() {
+    let hand = Hand::from_ron_str(&shipped("test-finger.ron")).unwrap();
+    // k = 0.6, abduction +-20 deg, flexion max 90 deg: at full flexion +-8 deg remain.
+    assert!(hand.pose_from_degrees(&[("index.mcp_abd", 19.0), ("index.mcp_flex", 0.0)]).is_ok());
+    let err = hand.pose_from_degrees(&[("index.mcp_abd", 10.0), ("index.mcp_flex", 90.0)]).unwrap_err();
+    match err {
+        PoseError::OutOfLimits { joint, max_deg, .. } => {
+            assert_eq!(joint, "index.mcp_abd");
+            assert!((max_deg - 8.0).abs() < 1e-9, "{max_deg}");
+        }
+        other => panic!("{other}"),
+    }
+    let m = &hand.chains[0].model;
+    let mut q = [20f64.to_radians(), 45f64.to_radians(), 0.0, 0.0];
+    m.clamp(&mut q);
+    assert!((q[0].to_degrees() - 20.0 * (1.0 - 0.6 * 0.5)).abs() < 1e-9);
+}
+
+#[test]
+fn a_coupled_follower_moves_with_its_leader_and_cannot_be_set_alone() {
+    let hand = Hand::from_ron_str(&shipped("robot-hand.ron")).unwrap();
+    let q = hand.pose_from_degrees(&[("index.pip", 50.0)]).unwrap();
+    let dip = hand.joint_index("index.dip").unwrap();
+    assert!((q[dip].to_degrees() - 40.0).abs() < 1e-9);
+    let err = hand.pose_from_degrees(&[("index.dip", 10.0)]).unwrap_err();
+    assert_eq!(err, PoseError::CoupledJoint { joint: "index.dip".into(), leader: "index.pip".into() });
+    let mut broken = q.clone();
+    broken[dip] += 0.1;
+    assert!(matches!(hand.check_pose(&broken), Err(PoseError::CouplingBroken { .. })));
+}
+
+#[test]
+fn an_unknown_joint_in_a_pose_lists_the_joints() {
+    let hand = Hand::from_ron_str(&shipped("robot-hand.ron")).unwrap();
+    let err = hand.pose_from_degrees(&[("index.knuckle", 10.0)]).unwrap_err();
+    let PoseError::UnknownJoint { joint, known } = err else { panic!() };
+    assert_eq!(joint, "index.knuckle");
+    assert!(known.contains("index.mcp_flex") && known.contains("thumb.cmc_abd"));
+}
