@@ -1,5 +1,5 @@
 //! The hand file as written on disk (RON). Strict: every struct denies unknown fields.
-//! Angles are in degrees and lengths in millimetres here; [`super::load`] converts and checks.
+//! Angles are in degrees and lengths in millimetres here; loading converts and checks them.
 //! The format is documented in `docs/hand-format.md`.
 
 use serde::Deserialize;

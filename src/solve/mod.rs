@@ -1,13 +1,13 @@
 //! The tendon solver: joint angles <-> tendon lengths on a checked [`crate::hand::Hand`].
 //!
-//! - [`forward`]: joint angles -> every tendon's path length, the moment-arm matrix
+//! - [`mod@forward`]: joint angles -> every tendon's path length, the moment-arm matrix
 //!   (`-dl/dq`, analytic), fingertips and segment frames.
-//! - [`puppet`]: the one-string mode: one tendon's length -> joint angles, the joints it
+//! - [`mod@puppet`]: the one-string mode: one tendon's length -> joint angles, the joints it
 //!   crosses flexing one at a time in its configured order, each until its limit.
 //! - [`simultaneous`]: all tendon lengths at once, two formulations (see that module):
 //!   `Spring` (tendons as one-sided springs, lowest energy within the limits: the physics) and
 //!   `Exact` (the commanded lengths as hard constraints on taut tendons, least squares).
-//! - [`reach`]: fingertip IK, a target position (optionally the distal direction) -> joint
+//! - [`mod@reach`]: fingertip IK, a target position (optionally the distal direction) -> joint
 //!   angles within limits and constraints -> tendon lengths.
 //!
 //! Chains (fingers, thumb, wrist) share no tendon, so every solve runs chain by chain on
