@@ -49,15 +49,15 @@ fn every_scenario_file_parses_and_builds() {
 }
 
 #[test]
-fn the_robot_hand_has_sixteen_spools_with_hidden_truth() {
+fn the_robot_hand_has_twenty_spools_with_hidden_truth() {
     let scenario = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/robot-hand.ron")).unwrap();
-    assert_eq!(scenario.servos.len(), 16);
+    assert_eq!(scenario.servos.len(), 20);
     let plant = scenario.plant.as_ref().unwrap();
-    assert_eq!(plant.spools.len(), 16);
+    assert_eq!(plant.spools.len(), 20);
     assert!(plant.spools.iter().all(|s| s.radius_mm > 7.0 && s.radius_mm < 9.0));
     let mut bus = scenario.build_bus().unwrap();
-    assert_eq!(bus.servo_mut(16).unwrap().register_value("operating_mode"), Some(5));
-    assert_eq!(bus.servo_mut(16).unwrap().register_value("baud_rate"), Some(5), "3 Mbit/s");
+    assert_eq!(bus.servo_mut(20).unwrap().register_value("operating_mode"), Some(5));
+    assert_eq!(bus.servo_mut(20).unwrap().register_value("baud_rate"), Some(5), "3 Mbit/s");
 }
 
 #[test]

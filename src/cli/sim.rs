@@ -9,6 +9,8 @@ use tendon::sim::Scenario;
 
 /// The scenario served when none is given: the one-finger test rig.
 const DEFAULT_SCENARIO: &str = include_str!("../../sim/test-finger.ron");
+/// The hand behind the built-in scenario's spools.
+const DEFAULT_HAND: &str = include_str!("../../hands/test-finger.ron");
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -27,18 +29,39 @@ pub struct Args {
     /// Send replies when their last byte would arrive on a real wire.
     #[arg(long)]
     pub realtime: bool,
+    /// Draw the plant's hidden truth (spool radii, zero offsets, ...) from this seed
+    /// instead of the scenario's list.
+    #[arg(long)]
+    pub plant_seed: Option<u64>,
 }
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
-    let scenario = match &args.scenario {
-        Some(path) => Scenario::load(path)?,
-        None => Scenario::parse(DEFAULT_SCENARIO, "sim/test-finger.ron (built in)")?,
+    let (mut scenario, built_in) = match &args.scenario {
+        Some(path) => (Scenario::load(path)?, false),
+        None => (Scenario::parse(DEFAULT_SCENARIO, "sim/test-finger.ron (built in)")?, true),
     };
-    let mut bus = scenario.build_bus()?;
+    if let Some(seed) = args.plant_seed {
+        scenario = scenario.with_plant_seed(seed);
+    }
+    let mut bus = if built_in {
+        let hand = tendon::hand::Hand::from_ron_str(DEFAULT_HAND).context("the built-in hand")?;
+        scenario.build_bus_with_hand(&hand)?
+    } else {
+        scenario.build_bus()?
+    };
     if let Some(baud) = args.baud {
         tendon::bus::Transport::set_baud_rate(&mut bus, baud).context("setting the bus baud rate")?;
     }
     let baud = tendon::bus::Transport::baud_rate(&bus);
+    if let Some(plant) = bus.tendon_plant() {
+        let hand = plant.true_hand();
+        eprintln!(
+            "tendon sim: hand {:?} behind the spools ({} tendons, {} joints)",
+            hand.name,
+            hand.tendon_count(),
+            hand.joint_count()
+        );
+    }
     let ids: Vec<String> = bus.servos().iter().map(|s| format!("{} ({})", s.id(), s.model())).collect();
     let stop = pty::install_stop_signals();
     let mut server = PtyServer::open_with(bus, &args.link, args.realtime, args.baud.is_none())?;
@@ -93,7 +116,18 @@ mod tests {
     }
 
     #[test]
+    fn parses_a_plant_seed() {
+        let cli = Cli::try_parse_from(["tendon", "sim", "--link", "/tmp/bus", "--plant-seed", "7"]).unwrap();
+        let Command::Sim(args) = cli.command else { panic!("not sim") };
+        assert_eq!(args.plant_seed, Some(7));
+        assert!(Cli::try_parse_from(["tendon", "sim", "--link", "/tmp/bus", "--plant-seed", "x"]).is_err());
+    }
+
+    #[test]
     fn the_built_in_scenario_parses() {
-        assert!(tendon::sim::Scenario::parse(super::DEFAULT_SCENARIO, "built in").is_ok());
+        let scenario = tendon::sim::Scenario::parse(super::DEFAULT_SCENARIO, "built in").unwrap();
+        let hand = tendon::hand::Hand::from_ron_str(super::DEFAULT_HAND).unwrap();
+        let bus = scenario.build_bus_with_hand(&hand).unwrap();
+        assert!(bus.tendon_plant().is_some(), "the built-in rig has its finger");
     }
 }

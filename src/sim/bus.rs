@@ -158,6 +158,10 @@ impl SimBus {
         self.plant = plant;
     }
 
+    pub fn plant(&self) -> &dyn Plant {
+        self.plant.as_ref()
+    }
+
     pub fn plant_mut(&mut self) -> &mut dyn Plant {
         self.plant.as_mut()
     }

@@ -1,7 +1,8 @@
 //! The simulator: virtual Dynamixel servos that answer real packets byte for byte, on
 //! an in-process bus with a virtual clock ([`bus::SimBus`], a
 //! [`crate::bus::Transport`]) or on a pseudo-terminal ([`pty`]), with the mechanical
-//! plant behind the spools ([`plant`]), deterministic faults ([`faults`]) and
+//! plant behind the spools ([`plant`]; the tendon-driven hand: [`tendon_plant`]),
+//! deterministic faults ([`faults`]) and
 //! scenario files ([`scenario`]).
 //!
 //! It knows nothing of the controller that talks to it: tests check the controller
@@ -37,11 +38,13 @@ pub mod plant;
 pub mod pty;
 pub mod scenario;
 pub mod servo;
+pub mod tendon_plant;
 
 pub use bus::SimBus;
 pub use plant::{NoLoad, Plant, SpoolState, SpringStop, SpringStopPlant};
 pub use scenario::Scenario;
 pub use servo::VirtualServo;
+pub use tendon_plant::{TendonPlant, TrueTendon};
 
 /// Errors of the simulator layer.
 #[derive(Debug, thiserror::Error)]

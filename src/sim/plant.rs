@@ -29,6 +29,15 @@ pub trait Plant: Send {
         let _ = id;
         false
     }
+
+    /// The plant as `Any`, for tests that read a concrete plant's hidden truth.
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        None
+    }
+
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        None
+    }
 }
 
 /// Nothing attached: free spools.

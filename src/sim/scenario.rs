@@ -9,6 +9,7 @@ use std::path::Path;
 use super::faults::{at_least, Fault, FaultInjector};
 use super::plant::{SpringStop, SpringStopPlant};
 use super::servo::{ServoPhysics, VirtualServo};
+use super::tendon_plant::TendonPlant;
 use super::{SimBus, SimError};
 use crate::dynamixel::control_table::{baud_code, Area, Model};
 
@@ -67,43 +68,7 @@ pub struct ServoSpec {
     pub initial_angle_deg: Option<f64>,
 }
 
-/// The plant: a hand description and the true parameters of its spools and tendons,
-/// which the controller does not know (it has to calibrate them).
-#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlantSpec {
-    /// Path of the hand description (RON), relative to the scenario file.
-    #[serde(default)]
-    pub hand: Option<String>,
-    #[serde(default)]
-    pub spools: Vec<TrueSpool>,
-}
-
-/// The hidden truth about one spool and its tendon.
-#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrueSpool {
-    /// Servo driving this spool.
-    pub id: u8,
-    /// Name of the tendon in the hand file.
-    #[serde(default)]
-    pub tendon: Option<String>,
-    pub radius_mm: f64,
-    /// Present Position (ticks) at which the tendon is just taut.
-    pub zero_offset_ticks: i64,
-    /// Tendon stiffness (N/mm).
-    pub tendon_stiffness_n_per_mm: f64,
-    /// Slack (mm) to take up before the tendon pulls.
-    #[serde(default)]
-    pub slack_mm: f64,
-    /// +1 if positive rotation winds the tendon, -1 if it unwinds it.
-    #[serde(default = "one")]
-    pub direction: i8,
-}
-
-fn one() -> i8 {
-    1
-}
+pub use super::tendon_plant::{PlantSpec, TrueSpool};
 
 impl Scenario {
     /// Parses a scenario; `origin` names the text in errors.
@@ -126,7 +91,9 @@ impl Scenario {
         let origin = path.display().to_string();
         let text =
             std::fs::read_to_string(path).map_err(|source| SimError::Io { path: origin.clone(), source })?;
-        Scenario::parse(&text, &origin)
+        let mut scenario = Scenario::parse(&text, &origin)?;
+        scenario.resolve_hand_path(path.parent().unwrap_or(Path::new(".")));
+        Ok(scenario)
     }
 
     /// Checks everything a bus needs, so that building it cannot fail half way.
@@ -193,36 +160,19 @@ impl Scenario {
             }
         }
         if let Some(plant) = &self.plant {
-            for t in &plant.spools {
-                if !known(t.id) {
-                    return Err(bad(format!(
-                        "true spool for servo {}, which the scenario does not have",
-                        t.id
-                    )));
-                }
-                if t.radius_mm.is_nan()
-                    || t.radius_mm <= 0.0
-                    || t.tendon_stiffness_n_per_mm.is_nan()
-                    || t.tendon_stiffness_n_per_mm <= 0.0
-                    || !at_least(t.slack_mm, 0.0)
-                {
-                    return Err(bad(format!(
-                        "true spool {}: radius_mm and tendon_stiffness_n_per_mm must be > 0, slack_mm >= 0",
-                        t.id
-                    )));
-                }
-                if t.direction != 1 && t.direction != -1 {
-                    return Err(bad(format!("true spool {}: direction must be 1 or -1", t.id)));
-                }
+            plant.validate(origin, known)?;
+            if plant.hand.is_some() && !self.springs.is_empty() {
+                return Err(bad("a scenario has springs or a hand behind its spools, not both".into()));
             }
         }
         Ok(())
     }
 
-    /// Builds the bus this scenario describes (the spring plant if it has springs; the
-    /// tendon plant of `plant` is not built yet, its spools run free).
+    /// Builds the bus this scenario describes: the tendon plant if it names a hand (read
+    /// from `plant.hand`), the spring plant if it has springs, free spools otherwise.
     pub fn build_bus(&self) -> Result<SimBus, SimError> {
         self.validate(&self.name)?;
+        let tendon_plant = TendonPlant::for_scenario(self)?;
         let mut bus = SimBus::new(self.baud);
         for spec in &self.servos {
             let model = Model::from_name(&spec.model)
@@ -257,7 +207,9 @@ impl Scenario {
             }
             bus.add_servo(servo)?;
         }
-        if !self.springs.is_empty() {
+        if let Some(plant) = tendon_plant {
+            bus.set_plant(Box::new(plant));
+        } else if !self.springs.is_empty() {
             bus.set_plant(Box::new(SpringStopPlant::new(self.springs.clone())));
         }
         bus.set_faults(FaultInjector::new(self.seed, self.faults.clone()));

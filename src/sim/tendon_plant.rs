@@ -1,0 +1,650 @@
+//! The tendon-driven hand behind the virtual servos: a [`Plant`] built from a hand
+//! description and hidden "true" parameters of every spool and tendon (radius, zero
+//! offset, tendon stiffness, slack) that the controller does not know and has to
+//! calibrate.
+//!
+//! Each physics step, each spool's angle gives its tendon's available string,
+//! `L = l_ref + slack - r * dir * (angle - zero_angle)`, with `l_ref` the tendon's path
+//! length at the reference pose (the hand's rest pose unless the scenario names one).
+//! The finger then takes the pose of the spring equilibrium of the solver
+//! ([`crate::solve::solve_lengths`], tendons as one-sided springs, joint limits as hard
+//! stops), with the joints' passive damping as one implicit-Euler step per physics step:
+//! minimising `E(q) + c/(2 dt) |q - q_prev|^2` is the spring solve with stiffness
+//! `K + c/dt` about a rest moved towards the previous pose, so the finger lags towards
+//! equilibrium with time constant `c / K_effective`, unconditionally stable, warm-started
+//! from the previous pose (a few Newton iterations a step). Each spool then carries
+//! `-dir * tension * r` (N·m): a tendon that pulls resists winding, and a tendon never
+//! pushes.
+//!
+//! Ticks in the truth are raw spool ticks: the physical angle over one encoder pulse, as
+//! Present Position reads with Drive Mode's reverse bit clear, no Homing Offset and the
+//! turn count never cleared.
+
+use std::path::{Path, PathBuf};
+
+use super::faults::SplitMix64;
+use super::plant::{Plant, SpoolState};
+use super::scenario::Scenario;
+use super::{SimBus, SimError};
+use crate::dynamixel::control_table::RAD_PER_PULSE;
+use crate::hand::{Hand, Winding};
+use crate::solve::{self, Equilibrium, SimultaneousOptions};
+
+/// Default passive time constant of the joints with every tendon slack (s).
+pub const DEFAULT_JOINT_TIME_CONSTANT_S: f64 = 0.05;
+/// Least joint damping (N·mm·s/rad), so that a joint without stiffness still lags.
+const MIN_DAMPING_NMM_S_PER_RAD: f64 = 1e-3;
+/// Available string of a snapped tendon or one whose spool is missing: never taut.
+const NEVER_TAUT_MM: f64 = 1e9;
+
+/// The plant section of a scenario: the hand behind the spools and its hidden truth.
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSpec {
+    /// Path of the hand description (RON), relative to the scenario file (to the working
+    /// directory for a scenario parsed from a string). None: no tendon plant.
+    #[serde(default)]
+    pub hand: Option<String>,
+    /// Named pose of the hand at which zero offsets are defined; default: its rest pose.
+    #[serde(default)]
+    pub reference_pose: Option<String>,
+    /// Seed from which the truth of tendons not listed in `spools` is drawn (radius
+    /// within ±4 % of the hand file's, stiffness within ±20 %, zero offset 800..3200
+    /// ticks in the winding direction, slack 0..2 mm). Without it every tendon must be
+    /// listed.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Passive time constant of each joint with its tendons slack (s): damping is this
+    /// times the joint's stiffness. Default [`DEFAULT_JOINT_TIME_CONSTANT_S`].
+    #[serde(default)]
+    pub joint_time_constant_s: Option<f64>,
+    /// Scales every joint's passive stiffness from the hand file (default 1).
+    #[serde(default)]
+    pub joint_stiffness_scale: Option<f64>,
+    /// The hidden truth per spool, by servo ID.
+    #[serde(default)]
+    pub spools: Vec<TrueSpool>,
+}
+
+/// The hidden truth about one spool and its tendon, as a scenario writes it.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrueSpool {
+    /// Servo driving this spool.
+    pub id: u8,
+    /// Name of the tendon in the hand file; default: the tendon the hand puts on `id`.
+    #[serde(default)]
+    pub tendon: Option<String>,
+    pub radius_mm: f64,
+    /// Raw spool ticks at which the string, less its slack, matches the tendon's path
+    /// at the reference pose (just taut there when `slack_mm` is 0; see
+    /// [`TrueTendon::taut_ticks`]).
+    pub zero_offset_ticks: i64,
+    /// Tendon stiffness (N/mm); default: the hand file's.
+    #[serde(default)]
+    pub tendon_stiffness_n_per_mm: Option<f64>,
+    /// String (mm) to take up beyond the zero offset before the tendon pulls.
+    #[serde(default)]
+    pub slack_mm: f64,
+    /// +1 if positive rotation winds the tendon, -1 if it unwinds it; default: the hand
+    /// file's winding.
+    #[serde(default)]
+    pub direction: Option<i8>,
+}
+
+impl PlantSpec {
+    /// Checks what can be checked without the hand; `known` says whether a servo ID is
+    /// on the bus.
+    pub fn validate(&self, origin: &str, known: impl Fn(u8) -> bool) -> Result<(), SimError> {
+        let bad = |message: String| SimError::Invalid { path: origin.to_string(), message };
+        for t in &self.spools {
+            if !known(t.id) {
+                return Err(bad(format!("true spool for servo {}, which the scenario does not have", t.id)));
+            }
+            if !(t.radius_mm.is_finite() && t.radius_mm > 0.0) {
+                return Err(bad(format!("true spool {}: radius_mm {} must be > 0", t.id, t.radius_mm)));
+            }
+            if let Some(k) = t.tendon_stiffness_n_per_mm {
+                if !(k.is_finite() && k > 0.0) {
+                    return Err(bad(format!(
+                        "true spool {}: tendon_stiffness_n_per_mm {k} must be > 0",
+                        t.id
+                    )));
+                }
+            }
+            if !(t.slack_mm.is_finite() && t.slack_mm >= 0.0) {
+                return Err(bad(format!("true spool {}: slack_mm {} must be >= 0", t.id, t.slack_mm)));
+            }
+            if let Some(d) = t.direction {
+                if d != 1 && d != -1 {
+                    return Err(bad(format!("true spool {}: direction {d} must be 1 or -1", t.id)));
+                }
+            }
+            if t.zero_offset_ticks.unsigned_abs() > 1 << 40 {
+                return Err(bad(format!(
+                    "true spool {}: zero_offset_ticks {} is implausible",
+                    t.id, t.zero_offset_ticks
+                )));
+            }
+        }
+        for (i, a) in self.spools.iter().enumerate() {
+            if self.spools[..i].iter().any(|b| b.id == a.id) {
+                return Err(bad(format!("true spool {} is listed twice", a.id)));
+            }
+        }
+        if let Some(tc) = self.joint_time_constant_s {
+            if !(tc.is_finite() && tc >= 0.0) {
+                return Err(bad(format!("joint_time_constant_s {tc} must be >= 0")));
+            }
+        }
+        if let Some(s) = self.joint_stiffness_scale {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(bad(format!("joint_stiffness_scale {s} must be > 0")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The truth of every tendon of `hand`, in hand order: the listed spools, the rest
+    /// drawn from the seed. `servo_ids` are the servos on the bus.
+    pub fn resolve_truth(
+        &self,
+        hand: &Hand,
+        servo_ids: &[u8],
+        origin: &str,
+    ) -> Result<Vec<TrueTendon>, SimError> {
+        let bad = |message: String| SimError::Invalid { path: origin.to_string(), message };
+        let reference = self.reference_pose(hand, origin)?;
+        let mut lengths = vec![0.0; hand.tendon_count()];
+        solve::tendon_lengths(hand, &reference, &mut lengths)
+            .map_err(|e| bad(format!("reference pose: {e}")))?;
+        let mut listed: Vec<Option<&TrueSpool>> = vec![None; hand.tendon_count()];
+        for spec in &self.spools {
+            let index = match &spec.tendon {
+                Some(name) => {
+                    let i = hand.tendon_index(name).ok_or_else(|| {
+                        bad(format!(
+                            "true spool {}: hand `{}` has no tendon `{name}` (tendons: {})",
+                            spec.id,
+                            hand.name,
+                            tendon_names(hand)
+                        ))
+                    })?;
+                    let on = hand.tendons[i].spool.servo_id;
+                    if on != spec.id {
+                        return Err(bad(format!(
+                            "true spool {}: tendon `{name}` is on servo {on} in hand `{}`",
+                            spec.id, hand.name
+                        )));
+                    }
+                    i
+                }
+                None => hand.tendons.iter().position(|t| t.spool.servo_id == spec.id).ok_or_else(|| {
+                    bad(format!(
+                        "true spool {}: hand `{}` has no tendon on servo {}",
+                        spec.id, hand.name, spec.id
+                    ))
+                })?,
+            };
+            if listed[index].replace(spec).is_some() {
+                return Err(bad(format!("tendon `{}` has two true spools", hand.tendons[index].name)));
+            }
+        }
+        let mut truth = Vec::with_capacity(hand.tendon_count());
+        for (i, tendon) in hand.tendons.iter().enumerate() {
+            let id = tendon.spool.servo_id;
+            if !servo_ids.contains(&id) {
+                return Err(bad(format!(
+                    "tendon `{}` is wound on servo {id}, which the scenario does not have",
+                    tendon.name
+                )));
+            }
+            let t = match (listed[i], self.seed) {
+                (Some(spec), _) => TrueTendon {
+                    name: tendon.name.clone(),
+                    servo_id: id,
+                    radius_mm: spec.radius_mm,
+                    zero_offset_ticks: spec.zero_offset_ticks,
+                    winding: match spec.direction {
+                        Some(1) => Winding::Positive,
+                        Some(_) => Winding::Negative,
+                        None => tendon.spool.winding,
+                    },
+                    stiffness_n_per_mm: spec.tendon_stiffness_n_per_mm.unwrap_or(tendon.stiffness_n_per_mm),
+                    slack_mm: spec.slack_mm,
+                    length_at_zero_mm: lengths[i],
+                },
+                (None, Some(seed)) => TrueTendon::drawn(hand, i, seed, lengths[i]),
+                (None, None) => {
+                    return Err(bad(format!(
+                        "tendon `{}` (servo {id}) has no true parameters: list it under plant.spools or give plant.seed",
+                        tendon.name
+                    )))
+                }
+            };
+            truth.push(t);
+        }
+        Ok(truth)
+    }
+
+    fn reference_pose(&self, hand: &Hand, origin: &str) -> Result<Vec<f64>, SimError> {
+        match &self.reference_pose {
+            None => Ok(hand.rest_pose()),
+            Some(name) => hand.pose(name).map(<[f64]>::to_vec).ok_or_else(|| SimError::Invalid {
+                path: origin.to_string(),
+                message: format!(
+                    "reference_pose `{name}`: hand `{}` has no such pose (poses: {})",
+                    hand.name,
+                    hand.poses.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", ")
+                ),
+            }),
+        }
+    }
+
+    fn passive(&self) -> Passive {
+        Passive {
+            time_constant_s: self.joint_time_constant_s.unwrap_or(DEFAULT_JOINT_TIME_CONSTANT_S),
+            stiffness_scale: self.joint_stiffness_scale.unwrap_or(1.0),
+        }
+    }
+}
+
+fn tendon_names(hand: &Hand) -> String {
+    hand.tendons.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
+}
+
+fn sign(w: Winding) -> f64 {
+    match w {
+        Winding::Positive => 1.0,
+        Winding::Negative => -1.0,
+    }
+}
+
+/// The hidden truth about one tendon and its spool, resolved against the hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrueTendon {
+    /// Tendon name in the hand file.
+    pub name: String,
+    pub servo_id: u8,
+    /// Effective spool radius (mm of tendon per radian).
+    pub radius_mm: f64,
+    /// Raw spool ticks where the string, less its slack, matches the reference pose.
+    pub zero_offset_ticks: i64,
+    /// Which spool rotation winds the tendon on (physical frame).
+    pub winding: Winding,
+    pub stiffness_n_per_mm: f64,
+    /// String to take up past the zero offset before the tendon pulls (mm).
+    pub slack_mm: f64,
+    /// The tendon's path length at the reference pose (mm).
+    pub length_at_zero_mm: f64,
+}
+
+impl TrueTendon {
+    /// Truth drawn from `seed` for tendon `index` of `hand` (deterministic, independent
+    /// of the other tendons).
+    pub fn drawn(hand: &Hand, index: usize, seed: u64, length_at_zero_mm: f64) -> TrueTendon {
+        let tendon = &hand.tendons[index];
+        let mut rng = SplitMix64::new(seed ^ (index as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F));
+        let radius_mm = tendon.spool.radius_mm * (1.0 + 0.08 * (rng.next_f64() - 0.5));
+        let offset = 800.0 + 2400.0 * rng.next_f64();
+        let stiffness_n_per_mm = tendon.stiffness_n_per_mm * (0.8 + 0.4 * rng.next_f64());
+        let slack_mm = 2.0 * rng.next_f64();
+        TrueTendon {
+            name: tendon.name.clone(),
+            servo_id: tendon.spool.servo_id,
+            radius_mm,
+            zero_offset_ticks: (sign(tendon.spool.winding) * offset).round() as i64,
+            winding: tendon.spool.winding,
+            stiffness_n_per_mm,
+            slack_mm,
+            length_at_zero_mm,
+        }
+    }
+
+    /// +1 when positive rotation winds the tendon on.
+    pub fn direction(&self) -> f64 {
+        sign(self.winding)
+    }
+
+    /// Spool angle of the zero offset (rad, physical).
+    pub fn zero_angle_rad(&self) -> f64 {
+        self.zero_offset_ticks as f64 * RAD_PER_PULSE
+    }
+
+    /// String available to the finger with the spool at `angle_rad` (physical).
+    pub fn available_length_mm(&self, angle_rad: f64) -> f64 {
+        self.length_at_zero_mm + self.slack_mm
+            - self.radius_mm * self.direction() * (angle_rad - self.zero_angle_rad())
+    }
+
+    /// [`Self::available_length_mm`] at raw spool ticks.
+    pub fn available_length_at_ticks_mm(&self, ticks: f64) -> f64 {
+        self.available_length_mm(ticks * RAD_PER_PULSE)
+    }
+
+    /// Raw ticks (fractional) where the tendon is just taut at the reference pose, its
+    /// slack taken up: the zero offset a calibration should find.
+    pub fn taut_ticks(&self) -> f64 {
+        self.zero_offset_ticks as f64 + self.direction() * self.slack_mm / (self.radius_mm * RAD_PER_PULSE)
+    }
+}
+
+/// Passive joint parameters of the plant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Passive {
+    /// Joint damping over joint stiffness (s).
+    pub time_constant_s: f64,
+    /// Multiplies the hand file's joint stiffness.
+    pub stiffness_scale: f64,
+}
+
+impl Default for Passive {
+    fn default() -> Self {
+        Passive { time_constant_s: DEFAULT_JOINT_TIME_CONSTANT_S, stiffness_scale: 1.0 }
+    }
+}
+
+/// The tendon-driven hand: true parameters, present pose and tensions.
+#[derive(Clone, Debug)]
+pub struct TendonPlant {
+    /// The hand with the true joint and tendon stiffness (no tension limit: the plant
+    /// holds whatever the spools pull).
+    truth_hand: Hand,
+    /// The same, with each step's damping folded into joint stiffness and rest.
+    work: Hand,
+    tendons: Vec<TrueTendon>,
+    snapped: Vec<bool>,
+    damping_nmm_s_per_rad: Vec<f64>,
+    state: Equilibrium,
+    available_mm: Vec<f64>,
+    previous_joints_rad: Vec<f64>,
+    /// Index into the step's spools of each tendon's servo (a cache, checked by ID).
+    slot: Vec<Option<usize>>,
+    options: SimultaneousOptions,
+    steps: u64,
+    unconverged_steps: u64,
+}
+
+impl TendonPlant {
+    /// A plant for `hand` with one truth per tendon, in hand order.
+    pub fn new(hand: &Hand, tendons: Vec<TrueTendon>, passive: Passive) -> Result<TendonPlant, SimError> {
+        let bad = |message: String| SimError::Invalid { path: hand.name.clone(), message };
+        if tendons.len() != hand.tendon_count() {
+            return Err(bad(format!(
+                "{} true tendons for a hand with {} tendons",
+                tendons.len(),
+                hand.tendon_count()
+            )));
+        }
+        for (t, truth) in hand.tendons.iter().zip(&tendons) {
+            if t.name != truth.name {
+                return Err(bad(format!("true tendon `{}` in the place of `{}`", truth.name, t.name)));
+            }
+            if !(truth.radius_mm > 0.0 && truth.stiffness_n_per_mm > 0.0 && truth.slack_mm >= 0.0) {
+                return Err(bad(format!(
+                    "true tendon `{}`: radius and stiffness must be > 0, slack >= 0",
+                    truth.name
+                )));
+            }
+        }
+        if !(passive.time_constant_s >= 0.0 && passive.stiffness_scale > 0.0) {
+            return Err(bad(format!("passive parameters {passive:?} must be >= 0 and > 0")));
+        }
+        let mut truth_hand = hand.clone();
+        for (t, truth) in truth_hand.tendons.iter_mut().zip(&tendons) {
+            t.stiffness_n_per_mm = truth.stiffness_n_per_mm;
+            t.max_tension_n = f64::INFINITY;
+        }
+        let tendon_stiffness: Vec<f64> = tendons.iter().map(|t| t.stiffness_n_per_mm).collect();
+        let mut damping = vec![0.0; hand.joint_count()];
+        for chain in &mut truth_hand.chains {
+            let m = &mut chain.model;
+            for j in 0..m.joint_count {
+                m.joints[j].stiffness_nmm_per_rad *= passive.stiffness_scale;
+                damping[chain.first_joint + j] = (passive.time_constant_s
+                    * m.joints[j].stiffness_nmm_per_rad)
+                    .max(MIN_DAMPING_NMM_S_PER_RAD);
+            }
+            for (local, &t) in chain.tendon_ids.iter().enumerate() {
+                m.tendon_stiffness_n_per_mm[local] = tendon_stiffness[t];
+            }
+        }
+        let nt = hand.tendon_count();
+        let state = Equilibrium::new(&truth_hand);
+        let mut plant = TendonPlant {
+            work: truth_hand.clone(),
+            truth_hand,
+            tendons,
+            snapped: vec![false; nt],
+            damping_nmm_s_per_rad: damping,
+            state,
+            available_mm: vec![NEVER_TAUT_MM; nt],
+            previous_joints_rad: vec![0.0; hand.joint_count()],
+            slot: vec![None; nt],
+            options: SimultaneousOptions {
+                max_iterations: 50,
+                step_tolerance_rad: 1e-10,
+                ..Default::default()
+            },
+            steps: 0,
+            unconverged_steps: 0,
+        };
+        // Start at rest with every tendon slack; the first step finds the real state.
+        solve::tendon_lengths(&plant.truth_hand, &plant.state.joints_rad, &mut plant.state.path_lengths_mm)
+            .map_err(|e| bad(e.to_string()))?;
+        Ok(plant)
+    }
+
+    /// The plant a scenario describes, if it names a hand; the hand file is read from the
+    /// path in the scenario.
+    pub fn for_scenario(scenario: &Scenario) -> Result<Option<TendonPlant>, SimError> {
+        let Some(spec) = &scenario.plant else { return Ok(None) };
+        let Some(path) = &spec.hand else { return Ok(None) };
+        let hand = Hand::load(path).map_err(|e| SimError::Invalid {
+            path: scenario.name.clone(),
+            message: format!("hand {path}: {e}"),
+        })?;
+        Self::for_scenario_with_hand(scenario, &hand).map(Some)
+    }
+
+    /// The plant of a scenario's truth on `hand` (whatever hand file the scenario names).
+    pub fn for_scenario_with_hand(scenario: &Scenario, hand: &Hand) -> Result<TendonPlant, SimError> {
+        let spec = scenario.plant.clone().unwrap_or_default();
+        let ids: Vec<u8> = scenario.servos.iter().map(|s| s.id).collect();
+        spec.validate(&scenario.name, |id| ids.contains(&id))?;
+        let truth = spec.resolve_truth(hand, &ids, &scenario.name)?;
+        TendonPlant::new(hand, truth, spec.passive())
+    }
+
+    /// The hand with the true stiffnesses (joint and tendon), for solving as the plant does.
+    pub fn true_hand(&self) -> &Hand {
+        &self.truth_hand
+    }
+
+    /// Every tendon's truth, in hand order.
+    pub fn tendons(&self) -> &[TrueTendon] {
+        &self.tendons
+    }
+
+    pub fn tendon(&self, name: &str) -> Option<&TrueTendon> {
+        self.tendons.iter().find(|t| t.name == name)
+    }
+
+    /// The tendon wound on servo `id`.
+    pub fn tendon_on(&self, id: u8) -> Option<&TrueTendon> {
+        self.tendons.iter().find(|t| t.servo_id == id)
+    }
+
+    /// Present joint angles (global joint vector, rad).
+    pub fn joint_angles_rad(&self) -> &[f64] {
+        &self.state.joints_rad
+    }
+
+    /// Present tension of every tendon (N), hand order.
+    pub fn tensions_n(&self) -> &[f64] {
+        &self.state.tensions_n
+    }
+
+    pub fn tension_n(&self, name: &str) -> Option<f64> {
+        self.truth_hand.tendon_index(name).map(|i| self.state.tensions_n[i])
+    }
+
+    /// Available string of every tendon at the last step (mm; huge when snapped).
+    pub fn available_lengths_mm(&self) -> &[f64] {
+        &self.available_mm
+    }
+
+    /// Path length of every tendon at the present pose (mm).
+    pub fn path_lengths_mm(&self) -> &[f64] {
+        &self.state.path_lengths_mm
+    }
+
+    pub fn is_snapped(&self, name: &str) -> bool {
+        self.truth_hand.tendon_index(name).is_some_and(|i| self.snapped[i])
+    }
+
+    /// Damping of every joint (N·mm·s/rad).
+    pub fn joint_damping_nmm_s_per_rad(&self) -> &[f64] {
+        &self.damping_nmm_s_per_rad
+    }
+
+    /// Steps taken, and how many of them ended before the solver converged.
+    pub fn step_counts(&self) -> (u64, u64) {
+        (self.steps, self.unconverged_steps)
+    }
+
+    /// Advances by `dt_s` with each tendon's spool at the angle `spool_angle_rad` gives
+    /// it (`None`: no spool, the tendon hangs slack); tensions and pose follow.
+    pub fn step_angles(&mut self, dt_s: f64, spool_angle_rad: impl Fn(usize, &TrueTendon) -> Option<f64>) {
+        for (i, t) in self.tendons.iter().enumerate() {
+            self.available_mm[i] = match spool_angle_rad(i, t) {
+                Some(angle) if !self.snapped[i] => t.available_length_mm(angle),
+                _ => NEVER_TAUT_MM,
+            };
+        }
+        self.relax(dt_s);
+    }
+
+    /// One implicit step of the damped joints towards the spring equilibrium.
+    fn relax(&mut self, dt_s: f64) {
+        let dt = dt_s.max(1e-9);
+        for (ci, chain) in self.truth_hand.chains.iter().enumerate() {
+            let m = &chain.model;
+            let w = &mut self.work.chains[ci].model;
+            for j in 0..m.joint_count {
+                let g = chain.first_joint + j;
+                let k = m.joints[j].stiffness_nmm_per_rad;
+                let c = self.damping_nmm_s_per_rad[g] / dt;
+                w.joints[j].stiffness_nmm_per_rad = k + c;
+                w.joints[j].rest_rad = (k * m.joints[j].rest_rad + c * self.state.joints_rad[g]) / (k + c);
+            }
+        }
+        self.previous_joints_rad.copy_from_slice(&self.state.joints_rad);
+        // The pose and tensions are filled even when the solve stops short; a solve that
+        // ends short only delays the equilibrium by a step.
+        let result = solve::solve_lengths(&self.work, &self.available_mm, &self.options, &mut self.state);
+        self.steps += 1;
+        if result.is_err() {
+            self.unconverged_steps += 1;
+        }
+        if self.state.joints_rad.iter().any(|q| !q.is_finite()) {
+            self.state.joints_rad.copy_from_slice(&self.previous_joints_rad);
+        }
+        for (i, t) in self.state.tensions_n.iter_mut().enumerate() {
+            if self.snapped[i] || !t.is_finite() {
+                *t = 0.0;
+            }
+        }
+    }
+}
+
+impl Plant for TendonPlant {
+    fn step(&mut self, dt_s: f64, spools: &[SpoolState], torques_nm: &mut [f64]) {
+        for (i, t) in self.tendons.iter().enumerate() {
+            let cached = self.slot[i].filter(|&k| spools.get(k).is_some_and(|s| s.id == t.servo_id));
+            self.slot[i] = cached.or_else(|| spools.iter().position(|s| s.id == t.servo_id));
+        }
+        let slot = std::mem::take(&mut self.slot);
+        self.step_angles(dt_s, |i, _| slot[i].map(|k| spools[k].angle_rad));
+        self.slot = slot;
+        torques_nm.fill(0.0);
+        for (i, t) in self.tendons.iter().enumerate() {
+            if let Some(k) = self.slot[i] {
+                if let Some(torque) = torques_nm.get_mut(k) {
+                    // N·mm -> N·m; winding against a pulling tendon is resisted.
+                    *torque -= t.direction() * self.state.tensions_n[i] * t.radius_mm * 1e-3;
+                }
+            }
+        }
+    }
+
+    fn snap_tendon(&mut self, id: u8) -> bool {
+        let mut found = false;
+        for (i, t) in self.tendons.iter().enumerate() {
+            if t.servo_id == id {
+                self.snapped[i] = true;
+                self.state.tensions_n[i] = 0.0;
+                found = true;
+            }
+        }
+        found
+    }
+
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        Some(self)
+    }
+
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
+    }
+}
+
+impl SimBus {
+    /// The tendon plant behind the spools, if the bus has one (its hidden truth).
+    pub fn tendon_plant(&self) -> Option<&TendonPlant> {
+        self.plant().as_any().and_then(|a| a.downcast_ref())
+    }
+
+    pub fn tendon_plant_mut(&mut self) -> Option<&mut TendonPlant> {
+        self.plant_mut().as_any_mut().and_then(|a| a.downcast_mut())
+    }
+}
+
+impl Scenario {
+    /// The scenario with the plant's truth drawn from `seed` for every tendon (the listed
+    /// spools dropped): one hand, many hidden truths, for calibration tests.
+    pub fn with_plant_seed(&self, seed: u64) -> Scenario {
+        let mut s = self.clone();
+        if let Some(p) = s.plant.as_mut() {
+            p.seed = Some(seed);
+            p.spools.clear();
+        }
+        s
+    }
+
+    /// The bus, with the tendon plant built on `hand` rather than on the file the
+    /// scenario names (for a scenario compiled into the binary).
+    pub fn build_bus_with_hand(&self, hand: &Hand) -> Result<SimBus, SimError> {
+        let plant = TendonPlant::for_scenario_with_hand(self, hand)?;
+        let mut without = self.clone();
+        if let Some(p) = without.plant.as_mut() {
+            p.hand = None;
+        }
+        let mut bus = without.build_bus()?;
+        bus.set_plant(Box::new(plant));
+        Ok(bus)
+    }
+
+    /// Makes a relative hand path relative to `dir` (the scenario file's folder).
+    pub(crate) fn resolve_hand_path(&mut self, dir: &Path) {
+        if let Some(hand) = self.plant.as_mut().and_then(|p| p.hand.as_mut()) {
+            let path = PathBuf::from(&*hand);
+            if path.is_relative() {
+                *hand = dir.join(path).display().to_string();
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

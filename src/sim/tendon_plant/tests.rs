@@ -1,0 +1,150 @@
+// Indexing parallel joint and tendon vectors reads clearer than zips here.
+#![allow(clippy::needless_range_loop)]
+
+use super::*;
+
+fn robot_hand() -> Hand {
+    Hand::from_ron_str(include_str!("../../../hands/robot-hand.ron")).unwrap()
+}
+
+fn plant_for(hand: &Hand, seed: u64, passive: Passive) -> TendonPlant {
+    let mut lengths = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &hand.rest_pose(), &mut lengths).unwrap();
+    let truth = (0..hand.tendon_count()).map(|i| TrueTendon::drawn(hand, i, seed, lengths[i])).collect();
+    TendonPlant::new(hand, truth, passive).unwrap()
+}
+
+/// Spool angle that leaves `wound_mm` less string than the reference length (slack taken
+/// up first).
+fn angle_for(t: &TrueTendon, wound_mm: f64) -> f64 {
+    t.taut_ticks() * RAD_PER_PULSE + t.direction() * wound_mm / t.radius_mm
+}
+
+#[test]
+fn drawn_truth_is_deterministic_and_near_the_hand_file() {
+    let hand = robot_hand();
+    let a = plant_for(&hand, 3, Passive::default());
+    let b = plant_for(&hand, 3, Passive::default());
+    let c = plant_for(&hand, 4, Passive::default());
+    assert_eq!(a.tendons(), b.tendons());
+    assert_ne!(a.tendons(), c.tendons());
+    for (t, nominal) in a.tendons().iter().zip(&hand.tendons) {
+        let ratio = t.radius_mm / nominal.spool.radius_mm;
+        assert!((0.96..=1.04).contains(&ratio), "{}: radius {ratio}", t.name);
+        assert_eq!(t.winding, nominal.spool.winding);
+        assert_eq!(t.zero_offset_ticks.signum() as f64, t.direction(), "{}", t.name);
+        assert!((800..=3200).contains(&t.zero_offset_ticks.abs()), "{}", t.name);
+        // At the taut tick the string is exactly the reference path.
+        let at_taut = t.available_length_at_ticks_mm(t.taut_ticks());
+        assert!((at_taut - t.length_at_zero_mm).abs() < 1e-9, "{}", t.name);
+        // At power-on (0 ticks) every tendon hangs slack.
+        assert!(t.available_length_mm(0.0) > t.length_at_zero_mm + 5.0, "{}", t.name);
+    }
+}
+
+#[test]
+fn a_wound_flexor_balances_the_passive_joints_through_its_pulleys() {
+    let hand = robot_hand();
+    let mut plant = plant_for(&hand, 5, Passive::default());
+    let flex = hand.tendon_index("flex_index").unwrap();
+    let flex_truth = plant.tendons()[flex].clone();
+    let angle = angle_for(&flex_truth, 10.0);
+    // 0.5 s in 0.5 ms steps: ten time constants of the slowest joint.
+    for _ in 0..1000 {
+        plant.step_angles(0.0005, |i, t| if i == flex { Some(angle) } else { Some(angle_for(t, -20.0)) });
+    }
+    let q = plant.joint_angles_rad();
+    let tension = plant.tensions_n()[flex];
+    assert!(tension > 0.5, "taut: {tension} N");
+    for (i, &t) in plant.tensions_n().iter().enumerate() {
+        if i != flex {
+            assert_eq!(t, 0.0, "{} stays slack", hand.tendons[i].name);
+        }
+    }
+    // Pulleys 8, 6, 4 mm at MCP, PIP, DIP (DIP = 0.8 PIP); stiffness 30, 20, 10 N mm/rad.
+    let mcp = hand.joint_index("index.mcp_flex").unwrap();
+    let pip = hand.joint_index("index.pip").unwrap();
+    let dip = hand.joint_index("index.dip").unwrap();
+    assert!((tension * 8.0 - 30.0 * q[mcp]).abs() < 1e-3 * tension, "MCP balance");
+    let pip_torque = 20.0 * q[pip] + 0.8 * 10.0 * q[dip];
+    assert!((tension * (6.0 + 0.8 * 4.0) - pip_torque).abs() < 1e-3 * tension, "PIP+DIP balance");
+    // The string is as long as the path plus the tendon's stretch.
+    let path_change = 8.0 * q[mcp] + 6.0 * q[pip] + 4.0 * q[dip];
+    let stretch = tension / flex_truth.stiffness_n_per_mm;
+    assert!((path_change + stretch - 10.0).abs() < 1e-3, "{path_change} + {stretch}");
+    // Other fingers untouched.
+    let middle = hand.joint_index("middle.mcp_flex").unwrap();
+    assert!(q[middle].abs() < 1e-9);
+}
+
+#[test]
+fn a_released_joint_falls_back_with_its_time_constant() {
+    let hand = robot_hand();
+    let passive = Passive { time_constant_s: 0.04, stiffness_scale: 1.0 };
+    let mut plant = plant_for(&hand, 6, passive);
+    let flex = hand.tendon_index("flex_index").unwrap();
+    let angle = angle_for(&plant.tendons()[flex], 10.0);
+    for _ in 0..1000 {
+        plant.step_angles(0.0005, |i, _| (i == flex).then_some(angle));
+    }
+    let mcp = hand.joint_index("index.mcp_flex").unwrap();
+    let q0 = plant.joint_angles_rad()[mcp];
+    assert!(q0 > 0.2, "{q0}");
+    // Let go: no spool holds the tendon any more. 80 steps of 0.5 ms = one time constant.
+    for _ in 0..80 {
+        plant.step_angles(0.0005, |_, _| None);
+    }
+    let ratio = plant.joint_angles_rad()[mcp] / q0;
+    assert!((ratio - (-1.0f64).exp()).abs() < 0.02, "after one time constant: {ratio}");
+    assert_eq!(plant.tensions_n()[flex], 0.0);
+}
+
+#[test]
+fn spool_torque_resists_winding_and_a_snapped_tendon_carries_nothing() {
+    let hand = robot_hand();
+    let mut plant = plant_for(&hand, 7, Passive::default());
+    let ext = hand.tendon_index("ext_index").unwrap();
+    let truth = plant.tendons()[ext].clone();
+    assert_eq!(truth.winding, Winding::Negative);
+    let spools: Vec<SpoolState> = plant
+        .tendons()
+        .iter()
+        .enumerate()
+        .map(|(i, t)| SpoolState {
+            id: t.servo_id,
+            angle_rad: if i == ext { angle_for(t, 5.0) } else { 0.0 },
+            velocity_rad_s: 0.0,
+        })
+        .collect();
+    let mut torques = vec![0.0; spools.len()];
+    for _ in 0..200 {
+        plant.step(0.0005, &spools, &mut torques);
+    }
+    let tension = plant.tensions_n()[ext];
+    assert!(tension > 0.1, "{tension}");
+    // Winding is a negative rotation for this spool, so the tendon pulls it positive.
+    let expected = tension * truth.radius_mm * 1e-3;
+    assert!((torques[ext] - expected).abs() < 1e-12, "{} vs {expected}", torques[ext]);
+    assert!(torques.iter().enumerate().all(|(i, &t)| i == ext || t == 0.0));
+    assert!(plant.snap_tendon(truth.servo_id));
+    assert!(!plant.snap_tendon(99));
+    plant.step(0.0005, &spools, &mut torques);
+    assert_eq!(plant.tensions_n()[ext], 0.0);
+    assert_eq!(torques[ext], 0.0);
+    assert!(plant.is_snapped("ext_index"));
+}
+
+#[test]
+fn bad_truth_is_refused_with_its_name() {
+    let hand = robot_hand();
+    let mut lengths = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(&hand, &hand.rest_pose(), &mut lengths).unwrap();
+    let mut truth: Vec<TrueTendon> =
+        (0..hand.tendon_count()).map(|i| TrueTendon::drawn(&hand, i, 1, lengths[i])).collect();
+    truth[3].radius_mm = 0.0;
+    let err = TendonPlant::new(&hand, truth.clone(), Passive::default()).unwrap_err().to_string();
+    assert!(err.contains("abd_ulnar_index"), "{err}");
+    truth.pop();
+    let err = TendonPlant::new(&hand, truth, Passive::default()).unwrap_err().to_string();
+    assert!(err.contains("19 true tendons") && err.contains("20 tendons"), "{err}");
+}
