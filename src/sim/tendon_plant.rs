@@ -12,9 +12,10 @@
 //! minimising `E(q) + c/(2 dt) |q - q_prev|^2` is the spring solve with stiffness
 //! `K + c/dt` about a rest moved towards the previous pose, so the finger lags towards
 //! equilibrium with time constant `c / K_effective`, unconditionally stable, warm-started
-//! from the previous pose (a few Newton iterations a step). Each spool then carries
-//! `-dir * tension * r` (N·m): a tendon that pulls resists winding, and a tendon never
-//! pushes.
+//! from the previous pose (a few Newton iterations a step). A taut tendon pulls
+//! `k * (stretch + tau * stretch rate)` (never less than zero: its internal damping lets
+//! a spool driven into a finger at its hard stops come to rest), and each spool carries
+//! `-dir * tension * r` (N·m): a tendon that pulls resists winding, and never pushes.
 //!
 //! Ticks in the truth are raw spool ticks: the physical angle over one encoder pulse, as
 //! Present Position reads with Drive Mode's reverse bit clear, no Homing Offset and the
@@ -32,6 +33,9 @@ use crate::solve::{self, Equilibrium, SimultaneousOptions};
 
 /// Default passive time constant of the joints with every tendon slack (s).
 pub const DEFAULT_JOINT_TIME_CONSTANT_S: f64 = 0.05;
+/// Default tendon damping over tendon stiffness (s): enough internal loss that a spool
+/// driven into a finger at its hard stops comes to rest instead of bouncing for ever.
+pub const DEFAULT_TENDON_DAMPING_S: f64 = 0.02;
 /// Least joint damping (N·mm·s/rad), so that a joint without stiffness still lags.
 const MIN_DAMPING_NMM_S_PER_RAD: f64 = 1e-3;
 /// Available string of a snapped tendon or one whose spool is missing: never taut.
@@ -61,6 +65,10 @@ pub struct PlantSpec {
     /// Scales every joint's passive stiffness from the hand file (default 1).
     #[serde(default)]
     pub joint_stiffness_scale: Option<f64>,
+    /// Tendon damping over tendon stiffness (s): a taut tendon pulls
+    /// `k * (stretch + this * stretch rate)`. Default [`DEFAULT_TENDON_DAMPING_S`].
+    #[serde(default)]
+    pub tendon_damping_s: Option<f64>,
     /// The hidden truth per spool, by servo ID.
     #[serde(default)]
     pub spools: Vec<TrueSpool>,
@@ -140,6 +148,11 @@ impl PlantSpec {
         if let Some(s) = self.joint_stiffness_scale {
             if !(s.is_finite() && s > 0.0) {
                 return Err(bad(format!("joint_stiffness_scale {s} must be > 0")));
+            }
+        }
+        if let Some(tc) = self.tendon_damping_s {
+            if !(tc.is_finite() && tc >= 0.0) {
+                return Err(bad(format!("tendon_damping_s {tc} must be >= 0")));
             }
         }
         Ok(())
@@ -243,8 +256,9 @@ impl PlantSpec {
 
     fn passive(&self) -> Passive {
         Passive {
-            time_constant_s: self.joint_time_constant_s.unwrap_or(DEFAULT_JOINT_TIME_CONSTANT_S),
-            stiffness_scale: self.joint_stiffness_scale.unwrap_or(1.0),
+            joint_time_constant_s: self.joint_time_constant_s.unwrap_or(DEFAULT_JOINT_TIME_CONSTANT_S),
+            joint_stiffness_scale: self.joint_stiffness_scale.unwrap_or(1.0),
+            tendon_damping_s: self.tendon_damping_s.unwrap_or(DEFAULT_TENDON_DAMPING_S),
         }
     }
 }
@@ -333,14 +347,20 @@ impl TrueTendon {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Passive {
     /// Joint damping over joint stiffness (s).
-    pub time_constant_s: f64,
+    pub joint_time_constant_s: f64,
     /// Multiplies the hand file's joint stiffness.
-    pub stiffness_scale: f64,
+    pub joint_stiffness_scale: f64,
+    /// Tendon damping over tendon stiffness (s).
+    pub tendon_damping_s: f64,
 }
 
 impl Default for Passive {
     fn default() -> Self {
-        Passive { time_constant_s: DEFAULT_JOINT_TIME_CONSTANT_S, stiffness_scale: 1.0 }
+        Passive {
+            joint_time_constant_s: DEFAULT_JOINT_TIME_CONSTANT_S,
+            joint_stiffness_scale: 1.0,
+            tendon_damping_s: DEFAULT_TENDON_DAMPING_S,
+        }
     }
 }
 
@@ -355,7 +375,12 @@ pub struct TendonPlant {
     tendons: Vec<TrueTendon>,
     snapped: Vec<bool>,
     damping_nmm_s_per_rad: Vec<f64>,
+    tendon_damping_s: f64,
+    /// Pose, path lengths and the elastic part of the tensions.
     state: Equilibrium,
+    /// Tension with the tendon's damping (what the spool feels), N.
+    tension_n: Vec<f64>,
+    stretch_mm: Vec<f64>,
     available_mm: Vec<f64>,
     previous_joints_rad: Vec<f64>,
     /// Index into the step's spools of each tendon's servo (a cache, checked by ID).
@@ -387,7 +412,10 @@ impl TendonPlant {
                 )));
             }
         }
-        if !(passive.time_constant_s >= 0.0 && passive.stiffness_scale > 0.0) {
+        if !(passive.joint_time_constant_s >= 0.0
+            && passive.joint_stiffness_scale > 0.0
+            && passive.tendon_damping_s >= 0.0)
+        {
             return Err(bad(format!("passive parameters {passive:?} must be >= 0 and > 0")));
         }
         let mut truth_hand = hand.clone();
@@ -400,8 +428,8 @@ impl TendonPlant {
         for chain in &mut truth_hand.chains {
             let m = &mut chain.model;
             for j in 0..m.joint_count {
-                m.joints[j].stiffness_nmm_per_rad *= passive.stiffness_scale;
-                damping[chain.first_joint + j] = (passive.time_constant_s
+                m.joints[j].stiffness_nmm_per_rad *= passive.joint_stiffness_scale;
+                damping[chain.first_joint + j] = (passive.joint_time_constant_s
                     * m.joints[j].stiffness_nmm_per_rad)
                     .max(MIN_DAMPING_NMM_S_PER_RAD);
             }
@@ -417,7 +445,10 @@ impl TendonPlant {
             tendons,
             snapped: vec![false; nt],
             damping_nmm_s_per_rad: damping,
+            tendon_damping_s: passive.tendon_damping_s,
             state,
+            tension_n: vec![0.0; nt],
+            stretch_mm: vec![0.0; nt],
             available_mm: vec![NEVER_TAUT_MM; nt],
             previous_joints_rad: vec![0.0; hand.joint_count()],
             slot: vec![None; nt],
@@ -480,13 +511,19 @@ impl TendonPlant {
         &self.state.joints_rad
     }
 
-    /// Present tension of every tendon (N), hand order.
+    /// Present tension of every tendon (N), hand order: what the spool feels, the
+    /// tendon's damping included (the elastic part alone in steady state).
     pub fn tensions_n(&self) -> &[f64] {
-        &self.state.tensions_n
+        &self.tension_n
     }
 
     pub fn tension_n(&self, name: &str) -> Option<f64> {
-        self.truth_hand.tendon_index(name).map(|i| self.state.tensions_n[i])
+        self.truth_hand.tendon_index(name).map(|i| self.tension_n[i])
+    }
+
+    /// The elastic part of every tendon's tension (N): stiffness x stretch.
+    pub fn elastic_tensions_n(&self) -> &[f64] {
+        &self.state.tensions_n
     }
 
     /// Available string of every tendon at the last step (mm; huge when snapped).
@@ -550,10 +587,18 @@ impl TendonPlant {
         if self.state.joints_rad.iter().any(|q| !q.is_finite()) {
             self.state.joints_rad.copy_from_slice(&self.previous_joints_rad);
         }
-        for (i, t) in self.state.tensions_n.iter_mut().enumerate() {
-            if self.snapped[i] || !t.is_finite() {
-                *t = 0.0;
-            }
+        for i in 0..self.tendons.len() {
+            let elastic = self.state.tensions_n[i];
+            let k = self.tendons[i].stiffness_n_per_mm;
+            let stretch = if elastic.is_finite() { elastic / k } else { 0.0 };
+            let rate = (stretch - self.stretch_mm[i]) / dt;
+            self.stretch_mm[i] = stretch;
+            // A tendon only pulls: its damping may slacken it, never make it push.
+            self.tension_n[i] = if self.snapped[i] || stretch <= 0.0 {
+                0.0
+            } else {
+                (elastic + k * self.tendon_damping_s * rate).max(0.0)
+            };
         }
     }
 }
@@ -572,7 +617,7 @@ impl Plant for TendonPlant {
             if let Some(k) = self.slot[i] {
                 if let Some(torque) = torques_nm.get_mut(k) {
                     // N·mm -> N·m; winding against a pulling tendon is resisted.
-                    *torque -= t.direction() * self.state.tensions_n[i] * t.radius_mm * 1e-3;
+                    *torque -= t.direction() * self.tension_n[i] * t.radius_mm * 1e-3;
                 }
             }
         }
@@ -583,6 +628,7 @@ impl Plant for TendonPlant {
         for (i, t) in self.tendons.iter().enumerate() {
             if t.servo_id == id {
                 self.snapped[i] = true;
+                self.tension_n[i] = 0.0;
                 self.state.tensions_n[i] = 0.0;
                 found = true;
             }

@@ -80,7 +80,7 @@ fn a_wound_flexor_balances_the_passive_joints_through_its_pulleys() {
 #[test]
 fn a_released_joint_falls_back_with_its_time_constant() {
     let hand = robot_hand();
-    let passive = Passive { time_constant_s: 0.04, stiffness_scale: 1.0 };
+    let passive = Passive { joint_time_constant_s: 0.04, ..Passive::default() };
     let mut plant = plant_for(&hand, 6, passive);
     let flex = hand.tendon_index("flex_index").unwrap();
     let angle = angle_for(&plant.tendons()[flex], 10.0);
