@@ -5,6 +5,15 @@
 //! is sans-I/O and shared by the driver and the simulated servos, so both speak
 //! exactly the same bytes.
 
+pub mod client;
 pub mod crc;
+pub mod error;
+pub mod instructions;
 pub mod packet;
+pub mod protocol1;
+pub mod status;
 pub mod stuffing;
+
+pub use client::{Client, ClientConfig};
+pub use error::{DriverError, ProtocolError};
+pub use instructions::Protocol;

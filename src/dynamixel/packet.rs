@@ -149,7 +149,10 @@ impl PacketInfo {
 /// parameters (for a status packet: the error byte, then the data; for a combined fast
 /// reply: everything after INST through the last block's data, inner CRCs included).
 pub fn decode(buf: &[u8], params: &mut Vec<u8>) -> Decode {
-    let mut from = 0;
+    decode_from(buf, 0, params, true)
+}
+
+fn decode_from(buf: &[u8], mut from: usize, params: &mut Vec<u8>, look_ahead: bool) -> Decode {
     loop {
         let Some(start) = find_header(buf, from) else {
             // Keep a tail that could be the start of a header.
@@ -168,12 +171,23 @@ pub fn decode(buf: &[u8], params: &mut Vec<u8>) -> Decode {
         }
         let total = PREFIX_LEN + len;
         if buf.len() < start + total {
+            // Either a packet still arriving or a false header in garbage whose LEN
+            // swallows what follows; a whole valid packet after it shows the latter.
+            if look_ahead {
+                if let found @ Decode::Packet(_) = decode_from(buf, start + 1, params, false) {
+                    return found;
+                }
+            }
             return Decode::Incomplete { garbage: start };
         }
         let packet = &buf[start..start + total];
         let computed = crc::checksum(&packet[..total - 2]);
         let claimed = u16::from_le_bytes([packet[total - 2], packet[total - 1]]);
         if computed != claimed {
+            if !look_ahead {
+                from = start + 1;
+                continue;
+            }
             return Decode::BadCrc { consumed: start + HEADER.len(), id, claimed, computed };
         }
         let instruction = packet[PREFIX_LEN];
@@ -260,6 +274,19 @@ mod tests {
         let mut params = Vec::new();
         assert_eq!(decode(&hex("12 34 FF FF"), &mut params), Decode::Incomplete { garbage: 2 });
         assert_eq!(decode(&hex("FF FF FD 00 01 03"), &mut params), Decode::Incomplete { garbage: 0 });
+    }
+
+    #[test]
+    fn a_false_header_with_a_long_length_does_not_hide_the_next_packet() {
+        // Garbage that looks like the start of a 4000-byte packet, then a real reply.
+        let mut wire = hex("FF FF FD 00 01 A0 0F 55");
+        wire.extend(hex("FF FF FD 00 01 04 00 55 00 A1 0C"));
+        let mut params = Vec::new();
+        let Decode::Packet(info) = decode(&wire, &mut params) else {
+            panic!("{:?}", decode(&wire, &mut params))
+        };
+        assert_eq!((info.garbage, info.consumed, info.id), (8, wire.len(), 1));
+        assert_eq!(params, [0x00]);
     }
 
     #[test]

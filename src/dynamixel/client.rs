@@ -1,0 +1,742 @@
+//! The driver: runs instructions over a [`Transport`] and waits for the replies.
+//!
+//! Every exchange is the same: refuse bad requests before anything is sent, drop
+//! stale input, send, then read status packets until each expected one has come or
+//! its deadline has passed. Deadlines are computed per reply from the baud rate, the
+//! reply's length and the servos' return delay plus a small margin (never a fixed
+//! padding), so a silent servo costs about one reply time, not tens of milliseconds.
+//! Garbage, echoes and packets from other IDs are skipped; if nothing right came, the
+//! error says what did (a wrong ID, a CRC failure) rather than taking it as data.
+//!
+//! Reads, and plain Write (writing the same bytes twice is writing them once), are
+//! retried on a lost or damaged reply; Reg Write, Action, Clear, Reboot and Factory
+//! Reset never are, since a repeat could apply them twice.
+
+use std::ops::RangeInclusive;
+use std::time::Duration;
+
+use super::error::{DriverError, ProtocolError};
+use super::instructions::FastFault;
+use super::instructions::{
+    self, check_id, encode_packet, encode_packet_v1, fast_reply, Ack, Action, BackupOperation, BulkRead,
+    BulkReadEntry, BulkReadReply, BulkWrite, BulkWriteEntry, Clear, ClearKind, ControlTableBackup,
+    FactoryReset, FastBulkRead, FastSyncRead, Instruction, Ping, PingReply, Protocol, Read, Reboot, RegWrite,
+    Replies, ReplyForm, ReplyLevel, ResetMode, Response, SyncRead, SyncReadData, SyncWrite, Write,
+};
+use super::packet::{self, Decode, BROADCAST_ID, STATUS};
+use super::protocol1::{self, Decode1, Status1Error};
+use super::status::{StatusByte, StatusError, ALERT};
+use crate::bus::{wire_time, Instant, Transport};
+
+/// How the driver talks to the bus.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ClientConfig {
+    pub protocol: Protocol,
+    /// The Return Delay Time the client assumes the servos use, in µs (register 9 × 2).
+    /// Default 500 µs, as servos ship.
+    pub return_delay_us: u32,
+    /// Slack added to every reply deadline, in µs, for adapter and OS latency
+    /// (a USB-serial latency timer at 1 ms needs at least that).
+    pub margin_us: u32,
+    /// How many times a read, or a plain Write, is tried again after a lost or
+    /// damaged reply.
+    pub read_retries: u32,
+    /// The servos' Status Return Level (register 68): which instructions they answer.
+    pub status_return_level: ReplyLevel,
+}
+
+impl Default for ClientConfig {
+    fn default() -> Self {
+        ClientConfig {
+            protocol: Protocol::V2,
+            return_delay_us: 500,
+            margin_us: 2000,
+            read_retries: 2,
+            status_return_level: ReplyLevel::All,
+        }
+    }
+}
+
+/// A Dynamixel bus master over a transport.
+pub struct Client<T: Transport> {
+    transport: T,
+    config: ClientConfig,
+    tx: Vec<u8>,
+    rx: Vec<u8>,
+    params: Vec<u8>,
+    replies: Replies,
+}
+
+impl<T: Transport + std::fmt::Debug> std::fmt::Debug for Client<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Client").field("transport", &self.transport).field("config", &self.config).finish()
+    }
+}
+
+/// What the front of the receive buffer holds, in either protocol.
+enum Frame {
+    Status { consumed: usize, id: u8, error: u8 },
+    Other { consumed: usize },
+    Bad { consumed: usize, id: u8, claimed: u16, computed: u16 },
+    Incomplete { garbage: usize },
+}
+
+/// Bytes on the wire of a status packet with `len` data bytes (worst-case stuffing).
+fn status_bytes(protocol: Protocol, len: usize) -> usize {
+    match protocol {
+        Protocol::V1 => protocol1::OVERHEAD + len,
+        Protocol::V2 => packet::OVERHEAD + 1 + len + len / 3,
+    }
+}
+
+impl<T: Transport> Client<T> {
+    /// A client with the default configuration for `protocol`.
+    pub fn new(transport: T, protocol: Protocol) -> Self {
+        Self::with_config(transport, ClientConfig { protocol, ..ClientConfig::default() })
+    }
+
+    pub fn with_config(transport: T, config: ClientConfig) -> Self {
+        Client {
+            transport,
+            config,
+            tx: Vec::new(),
+            rx: Vec::new(),
+            params: Vec::new(),
+            replies: Replies::new(),
+        }
+    }
+
+    pub fn config(&self) -> &ClientConfig {
+        &self.config
+    }
+    pub fn config_mut(&mut self) -> &mut ClientConfig {
+        &mut self.config
+    }
+    pub fn protocol(&self) -> Protocol {
+        self.config.protocol
+    }
+    /// Sets the Status Return Level the servos are known to use (0, 1 or 2).
+    pub fn set_status_return_level(&mut self, level: u8) -> Result<(), DriverError> {
+        self.config.status_return_level = match level {
+            0 => ReplyLevel::Ping,
+            1 => ReplyLevel::Read,
+            2 => ReplyLevel::All,
+            _ => {
+                return Err(DriverError::Invalid {
+                    instruction: "Status Return Level",
+                    source: ProtocolError::TooLarge {
+                        instruction: "Status Return Level",
+                        what: "level",
+                        value: level.into(),
+                        bits: 1,
+                    },
+                })
+            }
+        };
+        Ok(())
+    }
+    pub fn transport(&self) -> &T {
+        &self.transport
+    }
+    pub fn transport_mut(&mut self) -> &mut T {
+        &mut self.transport
+    }
+    pub fn into_transport(self) -> T {
+        self.transport
+    }
+    /// The bytes of the last instruction packet sent (for logging).
+    pub fn last_sent(&self) -> &[u8] {
+        &self.tx
+    }
+
+    /// How long to wait for a reply of `reply_bytes` bytes once the request has left:
+    /// return delay + the reply's wire time + margin.
+    pub fn reply_window(&self, reply_bytes: usize) -> Duration {
+        Duration::from_micros(u64::from(self.config.return_delay_us) + u64::from(self.config.margin_us))
+            + wire_time(reply_bytes, self.transport.baud_rate())
+    }
+
+    /// Runs any instruction: the one place that sends, waits and attaches context.
+    pub fn run<I: Instruction>(&mut self, request: &I) -> Result<I::Reply, DriverError> {
+        self.run_raw(request)?;
+        request.parse_reply(&self.replies, self.config.protocol).map_err(|source| self.bad_reply::<I>(source))
+    }
+
+    fn bad_reply<I: Instruction>(&self, source: ProtocolError) -> DriverError {
+        DriverError::BadReply { instruction: I::NAME, port: self.transport.name().to_string(), source }
+    }
+
+    /// Sends `request` (retrying where safe) and leaves the checked replies in `self.replies`.
+    fn run_raw<I: Instruction>(&mut self, request: &I) -> Result<(), DriverError> {
+        let count = self.prepare(request)?;
+        let attempts = if I::RETRY_SAFE && count > 0 { 1 + self.config.read_retries } else { 1 };
+        let mut attempt = 1;
+        loop {
+            match self.exchange(request, count) {
+                Ok(()) => return Ok(()),
+                Err(e) if e.is_transient() && attempt < attempts => attempt += 1,
+                Err(DriverError::NoReply { instruction, id, port, baud, waited, .. }) => {
+                    return Err(DriverError::NoReply {
+                        instruction,
+                        id,
+                        port,
+                        baud,
+                        waited,
+                        attempts: attempt,
+                    })
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// Validates and encodes into `self.tx`; returns how many replies to await.
+    fn prepare<I: Instruction>(&mut self, request: &I) -> Result<usize, DriverError> {
+        let invalid = |source| DriverError::Invalid { instruction: I::NAME, source };
+        request.validate().map_err(invalid)?;
+        let answered = I::ANSWERED_AT <= self.config.status_return_level;
+        if !answered && I::ANSWERED_AT == ReplyLevel::Read {
+            return Err(DriverError::NotAnswered {
+                instruction: I::NAME,
+                status_return_level: self.config.status_return_level as u8,
+            });
+        }
+        self.tx.clear();
+        match self.config.protocol {
+            Protocol::V2 => encode_packet(request, &mut self.tx),
+            Protocol::V1 => {
+                if I::FORM == ReplyForm::Combined {
+                    return Err(invalid(ProtocolError::Unsupported { instruction: I::NAME, protocol: 1 }));
+                }
+                encode_packet_v1(request, &mut self.tx).map_err(invalid)?
+            }
+        }
+        Ok(if answered { request.reply_count() } else { 0 })
+    }
+
+    fn exchange<I: Instruction>(&mut self, request: &I, count: usize) -> Result<(), DriverError> {
+        self.transport.discard_input()?;
+        self.rx.clear();
+        self.replies.clear();
+        self.transport.write_all(&self.tx)?;
+        if count == 0 {
+            return Ok(());
+        }
+        let request_time = wire_time(self.tx.len(), self.transport.baud_rate());
+        let protocol = self.config.protocol;
+        match I::FORM {
+            ReplyForm::Statuses => {
+                for index in 0..count {
+                    let (id, len) = request.expected_reply(index, protocol);
+                    let mut wait = self.reply_window(status_bytes(protocol, len));
+                    if index == 0 {
+                        wait += request_time;
+                    }
+                    self.receive_status::<I>(id, wait, request.address())?;
+                }
+                Ok(())
+            }
+            ReplyForm::Combined => {
+                let layout = |i| request.expected_reply(i, protocol);
+                let total = packet::PREFIX_LEN + fast_reply::expected_len_field(count, layout);
+                let wait = request_time + self.reply_window(total);
+                self.receive_combined::<I>(count, &layout, wait, request.address())
+            }
+        }
+    }
+
+    /// Reads more input until `deadline`; 0 means it passed.
+    fn fill(&mut self, deadline: Instant) -> Result<usize, DriverError> {
+        let old = self.rx.len();
+        self.rx.resize(old + 512, 0);
+        match self.transport.read(&mut self.rx[old..], deadline) {
+            Ok(n) => {
+                self.rx.truncate(old + n);
+                Ok(n)
+            }
+            Err(e) => {
+                self.rx.truncate(old);
+                Err(e.into())
+            }
+        }
+    }
+
+    fn frame(&mut self) -> Frame {
+        match self.config.protocol {
+            Protocol::V2 => match packet::decode(&self.rx, &mut self.params) {
+                Decode::Packet(info) if info.instruction == STATUS && !info.is_fast_status() => {
+                    match self.params.first() {
+                        Some(&error) => Frame::Status { consumed: info.consumed, id: info.id, error },
+                        None => Frame::Other { consumed: info.consumed },
+                    }
+                }
+                Decode::Packet(info) => Frame::Other { consumed: info.consumed },
+                Decode::BadCrc { consumed, id, claimed, computed } => {
+                    Frame::Bad { consumed, id, claimed, computed }
+                }
+                Decode::Incomplete { garbage } => Frame::Incomplete { garbage },
+            },
+            Protocol::V1 => match protocol1::decode(&self.rx, &mut self.params) {
+                // An adapter that echoes our own packet back: not a reply.
+                Decode1::Packet(p) if self.rx[p.garbage..p.consumed] == self.tx[..] => {
+                    Frame::Other { consumed: p.consumed }
+                }
+                Decode1::Packet(p) => Frame::Status { consumed: p.consumed, id: p.id, error: p.code },
+                Decode1::BadChecksum { consumed, id, claimed, computed } => {
+                    Frame::Bad { consumed, id, claimed: claimed.into(), computed: computed.into() }
+                }
+                Decode1::Incomplete { garbage } => Frame::Incomplete { garbage },
+            },
+        }
+    }
+
+    /// Waits up to `wait` for a status packet from `id` and stores it in `self.replies`.
+    fn receive_status<I: Instruction>(
+        &mut self,
+        id: u8,
+        wait: Duration,
+        address: Option<u16>,
+    ) -> Result<(), DriverError> {
+        let deadline = self.transport.now() + wait;
+        let mut wrong_id = None;
+        let mut bad_crc = None;
+        loop {
+            match self.frame() {
+                Frame::Status { consumed, id: from, error } => {
+                    self.rx.drain(..consumed);
+                    if from != id {
+                        wrong_id = Some(from);
+                        continue;
+                    }
+                    let data = match self.config.protocol {
+                        Protocol::V2 => &self.params[1..],
+                        Protocol::V1 => &self.params[..],
+                    };
+                    let alert = self.check_error::<I>(id, error, address)?;
+                    self.replies.push(id, alert, data);
+                    return Ok(());
+                }
+                Frame::Other { consumed } => {
+                    self.rx.drain(..consumed);
+                    continue;
+                }
+                Frame::Bad { consumed, id: from, claimed, computed } => {
+                    self.rx.drain(..consumed);
+                    bad_crc = Some((from, claimed, computed));
+                    continue;
+                }
+                Frame::Incomplete { garbage } => {
+                    self.rx.drain(..garbage);
+                }
+            }
+            if self.fill(deadline)? == 0 {
+                return Err(self.timeout::<I>(id, wait, wrong_id, bad_crc));
+            }
+        }
+    }
+
+    /// Maps a status error byte to an error, or to the alert flag.
+    fn check_error<I: Instruction>(
+        &self,
+        id: u8,
+        error: u8,
+        address: Option<u16>,
+    ) -> Result<bool, DriverError> {
+        match self.config.protocol {
+            Protocol::V2 => match StatusByte(error).error() {
+                Some(error) => Err(DriverError::Status { instruction: I::NAME, id, address, error }),
+                None => Ok(error & ALERT != 0),
+            },
+            Protocol::V1 => match Status1Error(error).failure() {
+                Some(_) => Err(DriverError::Status1 {
+                    instruction: I::NAME,
+                    id,
+                    address,
+                    error: Status1Error(error),
+                }),
+                None => Ok(Status1Error(error).hardware()),
+            },
+        }
+    }
+
+    fn timeout<I: Instruction>(
+        &self,
+        id: u8,
+        wait: Duration,
+        wrong_id: Option<u8>,
+        bad_crc: Option<(u8, u16, u16)>,
+    ) -> DriverError {
+        let port = self.transport.name().to_string();
+        if let Some((_, claimed, computed)) = bad_crc {
+            return DriverError::BadCrc { instruction: I::NAME, id, port, claimed, computed };
+        }
+        if let Some(actual) = wrong_id {
+            return DriverError::WrongId { instruction: I::NAME, expected: id, actual, port };
+        }
+        DriverError::NoReply {
+            instruction: I::NAME,
+            id,
+            port,
+            baud: self.transport.baud_rate(),
+            waited: wait,
+            attempts: 1,
+        }
+    }
+
+    /// Waits for one combined Fast Sync/Bulk Read reply and stores its checked blocks
+    /// in `self.replies`; on a fault the good prefix stays there.
+    fn receive_combined<I: Instruction>(
+        &mut self,
+        count: usize,
+        layout: &dyn Fn(usize) -> (u8, usize),
+        wait: Duration,
+        address: Option<u16>,
+    ) -> Result<(), DriverError> {
+        let first_id = layout(0).0;
+        let mut deadline = self.transport.now() + wait;
+        let mut extensions = 0;
+        let mut wrong_id = None;
+        let mut bad_crc = None;
+        loop {
+            match packet::decode(&self.rx, &mut self.params) {
+                Decode::Packet(info) if info.is_fast_status() => {
+                    let start = info.garbage;
+                    let wire = &self.rx[start..info.consumed];
+                    let walked = walk_into(wire, count, layout, &mut self.replies);
+                    self.rx.drain(..info.consumed);
+                    return self.finish_combined::<I>(walked, count, layout, address);
+                }
+                Decode::Packet(info) => {
+                    if info.instruction == STATUS {
+                        wrong_id = Some(info.id);
+                    }
+                    self.rx.drain(..info.consumed);
+                    continue;
+                }
+                Decode::BadCrc { consumed, id, claimed, computed } => {
+                    if id == BROADCAST_ID {
+                        // A corrupt combined reply: keep what passes and name the bad block.
+                        let start = consumed - packet::HEADER.len();
+                        let (outcome, _) = walk_into(&self.rx[start..], count, layout, &mut self.replies);
+                        if let Some(FastFault::BadCrc { index, claimed, computed }) = outcome.fault {
+                            let id = layout(index).0;
+                            let port = self.transport.name().to_string();
+                            return Err(DriverError::BadCrc {
+                                instruction: I::NAME,
+                                id,
+                                port,
+                                claimed,
+                                computed,
+                            });
+                        }
+                    }
+                    bad_crc = Some((id, claimed, computed));
+                    self.rx.drain(..consumed);
+                    continue;
+                }
+                Decode::Incomplete { garbage } => {
+                    self.rx.drain(..garbage);
+                }
+            }
+            let before = self.rx.len();
+            if self.fill(deadline)? == 0 {
+                if self.rx.starts_with(&packet::HEADER) {
+                    let walked = walk_into(&self.rx, count, layout, &mut self.replies);
+                    if walked.0.fault.is_some() {
+                        return self.finish_combined::<I>(walked, count, layout, address);
+                    }
+                }
+                return Err(self.timeout::<I>(first_id, wait, wrong_id, bad_crc));
+            }
+            // Servos append their blocks one after another: while the reply grows,
+            // allow the rest of it its wire time again (once per block at most).
+            if before > 0 && extensions < count {
+                extensions += 1;
+                let remaining = packet::PREFIX_LEN + fast_reply::expected_len_field(count, layout);
+                let extended =
+                    self.transport.now() + self.reply_window(remaining.saturating_sub(self.rx.len()));
+                deadline = deadline.max(extended);
+            }
+        }
+    }
+
+    fn finish_combined<I: Instruction>(
+        &self,
+        (outcome, refused): (fast_reply::FastOutcome, Option<(usize, StatusError)>),
+        count: usize,
+        layout: &dyn Fn(usize) -> (u8, usize),
+        address: Option<u16>,
+    ) -> Result<(), DriverError> {
+        // A servo that refused the read: its error, even if later blocks are fine.
+        if let Some((index, error)) = refused {
+            return Err(DriverError::Status { instruction: I::NAME, id: layout(index).0, address, error });
+        }
+        let port = self.transport.name().to_string();
+        let baud = self.transport.baud_rate();
+        match outcome.fault {
+            None => Ok(()),
+            Some(FastFault::Truncated { index }) => Err(DriverError::FastReplyIncomplete {
+                instruction: I::NAME,
+                missing_id: layout(index).0,
+                received: index,
+                port,
+                baud,
+            }),
+            Some(FastFault::BadCrc { index, claimed, computed }) => Err(DriverError::BadCrc {
+                instruction: I::NAME,
+                id: layout(index).0,
+                port,
+                claimed,
+                computed,
+            }),
+            Some(FastFault::WrongId { expected, actual, .. }) => {
+                Err(DriverError::WrongId { instruction: I::NAME, expected, actual, port })
+            }
+            Some(fault) => Err(DriverError::BadReply {
+                instruction: I::NAME,
+                port,
+                source: ProtocolError::FastReply(format!("{fault:?} (expected {count} blocks)")),
+            }),
+        }
+    }
+}
+
+/// Walks a combined reply into `replies`; also returns the first block whose error
+/// byte says the servo refused the read.
+fn walk_into(
+    wire: &[u8],
+    count: usize,
+    layout: &dyn Fn(usize) -> (u8, usize),
+    replies: &mut Replies,
+) -> (fast_reply::FastOutcome, Option<(usize, StatusError)>) {
+    replies.clear();
+    let mut refused = None;
+    let outcome = fast_reply::walk(wire, count, layout, |index, id, error, data| {
+        if let (None, Some(e)) = (refused, StatusError::from_byte(error)) {
+            refused = Some((index, e));
+        }
+        replies.push(id, error & ALERT != 0, data);
+    });
+    (outcome, refused)
+}
+
+/// The instructions by name: thin wrappers over [`Client::run`].
+impl<T: Transport> Client<T> {
+    /// Pings one servo: its model number and firmware (Protocol 2.0).
+    pub fn ping(&mut self, id: u8) -> Result<PingReply, DriverError> {
+        self.run(&Ping { id })
+    }
+
+    /// Every servo in `ids` that answers, in ID order. Protocol 2.0 sends one
+    /// broadcast ping and listens for a reply slot per possible ID (each reply seen
+    /// extends the window by one slot); Protocol 1.0 pings each ID in turn.
+    pub fn scan(&mut self, ids: RangeInclusive<u8>) -> Result<Vec<PingReply>, DriverError> {
+        let (first, last) = (*ids.start(), *ids.end());
+        let invalid = |source| DriverError::Invalid { instruction: "Scan", source };
+        check_id(first).map_err(invalid)?;
+        check_id(last).map_err(invalid)?;
+        let mut found: Vec<PingReply> = Vec::new();
+        if self.config.protocol == Protocol::V1 {
+            for id in ids {
+                match self.ping(id) {
+                    Ok(reply) => found.push(reply),
+                    Err(DriverError::NoReply { .. }) => {}
+                    Err(e) => return Err(e),
+                }
+            }
+            return Ok(found);
+        }
+        for _attempt in 0..=self.config.read_retries {
+            self.tx.clear();
+            packet::encode_instruction(BROADCAST_ID, Ping::CODE, &[], &mut self.tx);
+            self.transport.discard_input()?;
+            self.rx.clear();
+            self.transport.write_all(&self.tx)?;
+            let slot = self.reply_window(status_bytes(Protocol::V2, 3))
+                - Duration::from_micros(u64::from(self.config.margin_us));
+            let margin = Duration::from_micros(u64::from(self.config.margin_us));
+            let baud = self.transport.baud_rate();
+            let mut deadline =
+                self.transport.now() + wire_time(self.tx.len(), baud) + slot * (u32::from(last) + 1) + margin;
+            let mut corrupt = 0;
+            loop {
+                match packet::decode(&self.rx, &mut self.params) {
+                    Decode::Packet(info) => {
+                        self.rx.drain(..info.consumed);
+                        if info.instruction != STATUS || !(first..=last).contains(&info.id) {
+                            continue;
+                        }
+                        let Some((&error, data)) = self.params.split_first() else { continue };
+                        if let Ok(reply) =
+                            PingReply::from_status(info.id, error & ALERT != 0, data, Protocol::V2)
+                        {
+                            if !found.iter().any(|f| f.id == reply.id) {
+                                found.push(reply);
+                            }
+                        }
+                        deadline = deadline.max(self.transport.now() + slot + margin);
+                        continue;
+                    }
+                    Decode::BadCrc { consumed, .. } => {
+                        corrupt += 1;
+                        self.rx.drain(..consumed);
+                        continue;
+                    }
+                    Decode::Incomplete { garbage } => {
+                        self.rx.drain(..garbage);
+                    }
+                }
+                if self.fill(deadline)? == 0 {
+                    break;
+                }
+            }
+            if corrupt == 0 {
+                break;
+            }
+        }
+        found.sort_by_key(|r| r.id);
+        Ok(found)
+    }
+
+    /// `len` bytes from `address`.
+    pub fn read(&mut self, id: u8, address: u16, len: u16) -> Result<Response<Vec<u8>>, DriverError> {
+        self.run(&Read { id, address, len })
+    }
+
+    /// Fills `buf` from `address`, without allocating; returns the alert flag.
+    pub fn read_into(&mut self, id: u8, address: u16, buf: &mut [u8]) -> Result<bool, DriverError> {
+        let len = u16::try_from(buf.len()).map_err(|_| DriverError::Invalid {
+            instruction: Read::NAME,
+            source: ProtocolError::TooLarge {
+                instruction: Read::NAME,
+                what: "length",
+                value: buf.len(),
+                bits: 16,
+            },
+        })?;
+        self.run_raw(&Read { id, address, len })?;
+        let status = instructions::expect_status(&self.replies, 0, id, buf.len())
+            .map_err(|e| self.bad_reply::<Read>(e))?;
+        buf.copy_from_slice(status.data);
+        Ok(status.alert)
+    }
+
+    pub fn read_u8(&mut self, id: u8, address: u16) -> Result<Response<u8>, DriverError> {
+        let mut b = [0; 1];
+        let alert = self.read_into(id, address, &mut b)?;
+        Ok(Response { id, alert, value: b[0] })
+    }
+    pub fn read_u16(&mut self, id: u8, address: u16) -> Result<Response<u16>, DriverError> {
+        let mut b = [0; 2];
+        let alert = self.read_into(id, address, &mut b)?;
+        Ok(Response { id, alert, value: u16::from_le_bytes(b) })
+    }
+    pub fn read_u32(&mut self, id: u8, address: u16) -> Result<Response<u32>, DriverError> {
+        let mut b = [0; 4];
+        let alert = self.read_into(id, address, &mut b)?;
+        Ok(Response { id, alert, value: u32::from_le_bytes(b) })
+    }
+
+    /// Writes `data` at `address`. `None` when no acknowledgement was awaited
+    /// (broadcast, or Status Return Level below 2).
+    pub fn write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<Option<Ack>, DriverError> {
+        self.run(&Write { id, address, data })
+    }
+    pub fn write_u8(&mut self, id: u8, address: u16, value: u8) -> Result<Option<Ack>, DriverError> {
+        self.write(id, address, &[value])
+    }
+    pub fn write_u16(&mut self, id: u8, address: u16, value: u16) -> Result<Option<Ack>, DriverError> {
+        self.write(id, address, &value.to_le_bytes())
+    }
+    pub fn write_u32(&mut self, id: u8, address: u16, value: u32) -> Result<Option<Ack>, DriverError> {
+        self.write(id, address, &value.to_le_bytes())
+    }
+
+    pub fn reg_write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<Option<Ack>, DriverError> {
+        self.run(&RegWrite { id, address, data })
+    }
+    pub fn action(&mut self, id: u8) -> Result<Option<Ack>, DriverError> {
+        self.run(&Action { id })
+    }
+    pub fn reboot(&mut self, id: u8) -> Result<Option<Ack>, DriverError> {
+        self.run(&Reboot { id })
+    }
+    pub fn factory_reset(&mut self, id: u8, mode: ResetMode) -> Result<Option<Ack>, DriverError> {
+        self.run(&FactoryReset { id, mode })
+    }
+    pub fn clear(&mut self, id: u8, kind: ClearKind) -> Result<Option<Ack>, DriverError> {
+        self.run(&Clear { id, kind })
+    }
+    /// Resets the multi-turn revolution count.
+    pub fn clear_multi_turn(&mut self, id: u8) -> Result<Option<Ack>, DriverError> {
+        self.clear(id, ClearKind::MultiTurn)
+    }
+    pub fn control_table_backup(
+        &mut self,
+        id: u8,
+        operation: BackupOperation,
+    ) -> Result<Option<Ack>, DriverError> {
+        self.run(&ControlTableBackup { id, operation })
+    }
+
+    /// The same `len` bytes at `address` from each of `ids`.
+    pub fn sync_read(&mut self, address: u16, len: u16, ids: &[u8]) -> Result<SyncReadData, DriverError> {
+        self.run(&SyncRead { address, len, ids })
+    }
+    /// As [`Self::sync_read`], into `out` without allocating. On error `out` holds the
+    /// servos that answered before the failure.
+    pub fn sync_read_into(
+        &mut self,
+        address: u16,
+        len: u16,
+        ids: &[u8],
+        out: &mut SyncReadData,
+    ) -> Result<(), DriverError> {
+        let request = SyncRead { address, len, ids };
+        let result = self.run_raw(&request);
+        let parsed = request.parse_reply_into(&self.replies, out);
+        result?;
+        parsed.map_err(|e| self.bad_reply::<SyncRead>(e))
+    }
+    pub fn fast_sync_read(
+        &mut self,
+        address: u16,
+        len: u16,
+        ids: &[u8],
+    ) -> Result<SyncReadData, DriverError> {
+        self.run(&FastSyncRead { address, len, ids })
+    }
+    /// As [`Self::fast_sync_read`], into `out` without allocating once `out` and the
+    /// client's buffers have grown. On [`DriverError::FastReplyIncomplete`] `out` holds
+    /// the blocks that passed their CRC before the missing servo.
+    pub fn fast_sync_read_into(
+        &mut self,
+        address: u16,
+        len: u16,
+        ids: &[u8],
+        out: &mut SyncReadData,
+    ) -> Result<(), DriverError> {
+        let request = FastSyncRead { address, len, ids };
+        let result = self.run_raw(&request);
+        let parsed = instructions::sync_read::parse_sync_reply(address, len, ids, &self.replies, out);
+        result?;
+        parsed.map_err(|e| self.bad_reply::<FastSyncRead>(e))
+    }
+    /// One item written to many servos: `(id, bytes)` each, all the same length.
+    pub fn sync_write<D: AsRef<[u8]>>(
+        &mut self,
+        address: u16,
+        writes: &[(u8, D)],
+    ) -> Result<(), DriverError> {
+        self.run(&SyncWrite { address, writes })
+    }
+    pub fn bulk_read(&mut self, reads: &[BulkReadEntry]) -> Result<Vec<BulkReadReply>, DriverError> {
+        self.run(&BulkRead { reads })
+    }
+    pub fn bulk_write(&mut self, writes: &[BulkWriteEntry<'_>]) -> Result<(), DriverError> {
+        self.run(&BulkWrite { writes })
+    }
+    pub fn fast_bulk_read(&mut self, reads: &[BulkReadEntry]) -> Result<Vec<BulkReadReply>, DriverError> {
+        self.run(&FastBulkRead { reads })
+    }
+}

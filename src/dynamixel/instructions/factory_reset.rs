@@ -1,0 +1,76 @@
+//! Factory Reset (0x06): the control table back to factory values, in one of three
+//! modes. Never retried, and never broadcast in the reset-everything mode (servos
+//! ignore that, and it would put every servo on ID 1).
+
+use super::{check_target, parse_ack, Ack, Instruction, Protocol, Replies, ReplyLevel};
+use crate::dynamixel::error::ProtocolError;
+use crate::dynamixel::packet::BROADCAST_ID;
+
+/// What a factory reset keeps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ResetMode {
+    /// Reset everything, ID and baud included (option 0xFF).
+    All,
+    /// Keep the ID (option 0x01).
+    KeepId,
+    /// Keep the ID and the baud rate (option 0x02).
+    KeepIdAndBaud,
+}
+
+impl ResetMode {
+    /// The option byte on the wire.
+    pub fn option(self) -> u8 {
+        match self {
+            ResetMode::All => 0xFF,
+            ResetMode::KeepId => 0x01,
+            ResetMode::KeepIdAndBaud => 0x02,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FactoryReset {
+    pub id: u8,
+    pub mode: ResetMode,
+}
+
+impl Instruction for FactoryReset {
+    const CODE: u8 = 0x06;
+    const NAME: &'static str = "Factory Reset";
+    const ANSWERED_AT: ReplyLevel = ReplyLevel::All;
+    const RETRY_SAFE: bool = false;
+    type Reply = Option<Ack>;
+
+    fn packet_id(&self) -> u8 {
+        self.id
+    }
+    fn validate(&self) -> Result<(), ProtocolError> {
+        check_target(self.id)?;
+        if self.id == BROADCAST_ID && self.mode == ResetMode::All {
+            return Err(ProtocolError::BroadcastNotAllowed { instruction: "Factory Reset of everything" });
+        }
+        Ok(())
+    }
+    fn encode_params(&self, out: &mut Vec<u8>) {
+        out.push(self.mode.option());
+    }
+    /// Protocol 1.0's Reset has no option: it always resets everything.
+    fn encode_params_v1(&self, _out: &mut Vec<u8>) -> Result<(), ProtocolError> {
+        match self.mode {
+            ResetMode::All => Ok(()),
+            _ => Err(ProtocolError::Unsupported {
+                instruction: "Factory Reset keeping ID or baud",
+                protocol: 1,
+            }),
+        }
+    }
+    fn reply_count(&self) -> usize {
+        usize::from(self.id != BROADCAST_ID)
+    }
+    fn expected_reply(&self, _index: usize, _protocol: Protocol) -> (u8, usize) {
+        (self.id, 0)
+    }
+    fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
+        parse_ack(replies, self.id)
+    }
+}

@@ -1,0 +1,193 @@
+//! Sync Read (0x82): the same `len` bytes from `address` of several servos, one status
+//! packet each, in the order of the ID list. A servo missing from the chain silences
+//! the ones after it, so the data is a prefix in request order ([`SyncReadData`]).
+
+use super::{check_ids, expect_status, Instruction, Protocol, Replies, ReplyLevel};
+use crate::dynamixel::error::ProtocolError;
+use crate::dynamixel::packet::BROADCAST_ID;
+use crate::dynamixel::status::ALERT;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SyncRead<'a> {
+    pub address: u16,
+    pub len: u16,
+    pub ids: &'a [u8],
+}
+
+impl SyncRead<'_> {
+    /// Fills `out` (reusing its buffers) from checked replies.
+    pub fn parse_reply_into(&self, replies: &Replies, out: &mut SyncReadData) -> Result<(), ProtocolError> {
+        parse_sync_reply(self.address, self.len, self.ids, replies, out)
+    }
+}
+
+pub(crate) fn encode_sync_read_params(address: u16, len: u16, ids: &[u8], out: &mut Vec<u8>) {
+    out.extend_from_slice(&address.to_le_bytes());
+    out.extend_from_slice(&len.to_le_bytes());
+    out.extend_from_slice(ids);
+}
+
+pub(crate) fn validate_sync_read(name: &'static str, len: u16, ids: &[u8]) -> Result<(), ProtocolError> {
+    check_ids(name, ids.iter().copied())?;
+    if len == 0 {
+        return Err(ProtocolError::Empty { instruction: name, what: "byte" });
+    }
+    Ok(())
+}
+
+pub(crate) fn parse_sync_reply(
+    address: u16,
+    len: u16,
+    ids: &[u8],
+    replies: &Replies,
+    out: &mut SyncReadData,
+) -> Result<(), ProtocolError> {
+    out.reset(address, len, ids);
+    if replies.len() > ids.len() {
+        return Err(ProtocolError::ReplyCount { expected: ids.len(), actual: replies.len() });
+    }
+    for (index, &id) in ids.iter().enumerate().take(replies.len()) {
+        let s = expect_status(replies, index, id, usize::from(len))?;
+        out.set(index, if s.alert { ALERT } else { 0 }, s.data);
+    }
+    if replies.len() < ids.len() {
+        return Err(ProtocolError::ReplyCount { expected: ids.len(), actual: replies.len() });
+    }
+    Ok(())
+}
+
+impl Instruction for SyncRead<'_> {
+    const CODE: u8 = 0x82;
+    const NAME: &'static str = "Sync Read";
+    const ANSWERED_AT: ReplyLevel = ReplyLevel::Read;
+    const RETRY_SAFE: bool = true;
+    type Reply = SyncReadData;
+
+    fn packet_id(&self) -> u8 {
+        BROADCAST_ID
+    }
+    fn address(&self) -> Option<u16> {
+        Some(self.address)
+    }
+    fn validate(&self) -> Result<(), ProtocolError> {
+        validate_sync_read(Self::NAME, self.len, self.ids)
+    }
+    fn encode_params(&self, out: &mut Vec<u8>) {
+        encode_sync_read_params(self.address, self.len, self.ids, out);
+    }
+    fn reply_count(&self) -> usize {
+        self.ids.len()
+    }
+    fn expected_reply(&self, index: usize, _protocol: Protocol) -> (u8, usize) {
+        (self.ids[index], usize::from(self.len))
+    }
+    fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<SyncReadData, ProtocolError> {
+        let mut out = SyncReadData::new();
+        self.parse_reply_into(replies, &mut out)?;
+        Ok(out)
+    }
+}
+
+/// The same item read from several servos, laid out contiguously in request order.
+/// Reuse one across control cycles: refilling it does not allocate once it has grown.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SyncReadData {
+    address: u16,
+    len: usize,
+    ids: Vec<u8>,
+    errors: Vec<u8>,
+    data: Vec<u8>,
+    received: usize,
+}
+
+impl SyncReadData {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Empties it for a read of `len` bytes at `address` from `ids`.
+    pub fn reset(&mut self, address: u16, len: u16, ids: &[u8]) {
+        self.address = address;
+        self.len = usize::from(len);
+        self.ids.clear();
+        self.ids.extend_from_slice(ids);
+        self.errors.clear();
+        self.errors.resize(ids.len(), 0);
+        self.data.clear();
+        self.data.resize(ids.len() * self.len, 0);
+        self.received = 0;
+    }
+
+    /// Stores the `index`-th servo's block; blocks arrive in order.
+    pub(crate) fn set(&mut self, index: usize, error: u8, data: &[u8]) {
+        self.errors[index] = error;
+        self.data[index * self.len..(index + 1) * self.len].copy_from_slice(data);
+        self.received = index + 1;
+    }
+
+    pub fn address(&self) -> u16 {
+        self.address
+    }
+    /// Bytes per servo.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    pub fn is_empty(&self) -> bool {
+        self.received == 0
+    }
+    /// The IDs asked, in request order.
+    pub fn ids(&self) -> &[u8] {
+        &self.ids
+    }
+    /// How many servos' data is present: always a prefix of [`Self::ids`].
+    pub fn received(&self) -> usize {
+        self.received
+    }
+    pub fn is_complete(&self) -> bool {
+        self.received == self.ids.len()
+    }
+    /// The first ID whose data is missing.
+    pub fn missing(&self) -> Option<u8> {
+        self.ids.get(self.received).copied()
+    }
+    /// The raw error byte of the `index`-th servo.
+    pub fn error_byte(&self, index: usize) -> Option<u8> {
+        (index < self.received).then(|| self.errors[index])
+    }
+    /// The `index`-th servo's alert flag.
+    pub fn alert(&self, index: usize) -> bool {
+        self.error_byte(index).is_some_and(|e| e & ALERT != 0)
+    }
+    /// The `index`-th servo's bytes, if received.
+    pub fn data(&self, index: usize) -> Option<&[u8]> {
+        (index < self.received).then(|| &self.data[index * self.len..(index + 1) * self.len])
+    }
+    /// The bytes of servo `id`, if received.
+    pub fn get(&self, id: u8) -> Option<&[u8]> {
+        self.ids.iter().position(|&i| i == id).and_then(|index| self.data(index))
+    }
+    /// `(id, alert, data)` of every received servo, in request order.
+    pub fn iter(&self) -> impl Iterator<Item = (u8, bool, &[u8])> + '_ {
+        (0..self.received)
+            .map(|i| (self.ids[i], self.errors[i] & ALERT != 0, &self.data[i * self.len..(i + 1) * self.len]))
+    }
+    fn bytes<const N: usize>(&self, index: usize, offset: usize) -> Option<[u8; N]> {
+        self.data(index)?.get(offset..offset + N)?.try_into().ok()
+    }
+    /// A little-endian field at `offset` within the `index`-th servo's bytes.
+    pub fn u8_at(&self, index: usize, offset: usize) -> Option<u8> {
+        self.bytes::<1>(index, offset).map(|b| b[0])
+    }
+    pub fn u16_at(&self, index: usize, offset: usize) -> Option<u16> {
+        self.bytes(index, offset).map(u16::from_le_bytes)
+    }
+    pub fn i16_at(&self, index: usize, offset: usize) -> Option<i16> {
+        self.bytes(index, offset).map(i16::from_le_bytes)
+    }
+    pub fn u32_at(&self, index: usize, offset: usize) -> Option<u32> {
+        self.bytes(index, offset).map(u32::from_le_bytes)
+    }
+    pub fn i32_at(&self, index: usize, offset: usize) -> Option<i32> {
+        self.bytes(index, offset).map(i32::from_le_bytes)
+    }
+}
