@@ -173,10 +173,12 @@ fn decode_from(buf: &[u8], mut from: usize, params: &mut Vec<u8>, look_ahead: bo
         if buf.len() < start + total {
             // Either a packet still arriving or a false header in garbage whose LEN
             // swallows what follows; a whole valid packet after it shows the latter.
-            if look_ahead {
-                if let found @ Decode::Packet(_) = decode_from(buf, start + 1, params, false) {
-                    return found;
-                }
+            if !look_ahead {
+                from = start + 1;
+                continue;
+            }
+            if let found @ Decode::Packet(_) = decode_from(buf, start + 1, params, false) {
+                return found;
             }
             return Decode::Incomplete { garbage: start };
         }

@@ -102,10 +102,12 @@ fn decode_from(buf: &[u8], mut from: usize, params: &mut Vec<u8>, look_ahead: bo
         if buf.len() < start + total {
             // Either a packet still arriving or a false header in garbage; a whole valid
             // packet after it shows it was the latter.
-            if look_ahead {
-                if let found @ Decode1::Packet(_) = decode_from(buf, start + 1, params, false) {
-                    return found;
-                }
+            if !look_ahead {
+                from = start + 1;
+                continue;
+            }
+            if let found @ Decode1::Packet(_) = decode_from(buf, start + 1, params, false) {
+                return found;
             }
             return Decode1::Incomplete { garbage: start };
         }
@@ -228,6 +230,16 @@ mod tests {
         };
         assert_eq!((p.id, p.code, p.consumed), (1, 0, wire.len()));
         assert_eq!(params, [0x00, 0x80]);
+    }
+
+    #[test]
+    fn several_false_headers_do_not_hide_the_packet_after_them() {
+        let wire = hex("FF FF FF FD FF FF FD FF FF FF 00 02 00 FD");
+        let mut params = Vec::new();
+        let Decode1::Packet(p) = decode(&wire, &mut params) else {
+            panic!("{:?}", decode(&wire, &mut params))
+        };
+        assert_eq!((p.garbage, p.id, p.consumed), (8, 0, wire.len()));
     }
 
     #[test]
