@@ -178,6 +178,38 @@ proptest! {
         }
     }
 
+    /// The Fast Sync Read walker and the general one agree on damaged replies.
+    #[test]
+    fn the_uniform_walker_agrees_with_the_general_one(
+        count in 1usize..8,
+        len in 1usize..12,
+        flip in any::<prop::sample::Index>(),
+        mask in any::<u8>(),
+        cut in any::<prop::sample::Index>(),
+    ) {
+        let ids: Vec<u8> = (0..count as u8).map(|i| 10 + i).collect();
+        let data: Vec<Vec<u8>> = (0..count).map(|i| vec![i as u8 ^ 0xFD; len]).collect();
+        let blocks: Vec<FastBlock<'_>> = ids.iter().zip(&data).map(|(&id, d)| FastBlock { id, error: 0x80, data: d }).collect();
+        let mut wire = Vec::new();
+        packet::encode_fast_status(&blocks, &mut wire);
+        let at = flip.index(wire.len());
+        wire[at] ^= mask;
+        let wire = &wire[..cut.index(wire.len() + 1)];
+        let request = FastSyncRead { address: 0, len: len as u16, ids: &ids };
+        let mut out = SyncReadData::new();
+        let uniform = request.decode_into(wire, &mut out);
+        let mut seen = Vec::new();
+        let general = tendon::dynamixel::instructions::fast_reply::walk(wire, count, |i| (ids[i], len), |i, _, e, d| {
+            seen.push((i, e, d.to_vec()))
+        });
+        prop_assert_eq!(uniform, general);
+        prop_assert_eq!(out.received(), seen.len());
+        for (i, e, d) in seen {
+            prop_assert_eq!(out.data(i), Some(&d[..]));
+            prop_assert_eq!(out.error_byte(i), Some(e));
+        }
+    }
+
     #[test]
     fn the_receive_path_never_panics(bytes in vec(tricky_byte(), 0..600)) {
         decode_all_v2(&bytes);

@@ -471,28 +471,28 @@ impl<T: Transport> Client<T> {
         if let Some((index, error)) = refused {
             return Err(DriverError::Status { instruction: I::NAME, id: layout(index).0, address, error });
         }
+        let Some(fault) = outcome.fault else { return Ok(()) };
         let port = self.transport.name().to_string();
         let baud = self.transport.baud_rate();
-        match outcome.fault {
-            None => Ok(()),
-            Some(FastFault::Truncated { index }) => Err(DriverError::FastReplyIncomplete {
+        match fault {
+            FastFault::Truncated { index } => Err(DriverError::FastReplyIncomplete {
                 instruction: I::NAME,
                 missing_id: layout(index).0,
                 received: index,
                 port,
                 baud,
             }),
-            Some(FastFault::BadCrc { index, claimed, computed }) => Err(DriverError::BadCrc {
+            FastFault::BadCrc { index, claimed, computed } => Err(DriverError::BadCrc {
                 instruction: I::NAME,
                 id: layout(index).0,
                 port,
                 claimed,
                 computed,
             }),
-            Some(FastFault::WrongId { expected, actual, .. }) => {
+            FastFault::WrongId { expected, actual, .. } => {
                 Err(DriverError::WrongId { instruction: I::NAME, expected, actual, port })
             }
-            Some(fault) => Err(DriverError::BadReply {
+            fault => Err(DriverError::BadReply {
                 instruction: I::NAME,
                 port,
                 source: ProtocolError::FastReply(format!("{fault:?} (expected {count} blocks)")),

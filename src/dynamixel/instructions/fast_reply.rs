@@ -44,31 +44,45 @@ pub fn expected_len_field(count: usize, layout: impl Fn(usize) -> (u8, usize)) -
     1 + (0..count).map(|i| layout(i).1 + 4).sum::<usize>()
 }
 
+/// The first 8 bytes must be `FF FF FD 00 FE LEN LEN 55`; a shorter `wire` must be a
+/// prefix of that. `None` when they are there.
+fn check_prefix(wire: &[u8]) -> Option<FastOutcome> {
+    const PREFIX: [u8; 8] = [HEADER[0], HEADER[1], HEADER[2], HEADER[3], BROADCAST_ID, 0, 0, STATUS];
+    for (i, &b) in wire.iter().take(8).enumerate() {
+        if (i < 5 || i == 7) && b != PREFIX[i] {
+            return Some(FastOutcome { blocks: 0, consumed: 0, fault: Some(FastFault::NotFastReply) });
+        }
+    }
+    if wire.len() < 8 {
+        return Some(FastOutcome {
+            blocks: 0,
+            consumed: wire.len(),
+            fault: Some(FastFault::Truncated { index: 0 }),
+        });
+    }
+    None
+}
+
 /// Walks `wire` (starting at the packet's first header byte), checking each block's
 /// CRC and ID against `layout(index) = (id, data length)`, handing each good block to
 /// `sink(index, id, error byte, data)`.
+#[inline]
 pub fn walk(
     wire: &[u8],
     count: usize,
     layout: impl Fn(usize) -> (u8, usize),
     mut sink: impl FnMut(usize, u8, u8, &[u8]),
 ) -> FastOutcome {
-    const PREFIX: [u8; 8] = [HEADER[0], HEADER[1], HEADER[2], HEADER[3], BROADCAST_ID, 0, 0, STATUS];
-    let fail = |fault, consumed| FastOutcome { blocks: 0, consumed, fault: Some(fault) };
-    for (i, &b) in wire.iter().take(8).enumerate() {
-        if (i < 5 || i == 7) && b != PREFIX[i] {
-            return fail(FastFault::NotFastReply, 0);
-        }
-    }
-    if wire.len() < 8 {
-        return fail(FastFault::Truncated { index: 0 }, wire.len());
+    if let Some(stopped) = check_prefix(wire) {
+        return stopped;
     }
     let expected = expected_len_field(count, &layout);
     let actual = usize::from(u16::from_le_bytes([wire[5], wire[6]]));
     if actual != expected {
-        return fail(FastFault::Length { expected, actual }, 0);
+        return FastOutcome { blocks: 0, consumed: 0, fault: Some(FastFault::Length { expected, actual }) };
     }
-    let mut crc = crc::update(0, &wire[..8]);
+    let header_crc = crc::update(0, &wire[..8]);
+    let mut previous_claimed = None;
     let mut pos = 8;
     for index in 0..count {
         let (id, len) = layout(index);
@@ -77,17 +91,74 @@ pub fn walk(
         if wire.len() < end + 2 {
             return stop(FastFault::Truncated { index });
         }
-        crc = crc::update(crc, &wire[pos..end]);
+        // Each block's CRC continues from the previous block's CRC, which has already
+        // been checked equal to the claimed one: start from the claimed bytes, so the
+        // blocks do not wait on each other (the same check, without the serial chain).
+        let start = previous_claimed.map_or(header_crc, crc::update_over_itself);
+        let computed = crc::update(start, &wire[pos..end]);
         let claimed = u16::from_le_bytes([wire[end], wire[end + 1]]);
-        if claimed != crc {
-            return stop(FastFault::BadCrc { index, claimed, computed: crc });
+        if claimed != computed {
+            return stop(FastFault::BadCrc { index, claimed, computed });
         }
         if wire[pos + 1] != id {
             return stop(FastFault::WrongId { index, expected: id, actual: wire[pos + 1] });
         }
         sink(index, id, wire[pos], &wire[pos + 2..end]);
-        crc = crc::update(crc, &wire[end..end + 2]);
+        previous_claimed = Some(claimed);
         pos = end + 2;
     }
     FastOutcome { blocks: count, consumed: pos, fault: None }
+}
+
+/// [`walk`] for blocks of one length (Fast Sync Read), writing each block's data and
+/// error byte straight into `data_out` (`ids.len() * len` bytes) and `errors_out`.
+/// The same checks, without per-block bounds checks or calls: the control loop's path.
+pub fn walk_uniform(
+    wire: &[u8],
+    ids: &[u8],
+    len: usize,
+    data_out: &mut [u8],
+    errors_out: &mut [u8],
+) -> FastOutcome {
+    let count = ids.len();
+    if let Some(stopped) = check_prefix(wire) {
+        return stopped;
+    }
+    let expected = 1 + count * (len + 4);
+    let actual = usize::from(u16::from_le_bytes([wire[5], wire[6]]));
+    if actual != expected {
+        return FastOutcome { blocks: 0, consumed: 0, fault: Some(FastFault::Length { expected, actual }) };
+    }
+    let stride = len + 4;
+    let mut start = crc::update(0, &wire[..8]);
+    let blocks = wire[8..].chunks_exact(stride);
+    let mut done = 0;
+    for ((((block, &id), out), error_out), index) in
+        blocks.zip(ids).zip(data_out.chunks_exact_mut(len.max(1))).zip(errors_out.iter_mut()).zip(0..)
+    {
+        let (body, crc_bytes) = block.split_at(len + 2);
+        let computed = crc::update(start, body);
+        let claimed = u16::from_le_bytes([crc_bytes[0], crc_bytes[1]]);
+        let pos = 8 + index * stride;
+        if claimed != computed {
+            return FastOutcome {
+                blocks: index,
+                consumed: pos,
+                fault: Some(FastFault::BadCrc { index, claimed, computed }),
+            };
+        }
+        if body[1] != id {
+            let fault = FastFault::WrongId { index, expected: id, actual: body[1] };
+            return FastOutcome { blocks: index, consumed: pos, fault: Some(fault) };
+        }
+        *error_out = body[0];
+        out.copy_from_slice(&body[2..]);
+        start = crc::update_over_itself(claimed);
+        done = index + 1;
+    }
+    let consumed = 8 + done * stride;
+    if done < count {
+        return FastOutcome { blocks: done, consumed, fault: Some(FastFault::Truncated { index: done }) };
+    }
+    FastOutcome { blocks: count, consumed, fault: None }
 }

@@ -21,14 +21,9 @@ impl FastSyncRead<'_> {
     /// `out` holds the blocks before it ([`SyncReadData::received`]).
     pub fn decode_into(&self, wire: &[u8], out: &mut SyncReadData) -> FastOutcome {
         out.reset(self.address, self.len, self.ids);
-        let len = usize::from(self.len);
-        let ids = self.ids;
-        fast_reply::walk(
-            wire,
-            ids.len(),
-            |i| (ids[i], len),
-            |index, _id, error, data| out.set(index, error, data),
-        )
+        out.fill_from(|data, errors| {
+            fast_reply::walk_uniform(wire, self.ids, usize::from(self.len), data, errors)
+        })
     }
 }
 

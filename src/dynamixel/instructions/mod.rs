@@ -145,11 +145,35 @@ pub fn encode_packet<I: Instruction>(request: &I, out: &mut Vec<u8>) {
     out.extend_from_slice(&crc.to_le_bytes());
 }
 
+/// Whether `body` contains `FF FF FD`. The pattern needs an `FD`, which goals and
+/// positions rarely contain: scan 8 bytes at a time for one, and look closer only then.
+fn needs_stuffing(body: &[u8]) -> bool {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    const HIGHS: u64 = 0x8080_8080_8080_8080;
+    let has_fd = |chunk: &[u8]| {
+        let mut word = [0u8; 8];
+        word[..chunk.len()].copy_from_slice(chunk);
+        let x = u64::from_le_bytes(word) ^ (0xFD * ONES);
+        // A zero byte in x (an FD in the chunk) sets its high bit here; padding bytes are 0 ^ FD, never zero.
+        (x.wrapping_sub(ONES) & !x & HIGHS) != 0
+    };
+    let mut start = 0;
+    while start < body.len() {
+        let end = (start + 8).min(body.len());
+        if has_fd(&body[start..end]) {
+            let from = start.saturating_sub(2);
+            if body[from..end].windows(3).any(|w| w == [0xFF, 0xFF, 0xFD]) {
+                return true;
+            }
+        }
+        start = end;
+    }
+    false
+}
+
 /// Stuffs `out[from..]` in place: an `FD` after every `FF FF FD` of the original bytes.
 fn stuff_in_place(out: &mut Vec<u8>, from: usize) {
-    // Fast path: the pattern needs an FD preceded by two FFs, which goals and
-    // positions almost never contain.
-    if !out[from..].windows(3).any(|w| w == [0xFF, 0xFF, 0xFD]) {
+    if !needs_stuffing(&out[from..]) {
         return;
     }
     let mut window = 0u32;

@@ -2,6 +2,7 @@
 //! packet each, in the order of the ID list. A servo missing from the chain silences
 //! the ones after it, so the data is a prefix in request order ([`SyncReadData`]).
 
+use super::fast_reply::FastOutcome;
 use super::{check_ids, expect_status, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
@@ -88,6 +89,20 @@ impl Instruction for SyncRead<'_> {
     }
 }
 
+/// `dst.copy_from_slice(src)` for the few bytes of one servo's block, in 4-byte moves
+/// rather than a call to `memcpy`, which costs more than the copy at these sizes.
+#[inline]
+fn copy_small(dst: &mut [u8], src: &[u8]) {
+    let mut d = dst.chunks_exact_mut(4);
+    let mut s = src.chunks_exact(4);
+    for (a, b) in (&mut d).zip(&mut s) {
+        a.copy_from_slice(b);
+    }
+    for (a, b) in d.into_remainder().iter_mut().zip(s.remainder()) {
+        *a = *b;
+    }
+}
+
 /// The same item read from several servos, laid out contiguously in request order.
 /// Reuse one across control cycles: refilling it does not allocate once it has grown.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -119,10 +134,21 @@ impl SyncReadData {
     }
 
     /// Stores the `index`-th servo's block; blocks arrive in order.
+    #[inline]
     pub(crate) fn set(&mut self, index: usize, error: u8, data: &[u8]) {
         self.errors[index] = error;
-        self.data[index * self.len..(index + 1) * self.len].copy_from_slice(data);
+        copy_small(&mut self.data[index * self.len..(index + 1) * self.len], data);
         self.received = index + 1;
+    }
+
+    /// Lets `fill` write the data and error bytes directly; it returns how many blocks it filled.
+    pub(crate) fn fill_from(
+        &mut self,
+        fill: impl FnOnce(&mut [u8], &mut [u8]) -> FastOutcome,
+    ) -> FastOutcome {
+        let outcome = fill(&mut self.data, &mut self.errors);
+        self.received = outcome.blocks;
+        outcome
     }
 
     pub fn address(&self) -> u16 {
