@@ -210,11 +210,16 @@ fn the_alert_bit_is_a_flag_on_the_reply() {
     let mut t = Scripted::new(1_000_000);
     t.expect(&read_request(1, 132, 4)).reply(RDT, &status(1, 0x80, &166u32.to_le_bytes()));
     t.expect(&hex("FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89")).reply(RDT, &status(1, 0x80, &[]));
+    t.expect(&read_request(1, 70, 1)).reply(RDT, &status(1, 0x80, &[0x24]));
     let mut c = client(&mut t);
     let reply = c.read_u32(1, 132).unwrap();
     assert_eq!((reply.value, reply.alert), (166, true));
     let ack = c.write_u32(1, 116, 512).unwrap().unwrap();
     assert!(ack.alert);
+    // The alert says: read Hardware Error Status.
+    let hardware = c.read_hardware_error_status(1).unwrap();
+    assert!(hardware.overload() && hardware.overheating());
+    assert_eq!(hardware.to_string(), "overheating error, overload error");
 }
 
 #[test]
@@ -297,7 +302,8 @@ fn status_return_level_decides_what_is_awaited() {
     c.config_mut().status_return_level = ReplyLevel::Ping;
     assert!(matches!(c.read_u32(1, 132), Err(DriverError::NotAnswered { status_return_level: 0, .. })));
     assert!(c.ping(1).is_ok(), "ping is answered at every level");
-    assert!(c.set_status_return_level(3).is_err());
+    let err = c.set_status_return_level(3).unwrap_err();
+    assert!(err.to_string().contains("Status Return Level 3 is outside 0..=2"), "{err}");
     drop(c);
     assert_eq!(t.written.len(), 1);
 }

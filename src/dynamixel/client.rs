@@ -25,8 +25,11 @@ use super::instructions::{
 };
 use super::packet::{self, Decode, BROADCAST_ID, STATUS};
 use super::protocol1::{self, Decode1, Status1Error};
-use super::status::{StatusByte, StatusError, ALERT};
+use super::status::{HardwareErrorStatus, StatusByte, StatusError, ALERT};
 use crate::bus::{wire_time, Instant, Transport};
+
+/// Where X-series servos keep Hardware Error Status.
+pub const HARDWARE_ERROR_STATUS_ADDRESS: u16 = 70;
 
 /// How the driver talks to the bus.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -124,11 +127,11 @@ impl<T: Transport> Client<T> {
             _ => {
                 return Err(DriverError::Invalid {
                     instruction: "Status Return Level",
-                    source: ProtocolError::TooLarge {
-                        instruction: "Status Return Level",
-                        what: "level",
+                    source: ProtocolError::OutOfRange {
+                        what: "Status Return Level",
                         value: level.into(),
-                        bits: 1,
+                        min: 0,
+                        max: 2,
                     },
                 })
             }
@@ -596,6 +599,11 @@ impl<T: Transport> Client<T> {
         }
         found.sort_by_key(|r| r.id);
         Ok(found)
+    }
+
+    /// Hardware Error Status (X-series address 70): what a reply's alert flag is about.
+    pub fn read_hardware_error_status(&mut self, id: u8) -> Result<HardwareErrorStatus, DriverError> {
+        Ok(HardwareErrorStatus(self.read_u8(id, HARDWARE_ERROR_STATUS_ADDRESS)?.value))
     }
 
     /// `len` bytes from `address`.

@@ -24,6 +24,8 @@ pub enum ProtocolError {
     UnequalLength { instruction: &'static str, id: u8, expected: usize, actual: usize },
     #[error("{instruction}: {what} {value} does not fit in {bits} bits")]
     TooLarge { instruction: &'static str, what: &'static str, value: usize, bits: u8 },
+    #[error("{what} {value} is outside {min}..={max}")]
+    OutOfRange { what: &'static str, value: u32, min: u32, max: u32 },
     #[error("{instruction} does not exist in Protocol {protocol}")]
     Unsupported { instruction: &'static str, protocol: u8 },
     #[error("expected {expected} status packets, got {actual}")]
