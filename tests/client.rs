@@ -386,6 +386,41 @@ fn a_servo_missing_from_a_fast_sync_read_is_named_and_the_prefix_kept() {
 }
 
 #[test]
+fn a_truncated_fast_reply_after_garbage_is_still_salvaged() {
+    let ids = [3, 7, 4];
+    let full = fast_reply(&ids, &[166, 2079, 1023]);
+    let mut wire = hex("FF FF FD 00 01 FF 00");
+    wire.extend_from_slice(&full[..8 + 8 + 8]);
+    let mut request = Vec::new();
+    encode_packet(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut request);
+    let mut t = Scripted::new(1_000_000);
+    t.expect(&request).reply(RDT, &wire);
+    let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
+    let mut out = SyncReadData::new();
+    let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
+    assert!(matches!(err, DriverError::FastReplyIncomplete { missing_id: 4, received: 2, .. }), "{err:?}");
+    assert_eq!((out.u32_at(0, 0), out.u32_at(1, 0)), (Some(166), Some(2079)));
+}
+
+#[test]
+fn signed_reads_and_writes() {
+    let mut t = Scripted::new(1_000_000);
+    t.expect(&read_request(1, 126, 2)).reply(RDT, &status(1, 0, &(-1i16).to_le_bytes()));
+    let mut write = Vec::new();
+    encode_packet(
+        &tendon::dynamixel::instructions::Write { id: 1, address: 116, data: &(-131_073i32).to_le_bytes() },
+        &mut write,
+    );
+    // -131073 is FF FD FF FF... on the wire its bytes FF FF FD get stuffed.
+    t.expect(&write).reply(RDT, &status(1, 0, &[]));
+    let mut c = client(&mut t);
+    assert_eq!(c.read_i16(1, 126).unwrap().value, -1);
+    assert!(c.write_i32(1, 116, -131_073).unwrap().is_some());
+    drop(c);
+    assert_eq!(t.written[1], hex("FF FF FD 00 01 0A 00 03 74 00 FF FF FD FD FF 23 E5"));
+}
+
+#[test]
 fn a_fast_block_with_an_error_number_is_refused_with_its_id() {
     let data = 5u32.to_le_bytes();
     let blocks = [FastBlock { id: 1, error: 0, data: &data }, FastBlock { id: 2, error: 0x07, data: &data }];

@@ -443,8 +443,14 @@ impl<T: Transport> Client<T> {
             }
             let before = self.rx.len();
             if self.fill(deadline)? == 0 {
-                if self.rx.starts_with(&packet::HEADER) {
-                    let walked = walk_into(&self.rx, count, layout, &mut self.replies);
+                // A combined reply cut short (a servo missing): salvage the blocks that
+                // passed their CRC and name the first missing one.
+                let fast_start = self
+                    .rx
+                    .windows(8)
+                    .position(|w| w[..4] == packet::HEADER && w[4] == BROADCAST_ID && w[7] == STATUS);
+                if let Some(start) = fast_start {
+                    let walked = walk_into(&self.rx[start..], count, layout, &mut self.replies);
                     if walked.0.fault.is_some() {
                         return self.finish_combined::<I>(walked, count, layout, address);
                     }
@@ -644,6 +650,17 @@ impl<T: Transport> Client<T> {
         let alert = self.read_into(id, address, &mut b)?;
         Ok(Response { id, alert, value: u32::from_le_bytes(b) })
     }
+    /// Signed items (goals, present current, velocity, position) are two's complement.
+    pub fn read_i16(&mut self, id: u8, address: u16) -> Result<Response<i16>, DriverError> {
+        let mut b = [0; 2];
+        let alert = self.read_into(id, address, &mut b)?;
+        Ok(Response { id, alert, value: i16::from_le_bytes(b) })
+    }
+    pub fn read_i32(&mut self, id: u8, address: u16) -> Result<Response<i32>, DriverError> {
+        let mut b = [0; 4];
+        let alert = self.read_into(id, address, &mut b)?;
+        Ok(Response { id, alert, value: i32::from_le_bytes(b) })
+    }
 
     /// Writes `data` at `address`. `None` when no acknowledgement was awaited
     /// (broadcast, or Status Return Level below 2).
@@ -657,6 +674,9 @@ impl<T: Transport> Client<T> {
         self.write(id, address, &value.to_le_bytes())
     }
     pub fn write_u32(&mut self, id: u8, address: u16, value: u32) -> Result<Option<Ack>, DriverError> {
+        self.write(id, address, &value.to_le_bytes())
+    }
+    pub fn write_i32(&mut self, id: u8, address: u16, value: i32) -> Result<Option<Ack>, DriverError> {
         self.write(id, address, &value.to_le_bytes())
     }
 
