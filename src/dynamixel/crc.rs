@@ -21,15 +21,16 @@ const fn make_table() -> [u16; 256] {
 }
 
 /// `TABLES[k][b]`: the CRC of byte `b` followed by `k` zero bytes. `TABLES[0]` is the
-/// classic byte-at-a-time table; the others let [`update`] take 8, 4 or 2 bytes per
-/// step (slicing), since a 16-bit register is wholly shifted out after two bytes.
-static TABLES: [[u16; 256]; 8] = make_tables();
+/// classic byte-at-a-time table; the others let [`update`] take up to 16 bytes per
+/// step (slicing): a 16-bit register is wholly shifted out after two bytes, so each
+/// step is independent lookups XORed together, one table latency per 16 bytes.
+static TABLES: [[u16; 256]; 16] = make_tables();
 
-const fn make_tables() -> [[u16; 256]; 8] {
-    let mut tables = [[0u16; 256]; 8];
+const fn make_tables() -> [[u16; 256]; 16] {
+    let mut tables = [[0u16; 256]; 16];
     tables[0] = make_table();
     let mut k = 1;
-    while k < 8 {
+    while k < 16 {
         let mut b = 0;
         while b < 256 {
             let prev = tables[k - 1][b];
@@ -46,35 +47,59 @@ fn t(k: usize, b: u8) -> u16 {
     TABLES[k][usize::from(b)]
 }
 
+/// One step over `N` bytes (2 <= N <= 16): the register XORs into the first two.
+#[inline(always)]
+fn step<const N: usize>(crc: u16, mut x: [u8; N]) -> u16 {
+    let [hi, lo] = crc.to_be_bytes();
+    x[0] ^= hi;
+    x[1] ^= lo;
+    let mut acc = 0;
+    let mut j = 0;
+    while j < N {
+        acc ^= t(N - 1 - j, x[j]);
+        j += 1;
+    }
+    acc
+}
+
 /// Continues a CRC over `data`; start with `crc = 0` for a whole packet.
 #[inline(always)]
 pub fn update(mut crc: u16, data: &[u8]) -> u16 {
-    let mut chunks = data.chunks_exact(8);
+    let mut chunks = data.chunks_exact(16);
     for c in &mut chunks {
-        let [hi, lo] = crc.to_be_bytes();
-        crc = t(7, c[0] ^ hi)
-            ^ t(6, c[1] ^ lo)
-            ^ t(5, c[2])
-            ^ t(4, c[3])
-            ^ t(3, c[4])
-            ^ t(2, c[5])
-            ^ t(1, c[6])
-            ^ t(0, c[7]);
+        let mut x = [0u8; 16];
+        x.copy_from_slice(c);
+        crc = step(crc, x);
     }
-    let rest = chunks.remainder();
+    let mut rest = chunks.remainder();
+    if rest.len() >= 8 {
+        let mut x = [0u8; 8];
+        x.copy_from_slice(&rest[..8]);
+        crc = step(crc, x);
+        rest = &rest[8..];
+    }
+    // The tail as one step of its own fixed size (a jump, then independent lookups):
+    // a fast reply's 6-byte block costs one table latency.
+    fn fixed<const N: usize>(rest: &[u8]) -> [u8; N] {
+        rest.try_into().unwrap_or([0; N])
+    }
     match rest.len() {
-        0 => {}
         1 => crc = (crc << 8) ^ t(0, ((crc >> 8) as u8) ^ rest[0]),
-        // 2..=7 bytes in one step: the lookups are independent, so a short block
-        // (a fast reply's 6-byte block) costs one table latency, not three.
-        r => {
-            let [hi, lo] = crc.to_be_bytes();
-            let mut acc = t(r - 1, rest[0] ^ hi) ^ t(r - 2, rest[1] ^ lo);
-            for (i, &b) in rest.iter().enumerate().skip(2) {
-                acc ^= t(r - 1 - i, b);
-            }
-            crc = acc;
-        }
+        2 => crc = step::<2>(crc, fixed(rest)),
+        3 => crc = step::<3>(crc, fixed(rest)),
+        4 => crc = step::<4>(crc, fixed(rest)),
+        5 => crc = step::<5>(crc, fixed(rest)),
+        6 => crc = step::<6>(crc, fixed(rest)),
+        7 => crc = step::<7>(crc, fixed(rest)),
+        _ => {}
+    }
+    crc
+}
+
+/// The byte-at-a-time form, kept as the reference the sliced one is tested against.
+pub fn update_bytewise(mut crc: u16, data: &[u8]) -> u16 {
+    for &byte in data {
+        crc = (crc << 8) ^ t(0, ((crc >> 8) as u8) ^ byte);
     }
     crc
 }
@@ -85,14 +110,6 @@ pub fn update(mut crc: u16, data: &[u8]) -> u16 {
 pub fn update_over_itself(crc: u16) -> u16 {
     let [hi, lo] = crc.to_be_bytes();
     t(1, hi ^ lo) ^ t(0, lo ^ hi)
-}
-
-/// The byte-at-a-time form, kept as the reference the sliced one is tested against.
-pub fn update_bytewise(mut crc: u16, data: &[u8]) -> u16 {
-    for &byte in data {
-        crc = (crc << 8) ^ t(0, ((crc >> 8) as u8) ^ byte);
-    }
-    crc
 }
 
 /// The CRC of `data` from scratch.

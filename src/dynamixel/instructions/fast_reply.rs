@@ -152,7 +152,7 @@ pub fn walk_uniform(
             return FastOutcome { blocks: index, consumed: pos, fault: Some(fault) };
         }
         *error_out = body[0];
-        out.copy_from_slice(&body[2..]);
+        super::sync_read::copy_small(out, &body[2..]);
         start = crc::update_over_itself(claimed);
         done = index + 1;
     }

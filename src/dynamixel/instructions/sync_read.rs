@@ -92,7 +92,7 @@ impl Instruction for SyncRead<'_> {
 /// `dst.copy_from_slice(src)` for the few bytes of one servo's block, in 4-byte moves
 /// rather than a call to `memcpy`, which costs more than the copy at these sizes.
 #[inline]
-fn copy_small(dst: &mut [u8], src: &[u8]) {
+pub(crate) fn copy_small(dst: &mut [u8], src: &[u8]) {
     let mut d = dst.chunks_exact_mut(4);
     let mut s = src.chunks_exact(4);
     for (a, b) in (&mut d).zip(&mut s) {
