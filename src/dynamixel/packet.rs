@@ -199,9 +199,8 @@ fn decode_from(buf: &[u8], mut from: usize, params: &mut Vec<u8>, look_ahead: bo
         if info.is_fast_status() {
             params.extend_from_slice(body);
         } else {
-            // Stuffing's look-behind starts at INST; INST is never FF or FD in a valid
-            // packet of ours, so starting the window at the first parameter is the same.
-            stuffing::unstuff_into(body, params);
+            // Stuffing's look-behind starts at INST, so INST primes the window.
+            stuffing::unstuff_after(&[instruction], body, params);
         }
         return Decode::Packet(info);
     }
@@ -289,6 +288,17 @@ mod tests {
         };
         assert_eq!((info.garbage, info.consumed, info.id), (8, wire.len(), 1));
         assert_eq!(params, [0x00]);
+    }
+
+    #[test]
+    fn the_instruction_byte_counts_for_stuffing() {
+        // INST FF then params FF FD: the body holds FF FF FD, so an FD is stuffed after it.
+        let mut out = Vec::new();
+        encode_instruction(0, 0xFF, &[0xFF, 0xFD], &mut out);
+        assert_eq!(&out[7..11], [0xFF, 0xFF, 0xFD, 0xFD]);
+        let mut params = Vec::new();
+        assert!(matches!(decode(&out, &mut params), Decode::Packet(_)));
+        assert_eq!(params, [0xFF, 0xFD]);
     }
 
     #[test]

@@ -21,7 +21,15 @@ pub fn stuff_into(data: &[u8], out: &mut Vec<u8>) {
 /// Appends the de-stuffed form of `wire` to `out`.
 #[inline]
 pub fn unstuff_into(wire: &[u8], out: &mut Vec<u8>) {
-    let mut window = 0u32;
+    unstuff_after(&[], wire, out);
+}
+
+/// Appends the de-stuffed form of `wire` to `out`, where `wire` continues a body whose
+/// first bytes `before` (the instruction byte) are already read: they count for the
+/// look-behind but are not appended.
+#[inline]
+pub fn unstuff_after(before: &[u8], wire: &[u8], out: &mut Vec<u8>) {
+    let mut window = before.iter().fold(0u32, |w, &b| ((w << 8) | u32::from(b)) & 0x00FF_FFFF);
     let mut skip_next_fd = false;
     for &byte in wire {
         if skip_next_fd {
