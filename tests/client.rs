@@ -566,3 +566,26 @@ fn run_takes_any_instruction() {
     let reply = client(&mut t).run(&Ping { id: 1 }).unwrap();
     assert_eq!(reply.model_number, Some(1030));
 }
+
+#[test]
+fn protocol1_bulk_read_and_sync_write() {
+    let mut t = Scripted::new(1_000_000);
+    t.expect(&hex("FF FF FE 09 92 00 02 01 1E 02 02 24 1D"))
+        .reply(RDT, &hex("FF FF 01 04 00 00 80 7A"))
+        .reply(RDT, &hex("FF FF 02 04 00 00 80 79"));
+    t.expect(&hex("FF FF FE 0E 83 1E 04 00 10 00 50 01 01 20 02 60 03 67"));
+    let mut c = Client::new(&mut t, Protocol::V1);
+    let replies = c
+        .bulk_read(&[
+            BulkReadEntry { id: 1, address: 30, len: 2 },
+            BulkReadEntry { id: 2, address: 36, len: 2 },
+        ])
+        .unwrap();
+    assert_eq!(
+        replies.iter().map(|r| (r.id, r.data.clone())).collect::<Vec<_>>(),
+        [(1, vec![0x00, 0x80]), (2, vec![0x00, 0x80])]
+    );
+    c.sync_write(30, &[(0, [0x10, 0x00, 0x50, 0x01]), (1, [0x20, 0x02, 0x60, 0x03])]).unwrap();
+    drop(c);
+    t.assert_done();
+}

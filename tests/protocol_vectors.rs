@@ -364,3 +364,63 @@ fn protocol1_vectors() {
         }
     }
 }
+
+fn hex(s: &str) -> Vec<u8> {
+    s.split_whitespace().map(|b| u8::from_str_radix(b, 16).unwrap()).collect()
+}
+
+/// Further packets from the protocol reference beside the vectors (a user's packet, a
+/// non-X device's fast read, constructed stuffing and clear-errors packets, and the
+/// 1.0 Sync Write and Bulk Read), built from their meaning.
+#[test]
+fn reference_packets_beyond_the_vector_files() {
+    let cases: [(Vec<u8>, &str); 7] = [
+        (
+            v2(Write { id: 3, address: 112, data: &170u32.to_le_bytes() }),
+            "FF FF FD 00 03 09 00 03 70 00 AA 00 00 00 FF 21",
+        ),
+        (
+            v2(FastSyncRead { address: 580, len: 4, ids: &[1, 2] }),
+            "FF FF FD 00 FE 09 00 8A 44 02 04 00 01 02 72 F2",
+        ),
+        (
+            v2(Write { id: 1, address: 116, data: &(-131_073i32).to_le_bytes() }),
+            "FF FF FD 00 01 0A 00 03 74 00 FF FF FD FD FF 23 E5",
+        ),
+        (v2(Read { id: 1, address: 0, len: 2 }), "FF FF FD 00 01 07 00 02 00 00 02 00 21 51"),
+        (v2(Clear { id: 1, kind: ClearKind::Errors }), "FF FF FD 00 01 08 00 10 02 45 52 43 4C D5 EB"),
+        (
+            v1(SyncWrite {
+                address: 30,
+                writes: &[(0, [0x10, 0x00, 0x50, 0x01]), (1, [0x20, 0x02, 0x60, 0x03])],
+            }),
+            "FF FF FE 0E 83 1E 04 00 10 00 50 01 01 20 02 60 03 67",
+        ),
+        (
+            v1(BulkRead {
+                reads: &[
+                    BulkReadEntry { id: 1, address: 30, len: 2 },
+                    BulkReadEntry { id: 2, address: 36, len: 2 },
+                ],
+            }),
+            "FF FF FE 09 92 00 02 01 1E 02 02 24 1D",
+        ),
+    ];
+    for (built, expected) in cases {
+        assert_eq!(built, hex(expected), "{expected}");
+    }
+    // The constructed stuffed status: current -1, velocity 253, position 2048.
+    let mut params = Vec::new();
+    let wire = hex("FF FF FD 00 01 0F 00 55 00 FF FF FD FD 00 00 00 00 08 00 00 61 00");
+    let Decode::Packet(info) = packet::decode(&wire, &mut params) else { panic!() };
+    assert_eq!(info.consumed, wire.len());
+    let data = &params[1..];
+    assert_eq!(i16::from_le_bytes([data[0], data[1]]), -1);
+    assert_eq!(i32::from_le_bytes(data[2..6].try_into().unwrap()), 253);
+    assert_eq!(i32::from_le_bytes(data[6..10].try_into().unwrap()), 2048);
+    // Factory reset modes and the broadcast-everything refusal.
+    assert_eq!(v2(FactoryReset { id: 1, mode: ResetMode::All })[8], 0xFF);
+    assert_eq!(v2(FactoryReset { id: 1, mode: ResetMode::KeepIdAndBaud })[8], 0x02);
+    assert!(FactoryReset { id: BROADCAST_ID, mode: ResetMode::All }.validate().is_err());
+    assert!(FactoryReset { id: BROADCAST_ID, mode: ResetMode::KeepId }.validate().is_ok());
+}
