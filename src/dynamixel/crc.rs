@@ -71,15 +71,9 @@ pub fn update(mut crc: u16, data: &[u8]) -> u16 {
         x.copy_from_slice(c);
         crc = step(crc, x);
     }
-    let mut rest = chunks.remainder();
-    if rest.len() >= 8 {
-        let mut x = [0u8; 8];
-        x.copy_from_slice(&rest[..8]);
-        crc = step(crc, x);
-        rest = &rest[8..];
-    }
+    let rest = chunks.remainder();
     // The tail as one step of its own fixed size (a jump, then independent lookups):
-    // a fast reply's 6-byte block costs one table latency.
+    // a fast reply's block (6 or 12 bytes) costs one table latency.
     fn fixed<const N: usize>(rest: &[u8]) -> [u8; N] {
         rest.try_into().unwrap_or([0; N])
     }
@@ -91,6 +85,14 @@ pub fn update(mut crc: u16, data: &[u8]) -> u16 {
         5 => crc = step::<5>(crc, fixed(rest)),
         6 => crc = step::<6>(crc, fixed(rest)),
         7 => crc = step::<7>(crc, fixed(rest)),
+        8 => crc = step::<8>(crc, fixed(rest)),
+        9 => crc = step::<9>(crc, fixed(rest)),
+        10 => crc = step::<10>(crc, fixed(rest)),
+        11 => crc = step::<11>(crc, fixed(rest)),
+        12 => crc = step::<12>(crc, fixed(rest)),
+        13 => crc = step::<13>(crc, fixed(rest)),
+        14 => crc = step::<14>(crc, fixed(rest)),
+        15 => crc = step::<15>(crc, fixed(rest)),
         _ => {}
     }
     crc
