@@ -126,6 +126,15 @@ fn a_late_reply_is_not_awaited_and_is_discarded_before_the_next_request() {
 }
 
 #[test]
+fn an_early_empty_read_is_not_taken_for_a_timeout() {
+    let mut t = Scripted::new(1_000_000);
+    t.early_empty_reads = 3;
+    t.expect(&read_request(1, 132, 4)).reply(RDT, &status(1, 0, &166u32.to_le_bytes()));
+    assert_eq!(client(&mut t).read_u32(1, 132).unwrap().value, 166);
+    assert_eq!((t.written.len(), t.early_empty_reads), (1, 0));
+}
+
+#[test]
 fn stale_input_is_discarded_before_each_transaction() {
     let mut t = Scripted::new(1_000_000);
     t.inject_now(&status(1, 0, &999u32.to_le_bytes()));

@@ -248,18 +248,22 @@ impl<T: Transport> Client<T> {
         }
     }
 
-    /// Reads more input until `deadline`; 0 means it passed.
+    /// Reads more input until `deadline`; 0 means it passed. A read that returns
+    /// nothing early (an interrupted system call) is tried again.
     fn fill(&mut self, deadline: Instant) -> Result<usize, DriverError> {
         let old = self.rx.len();
         self.rx.resize(old + 512, 0);
-        match self.transport.read(&mut self.rx[old..], deadline) {
-            Ok(n) => {
-                self.rx.truncate(old + n);
-                Ok(n)
-            }
-            Err(e) => {
-                self.rx.truncate(old);
-                Err(e.into())
+        loop {
+            match self.transport.read(&mut self.rx[old..], deadline) {
+                Ok(0) if self.transport.now() < deadline => continue,
+                Ok(n) => {
+                    self.rx.truncate(old + n);
+                    return Ok(n);
+                }
+                Err(e) => {
+                    self.rx.truncate(old);
+                    return Err(e.into());
+                }
             }
         }
     }

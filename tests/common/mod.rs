@@ -27,6 +27,8 @@ pub struct Scripted {
     incoming: VecDeque<(Duration, u8)>,
     /// Every packet the driver wrote, in order.
     pub written: Vec<Vec<u8>>,
+    /// Reads that return nothing before their deadline (as an interrupted read does).
+    pub early_empty_reads: usize,
 }
 
 impl Scripted {
@@ -38,6 +40,7 @@ impl Scripted {
             steps: VecDeque::new(),
             incoming: VecDeque::new(),
             written: Vec::new(),
+            early_empty_reads: 0,
         }
     }
 
@@ -96,6 +99,10 @@ impl Transport for Scripted {
         Ok(())
     }
     fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
+        if self.early_empty_reads > 0 && self.now < deadline.0 {
+            self.early_empty_reads -= 1;
+            return Ok(0);
+        }
         match self.incoming.front() {
             Some(&(arrival, _)) if arrival <= deadline.0 => {
                 self.now = self.now.max(arrival);
