@@ -48,8 +48,9 @@ fn t(k: usize, b: u8) -> u16 {
 }
 
 /// One step over `N` bytes (2 <= N <= 16): the register XORs into the first two.
+/// The same as [`update`] over those bytes.
 #[inline(always)]
-fn step<const N: usize>(crc: u16, mut x: [u8; N]) -> u16 {
+pub fn step<const N: usize>(crc: u16, mut x: [u8; N]) -> u16 {
     let [hi, lo] = crc.to_be_bytes();
     x[0] ^= hi;
     x[1] ^= lo;

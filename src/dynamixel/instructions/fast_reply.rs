@@ -120,6 +120,65 @@ pub fn walk_uniform(
     data_out: &mut [u8],
     errors_out: &mut [u8],
 ) -> FastOutcome {
+    // The sizes a control loop reads, with the block size known at compile time.
+    match len {
+        2 => walk_fixed::<2, 4>(wire, ids, data_out, errors_out),
+        4 => walk_fixed::<4, 6>(wire, ids, data_out, errors_out),
+        10 => walk_fixed::<10, 12>(wire, ids, data_out, errors_out),
+        _ => walk_any(wire, ids, len, data_out, errors_out),
+    }
+}
+
+/// [`walk_uniform`] for `L` data bytes per block, `B = L + 2` checked bytes.
+fn walk_fixed<const L: usize, const B: usize>(
+    wire: &[u8],
+    ids: &[u8],
+    data_out: &mut [u8],
+    errors_out: &mut [u8],
+) -> FastOutcome {
+    let count = ids.len();
+    if let Some(stopped) = check_prefix(wire) {
+        return stopped;
+    }
+    let expected = 1 + count * (L + 4);
+    let actual = usize::from(u16::from_le_bytes([wire[5], wire[6]]));
+    if actual != expected {
+        return FastOutcome { blocks: 0, consumed: 0, fault: Some(FastFault::Length { expected, actual }) };
+    }
+    let stride = L + 4;
+    let mut start = crc::update(0, &wire[..8]);
+    let mut done = 0;
+    for (index, ((block, &id), (out, error_out))) in wire[8..]
+        .chunks_exact(stride)
+        .zip(ids)
+        .zip(data_out.chunks_exact_mut(L).zip(errors_out.iter_mut()))
+        .enumerate()
+    {
+        let body: [u8; B] = block[..B].try_into().unwrap_or([0; B]);
+        let computed = crc::step(start, body);
+        let claimed = u16::from_le_bytes([block[B], block[B + 1]]);
+        if claimed != computed || body[1] != id {
+            let pos = 8 + index * stride;
+            let fault = if claimed != computed {
+                FastFault::BadCrc { index, claimed, computed }
+            } else {
+                FastFault::WrongId { index, expected: id, actual: body[1] }
+            };
+            return FastOutcome { blocks: index, consumed: pos, fault: Some(fault) };
+        }
+        *error_out = body[0];
+        out.copy_from_slice(&body[2..]);
+        start = crc::update_over_itself(claimed);
+        done = index + 1;
+    }
+    let consumed = 8 + done * stride;
+    if done < count {
+        return FastOutcome { blocks: done, consumed, fault: Some(FastFault::Truncated { index: done }) };
+    }
+    FastOutcome { blocks: count, consumed, fault: None }
+}
+
+fn walk_any(wire: &[u8], ids: &[u8], len: usize, data_out: &mut [u8], errors_out: &mut [u8]) -> FastOutcome {
     let count = ids.len();
     if let Some(stopped) = check_prefix(wire) {
         return stopped;

@@ -124,11 +124,13 @@ impl SyncReadData {
     pub fn reset(&mut self, address: u16, len: u16, ids: &[u8]) {
         self.address = address;
         self.len = usize::from(len);
-        self.ids.clear();
-        self.ids.extend_from_slice(ids);
-        self.errors.clear();
+        if self.ids != ids {
+            self.ids.clear();
+            self.ids.extend_from_slice(ids);
+        }
+        // Bytes past `received` are never shown, so a same-sized refill need not
+        // clear them first (the control loop refills every cycle).
         self.errors.resize(ids.len(), 0);
-        self.data.clear();
         self.data.resize(ids.len() * self.len, 0);
         self.received = 0;
     }
