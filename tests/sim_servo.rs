@@ -137,9 +137,10 @@ fn factory_reset_modes() {
     let (got, _) = exchange(&mut bus, 0xFE, FACTORY_RESET, &[0xFF], WAIT);
     assert!(got.is_empty());
     assert!(bus.servo(1).is_some(), "broadcast reset-all is ignored");
-    // Keep ID and baud: return delay goes back to 250.
-    let (got, _) = exchange(&mut bus, 1, FACTORY_RESET, &[0x02], WAIT);
+    // Keep ID and baud: return delay goes back to 250, after the reply (sent at 0).
+    let (got, elapsed) = exchange_n(&mut bus, 1, FACTORY_RESET, &[0x02], 1, WAIT);
     assert_eq!(got[0].error, 0);
+    assert_eq!(elapsed, wire_time(11 + 11, 1_000_000), "answered with the old return delay");
     assert_eq!(bus.servo(1).unwrap().return_delay_ns(), 500_000);
     assert_eq!(bus.servo(1).unwrap().baud_bps(), 1_000_000);
     // Keep ID only: the servo falls back to 57600 and hears nothing at 1 Mbit/s.

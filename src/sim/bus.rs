@@ -430,6 +430,8 @@ impl SimBus {
             if self.servos[k].id() != id || self.servos[k].baud_bps() != baud {
                 continue;
             }
+            // Taken before executing: a reboot or reset answers with the old settings.
+            let delay = self.servos[k].return_delay_ns();
             self.data.clear();
             let mut data = std::mem::take(&mut self.data);
             let answer = match &request {
@@ -442,7 +444,7 @@ impl SimBus {
                 }
                 self.reply.clear();
                 packet::encode_status(id, error, &data, &mut self.reply);
-                start_ns.get_or_insert(end_ns + self.servos[k].return_delay_ns() + self.processing_ns);
+                start_ns.get_or_insert(end_ns + delay + self.processing_ns);
                 collided = Some(match collided.take() {
                     None => self.reply.clone(),
                     Some(other) => collide(&other, &self.reply),

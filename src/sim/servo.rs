@@ -597,18 +597,18 @@ impl VirtualServo {
                 if secondary || (via == Addressed::Broadcast && mode == FactoryResetMode::All) {
                     return Answer::Silent;
                 }
-                let alert = self.alert();
+                // The status goes out (as the servo was) before the reset takes effect.
+                let answer = self.answer(request, via, Ok(()), self.alert());
                 self.factory_reset(mode);
-                // The status goes out before the reset takes effect.
-                return self.answer(request, via, Ok(()), alert);
+                return answer;
             }
             DeviceRequest::Reboot => {
                 if secondary {
                     return Answer::Silent;
                 }
-                let alert = self.alert();
+                let answer = self.answer(request, via, Ok(()), self.alert());
                 self.power_on();
-                return self.answer(request, via, Ok(()), alert);
+                return answer;
             }
             DeviceRequest::Clear { option, key } => {
                 if secondary {
