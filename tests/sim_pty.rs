@@ -94,7 +94,7 @@ fn transact_within(
 fn pings_over_the_pty_and_removes_the_link_on_sigint() {
     let dir = temp_dir("pty");
     let link = dir.join("bus");
-    let mut child = spawn_sim(&link, &["--realtime"]);
+    let mut child = spawn_sim(&link, &["--realtime", "-v"]);
     wait_for_link(&link, &mut child);
     let mut port = SerialTransport::open(link.to_str().unwrap(), 1_000_000).expect("open the link");
     let got = transact(&mut port, 1, PING, &[], 1);
@@ -117,6 +117,11 @@ fn pings_over_the_pty_and_removes_the_link_on_sigint() {
     let status = wait_exit(&mut child);
     assert!(status.success(), "{status}");
     assert!(std::fs::symlink_metadata(&link).is_err(), "the link is removed on exit");
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(stderr.contains("-> FF FF FD 00 01 03 00 01 19 4E"), "the ping is logged at -v: {stderr}");
+    assert!(stderr.contains("<- FF FF FD 00 01 07 00 55 00 C4 04 34"), "and its reply: {stderr}");
+    assert!(stderr.contains("removed"), "{stderr}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
