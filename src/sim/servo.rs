@@ -1360,4 +1360,26 @@ mod tests {
         assert_eq!(forward, (1.0 / RAD_PER_PULSE).round() as i64);
         assert_eq!(reverse, -forward, "extended mode keeps the sign: no reset within a turn");
     }
+
+    #[test]
+    fn goal_pwm_and_velocity_limit_cap_a_position_move() {
+        let mut s = servo();
+        s.write(addr::OPERATING_MODE, &[mode::EXTENDED_POSITION], false).unwrap();
+        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
+        s.write(addr::GOAL_PWM, &221i16.to_le_bytes(), false).unwrap(); // a quarter
+        s.write(addr::GOAL_POSITION, &40_000i32.to_le_bytes(), false).unwrap();
+        run(&mut s, 0.5, 0.0);
+        let quarter = Model::Xc330T288.motor().no_load_speed_rad_s() * 221.0 / 885.0;
+        assert!((s.spool_velocity_rad_s() - quarter).abs() < 0.05 * quarter, "{}", s.spool_velocity_rad_s());
+        // With a profile, Velocity Limit caps Profile Velocity.
+        let mut s = servo();
+        s.write(addr::OPERATING_MODE, &[mode::EXTENDED_POSITION], false).unwrap();
+        s.write(addr::VELOCITY_LIMIT, &100u32.to_le_bytes(), false).unwrap();
+        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
+        s.write(addr::PROFILE_VELOCITY, &300u32.to_le_bytes(), false).unwrap();
+        s.write(addr::GOAL_POSITION, &40_000i32.to_le_bytes(), false).unwrap();
+        run(&mut s, 0.5, 0.0);
+        let v = s.register_value("present_velocity").unwrap();
+        assert!((v - 100).abs() <= 2, "{v}");
+    }
 }
