@@ -322,6 +322,17 @@ fn two_servos_with_one_id_collide_on_the_wire() {
     // Both answer at once. Identical replies (same temperature) overlay intact...
     let (got, _) = exchange_raw(&mut bus, &packet_read(146, 1), WAIT);
     assert_eq!(got.len(), 1);
+    // A broadcast ping hears one (identical) reply for ID 1, then ID 3.
+    bus.add_servo(servo(Model::Xc330T288, 3)).unwrap();
+    let (got, _) = exchange(&mut bus, 0xFE, PING, &[], WAIT);
+    assert_eq!(got.iter().map(|s| s.id).collect::<Vec<_>>(), vec![1, 3]);
+    bus.servo_mut(1).unwrap().set_firmware_version(46);
+    let (got, _) = exchange(&mut bus, 0xFE, PING, &[], WAIT);
+    assert_eq!(
+        got.iter().map(|s| s.id).collect::<Vec<_>>(),
+        vec![3],
+        "different firmware: ID 1's slot is garbage"
+    );
     // ...different ones (one servo's supply changed) garble each other.
     bus.servo_mut(1).unwrap().set_supply_voltage(12.0);
     let (got, _) = exchange_raw(&mut bus, &packet_read(144, 2), WAIT);

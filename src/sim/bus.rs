@@ -465,17 +465,38 @@ impl SimBus {
                 // IDs can have changed since the servos were added; answer in ID order.
                 self.servos.sort_by_key(|s| s.id());
                 let mut t = end_ns;
+                // Servos sharing an ID answer in the same slot: their replies collide.
+                let mut pending: Option<(u8, Vec<u8>, u64)> = None;
                 for k in 0..self.servos.len() {
                     let s = &self.servos[k];
                     if s.baud_bps() != baud || self.faults.is_silent(s.id()) {
                         continue;
                     }
                     let model = s.model().number().to_le_bytes();
-                    let fw = s.firmware_version();
-                    self.reply.clear();
-                    packet::encode_status(s.id(), s.alert(), &[model[0], model[1], fw], &mut self.reply);
-                    let start = (end_ns + s.return_delay_ns() + self.processing_ns).max(t);
-                    t = self.queue_reply(start);
+                    let mut reply = Vec::with_capacity(14);
+                    packet::encode_status(
+                        s.id(),
+                        s.alert(),
+                        &[model[0], model[1], s.firmware_version()],
+                        &mut reply,
+                    );
+                    let delay = s.return_delay_ns();
+                    let id = s.id();
+                    match pending.take() {
+                        Some((pid, previous, start)) if pid == id => {
+                            pending = Some((id, collide(&previous, &reply), start));
+                        }
+                        Some((_, previous, start)) => {
+                            self.reply = previous;
+                            t = self.queue_reply(start.max(t));
+                            pending = Some((id, reply, end_ns + delay + self.processing_ns));
+                        }
+                        None => pending = Some((id, reply, end_ns + delay + self.processing_ns)),
+                    }
+                }
+                if let Some((_, previous, start)) = pending {
+                    self.reply = previous;
+                    self.queue_reply(start.max(t));
                 }
             }
             DeviceRequest::SyncRead { address, length, ids } => {
