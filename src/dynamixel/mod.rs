@@ -6,7 +6,9 @@
 //! exactly the same bytes.
 
 pub mod client;
+pub mod control_table;
 pub mod crc;
+pub mod device;
 pub mod error;
 pub mod instructions;
 pub mod packet;
