@@ -103,7 +103,7 @@ fn flexors_shorten_and_extensors_lengthen_when_the_finger_flexes() {
     let i = |n| hand.tendon_index(n).unwrap();
     assert!(lf[i("fdp")] < lo[i("fdp")] - 20.0);
     assert!(lf[i("fds")] < lo[i("fds")] - 15.0);
-    assert!(lf[i("ext")] > lo[i("ext")] + 15.0);
+    assert!(lf[i("edc")] > lo[i("edc")] + 15.0);
 }
 
 #[test]
