@@ -25,7 +25,7 @@ fn assert_pose_close(hand: &tendon::hand::Hand, got: &[f64], want: &[f64]) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
 
     /// Lengths from a pose, with the designed pretension, solved as one-sided springs,
     /// give back the pose and the tensions. The robot hand holds every pose.
@@ -84,15 +84,11 @@ proptest! {
         }
     }
 
-    /// Path lengths of a pose, solved as hard constraints, give back the pose: every
-    /// shipped hand, every pose inside the limits. The robot hand and the test finger (more
-    /// tendons than joints) from the rest pose; the human hand, whose ring finger has as
-    /// many tendons as joints and so more than one pose with the same four lengths, from a
-    /// start a few degrees away.
+    /// Path lengths of a pose, solved as hard constraints from the rest pose, give back the
+    /// pose: every shipped hand, every pose inside the limits.
     #[test]
     fn exact_round_trip_on_every_shipped_hand(
         u in proptest::collection::vec(0.0..1.0f64, 20),
-        p in proptest::collection::vec(-1.0..1.0f64, 20),
         which in 0..3usize,
     ) {
         let hand = load(SHIPPED[which]);
@@ -100,11 +96,6 @@ proptest! {
         let mut lengths = vec![0.0; hand.tendon_count()];
         solve::tendon_lengths(&hand, &q, &mut lengths).unwrap();
         let mut eq = Equilibrium::new(&hand);
-        if hand.name == "human" {
-            for (j, x) in eq.joints_rad.iter_mut().enumerate() {
-                *x = q[j] + 0.05 * p[j];
-            }
-        }
         let options = SimultaneousOptions { mode: SimultaneousMode::Exact, ..SimultaneousOptions::default() };
         solve::solve_lengths(&hand, &lengths, &options, &mut eq).unwrap();
         assert_pose_close(&hand, &eq.joints_rad, &q);
