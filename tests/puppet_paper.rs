@@ -278,3 +278,29 @@ fn the_shipped_human_fdp_flexes_dip_then_pip_then_mcp() {
         }
     }
 }
+
+#[test]
+fn on_a_coupled_finger_the_leader_takes_the_stage_and_drags_its_follower() {
+    let hand = Hand::load(format!("{}/hands/robot-hand.ron", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let t = hand.tendon_index("flex_index").unwrap();
+    let rest = hand.rest_pose();
+    let mut l = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(&hand, &rest, &mut l).unwrap();
+    let (mcp, pip, dip) = (
+        hand.joint_index("index.mcp_flex").unwrap(),
+        hand.joint_index("index.pip").unwrap(),
+        hand.joint_index("index.dip").unwrap(),
+    );
+    let mut q = rest.clone();
+    // Pulleys: l = 250 - 8 mcp - 6 pip - 4 dip, dip = 0.8 pip: the PIP stage shortens the
+    // path by 9.2 mm per radian.
+    let r = solve::puppet(&hand, t, l[t] - 9.2, &rest, &mut q).unwrap();
+    assert_eq!(r.moving_joint, Some(pip));
+    assert!((q[pip] - 1.0).abs() < 1e-12 && (q[dip] - 0.8).abs() < 1e-12 && q[mcp] == 0.0, "{q:?}");
+    // Past the PIP's limit (100 deg; the DIP's 80 deg allows exactly that) the MCP moves.
+    let pip_max = 100f64.to_radians();
+    let r = solve::puppet(&hand, t, l[t] - 9.2 * pip_max - 8.0 * 0.5, &rest, &mut q).unwrap();
+    assert_eq!((r.moving_joint, r.at_limit.clone()), (Some(mcp), vec![pip]));
+    assert!((q[mcp] - 0.5).abs() < 1e-12, "{}", q[mcp]);
+    hand.check_pose(&q).unwrap();
+}
