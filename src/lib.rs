@@ -5,6 +5,7 @@
 //!
 //! - [`control`]: trajectories, the fixed-rate loop, safety checks, logging.
 //! - [`solve`]: joint angles <-> tendon lengths, moment arms, fingertip IK.
+//! - [`export`]: the hand as a MuJoCo model (MJCF).
 //! - [`hand`]: the hand description (RON): bodies, joints, limits, tendon routing.
 //! - [`spool`]: tendon length <-> servo ticks.
 //! - [`calib`]: spool calibration and its file format.
@@ -20,6 +21,7 @@ pub mod bus;
 pub mod calib;
 pub mod control;
 pub mod dynamixel;
+pub mod export;
 pub mod hand;
 pub mod sim;
 pub mod solve;

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod export;
 mod ports;
 
 /// Options every bus subcommand takes.
@@ -36,12 +37,15 @@ pub struct Cli {
 pub enum Command {
     /// List the serial ports on this machine.
     Ports(ports::Args),
+    /// Write the hand in another tool's format (MuJoCo MJCF).
+    Export(export::Args),
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ports(args) => ports::run(args),
+        Command::Export(args) => export::run(args),
     }
 }
 

@@ -1,0 +1,593 @@
+//! A MuJoCo (MJCF) model of a hand that loads as it is and computes the same tendon lengths
+//! and moment arms as [`crate::solve::forward`].
+//!
+//! What maps to what:
+//! - Units: metres, radians (`<compiler angle="radian"/>`), kg, N. Our millimetres are
+//!   multiplied by [`MJCF_METRES_PER_MM`].
+//! - Bodies: `palm` (the hand frame) at the world origin (`forearm` with a wrist, the palm then
+//!   hanging off the wrist's last segment), and one body per segment named `chain.segment`,
+//!   each with a capsule along its +x so the model renders. Geoms do not collide.
+//! - Joints: hinges named as in the hand file, axis in the body frame, `range` = the file's
+//!   limits with `limited="true"`, passive `stiffness` about `springref` = the rest angle.
+//!   The abduction range shrinking with MCP flexion has no MJCF form: the full range is
+//!   exported. DIP-PIP style couplings are `<equality><joint polycoef="0 ratio 0 0 0"/>`.
+//! - Path-routed tendons: `<spatial>` tendons through one `<site>` per path point, in the
+//!   body the file names (or, for a point on a fixed body MJCF does not have, the body it is
+//!   rigidly fixed to). MuJoCo's spatial length is the sum of straight segments, as ours.
+//! - A path whose muscle lies far away (`muscle_toward`) measures its first segment as a
+//!   projection. MJCF has no projection, so the tendon starts at a site
+//!   [`MUSCLE_SITE_DISTANCE_M`] away along that direction instead of at the first point; the
+//!   MuJoCo length is then ours plus that distance, up to `lateral² / (2 distance)` (under
+//!   2e-6 mm for points within 60 mm of the line) and the moment arms agree to
+//!   `lateral / distance` relative (under 1e-7).
+//! - Pulley-routed tendons: `<fixed>` tendons with `coef = -radius` per joint, so their length
+//!   is ours minus `length_at_zero_mm`.
+//! - Each tendon's offset (ours = MuJoCo's + offset, metres) is stored as a custom numeric
+//!   `TENDON.length_offset`, readable as `model.numeric("fdp.length_offset").data`.
+//! - A motor per tendon (`ctrlrange = -max_tension..0` N): a tendon only pulls.
+//! - Named poses become keyframes.
+//!
+//! MuJoCo's `ten_J` is `dl/dq`, so our moment arm is `-ten_J` (times 1000 for mm).
+
+use std::fmt::Write as _;
+
+use glam::{DAffine3, DQuat, DVec3};
+
+use crate::hand::{Hand, Routing};
+
+/// Model units per mm: the MJCF is in metres.
+pub const MJCF_METRES_PER_MM: f64 = 1e-3;
+
+/// How far away (metres) the site standing in for a far muscle is placed. Large enough that
+/// the straight segment from it is the projection to ~1e-6 mm, small enough that doubles keep
+/// ~1e-7 mm of resolution at that distance.
+pub const MUSCLE_SITE_DISTANCE_M: f64 = 1e6;
+
+/// Rigid frames tendon points are resolved in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Frame {
+    Forearm,
+    Palm,
+    Segment { chain: usize, segment: usize },
+}
+
+/// One MJCF body and the rigid frames it is fixed in (`frame_from_body`).
+struct BodyInfo {
+    name: String,
+    frames: Vec<(Frame, DAffine3)>,
+}
+
+/// The MJCF document of a hand.
+pub fn mjcf(hand: &Hand) -> String {
+    let m = |v: f64| v * MJCF_METRES_PER_MM;
+    let bodies = body_frames(hand);
+
+    // Sites and tendon bodies first: each body's sites are written inside it.
+    let mut sites: Vec<(usize, String)> = Vec::new(); // (body index, element)
+    let mut tendon_xml = String::new();
+    let mut offsets_m: Vec<f64> = Vec::new();
+    for (ti, t) in hand.tendons.iter().enumerate() {
+        let chain = &hand.chains[t.chain];
+        let model = &chain.model;
+        let is_wrist = hand.wrist == Some(t.chain);
+        match model.tendons[t.local] {
+            Routing::Pulleys { length_at_zero_mm, radius_mm } => {
+                let _ = writeln!(tendon_xml, "    <fixed name=\"{}\">", esc(&t.name));
+                for (j, &r) in radius_mm[..model.joint_count].iter().enumerate() {
+                    if r != 0.0 {
+                        let jname = &hand.joints[chain.first_joint + j].name;
+                        let _ = writeln!(
+                            tendon_xml,
+                            "      <joint joint=\"{}\" coef=\"{}\"/>",
+                            esc(jname),
+                            -m(r)
+                        );
+                    }
+                }
+                tendon_xml.push_str("    </fixed>\n");
+                offsets_m.push(m(length_at_zero_mm));
+            }
+            Routing::Path { points, count, muscle_toward } => {
+                let color = tendon_color(ti);
+                let _ = writeln!(
+                    tendon_xml,
+                    "    <spatial name=\"{}\" width=\"0.0006\" rgba=\"{color} 1\">",
+                    esc(&t.name)
+                );
+                let mut offset_m = 0.0;
+                for (k, &pt) in points[..count].iter().enumerate() {
+                    let (frame, in_frame_mm) = match pt.segment {
+                        Some(segment) => (Frame::Segment { chain: t.chain, segment }, pt.point_mm),
+                        None => (
+                            if is_wrist { Frame::Forearm } else { Frame::Palm },
+                            model.parent_from_base.transform_point3(pt.point_mm),
+                        ),
+                    };
+                    let preferred = t.point_bodies.get(k).map(String::as_str).unwrap_or("");
+                    let (bi, frame_from_body) = place(&bodies, frame, preferred);
+                    let body_from_frame = frame_from_body.inverse();
+                    let site = format!("{}.p{k}", t.name);
+                    let at = body_from_frame.transform_point3(in_frame_mm) * MJCF_METRES_PER_MM;
+                    sites.push((
+                        bi,
+                        format!("<site name=\"{}\" pos=\"{}\" rgba=\"{color} 1\"/>", esc(&site), v3(at)),
+                    ));
+                    if k == 0 {
+                        if let Some(toward) = muscle_toward {
+                            // The first point is fixed; `toward` is in the chain base frame.
+                            let toward_in_frame = model.parent_from_base.transform_vector3(toward);
+                            let dir = body_from_frame.transform_vector3(toward_in_frame).normalize();
+                            let far = at + dir * MUSCLE_SITE_DISTANCE_M;
+                            let muscle = format!("{}.muscle", t.name);
+                            sites.push((
+                                bi,
+                                format!(
+                                    "<site name=\"{}\" pos=\"{}\" group=\"4\" rgba=\"{color} 1\"/>",
+                                    esc(&muscle),
+                                    v3(far)
+                                ),
+                            ));
+                            let _ = writeln!(tendon_xml, "      <site site=\"{}\"/>", esc(&muscle));
+                            offset_m = -MUSCLE_SITE_DISTANCE_M;
+                            continue;
+                        }
+                    }
+                    let _ = writeln!(tendon_xml, "      <site site=\"{}\"/>", esc(&site));
+                }
+                tendon_xml.push_str("    </spatial>\n");
+                offsets_m.push(offset_m);
+            }
+        }
+    }
+
+    let mut x = String::new();
+    let _ = writeln!(x, "<mujoco model=\"{}\">", esc(&hand.name));
+    x.push_str(
+        "  <!-- Exported by `tendon export mjcf`. Units: metres, radians, kg, N. Tendon lengths:\n\
+         \x20      ours = MuJoCo's + the custom numeric TENDON.length_offset (metres); moment arm =\n\
+         \x20      -ten_J. Far muscles are sites 1e6 m away (length offset -1e6 m). The abduction\n\
+         \x20      range that shrinks with MCP flexion is exported at its full width. -->\n",
+    );
+    x.push_str("  <compiler angle=\"radian\" autolimits=\"true\"/>\n");
+    x.push_str("  <option gravity=\"0 0 -9.81\" timestep=\"0.001\"/>\n");
+    let (center, extent) = bounds_m(hand);
+    let _ = writeln!(x, "  <statistic center=\"{}\" extent=\"{extent}\"/>", v3(center));
+    x.push_str(
+        "  <visual>\n    <global azimuth=\"90\" elevation=\"-20\"/>\n  </visual>\n\
+         \x20 <default>\n    <geom type=\"capsule\" contype=\"0\" conaffinity=\"0\" rgba=\"0.85 0.75 0.65 1\"/>\n\
+         \x20   <site size=\"0.0012\"/>\n  </default>\n",
+    );
+    x.push_str("  <custom>\n");
+    for (t, off) in hand.tendons.iter().zip(&offsets_m) {
+        let _ = writeln!(x, "    <numeric name=\"{}.length_offset\" data=\"{off}\"/>", esc(&t.name));
+    }
+    x.push_str("  </custom>\n");
+
+    x.push_str("  <worldbody>\n");
+    x.push_str("    <light pos=\"0 0.3 0.6\" dir=\"0 -0.3 -0.6\" directional=\"true\"/>\n");
+    let mut joint_order: Vec<usize> = Vec::new();
+    let mut depth = 2;
+    let body_index = |name: &str| bodies.iter().position(|b| b.name == name).unwrap_or(usize::MAX);
+    let mut emit_sites = |x: &mut String, bi: usize, depth: usize| {
+        for (b, s) in &sites {
+            if *b == bi {
+                let _ = writeln!(x, "{}{s}", indent(depth + 1));
+            }
+        }
+    };
+    // Opens a chain's segment bodies (left open: the caller closes them).
+    let open_chain = |x: &mut String,
+                      ci: usize,
+                      depth: &mut usize,
+                      joint_order: &mut Vec<usize>,
+                      emit_sites: &mut dyn FnMut(&mut String, usize, usize)| {
+        let c = &hand.chains[ci];
+        let model = &c.model;
+        for s in 0..model.segment_count {
+            let seg = &model.segments[s];
+            let name = format!("{}.{}", c.name, c.segment_names[s]);
+            let pose = if s == 0 {
+                let (_, rot, tr) = model.parent_from_base.to_scale_rotation_translation();
+                format!(" pos=\"{}\" quat=\"{}\"", v3(tr * MJCF_METRES_PER_MM), quat(rot))
+            } else {
+                format!(" pos=\"{} 0 0\"", m(model.segments[s - 1].length_mm))
+            };
+            let _ = writeln!(x, "{}<body name=\"{}\"{pose}>", indent(*depth), esc(&name));
+            for j in seg.first_joint..seg.first_joint + seg.joint_count {
+                let joint = &model.joints[j];
+                let g = c.first_joint + j;
+                joint_order.push(g);
+                let _ = writeln!(
+                    x,
+                    "{}<joint name=\"{}\" type=\"hinge\" axis=\"{}\" limited=\"true\" range=\"{} {}\" \
+                     stiffness=\"{}\" springref=\"{}\" damping=\"{}\"/>",
+                    indent(*depth + 1),
+                    esc(&hand.joints[g].name),
+                    v3(joint.axis),
+                    joint.min_rad,
+                    joint.max_rad,
+                    joint.stiffness_nmm_per_rad * MJCF_METRES_PER_MM,
+                    joint.rest_rad,
+                    // Not in the hand file: enough damping that the exported model settles.
+                    joint.stiffness_nmm_per_rad * MJCF_METRES_PER_MM * 0.02,
+                );
+            }
+            let radius = capsule_radius_mm(seg.length_mm);
+            // A capsule needs a length; a zero-length segment (a carpus) is a sphere.
+            let shape = if seg.length_mm.abs() > 1e-6 {
+                format!("fromto=\"0 0 0 {} 0 0\"", m(seg.length_mm))
+            } else {
+                "type=\"sphere\"".to_string()
+            };
+            let _ = writeln!(
+                x,
+                "{}<geom name=\"{}\" {shape} size=\"{}\"/>",
+                indent(*depth + 1),
+                esc(&name),
+                m(radius)
+            );
+            emit_sites(x, body_index(&name), *depth);
+            *depth += 1;
+        }
+    };
+
+    if let Some(wi) = hand.wrist {
+        let _ = writeln!(x, "{}<body name=\"forearm\">", indent(depth));
+        let _ = writeln!(
+            x,
+            "{}<geom name=\"forearm\" fromto=\"0 {} 0 0 0 0\" size=\"{}\"/>",
+            indent(depth + 1),
+            m(-60.0),
+            m(14.0)
+        );
+        emit_sites(&mut x, body_index("forearm"), depth);
+        depth += 1;
+        open_chain(&mut x, wi, &mut depth, &mut joint_order, &mut emit_sites);
+        let last = &hand.chains[wi].model.segments[hand.chains[wi].model.segment_count - 1];
+        let _ = writeln!(x, "{}<body name=\"palm\" pos=\"{} 0 0\">", indent(depth), m(last.length_mm));
+    } else {
+        let _ = writeln!(x, "{}<body name=\"palm\">", indent(depth));
+    }
+    let _ = writeln!(x, "{}<geom name=\"palm\" type=\"sphere\" size=\"{}\"/>", indent(depth + 1), m(10.0));
+    emit_sites(&mut x, body_index("palm"), depth);
+    let palm_depth = depth;
+    for ci in 0..hand.chains.len() {
+        if Some(ci) == hand.wrist {
+            continue;
+        }
+        let mut d = palm_depth + 1;
+        open_chain(&mut x, ci, &mut d, &mut joint_order, &mut emit_sites);
+        while d > palm_depth + 1 {
+            d -= 1;
+            let _ = writeln!(x, "{}</body>", indent(d));
+        }
+    }
+    while depth >= 2 {
+        let _ = writeln!(x, "{}</body>", indent(depth));
+        depth -= 1;
+    }
+    x.push_str("  </worldbody>\n");
+
+    let couplings: Vec<String> = hand
+        .chains
+        .iter()
+        .filter_map(|c| {
+            c.model.coupling.map(|cp| {
+                let follower = &hand.joints[c.first_joint + cp.follower].name;
+                let leader = &hand.joints[c.first_joint + cp.leader].name;
+                format!(
+                    "    <joint name=\"{}.coupling\" joint1=\"{}\" joint2=\"{}\" polycoef=\"0 {} 0 0 0\"/>\n",
+                    esc(follower),
+                    esc(follower),
+                    esc(leader),
+                    cp.ratio
+                )
+            })
+        })
+        .collect();
+    if !couplings.is_empty() {
+        x.push_str("  <equality>\n");
+        couplings.iter().for_each(|c| x.push_str(c));
+        x.push_str("  </equality>\n");
+    }
+
+    x.push_str("  <tendon>\n");
+    x.push_str(&tendon_xml);
+    x.push_str("  </tendon>\n");
+
+    x.push_str("  <actuator>\n");
+    for t in &hand.tendons {
+        let _ = writeln!(
+            x,
+            "    <motor name=\"{}\" tendon=\"{}\" ctrllimited=\"true\" ctrlrange=\"{} 0\"/>",
+            esc(&t.name),
+            esc(&t.name),
+            -t.max_tension_n
+        );
+    }
+    x.push_str("  </actuator>\n");
+
+    if !hand.poses.is_empty() {
+        x.push_str("  <keyframe>\n");
+        for p in &hand.poses {
+            let qpos: Vec<String> = joint_order.iter().map(|&g| p.joints_rad[g].to_string()).collect();
+            let _ = writeln!(x, "    <key name=\"{}\" qpos=\"{}\"/>", esc(&p.name), qpos.join(" "));
+        }
+        x.push_str("  </keyframe>\n");
+    }
+    x.push_str("</mujoco>\n");
+    x
+}
+
+/// Every MJCF body with the rigid frames it is fixed in. Canonical bodies of a frame come
+/// first (the palm before the fixed metacarpals).
+fn body_frames(hand: &Hand) -> Vec<BodyInfo> {
+    let mut bodies = Vec::new();
+    if let Some(wi) = hand.wrist {
+        let w = &hand.chains[wi];
+        bodies.push(BodyInfo { name: "forearm".into(), frames: vec![(Frame::Forearm, DAffine3::IDENTITY)] });
+        for s in 0..w.model.segment_count {
+            bodies.push(BodyInfo {
+                name: format!("{}.{}", w.name, w.segment_names[s]),
+                frames: vec![(Frame::Segment { chain: wi, segment: s }, DAffine3::IDENTITY)],
+            });
+        }
+        let last = w.model.segment_count - 1;
+        let seg_from_palm = DAffine3::from_translation(DVec3::X * w.model.segments[last].length_mm);
+        bodies.push(BodyInfo {
+            name: "palm".into(),
+            frames: vec![
+                (Frame::Palm, DAffine3::IDENTITY),
+                (Frame::Segment { chain: wi, segment: last }, seg_from_palm),
+            ],
+        });
+    } else {
+        bodies.push(BodyInfo { name: "palm".into(), frames: vec![(Frame::Palm, DAffine3::IDENTITY)] });
+    }
+    for (ci, c) in hand.chains.iter().enumerate() {
+        if Some(ci) == hand.wrist {
+            continue;
+        }
+        let mut offset_mm = 0.0;
+        let mut fixed = true;
+        for s in 0..c.model.segment_count {
+            let seg = &c.model.segments[s];
+            fixed &= seg.joint_count == 0;
+            let mut frames = vec![(Frame::Segment { chain: ci, segment: s }, DAffine3::IDENTITY)];
+            if fixed {
+                let hand_from_seg =
+                    c.model.parent_from_base * DAffine3::from_translation(DVec3::X * offset_mm);
+                frames.push((Frame::Palm, hand_from_seg));
+            }
+            bodies.push(BodyInfo { name: format!("{}.{}", c.name, c.segment_names[s]), frames });
+            offset_mm += seg.length_mm;
+        }
+    }
+    bodies
+}
+
+/// The body a point resolved in `frame` goes in: the one the file names if it is fixed in that
+/// frame, else the frame's canonical body. Returns the body index and `frame_from_body`.
+fn place(bodies: &[BodyInfo], frame: Frame, preferred: &str) -> (usize, DAffine3) {
+    let find = |want: Option<&str>| {
+        bodies.iter().enumerate().find_map(|(i, b)| {
+            if want.is_some_and(|w| w != b.name) {
+                return None;
+            }
+            b.frames.iter().find(|(f, _)| *f == frame).map(|(_, t)| (i, *t))
+        })
+    };
+    // Every frame has a canonical body by construction.
+    find(Some(preferred)).or_else(|| find(None)).unwrap_or((0, DAffine3::IDENTITY))
+}
+
+/// Centre and size (metres) of the hand at rest, for MuJoCo's default camera (the far muscle
+/// sites would otherwise make the model look a million metres wide).
+fn bounds_m(hand: &Hand) -> (DVec3, f64) {
+    let q = hand.rest_pose();
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    let mut add = |p: DVec3| {
+        lo = lo.min(p);
+        hi = hi.max(p);
+    };
+    add(DVec3::ZERO);
+    for ci in 0..hand.chains.len() {
+        let Ok(frames) = crate::solve::segment_frames(hand, ci, &q) else { continue };
+        let c = &hand.chains[ci].model;
+        // The wrist's frames are in the forearm frame, the others in the hand frame; with a
+        // wrist the world is the forearm, so bring the fingers there at rest.
+        let world_from_parent = match hand.wrist {
+            Some(wi) if wi != ci => {
+                let wf = crate::solve::segment_frames(hand, wi, &q).unwrap_or_default();
+                let wm = &hand.chains[wi].model;
+                wf.last().copied().unwrap_or(DAffine3::IDENTITY)
+                    * DAffine3::from_translation(DVec3::X * wm.segments[wm.segment_count - 1].length_mm)
+            }
+            _ => DAffine3::IDENTITY,
+        };
+        for (s, f) in frames.iter().enumerate() {
+            let w = world_from_parent * *f;
+            add(w.translation);
+            add(w.transform_point3(DVec3::X * c.segments[s].length_mm));
+        }
+    }
+    let center = (lo + hi) * 0.5 * MJCF_METRES_PER_MM;
+    let extent = ((hi - lo).length() * 0.5 * MJCF_METRES_PER_MM).max(0.01);
+    (center, extent)
+}
+
+fn capsule_radius_mm(length_mm: f64) -> f64 {
+    (0.18 * length_mm).clamp(3.0, 8.0)
+}
+
+/// A distinct colour per tendon ("r g b").
+fn tendon_color(i: usize) -> &'static str {
+    const COLORS: [&str; 8] = [
+        "0.85 0.2 0.2",
+        "0.2 0.45 0.85",
+        "0.2 0.65 0.3",
+        "0.85 0.55 0.1",
+        "0.55 0.25 0.75",
+        "0.1 0.65 0.7",
+        "0.75 0.35 0.55",
+        "0.45 0.45 0.45",
+    ];
+    COLORS[i % COLORS.len()]
+}
+
+fn indent(depth: usize) -> String {
+    "  ".repeat(depth)
+}
+
+fn v3(v: DVec3) -> String {
+    format!("{} {} {}", v.x, v.y, v.z)
+}
+
+/// MuJoCo's quaternion order: w x y z.
+fn quat(q: DQuat) -> String {
+    format!("{} {} {} {}", q.w, q.x, q.y, q.z)
+}
+
+/// Escapes text for an XML attribute.
+fn esc(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for ch in s.chars() {
+        match ch {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped() -> Vec<Hand> {
+        ["test-finger", "robot-hand", "human"]
+            .iter()
+            .map(|n| Hand::load(format!("{}/hands/{n}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap())
+            .collect()
+    }
+
+    fn attr<'a>(n: &roxmltree::Node<'a, 'a>, name: &str) -> &'a str {
+        n.attribute(name).unwrap_or_else(|| panic!("<{}> has no `{name}`", n.tag_name().name()))
+    }
+
+    #[test]
+    fn the_model_is_well_formed_xml_with_every_joint_and_tendon_of_the_hand() {
+        for hand in shipped() {
+            let xml = mjcf(&hand);
+            let doc = roxmltree::Document::parse(&xml).unwrap_or_else(|e| panic!("{}: {e}", hand.name));
+            let root = doc.root_element();
+            assert_eq!(root.tag_name().name(), "mujoco");
+            assert_eq!(root.attribute("model"), Some(hand.name.as_str()));
+            let compiler = root.descendants().find(|n| n.has_tag_name("compiler")).unwrap();
+            assert_eq!(compiler.attribute("angle"), Some("radian"));
+
+            let joints: Vec<_> = root
+                .descendants()
+                .filter(|n| n.has_tag_name("joint") && n.attribute("type").is_some())
+                .collect();
+            assert_eq!(joints.len(), hand.joint_count(), "{}", hand.name);
+            for info in &hand.joints {
+                let j = joints.iter().find(|n| n.attribute("name") == Some(&info.name)).unwrap();
+                assert_eq!(attr(j, "type"), "hinge");
+                assert_eq!(attr(j, "limited"), "true");
+                let range: Vec<f64> = attr(j, "range").split(' ').map(|v| v.parse().unwrap()).collect();
+                let model = hand.joint(info);
+                assert_eq!(range, vec![model.min_rad, model.max_rad], "{}", info.name);
+            }
+
+            let sites: Vec<&str> = root
+                .descendants()
+                .filter(|n| n.has_tag_name("site"))
+                .filter_map(|n| n.attribute("name"))
+                .collect();
+            for t in &hand.tendons {
+                let el = root
+                    .descendants()
+                    .find(|n| {
+                        (n.has_tag_name("spatial") || n.has_tag_name("fixed"))
+                            && n.attribute("name") == Some(&t.name)
+                    })
+                    .unwrap_or_else(|| panic!("{}: no tendon `{}`", hand.name, t.name));
+                match hand.chains[t.chain].model.tendons[t.local] {
+                    Routing::Path { count, .. } => {
+                        assert!(el.has_tag_name("spatial"), "{}", t.name);
+                        let through: Vec<&str> = el
+                            .children()
+                            .filter(|c| c.has_tag_name("site"))
+                            .map(|c| attr(&c, "site"))
+                            .collect();
+                        assert_eq!(through.len(), count, "{}", t.name);
+                        for s in through {
+                            assert!(sites.contains(&s), "{}: site `{s}` is not defined", t.name);
+                        }
+                    }
+                    Routing::Pulleys { radius_mm, .. } => {
+                        assert!(el.has_tag_name("fixed"), "{}", t.name);
+                        for c in el.children().filter(|c| c.has_tag_name("joint")) {
+                            let g = hand.joint_index(attr(&c, "joint")).unwrap();
+                            let coef: f64 = attr(&c, "coef").parse().unwrap();
+                            let r = radius_mm[hand.joints[g].local];
+                            assert!(
+                                (coef + r * MJCF_METRES_PER_MM).abs() < 1e-15,
+                                "{}: {coef} vs {r}",
+                                t.name
+                            );
+                        }
+                    }
+                }
+                let numeric = format!("{}.length_offset", t.name);
+                assert!(
+                    root.descendants()
+                        .any(|n| n.has_tag_name("numeric") && n.attribute("name") == Some(&numeric)),
+                    "{numeric}"
+                );
+                assert!(root
+                    .descendants()
+                    .any(|n| n.has_tag_name("motor") && n.attribute("tendon") == Some(&t.name)));
+            }
+
+            let keys: Vec<_> = root.descendants().filter(|n| n.has_tag_name("key")).collect();
+            assert_eq!(keys.len(), hand.poses.len());
+            for k in keys {
+                assert_eq!(attr(&k, "qpos").split(' ').count(), hand.joint_count());
+            }
+        }
+    }
+
+    #[test]
+    fn couplings_become_joint_equalities_with_the_ratio() {
+        let hand = shipped().into_iter().find(|h| h.name == "robot-hand").unwrap();
+        let xml = mjcf(&hand);
+        let doc = roxmltree::Document::parse(&xml).unwrap();
+        let eqs: Vec<_> = doc
+            .root_element()
+            .descendants()
+            .filter(|n| n.has_tag_name("joint") && n.parent().is_some_and(|p| p.has_tag_name("equality")))
+            .collect();
+        let coupled: Vec<_> = hand.chains.iter().filter(|c| c.model.coupling.is_some()).collect();
+        assert_eq!(eqs.len(), coupled.len());
+        for c in coupled {
+            let cp = c.model.coupling.unwrap();
+            let follower = &hand.joints[c.first_joint + cp.follower].name;
+            let leader = &hand.joints[c.first_joint + cp.leader].name;
+            let e = eqs.iter().find(|e| e.attribute("joint1") == Some(follower)).unwrap();
+            assert_eq!(e.attribute("joint2"), Some(leader.as_str()));
+            assert_eq!(attr(e, "polycoef"), format!("0 {} 0 0 0", cp.ratio));
+        }
+    }
+
+    #[test]
+    fn names_with_xml_characters_are_escaped() {
+        assert_eq!(esc(r#"a<b>&"c'"#), "a&lt;b&gt;&amp;&quot;c&apos;");
+    }
+}
