@@ -44,7 +44,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                         hand.tendon_count()
                     );
                 }
-                None => print!("{xml}"),
+                None => super::solve::emit(&xml)?,
             }
             Ok(ExitCode::SUCCESS)
         }

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod export;
 mod ports;
+mod solve;
 
 /// Options every bus subcommand takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -39,6 +40,8 @@ pub enum Command {
     Ports(ports::Args),
     /// Write the hand in another tool's format (MuJoCo MJCF).
     Export(export::Args),
+    /// Joint angles <-> tendon lengths, fingertip targets.
+    Solve(solve::Args),
 }
 
 /// Runs the parsed command.
@@ -46,6 +49,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ports(args) => ports::run(args),
         Command::Export(args) => export::run(args),
+        Command::Solve(args) => solve::run(args),
     }
 }
 

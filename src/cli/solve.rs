@@ -1,0 +1,608 @@
+//! `tendon solve lengths|joints|reach`: the tendon solver on the command line. Degrees and
+//! millimetres in, tables for people out, `--json` for programs.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use glam::DVec3;
+use serde_json::{json, Value};
+use tendon::hand::Hand;
+use tendon::solve::{self, Equilibrium, Forward, SimultaneousMode, SimultaneousOptions, SolveError};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub what: What,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum What {
+    /// Joint angles -> every tendon's length and the moment-arm matrix.
+    Lengths(LengthsArgs),
+    /// Tendon lengths -> joint angles, taut/slack tendons and tensions.
+    Joints(JointsArgs),
+    /// A fingertip target -> joint angles and tendon lengths.
+    Reach(ReachArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct LengthsArgs {
+    /// The hand description (RON).
+    #[arg(long)]
+    pub hand: PathBuf,
+    /// Joint angles in degrees, `chain.joint=deg` separated by commas; unnamed joints stay at
+    /// rest, coupled followers follow their leader.
+    #[arg(long, value_delimiter = ',', value_parser = parse_assignment)]
+    pub joints: Vec<(String, f64)>,
+    /// Print JSON instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// How `solve joints` turns lengths into a pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// One string pulled at a time: the joints it crosses flex one after another, each until
+    /// its limit (several tendons: applied in the order given).
+    Puppet,
+    /// All lengths at once, tendons as one-sided springs: the lowest-energy pose.
+    Simultaneous,
+    /// All lengths at once as hard constraints on taut tendons (least squares).
+    Exact,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct JointsArgs {
+    /// The hand description (RON).
+    #[arg(long)]
+    pub hand: PathBuf,
+    /// Tendon lengths in mm, `tendon=mm` separated by commas. In the simultaneous modes an
+    /// unnamed tendon keeps its path length at the rest pose.
+    #[arg(long, value_delimiter = ',', value_parser = parse_assignment, required = true)]
+    pub lengths: Vec<(String, f64)>,
+    #[arg(long, value_enum, default_value_t = Mode::Simultaneous)]
+    pub mode: Mode,
+    /// Print JSON instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ReachArgs {
+    /// The hand description (RON).
+    #[arg(long)]
+    pub hand: PathBuf,
+    /// The finger (chain) whose tip should reach the target.
+    #[arg(long)]
+    pub finger: String,
+    /// Target fingertip position `x,y,z` in mm, hand frame.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub target: DVec3,
+    /// Wanted direction of the distal segment `x,y,z`, hand frame (optional).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub direction: Option<DVec3>,
+    /// Print JSON instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    match args.what {
+        What::Lengths(a) => lengths(a),
+        What::Joints(a) => joints(a),
+        What::Reach(a) => reach(a),
+    }
+}
+
+/// Writes to standard output; a closed pipe (`| head`) is not an error.
+pub(crate) fn emit(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e).context("writing to standard output"),
+        _ => Ok(()),
+    }
+}
+
+/// `name=value`.
+pub(crate) fn parse_assignment(s: &str) -> Result<(String, f64), String> {
+    let (name, value) =
+        s.split_once('=').ok_or_else(|| format!("`{s}` is not NAME=VALUE (e.g. index.pip=45)"))?;
+    let name = name.trim();
+    if name.is_empty() {
+        return Err(format!("`{s}` has no name before `=`"));
+    }
+    let v: f64 = value.trim().parse().map_err(|e| format!("`{s}`: `{value}` is not a number ({e})"))?;
+    if !v.is_finite() {
+        return Err(format!("`{s}`: the value must be finite"));
+    }
+    Ok((name.to_string(), v))
+}
+
+/// `x,y,z`.
+pub(crate) fn parse_vec3(s: &str) -> Result<DVec3, String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    if parts.len() != 3 {
+        return Err(format!("`{s}` is not x,y,z ({} values)", parts.len()));
+    }
+    let mut v = [0.0f64; 3];
+    for (slot, p) in v.iter_mut().zip(&parts) {
+        *slot = p.trim().parse().map_err(|e| format!("`{s}`: `{p}` is not a number ({e})"))?;
+        if !slot.is_finite() {
+            return Err(format!("`{s}`: values must be finite"));
+        }
+    }
+    Ok(DVec3::from(v))
+}
+
+pub(crate) fn load(path: &std::path::Path) -> anyhow::Result<Hand> {
+    Hand::load(path).with_context(|| format!("loading {}", path.display()))
+}
+
+/// The pose named on the command line (degrees), checked against limits and constraints.
+pub(crate) fn pose(hand: &Hand, joints_deg: &[(String, f64)]) -> anyhow::Result<Vec<f64>> {
+    let pairs: Vec<(&str, f64)> = joints_deg.iter().map(|(n, d)| (n.as_str(), *d)).collect();
+    Ok(hand.pose_from_degrees(&pairs)?)
+}
+
+fn lengths(a: LengthsArgs) -> anyhow::Result<ExitCode> {
+    let hand = load(&a.hand)?;
+    let q = pose(&hand, &a.joints)?;
+    let mut f = Forward::new(&hand);
+    solve::forward(&hand, &q, &mut f)?;
+    if a.json {
+        let tendons: Vec<Value> = hand
+            .tendons
+            .iter()
+            .enumerate()
+            .map(|(t, td)| {
+                let arms: serde_json::Map<String, Value> = hand
+                    .chain_joints(td.chain)
+                    .map(|j| (hand.joints[j].name.clone(), json!(f.moment_arms.get(t, j))))
+                    .collect();
+                json!({
+                    "name": td.name,
+                    "length_mm": f.lengths_mm[t],
+                    "limits_mm": [td.min_length_mm, td.max_length_mm],
+                    "within_limits": within(td, f.lengths_mm[t]),
+                    "moment_arms_mm": arms,
+                })
+            })
+            .collect();
+        let out = json!({ "hand": hand.name, "joints_deg": joints_json(&hand, &q), "tendons": tendons });
+        emit(&format!("{}\n", serde_json::to_string_pretty(&out)?))?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut s = String::new();
+    let _ = writeln!(s, "hand `{}`", hand.name);
+    s.push_str(&joint_table(&hand, &q));
+    let _ = writeln!(s, "\n{:<18} {:>11} {:>21}", "tendon", "length mm", "limits mm");
+    for (t, td) in hand.tendons.iter().enumerate() {
+        let l = f.lengths_mm[t];
+        let mark = if within(td, l) { "" } else { "  OUTSIDE LIMITS" };
+        let _ = writeln!(
+            s,
+            "{:<18} {:>11.4} {:>10.2}..{:<10.2}{mark}",
+            td.name, l, td.min_length_mm, td.max_length_mm
+        );
+    }
+    s.push_str("\nmoment arms, mm (-dl/dq; positive: pulling drives the joint to larger angles)\n");
+    for (ci, c) in hand.chains.iter().enumerate() {
+        if c.tendon_ids.is_empty() {
+            continue;
+        }
+        let cols: Vec<usize> = hand.chain_joints(ci).collect();
+        let _ = write!(s, "\n{:<18}", c.name);
+        for &j in &cols {
+            let short = hand.joints[j].name.split_once('.').map_or(hand.joints[j].name.as_str(), |x| x.1);
+            let _ = write!(s, " {short:>9}");
+        }
+        s.push('\n');
+        for &t in &c.tendon_ids {
+            let _ = write!(s, "{:<18}", hand.tendons[t].name);
+            for &j in &cols {
+                // `+ 0.0` prints -0 as 0.
+                let _ = write!(s, " {:>9.4}", f.moment_arms.get(t, j) + 0.0);
+            }
+            s.push('\n');
+        }
+    }
+    emit(&s)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn within(td: &tendon::hand::Tendon, l: f64) -> bool {
+    l >= td.min_length_mm && l <= td.max_length_mm
+}
+
+fn joints_json(hand: &Hand, q: &[f64]) -> serde_json::Map<String, Value> {
+    hand.joints.iter().zip(q).map(|(j, v)| (j.name.clone(), json!(v.to_degrees()))).collect()
+}
+
+/// Joint name, angle and limits (degrees), marking joints at a limit.
+fn joint_table(hand: &Hand, q: &[f64]) -> String {
+    let mut s = format!("{:<18} {:>10} {:>19}\n", "joint", "deg", "limits deg");
+    for (ci, c) in hand.chains.iter().enumerate() {
+        let r = hand.chain_joints(ci);
+        let qc = &q[r.clone()];
+        for (local, g) in r.enumerate() {
+            let (lo, hi) = c.model.bounds(local, qc);
+            let v = q[g];
+            let mark = if v <= lo + 1e-9 || v >= hi - 1e-9 { "  at limit" } else { "" };
+            let _ = writeln!(
+                s,
+                "{:<18} {:>10.4} {:>9.2}..{:<9.2}{mark}",
+                hand.joints[g].name,
+                v.to_degrees(),
+                lo.to_degrees(),
+                hi.to_degrees()
+            );
+        }
+    }
+    s
+}
+
+/// Commanded lengths by tendon index, checked against the names and the length limits.
+fn commanded_lengths(hand: &Hand, given: &[(String, f64)]) -> anyhow::Result<Vec<Option<f64>>> {
+    let mut out = vec![None; hand.tendon_count()];
+    for (name, mm) in given {
+        let Some(t) = hand.tendon_index(name) else {
+            let known: Vec<&str> = hand.tendons.iter().map(|t| t.name.as_str()).collect();
+            bail!("no tendon named `{name}` (tendons: {})", known.join(", "));
+        };
+        let td = &hand.tendons[t];
+        if !within(td, *mm) {
+            return Err(SolveError::LengthOutOfLimits {
+                tendon: name.clone(),
+                length_mm: *mm,
+                min_mm: td.min_length_mm,
+                max_mm: td.max_length_mm,
+            }
+            .into());
+        }
+        if out[t].replace(*mm).is_some() {
+            bail!("tendon `{name}` is given twice");
+        }
+    }
+    Ok(out)
+}
+
+fn joints(a: JointsArgs) -> anyhow::Result<ExitCode> {
+    let hand = load(&a.hand)?;
+    let given = commanded_lengths(&hand, &a.lengths)?;
+    match a.mode {
+        Mode::Puppet => puppet(&hand, &a, &given),
+        Mode::Simultaneous | Mode::Exact => simultaneous(&hand, &a, &given),
+    }
+}
+
+fn puppet(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::Result<ExitCode> {
+    let mut q = hand.rest_pose();
+    let mut next = q.clone();
+    let mut pulled = Vec::new();
+    for (name, _) in &a.lengths {
+        let t = hand.tendon_index(name).unwrap_or(0);
+        let Some(mm) = given[t] else { continue };
+        let r = solve::puppet(hand, t, mm, &q, &mut next)?;
+        q.copy_from_slice(&next);
+        pulled.push((t, mm, r));
+    }
+    let mut lengths = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &q, &mut lengths)?;
+    if a.json {
+        let tendons: Vec<Value> = pulled
+            .iter()
+            .map(|(t, mm, r)| {
+                json!({
+                    "name": hand.tendons[*t].name,
+                    "commanded_mm": mm,
+                    "path_length_mm": lengths[*t],
+                    "taut": !r.slack,
+                    "fully_flexed": r.fully_flexed,
+                    "moving_joint": r.moving_joint.map(|j| hand.joints[j].name.clone()),
+                    "joints_at_limit": r.at_limit.iter().map(|&j| hand.joints[j].name.clone()).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        let out = json!({
+            "hand": hand.name, "mode": "puppet", "joints_deg": joints_json(hand, &q), "tendons": tendons,
+        });
+        emit(&format!("{}\n", serde_json::to_string_pretty(&out)?))?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut s =
+        format!("hand `{}`, puppet mode (from the rest pose; tensions are not modelled)\n", hand.name);
+    s.push_str(&joint_table(hand, &q));
+    let _ = writeln!(s, "\n{:<18} {:>12} {:>12}  state", "tendon", "commanded mm", "path mm");
+    for (t, mm, r) in &pulled {
+        let state = if r.slack {
+            "slack (already shorter: nothing moved)".to_string()
+        } else if r.fully_flexed {
+            "taut, every joint it crosses at its limit: the path is still longer".to_string()
+        } else {
+            let moving = r.moving_joint.map_or("-".to_string(), |j| hand.joints[j].name.clone());
+            let limits: Vec<&str> = r.at_limit.iter().map(|&j| hand.joints[j].name.as_str()).collect();
+            if limits.is_empty() {
+                format!("taut, `{moving}` took up the string")
+            } else {
+                let verb = if limits.len() == 1 { "reached its limit" } else { "reached their limits" };
+                format!("taut, `{moving}` took up the string after {} {verb}", limits.join(", "))
+            }
+        };
+        let _ = writeln!(s, "{:<18} {:>12.4} {:>12.4}  {state}", hand.tendons[*t].name, mm, lengths[*t]);
+    }
+    emit(&s)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn simultaneous(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::Result<ExitCode> {
+    // An unnamed tendon keeps its path length at rest: just taut, its chain at rest if
+    // nothing else pulls.
+    let mut at_rest = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &hand.rest_pose(), &mut at_rest)?;
+    let commanded: Vec<f64> = given.iter().zip(&at_rest).map(|(g, rest)| g.unwrap_or(*rest)).collect();
+    let mode = if a.mode == Mode::Exact { SimultaneousMode::Exact } else { SimultaneousMode::Spring };
+    let options = SimultaneousOptions { mode, ..SimultaneousOptions::default() };
+    let mut eq = Equilibrium::new(hand);
+    let outcome = solve::solve_lengths(hand, &commanded, &options, &mut eq);
+    let failure = match &outcome {
+        Ok(()) => None,
+        Err(e @ (SolveError::Unsatisfiable { .. } | SolveError::NoConvergence { .. })) => Some(e.to_string()),
+        Err(e) => return Err(e.clone().into()),
+    };
+    let mode_name = if a.mode == Mode::Exact { "exact" } else { "simultaneous" };
+    if a.json {
+        let tendons: Vec<Value> = hand
+            .tendons
+            .iter()
+            .enumerate()
+            .map(|(t, td)| {
+                json!({
+                    "name": td.name,
+                    "commanded_mm": commanded[t],
+                    "given": given[t].is_some(),
+                    "path_length_mm": eq.path_lengths_mm[t],
+                    "taut": eq.taut[t],
+                    "tension_n": eq.tensions_n[t],
+                })
+            })
+            .collect();
+        let out = json!({
+            "hand": hand.name, "mode": mode_name, "solved": failure.is_none(), "error": failure,
+            "joints_deg": joints_json(hand, &eq.joints_rad), "tendons": tendons,
+        });
+        emit(&format!("{}\n", serde_json::to_string_pretty(&out)?))?;
+    } else {
+        let mut s = format!("hand `{}`, {mode_name} mode\n", hand.name);
+        if let Some(e) = &failure {
+            let _ = writeln!(s, "NOT SOLVED: {e}\nthe closest pose:");
+        }
+        s.push_str(&joint_table(hand, &eq.joints_rad));
+        let _ = writeln!(
+            s,
+            "\n{:<18} {:>12} {:>12} {:>6} {:>10}",
+            "tendon", "commanded mm", "path mm", "state", "tension N"
+        );
+        for (t, td) in hand.tendons.iter().enumerate() {
+            let note = if given[t].is_none() { "  (not given: rest length)" } else { "" };
+            let _ = writeln!(
+                s,
+                "{:<18} {:>12.4} {:>12.4} {:>6} {:>10.4}{note}",
+                td.name,
+                commanded[t],
+                eq.path_lengths_mm[t],
+                if eq.taut[t] { "taut" } else { "slack" },
+                eq.tensions_n[t]
+            );
+        }
+        emit(&s)?;
+    }
+    Ok(if failure.is_none() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
+    let hand = load(&a.hand)?;
+    let Some(chain) = hand.chain_index(&a.finger) else {
+        let known: Vec<&str> = hand.chains.iter().map(|c| c.name.as_str()).collect();
+        bail!("no finger named `{}` (fingers: {})", a.finger, known.join(", "));
+    };
+    let mut target = solve::ReachTarget::position(a.target);
+    if let Some(d) = a.direction {
+        if d.length() < 1e-9 {
+            bail!("--direction must be a nonzero vector");
+        }
+        target = target.with_direction(d);
+    }
+    let mut q = hand.rest_pose();
+    let (result, miss) = match solve::reach(&hand, chain, &target, &mut q) {
+        Ok(r) => (Some(r), None),
+        Err(SolveError::OutOfReach(o)) => {
+            q.copy_from_slice(&o.nearest_pose_rad);
+            (None, Some(o))
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let tip = solve::fingertip(&hand, chain, &q)?;
+    let mut lengths = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(&hand, &q, &mut lengths)?;
+    let chain_tendons = &hand.chains[chain].tendon_ids;
+    let chain_joints: Vec<usize> = hand.chain_joints(chain).collect();
+    if a.json {
+        let joints: serde_json::Map<String, Value> =
+            chain_joints.iter().map(|&j| (hand.joints[j].name.clone(), json!(q[j].to_degrees()))).collect();
+        let tendons: serde_json::Map<String, Value> =
+            chain_tendons.iter().map(|&t| (hand.tendons[t].name.clone(), json!(lengths[t]))).collect();
+        let out = json!({
+            "hand": hand.name,
+            "finger": a.finger,
+            "reached": miss.is_none(),
+            "target_mm": a.target.to_array(),
+            "fingertip_mm": tip.to_array(),
+            "error_mm": (tip - a.target).length(),
+            "direction_error_deg": result.map(|r| r.direction_error_rad.to_degrees()),
+            "joints_at_limit": miss.as_ref().map(|o| o.joints_at_limit.clone()),
+            "joints_deg": joints,
+            "tendon_lengths_mm": tendons,
+        });
+        emit(&format!("{}\n", serde_json::to_string_pretty(&out)?))?;
+    } else {
+        let mut s = format!("hand `{}`, finger `{}`\n", hand.name, a.finger);
+        match &miss {
+            None => {
+                let _ = writeln!(
+                    s,
+                    "reached ({}, {}, {}) mm: error {:.3e} mm",
+                    a.target.x,
+                    a.target.y,
+                    a.target.z,
+                    (tip - a.target).length()
+                );
+                if let Some(r) = result.filter(|_| a.direction.is_some()) {
+                    let _ =
+                        writeln!(s, "distal direction error {:.4} deg", r.direction_error_rad.to_degrees());
+                }
+            }
+            Some(o) => {
+                let _ = writeln!(s, "OUT OF REACH: {o}");
+            }
+        }
+        let _ = writeln!(s, "fingertip ({:.4}, {:.4}, {:.4}) mm", tip.x, tip.y, tip.z);
+        let _ = writeln!(s, "\n{:<18} {:>10}", "joint", "deg");
+        for &j in &chain_joints {
+            let _ = writeln!(s, "{:<18} {:>10.4}", hand.joints[j].name, q[j].to_degrees());
+        }
+        let _ = writeln!(s, "\n{:<18} {:>11}", "tendon", "path mm");
+        for &t in chain_tendons {
+            let _ = writeln!(s, "{:<18} {:>11.4}", hand.tendons[t].name, lengths[t]);
+        }
+        emit(&s)?;
+    }
+    Ok(if miss.is_none() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::*;
+    use crate::cli::{Cli, Command};
+
+    fn parse(args: &[&str]) -> What {
+        let cli = Cli::try_parse_from(args).unwrap_or_else(|e| panic!("{args:?}: {e}"));
+        let Command::Solve(a) = cli.command else { panic!("not solve") };
+        a.what
+    }
+
+    #[test]
+    fn solve_lengths_parses_joint_angles() {
+        let What::Lengths(a) = parse(&[
+            "tendon",
+            "solve",
+            "lengths",
+            "--hand",
+            "hands/robot-hand.ron",
+            "--joints",
+            "index.mcp_flex=30,index.pip=-5.5",
+            "--json",
+        ]) else {
+            panic!("not lengths")
+        };
+        assert_eq!(a.joints, vec![("index.mcp_flex".to_string(), 30.0), ("index.pip".to_string(), -5.5)]);
+        assert!(a.json);
+        assert!(
+            Cli::try_parse_from(["tendon", "solve", "lengths", "--hand", "h", "--joints", "pip:30"]).is_err()
+        );
+        assert!(
+            Cli::try_parse_from(["tendon", "solve", "lengths", "--hand", "h", "--joints", "pip=x"]).is_err()
+        );
+    }
+
+    #[test]
+    fn solve_joints_parses_lengths_and_mode() {
+        let What::Joints(a) = parse(&[
+            "tendon",
+            "solve",
+            "joints",
+            "--hand",
+            "h.ron",
+            "--lengths",
+            "fdp=120.5,ext=99",
+            "--mode",
+            "puppet",
+        ]) else {
+            panic!("not joints")
+        };
+        assert_eq!(a.mode, Mode::Puppet);
+        assert_eq!(a.lengths.len(), 2);
+        let What::Joints(a) = parse(&["tendon", "solve", "joints", "--hand", "h.ron", "--lengths", "fdp=1"])
+        else {
+            panic!("not joints")
+        };
+        assert_eq!(a.mode, Mode::Simultaneous);
+        assert!(Cli::try_parse_from([
+            "tendon",
+            "solve",
+            "joints",
+            "--hand",
+            "h",
+            "--lengths",
+            "a=1",
+            "--mode",
+            "x"
+        ])
+        .is_err());
+        assert!(
+            Cli::try_parse_from(["tendon", "solve", "joints", "--hand", "h"]).is_err(),
+            "--lengths is required"
+        );
+    }
+
+    #[test]
+    fn solve_reach_parses_a_target_with_negative_coordinates() {
+        let What::Reach(a) = parse(&[
+            "tendon",
+            "solve",
+            "reach",
+            "--hand",
+            "h.ron",
+            "--finger",
+            "index",
+            "--target",
+            "-20,150.5,-30",
+        ]) else {
+            panic!("not reach")
+        };
+        assert_eq!(a.target, DVec3::new(-20.0, 150.5, -30.0));
+        assert_eq!(a.finger, "index");
+        assert!(Cli::try_parse_from([
+            "tendon", "solve", "reach", "--hand", "h", "--finger", "i", "--target", "1,2"
+        ])
+        .is_err());
+    }
+
+    fn hand(name: &str) -> Hand {
+        Hand::load(format!("{}/hands/{name}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap()
+    }
+
+    #[test]
+    fn an_angle_outside_its_limits_names_the_joint_and_the_limits() {
+        let h = hand("robot-hand");
+        let err = pose(&h, &[("index.pip".into(), 130.0)]).unwrap_err().to_string();
+        assert!(err.contains("index.pip") && err.contains("130") && err.contains("100"), "{err}");
+        let err = pose(&h, &[("index.knuckle".into(), 10.0)]).unwrap_err().to_string();
+        assert!(err.contains("index.knuckle") && err.contains("index.mcp_flex"), "{err}");
+    }
+
+    #[test]
+    fn a_length_outside_its_limits_or_an_unknown_tendon_is_refused_with_the_name() {
+        let h = hand("robot-hand");
+        let err = commanded_lengths(&h, &[("flex_index".into(), 10.0)]).unwrap_err().to_string();
+        assert!(err.contains("flex_index") && err.contains("200") && err.contains("300"), "{err}");
+        let err = commanded_lengths(&h, &[("flex_pinky".into(), 250.0)]).unwrap_err().to_string();
+        assert!(err.contains("flex_pinky") && err.contains("flex_index"), "{err}");
+        let ok = commanded_lengths(&h, &[("flex_index".into(), 250.0)]).unwrap();
+        assert_eq!(ok[h.tendon_index("flex_index").unwrap()], Some(250.0));
+    }
+}
