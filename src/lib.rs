@@ -6,6 +6,7 @@
 //! - [`control`]: trajectories, the fixed-rate loop, safety checks, logging.
 //! - [`solve`]: joint angles <-> tendon lengths, moment arms, fingertip IK.
 //! - [`export`]: the hand as a MuJoCo model (MJCF).
+//! - [`render`]: SVG drawings of the hand at a pose (palm side and side views).
 //! - [`hand`]: the hand description (RON): bodies, joints, limits, tendon routing.
 //! - [`spool`]: tendon length <-> servo ticks.
 //! - [`calib`]: spool calibration and its file format.
@@ -23,6 +24,7 @@ pub mod control;
 pub mod dynamixel;
 pub mod export;
 pub mod hand;
+pub mod render;
 pub mod sim;
 pub mod solve;
 pub mod spool;

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod export;
 mod ports;
+mod render;
 mod solve;
 
 /// Options every bus subcommand takes.
@@ -42,6 +43,8 @@ pub enum Command {
     Export(export::Args),
     /// Joint angles <-> tendon lengths, fingertip targets.
     Solve(solve::Args),
+    /// Draw the hand at a pose (palm side and side views) as SVG.
+    Render(render::Args),
 }
 
 /// Runs the parsed command.
@@ -50,6 +53,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Ports(args) => ports::run(args),
         Command::Export(args) => export::run(args),
         Command::Solve(args) => solve::run(args),
+        Command::Render(args) => render::run(args),
     }
 }
 

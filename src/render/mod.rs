@@ -1,0 +1,16 @@
+//! Drawings of a hand at a pose: [`svg`] draws it from the palm side and from the side, bones
+//! as thick lines with joint circles and tendons as thin coloured lines along their paths.
+//! One frame is an SVG `<g>`, so a sequence of poses makes an animation.
+
+pub mod svg;
+
+pub use svg::{animated_document, document, draw_frame, Layout};
+
+/// Errors of the render layer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Solve(#[from] crate::solve::SolveError),
+    #[error("an animation needs at least one frame and a positive frame time (got {frames} frames, {frame_time_s} s)")]
+    EmptyAnimation { frames: usize, frame_time_s: f64 },
+}
