@@ -131,7 +131,7 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
     }
     format!(
         "{{\"hand\": {}, \"model_unit_mm\": {:e}, \"joints\": {}, \"limits_rad\": {}, \"tendons\": {}, \
-         \"tolerance_length_mm\": {}, \"tolerance_arm_mm\": {}, \"poses\": [{}]}}\n",
+         \"tolerance_length_mm\": {}, \"tolerance_arm_mm\": {}, \"couplings\": {}, \"poses\": [{}]}}\n",
         json_str(&hand.name),
         1.0 / MJCF_METRES_PER_MM,
         json_list(&hand.joints, |j| json_str(&j.name)),
@@ -142,6 +142,14 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
         json_list(&hand.tendons, |t| json_str(&t.name)),
         json_list(&tolerance, |v| format!("{v:e}")),
         json_list(&tolerance, |v| format!("{v:e}")),
+        json_list(hand.chains.iter().filter_map(|c| c.model.coupling.map(|cp| (c, cp))), |(c, cp)| {
+            format!(
+                "[{}, {}, {:e}]",
+                json_str(&hand.joints[c.first_joint + cp.follower].name),
+                json_str(&hand.joints[c.first_joint + cp.leader].name),
+                cp.ratio
+            )
+        }),
         poses_json.join(",\n  "),
     )
 }

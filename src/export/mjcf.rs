@@ -26,6 +26,10 @@
 //!   `TENDON.length_offset`, readable as `model.numeric("fdp.length_offset").data`.
 //! - A motor per tendon (`ctrlrange = -max_tension..0` N): a tendon only pulls.
 //! - Named poses become keyframes.
+//! - Not in the hand file, chosen so the exported model simulates well: joint armature
+//!   1e-5 kg·m², damping 0.02 s × stiffness, and stiff joint-limit and equality constraints
+//!   (`solref` 0.002 s at a 1 ms time step), so limits and couplings hold to about 0.05° with
+//!   every tendon at its maximum tension (the fingers' own inertia is tiny).
 //!
 //! MuJoCo's `ten_J` is `dl/dq`, so our moment arm is `-ten_J` (times 1000 for mm).
 
@@ -155,7 +159,9 @@ pub fn mjcf(hand: &Hand) -> String {
     x.push_str(
         "  <visual>\n    <global azimuth=\"90\" elevation=\"-20\"/>\n  </visual>\n\
          \x20 <default>\n    <geom type=\"capsule\" contype=\"0\" conaffinity=\"0\" rgba=\"0.85 0.75 0.65 1\"/>\n\
-         \x20   <site size=\"0.0012\"/>\n  </default>\n",
+         \x20   <site size=\"0.0012\"/>\n\
+         \x20   <joint armature=\"0.00001\" solreflimit=\"0.002 1\" solimplimit=\"0.95 0.99 0.001\"/>\n\
+         \x20   <equality solref=\"0.002 1\" solimp=\"0.95 0.99 0.001\"/>\n  </default>\n",
     );
     x.push_str("  <custom>\n");
     for (t, off) in hand.tendons.iter().zip(&offsets_m) {

@@ -38,6 +38,54 @@ def dense_tendon_jacobian(model, data):
     return flat.reshape(nt, nv)
 
 
+def joint_id(model, name):
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+
+def check_couplings(model, exp):
+    """Every coupling is a joint equality follower = ratio * leader."""
+    problems = []
+    for follower, leader, ratio in exp["couplings"]:
+        f, l = joint_id(model, follower), joint_id(model, leader)
+        found = [
+            e
+            for e in range(model.neq)
+            if model.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT and model.eq_obj1id[e] == f and model.eq_obj2id[e] == l
+        ]
+        if not found:
+            problems.append(f"no joint equality `{follower}` = f(`{leader}`)")
+            continue
+        coef = list(model.eq_data[found[0]][:5])
+        want = [0.0, ratio, 0.0, 0.0, 0.0]
+        if max(abs(a - b) for a, b in zip(coef, want)) > 1e-12:
+            problems.append(f"equality `{follower}`: polycoef {coef}, want {want}")
+    return problems
+
+
+def check_simulation(model, data, exp):
+    """The model simulates: every tendon pulling at a quarter of its maximum for 2 s keeps the
+    state finite, the joints within their limits and the couplings held (0.5 degree)."""
+    problems = []
+    mujoco.mj_resetData(model, data)
+    data.ctrl[:] = 0.25 * model.actuator_ctrlrange[:, 0]
+    for _ in range(int(2.0 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    if not np.all(np.isfinite(data.qpos)):
+        return ["simulation: the state is not finite after 2 s"]
+    tol = np.radians(0.5)
+    for j, name in enumerate(exp["joints"]):
+        q = data.qpos[model.jnt_qposadr[joint_id(model, name)]]
+        lo, hi = exp["limits_rad"][j]
+        if q < lo - tol or q > hi + tol:
+            problems.append(f"simulation: joint `{name}` at {np.degrees(q):.3f} deg, limits [{np.degrees(lo):.3f}, {np.degrees(hi):.3f}]")
+    for follower, leader, ratio in exp["couplings"]:
+        qf = data.qpos[model.jnt_qposadr[joint_id(model, follower)]]
+        ql = data.qpos[model.jnt_qposadr[joint_id(model, leader)]]
+        if abs(qf - ratio * ql) > tol:
+            problems.append(f"simulation: coupling `{follower}` = {ratio} `{leader}` off by {np.degrees(qf - ratio * ql):.3f} deg")
+    return problems
+
+
 def main(argv):
     if len(argv) != 3:
         print(__doc__, file=sys.stderr)
@@ -110,6 +158,9 @@ def main(argv):
                     problems.append(
                         f"pose {pi}: tendon `{name}` moment arm at `{jname}`: MuJoCo {theirs_arm:.9f} mm, ours {ours_arm:.9f} mm (diff {d:.3e} > {tol_arm[t]:.1e})"
                     )
+    problems += check_couplings(model, exp)
+    problems += check_simulation(model, data, exp)
+
     print(
         f"check_mjcf: {exp['hand']}: {len(exp['poses'])} poses, {len(exp['tendons'])} tendons, {len(exp['joints'])} joints; "
         f"max length diff {worst_len[0]:.3e} mm at {worst_len[1]}, max moment-arm diff {worst_arm[0]:.3e} mm at {worst_arm[1]}"
