@@ -25,7 +25,7 @@ fn assert_pose_close(hand: &tendon::hand::Hand, got: &[f64], want: &[f64]) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
 
     /// Lengths from a pose, with the designed pretension, solved as one-sided springs,
     /// give back the pose and the tensions. The robot hand holds every pose.
@@ -84,15 +84,11 @@ proptest! {
         }
     }
 
-    /// Path lengths of a pose, solved as hard constraints, give back the pose: every
-    /// shipped hand, every pose inside the limits. The robot hand and the test finger (more
-    /// tendons than joints) from the rest pose; the human hand, whose ring finger has as
-    /// many tendons as joints and so more than one pose with the same four lengths, from a
-    /// start a few degrees away.
+    /// Path lengths of a pose, solved as hard constraints from the rest pose, give back the
+    /// pose: every shipped hand, every pose inside the limits.
     #[test]
     fn exact_round_trip_on_every_shipped_hand(
         u in proptest::collection::vec(0.0..1.0f64, 20),
-        p in proptest::collection::vec(-1.0..1.0f64, 20),
         which in 0..3usize,
     ) {
         let hand = load(SHIPPED[which]);
@@ -100,11 +96,6 @@ proptest! {
         let mut lengths = vec![0.0; hand.tendon_count()];
         solve::tendon_lengths(&hand, &q, &mut lengths).unwrap();
         let mut eq = Equilibrium::new(&hand);
-        if hand.name == "human" {
-            for (j, x) in eq.joints_rad.iter_mut().enumerate() {
-                *x = q[j] + 0.05 * p[j];
-            }
-        }
         let options = SimultaneousOptions { mode: SimultaneousMode::Exact, ..SimultaneousOptions::default() };
         solve::solve_lengths(&hand, &lengths, &options, &mut eq).unwrap();
         assert_pose_close(&hand, &eq.joints_rad, &q);
@@ -263,4 +254,39 @@ fn pulling_one_flexor_against_slack_antagonists_balances_the_passive_joints() {
         };
         assert!((r * t - torque - follower).abs() < 1e-6, "{name}: {} vs {}", r * t, torque + follower);
     }
+}
+
+#[test]
+fn lengths_that_would_stretch_a_tendon_past_its_maximum_tension_are_refused_with_the_closest_pose() {
+    let hand = load("robot-hand.ron");
+    let q = hand.rest_pose();
+    let mut lengths = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(&hand, &q, &mut lengths).unwrap();
+    let flex = hand.tendon_index("flex_middle").unwrap();
+    let ext = hand.tendon_index("ext_middle").unwrap();
+    // Flexor and extensor both 3 mm short of their paths: they fight, the springs stretch.
+    lengths[flex] -= 3.0;
+    lengths[ext] -= 3.0;
+    let mut eq = Equilibrium::new(&hand);
+    let err = solve::solve_lengths(&hand, &lengths, &SimultaneousOptions::default(), &mut eq).unwrap_err();
+    let SolveError::Unsatisfiable { tendons, closest_pose_rad } = &err else { panic!("{err}") };
+    let names: Vec<&str> = tendons.iter().map(|t| t.tendon.as_str()).collect();
+    assert!(names.contains(&"flex_middle") && names.contains(&"ext_middle"), "{err}");
+    assert!(tendons.iter().all(|t| t.tension_n > 80.0), "{err}");
+    hand.check_pose(closest_pose_rad).unwrap();
+    assert_eq!(&eq.joints_rad, closest_pose_rad);
+    assert!(err.to_string().contains("flex_middle"));
+}
+
+#[test]
+fn pretensioned_lengths_refuse_poses_outside_the_limits() {
+    let hand = load("robot-hand.ron");
+    let mut q = hand.rest_pose();
+    q[hand.joint_index("index.mcp_flex").unwrap()] = 2.0; // 115 deg, limit 95
+    let mut cmd = PretensionedLengths::new(&hand);
+    let err = solve::lengths_for_pose(&hand, &q, 5.0, &mut cmd).unwrap_err();
+    assert!(
+        matches!(&err, SolveError::Pose(tendon::hand::PoseError::OutOfLimits { joint, .. }) if joint == "index.mcp_flex"),
+        "{err}"
+    );
 }
