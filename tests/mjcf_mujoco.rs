@@ -131,7 +131,7 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
     }
     format!(
         "{{\"hand\": {}, \"model_unit_mm\": {:e}, \"joints\": {}, \"limits_rad\": {}, \"tendons\": {}, \
-         \"tolerance_length_mm\": {}, \"tolerance_arm_mm\": {}, \"couplings\": {}, \"poses\": [{}]}}\n",
+         \"tolerance_length_mm\": {}, \"tolerance_arm_mm\": {}, \"couplings\": {}, \"keyframes\": {}, \"poses\": [{}]}}\n",
         json_str(&hand.name),
         1.0 / MJCF_METRES_PER_MM,
         json_list(&hand.joints, |j| json_str(&j.name)),
@@ -150,6 +150,11 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
                 cp.ratio
             )
         }),
+        json_list(&hand.poses, |p| format!(
+            "{{\"name\": {}, \"q_rad\": {}}}",
+            json_str(&p.name),
+            json_list(p.joints_rad.iter(), |v| format!("{v:e}"))
+        )),
         poses_json.join(",\n  "),
     )
 }
@@ -198,8 +203,12 @@ fn skip_or_fail(why: &str) {
     if std::env::var_os("CI").is_some() {
         panic!("the MuJoCo comparison cannot run under CI: {why} (scripts/test.sh installs tests/python/requirements.txt)");
     }
-    eprintln!(
-        "\n*** SKIPPED mujoco_computes_our_tendon_lengths_and_moment_arms_for_every_shipped_hand: {why}\n\
-         *** install with: python3 -m pip install -r tests/python/requirements.txt\n"
+    // Straight to the stderr stream: the test harness captures `eprintln!`, and a skip must
+    // be seen.
+    use std::io::Write as _;
+    let _ = write!(
+        std::io::stderr(),
+        "\n*** SKIPPED the MuJoCo comparison of the MJCF export: {why}\n\
+         *** install with: python3 -m pip install -r tests/python/requirements.txt\n\n"
     );
 }

@@ -58,8 +58,8 @@ pub struct JointsArgs {
     /// The hand description (RON).
     #[arg(long)]
     pub hand: PathBuf,
-    /// Tendon lengths in mm, `tendon=mm` separated by commas. In the simultaneous modes an
-    /// unnamed tendon keeps its path length at the rest pose.
+    /// Tendon lengths in mm, `tendon=mm` separated by commas. An unnamed tendon is paid out
+    /// to its maximum length in simultaneous mode and keeps its length at rest in exact mode.
     #[arg(long, value_delimiter = ',', value_parser = parse_assignment, required = true)]
     pub lengths: Vec<(String, f64)>,
     #[arg(long, value_enum, default_value_t = Mode::Simultaneous)]
@@ -338,11 +338,15 @@ fn puppet(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::Result<
 }
 
 fn simultaneous(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::Result<ExitCode> {
-    // An unnamed tendon keeps its path length at rest: just taut, its chain at rest if
-    // nothing else pulls.
+    // An unnamed tendon: spring mode pays it out to its maximum length (it pulls only if the
+    // pose needs more string than that); exact mode, where every tendon is taut, keeps its
+    // path length at rest (a chain with no tendon named stays at rest).
     let mut at_rest = vec![0.0; hand.tendon_count()];
     solve::tendon_lengths(hand, &hand.rest_pose(), &mut at_rest)?;
-    let commanded: Vec<f64> = given.iter().zip(&at_rest).map(|(g, rest)| g.unwrap_or(*rest)).collect();
+    let default_mm =
+        |t: usize| if a.mode == Mode::Exact { at_rest[t] } else { hand.tendons[t].max_length_mm };
+    let commanded: Vec<f64> =
+        given.iter().enumerate().map(|(t, g)| g.unwrap_or_else(|| default_mm(t))).collect();
     let mode = if a.mode == Mode::Exact { SimultaneousMode::Exact } else { SimultaneousMode::Spring };
     let options = SimultaneousOptions { mode, ..SimultaneousOptions::default() };
     let mut eq = Equilibrium::new(hand);
@@ -386,7 +390,11 @@ fn simultaneous(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::R
             "tendon", "commanded mm", "path mm", "state", "tension N"
         );
         for (t, td) in hand.tendons.iter().enumerate() {
-            let note = if given[t].is_none() { "  (not given: rest length)" } else { "" };
+            let note = match (given[t], a.mode) {
+                (Some(_), _) => "",
+                (None, Mode::Exact) => "  (not given: its length at rest)",
+                (None, _) => "  (not given: paid out to its maximum)",
+            };
             let _ = writeln!(
                 s,
                 "{:<18} {:>12.4} {:>12.4} {:>6} {:>10.4}{note}",

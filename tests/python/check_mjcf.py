@@ -42,6 +42,23 @@ def joint_id(model, name):
     return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
 
 
+def check_keyframes(model, data, exp):
+    """Every named pose is a keyframe with the same angle at every joint (MJCF's joint order
+    is the body tree's, not the hand file's)."""
+    problems = []
+    for key in exp["keyframes"]:
+        kid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, key["name"])
+        if kid < 0:
+            problems.append(f"no keyframe `{key['name']}`")
+            continue
+        mujoco.mj_resetDataKeyframe(model, data, kid)
+        for name, q in zip(exp["joints"], key["q_rad"]):
+            got = data.qpos[model.jnt_qposadr[joint_id(model, name)]]
+            if abs(got - q) > 1e-12:
+                problems.append(f"keyframe `{key['name']}`: joint `{name}` {got}, ours {q}")
+    return problems
+
+
 def check_couplings(model, exp):
     """Every coupling is a joint equality follower = ratio * leader."""
     problems = []
@@ -158,6 +175,7 @@ def main(argv):
                     problems.append(
                         f"pose {pi}: tendon `{name}` moment arm at `{jname}`: MuJoCo {theirs_arm:.9f} mm, ours {ours_arm:.9f} mm (diff {d:.3e} > {tol_arm[t]:.1e})"
                     )
+    problems += check_keyframes(model, data, exp)
     problems += check_couplings(model, exp)
     problems += check_simulation(model, data, exp)
 
