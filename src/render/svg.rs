@@ -48,6 +48,14 @@ impl View {
         }
     }
 
+    /// Distance from the viewer along the line of sight (mm, larger is farther).
+    fn depth(self, p: DVec3) -> f64 {
+        match self {
+            View::PalmSide => p.z,
+            View::Side => p.x,
+        }
+    }
+
     /// World (mm) -> drawing plane (mm, y up).
     fn project(self, p: DVec3) -> DVec2 {
         match self {
@@ -308,12 +316,15 @@ pub fn draw_frame(hand: &Hand, q: &[f64], layout: &Layout) -> Result<String, Ren
                 fmt_px(10.0 * px)
             );
         }
+        // Painter's order: bone segments and tendons far from the viewer first, so the near
+        // side covers the far side (bones are translucent, hidden tendons still show).
+        let mut items: Vec<(f64, String)> = Vec::new();
+        let mut labels = String::new();
         for (name, pts) in &sc.bones {
-            for w in pts.windows(2) {
+            for (k, w) in pts.windows(2).enumerate() {
                 let (a, b) = (to_px(w[0].0), to_px(w[1].0));
-                let _ = writeln!(
-                    g,
-                    "    <line class=\"bone\" data-chain=\"{}\" x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#d8c3a5\" stroke-opacity=\"0.9\" stroke-width=\"{}\" stroke-linecap=\"round\"/>",
+                let mut el = format!(
+                    "    <line class=\"bone\" data-chain=\"{}\" x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#d8c3a5\" stroke-opacity=\"0.8\" stroke-width=\"{}\" stroke-linecap=\"round\"/>\n",
                     esc(name),
                     fmt_px(a.x),
                     fmt_px(a.y),
@@ -321,21 +332,22 @@ pub fn draw_frame(hand: &Hand, q: &[f64], layout: &Layout) -> Result<String, Ren
                     fmt_px(b.y),
                     fmt_px(w[0].1 * px)
                 );
-            }
-            for &(p, width, _) in pts.iter().filter(|p| p.2) {
-                let c = to_px(p);
-                let _ = writeln!(
-                    g,
-                    "    <circle class=\"joint\" cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"#fff\" stroke=\"#555\" stroke-width=\"1\"/>",
-                    fmt_px(c.x),
-                    fmt_px(c.y),
-                    fmt_px(0.3 * width * px)
-                );
+                // The joint at this segment's base, drawn with it.
+                if pts[k].2 {
+                    let _ = writeln!(
+                        el,
+                        "    <circle class=\"joint\" cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"#fff\" stroke=\"#555\" stroke-width=\"1\"/>",
+                        fmt_px(a.x),
+                        fmt_px(a.y),
+                        fmt_px(0.3 * w[0].1 * px)
+                    );
+                }
+                items.push((view.depth((w[0].0 + w[1].0) * 0.5), el));
             }
             if let Some(&(tip, _, _)) = pts.last() {
                 let t = to_px(tip);
                 let _ = writeln!(
-                    g,
+                    labels,
                     "    <text class=\"label\" x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\" fill=\"#333\">{}</text>",
                     fmt_px(t.x),
                     fmt_px(t.y - 9.0),
@@ -346,21 +358,29 @@ pub fn draw_frame(hand: &Hand, q: &[f64], layout: &Layout) -> Result<String, Ren
         for (ti, (pts, stub)) in sc.tendons.iter().enumerate() {
             let color = tendon_color(ti);
             let name = esc(&hand.tendons[ti].name);
+            let mut el = String::new();
             if let Some([a, b]) = stub {
                 let (a, b) = (to_px(*a), to_px(*b));
                 let _ = writeln!(
-                    g,
+                    el,
                     "    <path class=\"muscle\" data-tendon=\"{name}\" d=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"1\" stroke-dasharray=\"3 2\"/>",
                     path_d(&[a, b])
                 );
             }
             let d: Vec<DVec2> = pts.iter().map(|&p| to_px(p)).collect();
             let _ = writeln!(
-                g,
+                el,
                 "    <path class=\"tendon\" data-tendon=\"{name}\" d=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"1.4\" stroke-linejoin=\"round\"><title>{name}</title></path>",
                 path_d(&d)
             );
+            let depth = pts.iter().map(|&p| view.depth(p)).sum::<f64>() / pts.len().max(1) as f64;
+            items.push((depth, el));
         }
+        items.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for (_, el) in items {
+            g.push_str(&el);
+        }
+        g.push_str(&labels);
         g.push_str("  </g>\n");
     }
     g.push_str("</g>\n");
