@@ -1,7 +1,8 @@
 //! Forward solve on the shipped hands: analytic moment arms against finite differences,
 //! fingertip kinematics against hand-computed geometry.
 
-mod common;
+mod hands_common;
+use hands_common as common;
 
 use common::{load, SHIPPED};
 use proptest::prelude::*;
@@ -103,7 +104,7 @@ fn flexors_shorten_and_extensors_lengthen_when_the_finger_flexes() {
     let i = |n| hand.tendon_index(n).unwrap();
     assert!(lf[i("fdp")] < lo[i("fdp")] - 20.0);
     assert!(lf[i("fds")] < lo[i("fds")] - 15.0);
-    assert!(lf[i("ext")] > lo[i("ext")] + 15.0);
+    assert!(lf[i("edc")] > lo[i("edc")] + 15.0);
 }
 
 #[test]

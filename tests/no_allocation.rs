@@ -1,7 +1,8 @@
 //! The hot paths the control loop calls every cycle allocate nothing once their buffers
 //! exist: counted by a global allocator wrapper in this test binary.
 
-mod common;
+mod hands_common;
+use hands_common as common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};

@@ -5,8 +5,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod export;
 mod ports;
 mod sim;
+mod render;
+mod solve;
 
 /// Options every bus subcommand takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -39,6 +42,12 @@ pub enum Command {
     Ports(ports::Args),
     /// Serve a simulated servo bus on a pseudo-terminal.
     Sim(sim::Args),
+    /// Write the hand in another tool's format (MuJoCo MJCF).
+    Export(export::Args),
+    /// Joint angles <-> tendon lengths, fingertip targets.
+    Solve(solve::Args),
+    /// Draw the hand at a pose (palm side and side views) as SVG.
+    Render(render::Args),
 }
 
 /// Runs the parsed command.
@@ -46,6 +55,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ports(args) => ports::run(args),
         Command::Sim(args) => sim::run(args, cli.verbose),
+        Command::Export(args) => export::run(args),
+        Command::Solve(args) => solve::run(args),
+        Command::Render(args) => render::run(args),
     }
 }
 

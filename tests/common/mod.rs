@@ -1,105 +1,140 @@
-//! Shared helpers of the solver tests.
-#![allow(dead_code, clippy::needless_range_loop)]
+//! An expectation-style transport for driver tests: each step expects one exact write
+//! and answers with canned bytes after given delays, on a virtual clock (no sleeping).
+//! Bytes arrive one byte time apart at the transport's baud, as on a real line.
 
-use tendon::hand::Hand;
+#![allow(dead_code)]
 
-pub const SHIPPED: [&str; 3] = ["test-finger.ron", "robot-hand.ron", "human.ron"];
+use std::collections::VecDeque;
+use std::time::Duration;
 
-pub fn load(name: &str) -> Hand {
-    Hand::load(format!("{}/hands/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap()
+use tendon::bus::{byte_time, wire_time, Instant, Transport, TransportError};
+
+pub fn hex(s: &str) -> Vec<u8> {
+    s.split_whitespace().map(|b| u8::from_str_radix(b, 16).expect("hex byte")).collect()
 }
 
-/// A pose strictly inside the limits and constraints from numbers in [0, 1): each free joint
-/// within its range shrunk by `margin` at both ends, the abduction inside its flexion-scaled
-/// range, couplings applied.
-pub fn pose_inside(hand: &Hand, u: &[f64], margin: f64) -> Vec<f64> {
-    let mut q = hand.rest_pose();
-    for (ci, chain) in hand.chains.iter().enumerate() {
-        let m = &chain.model;
-        let first = chain.first_joint;
-        let mut order: Vec<usize> = (0..m.joint_count).collect();
-        if let Some(a) = m.abduction_limit {
-            // Flexion first: it sets the abduction range.
-            order.retain(|&j| j != a.abduction);
-            order.push(a.abduction);
-        }
-        for j in order {
-            if m.coupling.is_some_and(|c| c.follower == j) {
-                continue;
-            }
-            let qc = &q[hand.chain_joints(ci)];
-            let (mut lo, mut hi) = m.bounds(j, qc);
-            if let Some(c) = m.coupling.filter(|c| c.leader == j) {
-                let f = &m.joints[c.follower];
-                lo = lo.max(f.min_rad / c.ratio);
-                hi = hi.min(f.max_rad / c.ratio);
-            }
-            let span = hi - lo;
-            q[first + j] = lo + span * (margin + (1.0 - 2.0 * margin) * u[first + j]);
-        }
-        m.apply_coupling(&mut q[hand.chain_joints(ci)]);
-    }
-    q
+struct Step {
+    expect: Vec<u8>,
+    /// (delay after the previous chunk, or after the request, ends; bytes)
+    replies: Vec<(Duration, Vec<u8>)>,
 }
 
-/// The spring energy of the simultaneous solve at a pose, for commanded lengths.
-pub fn energy(hand: &Hand, q: &[f64], commanded_mm: &[f64]) -> f64 {
-    let mut l = vec![0.0; hand.tendon_count()];
-    tendon::solve::tendon_lengths(hand, q, &mut l).unwrap();
-    let mut e = 0.0;
-    for (j, info) in hand.joints.iter().enumerate() {
-        let joint = hand.joint(info);
-        e += 0.5 * joint.stiffness_nmm_per_rad * (q[j] - joint.rest_rad).powi(2);
-    }
-    for (t, td) in hand.tendons.iter().enumerate() {
-        e += 0.5 * td.stiffness_n_per_mm * (l[t] - commanded_mm[t]).max(0.0).powi(2);
-    }
-    e
+pub struct Scripted {
+    name: String,
+    baud: u32,
+    now: Duration,
+    steps: VecDeque<Step>,
+    incoming: VecDeque<(Duration, u8)>,
+    /// Every packet the driver wrote, in order.
+    pub written: Vec<Vec<u8>>,
+    /// Reads that return nothing before their deadline (as an interrupted read does).
+    pub early_empty_reads: usize,
 }
 
-/// Whether the energy has a strict minimum at `q` (finite-difference Hessian positive
-/// definite), i.e. the pose is a stable equilibrium. Hands without couplings only.
-pub fn is_stable_minimum(hand: &Hand, q: &[f64], commanded_mm: &[f64]) -> bool {
-    let n = hand.joint_count();
-    let h = 1e-4;
-    let e = |q: &[f64]| energy(hand, q, commanded_mm);
-    let mut hess = vec![vec![0.0; n]; n];
-    for a in 0..n {
-        for b in 0..=a {
-            let mut pp = q.to_vec();
-            let mut pm = q.to_vec();
-            let mut mp = q.to_vec();
-            let mut mm = q.to_vec();
-            pp[a] += h;
-            pp[b] += h;
-            pm[a] += h;
-            pm[b] -= h;
-            mp[a] -= h;
-            mp[b] += h;
-            mm[a] -= h;
-            mm[b] -= h;
-            let v = (e(&pp) - e(&pm) - e(&mp) + e(&mm)) / (4.0 * h * h);
-            hess[a][b] = v;
-            hess[b][a] = v;
+impl Scripted {
+    pub fn new(baud: u32) -> Self {
+        Scripted {
+            name: "/dev/ttyTEST0".into(),
+            baud,
+            now: Duration::ZERO,
+            steps: VecDeque::new(),
+            incoming: VecDeque::new(),
+            written: Vec::new(),
+            early_empty_reads: 0,
         }
     }
-    // Cholesky: positive definite iff every pivot is positive.
-    let mut l = vec![vec![0.0; n]; n];
-    for i in 0..n {
-        for j in 0..=i {
-            let mut s = hess[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
+
+    /// Expects `request` next; answer it with [`Self::reply`]. No reply = silence.
+    pub fn expect(&mut self, request: &[u8]) -> &mut Self {
+        self.steps.push_back(Step { expect: request.to_vec(), replies: Vec::new() });
+        self
+    }
+
+    /// Bytes sent back `delay` after the request (or the previous reply) has ended.
+    pub fn reply(&mut self, delay: Duration, bytes: &[u8]) -> &mut Self {
+        self.steps.back_mut().expect("reply() after expect()").replies.push((delay, bytes.to_vec()));
+        self
+    }
+
+    /// Bytes already waiting in the input buffer (stale input).
+    pub fn inject_now(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.incoming.push_back((self.now, b));
+        }
+    }
+
+    pub fn elapsed(&self) -> Duration {
+        self.now
+    }
+
+    pub fn assert_done(&self) {
+        assert!(self.steps.is_empty(), "{} expected write(s) never happened", self.steps.len());
+    }
+}
+
+impl Transport for Scripted {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn baud_rate(&self) -> u32 {
+        self.baud
+    }
+    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
+        self.baud = baud;
+        Ok(())
+    }
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.written.push(bytes.to_vec());
+        let step = self.steps.pop_front().unwrap_or_else(|| panic!("unexpected write {bytes:02X?}"));
+        assert_eq!(bytes, &step.expect[..], "write #{} differs from the script", self.written.len());
+        self.now += wire_time(bytes.len(), self.baud);
+        let mut t = self.now;
+        for (delay, chunk) in step.replies {
+            t += delay;
+            for &b in &chunk {
+                t += byte_time(self.baud);
+                self.incoming.push_back((t, b));
             }
-            if i == j {
-                if s <= 1e-6 {
-                    return false;
+        }
+        Ok(())
+    }
+    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
+        if self.early_empty_reads > 0 && self.now < deadline.0 {
+            self.early_empty_reads -= 1;
+            return Ok(0);
+        }
+        match self.incoming.front() {
+            Some(&(arrival, _)) if arrival <= deadline.0 => {
+                self.now = self.now.max(arrival);
+                let mut n = 0;
+                while n < buf.len() {
+                    match self.incoming.front() {
+                        Some(&(arrival, b)) if arrival <= self.now => {
+                            buf[n] = b;
+                            n += 1;
+                            self.incoming.pop_front();
+                        }
+                        _ => break,
+                    }
                 }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
+                Ok(n)
+            }
+            _ => {
+                self.now = self.now.max(deadline.0);
+                Ok(0)
             }
         }
     }
-    true
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        while matches!(self.incoming.front(), Some(&(arrival, _)) if arrival <= self.now) {
+            self.incoming.pop_front();
+        }
+        Ok(())
+    }
+    fn now(&self) -> Instant {
+        Instant(self.now)
+    }
+    fn sleep(&mut self, duration: Duration) {
+        self.now += duration;
+    }
 }
