@@ -98,7 +98,7 @@ fn the_faults_scenario_snaps_the_deep_flexor_jams_a_spool_and_silences_one_id() 
     settle(&mut bus, 4000);
     let taut = plant(&bus).tension_n("fdp").unwrap();
     assert!(taut > 1.0, "{taut} N");
-    // Spool 3 (the extensor) jams at 5 s: commanded after that, it does not turn.
+    // Spool 3 (the radial interosseous) jams at 5 s: commanded after that, it does not turn.
     settle(&mut bus, 1500);
     let jammed_at = read_position_retrying(&mut bus, 3);
     write_retrying(&mut bus, 3, addr::TORQUE_ENABLE, &[1]);

@@ -7,8 +7,8 @@ use clap::{Parser, Subcommand};
 
 mod export;
 mod ports;
-mod sim;
 mod render;
+mod sim;
 mod solve;
 
 /// Options every bus subcommand takes.
