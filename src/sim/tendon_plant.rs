@@ -38,6 +38,8 @@ pub const DEFAULT_JOINT_TIME_CONSTANT_S: f64 = 0.05;
 pub const DEFAULT_TENDON_DAMPING_S: f64 = 0.02;
 /// Least joint damping (N·mm·s/rad), so that a joint without stiffness still lags.
 const MIN_DAMPING_NMM_S_PER_RAD: f64 = 1e-3;
+/// Largest zero offset a servo can reach in extended position mode (ticks).
+const MAX_ZERO_OFFSET_TICKS: u64 = 1_048_575;
 /// Available string of a snapped tendon or one whose spool is missing: never taut.
 const NEVER_TAUT_MM: f64 = 1e9;
 
@@ -128,9 +130,9 @@ impl PlantSpec {
                     return Err(bad(format!("true spool {}: direction {d} must be 1 or -1", t.id)));
                 }
             }
-            if t.zero_offset_ticks.unsigned_abs() > 1 << 40 {
+            if t.zero_offset_ticks.unsigned_abs() > MAX_ZERO_OFFSET_TICKS {
                 return Err(bad(format!(
-                    "true spool {}: zero_offset_ticks {} is implausible",
+                    "true spool {}: zero_offset_ticks {} is outside the multi-turn range ±{MAX_ZERO_OFFSET_TICKS}",
                     t.id, t.zero_offset_ticks
                 )));
             }
