@@ -210,11 +210,16 @@ fn the_alert_bit_is_a_flag_on_the_reply() {
     let mut t = Scripted::new(1_000_000);
     t.expect(&read_request(1, 132, 4)).reply(RDT, &status(1, 0x80, &166u32.to_le_bytes()));
     t.expect(&hex("FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89")).reply(RDT, &status(1, 0x80, &[]));
+    t.expect(&read_request(1, 70, 1)).reply(RDT, &status(1, 0x80, &[0x24]));
     let mut c = client(&mut t);
     let reply = c.read_u32(1, 132).unwrap();
     assert_eq!((reply.value, reply.alert), (166, true));
     let ack = c.write_u32(1, 116, 512).unwrap().unwrap();
     assert!(ack.alert);
+    // The alert says: read Hardware Error Status.
+    let hardware = c.read_hardware_error_status(1).unwrap();
+    assert!(hardware.overload() && hardware.overheating());
+    assert_eq!(hardware.to_string(), "overheating error, overload error");
 }
 
 #[test]
@@ -297,7 +302,8 @@ fn status_return_level_decides_what_is_awaited() {
     c.config_mut().status_return_level = ReplyLevel::Ping;
     assert!(matches!(c.read_u32(1, 132), Err(DriverError::NotAnswered { status_return_level: 0, .. })));
     assert!(c.ping(1).is_ok(), "ping is answered at every level");
-    assert!(c.set_status_return_level(3).is_err());
+    let err = c.set_status_return_level(3).unwrap_err();
+    assert!(err.to_string().contains("Status Return Level 3 is outside 0..=2"), "{err}");
     drop(c);
     assert_eq!(t.written.len(), 1);
 }
@@ -377,6 +383,41 @@ fn a_servo_missing_from_a_fast_sync_read_is_named_and_the_prefix_kept() {
     let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::BadCrc { id: 7, .. }), "{err:?}");
     assert_eq!(out.received(), 1);
+}
+
+#[test]
+fn a_truncated_fast_reply_after_garbage_is_still_salvaged() {
+    let ids = [3, 7, 4];
+    let full = fast_reply(&ids, &[166, 2079, 1023]);
+    let mut wire = hex("FF FF FD 00 01 FF 00");
+    wire.extend_from_slice(&full[..8 + 8 + 8]);
+    let mut request = Vec::new();
+    encode_packet(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut request);
+    let mut t = Scripted::new(1_000_000);
+    t.expect(&request).reply(RDT, &wire);
+    let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
+    let mut out = SyncReadData::new();
+    let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
+    assert!(matches!(err, DriverError::FastReplyIncomplete { missing_id: 4, received: 2, .. }), "{err:?}");
+    assert_eq!((out.u32_at(0, 0), out.u32_at(1, 0)), (Some(166), Some(2079)));
+}
+
+#[test]
+fn signed_reads_and_writes() {
+    let mut t = Scripted::new(1_000_000);
+    t.expect(&read_request(1, 126, 2)).reply(RDT, &status(1, 0, &(-1i16).to_le_bytes()));
+    let mut write = Vec::new();
+    encode_packet(
+        &tendon::dynamixel::instructions::Write { id: 1, address: 116, data: &(-131_073i32).to_le_bytes() },
+        &mut write,
+    );
+    // -131073 is FF FD FF FF... on the wire its bytes FF FF FD get stuffed.
+    t.expect(&write).reply(RDT, &status(1, 0, &[]));
+    let mut c = client(&mut t);
+    assert_eq!(c.read_i16(1, 126).unwrap().value, -1);
+    assert!(c.write_i32(1, 116, -131_073).unwrap().is_some());
+    drop(c);
+    assert_eq!(t.written[1], hex("FF FF FD 00 01 0A 00 03 74 00 FF FF FD FD FF 23 E5"));
 }
 
 #[test]
@@ -524,4 +565,27 @@ fn run_takes_any_instruction() {
         .reply(RDT, &hex("FF FF FD 00 01 07 00 55 00 06 04 26 65 5D"));
     let reply = client(&mut t).run(&Ping { id: 1 }).unwrap();
     assert_eq!(reply.model_number, Some(1030));
+}
+
+#[test]
+fn protocol1_bulk_read_and_sync_write() {
+    let mut t = Scripted::new(1_000_000);
+    t.expect(&hex("FF FF FE 09 92 00 02 01 1E 02 02 24 1D"))
+        .reply(RDT, &hex("FF FF 01 04 00 00 80 7A"))
+        .reply(RDT, &hex("FF FF 02 04 00 00 80 79"));
+    t.expect(&hex("FF FF FE 0E 83 1E 04 00 10 00 50 01 01 20 02 60 03 67"));
+    let mut c = Client::new(&mut t, Protocol::V1);
+    let replies = c
+        .bulk_read(&[
+            BulkReadEntry { id: 1, address: 30, len: 2 },
+            BulkReadEntry { id: 2, address: 36, len: 2 },
+        ])
+        .unwrap();
+    assert_eq!(
+        replies.iter().map(|r| (r.id, r.data.clone())).collect::<Vec<_>>(),
+        [(1, vec![0x00, 0x80]), (2, vec![0x00, 0x80])]
+    );
+    c.sync_write(30, &[(0, [0x10, 0x00, 0x50, 0x01]), (1, [0x20, 0x02, 0x60, 0x03])]).unwrap();
+    drop(c);
+    t.assert_done();
 }

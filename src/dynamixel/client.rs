@@ -25,8 +25,11 @@ use super::instructions::{
 };
 use super::packet::{self, Decode, BROADCAST_ID, STATUS};
 use super::protocol1::{self, Decode1, Status1Error};
-use super::status::{StatusByte, StatusError, ALERT};
+use super::status::{HardwareErrorStatus, StatusByte, StatusError, ALERT};
 use crate::bus::{wire_time, Instant, Transport};
+
+/// Where X-series servos keep Hardware Error Status.
+pub const HARDWARE_ERROR_STATUS_ADDRESS: u16 = 70;
 
 /// How the driver talks to the bus.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -124,11 +127,11 @@ impl<T: Transport> Client<T> {
             _ => {
                 return Err(DriverError::Invalid {
                     instruction: "Status Return Level",
-                    source: ProtocolError::TooLarge {
-                        instruction: "Status Return Level",
-                        what: "level",
+                    source: ProtocolError::OutOfRange {
+                        what: "Status Return Level",
                         value: level.into(),
-                        bits: 1,
+                        min: 0,
+                        max: 2,
                     },
                 })
             }
@@ -440,8 +443,14 @@ impl<T: Transport> Client<T> {
             }
             let before = self.rx.len();
             if self.fill(deadline)? == 0 {
-                if self.rx.starts_with(&packet::HEADER) {
-                    let walked = walk_into(&self.rx, count, layout, &mut self.replies);
+                // A combined reply cut short (a servo missing): salvage the blocks that
+                // passed their CRC and name the first missing one.
+                let fast_start = self
+                    .rx
+                    .windows(8)
+                    .position(|w| w[..4] == packet::HEADER && w[4] == BROADCAST_ID && w[7] == STATUS);
+                if let Some(start) = fast_start {
+                    let walked = walk_into(&self.rx[start..], count, layout, &mut self.replies);
                     if walked.0.fault.is_some() {
                         return self.finish_combined::<I>(walked, count, layout, address);
                     }
@@ -471,28 +480,28 @@ impl<T: Transport> Client<T> {
         if let Some((index, error)) = refused {
             return Err(DriverError::Status { instruction: I::NAME, id: layout(index).0, address, error });
         }
+        let Some(fault) = outcome.fault else { return Ok(()) };
         let port = self.transport.name().to_string();
         let baud = self.transport.baud_rate();
-        match outcome.fault {
-            None => Ok(()),
-            Some(FastFault::Truncated { index }) => Err(DriverError::FastReplyIncomplete {
+        match fault {
+            FastFault::Truncated { index } => Err(DriverError::FastReplyIncomplete {
                 instruction: I::NAME,
                 missing_id: layout(index).0,
                 received: index,
                 port,
                 baud,
             }),
-            Some(FastFault::BadCrc { index, claimed, computed }) => Err(DriverError::BadCrc {
+            FastFault::BadCrc { index, claimed, computed } => Err(DriverError::BadCrc {
                 instruction: I::NAME,
                 id: layout(index).0,
                 port,
                 claimed,
                 computed,
             }),
-            Some(FastFault::WrongId { expected, actual, .. }) => {
+            FastFault::WrongId { expected, actual, .. } => {
                 Err(DriverError::WrongId { instruction: I::NAME, expected, actual, port })
             }
-            Some(fault) => Err(DriverError::BadReply {
+            fault => Err(DriverError::BadReply {
                 instruction: I::NAME,
                 port,
                 source: ProtocolError::FastReply(format!("{fault:?} (expected {count} blocks)")),
@@ -598,6 +607,11 @@ impl<T: Transport> Client<T> {
         Ok(found)
     }
 
+    /// Hardware Error Status (X-series address 70): what a reply's alert flag is about.
+    pub fn read_hardware_error_status(&mut self, id: u8) -> Result<HardwareErrorStatus, DriverError> {
+        Ok(HardwareErrorStatus(self.read_u8(id, HARDWARE_ERROR_STATUS_ADDRESS)?.value))
+    }
+
     /// `len` bytes from `address`.
     pub fn read(&mut self, id: u8, address: u16, len: u16) -> Result<Response<Vec<u8>>, DriverError> {
         self.run(&Read { id, address, len })
@@ -636,6 +650,17 @@ impl<T: Transport> Client<T> {
         let alert = self.read_into(id, address, &mut b)?;
         Ok(Response { id, alert, value: u32::from_le_bytes(b) })
     }
+    /// Signed items (goals, present current, velocity, position) are two's complement.
+    pub fn read_i16(&mut self, id: u8, address: u16) -> Result<Response<i16>, DriverError> {
+        let mut b = [0; 2];
+        let alert = self.read_into(id, address, &mut b)?;
+        Ok(Response { id, alert, value: i16::from_le_bytes(b) })
+    }
+    pub fn read_i32(&mut self, id: u8, address: u16) -> Result<Response<i32>, DriverError> {
+        let mut b = [0; 4];
+        let alert = self.read_into(id, address, &mut b)?;
+        Ok(Response { id, alert, value: i32::from_le_bytes(b) })
+    }
 
     /// Writes `data` at `address`. `None` when no acknowledgement was awaited
     /// (broadcast, or Status Return Level below 2).
@@ -649,6 +674,9 @@ impl<T: Transport> Client<T> {
         self.write(id, address, &value.to_le_bytes())
     }
     pub fn write_u32(&mut self, id: u8, address: u16, value: u32) -> Result<Option<Ack>, DriverError> {
+        self.write(id, address, &value.to_le_bytes())
+    }
+    pub fn write_i32(&mut self, id: u8, address: u16, value: i32) -> Result<Option<Ack>, DriverError> {
         self.write(id, address, &value.to_le_bytes())
     }
 
