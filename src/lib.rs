@@ -11,6 +11,7 @@
 //! - [`config`]: servo configuration files and the register writes that apply them.
 //! - [`dynamixel`]: Protocol 2.0 and 1.0 packets, instructions, control tables, the driver.
 //! - [`bus`]: the [`bus::Transport`] trait and the serial port behind it.
+//! - [`ops`]: bus operations on single servos: scan, identify, items by name with units, dump.
 //! - [`sim`]: virtual servos that answer real packets, and the tendon plant behind them.
 //!
 //! Conventions, written once: lengths in millimetres and angles in radians inside the
@@ -23,6 +24,7 @@ pub mod config;
 pub mod control;
 pub mod dynamixel;
 pub mod hand;
+pub mod ops;
 pub mod sim;
 pub mod solve;
 pub mod spool;

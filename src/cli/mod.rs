@@ -5,8 +5,16 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod connect;
+mod dump;
+mod factory_reset;
+mod ping;
 mod ports;
+mod read;
+mod reboot;
+mod scan;
 mod sim;
+mod write;
 
 /// Options every bus subcommand takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -39,6 +47,20 @@ pub enum Command {
     Ports(ports::Args),
     /// Serve a simulated servo bus on a pseudo-terminal.
     Sim(sim::Args),
+    /// List every servo on a bus: ID, model, firmware, baud.
+    Scan(scan::Args),
+    /// Ping one servo (its model and firmware), or all of them.
+    Ping(ping::Args),
+    /// Read a control-table item by name, or bytes by address.
+    Read(read::Args),
+    /// Write a control-table item by name; values take units (90deg, 300mA, 12V).
+    Write(write::Args),
+    /// A servo's whole control table: names, addresses, raw and SI values.
+    Dump(dump::Args),
+    /// Reboot a servo (RAM to defaults, torque off, hardware errors cleared).
+    Reboot(reboot::Args),
+    /// Reset a servo's control table to factory values.
+    FactoryReset(factory_reset::Args),
 }
 
 /// Runs the parsed command.
@@ -46,6 +68,13 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ports(args) => ports::run(args),
         Command::Sim(args) => sim::run(args, cli.verbose),
+        Command::Scan(args) => scan::run(args),
+        Command::Ping(args) => ping::run(args),
+        Command::Read(args) => read::run(args),
+        Command::Write(args) => write::run(args),
+        Command::Dump(args) => dump::run(args),
+        Command::Reboot(args) => reboot::run(args),
+        Command::FactoryReset(args) => factory_reset::run(args),
     }
 }
 

@@ -1,0 +1,48 @@
+//! Opening the bus for the bus subcommands: the serial port named by [`BusOptions`]
+//! and a driver on it, plus the few lines of output they share.
+
+use anyhow::Context;
+use tendon::bus::serial::SerialTransport;
+use tendon::dynamixel::{Client, ClientConfig, Protocol};
+use tendon::ops::Identity;
+
+use super::BusOptions;
+
+/// Slack on every reply deadline for one-shot commands (µs). A silent servo costs a few
+/// ms more than the driver's loop default, and a busy machine or a USB adapter holding
+/// bytes for its latency timer does not make a present servo look absent.
+const MARGIN_US: u32 = 10_000;
+
+/// The port opened at the given baud with a driver speaking the given protocol.
+pub fn open(bus: &BusOptions) -> anyhow::Result<Client<SerialTransport>> {
+    let protocol = Protocol::from_number(bus.protocol)
+        .with_context(|| format!("protocol {} does not exist (1 or 2)", bus.protocol))?;
+    let transport = SerialTransport::open(&bus.port, bus.baud)?;
+    if let Some(warning) = transport.latency_warning() {
+        eprintln!("warning: {warning}");
+    }
+    let latency_us = transport.latency_timer_ms().map_or(0, |ms| ms.saturating_mul(1000) + 4000);
+    let config = ClientConfig { protocol, margin_us: MARGIN_US.max(latency_us), ..ClientConfig::default() };
+    Ok(Client::with_config(transport, config))
+}
+
+/// `ID 1: XC330-T288 (model number 1220), firmware 52`.
+pub fn describe(identity: &Identity) -> String {
+    format!(
+        "ID {}: {} (model number {}), firmware {}",
+        identity.id,
+        identity.model_name(),
+        identity.model_number,
+        identity.firmware_version
+    )
+}
+
+/// Says so on stderr when a reply carried the alert bit.
+pub fn warn_alert(id: u8, alert: bool) {
+    if alert {
+        eprintln!(
+            "warning: ID {id} has a hardware error latched (alert bit); \
+             `tendon read {id} hardware_error_status` says which, `tendon reboot {id}` clears it"
+        );
+    }
+}

@@ -1,0 +1,69 @@
+//! `tendon ping`: one servo's model and firmware, or every servo (broadcast ping).
+
+use std::process::ExitCode;
+
+use tendon::ops::{self, table::scan_table, Found};
+
+use super::{connect, BusOptions};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub bus: BusOptions,
+    /// Servo ID (0-252); without it, a broadcast ping lists every servo that answers.
+    #[arg(value_parser = ops::parse_id)]
+    pub id: Option<u8>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let mut client = connect::open(&args.bus)?;
+    match args.id {
+        Some(id) => {
+            let identity = ops::identify(&mut client, id)?;
+            println!("{}", connect::describe(&identity));
+            connect::warn_alert(id, identity.alert);
+        }
+        None => {
+            let found: Vec<Found> = ops::scan(&mut client, 0..=252, &[args.bus.baud])?;
+            if found.is_empty() {
+                eprintln!(
+                    "no servo answered a broadcast ping on {} at {} bit/s",
+                    args.bus.port, args.bus.baud
+                );
+                return Ok(ExitCode::FAILURE);
+            }
+            print!("{}", scan_table(&found));
+            for f in &found {
+                connect::warn_alert(f.identity.id, f.identity.alert);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::cli::{Cli, Command};
+    use clap::Parser;
+
+    #[test]
+    fn parses_ping_of_one_servo_or_all() {
+        let cli =
+            Cli::try_parse_from(["tendon", "ping", "7", "--port", "/tmp/bus", "--baud", "57600"]).unwrap();
+        let Command::Ping(args) = cli.command else { panic!("not ping") };
+        assert_eq!((args.id, args.bus.baud, args.bus.protocol), (Some(7), 57_600, 2));
+        let cli = Cli::try_parse_from(["tendon", "ping", "--port", "/tmp/bus"]).unwrap();
+        let Command::Ping(args) = cli.command else { panic!("not ping") };
+        assert_eq!(args.id, None, "no ID: broadcast");
+    }
+
+    #[test]
+    fn refuses_ids_that_are_not_servo_ids() {
+        for id in ["253", "254", "300", "-1", "x"] {
+            let err = Cli::try_parse_from(["tendon", "ping", id, "--port", "p"]).unwrap_err().to_string();
+            assert!(err.contains(id), "{id}: {err}");
+        }
+        let err = Cli::try_parse_from(["tendon", "ping", "253", "--port", "p"]).unwrap_err().to_string();
+        assert!(err.contains("0..=252"), "{err}");
+    }
+}

@@ -1,0 +1,95 @@
+//! `tendon scan`: every servo on a bus, with its model, firmware and baud rate.
+
+use std::ops::RangeInclusive;
+use std::process::ExitCode;
+
+use tendon::dynamixel::control_table::BAUD_RATES;
+use tendon::ops::{self, table::scan_table};
+
+use super::{connect, BusOptions};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub bus: BusOptions,
+    /// Try every Dynamixel baud rate (9600 to 4.5M bit/s) instead of --baud.
+    #[arg(long, conflicts_with = "baud")]
+    pub all_bauds: bool,
+    /// IDs to look for: FIRST-LAST or one ID.
+    #[arg(long, default_value = "0-252", value_parser = ops::parse_id_range)]
+    pub ids: RangeInclusive<u8>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let mut client = connect::open(&args.bus)?;
+    let bauds: Vec<u32> = if args.all_bauds { BAUD_RATES.to_vec() } else { vec![args.bus.baud] };
+    let found = ops::scan(&mut client, args.ids.clone(), &bauds)?;
+    let (first, last) = (args.ids.start(), args.ids.end());
+    if found.is_empty() {
+        let rates: Vec<String> = bauds.iter().map(u32::to_string).collect();
+        eprintln!(
+            "no servo answered on {} at {} bit/s (IDs {first}-{last}, protocol {})",
+            args.bus.port,
+            rates.join(", "),
+            args.bus.protocol
+        );
+        return Ok(ExitCode::FAILURE);
+    }
+    print!("{}", scan_table(&found));
+    for f in &found {
+        connect::warn_alert(f.identity.id, f.identity.alert);
+    }
+    println!(
+        "{} servo(s) on {} (IDs {first}-{last}, protocol {})",
+        found.len(),
+        args.bus.port,
+        args.bus.protocol
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::cli::{Cli, Command};
+    use clap::Parser;
+
+    #[test]
+    fn parses_scan() {
+        let cli = Cli::try_parse_from([
+            "tendon",
+            "scan",
+            "--port",
+            "/dev/ttyUSB0",
+            "--ids",
+            "1-20",
+            "--protocol",
+            "1",
+        ])
+        .unwrap();
+        let Command::Scan(args) = cli.command else { panic!("not scan") };
+        assert_eq!(args.bus.port, "/dev/ttyUSB0");
+        assert_eq!(args.bus.baud, 1_000_000, "the default baud");
+        assert_eq!(args.bus.protocol, 1);
+        assert_eq!(args.ids, 1..=20);
+        assert!(!args.all_bauds);
+        let cli = Cli::try_parse_from(["tendon", "scan", "--port", "p", "--all-bauds"]).unwrap();
+        let Command::Scan(args) = cli.command else { panic!("not scan") };
+        assert!(args.all_bauds);
+        assert_eq!(args.ids, 0..=252);
+        let cli = Cli::try_parse_from(["tendon", "scan", "--port", "p", "--baud", "57600"]).unwrap();
+        let Command::Scan(args) = cli.command else { panic!("not scan") };
+        assert_eq!(args.bus.baud, 57_600);
+    }
+
+    #[test]
+    fn refuses_bad_scan_options() {
+        let bad = |argv: &[&str]| Cli::try_parse_from(argv).unwrap_err().to_string();
+        assert!(bad(&["tendon", "scan"]).contains("--port"));
+        assert!(bad(&["tendon", "scan", "--port", "p", "--baud", "57600", "--all-bauds"])
+            .contains("cannot be used"));
+        assert!(bad(&["tendon", "scan", "--port", "p", "--ids", "0-253"]).contains("253"));
+        assert!(bad(&["tendon", "scan", "--port", "p", "--ids", "9-3"]).contains("9 is above 3"));
+        assert!(bad(&["tendon", "scan", "--port", "p", "--protocol", "3"]).contains("3"));
+        assert!(bad(&["tendon", "scan", "--port", "p", "--baud", "fast"]).contains("fast"));
+    }
+}

@@ -1,0 +1,340 @@
+//! One servo at a time over the driver: who it is (its model from a ping), its items
+//! read and written by name, its whole control table, and the scan of a bus.
+
+use std::ops::RangeInclusive;
+
+use super::value::{format_value, plan_write, WritePlan};
+use super::{known_models, OpsError};
+use crate::bus::Transport;
+use crate::dynamixel::control_table::{Area, ControlTable, Limit, Model, Register};
+use crate::dynamixel::instructions::{Protocol, ResetMode};
+use crate::dynamixel::status::StatusError;
+use crate::dynamixel::{Client, DriverError};
+
+/// Model number (2 bytes at 0) through Firmware Version (1 byte at 6).
+const IDENTITY_BYTES: u16 = 7;
+/// Bytes per Read when dumping a control table.
+const DUMP_CHUNK: u16 = 128;
+/// Protocol 1.0 addresses are one byte.
+const PROTOCOL1_ADDRESS_END: u16 = 256;
+
+/// Who answered on an ID.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Identity {
+    pub id: u8,
+    pub model_number: u16,
+    pub firmware_version: u8,
+    /// `None` for a model number this crate has no control table for.
+    pub model: Option<Model>,
+    /// The alert bit was set in its reply: a hardware error is latched.
+    pub alert: bool,
+}
+
+impl Identity {
+    /// The model's name, or the number when the model is not known.
+    pub fn model_name(&self) -> String {
+        match self.model {
+            Some(m) => m.name().to_string(),
+            None => format!("unknown ({})", self.model_number),
+        }
+    }
+
+    /// The model's control table; an unknown model is an error that names the number.
+    pub fn table(&self) -> Result<&'static ControlTable, OpsError> {
+        match self.model {
+            Some(m) => Ok(m.table()),
+            None => {
+                Err(OpsError::UnknownModel { id: self.id, number: self.model_number, known: known_models() })
+            }
+        }
+    }
+}
+
+/// Pings `id` and names its model. Protocol 1.0 pings carry no model, so the model
+/// number and firmware are read from the control table then.
+pub fn identify<T: Transport>(client: &mut Client<T>, id: u8) -> Result<Identity, OpsError> {
+    let reply = client.ping(id)?;
+    let (model_number, firmware_version, alert) = match (reply.model_number, reply.firmware_version) {
+        (Some(number), Some(fw)) => (number, fw, reply.alert),
+        _ => {
+            let r = client.read(id, 0, IDENTITY_BYTES)?;
+            (u16::from_le_bytes([r.value[0], r.value[1]]), r.value[6], reply.alert || r.alert)
+        }
+    };
+    Ok(Identity { id, model_number, firmware_version, model: Model::from_number(model_number), alert })
+}
+
+/// A servo found by a scan, and the baud rate it answered at.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Found {
+    pub identity: Identity,
+    pub baud: u32,
+}
+
+/// Every servo in `ids` that answers at each of `bauds`, in baud then ID order. The
+/// transport is left at its original rate.
+pub fn scan<T: Transport>(
+    client: &mut Client<T>,
+    ids: RangeInclusive<u8>,
+    bauds: &[u32],
+) -> Result<Vec<Found>, OpsError> {
+    let original = client.transport().baud_rate();
+    let result = scan_at(client, ids, bauds);
+    let restored = client.transport_mut().set_baud_rate(original).map_err(DriverError::from);
+    let found = result?;
+    restored?;
+    Ok(found)
+}
+
+fn scan_at<T: Transport>(
+    client: &mut Client<T>,
+    ids: RangeInclusive<u8>,
+    bauds: &[u32],
+) -> Result<Vec<Found>, OpsError> {
+    let mut found = Vec::new();
+    for &baud in bauds {
+        client.transport_mut().set_baud_rate(baud).map_err(DriverError::from)?;
+        for reply in client.scan(ids.clone())? {
+            let identity = match (reply.model_number, reply.firmware_version) {
+                (Some(model_number), Some(firmware_version)) => Identity {
+                    id: reply.id,
+                    model_number,
+                    firmware_version,
+                    model: Model::from_number(model_number),
+                    alert: reply.alert,
+                },
+                _ => identify(client, reply.id)?,
+            };
+            found.push(Found { identity, baud });
+        }
+    }
+    Ok(found)
+}
+
+/// One item read from a servo.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reading {
+    pub id: u8,
+    pub register: Register,
+    pub raw: i64,
+    pub alert: bool,
+}
+
+impl Reading {
+    /// The value in the item's units ([`format_value`]).
+    pub fn value_text(&self) -> String {
+        format_value(&self.register, self.raw)
+    }
+}
+
+/// Reads the item `name` of the servo's model (the model from a ping).
+pub fn read_named<T: Transport>(client: &mut Client<T>, id: u8, name: &str) -> Result<Reading, OpsError> {
+    let identity = identify(client, id)?;
+    let register = *identity.table()?.try_register(name)?;
+    read_register(client, id, register)
+}
+
+/// Reads one item whose register is known.
+pub fn read_register<T: Transport>(
+    client: &mut Client<T>,
+    id: u8,
+    register: Register,
+) -> Result<Reading, OpsError> {
+    let r = client.read(id, register.address, u16::from(register.size))?;
+    Ok(Reading { id, register, raw: register.decode(&r.value), alert: r.alert })
+}
+
+/// Raw bytes read at an address.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawRead {
+    pub id: u8,
+    pub address: u16,
+    pub bytes: Vec<u8>,
+    pub alert: bool,
+    /// The item starting at `address`, when the length was taken from it.
+    pub register: Option<Register>,
+}
+
+/// Reads `len` bytes at `address`; without a length, the item that starts there (its
+/// size from the servo's model).
+pub fn read_address<T: Transport>(
+    client: &mut Client<T>,
+    id: u8,
+    address: u16,
+    len: Option<u16>,
+) -> Result<RawRead, OpsError> {
+    let register = match len {
+        Some(_) => None,
+        None => {
+            let identity = identify(client, id)?;
+            let table =
+                identity.table().map_err(|e| OpsError::LengthNeeded { address, reason: e.to_string() })?;
+            let register = table.starting_at(address).ok_or_else(|| OpsError::LengthNeeded {
+                address,
+                reason: format!("no item of {} starts there", table.model()),
+            })?;
+            Some(*register)
+        }
+    };
+    let len = len.or(register.map(|r| u16::from(r.size))).unwrap_or(1);
+    let r = client.read(id, address, len)?;
+    Ok(RawRead { id, address, bytes: r.value, alert: r.alert, register })
+}
+
+/// A write that went out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WriteOutcome {
+    pub identity: Identity,
+    pub plan: WritePlan,
+    /// Whether the servo acknowledged it (Status Return Level 2).
+    pub acknowledged: bool,
+    pub alert: bool,
+}
+
+/// Writes `text` to the item `name`. Checked before the Write is sent: the item exists
+/// on the servo's model (from a ping), it is writable, the value fits its range and
+/// the limit item that bounds it (Current Limit for Goal Current, the position limits
+/// in Position mode). An EEPROM item refused while torque is on is named as such.
+pub fn write_named<T: Transport>(
+    client: &mut Client<T>,
+    id: u8,
+    name: &str,
+    text: &str,
+) -> Result<WriteOutcome, OpsError> {
+    let identity = identify(client, id)?;
+    let table = identity.table()?;
+    let plan = plan_write(table, name, text)?;
+    if let Some(limit) = plan.register.limit {
+        check_limit(client, id, table, &plan, text, limit)?;
+    }
+    match client.write(id, plan.register.address, &plan.bytes) {
+        Ok(ack) => Ok(WriteOutcome {
+            identity,
+            acknowledged: ack.is_some(),
+            alert: ack.is_some_and(|a| a.alert),
+            plan,
+        }),
+        Err(source @ DriverError::Status { error: StatusError::Access, .. })
+            if plan.register.area == Area::Eeprom =>
+        {
+            let torque = table.try_register("torque_enable")?;
+            match read_register(client, id, *torque) {
+                Ok(r) if r.raw != 0 => {
+                    Err(OpsError::EepromLocked { id, register: plan.register.name, source })
+                }
+                _ => Err(source.into()),
+            }
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+fn check_limit<T: Transport>(
+    client: &mut Client<T>,
+    id: u8,
+    table: &ControlTable,
+    plan: &WritePlan,
+    text: &str,
+    limit: Limit,
+) -> Result<(), OpsError> {
+    let beyond = |limit: &Reading| OpsError::BeyondLimit {
+        id,
+        register: plan.register.name,
+        text: text.to_string(),
+        raw: plan.raw,
+        limit: format!("{} ({})", limit.register.name, limit.value_text()),
+        limit_raw: limit.raw,
+    };
+    match limit {
+        Limit::Symmetric(name) => {
+            let bound = read_register(client, id, *table.try_register(name)?)?;
+            if plan.raw.abs() > bound.raw {
+                return Err(beyond(&bound));
+            }
+        }
+        Limit::PositionWindow => {
+            const POSITION_MODE: i64 = 3;
+            let mode = read_register(client, id, *table.try_register("operating_mode")?)?;
+            if mode.raw == POSITION_MODE {
+                let min = read_register(client, id, *table.try_register("min_position_limit")?)?;
+                let max = read_register(client, id, *table.try_register("max_position_limit")?)?;
+                if plan.raw < min.raw {
+                    return Err(beyond(&min));
+                }
+                if plan.raw > max.raw {
+                    return Err(beyond(&max));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A whole control table as read from a servo.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dump {
+    pub identity: Identity,
+    /// Every item read, in address order, with its raw value.
+    pub rows: Vec<(Register, i64)>,
+    /// Items not reachable with the protocol in use (Protocol 1.0 stops at address 255).
+    pub unreachable: Vec<Register>,
+}
+
+/// Reads every item of the servo's control table, in reads of at most 128 bytes.
+pub fn dump<T: Transport>(client: &mut Client<T>, id: u8) -> Result<Dump, OpsError> {
+    let identity = identify(client, id)?;
+    let table = identity.table()?;
+    let end = match client.protocol() {
+        Protocol::V1 => table.size_bytes().min(PROTOCOL1_ADDRESS_END),
+        Protocol::V2 => table.size_bytes(),
+    };
+    let mut memory = Vec::with_capacity(usize::from(end));
+    while (memory.len() as u16) < end {
+        let address = memory.len() as u16;
+        let len = DUMP_CHUNK.min(end - address);
+        memory.extend_from_slice(&client.read(id, address, len)?.value);
+    }
+    let (reachable, unreachable): (Vec<&Register>, Vec<&Register>) =
+        table.iter().partition(|r| r.end() <= end);
+    let rows = reachable
+        .into_iter()
+        .map(|r| (*r, r.decode(&memory[usize::from(r.address)..usize::from(r.end())])))
+        .collect();
+    Ok(Dump { identity, rows, unreachable: unreachable.into_iter().copied().collect() })
+}
+
+/// The Factory Reset mode that keeps what is asked: nothing, the ID, or the ID and the
+/// baud rate (no mode keeps the baud rate alone).
+pub fn reset_mode(keep_id: bool, keep_baud: bool) -> Result<ResetMode, OpsError> {
+    match (keep_id, keep_baud) {
+        (false, false) => Ok(ResetMode::All),
+        (true, false) => Ok(ResetMode::KeepId),
+        (true, true) => Ok(ResetMode::KeepIdAndBaud),
+        (false, true) => Err(OpsError::BadKeep {
+            text: "baud".to_string(),
+            reason: "no reset mode keeps the baud rate without the ID; use --keep id,baud".to_string(),
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reset_modes_from_what_is_kept() {
+        assert_eq!(reset_mode(false, false).unwrap(), ResetMode::All);
+        assert_eq!(reset_mode(true, false).unwrap(), ResetMode::KeepId);
+        assert_eq!(reset_mode(true, true).unwrap(), ResetMode::KeepIdAndBaud);
+        assert!(reset_mode(false, true).unwrap_err().to_string().contains("--keep id,baud"));
+    }
+
+    #[test]
+    fn an_unknown_model_is_named_by_number() {
+        let identity =
+            Identity { id: 4, model_number: 1030, firmware_version: 45, model: None, alert: false };
+        assert_eq!(identity.model_name(), "unknown (1030)");
+        let err = identity.table().unwrap_err().to_string();
+        assert!(err.contains("ID 4") && err.contains("1030") && err.contains("XC330-T288 = 1220"), "{err}");
+    }
+}
