@@ -43,8 +43,16 @@ pub enum OpsError {
     },
     #[error("{register} = {raw} is not one of the values it takes: {allowed:?}")]
     NotAllowed { register: &'static str, raw: i64, allowed: &'static [i64] },
-    #[error("{register} = {text} (raw {raw}) is beyond {limit} = {limit_raw} set on ID {id}")]
-    BeyondLimit { id: u8, register: &'static str, text: String, raw: i64, limit: String, limit_raw: i64 },
+    #[error("{register} = {text} (raw {raw}) is beyond {limit} = {limit_raw} ({limit_value}) on ID {id}")]
+    BeyondLimit {
+        id: u8,
+        register: &'static str,
+        text: String,
+        raw: i64,
+        limit: &'static str,
+        limit_raw: i64,
+        limit_value: String,
+    },
     #[error("{register} is read-only on {model}")]
     ReadOnly { model: Model, register: &'static str },
     #[error(transparent)]

@@ -242,8 +242,9 @@ fn check_limit<T: Transport>(
         register: plan.register.name,
         text: text.to_string(),
         raw: plan.raw,
-        limit: format!("{} ({})", limit.register.name, limit.value_text()),
+        limit: limit.register.name,
         limit_raw: limit.raw,
+        limit_value: limit.value_text(),
     };
     match limit {
         Limit::Symmetric(name) => {

@@ -1,0 +1,102 @@
+//! `tendon sim --link` as a child process for the pty suites: started on a scenario,
+//! awaited until its link exists, stopped with SIGINT (and killed if a test fails
+//! before it stops it).
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::Duration;
+
+pub struct SimProcess {
+    child: Child,
+    dir: PathBuf,
+    pub link: PathBuf,
+    stderr_path: PathBuf,
+    stopped: bool,
+}
+
+/// A path under the manifest directory (for scenario files).
+pub fn repo_path(relative: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
+}
+
+impl SimProcess {
+    /// Starts `tendon sim --link <tmp>/bus --scenario <scenario>` and waits for the link.
+    pub fn start(tag: &str, scenario: &str, extra: &[&str]) -> SimProcess {
+        let dir = std::env::temp_dir().join(format!("tendon-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let link = dir.join("bus");
+        let stderr_path = dir.join("sim.stderr");
+        let stderr = std::fs::File::create(&stderr_path).unwrap();
+        let child = Command::new(env!("CARGO_BIN_EXE_tendon"))
+            .args(["sim", "--link"])
+            .arg(&link)
+            .arg("--scenario")
+            .arg(repo_path(scenario))
+            .args(extra)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(stderr)
+            .spawn()
+            .expect("spawn tendon sim");
+        let mut sim = SimProcess { child, dir, link, stderr_path, stopped: false };
+        sim.wait_for_link();
+        sim
+    }
+
+    fn wait_for_link(&mut self) {
+        for _ in 0..400 {
+            if std::fs::symlink_metadata(&self.link).is_ok() {
+                return;
+            }
+            if let Some(status) = self.child.try_wait().unwrap() {
+                panic!("tendon sim exited early ({status}): {}", self.stderr());
+            }
+            std::thread::sleep(Duration::from_millis(25));
+        }
+        panic!("{} never appeared: {}", self.link.display(), self.stderr());
+    }
+
+    pub fn link_str(&self) -> &str {
+        self.link.to_str().unwrap()
+    }
+
+    pub fn stderr(&self) -> String {
+        std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
+    }
+
+    /// SIGINT, then the exit status; panics if it does not stop within 10 s.
+    pub fn interrupt(&mut self) -> ExitStatus {
+        // SAFETY: kill(2) of our own child process by its ID.
+        assert_eq!(unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGINT) }, 0);
+        for _ in 0..400 {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                self.stopped = true;
+                return status;
+            }
+            std::thread::sleep(Duration::from_millis(25));
+        }
+        panic!("tendon sim did not stop on SIGINT: {}", self.stderr());
+    }
+}
+
+impl Drop for SimProcess {
+    fn drop(&mut self) {
+        if !self.stopped {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// Runs the built `tendon` with `args`: (success, stdout, stderr).
+pub fn tendon(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tendon")).args(args).output().expect("run tendon");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
