@@ -322,6 +322,17 @@ fn two_servos_with_one_id_collide_on_the_wire() {
     // Both answer at once. Identical replies (same temperature) overlay intact...
     let (got, _) = exchange_raw(&mut bus, &packet_read(146, 1), WAIT);
     assert_eq!(got.len(), 1);
+    // A broadcast ping hears one (identical) reply for ID 1, then ID 3.
+    bus.add_servo(servo(Model::Xc330T288, 3)).unwrap();
+    let (got, _) = exchange(&mut bus, 0xFE, PING, &[], WAIT);
+    assert_eq!(got.iter().map(|s| s.id).collect::<Vec<_>>(), vec![1, 3]);
+    bus.servo_mut(1).unwrap().set_firmware_version(46);
+    let (got, _) = exchange(&mut bus, 0xFE, PING, &[], WAIT);
+    assert_eq!(
+        got.iter().map(|s| s.id).collect::<Vec<_>>(),
+        vec![3],
+        "different firmware: ID 1's slot is garbage"
+    );
     // ...different ones (one servo's supply changed) garble each other.
     bus.servo_mut(1).unwrap().set_supply_voltage(12.0);
     let (got, _) = exchange_raw(&mut bus, &packet_read(144, 2), WAIT);
@@ -334,4 +345,29 @@ fn packet_read(address: u16, length: u16) -> Vec<u8> {
     p.extend_from_slice(&length.to_le_bytes());
     packet::encode_instruction(1, 0x02, &p, &mut out);
     out
+}
+
+#[test]
+fn replies_are_byte_stuffed_when_their_data_holds_a_header() {
+    let mut bus = bus_with(1);
+    write(&mut bus, 1, addr::OPERATING_MODE, &[4]);
+    // -131073 = FF FF FD FF little-endian: the header pattern inside the data.
+    let r = write(&mut bus, 1, addr::GOAL_POSITION, &(-131_073i32).to_le_bytes()).unwrap();
+    assert_eq!(r.error, 0);
+    let request = packet_read(addr::GOAL_POSITION, 4);
+    bus.write_all(&request).unwrap();
+    let deadline = bus.now() + WAIT;
+    let mut wire = Vec::new();
+    let mut buf = [0u8; 64];
+    loop {
+        let n = bus.read(&mut buf, deadline).unwrap();
+        if n == 0 {
+            break;
+        }
+        wire.extend_from_slice(&buf[..n]);
+    }
+    assert_eq!(&wire[9..14], &[0xFF, 0xFF, 0xFD, 0xFD, 0xFF], "stuffed on the wire");
+    assert_eq!(wire.len(), 15 + 1, "one stuffing byte more");
+    let got = decode_all(&wire);
+    assert_eq!(got[0].i32(), -131_073, "and read back whole");
 }

@@ -137,9 +137,10 @@ fn factory_reset_modes() {
     let (got, _) = exchange(&mut bus, 0xFE, FACTORY_RESET, &[0xFF], WAIT);
     assert!(got.is_empty());
     assert!(bus.servo(1).is_some(), "broadcast reset-all is ignored");
-    // Keep ID and baud: return delay goes back to 250.
-    let (got, _) = exchange(&mut bus, 1, FACTORY_RESET, &[0x02], WAIT);
+    // Keep ID and baud: return delay goes back to 250, after the reply (sent at 0).
+    let (got, elapsed) = exchange_n(&mut bus, 1, FACTORY_RESET, &[0x02], 1, WAIT);
     assert_eq!(got[0].error, 0);
+    assert_eq!(elapsed, wire_time(11 + 11, 1_000_000), "answered with the old return delay");
     assert_eq!(bus.servo(1).unwrap().return_delay_ns(), 500_000);
     assert_eq!(bus.servo(1).unwrap().baud_bps(), 1_000_000);
     // Keep ID only: the servo falls back to 57600 and hears nothing at 1 Mbit/s.
@@ -306,4 +307,29 @@ fn realtime_tick_counts_milliseconds_and_wraps() {
     bus.sleep(Duration::from_millis(32_768));
     let c = tick(&mut bus);
     assert!(c < 32_768 && c.abs_diff(b) <= 1, "wrapped back to about {b}: {c}");
+}
+
+#[test]
+fn control_table_backup_restores_gains_at_startup_when_asked() {
+    let mut bus = bus_with(1);
+    write(&mut bus, 1, addr::POSITION_P_GAIN, &1234u16.to_le_bytes());
+    write(&mut bus, 1, addr::STARTUP_CONFIGURATION, &[0x02]);
+    let store = [0x01, b'C', b'T', b'R', b'L'];
+    write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
+    let (got, _) = exchange(&mut bus, 1, 0x20, &store, WAIT);
+    assert_eq!(got[0].error, RESULT_FAIL, "not with torque on");
+    write(&mut bus, 1, addr::TORQUE_ENABLE, &[0]);
+    let (got, _) = exchange(&mut bus, 1, 0x20, &store, WAIT);
+    assert_eq!(got[0].error, 0);
+    assert_eq!(read(&mut bus, 1, 147, 1).unwrap().data, vec![1], "backup ready");
+    write(&mut bus, 1, addr::POSITION_P_GAIN, &100u16.to_le_bytes());
+    exchange(&mut bus, 1, REBOOT, &[], WAIT);
+    assert_eq!(read(&mut bus, 1, addr::POSITION_P_GAIN, 2).unwrap().data, 1234u16.to_le_bytes().to_vec());
+    write(&mut bus, 1, addr::STARTUP_CONFIGURATION, &[0]);
+    exchange(&mut bus, 1, REBOOT, &[], WAIT);
+    assert_eq!(
+        read(&mut bus, 1, addr::POSITION_P_GAIN, 2).unwrap().data,
+        900u16.to_le_bytes().to_vec(),
+        "default"
+    );
 }

@@ -119,6 +119,30 @@ impl SimBus {
         }
     }
 
+    /// A bus at `baud` with one `model` servo per ID in `ids`, each set to listen at
+    /// `baud` (factory-fresh servos listen at 57600), all else as shipped (Return Delay
+    /// Time 250 = 500 µs).
+    pub fn with_servos(
+        baud: u32,
+        model: crate::dynamixel::control_table::Model,
+        ids: impl IntoIterator<Item = u8>,
+    ) -> Result<SimBus, SimError> {
+        let code = crate::dynamixel::control_table::baud_code(baud).ok_or_else(|| SimError::Invalid {
+            path: "sim bus".into(),
+            message: format!("{baud} bit/s is not a Dynamixel baud rate"),
+        })?;
+        let mut bus = SimBus::new(baud);
+        for id in ids {
+            let mut servo = VirtualServo::new(model, id);
+            servo.configure("baud_rate", i64::from(code)).map_err(|e| SimError::Invalid {
+                path: "sim bus".into(),
+                message: format!("servo {id}: {e}"),
+            })?;
+            bus.add_servo(servo)?;
+        }
+        Ok(bus)
+    }
+
     /// Adds a servo; its ID must be free.
     pub fn add_servo(&mut self, servo: VirtualServo) -> Result<(), SimError> {
         if self.servos.iter().any(|s| s.id() == servo.id()) {
@@ -406,6 +430,8 @@ impl SimBus {
             if self.servos[k].id() != id || self.servos[k].baud_bps() != baud {
                 continue;
             }
+            // Taken before executing: a reboot or reset answers with the old settings.
+            let delay = self.servos[k].return_delay_ns();
             self.data.clear();
             let mut data = std::mem::take(&mut self.data);
             let answer = match &request {
@@ -418,7 +444,7 @@ impl SimBus {
                 }
                 self.reply.clear();
                 packet::encode_status(id, error, &data, &mut self.reply);
-                start_ns.get_or_insert(end_ns + self.servos[k].return_delay_ns() + self.processing_ns);
+                start_ns.get_or_insert(end_ns + delay + self.processing_ns);
                 collided = Some(match collided.take() {
                     None => self.reply.clone(),
                     Some(other) => collide(&other, &self.reply),
@@ -439,17 +465,38 @@ impl SimBus {
                 // IDs can have changed since the servos were added; answer in ID order.
                 self.servos.sort_by_key(|s| s.id());
                 let mut t = end_ns;
+                // Servos sharing an ID answer in the same slot: their replies collide.
+                let mut pending: Option<(u8, Vec<u8>, u64)> = None;
                 for k in 0..self.servos.len() {
                     let s = &self.servos[k];
                     if s.baud_bps() != baud || self.faults.is_silent(s.id()) {
                         continue;
                     }
                     let model = s.model().number().to_le_bytes();
-                    let fw = s.firmware_version();
-                    self.reply.clear();
-                    packet::encode_status(s.id(), s.alert(), &[model[0], model[1], fw], &mut self.reply);
-                    let start = (end_ns + s.return_delay_ns() + self.processing_ns).max(t);
-                    t = self.queue_reply(start);
+                    let mut reply = Vec::with_capacity(14);
+                    packet::encode_status(
+                        s.id(),
+                        s.alert(),
+                        &[model[0], model[1], s.firmware_version()],
+                        &mut reply,
+                    );
+                    let delay = s.return_delay_ns();
+                    let id = s.id();
+                    match pending.take() {
+                        Some((pid, previous, start)) if pid == id => {
+                            pending = Some((id, collide(&previous, &reply), start));
+                        }
+                        Some((_, previous, start)) => {
+                            self.reply = previous;
+                            t = self.queue_reply(start.max(t));
+                            pending = Some((id, reply, end_ns + delay + self.processing_ns));
+                        }
+                        None => pending = Some((id, reply, end_ns + delay + self.processing_ns)),
+                    }
+                }
+                if let Some((_, previous, start)) = pending {
+                    self.reply = previous;
+                    self.queue_reply(start.max(t));
                 }
             }
             DeviceRequest::SyncRead { address, length, ids } => {

@@ -287,11 +287,14 @@ impl VirtualServo {
     ) -> Result<(), crate::dynamixel::control_table::ControlTableError> {
         let reg = *self.table.try_register(name)?;
         reg.check(raw)?;
-        self.put(&reg, raw);
         if reg.area == Area::Eeprom {
+            self.put(&reg, raw);
             self.power_on();
         } else {
-            self.after_write(reg.address, reg.end());
+            // With the side effects of a bus write (torque on, goals), minus its checks.
+            let mut bytes = [0u8; 4];
+            reg.encode(raw, &mut bytes);
+            self.apply_write(reg.address, &bytes[..usize::from(reg.size)]);
         }
         Ok(())
     }
@@ -529,6 +532,9 @@ impl VirtualServo {
         self.current_a = 0.0;
         self.pwm_fraction = 0.0;
         self.set_u8(addr::BACKUP_READY, u8::from(self.backup.is_some()));
+        if self.u8_at(addr::STARTUP_CONFIGURATION) & 0x02 != 0 {
+            self.restore_ram_backup();
+        }
         self.reset_turns();
         self.hold_here();
         if self.u8_at(addr::STARTUP_CONFIGURATION) & 0x01 != 0 {
@@ -591,18 +597,18 @@ impl VirtualServo {
                 if secondary || (via == Addressed::Broadcast && mode == FactoryResetMode::All) {
                     return Answer::Silent;
                 }
-                let alert = self.alert();
+                // The status goes out (as the servo was) before the reset takes effect.
+                let answer = self.answer(request, via, Ok(()), self.alert());
                 self.factory_reset(mode);
-                // The status goes out before the reset takes effect.
-                return self.answer(request, via, Ok(()), alert);
+                return answer;
             }
             DeviceRequest::Reboot => {
                 if secondary {
                     return Answer::Silent;
                 }
-                let alert = self.alert();
+                let answer = self.answer(request, via, Ok(()), self.alert());
                 self.power_on();
-                return self.answer(request, via, Ok(()), alert);
+                return answer;
             }
             DeviceRequest::Clear { option, key } => {
                 if secondary {
@@ -914,6 +920,20 @@ impl VirtualServo {
         self.mem[usize::from(addr::ID)..eeprom].copy_from_slice(&saved[usize::from(addr::ID)..eeprom]);
         self.power_on();
         Ok(())
+    }
+
+    /// Startup Configuration bit 1: the RAM items a backup keeps (gains, profile,
+    /// indirect addresses) come back from it at power-on.
+    fn restore_ram_backup(&mut self) {
+        let Some(saved) = self.backup.as_ref() else { return };
+        let mut ranges = vec![(76usize, 92usize), (108, 116)];
+        ranges.extend(self.table.indirect_blocks().iter().map(|b| {
+            let start = usize::from(b.address_start);
+            (start, start + 2 * b.count)
+        }));
+        for (a, e) in ranges {
+            self.mem[a..e].copy_from_slice(&saved[a..e]);
+        }
     }
 
     fn is_moving(&self) -> bool {
@@ -1339,5 +1359,27 @@ mod tests {
         let reverse = s.register_value("present_position").unwrap();
         assert_eq!(forward, (1.0 / RAD_PER_PULSE).round() as i64);
         assert_eq!(reverse, -forward, "extended mode keeps the sign: no reset within a turn");
+    }
+
+    #[test]
+    fn goal_pwm_and_velocity_limit_cap_a_position_move() {
+        let mut s = servo();
+        s.write(addr::OPERATING_MODE, &[mode::EXTENDED_POSITION], false).unwrap();
+        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
+        s.write(addr::GOAL_PWM, &221i16.to_le_bytes(), false).unwrap(); // a quarter
+        s.write(addr::GOAL_POSITION, &40_000i32.to_le_bytes(), false).unwrap();
+        run(&mut s, 0.5, 0.0);
+        let quarter = Model::Xc330T288.motor().no_load_speed_rad_s() * 221.0 / 885.0;
+        assert!((s.spool_velocity_rad_s() - quarter).abs() < 0.05 * quarter, "{}", s.spool_velocity_rad_s());
+        // With a profile, Velocity Limit caps Profile Velocity.
+        let mut s = servo();
+        s.write(addr::OPERATING_MODE, &[mode::EXTENDED_POSITION], false).unwrap();
+        s.write(addr::VELOCITY_LIMIT, &100u32.to_le_bytes(), false).unwrap();
+        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
+        s.write(addr::PROFILE_VELOCITY, &300u32.to_le_bytes(), false).unwrap();
+        s.write(addr::GOAL_POSITION, &40_000i32.to_le_bytes(), false).unwrap();
+        run(&mut s, 0.5, 0.0);
+        let v = s.register_value("present_velocity").unwrap();
+        assert!((v - 100).abs() <= 2, "{v}");
     }
 }
