@@ -7,7 +7,7 @@ use super::value::{format_value, plan_write, WritePlan};
 use super::{known_models, OpsError};
 use crate::bus::Transport;
 use crate::dynamixel::control_table::{Area, ControlTable, Limit, Model, Register};
-use crate::dynamixel::instructions::{Protocol, ResetMode};
+use crate::dynamixel::instructions::{PingReply, Protocol, ResetMode};
 use crate::dynamixel::status::StatusError;
 use crate::dynamixel::{Client, DriverError};
 
@@ -54,14 +54,26 @@ impl Identity {
 /// number and firmware are read from the control table then.
 pub fn identify<T: Transport>(client: &mut Client<T>, id: u8) -> Result<Identity, OpsError> {
     let reply = client.ping(id)?;
+    identity_of(client, &reply)
+}
+
+/// The identity a ping reply gives, completed from the control table when the reply
+/// carries no model (Protocol 1.0).
+fn identity_of<T: Transport>(client: &mut Client<T>, reply: &PingReply) -> Result<Identity, OpsError> {
     let (model_number, firmware_version, alert) = match (reply.model_number, reply.firmware_version) {
         (Some(number), Some(fw)) => (number, fw, reply.alert),
         _ => {
-            let r = client.read(id, 0, IDENTITY_BYTES)?;
+            let r = client.read(reply.id, 0, IDENTITY_BYTES)?;
             (u16::from_le_bytes([r.value[0], r.value[1]]), r.value[6], reply.alert || r.alert)
         }
     };
-    Ok(Identity { id, model_number, firmware_version, model: Model::from_number(model_number), alert })
+    Ok(Identity {
+        id: reply.id,
+        model_number,
+        firmware_version,
+        model: Model::from_number(model_number),
+        alert,
+    })
 }
 
 /// A servo found by a scan, and the baud rate it answered at.
@@ -95,16 +107,7 @@ fn scan_at<T: Transport>(
     for &baud in bauds {
         client.transport_mut().set_baud_rate(baud).map_err(DriverError::from)?;
         for reply in client.scan(ids.clone())? {
-            let identity = match (reply.model_number, reply.firmware_version) {
-                (Some(model_number), Some(firmware_version)) => Identity {
-                    id: reply.id,
-                    model_number,
-                    firmware_version,
-                    model: Model::from_number(model_number),
-                    alert: reply.alert,
-                },
-                _ => identify(client, reply.id)?,
-            };
+            let identity = identity_of(client, &reply)?;
             found.push(Found { identity, baud });
         }
     }
