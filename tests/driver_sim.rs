@@ -89,7 +89,10 @@ fn a_scan_over_several_baud_rates_finds_each_servo_at_its_own() {
     slow.configure("baud_rate", 1).unwrap(); // 57600
     bus.add_servo(slow).unwrap();
     let mut c = client(bus);
-    let found = ops::scan(&mut c, 0..=252, &[57_600, 1_000_000]).unwrap();
+    // 0 bit/s stands for a rate the port refuses: skipped and reported, not fatal.
+    let report = ops::scan(&mut c, 0..=252, &[57_600, 0, 1_000_000]).unwrap();
+    assert_eq!(report.unsupported_bauds, vec![0]);
+    let found = report.found;
     let seen: Vec<(u8, u32, &str)> =
         found.iter().map(|f| (f.identity.id, f.baud, f.identity.model.unwrap().name())).collect();
     assert_eq!(

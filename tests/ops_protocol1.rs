@@ -119,7 +119,7 @@ fn identify_reads_the_model_number_a_protocol1_ping_does_not_carry() {
 #[test]
 fn a_protocol1_scan_pings_each_id_and_names_the_models() {
     let mut c = client(&[(4, Model::Xm430W350), (1, Model::Xc330T288)]);
-    let found = ops::scan(&mut c, 0..=6, &[1_000_000]).unwrap();
+    let found = ops::scan(&mut c, 0..=6, &[1_000_000]).unwrap().found;
     let seen: Vec<(u8, &str)> =
         found.iter().map(|f| (f.identity.id, f.identity.model.unwrap().name())).collect();
     assert_eq!(seen, vec![(1, "XC330-T288"), (4, "XM430-W350")]);

@@ -24,7 +24,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             connect::warn_alert(id, identity.alert);
         }
         None => {
-            let found: Vec<Found> = ops::scan(&mut client, 0..=252, &[args.bus.baud])?;
+            let found: Vec<Found> = ops::scan(&mut client, 0..=252, &[args.bus.baud])?.found;
             if found.is_empty() {
                 eprintln!(
                     "no servo answered a broadcast ping on {} at {} bit/s",

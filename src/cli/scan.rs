@@ -23,7 +23,11 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut client = connect::open(&args.bus)?;
     let bauds: Vec<u32> = if args.all_bauds { BAUD_RATES.to_vec() } else { vec![args.bus.baud] };
-    let found = ops::scan(&mut client, args.ids.clone(), &bauds)?;
+    let report = ops::scan(&mut client, args.ids.clone(), &bauds)?;
+    for baud in &report.unsupported_bauds {
+        eprintln!("warning: {} cannot be set to {baud} bit/s; not scanned at that rate", args.bus.port);
+    }
+    let found = report.found;
     let (first, last) = (args.ids.start(), args.ids.end());
     if found.is_empty() {
         let rates: Vec<String> = bauds.iter().map(u32::to_string).collect();

@@ -11,7 +11,7 @@ pub mod table;
 pub mod value;
 
 pub use servo::{dump, identify, read_address, read_named, read_register, reset_mode, scan, write_named};
-pub use servo::{Dump, Found, Identity, RawRead, Reading, WriteOutcome};
+pub use servo::{Dump, Found, Identity, RawRead, Reading, ScanReport, WriteOutcome};
 pub use value::{
     format_value, parse_id, parse_id_range, parse_item, parse_value, plan_write, Item, WritePlan,
 };

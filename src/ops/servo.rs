@@ -5,7 +5,7 @@ use std::ops::RangeInclusive;
 
 use super::value::{format_value, plan_write, WritePlan};
 use super::{known_models, OpsError};
-use crate::bus::Transport;
+use crate::bus::{Transport, TransportError};
 use crate::dynamixel::control_table::{Area, ControlTable, Limit, Model, Register};
 use crate::dynamixel::instructions::{PingReply, Protocol, ResetMode};
 use crate::dynamixel::status::StatusError;
@@ -83,35 +83,52 @@ pub struct Found {
     pub baud: u32,
 }
 
-/// Every servo in `ids` that answers at each of `bauds`, in baud then ID order. The
-/// transport is left at its original rate.
+/// What a scan found, and the baud rates the port could not be set to.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ScanReport {
+    /// In baud then ID order.
+    pub found: Vec<Found>,
+    /// Rates the transport refused (an adapter that stops below 4.5 Mbit/s); skipped.
+    pub unsupported_bauds: Vec<u32>,
+}
+
+/// Every servo in `ids` that answers at each of `bauds`. The transport is left at its
+/// original rate.
 pub fn scan<T: Transport>(
     client: &mut Client<T>,
     ids: RangeInclusive<u8>,
     bauds: &[u32],
-) -> Result<Vec<Found>, OpsError> {
+) -> Result<ScanReport, OpsError> {
     let original = client.transport().baud_rate();
-    let result = scan_at(client, ids, bauds);
+    let mut report = ScanReport::default();
+    let result = scan_into(client, ids, bauds, &mut report);
     let restored = client.transport_mut().set_baud_rate(original).map_err(DriverError::from);
-    let found = result?;
+    result?;
     restored?;
-    Ok(found)
+    Ok(report)
 }
 
-fn scan_at<T: Transport>(
+fn scan_into<T: Transport>(
     client: &mut Client<T>,
     ids: RangeInclusive<u8>,
     bauds: &[u32],
-) -> Result<Vec<Found>, OpsError> {
-    let mut found = Vec::new();
+    report: &mut ScanReport,
+) -> Result<(), OpsError> {
     for &baud in bauds {
-        client.transport_mut().set_baud_rate(baud).map_err(DriverError::from)?;
+        match client.transport_mut().set_baud_rate(baud) {
+            Ok(()) => {}
+            Err(TransportError::UnsupportedBaud { .. }) => {
+                report.unsupported_bauds.push(baud);
+                continue;
+            }
+            Err(e) => return Err(DriverError::from(e).into()),
+        }
         for reply in client.scan(ids.clone())? {
             let identity = identity_of(client, &reply)?;
-            found.push(Found { identity, baud });
+            report.found.push(Found { identity, baud });
         }
     }
-    Ok(found)
+    Ok(())
 }
 
 /// One item read from a servo.
