@@ -545,3 +545,69 @@ fn writing_the_id_moves_the_servo_to_it() {
     assert!(matches!(c.ping(1), Err(DriverError::NoReply { .. })));
     assert_eq!(ops::identify(&mut c, 42).unwrap().model, Some(Model::Xc330T288));
 }
+
+#[test]
+fn reboot_loses_the_multi_turn_count() {
+    let mut c = client(bus_with([1]));
+    ops::write_named(&mut c, 1, "operating_mode", "4").unwrap();
+    ops::write_named(&mut c, 1, "torque_enable", "1").unwrap();
+    ops::write_named(&mut c, 1, "goal_position", "-1.25rev").unwrap();
+    settle(&mut c, Duration::from_secs(2));
+    let before = ops::read_named(&mut c, 1, "present_position").unwrap().raw;
+    assert!((before + 5120).abs() <= 3, "a turn and a quarter back: {before}");
+    c.reboot(1).unwrap();
+    settle(&mut c, Duration::from_millis(10));
+    let after = ops::read_named(&mut c, 1, "present_position").unwrap().raw;
+    assert!((0..4096).contains(&after), "the revolution count starts again at power-on: {after}");
+    assert!((after - before.rem_euclid(4096)).abs() <= 3, "same place on the turn: {after} vs {before}");
+}
+
+#[test]
+fn values_that_contain_the_header_pattern_survive_stuffing_both_ways() {
+    let mut c = client(bus_with([1, 2]));
+    for id in [1, 2] {
+        ops::write_named(&mut c, id, "operating_mode", "4").unwrap();
+    }
+    // -131073 is FF FF FD FF on the wire: the write is stuffed by the driver, the
+    // status packet by the servo, and the fast reply is not stuffed at all.
+    ops::write_named(&mut c, 1, "goal_position", "-131073").unwrap();
+    assert!(c.last_sent().windows(4).any(|w| w == [0xFF, 0xFF, 0xFD, 0xFD]), "{:02X?}", c.last_sent());
+    assert_eq!(truth(&mut c, 1, "goal_position"), -131_073);
+    assert_eq!(ops::read_named(&mut c, 1, "goal_position").unwrap().raw, -131_073);
+    c.sync_write(GOAL_POSITION, &[(2, (-131_073i32).to_le_bytes())]).unwrap();
+    let data = c.fast_sync_read(GOAL_POSITION, 4, &[1, 2]).unwrap();
+    assert_eq!((data.i32_at(0, 0), data.i32_at(1, 0)), (Some(-131_073), Some(-131_073)));
+    let data = c.sync_read(GOAL_POSITION, 4, &[2, 1]).unwrap();
+    assert_eq!((data.i32_at(0, 0), data.i32_at(1, 0)), (Some(-131_073), Some(-131_073)));
+}
+
+#[test]
+fn a_latched_overload_is_an_alert_on_every_reply_until_reboot() {
+    let scenario = Scenario::parse(
+        r#"(
+            name: "stall",
+            servos: [(id: 1, model: "XC330-T288", settings: {"return_delay_time": 0, "operating_mode": 5})],
+            springs: [(id: 1, stop_min_rad: -0.5, stop_max_rad: 0.5)],
+        )"#,
+        "stall scenario",
+    )
+    .unwrap();
+    let mut c = client(scenario.build_bus().unwrap());
+    ops::write_named(&mut c, 1, "torque_enable", "1").unwrap();
+    ops::write_named(&mut c, 1, "goal_position", "180deg").unwrap();
+    settle(&mut c, Duration::from_secs(3));
+    let identity = ops::identify(&mut c, 1).unwrap();
+    assert!(identity.alert, "the ping carries the alert");
+    let status = ops::read_named(&mut c, 1, "hardware_error_status").unwrap();
+    assert!(status.alert, "a read succeeds, with the alert flag");
+    assert_eq!(status.raw, 0x20, "overload: {}", status.value_text());
+    assert_eq!(
+        ops::read_named(&mut c, 1, "torque_enable").unwrap().raw,
+        0,
+        "torque dropped by the Shutdown mask"
+    );
+    c.reboot(1).unwrap();
+    settle(&mut c, Duration::from_millis(10));
+    let status = ops::read_named(&mut c, 1, "hardware_error_status").unwrap();
+    assert_eq!((status.raw, status.alert), (0, false), "Reboot clears it");
+}
