@@ -110,6 +110,10 @@ fn the_bus_subcommands_over_the_pty_link() {
     assert!(!ok && err.contains("beyond min_position_limit = 0"), "position mode keeps to the limits: {err}");
     let (ok, out, err) = tendon(&["write", "3", "goal_current", "-300mA", "--port", &port]);
     assert!(ok && out.contains("= -300 (-0.3 A)"), "{out}{err}");
+    let (ok, _, err) = tendon(&["-v", "read", "2", "present_temperature", "--port", &port]);
+    assert!(ok, "{err}");
+    assert!(err.contains("-> FF FF FD 00 02 03 00 01"), "-v logs the ping that names the model:\n{err}");
+    assert!(err.contains("<- FF FF FD 00 02"), "and its reply:\n{err}");
     let (ok, out, _) = tendon(&["ping", "--port", &port]);
     assert!(ok && out.lines().count() == 5, "a header and four servos:\n{out}");
 

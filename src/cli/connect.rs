@@ -1,8 +1,11 @@
 //! Opening the bus for the bus subcommands: the serial port named by [`BusOptions`]
 //! and a driver on it, plus the few lines of output they share.
 
+use std::time::Duration;
+
 use anyhow::Context;
 use tendon::bus::serial::SerialTransport;
+use tendon::bus::{Instant, Transport, TransportError};
 use tendon::dynamixel::{Client, ClientConfig, Protocol};
 use tendon::ops::Identity;
 
@@ -13,8 +16,9 @@ use super::BusOptions;
 /// bytes for its latency timer does not make a present servo look absent.
 const MARGIN_US: u32 = 10_000;
 
-/// The port opened at the given baud with a driver speaking the given protocol.
-pub fn open(bus: &BusOptions) -> anyhow::Result<Client<SerialTransport>> {
+/// The port opened at the given baud with a driver speaking the given protocol; with
+/// `verbose` > 0 every byte sent and received is logged on stderr.
+pub fn open(bus: &BusOptions, verbose: u8) -> anyhow::Result<Client<Logged<SerialTransport>>> {
     let protocol = Protocol::from_number(bus.protocol)
         .with_context(|| format!("protocol {} does not exist (1 or 2)", bus.protocol))?;
     let transport = SerialTransport::open(&bus.port, bus.baud)?;
@@ -23,7 +27,7 @@ pub fn open(bus: &BusOptions) -> anyhow::Result<Client<SerialTransport>> {
     }
     let latency_us = transport.latency_timer_ms().map_or(0, |ms| ms.saturating_mul(1000) + 4000);
     let config = ClientConfig { protocol, margin_us: MARGIN_US.max(latency_us), ..ClientConfig::default() };
-    Ok(Client::with_config(transport, config))
+    Ok(Client::with_config(Logged { inner: transport, log: verbose > 0 }, config))
 }
 
 /// `ID 1: XC330-T288 (model number 1220), firmware 52`.
@@ -44,5 +48,52 @@ pub fn warn_alert(id: u8, alert: bool) {
             "warning: ID {id} has a hardware error latched (alert bit); \
              `tendon read {id} hardware_error_status` says which, `tendon reboot {id}` clears it"
         );
+    }
+}
+
+/// A transport that logs the bytes it moves (`-v`), as `-> FF FF FD ...` and `<- ...`.
+pub struct Logged<T> {
+    inner: T,
+    log: bool,
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02X}")).collect::<Vec<_>>().join(" ")
+}
+
+impl<T: Transport> Transport for Logged<T> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn baud_rate(&self) -> u32 {
+        self.inner.baud_rate()
+    }
+    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
+        if self.log {
+            eprintln!("-- {baud} bit/s");
+        }
+        self.inner.set_baud_rate(baud)
+    }
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        if self.log {
+            eprintln!("-> {}", hex(bytes));
+        }
+        self.inner.write_all(bytes)
+    }
+    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
+        let n = self.inner.read(buf, deadline)?;
+        if self.log && n > 0 {
+            eprintln!("<- {}", hex(&buf[..n]));
+        }
+        Ok(n)
+    }
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        self.inner.discard_input()
+    }
+    fn now(&self) -> Instant {
+        self.inner.now()
+    }
+    fn sleep(&mut self, duration: Duration) {
+        self.inner.sleep(duration)
     }
 }

@@ -15,8 +15,8 @@ pub struct Args {
     pub id: u8,
 }
 
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus)?;
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
+    let mut client = connect::open(&args.bus, verbose)?;
     let dump = ops::dump(&mut client, args.id)?;
     println!("{}", connect::describe(&dump.identity));
     print!("{}", dump_table(&dump));

@@ -34,9 +34,9 @@ impl Args {
     }
 }
 
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
     let mode = args.mode()?;
-    let mut client = connect::open(&args.bus)?;
+    let mut client = connect::open(&args.bus, verbose)?;
     let ack = client.factory_reset(args.id, mode)?;
     let kept = match mode {
         ResetMode::All => "nothing kept: it now answers on ID 1 at 57600 bit/s",

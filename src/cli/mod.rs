@@ -68,13 +68,13 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ports(args) => ports::run(args),
         Command::Sim(args) => sim::run(args, cli.verbose),
-        Command::Scan(args) => scan::run(args),
-        Command::Ping(args) => ping::run(args),
-        Command::Read(args) => read::run(args),
-        Command::Write(args) => write::run(args),
-        Command::Dump(args) => dump::run(args),
-        Command::Reboot(args) => reboot::run(args),
-        Command::FactoryReset(args) => factory_reset::run(args),
+        Command::Scan(args) => scan::run(args, cli.verbose),
+        Command::Ping(args) => ping::run(args, cli.verbose),
+        Command::Read(args) => read::run(args, cli.verbose),
+        Command::Write(args) => write::run(args, cli.verbose),
+        Command::Dump(args) => dump::run(args, cli.verbose),
+        Command::Reboot(args) => reboot::run(args, cli.verbose),
+        Command::FactoryReset(args) => factory_reset::run(args, cli.verbose),
     }
 }
 

@@ -15,8 +15,8 @@ pub struct Args {
     pub id: Option<u8>,
 }
 
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus)?;
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
+    let mut client = connect::open(&args.bus, verbose)?;
     match args.id {
         Some(id) => {
             let identity = ops::identify(&mut client, id)?;

@@ -22,8 +22,8 @@ pub struct Args {
     pub len: Option<u16>,
 }
 
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus)?;
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
+    let mut client = connect::open(&args.bus, verbose)?;
     match &args.item {
         Item::Name(name) => {
             if args.len.is_some() {

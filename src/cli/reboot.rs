@@ -16,8 +16,8 @@ pub struct Args {
     pub id: u8,
 }
 
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus)?;
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
+    let mut client = connect::open(&args.bus, verbose)?;
     let ack = client.reboot(args.id)?;
     println!(
         "ID {} {}: RAM items back to their defaults, torque off",

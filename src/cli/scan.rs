@@ -20,8 +20,8 @@ pub struct Args {
     pub ids: RangeInclusive<u8>,
 }
 
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus)?;
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
+    let mut client = connect::open(&args.bus, verbose)?;
     let bauds: Vec<u32> = if args.all_bauds { BAUD_RATES.to_vec() } else { vec![args.bus.baud] };
     let report = ops::scan(&mut client, args.ids.clone(), &bauds)?;
     for baud in &report.unsupported_bauds {

@@ -22,8 +22,8 @@ pub struct Args {
     pub value: String,
 }
 
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus)?;
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
+    let mut client = connect::open(&args.bus, verbose)?;
     let w = ops::write_named(&mut client, args.id, &args.name, &args.value)?;
     let r = &w.plan.register;
     println!(
