@@ -310,7 +310,7 @@ fn out_of_range_unknown_and_read_only_are_refused_before_the_write() {
     let before = heard(&c);
     let err = ops::write_named(&mut c, 1, "goal_current", "600mA").unwrap_err();
     assert!(matches!(err, OpsError::BeyondLimit { limit_raw: 500, raw: 600, .. }), "{err}");
-    assert_eq!(heard(&c) - before, 2, "a ping and the read of current_limit");
+    assert_eq!(heard(&c) - before, 3, "a ping, the read of the status return level and of current_limit");
     // Had it been sent, the servo would have refused it.
     let err = c.write_u16(1, 102, 600).unwrap_err();
     assert!(matches!(err, DriverError::Status { error: StatusError::DataLimit, .. }), "{err}");
@@ -610,4 +610,43 @@ fn a_latched_overload_is_an_alert_on_every_reply_until_reboot() {
     settle(&mut c, Duration::from_millis(10));
     let status = ops::read_named(&mut c, 1, "hardware_error_status").unwrap();
     assert_eq!((status.raw, status.alert), (0, false), "Reboot clears it");
+}
+
+#[test]
+fn a_scan_finds_servos_at_the_shipped_return_delay_up_to_id_252() {
+    let mut bus = SimBus::new(BAUD);
+    for id in [252, 3, 100, 101, 102] {
+        let mut s = VirtualServo::new(Model::Xl330M288, id);
+        s.configure("baud_rate", 3).unwrap(); // return delay left at 250 (500 µs)
+        bus.add_servo(s).unwrap();
+    }
+    let mut c = Client::new(bus, Protocol::V2);
+    let found = ops::scan(&mut c, 0..=252, &[BAUD]).unwrap().found;
+    let ids: Vec<u8> = found.iter().map(|f| f.identity.id).collect();
+    assert_eq!(ids, vec![3, 100, 101, 102, 252]);
+    assert_eq!(c.scan(101..=102).unwrap().len(), 2);
+}
+
+#[test]
+fn writes_follow_the_servos_status_return_level() {
+    let mut c = client(bus_with([1, 2]));
+    let set_level = |c: &mut Client<SimBus>, id: u8, level: i64| {
+        c.transport_mut().servo_mut(id).unwrap().configure("status_return_level", level).unwrap();
+    };
+    set_level(&mut c, 1, 1); // reads answered, writes not
+    let before = c.transport().packets_heard();
+    let w = ops::write_named(&mut c, 1, "goal_position", "45deg").unwrap();
+    assert!(!w.acknowledged, "no status was awaited");
+    assert_eq!(truth(&mut c, 1, "goal_position"), 512);
+    // Ping, the level, Operating Mode and the two position limits, then one Write: no retries.
+    assert_eq!(c.transport().packets_heard() - before, 6);
+    assert_eq!(ops::read_named(&mut c, 1, "goal_position").unwrap().raw, 512);
+
+    set_level(&mut c, 2, 0); // only pings answered
+    let w = ops::write_named(&mut c, 2, "goal_position", "90deg").unwrap();
+    assert!(!w.acknowledged);
+    assert_eq!(truth(&mut c, 2, "goal_position"), 1024);
+    let err = ops::read_named(&mut c, 2, "goal_position").unwrap_err();
+    assert!(err.to_string().contains("Status Return Level is probably 0"), "{err}");
+    assert_eq!(c.config().status_return_level, tendon::dynamixel::instructions::ReplyLevel::All, "restored");
 }

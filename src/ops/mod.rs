@@ -70,6 +70,12 @@ pub enum OpsError {
         #[source]
         source: DriverError,
     },
+    #[error("ID {id} answers a ping but not a read: its Status Return Level is probably 0 (write status_return_level 2)")]
+    PingOnly {
+        id: u8,
+        #[source]
+        source: DriverError,
+    },
     #[error("{text:?} is not what --keep takes: {reason}")]
     BadKeep { text: String, reason: String },
     #[error(transparent)]

@@ -151,7 +151,10 @@ impl Reading {
 pub fn read_named<T: Transport>(client: &mut Client<T>, id: u8, name: &str) -> Result<Reading, OpsError> {
     let identity = identify(client, id)?;
     let register = *identity.table()?.try_register(name)?;
-    read_register(client, id, register)
+    read_register(client, id, register).map_err(|e| match e {
+        OpsError::Driver(source @ DriverError::NoReply { .. }) => OpsError::PingOnly { id, source },
+        e => e,
+    })
 }
 
 /// Reads one item whose register is known.
@@ -214,7 +217,8 @@ pub struct WriteOutcome {
 /// Writes `text` to the item `name`. Checked before the Write is sent: the item exists
 /// on the servo's model (from a ping), it is writable, the value fits its range and
 /// the limit item that bounds it (Current Limit for Goal Current, the position limits
-/// in Position mode). An EEPROM item refused while torque is on is named as such.
+/// in Position mode). An EEPROM item refused while torque is on is named as such. The
+/// acknowledgement is awaited only when the servo's Status Return Level sends one.
 pub fn write_named<T: Transport>(
     client: &mut Client<T>,
     id: u8,
@@ -224,10 +228,19 @@ pub fn write_named<T: Transport>(
     let identity = identify(client, id)?;
     let table = identity.table()?;
     let plan = plan_write(table, name, text)?;
-    if let Some(limit) = plan.register.limit {
+    // Await an acknowledgement only if the servo sends one: a Write left waiting for a
+    // status that never comes would be retried, and reported failed though applied.
+    let level = status_return_level(client, id, table)?;
+    // A servo at level 0 answers no reads: its limit items cannot be compared here, and
+    // the servo's own refusal (it checks them too) cannot be seen.
+    if let (Some(limit), 1..) = (plan.register.limit, level) {
         check_limit(client, id, table, &plan, text, limit)?;
     }
-    match client.write(id, plan.register.address, &plan.bytes) {
+    let assumed = client.config().status_return_level;
+    client.set_status_return_level(level)?;
+    let written = client.write(id, plan.register.address, &plan.bytes);
+    client.config_mut().status_return_level = assumed;
+    match written {
         Ok(ack) => Ok(WriteOutcome {
             identity,
             acknowledged: ack.is_some(),
@@ -246,6 +259,19 @@ pub fn write_named<T: Transport>(
             }
         }
         Err(e) => Err(e.into()),
+    }
+}
+
+/// The servo's Status Return Level: read, or 0 when it answers a ping but not a read.
+fn status_return_level<T: Transport>(
+    client: &mut Client<T>,
+    id: u8,
+    table: &ControlTable,
+) -> Result<u8, OpsError> {
+    match read_register(client, id, *table.try_register("status_return_level")?) {
+        Ok(r) => Ok(r.raw.clamp(0, 2) as u8),
+        Err(OpsError::Driver(DriverError::NoReply { .. })) => Ok(0),
+        Err(e) => Err(e),
     }
 }
 
