@@ -7,13 +7,16 @@ use clap::{Parser, Subcommand};
 
 mod connect;
 mod dump;
+mod export;
 mod factory_reset;
 mod ping;
 mod ports;
 mod read;
 mod reboot;
+mod render;
 mod scan;
 mod sim;
+mod solve;
 mod write;
 
 /// Options every bus subcommand takes.
@@ -61,6 +64,12 @@ pub enum Command {
     Reboot(reboot::Args),
     /// Reset a servo's control table to factory values.
     FactoryReset(factory_reset::Args),
+    /// Write the hand in another tool's format (MuJoCo MJCF).
+    Export(export::Args),
+    /// Joint angles <-> tendon lengths, fingertip targets.
+    Solve(solve::Args),
+    /// Draw the hand at a pose (palm side and side views) as SVG.
+    Render(render::Args),
 }
 
 /// Runs the parsed command.
@@ -75,6 +84,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Dump(args) => dump::run(args, cli.verbose),
         Command::Reboot(args) => reboot::run(args, cli.verbose),
         Command::FactoryReset(args) => factory_reset::run(args, cli.verbose),
+        Command::Export(args) => export::run(args),
+        Command::Solve(args) => solve::run(args),
+        Command::Render(args) => render::run(args),
     }
 }
 
