@@ -5,11 +5,19 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod connect;
+mod dump;
 mod export;
+mod factory_reset;
+mod ping;
 mod ports;
+mod read;
+mod reboot;
 mod render;
+mod scan;
 mod sim;
 mod solve;
+mod write;
 
 /// Options every bus subcommand takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -42,6 +50,20 @@ pub enum Command {
     Ports(ports::Args),
     /// Serve a simulated servo bus on a pseudo-terminal.
     Sim(sim::Args),
+    /// List every servo on a bus: ID, model, firmware, baud.
+    Scan(scan::Args),
+    /// Ping one servo (its model and firmware), or all of them.
+    Ping(ping::Args),
+    /// Read a control-table item by name, or bytes by address.
+    Read(read::Args),
+    /// Write a control-table item by name; values take units (90deg, 300mA, 12V).
+    Write(write::Args),
+    /// A servo's whole control table: names, addresses, raw and SI values.
+    Dump(dump::Args),
+    /// Reboot a servo (RAM to defaults, torque off, hardware errors cleared).
+    Reboot(reboot::Args),
+    /// Reset a servo's control table to factory values.
+    FactoryReset(factory_reset::Args),
     /// Write the hand in another tool's format (MuJoCo MJCF).
     Export(export::Args),
     /// Joint angles <-> tendon lengths, fingertip targets.
@@ -55,6 +77,13 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ports(args) => ports::run(args),
         Command::Sim(args) => sim::run(args, cli.verbose),
+        Command::Scan(args) => scan::run(args, cli.verbose),
+        Command::Ping(args) => ping::run(args, cli.verbose),
+        Command::Read(args) => read::run(args, cli.verbose),
+        Command::Write(args) => write::run(args, cli.verbose),
+        Command::Dump(args) => dump::run(args, cli.verbose),
+        Command::Reboot(args) => reboot::run(args, cli.verbose),
+        Command::FactoryReset(args) => factory_reset::run(args, cli.verbose),
         Command::Export(args) => export::run(args),
         Command::Solve(args) => solve::run(args),
         Command::Render(args) => render::run(args),
