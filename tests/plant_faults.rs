@@ -26,7 +26,7 @@ fn a_snapped_tendon_drops_its_tension_and_the_finger_falls_back() {
     scenario.faults.push(Fault::TendonSnap { id: 1, at_s: 1.0 });
     let mut bus = scenario.build_bus().unwrap();
     let rest = flexion(&bus);
-    for id in 2..=5 {
+    for id in 2..=4 {
         hold(&mut bus, id);
     }
     current_based(&mut bus, 1, 200);
@@ -57,7 +57,7 @@ fn a_snapped_tendon_drops_its_tension_and_the_finger_falls_back() {
     assert!((at - target).abs() <= 16, "at {at}, goal {target}");
     assert!(present_current_ma(&mut bus, 1).abs() <= 2);
     // The other tendons are intact.
-    assert!(!plant(&bus).is_snapped("fds"));
+    assert!(!plant(&bus).is_snapped("edc"));
 }
 
 /// Writes through a noisy line: retried until acknowledged without error.

@@ -11,13 +11,14 @@ use tendon::dynamixel::control_table::Model;
 use tendon::sim::SimBus;
 use tendon::solve::{self, Equilibrium, SimultaneousOptions};
 
-const IDS: [u8; 5] = [1, 2, 3, 4, 5];
+/// The rig's spools (the superficial flexor is not fitted).
+const IDS: [u8; 4] = [1, 2, 3, 4];
 
 /// Every spool held where it is (torque on), the deep flexor in current-based position
 /// mode with `goal_current_ma`.
 fn rig(goal_current_ma: i16) -> SimBus {
     let mut bus = bus_for("test-finger.ron");
-    for id in 2..=5 {
+    for id in 2..=4 {
         hold(&mut bus, id);
     }
     current_based(&mut bus, 1, goal_current_ma);
@@ -46,8 +47,11 @@ fn winding_the_deep_flexor_flexes_the_finger_as_the_true_model_predicts() {
         .tendons
         .iter()
         .map(|t| {
-            let k = IDS.iter().position(|&id| id == t.spool.servo_id).unwrap();
-            p.tendon(&t.name).unwrap().available_length_at_ticks_mm(f64::from(ticks[k]))
+            let truth = p.tendon(&t.name).unwrap();
+            match IDS.iter().position(|&id| id == t.spool.servo_id) {
+                Some(k) if truth.attached => truth.available_length_at_ticks_mm(f64::from(ticks[k])),
+                _ => 1e9, // not fitted: never taut
+            }
         })
         .collect();
     let mut predicted = Equilibrium::new(hand);

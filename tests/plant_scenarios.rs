@@ -28,6 +28,10 @@ fn every_plant_scenario_hides_a_truth_off_the_hand_file() {
         let mut off = 0;
         for (t, nominal) in p.tendons().iter().zip(&hand.tendons) {
             assert_eq!(t.name, nominal.name);
+            if !t.attached {
+                assert!(bus.servo(t.servo_id).is_none() || file == "faults.ron", "{file}: {}", t.name);
+                continue;
+            }
             assert_eq!(t.servo_id, nominal.spool.servo_id);
             assert!(bus.servo(t.servo_id).is_some(), "{file}: {} on a servo of the bus", t.name);
             let ratio = t.radius_mm / nominal.spool.radius_mm;
@@ -38,6 +42,10 @@ fn every_plant_scenario_hides_a_truth_off_the_hand_file() {
             assert!(t.available_length_mm(0.0) > t.length_at_zero_mm + 1.0, "{file}: {}", t.name);
         }
         assert!(off * 2 >= p.tendons().len(), "{file}: most radii a few % off nominal");
+        let unattached: Vec<&str> =
+            p.tendons().iter().filter(|t| !t.attached).map(|t| t.name.as_str()).collect();
+        let expected: &[&str] = if file == "test-finger.ron" { &["fds"] } else { &[] };
+        assert_eq!(unattached, expected, "{file}");
         // The finger starts at rest with nothing pulling.
         assert_eq!(p.joint_angles_rad(), hand.rest_pose().as_slice(), "{file}");
         assert!(p.tensions_n().iter().all(|&t| t == 0.0));
@@ -149,7 +157,18 @@ fn bad_plant_sections_are_refused_with_the_name_at_fault() {
         hand.display()
     );
     let err = refused(&four);
-    assert!(err.contains("`fds`") && err.contains("servo 5"), "{err}");
+    assert!(err.contains("`fds`") && err.contains("servo 5") && err.contains("unattached"), "{err}");
+    // ... unless the scenario says the rig has no spool for it.
+    let fitted = four.replace("seed: 1)", r#"seed: 1, unattached: ["fds"])"#);
+    let bus = Scenario::parse(&fitted, "fitted.ron").unwrap().build_bus().unwrap();
+    assert!(!plant(&bus).tendon("fds").unwrap().attached);
+    assert!(plant(&bus).tendon_on(5).is_none());
+    let err = refused(&four.replace("seed: 1)", r#"seed: 1, unattached: ["fsd"])"#));
+    assert!(err.contains("unattached tendon `fsd`") && err.contains("fds"), "{err}");
+    let err = refused(&finger_scenario(
+        r#"(hand: "HAND", unattached: ["fds"], seed: 1, spools: [(id: 5, radius_mm: 8.0, zero_offset_ticks: 100)])"#,
+    ));
+    assert!(err.contains("fds") && err.contains("unattached"), "{err}");
     // Springs and a hand cannot both hang on the spools.
     let both = ok.replace("plant:", "springs: [(id: 1, stiffness_nm_per_rad: 0.1)], plant:");
     assert!(refused(&both).contains("springs"));

@@ -101,8 +101,8 @@ fn pings_over_the_pty_and_removes_the_link_on_sigint() {
     assert_eq!(got.len(), 1, "one ping reply");
     assert_eq!((got[0].id, got[0].error), (1, 0));
     assert_eq!(u16::from_le_bytes([got[0].data[0], got[0].data[1]]), 1220, "XC330-T288");
-    let got = transact(&mut port, 0xFE, PING, &[], 5);
-    assert_eq!(got.iter().map(|s| s.id).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5]);
+    let got = transact(&mut port, 0xFE, PING, &[], 4);
+    assert_eq!(got.iter().map(|s| s.id).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
     // Read Present Temperature of ID 3.
     let got = transact(&mut port, 3, 0x02, &[146, 0, 1, 0], 1);
     assert_eq!(got[0].data, vec![25]);

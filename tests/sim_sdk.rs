@@ -66,8 +66,8 @@ fn the_manufacturers_sdk_talks_to_the_simulated_bus() {
     ] {
         assert_eq!(v[key]["result"], ok, "{key}: {}", v[key]);
     }
-    assert_eq!(v["broadcast_ping"]["ids"], serde_json::json!([1, 2, 3, 4, 5]));
-    assert_eq!(v["broadcast_ping"]["models"], serde_json::json!([1220, 1220, 1220, 1220, 1220]));
+    assert_eq!(v["broadcast_ping"]["ids"], serde_json::json!([1, 2, 3, 4]));
+    assert_eq!(v["broadcast_ping"]["models"], serde_json::json!([1220, 1220, 1220, 1220]));
     assert_eq!(v["ping"]["model"], 1220);
     assert_eq!(v["eeprom_with_torque"]["error"], 7, "access error while torque is on");
     let pos = v["present_position"]["value"].as_i64().unwrap();

@@ -74,6 +74,10 @@ pub struct PlantSpec {
     /// The hidden truth per spool, by servo ID.
     #[serde(default)]
     pub spools: Vec<TrueSpool>,
+    /// Tendons of the hand attached to no spool on this bus (a rig with fewer servos
+    /// fitted): they hang slack. Every other tendon's servo must be on the bus.
+    #[serde(default)]
+    pub unattached: Vec<String>,
 }
 
 /// The hidden truth about one spool and its tendon, as a scenario writes it.
@@ -173,6 +177,17 @@ impl PlantSpec {
         let mut lengths = vec![0.0; hand.tendon_count()];
         solve::tendon_lengths(hand, &reference, &mut lengths)
             .map_err(|e| bad(format!("reference pose: {e}")))?;
+        let mut attached = vec![true; hand.tendon_count()];
+        for name in &self.unattached {
+            let i = hand.tendon_index(name).ok_or_else(|| {
+                bad(format!(
+                    "unattached tendon `{name}`: hand `{}` has no such tendon (tendons: {})",
+                    hand.name,
+                    tendon_names(hand)
+                ))
+            })?;
+            attached[i] = false;
+        }
         let mut listed: Vec<Option<&TrueSpool>> = vec![None; hand.tendon_count()];
         for spec in &self.spools {
             let index = match &spec.tendon {
@@ -204,13 +219,29 @@ impl PlantSpec {
             if listed[index].replace(spec).is_some() {
                 return Err(bad(format!("tendon `{}` has two true spools", hand.tendons[index].name)));
             }
+            if !attached[index] {
+                return Err(bad(format!(
+                    "true spool {}: tendon `{}` is listed as unattached",
+                    spec.id, hand.tendons[index].name
+                )));
+            }
         }
         let mut truth = Vec::with_capacity(hand.tendon_count());
         for (i, tendon) in hand.tendons.iter().enumerate() {
             let id = tendon.spool.servo_id;
+            if !attached[i] {
+                let mut t = match self.seed {
+                    Some(seed) => TrueTendon::drawn(hand, i, seed, lengths[i]),
+                    None => TrueTendon::nominal(hand, i, lengths[i]),
+                };
+                t.attached = false;
+                truth.push(t);
+                continue;
+            }
             if !servo_ids.contains(&id) {
                 return Err(bad(format!(
-                    "tendon `{}` is wound on servo {id}, which the scenario does not have",
+                    "tendon `{}` is wound on servo {id}, which the scenario does not have \
+                     (list it under plant.unattached if the rig has no spool for it)",
                     tendon.name
                 )));
             }
@@ -228,6 +259,7 @@ impl PlantSpec {
                     stiffness_n_per_mm: spec.tendon_stiffness_n_per_mm.unwrap_or(tendon.stiffness_n_per_mm),
                     slack_mm: spec.slack_mm,
                     length_at_zero_mm: lengths[i],
+                    attached: true,
                 },
                 (None, Some(seed)) => TrueTendon::drawn(hand, i, seed, lengths[i]),
                 (None, None) => {
@@ -293,6 +325,8 @@ pub struct TrueTendon {
     pub slack_mm: f64,
     /// The tendon's path length at the reference pose (mm).
     pub length_at_zero_mm: f64,
+    /// Wound on its spool; `false`: attached to nothing, it hangs slack.
+    pub attached: bool,
 }
 
 impl TrueTendon {
@@ -314,6 +348,23 @@ impl TrueTendon {
             stiffness_n_per_mm,
             slack_mm,
             length_at_zero_mm,
+            attached: true,
+        }
+    }
+
+    /// The hand file's nominal values for tendon `index`, zero offset 0 and no slack.
+    pub fn nominal(hand: &Hand, index: usize, length_at_zero_mm: f64) -> TrueTendon {
+        let tendon = &hand.tendons[index];
+        TrueTendon {
+            name: tendon.name.clone(),
+            servo_id: tendon.spool.servo_id,
+            radius_mm: tendon.spool.radius_mm,
+            zero_offset_ticks: 0,
+            winding: tendon.spool.winding,
+            stiffness_n_per_mm: tendon.stiffness_n_per_mm,
+            slack_mm: 0.0,
+            length_at_zero_mm,
+            attached: true,
         }
     }
 
@@ -505,7 +556,7 @@ impl TendonPlant {
 
     /// The tendon wound on servo `id`.
     pub fn tendon_on(&self, id: u8) -> Option<&TrueTendon> {
-        self.tendons.iter().find(|t| t.servo_id == id)
+        self.tendons.iter().find(|t| t.servo_id == id && t.attached)
     }
 
     /// Present joint angles (global joint vector, rad).
@@ -557,7 +608,7 @@ impl TendonPlant {
     pub fn step_angles(&mut self, dt_s: f64, spool_angle_rad: impl Fn(usize, &TrueTendon) -> Option<f64>) {
         for (i, t) in self.tendons.iter().enumerate() {
             self.available_mm[i] = match spool_angle_rad(i, t) {
-                Some(angle) if !self.snapped[i] => t.available_length_mm(angle),
+                Some(angle) if t.attached && !self.snapped[i] => t.available_length_mm(angle),
                 _ => NEVER_TAUT_MM,
             };
         }
@@ -609,7 +660,8 @@ impl Plant for TendonPlant {
     fn step(&mut self, dt_s: f64, spools: &[SpoolState], torques_nm: &mut [f64]) {
         for (i, t) in self.tendons.iter().enumerate() {
             let cached = self.slot[i].filter(|&k| spools.get(k).is_some_and(|s| s.id == t.servo_id));
-            self.slot[i] = cached.or_else(|| spools.iter().position(|s| s.id == t.servo_id));
+            self.slot[i] =
+                cached.or_else(|| spools.iter().position(|s| s.id == t.servo_id)).filter(|_| t.attached);
         }
         let slot = std::mem::take(&mut self.slot);
         self.step_angles(dt_s, |i, _| slot[i].map(|k| spools[k].angle_rad));
@@ -628,7 +680,7 @@ impl Plant for TendonPlant {
     fn snap_tendon(&mut self, id: u8) -> bool {
         let mut found = false;
         for (i, t) in self.tendons.iter().enumerate() {
-            if t.servo_id == id {
+            if t.servo_id == id && t.attached {
                 self.snapped[i] = true;
                 self.tension_n[i] = 0.0;
                 self.state.tensions_n[i] = 0.0;
