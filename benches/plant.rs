@@ -1,7 +1,8 @@
 //! Tendon plant speed: plant steps per second for the robot hand (20 pulley-routed
 //! tendons, five chains) and the path-routed one-finger rig, with the spools moving
 //! (every step a fresh equilibrium) and held (warm start already converged); and whole
-//! simulator physics steps (20 servos plus the plant) for the robot hand.
+//! simulator physics steps (20 servos plus the plant, every spool holding its tendon
+//! taut) for the robot hand.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -82,12 +83,31 @@ fn bus_physics(c: &mut Criterion) {
     let mut group = c.benchmark_group("plant_bus");
     group.throughput(Throughput::Elements(1));
     let mut bus: SimBus = scenario("robot-hand.ron").build_bus().expect("bus");
-    for id in 1..=20 {
+    // Every spool holding its tendon 2 mm past taut, settled: the plant has work to do.
+    let goals: Vec<(u8, i64)> = bus
+        .tendon_plant()
+        .expect("plant")
+        .tendons()
+        .iter()
+        .map(|t| {
+            (
+                t.servo_id,
+                (t.taut_ticks() + t.direction() * 2.0 / (t.radius_mm * RAD_PER_PULSE)).round() as i64,
+            )
+        })
+        .collect();
+    for (id, goal) in goals {
         let servo = bus.servo_mut(id).expect("servo");
-        servo.configure("goal_current", 100).expect("goal current");
+        servo.configure("goal_current", 200).expect("goal current");
         servo.configure("torque_enable", 1).expect("torque");
+        servo.configure("goal_position", goal).expect("goal");
     }
-    group.bench_function("robot_hand_20_servos_and_plant_step", |b| b.iter(|| bus.step_physics()));
+    for _ in 0..4000 {
+        bus.step_physics();
+    }
+    let taut = bus.tendon_plant().expect("plant").tensions_n().iter().filter(|&&t| t > 0.0).count();
+    assert!(taut >= 10, "{taut} tendons taut");
+    group.bench_function("robot_hand_20_servos_and_plant_step_taut", |b| b.iter(|| bus.step_physics()));
     group.finish();
 }
 
