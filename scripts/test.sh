@@ -6,4 +6,7 @@ cd "$(dirname "$0")/.."
 if [ -f tests/python/requirements.txt ]; then
   python3 -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
 fi
+# Property tests draw from a fixed seed here so that a CI run can be repeated exactly;
+# `cargo test` on its own draws a fresh seed each run and explores further.
+export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261213}"
 cargo test --all-targets
