@@ -4,7 +4,10 @@
 //! the per-servo entries of the sync and bulk instructions are iterated in place.
 //!
 //! Malformed parameters are a [`RequestError`] that says what was wrong and maps to
-//! the status error code a servo answers with.
+//! the status error code a servo answers with. The Protocol 1.0 subset is in
+//! [`protocol1`].
+
+pub mod protocol1;
 
 /// Instruction codes of Protocol 2.0.
 pub mod code {

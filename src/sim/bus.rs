@@ -18,6 +18,10 @@ use super::SimError;
 use crate::bus::{Instant, Transport, TransportError};
 use crate::dynamixel::device::{self, DeviceRequest};
 use crate::dynamixel::packet::{self, Decode, FastBlock, BROADCAST_ID};
+use crate::dynamixel::Protocol::V2;
+
+/// Servos set to Protocol Type 1 hear the line through their own decoder.
+mod protocol1;
 
 /// Physics step (ns): 0.5 ms.
 pub const PHYSICS_STEP_NS: u64 = 500_000;
@@ -64,6 +68,8 @@ pub struct SimBus {
     processing_ns: u64,
     // Host to servos.
     line: Vec<u8>,
+    /// The same bytes as seen by servos on Protocol 1.0.
+    line1: Vec<u8>,
     line_last_ns: u64,
     line_free_ns: u64,
     params: Vec<u8>,
@@ -104,6 +110,7 @@ impl SimBus {
             answer_crc_errors: false,
             processing_ns: 0,
             line: Vec::with_capacity(256),
+            line1: Vec::new(),
             line_last_ns: 0,
             line_free_ns: 0,
             params: Vec::with_capacity(256),
@@ -345,7 +352,7 @@ impl SimBus {
 
     /// Index of the servo that answers to `id` at this bus's baud.
     fn hearing(&self, id: u8) -> Option<usize> {
-        self.servos.iter().position(|s| s.id() == id && s.baud_bps() == self.baud)
+        self.servos.iter().position(|s| s.id() == id && s.listens(self.baud, V2))
     }
 
     /// Decodes and executes every whole packet on the line, each at the time its last
@@ -400,7 +407,7 @@ impl SimBus {
         self.packets_heard += 1;
         self.run_physics_until(end_ns);
         let baud = self.baud;
-        for s in self.servos.iter_mut().filter(|s| s.baud_bps() == baud) {
+        for s in self.servos.iter_mut().filter(|s| s.listens(baud, V2)) {
             s.heard_packet();
         }
         let request = DeviceRequest::decode(instruction, params);
@@ -414,7 +421,7 @@ impl SimBus {
         if let Ok(request) = &request {
             for k in 0..self.servos.len() {
                 let s = &self.servos[k];
-                if s.id() != id && s.secondary_id() == Some(id) && s.baud_bps() == baud {
+                if s.id() != id && s.secondary_id() == Some(id) && s.listens(baud, V2) {
                     self.data.clear();
                     let mut data = std::mem::take(&mut self.data);
                     self.servos[k].execute(request, Addressed::Secondary, &mut data);
@@ -427,7 +434,7 @@ impl SimBus {
         let mut collided: Option<Vec<u8>> = None;
         let mut start_ns = None;
         for k in 0..self.servos.len() {
-            if self.servos[k].id() != id || self.servos[k].baud_bps() != baud {
+            if self.servos[k].id() != id || !self.servos[k].listens(baud, V2) {
                 continue;
             }
             // Taken before executing: a reboot or reset answers with the old settings.
@@ -469,7 +476,7 @@ impl SimBus {
                 let mut pending: Option<(u8, Vec<u8>, u64)> = None;
                 for k in 0..self.servos.len() {
                     let s = &self.servos[k];
-                    if s.baud_bps() != baud || self.faults.is_silent(s.id()) {
+                    if !s.listens(baud, V2) || self.faults.is_silent(s.id()) {
                         continue;
                     }
                     let model = s.model().number().to_le_bytes();
@@ -542,7 +549,7 @@ impl SimBus {
             }
             _ => {
                 let mut data = std::mem::take(&mut self.data);
-                for s in self.servos.iter_mut().filter(|s| s.baud_bps() == baud) {
+                for s in self.servos.iter_mut().filter(|s| s.listens(baud, V2)) {
                     data.clear();
                     s.execute(request, Addressed::Broadcast, &mut data);
                 }
@@ -653,6 +660,7 @@ impl Transport for SimBus {
         self.baud = baud;
         // Whatever was half-received at the old rate is noise now.
         self.line.clear();
+        self.line1.clear();
         Ok(())
     }
 
@@ -661,8 +669,9 @@ impl Transport for SimBus {
             return Ok(());
         }
         let start_ns = self.now_ns.max(self.line_free_ns);
-        if !self.line.is_empty() && start_ns.saturating_sub(self.line_last_ns) > INTER_BYTE_TIMEOUT_NS {
+        if start_ns.saturating_sub(self.line_last_ns) > INTER_BYTE_TIMEOUT_NS {
             self.line.clear();
+            self.line1.clear();
         }
         let old_len = self.line.len();
         self.line.extend_from_slice(bytes);
@@ -673,7 +682,16 @@ impl Transport for SimBus {
         let end_ns = start_ns + bytes.len() as u64 * self.byte_ns();
         self.line_last_ns = end_ns;
         self.line_free_ns = end_ns;
+        let old_len1 = self.line1.len();
+        let hears_v1 = self.hears_protocol1();
+        if hears_v1 {
+            let (line, line1) = (&self.line, &mut self.line1);
+            line1.extend_from_slice(&line[old_len..]);
+        }
         self.process_line(old_len, start_ns);
+        if hears_v1 {
+            self.process_line1(old_len1, start_ns);
+        }
         Ok(())
     }
 

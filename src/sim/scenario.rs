@@ -56,6 +56,9 @@ pub struct ServoSpec {
     pub baud: Option<u32>,
     #[serde(default)]
     pub firmware_version: Option<u8>,
+    /// The protocol the servo answers, 1 or 2 (its Protocol Type); default 2.
+    #[serde(default)]
+    pub protocol: Option<u8>,
     /// Control-table items set before power-on, by name, in raw units. EEPROM items
     /// persist over reboots, RAM items do not.
     #[serde(default)]
@@ -154,6 +157,21 @@ impl Scenario {
                     .and_then(|r| r.check(i64::from(code)))
                     .map_err(|_| bad(format!("servo {}: {model} does not support {baud} bit/s", s.id)))?;
             }
+            if let Some(p) = s.protocol {
+                if p != 1 && p != 2 {
+                    return Err(bad(format!("servo {}: protocol {p} is not 1 or 2", s.id)));
+                }
+                table
+                    .try_register("protocol_type")
+                    .and_then(|r| r.check(i64::from(p)))
+                    .map_err(|_| bad(format!("servo {}: {model} does not speak protocol {p}", s.id)))?;
+                if s.settings.contains_key("protocol_type") {
+                    return Err(bad(format!(
+                        "servo {}: set the protocol with the `protocol` field or protocol_type, not both",
+                        s.id
+                    )));
+                }
+            }
             for (name, &value) in &s.settings {
                 let reg = table.try_register(name).map_err(|e| bad(format!("servo {}: {e}", s.id)))?;
                 if name == "id" || name == "baud_rate" {
@@ -244,6 +262,9 @@ impl Scenario {
             if let Some(code) = baud_code(baud) {
                 settings.push(("baud_rate", i64::from(code)));
             }
+            if let Some(p) = spec.protocol {
+                settings.push(("protocol_type", i64::from(p)));
+            }
             // EEPROM first: RAM settings would be lost to the power-on an EEPROM one implies.
             let table = model.table();
             let mut ordered: Vec<(&String, &i64)> = spec.settings.iter().collect();
@@ -304,6 +325,23 @@ mod tests {
         assert!(err.contains("4500000"), "{err}");
         let text = r#"(name: "x", servos: [(id: 1, model: "XC330-T288")], faults: [NoReply(id: 2)])"#;
         assert!(Scenario::parse(text, "s.ron").unwrap_err().to_string().contains("servo 2"));
+    }
+
+    #[test]
+    fn a_servo_can_be_set_to_protocol_1() {
+        let text = r#"(name: "x", servos: [
+            (id: 1, model: "XM430-W350", protocol: 1),
+            (id: 2, model: "XM430-W350"),
+        ])"#;
+        let bus = Scenario::parse(text, "s.ron").unwrap().build_bus().unwrap();
+        assert_eq!(bus.servo(1).unwrap().protocol(), crate::dynamixel::Protocol::V1);
+        assert_eq!(bus.servo(2).unwrap().protocol(), crate::dynamixel::Protocol::V2);
+        // The X330 models answer 2.0 only.
+        let text = r#"(name: "x", servos: [(id: 4, model: "XC330-T288", protocol: 1)])"#;
+        let err = Scenario::parse(text, "s.ron").unwrap_err().to_string();
+        assert!(err.contains("servo 4") && err.contains("protocol 1"), "{err}");
+        let text = r#"(name: "x", servos: [(id: 1, model: "XM430-W350", protocol: 3)])"#;
+        assert!(Scenario::parse(text, "s.ron").unwrap_err().to_string().contains("protocol 3"));
     }
 
     #[test]

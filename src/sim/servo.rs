@@ -30,6 +30,7 @@ pub mod addr {
     pub const DRIVE_MODE: u16 = 10;
     pub const OPERATING_MODE: u16 = 11;
     pub const SECONDARY_ID: u16 = 12;
+    pub const PROTOCOL_TYPE: u16 = 13;
     pub const HOMING_OFFSET: u16 = 20;
     pub const MOVING_THRESHOLD: u16 = 24;
     pub const TEMPERATURE_LIMIT: u16 = 31;
@@ -327,6 +328,20 @@ impl VirtualServo {
     /// Return Delay Time in nanoseconds (2 µs per LSB).
     pub fn return_delay_ns(&self) -> u64 {
         u64::from(self.mem[usize::from(addr::RETURN_DELAY_TIME)]) * 2_000
+    }
+
+    /// The protocol the servo answers (Protocol Type, address 13): 1.0 when it is 1,
+    /// 2.0 otherwise.
+    pub fn protocol(&self) -> crate::dynamixel::Protocol {
+        match self.mem[usize::from(addr::PROTOCOL_TYPE)] {
+            1 => crate::dynamixel::Protocol::V1,
+            _ => crate::dynamixel::Protocol::V2,
+        }
+    }
+
+    /// Whether packets of `protocol` at `baud` reach this servo.
+    pub fn listens(&self, baud: u32, protocol: crate::dynamixel::Protocol) -> bool {
+        self.baud_bps() == baud && self.protocol() == protocol
     }
 
     pub fn status_return_level(&self) -> u8 {

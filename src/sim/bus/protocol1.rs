@@ -1,0 +1,291 @@
+//! Protocol 1.0 on the in-process bus: what servos set to Protocol Type 1 (address 13)
+//! hear and answer. They decode the line with the 1.0 codec and ignore 2.0 packets, as
+//! servos on 2.0 ignore 1.0 ones, so one bus can carry both.
+//!
+//! Instructions run through the same servo code as 2.0 (same control table, same
+//! refusals); only the framing and the status byte differ. 1.0's status byte is a bit
+//! field, so the X-series' error numbers land on its bits:
+//!
+//! | X-series refusal (2.0 number) | 1.0 bit |
+//! |---|---|
+//! | unknown instruction, Action without Reg Write (2) | instruction 0x40 |
+//! | bad checksum (3), when answered at all | checksum 0x10 |
+//! | Goal Position outside the position limits (6 on address 116) | angle limit 0x02 |
+//! | out of range (4), other limits (6), wrong length (5), read-only, locked EEPROM or undefined address (7), result fail (1) | range 0x08 |
+//!
+//! and a latched Hardware Error Status sets the 1.0 hardware bits it shares them with
+//! (input voltage 0x01, overheating 0x04, overload 0x20) in every reply, as 2.0's alert
+//! bit does. Motor encoder and electrical shock have no 1.0 bit: a 1.0 host sees them
+//! by reading address 70.
+//!
+//! Who answers and when is as for 2.0: Status Return Level, Return Delay Time, wire
+//! time, Secondary ID, faults. 1.0 has no broadcast Ping (it is executed, unanswered)
+//! and only its Bulk Read answers a broadcast, each listed servo after the one before.
+
+use super::{collide, SimBus};
+use crate::dynamixel::device::protocol1::{self as device1, DeviceRequest1};
+use crate::dynamixel::device::{status, DeviceRequest};
+use crate::dynamixel::protocol1::{self, Decode1, Status1Error, BROADCAST_ID};
+use crate::dynamixel::Protocol::V1;
+use crate::sim::servo::{addr, hardware_error, Addressed, Answer};
+
+/// The 1.0 error bits of an X-series error number (alert bit ignored) for an
+/// instruction that starts at `address`.
+pub(crate) fn error_bits(error: u8, address: Option<u16>) -> u8 {
+    match error & !status::ALERT {
+        0 => 0,
+        status::INSTRUCTION => Status1Error::INSTRUCTION,
+        status::CRC => Status1Error::CHECKSUM,
+        // Goal PWM, Current and Velocity (100..108) have limits too; a write that starts
+        // past them and fails a limit failed Goal Position's.
+        status::DATA_LIMIT
+            if address.is_some_and(|a| a > addr::GOAL_VELOCITY && a <= addr::GOAL_POSITION) =>
+        {
+            Status1Error::ANGLE_LIMIT
+        }
+        _ => Status1Error::RANGE,
+    }
+}
+
+/// The 1.0 hardware bits of a Hardware Error Status value.
+pub(crate) fn hardware_bits(hardware_error_status: u8) -> u8 {
+    let mut bits = 0;
+    if hardware_error_status & hardware_error::INPUT_VOLTAGE != 0 {
+        bits |= Status1Error::INPUT_VOLTAGE;
+    }
+    if hardware_error_status & hardware_error::OVERHEATING != 0 {
+        bits |= Status1Error::OVERHEATING;
+    }
+    if hardware_error_status & hardware_error::OVERLOAD != 0 {
+        bits |= Status1Error::OVERLOAD;
+    }
+    bits
+}
+
+impl SimBus {
+    /// Whether any servo on this bus's baud listens for 1.0 packets.
+    pub(super) fn hears_protocol1(&self) -> bool {
+        let baud = self.baud;
+        self.servos.iter().any(|s| s.listens(baud, V1))
+    }
+
+    /// Index of the servo that answers 1.0 packets to `id` at this bus's baud.
+    fn hearing1(&self, id: u8) -> Option<usize> {
+        self.servos.iter().position(|s| s.id() == id && s.listens(self.baud, V1))
+    }
+
+    /// Decodes and executes every whole 1.0 packet on the line, as
+    /// [`SimBus::process_line`] does for 2.0.
+    pub(super) fn process_line1(&mut self, old_len: usize, start_ns: u64) {
+        let byte_ns = self.byte_ns();
+        let end_of = |last_plus_one: usize| start_ns + last_plus_one.saturating_sub(old_len) as u64 * byte_ns;
+        let mut params = std::mem::take(&mut self.params);
+        let mut pos = 0;
+        loop {
+            match protocol1::decode(&self.line1[pos..], &mut params) {
+                Decode1::Packet(p) => {
+                    let end_ns = end_of(pos + p.consumed);
+                    pos += p.consumed;
+                    self.execute_packet1(p.id, p.code, &params, end_ns);
+                }
+                Decode1::BadChecksum { consumed, id, .. } => {
+                    // `consumed` skips only the header, to hunt inside; the servo has read
+                    // the whole packet before it can check the sum.
+                    let start = pos + consumed - 2;
+                    let end = start + 4 + usize::from(self.line1[start + 3]);
+                    if self.answer_crc_errors && id != BROADCAST_ID {
+                        self.answer_checksum_error1(id, end_of(end));
+                    }
+                    pos += consumed;
+                }
+                Decode1::Incomplete { garbage } => {
+                    pos += garbage;
+                    break;
+                }
+            }
+        }
+        self.params = params;
+        self.line1.drain(..pos);
+    }
+
+    fn answer_checksum_error1(&mut self, id: u8, end_ns: u64) {
+        let Some(k) = self.hearing1(id) else { return };
+        let s = &self.servos[k];
+        if self.faults.is_silent(id) || s.status_return_level() < 2 {
+            return;
+        }
+        let bits = Status1Error::CHECKSUM | hardware_bits(s.hardware_error_status());
+        let start = end_ns + s.return_delay_ns() + self.processing_ns;
+        self.reply.clear();
+        if protocol1::encode_status(id, bits, &[], &mut self.reply).is_ok() {
+            self.queue_reply(start);
+        }
+    }
+
+    fn execute_packet1(&mut self, id: u8, instruction: u8, params: &[u8], end_ns: u64) {
+        self.packets_heard += 1;
+        self.run_physics_until(end_ns);
+        let baud = self.baud;
+        for s in self.servos.iter_mut().filter(|s| s.listens(baud, V1)) {
+            s.heard_packet();
+        }
+        let request = device1::decode(instruction, params);
+        if id == BROADCAST_ID {
+            if let Ok(request) = request {
+                self.execute_broadcast1(&request, end_ns);
+            }
+            return;
+        }
+        let request = match request {
+            Ok(DeviceRequest1::Common(request)) => Ok(request),
+            // Only a broadcast Bulk Read is answered.
+            Ok(DeviceRequest1::BulkRead(_)) => return,
+            Err(e) => Err(e),
+        };
+        if let Ok(request) = &request {
+            for k in 0..self.servos.len() {
+                let s = &self.servos[k];
+                if s.id() != id && s.secondary_id() == Some(id) && s.listens(baud, V1) {
+                    let mut data = std::mem::take(&mut self.data);
+                    data.clear();
+                    self.servos[k].execute(request, Addressed::Secondary, &mut data);
+                    self.data = data;
+                }
+            }
+        }
+        let address = match request {
+            Ok(DeviceRequest::Read { address, .. })
+            | Ok(DeviceRequest::Write { address, .. })
+            | Ok(DeviceRequest::RegWrite { address, .. }) => Some(address),
+            _ => None,
+        };
+        let mut collided: Option<Vec<u8>> = None;
+        let mut start_ns = None;
+        for k in 0..self.servos.len() {
+            if self.servos[k].id() != id || !self.servos[k].listens(baud, V1) {
+                continue;
+            }
+            // Taken before executing: a reset answers with the old settings.
+            let delay = self.servos[k].return_delay_ns();
+            let hardware_before = self.servos[k].hardware_error_status();
+            let mut data = std::mem::take(&mut self.data);
+            data.clear();
+            let answer = match &request {
+                Ok(request) => self.servos[k].execute(request, Addressed::Own, &mut data),
+                Err(e) => self.servos[k].refuse(e.status_error()),
+            };
+            if let (Answer::Status(error), false) = (answer, self.faults.is_silent(id)) {
+                let hardware = if error & status::ALERT != 0 {
+                    hardware_bits(hardware_before | self.servos[k].hardware_error_status())
+                } else {
+                    0
+                };
+                let mut bits = error_bits(error, address) | hardware;
+                // A 1.0 Ping answers with no parameters; a refusal carries none either.
+                if bits & Status1Error::FAILURES != 0 || matches!(request, Ok(DeviceRequest::Ping)) {
+                    data.clear();
+                }
+                self.reply.clear();
+                if protocol1::encode_status(id, bits, &data, &mut self.reply).is_err() {
+                    // More than a 1.0 status packet can carry (a Read of over 253 bytes).
+                    bits = Status1Error::RANGE | hardware;
+                    self.reply.clear();
+                    let _ = protocol1::encode_status(id, bits, &[], &mut self.reply);
+                }
+                start_ns.get_or_insert(end_ns + delay + self.processing_ns);
+                collided = Some(match collided.take() {
+                    None => self.reply.clone(),
+                    Some(other) => collide(&other, &self.reply),
+                });
+            }
+            self.data = data;
+        }
+        if let (Some(bytes), Some(start)) = (collided, start_ns) {
+            self.reply = bytes;
+            self.queue_reply(start);
+        }
+    }
+
+    fn execute_broadcast1(&mut self, request: &DeviceRequest1<'_>, end_ns: u64) {
+        let baud = self.baud;
+        match *request {
+            DeviceRequest1::BulkRead(entries) => {
+                let mut t = end_ns;
+                for e in entries.iter() {
+                    match self.chain_reply1(e.id, e.address, e.length, t) {
+                        Some(end) => t = end,
+                        None => break,
+                    }
+                }
+            }
+            DeviceRequest1::Common(DeviceRequest::SyncWrite { address, entries, .. }) => {
+                for (id, data) in entries.iter() {
+                    if let Some(k) = self.hearing1(id) {
+                        let _ = self.servos[k].write(address, data, false);
+                    }
+                }
+            }
+            // Executed by all, answered by none (a broadcast Ping included).
+            DeviceRequest1::Common(ref request) => {
+                let mut data = std::mem::take(&mut self.data);
+                for s in self.servos.iter_mut().filter(|s| s.listens(baud, V1)) {
+                    data.clear();
+                    s.execute(request, Addressed::Broadcast, &mut data);
+                }
+                self.data = data;
+            }
+        }
+    }
+
+    /// One servo's reply in a Bulk Read chain, after its predecessor ended at
+    /// `after_ns`. `None` when it does not answer (which silences the rest).
+    fn chain_reply1(&mut self, id: u8, address: u16, length: u16, after_ns: u64) -> Option<u64> {
+        let k = self.hearing1(id)?;
+        if self.faults.is_silent(id) || self.servos[k].status_return_level() < 1 {
+            return None;
+        }
+        let mut data = std::mem::take(&mut self.data);
+        data.clear();
+        let error = match self.servos[k].read_into(address, length, &mut data) {
+            Ok(()) => 0,
+            Err(e) => {
+                data.clear();
+                e
+            }
+        };
+        let hardware = hardware_bits(self.servos[k].hardware_error_status());
+        self.reply.clear();
+        if protocol1::encode_status(id, error_bits(error, Some(address)) | hardware, &data, &mut self.reply)
+            .is_err()
+        {
+            self.reply.clear();
+            let _ = protocol1::encode_status(id, Status1Error::RANGE | hardware, &[], &mut self.reply);
+        }
+        self.data = data;
+        let start = after_ns + self.servos[k].return_delay_ns() + self.processing_ns;
+        Some(self.queue_reply(start))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn x_series_refusals_land_on_the_1_0_bits() {
+        assert_eq!(error_bits(status::INSTRUCTION, None), 0x40);
+        assert_eq!(error_bits(status::CRC, None), 0x10);
+        assert_eq!(error_bits(status::DATA_RANGE | status::ALERT, Some(64)), 0x08);
+        assert_eq!(error_bits(status::ACCESS, Some(0)), 0x08);
+        assert_eq!(error_bits(status::DATA_LENGTH, Some(116)), 0x08);
+        assert_eq!(error_bits(status::DATA_LIMIT, Some(addr::GOAL_POSITION)), 0x02);
+        assert_eq!(error_bits(status::DATA_LIMIT, Some(addr::GOAL_CURRENT)), 0x08);
+        assert_eq!(error_bits(status::ALERT, Some(132)), 0);
+    }
+
+    #[test]
+    fn hardware_errors_with_a_1_0_bit_keep_it() {
+        assert_eq!(hardware_bits(0x01 | 0x04 | 0x20), 0x25);
+        assert_eq!(hardware_bits(hardware_error::MOTOR_ENCODER | hardware_error::ELECTRICAL_SHOCK), 0);
+    }
+}
