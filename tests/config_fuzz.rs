@@ -29,6 +29,7 @@ const SAMPLES: &[(Kind, &str, &str)] = &[
     (Kind::Scenario, "sim/test-finger.ron", include_str!("../sim/test-finger.ron")),
     (Kind::Scenario, "sim/robot-hand.ron", include_str!("../sim/robot-hand.ron")),
     (Kind::Scenario, "sim/faults.ron", include_str!("../sim/faults.ron")),
+    (Kind::Scenario, "sim/mixed-protocols.ron", include_str!("../sim/mixed-protocols.ron")),
     (
         Kind::ServoConfig,
         "firmware-config/test-finger.ron",

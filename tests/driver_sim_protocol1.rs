@@ -10,12 +10,14 @@ use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::instructions::{BulkReadEntry, ResetMode};
 use tendon::dynamixel::protocol1::{self, Decode1};
 use tendon::dynamixel::{Client, DriverError, Protocol};
+use tendon::sim::faults::{Fault, FaultInjector};
 use tendon::sim::servo::addr;
 use tendon::sim::{Scenario, SimBus, VirtualServo};
 
 const BAUD: u32 = 1_000_000;
 /// LED (RAM, one byte).
 const LED: u16 = 65;
+const STATUS_RETURN_LEVEL: u16 = 68;
 
 /// An XM430-W350 on `id` at 1 Mbit/s answering `protocol`, all else as shipped
 /// (Return Delay Time 500 µs).
@@ -353,4 +355,50 @@ fn on_a_mixed_bus_each_protocol_sees_only_its_own_servos() {
         BulkReadEntry { id: 2, address: addr::ID, len: 1 },
     ];
     assert!(matches!(v1.bulk_read(&reads), Err(DriverError::NoReply { id: 3, .. })));
+}
+
+#[test]
+fn the_mixed_sample_scenario_splits_by_protocol() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/mixed-protocols.ron");
+    let bus = Scenario::load(&path).unwrap().build_bus().unwrap();
+    let mut v1 = Client::new(bus, Protocol::V1);
+    let ids: Vec<u8> = v1.scan(0..=252).unwrap().iter().map(|r| r.id).collect();
+    assert_eq!(ids, [1, 2]);
+    let mut v2 = Client::new(v1.into_transport(), Protocol::V2);
+    let ids: Vec<u8> = v2.scan(0..=252).unwrap().iter().map(|r| r.id).collect();
+    assert_eq!(ids, [3, 4]);
+}
+
+#[test]
+fn status_return_level_decides_what_is_answered() {
+    let mut c = client(&[1]);
+    // The write that lowers the level is itself answered at the new level: not at all.
+    c.set_status_return_level(1).unwrap();
+    assert_eq!(c.write_u8(1, STATUS_RETURN_LEVEL, 1).unwrap(), None);
+    // Writes go unanswered (and the driver does not wait for them); reads and pings answer.
+    assert_eq!(c.write_u8(1, addr::RETURN_DELAY_TIME, 0).unwrap(), None);
+    assert_eq!(c.read_u8(1, addr::RETURN_DELAY_TIME).unwrap().value, 0);
+    c.set_status_return_level(0).unwrap();
+    assert_eq!(c.write_u8(1, STATUS_RETURN_LEVEL, 0).unwrap(), None);
+    assert_eq!(c.ping(1).unwrap().id, 1);
+    assert!(matches!(c.read_u8(1, addr::ID), Err(DriverError::NotAnswered { .. })));
+    // A client that still expects acknowledgements hears none.
+    c.set_status_return_level(2).unwrap();
+    assert!(matches!(c.write_u8(1, LED, 1), Err(DriverError::NoReply { id: 1, .. })));
+    assert_eq!(c.transport_mut().servo_mut(1).unwrap().register_value("led"), Some(1));
+}
+
+#[test]
+fn a_silent_servo_in_a_bulk_read_silences_the_ones_after_it() {
+    let mut bus = bus_v1(&[1, 2, 3]);
+    bus.set_faults(FaultInjector::new(7, vec![Fault::NoReply { id: 2 }]));
+    let mut c = Client::new(bus, Protocol::V1);
+    let reads: Vec<BulkReadEntry> =
+        [1, 2, 3].iter().map(|&id| BulkReadEntry { id, address: addr::ID, len: 1 }).collect();
+    let err = c.bulk_read(&reads).unwrap_err();
+    assert!(matches!(err, DriverError::NoReply { id: 2, .. }), "{err:?}");
+    // It still executes what it is sent.
+    c.write_u8(2, LED, 1).unwrap_err();
+    assert_eq!(c.transport_mut().servo_mut(2).unwrap().register_value("led"), Some(1));
+    assert_eq!(c.read_u8(3, addr::ID).unwrap().value, 3);
 }

@@ -33,7 +33,9 @@ fn every_scenario_file_parses_and_builds() {
         let mut bus = scenario.build_bus().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert_eq!(bus.baud_rate(), scenario.baud);
         let (got, _) = exchange(&mut bus, 0xFE, PING, &[], WAIT);
-        let mut expect: Vec<u8> = scenario.servos.iter().map(|s| s.id).collect();
+        // A 2.0 broadcast ping: servos set to Protocol 1.0 do not hear it.
+        let mut expect: Vec<u8> =
+            scenario.servos.iter().filter(|s| s.protocol != Some(1)).map(|s| s.id).collect();
         expect.sort();
         if scenario.name == "faults" {
             expect.retain(|&id| id != 4); // NoReply
