@@ -18,6 +18,7 @@ const BAUD: u32 = 1_000_000;
 /// LED (RAM, one byte).
 const LED: u16 = 65;
 const STATUS_RETURN_LEVEL: u16 = 68;
+const SECONDARY_ID: u16 = 12;
 
 /// An XM430-W350 on `id` at 1 Mbit/s answering `protocol`, all else as shipped
 /// (Return Delay Time 500 µs).
@@ -401,4 +402,16 @@ fn a_silent_servo_in_a_bulk_read_silences_the_ones_after_it() {
     c.write_u8(2, LED, 1).unwrap_err();
     assert_eq!(c.transport_mut().servo_mut(2).unwrap().register_value("led"), Some(1));
     assert_eq!(c.read_u8(3, addr::ID).unwrap().value, 3);
+}
+
+#[test]
+fn a_secondary_id_executes_silently_in_1_0_too() {
+    let mut c = client(&[1, 2]);
+    c.write_u8(2, SECONDARY_ID, 9).unwrap();
+    assert!(matches!(c.write_u8(9, LED, 1), Err(DriverError::NoReply { id: 9, .. })));
+    assert_eq!(c.read_u8(2, LED).unwrap().value, 1);
+    assert_eq!(c.read_u8(1, LED).unwrap().value, 0);
+    // EEPROM stays out of reach through it.
+    let _ = c.write_u8(9, addr::RETURN_DELAY_TIME, 0);
+    assert_eq!(c.read_u8(2, addr::RETURN_DELAY_TIME).unwrap().value, 250);
 }

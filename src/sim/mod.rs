@@ -4,6 +4,9 @@
 //! plant behind the spools ([`plant`]), deterministic faults ([`faults`]) and
 //! scenario files ([`scenario`]).
 //!
+//! Servos answer Protocol 2.0, or 1.0 when their Protocol Type (address 13) is 1; a
+//! bus can carry both, each servo hearing only its own protocol.
+//!
 //! It knows nothing of the controller that talks to it: tests check the controller
 //! against the hidden truth the servos and the plant keep ([`bus::SimBus::servo`]).
 //!

@@ -21,6 +21,7 @@
 //! Who answers and when is as for 2.0: Status Return Level, Return Delay Time, wire
 //! time, Secondary ID, faults. 1.0 has no broadcast Ping (it is executed, unanswered)
 //! and only its Bulk Read answers a broadcast, each listed servo after the one before.
+//! A broadcast Reset is ignored, as 2.0's broadcast Factory Reset of everything is.
 
 use super::{collide, SimBus};
 use crate::dynamixel::device::protocol1::{self as device1, DeviceRequest1};
