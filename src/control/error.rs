@@ -46,4 +46,28 @@ pub enum ControlError {
     /// Writing the log failed.
     #[error("writing the cycle log: {0}")]
     Io(#[from] std::io::Error),
+    /// The bus failed while setting up or running the loop.
+    #[error("{during}: {source}")]
+    Bus { during: String, source: crate::dynamixel::DriverError },
+    /// A servo answered with a model number the controller does not know.
+    #[error("servo {id} is an unknown model (number {model_number})")]
+    UnknownModel { id: u8, model_number: u16 },
+    /// Two tendons of the hand name the same servo.
+    #[error("servo {id} drives both `{first}` and `{second}`")]
+    SharedServo { id: u8, first: String, second: String },
+    /// The solver refused a target or a pose.
+    #[error(transparent)]
+    Solve(#[from] crate::solve::SolveError),
+    /// The spool mapping refused a length.
+    #[error(transparent)]
+    Spool(#[from] crate::spool::SpoolError),
+    /// The fault policy sent the hand to its safe state; every fault names its servo.
+    #[error("stopped, {state}: {}", faults.iter().map(|f| f.to_string()).collect::<Vec<_>>().join("; "))]
+    Fault { state: crate::control::fault::SafeState, faults: Vec<crate::control::fault::Fault> },
+    /// Ctrl-C: the loop stopped cleanly in the safe state.
+    #[error("interrupted, {state}")]
+    Interrupted { state: crate::control::fault::SafeState },
+    /// The cycle observer (the log) failed; the hand was put in its safe state.
+    #[error("cycle observer failed, {state}: {message}")]
+    Observer { state: crate::control::fault::SafeState, message: String },
 }

@@ -8,16 +8,19 @@
 //! ([`keyboard`]); and one cycle's command from trajectory to limited tendon lengths
 //! ([`cycle`]).
 //!
-//! Not here: the bus, the hand model and the solver. Where this layer meets them it is
-//! generic over the small traits below (or over closures), so everything is tested
-//! without hardware and the loop that joins the layers stays thin. Nothing here reads the
-//! wall clock: time is passed in, from a [`Clock`] or as seconds.
+//! The loop that joins these to the bus is [`run`] ([`run::run_move`], [`run::Controller`]):
+//! generic over [`crate::bus::Transport`], timed on the transport's clock (virtual on the
+//! simulator). [`interrupt`] is its Ctrl-C flag. Everything else here is pure: generic over
+//! the small traits below (or over closures), tested without hardware. Nothing here reads
+//! the wall clock: time is passed in, from a [`Clock`] or the transport.
 
 pub mod cycle;
 pub mod error;
 pub mod fault;
+pub mod interrupt;
 pub mod keyboard;
 pub mod log;
+pub mod run;
 pub mod safety;
 pub mod timing;
 pub mod trajectory;

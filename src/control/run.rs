@@ -1,0 +1,906 @@
+//! The fixed-rate control loop on the bus: joint-space trajectories in, spools turning,
+//! state read back, the hand safe on every fault.
+//!
+//! [`Controller::start`] sets the servos up (current-based position mode, Goal Current
+//! within the Current Limit, the Bus Watchdog so the hand stops if this process dies,
+//! torque on) and maps each tendon to its spool: measured spool parameters when given,
+//! else the hand file's nominal radius and winding with the zero offset read at start
+//! (the present position, taken as the tick where the tendon is just taut with the hand at
+//! its reference pose, the rest pose of the hand file).
+//!
+//! [`Controller::run`] plays a [`Trajectory`]; each cycle, timed on the transport's
+//! clock (virtual on the simulator):
+//! 1. the trajectory at this instant, clamped to the joint limits and constraints, the
+//!    pretensioned forward solve ([`solve::lengths_for_pose`]) gives tendon lengths,
+//!    clamped to their length limits, the spool mapping gives ticks, one Sync Write sends
+//!    every goal position;
+//! 2. one Fast Sync Read (Sync Read where a servo's firmware lacks it) of 10 bytes from
+//!    Present Current: current, velocity, position;
+//! 3. the simultaneous inverse (`Spring`, or `Exact` with the measured stretch) estimates
+//!    the joint angles, the tensions come from the present currents;
+//! 4. the [`FaultMonitor`] decides: continue, freeze (no goal is sent from a stale or
+//!    missing reading; the trajectory clock stops), or the safe state, entered in this
+//!    same cycle; reboots (overload) are issued and the servo's mode, goal current,
+//!    watchdog and torque restored; overheated spools are held at zero current.
+//! 5. the observer (the CSV log, the demo's animation) sees the cycle; [`LoopTiming`]
+//!    records it.
+//!
+//! Ctrl-C (the flag of [`crate::control::interrupt`]) is checked every cycle and ends
+//! in the safe state too.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use crate::bus::{Instant, Transport};
+use crate::control::fault::{
+    Action, FaultMonitor, FaultPolicy, HardwareError, SafeState, ServoGuard, ServoReading, ServoStatus,
+};
+use crate::control::safety::{
+    AbductionConstraint, Clamped, Coupling, JointLimiter, LengthLimiter, Limiter, NamedRange,
+};
+use crate::control::timing::{FixedRate, LoopTiming, TimingReport};
+use crate::control::trajectory::{JointSample, Trajectory};
+use crate::control::ControlError;
+use crate::dynamixel::control_table::Model;
+use crate::dynamixel::instructions::SyncReadData;
+use crate::dynamixel::{Client, DriverError};
+use crate::hand::Hand;
+use crate::solve::{self, Equilibrium, PretensionedLengths, SimultaneousMode, SimultaneousOptions};
+use crate::spool::{LengthLimits, MeasuredSpool, SpoolMap, Winding};
+
+/// Control-table addresses shared by the X-series models this controller drives
+/// (checked against every model's table in the tests).
+pub mod address {
+    pub const OPERATING_MODE: u16 = 11;
+    pub const TEMPERATURE_LIMIT: u16 = 31;
+    pub const CURRENT_LIMIT: u16 = 38;
+    pub const TORQUE_ENABLE: u16 = 64;
+    pub const HARDWARE_ERROR_STATUS: u16 = 70;
+    pub const BUS_WATCHDOG: u16 = 98;
+    pub const GOAL_CURRENT: u16 = 102;
+    pub const GOAL_POSITION: u16 = 116;
+    pub const PRESENT_CURRENT: u16 = 126;
+    pub const PRESENT_POSITION: u16 = 132;
+    pub const PRESENT_TEMPERATURE: u16 = 146;
+}
+
+/// Operating Mode 5: current-based position control.
+pub const CURRENT_BASED_POSITION: u8 = 5;
+/// Bytes read back each cycle from Present Current: current (2), velocity (4), position (4).
+pub const STATE_BYTES: u16 = 10;
+/// Fast Sync Read needs firmware 45 or later.
+pub const FAST_READ_FIRMWARE: u8 = 45;
+/// One Bus Watchdog unit.
+pub const WATCHDOG_UNIT_MS: u32 = 20;
+
+/// How the loop runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopOptions {
+    pub rate_hz: f64,
+    /// Tension every tendon is commanded to hold (N).
+    pub pretension_n: f64,
+    /// Goal Current while moving (mA); each servo gets at most its Current Limit.
+    pub goal_current_ma: f64,
+    /// Bus Watchdog (ms, a multiple of 20 up to 2540; 0 leaves it off).
+    pub watchdog_ms: u32,
+    /// How joint angles are estimated from the spools.
+    pub estimator: SimultaneousMode,
+    pub policy: FaultPolicy,
+    /// A tendon whose tension (from its present current) is below this is slack (N).
+    pub slack_below_n: f64,
+    /// Whether every tendon is expected taut (the pretension keeps antagonists taut);
+    /// `false` turns the slack check off (a bus without a hand behind it).
+    pub expect_taut: bool,
+    /// Hold after the end of a move so the hand settles (s).
+    pub settle_s: f64,
+}
+
+impl Default for LoopOptions {
+    fn default() -> Self {
+        LoopOptions {
+            rate_hz: 200.0,
+            pretension_n: 3.0,
+            goal_current_ma: 400.0,
+            watchdog_ms: 100,
+            estimator: SimultaneousMode::Spring,
+            policy: FaultPolicy { missed_cycles_allowed: 2, ..FaultPolicy::default() },
+            slack_below_n: 0.3,
+            expect_taut: true,
+            settle_s: 0.3,
+        }
+    }
+}
+
+/// One servo as the loop drives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServoSetup {
+    pub id: u8,
+    pub model: Model,
+    pub firmware_version: Option<u8>,
+    pub current_limit_ma: f64,
+    pub goal_current_ma: f64,
+    pub temperature_limit_c: f64,
+    pub spool: SpoolMap,
+    /// Whether the spool map came from calibration.
+    pub calibrated: bool,
+}
+
+/// What the observer sees each cycle (borrowed from the loop's buffers).
+#[derive(Debug, Clone, Copy)]
+pub struct CycleView<'a> {
+    /// Since the start of the run (transport clock).
+    pub time_s: f64,
+    /// Trajectory time (stops while frozen).
+    pub trajectory_s: f64,
+    /// Joint targets after the limits (the last ones sent).
+    pub target_rad: &'a [f64],
+    /// One per servo (tendon order).
+    pub commanded_ticks: &'a [i32],
+    pub measured_ticks: &'a [Option<i32>],
+    pub current_ma: &'a [Option<f64>],
+    pub estimated_rad: &'a [f64],
+    /// From the present currents (N), one per tendon.
+    pub tension_n: &'a [f64],
+    /// Whether goals were sent this cycle.
+    pub sent: bool,
+}
+
+/// The end of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunReport {
+    pub timing: TimingReport,
+    pub cycles: u64,
+    /// Cycles in which nothing was sent (stale or missing readings, reboots, cooling).
+    pub frozen_cycles: u64,
+    pub estimated_rad: Vec<f64>,
+    pub tensions_n: Vec<f64>,
+    /// Everything the limiters clamped in the first cycle that clamped (evidence of what a
+    /// target asked for).
+    pub first_clamps: Vec<Clamped>,
+    /// Notices of the fault policy and the loop, in order, deduplicated per cycle.
+    pub notices: Vec<String>,
+}
+
+/// The loop's state across moves: servo setup, spool maps, limiters, fault monitor,
+/// estimate and buffers.
+pub struct Controller<'h> {
+    hand: &'h Hand,
+    options: LoopOptions,
+    servos: Vec<ServoSetup>,
+    ids: Vec<u8>,
+    use_fast_read: bool,
+    joint_limiter: JointLimiter,
+    length_limiter: LengthLimiter,
+    length_limits: Vec<LengthLimits>,
+    monitor: FaultMonitor,
+    read: SyncReadData,
+    eq: Equilibrium,
+    pre: PretensionedLengths,
+    /// Multi-turn correction per servo (a reboot loses the turn count).
+    turn_offset_ticks: Vec<i64>,
+    measured_ticks: Vec<Option<i32>>,
+    current_ma: Vec<Option<f64>>,
+    read_at: Vec<Option<Duration>>,
+    hardware_error: Vec<u8>,
+    temperature_c: Vec<f64>,
+    tension_n: Vec<f64>,
+    available_mm: Vec<f64>,
+    commanded_ticks: Vec<i32>,
+    target_rad: Vec<f64>,
+    held: Vec<bool>,
+    pending_restore: Vec<bool>,
+    sweep: usize,
+    notices: Vec<String>,
+    stop: Option<&'static AtomicBool>,
+    started_at: Instant,
+}
+
+fn bus(during: impl Into<String>) -> impl FnOnce(DriverError) -> ControlError {
+    let during = during.into();
+    move |source| ControlError::Bus { during, source }
+}
+
+fn current_raw(model: Model, ma: f64) -> i16 {
+    let lsb_ma = model.current_a_per_lsb() * 1e3;
+    (ma / lsb_ma).round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
+}
+
+impl<'h> Controller<'h> {
+    /// Sets up every servo the hand's tendons name and reads the starting state.
+    /// `measured[t]`: calibrated spool parameters of tendon `t`, if any.
+    pub fn start<T: Transport>(
+        client: &mut Client<T>,
+        hand: &'h Hand,
+        measured: &[Option<MeasuredSpool>],
+        options: LoopOptions,
+    ) -> Result<Controller<'h>, ControlError> {
+        if !(options.pretension_n.is_finite() && options.pretension_n > 0.0) {
+            return Err(ControlError::NotPositive { what: "pretension (N)", value: options.pretension_n });
+        }
+        if !(options.goal_current_ma.is_finite() && options.goal_current_ma > 0.0) {
+            return Err(ControlError::NotPositive {
+                what: "goal current (mA)",
+                value: options.goal_current_ma,
+            });
+        }
+        if !(options.settle_s.is_finite() && options.settle_s >= 0.0) {
+            return Err(ControlError::NotPositive { what: "settle time (s)", value: options.settle_s });
+        }
+        let nt = hand.tendon_count();
+        if measured.len() != nt {
+            return Err(ControlError::LengthMismatch {
+                what: "measured spools vs tendons",
+                expected: nt,
+                actual: measured.len(),
+            });
+        }
+        for (i, t) in hand.tendons.iter().enumerate() {
+            if let Some(o) = hand.tendons[..i].iter().find(|o| o.spool.servo_id == t.spool.servo_id) {
+                return Err(ControlError::SharedServo {
+                    id: t.spool.servo_id,
+                    first: o.name.clone(),
+                    second: t.name.clone(),
+                });
+            }
+        }
+        let watchdog_units = options.watchdog_ms.div_ceil(WATCHDOG_UNIT_MS);
+        if watchdog_units > 127 {
+            return Err(ControlError::NotPositive {
+                what: "bus watchdog (ms, at most 2540)",
+                value: f64::from(options.watchdog_ms),
+            });
+        }
+        let rest = hand.rest_pose();
+        let mut rest_lengths = vec![0.0; nt];
+        solve::tendon_lengths(hand, &rest, &mut rest_lengths)?;
+
+        let mut servos = Vec::with_capacity(nt);
+        for (t, tendon) in hand.tendons.iter().enumerate() {
+            let id = tendon.spool.servo_id;
+            let ping =
+                client.ping(id).map_err(bus(format!("looking for the servo of tendon `{}`", tendon.name)))?;
+            let number = ping.model_number.unwrap_or(0);
+            let model =
+                Model::from_number(number).ok_or(ControlError::UnknownModel { id, model_number: number })?;
+            let during = |what: &str| format!("setting up servo {id} (tendon `{}`): {what}", tendon.name);
+            client.write_u8(id, address::TORQUE_ENABLE, 0).map_err(bus(during("torque off")))?;
+            let mode = client.read_u8(id, address::OPERATING_MODE).map_err(bus(during("operating mode")))?;
+            if mode.value != CURRENT_BASED_POSITION {
+                client
+                    .write_u8(id, address::OPERATING_MODE, CURRENT_BASED_POSITION)
+                    .map_err(bus(during("operating mode 5 (current-based position)")))?;
+            }
+            let limit = client.read_u16(id, address::CURRENT_LIMIT).map_err(bus(during("current limit")))?;
+            let current_limit_ma = f64::from(limit.value) * model.current_a_per_lsb() * 1e3;
+            let goal_current_ma = options.goal_current_ma.min(current_limit_ma);
+            let temp_limit =
+                client.read_u8(id, address::TEMPERATURE_LIMIT).map_err(bus(during("temperature limit")))?;
+            let present =
+                client.read_i32(id, address::PRESENT_POSITION).map_err(bus(during("present position")))?;
+            let (spool, calibrated) = match measured[t] {
+                Some(m) => {
+                    (SpoolMap::new(m.zero_offset_ticks, m.radius_mm, m.direction, rest_lengths[t])?, true)
+                }
+                None => (
+                    SpoolMap::new(present.value, tendon.spool.radius_mm, winding(tendon), rest_lengths[t])?,
+                    false,
+                ),
+            };
+            client
+                .write_i32(id, address::GOAL_POSITION, present.value)
+                .map_err(bus(during("goal position = present")))?;
+            client
+                .write(id, address::GOAL_CURRENT, &current_raw(model, goal_current_ma).to_le_bytes())
+                .map_err(bus(during("goal current")))?;
+            client.write_u8(id, address::BUS_WATCHDOG, 0).map_err(bus(during("bus watchdog clear")))?;
+            client.write_u8(id, address::TORQUE_ENABLE, 1).map_err(bus(during("torque on")))?;
+            if watchdog_units > 0 {
+                client
+                    .write_u8(id, address::BUS_WATCHDOG, watchdog_units as u8)
+                    .map_err(bus(during("bus watchdog")))?;
+            }
+            servos.push(ServoSetup {
+                id,
+                model,
+                firmware_version: ping.firmware_version,
+                current_limit_ma,
+                goal_current_ma,
+                temperature_limit_c: f64::from(temp_limit.value),
+                spool,
+                calibrated,
+            });
+        }
+        let temperature_c = Vec::new();
+        let ids: Vec<u8> = servos.iter().map(|s| s.id).collect();
+        let use_fast_read =
+            servos.iter().all(|s| !matches!(s.firmware_version, Some(v) if v < FAST_READ_FIRMWARE));
+        let guards = hand
+            .tendons
+            .iter()
+            .zip(&servos)
+            .map(|(t, s)| ServoGuard {
+                id: s.id,
+                max_current_ma: s.current_limit_ma,
+                max_tension_n: t.max_tension_n,
+                temperature_limit_c: s.temperature_limit_c,
+            })
+            .collect();
+        let monitor = FaultMonitor::new(options.policy, guards)?;
+        let length_limits = hand
+            .tendons
+            .iter()
+            .map(|t| LengthLimits::new(t.min_length_mm, t.max_length_mm))
+            .collect::<Result<Vec<_>, _>>()?;
+        let length_limiter = LengthLimiter::new(
+            hand.tendons
+                .iter()
+                .map(|t| NamedRange { name: t.name.clone(), min: t.min_length_mm, max: t.max_length_mm })
+                .collect(),
+        )?;
+        let mut c = Controller {
+            hand,
+            options,
+            joint_limiter: joint_limiter(hand)?,
+            length_limiter,
+            length_limits,
+            monitor,
+            read: SyncReadData::new(),
+            eq: Equilibrium::new(hand),
+            pre: PretensionedLengths::new(hand),
+            turn_offset_ticks: vec![0; nt],
+            measured_ticks: vec![None; nt],
+            current_ma: vec![None; nt],
+            read_at: vec![None; nt],
+            hardware_error: vec![0; nt],
+            temperature_c,
+            tension_n: vec![0.0; nt],
+            available_mm: rest_lengths,
+            commanded_ticks: servos.iter().map(|s| s.spool.zero_offset_ticks()).collect(),
+            target_rad: rest,
+            held: vec![false; nt],
+            pending_restore: vec![false; nt],
+            sweep: 0,
+            notices: Vec::new(),
+            stop: None,
+            started_at: client.transport().now(),
+            servos,
+            ids,
+            use_fast_read,
+        };
+        c.temperature_c = vec![0.0; nt];
+        for i in 0..nt {
+            let id = c.ids[i];
+            let t = client
+                .read_u8(id, address::PRESENT_TEMPERATURE)
+                .map_err(bus(format!("reading servo {id}'s temperature")))?;
+            c.temperature_c[i] = f64::from(t.value);
+        }
+        c.read_state(client);
+        c.estimate();
+        if let Some(q) = c.measured_ticks.iter().all(Option::is_some).then(|| c.eq.joints_rad.clone()) {
+            c.target_rad = q;
+        }
+        for (i, s) in c.servos.iter().enumerate() {
+            if let Some(ticks) = c.measured_ticks[i] {
+                c.commanded_ticks[i] = ticks;
+            } else {
+                c.commanded_ticks[i] = s.spool.zero_offset_ticks();
+            }
+        }
+        Ok(c)
+    }
+
+    /// Checks `stop` every cycle: when set, the loop ends in the safe state.
+    pub fn set_stop_flag(&mut self, stop: &'static AtomicBool) {
+        self.stop = Some(stop);
+    }
+
+    pub fn servos(&self) -> &[ServoSetup] {
+        &self.servos
+    }
+
+    pub fn uses_fast_sync_read(&self) -> bool {
+        self.use_fast_read
+    }
+
+    /// The present joint estimate (rad).
+    pub fn estimate_rad(&self) -> &[f64] {
+        &self.eq.joints_rad
+    }
+
+    /// The joint limits and constraints every target passes through.
+    pub fn joint_limiter(&self) -> &JointLimiter {
+        &self.joint_limiter
+    }
+
+    /// A minimum-jerk move from the present estimate to `target_rad` (clamped to the
+    /// limits first), then the settle hold.
+    pub fn plan_move(
+        &self,
+        target_rad: &[f64],
+        duration_s: f64,
+    ) -> Result<(Trajectory, Vec<Clamped>), ControlError> {
+        let mut start = self.eq.joints_rad.clone();
+        self.clamp_pose(&mut start)?;
+        let mut target = target_rad.to_vec();
+        let clamps = self.clamp_pose(&mut target)?;
+        let mut trajectory = Trajectory::new(start)?;
+        trajectory.move_to(target, duration_s, "move")?;
+        if self.options.settle_s > 0.0 {
+            trajectory.hold(self.options.settle_s, "settle")?;
+        }
+        Ok((trajectory, clamps))
+    }
+
+    /// Joint limits, abduction range and couplings; returns what changed.
+    pub fn clamp_pose(&self, q: &mut [f64]) -> Result<Vec<Clamped>, ControlError> {
+        let clamps = self.joint_limiter.limit(q)?;
+        for (ci, chain) in self.hand.chains.iter().enumerate() {
+            chain.model.clamp(&mut q[self.hand.chain_joints(ci)]);
+        }
+        Ok(clamps)
+    }
+
+    /// Plays `trajectory` on the bus. `observer` sees every cycle (the CSV log, the
+    /// demo's animation); its error stops the loop in the safe state.
+    pub fn run<T: Transport>(
+        &mut self,
+        client: &mut Client<T>,
+        trajectory: &Trajectory,
+        observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>,
+    ) -> Result<RunReport, ControlError> {
+        let nj = self.hand.joint_count();
+        if trajectory.joint_count() != nj {
+            return Err(ControlError::LengthMismatch {
+                what: "trajectory joints vs hand joints",
+                expected: nj,
+                actual: trajectory.joint_count(),
+            });
+        }
+        let start = client.transport().now();
+        self.started_at = start;
+        let rate = FixedRate::new(start.0, self.options.rate_hz)?;
+        let period = rate.period();
+        let mut timing = LoopTiming::new(self.options.rate_hz)?;
+        let mut sample = JointSample::default();
+        let mut traj_s = 0.0;
+        let mut last_cycle: Option<Duration> = None;
+        let mut proceed = true;
+        let mut cycles = 0u64;
+        let mut frozen = 0u64;
+        let mut first_clamps = Vec::new();
+        let mut held_before = self.held.clone();
+        self.notices.clear();
+        loop {
+            let now = client.transport().now().0;
+            let (_, slot) = rate.next_slot(now);
+            if slot > now {
+                client.transport_mut().sleep(slot - now);
+            }
+            let cycle_start = client.transport().now().0;
+            let deadline = slot + period;
+            if self.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+                let state = self.go_safe(client, self.options.policy.safe_state);
+                return Err(ControlError::Interrupted { state });
+            }
+            // 1. Command (only from a fresh, healthy decision).
+            let mut sent = false;
+            if proceed {
+                if let Some(last) = last_cycle {
+                    traj_s += (cycle_start - last).as_secs_f64();
+                }
+                trajectory.sample_into(traj_s.min(trajectory.duration_s()), &mut sample);
+                let clamps = self.command(&sample.position_rad)?;
+                if first_clamps.is_empty() && !clamps.is_empty() {
+                    first_clamps = clamps;
+                }
+                let writes: Vec<(u8, [u8; 4])> = self
+                    .ids
+                    .iter()
+                    .zip(&self.commanded_ticks)
+                    .zip(&self.turn_offset_ticks)
+                    .map(|((&id, &ticks), &turns)| (id, ((i64::from(ticks) - turns) as i32).to_le_bytes()))
+                    .collect();
+                if let Err(e) = client.sync_write(address::GOAL_POSITION, &writes) {
+                    self.notices.push(format!("sync write of goal positions failed: {e}"));
+                } else {
+                    sent = true;
+                }
+            } else {
+                frozen += 1;
+            }
+            last_cycle = Some(cycle_start);
+            // 2. Read back, 3. estimate.
+            self.read_state(client);
+            self.estimate();
+            // 4. Decide.
+            let now = client.transport().now().0;
+            let readings = self.readings();
+            let decision = self.monitor.check(now, &readings)?;
+            for n in &decision.notices {
+                let text = n.to_string();
+                if self.notices.last() != Some(&text) {
+                    self.notices.push(text);
+                }
+            }
+            match &decision.action {
+                Action::Safe { state, faults } => {
+                    let state = self.go_safe(client, *state);
+                    return Err(ControlError::Fault { state, faults: faults.clone() });
+                }
+                Action::Freeze => proceed = false,
+                Action::Continue => proceed = true,
+            }
+            for &id in &decision.reboot {
+                if let Some(i) = self.ids.iter().position(|&x| x == id) {
+                    match client.reboot(id) {
+                        Ok(_) => self.pending_restore[i] = true,
+                        Err(e) => self.notices.push(format!("servo {id}: reboot failed: {e}")),
+                    }
+                }
+            }
+            for h in self.held.iter_mut() {
+                *h = false;
+            }
+            for &id in &decision.held_at_zero_current {
+                if let Some(i) = self.ids.iter().position(|&x| x == id) {
+                    self.held[i] = true;
+                }
+            }
+            if self.held != held_before {
+                self.write_goal_currents(client);
+                held_before.clone_from(&self.held);
+            }
+            self.restore_rebooted(client);
+            cycles += 1;
+            observer(&CycleView {
+                time_s: (cycle_start - start.0).as_secs_f64(),
+                trajectory_s: traj_s,
+                target_rad: &self.target_rad,
+                commanded_ticks: &self.commanded_ticks,
+                measured_ticks: &self.measured_ticks,
+                current_ma: &self.current_ma,
+                estimated_rad: &self.eq.joints_rad,
+                tension_n: &self.tension_n,
+                sent,
+            })
+            .map_err(|e| {
+                let state = self.go_safe(client, self.options.policy.safe_state);
+                ControlError::Observer { state, message: e.to_string() }
+            })?;
+            timing.record(cycle_start, client.transport().now().0, deadline);
+            if sent && traj_s >= trajectory.duration_s() {
+                break;
+            }
+        }
+        Ok(RunReport {
+            timing: timing.report(),
+            cycles,
+            frozen_cycles: frozen,
+            estimated_rad: self.eq.joints_rad.clone(),
+            tensions_n: self.tension_n.clone(),
+            first_clamps,
+            notices: std::mem::take(&mut self.notices),
+        })
+    }
+
+    /// Target pose -> limited joints -> pretensioned lengths -> limited lengths -> ticks.
+    fn command(&mut self, q: &[f64]) -> Result<Vec<Clamped>, ControlError> {
+        self.target_rad.clear();
+        self.target_rad.extend_from_slice(q);
+        let mut clamps = self.joint_limiter.limit(&mut self.target_rad)?;
+        for (ci, chain) in self.hand.chains.iter().enumerate() {
+            chain.model.clamp(&mut self.target_rad[self.hand.chain_joints(ci)]);
+        }
+        let mut lengths = match solve::lengths_for_pose(
+            self.hand,
+            &self.target_rad,
+            self.options.pretension_n,
+            &mut self.pre,
+        ) {
+            Ok(()) => self.pre.lengths_mm.clone(),
+            Err(e) => {
+                // A pose the tensions cannot hold with every tendon pulling: command the bare
+                // paths, shortened by the pretension's stretch, and let the length limits clamp.
+                let text = format!("pretension: {e}");
+                if self.notices.last() != Some(&text) {
+                    self.notices.push(text);
+                }
+                let mut bare = vec![0.0; self.hand.tendon_count()];
+                solve::tendon_lengths(self.hand, &self.target_rad, &mut bare)?;
+                for (l, t) in bare.iter_mut().zip(&self.hand.tendons) {
+                    *l -= self.options.pretension_n / t.stiffness_n_per_mm;
+                }
+                bare
+            }
+        };
+        clamps.extend(self.length_limiter.limit(&mut lengths)?);
+        for (i, s) in self.servos.iter().enumerate() {
+            let name = &self.hand.tendons[i].name;
+            self.commanded_ticks[i] = s.spool.ticks_for_length(name, lengths[i], self.length_limits[i])?;
+        }
+        Ok(clamps)
+    }
+
+    /// One Fast Sync Read (or Sync Read) of current, velocity and position; the Hardware
+    /// Error Status of servos raising the alert; the temperature of one servo per cycle
+    /// (and of every alerting or cooling one).
+    fn read_state<T: Transport>(&mut self, client: &mut Client<T>) {
+        let result = if self.use_fast_read {
+            client.fast_sync_read_into(address::PRESENT_CURRENT, STATE_BYTES, &self.ids, &mut self.read)
+        } else {
+            client.sync_read_into(address::PRESENT_CURRENT, STATE_BYTES, &self.ids, &mut self.read)
+        };
+        let now = client.transport().now().0;
+        if let Err(e) = result {
+            let text = format!("state read: {e}");
+            if self.notices.last() != Some(&text) {
+                self.notices.push(text);
+            }
+        }
+        let mut alerting = Vec::new();
+        for i in 0..self.ids.len() {
+            let id = self.ids[i];
+            let Some(data) = self.read.get(id) else {
+                self.measured_ticks[i] = None;
+                self.current_ma[i] = None;
+                continue;
+            };
+            if data.len() < usize::from(STATE_BYTES) {
+                self.measured_ticks[i] = None;
+                self.current_ma[i] = None;
+                continue;
+            }
+            let raw_current = i16::from_le_bytes([data[0], data[1]]);
+            let raw_position = i32::from_le_bytes([data[6], data[7], data[8], data[9]]);
+            let model = self.servos[i].model;
+            self.current_ma[i] = Some(f64::from(raw_current) * model.current_a_per_lsb() * 1e3);
+            self.measured_ticks[i] = Some((i64::from(raw_position) + self.turn_offset_ticks[i]) as i32);
+            self.read_at[i] = Some(now);
+            let index = self.read.ids().iter().position(|&x| x == id);
+            if index.is_some_and(|k| self.read.alert(k)) {
+                alerting.push(i);
+            } else {
+                self.hardware_error[i] = 0;
+            }
+        }
+        for &i in &alerting {
+            let id = self.ids[i];
+            match client.read_u8(id, address::HARDWARE_ERROR_STATUS) {
+                Ok(r) => self.hardware_error[i] = r.value,
+                Err(e) => self.notices.push(format!("servo {id}: hardware error status: {e}")),
+            }
+        }
+        let n = self.ids.len();
+        let swept = self.sweep % n.max(1);
+        self.sweep = self.sweep.wrapping_add(1);
+        for i in 0..n {
+            let cooling = self.monitor.is_cooling(self.ids[i]).unwrap_or(false);
+            if i == swept || alerting.contains(&i) || cooling {
+                if let Ok(t) = client.read_u8(self.ids[i], address::PRESENT_TEMPERATURE) {
+                    self.temperature_c[i] = f64::from(t.value);
+                }
+            }
+        }
+    }
+
+    /// Joint angles from the spools, tensions from the currents.
+    fn estimate(&mut self) {
+        for (i, s) in self.servos.iter().enumerate() {
+            let kt = s.model.motor().torque_constant_nm_per_a();
+            self.tension_n[i] = match self.current_ma[i] {
+                Some(ma) => ma.abs() * 1e-3 * kt / (s.spool.radius_mm() * 1e-3),
+                None => self.tension_n[i],
+            };
+            if let Some(ticks) = self.measured_ticks[i] {
+                self.available_mm[i] = s.spool.available_string_length_mm(ticks);
+            }
+        }
+        let mut lengths = self.available_mm.clone();
+        let mode = self.options.estimator;
+        if mode == SimultaneousMode::Exact {
+            // The string is stretched by its tension: the path is that much longer.
+            for (i, t) in self.hand.tendons.iter().enumerate() {
+                lengths[i] += self.tension_n[i] / t.stiffness_n_per_mm;
+            }
+        }
+        let options = SimultaneousOptions {
+            mode,
+            max_iterations: 50,
+            step_tolerance_rad: 1e-9,
+            length_tolerance_mm: 0.05,
+            pretension_n: self.options.pretension_n,
+        };
+        // On an unsatisfiable set the closest pose is kept as the estimate.
+        let _ = solve::solve_lengths(self.hand, &lengths, &options, &mut self.eq);
+    }
+
+    fn readings(&self) -> Vec<ServoReading> {
+        (0..self.ids.len())
+            .map(|i| ServoReading {
+                id: self.ids[i],
+                status: self.measured_ticks[i].map(|_| ServoStatus {
+                    read_at: self.read_at[i].unwrap_or_default(),
+                    hardware_error: HardwareError(self.hardware_error[i]),
+                    present_current_ma: self.current_ma[i].unwrap_or(0.0),
+                    temperature_c: self.temperature_c[i],
+                    tension_n: self.tension_n[i],
+                    slack: self.tension_n[i] < self.options.slack_below_n,
+                    expected_taut: self.options.expect_taut && !self.held[i],
+                }),
+            })
+            .collect()
+    }
+
+    fn write_goal_currents<T: Transport>(&mut self, client: &mut Client<T>) {
+        let writes: Vec<(u8, [u8; 2])> = self
+            .servos
+            .iter()
+            .zip(&self.held)
+            .map(|(s, &held)| {
+                let ma = if held { 0.0 } else { s.goal_current_ma };
+                (s.id, current_raw(s.model, ma).to_le_bytes())
+            })
+            .collect();
+        if let Err(e) = client.sync_write(address::GOAL_CURRENT, &writes) {
+            self.notices.push(format!("sync write of goal currents failed: {e}"));
+        }
+    }
+
+    /// After a reboot: RAM is back to defaults and the turn count lost. Goal position at
+    /// the present one (corrected by whole turns), mode, goal current, watchdog, torque.
+    fn restore_rebooted<T: Transport>(&mut self, client: &mut Client<T>) {
+        for i in 0..self.ids.len() {
+            if !self.pending_restore[i] {
+                continue;
+            }
+            let s = self.servos[i];
+            let id = s.id;
+            let Ok(present) = client.read_i32(id, address::PRESENT_POSITION) else { continue };
+            if let Some(before) = self.measured_ticks[i] {
+                let turns = (f64::from(before) - f64::from(present.value)) / 4096.0;
+                self.turn_offset_ticks[i] = turns.round() as i64 * 4096;
+            }
+            let units = self.options.watchdog_ms.div_ceil(WATCHDOG_UNIT_MS) as u8;
+            let ma = if self.held[i] { 0.0 } else { s.goal_current_ma };
+            let steps = client
+                .write_u8(id, address::TORQUE_ENABLE, 0)
+                .and_then(|_| client.write_u8(id, address::OPERATING_MODE, CURRENT_BASED_POSITION))
+                .and_then(|_| client.write_i32(id, address::GOAL_POSITION, present.value))
+                .and_then(|_| {
+                    client.write(id, address::GOAL_CURRENT, &current_raw(s.model, ma).to_le_bytes())
+                })
+                .and_then(|_| client.write_u8(id, address::BUS_WATCHDOG, 0))
+                .and_then(|_| client.write_u8(id, address::TORQUE_ENABLE, 1))
+                .and_then(|_| client.write_u8(id, address::BUS_WATCHDOG, units));
+            match steps {
+                Ok(_) => {
+                    self.pending_restore[i] = false;
+                    self.notices
+                        .push(format!("servo {id}: restored after reboot (mode 5, {ma:.0} mA, torque on)"));
+                }
+                Err(e) => {
+                    self.notices.push(format!("servo {id}: restore after reboot failed, retrying: {e}"))
+                }
+            }
+        }
+    }
+
+    /// Puts every servo in `state` in one or two broadcasts' worth of Sync Writes.
+    /// Failures are noted; the state is returned either way.
+    fn go_safe<T: Transport>(&mut self, client: &mut Client<T>, state: SafeState) -> SafeState {
+        match state {
+            SafeState::HoldLowCurrent { current_ma } => {
+                let currents: Vec<(u8, [u8; 2])> = self
+                    .servos
+                    .iter()
+                    .map(|s| (s.id, current_raw(s.model, current_ma.min(s.current_limit_ma)).to_le_bytes()))
+                    .collect();
+                let goals: Vec<(u8, [u8; 4])> = (0..self.ids.len())
+                    .map(|i| {
+                        let ticks = self.measured_ticks[i].unwrap_or(self.commanded_ticks[i]);
+                        (self.ids[i], ((i64::from(ticks) - self.turn_offset_ticks[i]) as i32).to_le_bytes())
+                    })
+                    .collect();
+                if let Err(e) = client.sync_write(address::GOAL_CURRENT, &currents) {
+                    self.notices.push(format!("safe state: goal currents: {e}"));
+                }
+                if let Err(e) = client.sync_write(address::GOAL_POSITION, &goals) {
+                    self.notices.push(format!("safe state: goal positions: {e}"));
+                }
+            }
+            SafeState::TorqueOff => {
+                let off: Vec<(u8, [u8; 1])> = self.ids.iter().map(|&id| (id, [0u8])).collect();
+                if let Err(e) = client.sync_write(address::TORQUE_ENABLE, &off) {
+                    self.notices.push(format!("safe state: torque off: {e}"));
+                }
+            }
+        }
+        state
+    }
+
+    /// Notices gathered since the last run ended (setup, safe-state writes).
+    pub fn take_notices(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notices)
+    }
+}
+
+fn winding(t: &crate::hand::Tendon) -> Winding {
+    match t.spool.winding {
+        crate::hand::file::Winding::Positive => Winding::Positive,
+        crate::hand::file::Winding::Negative => Winding::Negative,
+    }
+}
+
+/// The hand's joint limits, couplings and shrinking abduction ranges as a limiter.
+pub fn joint_limiter(hand: &Hand) -> Result<JointLimiter, ControlError> {
+    let mut ranges = Vec::with_capacity(hand.joint_count());
+    let mut couplings = Vec::new();
+    let mut abduction = Vec::new();
+    for (ci, chain) in hand.chains.iter().enumerate() {
+        let first = hand.chain_joints(ci).start;
+        let m = &chain.model;
+        for j in 0..m.joint_count {
+            let joint = &m.joints[j];
+            ranges.push(NamedRange {
+                name: hand.joints[first + j].name.clone(),
+                min: joint.min_rad,
+                max: joint.max_rad,
+            });
+        }
+        if let Some(c) = m.coupling {
+            couplings.push(Coupling {
+                follower: first + c.follower,
+                leader: first + c.leader,
+                ratio: c.ratio,
+                offset_rad: 0.0,
+            });
+        }
+        if let Some(a) = m.abduction_limit {
+            let abd = &m.joints[a.abduction];
+            let flex_max = m.joints[a.flexion].max_rad;
+            if flex_max > 0.0 {
+                abduction.push(AbductionConstraint::linear(
+                    first + a.abduction,
+                    first + a.flexion,
+                    abd.min_rad,
+                    abd.max_rad,
+                    flex_max,
+                    1.0 - a.k,
+                ));
+            }
+        }
+    }
+    JointLimiter::new(ranges, couplings, abduction)
+}
+
+/// Sets up the servos and moves the hand from its present estimate to `target_rad` in
+/// `duration_s` (plus the settle hold). The target is clamped to the limits before
+/// anything is sent.
+pub fn run_move<T: Transport>(
+    client: &mut Client<T>,
+    hand: &Hand,
+    measured: &[Option<MeasuredSpool>],
+    target_rad: &[f64],
+    duration_s: f64,
+    options: LoopOptions,
+    observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>,
+) -> Result<RunReport, ControlError> {
+    let mut controller = Controller::start(client, hand, measured, options)?;
+    let (trajectory, _) = controller.plan_move(target_rad, duration_s)?;
+    controller.run(client, &trajectory, observer)
+}
+
+/// Wire-time limit of one cycle: a Sync Write of 4-byte goals to `servos` servos plus a
+/// Fast Sync Read of [`STATE_BYTES`] from each (instruction and combined reply), at `baud`,
+/// with the return delay paid once. Bytes × 10 / baud.
+pub fn wire_limit_hz(servos: usize, baud: u32, return_delay_us: u32) -> f64 {
+    let n = servos;
+    let x = usize::from(STATE_BYTES);
+    let sync_write = 14 + 5 * n;
+    let read_instruction = 14 + n;
+    let fast_reply = 8 + n * (x + 4);
+    let bytes = sync_write + read_instruction + fast_reply;
+    let seconds = bytes as f64 * 10.0 / f64::from(baud) + f64::from(return_delay_us) * 1e-6;
+    1.0 / seconds
+}
