@@ -4,9 +4,12 @@
 use tendon::control::run::{self, address, Controller, CycleView, LoopOptions};
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::Model;
+use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
-use tendon::sim::SimBus;
+use tendon::sim::tendon_plant::TendonPlant;
+use tendon::sim::{Scenario, SimBus};
+use tendon::spool::{MeasuredSpool, Winding};
 
 fn robot_hand() -> Hand {
     Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap()
@@ -126,5 +129,59 @@ fn a_target_past_a_joint_limit_is_clamped_before_anything_is_sent() {
         let got = bus.servo_mut(s.id).unwrap().register_value("goal_position").unwrap();
         assert_eq!(got, i64::from(want), "servo {}", s.id);
         assert_eq!(commanded[i], want);
+    }
+}
+
+/// The robot-hand scenario with every spool started where its tendon is just taut at the
+/// reference pose (the hand put at rest before the controller starts), and the spool
+/// parameters a perfect calibration would find (zero offset, radius, direction: from the
+/// plant's hidden truth; calibration's own accuracy is the calibration tests' business).
+/// The controller does not see the true tendon stiffness or slack.
+fn robot_hand_plant() -> (SimBus, Vec<Option<MeasuredSpool>>) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/robot-hand.ron");
+    let mut scenario = Scenario::load(&path).unwrap();
+    let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
+    let mut measured = Vec::new();
+    for t in plant.tendons() {
+        let spec = scenario.servos.iter_mut().find(|s| s.id == t.servo_id).unwrap();
+        spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
+        measured.push(Some(MeasuredSpool {
+            zero_offset_ticks: t.taut_ticks().round() as i32,
+            radius_mm: t.radius_mm,
+            direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
+        }));
+    }
+    (scenario.build_bus().unwrap(), measured)
+}
+
+#[test]
+fn every_shipped_pose_is_reached_within_a_degree_by_the_plants_truth_and_the_estimate() {
+    let hand = robot_hand();
+    for pose in &hand.poses {
+        let (bus, measured) = robot_hand_plant();
+        let mut client = Client::with_config(bus, client_config());
+        let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
+        let report =
+            run::run_move(&mut client, &hand, &measured, &pose.joints_rad, 0.8, options, &mut ignore)
+                .unwrap_or_else(|e| panic!("pose {}: {e}", pose.name));
+        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+        let mut worst = (0.0f64, 0.0f64, String::new());
+        for (j, want) in pose.joints_rad.iter().enumerate() {
+            let est = (report.estimated_rad[j] - want).abs().to_degrees();
+            let tru = (truth[j] - want).abs().to_degrees();
+            if est.max(tru) > worst.0.max(worst.1) {
+                worst = (est, tru, hand.joints[j].name.clone());
+            }
+        }
+        eprintln!(
+            "pose {}: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
+            pose.name, worst.2, worst.0, worst.1
+        );
+        assert!(
+            worst.0 < 1.0 && worst.1 < 1.0,
+            "pose {}: {worst:?}; notices {:?}",
+            pose.name,
+            report.notices
+        );
     }
 }

@@ -93,6 +93,10 @@ pub struct LoopOptions {
     pub expect_taut: bool,
     /// Hold after the end of a move so the hand settles (s).
     pub settle_s: f64,
+    /// The slack check runs only while every joint's planned speed is below this
+    /// (rad/s): a position-controlled spool under load lags its unloaded antagonist in a
+    /// fast move, and the antagonist goes briefly slack.
+    pub slack_check_below_rad_s: f64,
 }
 
 impl Default for LoopOptions {
@@ -103,10 +107,17 @@ impl Default for LoopOptions {
             goal_current_ma: 400.0,
             watchdog_ms: 100,
             estimator: SimultaneousMode::Spring,
-            policy: FaultPolicy { missed_cycles_allowed: 2, ..FaultPolicy::default() },
-            slack_below_n: 0.3,
+            // A tendon goes briefly slack while the finger lags a fast move: 0.125 s at
+            // 200 Hz before slack is a fault (a snapped tendon stays slack).
+            policy: FaultPolicy {
+                missed_cycles_allowed: 2,
+                slack_cycles_allowed: 25,
+                ..FaultPolicy::default()
+            },
+            slack_below_n: 0.2,
             expect_taut: true,
             settle_s: 0.3,
+            slack_check_below_rad_s: 0.5,
         }
     }
 }
@@ -190,6 +201,7 @@ pub struct Controller<'h> {
     held: Vec<bool>,
     pending_restore: Vec<bool>,
     sweep: usize,
+    moving: bool,
     notices: Vec<String>,
     stop: Option<&'static AtomicBool>,
     started_at: Instant,
@@ -255,6 +267,7 @@ impl<'h> Controller<'h> {
         solve::tendon_lengths(hand, &rest, &mut rest_lengths)?;
 
         let mut servos = Vec::with_capacity(nt);
+        let mut turn_offsets = Vec::with_capacity(nt);
         for (t, tendon) in hand.tendons.iter().enumerate() {
             let id = tendon.spool.servo_id;
             let ping =
@@ -299,6 +312,11 @@ impl<'h> Controller<'h> {
                     .write_u8(id, address::BUS_WATCHDOG, watchdog_units as u8)
                     .map_err(bus(during("bus watchdog")))?;
             }
+            // The turn count does not survive a power cycle: a calibrated zero offset is
+            // matched to the present position to the nearest whole turn (the hand is taken
+            // to be within half a spool turn of its reference pose at start).
+            let turns = ((f64::from(spool.zero_offset_ticks()) - f64::from(present.value)) / 4096.0).round();
+            turn_offsets.push(turns as i64 * 4096);
             servos.push(ServoSetup {
                 id,
                 model,
@@ -347,7 +365,7 @@ impl<'h> Controller<'h> {
             read: SyncReadData::new(),
             eq: Equilibrium::new(hand),
             pre: PretensionedLengths::new(hand),
-            turn_offset_ticks: vec![0; nt],
+            turn_offset_ticks: turn_offsets,
             measured_ticks: vec![None; nt],
             current_ma: vec![None; nt],
             read_at: vec![None; nt],
@@ -360,6 +378,7 @@ impl<'h> Controller<'h> {
             held: vec![false; nt],
             pending_restore: vec![false; nt],
             sweep: 0,
+            moving: false,
             notices: Vec::new(),
             stop: None,
             started_at: client.transport().now(),
@@ -490,6 +509,8 @@ impl<'h> Controller<'h> {
                     traj_s += (cycle_start - last).as_secs_f64();
                 }
                 trajectory.sample_into(traj_s.min(trajectory.duration_s()), &mut sample);
+                let speed = sample.velocity_rad_s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                self.moving = speed >= self.options.slack_check_below_rad_s;
                 let clamps = self.command(&sample.position_rad)?;
                 if first_clamps.is_empty() && !clamps.is_empty() {
                     first_clamps = clamps;
@@ -726,7 +747,7 @@ impl<'h> Controller<'h> {
                     temperature_c: self.temperature_c[i],
                     tension_n: self.tension_n[i],
                     slack: self.tension_n[i] < self.options.slack_below_n,
-                    expected_taut: self.options.expect_taut && !self.held[i],
+                    expected_taut: self.options.expect_taut && !self.held[i] && !self.moving,
                 }),
             })
             .collect()
