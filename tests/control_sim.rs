@@ -2,11 +2,13 @@
 //! sent, faults ending in the safe state, typing.
 
 use tendon::control::run::{self, address, Controller, CycleView, LoopOptions};
+use tendon::control::trajectory::Trajectory;
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
+use tendon::sim::faults::{Fault, FaultInjector};
 use tendon::sim::tendon_plant::TendonPlant;
 use tendon::sim::{Scenario, SimBus};
 use tendon::spool::{MeasuredSpool, Winding};
@@ -182,6 +184,267 @@ fn every_shipped_pose_is_reached_within_a_degree_by_the_plants_truth_and_the_est
             "pose {}: {worst:?}; notices {:?}",
             pose.name,
             report.notices
+        );
+    }
+}
+
+fn test_finger() -> Hand {
+    Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap()
+}
+
+/// The fault scenario with only the faults `keep` selects (and the XL330's over-voltage
+/// supply only when `over_voltage`), spools started at their taut ticks, as
+/// [`robot_hand_plant`].
+fn fault_bus(keep: impl Fn(&Fault) -> bool, over_voltage: bool) -> (SimBus, Vec<Option<MeasuredSpool>>) {
+    fault_bus_with(|f| keep(&f).then_some(f), over_voltage)
+}
+
+fn fault_bus_with(
+    map: impl Fn(Fault) -> Option<Fault>,
+    over_voltage: bool,
+) -> (SimBus, Vec<Option<MeasuredSpool>>) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/faults.ron");
+    let mut scenario = Scenario::load(&path).unwrap();
+    scenario.faults = scenario.faults.drain(..).filter_map(map).collect();
+    if !over_voltage {
+        for s in &mut scenario.servos {
+            s.supply_voltage_v = None;
+        }
+    }
+    let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
+    let hand = test_finger();
+    let mut measured = vec![None; hand.tendon_count()];
+    for t in plant.tendons() {
+        let spec = scenario.servos.iter_mut().find(|s| s.id == t.servo_id).unwrap();
+        spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
+        let i = hand.tendon_index(&t.name).unwrap();
+        measured[i] = Some(MeasuredSpool {
+            zero_offset_ticks: t.taut_ticks().round() as i32,
+            radius_mm: t.radius_mm,
+            direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
+        });
+    }
+    (scenario.build_bus().unwrap(), measured)
+}
+
+/// Holds the finger slightly flexed for `seconds`, returning how the loop ended.
+fn hold_finger(
+    bus: SimBus,
+    measured: &[Option<MeasuredSpool>],
+    seconds: f64,
+) -> (Result<run::RunReport, ControlError>, SimBus) {
+    let hand = test_finger();
+    let mut client = Client::with_config(bus, client_config());
+    let target = hand
+        .pose_from_degrees(&[("index.mcp_flex", 20.0), ("index.pip", 20.0), ("index.dip", 10.0)])
+        .unwrap();
+    let options = LoopOptions { settle_s: seconds, ..LoopOptions::default() };
+    let result = match Controller::start(&mut client, &hand, measured, options) {
+        Ok(mut c) => c.plan_move(&target, 0.5).and_then(|(t, _)| c.run(&mut client, &t, &mut ignore)),
+        Err(e) => Err(e),
+    };
+    (result, client.into_transport())
+}
+
+fn fault_text(result: &Result<run::RunReport, ControlError>) -> String {
+    match result {
+        Err(e @ ControlError::Fault { .. }) => e.to_string(),
+        Err(e) => panic!("expected the safe state, got another error: {e}"),
+        Ok(r) => panic!("expected the safe state, the move ended normally: {:?}", r.notices),
+    }
+}
+
+#[test]
+fn the_test_finger_holds_a_pose_without_faults() {
+    let (bus, measured) = fault_bus(|_| false, false);
+    let (result, _) = hold_finger(bus, &measured, 3.0);
+    let report = result.unwrap();
+    assert_eq!(report.frozen_cycles, 0, "{:?}", report.notices);
+}
+
+#[test]
+fn a_snapped_tendon_ends_in_the_safe_state_naming_its_servo() {
+    let (bus, measured) = fault_bus(|f| matches!(f, Fault::TendonSnap { .. }), false);
+    let (result, mut bus) = hold_finger(bus, &measured, 12.0);
+    let text = fault_text(&result);
+    assert!(text.contains("servo 1: tendon slack"), "{text}");
+    assert!(text.contains("holding at 20 mA"), "{text}");
+    // The safe state: every spool at the hold current, nothing more.
+    for id in 1..=5u8 {
+        let s = bus.servo_mut(id).unwrap();
+        assert_eq!(s.register_value("goal_current"), Some(20), "servo {id}");
+    }
+}
+
+#[test]
+fn an_over_voltage_servo_ends_in_the_safe_state_at_once() {
+    let (bus, measured) = fault_bus(|_| false, true);
+    let (result, _) = hold_finger(bus, &measured, 2.0);
+    let text = fault_text(&result);
+    assert!(text.contains("servo 5: hardware error 0x01 (input voltage)"), "{text}");
+}
+
+#[test]
+fn a_stalled_spool_ends_in_the_safe_state_naming_its_servo() {
+    let hand = test_finger();
+    let (bus, measured) = fault_bus(|f| matches!(f, Fault::StalledSpool { .. }), false);
+    let mut client = Client::with_config(bus, client_config());
+    let mut c = Controller::start(&mut client, &hand, &measured, LoopOptions::default()).unwrap();
+    // Abduct one way, wait past the jam (5 s), abduct the other way: spool 3 cannot follow.
+    let one = hand.pose_from_degrees(&[("index.mcp_abd", 12.0), ("index.mcp_flex", 10.0)]).unwrap();
+    let other = hand.pose_from_degrees(&[("index.mcp_abd", -12.0), ("index.mcp_flex", 10.0)]).unwrap();
+    let mut t = Trajectory::new(c.estimate_rad().to_vec()).unwrap();
+    t.move_to(one, 0.5, "one").unwrap().hold(5.5, "wait").unwrap().move_to(other, 0.5, "other").unwrap();
+    t.hold(20.0, "hold").unwrap();
+    let result = c.run(&mut client, &t, &mut ignore);
+    let text = fault_text(&result);
+    assert!(text.contains("servo 3") || text.contains("servo 4"), "{text}");
+}
+
+#[test]
+fn a_servo_that_never_answers_stops_the_start_before_anything_is_sent() {
+    let (bus, measured) = fault_bus(|f| matches!(f, Fault::NoReply { .. }), false);
+    let (result, mut bus) = hold_finger(bus, &measured, 1.0);
+    let text = result.err().map(|e| e.to_string()).unwrap_or_default();
+    assert!(text.contains("no reply from ID 4"), "{text}");
+    for id in [1u8, 2, 3, 5] {
+        assert_eq!(bus.servo_mut(id).unwrap().register_value("torque_enable"), Some(0), "servo {id}");
+    }
+}
+
+#[test]
+fn a_servo_that_stops_answering_mid_move_ends_in_the_safe_state_within_its_miss_budget() {
+    let hand = test_finger();
+    let (bus, measured) = fault_bus(|_| false, false);
+    let mut client = Client::with_config(bus, client_config());
+    let options = LoopOptions { settle_s: 0.2, ..LoopOptions::default() };
+    let mut c = Controller::start(&mut client, &hand, &measured, options).unwrap();
+    let target = hand.pose_from_degrees(&[("index.mcp_flex", 20.0)]).unwrap();
+    let (t, _) = c.plan_move(&target, 0.3).unwrap();
+    c.run(&mut client, &t, &mut ignore).unwrap();
+    client.transport_mut().set_faults(FaultInjector::new(1, vec![Fault::NoReply { id: 4 }]));
+    let (t, _) = c.plan_move(&hand.rest_pose(), 0.3).unwrap();
+    let mut cycles = 0;
+    let result = c.run(&mut client, &t, &mut |_: &CycleView<'_>| {
+        cycles += 1;
+        Ok(())
+    });
+    let text = fault_text(&result);
+    assert!(text.contains("servo 4: no reply for 3 cycle(s)"), "{text}");
+    assert_eq!(cycles, 2, "two cycles frozen, the third one safe");
+}
+
+#[test]
+fn an_overheating_servo_is_held_at_zero_current_while_it_cools() {
+    // The scenario's overheating servo, heating 200 times faster still so that a modest
+    // holding current takes it past its limit within seconds.
+    let (bus, measured) = fault_bus_with(
+        |f| match f {
+            Fault::Overheat { id, heating_factor } => {
+                Some(Fault::Overheat { id, heating_factor: heating_factor * 200.0 })
+            }
+            _ => None,
+        },
+        false,
+    );
+    let hand = test_finger();
+    // A servo that heats and cools ten times faster than the model's 30 s, to keep the
+    // test short (the plant is slow to solve while a spool is limp).
+    let mut bus = bus;
+    let servo = bus.servo_mut(2).unwrap();
+    let physics = tendon::sim::servo::ServoPhysics { thermal_time_constant_s: 3.0, ..*servo.physics() };
+    servo.set_physics(physics);
+    let mut client = Client::with_config(bus, client_config());
+    // 50 Hz keeps it quick.
+    let options = LoopOptions { rate_hz: 50.0, settle_s: 4.0, ..LoopOptions::default() };
+    let mut c = Controller::start(&mut client, &hand, &measured, options).unwrap();
+    let target = hand
+        .pose_from_degrees(&[("index.mcp_flex", 20.0), ("index.pip", 20.0), ("index.dip", 10.0)])
+        .unwrap();
+    let (t, _) = c.plan_move(&target, 0.5).unwrap();
+    let result = c.run(&mut client, &t, &mut ignore);
+    let notices = match &result {
+        Ok(r) => r.notices.clone(),
+        Err(e) => panic!("{e}"),
+    };
+    let held = notices.iter().position(|n| n.starts_with("servo 2:") && n.contains("held at zero current"));
+    let cooled = notices.iter().position(|n| n.starts_with("servo 2: cooled"));
+    assert!(held.is_some() && cooled > held, "{notices:?}");
+    assert!(notices.iter().any(|n| n.starts_with("servo 2: restored after reboot")), "{notices:?}");
+}
+
+#[test]
+fn typing_the_quick_brown_fox_presses_every_reachable_key() {
+    use tendon::control::keyboard::{KeyboardLayout, SkipReason, StrokeTiming};
+    use tendon::control::typing;
+    let hand = robot_hand();
+    let layout =
+        KeyboardLayout::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("keyboards/qwerty.ron"))
+            .unwrap();
+    let text = "the quick brown fox";
+    let plan = typing::plan_text(&hand, &layout, text, &StrokeTiming::default()).unwrap();
+    // Every character has a key and a finger; the ones left out are out of reach, among
+    // them the little finger's top-row keys (the paper's finding).
+    assert!(
+        plan.skipped.iter().all(|s| matches!(s.reason, SkipReason::Unreachable { .. })),
+        "{:?}",
+        plan.skipped
+    );
+    assert!(plan.skipped.iter().any(|s| matches!(&s.reason, SkipReason::Unreachable { key, digit, .. }
+        if *digit == tendon::control::keyboard::Digit::Little && layout.key(key).unwrap().position_mm.y > 110.0)));
+    assert_eq!(plan.strokes.len() + plan.skipped.len(), text.chars().count());
+    assert!(plan.strokes.len() >= 10, "{} keys typed", plan.strokes.len());
+
+    let (bus, measured) = robot_hand_plant();
+    let mut client = Client::with_config(bus, client_config());
+    let mut c = Controller::start(&mut client, &hand, &measured, LoopOptions::default()).unwrap();
+    let lead_in = 0.8;
+    let (trajectory, _) = typing::typing_trajectory(&hand, &plan, c.estimate_rad(), lead_in).unwrap();
+    let press_at: Vec<f64> = plan.strokes.iter().map(|s| lead_in + s.pressed_at_s).collect();
+    let mut at_press: Vec<Option<Vec<f64>>> = vec![None; press_at.len()];
+    let report = c
+        .run(&mut client, &trajectory, &mut |v: &CycleView<'_>| {
+            for (k, &t) in press_at.iter().enumerate() {
+                if at_press[k].is_none() && v.trajectory_s >= t {
+                    at_press[k] = Some(v.estimated_rad.to_vec());
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+    eprintln!(
+        "typed {} keys in {} cycles ({:.2} s)",
+        plan.strokes.len(),
+        report.cycles,
+        report.timing.span_s
+    );
+    assert!(report.timing.span_s >= trajectory.duration_s() - 0.01);
+    let chains = typing::digit_chains(&hand);
+    for (k, s) in plan.strokes.iter().enumerate() {
+        let q = at_press[k].as_ref().unwrap();
+        let tip = tendon::solve::fingertip(&hand, chains[s.digit.index()].unwrap(), q).unwrap();
+        let key = layout.key(&s.key).unwrap();
+        // Pressed: below the key top, within the key top sideways and in depth.
+        assert!(
+            tip.z < key.position_mm.z,
+            "{:?}: fingertip at z {:.2}, key top {:.2}",
+            s.ch,
+            tip.z,
+            key.position_mm.z
+        );
+        assert!(
+            (tip.x - key.position_mm.x).abs() < key.size_mm.1 / 2.0,
+            "{:?}: x {:.2} vs {:.2}",
+            s.ch,
+            tip.x,
+            key.position_mm.x
+        );
+        assert!(
+            (tip.y - key.position_mm.y).abs() < key.size_mm.0 / 2.0,
+            "{:?}: y {:.2} vs {:.2}",
+            s.ch,
+            tip.y,
+            key.position_mm.y
         );
     }
 }

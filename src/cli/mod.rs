@@ -5,11 +5,14 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod demo;
 mod export;
+mod r#move;
 mod ports;
 mod render;
 mod sim;
 mod solve;
+mod r#type;
 
 /// Options every bus subcommand takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -42,6 +45,12 @@ pub enum Command {
     Ports(ports::Args),
     /// Serve a simulated servo bus on a pseudo-terminal.
     Sim(sim::Args),
+    /// Move the hand: a named pose, joint angles, a fingertip target or tendon lengths.
+    Move(r#move::Args),
+    /// Type a text with the hand (the paper's typing hand); without --port, plan only.
+    Type(r#type::Args),
+    /// No hardware: the robot hand on the simulator types "hello world"; animation in out/.
+    Demo(demo::Args),
     /// Write the hand in another tool's format (MuJoCo MJCF).
     Export(export::Args),
     /// Joint angles <-> tendon lengths, fingertip targets.
@@ -55,6 +64,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ports(args) => ports::run(args),
         Command::Sim(args) => sim::run(args, cli.verbose),
+        Command::Move(args) => r#move::run(args),
+        Command::Type(args) => r#type::run(args),
+        Command::Demo(args) => demo::run(args),
         Command::Export(args) => export::run(args),
         Command::Solve(args) => solve::run(args),
         Command::Render(args) => render::run(args),
@@ -65,6 +77,84 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 mod tests {
     use super::*;
     use clap::CommandFactory;
+
+    #[test]
+    fn move_type_and_demo_parse() {
+        let m = Cli::try_parse_from([
+            "tendon",
+            "move",
+            "--hand",
+            "h.ron",
+            "--port",
+            "/dev/x",
+            "--pose",
+            "fist",
+            "--duration",
+            "2",
+            "--rate",
+            "500",
+            "--log",
+            "l.csv",
+            "--baud",
+            "3000000",
+            "--calib",
+            "c.ron",
+        ])
+        .unwrap();
+        assert!(
+            matches!(m.command, Command::Move(ref a) if a.target.pose.as_deref() == Some("fist") && a.bus.baud == 3_000_000)
+        );
+        let m = Cli::try_parse_from([
+            "tendon",
+            "move",
+            "--hand",
+            "h",
+            "--port",
+            "p",
+            "--fingertip",
+            "index=1,2,3",
+        ])
+        .unwrap();
+        assert!(
+            matches!(m.command, Command::Move(ref a) if a.target.fingertip.as_ref().map(|f| f.0.as_str()) == Some("index"))
+        );
+        let m = Cli::try_parse_from([
+            "tendon",
+            "move",
+            "--hand",
+            "h",
+            "--port",
+            "p",
+            "--joints",
+            "index.pip=45,index.mcp_flex=10",
+        ])
+        .unwrap();
+        assert!(
+            matches!(m.command, Command::Move(ref a) if a.target.joints.as_ref().map(Vec::len) == Some(2))
+        );
+        assert!(
+            Cli::try_parse_from(["tendon", "move", "--hand", "h", "--port", "p"]).is_err(),
+            "a target is required"
+        );
+        assert!(Cli::try_parse_from([
+            "tendon",
+            "move",
+            "--hand",
+            "h",
+            "--port",
+            "p",
+            "--pose",
+            "a",
+            "--lengths",
+            "x=1"
+        ])
+        .is_err());
+        let t = Cli::try_parse_from(["tendon", "type", "the quick", "--hand", "h.ron", "--layout", "k.ron"])
+            .unwrap();
+        assert!(matches!(t.command, Command::Type(ref a) if a.text == "the quick" && a.port.is_none()));
+        let d = Cli::try_parse_from(["tendon", "demo", "--out", "o"]).unwrap();
+        assert!(matches!(d.command, Command::Demo(ref a) if a.out == std::path::Path::new("o")));
+    }
 
     #[test]
     fn the_command_line_definition_is_consistent() {

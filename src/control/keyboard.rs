@@ -11,7 +11,8 @@
 //!   other hand are reported as having no finger.
 //! - [`Assignment::OneHandByPosition`] (what one robot hand uses): the thumb takes the keys
 //!   touch typing gives a thumb; every other key goes to the finger whose home key is
-//!   nearest to it sideways (in y), ties to the finger nearer the thumb. Whether the
+//!   nearest to it sideways (in x, the hand frame's across-the-fingers axis), ties to the
+//!   finger nearer the thumb. Whether the
 //!   finger can reach it is the caller's reach check (fingertip IK), reported per key.
 //!
 //! The plan is a timeline of [`Phase`]s, each ending with every fingertip at a target:
@@ -82,7 +83,7 @@ pub struct Key {
     pub chars: String,
     /// The point of the key top a fingertip strikes, in the hand's frame (mm).
     pub position_mm: DVec3,
-    /// Key top size: (depth along x, width along y), mm.
+    /// Key top size: (depth along y, width along x), mm.
     pub size_mm: (f64, f64),
     /// How far below the key top the fingertip goes to press it (mm).
     pub press_depth_mm: f64,
@@ -220,7 +221,7 @@ impl KeyboardLayout {
                 let mut best: Option<(f64, Digit)> = None;
                 for d in [Digit::Index, Digit::Middle, Digit::Ring, Digit::Little] {
                     let Some(home) = self.home_key(d) else { continue };
-                    let dist = (home.position_mm.y - key.position_mm.y).abs();
+                    let dist = (home.position_mm.x - key.position_mm.x).abs();
                     // Strictly nearer only: a tie stays with the finger nearer the thumb.
                     if best.map_or(true, |(nearest, _)| dist < nearest - 1e-9) {
                         best = Some((dist, d));
@@ -544,18 +545,22 @@ mod tests {
         for row in ["1234567890", "qwertyuiop", "asdfghjkl", "zxcvbnm"] {
             let keys: Vec<String> = row.chars().map(String::from).collect();
             for pair in keys.windows(2) {
-                let d = at(&pair[0]) - at(&pair[1]);
-                assert!((d.y - 19.0).abs() < 1e-9 && d.x == 0.0 && d.z == 0.0, "{pair:?}: {d}");
+                let d = at(&pair[1]) - at(&pair[0]);
+                assert!((d.x - 19.0).abs() < 1e-9 && d.y == 0.0 && d.z == 0.0, "{pair:?}: {d}");
             }
         }
-        assert!((at("q").x - at("a").x - 19.0).abs() < 1e-9);
-        assert!((at("a").x - at("z").x - 19.0).abs() < 1e-9);
-        // Stagger: q is a quarter key left of a, z half a key right of it (y is to the left).
-        assert!((at("q").y - at("a").y - 0.25 * 19.0).abs() < 1e-9);
-        assert!((at("a").y - at("z").y - 0.5 * 19.0).abs() < 1e-9);
-        // The home keys sit under the fingers' MCPs (index +30 ... little -30 in y).
-        for (label, mcp_y) in [("f", 30.0), ("g", 10.0), ("h", -10.0), ("j", -30.0)] {
-            assert!((at(label).y - mcp_y).abs() <= 1.5, "{label} at {}", at(label).y);
+        // Rows step away from the wrist (+y, distal).
+        assert!((at("q").y - at("a").y - 19.0).abs() < 1e-9);
+        assert!((at("a").y - at("z").y - 19.0).abs() < 1e-9);
+        // Stagger: q is a quarter key toward the thumb (-x) of a, z half a key away from it.
+        assert!((at("a").x - at("q").x - 0.25 * 19.0).abs() < 1e-9);
+        assert!((at("z").x - at("a").x - 0.5 * 19.0).abs() < 1e-9);
+        // Key tops face the palm: below the MCPs (z = 0 in the robot hand).
+        assert!(k.keys.iter().all(|key| key.position_mm.z == -40.0));
+        // The home keys sit near their fingers' MCPs sideways (robot hand: index -32.4,
+        // middle -9, ring +13.2, little +35.4 in x).
+        for (label, mcp_x) in [("f", -32.4), ("g", -9.0), ("h", 13.2), ("j", 35.4)] {
+            assert!((at(label).x - mcp_x).abs() <= 8.0, "{label} at {}", at(label).x);
         }
     }
 

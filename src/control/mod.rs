@@ -5,7 +5,7 @@
 //! that turns each cycle's servo readings into "continue", "freeze" or "go to the safe
 //! state" ([`fault`]); the per-cycle CSV log ([`log`]); loop timing statistics
 //! ([`timing`]); the typing hand's keyboard layout and press/release plan
-//! ([`keyboard`]); and one cycle's command from trajectory to limited tendon lengths
+//! ([`keyboard`]) and its fingertip IK on a hand model ([`typing`]); and one cycle's command from trajectory to limited tendon lengths
 //! ([`cycle`]).
 //!
 //! The loop that joins these to the bus is [`run`] ([`run::run_move`], [`run::Controller`]):
@@ -24,6 +24,7 @@ pub mod run;
 pub mod safety;
 pub mod timing;
 pub mod trajectory;
+pub mod typing;
 
 use std::time::Duration;
 

@@ -33,7 +33,8 @@ use std::time::Duration;
 
 use crate::bus::{Instant, Transport};
 use crate::control::fault::{
-    Action, FaultMonitor, FaultPolicy, HardwareError, SafeState, ServoGuard, ServoReading, ServoStatus,
+    Action, Fault, FaultKind, FaultMonitor, FaultPolicy, HardwareError, SafeState, ServoGuard, ServoReading,
+    ServoStatus,
 };
 use crate::control::safety::{
     AbductionConstraint, Clamped, Coupling, JointLimiter, LengthLimiter, Limiter, NamedRange,
@@ -77,7 +78,9 @@ pub const WATCHDOG_UNIT_MS: u32 = 20;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopOptions {
     pub rate_hz: f64,
-    /// Tension every tendon is commanded to hold (N).
+    /// Tension every tendon is commanded to hold (N). One encoder tick of a 7.5 mm spool
+    /// stretches a 60 N/mm tendon by 0.7 N: the pretension must be several ticks' worth
+    /// or the antagonists hover near slack.
     pub pretension_n: f64,
     /// Goal Current while moving (mA); each servo gets at most its Current Limit.
     pub goal_current_ma: f64,
@@ -103,7 +106,7 @@ impl Default for LoopOptions {
     fn default() -> Self {
         LoopOptions {
             rate_hz: 200.0,
-            pretension_n: 3.0,
+            pretension_n: 6.0,
             goal_current_ma: 400.0,
             watchdog_ms: 100,
             estimator: SimultaneousMode::Spring,
@@ -266,12 +269,32 @@ impl<'h> Controller<'h> {
         let mut rest_lengths = vec![0.0; nt];
         solve::tendon_lengths(hand, &rest, &mut rest_lengths)?;
 
+        // Every servo must answer before any is touched: a missing one leaves the hand as it was.
+        let mut pings = Vec::with_capacity(nt);
+        for tendon in &hand.tendons {
+            let id = tendon.spool.servo_id;
+            pings.push(
+                client.ping(id).map_err(bus(format!("looking for the servo of tendon `{}`", tendon.name)))?,
+            );
+        }
+        // A servo with a latched hardware error refuses torque: report it and touch nothing.
+        let mut faults = Vec::new();
+        for p in &pings {
+            let status = client
+                .read_u8(p.id, address::HARDWARE_ERROR_STATUS)
+                .map_err(bus(format!("reading servo {}'s hardware error status", p.id)))?;
+            if status.value != 0 {
+                faults.push(Fault { id: p.id, kind: FaultKind::HardwareError(HardwareError(status.value)) });
+            }
+        }
+        if !faults.is_empty() {
+            return Err(ControlError::Fault { state: SafeState::TorqueOff, faults });
+        }
         let mut servos = Vec::with_capacity(nt);
         let mut turn_offsets = Vec::with_capacity(nt);
         for (t, tendon) in hand.tendons.iter().enumerate() {
             let id = tendon.spool.servo_id;
-            let ping =
-                client.ping(id).map_err(bus(format!("looking for the servo of tendon `{}`", tendon.name)))?;
+            let ping = pings[t];
             let number = ping.model_number.unwrap_or(0);
             let model =
                 Model::from_number(number).ok_or(ControlError::UnknownModel { id, model_number: number })?;
@@ -737,6 +760,11 @@ impl<'h> Controller<'h> {
     }
 
     fn readings(&self) -> Vec<ServoReading> {
+        // A spool held at zero current takes the pull off its chain's other tendons too.
+        let held_chain = |i: usize| {
+            let chain = self.hand.tendons[i].chain;
+            (0..self.ids.len()).any(|k| self.held[k] && self.hand.tendons[k].chain == chain)
+        };
         (0..self.ids.len())
             .map(|i| ServoReading {
                 id: self.ids[i],
@@ -747,7 +775,7 @@ impl<'h> Controller<'h> {
                     temperature_c: self.temperature_c[i],
                     tension_n: self.tension_n[i],
                     slack: self.tension_n[i] < self.options.slack_below_n,
-                    expected_taut: self.options.expect_taut && !self.held[i] && !self.moving,
+                    expected_taut: self.options.expect_taut && !held_chain(i) && !self.moving,
                 }),
             })
             .collect()

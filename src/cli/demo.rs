@@ -1,0 +1,142 @@
+//! `tendon demo`: no hardware. The robot hand on the in-process simulator (its servos and
+//! the tendon plant with hidden true spool parameters) types "hello world" through the real
+//! control loop; prints per key the finger, the reach error and the time, and writes an
+//! animated SVG of the hand (estimated from the spools) to `out/`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use tendon::control::keyboard::{KeyboardLayout, StrokeTiming};
+use tendon::control::run::{Controller, CycleView, LoopOptions};
+use tendon::control::typing;
+use tendon::dynamixel::control_table::RAD_PER_PULSE;
+use tendon::dynamixel::{Client, ClientConfig};
+use tendon::hand::Hand;
+use tendon::render::{animated_document, Layout};
+use tendon::sim::tendon_plant::TendonPlant;
+use tendon::sim::Scenario;
+use tendon::solve;
+use tendon::spool::{MeasuredSpool, Winding};
+
+const HAND: &str = include_str!("../../hands/robot-hand.ron");
+const SCENARIO: &str = include_str!("../../sim/robot-hand.ron");
+const LAYOUT: &str = include_str!("../../keyboards/qwerty.ron");
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Where the animation goes.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// The text to type.
+    #[arg(long, default_value = "hello world")]
+    pub text: String,
+    /// Animation frames per second.
+    #[arg(long, default_value_t = 20.0)]
+    pub fps: f64,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let wall = std::time::Instant::now();
+    let hand = Hand::from_ron_str(HAND)?;
+    let layout = KeyboardLayout::from_ron_str(LAYOUT, "keyboards/qwerty.ron")?;
+    let mut scenario = Scenario::parse(SCENARIO, "sim/robot-hand.ron")?;
+    // The hand is put at its reference pose before the start, every tendon just taut, and
+    // its spools are calibrated: the spool parameters a calibration finds (zero offset,
+    // radius, winding) stand in here from the plant's truth. Uncalibrated, the hand file's
+    // nominal radii are a few per cent off, and on tendons this stiff that is newtons of
+    // pretension error: the slack check stops the hand. The true tendon stiffness and slack
+    // stay hidden from the controller.
+    let plant = TendonPlant::for_scenario_with_hand(&scenario, &hand)?;
+    let mut measured = vec![None; hand.tendon_count()];
+    for t in plant.tendons() {
+        if let Some(spec) = scenario.servos.iter_mut().find(|s| s.id == t.servo_id) {
+            spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
+        }
+        if let Some(i) = hand.tendon_index(&t.name) {
+            measured[i] = Some(MeasuredSpool {
+                zero_offset_ticks: t.taut_ticks().round() as i32,
+                radius_mm: t.radius_mm,
+                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
+            });
+        }
+    }
+    let bus = scenario.build_bus_with_hand(&hand)?;
+    let mut client = Client::with_config(
+        bus,
+        ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
+    );
+    let options = LoopOptions { settle_s: 0.2, ..LoopOptions::default() };
+    let mut controller = Controller::start(&mut client, &hand, &measured, options)?;
+    let plan = typing::plan_text(&hand, &layout, &args.text, &StrokeTiming::default())?;
+    let lead_in_s = 0.8;
+    let (trajectory, _) = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), lead_in_s)?;
+    let frame_s = 1.0 / args.fps.clamp(1.0, 100.0);
+    let mut frames: Vec<Vec<f64>> = Vec::new();
+    let mut next_frame = 0.0;
+    // The estimated pose at each stroke's press.
+    let press_times: Vec<f64> = plan.strokes.iter().map(|s| lead_in_s + s.pressed_at_s).collect();
+    let mut at_press: Vec<Option<Vec<f64>>> = vec![None; press_times.len()];
+    let mut observer = |v: &CycleView<'_>| {
+        if v.trajectory_s >= next_frame {
+            frames.push(v.estimated_rad.to_vec());
+            next_frame += frame_s;
+        }
+        for (k, &t) in press_times.iter().enumerate() {
+            if at_press[k].is_none() && v.trajectory_s >= t {
+                at_press[k] = Some(v.estimated_rad.to_vec());
+            }
+        }
+        Ok(())
+    };
+    let report = match controller.run(&mut client, &trajectory, &mut observer) {
+        Ok(r) => r,
+        Err(e) => {
+            for n in controller.take_notices() {
+                eprintln!("note: {n}");
+            }
+            return Err(e.into());
+        }
+    };
+    let chains = typing::digit_chains(&hand);
+    println!("typing {:?} with the robot hand on the simulated bus:", args.text);
+    println!("key    finger  IK reach error   pressed at   fingertip miss (estimate)");
+    for (k, s) in plan.strokes.iter().enumerate() {
+        let miss = match (&at_press[k], chains[s.digit.index()]) {
+            (Some(q), Some(chain)) => {
+                solve::fingertip(&hand, chain, q).map(|p| (p - s.pressed_mm).length()).ok()
+            }
+            _ => None,
+        };
+        let miss = miss.map_or_else(|| "-".to_owned(), |m| format!("{m:.1} mm"));
+        println!(
+            "{:<6} {:<7} {:>9.3} mm   {:>8.3} s   {miss}",
+            format!("{:?}", s.ch),
+            s.digit.name(),
+            s.reach_error_mm.unwrap_or(f64::NAN),
+            lead_in_s + s.pressed_at_s
+        );
+    }
+    for k in &plan.skipped {
+        println!("not typed: {k}");
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let path = args.out.join("demo.svg");
+    let svg = animated_document(
+        &hand,
+        &frames,
+        frame_s,
+        &Layout::for_hand(&hand, 2.0),
+        &format!("typing {:?}", args.text),
+    )?;
+    std::fs::write(&path, svg).with_context(|| format!("writing {}", path.display()))?;
+    println!("{}", report.timing);
+    println!(
+        "animation: {} ({} frames); {:.2} s simulated in {:.2} s",
+        path.display(),
+        frames.len(),
+        report.timing.span_s,
+        wall.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,252 @@
+//! `tendon move`: one move of the hand on the bus (a named pose, joint angles, a fingertip
+//! target or raw tendon lengths), the loop timing at the end, non-zero exit on a fault.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use glam::DVec3;
+use tendon::bus::serial::SerialTransport;
+use tendon::control::fault::SafeState;
+use tendon::control::log::{CycleLog, CycleRecord, LogColumns};
+use tendon::control::run::{Controller, CycleView, LoopOptions};
+use tendon::control::ControlError;
+use tendon::dynamixel::{Client, ClientConfig, Protocol};
+use tendon::hand::Hand;
+use tendon::solve::{self, ReachTarget, SimultaneousOptions};
+use tendon::spool::MeasuredSpool;
+
+use crate::cli::BusOptions;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The hand description (RON).
+    #[arg(long)]
+    pub hand: PathBuf,
+    #[command(flatten)]
+    pub bus: BusOptions,
+    #[command(flatten)]
+    pub target: TargetArgs,
+    #[command(flatten)]
+    pub loop_args: LoopArgs,
+}
+
+#[derive(Debug, clap::Args)]
+#[group(required = true, multiple = false)]
+pub struct TargetArgs {
+    /// A pose named in the hand file (open, fist, point, ...).
+    #[arg(long)]
+    pub pose: Option<String>,
+    /// Joint angles in degrees, `chain.joint=deg,...`; unnamed joints at rest. Values past a
+    /// limit are clamped to it before anything is sent.
+    #[arg(long, value_delimiter = ',', value_parser = crate::cli::solve::parse_assignment)]
+    pub joints: Option<Vec<(String, f64)>>,
+    /// A fingertip target, `FINGER=x,y,z` (mm, hand frame).
+    #[arg(long, value_parser = parse_fingertip)]
+    pub fingertip: Option<(String, DVec3)>,
+    /// Tendon lengths in mm, `tendon=mm,...`; unnamed tendons keep their rest length. The
+    /// pose they settle to (spring model) is the target.
+    #[arg(long, value_delimiter = ',', value_parser = crate::cli::solve::parse_assignment)]
+    pub lengths: Option<Vec<(String, f64)>>,
+}
+
+/// Options of the control loop, shared with `tendon type`.
+#[derive(Debug, clap::Args)]
+pub struct LoopArgs {
+    /// Move duration (s).
+    #[arg(long, default_value_t = 1.5)]
+    pub duration: f64,
+    /// Loop rate (Hz).
+    #[arg(long, default_value_t = 200.0)]
+    pub rate: f64,
+    /// Every cycle as CSV (time, targets, ticks, currents, estimate, tensions).
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Calibration file (calib/<hand>.ron); without it, the nominal spool radii and the
+    /// present positions at start as zero offsets (the hand must be at its rest pose).
+    #[arg(long)]
+    pub calib: Option<PathBuf>,
+    /// Tension every tendon holds (N). One encoder tick of a 7.5 mm spool stretches a
+    /// 60 N/mm tendon by 0.7 N: a few ticks' worth keeps antagonists clear of slack.
+    #[arg(long, default_value_t = 6.0)]
+    pub pretension: f64,
+    /// Goal Current while moving (mA), at most each servo's Current Limit.
+    #[arg(long, default_value_t = 400.0)]
+    pub goal_current: f64,
+    /// Safe state on a fault or Ctrl-C: `hold` (low current) or `torque-off`.
+    #[arg(long, default_value = "hold", value_parser = ["hold", "torque-off"])]
+    pub safe_state: String,
+    /// Return Delay Time the servos use (µs; sets reply deadlines).
+    #[arg(long, default_value_t = 0)]
+    pub return_delay_us: u32,
+}
+
+fn parse_fingertip(s: &str) -> Result<(String, DVec3), String> {
+    let (finger, xyz) = s.split_once('=').ok_or_else(|| format!("`{s}` is not FINGER=x,y,z"))?;
+    Ok((finger.trim().to_owned(), crate::cli::solve::parse_vec3(xyz)?))
+}
+
+impl LoopArgs {
+    pub fn options(&self) -> LoopOptions {
+        let mut o = LoopOptions {
+            rate_hz: self.rate,
+            pretension_n: self.pretension,
+            goal_current_ma: self.goal_current,
+            ..LoopOptions::default()
+        };
+        if self.safe_state == "torque-off" {
+            o.policy.safe_state = SafeState::TorqueOff;
+        }
+        o
+    }
+
+    pub fn measured(&self, hand: &Hand) -> anyhow::Result<Vec<Option<MeasuredSpool>>> {
+        let mut out = vec![None; hand.tendon_count()];
+        if let Some(path) = &self.calib {
+            let file =
+                tendon::calib::file::load(path).with_context(|| format!("loading {}", path.display()))?;
+            for t in &file.tendons {
+                let i = hand.tendon_index(&t.tendon).with_context(|| {
+                    format!("{}: tendon `{}` is not in hand `{}`", path.display(), t.tendon, hand.name)
+                })?;
+                out[i] = t.measured();
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// A joint vector from names and degrees, without the limit check (the loop clamps).
+pub fn joints_from_degrees(hand: &Hand, joints: &[(String, f64)]) -> anyhow::Result<Vec<f64>> {
+    let mut q = hand.rest_pose();
+    for (name, deg) in joints {
+        let j = hand.joint_index(name).with_context(|| {
+            let known: Vec<&str> = hand.joints.iter().map(|j| j.name.as_str()).collect();
+            format!("no joint `{name}` in hand `{}` (joints: {})", hand.name, known.join(", "))
+        })?;
+        q[j] = deg.to_radians();
+    }
+    for (ci, c) in hand.chains.iter().enumerate() {
+        c.model.apply_coupling(&mut q[hand.chain_joints(ci)]);
+    }
+    Ok(q)
+}
+
+fn target(hand: &Hand, t: &TargetArgs) -> anyhow::Result<Vec<f64>> {
+    if let Some(name) = &t.pose {
+        let known: Vec<&str> = hand.poses.iter().map(|p| p.name.as_str()).collect();
+        return hand.pose(name).map(<[f64]>::to_vec).with_context(|| {
+            format!("hand `{}` has no pose `{name}` (poses: {})", hand.name, known.join(", "))
+        });
+    }
+    if let Some(joints) = &t.joints {
+        return joints_from_degrees(hand, joints);
+    }
+    if let Some((finger, p)) = &t.fingertip {
+        let chain = hand
+            .chain_index(finger)
+            .with_context(|| format!("hand `{}` has no finger `{finger}`", hand.name))?;
+        let mut q = tendon::control::typing::typing_start(hand);
+        solve::reach(hand, chain, &ReachTarget::position(*p), &mut q)?;
+        return Ok(q);
+    }
+    if let Some(lengths) = &t.lengths {
+        let rest = hand.rest_pose();
+        let mut l = vec![0.0; hand.tendon_count()];
+        solve::tendon_lengths(hand, &rest, &mut l)?;
+        for (name, mm) in lengths {
+            let i = hand
+                .tendon_index(name)
+                .with_context(|| format!("hand `{}` has no tendon `{name}`", hand.name))?;
+            l[i] = *mm;
+        }
+        let mut eq = solve::Equilibrium::new(hand);
+        solve::solve_lengths(hand, &l, &SimultaneousOptions::default(), &mut eq)?;
+        return Ok(eq.joints_rad);
+    }
+    bail!("no target: give --pose, --joints, --fingertip or --lengths")
+}
+
+/// Opens the bus for the loop.
+pub fn open(bus: &BusOptions, return_delay_us: u32) -> anyhow::Result<Client<SerialTransport>> {
+    let transport = SerialTransport::open(&bus.port, bus.baud)?;
+    let protocol = if bus.protocol == 1 { Protocol::V1 } else { Protocol::V2 };
+    Ok(Client::with_config(
+        transport,
+        ClientConfig { protocol, return_delay_us, margin_us: 1500, ..ClientConfig::default() },
+    ))
+}
+
+/// The CSV log as a cycle observer.
+pub fn log_observer(
+    hand: &Hand,
+    path: Option<&PathBuf>,
+) -> anyhow::Result<Option<CycleLog<std::io::BufWriter<std::fs::File>>>> {
+    let Some(path) = path else { return Ok(None) };
+    let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let columns = LogColumns {
+        joints: hand.joints.iter().map(|j| j.name.clone()).collect(),
+        servo_ids: hand.tendons.iter().map(|t| t.spool.servo_id).collect(),
+        tendons: hand.tendons.iter().map(|t| t.name.clone()).collect(),
+    };
+    Ok(Some(CycleLog::new(std::io::BufWriter::new(file), columns)?))
+}
+
+pub fn write_row<W: std::io::Write>(log: &mut CycleLog<W>, v: &CycleView<'_>) -> Result<(), ControlError> {
+    log.write(&CycleRecord {
+        time_s: v.time_s,
+        target_rad: v.target_rad,
+        commanded_ticks: v.commanded_ticks,
+        measured_ticks: v.measured_ticks,
+        current_ma: v.current_ma,
+        estimated_rad: v.estimated_rad,
+        tension_n: v.tension_n,
+    })
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let hand = crate::cli::solve::load(&args.hand)?;
+    let target = target(&hand, &args.target)?;
+    let measured = args.loop_args.measured(&hand)?;
+    let mut log = log_observer(&hand, args.loop_args.log.as_ref())?;
+    let mut client = open(&args.bus, args.loop_args.return_delay_us)?;
+    let mut controller = Controller::start(&mut client, &hand, &measured, args.loop_args.options())?;
+    controller.set_stop_flag(tendon::control::interrupt::install_sigint());
+    let (trajectory, clamps) = controller.plan_move(&target, args.loop_args.duration)?;
+    for c in &clamps {
+        println!("clamped: {c}");
+    }
+    let result = controller.run(&mut client, &trajectory, &mut |v| match log.as_mut() {
+        Some(l) => write_row(l, v),
+        None => Ok(()),
+    });
+    if let Some(l) = log.as_mut() {
+        l.flush()?;
+    }
+    report(&hand, result)
+}
+
+/// Prints the end of a run; a fault or an interrupt is a non-zero exit.
+pub fn report(
+    hand: &Hand,
+    result: Result<tendon::control::run::RunReport, ControlError>,
+) -> anyhow::Result<ExitCode> {
+    match result {
+        Ok(r) => {
+            for n in &r.notices {
+                println!("note: {n}");
+            }
+            println!("estimated pose (deg):");
+            for (j, q) in hand.joints.iter().zip(&r.estimated_rad) {
+                println!("  {:<20} {:8.2}", j.name, q.to_degrees());
+            }
+            println!("{}", r.timing);
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e @ ControlError::Interrupted { .. }) => {
+            eprintln!("{e}");
+            Ok(ExitCode::from(130))
+        }
+        Err(e) => Err(e.into()),
+    }
+}
