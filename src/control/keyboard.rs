@@ -702,18 +702,18 @@ mod tests {
         assert!(empty.phases.is_empty() && empty.duration_s == 0.0);
     }
 
-    /// A stand-in for fingertip IK: a finger of `length` mm pivoting at its MCP, with a
-    /// sideways reach of 25 mm either side.
+    /// A stand-in for fingertip IK: a finger of `length` mm pivoting at its MCP (the robot
+    /// hand's, in its frame), with a sideways reach of 25 mm either side.
     fn toy_reach(digit: Digit, target: DVec3) -> f64 {
         let (mcp, length) = match digit {
-            Digit::Thumb => (DVec3::new(-20.0, 45.0, -10.0), 70.0),
-            Digit::Index => (DVec3::new(0.0, 30.0, 0.0), 95.0),
-            Digit::Middle => (DVec3::new(0.0, 10.0, 0.0), 100.0),
-            Digit::Ring => (DVec3::new(0.0, -10.0, 0.0), 95.0),
-            Digit::Little => (DVec3::new(0.0, -30.0, 0.0), 80.0),
+            Digit::Thumb => (DVec3::new(-40.0, 30.0, -10.0), 70.0),
+            Digit::Index => (DVec3::new(-32.4, 61.8, 0.0), 87.0),
+            Digit::Middle => (DVec3::new(-9.0, 64.0, 0.0), 93.0),
+            Digit::Ring => (DVec3::new(13.2, 59.9, 0.0), 89.0),
+            Digit::Little => (DVec3::new(35.4, 49.3, 0.0), 73.0),
         };
         let d = target - mcp;
-        (d.length() - length).max(0.0) + (d.y.abs() - 25.0).max(0.0)
+        (d.length() - length).max(0.0) + (d.x.abs() - 25.0).max(0.0)
     }
 
     #[test]

@@ -100,6 +100,9 @@ pub struct LoopOptions {
     /// (rad/s): a position-controlled spool under load lags its unloaded antagonist in a
     /// fast move, and the antagonist goes briefly slack.
     pub slack_check_below_rad_s: f64,
+    /// Read one servo's temperature per cycle, round robin (alerting and cooling servos are
+    /// read regardless). Off, a cycle is exactly one Sync Write and one Fast Sync Read.
+    pub temperature_sweep: bool,
 }
 
 impl Default for LoopOptions {
@@ -121,6 +124,7 @@ impl Default for LoopOptions {
             expect_taut: true,
             settle_s: 0.3,
             slack_check_below_rad_s: 0.5,
+            temperature_sweep: true,
         }
     }
 }
@@ -720,7 +724,7 @@ impl<'h> Controller<'h> {
         self.sweep = self.sweep.wrapping_add(1);
         for i in 0..n {
             let cooling = self.monitor.is_cooling(self.ids[i]).unwrap_or(false);
-            if i == swept || alerting.contains(&i) || cooling {
+            if (self.options.temperature_sweep && i == swept) || alerting.contains(&i) || cooling {
                 if let Ok(t) = client.read_u8(self.ids[i], address::PRESENT_TEMPERATURE) {
                     self.temperature_c[i] = f64::from(t.value);
                 }

@@ -1,0 +1,120 @@
+//! The control loop over a real serial transport: `tendon sim --realtime` serves the robot
+//! hand's 20 spools on a pty at 1, 3 and 4 Mbit/s (return delay 0), and the real loop runs
+//! flat out (one Sync Write and one Fast Sync Read a cycle, the estimate and the fault
+//! policy in between). Printed per baud: achieved rate, the wire-time limit of one
+//! Sync Write plus one Fast Sync Read of 10 bytes at that baud, and their ratio.
+//!
+//! `cargo bench --bench loop_pty` (set `LOOP_PTY_SECONDS` for a longer run per baud).
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use tendon::bus::serial::SerialTransport;
+use tendon::control::run::{wire_limit_hz, Controller, LoopOptions};
+use tendon::control::trajectory::Trajectory;
+use tendon::dynamixel::{Client, ClientConfig};
+use tendon::hand::Hand;
+
+struct Sim {
+    child: Child,
+    link: PathBuf,
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = std::fs::remove_file(&self.link);
+    }
+}
+
+fn start_sim(root: &str, baud: u32) -> Sim {
+    let text = std::fs::read_to_string(format!("{root}/sim/robot-hand.ron")).expect("robot-hand scenario");
+    let text = text
+        .replace("\"../hands/robot-hand.ron\"", &format!("\"{root}/hands/robot-hand.ron\""))
+        .replace("baud: 3000000", &format!("baud: {baud}"));
+    let dir = std::env::temp_dir();
+    let scenario = dir.join(format!("tendon-loop-bench-{}-{baud}.ron", std::process::id()));
+    std::fs::write(&scenario, text).expect("scenario copy");
+    let link = dir.join(format!("tendon-loop-bench-{}-{baud}", std::process::id()));
+    let child = Command::new(env!("CARGO_BIN_EXE_tendon"))
+        .arg("sim")
+        .arg("--link")
+        .arg(&link)
+        .arg("--scenario")
+        .arg(&scenario)
+        .arg("--realtime")
+        .arg("--baud")
+        .arg(baud.to_string())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("tendon sim");
+    let sim = Sim { child, link };
+    let t0 = Instant::now();
+    while !sim.link.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(10), "tendon sim made no link");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    sim
+}
+
+fn main() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let hand = Hand::load(format!("{root}/hands/robot-hand.ron")).expect("robot hand");
+    let seconds: f64 = std::env::var("LOOP_PTY_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(2.0);
+    println!("loop over a pty, {} servos, return delay 0, {seconds} s per baud", hand.tendon_count());
+    println!(
+        "{:>9} {:>10} {:>10} {:>7} {:>9} {:>9}",
+        "baud", "rate Hz", "limit Hz", "ratio", "p50 ms", "p99 ms"
+    );
+    for baud in [1_000_000u32, 3_000_000, 4_000_000] {
+        let sim = start_sim(root, baud);
+        let transport = SerialTransport::open(&sim.link.display().to_string(), baud).expect("open the pty");
+        let mut client = Client::with_config(
+            transport,
+            ClientConfig { return_delay_us: 0, margin_us: 3000, ..ClientConfig::default() },
+        );
+        // Free-running: slots far shorter than a cycle, so each cycle starts when the last ends.
+        let options = LoopOptions {
+            rate_hz: 100_000.0,
+            expect_taut: false,
+            temperature_sweep: false,
+            settle_s: 0.0,
+            ..LoopOptions::default()
+        };
+        let measured = vec![None; hand.tendon_count()];
+        let mut controller = match Controller::start(&mut client, &hand, &measured, options) {
+            Ok(c) => c,
+            Err(e) => {
+                println!("{baud:>9} setup failed: {e}");
+                continue;
+            }
+        };
+        let mut trajectory = Trajectory::new(controller.estimate_rad().to_vec()).expect("trajectory");
+        trajectory.hold(seconds, "hold").expect("hold");
+        match controller.run(&mut client, &trajectory, &mut |_| Ok(())) {
+            Ok(r) => {
+                let limit = wire_limit_hz(hand.tendon_count(), baud, 0);
+                let rate = r.timing.achieved_rate_hz.unwrap_or(0.0);
+                println!(
+                    "{baud:>9} {rate:>10.1} {limit:>10.1} {:>7.3} {:>9.3} {:>9.3}",
+                    rate / limit,
+                    r.timing.p50_s.unwrap_or(0.0) * 1e3,
+                    r.timing.p99_s.unwrap_or(0.0) * 1e3
+                );
+                if r.frozen_cycles > 0 {
+                    println!(
+                        "          ({} of {} cycles frozen: {:?})",
+                        r.frozen_cycles,
+                        r.cycles,
+                        r.notices.first()
+                    );
+                }
+            }
+            Err(e) => println!("{baud:>9} loop stopped: {e}"),
+        }
+        drop(sim);
+    }
+}
