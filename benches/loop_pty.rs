@@ -63,7 +63,11 @@ fn start_sim(root: &str, baud: u32) -> Sim {
 fn main() {
     let root = env!("CARGO_MANIFEST_DIR");
     let hand = Hand::load(format!("{root}/hands/robot-hand.ron")).expect("robot hand");
-    let seconds: f64 = std::env::var("LOOP_PTY_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(2.0);
+    // `cargo test` runs bench targets without `--bench`: a short smoke run then.
+    let benching = std::env::args().any(|a| a == "--bench");
+    let default_s = if benching { 2.0 } else { 0.2 };
+    let seconds: f64 =
+        std::env::var("LOOP_PTY_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(default_s);
     println!("loop over a pty, {} servos, return delay 0, {seconds} s per baud", hand.tendon_count());
     println!(
         "{:>9} {:>10} {:>10} {:>7} {:>9} {:>9}",

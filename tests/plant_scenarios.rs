@@ -149,7 +149,7 @@ fn bad_plant_sections_are_refused_with_the_name_at_fault() {
         hand.display()
     );
     let err = refused(&four);
-    assert!(err.contains("abd_ulnar") && err.contains("servo 5"), "{err}");
+    assert!(err.contains("fds") && err.contains("servo 5"), "{err}");
     // Springs and a hand cannot both hang on the spools.
     let both = ok.replace("plant:", "springs: [(id: 1, stiffness_nm_per_rad: 0.1)], plant:");
     assert!(refused(&both).contains("springs"));

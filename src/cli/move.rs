@@ -223,6 +223,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(l) = log.as_mut() {
         l.flush()?;
     }
+    if result.is_err() {
+        for n in controller.take_notices() {
+            eprintln!("note: {n}");
+        }
+    }
     report(&hand, result)
 }
 
