@@ -298,7 +298,7 @@ fn a_stalled_spool_ends_in_the_safe_state_naming_its_servo() {
     t.hold(20.0, "hold").unwrap();
     let result = c.run(&mut client, &t, &mut ignore);
     let text = fault_text(&result);
-    assert!(text.contains("servo 3") || text.contains("servo 4"), "{text}");
+    assert!(text.contains("servo 3: tension") && text.contains("above its limit"), "{text}");
 }
 
 #[test]
