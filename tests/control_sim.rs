@@ -448,3 +448,28 @@ fn typing_the_quick_brown_fox_presses_every_reachable_key() {
         );
     }
 }
+
+#[test]
+fn an_overloaded_servo_is_rebooted_within_its_budget_then_the_hand_goes_safe() {
+    let hand = robot_hand();
+    let (mut bus, measured) = robot_hand_plant();
+    // Spool 1 (the index flexor) jams; the loop drives it at its Current Limit, so the
+    // servo latches Overload. Each reboot restores it, it jams again. At 450 mA the stall
+    // tension (about 69 N) stays under the tendon's 80 N.
+    bus.servo_mut(1).unwrap().configure("current_limit", 450).unwrap();
+    bus.servo_mut(1).unwrap().set_spool_locked(true);
+    let mut client = Client::with_config(bus, client_config());
+    let options = LoopOptions { goal_current_ma: 450.0, expect_taut: false, ..LoopOptions::default() };
+    let mut c = Controller::start(&mut client, &hand, &measured, options).unwrap();
+    // A small flexion: the jammed flexor's servo pushes up to its limit and stays there.
+    let flex = hand.pose_from_degrees(&[("index.mcp_flex", 10.0)]).unwrap();
+    let (mut t, _) = c.plan_move(&flex, 0.5).unwrap();
+    t.hold(30.0, "hold").unwrap();
+    let result = c.run(&mut client, &t, &mut ignore);
+    let text = fault_text(&result);
+    let notices = c.take_notices();
+    assert!(text.contains("servo 1: overload persists after 5 reboots"), "{text}; {notices:?}");
+    let reboots = notices.iter().filter(|n| n.starts_with("servo 1: overload, reboot")).count();
+    let restored = notices.iter().filter(|n| n.starts_with("servo 1: restored after reboot")).count();
+    assert_eq!((reboots, restored), (5, 5), "{notices:?}");
+}
