@@ -589,10 +589,10 @@ mod tests {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware-config");
         let finger = ServoConfigFile::load(&dir.join("test-finger.ron")).unwrap();
         assert_eq!(finger.hand, "test-finger");
-        assert_eq!(finger.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=4).collect::<Vec<_>>());
+        assert_eq!(finger.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=5).collect::<Vec<_>>());
         let hand = ServoConfigFile::load(&dir.join("robot-hand.ron")).unwrap();
         assert_eq!(hand.hand, "robot-hand");
-        assert_eq!(hand.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=16).collect::<Vec<_>>());
+        assert_eq!(hand.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=20).collect::<Vec<_>>());
         for s in finger.servos.iter().chain(&hand.servos) {
             assert_eq!(s.model, "XC330-T288");
             assert!(s.operating_mode.suits_a_spool());
