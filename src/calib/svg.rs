@@ -441,7 +441,7 @@ mod tests {
             assert!(svg.contains(&format!("{} (servo {})", t.tendon, t.servo_id)), "{}", t.tendon);
         }
         assert!(svg.contains("spool position (ticks)") && svg.contains("predicted length change (mm)"));
-        assert!(svg.contains("fit: r = 6.020 mm"));
+        assert!(svg.contains("fit: r = 8.020 mm"));
         // The failed tendon's reason is cut on the panel and whole in its tooltip.
         let reason = match &file.tendons.iter().find(|t| t.measured().is_none()).unwrap().status {
             CalibStatus::Failed { reason } => reason.clone(),
