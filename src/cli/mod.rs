@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod config;
 mod ports;
 mod sim;
 
@@ -39,6 +40,8 @@ pub enum Command {
     Ports(ports::Args),
     /// Serve a simulated servo bus on a pseudo-terminal.
     Sim(sim::Args),
+    /// Servo configuration files against the bus: diff, apply, pull.
+    Config(config::Args),
 }
 
 /// Runs the parsed command.
@@ -46,6 +49,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ports(args) => ports::run(args),
         Command::Sim(args) => sim::run(args, cli.verbose),
+        Command::Config(args) => config::run(args),
     }
 }
 

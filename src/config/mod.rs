@@ -5,8 +5,9 @@
 //! - [`models`]: the per-model maxima and units this needs.
 //! - [`registers`]: settings -> ordered (register, raw value) writes, and back.
 //!
-//! Applying, diffing and pulling over the bus sit above this module.
+//! - [`bus`]: diff, apply (verified) and pull over a live bus.
 
+pub mod bus;
 pub mod models;
 pub mod registers;
 
@@ -46,6 +47,14 @@ pub enum ConfigError {
     /// A register needed to describe a servo was not supplied.
     #[error("servo {id}: register {register} was not read")]
     MissingRegister { id: u8, register: &'static str },
+    /// The bus failed (not a refusal of one value, which an apply report carries).
+    #[error("servo {id}: {action}: {source}")]
+    Bus {
+        id: u8,
+        action: &'static str,
+        #[source]
+        source: crate::dynamixel::DriverError,
+    },
 }
 
 /// The servo configuration of one hand.
