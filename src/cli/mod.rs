@@ -6,8 +6,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod config;
+mod export;
 mod ports;
+mod render;
 mod sim;
+mod solve;
 
 /// Options every bus subcommand takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -42,6 +45,12 @@ pub enum Command {
     Sim(sim::Args),
     /// Servo configuration files against the bus: diff, apply, pull.
     Config(config::Args),
+    /// Write the hand in another tool's format (MuJoCo MJCF).
+    Export(export::Args),
+    /// Joint angles <-> tendon lengths, fingertip targets.
+    Solve(solve::Args),
+    /// Draw the hand at a pose (palm side and side views) as SVG.
+    Render(render::Args),
 }
 
 /// Runs the parsed command.
@@ -50,6 +59,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Ports(args) => ports::run(args),
         Command::Sim(args) => sim::run(args, cli.verbose),
         Command::Config(args) => config::run(args),
+        Command::Export(args) => export::run(args),
+        Command::Solve(args) => solve::run(args),
+        Command::Render(args) => render::run(args),
     }
 }
 
