@@ -6,10 +6,11 @@
 //!   one tendon with a clear reason, and the bounded re-drive decision.
 //! - [`svg`]: each tendon's measured points against its fitted model.
 //!
-//! Driving the servos (the procedure itself) sits above this module and only calls it.
+//! - [`procedure`]: the calibration run on a bus (generic over the transport).
 
 pub mod file;
 pub mod fit;
+pub mod procedure;
 pub mod svg;
 
 use std::path::PathBuf;
@@ -76,6 +77,20 @@ pub enum CalibError {
         "predicted length change does not vary with spool position (slope {slope_mm_per_tick:e} mm/tick)"
     )]
     FlatFit { slope_mm_per_tick: f64 },
+    /// The bus failed during a run (not one tendon's failure, which the file records).
+    #[error("servo {id}: {action}: {source}")]
+    Bus {
+        id: u8,
+        action: &'static str,
+        #[source]
+        source: crate::dynamixel::DriverError,
+    },
+    /// A tendon name the hand does not have.
+    #[error("hand `{hand}` has no tendon `{tendon}` (tendons: {known})")]
+    UnknownTendon { hand: String, tendon: String, known: String },
+    /// A servo whose model has no control table here.
+    #[error("servo {id}: model number {model_number} is not a model this controller knows")]
+    UnknownModel { id: u8, model_number: u16 },
     /// A point with a NaN or infinite value.
     #[error("point {index} has a non-finite length change ({value})")]
     NotFinite { index: usize, value: f64 },

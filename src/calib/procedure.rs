@@ -1,0 +1,805 @@
+//! The calibration procedure on a live bus: per tendon, the zero offset and the effective
+//! radius of its spool, in current-based position mode (5) at low Goal Current, waiting
+//! on the transport's clock. Generic over [`Transport`], so the simulator runs it as a
+//! serial port would.
+//!
+//! 1. Taut search at the reference pose: every spool slack, the spool under test winds in
+//!    small goal-position steps until present current shows tension (coarse, then fine
+//!    from a little before). Never taut within a bounded travel, or a spool that does not
+//!    follow its goal, fails that tendon.
+//! 2. Known poses: joints held at their hard stops, where the model gives the path length
+//!    exactly. Two per tendon: pulled by the tendon itself (its joints into the stops it
+//!    pulls towards; the spool stalls there on current), and held at the opposite stops
+//!    by its antagonists at a higher current while the tendon pulls lightly. At each, the
+//!    spool position is read at three Goal Currents: with the joints pinned only the
+//!    tendon stretches, linearly in tension, so the positions extrapolated to zero
+//!    current are where the unstretched tendon sits at that pose. A self-pull whose
+//!    travel falls well short of the model's is driven again at a higher current a
+//!    bounded number of times ([`RedrivePolicy`]).
+//! 3. Least squares ([`fit_spool`]) of the stretch-corrected positions against the model's
+//!    length change from the reference pose: radius, winding and the zero offset (the
+//!    fitted position at the reference length), with the residual.
+//!
+//! Each tendon is saved as soon as it is done ([`super::file::upsert_tendon`]), failures
+//! too, with their reason; one tendon failing never stops the others.
+
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime};
+
+use super::fit::{fit_spool, GuardFailure, Guards, RedriveDecision, RedrivePolicy, TautDetector};
+use super::{CalibError, CalibPoint, SaveOptions, ServoInfo, TendonCalib};
+use crate::bus::Transport;
+use crate::dynamixel::control_table::Model;
+use crate::dynamixel::{Client, DriverError};
+use crate::hand::Hand;
+use crate::solve::{self, Equilibrium, Forward, SimultaneousOptions};
+use crate::spool::RAD_PER_TICK;
+
+/// Settings of a run.
+#[derive(Clone, Debug)]
+pub struct CalibrateOptions {
+    /// Tendons to calibrate, by name; empty: all of the hand's.
+    pub tendons: Vec<String>,
+    /// Where to save after each tendon; `None`: keep in memory only.
+    pub out: Option<PathBuf>,
+    pub save: SaveOptions,
+    pub guards: Guards,
+    /// Goal Current while searching for tautness (mA).
+    pub search_current_ma: f64,
+    /// Present current that counts as taut in the coarse and fine searches (mA).
+    pub coarse_threshold_ma: f64,
+    pub fine_threshold_ma: f64,
+    /// Goal Currents at which the spool position is read at a pose the tendon holds itself (mA).
+    pub self_pull_currents_ma: [f64; 3],
+    /// Goal Currents of the tendon while its antagonists hold the opposite stops (mA).
+    pub light_pull_currents_ma: [f64; 3],
+    /// Goal Current of the antagonists holding the opposite stops (mA).
+    pub hold_current_ma: f64,
+    /// Time to let the finger settle at each reading.
+    pub settle: Duration,
+}
+
+impl Default for CalibrateOptions {
+    fn default() -> Self {
+        CalibrateOptions {
+            tendons: Vec::new(),
+            out: None,
+            save: SaveOptions::default(),
+            guards: Guards { time_limit: Duration::from_secs(120), ..Guards::default() },
+            search_current_ma: 120.0,
+            coarse_threshold_ma: 2.0,
+            fine_threshold_ma: 1.0,
+            self_pull_currents_ma: [110.0, 145.0, 180.0],
+            light_pull_currents_ma: [40.0, 65.0, 90.0],
+            hold_current_ma: 330.0,
+            settle: Duration::from_millis(500),
+        }
+    }
+}
+
+/// Where the run is, for a progress bar.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Progress {
+    pub tendon: String,
+    /// Tendon number (0-based) and how many there are.
+    pub index: usize,
+    pub count: usize,
+    pub stage: &'static str,
+    /// Fraction of the whole run done, 0..=1.
+    pub fraction: f64,
+}
+
+/// One tendon's outcome, with what the file does not keep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TendonReport {
+    pub calib: TendonCalib,
+    /// Where the taut search found tension at the reference pose (ticks).
+    pub taut_search_ticks: Option<i32>,
+    /// Re-drives of the self-pull.
+    pub redrives: u32,
+    /// Transport time the tendon took.
+    pub elapsed: Duration,
+}
+
+/// The outcome of a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CalibrationRun {
+    pub tendons: Vec<TendonReport>,
+}
+
+impl CalibrationRun {
+    pub fn failed(&self) -> impl Iterator<Item = &TendonReport> {
+        self.tendons.iter().filter(|t| t.calib.measured().is_none())
+    }
+}
+
+/// Why a step of one tendon stopped: a guard (recorded as its failure) or the bus.
+enum Stop {
+    Guard(String),
+    Bus(CalibError),
+}
+
+impl From<GuardFailure> for Stop {
+    fn from(g: GuardFailure) -> Self {
+        Stop::Guard(g.to_string())
+    }
+}
+
+impl From<CalibError> for Stop {
+    fn from(e: CalibError) -> Self {
+        Stop::Bus(e)
+    }
+}
+
+/// Control-table addresses and units of one servo.
+#[derive(Clone, Copy, Debug)]
+struct Servo {
+    id: u8,
+    info: ServoInfo,
+    torque_enable: u16,
+    operating_mode: u16,
+    goal_current: u16,
+    goal_position: u16,
+    present_current: u16,
+    present_position: u16,
+    ma_per_lsb: f64,
+    /// The servo's Current Limit (mA): Goal Current stays below it.
+    current_limit_ma: f64,
+    torque_constant_nm_per_a: f64,
+}
+
+/// A spool's tendon as the procedure needs it.
+#[derive(Clone, Debug)]
+struct Spool {
+    tendon: usize,
+    servo: Servo,
+    /// +1 when increasing ticks wind the tendon on (hand file's winding).
+    direction: f64,
+    nominal_radius_mm: f64,
+    max_tension_n: f64,
+    /// Where the spool was at the start: slack.
+    start_ticks: i32,
+    /// Taut at the reference pose (from the search), once known.
+    taut_ticks: Option<i32>,
+}
+
+fn bus_err(id: u8, action: &'static str) -> impl FnOnce(DriverError) -> CalibError {
+    move |source| CalibError::Bus { id, action, source }
+}
+
+struct Rig<'a, T: Transport> {
+    client: &'a mut Client<T>,
+    hand: &'a Hand,
+    spools: Vec<Spool>,
+    options: &'a CalibrateOptions,
+}
+
+impl<T: Transport> Rig<'_, T> {
+    fn now(&self) -> Duration {
+        self.client.transport().now().0
+    }
+
+    fn sleep(&mut self, d: Duration) {
+        self.client.transport_mut().sleep(d);
+    }
+
+    /// Goal Current capped below the Current Limit and below the tendon's tension limit.
+    fn safe_current_ma(&self, s: usize, ma: f64) -> f64 {
+        let sp = &self.spools[s];
+        let by_tension =
+            sp.max_tension_n * sp.nominal_radius_mm * 1e-3 / sp.servo.torque_constant_nm_per_a * 1000.0;
+        ma.min(0.9 * sp.servo.current_limit_ma).min(0.9 * by_tension).max(0.0)
+    }
+
+    fn set_current(&mut self, s: usize, ma: f64) -> Result<(), CalibError> {
+        let ma = self.safe_current_ma(s, ma);
+        let sv = self.spools[s].servo;
+        let raw = (ma / sv.ma_per_lsb).round() as u16;
+        self.client.write_u16(sv.id, sv.goal_current, raw).map_err(bus_err(sv.id, "writing Goal Current"))?;
+        Ok(())
+    }
+
+    fn set_goal(&mut self, s: usize, ticks: i32) -> Result<(), CalibError> {
+        let sv = self.spools[s].servo;
+        self.client
+            .write_i32(sv.id, sv.goal_position, ticks)
+            .map_err(bus_err(sv.id, "writing Goal Position"))?;
+        Ok(())
+    }
+
+    fn position(&mut self, s: usize) -> Result<i32, CalibError> {
+        let sv = self.spools[s].servo;
+        Ok(self
+            .client
+            .read_i32(sv.id, sv.present_position)
+            .map_err(bus_err(sv.id, "reading Present Position"))?
+            .value)
+    }
+
+    /// Present current as tension sees it: positive when the tendon pulls.
+    fn pull_current_ma(&mut self, s: usize) -> Result<f64, CalibError> {
+        let sv = self.spools[s].servo;
+        let raw = self
+            .client
+            .read_i16(sv.id, sv.present_current)
+            .map_err(bus_err(sv.id, "reading Present Current"))?
+            .value;
+        Ok(f64::from(raw) * sv.ma_per_lsb * self.spools[s].direction)
+    }
+
+    /// Mode 5 at the search current, holding where it is.
+    fn prepare(&mut self, s: usize) -> Result<i32, CalibError> {
+        let sv = self.spools[s].servo;
+        let id = sv.id;
+        self.client.write_u8(id, sv.torque_enable, 0).map_err(bus_err(id, "turning torque off"))?;
+        self.client
+            .write_u8(id, sv.operating_mode, 5)
+            .map_err(bus_err(id, "setting current-based position mode"))?;
+        self.set_current(s, self.options.search_current_ma)?;
+        let here = self.position(s)?;
+        self.set_goal(s, here)?;
+        self.client.write_u8(id, sv.torque_enable, 1).map_err(bus_err(id, "turning torque on"))?;
+        Ok(here)
+    }
+
+    fn ticks_for_mm(&self, s: usize, mm: f64) -> f64 {
+        mm / (self.spools[s].nominal_radius_mm * RAD_PER_TICK)
+    }
+
+    /// Winds spool `s` from where it is in steps of `step` ticks until the detector fires;
+    /// returns the position where tension began. `budget` ticks of travel at most.
+    fn wind_until_taut(
+        &mut self,
+        s: usize,
+        step: i32,
+        dwell: Duration,
+        threshold_ma: f64,
+        budget: i64,
+        started: Duration,
+    ) -> Result<i32, Stop> {
+        let dir = self.spools[s].direction as i32;
+        let start = self.position(s)?;
+        let mut goal = start;
+        let mut detector = TautDetector::new(threshold_ma, 2);
+        let mut positions = Vec::new();
+        let mut moved_checked = false;
+        loop {
+            goal += dir * step;
+            self.set_goal(s, goal)?;
+            self.sleep(dwell);
+            let here = self.position(s)?;
+            let current = self.pull_current_ma(s)?;
+            positions.push(here);
+            // Only a pull counts: braking after a step reads the other way.
+            if let Some(onset) = detector.push(current.max(0.0)) {
+                return Ok(positions[onset.first_index]);
+            }
+            let commanded = i64::from(goal) - i64::from(start);
+            if !moved_checked && commanded.abs() >= 10 * self.options.guards.min_motion_ticks {
+                self.options.guards.check_spool_moved(commanded, start, here)?;
+                moved_checked = true;
+            }
+            self.options.guards.check_taut_search(i64::from(here) - i64::from(start), false)?;
+            if commanded.abs() > budget + 8 * i64::from(step) {
+                return Err(
+                    GuardFailure::NeverTaut { travel_ticks: commanded.abs(), limit_ticks: budget }.into()
+                );
+            }
+            self.options.guards.check_time(self.now().saturating_sub(started))?;
+        }
+    }
+
+    /// Moves spool `s` to `ticks` at the search current and waits for it.
+    fn move_to(&mut self, s: usize, ticks: i32) -> Result<(), CalibError> {
+        self.set_current(s, self.options.search_current_ma)?;
+        self.set_goal(s, ticks)
+    }
+
+    /// Spool position at each of `currents` with the goal `beyond` ticks past `taut_guess`
+    /// (so the spool stalls on tension): (current read, position) pairs.
+    fn readings(&mut self, s: usize, currents: &[f64], goal: i32) -> Result<Vec<(f64, f64)>, CalibError> {
+        let mut out = Vec::with_capacity(currents.len());
+        // The finger first travels into the pose (its joints are damped): wait that out.
+        if let Some(&first) = currents.first() {
+            self.set_current(s, first)?;
+            self.set_goal(s, goal)?;
+            self.sleep(4 * self.options.settle);
+        }
+        for &ma in currents {
+            self.set_current(s, ma)?;
+            self.set_goal(s, goal)?;
+            self.sleep(self.options.settle);
+            let (mut p, mut c) = (0.0, 0.0);
+            for _ in 0..4 {
+                p += f64::from(self.position(s)?);
+                c += self.pull_current_ma(s)?;
+                self.sleep(Duration::from_millis(5));
+            }
+            out.push((c / 4.0, p / 4.0));
+        }
+        Ok(out)
+    }
+}
+
+/// The two known poses of a tendon and its antagonists.
+#[derive(Clone, Debug)]
+struct KnownPoses {
+    /// The tendon pulling its joints into their stops.
+    self_pull_rad: Vec<f64>,
+    /// The antagonists holding them at the opposite stops.
+    held_rad: Vec<f64>,
+    antagonists: Vec<usize>,
+}
+
+/// Moment arms below this (mm) do not count as spanning a joint.
+const MIN_ARM_MM: f64 = 0.5;
+
+/// The tendon's known poses, from the hand model; `Err` says why there are none.
+fn known_poses(hand: &Hand, tendon: usize, usable: &dyn Fn(usize) -> bool) -> Result<KnownPoses, String> {
+    let rest = hand.rest_pose();
+    let mut fwd = Forward::new(hand);
+    solve::forward(hand, &rest, &mut fwd).map_err(|e| e.to_string())?;
+    let nj = hand.joint_count();
+    let spanned: Vec<usize> =
+        (0..nj).filter(|&j| fwd.moment_arms.get(tendon, j).abs() > MIN_ARM_MM).collect();
+    if spanned.is_empty() {
+        return Err("the tendon spans no joint at the rest pose".into());
+    }
+    let opposing = |o: usize| {
+        o != tendon
+            && spanned.iter().any(|&j| {
+                let (a, b) = (fwd.moment_arms.get(tendon, j), fwd.moment_arms.get(o, j));
+                b.abs() > MIN_ARM_MM && a * b < 0.0
+            })
+    };
+    let unusable: Vec<String> = (0..hand.tendon_count())
+        .filter(|&o| opposing(o) && !usable(o))
+        .map(|o| hand.tendons[o].name.clone())
+        .collect();
+    let antagonists: Vec<usize> = (0..hand.tendon_count())
+        .filter(|&o| {
+            usable(o)
+                && o != tendon
+                && spanned.iter().any(|&j| {
+                    let (a, b) = (fwd.moment_arms.get(tendon, j), fwd.moment_arms.get(o, j));
+                    b.abs() > MIN_ARM_MM && a * b < 0.0
+                })
+        })
+        .collect();
+    let mut lengths = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &rest, &mut lengths).map_err(|e| e.to_string())?;
+    let pose_pulled_by = |pullers: &[usize]| -> Result<Vec<f64>, String> {
+        let commanded: Vec<f64> = (0..hand.tendon_count())
+            // Far shorter than any pose allows: the spring solve ends with the joints on their stops.
+            .map(|i| if pullers.contains(&i) { (lengths[i] - 100.0).max(1.0) } else { lengths[i] + 1e4 })
+            .collect();
+        let mut eq = Equilibrium::new(hand);
+        let options = SimultaneousOptions { max_iterations: 400, ..SimultaneousOptions::default() };
+        // A solve stopping short still leaves the pose it reached; the stop check decides.
+        let _ = solve::solve_lengths(hand, &commanded, &options, &mut eq);
+        Ok(eq.joints_rad)
+    };
+    let at_stops = |q: &[f64]| -> Vec<String> {
+        spanned
+            .iter()
+            .filter(|&&g| {
+                let Some(chain) = hand
+                    .chains
+                    .iter()
+                    .find(|c| (c.first_joint..c.first_joint + c.model.joint_count).contains(&g))
+                else {
+                    return true;
+                };
+                let local = &q[chain.first_joint..chain.first_joint + chain.model.joint_count];
+                let (lo, hi) = chain.model.bounds(g - chain.first_joint, local);
+                (q[g] - lo).abs() > 1e-3 && (q[g] - hi).abs() > 1e-3
+            })
+            .map(|&g| hand.joints[g].name.clone())
+            .collect()
+    };
+    let self_pull_rad = pose_pulled_by(&[tendon])?;
+    let free = at_stops(&self_pull_rad);
+    if !free.is_empty() {
+        return Err(format!("pulling it alone leaves {} off their stops: no known pose", free.join(", ")));
+    }
+    let missing = if unusable.is_empty() {
+        String::new()
+    } else {
+        format!(" ({} never got taut)", unusable.join(", "))
+    };
+    if antagonists.is_empty() {
+        return Err(format!("no antagonist to hold its joints at the opposite stops{missing}"));
+    }
+    let held_rad = pose_pulled_by(&antagonists)?;
+    let free = at_stops(&held_rad);
+    if !free.is_empty() {
+        return Err(format!(
+            "its antagonists leave {} off their stops{missing}: no known pose",
+            free.join(", ")
+        ));
+    }
+    Ok(KnownPoses { self_pull_rad, held_rad, antagonists })
+}
+
+/// Calibrates the tendons of `hand` on the bus. Bus failures that concern the whole run
+/// are errors; what concerns one tendon is its failure in the run (and in the file).
+pub fn calibrate<T: Transport>(
+    client: &mut Client<T>,
+    hand: &Hand,
+    options: &CalibrateOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<CalibrationRun, CalibError> {
+    let selected: Vec<usize> = if options.tendons.is_empty() {
+        (0..hand.tendon_count()).collect()
+    } else {
+        options
+            .tendons
+            .iter()
+            .map(|name| {
+                hand.tendon_index(name).ok_or_else(|| CalibError::UnknownTendon {
+                    hand: hand.name.clone(),
+                    tendon: name.clone(),
+                    known: hand.tendons.iter().map(|t| t.name.clone()).collect::<Vec<_>>().join(", "),
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    let mut spools = Vec::with_capacity(hand.tendon_count());
+    for (i, t) in hand.tendons.iter().enumerate() {
+        let id = t.spool.servo_id;
+        let ping = client.ping(id).map_err(bus_err(id, "pinging"))?;
+        let model_number = ping.model_number.unwrap_or(0);
+        let model = Model::from_number(model_number).ok_or(CalibError::UnknownModel { id, model_number })?;
+        let table = model.table();
+        let addr = |name: &str| {
+            table.register(name).map(|r| r.address).ok_or(CalibError::UnknownModel { id, model_number })
+        };
+        let ma_per_lsb = model.current_a_per_lsb() * 1000.0;
+        let limit_raw =
+            client.read_u16(id, addr("current_limit")?).map_err(bus_err(id, "reading Current Limit"))?.value;
+        let servo = Servo {
+            id,
+            info: ServoInfo {
+                servo_id: id,
+                model_number,
+                firmware_version: ping.firmware_version.unwrap_or(0),
+            },
+            torque_enable: addr("torque_enable")?,
+            operating_mode: addr("operating_mode")?,
+            goal_current: addr("goal_current")?,
+            goal_position: addr("goal_position")?,
+            present_current: addr("present_current")?,
+            present_position: addr("present_position")?,
+            ma_per_lsb,
+            current_limit_ma: f64::from(limit_raw) * ma_per_lsb,
+            torque_constant_nm_per_a: model.motor().torque_constant_nm_per_a(),
+        };
+        let direction = match t.spool.winding {
+            crate::hand::Winding::Positive => 1.0,
+            crate::hand::Winding::Negative => -1.0,
+        };
+        spools.push(Spool {
+            tendon: i,
+            servo,
+            direction,
+            nominal_radius_mm: t.spool.radius_mm,
+            max_tension_n: t.max_tension_n,
+            start_ticks: 0,
+            taut_ticks: None,
+        });
+    }
+    let mut rig = Rig { client, hand, spools, options };
+    for s in 0..rig.spools.len() {
+        rig.spools[s].start_ticks = rig.prepare(s)?;
+    }
+    let count = selected.len();
+    let mut reports: Vec<Option<TendonReport>> = vec![None; count];
+    let mut elapsed = vec![Duration::ZERO; count];
+    let mut taut_found = vec![None; count];
+    // Phase 1: taut search at the reference pose, every other spool slack. Every tendon
+    // of the hand takes part (the selected ones' antagonists must be known to hold
+    // poses); only the selected ones are reported.
+    let order: Vec<usize> =
+        selected.iter().copied().chain((0..rig.spools.len()).filter(|s| !selected.contains(s))).collect();
+    for &s in &order {
+        let name = hand.tendons[s].name.clone();
+        let k = selected.iter().position(|&x| x == s);
+        if let Some(k) = k {
+            progress(&Progress {
+                tendon: name.clone(),
+                index: k,
+                count,
+                stage: "taut search at the reference pose",
+                fraction: k as f64 / (2 * count) as f64,
+            });
+        }
+        let started = rig.now();
+        match taut_search(&mut rig, s, started) {
+            Ok(ticks) => {
+                rig.spools[s].taut_ticks = Some(ticks);
+                if let Some(k) = k {
+                    taut_found[k] = Some(ticks);
+                }
+            }
+            Err(Stop::Guard(reason)) => {
+                if let Some(k) = k {
+                    let calib = TendonCalib::failed(&name, rig.spools[s].servo.info, reason, Vec::new());
+                    reports[k] = Some(TendonReport {
+                        calib,
+                        taut_search_ticks: None,
+                        redrives: 0,
+                        elapsed: Duration::ZERO,
+                    });
+                }
+            }
+            Err(Stop::Bus(e)) => return Err(e),
+        }
+        // Back to slack for the next one.
+        let back = rig.spools[s].start_ticks;
+        rig.move_to(s, back)?;
+        rig.sleep(Duration::from_millis(300));
+        if let Some(k) = k {
+            elapsed[k] = rig.now().saturating_sub(started);
+        }
+    }
+    // Phase 2: the known poses and the fit.
+    for (k, &s) in selected.iter().enumerate() {
+        let name = hand.tendons[s].name.clone();
+        if reports[k].is_none() {
+            progress(&Progress {
+                tendon: name.clone(),
+                index: k,
+                count,
+                stage: "known poses",
+                fraction: (count + k) as f64 / (2 * count) as f64,
+            });
+            let started = rig.now() - elapsed[k];
+            let mut redrives = 0;
+            let outcome = known_pose_fit(&mut rig, s, started, &mut redrives);
+            let info = rig.spools[s].servo.info;
+            let calib = match outcome {
+                Ok((fit, points)) => TendonCalib::calibrated(&name, info, &fit, points),
+                Err(Stop::Guard(reason)) => TendonCalib::failed(&name, info, reason, Vec::new()),
+                Err(Stop::Bus(e)) => return Err(e),
+            };
+            reports[k] = Some(TendonReport {
+                calib,
+                taut_search_ticks: taut_found[k],
+                redrives,
+                elapsed: rig.now().saturating_sub(started),
+            });
+        }
+        if let (Some(path), Some(report)) = (&options.out, &reports[k]) {
+            super::file::upsert_tendon(
+                path,
+                &hand.name,
+                report.calib.clone(),
+                SystemTime::now(),
+                options.save,
+            )?;
+        }
+        progress(&Progress {
+            tendon: name,
+            index: k,
+            count,
+            stage: "done",
+            fraction: (count + k + 1) as f64 / (2 * count) as f64,
+        });
+    }
+    // Leave every spool slack at low current.
+    for s in 0..rig.spools.len() {
+        let back = rig.spools[s].start_ticks;
+        rig.move_to(s, back)?;
+    }
+    Ok(CalibrationRun { tendons: reports.into_iter().flatten().collect() })
+}
+
+fn taut_search<T: Transport>(rig: &mut Rig<'_, T>, s: usize, started: Duration) -> Result<i32, Stop> {
+    let budget = rig.options.guards.max_travel_before_taut_ticks;
+    let o = rig.options;
+    // A spool reads current until it has settled to well within a tick (the position loop
+    // is stiff), so every reading waits for that.
+    let coarse =
+        rig.wind_until_taut(s, 48, Duration::from_millis(120), o.coarse_threshold_ma, budget, started)?;
+    // Back off 5 mm of string and come again slowly.
+    let dir = rig.spools[s].direction;
+    let back = (f64::from(coarse) - dir * rig.ticks_for_mm(s, 5.0)).round() as i32;
+    rig.set_goal(s, back)?;
+    rig.sleep(Duration::from_millis(500));
+    let fine_budget = rig.ticks_for_mm(s, 10.0) as i64;
+    rig.wind_until_taut(s, 6, Duration::from_millis(100), o.fine_threshold_ma, fine_budget, started)
+}
+
+/// Where spool `s` leaves its tendon slack at a pose where its path is
+/// `path_at_pose_mm` (reference path `reference_mm`): 5 mm of string to spare. A spool
+/// whose taut position is unknown stays where it started (slack at power-on).
+fn slack_ticks<T: Transport>(rig: &Rig<'_, T>, s: usize, path_at_pose_mm: f64, reference_mm: f64) -> i32 {
+    let sp = &rig.spools[s];
+    match sp.taut_ticks {
+        Some(taut) => {
+            let extra_mm = (path_at_pose_mm - reference_mm).max(0.0) + 5.0;
+            (f64::from(taut) - sp.direction * rig.ticks_for_mm(s, extra_mm)).round() as i32
+        }
+        None => sp.start_ticks,
+    }
+}
+
+/// (stretch-corrected positions, length changes) at the known poses, fitted.
+fn known_pose_fit<T: Transport>(
+    rig: &mut Rig<'_, T>,
+    s: usize,
+    started: Duration,
+    redrives: &mut u32,
+) -> Result<(super::fit::SpoolFit, Vec<CalibPoint>), Stop> {
+    let hand = rig.hand;
+    let tendon = rig.spools[s].tendon;
+    let usable: Vec<bool> = rig.spools.iter().map(|sp| sp.taut_ticks.is_some()).collect();
+    let poses = known_poses(hand, tendon, &|o| usable[o]).map_err(Stop::Guard)?;
+    let mut reference = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &hand.rest_pose(), &mut reference).map_err(|e| Stop::Guard(e.to_string()))?;
+    let mut at_self = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &poses.self_pull_rad, &mut at_self)
+        .map_err(|e| Stop::Guard(e.to_string()))?;
+    let mut at_held = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &poses.held_rad, &mut at_held).map_err(|e| Stop::Guard(e.to_string()))?;
+    let taut = rig.spools[s].taut_ticks.ok_or_else(|| Stop::Guard("no taut position".into()))?;
+    let dir = rig.spools[s].direction;
+
+    // Held at the opposite stops by the antagonists.
+    let others: Vec<usize> = (0..rig.spools.len()).filter(|&o| o != s).collect();
+    for &o in &others {
+        let t = rig.spools[o].tendon;
+        let ticks = slack_ticks(rig, o, at_held[t].max(at_self[t]), reference[t]);
+        rig.move_to(o, ticks)?;
+    }
+    rig.sleep(Duration::from_millis(300));
+    for &a in &poses.antagonists {
+        // Spools are in hand order: spool `a` winds tendon `a`.
+        let o = a;
+        let sp = &rig.spools[o];
+        let base = sp.taut_ticks.unwrap_or(sp.start_ticks);
+        // Far enough past taut at the held pose that the spool stalls on current.
+        let goal_mm = reference[a] - at_held[a] + 15.0;
+        let goal = (f64::from(base) + sp.direction * rig.ticks_for_mm(o, goal_mm)).round() as i32;
+        rig.set_current(o, rig.options.hold_current_ma)?;
+        rig.set_goal(o, goal)?;
+    }
+    rig.sleep(Duration::from_millis(600));
+    let held_dl = at_held[tendon] - reference[tendon];
+    let goal = (f64::from(taut) - dir * rig.ticks_for_mm(s, held_dl - 12.0)).round() as i32;
+    let held = rig.readings(s, &rig.options.light_pull_currents_ma.clone(), goal)?;
+    // Antagonists let go.
+    for &a in &poses.antagonists {
+        // Spools are in hand order: spool `a` winds tendon `a`.
+        let o = a;
+        let t = rig.spools[o].tendon;
+        let ticks = slack_ticks(rig, o, at_held[t].max(at_self[t]), reference[t]);
+        rig.move_to(o, ticks)?;
+    }
+    rig.options.guards.check_time(rig.now().saturating_sub(started))?;
+
+    // Pulled into its own stops, re-driven at a higher current if it falls short.
+    let self_dl = at_self[tendon] - reference[tendon];
+    let goal = (f64::from(taut) - dir * rig.ticks_for_mm(s, self_dl - 12.0)).round() as i32;
+    let max_ma = rig.safe_current_ma(s, f64::INFINITY);
+    let policy = RedrivePolicy::with_max_current(max_ma);
+    let mut currents = rig.options.self_pull_currents_ma;
+    let held_zero = zero_current_position(&held);
+    let pulled = loop {
+        let pulled = rig.readings(s, &currents, goal)?;
+        let measured_mm = (zero_current_position(&pulled) - held_zero)
+            * dir
+            * rig.spools[s].nominal_radius_mm
+            * RAD_PER_TICK;
+        let predicted_mm = held_dl - self_dl;
+        match policy.decide(*redrives, measured_mm, predicted_mm, currents[0]) {
+            RedriveDecision::Accept => break pulled,
+            RedriveDecision::Redrive { redrive, current_ma } => {
+                *redrives = redrive;
+                let step = current_ma - currents[0];
+                currents = currents.map(|c| (c + step).min(max_ma));
+            }
+            RedriveDecision::GiveUp(g) => return Err(g.into()),
+        }
+        rig.options.guards.check_time(rig.now().saturating_sub(started))?;
+    };
+    let back = rig.spools[s].start_ticks;
+    rig.move_to(s, back)?;
+    rig.options
+        .guards
+        .check_limit_span(held_zero.round() as i32, zero_current_position(&pulled).round() as i32)?;
+
+    // Stretch is linear in current with the joints pinned: one slope for both poses.
+    let slope = pooled_slope(&[&held, &pulled]);
+    let mut points = Vec::with_capacity(6);
+    for (readings, dl) in [(&held, held_dl), (&pulled, self_dl)] {
+        for &(current, position) in readings.iter() {
+            let unstretched = position - slope * current;
+            points.push(CalibPoint { ticks: unstretched.round() as i32, length_change_mm: dl });
+        }
+    }
+    let fit = fit_spool(&points).map_err(|e| Stop::Guard(e.to_string()))?;
+    let expected = if dir > 0.0 { crate::spool::Winding::Positive } else { crate::spool::Winding::Negative };
+    if fit.direction != expected {
+        return Err(Stop::Guard(format!(
+            "winding measured {:?}, the hand file says {:?}: tendon on the wrong spool or wound the other way",
+            fit.direction, expected
+        )));
+    }
+    rig.options.guards.check_time(rig.now().saturating_sub(started))?;
+    Ok((fit, points))
+}
+
+/// Position extrapolated to zero current along the readings' line.
+fn zero_current_position(readings: &[(f64, f64)]) -> f64 {
+    let slope = pooled_slope(&[readings]);
+    let n = readings.len() as f64;
+    let mc = readings.iter().map(|r| r.0).sum::<f64>() / n;
+    let mp = readings.iter().map(|r| r.1).sum::<f64>() / n;
+    mp - slope * mc
+}
+
+/// Least-squares slope of position on current, shared by every group (each its own offset).
+fn pooled_slope(groups: &[&[(f64, f64)]]) -> f64 {
+    let (mut scc, mut scp) = (0.0, 0.0);
+    for g in groups {
+        let n = g.len() as f64;
+        if g.is_empty() {
+            continue;
+        }
+        let mc = g.iter().map(|r| r.0).sum::<f64>() / n;
+        let mp = g.iter().map(|r| r.1).sum::<f64>() / n;
+        for &(c, p) in g.iter() {
+            scc += (c - mc) * (c - mc);
+            scp += (c - mc) * (p - mp);
+        }
+    }
+    if scc > 0.0 {
+        scp / scc
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pooled_slope_and_zero_current_extrapolation() {
+        // Two groups on one slope (2 ticks per mA) with different offsets.
+        let a: Vec<(f64, f64)> = [10.0, 20.0, 30.0].iter().map(|&c| (c, 100.0 + 2.0 * c)).collect();
+        let b: Vec<(f64, f64)> = [50.0, 80.0, 110.0].iter().map(|&c| (c, -300.0 + 2.0 * c)).collect();
+        assert!((pooled_slope(&[&a, &b]) - 2.0).abs() < 1e-12);
+        assert!((zero_current_position(&a) - 100.0).abs() < 1e-9);
+        assert!((zero_current_position(&b) + 300.0).abs() < 1e-9);
+        assert_eq!(pooled_slope(&[&[(5.0, 1.0), (5.0, 3.0)]]), 0.0);
+    }
+
+    #[test]
+    fn the_test_finger_has_two_known_poses_per_tendon() {
+        let hand = Hand::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/test-finger.ron"))
+            .unwrap();
+        for t in 0..hand.tendon_count() {
+            let poses =
+                known_poses(&hand, t, &|_| true).unwrap_or_else(|e| panic!("{}: {e}", hand.tendons[t].name));
+            let mut a = vec![0.0; hand.tendon_count()];
+            let mut b = vec![0.0; hand.tendon_count()];
+            solve::tendon_lengths(&hand, &poses.self_pull_rad, &mut a).unwrap();
+            solve::tendon_lengths(&hand, &poses.held_rad, &mut b).unwrap();
+            // The tendon is shorter when it pulls than when its antagonists do, by millimetres.
+            assert!(b[t] - a[t] > 3.0, "{}: {} vs {}", hand.tendons[t].name, a[t], b[t]);
+            assert!(!poses.antagonists.contains(&t));
+        }
+        let edc = hand.tendon_index("edc").unwrap();
+        let fdp = hand.tendon_index("fdp").unwrap();
+        assert!(known_poses(&hand, fdp, &|_| true).unwrap().antagonists.contains(&edc));
+        // Without the extensor nothing holds the flexors' joints extended.
+        let err = known_poses(&hand, fdp, &|o| o != edc).unwrap_err();
+        assert!(err.contains("edc never got taut"), "{err}");
+        // The extensor is held flexed by the deep flexor alone when the superficial one is gone.
+        let fds = hand.tendon_index("fds").unwrap();
+        let held = known_poses(&hand, edc, &|o| o != fds).unwrap();
+        assert!(!held.antagonists.contains(&fds) && held.antagonists.contains(&fdp));
+    }
+}

@@ -1,0 +1,116 @@
+//! Calibration against the tendon plant of the one-finger rig: the hidden true zero
+//! offsets (taut ticks at the reference pose) and radii are read from the plant of the
+//! scenario, never from the controller, and must be recovered within 0.2 mm of tendon and
+//! 1 % for several seeds; a snapped tendon fails alone.
+
+use std::path::Path;
+
+use tendon::calib::file as calib_file;
+use tendon::calib::procedure::{calibrate, CalibrateOptions, CalibrationRun, Progress};
+use tendon::calib::CalibStatus;
+use tendon::dynamixel::control_table::RAD_PER_PULSE;
+use tendon::dynamixel::{Client, Protocol};
+use tendon::hand::Hand;
+use tendon::sim::{Scenario, SimBus};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn finger() -> Hand {
+    Hand::load(root().join("hands/test-finger.ron")).unwrap()
+}
+
+fn rig(scenario: &Scenario) -> Client<SimBus> {
+    let bus = scenario.build_bus().unwrap();
+    let mut client = Client::new(bus, Protocol::V2);
+    client.config_mut().return_delay_us = 0;
+    client
+}
+
+/// (tendon, zero error mm, radius error %) per tendon, against the plant's truth.
+fn errors(client: &Client<SimBus>, run: &CalibrationRun) -> Vec<(String, f64, f64)> {
+    let plant = client.transport().tendon_plant().expect("a tendon plant");
+    run.tendons
+        .iter()
+        .filter_map(|t| {
+            let m = t.calib.measured()?;
+            let truth = plant.tendon(&t.calib.tendon).unwrap();
+            let zero_mm =
+                (f64::from(m.zero_offset_ticks) - truth.taut_ticks()).abs() * truth.radius_mm * RAD_PER_PULSE;
+            let radius_pct = (m.radius_mm / truth.radius_mm - 1.0).abs() * 100.0;
+            Some((t.calib.tendon.clone(), zero_mm, radius_pct))
+        })
+        .collect()
+}
+
+fn check_recovers(scenario: &Scenario, label: &str) {
+    let hand = finger();
+    let mut client = rig(scenario);
+    let mut stages = Vec::new();
+    let mut progress = |p: &Progress| stages.push((p.tendon.clone(), p.stage, p.fraction));
+    let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut progress).unwrap();
+    assert_eq!(run.tendons.len(), 5);
+    for t in &run.tendons {
+        assert_eq!(t.calib.status, CalibStatus::Ok, "{label}: {}: {:?}", t.calib.tendon, t.calib.status);
+    }
+    let errs = errors(&client, &run);
+    for (name, zero_mm, radius_pct) in &errs {
+        eprintln!("{label}: {name}: zero offset off by {zero_mm:.3} mm, radius by {radius_pct:.3} %");
+    }
+    for (name, zero_mm, radius_pct) in &errs {
+        assert!(*zero_mm < 0.2, "{label}: {name}: zero offset off by {zero_mm:.3} mm");
+        assert!(*radius_pct < 1.0, "{label}: {name}: radius off by {radius_pct:.3} %");
+    }
+    assert_eq!(errs.len(), 5);
+    assert!(stages.windows(2).all(|w| w[0].2 <= w[1].2), "progress only goes forward");
+    assert_eq!(stages.last().unwrap().2, 1.0);
+}
+
+fn finger_scenario() -> Scenario {
+    Scenario::load(&root().join("sim/test-finger.ron")).unwrap()
+}
+
+#[test]
+fn calibration_recovers_the_listed_truth() {
+    check_recovers(&finger_scenario(), "listed truth");
+}
+
+#[test]
+fn calibration_recovers_seeded_truths() {
+    for seed in [1u64, 2, 3] {
+        check_recovers(&finger_scenario().with_plant_seed(seed), &format!("seed {seed}"));
+    }
+}
+
+#[test]
+fn a_snapped_tendon_fails_alone_and_the_others_are_calibrated_and_saved() {
+    let mut scenario = finger_scenario().with_plant_seed(7);
+    scenario.faults.push(tendon::sim::faults::Fault::TendonSnap { id: 5, at_s: 0.0 });
+    let hand = finger();
+    let mut client = rig(&scenario);
+    let dir = std::env::temp_dir().join(format!("tendon-calib-snap-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("test-finger.ron");
+    let options = CalibrateOptions { out: Some(out.clone()), ..CalibrateOptions::default() };
+    let run = calibrate(&mut client, &hand, &options, &mut |_| {}).unwrap();
+    assert!(client.transport().tendon_plant().unwrap().is_snapped("fds"));
+    let failed: Vec<&str> = run.failed().map(|t| t.calib.tendon.as_str()).collect();
+    assert_eq!(failed, vec!["fds"]);
+    let fds = run.tendons.iter().find(|t| t.calib.tendon == "fds").unwrap();
+    match &fds.calib.status {
+        CalibStatus::Failed { reason } => assert!(reason.contains("never taut"), "{reason}"),
+        other => panic!("{other:?}"),
+    }
+    // The others are calibrated: the extensor is held flexed by the deep flexor alone.
+    for (name, zero_mm, radius_pct) in errors(&client, &run) {
+        eprintln!("snapped fds: {name}: zero {zero_mm:.3} mm, radius {radius_pct:.3} %");
+        assert!(zero_mm < 0.2 && radius_pct < 1.0, "{name}: {zero_mm} mm, {radius_pct} %");
+    }
+    // Saved after each tendon: the file holds all five, the failure with its reason.
+    let file = calib_file::load(&out).unwrap();
+    assert_eq!(file.tendons.len(), 5);
+    assert!(file.tendon("fds").unwrap().measured().is_none());
+    assert_eq!(errors(&client, &run).len(), 4);
+    let _ = std::fs::remove_dir_all(&dir);
+}
