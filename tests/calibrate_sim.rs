@@ -114,3 +114,46 @@ fn a_snapped_tendon_fails_alone_and_the_others_are_calibrated_and_saved() {
     assert_eq!(errors(&client, &run).len(), 4);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_spool_that_does_not_move_fails_with_its_reason_and_the_tendons_it_holds_say_so() {
+    let mut scenario = finger_scenario().with_plant_seed(11);
+    scenario.faults.push(tendon::sim::faults::Fault::StalledSpool { id: 3, from_s: 0.0 });
+    let hand = finger();
+    let mut client = rig(&scenario);
+    let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
+    let reason = |name: &str| match &run.tendons.iter().find(|t| t.calib.tendon == name).unwrap().calib.status
+    {
+        CalibStatus::Failed { reason } => reason.clone(),
+        CalibStatus::Ok => String::new(),
+    };
+    assert!(
+        reason("radial_interosseous").contains("spool did not move"),
+        "{}",
+        reason("radial_interosseous")
+    );
+    // The ulnar interosseous needs the radial one to hold its abduction stop.
+    let ulnar = reason("ulnar_interosseous");
+    assert!(ulnar.contains("radial_interosseous not found taut"), "{ulnar}");
+    for (name, zero_mm, radius_pct) in errors(&client, &run) {
+        eprintln!("stalled radial: {name}: zero {zero_mm:.3} mm, radius {radius_pct:.3} %");
+        assert!(zero_mm < 0.2 && radius_pct < 1.0, "{name}: {zero_mm} mm, {radius_pct} %");
+    }
+    assert_eq!(errors(&client, &run).len(), 3, "fdp, fds and edc calibrated");
+}
+
+#[test]
+fn only_the_named_tendons_are_calibrated() {
+    let scenario = finger_scenario().with_plant_seed(5);
+    let hand = finger();
+    let mut client = rig(&scenario);
+    let options =
+        CalibrateOptions { tendons: vec!["edc".into(), "fdp".into()], ..CalibrateOptions::default() };
+    let run = calibrate(&mut client, &hand, &options, &mut |_| {}).unwrap();
+    let names: Vec<&str> = run.tendons.iter().map(|t| t.calib.tendon.as_str()).collect();
+    assert_eq!(names, vec!["edc", "fdp"]);
+    assert_eq!(errors(&client, &run).len(), 2);
+    let bad = CalibrateOptions { tendons: vec!["fdq".into()], ..CalibrateOptions::default() };
+    let err = calibrate(&mut client, &hand, &bad, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("fdq") && err.contains("fdp"), "{err}");
+}

@@ -272,6 +272,11 @@ impl<T: Transport> Rig<'_, T> {
             positions.push(here);
             // Only a pull counts: braking after a step reads the other way.
             if let Some(onset) = detector.push(current.max(0.0)) {
+                // Barely taut, a spool still follows its goal; one that lags by a step is
+                // jammed, and its current is the position loop pushing, not tension.
+                if (i64::from(goal) - i64::from(here)).abs() > i64::from(step / 2) {
+                    self.options.guards.check_spool_moved(i64::from(goal) - i64::from(start), start, here)?;
+                }
                 return Ok(positions[onset.first_index]);
             }
             let commanded = i64::from(goal) - i64::from(start);
@@ -405,7 +410,7 @@ fn known_poses(hand: &Hand, tendon: usize, usable: &dyn Fn(usize) -> bool) -> Re
     let missing = if unusable.is_empty() {
         String::new()
     } else {
-        format!(" ({} never got taut)", unusable.join(", "))
+        format!(" ({} not found taut at the reference pose)", unusable.join(", "))
     };
     if antagonists.is_empty() {
         return Err(format!("no antagonist to hold its joints at the opposite stops{missing}"));
@@ -796,7 +801,7 @@ mod tests {
         assert!(known_poses(&hand, fdp, &|_| true).unwrap().antagonists.contains(&edc));
         // Without the extensor nothing holds the flexors' joints extended.
         let err = known_poses(&hand, fdp, &|o| o != edc).unwrap_err();
-        assert!(err.contains("edc never got taut"), "{err}");
+        assert!(err.contains("edc not found taut"), "{err}");
         // The extensor is held flexed by the deep flexor alone when the superficial one is gone.
         let fds = hand.tendon_index("fds").unwrap();
         let held = known_poses(&hand, edc, &|o| o != fds).unwrap();

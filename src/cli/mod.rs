@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod calibrate;
 mod config;
 mod export;
 mod ports;
@@ -43,6 +44,8 @@ pub enum Command {
     Ports(ports::Args),
     /// Serve a simulated servo bus on a pseudo-terminal.
     Sim(sim::Args),
+    /// Measure every spool's zero offset and radius; saves calib/<hand>.ron after each tendon.
+    Calibrate(calibrate::Args),
     /// Servo configuration files against the bus: diff, apply, pull.
     Config(config::Args),
     /// Write the hand in another tool's format (MuJoCo MJCF).
@@ -59,6 +62,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Ports(args) => ports::run(args),
         Command::Sim(args) => sim::run(args, cli.verbose),
         Command::Config(args) => config::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
         Command::Export(args) => export::run(args),
         Command::Solve(args) => solve::run(args),
         Command::Render(args) => render::run(args),
