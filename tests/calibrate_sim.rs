@@ -157,3 +157,23 @@ fn only_the_named_tendons_are_calibrated() {
     let err = calibrate(&mut client, &hand, &bad, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("fdq") && err.contains("fdp"), "{err}");
 }
+
+#[test]
+fn calibration_keeps_a_configured_bus_watchdog_fed() {
+    // The shipped configuration sets Bus Watchdog to 100 ms (5 x 20 ms); the long waits of
+    // calibration must not trip it.
+    let mut scenario = finger_scenario().with_plant_seed(2);
+    for s in &mut scenario.servos {
+        s.settings.insert("bus_watchdog".into(), 5);
+    }
+    let hand = finger();
+    let mut client = rig(&scenario);
+    let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
+    assert!(run.failed().next().is_none(), "{:?}", run.failed().map(|t| &t.calib.status).collect::<Vec<_>>());
+    for id in 1..=5u8 {
+        let servo = client.transport_mut().servo_mut(id).unwrap();
+        assert_eq!(servo.register_value("bus_watchdog"), Some(5), "servo {id}: not tripped");
+    }
+    let total: f64 = run.tendons.iter().map(|t| t.elapsed.as_secs_f64()).sum();
+    eprintln!("bus time per tendon: {:.1} s on average", total / run.tendons.len() as f64);
+}

@@ -179,8 +179,20 @@ impl<T: Transport> Rig<'_, T> {
         self.client.transport().now().0
     }
 
+    /// Waits on the transport's clock, talking to every spool servo at least every
+    /// [`KEEP_ALIVE`] so that a Bus Watchdog set by the configuration does not trip.
     fn sleep(&mut self, d: Duration) {
-        self.client.transport_mut().sleep(d);
+        let mut left = d;
+        while !left.is_zero() {
+            let chunk = left.min(KEEP_ALIVE);
+            self.client.transport_mut().sleep(chunk);
+            left -= chunk;
+            if !left.is_zero() || d >= KEEP_ALIVE {
+                let ids: Vec<u8> = self.spools.iter().map(|s| s.servo.id).collect();
+                // A lost reply here costs nothing: the next one keeps the watchdog fed.
+                let _ = self.client.sync_read(self.spools[0].servo.present_position, 4, &ids);
+            }
+        }
     }
 
     /// Goal Current capped below the Current Limit and below the tendon's tension limit.
@@ -335,6 +347,9 @@ struct KnownPoses {
     held_rad: Vec<f64>,
     antagonists: Vec<usize>,
 }
+
+/// Longest silence towards a servo while waiting (the shipped Bus Watchdog is 100 ms).
+const KEEP_ALIVE: Duration = Duration::from_millis(40);
 
 /// Moment arms below this (mm) do not count as spanning a joint.
 const MIN_ARM_MM: f64 = 0.5;
