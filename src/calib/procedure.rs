@@ -142,6 +142,7 @@ struct Servo {
     goal_position: u16,
     present_current: u16,
     present_position: u16,
+    led: u16,
     ma_per_lsb: f64,
     /// The servo's Current Limit (mA): Goal Current stays below it.
     current_limit_ma: f64,
@@ -188,9 +189,11 @@ impl<T: Transport> Rig<'_, T> {
             self.client.transport_mut().sleep(chunk);
             left -= chunk;
             if !left.is_zero() || d >= KEEP_ALIVE {
-                let ids: Vec<u8> = self.spools.iter().map(|s| s.servo.id).collect();
-                // A lost reply here costs nothing: the next one keeps the watchdog fed.
-                let _ = self.client.sync_read(self.spools[0].servo.present_position, 4, &ids);
+                // A Sync Write (LED off) feeds every watchdog and asks no reply, so nothing
+                // late can be mistaken for the answer to what comes next.
+                let led = self.spools[0].servo.led;
+                let items: Vec<(u8, [u8; 1])> = self.spools.iter().map(|s| (s.servo.id, [0u8])).collect();
+                let _ = self.client.sync_write(led, &items);
             }
         }
     }
@@ -490,6 +493,7 @@ pub fn calibrate<T: Transport>(
             goal_position: addr("goal_position")?,
             present_current: addr("present_current")?,
             present_position: addr("present_position")?,
+            led: addr("led")?,
             ma_per_lsb,
             current_limit_ma: f64::from(limit_raw) * ma_per_lsb,
             torque_constant_nm_per_a: model.motor().torque_constant_nm_per_a(),
