@@ -177,3 +177,34 @@ fn calibration_keeps_a_configured_bus_watchdog_fed() {
     let total: f64 = run.tendons.iter().map(|t| t.elapsed.as_secs_f64()).sum();
     eprintln!("bus time per tendon: {:.1} s on average", total / run.tendons.len() as f64);
 }
+
+#[test]
+fn a_short_self_pull_is_driven_again_at_a_higher_current_then_reported() {
+    // Too little current to pull the finger into its stops: the first drive falls short.
+    let scenario = finger_scenario().with_plant_seed(3);
+    let hand = finger();
+    let mut client = rig(&scenario);
+    let options = CalibrateOptions {
+        tendons: vec!["fdp".into()],
+        self_pull_currents_ma: [5.0, 20.0, 35.0],
+        ..CalibrateOptions::default()
+    };
+    let run = calibrate(&mut client, &hand, &options, &mut |_| {}).unwrap();
+    assert!(run.tendons[0].redrives >= 1, "{:?}", run.tendons[0]);
+    let errs = errors(&client, &run);
+    assert_eq!(errs.len(), 1, "{:?}", run.tendons[0].calib.status);
+    assert!(errs[0].1 < 0.2 && errs[0].2 < 1.0, "{errs:?}");
+
+    // A Current Limit too low to pull it anywhere: reported, not calibrated wrongly.
+    let mut scenario = finger_scenario().with_plant_seed(3);
+    scenario.servos[0].settings.insert("current_limit".into(), 30);
+    let mut client = rig(&scenario);
+    let options = CalibrateOptions { tendons: vec!["fdp".into()], ..CalibrateOptions::default() };
+    let run = calibrate(&mut client, &hand, &options, &mut |_| {}).unwrap();
+    match &run.tendons[0].calib.status {
+        CalibStatus::Failed { reason } => assert!(reason.contains("Current Limit 30 mA"), "{reason}"),
+        other => panic!("{other:?}"),
+    }
+    let limit = client.transport_mut().servo_mut(1).unwrap().register_value("goal_current").unwrap();
+    assert!(limit <= 30, "Goal Current {limit} mA above the 30 mA Current Limit");
+}

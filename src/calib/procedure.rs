@@ -692,6 +692,16 @@ fn known_pose_fit<T: Transport>(
     let held_dl = at_held[tendon] - reference[tendon];
     let goal = (f64::from(taut) - dir * rig.ticks_for_mm(s, held_dl - 12.0)).round() as i32;
     let held = rig.readings(s, &rig.options.light_pull_currents_ma.clone(), goal)?;
+    let span_ma = |r: &[(f64, f64)]| {
+        r.iter().map(|x| x.0).fold(f64::MIN, f64::max) - r.iter().map(|x| x.0).fold(f64::MAX, f64::min)
+    };
+    if span_ma(&held) < MIN_CURRENT_SPAN_MA {
+        return Err(Stop::Guard(format!(
+            "the readings span only {:.0} mA of current (Current Limit {:.0} mA): too little to tell stretch from travel",
+            span_ma(&held),
+            rig.spools[s].servo.current_limit_ma
+        )));
+    }
     // Antagonists let go.
     for &a in &poses.antagonists {
         // Spools are in hand order: spool `a` winds tendon `a`.
@@ -716,6 +726,11 @@ fn known_pose_fit<T: Transport>(
             * rig.spools[s].nominal_radius_mm
             * RAD_PER_TICK;
         let predicted_mm = held_dl - self_dl;
+        // Pinned joints leave only the tendon's stretch: position against current as steep
+        // as at the held pose. Steeper means the joints still moved (not on their stops),
+        // which counts as travel short of the stops.
+        let pinned = pinned_like(&held, &pulled);
+        let measured_mm = if pinned { measured_mm } else { measured_mm.min(0.5 * predicted_mm) };
         match policy.decide(*redrives, measured_mm, predicted_mm, currents[0]) {
             RedriveDecision::Accept => break pulled,
             RedriveDecision::Redrive { redrive, current_ma } => {
@@ -752,6 +767,21 @@ fn known_pose_fit<T: Transport>(
     }
     rig.options.guards.check_time(rig.now().saturating_sub(started))?;
     Ok((fit, points))
+}
+
+/// Least spread of Goal Current over one pose's readings (mA).
+const MIN_CURRENT_SPAN_MA: f64 = 20.0;
+
+/// Whether `pulled` is as stiff (ticks per mA) as `held`, within a margin: a finger still
+/// moving under the pull gives a much steeper line, or, with the currents capped, none.
+fn pinned_like(held: &[(f64, f64)], pulled: &[(f64, f64)]) -> bool {
+    let spread = pulled.iter().map(|r| r.0).fold(f64::MIN, f64::max)
+        - pulled.iter().map(|r| r.0).fold(f64::MAX, f64::min);
+    if spread < MIN_CURRENT_SPAN_MA {
+        return false;
+    }
+    let (h, p) = (pooled_slope(&[held]).abs(), pooled_slope(&[pulled]).abs());
+    p <= 1.6 * h + 0.1
 }
 
 /// Position extrapolated to zero current along the readings' line.

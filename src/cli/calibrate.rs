@@ -45,7 +45,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let mut client = Client::with_config(
         transport,
-        ClientConfig { protocol, margin_us: 10_000, ..ClientConfig::default() },
+        ClientConfig { protocol, margin_us: 50_000, ..ClientConfig::default() },
     );
     let options = CalibrateOptions {
         tendons: args.tendons.clone(),
