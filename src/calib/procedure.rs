@@ -143,6 +143,7 @@ struct Servo {
     present_current: u16,
     present_position: u16,
     led: u16,
+    bus_watchdog: u16,
     ma_per_lsb: f64,
     /// The servo's Current Limit (mA): Goal Current stays below it.
     current_limit_ma: f64,
@@ -162,6 +163,8 @@ struct Spool {
     start_ticks: i32,
     /// Taut at the reference pose (from the search), once known.
     taut_ticks: Option<i32>,
+    /// The Bus Watchdog the servo had (raw, 20 ms units), put back at the end.
+    watchdog_raw: u8,
 }
 
 fn bus_err(id: u8, action: &'static str) -> impl FnOnce(DriverError) -> CalibError {
@@ -250,6 +253,17 @@ impl<T: Transport> Rig<'_, T> {
         self.client
             .write_u8(id, sv.operating_mode, 5)
             .map_err(bus_err(id, "setting current-based position mode"))?;
+        // A configured Bus Watchdog stays on, widened to a second for the run: a loaded
+        // host may pause longer than 100 ms, and a tripped servo refuses every goal.
+        let watchdog =
+            self.client.read_u8(id, sv.bus_watchdog).map_err(bus_err(id, "reading Bus Watchdog"))?.value;
+        self.spools[s].watchdog_raw = watchdog;
+        if watchdog != 0 {
+            self.client.write_u8(id, sv.bus_watchdog, 0).map_err(bus_err(id, "clearing Bus Watchdog"))?;
+            self.client
+                .write_u8(id, sv.bus_watchdog, CALIBRATION_WATCHDOG_RAW)
+                .map_err(bus_err(id, "widening Bus Watchdog"))?;
+        }
         self.set_current(s, self.options.search_current_ma)?;
         let here = self.position(s)?;
         self.set_goal(s, here)?;
@@ -353,6 +367,9 @@ struct KnownPoses {
 
 /// Longest silence towards a servo while waiting (the shipped Bus Watchdog is 100 ms).
 const KEEP_ALIVE: Duration = Duration::from_millis(40);
+
+/// Bus Watchdog during a run (raw, 20 ms units): 1 s.
+const CALIBRATION_WATCHDOG_RAW: u8 = 50;
 
 /// Moment arms below this (mm) do not count as spanning a joint.
 const MIN_ARM_MM: f64 = 0.5;
@@ -494,6 +511,7 @@ pub fn calibrate<T: Transport>(
             present_current: addr("present_current")?,
             present_position: addr("present_position")?,
             led: addr("led")?,
+            bus_watchdog: addr("bus_watchdog")?,
             ma_per_lsb,
             current_limit_ma: f64::from(limit_raw) * ma_per_lsb,
             torque_constant_nm_per_a: model.motor().torque_constant_nm_per_a(),
@@ -510,6 +528,7 @@ pub fn calibrate<T: Transport>(
             max_tension_n: t.max_tension_n,
             start_ticks: 0,
             taut_ticks: None,
+            watchdog_raw: 0,
         });
     }
     let mut rig = Rig { client, hand, spools, options };
@@ -610,10 +629,15 @@ pub fn calibrate<T: Transport>(
             fraction: (count + k + 1) as f64 / (2 * count) as f64,
         });
     }
-    // Leave every spool slack at low current.
+    // Leave every spool slack at low current, with its own Bus Watchdog back.
     for s in 0..rig.spools.len() {
         let back = rig.spools[s].start_ticks;
         rig.move_to(s, back)?;
+        let (id, raw) = (rig.spools[s].servo.id, rig.spools[s].watchdog_raw);
+        if (1..=127).contains(&raw) {
+            let address = rig.spools[s].servo.bus_watchdog;
+            rig.client.write_u8(id, address, raw).map_err(bus_err(id, "restoring Bus Watchdog"))?;
+        }
     }
     Ok(CalibrationRun { tendons: reports.into_iter().flatten().collect() })
 }
