@@ -311,3 +311,30 @@ fn a_baud_change_is_confirmed_at_the_new_baud() {
     );
     assert!(!report.ok());
 }
+
+#[test]
+fn a_missing_or_wrong_servo_stops_apply_before_anything_is_written() {
+    let file = finger_config();
+    // Servo 5 is absent and servo 4 is an XL330 where the file says XC330.
+    let mut bus = SimBus::with_servos(1_000_000, Model::Xc330T288, 1..=3).unwrap();
+    let mut xl = tendon::sim::VirtualServo::new(Model::Xl330M288, 4);
+    xl.configure("baud_rate", 3).unwrap(); // 1 Mbps (it ships at 57600)
+    bus.add_servo(xl).unwrap();
+    let mut client = Client::new(Filtered::new(bus), Protocol::V2);
+    let report = apply(&mut client, &file, &ApplyOptions::default()).unwrap();
+    assert!(!report.ok());
+    assert_eq!(client.transport().writes_seen, 0);
+    assert_eq!(report.servos[4].outcome, ServoOutcome::Missing);
+    assert!(
+        matches!(
+        &report.servos[3].outcome,
+        ServoOutcome::WrongModel { expected, found_model_number: Some(1200) } if expected == "XC330-T288"
+        ),
+        "{:?}",
+        report.servos[3]
+    );
+    assert!(report.servos[..3].iter().all(|s| s.outcome == ServoOutcome::Skipped));
+    let d = diff(&mut client, &file).unwrap();
+    assert_eq!(d[4].presence, Presence::Missing);
+    assert!(!d[3].matches());
+}
