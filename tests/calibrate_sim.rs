@@ -208,3 +208,28 @@ fn a_short_self_pull_is_driven_again_at_a_higher_current_then_reported() {
     let limit = client.transport_mut().servo_mut(1).unwrap().register_value("goal_current").unwrap();
     assert!(limit <= 30, "Goal Current {limit} mA above the 30 mA Current Limit");
 }
+
+#[test]
+fn a_silent_servo_fails_its_tendon_and_the_ones_it_holds_not_the_run() {
+    let mut scenario = finger_scenario().with_plant_seed(4);
+    scenario.faults.push(tendon::sim::faults::Fault::NoReply { id: 4 });
+    let hand = finger();
+    let mut client = rig(&scenario);
+    let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
+    let reason = |name: &str| match &run.tendons.iter().find(|t| t.calib.tendon == name).unwrap().calib.status
+    {
+        CalibStatus::Failed { reason } => reason.clone(),
+        CalibStatus::Ok => String::new(),
+    };
+    assert!(reason("ulnar_interosseous").contains("does not answer"), "{}", reason("ulnar_interosseous"));
+    assert!(
+        reason("radial_interosseous").contains("ulnar_interosseous"),
+        "{}",
+        reason("radial_interosseous")
+    );
+    let errs = errors(&client, &run);
+    assert_eq!(errs.len(), 3, "{errs:?}");
+    for (name, zero_mm, radius_pct) in errs {
+        assert!(zero_mm < 0.2 && radius_pct < 1.0, "{name}: {zero_mm} mm, {radius_pct} %");
+    }
+}

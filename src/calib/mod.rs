@@ -88,6 +88,9 @@ pub enum CalibError {
     /// A tendon name the hand does not have.
     #[error("hand `{hand}` has no tendon `{tendon}` (tendons: {known})")]
     UnknownTendon { hand: String, tendon: String, known: String },
+    /// No servo of the hand answered.
+    #[error("no servo of hand `{hand}` answers (servo {first}: {reason})")]
+    NoServo { hand: String, first: u8, reason: String },
     /// A servo whose model has no control table here.
     #[error("servo {id}: model number {model_number} is not a model this controller knows")]
     UnknownModel { id: u8, model_number: u16 },

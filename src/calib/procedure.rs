@@ -165,6 +165,8 @@ struct Spool {
     taut_ticks: Option<i32>,
     /// The Bus Watchdog the servo had (raw, 20 ms units), put back at the end.
     watchdog_raw: u8,
+    /// Why the servo is not used: it did not answer.
+    silent: Option<String>,
 }
 
 fn bus_err(id: u8, action: &'static str) -> impl FnOnce(DriverError) -> CalibError {
@@ -195,7 +197,8 @@ impl<T: Transport> Rig<'_, T> {
                 // A Sync Write (LED off) feeds every watchdog and asks no reply, so nothing
                 // late can be mistaken for the answer to what comes next.
                 let led = self.spools[0].servo.led;
-                let items: Vec<(u8, [u8; 1])> = self.spools.iter().map(|s| (s.servo.id, [0u8])).collect();
+                let items: Vec<(u8, [u8; 1])> =
+                    self.spools.iter().filter(|s| s.silent.is_none()).map(|s| (s.servo.id, [0u8])).collect();
                 let _ = self.client.sync_write(led, &items);
             }
         }
@@ -485,9 +488,18 @@ pub fn calibrate<T: Transport>(
             .collect::<Result<_, _>>()?
     };
     let mut spools = Vec::with_capacity(hand.tendon_count());
+    let mut silent: Vec<(usize, String)> = Vec::new();
     for (i, t) in hand.tendons.iter().enumerate() {
         let id = t.spool.servo_id;
-        let ping = client.ping(id).map_err(bus_err(id, "pinging"))?;
+        let ping = match client.ping(id) {
+            Ok(p) => p,
+            // A silent servo fails its tendon (and those it holds), not the run.
+            Err(e @ DriverError::NoReply { .. }) => {
+                silent.push((i, e.to_string()));
+                continue;
+            }
+            Err(e) => return Err(bus_err(id, "pinging")(e)),
+        };
         let model_number = ping.model_number.unwrap_or(0);
         let model = Model::from_number(model_number).ok_or(CalibError::UnknownModel { id, model_number })?;
         let table = model.table();
@@ -529,11 +541,35 @@ pub fn calibrate<T: Transport>(
             start_ticks: 0,
             taut_ticks: None,
             watchdog_raw: 0,
+            silent: None,
         });
+    }
+    // Silent servos keep their place (spool index = tendon index) and are never addressed.
+    let Some(template) = spools.first().cloned() else {
+        let (i, reason) = &silent[0];
+        return Err(CalibError::NoServo {
+            hand: hand.name.clone(),
+            first: hand.tendons[*i].spool.servo_id,
+            reason: reason.clone(),
+        });
+    };
+    for (i, reason) in silent {
+        let t = &hand.tendons[i];
+        let mut spool = template.clone();
+        spool.tendon = i;
+        spool.servo.id = t.spool.servo_id;
+        spool.servo.info = ServoInfo { servo_id: t.spool.servo_id, model_number: 0, firmware_version: 0 };
+        spool.direction = if t.spool.winding == crate::hand::Winding::Positive { 1.0 } else { -1.0 };
+        spool.nominal_radius_mm = t.spool.radius_mm;
+        spool.max_tension_n = t.max_tension_n;
+        spool.silent = Some(reason);
+        spools.insert(i, spool);
     }
     let mut rig = Rig { client, hand, spools, options };
     for s in 0..rig.spools.len() {
-        rig.spools[s].start_ticks = rig.prepare(s)?;
+        if rig.spools[s].silent.is_none() {
+            rig.spools[s].start_ticks = rig.prepare(s)?;
+        }
     }
     let count = selected.len();
     let mut reports: Vec<Option<TendonReport>> = vec![None; count];
@@ -557,7 +593,11 @@ pub fn calibrate<T: Transport>(
             });
         }
         let started = rig.now();
-        match taut_search(&mut rig, s, started) {
+        let searched = match &rig.spools[s].silent {
+            Some(reason) => Err(Stop::Guard(format!("servo does not answer: {reason}"))),
+            None => taut_search(&mut rig, s, started),
+        };
+        match searched {
             Ok(ticks) => {
                 rig.spools[s].taut_ticks = Some(ticks);
                 if let Some(k) = k {
@@ -578,9 +618,11 @@ pub fn calibrate<T: Transport>(
             Err(Stop::Bus(e)) => return Err(e),
         }
         // Back to slack for the next one.
-        let back = rig.spools[s].start_ticks;
-        rig.move_to(s, back)?;
-        rig.sleep(Duration::from_millis(300));
+        if rig.spools[s].silent.is_none() {
+            let back = rig.spools[s].start_ticks;
+            rig.move_to(s, back)?;
+            rig.sleep(Duration::from_millis(300));
+        }
         if let Some(k) = k {
             elapsed[k] = rig.now().saturating_sub(started);
         }
@@ -631,6 +673,9 @@ pub fn calibrate<T: Transport>(
     }
     // Leave every spool slack at low current, with its own Bus Watchdog back.
     for s in 0..rig.spools.len() {
+        if rig.spools[s].silent.is_some() {
+            continue;
+        }
         let back = rig.spools[s].start_ticks;
         rig.move_to(s, back)?;
         let (id, raw) = (rig.spools[s].servo.id, rig.spools[s].watchdog_raw);
@@ -694,7 +739,8 @@ fn known_pose_fit<T: Transport>(
     let dir = rig.spools[s].direction;
 
     // Held at the opposite stops by the antagonists.
-    let others: Vec<usize> = (0..rig.spools.len()).filter(|&o| o != s).collect();
+    let others: Vec<usize> =
+        (0..rig.spools.len()).filter(|&o| o != s && rig.spools[o].silent.is_none()).collect();
     for &o in &others {
         let t = rig.spools[o].tendon;
         let ticks = slack_ticks(rig, o, at_held[t].max(at_self[t]), reference[t]);
