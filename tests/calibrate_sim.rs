@@ -221,7 +221,7 @@ fn a_silent_servo_fails_its_tendon_and_the_ones_it_holds_not_the_run() {
         CalibStatus::Failed { reason } => reason.clone(),
         CalibStatus::Ok => String::new(),
     };
-    assert!(reason("ulnar_interosseous").contains("does not answer"), "{}", reason("ulnar_interosseous"));
+    assert!(reason("ulnar_interosseous").contains("no reply from ID 4"), "{}", reason("ulnar_interosseous"));
     assert!(
         reason("radial_interosseous").contains("ulnar_interosseous"),
         "{}",
@@ -232,4 +232,30 @@ fn a_silent_servo_fails_its_tendon_and_the_ones_it_holds_not_the_run() {
     for (name, zero_mm, radius_pct) in errs {
         assert!(zero_mm < 0.2 && radius_pct < 1.0, "{name}: {zero_mm} mm, {radius_pct} %");
     }
+}
+
+#[test]
+fn the_fault_scenario_ends_with_each_tendon_failed_for_its_own_reason() {
+    // sim/faults.ron: a noisy line with late replies, servo 4 silent, 2 overheating, 3
+    // jammed after 5 s, the deep flexor snapping at 8 s, servo 5 over its supply limit.
+    let scenario = Scenario::load(&root().join("sim/faults.ron")).unwrap();
+    let hand = finger();
+    let mut client = rig(&scenario);
+    let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
+    let reason = |name: &str| match &run.tendons.iter().find(|t| t.calib.tendon == name).unwrap().calib.status
+    {
+        CalibStatus::Failed { reason } => reason.clone(),
+        CalibStatus::Ok => "calibrated".to_string(),
+    };
+    assert!(reason("fdp").contains("never taut"), "{}", reason("fdp"));
+    assert!(client.transport().tendon_plant().unwrap().is_snapped("fdp"));
+    assert!(reason("fds").contains("ID 5 refused Write at address 64"), "{}", reason("fds"));
+    assert!(reason("ulnar_interosseous").contains("no reply from ID 4"), "{}", reason("ulnar_interosseous"));
+    assert!(
+        reason("radial_interosseous").contains("spool did not move"),
+        "{}",
+        reason("radial_interosseous")
+    );
+    // The extensor's antagonists all failed: no pose holds its joints flexed.
+    assert!(reason("edc").contains("no antagonist"), "{}", reason("edc"));
 }

@@ -165,13 +165,38 @@ struct Spool {
     taut_ticks: Option<i32>,
     /// The Bus Watchdog the servo had (raw, 20 ms units), put back at the end.
     watchdog_raw: u8,
-    /// Why the servo is not used: it did not answer.
+    /// Why the servo is not used: it did not answer, or refused to be driven.
     silent: Option<String>,
 }
 
 fn bus_err(id: u8, action: &'static str) -> impl FnOnce(DriverError) -> CalibError {
     move |source| CalibError::Bus { id, action, source }
 }
+
+/// Tries a bus exchange again after a lost, damaged or stale reply (a late reply to an
+/// earlier request can sit in the input): waits for stragglers, drops them, retries.
+fn with_retries<T: Transport, R>(
+    client: &mut Client<T>,
+    mut exchange: impl FnMut(&mut Client<T>) -> Result<R, DriverError>,
+) -> Result<R, DriverError> {
+    let mut attempt = 0;
+    loop {
+        match exchange(client) {
+            Err(e)
+                if attempt < BUS_RETRIES
+                    && (e.is_transient() || matches!(e, DriverError::BadReply { .. })) =>
+            {
+                attempt += 1;
+                client.transport_mut().sleep(Duration::from_millis(5));
+                let _ = client.transport_mut().discard_input();
+            }
+            other => return other,
+        }
+    }
+}
+
+/// Retries of one exchange before the run gives up.
+const BUS_RETRIES: u32 = 3;
 
 struct Rig<'a, T: Transport> {
     client: &'a mut Client<T>,
@@ -216,23 +241,21 @@ impl<T: Transport> Rig<'_, T> {
         let ma = self.safe_current_ma(s, ma);
         let sv = self.spools[s].servo;
         let raw = (ma / sv.ma_per_lsb).round() as u16;
-        self.client.write_u16(sv.id, sv.goal_current, raw).map_err(bus_err(sv.id, "writing Goal Current"))?;
+        with_retries(self.client, |c| c.write_u16(sv.id, sv.goal_current, raw))
+            .map_err(bus_err(sv.id, "writing Goal Current"))?;
         Ok(())
     }
 
     fn set_goal(&mut self, s: usize, ticks: i32) -> Result<(), CalibError> {
         let sv = self.spools[s].servo;
-        self.client
-            .write_i32(sv.id, sv.goal_position, ticks)
+        with_retries(self.client, |c| c.write_i32(sv.id, sv.goal_position, ticks))
             .map_err(bus_err(sv.id, "writing Goal Position"))?;
         Ok(())
     }
 
     fn position(&mut self, s: usize) -> Result<i32, CalibError> {
         let sv = self.spools[s].servo;
-        Ok(self
-            .client
-            .read_i32(sv.id, sv.present_position)
+        Ok(with_retries(self.client, |c| c.read_i32(sv.id, sv.present_position))
             .map_err(bus_err(sv.id, "reading Present Position"))?
             .value)
     }
@@ -240,9 +263,7 @@ impl<T: Transport> Rig<'_, T> {
     /// Present current as tension sees it: positive when the tendon pulls.
     fn pull_current_ma(&mut self, s: usize) -> Result<f64, CalibError> {
         let sv = self.spools[s].servo;
-        let raw = self
-            .client
-            .read_i16(sv.id, sv.present_current)
+        let raw = with_retries(self.client, |c| c.read_i16(sv.id, sv.present_current))
             .map_err(bus_err(sv.id, "reading Present Current"))?
             .value;
         Ok(f64::from(raw) * sv.ma_per_lsb * self.spools[s].direction)
@@ -568,7 +589,16 @@ pub fn calibrate<T: Transport>(
     let mut rig = Rig { client, hand, spools, options };
     for s in 0..rig.spools.len() {
         if rig.spools[s].silent.is_none() {
-            rig.spools[s].start_ticks = rig.prepare(s)?;
+            match rig.prepare(s) {
+                Ok(ticks) => rig.spools[s].start_ticks = ticks,
+                // A servo that refuses (a latched hardware error keeps torque off) is left
+                // alone like a silent one.
+                Err(e) => {
+                    let id = rig.spools[s].servo.id;
+                    let _ = rig.client.write_u8(id, rig.spools[s].servo.torque_enable, 0);
+                    rig.spools[s].silent = Some(format!("it cannot be driven: {e}"));
+                }
+            }
         }
     }
     let count = selected.len();
@@ -594,7 +624,7 @@ pub fn calibrate<T: Transport>(
         }
         let started = rig.now();
         let searched = match &rig.spools[s].silent {
-            Some(reason) => Err(Stop::Guard(format!("servo does not answer: {reason}"))),
+            Some(reason) => Err(Stop::Guard(format!("servo not usable: {reason}"))),
             None => taut_search(&mut rig, s, started),
         };
         match searched {
