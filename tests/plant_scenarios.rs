@@ -44,7 +44,7 @@ fn every_plant_scenario_hides_a_truth_off_the_hand_file() {
         assert!(off * 2 >= p.tendons().len(), "{file}: most radii a few % off nominal");
         let unattached: Vec<&str> =
             p.tendons().iter().filter(|t| !t.attached).map(|t| t.name.as_str()).collect();
-        let expected: &[&str] = if file == "test-finger.ron" { &["fds"] } else { &[] };
+        let expected: &[&str] = &[];
         assert_eq!(unattached, expected, "{file}");
         // The finger starts at rest with nothing pulling.
         assert_eq!(p.joint_angles_rad(), hand.rest_pose().as_slice(), "{file}");

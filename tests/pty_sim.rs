@@ -32,7 +32,11 @@ fn the_driver_over_the_pty_link() {
     let reply = c.ping(1).unwrap();
     assert_eq!((reply.id, reply.model_number, reply.firmware_version), (1, Some(1220), Some(52)));
     let found = c.scan(0..=252).unwrap();
-    assert_eq!(found.iter().map(|r| r.id).collect::<Vec<_>>(), vec![1, 2, 3, 4], "every servo, in ID order");
+    assert_eq!(
+        found.iter().map(|r| r.id).collect::<Vec<_>>(),
+        vec![1, 2, 3, 4, 5],
+        "every servo, in ID order"
+    );
     assert!(found.iter().all(|r| r.model_number == Some(Model::Xc330T288.number())));
 
     // By name, with units, through the ops layer the CLI uses.
@@ -43,7 +47,7 @@ fn the_driver_over_the_pty_link() {
     assert!(err.to_string().contains("outside its range"), "{err}");
     assert_eq!(ops::read_named(&mut c, 2, "goal_current").unwrap().raw, 250, "nothing was written");
 
-    // Sync Write the goals of all four, then one Fast Sync Read of where they are.
+    // Sync Write the goals of all five, then one Fast Sync Read of where they are.
     let ids = [1u8, 2, 3, 4];
     let torque: Vec<(u8, [u8; 1])> = ids.iter().map(|&id| (id, [1])).collect();
     c.sync_write(TORQUE_ENABLE, &torque).unwrap();
@@ -87,13 +91,13 @@ fn the_bus_subcommands_over_the_pty_link() {
 
     let (ok, out, err) = tendon(&["scan", "--port", &port]);
     assert!(ok, "{err}");
-    for id in 1..=4 {
+    for id in 1..=5 {
         let row = out.lines().find(|l| l.split_whitespace().next() == Some(&id.to_string()));
         let row = row.unwrap_or_else(|| panic!("ID {id} missing from:\n{out}"));
         let cells: Vec<&str> = row.split_whitespace().collect();
         assert_eq!(cells, vec![id.to_string().as_str(), "XC330-T288", "1220", "52", "1000000"], "{out}");
     }
-    assert!(out.contains("4 servo(s)"), "{out}");
+    assert!(out.contains("5 servo(s)"), "{out}");
     let (ok, out, _) = tendon(&["scan", "--port", &port, "--ids", "3-9"]);
     assert!(ok);
     let ids: Vec<&str> = out.lines().skip(1).filter_map(|l| l.split_whitespace().next()).collect();
@@ -115,7 +119,7 @@ fn the_bus_subcommands_over_the_pty_link() {
     assert!(err.contains("-> FF FF FD 00 02 03 00 01"), "-v logs the ping that names the model:\n{err}");
     assert!(err.contains("<- FF FF FD 00 02"), "and its reply:\n{err}");
     let (ok, out, _) = tendon(&["ping", "--port", &port]);
-    assert!(ok && out.lines().count() == 5, "a header and four servos:\n{out}");
+    assert!(ok && out.lines().count() == 6, "a header and five servos:\n{out}");
 
     let (ok, out, err) = tendon(&["dump", "1", "--port", &port]);
     assert!(ok, "{err}");

@@ -5,6 +5,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod calibrate;
+mod config;
 mod connect;
 mod demo;
 mod dump;
@@ -73,6 +75,10 @@ pub enum Command {
     Type(r#type::Args),
     /// No hardware: the robot hand on the simulator types "hello world"; animation in out/.
     Demo(demo::Args),
+    /// Measure every spool's zero offset and radius; saves calib/<hand>.ron after each tendon.
+    Calibrate(calibrate::Args),
+    /// Servo configuration files against the bus: diff, apply, pull.
+    Config(config::Args),
     /// Write the hand in another tool's format (MuJoCo MJCF).
     Export(export::Args),
     /// Joint angles <-> tendon lengths, fingertip targets.
@@ -96,6 +102,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Move(args) => r#move::run(args),
         Command::Type(args) => r#type::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Config(args) => config::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
         Command::Export(args) => export::run(args),
         Command::Solve(args) => solve::run(args),
         Command::Render(args) => render::run(args),

@@ -5,8 +5,9 @@
 //! - [`models`]: the per-model maxima and units this needs.
 //! - [`registers`]: settings -> ordered (register, raw value) writes, and back.
 //!
-//! Applying, diffing and pulling over the bus sit above this module.
+//! - [`bus`]: diff, apply (verified) and pull over a live bus.
 
+pub mod bus;
 pub mod models;
 pub mod registers;
 
@@ -46,6 +47,14 @@ pub enum ConfigError {
     /// A register needed to describe a servo was not supplied.
     #[error("servo {id}: register {register} was not read")]
     MissingRegister { id: u8, register: &'static str },
+    /// The bus failed (not a refusal of one value, which an apply report carries).
+    #[error("servo {id}: {action}: {source}")]
+    Bus {
+        id: u8,
+        action: &'static str,
+        #[source]
+        source: crate::dynamixel::DriverError,
+    },
 }
 
 /// The servo configuration of one hand.
@@ -589,10 +598,10 @@ mod tests {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware-config");
         let finger = ServoConfigFile::load(&dir.join("test-finger.ron")).unwrap();
         assert_eq!(finger.hand, "test-finger");
-        assert_eq!(finger.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=4).collect::<Vec<_>>());
+        assert_eq!(finger.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=5).collect::<Vec<_>>());
         let hand = ServoConfigFile::load(&dir.join("robot-hand.ron")).unwrap();
         assert_eq!(hand.hand, "robot-hand");
-        assert_eq!(hand.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=16).collect::<Vec<_>>());
+        assert_eq!(hand.servos.iter().map(|s| s.id).collect::<Vec<_>>(), (1..=20).collect::<Vec<_>>());
         for s in finger.servos.iter().chain(&hand.servos) {
             assert_eq!(s.model, "XC330-T288");
             assert!(s.operating_mode.suits_a_spool());
