@@ -47,9 +47,13 @@ fn forward_simultaneous_and_reach_do_not_allocate() {
         let options = SimultaneousOptions::default();
         let target = ReachTarget::position(solve::fingertip(&hand, 0, &pose).unwrap());
         let mut q = hand.rest_pose();
+        let rest = hand.rest_pose();
         let n = allocations_in(|| {
             solve::forward(&hand, &pose, &mut forward).unwrap();
             solve::tendon_lengths(&hand, &pose, &mut lengths).unwrap();
+            solve::solve_lengths(&hand, &cmd.lengths_mm, &options, &mut eq).unwrap();
+            // From rest: many iterations, Newton steps with the paths' curvature among them.
+            eq.joints_rad.copy_from_slice(&rest);
             solve::solve_lengths(&hand, &cmd.lengths_mm, &options, &mut eq).unwrap();
             solve::reach(&hand, 0, &target, &mut q).unwrap();
         });

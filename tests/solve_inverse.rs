@@ -52,7 +52,11 @@ proptest! {
     /// pulling tendons can hold are refused by `lengths_for_pose_with` and skipped. Moment
     /// arms change with the pose and the spring energy can have more than one minimum, so the
     /// solve starts a few degrees away, as a plant stepping in time or a controller tracking
-    /// its last pose does.
+    /// its last pose does. Some minima are strict yet so shallow that the energy turns down
+    /// a fraction of a degree away along their softest direction (a barrier of 1e-7 N mm has
+    /// been seen): a start beyond that lies in another basin, and the solve rightly settles
+    /// elsewhere. There the claim is the weaker one: the solve converges, downhill from the
+    /// start. From the pose itself the round trip always holds.
     #[test]
     fn spring_round_trip_on_path_routed_hands(
         u in proptest::collection::vec(0.0..1.0f64, 20),
@@ -72,16 +76,26 @@ proptest! {
         if !common::is_stable_minimum(&hand, &q, &cmd.lengths_mm) {
             return Ok(());
         }
-        let mut eq = Equilibrium::new(&hand);
-        for (j, x) in eq.joints_rad.iter_mut().enumerate() {
-            *x = q[j] + 0.05 * p[j]; // up to ~3 degrees away
-        }
-        solve::solve_lengths(&hand, &cmd.lengths_mm, &SimultaneousOptions::default(), &mut eq).unwrap();
-        assert_pose_close(&hand, &eq.joints_rad, &q);
-        for t in 0..hand.tendon_count() {
-            prop_assert!((eq.path_lengths_mm[t] - cmd.path_lengths_mm[t]).abs() < 1e-6);
-            prop_assert!((eq.tensions_n[t] - cmd.tensions_n[t]).abs() < 1e-3, "{}", hand.tendons[t].name);
-            prop_assert_eq!(eq.taut[t], cmd.tensions_n[t] > 0.0);
+        let start: Vec<f64> = q.iter().zip(&p).map(|(x, p)| x + 0.05 * p).collect(); // up to ~3 degrees away
+        let radius_rad = q.iter().zip(&start).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+        let in_the_well = common::well_reaches(&hand, &q, &cmd.lengths_mm, radius_rad);
+        for from in [&q, &start] {
+            let mut eq = Equilibrium::new(&hand);
+            eq.joints_rad.copy_from_slice(from);
+            solve::solve_lengths(&hand, &cmd.lengths_mm, &SimultaneousOptions::default(), &mut eq).unwrap();
+            hand.check_pose(&eq.joints_rad).unwrap();
+            if from == &start && !in_the_well {
+                let settled = common::energy(&hand, &eq.joints_rad, &cmd.lengths_mm);
+                let started = common::energy(&hand, &start, &cmd.lengths_mm);
+                prop_assert!(settled <= started + 1e-9, "{} N mm from {}", settled, started);
+                continue;
+            }
+            assert_pose_close(&hand, &eq.joints_rad, &q);
+            for t in 0..hand.tendon_count() {
+                prop_assert!((eq.path_lengths_mm[t] - cmd.path_lengths_mm[t]).abs() < 1e-6);
+                prop_assert!((eq.tensions_n[t] - cmd.tensions_n[t]).abs() < 1e-3, "{}", hand.tendons[t].name);
+                prop_assert_eq!(eq.taut[t], cmd.tensions_n[t] > 0.0);
+            }
         }
     }
 
@@ -290,4 +304,38 @@ fn pretensioned_lengths_refuse_poses_outside_the_limits() {
         matches!(&err, SolveError::Pose(tendon::hand::PoseError::OutOfLimits { joint, .. }) if joint == "index.mcp_flex"),
         "{err}"
     );
+}
+
+#[test]
+fn a_barely_stable_pose_is_held_from_a_start_a_degree_away() {
+    // Human middle finger: MCP 46 deg, PIP 6 deg, DIP 78 deg, the deep flexor near its
+    // maximum. The taut tendons' paths curve enough that the energy's softest direction
+    // (PIP against DIP) is 100 times softer than the moment arms alone say: steps that
+    // leave out the tendons' curvature crawl along it and run out of iterations.
+    let hand = load("human.ron");
+    let mut u = vec![0.0; 20];
+    u[2] = 0.887;
+    u[5] = 0.6395;
+    u[6] = 0.043;
+    u[7] = 0.9963;
+    u[8] = 0.8408;
+    u[10] = 0.2984;
+    u[13] = 0.2925;
+    u[14] = 0.9345;
+    u[18] = 0.6401;
+    let q = pose_inside(&hand, &u, 0.02);
+    let mut cmd = PretensionedLengths::new(&hand);
+    let plan = Pretension { target_n: 5.0, floor_n: 0.0, slack_mm: 1.0 };
+    solve::lengths_for_pose_with(&hand, &q, &plan, &mut cmd).unwrap();
+    assert!(common::is_stable_minimum(&hand, &q, &cmd.lengths_mm));
+    let dip = hand.joint_index("middle.dip").unwrap();
+    let mut eq = Equilibrium::new(&hand);
+    eq.joints_rad.copy_from_slice(&q);
+    eq.joints_rad[dip] += 1f64.to_radians();
+    solve::solve_lengths(&hand, &cmd.lengths_mm, &SimultaneousOptions::default(), &mut eq).unwrap();
+    assert!(eq.iterations < 50, "{} iterations", eq.iterations);
+    assert_pose_close(&hand, &eq.joints_rad, &q);
+    for t in 0..hand.tendon_count() {
+        assert!((eq.tensions_n[t] - cmd.tensions_n[t]).abs() < 1e-3, "{}", hand.tendons[t].name);
+    }
 }

@@ -1,6 +1,7 @@
-//! Small fixed-size numerics for one chain: a Cholesky solve and a bounded Gauss-Newton /
-//! Levenberg-Marquardt minimiser of `1/2 |r(q)|^2` in the chain's free joints (couplings
-//! eliminated, limits and the flexion-dependent abduction range enforced by projection).
+//! Small fixed-size numerics for one chain: a Cholesky solve and a bounded Newton /
+//! Gauss-Newton / Levenberg-Marquardt minimiser of `1/2 |r(q)|^2` in the chain's free joints
+//! (couplings eliminated, limits and the flexion-dependent abduction range enforced by
+//! projection).
 
 use crate::hand::{ChainModel, Hand, MAX_JOINTS, MAX_TENDONS};
 
@@ -136,6 +137,13 @@ impl Residuals {
 pub(crate) trait Problem {
     /// Residuals at chain pose `q` (coupling applied), with the Jacobian in free coordinates.
     fn eval(&self, q: &[f64; MAX_JOINTS], out: &mut Residuals);
+
+    /// Adds the second-order part of the Hessian, `sum_k r_k d^2 r_k / dz^2`, at `q` (whose
+    /// residuals are `res`) to `h` (free coordinates). Returns whether it added anything;
+    /// by default nothing (Gauss-Newton), right for residuals that vanish at the solution.
+    fn add_curvature(&self, _q: &[f64; MAX_JOINTS], _res: &Residuals, _h: &mut Mat) -> bool {
+        false
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -147,6 +155,9 @@ pub(crate) struct Outcome {
     pub projected_gradient: f64,
 }
 
+/// Largest Gauss-Newton step (rad) after which [`minimize`] takes Newton steps.
+const NEWTON_NEAR_RAD: f64 = 1e-4;
+
 /// Stopping rules of [`minimize`].
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Stop {
@@ -157,9 +168,12 @@ pub(crate) struct Stop {
     pub cost: f64,
 }
 
-/// Bounded Gauss-Newton with Levenberg-Marquardt damping when a step fails to lower the cost.
-/// Coordinates held at a bound by the gradient are frozen for the step; every trial point is
-/// projected into the limits.
+/// Bounded Newton (Gauss-Newton plus the problem's curvature term, when it has one and the
+/// result is positive definite on the free coordinates; Gauss-Newton otherwise) with
+/// Levenberg-Marquardt damping when a step fails to lower the cost. Gauss-Newton alone
+/// converges only linearly, at a rate set by how much curvature it misses: near an
+/// equilibrium that is barely stable it crawls. Coordinates held at a bound by the gradient
+/// are frozen for the step; every trial point is projected into the limits.
 pub(crate) fn minimize(m: &ChainModel, p: &impl Problem, q: &mut [f64; MAX_JOINTS], stop: Stop) -> Outcome {
     let free = Free::new(m);
     let n = free.n;
@@ -169,6 +183,7 @@ pub(crate) fn minimize(m: &ChainModel, p: &impl Problem, q: &mut [f64; MAX_JOINT
     let mut cost = res.cost();
     let mut mu = 0.0;
     let mut trial = Residuals::new();
+    let mut last_step = f64::INFINITY;
     let mut outcome = Outcome { iterations: 0, converged: false, cost, projected_gradient: f64::INFINITY };
     for it in 0..stop.max_iterations {
         outcome.iterations = it + 1;
@@ -188,6 +203,11 @@ pub(crate) fn minimize(m: &ChainModel, p: &impl Problem, q: &mut [f64; MAX_JOINT
                 h[b][a] = h[a][b];
             }
         }
+        let h_gn = h;
+        // Newton only once Gauss-Newton steps are short: further out the full Hessian can be
+        // barely positive and its long steps cross into another basin, where Gauss-Newton's
+        // overestimated curvature keeps the steps short and downhill, as the chain settles.
+        let mut newton = last_step < NEWTON_NEAR_RAD && p.add_curvature(q, &res, &mut h);
         let mut active = [false; MAX_JOINTS];
         let mut pg = 0.0;
         for i in 0..n {
@@ -200,7 +220,7 @@ pub(crate) fn minimize(m: &ChainModel, p: &impl Problem, q: &mut [f64; MAX_JOINT
         }
         outcome.projected_gradient = pg.sqrt();
         // A Newton step of about `step_rad` or less: nothing left to gain.
-        let curvature = (0..n).map(|a| h[a][a]).fold(0.0, f64::max);
+        let curvature = (0..n).map(|a| h_gn[a][a]).fold(0.0, f64::max);
         if cost <= stop.cost || outcome.projected_gradient <= stop.step_rad * curvature {
             outcome.converged = true;
             break;
@@ -218,21 +238,27 @@ pub(crate) fn minimize(m: &ChainModel, p: &impl Problem, q: &mut [f64; MAX_JOINT
             outcome.converged = true;
             break;
         }
-        let scale = (0..nr).map(|a| h[map[a]][map[a]]).fold(0.0, f64::max).max(1e-300);
+        let scale = (0..nr).map(|a| h_gn[map[a]][map[a]]).fold(0.0, f64::max).max(1e-300);
         let mut accepted = false;
         let mut step = 0.0;
         for _ in 0..12 {
+            let hess = if newton { &h } else { &h_gn };
             let mut hr: Mat = [[0.0; MAX_JOINTS]; MAX_JOINTS];
             let mut gr = [0.0; MAX_JOINTS];
             for a in 0..nr {
                 gr[a] = -g[map[a]];
                 for b in 0..nr {
-                    hr[a][b] = h[map[a]][map[b]];
+                    hr[a][b] = hess[map[a]][map[b]];
                 }
-                hr[a][a] += mu * (h[map[a]][map[a]] + 1e-9 * scale) + 1e-14 * scale;
+                hr[a][a] += mu * (h_gn[map[a]][map[a]] + 1e-9 * scale) + 1e-14 * scale;
             }
             let Some(delta) = cholesky_solve(&hr, &gr, nr) else {
-                mu = if mu == 0.0 { 1e-6 } else { mu * 10.0 };
+                if newton {
+                    // Not positive definite here (away from a stable minimum): Gauss-Newton.
+                    newton = false;
+                } else {
+                    mu = if mu == 0.0 { 1e-6 } else { mu * 10.0 };
+                }
                 continue;
             };
             let mut qn = *q;
@@ -258,6 +284,7 @@ pub(crate) fn minimize(m: &ChainModel, p: &impl Problem, q: &mut [f64; MAX_JOINT
             mu = if mu == 0.0 { 1e-6 } else { mu * 10.0 };
         }
         outcome.cost = cost;
+        last_step = step;
         if !accepted || step < stop.step_rad {
             // No step lowers the cost any more, or the last one was negligible.
             outcome.converged = true;

@@ -4,8 +4,9 @@
 //! - **`Spring`** (the physics; the simulator's plant uses it): a tendon only pulls, as a
 //!   one-sided spring of stiffness `k_i` on the string available, `L_i`. The chain settles at
 //!   the minimum of `E(q) = sum_j K_j/2 (q_j - rest_j)^2 + sum_i k_i/2 max(0, l_i(q) - L_i)^2`
-//!   within the joint limits and constraints (projected Gauss-Newton: the Hessian is
-//!   `K + sum_taut k_i a_i a_i^T` with `a_i` the moment arms). Tensions are
+//!   within the joint limits and constraints (projected Gauss-Newton, the Hessian
+//!   `K + sum_taut k_i a_i a_i^T` with `a_i` the moment arms; near the minimum Newton, adding
+//!   `sum_taut T_i d^2 l_i/dq^2`, each tension times its path's curvature). Tensions are
 //!   `k_i max(0, l_i - L_i)`; taut means tension > 0. At the minimum the tendons' torques
 //!   balance the passive joints: `R^T T = K (q - rest)` (plus limit reactions).
 //! - **`Exact`** (the commanded lengths as hard constraints, every tendon of the chain taut):
@@ -26,7 +27,7 @@
 //! mode the tendons whose tension would exceed their maximum. The closest pose is in the
 //! output either way.
 
-use crate::hand::{ChainModel, Hand, MAX_JOINTS, MAX_TENDONS};
+use crate::hand::{ChainModel, Hand, Routing, MAX_JOINTS, MAX_TENDONS};
 
 use super::forward::{check_len, ChainForward};
 use super::linalg::{cholesky_solve, minimize, Free, Mat, Problem, Residuals, Stop};
@@ -146,6 +147,56 @@ impl Problem for SpringProblem<'_> {
         }
         out.m = k;
     }
+
+    /// `sum_taut T_i d^2 l_i / dz^2 = -sum_taut T_i d a_i / dz`: a taut tendon's tension
+    /// times the curvature of its path, which Gauss-Newton leaves out. Pulley paths are
+    /// straight in joint space (constant arms) and add nothing; for the others the analytic
+    /// arms are differenced along each free coordinate.
+    fn add_curvature(&self, q: &[f64; MAX_JOINTS], res: &Residuals, h: &mut Mat) -> bool {
+        let m = self.m;
+        let n = self.free.n;
+        let mut tension = [0.0; MAX_TENDONS];
+        let mut any = false;
+        for t in 0..m.tendon_count {
+            let r = res.r[m.joint_count + t];
+            if r > 0.0 && matches!(m.tendons[t], Routing::Path { .. }) {
+                tension[t] = m.tendon_stiffness_n_per_mm[t].sqrt() * r;
+                any = true;
+            }
+        }
+        if !any {
+            return false;
+        }
+        const DZ_RAD: f64 = 1e-7;
+        let f = ChainForward::new(m, q);
+        let mut arms = [[0.0; MAX_JOINTS]; MAX_TENDONS];
+        for t in 0..m.tendon_count {
+            if tension[t] > 0.0 {
+                arms[t] = self.free.project(m, &f.arm_mm[t]);
+            }
+        }
+        let mut s: Mat = [[0.0; MAX_JOINTS]; MAX_JOINTS];
+        for i in 0..n {
+            let mut qh = *q;
+            qh[self.free.joint[i]] += DZ_RAD;
+            m.apply_coupling(&mut qh[..m.joint_count]);
+            let fh = ChainForward::new(m, &qh);
+            for t in 0..m.tendon_count {
+                if tension[t] > 0.0 {
+                    let moved = self.free.project(m, &fh.arm_mm[t]);
+                    for a in 0..n {
+                        s[a][i] -= tension[t] * (moved[a] - arms[t][a]) / DZ_RAD;
+                    }
+                }
+            }
+        }
+        for a in 0..n {
+            for b in 0..n {
+                h[a][b] += 0.5 * (s[a][b] + s[b][a]);
+            }
+        }
+        true
+    }
 }
 
 struct ExactProblem<'a> {
@@ -209,6 +260,19 @@ pub fn solve_lengths(
                 while !satisfied(outcome.cost) {
                     let Some(mut start) = super::linalg::alternative_start(hand, ci, k) else { break };
                     k += 1;
+                    let trial = minimize(m, &problem, &mut start, stop);
+                    if trial.cost < outcome.cost {
+                        outcome = trial;
+                        q = start;
+                    }
+                }
+                // In deep flexion abduction barely changes the paths, nearly evenly either
+                // way: a false minimum mirrors the answer, and every start above sits at
+                // zero abduction, between the two. Try the best pose mirrored.
+                if let Some(a) = m.abduction_limit.filter(|_| !satisfied(outcome.cost)) {
+                    let mut start = q;
+                    start[a.abduction] = -start[a.abduction];
+                    m.clamp(&mut start[..m.joint_count]);
                     let trial = minimize(m, &problem, &mut start, stop);
                     if trial.cost < outcome.cost {
                         outcome = trial;

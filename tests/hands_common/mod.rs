@@ -57,9 +57,8 @@ pub fn energy(hand: &Hand, q: &[f64], commanded_mm: &[f64]) -> f64 {
     e
 }
 
-/// Whether the energy has a strict minimum at `q` (finite-difference Hessian positive
-/// definite), i.e. the pose is a stable equilibrium. Hands without couplings only.
-pub fn is_stable_minimum(hand: &Hand, q: &[f64], commanded_mm: &[f64]) -> bool {
+/// Finite-difference Hessian of the spring energy at `q`.
+fn energy_hessian(hand: &Hand, q: &[f64], commanded_mm: &[f64]) -> Vec<Vec<f64>> {
     let n = hand.joint_count();
     let h = 1e-4;
     let e = |q: &[f64]| energy(hand, q, commanded_mm);
@@ -83,22 +82,79 @@ pub fn is_stable_minimum(hand: &Hand, q: &[f64], commanded_mm: &[f64]) -> bool {
             hess[b][a] = v;
         }
     }
-    // Cholesky: positive definite iff every pivot is positive.
+    hess
+}
+
+/// Cholesky factor of `a`, or `None` when a pivot is not above `min_pivot`.
+fn cholesky(a: &[Vec<f64>], min_pivot: f64) -> Option<Vec<Vec<f64>>> {
+    let n = a.len();
     let mut l = vec![vec![0.0; n]; n];
     for i in 0..n {
         for j in 0..=i {
-            let mut s = hess[i][j];
+            let mut s = a[i][j];
             for k in 0..j {
                 s -= l[i][k] * l[j][k];
             }
             if i == j {
-                if s <= 1e-6 {
-                    return false;
+                if s <= min_pivot {
+                    return None;
                 }
                 l[i][i] = s.sqrt();
             } else {
                 l[i][j] = s / l[j][j];
             }
+        }
+    }
+    Some(l)
+}
+
+/// Whether the energy has a strict minimum at `q` (finite-difference Hessian positive
+/// definite), i.e. the pose is a stable equilibrium. Hands without couplings only.
+pub fn is_stable_minimum(hand: &Hand, q: &[f64], commanded_mm: &[f64]) -> bool {
+    cholesky(&energy_hessian(hand, q, commanded_mm), 1e-6).is_some()
+}
+
+/// Whether the well of the minimum at `q` reaches `radius_rad` out along its softest
+/// direction (the smallest eigenvalue's eigenvector of the Hessian): the energy keeps
+/// rising, both ways, all the way. A minimum can be strict and still so shallow that the
+/// energy turns down a fraction of a degree away; a start beyond that is in another basin.
+/// Hands without couplings only.
+pub fn well_reaches(hand: &Hand, q: &[f64], commanded_mm: &[f64], radius_rad: f64) -> bool {
+    let Some(l) = cholesky(&energy_hessian(hand, q, commanded_mm), 1e-6) else { return false };
+    if radius_rad <= 0.0 {
+        return true;
+    }
+    let n = q.len();
+    // Inverse iteration: repeated solves with the Hessian converge on its softest direction.
+    let mut v = vec![1.0; n];
+    for _ in 0..50 {
+        let mut y = v.clone();
+        for i in 0..n {
+            for k in 0..i {
+                y[i] -= l[i][k] * y[k];
+            }
+            y[i] /= l[i][i];
+        }
+        for i in (0..n).rev() {
+            for k in i + 1..n {
+                y[i] -= l[k][i] * y[k];
+            }
+            y[i] /= l[i][i];
+        }
+        let norm = y.iter().map(|x| x * x).sum::<f64>().sqrt();
+        v = y.iter().map(|x| x / norm).collect();
+    }
+    let e0 = energy(hand, q, commanded_mm);
+    for sign in [-1.0, 1.0] {
+        let mut last = e0;
+        for k in 1..=20 {
+            let s = sign * radius_rad * k as f64 / 20.0;
+            let p: Vec<f64> = q.iter().zip(&v).map(|(x, d)| x + s * d).collect();
+            let e = energy(hand, &p, commanded_mm);
+            if e <= last {
+                return false;
+            }
+            last = e;
         }
     }
     true
