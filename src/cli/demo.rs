@@ -1,13 +1,15 @@
-//! `tendon demo`: no hardware. The robot hand on the in-process simulator (its servos and
-//! the tendon plant with hidden true spool parameters) types "hello world" through the real
-//! control loop; prints per key the finger, the reach error and the time, and writes an
-//! animated SVG of the hand (estimated from the spools) to `out/`.
+//! `tendon demo`: no hardware. The robot hand on a wrist (or, with `--hand robot-hand`,
+//! without one) on the in-process simulator (its servos and the tendon plant with hidden
+//! true spool parameters) types "hello world" through the real control loop, each key with
+//! the nearest finger that reaches it, the wrist moving for keys no finger reaches from
+//! home; prints per key the finger, the reach error, whether the wrist moved and the time,
+//! and writes an animated SVG of the hand (estimated from the spools) to `out/`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use tendon::control::keyboard::{KeyboardLayout, StrokeTiming};
+use tendon::control::keyboard::{Assignment, KeyboardLayout, StrokeTiming};
 use tendon::control::run::{Controller, CycleView, LoopOptions};
 use tendon::control::typing;
 use tendon::dynamixel::control_table::RAD_PER_PULSE;
@@ -21,6 +23,8 @@ use tendon::spool::{MeasuredSpool, Winding};
 
 const HAND: &str = include_str!("../../hands/robot-hand.ron");
 const SCENARIO: &str = include_str!("../../sim/robot-hand.ron");
+const WRIST_HAND: &str = include_str!("../../hands/robot-hand-wrist.ron");
+const WRIST_SCENARIO: &str = include_str!("../../sim/robot-hand-wrist.ron");
 const LAYOUT: &str = include_str!("../../keyboards/qwerty.ron");
 
 #[derive(Debug, clap::Args)]
@@ -34,13 +38,28 @@ pub struct Args {
     /// Animation frames per second.
     #[arg(long, default_value_t = 20.0)]
     pub fps: f64,
+    /// Which shipped hand types (the files are built in).
+    #[arg(long, value_enum, default_value_t = DemoHand::RobotHandWrist)]
+    pub hand: DemoHand,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DemoHand {
+    /// hands/robot-hand.ron: no wrist; keys out of every finger's reach are reported.
+    RobotHand,
+    /// hands/robot-hand-wrist.ron: the robot hand on a two-axis wrist.
+    RobotHandWrist,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let wall = std::time::Instant::now();
-    let hand = Hand::from_ron_str(HAND)?;
+    let (hand_text, scenario_text, scenario_name) = match args.hand {
+        DemoHand::RobotHand => (HAND, SCENARIO, "sim/robot-hand.ron"),
+        DemoHand::RobotHandWrist => (WRIST_HAND, WRIST_SCENARIO, "sim/robot-hand-wrist.ron"),
+    };
+    let hand = Hand::from_ron_str(hand_text)?;
     let layout = KeyboardLayout::from_ron_str(LAYOUT, "keyboards/qwerty.ron")?;
-    let mut scenario = Scenario::parse(SCENARIO, "sim/robot-hand.ron")?;
+    let mut scenario = Scenario::parse(scenario_text, scenario_name)?;
     // The hand is put at its reference pose before the start, every tendon just taut, and
     // its spools are calibrated: the spool parameters a calibration finds (zero offset,
     // radius, winding) stand in here from the plant's truth. Uncalibrated, the hand file's
@@ -68,7 +87,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     );
     let options = LoopOptions { settle_s: 0.2, ..LoopOptions::default() };
     let mut controller = Controller::start(&mut client, &hand, &measured, options)?;
-    let plan = typing::plan_text(&hand, &layout, &args.text, &StrokeTiming::default())?;
+    let plan = typing::plan_text_with(
+        &hand,
+        &layout,
+        &args.text,
+        &StrokeTiming::default(),
+        Assignment::OneHandWithinReach,
+    )?;
     let lead_in_s = 0.8;
     let (trajectory, _) = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), lead_in_s)?;
     let frame_s = 1.0 / args.fps.clamp(1.0, 100.0);
@@ -99,18 +124,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     };
     let chains = typing::digit_chains(&hand);
-    println!("typing {:?} with the robot hand on the simulated bus:", args.text);
-    println!("key    finger  IK reach error   pressed at   fingertip miss (estimate)");
+    println!("typing {:?} with `{}` on the simulated bus:", args.text, hand.name);
+    println!("key    finger  IK reach error  wrist   pressed at   fingertip miss (estimate)");
     for (k, s) in plan.strokes.iter().enumerate() {
         let miss = match (&at_press[k], chains[s.digit.index()]) {
-            (Some(q), Some(chain)) => {
-                solve::fingertip(&hand, chain, q).map(|p| (p - s.pressed_mm).length()).ok()
-            }
+            (Some(q), Some(chain)) => solve::fingertip(&hand, chain, q)
+                .map(|p| (typing::forearm_from_hand(&hand, q).transform_point3(p) - s.pressed_mm).length())
+                .ok(),
             _ => None,
         };
         let miss = miss.map_or_else(|| "-".to_owned(), |m| format!("{m:.1} mm"));
+        let wrist = if typing::stroke_uses_wrist(&hand, s) { "moved" } else { "home" };
         println!(
-            "{:<6} {:<7} {:>9.3} mm   {:>8.3} s   {miss}",
+            "{:<6} {:<7} {:>9.3} mm    {wrist:<6} {:>8.3} s   {miss}",
             format!("{:?}", s.ch),
             s.digit.name(),
             s.reach_error_mm.unwrap_or(f64::NAN),
@@ -139,4 +165,21 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         wall.elapsed().as_secs_f64()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::DemoHand;
+    use crate::cli::{Cli, Command};
+
+    #[test]
+    fn demo_types_with_the_wrist_hand_unless_told_otherwise() {
+        let d = Cli::try_parse_from(["tendon", "demo"]).unwrap();
+        assert!(matches!(d.command, Command::Demo(ref a) if a.hand == DemoHand::RobotHandWrist));
+        let d = Cli::try_parse_from(["tendon", "demo", "--hand", "robot-hand"]).unwrap();
+        assert!(matches!(d.command, Command::Demo(ref a) if a.hand == DemoHand::RobotHand));
+        assert!(Cli::try_parse_from(["tendon", "demo", "--hand", "hands/robot-hand.ron"]).is_err());
+    }
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use tendon::control::keyboard::{KeyboardLayout, StrokeTiming, TypingPlan};
+use tendon::control::keyboard::{Assignment, KeyboardLayout, Side, StrokeTiming, TypingPlan};
 use tendon::control::run::Controller;
 use tendon::control::typing;
 use tendon::hand::Hand;
@@ -30,8 +30,30 @@ pub struct Args {
     /// The keyboard layout (RON, key positions in the hand's frame).
     #[arg(long, default_value = "keyboards/qwerty.ron")]
     pub layout: PathBuf,
+    /// Which finger takes each key: `nearest` (the finger nearest it sideways, reach
+    /// checked and reported), `reach` (the nearest finger that reaches it), `touch` (the
+    /// right hand's touch-typing fingers; the other hand's keys reported).
+    #[arg(long, value_enum, default_value_t = AssignArg::Nearest)]
+    pub assign: AssignArg,
     #[command(flatten)]
     pub loop_args: LoopArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AssignArg {
+    Nearest,
+    Reach,
+    Touch,
+}
+
+impl AssignArg {
+    pub fn assignment(self) -> Assignment {
+        match self {
+            AssignArg::Nearest => Assignment::OneHandByPosition,
+            AssignArg::Reach => Assignment::OneHandWithinReach,
+            AssignArg::Touch => Assignment::TouchTyping { hand: Side::Right },
+        }
+    }
 }
 
 /// Prints the per-key plan and the keys left out.
@@ -51,7 +73,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = crate::cli::solve::load(&args.hand)?;
     let layout =
         KeyboardLayout::load(&args.layout).with_context(|| format!("loading {}", args.layout.display()))?;
-    let plan = typing::plan_text(&hand, &layout, &args.text, &StrokeTiming::default())?;
+    let plan = typing::plan_text_with(
+        &hand,
+        &layout,
+        &args.text,
+        &StrokeTiming::default(),
+        args.assign.assignment(),
+    )?;
     print_plan(&hand, &plan);
     let Some(port) = &args.port else {
         println!("plan only (no --port): {:.2} s of typing", plan.duration_s);
@@ -77,4 +105,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     crate::cli::r#move::report(&hand, result)
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::AssignArg;
+    use crate::cli::{Cli, Command};
+
+    #[test]
+    fn type_takes_an_assignment_and_defaults_to_the_nearest_finger() {
+        let t =
+            Cli::try_parse_from(["tendon", "type", "hi", "--hand", "h.ron", "--assign", "reach"]).unwrap();
+        assert!(matches!(t.command, Command::Type(ref a) if a.assign == AssignArg::Reach));
+        let t = Cli::try_parse_from(["tendon", "type", "hi", "--hand", "h.ron"]).unwrap();
+        assert!(matches!(t.command, Command::Type(ref a) if a.assign == AssignArg::Nearest));
+        assert!(
+            Cli::try_parse_from(["tendon", "type", "hi", "--hand", "h.ron", "--assign", "wrist"]).is_err()
+        );
+    }
 }

@@ -214,7 +214,7 @@ impl KeyboardLayout {
     pub fn digit_for(&self, key: &Key, assignment: Assignment) -> Option<Digit> {
         match assignment {
             Assignment::TouchTyping { hand } => (key.touch.0 == hand).then_some(key.touch.1),
-            Assignment::OneHandByPosition => {
+            Assignment::OneHandByPosition | Assignment::OneHandWithinReach => {
                 if key.touch.1 == Digit::Thumb {
                     return self.home_key(Digit::Thumb).map(|_| Digit::Thumb);
                 }
@@ -231,6 +231,21 @@ impl KeyboardLayout {
             }
         }
     }
+
+    /// The fingers that could take `key` for one hand, nearest sideways first (home key
+    /// distance in x, ties to the finger nearer the thumb); the thumb only for thumb keys.
+    pub fn digits_by_sideways_distance(&self, key: &Key) -> Vec<Digit> {
+        if key.touch.1 == Digit::Thumb {
+            return self.home_key(Digit::Thumb).map(|_| Digit::Thumb).into_iter().collect();
+        }
+        let mut out: Vec<(f64, Digit)> = [Digit::Index, Digit::Middle, Digit::Ring, Digit::Little]
+            .into_iter()
+            .filter_map(|d| self.home_key(d).map(|h| ((h.position_mm.x - key.position_mm.x).abs(), d)))
+            .collect();
+        // Stable sort: equal distances keep thumb-side order.
+        out.sort_by(|a, b| a.0.total_cmp(&b.0));
+        out.into_iter().map(|(_, d)| d).collect()
+    }
 }
 
 /// How keys are given to fingers (see the module docs).
@@ -240,6 +255,9 @@ pub enum Assignment {
     TouchTyping { hand: Side },
     /// One hand, each key to the finger whose home key is nearest sideways.
     OneHandByPosition,
+    /// One hand, each key to the finger nearest it sideways that can reach it (needs a
+    /// reach check; without one it is [`Assignment::OneHandByPosition`]).
+    OneHandWithinReach,
 }
 
 /// A target per digit, indexed by [`Digit`].
@@ -469,8 +487,29 @@ fn plan(
         let surface_mm = key.position_mm;
         let above_mm = surface_mm + DVec3::Z * layout.hover_mm;
         let pressed_mm = surface_mm - DVec3::Z * key.press_depth_mm;
-        let reach_error_mm =
-            reach.map(|(r, _)| r.reach_error_mm(digit, above_mm).max(r.reach_error_mm(digit, pressed_mm)));
+        let error_for = |r: &dyn FingertipReach, d: Digit| {
+            r.reach_error_mm(d, above_mm).max(r.reach_error_mm(d, pressed_mm))
+        };
+        let mut digit = digit;
+        let mut reach_error_mm = reach.map(|(r, _)| error_for(r, digit));
+        if let (Assignment::OneHandWithinReach, Some((r, tolerance)), Some(first)) =
+            (assignment, reach, reach_error_mm)
+        {
+            // The nearest finger that reaches the key; when none does, the report keeps the
+            // nearest finger and its error.
+            if first > tolerance {
+                let other = layout
+                    .digits_by_sideways_distance(key)
+                    .into_iter()
+                    .filter(|&d| d != digit)
+                    .map(|d| (d, error_for(r, d)))
+                    .find(|&(_, e)| e <= tolerance);
+                if let Some((d, e)) = other {
+                    digit = d;
+                    reach_error_mm = Some(e);
+                }
+            }
+        }
         if let (Some(error_mm), Some((_, tolerance))) = (reach_error_mm, reach) {
             if error_mm > tolerance {
                 let reason = SkipReason::Unreachable { key: key.label.clone(), digit, error_mm };
@@ -748,6 +787,40 @@ mod tests {
         assert!(o.to_string().contains("key `o` is out of the little's reach by"), "{o}");
         assert!(plan_typing_within_reach(&k, text, Assignment::OneHandByPosition, &timing, &toy_reach, -1.0)
             .is_err());
+    }
+
+    #[test]
+    fn within_reach_gives_a_key_to_the_nearest_finger_that_reaches_it_and_reports_the_rest() {
+        let k = qwerty();
+        let timing = StrokeTiming::default();
+        // The little finger cannot reach the top row; the ring reaches everything but `p`.
+        let reach = |d: Digit, t: DVec3| match d {
+            Digit::Little if t.y > 110.0 => 14.0,
+            Digit::Ring if t.x > 80.0 => 7.0,
+            Digit::Index | Digit::Middle => 30.0,
+            _ => 0.0,
+        };
+        let nearest =
+            plan_typing_within_reach(&k, "ojop", Assignment::OneHandByPosition, &timing, &reach, 0.5)
+                .unwrap();
+        let typed: String = nearest.strokes.iter().map(|s| s.ch).collect();
+        assert_eq!(typed, "j");
+        let p = plan_typing_within_reach(&k, "ojop", Assignment::OneHandWithinReach, &timing, &reach, 0.5)
+            .unwrap();
+        let typed: Vec<(char, Digit)> = p.strokes.iter().map(|s| (s.ch, s.digit)).collect();
+        assert_eq!(typed, [('o', Digit::Ring), ('j', Digit::Little), ('o', Digit::Ring)]);
+        assert!(p.strokes.iter().all(|s| s.reach_error_mm == Some(0.0)));
+        // `p`: no finger reaches it; the report names the nearest finger and its error.
+        assert_eq!(p.skipped.len(), 1);
+        assert_eq!(
+            p.skipped[0].reason,
+            SkipReason::Unreachable { key: "p".into(), digit: Digit::Little, error_mm: 14.0 }
+        );
+        assert_eq!(
+            k.digits_by_sideways_distance(k.key("o").unwrap()),
+            [Digit::Little, Digit::Ring, Digit::Middle, Digit::Index]
+        );
+        assert_eq!(k.digits_by_sideways_distance(k.key("space").unwrap()), [Digit::Thumb]);
     }
 
     #[test]
