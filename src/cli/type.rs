@@ -59,7 +59,8 @@ impl AssignArg {
 /// Prints the per-key plan and the keys left out.
 pub fn print_plan(hand: &Hand, plan: &TypingPlan) {
     for s in &plan.strokes {
-        println!("{s}");
+        let wrist = if typing::stroke_uses_wrist(hand, s) { "  (wrist moved)" } else { "" };
+        println!("{s}{wrist}");
     }
     for k in &plan.skipped {
         println!("not typed: {k}");
