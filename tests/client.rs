@@ -126,6 +126,40 @@ fn a_late_reply_is_not_awaited_and_is_discarded_before_the_next_request() {
 }
 
 #[test]
+fn a_late_reply_arriving_after_the_next_request_is_skipped_as_stale() {
+    let mut t = Scripted::new(1_000_000);
+    // The 1-byte reply to the first read comes after its deadline and after the discard
+    // before the next request, then the real 4-byte reply: the stale one is skipped.
+    t.expect(&read_request(6, 65, 1)).reply(Duration::from_micros(3000), &status(6, 0, &[1]));
+    t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0, &2048u32.to_le_bytes()));
+    let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
+    assert!(matches!(c.read_u8(6, 65), Err(DriverError::NoReply { id: 6, .. })));
+    assert_eq!(c.read_u32(6, 132).unwrap().value, 2048);
+    assert_eq!(c.stale_replies(), 1);
+    drop(c);
+    t.assert_done();
+}
+
+#[test]
+fn only_a_stale_reply_is_an_error_naming_its_id_and_length() {
+    let mut t = Scripted::new(1_000_000);
+    t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0, &[1]));
+    let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
+    let err = c.read_u32(6, 132).unwrap_err();
+    assert!(matches!(err, DriverError::MismatchedReply { id: 6, expected: 4, actual: 1, .. }), "{err:?}");
+    let text = err.to_string();
+    assert!(
+        text.contains("stale or mismatched") && text.contains("ID 6") && text.contains("1 data bytes"),
+        "{text}"
+    );
+    assert!(err.is_transient(), "a retry may get the real reply");
+    // A refusal from the right ID carries no data and is still the answer.
+    t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0x07, &[]));
+    let err = client(&mut t).read_u32(6, 132).unwrap_err();
+    assert!(matches!(err, DriverError::Status { id: 6, .. }), "{err:?}");
+}
+
+#[test]
 fn an_early_empty_read_is_not_taken_for_a_timeout() {
     let mut t = Scripted::new(1_000_000);
     t.early_empty_reads = 3;

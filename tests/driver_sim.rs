@@ -650,3 +650,19 @@ fn writes_follow_the_servos_status_return_level() {
     assert!(err.to_string().contains("Status Return Level is probably 0"), "{err}");
     assert_eq!(c.config().status_return_level, tendon::dynamixel::instructions::ReplyLevel::All, "restored");
 }
+
+#[test]
+fn a_late_reply_to_an_earlier_read_is_not_taken_for_the_next_one() {
+    // Return Delay Time 500 µs on both sides.
+    let bus = SimBus::with_servos(BAUD, Model::Xc330T288, [6]).unwrap();
+    let mut c = Client::with_config(bus, ClientConfig { read_retries: 0, ..ClientConfig::default() });
+    // The 1-byte reply misses its deadline and lands while the 4-byte read is in flight.
+    c.transport_mut()
+        .set_faults(FaultInjector::new(1, vec![Fault::LateReplies { probability: 1.0, delay_us: 2600 }]));
+    assert!(matches!(c.read_u8(6, TORQUE_ENABLE), Err(DriverError::NoReply { id: 6, .. })));
+    c.transport_mut().set_faults(FaultInjector::default());
+    let goal = c.read_i32(6, GOAL_POSITION).unwrap();
+    assert_eq!(goal.value as i64, truth(&mut c, 6, "goal_position"));
+    assert_eq!(c.stale_replies(), 1, "the late reply was seen and skipped");
+    assert_eq!(c.transport().packets_heard(), 2, "answered without a retry");
+}

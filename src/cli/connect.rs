@@ -6,7 +6,7 @@ use std::time::Duration;
 use anyhow::Context;
 use tendon::bus::serial::SerialTransport;
 use tendon::bus::{Instant, Transport, TransportError};
-use tendon::dynamixel::{Client, ClientConfig, Protocol};
+use tendon::dynamixel::{Client, ClientConfig, Protocol, StaleReply};
 use tendon::ops::Identity;
 
 use super::BusOptions;
@@ -27,7 +27,19 @@ pub fn open(bus: &BusOptions, verbose: u8) -> anyhow::Result<Client<Logged<Seria
     }
     let latency_us = transport.latency_timer_ms().map_or(0, |ms| ms.saturating_mul(1000) + 4000);
     let config = ClientConfig { protocol, margin_us: MARGIN_US.max(latency_us), ..ClientConfig::default() };
-    Ok(Client::with_config(Logged { inner: transport, log: verbose > 0 }, config))
+    let mut client = Client::with_config(Logged { inner: transport, log: verbose > 0 }, config);
+    if verbose > 0 {
+        client.set_stale_hook(Some(log_stale));
+    }
+    Ok(client)
+}
+
+/// `-v`: a status packet skipped because it did not fit the request in flight.
+fn log_stale(s: &StaleReply) {
+    eprintln!(
+        "-- skipped stale reply from ID {} ({} data bytes) to {} awaiting ID {} ({} data bytes)",
+        s.id, s.len, s.instruction, s.expected_id, s.expected_len
+    );
 }
 
 /// `ID 1: XC330-T288 (model number 1220), firmware 52`.

@@ -68,6 +68,19 @@ pub struct Client<T: Transport> {
     rx: Vec<u8>,
     params: Vec<u8>,
     replies: Replies,
+    stale_replies: u64,
+    on_stale: Option<fn(&StaleReply)>,
+}
+
+/// A status packet skipped because it did not fit the request in flight (its ID or its
+/// data length): most often a late reply to an earlier request.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StaleReply {
+    pub instruction: &'static str,
+    pub expected_id: u8,
+    pub expected_len: usize,
+    pub id: u8,
+    pub len: usize,
 }
 
 impl<T: Transport + std::fmt::Debug> std::fmt::Debug for Client<T> {
@@ -106,6 +119,8 @@ impl<T: Transport> Client<T> {
             rx: Vec::new(),
             params: Vec::new(),
             replies: Replies::new(),
+            stale_replies: 0,
+            on_stale: None,
         }
     }
 
@@ -146,6 +161,14 @@ impl<T: Transport> Client<T> {
     }
     pub fn into_transport(self) -> T {
         self.transport
+    }
+    /// Status packets skipped so far because they did not fit the request in flight.
+    pub fn stale_replies(&self) -> u64 {
+        self.stale_replies
+    }
+    /// Called with each skipped stale packet (the CLI prints them at `-v`).
+    pub fn set_stale_hook(&mut self, hook: Option<fn(&StaleReply)>) {
+        self.on_stale = hook;
     }
     /// The bytes of the last instruction packet sent (for logging).
     pub fn last_sent(&self) -> &[u8] {
@@ -235,7 +258,7 @@ impl<T: Transport> Client<T> {
                     if index == 0 {
                         wait += request_time;
                     }
-                    self.receive_status::<I>(id, wait, request.address())?;
+                    self.receive_status::<I>(id, len, wait, request.address())?;
                 }
                 Ok(())
             }
@@ -297,31 +320,47 @@ impl<T: Transport> Client<T> {
         }
     }
 
-    /// Waits up to `wait` for a status packet from `id` and stores it in `self.replies`.
+    /// Waits up to `wait` for a status packet from `id` with `len` data bytes and stores
+    /// it in `self.replies`. A packet from another ID, or of another length without a
+    /// refusal in its error byte, is stale (a late reply to an earlier request): skipped
+    /// and counted, and the wait goes on for the real one until the deadline.
     fn receive_status<I: Instruction>(
         &mut self,
         id: u8,
+        len: usize,
         wait: Duration,
         address: Option<u16>,
     ) -> Result<(), DriverError> {
         let deadline = self.transport.now() + wait;
-        let mut wrong_id = None;
+        let mut stale = None;
         let mut bad_crc = None;
         loop {
             match self.frame() {
                 Frame::Status { consumed, id: from, error } => {
                     self.rx.drain(..consumed);
-                    if from != id {
-                        wrong_id = Some(from);
-                        continue;
+                    let data_start = usize::from(self.config.protocol == Protocol::V2);
+                    let data_len = self.params.len() - data_start;
+                    if from == id {
+                        // A refusal carries no data: it answers this request whatever its length.
+                        let alert = self.check_error::<I>(id, error, address)?;
+                        if data_len == len {
+                            self.replies.push(id, alert, &self.params[data_start..]);
+                            return Ok(());
+                        }
                     }
-                    let data = match self.config.protocol {
-                        Protocol::V2 => &self.params[1..],
-                        Protocol::V1 => &self.params[..],
+                    let skipped = StaleReply {
+                        instruction: I::NAME,
+                        expected_id: id,
+                        expected_len: len,
+                        id: from,
+                        len: data_len,
                     };
-                    let alert = self.check_error::<I>(id, error, address)?;
-                    self.replies.push(id, alert, data);
-                    return Ok(());
+                    self.stale_replies += 1;
+                    if let Some(hook) = self.on_stale {
+                        hook(&skipped);
+                    }
+                    stale = Some(skipped);
+                    continue;
                 }
                 Frame::Other { consumed } => {
                     self.rx.drain(..consumed);
@@ -337,7 +376,7 @@ impl<T: Transport> Client<T> {
                 }
             }
             if self.fill(deadline)? == 0 {
-                return Err(self.timeout::<I>(id, wait, wrong_id, bad_crc));
+                return Err(self.timeout::<I>(id, wait, stale, bad_crc));
             }
         }
     }
@@ -370,15 +409,27 @@ impl<T: Transport> Client<T> {
         &self,
         id: u8,
         wait: Duration,
-        wrong_id: Option<u8>,
+        stale: Option<StaleReply>,
         bad_crc: Option<(u8, u16, u16)>,
     ) -> DriverError {
         let port = self.transport.name().to_string();
         if let Some((_, claimed, computed)) = bad_crc {
             return DriverError::BadCrc { instruction: I::NAME, id, port, claimed, computed };
         }
-        if let Some(actual) = wrong_id {
-            return DriverError::WrongId { instruction: I::NAME, expected: id, actual, port };
+        match stale {
+            Some(s) if s.id != id => {
+                return DriverError::WrongId { instruction: I::NAME, expected: id, actual: s.id, port }
+            }
+            Some(s) => {
+                return DriverError::MismatchedReply {
+                    instruction: I::NAME,
+                    id,
+                    expected: s.expected_len,
+                    actual: s.len,
+                    port,
+                }
+            }
+            None => {}
         }
         DriverError::NoReply {
             instruction: I::NAME,
@@ -402,7 +453,7 @@ impl<T: Transport> Client<T> {
         let first_id = layout(0).0;
         let mut deadline = self.transport.now() + wait;
         let mut extensions = 0;
-        let mut wrong_id = None;
+        let mut stale = None;
         let mut bad_crc = None;
         loop {
             match packet::decode(&self.rx, &mut self.params) {
@@ -415,7 +466,13 @@ impl<T: Transport> Client<T> {
                 }
                 Decode::Packet(info) => {
                     if info.instruction == STATUS {
-                        wrong_id = Some(info.id);
+                        stale = Some(StaleReply {
+                            instruction: I::NAME,
+                            expected_id: first_id,
+                            expected_len: layout(0).1,
+                            id: info.id,
+                            len: self.params.len().saturating_sub(1),
+                        });
                     }
                     self.rx.drain(..info.consumed);
                     continue;
@@ -459,7 +516,7 @@ impl<T: Transport> Client<T> {
                         return self.finish_combined::<I>(walked, count, layout, address);
                     }
                 }
-                return Err(self.timeout::<I>(first_id, wait, wrong_id, bad_crc));
+                return Err(self.timeout::<I>(first_id, wait, stale, bad_crc));
             }
             // Servos append their blocks one after another: while the reply grows,
             // allow the rest of it its wire time again (once per block at most).

@@ -58,6 +58,10 @@ pub enum DriverError {
     NoReply { instruction: &'static str, id: u8, port: String, baud: u32, waited: Duration, attempts: u32 },
     #[error("reply to {instruction} on {port} came from ID {actual}, expected ID {expected}")]
     WrongId { instruction: &'static str, expected: u8, actual: u8, port: String },
+    /// Only a status packet that does not fit the request came from the right ID (a late
+    /// reply to an earlier request, most likely): skipped, and nothing fitting followed.
+    #[error("reply to {instruction} on {port}: only a stale or mismatched reply came, from ID {id} with {actual} data bytes (expected {expected})")]
+    MismatchedReply { instruction: &'static str, id: u8, expected: usize, actual: usize, port: String },
     #[error("reply to {instruction} for ID {id} on {port} failed its CRC: packet says {claimed:#06x}, computed {computed:#06x}")]
     BadCrc { instruction: &'static str, id: u8, port: String, claimed: u16, computed: u16 },
     /// The servo answered with a Protocol 2.0 error number.
@@ -99,6 +103,7 @@ impl DriverError {
             self,
             DriverError::NoReply { .. }
                 | DriverError::WrongId { .. }
+                | DriverError::MismatchedReply { .. }
                 | DriverError::BadCrc { .. }
                 | DriverError::FastReplyIncomplete { .. }
                 | DriverError::Status { error: StatusError::Crc, .. }
