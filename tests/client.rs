@@ -579,25 +579,30 @@ fn protocol1_ping_read_and_error_bits() {
 }
 
 #[test]
-fn protocol1_scan_pings_each_id() {
+fn protocol1_scan_pings_each_id_once_and_again_only_after_a_damaged_reply() {
     let mut t = Scripted::new(57_600);
-    for id in 0..=3u8 {
-        let mut ping = Vec::new();
-        tendon::dynamixel::protocol1::encode_instruction(id, 0x01, &[], &mut ping).unwrap();
-        let mut reply = Vec::new();
-        tendon::dynamixel::protocol1::encode_status(id, 0, &[], &mut reply).unwrap();
-        let step = t.expect(&ping);
-        if id == 1 || id == 3 {
-            step.reply(RDT, &reply);
-        } else {
-            // Silent IDs are tried 1 + retries times.
-            for _ in 0..2 {
-                t.expect(&ping);
-            }
-        }
-    }
-    let found = Client::new(&mut t, Protocol::V1).scan(0..=3).unwrap();
-    assert_eq!(found.iter().map(|r| r.id).collect::<Vec<_>>(), [1, 3]);
+    let ping = |id: u8| {
+        let mut out = Vec::new();
+        tendon::dynamixel::protocol1::encode_instruction(id, 0x01, &[], &mut out).unwrap();
+        out
+    };
+    let reply = |id: u8| {
+        let mut out = Vec::new();
+        tendon::dynamixel::protocol1::encode_status(id, 0, &[], &mut out).unwrap();
+        out
+    };
+    let mut damaged = reply(2);
+    *damaged.last_mut().unwrap() ^= 0x10;
+    // Silent IDs 0 and 4 are pinged once; ID 2's damaged reply earns it a second ping
+    // after the pass.
+    t.expect(&ping(0));
+    t.expect(&ping(1)).reply(RDT, &reply(1));
+    t.expect(&ping(2)).reply(RDT, &damaged);
+    t.expect(&ping(3)).reply(RDT, &reply(3));
+    t.expect(&ping(4));
+    t.expect(&ping(2)).reply(RDT, &reply(2));
+    let found = Client::new(&mut t, Protocol::V1).scan(0..=4).unwrap();
+    assert_eq!(found.iter().map(|r| r.id).collect::<Vec<_>>(), [1, 2, 3]);
     t.assert_done();
 }
 

@@ -184,7 +184,12 @@ impl<T: Transport> Client<T> {
 
     /// Runs any instruction: the one place that sends, waits and attaches context.
     pub fn run<I: Instruction>(&mut self, request: &I) -> Result<I::Reply, DriverError> {
-        self.run_raw(request)?;
+        self.run_tries(request, self.config.read_retries)
+    }
+
+    /// As [`Self::run`], with `retries` in place of the configured retry count.
+    fn run_tries<I: Instruction>(&mut self, request: &I, retries: u32) -> Result<I::Reply, DriverError> {
+        self.run_raw_tries(request, retries)?;
         request.parse_reply(&self.replies, self.config.protocol).map_err(|source| self.bad_reply::<I>(source))
     }
 
@@ -194,8 +199,12 @@ impl<T: Transport> Client<T> {
 
     /// Sends `request` (retrying where safe) and leaves the checked replies in `self.replies`.
     fn run_raw<I: Instruction>(&mut self, request: &I) -> Result<(), DriverError> {
+        self.run_raw_tries(request, self.config.read_retries)
+    }
+
+    fn run_raw_tries<I: Instruction>(&mut self, request: &I, retries: u32) -> Result<(), DriverError> {
         let count = self.prepare(request)?;
-        let attempts = if I::RETRY_SAFE && count > 0 { 1 + self.config.read_retries } else { 1 };
+        let attempts = if I::RETRY_SAFE && count > 0 { 1 + retries } else { 1 };
         let mut attempt = 1;
         loop {
             match self.exchange(request, count) {
@@ -599,7 +608,8 @@ impl<T: Transport> Client<T> {
 
     /// Every servo in `ids` that answers, in ID order. Protocol 2.0 sends one
     /// broadcast ping and listens for a reply slot per possible ID (each reply seen
-    /// extends the window by one slot); Protocol 1.0 pings each ID in turn.
+    /// extends the window by one slot); Protocol 1.0 pings each ID in turn, once, and
+    /// again only IDs whose reply came damaged.
     pub fn scan(&mut self, ids: RangeInclusive<u8>) -> Result<Vec<PingReply>, DriverError> {
         let (first, last) = (*ids.start(), *ids.end());
         let invalid = |source| DriverError::Invalid { instruction: "Scan", source };
@@ -607,13 +617,30 @@ impl<T: Transport> Client<T> {
         check_id(last).map_err(invalid)?;
         let mut found: Vec<PingReply> = Vec::new();
         if self.config.protocol == Protocol::V1 {
+            // One ping per ID: a silent ID costs one reply window. Only IDs whose reply
+            // came damaged (something is there) are pinged again, up to the retry count.
+            let mut damaged = Vec::new();
             for id in ids {
-                match self.ping(id) {
+                match self.run_tries(&Ping { id }, 0) {
                     Ok(reply) => found.push(reply),
                     Err(DriverError::NoReply { .. }) => {}
+                    Err(e) if e.is_transient() => damaged.push(id),
                     Err(e) => return Err(e),
                 }
             }
+            for id in damaged {
+                for _ in 0..self.config.read_retries {
+                    match self.run_tries(&Ping { id }, 0) {
+                        Ok(reply) => {
+                            found.push(reply);
+                            break;
+                        }
+                        Err(e) if e.is_transient() => {}
+                        Err(e) => return Err(e),
+                    }
+                }
+            }
+            found.sort_by_key(|r| r.id);
             return Ok(found);
         }
         for _attempt in 0..=self.config.read_retries {
