@@ -579,6 +579,24 @@ fn protocol1_ping_read_and_error_bits() {
 }
 
 #[test]
+fn protocol1_on_an_echoing_line_a_ping_copy_is_the_echo_and_a_second_copy_the_reply() {
+    let mut t = Scripted::new(1_000_000);
+    let ping = hex("FF FF 01 02 01 FB");
+    // Echo, then the reply with the input voltage bit: identical bytes.
+    t.expect(&ping).reply(Duration::ZERO, &ping).reply(RDT, &ping);
+    // A silent servo on the echoing line: the echo alone is no reply.
+    t.expect(&ping).reply(Duration::ZERO, &ping);
+    t.expect(&ping).reply(Duration::ZERO, &ping);
+    t.expect(&ping).reply(Duration::ZERO, &ping);
+    let mut c = Client::new(&mut t, Protocol::V1);
+    assert!(c.ping(1).unwrap().alert);
+    assert_eq!(c.line_echoes(), Some(true));
+    assert!(matches!(c.ping(1), Err(DriverError::NoReply { id: 1, .. })));
+    drop(c);
+    t.assert_done();
+}
+
+#[test]
 fn protocol1_scan_pings_each_id_once_and_again_only_after_a_damaged_reply() {
     let mut t = Scripted::new(57_600);
     let ping = |id: u8| {

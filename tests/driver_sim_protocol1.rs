@@ -165,10 +165,30 @@ fn a_latched_hardware_error_sets_its_bit_but_the_data_still_come() {
     assert!(reply.alert, "the input voltage bit counts as 1.0's alert");
     assert_eq!(reply.value, 1020);
     assert_eq!(c.read_hardware_error_status(1).unwrap().0, 0x01);
-    // (Not a Ping: its reply with the input voltage bit, FF FF 01 02 01 FB, is the Ping
-    // itself byte for byte, which the driver takes for an adapter's echo.)
     let ack = c.write_u8(1, LED, 1).unwrap().expect("acknowledged");
     assert!(ack.alert);
+}
+
+#[test]
+fn a_ping_answered_with_the_input_voltage_bit_is_a_reply_not_an_echo() {
+    // The reply, FF FF 01 02 01 FB, is the Ping itself byte for byte.
+    for first_exchange in [true, false] {
+        let mut c = client(&[1, 2]);
+        if !first_exchange {
+            c.ping(2).unwrap();
+            assert_eq!(c.line_echoes(), Some(false), "learned from a plain reply");
+        }
+        let s = c.transport_mut().servo_mut(1).unwrap();
+        s.configure("shutdown", 0x35).unwrap();
+        s.set_supply_voltage(5.0);
+        c.transport_mut().sleep(Duration::from_millis(5));
+        let reply = c.ping(1).unwrap();
+        assert_eq!((reply.id, reply.alert), (1, true), "first exchange: {first_exchange}");
+        assert_eq!(c.last_sent(), [0xFF, 0xFF, 0x01, 0x02, 0x01, 0xFB]);
+        assert_eq!(c.line_echoes(), Some(false));
+        // A silent ID is still silent.
+        assert!(matches!(c.ping(7), Err(DriverError::NoReply { id: 7, .. })));
+    }
 }
 
 #[test]

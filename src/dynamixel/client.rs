@@ -5,8 +5,11 @@
 //! its deadline has passed. Deadlines are computed per reply from the baud rate, the
 //! reply's length and the servos' return delay plus a small margin (never a fixed
 //! padding), so a silent servo costs about one reply time, not tens of milliseconds.
-//! Garbage, echoes and packets from other IDs are skipped; if nothing right came, the
-//! error says what did (a wrong ID, a CRC failure) rather than taking it as data.
+//! Garbage, echoes and stale packets (another ID, or another data length: a late reply
+//! to an earlier request) are skipped; if nothing right came, the error says what did
+//! (a wrong ID, a stale reply, a CRC failure) rather than taking it as data. In 1.0 a
+//! copy of the packet sent is an echo only on a line that echoes: a Ping's reply with
+//! the input voltage bit is the Ping byte for byte.
 //!
 //! Reads, and plain Write (writing the same bytes twice is writing them once), are
 //! retried on a lost or damaged reply; Reg Write, Action, Clear, Reboot and Factory
@@ -70,6 +73,8 @@ pub struct Client<T: Transport> {
     replies: Replies,
     stale_replies: u64,
     on_stale: Option<fn(&StaleReply)>,
+    /// Protocol 1.0: whether the line echoes what the client sends, once known.
+    line_echoes: Option<bool>,
 }
 
 /// A status packet skipped because it did not fit the request in flight (its ID or its
@@ -91,10 +96,30 @@ impl<T: Transport + std::fmt::Debug> std::fmt::Debug for Client<T> {
 
 /// What the front of the receive buffer holds, in either protocol.
 enum Frame {
-    Status { consumed: usize, id: u8, error: u8 },
-    Other { consumed: usize },
-    Bad { consumed: usize, id: u8, claimed: u16, computed: u16 },
-    Incomplete { garbage: usize },
+    Status {
+        consumed: usize,
+        id: u8,
+        error: u8,
+    },
+    /// Protocol 1.0: byte for byte the packet just sent (an echo, or a reply that looks
+    /// like one, as a Ping's reply with the input voltage bit does).
+    Copy {
+        consumed: usize,
+        id: u8,
+        error: u8,
+    },
+    Other {
+        consumed: usize,
+    },
+    Bad {
+        consumed: usize,
+        id: u8,
+        claimed: u16,
+        computed: u16,
+    },
+    Incomplete {
+        garbage: usize,
+    },
 }
 
 /// Bytes on the wire of a status packet with `len` data bytes (worst-case stuffing).
@@ -121,6 +146,7 @@ impl<T: Transport> Client<T> {
             replies: Replies::new(),
             stale_replies: 0,
             on_stale: None,
+            line_echoes: None,
         }
     }
 
@@ -318,7 +344,7 @@ impl<T: Transport> Client<T> {
             Protocol::V1 => match protocol1::decode(&self.rx, &mut self.params) {
                 // An adapter that echoes our own packet back: not a reply.
                 Decode1::Packet(p) if self.rx[p.garbage..p.consumed] == self.tx[..] => {
-                    Frame::Other { consumed: p.consumed }
+                    Frame::Copy { consumed: p.consumed, id: p.id, error: p.code }
                 }
                 Decode1::Packet(p) => Frame::Status { consumed: p.consumed, id: p.id, error: p.code },
                 Decode1::BadChecksum { consumed, id, claimed, computed } => {
@@ -343,8 +369,30 @@ impl<T: Transport> Client<T> {
         let deadline = self.transport.now() + wait;
         let mut stale = None;
         let mut bad_crc = None;
+        // Protocol 1.0 echoes: whether one was skipped, and a copy that would fit as the
+        // reply, held until it is clear whether it was one.
+        let mut echoed = false;
+        let mut held = None;
         loop {
-            match self.frame() {
+            let frame = match self.frame() {
+                Frame::Copy { consumed, id: from, error } => {
+                    let fits =
+                        from == id && self.params.len() == len && Status1Error(error).failure().is_none();
+                    if !fits || (held.is_none() && self.line_echoes != Some(false)) {
+                        self.rx.drain(..consumed);
+                        if fits {
+                            held = Some(error);
+                        } else {
+                            self.line_echoes = Some(true);
+                        }
+                        echoed = true;
+                        continue;
+                    }
+                    Frame::Status { consumed, id: from, error }
+                }
+                frame => frame,
+            };
+            match frame {
                 Frame::Status { consumed, id: from, error } => {
                     self.rx.drain(..consumed);
                     let data_start = usize::from(self.config.protocol == Protocol::V2);
@@ -354,6 +402,9 @@ impl<T: Transport> Client<T> {
                         let alert = self.check_error::<I>(id, error, address)?;
                         if data_len == len {
                             self.replies.push(id, alert, &self.params[data_start..]);
+                            if self.config.protocol == Protocol::V1 {
+                                self.line_echoes = Some(echoed);
+                            }
                             return Ok(());
                         }
                     }
@@ -380,14 +431,57 @@ impl<T: Transport> Client<T> {
                     bad_crc = Some((from, claimed, computed));
                     continue;
                 }
+                Frame::Copy { consumed, .. } => {
+                    self.rx.drain(..consumed);
+                    continue;
+                }
                 Frame::Incomplete { garbage } => {
                     self.rx.drain(..garbage);
                 }
             }
             if self.fill(deadline)? == 0 {
+                // Only a copy that fits: the reply on a line that does not echo, or an
+                // echo with no reply behind it. A line not yet known is asked.
+                if let Some(error) = held {
+                    if self.line_echoes.is_none() {
+                        let echoes = self.probe_echo(id)?;
+                        self.line_echoes = Some(echoes);
+                    }
+                    if self.line_echoes == Some(false) {
+                        self.replies.push(id, Status1Error(error).hardware(), &[]);
+                        return Ok(());
+                    }
+                }
                 return Err(self.timeout::<I>(id, wait, stale, bad_crc));
             }
         }
+    }
+
+    /// Protocol 1.0: whether the line echoes, found by sending a harmless 1-byte Read
+    /// of `id`'s ID (whose reply can never equal it) and watching for a copy of it.
+    fn probe_echo(&mut self, id: u8) -> Result<bool, DriverError> {
+        let sent = std::mem::take(&mut self.tx);
+        protocol1::encode_instruction(id, Read::CODE, &[3, 1], &mut self.tx)
+            .map_err(|source| DriverError::Invalid { instruction: Read::NAME, source })?;
+        self.transport.discard_input()?;
+        self.rx.clear();
+        self.transport.write_all(&self.tx)?;
+        let wait = wire_time(self.tx.len(), self.transport.baud_rate())
+            + self.reply_window(self.tx.len() + status_bytes(Protocol::V1, 1));
+        let deadline = self.transport.now() + wait;
+        let mut echoes = false;
+        while !echoes && self.fill(deadline)? > 0 {
+            echoes = self.rx.windows(self.tx.len()).any(|w| w == &self.tx[..]);
+        }
+        self.tx = sent;
+        self.rx.clear();
+        Ok(echoes)
+    }
+
+    /// Whether the line is known to echo what is sent (Protocol 1.0), learned from the
+    /// replies so far.
+    pub fn line_echoes(&self) -> Option<bool> {
+        self.line_echoes
     }
 
     /// Maps a status error byte to an error, or to the alert flag.
