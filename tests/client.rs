@@ -126,6 +126,40 @@ fn a_late_reply_is_not_awaited_and_is_discarded_before_the_next_request() {
 }
 
 #[test]
+fn a_late_reply_arriving_after_the_next_request_is_skipped_as_stale() {
+    let mut t = Scripted::new(1_000_000);
+    // The 1-byte reply to the first read comes after its deadline and after the discard
+    // before the next request, then the real 4-byte reply: the stale one is skipped.
+    t.expect(&read_request(6, 65, 1)).reply(Duration::from_micros(3000), &status(6, 0, &[1]));
+    t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0, &2048u32.to_le_bytes()));
+    let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
+    assert!(matches!(c.read_u8(6, 65), Err(DriverError::NoReply { id: 6, .. })));
+    assert_eq!(c.read_u32(6, 132).unwrap().value, 2048);
+    assert_eq!(c.stale_replies(), 1);
+    drop(c);
+    t.assert_done();
+}
+
+#[test]
+fn only_a_stale_reply_is_an_error_naming_its_id_and_length() {
+    let mut t = Scripted::new(1_000_000);
+    t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0, &[1]));
+    let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
+    let err = c.read_u32(6, 132).unwrap_err();
+    assert!(matches!(err, DriverError::MismatchedReply { id: 6, expected: 4, actual: 1, .. }), "{err:?}");
+    let text = err.to_string();
+    assert!(
+        text.contains("stale or mismatched") && text.contains("ID 6") && text.contains("1 data bytes"),
+        "{text}"
+    );
+    assert!(err.is_transient(), "a retry may get the real reply");
+    // A refusal from the right ID carries no data and is still the answer.
+    t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0x07, &[]));
+    let err = client(&mut t).read_u32(6, 132).unwrap_err();
+    assert!(matches!(err, DriverError::Status { id: 6, .. }), "{err:?}");
+}
+
+#[test]
 fn an_early_empty_read_is_not_taken_for_a_timeout() {
     let mut t = Scripted::new(1_000_000);
     t.early_empty_reads = 3;
@@ -545,25 +579,48 @@ fn protocol1_ping_read_and_error_bits() {
 }
 
 #[test]
-fn protocol1_scan_pings_each_id() {
+fn protocol1_on_an_echoing_line_a_ping_copy_is_the_echo_and_a_second_copy_the_reply() {
+    let mut t = Scripted::new(1_000_000);
+    let ping = hex("FF FF 01 02 01 FB");
+    // Echo, then the reply with the input voltage bit: identical bytes.
+    t.expect(&ping).reply(Duration::ZERO, &ping).reply(RDT, &ping);
+    // A silent servo on the echoing line: the echo alone is no reply.
+    t.expect(&ping).reply(Duration::ZERO, &ping);
+    t.expect(&ping).reply(Duration::ZERO, &ping);
+    t.expect(&ping).reply(Duration::ZERO, &ping);
+    let mut c = Client::new(&mut t, Protocol::V1);
+    assert!(c.ping(1).unwrap().alert);
+    assert_eq!(c.line_echoes(), Some(true));
+    assert!(matches!(c.ping(1), Err(DriverError::NoReply { id: 1, .. })));
+    drop(c);
+    t.assert_done();
+}
+
+#[test]
+fn protocol1_scan_pings_each_id_once_and_again_only_after_a_damaged_reply() {
     let mut t = Scripted::new(57_600);
-    for id in 0..=3u8 {
-        let mut ping = Vec::new();
-        tendon::dynamixel::protocol1::encode_instruction(id, 0x01, &[], &mut ping).unwrap();
-        let mut reply = Vec::new();
-        tendon::dynamixel::protocol1::encode_status(id, 0, &[], &mut reply).unwrap();
-        let step = t.expect(&ping);
-        if id == 1 || id == 3 {
-            step.reply(RDT, &reply);
-        } else {
-            // Silent IDs are tried 1 + retries times.
-            for _ in 0..2 {
-                t.expect(&ping);
-            }
-        }
-    }
-    let found = Client::new(&mut t, Protocol::V1).scan(0..=3).unwrap();
-    assert_eq!(found.iter().map(|r| r.id).collect::<Vec<_>>(), [1, 3]);
+    let ping = |id: u8| {
+        let mut out = Vec::new();
+        tendon::dynamixel::protocol1::encode_instruction(id, 0x01, &[], &mut out).unwrap();
+        out
+    };
+    let reply = |id: u8| {
+        let mut out = Vec::new();
+        tendon::dynamixel::protocol1::encode_status(id, 0, &[], &mut out).unwrap();
+        out
+    };
+    let mut damaged = reply(2);
+    *damaged.last_mut().unwrap() ^= 0x10;
+    // Silent IDs 0 and 4 are pinged once; ID 2's damaged reply earns it a second ping
+    // after the pass.
+    t.expect(&ping(0));
+    t.expect(&ping(1)).reply(RDT, &reply(1));
+    t.expect(&ping(2)).reply(RDT, &damaged);
+    t.expect(&ping(3)).reply(RDT, &reply(3));
+    t.expect(&ping(4));
+    t.expect(&ping(2)).reply(RDT, &reply(2));
+    let found = Client::new(&mut t, Protocol::V1).scan(0..=4).unwrap();
+    assert_eq!(found.iter().map(|r| r.id).collect::<Vec<_>>(), [1, 2, 3]);
     t.assert_done();
 }
 

@@ -5,8 +5,11 @@
 //! its deadline has passed. Deadlines are computed per reply from the baud rate, the
 //! reply's length and the servos' return delay plus a small margin (never a fixed
 //! padding), so a silent servo costs about one reply time, not tens of milliseconds.
-//! Garbage, echoes and packets from other IDs are skipped; if nothing right came, the
-//! error says what did (a wrong ID, a CRC failure) rather than taking it as data.
+//! Garbage, echoes and stale packets (another ID, or another data length: a late reply
+//! to an earlier request) are skipped; if nothing right came, the error says what did
+//! (a wrong ID, a stale reply, a CRC failure) rather than taking it as data. In 1.0 a
+//! copy of the packet sent is an echo only on a line that echoes: a Ping's reply with
+//! the input voltage bit is the Ping byte for byte.
 //!
 //! Reads, and plain Write (writing the same bytes twice is writing them once), are
 //! retried on a lost or damaged reply; Reg Write, Action, Clear, Reboot and Factory
@@ -68,6 +71,21 @@ pub struct Client<T: Transport> {
     rx: Vec<u8>,
     params: Vec<u8>,
     replies: Replies,
+    stale_replies: u64,
+    on_stale: Option<fn(&StaleReply)>,
+    /// Protocol 1.0: whether the line echoes what the client sends, once known.
+    line_echoes: Option<bool>,
+}
+
+/// A status packet skipped because it did not fit the request in flight (its ID or its
+/// data length): most often a late reply to an earlier request.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StaleReply {
+    pub instruction: &'static str,
+    pub expected_id: u8,
+    pub expected_len: usize,
+    pub id: u8,
+    pub len: usize,
 }
 
 impl<T: Transport + std::fmt::Debug> std::fmt::Debug for Client<T> {
@@ -78,10 +96,30 @@ impl<T: Transport + std::fmt::Debug> std::fmt::Debug for Client<T> {
 
 /// What the front of the receive buffer holds, in either protocol.
 enum Frame {
-    Status { consumed: usize, id: u8, error: u8 },
-    Other { consumed: usize },
-    Bad { consumed: usize, id: u8, claimed: u16, computed: u16 },
-    Incomplete { garbage: usize },
+    Status {
+        consumed: usize,
+        id: u8,
+        error: u8,
+    },
+    /// Protocol 1.0: byte for byte the packet just sent (an echo, or a reply that looks
+    /// like one, as a Ping's reply with the input voltage bit does).
+    Copy {
+        consumed: usize,
+        id: u8,
+        error: u8,
+    },
+    Other {
+        consumed: usize,
+    },
+    Bad {
+        consumed: usize,
+        id: u8,
+        claimed: u16,
+        computed: u16,
+    },
+    Incomplete {
+        garbage: usize,
+    },
 }
 
 /// Bytes on the wire of a status packet with `len` data bytes (worst-case stuffing).
@@ -106,6 +144,9 @@ impl<T: Transport> Client<T> {
             rx: Vec::new(),
             params: Vec::new(),
             replies: Replies::new(),
+            stale_replies: 0,
+            on_stale: None,
+            line_echoes: None,
         }
     }
 
@@ -147,6 +188,14 @@ impl<T: Transport> Client<T> {
     pub fn into_transport(self) -> T {
         self.transport
     }
+    /// Status packets skipped so far because they did not fit the request in flight.
+    pub fn stale_replies(&self) -> u64 {
+        self.stale_replies
+    }
+    /// Called with each skipped stale packet (the CLI prints them at `-v`).
+    pub fn set_stale_hook(&mut self, hook: Option<fn(&StaleReply)>) {
+        self.on_stale = hook;
+    }
     /// The bytes of the last instruction packet sent (for logging).
     pub fn last_sent(&self) -> &[u8] {
         &self.tx
@@ -161,7 +210,12 @@ impl<T: Transport> Client<T> {
 
     /// Runs any instruction: the one place that sends, waits and attaches context.
     pub fn run<I: Instruction>(&mut self, request: &I) -> Result<I::Reply, DriverError> {
-        self.run_raw(request)?;
+        self.run_tries(request, self.config.read_retries)
+    }
+
+    /// As [`Self::run`], with `retries` in place of the configured retry count.
+    fn run_tries<I: Instruction>(&mut self, request: &I, retries: u32) -> Result<I::Reply, DriverError> {
+        self.run_raw_tries(request, retries)?;
         request.parse_reply(&self.replies, self.config.protocol).map_err(|source| self.bad_reply::<I>(source))
     }
 
@@ -171,8 +225,12 @@ impl<T: Transport> Client<T> {
 
     /// Sends `request` (retrying where safe) and leaves the checked replies in `self.replies`.
     fn run_raw<I: Instruction>(&mut self, request: &I) -> Result<(), DriverError> {
+        self.run_raw_tries(request, self.config.read_retries)
+    }
+
+    fn run_raw_tries<I: Instruction>(&mut self, request: &I, retries: u32) -> Result<(), DriverError> {
         let count = self.prepare(request)?;
-        let attempts = if I::RETRY_SAFE && count > 0 { 1 + self.config.read_retries } else { 1 };
+        let attempts = if I::RETRY_SAFE && count > 0 { 1 + retries } else { 1 };
         let mut attempt = 1;
         loop {
             match self.exchange(request, count) {
@@ -235,7 +293,7 @@ impl<T: Transport> Client<T> {
                     if index == 0 {
                         wait += request_time;
                     }
-                    self.receive_status::<I>(id, wait, request.address())?;
+                    self.receive_status::<I>(id, len, wait, request.address())?;
                 }
                 Ok(())
             }
@@ -286,7 +344,7 @@ impl<T: Transport> Client<T> {
             Protocol::V1 => match protocol1::decode(&self.rx, &mut self.params) {
                 // An adapter that echoes our own packet back: not a reply.
                 Decode1::Packet(p) if self.rx[p.garbage..p.consumed] == self.tx[..] => {
-                    Frame::Other { consumed: p.consumed }
+                    Frame::Copy { consumed: p.consumed, id: p.id, error: p.code }
                 }
                 Decode1::Packet(p) => Frame::Status { consumed: p.consumed, id: p.id, error: p.code },
                 Decode1::BadChecksum { consumed, id, claimed, computed } => {
@@ -297,31 +355,72 @@ impl<T: Transport> Client<T> {
         }
     }
 
-    /// Waits up to `wait` for a status packet from `id` and stores it in `self.replies`.
+    /// Waits up to `wait` for a status packet from `id` with `len` data bytes and stores
+    /// it in `self.replies`. A packet from another ID, or of another length without a
+    /// refusal in its error byte, is stale (a late reply to an earlier request): skipped
+    /// and counted, and the wait goes on for the real one until the deadline.
     fn receive_status<I: Instruction>(
         &mut self,
         id: u8,
+        len: usize,
         wait: Duration,
         address: Option<u16>,
     ) -> Result<(), DriverError> {
         let deadline = self.transport.now() + wait;
-        let mut wrong_id = None;
+        let mut stale = None;
         let mut bad_crc = None;
+        // Protocol 1.0 echoes: whether one was skipped, and a copy that would fit as the
+        // reply, held until it is clear whether it was one.
+        let mut echoed = false;
+        let mut held = None;
         loop {
-            match self.frame() {
-                Frame::Status { consumed, id: from, error } => {
-                    self.rx.drain(..consumed);
-                    if from != id {
-                        wrong_id = Some(from);
+            let frame = match self.frame() {
+                Frame::Copy { consumed, id: from, error } => {
+                    let fits =
+                        from == id && self.params.len() == len && Status1Error(error).failure().is_none();
+                    if !fits || (held.is_none() && self.line_echoes != Some(false)) {
+                        self.rx.drain(..consumed);
+                        if fits {
+                            held = Some(error);
+                        } else {
+                            self.line_echoes = Some(true);
+                        }
+                        echoed = true;
                         continue;
                     }
-                    let data = match self.config.protocol {
-                        Protocol::V2 => &self.params[1..],
-                        Protocol::V1 => &self.params[..],
+                    Frame::Status { consumed, id: from, error }
+                }
+                frame => frame,
+            };
+            match frame {
+                Frame::Status { consumed, id: from, error } => {
+                    self.rx.drain(..consumed);
+                    let data_start = usize::from(self.config.protocol == Protocol::V2);
+                    let data_len = self.params.len() - data_start;
+                    if from == id {
+                        // A refusal carries no data: it answers this request whatever its length.
+                        let alert = self.check_error::<I>(id, error, address)?;
+                        if data_len == len {
+                            self.replies.push(id, alert, &self.params[data_start..]);
+                            if self.config.protocol == Protocol::V1 {
+                                self.line_echoes = Some(echoed);
+                            }
+                            return Ok(());
+                        }
+                    }
+                    let skipped = StaleReply {
+                        instruction: I::NAME,
+                        expected_id: id,
+                        expected_len: len,
+                        id: from,
+                        len: data_len,
                     };
-                    let alert = self.check_error::<I>(id, error, address)?;
-                    self.replies.push(id, alert, data);
-                    return Ok(());
+                    self.stale_replies += 1;
+                    if let Some(hook) = self.on_stale {
+                        hook(&skipped);
+                    }
+                    stale = Some(skipped);
+                    continue;
                 }
                 Frame::Other { consumed } => {
                     self.rx.drain(..consumed);
@@ -332,14 +431,57 @@ impl<T: Transport> Client<T> {
                     bad_crc = Some((from, claimed, computed));
                     continue;
                 }
+                Frame::Copy { consumed, .. } => {
+                    self.rx.drain(..consumed);
+                    continue;
+                }
                 Frame::Incomplete { garbage } => {
                     self.rx.drain(..garbage);
                 }
             }
             if self.fill(deadline)? == 0 {
-                return Err(self.timeout::<I>(id, wait, wrong_id, bad_crc));
+                // Only a copy that fits: the reply on a line that does not echo, or an
+                // echo with no reply behind it. A line not yet known is asked.
+                if let Some(error) = held {
+                    if self.line_echoes.is_none() {
+                        let echoes = self.probe_echo(id)?;
+                        self.line_echoes = Some(echoes);
+                    }
+                    if self.line_echoes == Some(false) {
+                        self.replies.push(id, Status1Error(error).hardware(), &[]);
+                        return Ok(());
+                    }
+                }
+                return Err(self.timeout::<I>(id, wait, stale, bad_crc));
             }
         }
+    }
+
+    /// Protocol 1.0: whether the line echoes, found by sending a harmless 1-byte Read
+    /// of `id`'s ID (whose reply can never equal it) and watching for a copy of it.
+    fn probe_echo(&mut self, id: u8) -> Result<bool, DriverError> {
+        let sent = std::mem::take(&mut self.tx);
+        protocol1::encode_instruction(id, Read::CODE, &[3, 1], &mut self.tx)
+            .map_err(|source| DriverError::Invalid { instruction: Read::NAME, source })?;
+        self.transport.discard_input()?;
+        self.rx.clear();
+        self.transport.write_all(&self.tx)?;
+        let wait = wire_time(self.tx.len(), self.transport.baud_rate())
+            + self.reply_window(self.tx.len() + status_bytes(Protocol::V1, 1));
+        let deadline = self.transport.now() + wait;
+        let mut echoes = false;
+        while !echoes && self.fill(deadline)? > 0 {
+            echoes = self.rx.windows(self.tx.len()).any(|w| w == &self.tx[..]);
+        }
+        self.tx = sent;
+        self.rx.clear();
+        Ok(echoes)
+    }
+
+    /// Whether the line is known to echo what is sent (Protocol 1.0), learned from the
+    /// replies so far.
+    pub fn line_echoes(&self) -> Option<bool> {
+        self.line_echoes
     }
 
     /// Maps a status error byte to an error, or to the alert flag.
@@ -370,15 +512,27 @@ impl<T: Transport> Client<T> {
         &self,
         id: u8,
         wait: Duration,
-        wrong_id: Option<u8>,
+        stale: Option<StaleReply>,
         bad_crc: Option<(u8, u16, u16)>,
     ) -> DriverError {
         let port = self.transport.name().to_string();
         if let Some((_, claimed, computed)) = bad_crc {
             return DriverError::BadCrc { instruction: I::NAME, id, port, claimed, computed };
         }
-        if let Some(actual) = wrong_id {
-            return DriverError::WrongId { instruction: I::NAME, expected: id, actual, port };
+        match stale {
+            Some(s) if s.id != id => {
+                return DriverError::WrongId { instruction: I::NAME, expected: id, actual: s.id, port }
+            }
+            Some(s) => {
+                return DriverError::MismatchedReply {
+                    instruction: I::NAME,
+                    id,
+                    expected: s.expected_len,
+                    actual: s.len,
+                    port,
+                }
+            }
+            None => {}
         }
         DriverError::NoReply {
             instruction: I::NAME,
@@ -402,7 +556,7 @@ impl<T: Transport> Client<T> {
         let first_id = layout(0).0;
         let mut deadline = self.transport.now() + wait;
         let mut extensions = 0;
-        let mut wrong_id = None;
+        let mut stale = None;
         let mut bad_crc = None;
         loop {
             match packet::decode(&self.rx, &mut self.params) {
@@ -415,7 +569,13 @@ impl<T: Transport> Client<T> {
                 }
                 Decode::Packet(info) => {
                     if info.instruction == STATUS {
-                        wrong_id = Some(info.id);
+                        stale = Some(StaleReply {
+                            instruction: I::NAME,
+                            expected_id: first_id,
+                            expected_len: layout(0).1,
+                            id: info.id,
+                            len: self.params.len().saturating_sub(1),
+                        });
                     }
                     self.rx.drain(..info.consumed);
                     continue;
@@ -459,7 +619,7 @@ impl<T: Transport> Client<T> {
                         return self.finish_combined::<I>(walked, count, layout, address);
                     }
                 }
-                return Err(self.timeout::<I>(first_id, wait, wrong_id, bad_crc));
+                return Err(self.timeout::<I>(first_id, wait, stale, bad_crc));
             }
             // Servos append their blocks one after another: while the reply grows,
             // allow the rest of it its wire time again (once per block at most).
@@ -542,7 +702,8 @@ impl<T: Transport> Client<T> {
 
     /// Every servo in `ids` that answers, in ID order. Protocol 2.0 sends one
     /// broadcast ping and listens for a reply slot per possible ID (each reply seen
-    /// extends the window by one slot); Protocol 1.0 pings each ID in turn.
+    /// extends the window by one slot); Protocol 1.0 pings each ID in turn, once, and
+    /// again only IDs whose reply came damaged.
     pub fn scan(&mut self, ids: RangeInclusive<u8>) -> Result<Vec<PingReply>, DriverError> {
         let (first, last) = (*ids.start(), *ids.end());
         let invalid = |source| DriverError::Invalid { instruction: "Scan", source };
@@ -550,13 +711,30 @@ impl<T: Transport> Client<T> {
         check_id(last).map_err(invalid)?;
         let mut found: Vec<PingReply> = Vec::new();
         if self.config.protocol == Protocol::V1 {
+            // One ping per ID: a silent ID costs one reply window. Only IDs whose reply
+            // came damaged (something is there) are pinged again, up to the retry count.
+            let mut damaged = Vec::new();
             for id in ids {
-                match self.ping(id) {
+                match self.run_tries(&Ping { id }, 0) {
                     Ok(reply) => found.push(reply),
                     Err(DriverError::NoReply { .. }) => {}
+                    Err(e) if e.is_transient() => damaged.push(id),
                     Err(e) => return Err(e),
                 }
             }
+            for id in damaged {
+                for _ in 0..self.config.read_retries {
+                    match self.run_tries(&Ping { id }, 0) {
+                        Ok(reply) => {
+                            found.push(reply);
+                            break;
+                        }
+                        Err(e) if e.is_transient() => {}
+                        Err(e) => return Err(e),
+                    }
+                }
+            }
+            found.sort_by_key(|r| r.id);
             return Ok(found);
         }
         for _attempt in 0..=self.config.read_retries {
