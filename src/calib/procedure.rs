@@ -455,8 +455,23 @@ fn known_poses(hand: &Hand, tendon: usize, usable: &dyn Fn(usize) -> bool) -> Re
                     return true;
                 };
                 let local = &q[chain.first_joint..chain.first_joint + chain.model.joint_count];
-                let (lo, hi) = chain.model.bounds(g - chain.first_joint, local);
-                (q[g] - lo).abs() > 1e-3 && (q[g] - hi).abs() > 1e-3
+                let on_stop = |j: usize| {
+                    let (lo, hi) = chain.model.bounds(j, local);
+                    (local[j] - lo).abs() <= 1e-3 || (local[j] - hi).abs() <= 1e-3
+                };
+                let j = g - chain.first_joint;
+                // A coupled pair is one degree of freedom: it is on a stop when either joint
+                // is (the thumb's MCP extension ends where its IP follower meets its own stop).
+                let partner = chain.model.coupling.and_then(|c| {
+                    if c.leader == j {
+                        Some(c.follower)
+                    } else if c.follower == j {
+                        Some(c.leader)
+                    } else {
+                        None
+                    }
+                });
+                !on_stop(j) && !partner.is_some_and(on_stop)
             })
             .map(|&g| hand.joints[g].name.clone())
             .collect()
@@ -955,5 +970,19 @@ mod tests {
         let fds = hand.tendon_index("fds").unwrap();
         let held = known_poses(&hand, edc, &|o| o != fds).unwrap();
         assert!(!held.antagonists.contains(&fds) && held.antagonists.contains(&fdp));
+    }
+
+    #[test]
+    fn the_coupled_thumb_mcp_counts_as_on_its_stop_where_its_ip_meets_its_own() {
+        let hand = Hand::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/robot-hand.ron"))
+            .unwrap();
+        let mcp = hand.joints.iter().position(|j| j.name == "thumb.mcp").unwrap();
+        for name in ["flex_thumb", "ext_thumb", "abd_thumb", "add_thumb"] {
+            let t = hand.tendon_index(name).unwrap();
+            let poses = known_poses(&hand, t, &|_| true).unwrap_or_else(|e| panic!("{name}: {e}"));
+            // Extended, the MCP stops short of its own -25 degrees: IP = 0.9 MCP meets -22 first.
+            let extended = poses.self_pull_rad[mcp].min(poses.held_rad[mcp]).to_degrees();
+            assert!((extended + 22.0 / 0.9).abs() < 1e-2, "{name}: MCP extended to {extended} degrees");
+        }
     }
 }
