@@ -82,7 +82,7 @@ fn main() {
         );
         // Free-running: slots far shorter than a cycle, so each cycle starts when the last ends.
         let options = LoopOptions {
-            rate_hz: 100_000.0,
+            rate_hz: 1e9,
             expect_taut: false,
             temperature_sweep: false,
             settle_s: 0.0,

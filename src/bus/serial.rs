@@ -62,6 +62,7 @@ impl SerialTransport {
             let _ = linux::set_low_latency(transport.port.as_raw_fd());
         }
         transport.latency_timer_ms = read_latency_timer_ms(path);
+        precise_timers();
         Ok(transport)
     }
 
@@ -83,6 +84,16 @@ impl SerialTransport {
                 1000 / (2 * ms)
             )
         })
+    }
+}
+
+/// Asks the kernel to wake this thread's sleeps and timed waits on time: by default a
+/// thread may be woken up to 50 µs late (timer slack), a sixth of a 4 Mbit/s cycle.
+pub fn precise_timers() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: PR_SET_TIMERSLACK takes a plain integer and only changes this thread's slack.
+    unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
     }
 }
 
@@ -204,6 +215,7 @@ impl Transport for SerialTransport {
     }
 
     fn sleep(&mut self, duration: Duration) {
+        // The timer slack is off (`precise_timers`): the loop's slots start on time.
         std::thread::sleep(duration);
     }
 }

@@ -161,6 +161,9 @@ impl PtyServer {
         stop: &AtomicBool,
         log: &mut dyn FnMut(Direction, &[u8]),
     ) -> Result<(), SimError> {
+        if self.realtime {
+            crate::bus::serial::precise_timers();
+        }
         let mut buf = [0u8; 4096];
         let mut out = Vec::with_capacity(4096);
         let io =
@@ -193,10 +196,7 @@ impl PtyServer {
             out.clear();
             let Some(last) = self.bus.take_output(&mut out) else { continue };
             if self.realtime {
-                let wait = last.saturating_since(self.wall());
-                if !wait.is_zero() {
-                    std::thread::sleep(wait);
-                }
+                wait_until(self.epoch, last);
             }
             self.bus.advance_to(last);
             log(Direction::ToClient, &out);
@@ -204,6 +204,27 @@ impl PtyServer {
             self.master.flush().map_err(|e| io(e, &self.slave_path))?;
         }
         Ok(())
+    }
+}
+
+/// The last stretch of a wait is spun: a sleep, even with the timer slack off
+/// ([`crate::bus::serial::precise_timers`]), wakes some 20 µs late. Kept short, since a
+/// spinning thread holds a core another process on a busy machine may need.
+const SPIN: Duration = Duration::from_micros(25);
+
+/// Waits until `due` on the clock counted from `epoch`: never earlier, and as little
+/// later as the machine allows.
+fn wait_until(epoch: std::time::Instant, due: Instant) {
+    loop {
+        let left = due.0.saturating_sub(epoch.elapsed());
+        if left.is_zero() {
+            return;
+        }
+        if left > SPIN {
+            std::thread::sleep(left - SPIN);
+        } else {
+            std::hint::spin_loop();
+        }
     }
 }
 
