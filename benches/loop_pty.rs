@@ -2,7 +2,8 @@
 //! hand's 20 spools on a pty at 1, 3 and 4 Mbit/s (return delay 0), and the real loop runs
 //! flat out (one Sync Write and one Fast Sync Read a cycle, the estimate and the fault
 //! policy in between). Printed per baud: achieved rate, the wire-time limit of one
-//! Sync Write plus one Fast Sync Read of 10 bytes at that baud, and their ratio.
+//! Sync Write plus one Fast Sync Read of 10 bytes at that baud, and their ratio; and the
+//! median cycle's ratio (the wire time over the p50 cycle time).
 //!
 //! `cargo bench --bench loop_pty` (set `LOOP_PTY_SECONDS` for a longer run per baud).
 
@@ -70,8 +71,8 @@ fn main() {
         std::env::var("LOOP_PTY_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(default_s);
     println!("loop over a pty, {} servos, return delay 0, {seconds} s per baud", hand.tendon_count());
     println!(
-        "{:>9} {:>10} {:>10} {:>7} {:>9} {:>9}",
-        "baud", "rate Hz", "limit Hz", "ratio", "p50 ms", "p99 ms"
+        "{:>9} {:>10} {:>10} {:>7} {:>9} {:>9} {:>9}",
+        "baud", "rate Hz", "limit Hz", "ratio", "p50 ms", "p99 ms", "p50 ratio"
     );
     for baud in [1_000_000u32, 3_000_000, 4_000_000] {
         let sim = start_sim(root, baud);
@@ -102,11 +103,15 @@ fn main() {
             Ok(r) => {
                 let limit = wire_limit_hz(hand.tendon_count(), baud, 0);
                 let rate = r.timing.achieved_rate_hz.unwrap_or(0.0);
+                // The median cycle against the wire time: the per-cycle cost apart from the
+                // stalls a busy machine adds (which the mean rate carries).
+                let p50_s = r.timing.p50_s.unwrap_or(f64::INFINITY);
                 println!(
-                    "{baud:>9} {rate:>10.1} {limit:>10.1} {:>7.3} {:>9.3} {:>9.3}",
+                    "{baud:>9} {rate:>10.1} {limit:>10.1} {:>7.3} {:>9.3} {:>9.3} {:>9.3}",
                     rate / limit,
-                    r.timing.p50_s.unwrap_or(0.0) * 1e3,
-                    r.timing.p99_s.unwrap_or(0.0) * 1e3
+                    p50_s * 1e3,
+                    r.timing.p99_s.unwrap_or(0.0) * 1e3,
+                    1.0 / (limit * p50_s)
                 );
                 if r.frozen_cycles > 0 {
                     println!(
