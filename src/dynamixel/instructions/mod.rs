@@ -349,6 +349,37 @@ pub(crate) fn v1_address(
     Ok(())
 }
 
+/// What Write and Reg Write share: the same target, parameters and reply; they differ only
+/// in when the servo applies the bytes.
+pub(crate) mod write_body {
+    use super::{check_target, v1_address};
+    use crate::dynamixel::error::ProtocolError;
+
+    pub(crate) fn validate(instruction: &'static str, id: u8, data: &[u8]) -> Result<(), ProtocolError> {
+        check_target(id)?;
+        if data.is_empty() {
+            return Err(ProtocolError::Empty { instruction, what: "byte" });
+        }
+        Ok(())
+    }
+
+    pub(crate) fn encode(address: u16, data: &[u8], out: &mut Vec<u8>) {
+        out.extend_from_slice(&address.to_le_bytes());
+        out.extend_from_slice(data);
+    }
+
+    pub(crate) fn encode_v1(
+        instruction: &'static str,
+        address: u16,
+        data: &[u8],
+        out: &mut Vec<u8>,
+    ) -> Result<(), ProtocolError> {
+        v1_address(instruction, address, out)?;
+        out.extend_from_slice(data);
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,7 +3,7 @@
 //! Never retried: a repeat after a lost reply would re-register it, and an Action
 //! between the two would apply it twice.
 
-use super::{check_target, parse_ack, v1_address, Ack, Instruction, Protocol, Replies, ReplyLevel};
+use super::{parse_ack, write_body, Ack, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 
@@ -28,20 +28,13 @@ impl Instruction for RegWrite<'_> {
         Some(self.address)
     }
     fn validate(&self) -> Result<(), ProtocolError> {
-        check_target(self.id)?;
-        if self.data.is_empty() {
-            return Err(ProtocolError::Empty { instruction: Self::NAME, what: "byte" });
-        }
-        Ok(())
+        write_body::validate(Self::NAME, self.id, self.data)
     }
     fn encode_params(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.address.to_le_bytes());
-        out.extend_from_slice(self.data);
+        write_body::encode(self.address, self.data, out);
     }
     fn encode_params_v1(&self, out: &mut Vec<u8>) -> Result<(), ProtocolError> {
-        v1_address(Self::NAME, self.address, out)?;
-        out.extend_from_slice(self.data);
-        Ok(())
+        write_body::encode_v1(Self::NAME, self.address, self.data, out)
     }
     fn reply_count(&self) -> usize {
         usize::from(self.id != BROADCAST_ID)
