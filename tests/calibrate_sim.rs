@@ -260,57 +260,31 @@ fn the_fault_scenario_ends_with_each_tendon_failed_for_its_own_reason() {
     assert!(reason("edc").contains("no antagonist"), "{}", reason("edc"));
 }
 
-/// Robot-hand tendons whose known poses the calibration reaches; the thumb's abductor and
-/// adductor span its MCP with a 1 mm arm, too weak to pin it on a stop at calibration
-/// currents, and are left out until their poses are held by other means.
-const ROBOT_HAND_REACHED: [&str; 18] = [
-    "flex_index",
-    "ext_index",
-    "abd_radial_index",
-    "abd_ulnar_index",
-    "flex_middle",
-    "ext_middle",
-    "abd_radial_middle",
-    "abd_ulnar_middle",
-    "flex_ring",
-    "ext_ring",
-    "abd_radial_ring",
-    "abd_ulnar_ring",
-    "flex_little",
-    "ext_little",
-    "abd_radial_little",
-    "abd_ulnar_little",
-    "flex_thumb",
-    "ext_thumb",
-];
-
 #[test]
-fn the_robot_hand_fingers_and_thumb_flexor_and_extensor_are_calibrated() {
+fn every_robot_hand_tendon_is_calibrated_for_three_seeded_truths() {
     // The thumb's IP follows its MCP (0.9): the MCP's extension stop is where the IP meets
-    // its own, which the known poses must count as a stop.
+    // its own, which the known poses must count as a stop. Its abductor and adductor span
+    // the MCP with a 1 mm arm, too weak to pin it: another tendon holds it for them.
     let hand = Hand::load(root().join("hands/robot-hand.ron")).unwrap();
-    let scenario = Scenario::load(&root().join("sim/robot-hand.ron")).unwrap();
-    let mut client = rig(&scenario);
-    let options = CalibrateOptions {
-        tendons: ROBOT_HAND_REACHED.iter().map(|n| n.to_string()).collect(),
-        ..CalibrateOptions::default()
-    };
-    let run = calibrate(&mut client, &hand, &options, &mut |_| {}).unwrap();
-    assert_eq!(run.tendons.len(), ROBOT_HAND_REACHED.len());
-    for t in &run.tendons {
-        assert_eq!(t.calib.status, CalibStatus::Ok, "{}: {:?}", t.calib.tendon, t.calib.status);
+    let shipped = Scenario::load(&root().join("sim/robot-hand.ron")).unwrap();
+    for seed in [2u64, 5, 9] {
+        let label = format!("robot hand, seed {seed}");
+        let mut client = rig(&shipped.clone().with_plant_seed(seed));
+        let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
+        assert_eq!(run.tendons.len(), hand.tendon_count());
+        for t in &run.tendons {
+            assert_eq!(t.calib.status, CalibStatus::Ok, "{label}: {}: {:?}", t.calib.tendon, t.calib.status);
+        }
+        let errs = errors(&client, &run);
+        for (name, zero_mm, radius_pct) in &errs {
+            eprintln!("{label}: {name}: zero offset off by {zero_mm:.3} mm, radius by {radius_pct:.3} %");
+        }
+        for (name, zero_mm, radius_pct) in &errs {
+            assert!(*zero_mm < 0.2, "{label}: {name}: zero offset off by {zero_mm:.3} mm");
+            assert!(*radius_pct < 1.0, "{label}: {name}: radius off by {radius_pct:.3} %");
+        }
+        let names: Vec<&str> = errs.iter().map(|(n, _, _)| n.as_str()).collect();
+        let expected: Vec<&str> = hand.tendons.iter().map(|t| t.name.as_str()).collect();
+        assert_eq!(names, expected, "{label}");
     }
-    let errs = errors(&client, &run);
-    for (name, zero_mm, radius_pct) in &errs {
-        eprintln!("robot hand: {name}: zero offset off by {zero_mm:.3} mm, radius by {radius_pct:.3} %");
-    }
-    for (name, zero_mm, radius_pct) in &errs {
-        assert!(*zero_mm < 0.2, "robot hand: {name}: zero offset off by {zero_mm:.3} mm");
-        assert!(*radius_pct < 1.0, "robot hand: {name}: radius off by {radius_pct:.3} %");
-    }
-    let mut names: Vec<&str> = errs.iter().map(|(n, _, _)| n.as_str()).collect();
-    names.sort_unstable();
-    let mut expected = ROBOT_HAND_REACHED.to_vec();
-    expected.sort_unstable();
-    assert_eq!(names, expected);
 }

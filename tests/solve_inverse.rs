@@ -339,3 +339,88 @@ fn a_barely_stable_pose_is_held_from_a_start_a_degree_away() {
         assert!((eq.tensions_n[t] - cmd.tensions_n[t]).abs() < 1e-3, "{}", hand.tendons[t].name);
     }
 }
+
+/// Pulling with constant tensions, the pose balances them against the passive joints:
+/// `sum_i T_i a_ij = K_j (q_j - rest_j)` at every joint off its limits (uncoupled ones
+/// checked), on path-routed and pulley-routed hands.
+#[test]
+fn constant_tensions_settle_where_their_torques_balance_the_passive_joints() {
+    for (file, pulls) in [
+        ("test-finger.ron", vec![("fdp", 1.5), ("edc", 0.5)]),
+        ("robot-hand.ron", vec![("flex_index", 2.0), ("ext_index", 1.0), ("abd_thumb", 3.0)]),
+    ] {
+        let hand = load(file);
+        let mut tensions = vec![0.0; hand.tendon_count()];
+        for (name, t) in &pulls {
+            tensions[hand.tendon_index(name).unwrap()] = *t;
+        }
+        let mut eq = Equilibrium::new(&hand);
+        solve::solve_tensions(&hand, &tensions, &SimultaneousOptions::default(), &mut eq).unwrap();
+        let mut fwd = solve::Forward::new(&hand);
+        solve::forward(&hand, &eq.joints_rad, &mut fwd).unwrap();
+        let mut checked = 0;
+        for (chain_index, chain) in hand.chains.iter().enumerate() {
+            let m = &chain.model;
+            let local = &eq.joints_rad[chain.first_joint..chain.first_joint + m.joint_count];
+            for j in 0..m.joint_count {
+                let coupled = m.coupling.is_some_and(|c| c.leader == j || c.follower == j);
+                let limited = m.abduction_limit.is_some_and(|a| a.abduction == j || a.flexion == j);
+                let (lo, hi) = m.bounds(j, local);
+                if coupled || limited || local[j] - lo < 1e-6 || hi - local[j] < 1e-6 {
+                    continue;
+                }
+                let g = chain.first_joint + j;
+                let torque: f64 =
+                    (0..hand.tendon_count()).map(|t| tensions[t] * fwd.moment_arms.get(t, g)).sum();
+                let passive = m.joints[j].stiffness_nmm_per_rad * (local[j] - m.joints[j].rest_rad);
+                assert!(
+                    (torque - passive).abs() < 1e-3 * (1.0 + passive.abs()),
+                    "{file} chain {chain_index} {}: tendons {torque} N mm, joint {passive} N mm",
+                    hand.joints[g].name
+                );
+                if torque.abs() > 1e-6 {
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 1, "{file}: no loaded joint was free to check");
+        for (name, t) in &pulls {
+            assert_eq!(eq.tensions_n[hand.tendon_index(name).unwrap()], *t);
+        }
+    }
+}
+
+/// A strong pull drives the joints it spans onto their stops; one too weak for a joint's
+/// passive stiffness leaves it between: the thumb abductor's 1 mm arm at the MCP.
+#[test]
+fn a_constant_tension_reaches_the_stops_only_when_strong_enough() {
+    let hand = load("robot-hand.ron");
+    let abd = hand.tendon_index("abd_thumb").unwrap();
+    let ext = hand.tendon_index("ext_thumb").unwrap();
+    let joint = |name: &str| hand.joints.iter().position(|j| j.name == name).unwrap();
+    let (cmc_abd, mcp) = (joint("thumb.cmc_abd"), joint("thumb.mcp"));
+    let mut tensions = vec![0.0; hand.tendon_count()];
+    tensions[abd] = 20.0;
+    let mut eq = Equilibrium::new(&hand);
+    solve::solve_tensions(&hand, &tensions, &SimultaneousOptions::default(), &mut eq).unwrap();
+    assert!(
+        (eq.joints_rad[cmc_abd].to_degrees() - 55.0).abs() < 1e-6,
+        "{}",
+        eq.joints_rad[cmc_abd].to_degrees()
+    );
+    let mcp_deg = eq.joints_rad[mcp].to_degrees();
+    assert!(mcp_deg > 5.0 && mcp_deg < 80.0, "MCP at {mcp_deg} degrees");
+    // The extensor pinning the MCP and IP extended while the abductor pulls.
+    tensions[ext] = 50.0;
+    let mut eq = Equilibrium::new(&hand);
+    solve::solve_tensions(&hand, &tensions, &SimultaneousOptions::default(), &mut eq).unwrap();
+    assert!((eq.joints_rad[cmc_abd].to_degrees() - 55.0).abs() < 1e-6);
+    assert!(
+        (eq.joints_rad[mcp].to_degrees() + 22.0 / 0.9).abs() < 1e-6,
+        "{}",
+        eq.joints_rad[mcp].to_degrees()
+    );
+    tensions[ext] = -1.0;
+    let err = solve::solve_tensions(&hand, &tensions, &SimultaneousOptions::default(), &mut eq).unwrap_err();
+    assert!(matches!(&err, SolveError::NotAPull { tendon, .. } if tendon == "ext_thumb"), "{err}");
+}

@@ -169,6 +169,39 @@ struct Spool {
     silent: Option<String>,
 }
 
+impl Spool {
+    fn caps(&self) -> SpoolCaps {
+        SpoolCaps {
+            current_limit_ma: self.servo.current_limit_ma,
+            max_tension_n: self.max_tension_n,
+            radius_mm: self.nominal_radius_mm,
+            torque_constant_nm_per_a: self.servo.torque_constant_nm_per_a,
+        }
+    }
+}
+
+/// What turns a spool's Goal Current into tendon tension, and caps it.
+#[derive(Clone, Copy, Debug)]
+struct SpoolCaps {
+    current_limit_ma: f64,
+    max_tension_n: f64,
+    radius_mm: f64,
+    torque_constant_nm_per_a: f64,
+}
+
+impl SpoolCaps {
+    /// Goal Current capped below the Current Limit and below the tendon's tension limit.
+    fn safe_current_ma(&self, ma: f64) -> f64 {
+        let by_tension = self.max_tension_n * self.radius_mm * 1e-3 / self.torque_constant_nm_per_a * 1000.0;
+        ma.min(0.9 * self.current_limit_ma).min(0.9 * by_tension).max(0.0)
+    }
+
+    /// Tension (N) at Goal Current `ma`, capped as sent.
+    fn tension_n(&self, ma: f64) -> f64 {
+        self.safe_current_ma(ma) * 1e-3 * self.torque_constant_nm_per_a / (self.radius_mm * 1e-3)
+    }
+}
+
 fn bus_err(id: u8, action: &'static str) -> impl FnOnce(DriverError) -> CalibError {
     move |source| CalibError::Bus { id, action, source }
 }
@@ -229,12 +262,8 @@ impl<T: Transport> Rig<'_, T> {
         }
     }
 
-    /// Goal Current capped below the Current Limit and below the tendon's tension limit.
     fn safe_current_ma(&self, s: usize, ma: f64) -> f64 {
-        let sp = &self.spools[s];
-        let by_tension =
-            sp.max_tension_n * sp.nominal_radius_mm * 1e-3 / sp.servo.torque_constant_nm_per_a * 1000.0;
-        ma.min(0.9 * sp.servo.current_limit_ma).min(0.9 * by_tension).max(0.0)
+        self.spools[s].caps().safe_current_ma(ma)
     }
 
     fn set_current(&mut self, s: usize, ma: f64) -> Result<(), CalibError> {
@@ -353,6 +382,41 @@ impl<T: Transport> Rig<'_, T> {
         self.set_goal(s, ticks)
     }
 
+    fn pulls(&self) -> Pulls {
+        let caps: Vec<SpoolCaps> = self.spools.iter().map(Spool::caps).collect();
+        Pulls::new(self.options, &caps)
+    }
+
+    /// Tendons `holding` pull at the hold current, their goals far enough past taut at the
+    /// pose (path lengths `at_pose`) that their spools stall on current.
+    fn hold(&mut self, holding: &[usize], at_pose: &[f64], reference: &[f64]) -> Result<(), CalibError> {
+        for &t in holding {
+            // Spools are in hand order: spool `t` winds tendon `t`.
+            let sp = &self.spools[t];
+            let base = sp.taut_ticks.unwrap_or(sp.start_ticks);
+            let goal_mm = reference[t] - at_pose[t] + 15.0;
+            let goal = (f64::from(base) + sp.direction * self.ticks_for_mm(t, goal_mm)).round() as i32;
+            self.set_current(t, self.options.hold_current_ma)?;
+            self.set_goal(t, goal)?;
+        }
+        Ok(())
+    }
+
+    /// Tendons `holding` back to slack at either pose.
+    fn release(
+        &mut self,
+        holding: &[usize],
+        at_held: &[f64],
+        at_self: &[f64],
+        reference: &[f64],
+    ) -> Result<(), CalibError> {
+        for &t in holding {
+            let ticks = slack_ticks(self, t, at_held[t].max(at_self[t]), reference[t]);
+            self.move_to(t, ticks)?;
+        }
+        Ok(())
+    }
+
     /// Spool position at each of `currents` with the goal `beyond` ticks past `taut_guess`
     /// (so the spool stalls on tension): (current read, position) pairs.
     fn readings(&mut self, s: usize, currents: &[f64], goal: i32) -> Result<Vec<(f64, f64)>, CalibError> {
@@ -379,15 +443,70 @@ impl<T: Transport> Rig<'_, T> {
     }
 }
 
-/// The two known poses of a tendon and its antagonists.
+/// The two known poses of a tendon and the tendons that hold them.
 #[derive(Clone, Debug)]
 struct KnownPoses {
     /// The tendon pulling its joints into their stops.
     self_pull_rad: Vec<f64>,
+    /// Tendons pinning, during the self-pull, joints the tendon is too weak to drive onto
+    /// a stop itself (a thumb abductor's millimetre of arm at the MCP).
+    helpers: Vec<usize>,
     /// The antagonists holding them at the opposite stops.
     held_rad: Vec<f64>,
     antagonists: Vec<usize>,
 }
+
+/// Tensions (N) the run's Goal Currents give each tendon: the statics of the known poses
+/// are solved at the pulls the procedure really makes, not at an idealised strong one.
+#[derive(Clone, Debug)]
+struct Pulls {
+    /// Antagonists and helpers holding a pose.
+    hold_n: Vec<f64>,
+    /// The tendon under test pulling lightly against its antagonists: its least and most.
+    light_least_n: Vec<f64>,
+    light_n: Vec<f64>,
+    /// The tendon under test pulling into its stops: at its first readings' least current,
+    /// at the least of the highest readings re-drives reach (with a margin for what the
+    /// model leaves out: friction, a stiffer joint), and at the most it may pull.
+    self_first_n: Vec<f64>,
+    self_redriven_n: Vec<f64>,
+    self_most_n: Vec<f64>,
+    /// The Goal Currents (mA) behind `self_first_n` and `self_most_n`, for the reasons given.
+    self_first_ma: Vec<f64>,
+    self_most_ma: Vec<f64>,
+}
+
+impl Pulls {
+    fn new(options: &CalibrateOptions, caps: &[SpoolCaps]) -> Pulls {
+        let each = |ma: &dyn Fn(&SpoolCaps) -> f64| caps.iter().map(|c| c.tension_n(ma(c))).collect();
+        let currents = options.self_pull_currents_ma;
+        let least = currents.iter().copied().fold(f64::INFINITY, f64::min);
+        let light = options.light_pull_currents_ma.iter().copied().fold(0.0, f64::max);
+        let light_least = options.light_pull_currents_ma.iter().copied().fold(f64::INFINITY, f64::min);
+        let policy = RedrivePolicy::with_max_current(f64::INFINITY);
+        let redriven = |c: &SpoolCaps| {
+            let top = c.safe_current_ma(f64::INFINITY);
+            // The highest readings whose currents still span enough to tell stretch from travel.
+            let first = (least + f64::from(policy.max_redrives) * policy.current_step_ma)
+                .min(top - MIN_CURRENT_SPAN_MA)
+                .max(least);
+            REDRIVE_MARGIN * first
+        };
+        Pulls {
+            hold_n: each(&|_| options.hold_current_ma),
+            light_least_n: each(&|_| light_least),
+            light_n: each(&|_| light),
+            self_first_n: each(&|_| least),
+            self_redriven_n: each(&redriven),
+            self_most_n: each(&|_| f64::INFINITY),
+            self_first_ma: caps.iter().map(|c| c.safe_current_ma(least)).collect(),
+            self_most_ma: caps.iter().map(|c| c.safe_current_ma(f64::INFINITY)).collect(),
+        }
+    }
+}
+
+/// Share of the re-driven current the model may count on to reach the stops.
+const REDRIVE_MARGIN: f64 = 0.8;
 
 /// Longest silence towards a servo while waiting (the shipped Bus Watchdog is 100 ms).
 const KEEP_ALIVE: Duration = Duration::from_millis(40);
@@ -398,8 +517,14 @@ const CALIBRATION_WATCHDOG_RAW: u8 = 50;
 /// Moment arms below this (mm) do not count as spanning a joint.
 const MIN_ARM_MM: f64 = 0.5;
 
-/// The tendon's known poses, from the hand model; `Err` says why there are none.
-fn known_poses(hand: &Hand, tendon: usize, usable: &dyn Fn(usize) -> bool) -> Result<KnownPoses, String> {
+/// The tendon's known poses, from the hand model at the run's pulls; `Err` says why there
+/// are none.
+fn known_poses(
+    hand: &Hand,
+    tendon: usize,
+    usable: &dyn Fn(usize) -> bool,
+    pulls: &Pulls,
+) -> Result<KnownPoses, String> {
     let rest = hand.rest_pose();
     let mut fwd = Forward::new(hand);
     solve::forward(hand, &rest, &mut fwd).map_err(|e| e.to_string())?;
@@ -420,28 +545,17 @@ fn known_poses(hand: &Hand, tendon: usize, usable: &dyn Fn(usize) -> bool) -> Re
         .filter(|&o| opposing(o) && !usable(o))
         .map(|o| hand.tendons[o].name.clone())
         .collect();
-    let antagonists: Vec<usize> = (0..hand.tendon_count())
-        .filter(|&o| {
-            usable(o)
-                && o != tendon
-                && spanned.iter().any(|&j| {
-                    let (a, b) = (fwd.moment_arms.get(tendon, j), fwd.moment_arms.get(o, j));
-                    b.abs() > MIN_ARM_MM && a * b < 0.0
-                })
-        })
-        .collect();
-    let mut lengths = vec![0.0; hand.tendon_count()];
-    solve::tendon_lengths(hand, &rest, &mut lengths).map_err(|e| e.to_string())?;
-    let pose_pulled_by = |pullers: &[usize]| -> Result<Vec<f64>, String> {
-        let commanded: Vec<f64> = (0..hand.tendon_count())
-            // Far shorter than any pose allows: the spring solve ends with the joints on their stops.
-            .map(|i| if pullers.contains(&i) { (lengths[i] - 100.0).max(1.0) } else { lengths[i] + 1e4 })
-            .collect();
+    let antagonists: Vec<usize> = (0..hand.tendon_count()).filter(|&o| opposing(o) && usable(o)).collect();
+    let pose_under = |pulling: &[(usize, f64)]| -> Vec<f64> {
+        let mut tensions = vec![0.0; hand.tendon_count()];
+        for &(t, n) in pulling {
+            tensions[t] = n;
+        }
         let mut eq = Equilibrium::new(hand);
         let options = SimultaneousOptions { max_iterations: 400, ..SimultaneousOptions::default() };
         // A solve stopping short still leaves the pose it reached; the stop check decides.
-        let _ = solve::solve_lengths(hand, &commanded, &options, &mut eq);
-        Ok(eq.joints_rad)
+        let _ = solve::solve_tensions(hand, &tensions, &options, &mut eq);
+        eq.joints_rad
     };
     let at_stops = |q: &[f64]| -> Vec<String> {
         spanned
@@ -476,11 +590,6 @@ fn known_poses(hand: &Hand, tendon: usize, usable: &dyn Fn(usize) -> bool) -> Re
             .map(|&g| hand.joints[g].name.clone())
             .collect()
     };
-    let self_pull_rad = pose_pulled_by(&[tendon])?;
-    let free = at_stops(&self_pull_rad);
-    if !free.is_empty() {
-        return Err(format!("pulling it alone leaves {} off their stops: no known pose", free.join(", ")));
-    }
     let missing = if unusable.is_empty() {
         String::new()
     } else {
@@ -489,16 +598,80 @@ fn known_poses(hand: &Hand, tendon: usize, usable: &dyn Fn(usize) -> bool) -> Re
     if antagonists.is_empty() {
         return Err(format!("no antagonist to hold its joints at the opposite stops{missing}"));
     }
-    let held_rad = pose_pulled_by(&antagonists)?;
-    let free = at_stops(&held_rad);
-    if !free.is_empty() {
-        return Err(format!(
-            "its antagonists leave {} off their stops{missing}: no known pose",
-            free.join(", ")
-        ));
+    // Held at the least and the most of the tendon's light pull: the readings span both.
+    let mut held_rad = Vec::new();
+    for light_n in [pulls.light_n[tendon], pulls.light_least_n[tendon]] {
+        let mut holding: Vec<(usize, f64)> = antagonists.iter().map(|&a| (a, pulls.hold_n[a])).collect();
+        holding.push((tendon, light_n));
+        held_rad = pose_under(&holding);
+        let free = at_stops(&held_rad);
+        if !free.is_empty() {
+            return Err(format!(
+                "its antagonists at {:.0} N leave {} off their stops{missing}: no known pose",
+                antagonists.iter().map(|&a| pulls.hold_n[a]).fold(f64::INFINITY, f64::min),
+                free.join(", ")
+            ));
+        }
     }
-    Ok(KnownPoses { self_pull_rad, held_rad, antagonists })
+    let length = |q: &[f64]| -> Result<f64, String> {
+        let mut l = vec![0.0; hand.tendon_count()];
+        solve::tendon_lengths(hand, q, &mut l).map_err(|e| e.to_string())?;
+        Ok(l[tendon])
+    };
+    let held_mm = length(&held_rad)?;
+    // Pulled into its stops at `own` and at the most it pulls, with `helpers` holding;
+    // `Err`: the joints left off their stops.
+    let self_pull = |helpers: &[usize], own_n: f64| -> Result<Vec<f64>, Vec<String>> {
+        let mut pose = Vec::new();
+        for own in [pulls.self_most_n[tendon], own_n] {
+            let mut pulling: Vec<(usize, f64)> = helpers.iter().map(|&h| (h, pulls.hold_n[h])).collect();
+            pulling.push((tendon, own));
+            pose = pose_under(&pulling);
+            let free = at_stops(&pose);
+            if !free.is_empty() {
+                return Err(free);
+            }
+        }
+        Ok(pose)
+    };
+    // Alone at the first readings' current; alone once re-drives have raised it; with
+    // another tendon holding what this one cannot (the helper leaving the longest travel
+    // between the poses: one pinning the tendon's own joint would leave none).
+    let mut alone_free = Vec::new();
+    for (k, own_n) in [pulls.self_first_n[tendon], pulls.self_redriven_n[tendon]].into_iter().enumerate() {
+        match self_pull(&[], own_n) {
+            Ok(self_pull_rad) => {
+                return Ok(KnownPoses { self_pull_rad, helpers: Vec::new(), held_rad, antagonists });
+            }
+            Err(free) if k == 0 => alone_free = free,
+            Err(_) => {}
+        }
+    }
+    for own_n in [pulls.self_first_n[tendon], pulls.self_redriven_n[tendon]] {
+        let mut best: Option<(f64, usize, Vec<f64>)> = None;
+        for h in (0..hand.tendon_count()).filter(|&h| h != tendon && usable(h)) {
+            let Ok(pose) = self_pull(&[h], own_n) else { continue };
+            let travel_mm = held_mm - length(&pose)?;
+            if travel_mm > MIN_HELPED_TRAVEL_MM && best.as_ref().map_or(true, |b| travel_mm > b.0) {
+                best = Some((travel_mm, h, pose));
+            }
+        }
+        if let Some((_, h, self_pull_rad)) = best {
+            return Ok(KnownPoses { self_pull_rad, helpers: vec![h], held_rad, antagonists });
+        }
+    }
+    Err(format!(
+        "pulling it alone at {:.0} to {:.0} mA ({:.0} to {:.0} N) leaves {} off their stops, and no other tendon holds them there{missing}: no known pose",
+        pulls.self_first_ma[tendon],
+        pulls.self_most_ma[tendon],
+        pulls.self_first_n[tendon],
+        pulls.self_most_n[tendon],
+        alone_free.join(", ")
+    ))
 }
+
+/// Least travel (mm) between the poses for a self-pull held by a helper to be of use.
+const MIN_HELPED_TRAVEL_MM: f64 = 3.0;
 
 /// Calibrates the tendons of `hand` on the bus. Bus failures that concern the whole run
 /// are errors; what concerns one tendon is its failure in the run (and in the file).
@@ -772,7 +945,8 @@ fn known_pose_fit<T: Transport>(
     let hand = rig.hand;
     let tendon = rig.spools[s].tendon;
     let usable: Vec<bool> = rig.spools.iter().map(|sp| sp.taut_ticks.is_some()).collect();
-    let poses = known_poses(hand, tendon, &|o| usable[o]).map_err(Stop::Guard)?;
+    let pulls = rig.pulls();
+    let poses = known_poses(hand, tendon, &|o| usable[o], &pulls).map_err(Stop::Guard)?;
     let mut reference = vec![0.0; hand.tendon_count()];
     solve::tendon_lengths(hand, &hand.rest_pose(), &mut reference).map_err(|e| Stop::Guard(e.to_string()))?;
     let mut at_self = vec![0.0; hand.tendon_count()];
@@ -792,17 +966,7 @@ fn known_pose_fit<T: Transport>(
         rig.move_to(o, ticks)?;
     }
     rig.sleep(Duration::from_millis(300));
-    for &a in &poses.antagonists {
-        // Spools are in hand order: spool `a` winds tendon `a`.
-        let o = a;
-        let sp = &rig.spools[o];
-        let base = sp.taut_ticks.unwrap_or(sp.start_ticks);
-        // Far enough past taut at the held pose that the spool stalls on current.
-        let goal_mm = reference[a] - at_held[a] + 15.0;
-        let goal = (f64::from(base) + sp.direction * rig.ticks_for_mm(o, goal_mm)).round() as i32;
-        rig.set_current(o, rig.options.hold_current_ma)?;
-        rig.set_goal(o, goal)?;
-    }
+    rig.hold(&poses.antagonists, &at_held, &reference)?;
     rig.sleep(Duration::from_millis(600));
     let held_dl = at_held[tendon] - reference[tendon];
     let goal = (f64::from(taut) - dir * rig.ticks_for_mm(s, held_dl - 12.0)).round() as i32;
@@ -817,15 +981,13 @@ fn known_pose_fit<T: Transport>(
             rig.spools[s].servo.current_limit_ma
         )));
     }
-    // Antagonists let go.
-    for &a in &poses.antagonists {
-        // Spools are in hand order: spool `a` winds tendon `a`.
-        let o = a;
-        let t = rig.spools[o].tendon;
-        let ticks = slack_ticks(rig, o, at_held[t].max(at_self[t]), reference[t]);
-        rig.move_to(o, ticks)?;
-    }
+    // Antagonists let go; helpers, if any, pin what the tendon cannot pull onto its stops.
+    rig.release(&poses.antagonists, &at_held, &at_self, &reference)?;
     rig.options.guards.check_time(rig.now().saturating_sub(started))?;
+    if !poses.helpers.is_empty() {
+        rig.hold(&poses.helpers, &at_self, &reference)?;
+        rig.sleep(Duration::from_millis(600));
+    }
 
     // Pulled into its own stops, re-driven at a higher current if it falls short.
     let self_dl = at_self[tendon] - reference[tendon];
@@ -857,6 +1019,7 @@ fn known_pose_fit<T: Transport>(
         }
         rig.options.guards.check_time(rig.now().saturating_sub(started))?;
     };
+    rig.release(&poses.helpers, &at_held, &at_self, &reference)?;
     let back = rig.spools[s].start_ticks;
     rig.move_to(s, back)?;
     rig.options
@@ -934,6 +1097,23 @@ fn pooled_slope(groups: &[&[(f64, f64)]]) -> f64 {
 mod tests {
     use super::*;
 
+    /// The default run's pulls with the simulated hands' spools: XC330-T288 at a 500 mA
+    /// Current Limit (the shipped firmware configurations).
+    fn pulls(hand: &Hand) -> Pulls {
+        let kt = Model::Xc330T288.motor().torque_constant_nm_per_a();
+        let caps: Vec<SpoolCaps> = hand
+            .tendons
+            .iter()
+            .map(|t| SpoolCaps {
+                current_limit_ma: 500.0,
+                max_tension_n: t.max_tension_n,
+                radius_mm: t.spool.radius_mm,
+                torque_constant_nm_per_a: kt,
+            })
+            .collect();
+        Pulls::new(&CalibrateOptions::default(), &caps)
+    }
+
     #[test]
     fn pooled_slope_and_zero_current_extrapolation() {
         // Two groups on one slope (2 ticks per mA) with different offsets.
@@ -950,8 +1130,8 @@ mod tests {
         let hand = Hand::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/test-finger.ron"))
             .unwrap();
         for t in 0..hand.tendon_count() {
-            let poses =
-                known_poses(&hand, t, &|_| true).unwrap_or_else(|e| panic!("{}: {e}", hand.tendons[t].name));
+            let poses = known_poses(&hand, t, &|_| true, &pulls(&hand))
+                .unwrap_or_else(|e| panic!("{}: {e}", hand.tendons[t].name));
             let mut a = vec![0.0; hand.tendon_count()];
             let mut b = vec![0.0; hand.tendon_count()];
             solve::tendon_lengths(&hand, &poses.self_pull_rad, &mut a).unwrap();
@@ -962,14 +1142,41 @@ mod tests {
         }
         let edc = hand.tendon_index("edc").unwrap();
         let fdp = hand.tendon_index("fdp").unwrap();
-        assert!(known_poses(&hand, fdp, &|_| true).unwrap().antagonists.contains(&edc));
+        assert!(known_poses(&hand, fdp, &|_| true, &pulls(&hand)).unwrap().antagonists.contains(&edc));
         // Without the extensor nothing holds the flexors' joints extended.
-        let err = known_poses(&hand, fdp, &|o| o != edc).unwrap_err();
+        let err = known_poses(&hand, fdp, &|o| o != edc, &pulls(&hand)).unwrap_err();
         assert!(err.contains("edc not found taut"), "{err}");
         // The extensor is held flexed by the deep flexor alone when the superficial one is gone.
         let fds = hand.tendon_index("fds").unwrap();
-        let held = known_poses(&hand, edc, &|o| o != fds).unwrap();
+        let held = known_poses(&hand, edc, &|o| o != fds, &pulls(&hand)).unwrap();
         assert!(!held.antagonists.contains(&fds) && held.antagonists.contains(&fdp));
+    }
+
+    #[test]
+    fn the_thumb_abductor_and_adductor_need_another_tendon_to_pin_the_mcp() {
+        let hand = Hand::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/robot-hand.ron"))
+            .unwrap();
+        let pulls = pulls(&hand);
+        let thumb = |name: &str| hand.tendon_index(name).unwrap();
+        for name in ["abd_thumb", "add_thumb"] {
+            let t = thumb(name);
+            let poses = known_poses(&hand, t, &|_| true, &pulls).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(poses.helpers.len(), 1, "{name}");
+            let helper = poses.helpers[0];
+            assert!(helper != t && !poses.antagonists.is_empty());
+            assert!(hand.tendons[helper].name.ends_with("_thumb"), "{name}: {}", hand.tendons[helper].name);
+            let mut a = vec![0.0; hand.tendon_count()];
+            let mut b = vec![0.0; hand.tendon_count()];
+            solve::tendon_lengths(&hand, &poses.self_pull_rad, &mut a).unwrap();
+            solve::tendon_lengths(&hand, &poses.held_rad, &mut b).unwrap();
+            assert!(b[t] - a[t] > MIN_HELPED_TRAVEL_MM, "{name}: {} mm of travel", b[t] - a[t]);
+            // The pair alone pins the MCP in neither pose.
+            let pair = |o: usize| o == thumb("abd_thumb") || o == thumb("add_thumb");
+            let err = known_poses(&hand, t, &pair, &pulls).unwrap_err();
+            assert!(err.contains("thumb.mcp") && err.contains("no known pose"), "{name}: {err}");
+        }
+        // The long flexor pulls its own joints onto their stops.
+        assert!(known_poses(&hand, thumb("flex_thumb"), &|_| true, &pulls).unwrap().helpers.is_empty());
     }
 
     #[test]
@@ -979,7 +1186,8 @@ mod tests {
         let mcp = hand.joints.iter().position(|j| j.name == "thumb.mcp").unwrap();
         for name in ["flex_thumb", "ext_thumb", "abd_thumb", "add_thumb"] {
             let t = hand.tendon_index(name).unwrap();
-            let poses = known_poses(&hand, t, &|_| true).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let poses =
+                known_poses(&hand, t, &|_| true, &pulls(&hand)).unwrap_or_else(|e| panic!("{name}: {e}"));
             // Extended, the MCP stops short of its own -25 degrees: IP = 0.9 MCP meets -22 first.
             let extended = poses.self_pull_rad[mcp].min(poses.held_rad[mcp]).to_degrees();
             assert!((extended + 22.0 / 0.9).abs() < 1e-2, "{name}: MCP extended to {extended} degrees");

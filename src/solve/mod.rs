@@ -28,8 +28,8 @@ pub use forward::{
 pub use puppet::{puppet, PuppetResult};
 pub use reach::{reach, ReachResult, ReachTarget};
 pub use simultaneous::{
-    lengths_for_pose, lengths_for_pose_with, solve_lengths, Equilibrium, OverConstraint, Pretension,
-    PretensionedLengths, SimultaneousMode, SimultaneousOptions,
+    lengths_for_pose, lengths_for_pose_with, solve_lengths, solve_tensions, Equilibrium, OverConstraint,
+    Pretension, PretensionedLengths, SimultaneousMode, SimultaneousOptions,
 };
 
 use crate::hand::PoseError;
@@ -100,6 +100,8 @@ pub enum SolveError {
     TensionInfeasible { chain: String, tendon: String, tension_n: f64 },
     #[error("tendon `{tendon}` would need {tension_n:.3} N to hold this pose, above its maximum {max_n} N")]
     TensionAboveLimit { tendon: String, tension_n: f64, max_n: f64 },
+    #[error("tendon `{tendon}`: a tension of {tension_n} N is not a pull (finite and at least 0)")]
+    NotAPull { tendon: String, tension_n: f64 },
     #[error("{what} did not converge in {iterations} iterations (residual {residual:e})")]
     NoConvergence { what: &'static str, iterations: usize, residual: f64 },
 }

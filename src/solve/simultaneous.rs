@@ -114,6 +114,8 @@ struct SpringProblem<'a> {
     m: &'a ChainModel,
     free: Free,
     lengths_mm: [f64; MAX_TENDONS],
+    /// Each tendon's spring; the chain's own unless a constant tension is emulated.
+    stiffness_n_per_mm: [f64; MAX_TENDONS],
 }
 
 impl Problem for SpringProblem<'_> {
@@ -132,7 +134,7 @@ impl Problem for SpringProblem<'_> {
         }
         for t in 0..m.tendon_count {
             let stretch = f.length_mm[t] - self.lengths_mm[t];
-            let s = m.tendon_stiffness_n_per_mm[t].sqrt();
+            let s = self.stiffness_n_per_mm[t].sqrt();
             if stretch > 0.0 {
                 out.r[k] = s * stretch;
                 let arms = self.free.project(m, &f.arm_mm[t]);
@@ -160,7 +162,7 @@ impl Problem for SpringProblem<'_> {
         for t in 0..m.tendon_count {
             let r = res.r[m.joint_count + t];
             if r > 0.0 && matches!(m.tendons[t], Routing::Path { .. }) {
-                tension[t] = m.tendon_stiffness_n_per_mm[t].sqrt() * r;
+                tension[t] = self.stiffness_n_per_mm[t].sqrt() * r;
                 any = true;
             }
         }
@@ -247,7 +249,13 @@ pub fn solve_lengths(
         let free = Free::new(m);
         let outcome = match options.mode {
             SimultaneousMode::Spring => {
-                minimize(m, &SpringProblem { m, free, lengths_mm: commanded }, &mut q, stop)
+                let stiffness_n_per_mm = m.tendon_stiffness_n_per_mm;
+                minimize(
+                    m,
+                    &SpringProblem { m, free, lengths_mm: commanded, stiffness_n_per_mm },
+                    &mut q,
+                    stop,
+                )
             }
             SimultaneousMode::Exact => {
                 let stop = Stop { cost: 0.5 * (0.01 * options.length_tolerance_mm).powi(2), ..stop };
@@ -319,6 +327,68 @@ pub fn solve_lengths(
             what: "simultaneous solve",
             iterations: out.iterations,
             residual: worst,
+        });
+    }
+    Ok(())
+}
+
+/// String over which [`solve_tensions`] spreads a constant tension: a spring this much longer
+/// than any path change (a few tens of mm) holds its tension to within a part in several thousand.
+const SOFT_STRETCH_MM: f64 = 1e5;
+
+/// The pose where each tendon pulls with a constant tension (N; zero leaves it slack), as a
+/// spool stalled at its Goal Current pulls: the joints settle against their passive
+/// stiffness, limits and constraints. `out.joints_rad` is the warm start; `out.tensions_n`
+/// are the tensions asked. Errors after filling `out` with the pose reached: `NoConvergence`.
+pub fn solve_tensions(
+    hand: &Hand,
+    tensions_n: &[f64],
+    options: &SimultaneousOptions,
+    out: &mut Equilibrium,
+) -> Result<(), SolveError> {
+    check_len("tendon tensions", hand.tendon_count(), tensions_n.len())?;
+    check_len("equilibrium joints", hand.joint_count(), out.joints_rad.len())?;
+    check_len("equilibrium tendons", hand.tendon_count(), out.tensions_n.len())?;
+    if let Some((t, &tension_n)) = tensions_n.iter().enumerate().find(|(_, t)| !(t.is_finite() && **t >= 0.0))
+    {
+        return Err(SolveError::NotAPull { tendon: hand.tendons[t].name.clone(), tension_n });
+    }
+    let stop =
+        Stop { max_iterations: options.max_iterations, step_rad: options.step_tolerance_rad, cost: 0.0 };
+    let mut all_converged = true;
+    out.iterations = 0;
+    for chain in &hand.chains {
+        let m = &chain.model;
+        let range = chain.first_joint..chain.first_joint + m.joint_count;
+        let mut q = [0.0; MAX_JOINTS];
+        q[..m.joint_count].copy_from_slice(&out.joints_rad[range.clone()]);
+        m.clamp(&mut q[..m.joint_count]);
+        let start = ChainForward::new(m, &q);
+        let mut lengths_mm = [0.0; MAX_TENDONS];
+        let mut stiffness_n_per_mm = [0.0; MAX_TENDONS];
+        for (local, &t) in chain.tendon_ids.iter().enumerate() {
+            lengths_mm[local] = start.length_mm[local] - SOFT_STRETCH_MM;
+            stiffness_n_per_mm[local] = tensions_n[t] / SOFT_STRETCH_MM;
+        }
+        let free = Free::new(m);
+        let problem = SpringProblem { m, free, lengths_mm, stiffness_n_per_mm };
+        let outcome = minimize(m, &problem, &mut q, stop);
+        all_converged &= outcome.converged;
+        out.iterations = out.iterations.max(outcome.iterations);
+        out.joints_rad[range].copy_from_slice(&q[..m.joint_count]);
+        let f = ChainForward::new(m, &q);
+        for (local, &t) in chain.tendon_ids.iter().enumerate() {
+            out.path_lengths_mm[t] = f.length_mm[local];
+            out.residual_mm[t] = 0.0;
+            out.tensions_n[t] = tensions_n[t];
+            out.taut[t] = tensions_n[t] > 0.0;
+        }
+    }
+    if !all_converged {
+        return Err(SolveError::NoConvergence {
+            what: "solve under constant tensions",
+            iterations: out.iterations,
+            residual: 0.0,
         });
     }
     Ok(())
