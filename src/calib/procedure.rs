@@ -1164,7 +1164,8 @@ mod tests {
             assert_eq!(poses.helpers.len(), 1, "{name}");
             let helper = poses.helpers[0];
             assert!(helper != t && !poses.antagonists.is_empty());
-            assert!(hand.tendons[helper].name.ends_with("_thumb"), "{name}: {}", hand.tendons[helper].name);
+            // The extensor pins the MCP extended, and the CMC extension adds to the travel.
+            assert_eq!(hand.tendons[helper].name, "ext_thumb", "{name}");
             let mut a = vec![0.0; hand.tendon_count()];
             let mut b = vec![0.0; hand.tendon_count()];
             solve::tendon_lengths(&hand, &poses.self_pull_rad, &mut a).unwrap();
