@@ -8,10 +8,9 @@
 
 mod pty_support;
 
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use pty_support::{repo_path, tendon, SimProcess};
+use pty_support::{run_sdk_script, skip_without_sdk, tendon, SimProcess};
 use serde_json::{json, Value};
 use tendon::bus::serial::SerialTransport;
 use tendon::dynamixel::control_table::Model;
@@ -21,29 +20,9 @@ const GOAL_POSITION: u16 = 116;
 const PRESENT_POSITION: u16 = 132;
 const IDS: [u8; 4] = [1, 2, 3, 4];
 
-fn sdk_missing() -> Option<String> {
-    match Command::new("python3").args(["-c", "import dynamixel_sdk"]).stdout(Stdio::null()).output() {
-        Err(e) => Some(format!("python3 not runnable: {e}")),
-        Ok(out) if !out.status.success() => Some(format!(
-            "python3 cannot import dynamixel_sdk: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        )),
-        Ok(_) => None,
-    }
-}
-
 /// Runs `steps` through the SDK on the link; every step must succeed on the wire.
 fn sdk(sim: &SimProcess, steps: Value) -> Vec<Value> {
-    let script = repo_path("tests/python/sdk_crosscheck.py");
-    let out = Command::new("python3")
-        .arg(&script)
-        .arg(sim.link_str())
-        .arg("1000000")
-        .arg(steps.to_string())
-        .output()
-        .expect("run python3");
-    assert!(out.status.success(), "SDK client failed: {}", String::from_utf8_lossy(&out.stderr));
-    let v: Value = serde_json::from_slice(&out.stdout).expect("SDK client prints JSON");
+    let v = run_sdk_script("sdk_crosscheck.py", sim, &["1000000", &steps.to_string()]);
     let steps_out = v["steps"].as_array().expect("steps").clone();
     for (step, got) in steps.as_array().unwrap().iter().zip(&steps_out) {
         assert_eq!(got["result"], v["comm_success"], "SDK step {step}: {got}");
@@ -73,9 +52,7 @@ fn wait_until_at(c: &mut Client<SerialTransport>, goals: &[i32]) -> Vec<i32> {
 
 #[test]
 fn the_manufacturers_sdk_and_the_tendon_driver_agree_on_one_simulated_bus() {
-    if let Some(why) = sdk_missing() {
-        assert!(std::env::var_os("CI").is_none(), "CI must run the SDK check: {why}");
-        eprintln!("\n*** SKIPPED pty_sdk: {why}; pip install -r tests/python/requirements.txt ***\n");
+    if skip_without_sdk("pty_sdk") {
         return;
     }
     let mut sim = SimProcess::start("pty-sdk", "sim/test-finger.ron", &[]);

@@ -3,58 +3,22 @@
 //! each protocol finds only its own servos; 1.0 reads, writes, a range refusal, Reg
 //! Write/Action, Sync Write and Bulk Read come out as the SDK expects them.
 
-use std::path::Path;
-use std::process::{Command, Stdio};
-use std::time::Duration;
+mod pty_support;
+
+use pty_support::{run_sdk_script, skip_without_sdk, SimProcess};
 
 use serde_json::json;
 
-fn sdk_available() -> bool {
-    Command::new("python3")
-        .args(["-c", "import dynamixel_sdk"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
 #[test]
 fn the_manufacturers_sdk_speaks_1_0_to_the_simulated_bus() {
-    if !sdk_available() {
-        assert!(std::env::var_os("CI").is_none(), "dynamixel_sdk is not installed in CI");
-        eprintln!(
-            "skipped: python3 with dynamixel_sdk not found (pip install -r tests/python/requirements.txt)"
-        );
+    if skip_without_sdk("sim_sdk_protocol1") {
         return;
     }
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let dir = std::env::temp_dir().join(format!("tendon-sim-sdk1-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let link = dir.join("bus");
-    let mut sim = Command::new(env!("CARGO_BIN_EXE_tendon"))
-        .args(["sim", "--link"])
-        .arg(&link)
-        .arg("--scenario")
-        .arg(root.join("sim/mixed-protocols.ron"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    for _ in 0..400 {
-        if std::fs::symlink_metadata(&link).is_ok() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(25));
-    }
-    let script = root.join("tests/python/sdk_client_protocol1.py");
-    let output = Command::new("python3").arg(&script).arg(&link).arg("1000000").output().unwrap();
-    // SAFETY: plain kill(2) of our own child.
-    unsafe { libc::kill(sim.id() as libc::pid_t, libc::SIGINT) };
-    let status = sim.wait().unwrap();
-    assert!(output.status.success(), "sdk client failed: {}", String::from_utf8_lossy(&output.stderr));
+    let mut sim = SimProcess::start("sim-sdk1", "sim/mixed-protocols.ron", &[]);
+    let v = run_sdk_script("sdk_client_protocol1.py", &sim, &["1000000"]);
+    let status = sim.interrupt();
     assert!(status.success(), "tendon sim: {status}");
-    let v: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert!(std::fs::symlink_metadata(&sim.link).is_err(), "link removed");
     let ok = v["comm_success"].clone();
     // Each protocol answers its own servos (model number 1020, XM430-W350; 1220, XC330-T288).
     for (id, model) in [("1", 1020), ("2", 1020)] {
@@ -79,6 +43,4 @@ fn the_manufacturers_sdk_speaks_1_0_to_the_simulated_bus() {
         json!({"result": ok, "replies": [[ok, 0, [0x20, 0x03, 0, 0]], [ok, 0, [0xFC, 0x03]]]}),
         "Bulk Read: goal 800 from ID 2, then model 1020 from ID 1"
     );
-    assert!(std::fs::symlink_metadata(&link).is_err(), "link removed");
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -23,6 +23,18 @@ pub fn repo_path(relative: &str) -> PathBuf {
 impl SimProcess {
     /// Starts `tendon sim --link <tmp>/bus --scenario <scenario>` and waits for the link.
     pub fn start(tag: &str, scenario: &str, extra: &[&str]) -> SimProcess {
+        let path = repo_path(scenario);
+        let mut args = vec!["--scenario", path.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        SimProcess::start_with(tag, &args)
+    }
+
+    /// Starts `tendon sim --link <tmp>/bus` on its built-in scenario and waits for the link.
+    pub fn start_built_in(tag: &str) -> SimProcess {
+        SimProcess::start_with(tag, &[])
+    }
+
+    fn start_with(tag: &str, args: &[&str]) -> SimProcess {
         let dir = std::env::temp_dir().join(format!("tendon-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
@@ -32,9 +44,7 @@ impl SimProcess {
         let child = Command::new(env!("CARGO_BIN_EXE_tendon"))
             .args(["sim", "--link"])
             .arg(&link)
-            .arg("--scenario")
-            .arg(repo_path(scenario))
-            .args(extra)
+            .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(stderr)
@@ -99,4 +109,37 @@ pub fn tendon(args: &[&str]) -> (bool, String, String) {
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
+}
+
+/// Why the manufacturer's Python SDK cannot run here, if it cannot.
+pub fn sdk_missing() -> Option<String> {
+    match Command::new("python3").args(["-c", "import dynamixel_sdk"]).stdout(Stdio::null()).output() {
+        Err(e) => Some(format!("python3 not runnable: {e}")),
+        Ok(out) if !out.status.success() => Some(format!(
+            "python3 cannot import dynamixel_sdk: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        )),
+        Ok(_) => None,
+    }
+}
+
+/// True when `test` must be skipped for want of the SDK: loudly, and never in CI
+/// (scripts/test.sh installs it; a bare `cargo test` may not have it).
+pub fn skip_without_sdk(test: &str) -> bool {
+    let Some(why) = sdk_missing() else { return false };
+    assert!(std::env::var_os("CI").is_none(), "CI must run {test}: {why}");
+    eprintln!("\n*** SKIPPED {test}: {why}; pip install -r tests/python/requirements.txt ***\n");
+    true
+}
+
+/// Runs a Python SDK client script from tests/python on the link; its JSON output.
+pub fn run_sdk_script(script: &str, sim: &SimProcess, args: &[&str]) -> serde_json::Value {
+    let out = Command::new("python3")
+        .arg(repo_path(&format!("tests/python/{script}")))
+        .arg(sim.link_str())
+        .args(args)
+        .output()
+        .expect("run python3");
+    assert!(out.status.success(), "{script} failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("the SDK client prints JSON")
 }
