@@ -164,16 +164,143 @@ fn the_demo_path_types_every_character_of_hello_world_on_the_simulator() {
         let tip =
             typing::forearm_from_hand(&hand, q).transform_point3(solve::fingertip(&hand, chain, q).unwrap());
         let key = layout.key(&s.key).unwrap();
-        // Pressed (as estimated from the spools): below the key top. Where the wrist moved
-        // the estimate lags in depth (known: the `l` stays about 2 mm above the key top), so
-        // there only halfway down from the hover height is asked.
-        let wrist_moved = typing::stroke_uses_wrist(&hand, s);
-        let floor = if wrist_moved { key.position_mm.z + 0.5 * layout.hover_mm } else { key.position_mm.z };
-        assert!(tip.z < floor, "{:?}: fingertip z {:.2}, key top {:.2}", s.ch, tip.z, key.position_mm.z);
+        // Pressed (as estimated from the spools): below the key top, the keys the wrist
+        // moved for too.
+        assert!(
+            tip.z < key.position_mm.z,
+            "{:?}: fingertip z {:.2}, key top {:.2}",
+            s.ch,
+            tip.z,
+            key.position_mm.z
+        );
         assert!((tip.x - key.position_mm.x).abs() < key.size_mm.1 / 2.0, "{:?}: x {:.2}", s.ch, tip.x);
         assert!((tip.y - key.position_mm.y).abs() < key.size_mm.0 / 2.0, "{:?}: y {:.2}", s.ch, tip.y);
         if s.ch == 'o' {
             assert!(q[w.clone()].iter().any(|a| a.abs() > 0.02), "{:?}: wrist at {:?}", s.ch, &q[w.clone()]);
         }
+    }
+}
+
+/// A transport that keeps the plant's true joint angles as of its last read, so that a
+/// cycle observer sees the truth next to the estimate.
+struct TruthTap {
+    bus: SimBus,
+    truth_rad: std::rc::Rc<std::cell::RefCell<Vec<f64>>>,
+}
+
+impl tendon::bus::Transport for TruthTap {
+    fn name(&self) -> &str {
+        self.bus.name()
+    }
+    fn baud_rate(&self) -> u32 {
+        self.bus.baud_rate()
+    }
+    fn set_baud_rate(&mut self, baud: u32) -> Result<(), tendon::bus::TransportError> {
+        self.bus.set_baud_rate(baud)
+    }
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), tendon::bus::TransportError> {
+        self.bus.write_all(bytes)
+    }
+    fn read(
+        &mut self,
+        buf: &mut [u8],
+        deadline: tendon::bus::Instant,
+    ) -> Result<usize, tendon::bus::TransportError> {
+        let n = self.bus.read(buf, deadline)?;
+        if let Some(p) = self.bus.tendon_plant() {
+            self.truth_rad.borrow_mut().clone_from_slice(p.joint_angles_rad());
+        }
+        Ok(n)
+    }
+    fn discard_input(&mut self) -> Result<(), tendon::bus::TransportError> {
+        self.bus.discard_input()
+    }
+    fn now(&self) -> tendon::bus::Instant {
+        self.bus.now()
+    }
+    fn sleep(&mut self, duration: std::time::Duration) {
+        self.bus.sleep(duration)
+    }
+}
+
+#[test]
+fn every_key_of_hello_world_is_pressed_to_its_point_with_one_wrist_pose_per_key() {
+    let hand = wrist_hand();
+    let layout = qwerty();
+    let timing = StrokeTiming::default();
+    let plan = typing::plan_text_with(&hand, &layout, "hello world", &timing, Assignment::OneHandWithinReach)
+        .unwrap();
+    assert!(plan.skipped.is_empty(), "{:?}", plan.skipped);
+    let (bus, measured) = wrist_hand_plant(&hand);
+    let truth = std::rc::Rc::new(std::cell::RefCell::new(vec![0.0; hand.joint_count()]));
+    let tap = TruthTap { bus, truth_rad: truth.clone() };
+    let mut client = Client::with_config(
+        tap,
+        ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
+    );
+    let options = LoopOptions { settle_s: 0.2, ..LoopOptions::default() };
+    let mut c = Controller::start(&mut client, &hand, &measured, options).unwrap();
+    let lead_in = 0.8;
+    let (trajectory, poses) = typing::typing_trajectory(&hand, &plan, c.estimate_rad(), lead_in).unwrap();
+
+    // Planned: the wrist holds one pose through each key's approach, press, hold and release.
+    let w = hand.chain_joints(hand.wrist.unwrap());
+    for (k, s) in plan.strokes.iter().enumerate() {
+        let wrists: Vec<&[f64]> = plan
+            .phases
+            .iter()
+            .zip(&poses)
+            .filter(|(ph, _)| ph.stroke == Some(k))
+            .map(|(_, q)| &q[w.clone()])
+            .collect();
+        assert_eq!(wrists.len(), 4, "{:?}", s.ch);
+        for q in &wrists[1..] {
+            let moved = q.iter().zip(wrists[0]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(moved < 1e-9, "{:?}: the wrist moves {:.4} rad within the stroke", s.ch, moved);
+        }
+    }
+
+    let press_at: Vec<f64> = plan.strokes.iter().map(|s| lead_in + s.pressed_at_s).collect();
+    let mut at_press: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; press_at.len()];
+    c.run(&mut client, &trajectory, &mut |v: &CycleView<'_>| {
+        for (k, &t) in press_at.iter().enumerate() {
+            if at_press[k].is_none() && v.trajectory_s >= t {
+                at_press[k] = Some((v.estimated_rad.to_vec(), truth.borrow().clone()));
+            }
+        }
+        Ok(())
+    })
+    .unwrap();
+    let chains = typing::digit_chains(&hand);
+    let tip_at = |chain: usize, q: &[f64]| {
+        typing::forearm_from_hand(&hand, q).transform_point3(solve::fingertip(&hand, chain, q).unwrap())
+    };
+    let mut misses = Vec::new();
+    for (k, s) in plan.strokes.iter().enumerate() {
+        let (est, tru) = at_press[k].as_ref().expect("a cycle at the press");
+        let chain = chains[s.digit.index()].unwrap();
+        let est_mm = (tip_at(chain, est) - s.pressed_mm).length();
+        let tru_mm = (tip_at(chain, tru) - s.pressed_mm).length();
+        let moved = typing::stroke_uses_wrist(&hand, s);
+        eprintln!(
+            "{:?} {:<6} wrist {:<5}: fingertip miss at the press {est_mm:.2} mm estimated, {tru_mm:.2} mm true",
+            s.ch,
+            s.digit.name(),
+            if moved { "moved" } else { "home" }
+        );
+        misses.push((s.ch, moved, est_mm, tru_mm));
+        // The fingers at rest ride with the hand and stay clear of the key tops.
+        let top_z = layout.key(&s.key).unwrap().position_mm.z;
+        for d in Digit::ALL.into_iter().filter(|&d| d != s.digit) {
+            let z = tip_at(chains[d.index()].unwrap(), tru).z;
+            assert!(z > top_z, "{:?}: the resting {d} at z {z:.2}, key tops at {top_z:.2}", s.ch);
+        }
+    }
+    assert!(misses.iter().any(|m| m.1), "some key needs the wrist");
+    for (ch, moved, est_mm, tru_mm) in misses {
+        assert!(
+            est_mm < 2.0 && tru_mm < 2.0,
+            "{ch:?} (wrist moved: {moved}): {est_mm:.2} mm estimated, {tru_mm:.2} mm true"
+        );
     }
 }

@@ -419,6 +419,13 @@ pub struct TypingPlan {
 /// the caller's fingertip IK. Closures `Fn(Digit, DVec3) -> f64` are reach checks.
 pub trait FingertipReach {
     fn reach_error_mm(&self, digit: Digit, target_mm: DVec3) -> f64;
+
+    /// The error for one keystroke, its above-key and pressed targets together (the
+    /// worse of the two). By default each is checked alone; a hand that moves more than
+    /// the finger for a key (a wrist) checks both from the one pose it keeps for the key.
+    fn stroke_reach_error_mm(&self, digit: Digit, above_mm: DVec3, pressed_mm: DVec3) -> f64 {
+        self.reach_error_mm(digit, above_mm).max(self.reach_error_mm(digit, pressed_mm))
+    }
 }
 
 impl<F: Fn(Digit, DVec3) -> f64> FingertipReach for F {
@@ -487,9 +494,7 @@ fn plan(
         let surface_mm = key.position_mm;
         let above_mm = surface_mm + DVec3::Z * layout.hover_mm;
         let pressed_mm = surface_mm - DVec3::Z * key.press_depth_mm;
-        let error_for = |r: &dyn FingertipReach, d: Digit| {
-            r.reach_error_mm(d, above_mm).max(r.reach_error_mm(d, pressed_mm))
-        };
+        let error_for = |r: &dyn FingertipReach, d: Digit| r.stroke_reach_error_mm(d, above_mm, pressed_mm);
         let mut digit = digit;
         let mut reach_error_mm = reach.map(|(r, _)| error_for(r, digit));
         if let (Assignment::OneHandWithinReach, Some((r, tolerance)), Some(first)) =
@@ -821,6 +826,39 @@ mod tests {
             [Digit::Little, Digit::Ring, Digit::Middle, Digit::Index]
         );
         assert_eq!(k.digits_by_sideways_distance(k.key("space").unwrap()), [Digit::Thumb]);
+    }
+
+    #[test]
+    fn a_keystroke_is_checked_as_its_two_targets_together() {
+        // Each target alone in reach, not both from one pose (a wrist that would have to
+        // move between the approach and the press): the key is reported.
+        struct OnePoseEach;
+        impl FingertipReach for OnePoseEach {
+            fn reach_error_mm(&self, _: Digit, _: DVec3) -> f64 {
+                0.0
+            }
+            fn stroke_reach_error_mm(&self, d: Digit, above: DVec3, pressed: DVec3) -> f64 {
+                if d == Digit::Little {
+                    (above - pressed).length()
+                } else {
+                    0.0
+                }
+            }
+        }
+        let k = qwerty();
+        let timing = StrokeTiming::default();
+        let p = plan_typing_within_reach(&k, "jf", Assignment::OneHandByPosition, &timing, &OnePoseEach, 0.5)
+            .unwrap();
+        let typed: String = p.strokes.iter().map(|s| s.ch).collect();
+        assert_eq!(typed, "f");
+        let j = k.key("j").unwrap();
+        let expect = k.hover_mm + j.press_depth_mm;
+        assert!(
+            matches!(&p.skipped[..], [Skipped { ch: 'j', reason: SkipReason::Unreachable { digit: Digit::Little, error_mm, .. }, .. }]
+            if (*error_mm - expect).abs() < 1e-9),
+            "{:?}",
+            p.skipped
+        );
     }
 
     #[test]

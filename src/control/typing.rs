@@ -6,12 +6,15 @@
 //! with the IK's distance. With a wrist chain the keyboard is fixed in the forearm frame
 //! (the hand frame at zero wrist angles): a key out of the finger's reach from the home
 //! wrist pose is reached by moving the wrist first (a search over the wrist's range for the
-//! pose that lets the finger's IK reach it best), then the finger.
+//! pose that lets the finger's IK reach both the point above the key and the pressed
+//! point), then the finger. The wrist holds that one pose from the key's approach to its
+//! release, so the press is the finger's alone.
 
 use glam::{DAffine3, DVec3};
 
 use crate::control::keyboard::{
-    plan_typing_within_reach, Assignment, Digit, Fingertips, KeyboardLayout, Stroke, StrokeTiming, TypingPlan,
+    plan_typing_within_reach, Assignment, Digit, FingertipReach, Fingertips, KeyboardLayout, Stroke,
+    StrokeTiming, TypingPlan,
 };
 use crate::control::trajectory::Trajectory;
 use crate::control::ControlError;
@@ -46,44 +49,77 @@ pub fn reach_digit_from_wrist(hand: &Hand, chain: usize, target_mm: DVec3, start
 }
 
 /// Fingertip IK for one digit to a target in the forearm frame, moving the wrist when the
-/// finger cannot reach it from the wrist angles of `start`: the wrist pose (on a grid over
-/// its range, then refined around the best) from which the finger's IK gets closest. Returns
-/// the pose, the error and whether the wrist moved.
+/// finger cannot reach it from the wrist angles of `start` (see [`stroke_reach`]).
+/// Returns the pose, the error and whether the wrist moved.
 pub fn reach_digit_with_wrist(
     hand: &Hand,
     chain: usize,
     target_mm: DVec3,
     start: &[f64],
 ) -> (Vec<f64>, f64, bool) {
-    let (q, error) = reach_digit_from_wrist(hand, chain, target_mm, start);
-    let Some(w) = hand.wrist else { return (q, error, false) };
+    let r = stroke_reach(hand, chain, &[target_mm], start);
+    let (q, error) = reach_digit_from_wrist(hand, chain, target_mm, &r.pose_rad);
+    (q, error, r.wrist_moved)
+}
+
+/// Where the wrist stays for one keystroke, and how well the finger reaches from there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StrokeReach {
+    /// `start` with the wrist joints at the keystroke's pose (the fingers as in `start`).
+    pub pose_rad: Vec<f64>,
+    /// The finger's IK error for the worst of the targets from that wrist pose (mm).
+    pub error_mm: f64,
+    /// Whether the wrist pose differs from `start`'s.
+    pub wrist_moved: bool,
+}
+
+/// An IK error (mm) below which two wrist poses count as reaching equally well.
+const REACHED_MM: f64 = 0.01;
+
+/// One wrist pose from which the finger of `chain` reaches every one of `targets_mm` (in
+/// the forearm frame): a key's above and pressed points, so that the wrist holds still
+/// while the finger approaches, presses and releases (a wrist that moves during the short
+/// press lags, and the press falls short). The wrist of `start` when the finger reaches
+/// every target from there; otherwise a search over the wrist's range (a grid, then
+/// refined around the best) for the pose whose worst target error is least and, among
+/// poses that reach them all, nearest to `start`'s (the shortest wrist move).
+pub fn stroke_reach(hand: &Hand, chain: usize, targets_mm: &[DVec3], start: &[f64]) -> StrokeReach {
+    let worst = |from: &[f64]| {
+        targets_mm.iter().map(|&t| reach_digit_from_wrist(hand, chain, t, from).1).fold(0.0, f64::max)
+    };
+    let error = worst(start);
+    let unmoved = StrokeReach { pose_rad: start.to_vec(), error_mm: error, wrist_moved: false };
+    let Some(w) = hand.wrist else { return unmoved };
     if error <= REACH_TOLERANCE_MM {
-        return (q, error, false);
+        return unmoved;
     }
     let r = hand.chain_joints(w);
     let joints = &hand.chains[w].model.joints;
-    let mut best = (q, error);
-    let mut centre: Vec<f64> = start[r.clone()].to_vec();
+    let home = &start[r.clone()];
+    let distance = |q: &[f64]| q[r.clone()].iter().zip(home).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
+    // Lower worst error first; among poses that reach every target, the nearer one.
+    let better = |e: f64, q: &[f64], best_e: f64, best_q: &[f64]| {
+        if e <= REACHED_MM && best_e <= REACHED_MM {
+            distance(q) < distance(best_q) - 1e-12
+        } else {
+            e < best_e - 1e-9
+        }
+    };
+    let mut best = (start.to_vec(), error);
+    let mut centre: Vec<f64> = home.to_vec();
     let mut span: Vec<f64> = (0..r.len()).map(|j| 0.5 * (joints[j].max_rad - joints[j].min_rad)).collect();
+    let steps = 4i32;
     for _round in 0..3 {
-        let steps = 4i32;
-        let mut found = centre.clone();
         let mut grid = vec![0i32; r.len()];
+        let mut trial = start.to_vec();
         loop {
-            let mut trial = best.0.clone();
-            trial[r.clone()].copy_from_slice(&start[r.clone()]);
             for (j, g) in grid.iter().enumerate() {
                 let a = centre[j] + span[j] * f64::from(*g - steps) / f64::from(steps);
                 trial[r.start + j] = a.clamp(joints[j].min_rad, joints[j].max_rad);
             }
-            // The fingers start from `start`, only the wrist changes.
-            let mut from = start.to_vec();
-            from[r.clone()].copy_from_slice(&trial[r.clone()]);
-            let (qq, e) = reach_digit_from_wrist(hand, chain, target_mm, &from);
-            let better = e < best.1 - 1e-9;
-            if better {
-                found = qq[r.clone()].to_vec();
-                best = (qq, e);
+            let e = worst(&trial);
+            if better(e, &trial, best.1, &best.0) {
+                best = (trial.clone(), e);
             }
             // Next grid point (odometer over 2 * steps + 1 values per wrist joint).
             let mut k = 0;
@@ -99,14 +135,11 @@ pub fn reach_digit_with_wrist(
                 break;
             }
         }
-        if best.1 <= 1e-3 {
-            break;
-        }
-        centre = found;
-        span.iter_mut().for_each(|s| *s /= steps as f64);
+        centre = best.0[r.clone()].to_vec();
+        span.iter_mut().for_each(|s| *s /= f64::from(steps));
     }
-    let moved = best.0[r.clone()].iter().zip(&start[r]).any(|(a, b)| (a - b).abs() > 1e-6);
-    (best.0, best.1, moved)
+    let wrist_moved = best.0[r.clone()].iter().zip(home).any(|(a, b)| (a - b).abs() > 1e-6);
+    StrokeReach { pose_rad: best.0, error_mm: best.1, wrist_moved }
 }
 
 /// Fingertip IK for one digit from `start` (the whole joint vector; only that chain moves):
@@ -160,13 +193,48 @@ pub fn plan_text_with(
     timing: &StrokeTiming,
     assignment: Assignment,
 ) -> Result<TypingPlan, ControlError> {
-    let chains = digit_chains(hand);
-    let start = typing_start(hand);
-    let reach = |digit: Digit, target: DVec3| match chains[digit.index()] {
-        Some(chain) => reach_digit_with_wrist(hand, chain, target, &start).1,
-        None => f64::INFINITY,
-    };
+    let reach = HandReach { hand, chains: digit_chains(hand), start: typing_start(hand) };
     plan_typing_within_reach(layout, text, assignment, timing, &reach, REACH_TOLERANCE_MM)
+}
+
+/// The plan's reach check on a hand: fingertip IK from the typing start, a keystroke's
+/// targets reached from one wrist pose ([`stroke_reach`]).
+struct HandReach<'h> {
+    hand: &'h Hand,
+    chains: [Option<usize>; 5],
+    start: Vec<f64>,
+}
+
+impl FingertipReach for HandReach<'_> {
+    fn reach_error_mm(&self, digit: Digit, target_mm: DVec3) -> f64 {
+        self.stroke_error(digit, &[target_mm])
+    }
+
+    fn stroke_reach_error_mm(&self, digit: Digit, above_mm: DVec3, pressed_mm: DVec3) -> f64 {
+        self.stroke_error(digit, &[above_mm, pressed_mm])
+    }
+}
+
+impl HandReach<'_> {
+    fn stroke_error(&self, digit: Digit, targets_mm: &[DVec3]) -> f64 {
+        match self.chains[digit.index()] {
+            Some(chain) => stroke_reach(self.hand, chain, targets_mm, &self.start).error_mm,
+            None => f64::INFINITY,
+        }
+    }
+}
+
+/// The wrist pose (the whole typing start with the wrist set) that `stroke` keeps from its
+/// approach to its release, and whether it differs from the home wrist pose.
+pub fn stroke_wrist_pose(hand: &Hand, stroke: &Stroke) -> (Vec<f64>, bool) {
+    let start = typing_start(hand);
+    match digit_chains(hand)[stroke.digit.index()] {
+        Some(chain) => {
+            let r = stroke_reach(hand, chain, &[stroke.above_mm, stroke.pressed_mm], &start);
+            (r.pose_rad, r.wrist_moved)
+        }
+        None => (start, false),
+    }
 }
 
 /// The plan's phases as one joint-space trajectory from `start_rad`: a lead-in move to
@@ -179,28 +247,35 @@ pub fn typing_trajectory(
     lead_in_s: f64,
 ) -> Result<(Trajectory, Vec<Vec<f64>>), ControlError> {
     let chains = digit_chains(hand);
-    let mut q = typing_start(hand);
-    let home = q.clone();
-    // The wrist goes where the typing digit needs it for this phase's target (home when the
-    // finger reaches from there); then every finger is solved from that wrist pose.
+    let mut rest = typing_start(hand);
+    for d in Digit::ALL {
+        if let Some(chain) = chains[d.index()] {
+            rest = reach_digit_from_wrist(hand, chain, plan.rest_mm[d], &rest).0;
+        }
+    }
+    // One wrist pose per keystroke, from its approach to its release (home when the finger
+    // reaches the key from there), home between keys. The typing finger is solved from it;
+    // a finger at rest keeps its rest joint angles and rides with the hand (holding its
+    // rest point in the forearm frame instead would bend it to its limits, its tendons
+    // slack, for a wrist that has moved).
+    let stroke_wrists: Vec<Vec<f64>> = plan.strokes.iter().map(|s| stroke_wrist_pose(hand, s).0).collect();
     let solve_all = |targets: &Fingertips, stroke: Option<usize>, q: &mut Vec<f64>| {
         if let Some(w) = hand.wrist {
             let r = hand.chain_joints(w);
-            q[r.clone()].copy_from_slice(&home[r.clone()]);
-            let digit = stroke.and_then(|i| plan.strokes.get(i)).map(|s| s.digit);
-            if let Some((d, chain)) = digit.and_then(|d| chains[d.index()].map(|c| (d, c))) {
-                let (next, _, _) = reach_digit_with_wrist(hand, chain, targets[d], q);
-                q[r.clone()].copy_from_slice(&next[r]);
-            }
+            let wrist = stroke.and_then(|i| stroke_wrists.get(i)).unwrap_or(&rest);
+            q[r.clone()].copy_from_slice(&wrist[r]);
         }
         for d in Digit::ALL {
-            if let Some(chain) = chains[d.index()] {
-                let (next, _) = reach_digit_from_wrist(hand, chain, targets[d], q);
-                *q = next;
+            let Some(chain) = chains[d.index()] else { continue };
+            if targets[d] == plan.rest_mm[d] {
+                let r = hand.chain_joints(chain);
+                q[r.clone()].copy_from_slice(&rest[r]);
+            } else {
+                *q = reach_digit_from_wrist(hand, chain, targets[d], q).0;
             }
         }
     };
-    solve_all(&plan.rest_mm, None, &mut q);
+    let mut q = rest.clone();
     let mut trajectory = Trajectory::new(start_rad.to_vec())?;
     trajectory.move_to(q.clone(), lead_in_s, "to the home keys")?;
     let mut poses = Vec::with_capacity(plan.phases.len());
@@ -212,9 +287,8 @@ pub fn typing_trajectory(
     Ok((trajectory, poses))
 }
 
-/// Whether the wrist moves for `stroke` (its finger cannot press the key from the home
-/// wrist pose).
+/// Whether the wrist moves for `stroke` (its finger cannot reach the key's above and
+/// pressed points from the home wrist pose).
 pub fn stroke_uses_wrist(hand: &Hand, stroke: &Stroke) -> bool {
-    let Some(chain) = digit_chains(hand)[stroke.digit.index()] else { return false };
-    reach_digit_with_wrist(hand, chain, stroke.pressed_mm, &typing_start(hand)).2
+    stroke_wrist_pose(hand, stroke).1
 }
