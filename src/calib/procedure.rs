@@ -716,13 +716,30 @@ pub fn calibrate<T: Transport>(
             fraction: (count + k + 1) as f64 / (2 * count) as f64,
         });
     }
-    // Leave every spool slack at low current, with its own Bus Watchdog back.
+    // Leave every spool slack at low current, near the reference pose: a few mm of string
+    // short of taut where that was found (the control loop takes a calibrated spool to be
+    // within half a turn of its zero offset at start), where it started otherwise. Wait
+    // until they are there, then give each its own Bus Watchdog back.
+    let mut reference = vec![0.0; hand.tendon_count()];
+    let rest = hand.rest_pose();
+    let have_reference = solve::tendon_lengths(hand, &rest, &mut reference).is_ok();
     for s in 0..rig.spools.len() {
         if rig.spools[s].silent.is_some() {
             continue;
         }
-        let back = rig.spools[s].start_ticks;
+        let t = rig.spools[s].tendon;
+        let back = if have_reference {
+            slack_ticks(&rig, s, reference[t], reference[t])
+        } else {
+            rig.spools[s].start_ticks
+        };
         rig.move_to(s, back)?;
+    }
+    rig.sleep(2 * rig.options.settle);
+    for s in 0..rig.spools.len() {
+        if rig.spools[s].silent.is_some() {
+            continue;
+        }
         let (id, raw) = (rig.spools[s].servo.id, rig.spools[s].watchdog_raw);
         if (1..=127).contains(&raw) {
             let address = rig.spools[s].servo.bus_watchdog;
