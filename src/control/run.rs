@@ -212,7 +212,27 @@ pub struct Controller<'h> {
     notices: Vec<String>,
     stop: Option<&'static AtomicBool>,
     started_at: Instant,
+    /// Where the spools were at start, until the first move has wound them in.
+    take_up: Option<TakeUp>,
 }
+
+/// The first move's take-up of slack string: a spool that starts with its tendon slack
+/// (after a calibration, which leaves every spool a few mm short of taut, or a hand put
+/// down) is wound to its first goal along a minimum-jerk ramp in ticks instead of one
+/// step, which would run its current into the limit (read as tension above the limit)
+/// and trip the slack check while the string is still loose.
+#[derive(Debug, Clone)]
+struct TakeUp {
+    from_ticks: Vec<i32>,
+    /// Set at the first command: long enough for the largest take-up at
+    /// [`TAKE_UP_MM_PER_S`] peak; zero when no spool has more than [`TAKE_UP_MIN_MM`] to go.
+    duration_s: Option<f64>,
+}
+
+/// Peak string speed of the take-up (mm/s).
+pub const TAKE_UP_MM_PER_S: f64 = 20.0;
+/// Less than this much string (mm) between a spool and its first goal needs no take-up.
+pub const TAKE_UP_MIN_MM: f64 = 0.5;
 
 fn bus(during: impl Into<String>) -> impl FnOnce(DriverError) -> ControlError {
     let during = during.into();
@@ -296,6 +316,7 @@ impl<'h> Controller<'h> {
         }
         let mut servos = Vec::with_capacity(nt);
         let mut turn_offsets = Vec::with_capacity(nt);
+        let mut start_ticks = Vec::with_capacity(nt);
         for (t, tendon) in hand.tendons.iter().enumerate() {
             let id = tendon.spool.servo_id;
             let ping = pings[t];
@@ -344,6 +365,7 @@ impl<'h> Controller<'h> {
             // to be within half a spool turn of its reference pose at start).
             let turns = ((f64::from(spool.zero_offset_ticks()) - f64::from(present.value)) / 4096.0).round();
             turn_offsets.push(turns as i64 * 4096);
+            start_ticks.push((i64::from(present.value) + turns as i64 * 4096) as i32);
             servos.push(ServoSetup {
                 id,
                 model,
@@ -409,6 +431,7 @@ impl<'h> Controller<'h> {
             notices: Vec::new(),
             stop: None,
             started_at: client.transport().now(),
+            take_up: Some(TakeUp { from_ticks: start_ticks, duration_s: None }),
             servos,
             ids,
             use_fast_read,
@@ -542,6 +565,10 @@ impl<'h> Controller<'h> {
                 if first_clamps.is_empty() && !clamps.is_empty() {
                     first_clamps = clamps;
                 }
+                if self.take_up_step(traj_s) {
+                    // Loose string is expected while it is wound in.
+                    self.moving = true;
+                }
                 let writes: Vec<(u8, [u8; 4])> = self
                     .ids
                     .iter()
@@ -630,6 +657,47 @@ impl<'h> Controller<'h> {
             first_clamps,
             notices: std::mem::take(&mut self.notices),
         })
+    }
+
+    /// The take-up ramp at `elapsed_s` into the first move: blends the commanded ticks
+    /// from the start positions; whether it is still on.
+    fn take_up_step(&mut self, elapsed_s: f64) -> bool {
+        let Some(take_up) = self.take_up.as_mut() else { return false };
+        if take_up.duration_s.is_none() {
+            // The ramp starts inside the length limits: a spool beyond them is taken to
+            // the nearest limit at once.
+            for (i, from) in take_up.from_ticks.iter_mut().enumerate() {
+                let (spool, limits, name) =
+                    (&self.servos[i].spool, self.length_limits[i], &self.hand.tendons[i].name);
+                if let (Ok(a), Ok(b)) = (
+                    spool.ticks_for_length(name, limits.min_mm, limits),
+                    spool.ticks_for_length(name, limits.max_mm, limits),
+                ) {
+                    *from = (*from).clamp(a.min(b), a.max(b));
+                }
+            }
+            let largest_mm = self
+                .servos
+                .iter()
+                .zip(take_up.from_ticks.iter().zip(&self.commanded_ticks))
+                .map(|(s, (&from, &to))| (f64::from(to) - f64::from(from)).abs() * s.spool.mm_per_tick())
+                .fold(0.0, f64::max);
+            take_up.duration_s = Some(if largest_mm <= TAKE_UP_MIN_MM {
+                0.0
+            } else {
+                crate::control::trajectory::duration_for_peak_speed(largest_mm, TAKE_UP_MM_PER_S)
+            });
+        }
+        let duration_s = take_up.duration_s.unwrap_or(0.0);
+        if elapsed_s >= duration_s {
+            self.take_up = None;
+            return false;
+        }
+        let (s, _, _) = crate::control::trajectory::min_jerk_profile(elapsed_s / duration_s);
+        for (c, &from) in self.commanded_ticks.iter_mut().zip(&take_up.from_ticks) {
+            *c = (f64::from(from) + s * (f64::from(*c) - f64::from(from))).round() as i32;
+        }
+        true
     }
 
     /// Target pose -> limited joints -> pretensioned lengths -> limited lengths -> ticks.
