@@ -473,3 +473,96 @@ fn an_overloaded_servo_is_rebooted_within_its_budget_then_the_hand_goes_safe() {
     let restored = notices.iter().filter(|n| n.starts_with("servo 1: restored after reboot")).count();
     assert_eq!((reboots, restored), (5, 5), "{notices:?}");
 }
+
+/// Loads a calibration file into the controller's spool parameters as `tendon move
+/// --calib FILE` does: each tendon of the file to the hand's tendon of that name, the
+/// measured spool where the calibration succeeded (nominal otherwise).
+fn measured_from_file(hand: &Hand, path: &std::path::Path) -> Vec<Option<MeasuredSpool>> {
+    let file = tendon::calib::file::load(path).unwrap();
+    assert_eq!(file.hand, hand.name);
+    let mut out = vec![None; hand.tendon_count()];
+    for t in &file.tendons {
+        out[hand.tendon_index(&t.tendon).unwrap()] = t.measured();
+    }
+    out
+}
+
+/// The test finger's poses in the order the test visits them: a straight joint-space
+/// move to `hook` from the extended poses crosses poses this finger's tendons cannot hold
+/// within their limits (the interossei would need over 40 N, the extensor over 60 N; the
+/// loop rightly stops in the safe state), so `hook` comes after `fist`.
+const FINGER_POSE_ORDER: [&str; 5] = ["open", "rest", "point", "fist", "hook"];
+
+#[test]
+fn after_its_own_calibration_the_test_finger_reaches_every_shipped_pose_within_a_degree() {
+    use tendon::calib::procedure::{calibrate, CalibrateOptions};
+    let hand = test_finger();
+    let mut names: Vec<&str> = hand.poses.iter().map(|p| p.name.as_str()).collect();
+    names.sort_unstable();
+    let mut order = FINGER_POSE_ORDER.to_vec();
+    order.sort_unstable();
+    assert_eq!(names, order, "every shipped pose is visited");
+
+    // A plant whose hidden spools are not the hand file's: radii, zero offsets, tendon
+    // stiffness and slack drawn from the seed; the spools start wherever they are.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/test-finger.ron");
+    let scenario = Scenario::load(&path).unwrap().with_plant_seed(21);
+    let mut client = Client::with_config(scenario.build_bus().unwrap(), client_config());
+    let radius_off: Vec<f64> = {
+        let plant = client.transport().tendon_plant().unwrap();
+        hand.tendons
+            .iter()
+            .map(|t| (plant.tendon(&t.name).unwrap().radius_mm / t.spool.radius_mm - 1.0).abs())
+            .collect()
+    };
+    assert!(radius_off.iter().any(|&d| d > 0.01), "true radii {radius_off:?} off nominal");
+
+    // The real procedure on the bus, saved to a file of its own (never the repo's calib/),
+    // read back as `tendon move --calib` reads it.
+    let dir = std::env::temp_dir().join(format!("tendon-control-calib-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("test-finger.ron");
+    let options = CalibrateOptions { out: Some(out.clone()), ..CalibrateOptions::default() };
+    let run = calibrate(&mut client, &hand, &options, &mut |_| {}).unwrap();
+    let failed: Vec<_> = run.failed().map(|t| (&t.calib.tendon, &t.calib.status)).collect();
+    assert!(failed.is_empty(), "{failed:?}");
+    let measured = measured_from_file(&hand, &out);
+    let _ = std::fs::remove_dir_all(&dir);
+    let plant = client.transport().tendon_plant().unwrap();
+    for (t, m) in hand.tendons.iter().zip(&measured) {
+        let (m, truth) = (m.expect("calibrated"), plant.tendon(&t.name).unwrap());
+        eprintln!(
+            "{}: radius {:.3} mm (true {:.3}), zero offset {} ticks (true {:.1})",
+            t.name,
+            m.radius_mm,
+            truth.radius_mm,
+            m.zero_offset_ticks,
+            truth.taut_ticks()
+        );
+    }
+
+    // Then the loop, from where calibration left the finger (at rest, every spool a few
+    // mm short of taut), to every pose in turn.
+    let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
+    let mut c = Controller::start(&mut client, &hand, &measured, options).unwrap();
+    let mut worst = (0.0f64, 0.0f64);
+    for name in FINGER_POSE_ORDER {
+        let want = hand.pose(name).unwrap();
+        let (t, _) = c.plan_move(want, 1.5).unwrap();
+        let report = c
+            .run(&mut client, &t, &mut ignore)
+            .unwrap_or_else(|e| panic!("pose {name}: {e}; notices {:?}", c.take_notices()));
+        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+        for (j, want) in want.iter().enumerate() {
+            let est = (report.estimated_rad[j] - want).abs().to_degrees();
+            let tru = (truth[j] - want).abs().to_degrees();
+            assert!(
+                est < 1.0 && tru < 1.0,
+                "pose {name} joint {}: estimate {est:.3} deg, truth {tru:.3} deg off",
+                hand.joints[j].name
+            );
+            worst = (worst.0.max(est), worst.1.max(tru));
+        }
+    }
+    eprintln!("after calibration, worst joint error: estimate {:.3} deg, truth {:.3} deg", worst.0, worst.1);
+}
