@@ -25,6 +25,9 @@
 //! 5. the observer (the CSV log, the demo's animation) sees the cycle; [`LoopTiming`]
 //!    records it.
 //!
+//! The first move starts with a take-up: spools that start with their tendons slack (as
+//! calibration leaves them) are wound in along a ramp rather than in one step.
+//!
 //! Ctrl-C (the flag of [`crate::control::interrupt`]) is checked every cycle and ends
 //! in the safe state too.
 
