@@ -1,6 +1,7 @@
 //! The control loop on the simulated bus: poses reached, limits clamped before anything is
 //! sent, faults ending in the safe state, typing.
 
+use tendon::bus::Transport;
 use tendon::control::run::{self, address, Controller, CycleView, LoopOptions};
 use tendon::control::trajectory::Trajectory;
 use tendon::control::ControlError;
@@ -263,6 +264,22 @@ fn the_test_finger_holds_a_pose_without_faults() {
 }
 
 #[test]
+fn a_second_move_starts_after_the_first_controller_left_the_watchdog_to_trip() {
+    let (bus, measured) = fault_bus(|_| false, false);
+    let (first, mut bus) = hold_finger(bus, &measured, 0.5);
+    first.unwrap();
+    // The controller is gone: nothing talks to the servos for longer than the watchdog.
+    bus.sleep(std::time::Duration::from_millis(500));
+    for id in 1..=5u8 {
+        let watchdog = bus.servo_mut(id).unwrap().register_value("bus_watchdog");
+        assert_eq!(watchdog, Some(-1), "servo {id}: the watchdog tripped (reads 0xFF)");
+    }
+    let (second, _) = hold_finger(bus, &measured, 0.5);
+    let report = second.unwrap();
+    assert_eq!(report.frozen_cycles, 0, "{:?}", report.notices);
+}
+
+#[test]
 fn a_snapped_tendon_ends_in_the_safe_state_naming_its_servo() {
     let (bus, measured) = fault_bus(|f| matches!(f, Fault::TendonSnap { .. }), false);
     let (result, mut bus) = hold_finger(bus, &measured, 12.0);
@@ -298,7 +315,9 @@ fn a_stalled_spool_ends_in_the_safe_state_naming_its_servo() {
     t.hold(20.0, "hold").unwrap();
     let result = c.run(&mut client, &t, &mut ignore);
     let text = fault_text(&result);
-    assert!(text.contains("servo 3: tension") && text.contains("above its limit"), "{text}");
+    // Its Goal Current caps its pull below the tendon's limit: the jam shows as a spool
+    // that stays off its goal.
+    assert!(text.contains("servo 3: spool") && text.contains("from its goal"), "{text}");
 }
 
 #[test]
@@ -565,4 +584,51 @@ fn after_its_own_calibration_the_test_finger_reaches_every_shipped_pose_within_a
         }
     }
     eprintln!("after calibration, worst joint error: estimate {:.3} deg, truth {:.3} deg", worst.0, worst.1);
+}
+
+/// Straight from rest to each shipped pose of the test finger, hook and fist included:
+/// poses the chain cannot hold with all five tendons pulling are planned with the
+/// tendons they need no pull from let go slack, and no spool pulls past its tendon's limit.
+#[test]
+fn the_test_finger_reaches_each_shipped_pose_straight_from_rest() {
+    let hand = test_finger();
+    for pose in &hand.poses {
+        let (bus, measured) = fault_bus(|_| false, false);
+        let mut client = Client::with_config(bus, client_config());
+        let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
+        let report =
+            run::run_move(&mut client, &hand, &measured, &pose.joints_rad, 1.5, options, &mut ignore)
+                .unwrap_or_else(|e| panic!("pose {}: {e}", pose.name));
+        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+        let mut worst = (0.0f64, 0.0f64, String::new());
+        for (j, want) in pose.joints_rad.iter().enumerate() {
+            let est = (report.estimated_rad[j] - want).abs().to_degrees();
+            let tru = (truth[j] - want).abs().to_degrees();
+            if est.max(tru) > worst.0.max(worst.1) {
+                worst = (est, tru, hand.joints[j].name.clone());
+            }
+        }
+        eprintln!(
+            "test finger, rest -> {}: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
+            pose.name, worst.2, worst.0, worst.1
+        );
+        assert!(
+            worst.0 < 1.0 && worst.1 < 1.0,
+            "pose {}: {worst:?}; notices {:?}",
+            pose.name,
+            report.notices
+        );
+        for (i, t) in hand.tendons.iter().enumerate() {
+            let servo = client.transport_mut().servo_mut(t.spool.servo_id).unwrap();
+            let goal_ma = servo.register_value("goal_current").unwrap() as f64;
+            let kt = Model::Xc330T288.motor().torque_constant_nm_per_a();
+            let radius_mm = measured[i].unwrap().radius_mm;
+            let stall_n = goal_ma * 1e-3 * kt / (radius_mm * 1e-3);
+            assert!(
+                stall_n <= t.max_tension_n,
+                "{}: Goal Current {goal_ma} mA pulls {stall_n:.1} N at stall",
+                t.name
+            );
+        }
+    }
 }

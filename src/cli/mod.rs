@@ -110,6 +110,20 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// An error and its causes on one line. The library's errors already say their cause
+/// (`servo 3: reading Present Position: no reply ...`), so a cause is added only when
+/// the message so far does not contain it.
+pub fn error_chain(err: &anyhow::Error) -> String {
+    let mut message = err.to_string();
+    for cause in err.chain().skip(1) {
+        let text = cause.to_string();
+        if !message.contains(&text) {
+            message = format!("{message}: {text}");
+        }
+    }
+    message
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -196,5 +210,17 @@ mod tests {
     #[test]
     fn the_command_line_definition_is_consistent() {
         Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn an_error_chain_says_each_cause_once() {
+        use anyhow::Context;
+        let source = tendon::control::ControlError::NotPositive { what: "rate", value: -1.0 };
+        let err = Err::<(), _>(source).context("moving the hand").unwrap_err();
+        assert_eq!(error_chain(&err), "moving the hand: rate must be positive and finite, got -1");
+        let io = std::io::Error::other("broken pipe");
+        let err = Err::<(), _>(tendon::control::ControlError::Io(io)).context("logging").unwrap_err();
+        // The library error says its cause already: not repeated.
+        assert_eq!(error_chain(&err), "logging: writing the cycle log: broken pipe");
     }
 }

@@ -20,7 +20,10 @@
 //!   meanwhile; with [`ThermalHold::Spool`] it carries on.
 //! - Any other hardware error (input voltage, encoder, electrical shock), a tension above
 //!   the servo's limit, a present current above its limit, or a tendon slack where it
-//!   should be taut (for more than `slack_cycles_allowed` cycles): the safe state.
+//!   should be taut (for more than `slack_cycles_allowed` cycles), a spool that stays more
+//!   than `max_following_error_mm` of tendon from its goal while the plan is slow (for
+//!   more than `following_cycles_allowed` cycles: jammed, blocked, or pulling at its
+//!   tension cap): the safe state.
 
 use std::fmt;
 use std::time::Duration;
@@ -114,6 +117,8 @@ pub struct FaultPolicy {
     pub max_reading_age_s: f64,
     pub missed_cycles_allowed: u32,
     pub slack_cycles_allowed: u32,
+    pub max_following_error_mm: f64,
+    pub following_cycles_allowed: u32,
     pub reboot_min_interval_s: f64,
     pub reboot_warn_after: u32,
     pub reboot_give_up_after: u32,
@@ -129,6 +134,8 @@ impl Default for FaultPolicy {
             max_reading_age_s: 0.05,
             missed_cycles_allowed: 0,
             slack_cycles_allowed: 0,
+            max_following_error_mm: 2.0,
+            following_cycles_allowed: 0,
             reboot_min_interval_s: 2.0,
             reboot_warn_after: 3,
             reboot_give_up_after: 5,
@@ -196,6 +203,9 @@ pub struct ServoStatus {
     pub slack: bool,
     /// The plan (pretension, antagonists) wants this tendon taut now.
     pub expected_taut: bool,
+    /// How far the spool is from its goal, in mm of tendon; `None` while it is not
+    /// expected to keep up (a fast move, a take-up, a held chain).
+    pub following_error_mm: Option<f64>,
 }
 
 /// Why the hand went to its safe state.
@@ -208,6 +218,7 @@ pub enum FaultKind {
     Overcurrent { present_ma: f64, max_ma: f64 },
     TensionOverLimit { tension_n: f64, max_n: f64 },
     UnexpectedSlack { cycles: u32 },
+    NotFollowing { error_mm: f64, limit_mm: f64, cycles: u32 },
 }
 
 /// A fault on one servo.
@@ -241,6 +252,10 @@ impl fmt::Display for Fault {
             FaultKind::UnexpectedSlack { cycles } => {
                 write!(f, "tendon slack for {cycles} cycle(s) where it should be taut")
             }
+            FaultKind::NotFollowing { error_mm, limit_mm, cycles } => write!(
+                f,
+                "spool {error_mm:.1} mm of tendon from its goal for {cycles} cycle(s) (limit {limit_mm:.1} mm): jammed, blocked or at its tension cap"
+            ),
         }
     }
 }
@@ -319,6 +334,7 @@ pub struct Decision {
 struct ServoState {
     missed: u32,
     slack: u32,
+    lagging: u32,
     overload_reboots: u32,
     last_reboot_at: Option<Duration>,
     grace_until: Option<Duration>,
@@ -553,6 +569,22 @@ impl FaultMonitor {
             } else {
                 st.slack = 0;
             }
+            match s.following_error_mm {
+                Some(error_mm) if error_mm > p.max_following_error_mm && !st.cooling && !in_grace => {
+                    st.lagging += 1;
+                    if st.lagging > p.following_cycles_allowed {
+                        faults.push(Fault {
+                            id,
+                            kind: FaultKind::NotFollowing {
+                                error_mm,
+                                limit_mm: p.max_following_error_mm,
+                                cycles: st.lagging,
+                            },
+                        });
+                    }
+                }
+                _ => st.lagging = 0,
+            }
         }
 
         if !faults.is_empty() {
@@ -600,6 +632,7 @@ mod tests {
             tension_n: 3.0,
             slack: false,
             expected_taut: true,
+            following_error_mm: Some(0.2),
         }
     }
 
@@ -856,6 +889,32 @@ mod tests {
         assert_eq!((d.action, d.notices), (Action::Continue, vec![Notice::Slack { id: 3, cycles: 1 }]));
         let d = m.check(secs(6.0), &cycle(6.0, 3, slack(true))).unwrap();
         assert_eq!(faults(&d)[0].to_string(), "servo 3: tendon slack for 2 cycle(s) where it should be taut");
+    }
+
+    #[test]
+    fn a_spool_that_stays_off_its_goal_goes_safe_after_its_allowance_unless_not_judged() {
+        let mut m = monitor(FaultPolicy { following_cycles_allowed: 2, ..Default::default() });
+        let off =
+            |mm: Option<f64>| move |s: &mut Option<ServoStatus>| s.as_mut().unwrap().following_error_mm = mm;
+        // A fast move (not judged) and a lag within the limit are fine, however long.
+        for k in 0..5 {
+            let mm = if k % 2 == 0 { None } else { Some(1.9) };
+            assert_eq!(
+                m.check(secs(k as f64), &cycle(k as f64, 2, off(mm))).unwrap().action,
+                Action::Continue
+            );
+        }
+        for k in 5..7 {
+            assert_eq!(
+                m.check(secs(k as f64), &cycle(k as f64, 2, off(Some(4.0)))).unwrap().action,
+                Action::Continue
+            );
+        }
+        let d = m.check(secs(7.0), &cycle(7.0, 2, off(Some(4.25)))).unwrap();
+        assert_eq!(faults(&d)[0].kind, FaultKind::NotFollowing { error_mm: 4.25, limit_mm: 2.0, cycles: 3 });
+        assert!(faults(&d)[0]
+            .to_string()
+            .starts_with("servo 2: spool 4.2 mm of tendon from its goal for 3 cycle(s)"));
     }
 
     #[test]

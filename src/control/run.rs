@@ -49,7 +49,9 @@ use crate::dynamixel::control_table::Model;
 use crate::dynamixel::instructions::SyncReadData;
 use crate::dynamixel::{Client, DriverError};
 use crate::hand::Hand;
-use crate::solve::{self, Equilibrium, PretensionedLengths, SimultaneousMode, SimultaneousOptions};
+use crate::solve::{
+    self, Equilibrium, Pretension, PretensionedLengths, SimultaneousMode, SimultaneousOptions,
+};
 use crate::spool::{LengthLimits, MeasuredSpool, SpoolMap, Winding};
 
 /// Control-table addresses shared by the X-series models this controller drives
@@ -121,6 +123,9 @@ impl Default for LoopOptions {
             policy: FaultPolicy {
                 missed_cycles_allowed: 2,
                 slack_cycles_allowed: 25,
+                // A spool off its goal for 0.1 s at 200 Hz is stuck (before its antagonists,
+                // let go, count as slack).
+                following_cycles_allowed: 20,
                 ..FaultPolicy::default()
             },
             slack_below_n: 0.2,
@@ -213,6 +218,10 @@ pub struct Controller<'h> {
     sweep: usize,
     moving: bool,
     notices: Vec<String>,
+    /// Inside a stretch of targets the pretension cannot hold (noted once per stretch).
+    pretension_unheld: bool,
+    /// Tendons the plan of this cycle's target lets go slack: no slack fault for them.
+    planned_slack: Vec<bool>,
     stop: Option<&'static AtomicBool>,
     started_at: Instant,
     /// Where the spools were at start, until the first move has wound them in.
@@ -241,6 +250,44 @@ fn bus(during: impl Into<String>) -> impl FnOnce(DriverError) -> ControlError {
     let during = during.into();
     move |source| ControlError::Bus { during, source }
 }
+
+/// Pretensioned lengths for pose `q`, the first plan that holds it: every tendon taut at
+/// the configured pretension; then tendons the pose needs no pull from let go slack
+/// (a pose the chain cannot hold with all of them pulling: a hook, a fist); then, where a
+/// tendon would pass its tension limit, at a half and a quarter of the pretension (less
+/// pull on the antagonists leaves less for the agonists to overcome).
+fn pretensioned(
+    hand: &Hand,
+    q: &[f64],
+    pretension_n: f64,
+    out: &mut PretensionedLengths,
+) -> Result<(), solve::SolveError> {
+    let slack = |target_n: f64| Pretension { target_n, floor_n: 0.0, slack_mm: PLANNED_SLACK_MM };
+    let plans = [
+        Pretension::taut(pretension_n),
+        slack(pretension_n),
+        slack(0.5 * pretension_n),
+        slack(0.25 * pretension_n),
+    ];
+    let mut result = Ok(());
+    for plan in &plans {
+        result = solve::lengths_for_pose_with(hand, q, plan, out);
+        if !matches!(
+            result,
+            Err(solve::SolveError::TensionAboveLimit { .. } | solve::SolveError::TensionInfeasible { .. })
+        ) {
+            break;
+        }
+    }
+    result
+}
+
+/// Share of a tendon's tension limit its spool's Goal Current allows at stall.
+const TENSION_CAP_SHARE: f64 = 0.95;
+
+/// String left over a tendon the plan lets go slack (mm): clear of the path, not so much
+/// that taking it up again is slow.
+const PLANNED_SLACK_MM: f64 = 1.0;
 
 fn current_raw(model: Model, ma: f64) -> i16 {
     let lsb_ma = model.current_a_per_lsb() * 1e3;
@@ -328,6 +375,9 @@ impl<'h> Controller<'h> {
                 Model::from_number(number).ok_or(ControlError::UnknownModel { id, model_number: number })?;
             let during = |what: &str| format!("setting up servo {id} (tendon `{}`): {what}", tendon.name);
             client.write_u8(id, address::TORQUE_ENABLE, 0).map_err(bus(during("torque off")))?;
+            // A watchdog that tripped when the last controller went away refuses every goal
+            // (Range Error) until it is cleared.
+            client.write_u8(id, address::BUS_WATCHDOG, 0).map_err(bus(during("bus watchdog clear")))?;
             let mode = client.read_u8(id, address::OPERATING_MODE).map_err(bus(during("operating mode")))?;
             if mode.value != CURRENT_BASED_POSITION {
                 client
@@ -336,7 +386,11 @@ impl<'h> Controller<'h> {
             }
             let limit = client.read_u16(id, address::CURRENT_LIMIT).map_err(bus(during("current limit")))?;
             let current_limit_ma = f64::from(limit.value) * model.current_a_per_lsb() * 1e3;
-            let goal_current_ma = options.goal_current_ma.min(current_limit_ma);
+            // Nor may a stalled spool pull its tendon past the tendon's own limit.
+            let radius_mm = measured[t].map_or(tendon.spool.radius_mm, |m| m.radius_mm);
+            let by_tension_ma = TENSION_CAP_SHARE * tendon.max_tension_n * radius_mm
+                / model.motor().torque_constant_nm_per_a();
+            let goal_current_ma = options.goal_current_ma.min(current_limit_ma).min(by_tension_ma);
             let temp_limit =
                 client.read_u8(id, address::TEMPERATURE_LIMIT).map_err(bus(during("temperature limit")))?;
             let present =
@@ -356,7 +410,6 @@ impl<'h> Controller<'h> {
             client
                 .write(id, address::GOAL_CURRENT, &current_raw(model, goal_current_ma).to_le_bytes())
                 .map_err(bus(during("goal current")))?;
-            client.write_u8(id, address::BUS_WATCHDOG, 0).map_err(bus(during("bus watchdog clear")))?;
             client.write_u8(id, address::TORQUE_ENABLE, 1).map_err(bus(during("torque on")))?;
             if watchdog_units > 0 {
                 client
@@ -432,6 +485,8 @@ impl<'h> Controller<'h> {
             sweep: 0,
             moving: false,
             notices: Vec::new(),
+            pretension_unheld: false,
+            planned_slack: vec![false; hand.tendon_count()],
             stop: None,
             started_at: client.transport().now(),
             take_up: Some(TakeUp { from_ticks: start_ticks, duration_s: None }),
@@ -711,28 +766,32 @@ impl<'h> Controller<'h> {
         for (ci, chain) in self.hand.chains.iter().enumerate() {
             chain.model.clamp(&mut self.target_rad[self.hand.chain_joints(ci)]);
         }
-        let mut lengths = match solve::lengths_for_pose(
-            self.hand,
-            &self.target_rad,
-            self.options.pretension_n,
-            &mut self.pre,
-        ) {
-            Ok(()) => self.pre.lengths_mm.clone(),
-            Err(e) => {
-                // A pose the tensions cannot hold with every tendon pulling: command the bare
-                // paths, shortened by the pretension's stretch, and let the length limits clamp.
-                let text = format!("pretension: {e}");
-                if self.notices.last() != Some(&text) {
-                    self.notices.push(text);
+        let mut lengths =
+            match pretensioned(self.hand, &self.target_rad, self.options.pretension_n, &mut self.pre) {
+                Ok(()) => {
+                    self.pretension_unheld = false;
+                    for (slack, &t) in self.planned_slack.iter_mut().zip(&self.pre.tensions_n) {
+                        *slack = t <= 0.0;
+                    }
+                    self.pre.lengths_mm.clone()
                 }
-                let mut bare = vec![0.0; self.hand.tendon_count()];
-                solve::tendon_lengths(self.hand, &self.target_rad, &mut bare)?;
-                for (l, t) in bare.iter_mut().zip(&self.hand.tendons) {
-                    *l -= self.options.pretension_n / t.stiffness_n_per_mm;
+                Err(e) => {
+                    // No plan holds the pose (a tendon past its limit even at a quarter of the
+                    // pretension): command the bare paths, shortened by the pretension's
+                    // stretch, and let the length limits and the tension watch act.
+                    self.planned_slack.iter_mut().for_each(|s| *s = false);
+                    if !self.pretension_unheld {
+                        self.pretension_unheld = true;
+                        self.notices.push(format!("pretension: {e} (said once until a pose is held again)"));
+                    }
+                    let mut bare = vec![0.0; self.hand.tendon_count()];
+                    solve::tendon_lengths(self.hand, &self.target_rad, &mut bare)?;
+                    for (l, t) in bare.iter_mut().zip(&self.hand.tendons) {
+                        *l -= self.options.pretension_n / t.stiffness_n_per_mm;
+                    }
+                    bare
                 }
-                bare
-            }
-        };
+            };
         clamps.extend(self.length_limiter.limit(&mut lengths)?);
         for (i, s) in self.servos.iter().enumerate() {
             let name = &self.hand.tendons[i].name;
@@ -850,7 +909,18 @@ impl<'h> Controller<'h> {
                     temperature_c: self.temperature_c[i],
                     tension_n: self.tension_n[i],
                     slack: self.tension_n[i] < self.options.slack_below_n,
-                    expected_taut: self.options.expect_taut && !held_chain(i) && !self.moving,
+                    expected_taut: self.options.expect_taut
+                        && !held_chain(i)
+                        && !self.moving
+                        && !self.planned_slack[i],
+                    following_error_mm: (!self.moving && !held_chain(i) && self.take_up.is_none()).then(
+                        || {
+                            let ticks = self.measured_ticks[i].unwrap_or(self.commanded_ticks[i]);
+                            f64::from(self.commanded_ticks[i] - ticks).abs()
+                                * self.servos[i].spool.radius_mm()
+                                * crate::spool::RAD_PER_TICK
+                        },
+                    ),
                 }),
             })
             .collect()
@@ -889,12 +959,12 @@ impl<'h> Controller<'h> {
             let ma = if self.held[i] { 0.0 } else { s.goal_current_ma };
             let steps = client
                 .write_u8(id, address::TORQUE_ENABLE, 0)
+                .and_then(|_| client.write_u8(id, address::BUS_WATCHDOG, 0))
                 .and_then(|_| client.write_u8(id, address::OPERATING_MODE, CURRENT_BASED_POSITION))
                 .and_then(|_| client.write_i32(id, address::GOAL_POSITION, present.value))
                 .and_then(|_| {
                     client.write(id, address::GOAL_CURRENT, &current_raw(s.model, ma).to_le_bytes())
                 })
-                .and_then(|_| client.write_u8(id, address::BUS_WATCHDOG, 0))
                 .and_then(|_| client.write_u8(id, address::TORQUE_ENABLE, 1))
                 .and_then(|_| client.write_u8(id, address::BUS_WATCHDOG, units));
             match steps {
