@@ -38,6 +38,7 @@ fn readings(t: Duration) -> Vec<ServoReading> {
                 tension_n: 3.0,
                 slack: false,
                 expected_taut: true,
+                following_error_mm: Some(0.3),
             }),
         })
         .collect()
