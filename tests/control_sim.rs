@@ -632,3 +632,32 @@ fn the_test_finger_reaches_each_shipped_pose_straight_from_rest() {
         }
     }
 }
+
+/// Each `tendon move` is a controller of its own, starting from where the last one left
+/// the finger: a fist leaves the flexor spools most of a turn from their zero offsets,
+/// and the next start must keep the servos' own turn count rather than match the nearest
+/// turn (which curled the finger onto its stops on the way to `point`).
+#[test]
+fn moves_by_controllers_of_their_own_start_from_where_the_last_left_the_finger() {
+    let hand = test_finger();
+    let (bus, measured) = fault_bus(|_| false, false);
+    let mut client = Client::with_config(bus, client_config());
+    for name in ["fist", "point", "hook", "fist", "open", "fist", "rest"] {
+        let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
+        let want = hand.pose(name).unwrap();
+        let report = run::run_move(&mut client, &hand, &measured, want, 1.5, options, &mut ignore)
+            .unwrap_or_else(|e| panic!("pose {name}: {e}"));
+        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+        for (j, want) in want.iter().enumerate() {
+            let est = (report.estimated_rad[j] - want).abs().to_degrees();
+            let tru = (truth[j] - want).abs().to_degrees();
+            assert!(
+                est < 1.0 && tru < 1.0,
+                "pose {name} joint {}: estimate {est:.3}, truth {tru:.3} deg off",
+                hand.joints[j].name
+            );
+        }
+        // The controller is gone; the watchdog trips before the next one starts.
+        client.transport_mut().sleep(std::time::Duration::from_millis(300));
+    }
+}

@@ -890,8 +890,8 @@ pub fn calibrate<T: Transport>(
         });
     }
     // Leave every spool slack at low current, near the reference pose: a few mm of string
-    // short of taut where that was found (the control loop takes a calibrated spool to be
-    // within half a turn of its zero offset at start), where it started otherwise. Wait
+    // short of taut where that was found (after a power cycle the control loop matches the
+    // spool's turn to its zero offset by the string it leaves), where it started otherwise. Wait
     // until they are there, then give each its own Bus Watchdog back.
     let mut reference = vec![0.0; hand.tendon_count()];
     let rest = hand.rest_pose();

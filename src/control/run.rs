@@ -28,6 +28,11 @@
 //! The first move starts with a take-up: spools that start with their tendons slack (as
 //! calibration leaves them) are wound in along a ramp rather than in one step.
 //!
+//! Each start puts the spool readings in the frame of the calibration: a servo keeps its
+//! turn count while powered, so a reading that leaves a plausible string is kept (a finger
+//! the last move left flexed); after a power cycle the count restarts in the first turn
+//! and the turn that makes the string plausible is added.
+//!
 //! Ctrl-C (the flag of [`crate::control::interrupt`]) is checked every cycle and ends
 //! in the safe state too.
 
@@ -282,6 +287,65 @@ fn pretensioned(
     result
 }
 
+/// Whole turns (as a multiple of 4096 ticks) to add to a spool's present position so that it
+/// is in the frame of its calibrated zero offset. A servo keeps its turn count while it is
+/// powered, so where the string that reading leaves is one the finger can take up
+/// (`path_range_mm`, with room for slack) it is kept as it is: a finger left flexed by the
+/// last move may be most of a turn from its zero offset. After a power cycle the count
+/// restarts within the first turn: otherwise the turn bringing the string into that range
+/// nearest the zero offset, and with none, the nearest turn to the zero offset (the hand
+/// taken to be within half a turn of its reference pose).
+fn matching_turns(spool: &SpoolMap, present_ticks: i32, path_range_mm: (f64, f64)) -> f64 {
+    let plausible = |turns: i64| {
+        let ticks = i64::from(present_ticks) + turns * 4096;
+        let Ok(ticks) = i32::try_from(ticks) else { return false };
+        let string_mm = spool.available_string_length_mm(ticks);
+        string_mm >= path_range_mm.0 - TURN_MATCH_TAUT_MM
+            && string_mm <= path_range_mm.1 + TURN_MATCH_SLACK_MM
+    };
+    let nearest = ((f64::from(spool.zero_offset_ticks()) - f64::from(present_ticks)) / 4096.0).round();
+    if plausible(0) {
+        return 0.0;
+    }
+    [-2i64, -1, 1, 2]
+        .into_iter()
+        .filter(|&k| plausible(k))
+        .min_by(|a, b| (*a as f64 - nearest).abs().total_cmp(&(*b as f64 - nearest).abs()))
+        .map_or(nearest, |k| k as f64)
+}
+
+/// How much shorter than its shortest path a string may read (its stretch under tension)
+/// and how much longer than its longest (slack), for a spool reading to be plausible.
+const TURN_MATCH_TAUT_MM: f64 = 3.0;
+const TURN_MATCH_SLACK_MM: f64 = 15.0;
+
+/// Each tendon's shortest and longest path over its chain's joint ranges, sampled at
+/// each joint's limits and middle (limits and constraints applied).
+fn path_ranges_mm(hand: &Hand) -> Result<Vec<(f64, f64)>, ControlError> {
+    let mut ranges = vec![(f64::INFINITY, f64::NEG_INFINITY); hand.tendon_count()];
+    let mut lengths = vec![0.0; hand.tendon_count()];
+    for (ci, chain) in hand.chains.iter().enumerate() {
+        let m = &chain.model;
+        let n = m.joint_count;
+        let mut q = hand.rest_pose();
+        for code in 0..3usize.pow(n as u32) {
+            let local = &mut q[hand.chain_joints(ci)];
+            let mut c = code;
+            for (v, joint) in local.iter_mut().zip(&m.joints[..n]) {
+                let (lo, hi) = (joint.min_rad, joint.max_rad);
+                *v = [lo, 0.5 * (lo + hi), hi][c % 3];
+                c /= 3;
+            }
+            m.clamp(local);
+            solve::tendon_lengths(hand, &q, &mut lengths)?;
+            for &t in &chain.tendon_ids {
+                ranges[t] = (ranges[t].0.min(lengths[t]), ranges[t].1.max(lengths[t]));
+            }
+        }
+    }
+    Ok(ranges)
+}
+
 /// Share of a tendon's tension limit its spool's Goal Current allows at stall.
 const TENSION_CAP_SHARE: f64 = 0.95;
 
@@ -342,6 +406,7 @@ impl<'h> Controller<'h> {
         let rest = hand.rest_pose();
         let mut rest_lengths = vec![0.0; nt];
         solve::tendon_lengths(hand, &rest, &mut rest_lengths)?;
+        let path_ranges = path_ranges_mm(hand)?;
 
         // Every servo must answer before any is touched: a missing one leaves the hand as it was.
         let mut pings = Vec::with_capacity(nt);
@@ -416,10 +481,7 @@ impl<'h> Controller<'h> {
                     .write_u8(id, address::BUS_WATCHDOG, watchdog_units as u8)
                     .map_err(bus(during("bus watchdog")))?;
             }
-            // The turn count does not survive a power cycle: a calibrated zero offset is
-            // matched to the present position to the nearest whole turn (the hand is taken
-            // to be within half a spool turn of its reference pose at start).
-            let turns = ((f64::from(spool.zero_offset_ticks()) - f64::from(present.value)) / 4096.0).round();
+            let turns = if calibrated { matching_turns(&spool, present.value, path_ranges[t]) } else { 0.0 };
             turn_offsets.push(turns as i64 * 4096);
             start_ticks.push((i64::from(present.value) + turns as i64 * 4096) as i32);
             servos.push(ServoSetup {
@@ -1097,4 +1159,47 @@ pub fn wire_limit_hz(servos: usize, baud: u32, return_delay_us: u32) -> f64 {
     let bytes = sync_write + read_instruction + fast_reply;
     let seconds = bytes as f64 * 10.0 / f64::from(baud) + f64::from(return_delay_us) * 1e-6;
     1.0 / seconds
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_spool_reading_keeps_its_turn_count_unless_only_another_turn_is_plausible() {
+        // 8 mm spool, zero offset 5000 ticks at 250 mm; paths between 205 and 255 mm.
+        let spool = SpoolMap::new(5000, 8.0, Winding::Positive, 250.0).unwrap();
+        let range = (205.0, 255.0);
+        let per_turn_mm = 8.0 * std::f64::consts::TAU;
+        assert!(per_turn_mm > 50.0);
+        // Wound most of a turn in (a fist): kept, though the nearest turn is another.
+        let flexed = 5000 + 3400;
+        assert!((spool.available_string_length_mm(flexed) - 250.0 + 41.7).abs() < 0.1);
+        assert_eq!(matching_turns(&spool, flexed, range), 0.0);
+        // After a power cycle the count restarts in the first turn: 904 reads 51 mm too
+        // much string; one turn on is the reference pose.
+        assert_eq!(matching_turns(&spool, 5000 - 4096, range), 1.0);
+        // Nothing plausible: the nearest turn to the zero offset.
+        assert_eq!(matching_turns(&spool, 5000 - 2 * 4096 - 2000, (249.0, 250.0)), 2.0);
+    }
+
+    #[test]
+    fn path_ranges_cover_the_shipped_poses() {
+        let hand = Hand::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/test-finger.ron"))
+            .unwrap();
+        let ranges = path_ranges_mm(&hand).unwrap();
+        let mut lengths = vec![0.0; hand.tendon_count()];
+        for pose in &hand.poses {
+            solve::tendon_lengths(&hand, &pose.joints_rad, &mut lengths).unwrap();
+            for (t, (&l, &(lo, hi))) in lengths.iter().zip(&ranges).enumerate() {
+                assert!(
+                    l >= lo - 1e-9 && l <= hi + 1e-9,
+                    "{} at {}: {l} outside {lo}..{hi}",
+                    hand.tendons[t].name,
+                    pose.name
+                );
+            }
+        }
+        assert!(ranges.iter().all(|(lo, hi)| hi - lo > 5.0), "{ranges:?}");
+    }
 }
