@@ -29,6 +29,10 @@ pub struct Args {
     pub target: TargetArgs,
     #[command(flatten)]
     pub loop_args: LoopArgs,
+    /// Largest joint error (deg, estimated from the spools) at the end that counts as the
+    /// target reached; beyond it the joint is named and the exit is non-zero.
+    #[arg(long, default_value_t = 2.0)]
+    pub tolerance_deg: f64,
 }
 
 #[derive(Debug, clap::Args)]
@@ -228,7 +232,36 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             eprintln!("note: {n}");
         }
     }
-    report(&hand, result)
+    let estimate = result.as_ref().ok().map(|r| r.estimated_rad.clone());
+    let code = report(&hand, result)?;
+    Ok(match estimate {
+        Some(estimate) => reached(&hand, &estimate, trajectory.end_rad(), args.tolerance_deg),
+        None => code,
+    })
+}
+
+/// Says whether the estimate is within `tolerance_deg` of the (clamped) target on every
+/// joint; a joint further off is named and the exit is non-zero.
+fn reached(hand: &Hand, estimate_rad: &[f64], target_rad: &[f64], tolerance_deg: f64) -> ExitCode {
+    let (worst, off_deg) = estimate_rad
+        .iter()
+        .zip(target_rad)
+        .map(|(e, t)| (e - t).abs().to_degrees())
+        .enumerate()
+        .fold((0, 0.0f64), |w, (j, d)| if d > w.1 { (j, d) } else { w });
+    if off_deg <= tolerance_deg {
+        println!(
+            "reached: every joint within {off_deg:.2} deg of the target (tolerance {tolerance_deg} deg)"
+        );
+        ExitCode::SUCCESS
+    } else {
+        eprintln!(
+            "not reached: {} is {off_deg:.2} deg from its target {:.2} deg (tolerance {tolerance_deg} deg)",
+            hand.joints[worst].name,
+            target_rad[worst].to_degrees()
+        );
+        ExitCode::FAILURE
+    }
 }
 
 /// Prints the end of a run; a fault or an interrupt is a non-zero exit.
@@ -253,5 +286,40 @@ pub fn report(
             Ok(ExitCode::from(130))
         }
         Err(e) => Err(e.into()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_move_counts_as_reached_only_within_the_tolerance() {
+        let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap();
+        let target = hand.pose("hook").unwrap().to_vec();
+        let mut estimate = target.clone();
+        estimate[2] += 1.5f64.to_radians();
+        assert_eq!(reached(&hand, &estimate, &target, 2.0), ExitCode::SUCCESS);
+        assert_eq!(reached(&hand, &estimate, &target, 1.0), ExitCode::FAILURE);
+    }
+
+    #[test]
+    fn the_tolerance_parses() {
+        use clap::Parser;
+        let cli = crate::cli::Cli::try_parse_from([
+            "tendon",
+            "move",
+            "--hand",
+            "h.ron",
+            "--port",
+            "/dev/null",
+            "--pose",
+            "fist",
+            "--tolerance-deg",
+            "0.5",
+        ])
+        .unwrap();
+        let crate::cli::Command::Move(args) = cli.command else { panic!("not a move") };
+        assert_eq!(args.tolerance_deg, 0.5);
     }
 }
