@@ -45,6 +45,7 @@ fn register_addresses_match_every_model_table() {
         let t = model.table();
         for (name, addr) in [
             ("operating_mode", address::OPERATING_MODE),
+            ("homing_offset", address::HOMING_OFFSET),
             ("temperature_limit", address::TEMPERATURE_LIMIT),
             ("current_limit", address::CURRENT_LIMIT),
             ("torque_enable", address::TORQUE_ENABLE),
@@ -660,4 +661,53 @@ fn moves_by_controllers_of_their_own_start_from_where_the_last_left_the_finger()
         // The controller is gone; the watchdog trips before the next one starts.
         client.transport_mut().sleep(std::time::Duration::from_millis(300));
     }
+}
+
+/// A reboot (as a power cycle) loses the servos' turn counts with the finger open: the next
+/// controller matches each spool's turn, writes it into the servo's Homing Offset, and the
+/// controllers after it, the finger left in a fist, find the servos in the calibration's frame.
+#[test]
+fn after_a_reboot_the_turns_are_matched_and_kept_in_the_homing_offset() {
+    let hand = test_finger();
+    let (bus, measured) = fault_bus(|_| false, false);
+    let mut client = Client::with_config(bus, client_config());
+    let reach = |client: &mut Client<SimBus>, name: &str| {
+        let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
+        let want = hand.pose(name).unwrap();
+        let report = run::run_move(client, &hand, &measured, want, 1.5, options, &mut ignore)
+            .unwrap_or_else(|e| panic!("pose {name}: {e}"));
+        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+        for (j, want) in want.iter().enumerate() {
+            let (est, tru) = ((report.estimated_rad[j] - want).abs(), (truth[j] - want).abs());
+            assert!(
+                est.to_degrees() < 1.0 && tru.to_degrees() < 1.0,
+                "pose {name} joint {}: {est} / {tru} rad off",
+                hand.joints[j].name
+            );
+        }
+        client.transport_mut().sleep(std::time::Duration::from_millis(300));
+    };
+    reach(&mut client, "open");
+    let before: Vec<i64> = (1..=5u8)
+        .map(|id| client.transport_mut().servo_mut(id).unwrap().register_value("present_position").unwrap())
+        .collect();
+    for id in 1..=5u8 {
+        client.reboot(id).unwrap();
+    }
+    client.transport_mut().sleep(std::time::Duration::from_millis(500));
+    let after: Vec<i64> = (1..=5u8)
+        .map(|id| client.transport_mut().servo_mut(id).unwrap().register_value("present_position").unwrap())
+        .collect();
+    assert!(
+        before.iter().zip(&after).any(|(b, a)| b != a),
+        "the reboot lost a turn count: {before:?} -> {after:?}"
+    );
+    reach(&mut client, "fist");
+    let homing: Vec<i64> = (1..=5u8)
+        .map(|id| client.transport_mut().servo_mut(id).unwrap().register_value("homing_offset").unwrap())
+        .collect();
+    assert!(homing.iter().any(|&h| h != 0) && homing.iter().all(|h| h % 4096 == 0), "{homing:?}");
+    reach(&mut client, "point");
+    reach(&mut client, "fist");
+    reach(&mut client, "open");
 }

@@ -416,8 +416,16 @@ mod tests {
     fn the_sample_plot_is_well_formed_with_one_polyline_per_tendon() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/test-finger.ron");
         let mut file = crate::calib::file::load(&path).unwrap();
-        // Give the failed sample tendon a few points so that every tendon has something to draw.
-        let failed = file.tendons.iter_mut().find(|t| t.measured().is_none()).unwrap();
+        // One tendon failed, with a few points, so that both kinds are drawn.
+        let failed = file.tendons.last_mut().unwrap();
+        let servo = crate::calib::ServoInfo {
+            servo_id: failed.servo_id,
+            model_number: failed.model_number,
+            firmware_version: failed.firmware_version,
+        };
+        let reason = "never taut: the spool wound two turns without its present current showing tension \
+                      (slack, snapped or unhooked)";
+        *failed = TendonCalib::failed(&failed.tendon.clone(), servo, reason, Vec::new());
         failed.points = vec![
             CalibPoint { ticks: 0, length_change_mm: 0.0 },
             CalibPoint { ticks: 400, length_change_mm: -0.2 },
@@ -441,7 +449,7 @@ mod tests {
             assert!(svg.contains(&format!("{} (servo {})", t.tendon, t.servo_id)), "{}", t.tendon);
         }
         assert!(svg.contains("spool position (ticks)") && svg.contains("predicted length change (mm)"));
-        assert!(svg.contains("fit: r = 8.020 mm"));
+        assert!(svg.contains("fit: r = 8.210 mm"));
         // The failed tendon's reason is cut on the panel and whole in its tooltip.
         let reason = match &file.tendons.iter().find(|t| t.measured().is_none()).unwrap().status {
             CalibStatus::Failed { reason } => reason.clone(),

@@ -29,9 +29,11 @@
 //! calibration leaves them) are wound in along a ramp rather than in one step.
 //!
 //! Each start puts the spool readings in the frame of the calibration: a servo keeps its
-//! turn count while powered, so a reading that leaves a plausible string is kept (a finger
-//! the last move left flexed); after a power cycle the count restarts in the first turn
-//! and the turn that makes the string plausible is added.
+//! turn count while powered, so a reading outside its power-on turn that leaves a plausible
+//! string is kept (a finger the last move left flexed); after a power cycle the count
+//! restarts within one turn, the hand is taken to be within half a turn of string of its
+//! reference pose, and the turn found is written into the servo's Homing Offset so that
+//! the next controller finds it in the calibration's frame.
 //!
 //! Ctrl-C (the flag of [`crate::control::interrupt`]) is checked every cycle and ends
 //! in the safe state too.
@@ -63,6 +65,7 @@ use crate::spool::{LengthLimits, MeasuredSpool, SpoolMap, Winding};
 /// (checked against every model's table in the tests).
 pub mod address {
     pub const OPERATING_MODE: u16 = 11;
+    pub const HOMING_OFFSET: u16 = 20;
     pub const TEMPERATURE_LIMIT: u16 = 31;
     pub const CURRENT_LIMIT: u16 = 38;
     pub const TORQUE_ENABLE: u16 = 64;
@@ -287,37 +290,44 @@ fn pretensioned(
     result
 }
 
-/// Whole turns (as a multiple of 4096 ticks) to add to a spool's present position so that it
-/// is in the frame of its calibrated zero offset. A servo keeps its turn count while it is
-/// powered, so where the string that reading leaves is one the finger can take up
-/// (`path_range_mm`, with room for slack) it is kept as it is: a finger left flexed by the
-/// last move may be most of a turn from its zero offset. After a power cycle the count
-/// restarts within the first turn: otherwise the turn bringing the string into that range
-/// nearest the zero offset, and with none, the nearest turn to the zero offset (the hand
-/// taken to be within half a turn of its reference pose).
-fn matching_turns(spool: &SpoolMap, present_ticks: i32, path_range_mm: (f64, f64)) -> f64 {
+/// Whole turns to add to a spool's present position (ticks; the servo's Homing Offset
+/// `homing_ticks`) to put it in the frame of its calibrated zero offset. At power-on a
+/// servo's count restarts within one turn of its Homing Offset; a reading outside that turn
+/// means the servo has been powered since a controller put it in the calibration's frame,
+/// and is kept where the string it leaves is one the finger can take up (`path_range_mm`, up
+/// to half a turn of slack): a finger the last move left flexed may be most of a turn from
+/// its zero offset. Otherwise the nearest turn to the zero offset (the hand taken to be
+/// within half a turn of string of its reference pose) where that is plausible, else the
+/// plausible turn nearest to it, else the nearest.
+fn matching_turns(spool: &SpoolMap, present_ticks: i32, homing_ticks: i32, path_range_mm: (f64, f64)) -> i64 {
     let plausible = |turns: i64| {
         let ticks = i64::from(present_ticks) + turns * 4096;
         let Ok(ticks) = i32::try_from(ticks) else { return false };
         let string_mm = spool.available_string_length_mm(ticks);
-        string_mm >= path_range_mm.0 - TURN_MATCH_TAUT_MM
-            && string_mm <= path_range_mm.1 + TURN_MATCH_SLACK_MM
+        // Slack up to half a turn of string: as much as the nearest turn could take up.
+        let slack_mm = std::f64::consts::PI * spool.radius_mm();
+        string_mm >= path_range_mm.0 - TURN_MATCH_TAUT_MM && string_mm <= path_range_mm.1 + slack_mm
     };
-    let nearest = ((f64::from(spool.zero_offset_ticks()) - f64::from(present_ticks)) / 4096.0).round();
-    if plausible(0) {
-        return 0.0;
+    let since_power_on = i64::from(present_ticks) - i64::from(homing_ticks);
+    if !(0..4096).contains(&since_power_on) && plausible(0) {
+        return 0;
     }
-    [-2i64, -1, 1, 2]
-        .into_iter()
+    let nearest = ((f64::from(spool.zero_offset_ticks()) - f64::from(present_ticks)) / 4096.0).round() as i64;
+    if plausible(nearest) {
+        return nearest;
+    }
+    (nearest - 2..=nearest + 2)
         .filter(|&k| plausible(k))
-        .min_by(|a, b| (*a as f64 - nearest).abs().total_cmp(&(*b as f64 - nearest).abs()))
-        .map_or(nearest, |k| k as f64)
+        .min_by_key(|k| (k - nearest).abs())
+        .unwrap_or(nearest)
 }
 
+/// Largest Homing Offset the X-series take (ticks).
+const MAX_HOMING_OFFSET_TICKS: u32 = 1_044_479;
+
 /// How much shorter than its shortest path a string may read (its stretch under tension)
-/// and how much longer than its longest (slack), for a spool reading to be plausible.
+/// for a spool reading to be plausible.
 const TURN_MATCH_TAUT_MM: f64 = 3.0;
-const TURN_MATCH_SLACK_MM: f64 = 15.0;
 
 /// Each tendon's shortest and longest path over its chain's joint ranges, sampled at
 /// each joint's limits and middle (limits and constraints applied).
@@ -458,19 +468,46 @@ impl<'h> Controller<'h> {
             let goal_current_ma = options.goal_current_ma.min(current_limit_ma).min(by_tension_ma);
             let temp_limit =
                 client.read_u8(id, address::TEMPERATURE_LIMIT).map_err(bus(during("temperature limit")))?;
-            let present =
-                client.read_i32(id, address::PRESENT_POSITION).map_err(bus(during("present position")))?;
+            let mut present = client
+                .read_i32(id, address::PRESENT_POSITION)
+                .map_err(bus(during("present position")))?
+                .value;
             let (spool, calibrated) = match measured[t] {
                 Some(m) => {
                     (SpoolMap::new(m.zero_offset_ticks, m.radius_mm, m.direction, rest_lengths[t])?, true)
                 }
-                None => (
-                    SpoolMap::new(present.value, tendon.spool.radius_mm, winding(tendon), rest_lengths[t])?,
-                    false,
-                ),
+                None => {
+                    (SpoolMap::new(present, tendon.spool.radius_mm, winding(tendon), rest_lengths[t])?, false)
+                }
             };
+            // Put the servo's own position in the calibration's frame of turns, in its
+            // Homing Offset (torque is off): the next controller finds it there for as long
+            // as the servo stays powered.
+            let mut turn_offset = 0i64;
+            if calibrated {
+                let homing =
+                    client.read_i32(id, address::HOMING_OFFSET).map_err(bus(during("homing offset")))?.value;
+                let turns = matching_turns(&spool, present, homing, path_ranges[t]);
+                if turns != 0 {
+                    let shifted = i64::from(homing) + turns * 4096;
+                    let written = i32::try_from(shifted)
+                        .ok()
+                        .filter(|h| h.unsigned_abs() <= MAX_HOMING_OFFSET_TICKS)
+                        .map(|h| client.write_i32(id, address::HOMING_OFFSET, h));
+                    match written {
+                        Some(Ok(_)) => {
+                            present = client
+                                .read_i32(id, address::PRESENT_POSITION)
+                                .map_err(bus(during("present position after the homing offset")))?
+                                .value;
+                        }
+                        // Out of the register's range or refused: the loop adds the turns itself.
+                        _ => turn_offset = turns * 4096,
+                    }
+                }
+            }
             client
-                .write_i32(id, address::GOAL_POSITION, present.value)
+                .write_i32(id, address::GOAL_POSITION, present)
                 .map_err(bus(during("goal position = present")))?;
             client
                 .write(id, address::GOAL_CURRENT, &current_raw(model, goal_current_ma).to_le_bytes())
@@ -481,9 +518,8 @@ impl<'h> Controller<'h> {
                     .write_u8(id, address::BUS_WATCHDOG, watchdog_units as u8)
                     .map_err(bus(during("bus watchdog")))?;
             }
-            let turns = if calibrated { matching_turns(&spool, present.value, path_ranges[t]) } else { 0.0 };
-            turn_offsets.push(turns as i64 * 4096);
-            start_ticks.push((i64::from(present.value) + turns as i64 * 4096) as i32);
+            turn_offsets.push(turn_offset);
+            start_ticks.push((i64::from(present) + turn_offset) as i32);
             servos.push(ServoSetup {
                 id,
                 model,
@@ -1166,21 +1202,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_spool_reading_keeps_its_turn_count_unless_only_another_turn_is_plausible() {
-        // 8 mm spool, zero offset 5000 ticks at 250 mm; paths between 205 and 255 mm.
-        let spool = SpoolMap::new(5000, 8.0, Winding::Positive, 250.0).unwrap();
+    fn a_spool_reading_keeps_its_turn_count_while_powered_and_is_matched_after_power_on() {
+        // 8 mm spool, zero offset 1431 ticks at 250 mm; paths between 205 and 255 mm.
+        let spool = SpoolMap::new(1431, 8.0, Winding::Positive, 250.0).unwrap();
         let range = (205.0, 255.0);
-        let per_turn_mm = 8.0 * std::f64::consts::TAU;
-        assert!(per_turn_mm > 50.0);
-        // Wound most of a turn in (a fist): kept, though the nearest turn is another.
-        let flexed = 5000 + 3400;
+        // Wound most of a turn in (a fist), outside the power-on turn: kept, though the
+        // nearest turn to the zero offset is another.
+        let flexed = 1431 + 3400;
         assert!((spool.available_string_length_mm(flexed) - 250.0 + 41.7).abs() < 0.1);
-        assert_eq!(matching_turns(&spool, flexed, range), 0.0);
-        // After a power cycle the count restarts in the first turn: 904 reads 51 mm too
-        // much string; one turn on is the reference pose.
-        assert_eq!(matching_turns(&spool, 5000 - 4096, range), 1.0);
+        assert_eq!(matching_turns(&spool, flexed, 0, range), 0);
+        // The same reading after a power cycle with the Homing Offset a turn on: within the
+        // power-on turn, so matched to the nearest turn.
+        assert_eq!(matching_turns(&spool, flexed, 4096, range), -1);
+        // Calibrated in the second turn, powered on in the first at the reference pose.
+        let second = SpoolMap::new(5000, 8.0, Winding::Positive, 250.0).unwrap();
+        assert_eq!(matching_turns(&second, 5000 - 4096, 0, range), 1);
+        // The nearest turn would leave more string than any pose and half a turn of slack
+        // take: the plausible one next to it.
+        let tight = (200.0, 210.0);
+        assert_eq!(matching_turns(&spool, 1431 + 2100, 0, tight), 0);
         // Nothing plausible: the nearest turn to the zero offset.
-        assert_eq!(matching_turns(&spool, 5000 - 2 * 4096 - 2000, (249.0, 250.0)), 2.0);
+        assert_eq!(matching_turns(&spool, 1431 - 3 * 4096, 0, (249.0, 249.5)), 3);
     }
 
     #[test]
