@@ -1,7 +1,7 @@
 //! Spool calibration: the calibration file format (`calib/<hand>.ron`), the pure math
 //! that turns measurements into spool parameters, and the plot of the result.
 //!
-//! - [`file`]: the strict RON format, atomic saving with a backup, per-tendon upsert.
+//! - [`mod@file`]: the strict RON format, atomic saving with a backup, per-tendon upsert.
 //! - [`fit`]: least-squares radius and zero offset, taut detection, the guards that fail
 //!   one tendon with a clear reason, and the bounded re-drive decision.
 //! - [`svg`]: each tendon's measured points against its fitted model.

@@ -1,8 +1,8 @@
 //! The typing hand on a real hand model: each digit of a [`KeyboardLayout`] mapped to a
-//! chain of the hand, fingertip IK ([`solve::reach`]) as the plan's reach check, and the
+//! chain of the hand, fingertip IK ([`solve::reach()`]) as the plan's reach check, and the
 //! plan's phases solved to joint poses, one minimum-jerk segment each, for the loop.
 //!
-//! Keys a finger cannot reach are reported by the plan ([`SkipReason::Unreachable`]),
+//! Keys a finger cannot reach are reported by the plan ([`crate::control::keyboard::SkipReason::Unreachable`]),
 //! with the IK's distance. With a wrist chain the keyboard is fixed in the forearm frame
 //! (the hand frame at zero wrist angles): a key out of the finger's reach from the home
 //! wrist pose is reached by moving the wrist first (a search over the wrist's range for the

@@ -1,5 +1,5 @@
 //! A MuJoCo (MJCF) model of a hand that loads as it is and computes the same tendon lengths
-//! and moment arms as [`crate::solve::forward`].
+//! and moment arms as [`crate::solve::forward()`].
 //!
 //! What maps to what:
 //! - Units: metres, radians (`<compiler angle="radian"/>`), kg, N. Our millimetres are

@@ -1,7 +1,7 @@
 //! Exports of a checked hand to other tools' formats, so their kinematics can be compared
 //! with ours and the hand can be simulated or viewed there.
 //!
-//! - [`mjcf`]: a MuJoCo model (bodies, hinge joints with limits, couplings, spatial tendons
+//! - [`mod@mjcf`]: a MuJoCo model (bodies, hinge joints with limits, couplings, spatial tendons
 //!   through sites and fixed tendons for pulley routing, tendon actuators that only pull).
 
 pub mod mjcf;

@@ -2,7 +2,7 @@
 //! (snake_case), address, size, access, area, range, shipped default and unit, with
 //! conversions between raw register values and SI units.
 //!
-//! The three supported models share the X-series layout; [`models`] holds what
+//! The three supported models share the X-series layout; `models` holds what
 //! differs (defaults, ranges, the current unit, indirect-address blocks) and the motor
 //! figures. An unknown model number is reported by number, never mapped to a guess.
 
