@@ -45,12 +45,17 @@ fn errors(client: &Client<SimBus>, run: &CalibrationRun) -> Vec<(String, f64, f6
 }
 
 fn check_recovers(scenario: &Scenario, label: &str) {
-    let hand = finger();
+    check_recovers_on(&finger(), scenario, label);
+}
+
+/// Calibrates every tendon of `hand` on `scenario`'s plant: each within 0.2 mm of its true
+/// zero offset and 1 % of its true radius, the progress only going forward.
+fn check_recovers_on(hand: &Hand, scenario: &Scenario, label: &str) {
     let mut client = rig(scenario);
     let mut stages = Vec::new();
     let mut progress = |p: &Progress| stages.push((p.tendon.clone(), p.stage, p.fraction));
-    let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut progress).unwrap();
-    assert_eq!(run.tendons.len(), 5);
+    let run = calibrate(&mut client, hand, &CalibrateOptions::default(), &mut progress).unwrap();
+    assert_eq!(run.tendons.len(), hand.tendon_count());
     for t in &run.tendons {
         assert_eq!(t.calib.status, CalibStatus::Ok, "{label}: {}: {:?}", t.calib.tendon, t.calib.status);
     }
@@ -62,7 +67,9 @@ fn check_recovers(scenario: &Scenario, label: &str) {
         assert!(*zero_mm < 0.2, "{label}: {name}: zero offset off by {zero_mm:.3} mm");
         assert!(*radius_pct < 1.0, "{label}: {name}: radius off by {radius_pct:.3} %");
     }
-    assert_eq!(errs.len(), 5);
+    let names: Vec<&str> = errs.iter().map(|(n, _, _)| n.as_str()).collect();
+    let expected: Vec<&str> = hand.tendons.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(names, expected, "{label}");
     assert!(stages.windows(2).all(|w| w[0].2 <= w[1].2), "progress only goes forward");
     assert_eq!(stages.last().unwrap().2, 1.0);
 }
@@ -268,23 +275,6 @@ fn every_robot_hand_tendon_is_calibrated_for_three_seeded_truths() {
     let hand = Hand::load(root().join("hands/robot-hand.ron")).unwrap();
     let shipped = Scenario::load(&root().join("sim/robot-hand.ron")).unwrap();
     for seed in [2u64, 5, 9] {
-        let label = format!("robot hand, seed {seed}");
-        let mut client = rig(&shipped.clone().with_plant_seed(seed));
-        let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
-        assert_eq!(run.tendons.len(), hand.tendon_count());
-        for t in &run.tendons {
-            assert_eq!(t.calib.status, CalibStatus::Ok, "{label}: {}: {:?}", t.calib.tendon, t.calib.status);
-        }
-        let errs = errors(&client, &run);
-        for (name, zero_mm, radius_pct) in &errs {
-            eprintln!("{label}: {name}: zero offset off by {zero_mm:.3} mm, radius by {radius_pct:.3} %");
-        }
-        for (name, zero_mm, radius_pct) in &errs {
-            assert!(*zero_mm < 0.2, "{label}: {name}: zero offset off by {zero_mm:.3} mm");
-            assert!(*radius_pct < 1.0, "{label}: {name}: radius off by {radius_pct:.3} %");
-        }
-        let names: Vec<&str> = errs.iter().map(|(n, _, _)| n.as_str()).collect();
-        let expected: Vec<&str> = hand.tendons.iter().map(|t| t.name.as_str()).collect();
-        assert_eq!(names, expected, "{label}");
+        check_recovers_on(&hand, &shipped.clone().with_plant_seed(seed), &format!("robot hand, seed {seed}"));
     }
 }

@@ -158,34 +158,45 @@ fn robot_hand_plant() -> (SimBus, Vec<Option<MeasuredSpool>>) {
     (scenario.build_bus().unwrap(), measured)
 }
 
+/// Moves `client`'s hand to `pose` by a controller of its own (as each `tendon move` is)
+/// and checks every joint within a degree of it as estimated from the spools and as the
+/// plant's truth says; the worst (estimate deg, truth deg, joint). The watchdog is left to
+/// trip, as when the command exits.
+fn move_within_a_degree(
+    client: &mut Client<SimBus>,
+    hand: &Hand,
+    measured: &[Option<MeasuredSpool>],
+    pose: &str,
+    duration_s: f64,
+) -> (f64, f64, String) {
+    let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
+    let want = hand.pose(pose).unwrap();
+    let report = run::run_move(client, hand, measured, want, duration_s, options, &mut ignore)
+        .unwrap_or_else(|e| panic!("pose {pose}: {e}"));
+    let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+    let mut worst = (0.0f64, 0.0f64, String::new());
+    for (j, want) in want.iter().enumerate() {
+        let est = (report.estimated_rad[j] - want).abs().to_degrees();
+        let tru = (truth[j] - want).abs().to_degrees();
+        if est.max(tru) > worst.0.max(worst.1) {
+            worst = (est, tru, hand.joints[j].name.clone());
+        }
+    }
+    assert!(worst.0 < 1.0 && worst.1 < 1.0, "pose {pose}: {worst:?}; notices {:?}", report.notices);
+    client.transport_mut().sleep(std::time::Duration::from_millis(300));
+    worst
+}
+
 #[test]
 fn every_shipped_pose_is_reached_within_a_degree_by_the_plants_truth_and_the_estimate() {
     let hand = robot_hand();
     for pose in &hand.poses {
         let (bus, measured) = robot_hand_plant();
         let mut client = Client::with_config(bus, client_config());
-        let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
-        let report =
-            run::run_move(&mut client, &hand, &measured, &pose.joints_rad, 0.8, options, &mut ignore)
-                .unwrap_or_else(|e| panic!("pose {}: {e}", pose.name));
-        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
-        let mut worst = (0.0f64, 0.0f64, String::new());
-        for (j, want) in pose.joints_rad.iter().enumerate() {
-            let est = (report.estimated_rad[j] - want).abs().to_degrees();
-            let tru = (truth[j] - want).abs().to_degrees();
-            if est.max(tru) > worst.0.max(worst.1) {
-                worst = (est, tru, hand.joints[j].name.clone());
-            }
-        }
+        let worst = move_within_a_degree(&mut client, &hand, &measured, &pose.name, 0.8);
         eprintln!(
             "pose {}: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
             pose.name, worst.2, worst.0, worst.1
-        );
-        assert!(
-            worst.0 < 1.0 && worst.1 < 1.0,
-            "pose {}: {worst:?}; notices {:?}",
-            pose.name,
-            report.notices
         );
     }
 }
@@ -596,28 +607,10 @@ fn the_test_finger_reaches_each_shipped_pose_straight_from_rest() {
     for pose in &hand.poses {
         let (bus, measured) = fault_bus(|_| false, false);
         let mut client = Client::with_config(bus, client_config());
-        let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
-        let report =
-            run::run_move(&mut client, &hand, &measured, &pose.joints_rad, 1.5, options, &mut ignore)
-                .unwrap_or_else(|e| panic!("pose {}: {e}", pose.name));
-        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
-        let mut worst = (0.0f64, 0.0f64, String::new());
-        for (j, want) in pose.joints_rad.iter().enumerate() {
-            let est = (report.estimated_rad[j] - want).abs().to_degrees();
-            let tru = (truth[j] - want).abs().to_degrees();
-            if est.max(tru) > worst.0.max(worst.1) {
-                worst = (est, tru, hand.joints[j].name.clone());
-            }
-        }
+        let worst = move_within_a_degree(&mut client, &hand, &measured, &pose.name, 1.5);
         eprintln!(
             "test finger, rest -> {}: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
             pose.name, worst.2, worst.0, worst.1
-        );
-        assert!(
-            worst.0 < 1.0 && worst.1 < 1.0,
-            "pose {}: {worst:?}; notices {:?}",
-            pose.name,
-            report.notices
         );
         for (i, t) in hand.tendons.iter().enumerate() {
             let servo = client.transport_mut().servo_mut(t.spool.servo_id).unwrap();
@@ -644,22 +637,7 @@ fn moves_by_controllers_of_their_own_start_from_where_the_last_left_the_finger()
     let (bus, measured) = fault_bus(|_| false, false);
     let mut client = Client::with_config(bus, client_config());
     for name in ["fist", "point", "hook", "fist", "open", "fist", "rest"] {
-        let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
-        let want = hand.pose(name).unwrap();
-        let report = run::run_move(&mut client, &hand, &measured, want, 1.5, options, &mut ignore)
-            .unwrap_or_else(|e| panic!("pose {name}: {e}"));
-        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
-        for (j, want) in want.iter().enumerate() {
-            let est = (report.estimated_rad[j] - want).abs().to_degrees();
-            let tru = (truth[j] - want).abs().to_degrees();
-            assert!(
-                est < 1.0 && tru < 1.0,
-                "pose {name} joint {}: estimate {est:.3}, truth {tru:.3} deg off",
-                hand.joints[j].name
-            );
-        }
-        // The controller is gone; the watchdog trips before the next one starts.
-        client.transport_mut().sleep(std::time::Duration::from_millis(300));
+        move_within_a_degree(&mut client, &hand, &measured, name, 1.5);
     }
 }
 
@@ -672,20 +650,7 @@ fn after_a_reboot_the_turns_are_matched_and_kept_in_the_homing_offset() {
     let (bus, measured) = fault_bus(|_| false, false);
     let mut client = Client::with_config(bus, client_config());
     let reach = |client: &mut Client<SimBus>, name: &str| {
-        let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
-        let want = hand.pose(name).unwrap();
-        let report = run::run_move(client, &hand, &measured, want, 1.5, options, &mut ignore)
-            .unwrap_or_else(|e| panic!("pose {name}: {e}"));
-        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
-        for (j, want) in want.iter().enumerate() {
-            let (est, tru) = ((report.estimated_rad[j] - want).abs(), (truth[j] - want).abs());
-            assert!(
-                est.to_degrees() < 1.0 && tru.to_degrees() < 1.0,
-                "pose {name} joint {}: {est} / {tru} rad off",
-                hand.joints[j].name
-            );
-        }
-        client.transport_mut().sleep(std::time::Duration::from_millis(300));
+        move_within_a_degree(client, &hand, &measured, name, 1.5);
     };
     reach(&mut client, "open");
     let before: Vec<i64> = (1..=5u8)
