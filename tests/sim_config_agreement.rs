@@ -1,5 +1,5 @@
-//! Two layers checked against each other: the servo configuration's register list and
-//! model facts agree with the control tables, and every configuration file in
+//! Two layers checked against each other: the servo configuration's register list agrees
+//! with the control tables, and every configuration file in
 //! `firmware-config/` is accepted, write by write, by virtual servos that refuse what
 //! real ones refuse, and reads back as written.
 
@@ -15,15 +15,11 @@ use tendon::dynamixel::control_table::{Area, Model};
 use tendon::sim::SimBus;
 
 #[test]
-fn config_registers_and_models_agree_with_the_control_tables() {
-    for limits in MODELS {
+fn config_registers_agree_with_the_control_tables() {
+    for limits in MODELS.iter() {
+        // The model facts are read from the tables; the register list is the config's own.
         let model = Model::from_number(limits.model_number).expect("a model the tables know");
-        assert_eq!(model.name(), limits.name);
         let table = model.table();
-        let current = table.register("current_limit").unwrap();
-        assert_eq!(current.max, i64::from(limits.current_limit_max_raw), "{model}");
-        assert!((model.current_a_per_lsb() * 1000.0 - limits.current_unit_ma).abs() < 1e-9, "{model}");
-        assert_eq!(table.register("baud_rate").unwrap().max, i64::from(limits.max_baud_code), "{model}");
         for r in CONFIG_REGISTERS {
             let t = table.register(r.name).unwrap_or_else(|| panic!("{model} lacks {}", r.name));
             assert_eq!((t.address, t.size), (r.address, r.size), "{model} {}", r.name);

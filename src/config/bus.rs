@@ -80,7 +80,7 @@ fn find_servo<T: Transport>(client: &mut Client<T>, servo: &ServoConfig) -> Resu
 }
 
 fn model_of(servo: &ServoConfig) -> Result<&'static super::models::ModelLimits, ConfigError> {
-    find_model(MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
+    find_model(&*MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
         path: "(servo configuration)".into(),
         id: servo.id,
         field: "model",
@@ -688,7 +688,7 @@ pub fn pull<T: Transport>(
     let mut servos = Vec::new();
     let mut skipped = Vec::new();
     for reply in found {
-        let Some(limits) = reply.model_number.and_then(|n| find_model_number(MODELS, n)) else {
+        let Some(limits) = reply.model_number.and_then(|n| find_model_number(&*MODELS, n)) else {
             skipped.push(Unpulled {
                 id: reply.id,
                 reason: format!(

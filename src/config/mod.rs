@@ -390,7 +390,7 @@ impl ServoConfig {
 impl ServoConfigFile {
     /// Validates against the built-in model table.
     pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
-        self.validate_with(path, MODELS)
+        self.validate_with(path, &*MODELS)
     }
 
     /// Validates against `models` (a control-table module can supply its own).

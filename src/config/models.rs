@@ -1,5 +1,10 @@
-//! The few per-model facts that servo configuration needs: maxima and units. The full
-//! control tables live with the protocol layer; this table stays small on purpose.
+//! The few per-model facts that servo configuration needs: maxima and units, read from
+//! the protocol layer's control tables (the one place they are written down).
+
+use std::sync::LazyLock;
+
+use crate::dynamixel::control_table::Model;
+pub use crate::dynamixel::control_table::BAUD_RATES;
 
 /// Limits and units of one servo model.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -15,40 +20,28 @@ pub struct ModelLimits {
 }
 
 impl ModelLimits {
+    /// The limits of `model`, from its control table.
+    pub fn of(model: Model) -> ModelLimits {
+        let table = model.table();
+        let max = |name: &str| table.register(name).map_or(0, |r| r.max);
+        ModelLimits {
+            name: model.name(),
+            model_number: model.number(),
+            current_unit_ma: model.current_a_per_lsb() * 1000.0,
+            current_limit_max_raw: u16::try_from(max("current_limit")).unwrap_or(0),
+            max_baud_code: u8::try_from(max("baud_rate")).unwrap_or(0),
+        }
+    }
+
     /// The largest current limit in mA.
     pub fn current_limit_max_ma(&self) -> f64 {
         f64::from(self.current_limit_max_raw) * self.current_unit_ma
     }
 }
 
-/// The models this controller configures.
-pub const MODELS: &[ModelLimits] = &[
-    ModelLimits {
-        name: "XM430-W350",
-        model_number: 1020,
-        current_unit_ma: 2.69,
-        current_limit_max_raw: 1193,
-        max_baud_code: 7,
-    },
-    ModelLimits {
-        name: "XL330-M288",
-        model_number: 1200,
-        current_unit_ma: 1.0,
-        current_limit_max_raw: 1750,
-        max_baud_code: 6,
-    },
-    ModelLimits {
-        name: "XC330-T288",
-        model_number: 1220,
-        current_unit_ma: 1.0,
-        current_limit_max_raw: 910,
-        max_baud_code: 6,
-    },
-];
-
-/// Baud Rate register codes, in code order.
-pub const BAUD_RATES: [u32; 8] =
-    [9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000];
+/// The models this controller configures: every model the control tables know.
+pub static MODELS: LazyLock<[ModelLimits; Model::ALL.len()]> =
+    LazyLock::new(|| Model::ALL.map(ModelLimits::of));
 
 /// Looks a model up by name (`XC330-T288`) in `models`.
 pub fn find_model<'a>(models: &'a [ModelLimits], name: &str) -> Option<&'a ModelLimits> {
@@ -77,8 +70,8 @@ mod tests {
 
     #[test]
     fn baud_codes_follow_the_model() {
-        let xm = find_model(MODELS, "XM430-W350").unwrap();
-        let xc = find_model(MODELS, "xc330-t288").unwrap();
+        let xm = find_model(&*MODELS, "XM430-W350").unwrap();
+        let xc = find_model(&*MODELS, "xc330-t288").unwrap();
         assert_eq!(baud_code(xc, 57_600), Some(1));
         assert_eq!(baud_code(xc, 4_000_000), Some(6));
         assert_eq!(baud_code(xc, 4_500_000), None, "X330 stops at 4 Mbps");
@@ -86,7 +79,7 @@ mod tests {
         assert_eq!(baud_code(xm, 250_000), None);
         assert_eq!(baud_from_code(3), Some(1_000_000));
         assert_eq!(baud_from_code(8), None);
-        assert_eq!(find_model_number(MODELS, 1220).unwrap().name, "XC330-T288");
+        assert_eq!(find_model_number(&*MODELS, 1220).unwrap().name, "XC330-T288");
         assert!((xm.current_limit_max_ma() - 3209.17).abs() < 0.01);
         assert_eq!(xc.current_limit_max_ma(), 910.0);
     }

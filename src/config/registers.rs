@@ -157,7 +157,7 @@ pub fn describe(register: Register, raw: u32, model: &ModelLimits, time_based: b
 /// The writes that put `servo` on the wire, in order, after validating it against the
 /// built-in model table.
 pub fn register_writes(servo: &ServoConfig) -> Result<Vec<RegisterWrite>, ConfigError> {
-    let model = find_model(MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
+    let model = find_model(&*MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
         path: "(servo configuration)".into(),
         id: servo.id,
         field: "model",
@@ -242,7 +242,7 @@ pub fn diff_registers(
     servo: &ServoConfig,
     read: &dyn Fn(&'static str) -> Option<u32>,
 ) -> Result<Vec<RegisterDiff>, ConfigError> {
-    let model = find_model(MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
+    let model = find_model(&*MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
         path: "(servo configuration)".into(),
         id: servo.id,
         field: "model",
@@ -468,7 +468,7 @@ mod tests {
         s.baud = 4_500_000;
         variants.push(s);
         for servo in variants {
-            let model = find_model(MODELS, &servo.model).unwrap();
+            let model = find_model(&*MODELS, &servo.model).unwrap();
             let mut regs = by_name(&register_writes(&servo).unwrap());
             regs.insert("id", u32::from(servo.id));
             regs.insert("baud_rate", u32::from(baud_code(model, servo.baud).unwrap()));
@@ -625,7 +625,7 @@ mod properties {
             let writes = register_writes(&servo);
             prop_assert_eq!(valid, writes.is_ok());
             if let Ok(writes) = writes {
-                let model = find_model(MODELS, &servo.model).unwrap();
+                let model = find_model(&*MODELS, &servo.model).unwrap();
                 for w in &writes {
                     let bits = 8 * u32::from(w.register.size);
                     prop_assert!(u64::from(w.raw) < 1u64 << bits, "{} = {}", w.register.name, w.raw);
