@@ -9,7 +9,7 @@
 //! arrived on a real wire (return delay and wire time included), so loop rates
 //! measured against the pty mean something.
 
-use std::io::{Read, Write};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -155,6 +155,20 @@ impl PtyServer {
         Instant(self.epoch.elapsed())
     }
 
+    /// Polls without sleeping until input is waiting or `until` passes.
+    fn poll_for_input(&self, until: std::time::Instant) {
+        use serialport::SerialPort;
+        while std::time::Instant::now() < until {
+            if self.master.bytes_to_read().map_or(true, |n| n > 0) {
+                return;
+            }
+            // Yields, not just spins: the kernel worker that moves the bytes across the pty
+            // may be waiting for this very core (two spinning threads on two cores would
+            // starve it for milliseconds).
+            std::thread::yield_now();
+        }
+    }
+
     /// Serves until `stop` is set, calling `log` with each chunk of bytes moved.
     pub fn serve(
         &mut self,
@@ -166,11 +180,16 @@ impl PtyServer {
         }
         let mut buf = [0u8; 4096];
         let mut out = Vec::with_capacity(4096);
+        let mut pacer = Pacer::new(self.epoch);
+        let mut request_expected_until = None;
         let io =
             |source: std::io::Error, path: &Path| SimError::Io { path: path.display().to_string(), source };
         while !stop.load(Ordering::SeqCst) {
             let wall = self.wall();
             self.bus.advance_to(wall);
+            if let Some(until) = request_expected_until.take() {
+                self.poll_for_input(until);
+            }
             let n = match self.master.read(&mut buf) {
                 Ok(n) => n,
                 Err(e)
@@ -183,6 +202,8 @@ impl PtyServer {
             if n == 0 {
                 continue;
             }
+            // The bytes were on the wire no later than now: their wire time counts from here.
+            let arrived = self.wall();
             if self.follow_client_baud {
                 if let Some(baud) = self.client_baud().filter(|b| BAUD_RATES.contains(b)) {
                     if baud != self.bus.baud_rate() {
@@ -191,41 +212,86 @@ impl PtyServer {
                 }
             }
             log(Direction::ToServos, &buf[..n]);
-            self.bus.advance_to(self.wall());
+            self.bus.advance_to(arrived);
             self.bus.write_all(&buf[..n]).map_err(|e| SimError::Pty(e.to_string()))?;
             out.clear();
             let Some(last) = self.bus.take_output(&mut out) else { continue };
-            if self.realtime {
-                wait_until(self.epoch, last);
-            }
+            // The servos' physics up to the reply's end, while the reply is still on the
+            // wire, rather than after its due time.
             self.bus.advance_to(last);
             log(Direction::ToClient, &out);
-            self.master.write_all(&out).map_err(|e| io(e, &self.slave_path))?;
-            self.master.flush().map_err(|e| io(e, &self.slave_path))?;
+            if self.realtime {
+                pacer.wait_until(last);
+            }
+            write_fd(&self.master, &out).map_err(|e| io(e, &self.slave_path))?;
+            // A client usually answers a reply with its next request within tens of µs.
+            request_expected_until = Some(std::time::Instant::now() + REQUEST_POLL);
         }
         Ok(())
     }
 }
 
-/// The last stretch of a wait is spun: a sleep, even with the timer slack off
-/// ([`crate::bus::serial::precise_timers`]), wakes some 20 µs late. Kept short, since a
-/// spinning thread holds a core another process on a busy machine may need.
-const SPIN: Duration = Duration::from_micros(25);
+/// How long after a reply the server polls for the next request without sleeping: a
+/// sleeping reader is woken some 10-50 µs after the bytes land (more on a virtual machine,
+/// whose idle CPU must first be scheduled again), and that is wire time lost per cycle.
+const REQUEST_POLL: Duration = Duration::from_millis(1);
 
-/// Waits until `due` on the clock counted from `epoch`: never earlier, and as little
-/// later as the machine allows.
-fn wait_until(epoch: std::time::Instant, due: Instant) {
-    loop {
-        let left = due.0.saturating_sub(epoch.elapsed());
-        if left.is_zero() {
-            return;
+/// Shortest and longest stretch of a wait that is spun rather than slept.
+const SPIN_MIN: Duration = Duration::from_micros(20);
+const SPIN_MAX: Duration = Duration::from_micros(150);
+
+/// Waits for replies' due times: sleeps, then spins the last stretch, since a sleep,
+/// even with the timer slack off ([`crate::bus::serial::precise_timers`]), wakes late by
+/// an amount that depends on the machine and its load. The spun stretch follows the
+/// latest oversleeps (it jumps to the worst one and decays slowly), kept between
+/// [`SPIN_MIN`] and [`SPIN_MAX`]: a spinning thread holds a core another process may need.
+#[derive(Debug)]
+struct Pacer {
+    epoch: std::time::Instant,
+    spin: Duration,
+}
+
+impl Pacer {
+    fn new(epoch: std::time::Instant) -> Pacer {
+        Pacer { epoch, spin: SPIN_MIN }
+    }
+
+    /// Returns at `due` on the clock counted from `epoch`: never earlier, and as little
+    /// later as the machine allows.
+    fn wait_until(&mut self, due: Instant) {
+        let left = due.0.saturating_sub(self.epoch.elapsed());
+        if left > self.spin {
+            let wake = due.0 - self.spin;
+            std::thread::sleep(left - self.spin);
+            let overslept = self.epoch.elapsed().saturating_sub(wake);
+            let decayed = self.spin - self.spin / 16;
+            self.spin = decayed.max(overslept + SPIN_MIN / 2).clamp(SPIN_MIN, SPIN_MAX);
         }
-        if left > SPIN {
-            std::thread::sleep(left - SPIN);
-        } else {
+        while self.epoch.elapsed() < due.0 {
             std::hint::spin_loop();
         }
     }
+}
+
+/// Writes all of `bytes` to the pty master: one `write(2)` as a rule, without the
+/// readiness poll and drain of the serial-port layer (the pty takes them at once).
+fn write_fd(master: &serialport::TTYPort, bytes: &[u8]) -> std::io::Result<()> {
+    use std::os::fd::AsRawFd;
+    let fd = master.as_raw_fd();
+    let mut rest = bytes;
+    while !rest.is_empty() {
+        // SAFETY: `rest` is a valid, initialised buffer of `rest.len()` bytes.
+        let n = unsafe { libc::write(fd, rest.as_ptr().cast(), rest.len()) };
+        if n < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() == std::io::ErrorKind::Interrupted {
+                continue;
+            }
+            return Err(e);
+        }
+        rest = &rest[n as usize..];
+    }
+    Ok(())
 }
 
 impl Drop for PtyServer {
@@ -292,6 +358,82 @@ mod tests {
         }
         drop(client);
         drop(server);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// In real time, no reply is complete before the wire could have carried the request,
+    /// the return delay and the reply: timed from before the write to the last byte read,
+    /// so a busy machine only makes it later. Sync Write and Fast Sync Read in one write
+    /// (as the control loop sends them), and a Ping, with return delays 0 and 500 µs.
+    #[test]
+    fn realtime_replies_come_no_sooner_than_the_wire_allows() {
+        use crate::bus::serial::SerialTransport;
+        use crate::bus::wire_time;
+        use crate::dynamixel::control_table::Model;
+        use crate::dynamixel::instructions::{encode_packet, FastSyncRead, Ping, SyncWrite};
+
+        let dir = std::env::temp_dir().join(format!("tendon-pty-wire-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let link = dir.join("bus");
+        let baud = 1_000_000;
+        let ids: Vec<u8> = (1..=20).collect();
+        let stop = AtomicBool::new(false);
+        std::thread::scope(|scope| {
+            let server = scope.spawn(|| {
+                let mut bus = SimBus::with_servos(baud, Model::Xc330T288, ids.iter().copied()).unwrap();
+                for &id in &ids[..10] {
+                    bus.servo_mut(id).unwrap().configure("return_delay_time", 0).unwrap();
+                }
+                let mut server = PtyServer::open_with(bus, &link, true, false).unwrap();
+                server.serve(&stop, &mut |_, _| {}).unwrap();
+            });
+            // Stops the server however this thread ends, a failed assertion included.
+            struct StopOnDrop<'a>(&'a AtomicBool);
+            impl Drop for StopOnDrop<'_> {
+                fn drop(&mut self) {
+                    self.0.store(true, Ordering::SeqCst);
+                }
+            }
+            let _stop = StopOnDrop(&stop);
+            let started = std::time::Instant::now();
+            while std::fs::symlink_metadata(&link).is_err() {
+                assert!(started.elapsed() < Duration::from_secs(10), "no link");
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let mut port = SerialTransport::open(link.to_str().unwrap(), baud).unwrap();
+            let goals: Vec<(u8, [u8; 4])> = ids.iter().map(|&id| (id, 2048i32.to_le_bytes())).collect();
+            let mut exchanges: Vec<(Vec<u8>, usize, Duration)> = Vec::new();
+            for (fast_ids, delay_us) in [(&ids[..10], 0), (&ids[10..], 500)] {
+                let mut request = Vec::new();
+                encode_packet(&SyncWrite { address: 116, writes: &goals }, &mut request);
+                encode_packet(&FastSyncRead { address: 126, len: 10, ids: fast_ids }, &mut request);
+                // The combined reply: 7-byte prefix, instruction, then ID/error/data/CRC per servo.
+                exchanges.push((request, 8 + fast_ids.len() * 14, Duration::from_micros(delay_us)));
+                let mut ping = Vec::new();
+                encode_packet(&Ping { id: fast_ids[0] }, &mut ping);
+                exchanges.push((ping, 14, Duration::from_micros(delay_us)));
+            }
+            for round in 0..20 {
+                for (request, reply_len, delay) in &exchanges {
+                    let before = std::time::Instant::now();
+                    port.write_all(request).unwrap();
+                    let mut got = 0;
+                    let mut buf = [0u8; 512];
+                    let deadline = port.now() + Duration::from_millis(200);
+                    while got < *reply_len {
+                        let n = port.read(&mut buf[got..], deadline).unwrap();
+                        assert!(n > 0, "round {round}: the reply stopped at {got} of {reply_len} bytes");
+                        got += n;
+                    }
+                    let took = before.elapsed();
+                    let wire = wire_time(request.len(), baud) + *delay + wire_time(*reply_len, baud);
+                    assert!(took >= wire, "round {round}: a reply after {took:?}, the wire needs {wire:?}");
+                    assert_eq!(got, *reply_len);
+                }
+            }
+            drop(_stop);
+            server.join().unwrap();
+        });
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
