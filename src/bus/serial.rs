@@ -5,11 +5,14 @@
 //! caps a read-then-write control loop near 30 Hz. [`SerialTransport::latency_warning`]
 //! says so, with the fix.
 
-use std::io::{Read, Write};
+use std::io::Read;
 use std::path::Path;
 use std::time::Duration;
 
 use super::{Instant, Transport, TransportError};
+
+/// How long a read polls for input before it sleeps in the kernel.
+const READ_POLL: Duration = Duration::from_micros(500);
 
 /// A real serial port.
 pub struct SerialTransport {
@@ -178,21 +181,49 @@ impl Transport for SerialTransport {
     }
 
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.port.write_all(bytes).map_err(|e| self.io_error(e))?;
-        self.port.flush().map_err(|e| self.io_error(e))
+        // One write(2) as a rule: no readiness poll before it (the port is blocking) and no
+        // drain after it (the kernel sends what it has queued; reply deadlines count the
+        // request's wire time from the write).
+        use std::os::fd::AsRawFd;
+        let fd = self.port.as_raw_fd();
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            // SAFETY: `rest` is a valid, initialised buffer of `rest.len()` bytes.
+            let n = unsafe { libc::write(fd, rest.as_ptr().cast(), rest.len()) };
+            if n < 0 {
+                let e = std::io::Error::last_os_error();
+                if e.kind() == std::io::ErrorKind::Interrupted {
+                    continue;
+                }
+                return Err(self.io_error(e));
+            }
+            rest = &rest[n as usize..];
+        }
+        Ok(())
     }
 
     fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
         use serialport::SerialPort;
         let now = self.now();
-        if now >= deadline {
-            // Still take what has already arrived.
-            let waiting = self.port.bytes_to_read().unwrap_or(0);
-            if waiting == 0 {
-                return Ok(0);
+        // Polled without sleeping for a short while first: a reader asleep in the kernel
+        // is woken some 10-50 µs after the bytes land (longer on a virtual machine, whose
+        // idle CPU must be scheduled again), and the driver reads just before a reply is due.
+        let poll_until = deadline.min(now + READ_POLL);
+        loop {
+            if self.port.bytes_to_read().map_or(true, |n| n > 0) {
+                break;
             }
+            if self.now() >= poll_until {
+                if now >= deadline {
+                    return Ok(0);
+                }
+                break;
+            }
+            // Yields, not just spins: the kernel worker that moves the bytes (a pty's) may
+            // be waiting for this very core.
+            std::thread::yield_now();
         }
-        let timeout = (deadline - now).max(Duration::from_micros(100));
+        let timeout = deadline.saturating_since(self.now()).max(Duration::from_micros(100));
         self.port.set_timeout(timeout).map_err(|e| self.io_error(std::io::Error::other(e.description)))?;
         match self.port.read(buf) {
             Ok(0) => Err(TransportError::Disconnected { port: self.name.clone() }),
@@ -273,6 +304,7 @@ mod linux {
 mod tests {
     use super::*;
     use serialport::SerialPort;
+    use std::io::Write;
 
     #[test]
     fn a_missing_port_is_named_with_the_ports_that_exist() {
