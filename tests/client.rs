@@ -10,7 +10,7 @@ use common::{hex, Scripted};
 use tendon::bus::{wire_time, Transport};
 use tendon::dynamixel::instructions::{
     encode_packet, BulkReadEntry, BulkWriteEntry, ClearKind, FastSyncRead, Ping, Read, ReplyLevel, ResetMode,
-    SyncReadData,
+    SyncReadData, SyncWrite,
 };
 use tendon::dynamixel::packet::{self, FastBlock};
 use tendon::dynamixel::status::StatusError;
@@ -377,6 +377,48 @@ fn fast_reply(ids: &[u8], values: &[u32]) -> Vec<u8> {
     let mut out = Vec::new();
     packet::encode_fast_status(&blocks, &mut out);
     out
+}
+
+#[test]
+fn a_sync_write_and_a_fast_sync_read_go_out_in_one_write_and_a_retry_repeats_only_the_read() {
+    let mut t = Scripted::new(1_000_000);
+    let goals = [(3u8, 100i32.to_le_bytes()), (7, 200i32.to_le_bytes()), (4, (-5i32).to_le_bytes())];
+    let mut both = Vec::new();
+    encode_packet(&SyncWrite { address: 116, writes: &goals }, &mut both);
+    let read = hex("FF FF FD 00 FE 0A 00 8A 84 00 04 00 03 07 04 20 F2");
+    both.extend_from_slice(&read);
+    let reply = hex(
+        "FF FF FD 00 FE 19 00 55 00 03 A6 00 00 00 84 08 00 07 1F 08 00 00 16 CA 00 04 FF 03 00 00 D1 9E",
+    );
+    // The first reply is lost: the read is sent again, the goals are not.
+    t.expect(&both);
+    t.expect(&read).reply(RDT, &reply);
+    let mut out = SyncReadData::new();
+    client(&mut t).sync_write_fast_sync_read_into(116, &goals, 132, 4, &[3, 7, 4], &mut out).unwrap();
+    assert_eq!(t.written, [both.clone(), read.clone()]);
+    assert_eq!(out.get(7), Some(&2079u32.to_le_bytes()[..]));
+    t.assert_done();
+    // Answered at once: one write, and the reply taken.
+    let mut t = Scripted::new(1_000_000);
+    t.expect(&both).reply(RDT, &reply);
+    client(&mut t).sync_write_fast_sync_read_into(116, &goals, 132, 4, &[3, 7, 4], &mut out).unwrap();
+    assert_eq!(t.written, [both]);
+    assert_eq!(out.get(4), Some(&1023u32.to_le_bytes()[..]));
+    t.assert_done();
+}
+
+#[test]
+fn a_bad_read_behind_a_sync_write_sends_neither() {
+    let mut t = Scripted::new(1_000_000);
+    let goals = [(3u8, 100i32.to_le_bytes())];
+    let mut out = SyncReadData::new();
+    let err =
+        client(&mut t).sync_write_fast_sync_read_into(116, &goals, 132, 4, &[3, 253], &mut out).unwrap_err();
+    assert!(matches!(err, DriverError::Invalid { .. }), "{err:?}");
+    let err =
+        client(&mut t).sync_write_fast_sync_read_into(116, &[(253u8, [0u8; 4])], 132, 4, &[3], &mut out);
+    assert!(matches!(err, Err(DriverError::Invalid { .. })), "{err:?}");
+    assert!(t.written.is_empty(), "nothing sent: {:?}", t.written);
 }
 
 #[test]

@@ -122,6 +122,10 @@ enum Frame {
     },
 }
 
+/// How long before the earliest possible end of a combined reply the client stops
+/// sleeping and starts reading: covers a sleep that wakes late.
+const WAKE_LEAD: Duration = Duration::from_micros(50);
+
 /// Bytes on the wire of a status packet with `len` data bytes (worst-case stuffing).
 fn status_bytes(protocol: Protocol, len: usize) -> usize {
     match protocol {
@@ -230,10 +234,27 @@ impl<T: Transport> Client<T> {
 
     fn run_raw_tries<I: Instruction>(&mut self, request: &I, retries: u32) -> Result<(), DriverError> {
         let count = self.prepare(request)?;
+        self.send_tries(request, count, retries, 0)
+    }
+
+    /// Sends `self.tx`, the packet of `request` at its end, and awaits `count` replies,
+    /// trying again where safe. The first `once` bytes (packets that must not be repeated
+    /// with the retry) go out with the first attempt only.
+    fn send_tries<I: Instruction>(
+        &mut self,
+        request: &I,
+        count: usize,
+        retries: u32,
+        once: usize,
+    ) -> Result<(), DriverError> {
         let attempts = if I::RETRY_SAFE && count > 0 { 1 + retries } else { 1 };
         let mut attempt = 1;
         loop {
-            match self.exchange(request, count) {
+            let result = self.exchange(request, count);
+            if attempt == 1 && once > 0 {
+                self.tx.drain(..once);
+            }
+            match result {
                 Ok(()) => return Ok(()),
                 Err(e) if e.is_transient() && attempt < attempts => attempt += 1,
                 Err(DriverError::NoReply { instruction, id, port, baud, waited, .. }) => {
@@ -253,6 +274,12 @@ impl<T: Transport> Client<T> {
 
     /// Validates and encodes into `self.tx`; returns how many replies to await.
     fn prepare<I: Instruction>(&mut self, request: &I) -> Result<usize, DriverError> {
+        self.tx.clear();
+        self.prepare_appended(request)
+    }
+
+    /// As [`Self::prepare`], after what `self.tx` already holds.
+    fn prepare_appended<I: Instruction>(&mut self, request: &I) -> Result<usize, DriverError> {
         let invalid = |source| DriverError::Invalid { instruction: I::NAME, source };
         request.validate().map_err(invalid)?;
         let answered = I::ANSWERED_AT <= self.config.status_return_level;
@@ -262,7 +289,6 @@ impl<T: Transport> Client<T> {
                 status_return_level: self.config.status_return_level as u8,
             });
         }
-        self.tx.clear();
         match self.config.protocol {
             Protocol::V2 => encode_packet(request, &mut self.tx),
             Protocol::V1 => {
@@ -279,11 +305,14 @@ impl<T: Transport> Client<T> {
         self.transport.discard_input()?;
         self.rx.clear();
         self.replies.clear();
+        let writing_at = self.transport.now();
         self.transport.write_all(&self.tx)?;
         if count == 0 {
             return Ok(());
         }
-        let request_time = wire_time(self.tx.len(), self.transport.baud_rate());
+        let sent_at = self.transport.now();
+        let baud = self.transport.baud_rate();
+        let request_time = wire_time(self.tx.len(), baud);
         let protocol = self.config.protocol;
         match I::FORM {
             ReplyForm::Statuses => {
@@ -301,7 +330,16 @@ impl<T: Transport> Client<T> {
                 let layout = |i| request.expected_reply(i, protocol);
                 let total = packet::PREFIX_LEN + fast_reply::expected_len_field(count, layout);
                 let wait = request_time + self.reply_window(total);
-                self.receive_combined::<I>(count, &layout, wait, request.address())
+                // The whole reply cannot be back before the wire has carried the request
+                // and the reply: sleep until shortly before that instead of in a read, so
+                // that the reply is taken as it lands rather than a wake-up later. (Counted
+                // from before the write: a port may return from it only once it has sent.)
+                let earliest = writing_at + request_time + wire_time(total, baud);
+                let now = self.transport.now();
+                if earliest > now + WAKE_LEAD {
+                    self.transport.sleep(earliest - now - WAKE_LEAD);
+                }
+                self.receive_combined::<I>(count, &layout, wait, sent_at + wait, request.address())
             }
         }
     }
@@ -551,10 +589,10 @@ impl<T: Transport> Client<T> {
         count: usize,
         layout: &dyn Fn(usize) -> (u8, usize),
         wait: Duration,
+        mut deadline: Instant,
         address: Option<u16>,
     ) -> Result<(), DriverError> {
         let first_id = layout(0).0;
-        let mut deadline = self.transport.now() + wait;
         let mut extensions = 0;
         let mut stale = None;
         let mut bad_crc = None;
@@ -929,6 +967,30 @@ impl<T: Transport> Client<T> {
         let request = FastSyncRead { address, len, ids };
         let result = self.run_raw(&request);
         let parsed = instructions::sync_read::parse_sync_reply(address, len, ids, &self.replies, out);
+        result?;
+        parsed.map_err(|e| self.bad_reply::<FastSyncRead>(e))
+    }
+    /// A Sync Write and then a Fast Sync Read in one write to the port: one system call,
+    /// and the line carries the read right after the goals (a control loop's cycle). The
+    /// reply goes into `out` as with [`Self::fast_sync_read_into`]. Both requests are
+    /// checked before anything is sent; a retry of the read does not repeat the Sync Write.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sync_write_fast_sync_read_into<D: AsRef<[u8]>>(
+        &mut self,
+        write_address: u16,
+        writes: &[(u8, D)],
+        read_address: u16,
+        len: u16,
+        ids: &[u8],
+        out: &mut SyncReadData,
+    ) -> Result<(), DriverError> {
+        let write = SyncWrite { address: write_address, writes };
+        let read = FastSyncRead { address: read_address, len, ids };
+        self.prepare(&write)?;
+        let once = self.tx.len();
+        let count = self.prepare_appended(&read)?;
+        let result = self.send_tries(&read, count, self.config.read_retries, once);
+        let parsed = instructions::sync_read::parse_sync_reply(read_address, len, ids, &self.replies, out);
         result?;
         parsed.map_err(|e| self.bad_reply::<FastSyncRead>(e))
     }
