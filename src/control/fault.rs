@@ -332,6 +332,8 @@ pub struct FaultMonitor {
     guards: Vec<ServoGuard>,
     states: Vec<ServoState>,
     latched: Option<Action>,
+    /// This cycle's readings in guard order, reused from cycle to cycle.
+    by_guard: Vec<Option<ServoStatus>>,
 }
 
 impl FaultMonitor {
@@ -352,7 +354,8 @@ impl FaultMonitor {
             }
         }
         let states = vec![ServoState::default(); guards.len()];
-        Ok(Self { policy, guards, states, latched: None })
+        let by_guard = vec![None; guards.len()];
+        Ok(Self { policy, guards, states, latched: None, by_guard })
     }
 
     pub fn policy(&self) -> &FaultPolicy {
@@ -377,7 +380,9 @@ impl FaultMonitor {
     /// `readings` counts as not answering. Readings for an unknown servo, or two for one
     /// servo, are an error and change nothing.
     pub fn check(&mut self, now: Duration, readings: &[ServoReading]) -> Result<Decision, ControlError> {
-        let mut by_guard: Vec<Option<ServoStatus>> = vec![None; self.guards.len()];
+        let mut by_guard = std::mem::take(&mut self.by_guard);
+        by_guard.clear();
+        by_guard.resize(self.guards.len(), None);
         for (k, r) in readings.iter().enumerate() {
             let i = self.index_of(r.id).ok_or(ControlError::UnknownServo { id: r.id })?;
             if readings[..k].iter().any(|o| o.id == r.id) {
@@ -401,7 +406,7 @@ impl FaultMonitor {
         let mut held = Vec::new();
         let mut freeze = false;
 
-        for (i, status) in by_guard.into_iter().enumerate() {
+        for (i, &status) in by_guard.iter().enumerate() {
             let g = self.guards[i];
             let st = &mut self.states[i];
             let id = g.id;
@@ -554,6 +559,7 @@ impl FaultMonitor {
                 st.slack = 0;
             }
         }
+        self.by_guard = by_guard;
 
         if !faults.is_empty() {
             let action = Action::Safe { state: p.safe_state, faults };

@@ -15,7 +15,8 @@
 //!    clamped to their length limits, the spool mapping gives ticks, one Sync Write sends
 //!    every goal position;
 //! 2. one Fast Sync Read (Sync Read where a servo's firmware lacks it) of 10 bytes from
-//!    Present Current: current, velocity, position;
+//!    Present Current: current, velocity, position; with Fast Sync Read, the Sync Write
+//!    and the read go out in one write to the port;
 //! 3. the simultaneous inverse (`Spring`, or `Exact` with the measured stretch) estimates
 //!    the joint angles, the tensions come from the present currents;
 //! 4. the [`FaultMonitor`] decides: continue, freeze (no goal is sent from a stale or
@@ -24,6 +25,8 @@
 //!    watchdog and torque restored; overheated spools are held at zero current.
 //! 5. the observer (the CSV log, the demo's animation) sees the cycle; [`LoopTiming`]
 //!    records it.
+//!
+//! The steady-state cycle does not allocate: its buffers are the controller's, reused.
 //!
 //! Ctrl-C (the flag of [`crate::control::interrupt`]) is checked every cycle and ends
 //! in the safe state too.
@@ -71,6 +74,10 @@ pub const CURRENT_BASED_POSITION: u8 = 5;
 pub const STATE_BYTES: u16 = 10;
 /// Fast Sync Read needs firmware 45 or later.
 pub const FAST_READ_FIRMWARE: u8 = 45;
+/// Cycles whose timing [`Controller::run`] makes room for at most, and the rate it
+/// assumes at most when planning them (a free-running loop asks for any rate).
+const MAX_RESERVED_CYCLES: usize = 1 << 16;
+const MAX_PLANNED_RATE_HZ: f64 = 5000.0;
 /// One Bus Watchdog unit.
 pub const WATCHDOG_UNIT_MS: u32 = 20;
 
@@ -204,6 +211,11 @@ pub struct Controller<'h> {
     tension_n: Vec<f64>,
     available_mm: Vec<f64>,
     commanded_ticks: Vec<i32>,
+    /// The Sync Write of goal positions, reused from cycle to cycle.
+    goal_writes: Vec<(u8, [u8; 4])>,
+    /// Scratch tendon lengths (mm): the command's, then the estimate's.
+    lengths_mm: Vec<f64>,
+    readings: Vec<ServoReading>,
     target_rad: Vec<f64>,
     held: Vec<bool>,
     pending_restore: Vec<bool>,
@@ -401,6 +413,9 @@ impl<'h> Controller<'h> {
             tension_n: vec![0.0; nt],
             available_mm: rest_lengths,
             commanded_ticks: servos.iter().map(|s| s.spool.zero_offset_ticks()).collect(),
+            goal_writes: Vec::with_capacity(nt),
+            lengths_mm: Vec::with_capacity(nt),
+            readings: Vec::with_capacity(nt),
             target_rad: rest,
             held: vec![false; nt],
             pending_restore: vec![false; nt],
@@ -508,6 +523,10 @@ impl<'h> Controller<'h> {
         let rate = FixedRate::new(start.0, self.options.rate_hz)?;
         let period = rate.period();
         let mut timing = LoopTiming::new(self.options.rate_hz)?;
+        // Room for the planned cycles (up to a cap; a free-running loop has no plan), so
+        // that the steady-state cycle does not allocate.
+        let planned = trajectory.duration_s() * self.options.rate_hz.min(MAX_PLANNED_RATE_HZ);
+        timing.reserve((planned.ceil() as usize).saturating_add(2).min(MAX_RESERVED_CYCLES));
         let mut sample = JointSample::default();
         let mut traj_s = 0.0;
         let mut last_cycle: Option<Duration> = None;
@@ -529,9 +548,8 @@ impl<'h> Controller<'h> {
                 let state = self.go_safe(client, self.options.policy.safe_state);
                 return Err(ControlError::Interrupted { state });
             }
-            // 1. Command (only from a fresh, healthy decision).
-            let mut sent = false;
-            if proceed {
+            // 1. Command (only from a fresh, healthy decision), 2. read back.
+            let sent = if proceed {
                 if let Some(last) = last_cycle {
                     traj_s += (cycle_start - last).as_secs_f64();
                 }
@@ -542,29 +560,25 @@ impl<'h> Controller<'h> {
                 if first_clamps.is_empty() && !clamps.is_empty() {
                     first_clamps = clamps;
                 }
-                let writes: Vec<(u8, [u8; 4])> = self
-                    .ids
-                    .iter()
-                    .zip(&self.commanded_ticks)
-                    .zip(&self.turn_offset_ticks)
-                    .map(|((&id, &ticks), &turns)| (id, ((i64::from(ticks) - turns) as i32).to_le_bytes()))
-                    .collect();
-                if let Err(e) = client.sync_write(address::GOAL_POSITION, &writes) {
-                    self.notices.push(format!("sync write of goal positions failed: {e}"));
-                } else {
-                    sent = true;
-                }
+                self.goal_writes.clear();
+                self.goal_writes.extend(
+                    self.ids.iter().zip(&self.commanded_ticks).zip(&self.turn_offset_ticks).map(
+                        |((&id, &ticks), &turns)| (id, ((i64::from(ticks) - turns) as i32).to_le_bytes()),
+                    ),
+                );
+                self.send_goals_and_read_state(client)
             } else {
                 frozen += 1;
-            }
+                self.read_state(client);
+                false
+            };
             last_cycle = Some(cycle_start);
-            // 2. Read back, 3. estimate.
-            self.read_state(client);
+            // 3. Estimate.
             self.estimate();
             // 4. Decide.
             let now = client.transport().now().0;
-            let readings = self.readings();
-            let decision = self.monitor.check(now, &readings)?;
+            self.gather_readings();
+            let decision = self.monitor.check(now, &self.readings)?;
             for n in &decision.notices {
                 let text = n.to_string();
                 if self.notices.last() != Some(&text) {
@@ -640,13 +654,11 @@ impl<'h> Controller<'h> {
         for (ci, chain) in self.hand.chains.iter().enumerate() {
             chain.model.clamp(&mut self.target_rad[self.hand.chain_joints(ci)]);
         }
-        let mut lengths = match solve::lengths_for_pose(
-            self.hand,
-            &self.target_rad,
-            self.options.pretension_n,
-            &mut self.pre,
-        ) {
-            Ok(()) => self.pre.lengths_mm.clone(),
+        // The scratch buffer is put back at the end (an error drops it: the loop stops).
+        let mut lengths = std::mem::take(&mut self.lengths_mm);
+        lengths.clear();
+        match solve::lengths_for_pose(self.hand, &self.target_rad, self.options.pretension_n, &mut self.pre) {
+            Ok(()) => lengths.extend_from_slice(&self.pre.lengths_mm),
             Err(e) => {
                 // A pose the tensions cannot hold with every tendon pulling: command the bare
                 // paths, shortened by the pretension's stretch, and let the length limits clamp.
@@ -654,31 +666,71 @@ impl<'h> Controller<'h> {
                 if self.notices.last() != Some(&text) {
                     self.notices.push(text);
                 }
-                let mut bare = vec![0.0; self.hand.tendon_count()];
-                solve::tendon_lengths(self.hand, &self.target_rad, &mut bare)?;
-                for (l, t) in bare.iter_mut().zip(&self.hand.tendons) {
+                lengths.resize(self.hand.tendon_count(), 0.0);
+                solve::tendon_lengths(self.hand, &self.target_rad, &mut lengths)?;
+                for (l, t) in lengths.iter_mut().zip(&self.hand.tendons) {
                     *l -= self.options.pretension_n / t.stiffness_n_per_mm;
                 }
-                bare
             }
-        };
+        }
         clamps.extend(self.length_limiter.limit(&mut lengths)?);
         for (i, s) in self.servos.iter().enumerate() {
             let name = &self.hand.tendons[i].name;
             self.commanded_ticks[i] = s.spool.ticks_for_length(name, lengths[i], self.length_limits[i])?;
         }
+        self.lengths_mm = lengths;
         Ok(clamps)
     }
 
-    /// One Fast Sync Read (or Sync Read) of current, velocity and position; the Hardware
-    /// Error Status of servos raising the alert; the temperature of one servo per cycle
-    /// (and of every alerting or cooling one).
+    /// Sends the goals in `goal_writes` and reads the state back: with Fast Sync Read, both
+    /// requests in one write to the port. Returns whether the goals went out.
+    fn send_goals_and_read_state<T: Transport>(&mut self, client: &mut Client<T>) -> bool {
+        if !self.use_fast_read {
+            let sent = match client.sync_write(address::GOAL_POSITION, &self.goal_writes) {
+                Ok(()) => true,
+                Err(e) => {
+                    self.notices.push(format!("sync write of goal positions failed: {e}"));
+                    false
+                }
+            };
+            self.read_state(client);
+            return sent;
+        }
+        let result = client.sync_write_fast_sync_read_into(
+            address::GOAL_POSITION,
+            &self.goal_writes,
+            address::PRESENT_CURRENT,
+            STATE_BYTES,
+            &self.ids,
+            &mut self.read,
+        );
+        // Refused before sending, or the port failed: the goals may not have gone out.
+        let sent = !matches!(
+            result,
+            Err(DriverError::Invalid { .. } | DriverError::NotAnswered { .. } | DriverError::Transport(_))
+        );
+        if let (false, Err(e)) = (sent, &result) {
+            self.notices.push(format!("sync write of goal positions failed: {e}"));
+        }
+        self.take_state(client, result);
+        sent
+    }
+
+    /// One Fast Sync Read (or Sync Read) of current, velocity and position, then
+    /// [`Self::take_state`].
     fn read_state<T: Transport>(&mut self, client: &mut Client<T>) {
         let result = if self.use_fast_read {
             client.fast_sync_read_into(address::PRESENT_CURRENT, STATE_BYTES, &self.ids, &mut self.read)
         } else {
             client.sync_read_into(address::PRESENT_CURRENT, STATE_BYTES, &self.ids, &mut self.read)
         };
+        self.take_state(client, result);
+    }
+
+    /// The state read into `self.read` (`result`: how the read went); the Hardware
+    /// Error Status of servos raising the alert; the temperature of one servo per cycle
+    /// (and of every alerting or cooling one).
+    fn take_state<T: Transport>(&mut self, client: &mut Client<T>, result: Result<(), DriverError>) {
         let now = client.transport().now().0;
         if let Err(e) = result {
             let text = format!("state read: {e}");
@@ -744,7 +796,9 @@ impl<'h> Controller<'h> {
                 self.available_mm[i] = s.spool.available_string_length_mm(ticks);
             }
         }
-        let mut lengths = self.available_mm.clone();
+        let mut lengths = std::mem::take(&mut self.lengths_mm);
+        lengths.clear();
+        lengths.extend_from_slice(&self.available_mm);
         let mode = self.options.estimator;
         if mode == SimultaneousMode::Exact {
             // The string is stretched by its tension: the path is that much longer.
@@ -761,28 +815,32 @@ impl<'h> Controller<'h> {
         };
         // On an unsatisfiable set the closest pose is kept as the estimate.
         let _ = solve::solve_lengths(self.hand, &lengths, &options, &mut self.eq);
+        self.lengths_mm = lengths;
     }
 
-    fn readings(&self) -> Vec<ServoReading> {
+    /// This cycle's readings for the fault policy, into `self.readings`.
+    fn gather_readings(&mut self) {
         // A spool held at zero current takes the pull off its chain's other tendons too.
         let held_chain = |i: usize| {
             let chain = self.hand.tendons[i].chain;
             (0..self.ids.len()).any(|k| self.held[k] && self.hand.tendons[k].chain == chain)
         };
-        (0..self.ids.len())
-            .map(|i| ServoReading {
-                id: self.ids[i],
-                status: self.measured_ticks[i].map(|_| ServoStatus {
-                    read_at: self.read_at[i].unwrap_or_default(),
-                    hardware_error: HardwareError(self.hardware_error[i]),
-                    present_current_ma: self.current_ma[i].unwrap_or(0.0),
-                    temperature_c: self.temperature_c[i],
-                    tension_n: self.tension_n[i],
-                    slack: self.tension_n[i] < self.options.slack_below_n,
-                    expected_taut: self.options.expect_taut && !held_chain(i) && !self.moving,
-                }),
-            })
-            .collect()
+        let readings = (0..self.ids.len()).map(|i| ServoReading {
+            id: self.ids[i],
+            status: self.measured_ticks[i].map(|_| ServoStatus {
+                read_at: self.read_at[i].unwrap_or_default(),
+                hardware_error: HardwareError(self.hardware_error[i]),
+                present_current_ma: self.current_ma[i].unwrap_or(0.0),
+                temperature_c: self.temperature_c[i],
+                tension_n: self.tension_n[i],
+                slack: self.tension_n[i] < self.options.slack_below_n,
+                expected_taut: self.options.expect_taut && !held_chain(i) && !self.moving,
+            }),
+        });
+        let mut out = std::mem::take(&mut self.readings);
+        out.clear();
+        out.extend(readings);
+        self.readings = out;
     }
 
     fn write_goal_currents<T: Transport>(&mut self, client: &mut Client<T>) {

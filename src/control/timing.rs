@@ -76,6 +76,11 @@ impl LoopTiming {
         })
     }
 
+    /// Makes room for `cycles` more cycles, so that recording them does not allocate.
+    pub fn reserve(&mut self, cycles: usize) {
+        self.cycle_ns.reserve(cycles);
+    }
+
     /// A cycle that started at `start`, finished at `end` and was due by `deadline`.
     pub fn record(&mut self, start: Duration, end: Duration, deadline: Duration) {
         let ns = end.saturating_sub(start).as_nanos();
