@@ -75,6 +75,8 @@ pub struct Client<T: Transport> {
     on_stale: Option<fn(&StaleReply)>,
     /// Protocol 1.0: whether the line echoes what the client sends, once known.
     line_echoes: Option<bool>,
+    /// How early to stop sleeping before a combined reply can be complete.
+    wake_lead: Duration,
 }
 
 /// A status packet skipped because it did not fit the request in flight (its ID or its
@@ -123,8 +125,10 @@ enum Frame {
 }
 
 /// How long before the earliest possible end of a combined reply the client stops
-/// sleeping and starts reading: covers a sleep that wakes late.
-const WAKE_LEAD: Duration = Duration::from_micros(50);
+/// sleeping and starts reading, at least and at most: it covers a sleep that wakes late,
+/// and follows the latest oversleeps (jumping to the worst, decaying slowly).
+const WAKE_LEAD_MIN: Duration = Duration::from_micros(50);
+const WAKE_LEAD_MAX: Duration = Duration::from_micros(500);
 
 /// Bytes on the wire of a status packet with `len` data bytes (worst-case stuffing).
 fn status_bytes(protocol: Protocol, len: usize) -> usize {
@@ -151,6 +155,7 @@ impl<T: Transport> Client<T> {
             stale_replies: 0,
             on_stale: None,
             line_echoes: None,
+            wake_lead: WAKE_LEAD_MIN,
         }
     }
 
@@ -336,8 +341,13 @@ impl<T: Transport> Client<T> {
                 // from before the write: a port may return from it only once it has sent.)
                 let earliest = writing_at + request_time + wire_time(total, baud);
                 let now = self.transport.now();
-                if earliest > now + WAKE_LEAD {
-                    self.transport.sleep(earliest - now - WAKE_LEAD);
+                if earliest > now + self.wake_lead {
+                    let wake = Instant(earliest.0 - self.wake_lead);
+                    self.transport.sleep(wake - now);
+                    let overslept = self.transport.now().saturating_since(wake);
+                    let decayed = self.wake_lead - self.wake_lead / 16;
+                    self.wake_lead =
+                        decayed.max(overslept + WAKE_LEAD_MIN / 2).clamp(WAKE_LEAD_MIN, WAKE_LEAD_MAX);
                 }
                 self.receive_combined::<I>(count, &layout, wait, sent_at + wait, request.address())
             }
