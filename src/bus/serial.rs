@@ -205,9 +205,10 @@ impl Transport for SerialTransport {
     fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
         use serialport::SerialPort;
         let now = self.now();
-        // Polled without sleeping for a short while first: a reader asleep in the kernel
-        // is woken some 10-50 µs after the bytes land (longer on a virtual machine, whose
-        // idle CPU must be scheduled again), and the driver reads just before a reply is due.
+        // Polled without sleeping for a short while first: a reader asleep in the kernel is
+        // woken after the bytes land by 35 µs to 2 ms (p10-p90, on a pty of a 2-core virtual
+        // machine, whose idle CPU must be scheduled again), a poller sees them within a few
+        // µs, and the driver reads just before a reply is due.
         let poll_until = deadline.min(now + READ_POLL);
         loop {
             if self.port.bytes_to_read().map_or(true, |n| n > 0) {

@@ -232,8 +232,9 @@ impl PtyServer {
 }
 
 /// How long after a reply the server polls for the next request without sleeping: a
-/// sleeping reader is woken some 10-50 µs after the bytes land (more on a virtual machine,
-/// whose idle CPU must first be scheduled again), and that is wire time lost per cycle.
+/// sleeping reader is woken after the bytes land by 35 µs to 2 ms (p10-p90, on a pty of a
+/// 2-core virtual machine, whose idle CPU must first be scheduled again), a poller sees
+/// them within a few µs, and a late wake-up is wire time lost per cycle.
 const REQUEST_POLL: Duration = Duration::from_millis(1);
 
 /// Shortest and longest stretch of a wait that is spun rather than slept.
