@@ -473,3 +473,31 @@ fn an_overloaded_servo_is_rebooted_within_its_budget_then_the_hand_goes_safe() {
     let restored = notices.iter().filter(|n| n.starts_with("servo 1: restored after reboot")).count();
     assert_eq!((reboots, restored), (5, 5), "{notices:?}");
 }
+
+/// The loop prepares each cycle's command while the previous reply is on the wire: every
+/// cycle must still send the (limited) targets of its own trajectory instant.
+#[test]
+fn every_cycle_sends_the_targets_of_its_own_trajectory_instant() {
+    let hand = robot_hand();
+    let mut client = Client::with_config(bare_bus(&hand), client_config());
+    let measured = vec![None; hand.tendon_count()];
+    let mut controller = Controller::start(&mut client, &hand, &measured, no_plant_options()).unwrap();
+    assert!(controller.uses_fast_sync_read());
+    let (trajectory, _) = controller.plan_move(&hand.poses[1].joints_rad, 0.4).unwrap();
+    let mut sent: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut observe = |view: &CycleView<'_>| -> Result<(), ControlError> {
+        if view.sent {
+            sent.push((view.trajectory_s, view.target_rad.to_vec()));
+        }
+        Ok(())
+    };
+    let report = controller.run(&mut client, &trajectory, &mut observe).unwrap();
+    assert_eq!(report.frozen_cycles, 0);
+    assert!(sent.len() > 100, "{} cycles sent", sent.len());
+    for (k, (t_s, target)) in sent.iter().enumerate() {
+        let mut want = trajectory.sample(t_s.min(trajectory.duration_s())).position_rad;
+        controller.clamp_pose(&mut want).unwrap();
+        let off = want.iter().zip(target).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(off < 1e-9, "cycle {k} at {t_s} s: targets {off} rad off");
+    }
+}

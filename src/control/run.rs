@@ -78,6 +78,9 @@ pub const FAST_READ_FIRMWARE: u8 = 45;
 /// assumes at most when planning them (a free-running loop asks for any rate).
 const MAX_RESERVED_CYCLES: usize = 1 << 16;
 const MAX_PLANNED_RATE_HZ: f64 = 5000.0;
+/// How far from a cycle's trajectory instant a command prepared for it may be and still
+/// be sent (a cycle that starts later than foreseen computes its own).
+const PREPARED_WITHIN: Duration = Duration::from_micros(100);
 /// One Bus Watchdog unit.
 pub const WATCHDOG_UNIT_MS: u32 = 20;
 
@@ -186,6 +189,15 @@ pub struct RunReport {
     pub notices: Vec<String>,
 }
 
+/// A command computed ahead for a trajectory instant (its targets and ticks are in the
+/// controller's `next_` buffers).
+#[derive(Debug)]
+struct PreparedCommand {
+    trajectory_s: f64,
+    clamps: Vec<Clamped>,
+    moving: bool,
+}
+
 /// The loop's state across moves: servo setup, spool maps, limiters, fault monitor,
 /// estimate and buffers.
 pub struct Controller<'h> {
@@ -215,6 +227,11 @@ pub struct Controller<'h> {
     goal_writes: Vec<(u8, [u8; 4])>,
     /// Scratch tendon lengths (mm): the command's, then the estimate's.
     lengths_mm: Vec<f64>,
+    /// The next cycle's command, prepared while this cycle's reply is on the wire, and
+    /// its buffers (swapped in when it is used).
+    prepared: Option<PreparedCommand>,
+    next_target_rad: Vec<f64>,
+    next_commanded_ticks: Vec<i32>,
     readings: Vec<ServoReading>,
     target_rad: Vec<f64>,
     held: Vec<bool>,
@@ -415,6 +432,9 @@ impl<'h> Controller<'h> {
             commanded_ticks: servos.iter().map(|s| s.spool.zero_offset_ticks()).collect(),
             goal_writes: Vec::with_capacity(nt),
             lengths_mm: Vec::with_capacity(nt),
+            prepared: None,
+            next_target_rad: Vec::with_capacity(hand.joint_count()),
+            next_commanded_ticks: vec![0; nt],
             readings: Vec::with_capacity(nt),
             target_rad: rest,
             held: vec![false; nt],
@@ -536,6 +556,8 @@ impl<'h> Controller<'h> {
         let mut first_clamps = Vec::new();
         let mut held_before = self.held.clone();
         self.notices.clear();
+        // A command prepared in an earlier run belongs to another trajectory.
+        self.prepared = None;
         loop {
             let now = client.transport().now().0;
             let (_, slot) = rate.next_slot(now);
@@ -550,13 +572,26 @@ impl<'h> Controller<'h> {
             }
             // 1. Command (only from a fresh, healthy decision), 2. read back.
             let sent = if proceed {
+                let mut period = None;
                 if let Some(last) = last_cycle {
+                    period = Some(cycle_start - last);
                     traj_s += (cycle_start - last).as_secs_f64();
                 }
-                trajectory.sample_into(traj_s.min(trajectory.duration_s()), &mut sample);
-                let speed = sample.velocity_rad_s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                self.moving = speed >= self.options.slack_check_below_rad_s;
-                let clamps = self.command(&sample.position_rad)?;
+                let t_s = traj_s.min(trajectory.duration_s());
+                let clamps = match self.prepared.take() {
+                    // Prepared while the last reply was on the wire, for about this instant.
+                    Some(p) if (p.trajectory_s - t_s).abs() <= PREPARED_WITHIN.as_secs_f64() => {
+                        std::mem::swap(&mut self.target_rad, &mut self.next_target_rad);
+                        std::mem::swap(&mut self.commanded_ticks, &mut self.next_commanded_ticks);
+                        self.moving = p.moving;
+                        p.clamps
+                    }
+                    _ => {
+                        trajectory.sample_into(t_s, &mut sample);
+                        self.moving = self.is_moving(&sample);
+                        self.command(&sample.position_rad)?
+                    }
+                };
                 if first_clamps.is_empty() && !clamps.is_empty() {
                     first_clamps = clamps;
                 }
@@ -566,9 +601,13 @@ impl<'h> Controller<'h> {
                         |((&id, &ticks), &turns)| (id, ((i64::from(ticks) - turns) as i32).to_le_bytes()),
                     ),
                 );
-                self.send_goals_and_read_state(client)
+                // The next cycle's command, if it starts one period from now.
+                let next =
+                    period.map(|p| (trajectory, (traj_s + p.as_secs_f64()).min(trajectory.duration_s())));
+                self.send_goals_and_read_state(client, next, &mut sample)
             } else {
                 frozen += 1;
+                self.prepared = None;
                 self.read_state(client);
                 false
             };
@@ -682,9 +721,34 @@ impl<'h> Controller<'h> {
         Ok(clamps)
     }
 
+    fn is_moving(&self, sample: &JointSample) -> bool {
+        let speed = sample.velocity_rad_s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        speed >= self.options.slack_check_below_rad_s
+    }
+
+    /// The command for `trajectory_s` into the `next_` buffers, kept in `self.prepared`
+    /// (nothing is kept on an error: the cycle that needs it computes it again).
+    fn prepare_command(&mut self, trajectory: &Trajectory, trajectory_s: f64, sample: &mut JointSample) {
+        trajectory.sample_into(trajectory_s, sample);
+        let moving = self.is_moving(sample);
+        std::mem::swap(&mut self.target_rad, &mut self.next_target_rad);
+        std::mem::swap(&mut self.commanded_ticks, &mut self.next_commanded_ticks);
+        let result = self.command(&sample.position_rad);
+        std::mem::swap(&mut self.target_rad, &mut self.next_target_rad);
+        std::mem::swap(&mut self.commanded_ticks, &mut self.next_commanded_ticks);
+        self.prepared = result.ok().map(|clamps| PreparedCommand { trajectory_s, clamps, moving });
+    }
+
     /// Sends the goals in `goal_writes` and reads the state back: with Fast Sync Read, both
-    /// requests in one write to the port. Returns whether the goals went out.
-    fn send_goals_and_read_state<T: Transport>(&mut self, client: &mut Client<T>) -> bool {
+    /// requests in one write to the port, and the command for `next` (a trajectory and an
+    /// instant on it) prepared while they and the reply are on the wire. Returns whether
+    /// the goals went out.
+    fn send_goals_and_read_state<T: Transport>(
+        &mut self,
+        client: &mut Client<T>,
+        next: Option<(&Trajectory, f64)>,
+        sample: &mut JointSample,
+    ) -> bool {
         if !self.use_fast_read {
             let sent = match client.sync_write(address::GOAL_POSITION, &self.goal_writes) {
                 Ok(()) => true,
@@ -696,14 +760,26 @@ impl<'h> Controller<'h> {
             self.read_state(client);
             return sent;
         }
-        let result = client.sync_write_fast_sync_read_into(
+        // Lent out for the call, so that the preparation may use the controller meanwhile.
+        let writes = std::mem::take(&mut self.goal_writes);
+        let ids = std::mem::take(&mut self.ids);
+        let mut read = std::mem::take(&mut self.read);
+        let result = client.sync_write_fast_sync_read_into_while(
             address::GOAL_POSITION,
-            &self.goal_writes,
+            &writes,
             address::PRESENT_CURRENT,
             STATE_BYTES,
-            &self.ids,
-            &mut self.read,
+            &ids,
+            &mut read,
+            &mut || {
+                if let Some((trajectory, t_s)) = next {
+                    self.prepare_command(trajectory, t_s, sample);
+                }
+            },
         );
+        self.goal_writes = writes;
+        self.ids = ids;
+        self.read = read;
         // Refused before sending, or the port failed: the goals may not have gone out.
         let sent = !matches!(
             result,

@@ -239,23 +239,29 @@ impl<T: Transport> Client<T> {
 
     fn run_raw_tries<I: Instruction>(&mut self, request: &I, retries: u32) -> Result<(), DriverError> {
         let count = self.prepare(request)?;
-        self.send_tries(request, count, retries, 0)
+        self.send_tries(request, count, retries, 0, &mut || {})
     }
 
     /// Sends `self.tx`, the packet of `request` at its end, and awaits `count` replies,
     /// trying again where safe. The first `once` bytes (packets that must not be repeated
-    /// with the retry) go out with the first attempt only.
+    /// with the retry) go out with the first attempt only, and `while_waiting` runs once,
+    /// after the first write.
     fn send_tries<I: Instruction>(
         &mut self,
         request: &I,
         count: usize,
         retries: u32,
         once: usize,
+        while_waiting: &mut dyn FnMut(),
     ) -> Result<(), DriverError> {
         let attempts = if I::RETRY_SAFE && count > 0 { 1 + retries } else { 1 };
         let mut attempt = 1;
         loop {
-            let result = self.exchange(request, count);
+            let result = if attempt == 1 {
+                self.exchange(request, count, while_waiting)
+            } else {
+                self.exchange(request, count, &mut || {})
+            };
             if attempt == 1 && once > 0 {
                 self.tx.drain(..once);
             }
@@ -306,12 +312,19 @@ impl<T: Transport> Client<T> {
         Ok(if answered { request.reply_count() } else { 0 })
     }
 
-    fn exchange<I: Instruction>(&mut self, request: &I, count: usize) -> Result<(), DriverError> {
+    /// One attempt: drop stale input, send `self.tx`, run `while_waiting`, await the replies.
+    fn exchange<I: Instruction>(
+        &mut self,
+        request: &I,
+        count: usize,
+        while_waiting: &mut dyn FnMut(),
+    ) -> Result<(), DriverError> {
         self.transport.discard_input()?;
         self.rx.clear();
         self.replies.clear();
         let writing_at = self.transport.now();
         self.transport.write_all(&self.tx)?;
+        while_waiting();
         if count == 0 {
             return Ok(());
         }
@@ -994,12 +1007,37 @@ impl<T: Transport> Client<T> {
         ids: &[u8],
         out: &mut SyncReadData,
     ) -> Result<(), DriverError> {
+        self.sync_write_fast_sync_read_into_while(
+            write_address,
+            writes,
+            read_address,
+            len,
+            ids,
+            out,
+            &mut || {},
+        )
+    }
+    /// As [`Self::sync_write_fast_sync_read_into`], running `while_waiting` once the
+    /// requests have been written, while they and the reply are on the wire (it may not
+    /// send: a control loop prepares its next command there). It runs only if the
+    /// requests went out.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sync_write_fast_sync_read_into_while<D: AsRef<[u8]>>(
+        &mut self,
+        write_address: u16,
+        writes: &[(u8, D)],
+        read_address: u16,
+        len: u16,
+        ids: &[u8],
+        out: &mut SyncReadData,
+        while_waiting: &mut dyn FnMut(),
+    ) -> Result<(), DriverError> {
         let write = SyncWrite { address: write_address, writes };
         let read = FastSyncRead { address: read_address, len, ids };
         self.prepare(&write)?;
         let once = self.tx.len();
         let count = self.prepare_appended(&read)?;
-        let result = self.send_tries(&read, count, self.config.read_retries, once);
+        let result = self.send_tries(&read, count, self.config.read_retries, once, while_waiting);
         let parsed = instructions::sync_read::parse_sync_reply(read_address, len, ids, &self.replies, out);
         result?;
         parsed.map_err(|e| self.bad_reply::<FastSyncRead>(e))
