@@ -197,6 +197,9 @@ impl Transport for SerialTransport {
                 }
                 return Err(self.io_error(e));
             }
+            if n == 0 {
+                return Err(TransportError::Disconnected { port: self.name.clone() });
+            }
             rest = &rest[n as usize..];
         }
         Ok(())

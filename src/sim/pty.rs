@@ -290,6 +290,9 @@ fn write_fd(master: &serialport::TTYPort, bytes: &[u8]) -> std::io::Result<()> {
             }
             return Err(e);
         }
+        if n == 0 {
+            return Err(std::io::Error::from(std::io::ErrorKind::WriteZero));
+        }
         rest = &rest[n as usize..];
     }
     Ok(())
