@@ -518,11 +518,10 @@ fn measured_from_file(hand: &Hand, path: &std::path::Path) -> Vec<Option<Measure
     out
 }
 
-/// The test finger's poses in the order the test visits them: a straight joint-space
-/// move to `hook` from the extended poses crosses poses this finger's tendons cannot hold
-/// within their limits (the interossei would need over 40 N, the extensor over 60 N; the
-/// loop rightly stops in the safe state), so `hook` comes after `fist`.
-const FINGER_POSE_ORDER: [&str; 5] = ["open", "rest", "point", "fist", "hook"];
+/// The test finger's poses in the order the calibrated test visits them (each from the
+/// one before; `moves_by_controllers_of_their_own...` and `..._straight_from_rest` take
+/// other orders).
+const FINGER_POSE_ORDER: [&str; 5] = ["open", "hook", "point", "fist", "rest"];
 
 #[test]
 fn after_its_own_calibration_the_test_finger_reaches_every_shipped_pose_within_a_degree() {
@@ -675,4 +674,32 @@ fn after_a_reboot_the_turns_are_matched_and_kept_in_the_homing_offset() {
     reach(&mut client, "point");
     reach(&mut client, "fist");
     reach(&mut client, "open");
+}
+
+/// The loop prepares each cycle's command while the previous reply is on the wire: every
+/// cycle must still send the (limited) targets of its own trajectory instant.
+#[test]
+fn every_cycle_sends_the_targets_of_its_own_trajectory_instant() {
+    let hand = robot_hand();
+    let mut client = Client::with_config(bare_bus(&hand), client_config());
+    let measured = vec![None; hand.tendon_count()];
+    let mut controller = Controller::start(&mut client, &hand, &measured, no_plant_options()).unwrap();
+    assert!(controller.uses_fast_sync_read());
+    let (trajectory, _) = controller.plan_move(&hand.poses[1].joints_rad, 0.4).unwrap();
+    let mut sent: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut observe = |view: &CycleView<'_>| -> Result<(), ControlError> {
+        if view.sent {
+            sent.push((view.trajectory_s, view.target_rad.to_vec()));
+        }
+        Ok(())
+    };
+    let report = controller.run(&mut client, &trajectory, &mut observe).unwrap();
+    assert_eq!(report.frozen_cycles, 0);
+    assert!(sent.len() > 100, "{} cycles sent", sent.len());
+    for (k, (t_s, target)) in sent.iter().enumerate() {
+        let mut want = trajectory.sample(t_s.min(trajectory.duration_s())).position_rad;
+        controller.clamp_pose(&mut want).unwrap();
+        let off = want.iter().zip(target).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(off < 1e-9, "cycle {k} at {t_s} s: targets {off} rad off");
+    }
 }

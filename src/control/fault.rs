@@ -21,7 +21,7 @@
 //! - Any other hardware error (input voltage, encoder, electrical shock), a tension above
 //!   the servo's limit, a present current above its limit, or a tendon slack where it
 //!   should be taut (for more than `slack_cycles_allowed` cycles), a spool that stays more
-//!   than `max_following_error_mm` of tendon from its goal while the plan is slow (for
+//!   than `max_following_error_mm` of tendon from its goal, standing still, while the plan is slow (for
 //!   more than `following_cycles_allowed` cycles: jammed, blocked, or pulling at its
 //!   tension cap): the safe state.
 
@@ -204,7 +204,7 @@ pub struct ServoStatus {
     /// The plan (pretension, antagonists) wants this tendon taut now.
     pub expected_taut: bool,
     /// How far the spool is from its goal, in mm of tendon; `None` while it is not
-    /// expected to keep up (a fast move, a take-up, a held chain).
+    /// expected to keep up (a fast move, a take-up, a held chain) or still turning.
     pub following_error_mm: Option<f64>,
 }
 
@@ -348,6 +348,8 @@ pub struct FaultMonitor {
     guards: Vec<ServoGuard>,
     states: Vec<ServoState>,
     latched: Option<Action>,
+    /// This cycle's readings in guard order, reused from cycle to cycle.
+    by_guard: Vec<Option<ServoStatus>>,
 }
 
 impl FaultMonitor {
@@ -368,7 +370,8 @@ impl FaultMonitor {
             }
         }
         let states = vec![ServoState::default(); guards.len()];
-        Ok(Self { policy, guards, states, latched: None })
+        let by_guard = vec![None; guards.len()];
+        Ok(Self { policy, guards, states, latched: None, by_guard })
     }
 
     pub fn policy(&self) -> &FaultPolicy {
@@ -393,7 +396,9 @@ impl FaultMonitor {
     /// `readings` counts as not answering. Readings for an unknown servo, or two for one
     /// servo, are an error and change nothing.
     pub fn check(&mut self, now: Duration, readings: &[ServoReading]) -> Result<Decision, ControlError> {
-        let mut by_guard: Vec<Option<ServoStatus>> = vec![None; self.guards.len()];
+        let mut by_guard = std::mem::take(&mut self.by_guard);
+        by_guard.clear();
+        by_guard.resize(self.guards.len(), None);
         for (k, r) in readings.iter().enumerate() {
             let i = self.index_of(r.id).ok_or(ControlError::UnknownServo { id: r.id })?;
             if readings[..k].iter().any(|o| o.id == r.id) {
@@ -417,7 +422,7 @@ impl FaultMonitor {
         let mut held = Vec::new();
         let mut freeze = false;
 
-        for (i, status) in by_guard.into_iter().enumerate() {
+        for (i, &status) in by_guard.iter().enumerate() {
             let g = self.guards[i];
             let st = &mut self.states[i];
             let id = g.id;
@@ -586,6 +591,7 @@ impl FaultMonitor {
                 _ => st.lagging = 0,
             }
         }
+        self.by_guard = by_guard;
 
         if !faults.is_empty() {
             let action = Action::Safe { state: p.safe_state, faults };

@@ -15,7 +15,8 @@
 //!    clamped to their length limits, the spool mapping gives ticks, one Sync Write sends
 //!    every goal position;
 //! 2. one Fast Sync Read (Sync Read where a servo's firmware lacks it) of 10 bytes from
-//!    Present Current: current, velocity, position;
+//!    Present Current: current, velocity, position; with Fast Sync Read, the Sync Write
+//!    and the read go out in one write to the port;
 //! 3. the simultaneous inverse (`Spring`, or `Exact` with the measured stretch) estimates
 //!    the joint angles, the tensions come from the present currents;
 //! 4. the [`FaultMonitor`] decides: continue, freeze (no goal is sent from a stale or
@@ -34,6 +35,8 @@
 //! restarts within one turn, the hand is taken to be within half a turn of string of its
 //! reference pose, and the turn found is written into the servo's Homing Offset so that
 //! the next controller finds it in the calibration's frame.
+//!
+//! The steady-state cycle does not allocate: its buffers are the controller's, reused.
 //!
 //! Ctrl-C (the flag of [`crate::control::interrupt`]) is checked every cycle and ends
 //! in the safe state too.
@@ -84,6 +87,13 @@ pub const CURRENT_BASED_POSITION: u8 = 5;
 pub const STATE_BYTES: u16 = 10;
 /// Fast Sync Read needs firmware 45 or later.
 pub const FAST_READ_FIRMWARE: u8 = 45;
+/// Cycles whose timing [`Controller::run`] makes room for at most, and the rate it
+/// assumes at most when planning them (a free-running loop asks for any rate).
+const MAX_RESERVED_CYCLES: usize = 1 << 16;
+const MAX_PLANNED_RATE_HZ: f64 = 5000.0;
+/// How far from a cycle's trajectory instant a command prepared for it may be and still
+/// be sent (a cycle that starts later than foreseen computes its own).
+const PREPARED_WITHIN: Duration = Duration::from_micros(100);
 /// One Bus Watchdog unit.
 pub const WATCHDOG_UNIT_MS: u32 = 20;
 
@@ -195,6 +205,15 @@ pub struct RunReport {
     pub notices: Vec<String>,
 }
 
+/// A command computed ahead for a trajectory instant (its targets and ticks are in the
+/// controller's `next_` buffers).
+#[derive(Debug)]
+struct PreparedCommand {
+    trajectory_s: f64,
+    clamps: Vec<Clamped>,
+    moving: bool,
+}
+
 /// The loop's state across moves: servo setup, spool maps, limiters, fault monitor,
 /// estimate and buffers.
 pub struct Controller<'h> {
@@ -220,6 +239,16 @@ pub struct Controller<'h> {
     tension_n: Vec<f64>,
     available_mm: Vec<f64>,
     commanded_ticks: Vec<i32>,
+    /// The Sync Write of goal positions, reused from cycle to cycle.
+    goal_writes: Vec<(u8, [u8; 4])>,
+    /// Scratch tendon lengths (mm): the command's, then the estimate's.
+    lengths_mm: Vec<f64>,
+    /// The next cycle's command, prepared while this cycle's reply is on the wire, and
+    /// its buffers (swapped in when it is used).
+    prepared: Option<PreparedCommand>,
+    next_target_rad: Vec<f64>,
+    next_commanded_ticks: Vec<i32>,
+    readings: Vec<ServoReading>,
     target_rad: Vec<f64>,
     held: Vec<bool>,
     pending_restore: Vec<bool>,
@@ -230,6 +259,9 @@ pub struct Controller<'h> {
     pretension_unheld: bool,
     /// Tendons the plan of this cycle's target lets go slack: no slack fault for them.
     planned_slack: Vec<bool>,
+    /// Each spool's present speed, from the state read.
+    speed_rad_s: Vec<f64>,
+    next_planned_slack: Vec<bool>,
     stop: Option<&'static AtomicBool>,
     started_at: Instant,
     /// Where the spools were at start, until the first move has wound them in.
@@ -355,6 +387,9 @@ fn path_ranges_mm(hand: &Hand) -> Result<Vec<(f64, f64)>, ControlError> {
     }
     Ok(ranges)
 }
+
+/// Below this a spool counts as standing still (about 2 rpm, 8 velocity units).
+const STUCK_BELOW_RAD_S: f64 = 0.2;
 
 /// Share of a tendon's tension limit its spool's Goal Current allows at stall.
 const TENSION_CAP_SHARE: f64 = 0.95;
@@ -577,6 +612,12 @@ impl<'h> Controller<'h> {
             tension_n: vec![0.0; nt],
             available_mm: rest_lengths,
             commanded_ticks: servos.iter().map(|s| s.spool.zero_offset_ticks()).collect(),
+            goal_writes: Vec::with_capacity(nt),
+            lengths_mm: Vec::with_capacity(nt),
+            prepared: None,
+            next_target_rad: Vec::with_capacity(hand.joint_count()),
+            next_commanded_ticks: vec![0; nt],
+            readings: Vec::with_capacity(nt),
             target_rad: rest,
             held: vec![false; nt],
             pending_restore: vec![false; nt],
@@ -585,6 +626,8 @@ impl<'h> Controller<'h> {
             notices: Vec::new(),
             pretension_unheld: false,
             planned_slack: vec![false; hand.tendon_count()],
+            speed_rad_s: vec![0.0; hand.tendon_count()],
+            next_planned_slack: vec![false; hand.tendon_count()],
             stop: None,
             started_at: client.transport().now(),
             take_up: Some(TakeUp { from_ticks: start_ticks, duration_s: None }),
@@ -687,6 +730,10 @@ impl<'h> Controller<'h> {
         let rate = FixedRate::new(start.0, self.options.rate_hz)?;
         let period = rate.period();
         let mut timing = LoopTiming::new(self.options.rate_hz)?;
+        // Room for the planned cycles (up to a cap; a free-running loop has no plan), so
+        // that the steady-state cycle does not allocate.
+        let planned = trajectory.duration_s() * self.options.rate_hz.min(MAX_PLANNED_RATE_HZ);
+        timing.reserve((planned.ceil() as usize).saturating_add(2).min(MAX_RESERVED_CYCLES));
         let mut sample = JointSample::default();
         let mut traj_s = 0.0;
         let mut last_cycle: Option<Duration> = None;
@@ -696,6 +743,8 @@ impl<'h> Controller<'h> {
         let mut first_clamps = Vec::new();
         let mut held_before = self.held.clone();
         self.notices.clear();
+        // A command prepared in an earlier run belongs to another trajectory.
+        self.prepared = None;
         loop {
             let now = client.transport().now().0;
             let (_, slot) = rate.next_slot(now);
@@ -708,16 +757,27 @@ impl<'h> Controller<'h> {
                 let state = self.go_safe(client, self.options.policy.safe_state);
                 return Err(ControlError::Interrupted { state });
             }
-            // 1. Command (only from a fresh, healthy decision).
-            let mut sent = false;
-            if proceed {
+            // 1. Command (only from a fresh, healthy decision), 2. read back.
+            let sent = if proceed {
+                let mut period = None;
                 if let Some(last) = last_cycle {
+                    period = Some(cycle_start - last);
                     traj_s += (cycle_start - last).as_secs_f64();
                 }
-                trajectory.sample_into(traj_s.min(trajectory.duration_s()), &mut sample);
-                let speed = sample.velocity_rad_s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                self.moving = speed >= self.options.slack_check_below_rad_s;
-                let clamps = self.command(&sample.position_rad)?;
+                let t_s = traj_s.min(trajectory.duration_s());
+                let clamps = match self.prepared.take() {
+                    // Prepared while the last reply was on the wire, for about this instant.
+                    Some(p) if (p.trajectory_s - t_s).abs() <= PREPARED_WITHIN.as_secs_f64() => {
+                        self.swap_next_command();
+                        self.moving = p.moving;
+                        p.clamps
+                    }
+                    _ => {
+                        trajectory.sample_into(t_s, &mut sample);
+                        self.moving = self.is_moving(&sample);
+                        self.command(&sample.position_rad)?
+                    }
+                };
                 if first_clamps.is_empty() && !clamps.is_empty() {
                     first_clamps = clamps;
                 }
@@ -725,29 +785,29 @@ impl<'h> Controller<'h> {
                     // Loose string is expected while it is wound in.
                     self.moving = true;
                 }
-                let writes: Vec<(u8, [u8; 4])> = self
-                    .ids
-                    .iter()
-                    .zip(&self.commanded_ticks)
-                    .zip(&self.turn_offset_ticks)
-                    .map(|((&id, &ticks), &turns)| (id, ((i64::from(ticks) - turns) as i32).to_le_bytes()))
-                    .collect();
-                if let Err(e) = client.sync_write(address::GOAL_POSITION, &writes) {
-                    self.notices.push(format!("sync write of goal positions failed: {e}"));
-                } else {
-                    sent = true;
-                }
+                self.goal_writes.clear();
+                self.goal_writes.extend(
+                    self.ids.iter().zip(&self.commanded_ticks).zip(&self.turn_offset_ticks).map(
+                        |((&id, &ticks), &turns)| (id, ((i64::from(ticks) - turns) as i32).to_le_bytes()),
+                    ),
+                );
+                // The next cycle's command, if it starts one period from now.
+                let next =
+                    period.map(|p| (trajectory, (traj_s + p.as_secs_f64()).min(trajectory.duration_s())));
+                self.send_goals_and_read_state(client, next, &mut sample)
             } else {
                 frozen += 1;
-            }
+                self.prepared = None;
+                self.read_state(client);
+                false
+            };
             last_cycle = Some(cycle_start);
-            // 2. Read back, 3. estimate.
-            self.read_state(client);
+            // 3. Estimate.
             self.estimate();
             // 4. Decide.
             let now = client.transport().now().0;
-            let readings = self.readings();
-            let decision = self.monitor.check(now, &readings)?;
+            self.gather_readings();
+            let decision = self.monitor.check(now, &self.readings)?;
             for n in &decision.notices {
                 let text = n.to_string();
                 if self.notices.last() != Some(&text) {
@@ -864,49 +924,133 @@ impl<'h> Controller<'h> {
         for (ci, chain) in self.hand.chains.iter().enumerate() {
             chain.model.clamp(&mut self.target_rad[self.hand.chain_joints(ci)]);
         }
-        let mut lengths =
-            match pretensioned(self.hand, &self.target_rad, self.options.pretension_n, &mut self.pre) {
-                Ok(()) => {
-                    self.pretension_unheld = false;
-                    for (slack, &t) in self.planned_slack.iter_mut().zip(&self.pre.tensions_n) {
-                        *slack = t <= 0.0;
-                    }
-                    self.pre.lengths_mm.clone()
+        // The scratch buffer is put back at the end (an error drops it: the loop stops).
+        let mut lengths = std::mem::take(&mut self.lengths_mm);
+        lengths.clear();
+        match pretensioned(self.hand, &self.target_rad, self.options.pretension_n, &mut self.pre) {
+            Ok(()) => {
+                self.pretension_unheld = false;
+                for (slack, &t) in self.planned_slack.iter_mut().zip(&self.pre.tensions_n) {
+                    *slack = t <= 0.0;
                 }
-                Err(e) => {
-                    // No plan holds the pose (a tendon past its limit even at a quarter of the
-                    // pretension): command the bare paths, shortened by the pretension's
-                    // stretch, and let the length limits and the tension watch act.
-                    self.planned_slack.iter_mut().for_each(|s| *s = false);
-                    if !self.pretension_unheld {
-                        self.pretension_unheld = true;
-                        self.notices.push(format!("pretension: {e} (said once until a pose is held again)"));
-                    }
-                    let mut bare = vec![0.0; self.hand.tendon_count()];
-                    solve::tendon_lengths(self.hand, &self.target_rad, &mut bare)?;
-                    for (l, t) in bare.iter_mut().zip(&self.hand.tendons) {
-                        *l -= self.options.pretension_n / t.stiffness_n_per_mm;
-                    }
-                    bare
+                lengths.extend_from_slice(&self.pre.lengths_mm);
+            }
+            Err(e) => {
+                // No plan holds the pose (a tendon past its limit even at a quarter of the
+                // pretension): command the bare paths, shortened by the pretension's
+                // stretch, and let the length limits and the tension watch act.
+                self.planned_slack.iter_mut().for_each(|s| *s = false);
+                if !self.pretension_unheld {
+                    self.pretension_unheld = true;
+                    self.notices.push(format!("pretension: {e} (said once until a pose is held again)"));
                 }
-            };
+                lengths.resize(self.hand.tendon_count(), 0.0);
+                solve::tendon_lengths(self.hand, &self.target_rad, &mut lengths)?;
+                for (l, t) in lengths.iter_mut().zip(&self.hand.tendons) {
+                    *l -= self.options.pretension_n / t.stiffness_n_per_mm;
+                }
+            }
+        }
         clamps.extend(self.length_limiter.limit(&mut lengths)?);
         for (i, s) in self.servos.iter().enumerate() {
             let name = &self.hand.tendons[i].name;
             self.commanded_ticks[i] = s.spool.ticks_for_length(name, lengths[i], self.length_limits[i])?;
         }
+        self.lengths_mm = lengths;
         Ok(clamps)
     }
 
-    /// One Fast Sync Read (or Sync Read) of current, velocity and position; the Hardware
-    /// Error Status of servos raising the alert; the temperature of one servo per cycle
-    /// (and of every alerting or cooling one).
+    fn is_moving(&self, sample: &JointSample) -> bool {
+        let speed = sample.velocity_rad_s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        speed >= self.options.slack_check_below_rad_s
+    }
+
+    /// The command for `trajectory_s` into the `next_` buffers, kept in `self.prepared`
+    /// (nothing is kept on an error: the cycle that needs it computes it again).
+    /// The command buffers and the `next_` ones trade places.
+    fn swap_next_command(&mut self) {
+        std::mem::swap(&mut self.target_rad, &mut self.next_target_rad);
+        std::mem::swap(&mut self.commanded_ticks, &mut self.next_commanded_ticks);
+        std::mem::swap(&mut self.planned_slack, &mut self.next_planned_slack);
+    }
+
+    fn prepare_command(&mut self, trajectory: &Trajectory, trajectory_s: f64, sample: &mut JointSample) {
+        trajectory.sample_into(trajectory_s, sample);
+        let moving = self.is_moving(sample);
+        self.swap_next_command();
+        let result = self.command(&sample.position_rad);
+        self.swap_next_command();
+        self.prepared = result.ok().map(|clamps| PreparedCommand { trajectory_s, clamps, moving });
+    }
+
+    /// Sends the goals in `goal_writes` and reads the state back: with Fast Sync Read, both
+    /// requests in one write to the port, and the command for `next` (a trajectory and an
+    /// instant on it) prepared while they and the reply are on the wire. Returns whether
+    /// the goals went out.
+    fn send_goals_and_read_state<T: Transport>(
+        &mut self,
+        client: &mut Client<T>,
+        next: Option<(&Trajectory, f64)>,
+        sample: &mut JointSample,
+    ) -> bool {
+        if !self.use_fast_read {
+            let sent = match client.sync_write(address::GOAL_POSITION, &self.goal_writes) {
+                Ok(()) => true,
+                Err(e) => {
+                    self.notices.push(format!("sync write of goal positions failed: {e}"));
+                    false
+                }
+            };
+            self.read_state(client);
+            return sent;
+        }
+        // Lent out for the call, so that the preparation may use the controller meanwhile.
+        let writes = std::mem::take(&mut self.goal_writes);
+        let ids = std::mem::take(&mut self.ids);
+        let mut read = std::mem::take(&mut self.read);
+        let result = client.sync_write_fast_sync_read_into_while(
+            address::GOAL_POSITION,
+            &writes,
+            address::PRESENT_CURRENT,
+            STATE_BYTES,
+            &ids,
+            &mut read,
+            &mut || {
+                if let Some((trajectory, t_s)) = next {
+                    self.prepare_command(trajectory, t_s, sample);
+                }
+            },
+        );
+        self.goal_writes = writes;
+        self.ids = ids;
+        self.read = read;
+        // Refused before sending, or the port failed: the goals may not have gone out.
+        let sent = !matches!(
+            result,
+            Err(DriverError::Invalid { .. } | DriverError::NotAnswered { .. } | DriverError::Transport(_))
+        );
+        if let (false, Err(e)) = (sent, &result) {
+            self.notices.push(format!("sync write of goal positions failed: {e}"));
+        }
+        self.take_state(client, result);
+        sent
+    }
+
+    /// One Fast Sync Read (or Sync Read) of current, velocity and position, then
+    /// [`Self::take_state`].
     fn read_state<T: Transport>(&mut self, client: &mut Client<T>) {
         let result = if self.use_fast_read {
             client.fast_sync_read_into(address::PRESENT_CURRENT, STATE_BYTES, &self.ids, &mut self.read)
         } else {
             client.sync_read_into(address::PRESENT_CURRENT, STATE_BYTES, &self.ids, &mut self.read)
         };
+        self.take_state(client, result);
+    }
+
+    /// The state read into `self.read` (`result`: how the read went); the Hardware
+    /// Error Status of servos raising the alert; the temperature of one servo per cycle
+    /// (and of every alerting or cooling one).
+    fn take_state<T: Transport>(&mut self, client: &mut Client<T>, result: Result<(), DriverError>) {
         let now = client.transport().now().0;
         if let Err(e) = result {
             let text = format!("state read: {e}");
@@ -928,8 +1072,11 @@ impl<'h> Controller<'h> {
                 continue;
             }
             let raw_current = i16::from_le_bytes([data[0], data[1]]);
+            let raw_velocity = i32::from_le_bytes([data[2], data[3], data[4], data[5]]);
             let raw_position = i32::from_le_bytes([data[6], data[7], data[8], data[9]]);
             let model = self.servos[i].model;
+            self.speed_rad_s[i] =
+                f64::from(raw_velocity) * crate::dynamixel::control_table::RAD_S_PER_VELOCITY_LSB;
             self.current_ma[i] = Some(f64::from(raw_current) * model.current_a_per_lsb() * 1e3);
             self.measured_ticks[i] = Some((i64::from(raw_position) + self.turn_offset_ticks[i]) as i32);
             self.read_at[i] = Some(now);
@@ -972,7 +1119,9 @@ impl<'h> Controller<'h> {
                 self.available_mm[i] = s.spool.available_string_length_mm(ticks);
             }
         }
-        let mut lengths = self.available_mm.clone();
+        let mut lengths = std::mem::take(&mut self.lengths_mm);
+        lengths.clear();
+        lengths.extend_from_slice(&self.available_mm);
         let mode = self.options.estimator;
         if mode == SimultaneousMode::Exact {
             // The string is stretched by its tension: the path is that much longer.
@@ -989,39 +1138,46 @@ impl<'h> Controller<'h> {
         };
         // On an unsatisfiable set the closest pose is kept as the estimate.
         let _ = solve::solve_lengths(self.hand, &lengths, &options, &mut self.eq);
+        self.lengths_mm = lengths;
     }
 
-    fn readings(&self) -> Vec<ServoReading> {
+    /// This cycle's readings for the fault policy, into `self.readings`.
+    fn gather_readings(&mut self) {
         // A spool held at zero current takes the pull off its chain's other tendons too.
         let held_chain = |i: usize| {
             let chain = self.hand.tendons[i].chain;
             (0..self.ids.len()).any(|k| self.held[k] && self.hand.tendons[k].chain == chain)
         };
-        (0..self.ids.len())
-            .map(|i| ServoReading {
-                id: self.ids[i],
-                status: self.measured_ticks[i].map(|_| ServoStatus {
-                    read_at: self.read_at[i].unwrap_or_default(),
-                    hardware_error: HardwareError(self.hardware_error[i]),
-                    present_current_ma: self.current_ma[i].unwrap_or(0.0),
-                    temperature_c: self.temperature_c[i],
-                    tension_n: self.tension_n[i],
-                    slack: self.tension_n[i] < self.options.slack_below_n,
-                    expected_taut: self.options.expect_taut
-                        && !held_chain(i)
-                        && !self.moving
-                        && !self.planned_slack[i],
-                    following_error_mm: (!self.moving && !held_chain(i) && self.take_up.is_none()).then(
-                        || {
-                            let ticks = self.measured_ticks[i].unwrap_or(self.commanded_ticks[i]);
-                            f64::from(self.commanded_ticks[i] - ticks).abs()
-                                * self.servos[i].spool.radius_mm()
-                                * crate::spool::RAD_PER_TICK
-                        },
-                    ),
-                }),
-            })
-            .collect()
+        let readings = (0..self.ids.len()).map(|i| ServoReading {
+            id: self.ids[i],
+            status: self.measured_ticks[i].map(|_| ServoStatus {
+                read_at: self.read_at[i].unwrap_or_default(),
+                hardware_error: HardwareError(self.hardware_error[i]),
+                present_current_ma: self.current_ma[i].unwrap_or(0.0),
+                temperature_c: self.temperature_c[i],
+                tension_n: self.tension_n[i],
+                slack: self.tension_n[i] < self.options.slack_below_n,
+                expected_taut: self.options.expect_taut
+                    && !held_chain(i)
+                    && !self.moving
+                    && !self.planned_slack[i],
+                // A spool still turning is catching up; one at a standstill off its goal is stuck.
+                following_error_mm: (!self.moving
+                    && !held_chain(i)
+                    && self.take_up.is_none()
+                    && self.speed_rad_s[i].abs() < STUCK_BELOW_RAD_S)
+                    .then(|| {
+                        let ticks = self.measured_ticks[i].unwrap_or(self.commanded_ticks[i]);
+                        f64::from(self.commanded_ticks[i] - ticks).abs()
+                            * self.servos[i].spool.radius_mm()
+                            * crate::spool::RAD_PER_TICK
+                    }),
+            }),
+        });
+        let mut out = std::mem::take(&mut self.readings);
+        out.clear();
+        out.extend(readings);
+        self.readings = out;
     }
 
     fn write_goal_currents<T: Transport>(&mut self, client: &mut Client<T>) {
