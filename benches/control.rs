@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use tendon::control::fault::{
-    FaultMonitor, FaultPolicy, HardwareError, ServoGuard, ServoReading, ServoStatus,
+    FaultMonitor, FaultPolicy, HardwareErrorStatus, ServoGuard, ServoReading, ServoStatus,
 };
 use tendon::control::log::{CycleLog, CycleRecord, LogColumns};
 use tendon::control::safety::{AbductionConstraint, Coupling, JointLimiter, Limiter, NamedRange};
@@ -32,7 +32,7 @@ fn readings(t: Duration) -> Vec<ServoReading> {
             id,
             status: Some(ServoStatus {
                 read_at: t,
-                hardware_error: HardwareError(0),
+                hardware_error: HardwareErrorStatus(0),
                 present_current_ma: 100.0,
                 temperature_c: 40.0,
                 tension_n: 3.0,

@@ -310,7 +310,7 @@ fn an_over_voltage_servo_ends_in_the_safe_state_at_once() {
     let (bus, measured) = fault_bus(|_| false, true);
     let (result, _) = hold_finger(bus, &measured, 2.0);
     let text = fault_text(&result);
-    assert!(text.contains("servo 5: hardware error 0x01 (input voltage)"), "{text}");
+    assert!(text.contains("servo 5: hardware error 0x01: input voltage error"), "{text}");
 }
 
 #[test]

@@ -29,6 +29,7 @@ use std::fmt;
 use std::time::Duration;
 
 use crate::control::ControlError;
+pub use crate::dynamixel::status::HardwareErrorStatus;
 
 /// Where the hand goes on a fault.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -46,59 +47,6 @@ impl fmt::Display for SafeState {
             SafeState::HoldLowCurrent { current_ma } => write!(f, "holding at {current_ma} mA"),
             SafeState::TorqueOff => write!(f, "torque off"),
         }
-    }
-}
-
-/// The Hardware Error Status bits of a Dynamixel X-series servo.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct HardwareError(pub u8);
-
-impl HardwareError {
-    pub const INPUT_VOLTAGE: u8 = 0x01;
-    pub const OVERHEATING: u8 = 0x04;
-    pub const MOTOR_ENCODER: u8 = 0x08;
-    pub const ELECTRICAL_SHOCK: u8 = 0x10;
-    pub const OVERLOAD: u8 = 0x20;
-
-    const NAMES: [(u8, &'static str); 5] = [
-        (Self::INPUT_VOLTAGE, "input voltage"),
-        (Self::OVERHEATING, "overheating"),
-        (Self::MOTOR_ENCODER, "motor encoder"),
-        (Self::ELECTRICAL_SHOCK, "electrical shock"),
-        (Self::OVERLOAD, "overload"),
-    ];
-
-    pub fn is_empty(self) -> bool {
-        self.0 == 0
-    }
-
-    pub fn overload(self) -> bool {
-        self.0 & Self::OVERLOAD != 0
-    }
-
-    pub fn overheating(self) -> bool {
-        self.0 & Self::OVERHEATING != 0
-    }
-
-    /// The bits no reboot or cooling cures.
-    pub fn fatal(self) -> HardwareError {
-        HardwareError(self.0 & !(Self::OVERLOAD | Self::OVERHEATING))
-    }
-}
-
-impl fmt::Display for HardwareError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "0x{:02X} (", self.0)?;
-        let mut first = true;
-        for (_, name) in Self::NAMES.iter().copied().filter(|(b, _)| self.0 & b != 0) {
-            write!(f, "{}{name}", if first { "" } else { " + " })?;
-            first = false;
-        }
-        let unknown = self.0 & !Self::NAMES.iter().fold(0, |m, (b, _)| m | b);
-        if unknown != 0 {
-            write!(f, "{}unknown bits 0x{unknown:02X}", if first { "" } else { " + " })?;
-        }
-        write!(f, ")")
     }
 }
 
@@ -194,7 +142,7 @@ pub struct ServoReading {
 pub struct ServoStatus {
     /// When it was read, on the loop's clock.
     pub read_at: Duration,
-    pub hardware_error: HardwareError,
+    pub hardware_error: HardwareErrorStatus,
     pub present_current_ma: f64,
     pub temperature_c: f64,
     /// Estimated tension of the tendon on this spool.
@@ -213,7 +161,7 @@ pub struct ServoStatus {
 pub enum FaultKind {
     NoReply { missed_cycles: u32 },
     Stale { age_s: f64, max_age_s: f64, missed_cycles: u32 },
-    HardwareError(HardwareError),
+    HardwareError(HardwareErrorStatus),
     RebootBudgetSpent { reboots: u32 },
     Overcurrent { present_ma: f64, max_ma: f64 },
     TensionOverLimit { tension_n: f64, max_n: f64 },
@@ -239,7 +187,7 @@ impl fmt::Display for Fault {
                 age_s * 1e3,
                 max_age_s * 1e3
             ),
-            FaultKind::HardwareError(e) => write!(f, "hardware error {e}"),
+            FaultKind::HardwareError(e) => write!(f, "hardware error 0x{:02X}: {e}", e.0),
             FaultKind::RebootBudgetSpent { reboots } => {
                 write!(f, "overload persists after {reboots} reboots")
             }
@@ -477,7 +425,7 @@ impl FaultMonitor {
             st.missed = 0;
 
             let hw = s.hardware_error;
-            if !hw.fatal().is_empty() {
+            if !hw.fatal().is_clear() {
                 faults.push(Fault { id, kind: FaultKind::HardwareError(hw) });
                 continue;
             }
@@ -632,7 +580,7 @@ mod tests {
     fn healthy(read_at: Duration) -> ServoStatus {
         ServoStatus {
             read_at,
-            hardware_error: HardwareError(0),
+            hardware_error: HardwareErrorStatus(0),
             present_current_ma: 120.0,
             temperature_c: 40.0,
             tension_n: 3.0,
@@ -655,7 +603,7 @@ mod tests {
     }
 
     fn with_error(bits: u8) -> impl FnOnce(&mut Option<ServoStatus>) {
-        move |s| s.as_mut().unwrap().hardware_error = HardwareError(bits)
+        move |s| s.as_mut().unwrap().hardware_error = HardwareErrorStatus(bits)
     }
 
     fn faults(d: &Decision) -> &[Fault] {
@@ -726,7 +674,7 @@ mod tests {
         let stale_overload = |s: &mut Option<ServoStatus>| {
             let st = s.as_mut().unwrap();
             st.read_at = secs(0.8);
-            st.hardware_error = HardwareError(HardwareError::OVERLOAD);
+            st.hardware_error = HardwareErrorStatus(HardwareErrorStatus::OVERLOAD);
         };
         let d = m.check(secs(1.0), &cycle(1.0, 1, stale_overload)).unwrap();
         assert_eq!(d.action, Action::Freeze);
@@ -745,25 +693,32 @@ mod tests {
 
     #[test]
     fn hardware_errors_no_reboot_cures_go_to_the_safe_state_naming_the_error() {
-        for bits in
-            [HardwareError::INPUT_VOLTAGE, HardwareError::MOTOR_ENCODER, HardwareError::ELECTRICAL_SHOCK]
-        {
+        for bits in [
+            HardwareErrorStatus::INPUT_VOLTAGE,
+            HardwareErrorStatus::MOTOR_ENCODER,
+            HardwareErrorStatus::ELECTRICAL_SHOCK,
+        ] {
             let mut m = monitor(FaultPolicy::default());
-            let d = m.check(secs(0.0), &cycle(0.0, 2, with_error(bits | HardwareError::OVERLOAD))).unwrap();
+            let d =
+                m.check(secs(0.0), &cycle(0.0, 2, with_error(bits | HardwareErrorStatus::OVERLOAD))).unwrap();
             let f = faults(&d);
             assert_eq!(f.len(), 1);
-            assert_eq!(f[0].kind, FaultKind::HardwareError(HardwareError(bits | HardwareError::OVERLOAD)));
+            assert_eq!(
+                f[0].kind,
+                FaultKind::HardwareError(HardwareErrorStatus(bits | HardwareErrorStatus::OVERLOAD))
+            );
             assert!(d.reboot.is_empty(), "a fatal error is not rebooted away");
         }
-        let shock = Fault { id: 2, kind: FaultKind::HardwareError(HardwareError(0x30)) };
-        assert_eq!(shock.to_string(), "servo 2: hardware error 0x30 (electrical shock + overload)");
-        assert_eq!(HardwareError(0x42).to_string(), "0x42 (unknown bits 0x42)");
+        let shock = Fault { id: 2, kind: FaultKind::HardwareError(HardwareErrorStatus(0x30)) };
+        assert_eq!(shock.to_string(), "servo 2: hardware error 0x30: electrical shock error, overload error");
+        let odd = Fault { id: 3, kind: FaultKind::HardwareError(HardwareErrorStatus(0x42)) };
+        assert_eq!(odd.to_string(), "servo 3: hardware error 0x42: undefined bits 0x42");
     }
 
     #[test]
     fn overload_is_rebooted_at_most_every_2_s_warned_after_3_and_given_up_after_5() {
         let mut m = monitor(FaultPolicy::default());
-        let overload = || with_error(HardwareError::OVERLOAD);
+        let overload = || with_error(HardwareErrorStatus::OVERLOAD);
         let mut reboots_at = Vec::new();
         let mut warned = Vec::new();
         let mut t = 0.0;
@@ -794,7 +749,7 @@ mod tests {
     #[test]
     fn a_rebooted_servo_may_be_silent_during_the_grace_period_only() {
         let mut m = monitor(FaultPolicy::default());
-        let d = m.check(secs(0.0), &cycle(0.0, 1, with_error(HardwareError::OVERLOAD))).unwrap();
+        let d = m.check(secs(0.0), &cycle(0.0, 1, with_error(HardwareErrorStatus::OVERLOAD))).unwrap();
         assert_eq!(d.reboot, [1]);
         assert_eq!(
             d.notices,
@@ -819,12 +774,12 @@ mod tests {
             move |s: &mut Option<ServoStatus>| {
                 let st = s.as_mut().unwrap();
                 st.temperature_c = temp;
-                st.hardware_error = HardwareError(bits);
+                st.hardware_error = HardwareErrorStatus(bits);
                 st.read_at = secs(read_at);
                 st.slack = true; // at zero current the tendon goes slack; not a fault
             }
         };
-        let oh = HardwareError::OVERHEATING;
+        let oh = HardwareErrorStatus::OVERHEATING;
         let d = m.check(secs(0.0), &cycle(0.0, 3, hot(72.0, oh, 0.0))).unwrap();
         assert_eq!(d.action, Action::Freeze);
         assert_eq!(d.held_at_zero_current, [3]);
@@ -1010,7 +965,7 @@ mod tests {
                     Event::Healthy => {}
                     Event::Silent => *s = None,
                     Event::Stale => s.as_mut().unwrap().read_at = secs(t - 1.0),
-                    Event::Overload => s.as_mut().unwrap().hardware_error = HardwareError(HardwareError::OVERLOAD),
+                    Event::Overload => s.as_mut().unwrap().hardware_error = HardwareErrorStatus(HardwareErrorStatus::OVERLOAD),
                     Event::Hot => s.as_mut().unwrap().temperature_c = 80.0,
                 });
                 let d = m.check(secs(t), &readings).unwrap();

@@ -46,8 +46,8 @@ use std::time::Duration;
 
 use crate::bus::{Instant, Transport};
 use crate::control::fault::{
-    Action, Fault, FaultKind, FaultMonitor, FaultPolicy, HardwareError, SafeState, ServoGuard, ServoReading,
-    ServoStatus,
+    Action, Fault, FaultKind, FaultMonitor, FaultPolicy, HardwareErrorStatus, SafeState, ServoGuard,
+    ServoReading, ServoStatus,
 };
 use crate::control::safety::{
     AbductionConstraint, Clamped, Coupling, JointLimiter, LengthLimiter, Limiter, NamedRange,
@@ -468,7 +468,10 @@ impl<'h> Controller<'h> {
                 .read_u8(p.id, address::HARDWARE_ERROR_STATUS)
                 .map_err(bus(format!("reading servo {}'s hardware error status", p.id)))?;
             if status.value != 0 {
-                faults.push(Fault { id: p.id, kind: FaultKind::HardwareError(HardwareError(status.value)) });
+                faults.push(Fault {
+                    id: p.id,
+                    kind: FaultKind::HardwareError(HardwareErrorStatus(status.value)),
+                });
             }
         }
         if !faults.is_empty() {
@@ -1152,7 +1155,7 @@ impl<'h> Controller<'h> {
             id: self.ids[i],
             status: self.measured_ticks[i].map(|_| ServoStatus {
                 read_at: self.read_at[i].unwrap_or_default(),
-                hardware_error: HardwareError(self.hardware_error[i]),
+                hardware_error: HardwareErrorStatus(self.hardware_error[i]),
                 present_current_ma: self.current_ma[i].unwrap_or(0.0),
                 temperature_c: self.temperature_c[i],
                 tension_n: self.tension_n[i],

@@ -126,6 +126,10 @@ impl HardwareErrorStatus {
     pub fn is_clear(self) -> bool {
         self.0 == 0
     }
+    /// The bits no reboot or cooling cures (all but overload and overheating).
+    pub fn fatal(self) -> HardwareErrorStatus {
+        HardwareErrorStatus(self.0 & !(Self::OVERLOAD | Self::OVERHEATING))
+    }
     /// Names of the set bits that have one.
     pub fn names(self) -> impl Iterator<Item = &'static str> {
         Self::BITS.into_iter().filter(move |(bit, _)| self.0 & bit != 0).map(|(_, name)| name)
