@@ -1,7 +1,11 @@
-//! The control loop's protocol path does not allocate once its buffers have grown:
-//! encoding a Sync Write, decoding a Fast Sync Read reply, both through the Client, and
-//! the loop's whole steady-state cycle over the in-process simulated bus.
-//! Allocations are counted per thread by a wrapping global allocator.
+//! The control loop's hot paths do not allocate once their buffers have grown: the
+//! solver's forward, simultaneous and reach solves, encoding a Sync Write, decoding a Fast
+//! Sync Read reply, both through the Client, and the loop's whole steady-state cycle over
+//! the in-process simulated bus. Allocations are counted per thread by a wrapping global
+//! allocator.
+
+mod hands_common;
+use hands_common as common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -16,6 +20,7 @@ use tendon::dynamixel::packet::{self, FastBlock};
 use tendon::dynamixel::{Client, ClientConfig, Protocol};
 use tendon::hand::Hand;
 use tendon::sim::SimBus;
+use tendon::solve::{self, Equilibrium, Forward, PretensionedLengths, ReachTarget, SimultaneousOptions};
 
 struct Counting;
 
@@ -247,5 +252,34 @@ fn the_control_loop_cycle_does_not_allocate_in_the_steady_state() {
         // The first cycles grow the buffers; after that, nothing.
         let late = &per_cycle[5..];
         assert!(late.iter().all(|&n| n == 0), "{what}: allocations per cycle {late:?}");
+    }
+}
+
+#[test]
+fn forward_simultaneous_and_reach_do_not_allocate() {
+    for name in common::SHIPPED {
+        let hand = common::load(name);
+        let pose = hand.pose("pinch").unwrap_or(hand.pose("fist").unwrap()).to_vec();
+        let mut forward = Forward::new(&hand);
+        let mut lengths = vec![0.0; hand.tendon_count()];
+        let mut cmd = PretensionedLengths::new(&hand);
+        let plan = solve::Pretension { target_n: 5.0, floor_n: 0.0, slack_mm: 1.0 };
+        solve::lengths_for_pose_with(&hand, &pose, &plan, &mut cmd).unwrap();
+        let mut eq = Equilibrium::new(&hand);
+        eq.joints_rad.copy_from_slice(&pose);
+        let options = SimultaneousOptions::default();
+        let target = ReachTarget::position(solve::fingertip(&hand, 0, &pose).unwrap());
+        let mut q = hand.rest_pose();
+        let rest = hand.rest_pose();
+        let n = allocations_in(|| {
+            solve::forward(&hand, &pose, &mut forward).unwrap();
+            solve::tendon_lengths(&hand, &pose, &mut lengths).unwrap();
+            solve::solve_lengths(&hand, &cmd.lengths_mm, &options, &mut eq).unwrap();
+            // From rest: many iterations, Newton steps with the paths' curvature among them.
+            eq.joints_rad.copy_from_slice(&rest);
+            solve::solve_lengths(&hand, &cmd.lengths_mm, &options, &mut eq).unwrap();
+            solve::reach(&hand, 0, &target, &mut q).unwrap();
+        });
+        assert_eq!(n, 0, "{name}: {n} allocations");
     }
 }
