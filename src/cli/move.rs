@@ -66,10 +66,14 @@ pub struct LoopArgs {
     /// Every cycle as CSV (time, targets, ticks, currents, estimate, tensions).
     #[arg(long)]
     pub log: Option<PathBuf>,
-    /// Calibration file (calib/<hand>.ron); without it, the nominal spool radii and the
-    /// present positions at start as zero offsets (the hand must be at its rest pose).
-    #[arg(long)]
+    /// Calibration file; default `calib/<hand>.ron` when it exists. Without one, the nominal
+    /// spool radii and the present positions at start as zero offsets (the hand must be at
+    /// its rest pose, every tendon just taut).
+    #[arg(long, conflicts_with = "no_calib")]
     pub calib: Option<PathBuf>,
+    /// Ignore `calib/<hand>.ron`: nominal spools.
+    #[arg(long)]
+    pub no_calib: bool,
     /// Tension every tendon holds (N). One encoder tick of a 7.5 mm spool stretches a
     /// 60 N/mm tendon by 0.7 N: a few ticks' worth keeps antagonists clear of slack.
     #[arg(long, default_value_t = 6.0)]
@@ -104,11 +108,37 @@ impl LoopArgs {
         o
     }
 
+    /// The calibration to use: `--calib`, else `calib/<hand>.ron` where it exists (measured
+    /// spools win over nominal ones), none with `--no-calib`.
+    pub fn calib_path(&self, hand: &Hand) -> Option<PathBuf> {
+        if self.no_calib {
+            return None;
+        }
+        self.calib.clone().or_else(|| {
+            let default = PathBuf::from("calib").join(format!("{}.ron", hand.name));
+            default.exists().then_some(default)
+        })
+    }
+
     pub fn measured(&self, hand: &Hand) -> anyhow::Result<Vec<Option<MeasuredSpool>>> {
         let mut out = vec![None; hand.tendon_count()];
-        if let Some(path) = &self.calib {
+        let path = self.calib_path(hand);
+        match &path {
+            Some(path) => eprintln!("calibration: {}", path.display()),
+            None => eprintln!(
+                "calibration: none (nominal spool radii; present positions at start as zero offsets: the hand must be at its rest pose)"
+            ),
+        }
+        if let Some(path) = &path {
             let file =
                 tendon::calib::file::load(path).with_context(|| format!("loading {}", path.display()))?;
+            anyhow::ensure!(
+                file.hand == hand.name,
+                "{} is the calibration of hand `{}`, not of `{}`",
+                path.display(),
+                file.hand,
+                hand.name
+            );
             for t in &file.tendons {
                 let i = hand.tendon_index(&t.tendon).with_context(|| {
                     format!("{}: tendon `{}` is not in hand `{}`", path.display(), t.tendon, hand.name)
@@ -301,6 +331,43 @@ mod tests {
         estimate[2] += 1.5f64.to_radians();
         assert_eq!(reached(&hand, &estimate, &target, 2.0), ExitCode::SUCCESS);
         assert_eq!(reached(&hand, &estimate, &target, 1.0), ExitCode::FAILURE);
+    }
+
+    #[test]
+    fn the_calibration_defaults_to_the_hands_file_in_calib() {
+        use clap::Parser;
+        let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap();
+        let parse = |extra: &[&str]| {
+            let mut argv = vec!["tendon", "move", "--hand", "h.ron", "--port", "p", "--pose", "fist"];
+            argv.extend_from_slice(extra);
+            let cli = crate::cli::Cli::try_parse_from(argv).unwrap();
+            let crate::cli::Command::Move(args) = cli.command else { panic!("not a move") };
+            args
+        };
+        // Cargo runs unit tests in the package root, where calib/test-finger.ron is.
+        assert_eq!(parse(&[]).loop_args.calib_path(&hand), Some(PathBuf::from("calib/test-finger.ron")));
+        assert_eq!(parse(&["--no-calib"]).loop_args.calib_path(&hand), None);
+        let explicit = parse(&["--calib", "/tmp/x.ron"]).loop_args.calib_path(&hand);
+        assert_eq!(explicit, Some(PathBuf::from("/tmp/x.ron")));
+        assert!(parse(&[]).loop_args.measured(&hand).unwrap().iter().all(Option::is_some));
+        let other = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap();
+        assert_eq!(parse(&[]).loop_args.calib_path(&other), None, "no calib/robot-hand.ron");
+        let wrong = parse(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&other).unwrap_err();
+        assert!(wrong.to_string().contains("not of `robot-hand`"), "{wrong}");
+        assert!(crate::cli::Cli::try_parse_from([
+            "tendon",
+            "move",
+            "--hand",
+            "h",
+            "--port",
+            "p",
+            "--pose",
+            "fist",
+            "--calib",
+            "c.ron",
+            "--no-calib"
+        ])
+        .is_err());
     }
 
     #[test]
