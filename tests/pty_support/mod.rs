@@ -29,6 +29,13 @@ impl SimProcess {
         SimProcess::start_with(tag, &args)
     }
 
+    /// Starts `tendon sim --link <tmp>/bus --scenario <path>` (any path) and waits for the link.
+    pub fn start_path(tag: &str, scenario: &Path, extra: &[&str]) -> SimProcess {
+        let mut args = vec!["--scenario", scenario.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        SimProcess::start_with(tag, &args)
+    }
+
     /// Starts `tendon sim --link <tmp>/bus` on its built-in scenario and waits for the link.
     pub fn start_built_in(tag: &str) -> SimProcess {
         SimProcess::start_with(tag, &[])
