@@ -4,7 +4,6 @@
 
 use super::{check_target, parse_ack, Ack, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
-use crate::dynamixel::packet::BROADCAST_ID;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BackupOperation {
@@ -37,12 +36,6 @@ impl Instruction for ControlTableBackup {
             BackupOperation::Restore => 0x02,
         });
         out.extend_from_slice(b"CTRL");
-    }
-    fn reply_count(&self) -> usize {
-        usize::from(self.id != BROADCAST_ID)
-    }
-    fn expected_reply(&self, _index: usize, _protocol: Protocol) -> (u8, usize) {
-        (self.id, 0)
     }
     fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
         parse_ack(replies, self.id)

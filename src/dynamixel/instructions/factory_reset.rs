@@ -64,12 +64,6 @@ impl Instruction for FactoryReset {
             }),
         }
     }
-    fn reply_count(&self) -> usize {
-        usize::from(self.id != BROADCAST_ID)
-    }
-    fn expected_reply(&self, _index: usize, _protocol: Protocol) -> (u8, usize) {
-        (self.id, 0)
-    }
     fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
         parse_ack(replies, self.id)
     }

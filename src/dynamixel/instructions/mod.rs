@@ -120,10 +120,16 @@ pub trait Instruction {
     fn encode_params_v1(&self, _out: &mut Vec<u8>) -> Result<(), ProtocolError> {
         Err(ProtocolError::Unsupported { instruction: Self::NAME, protocol: 1 })
     }
-    /// How many servos answer when their Status Return Level allows it.
-    fn reply_count(&self) -> usize;
-    /// Who sends the `index`-th reply and how many data bytes it carries.
-    fn expected_reply(&self, index: usize, protocol: Protocol) -> (u8, usize);
+    /// How many servos answer when their Status Return Level allows it. By default the
+    /// addressed servo, with none on broadcast (the acknowledged one-servo instructions).
+    fn reply_count(&self) -> usize {
+        usize::from(self.packet_id() != BROADCAST_ID)
+    }
+    /// Who sends the `index`-th reply and how many data bytes it carries. By default the
+    /// addressed servo, with no data.
+    fn expected_reply(&self, _index: usize, _protocol: Protocol) -> (u8, usize) {
+        (self.packet_id(), 0)
+    }
     /// The typed reply from the checked status packets, in the order they came.
     fn parse_reply(&self, replies: &Replies, protocol: Protocol) -> Result<Self::Reply, ProtocolError>;
 }

@@ -4,7 +4,6 @@
 
 use super::{check_target, parse_ack, Ack, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
-use crate::dynamixel::packet::BROADCAST_ID;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Reboot {
@@ -25,12 +24,6 @@ impl Instruction for Reboot {
         check_target(self.id)
     }
     fn encode_params(&self, _out: &mut Vec<u8>) {}
-    fn reply_count(&self) -> usize {
-        usize::from(self.id != BROADCAST_ID)
-    }
-    fn expected_reply(&self, _index: usize, _protocol: Protocol) -> (u8, usize) {
-        (self.id, 0)
-    }
     fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
         parse_ack(replies, self.id)
     }

@@ -5,7 +5,6 @@
 
 use super::{parse_ack, write_body, Ack, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
-use crate::dynamixel::packet::BROADCAST_ID;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RegWrite<'a> {
@@ -35,12 +34,6 @@ impl Instruction for RegWrite<'_> {
     }
     fn encode_params_v1(&self, out: &mut Vec<u8>) -> Result<(), ProtocolError> {
         write_body::encode_v1(Self::NAME, self.address, self.data, out)
-    }
-    fn reply_count(&self) -> usize {
-        usize::from(self.id != BROADCAST_ID)
-    }
-    fn expected_reply(&self, _index: usize, _protocol: Protocol) -> (u8, usize) {
-        (self.id, 0)
     }
     fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
         parse_ack(replies, self.id)
