@@ -32,3 +32,4 @@ pub mod render;
 pub mod sim;
 pub mod solve;
 pub mod spool;
+pub mod xml;

@@ -5,6 +5,7 @@
 
 use super::file::{CalibFile, CalibStatus, TendonCalib};
 use crate::spool::RAD_PER_TICK;
+use crate::xml::escape;
 use std::fmt::Write;
 
 const PANEL_W: f64 = 380.0;
@@ -283,21 +284,6 @@ fn panel(s: &mut String, t: &TendonCalib, x0: f64, y0: f64) {
         escape(&line_label)
     );
     s.push_str("</g>\n");
-}
-
-fn escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c => out.push(c),
-        }
-    }
-    out
 }
 
 #[cfg(test)]

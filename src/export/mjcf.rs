@@ -38,6 +38,7 @@ use std::fmt::Write as _;
 use glam::{DAffine3, DQuat, DVec3};
 
 use crate::hand::{Hand, Routing};
+use crate::xml::escape;
 
 /// Model units per mm: the MJCF is in metres.
 pub const MJCF_METRES_PER_MM: f64 = 1e-3;
@@ -76,14 +77,14 @@ pub fn mjcf(hand: &Hand) -> String {
         let is_wrist = hand.wrist == Some(t.chain);
         match model.tendons[t.local] {
             Routing::Pulleys { length_at_zero_mm, radius_mm } => {
-                let _ = writeln!(tendon_xml, "    <fixed name=\"{}\">", esc(&t.name));
+                let _ = writeln!(tendon_xml, "    <fixed name=\"{}\">", escape(&t.name));
                 for (j, &r) in radius_mm[..model.joint_count].iter().enumerate() {
                     if r != 0.0 {
                         let jname = &hand.joints[chain.first_joint + j].name;
                         let _ = writeln!(
                             tendon_xml,
                             "      <joint joint=\"{}\" coef=\"{}\"/>",
-                            esc(jname),
+                            escape(jname),
                             -m(r)
                         );
                     }
@@ -96,7 +97,7 @@ pub fn mjcf(hand: &Hand) -> String {
                 let _ = writeln!(
                     tendon_xml,
                     "    <spatial name=\"{}\" width=\"0.0006\" rgba=\"{color} 1\">",
-                    esc(&t.name)
+                    escape(&t.name)
                 );
                 let mut offset_m = 0.0;
                 for (k, &pt) in points[..count].iter().enumerate() {
@@ -114,7 +115,7 @@ pub fn mjcf(hand: &Hand) -> String {
                     let at = body_from_frame.transform_point3(in_frame_mm) * MJCF_METRES_PER_MM;
                     sites.push((
                         bi,
-                        format!("<site name=\"{}\" pos=\"{}\" rgba=\"{color} 1\"/>", esc(&site), v3(at)),
+                        format!("<site name=\"{}\" pos=\"{}\" rgba=\"{color} 1\"/>", escape(&site), v3(at)),
                     ));
                     if k == 0 {
                         if let Some(toward) = muscle_toward {
@@ -127,16 +128,16 @@ pub fn mjcf(hand: &Hand) -> String {
                                 bi,
                                 format!(
                                     "<site name=\"{}\" pos=\"{}\" group=\"4\" rgba=\"{color} 1\"/>",
-                                    esc(&muscle),
+                                    escape(&muscle),
                                     v3(far)
                                 ),
                             ));
-                            let _ = writeln!(tendon_xml, "      <site site=\"{}\"/>", esc(&muscle));
+                            let _ = writeln!(tendon_xml, "      <site site=\"{}\"/>", escape(&muscle));
                             offset_m = -MUSCLE_SITE_DISTANCE_M;
                             continue;
                         }
                     }
-                    let _ = writeln!(tendon_xml, "      <site site=\"{}\"/>", esc(&site));
+                    let _ = writeln!(tendon_xml, "      <site site=\"{}\"/>", escape(&site));
                 }
                 tendon_xml.push_str("    </spatial>\n");
                 offsets_m.push(offset_m);
@@ -145,7 +146,7 @@ pub fn mjcf(hand: &Hand) -> String {
     }
 
     let mut x = String::new();
-    let _ = writeln!(x, "<mujoco model=\"{}\">", esc(&hand.name));
+    let _ = writeln!(x, "<mujoco model=\"{}\">", escape(&hand.name));
     x.push_str(
         "  <!-- Exported by `tendon export mjcf`. Units: metres, radians, kg, N. Tendon lengths:\n\
          \x20      ours = MuJoCo's + the custom numeric TENDON.length_offset (metres); moment arm =\n\
@@ -165,7 +166,7 @@ pub fn mjcf(hand: &Hand) -> String {
     );
     x.push_str("  <custom>\n");
     for (t, off) in hand.tendons.iter().zip(&offsets_m) {
-        let _ = writeln!(x, "    <numeric name=\"{}.length_offset\" data=\"{off}\"/>", esc(&t.name));
+        let _ = writeln!(x, "    <numeric name=\"{}.length_offset\" data=\"{off}\"/>", escape(&t.name));
     }
     x.push_str("  </custom>\n");
 
@@ -198,7 +199,7 @@ pub fn mjcf(hand: &Hand) -> String {
             } else {
                 format!(" pos=\"{} 0 0\"", m(model.segments[s - 1].length_mm))
             };
-            let _ = writeln!(x, "{}<body name=\"{}\"{pose}>", indent(*depth), esc(&name));
+            let _ = writeln!(x, "{}<body name=\"{}\"{pose}>", indent(*depth), escape(&name));
             for j in seg.first_joint..seg.first_joint + seg.joint_count {
                 let joint = &model.joints[j];
                 let g = c.first_joint + j;
@@ -208,7 +209,7 @@ pub fn mjcf(hand: &Hand) -> String {
                     "{}<joint name=\"{}\" type=\"hinge\" axis=\"{}\" limited=\"true\" range=\"{} {}\" \
                      stiffness=\"{}\" springref=\"{}\" damping=\"{}\"/>",
                     indent(*depth + 1),
-                    esc(&hand.joints[g].name),
+                    escape(&hand.joints[g].name),
                     v3(joint.axis),
                     joint.min_rad,
                     joint.max_rad,
@@ -229,7 +230,7 @@ pub fn mjcf(hand: &Hand) -> String {
                 x,
                 "{}<geom name=\"{}\" {shape} size=\"{}\"/>",
                 indent(*depth + 1),
-                esc(&name),
+                escape(&name),
                 m(radius)
             );
             emit_sites(x, body_index(&name), *depth);
@@ -283,9 +284,9 @@ pub fn mjcf(hand: &Hand) -> String {
                 let leader = &hand.joints[c.first_joint + cp.leader].name;
                 format!(
                     "    <joint name=\"{}.coupling\" joint1=\"{}\" joint2=\"{}\" polycoef=\"0 {} 0 0 0\"/>\n",
-                    esc(follower),
-                    esc(follower),
-                    esc(leader),
+                    escape(follower),
+                    escape(follower),
+                    escape(leader),
                     cp.ratio
                 )
             })
@@ -306,8 +307,8 @@ pub fn mjcf(hand: &Hand) -> String {
         let _ = writeln!(
             x,
             "    <motor name=\"{}\" tendon=\"{}\" ctrllimited=\"true\" ctrlrange=\"{} 0\"/>",
-            esc(&t.name),
-            esc(&t.name),
+            escape(&t.name),
+            escape(&t.name),
             -t.max_tension_n
         );
     }
@@ -317,7 +318,7 @@ pub fn mjcf(hand: &Hand) -> String {
         x.push_str("  <keyframe>\n");
         for p in &hand.poses {
             let qpos: Vec<String> = joint_order.iter().map(|&g| p.joints_rad[g].to_string()).collect();
-            let _ = writeln!(x, "    <key name=\"{}\" qpos=\"{}\"/>", esc(&p.name), qpos.join(" "));
+            let _ = writeln!(x, "    <key name=\"{}\" qpos=\"{}\"/>", escape(&p.name), qpos.join(" "));
         }
         x.push_str("  </keyframe>\n");
     }
@@ -455,22 +456,6 @@ fn quat(q: DQuat) -> String {
     format!("{} {} {} {}", q.w, q.x, q.y, q.z)
 }
 
-/// Escapes text for an XML attribute.
-fn esc(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for ch in s.chars() {
-        match ch {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -594,6 +579,6 @@ mod tests {
 
     #[test]
     fn names_with_xml_characters_are_escaped() {
-        assert_eq!(esc(r#"a<b>&"c'"#), "a&lt;b&gt;&amp;&quot;c&apos;");
+        assert_eq!(escape(r#"a<b>&"c'"#), "a&lt;b&gt;&amp;&quot;c&apos;");
     }
 }

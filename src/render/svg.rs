@@ -23,6 +23,7 @@ use crate::hand::{Hand, Routing};
 use crate::solve;
 
 use super::RenderError;
+use crate::xml::escape;
 
 /// One of the two views.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -325,7 +326,7 @@ pub fn draw_frame(hand: &Hand, q: &[f64], layout: &Layout) -> Result<String, Ren
                 let (a, b) = (to_px(w[0].0), to_px(w[1].0));
                 let mut el = format!(
                     "    <line class=\"bone\" data-chain=\"{}\" x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#d8c3a5\" stroke-opacity=\"0.8\" stroke-width=\"{}\" stroke-linecap=\"round\"/>\n",
-                    esc(name),
+                    escape(name),
                     fmt_px(a.x),
                     fmt_px(a.y),
                     fmt_px(b.x),
@@ -351,13 +352,13 @@ pub fn draw_frame(hand: &Hand, q: &[f64], layout: &Layout) -> Result<String, Ren
                     "    <text class=\"label\" x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\" fill=\"#333\">{}</text>",
                     fmt_px(t.x),
                     fmt_px(t.y - 9.0),
-                    esc(name)
+                    escape(name)
                 );
             }
         }
         for (ti, (pts, stub)) in sc.tendons.iter().enumerate() {
             let color = tendon_color(ti);
-            let name = esc(&hand.tendons[ti].name);
+            let name = escape(&hand.tendons[ti].name);
             let mut el = String::new();
             if let Some([a, b]) = stub {
                 let (a, b) = (to_px(*a), to_px(*b));
@@ -396,7 +397,7 @@ fn static_parts(hand: &Hand, layout: &Layout, title: &str) -> (String, f64) {
         "<text x=\"{}\" y=\"{}\" font-size=\"14\" font-weight=\"bold\" fill=\"#222\">{}</text>",
         MARGIN_PX,
         MARGIN_PX - 6.0,
-        esc(title)
+        escape(title)
     );
     for (vi, view) in View::ALL.iter().enumerate() {
         let o = layout.panel_origin_px[vi];
@@ -459,7 +460,7 @@ fn static_parts(hand: &Hand, layout: &Layout, title: &str) -> (String, f64) {
             tendon_color(ti),
             fmt_px(x + 17.0),
             fmt_px(ly + 3.5),
-            esc(&t.name)
+            escape(&t.name)
         );
         x += w;
     }
@@ -520,10 +521,6 @@ pub fn animated_document(
     }
     s.push_str("</svg>\n");
     Ok(s)
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
 #[cfg(test)]
