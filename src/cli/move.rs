@@ -323,6 +323,17 @@ pub fn report(
 mod tests {
     use super::*;
 
+    /// `tendon move --hand h.ron --port p --pose fist` and `extra`, parsed.
+    fn parse(extra: &[&str]) -> Result<Args, clap::Error> {
+        use clap::Parser;
+        let mut argv = vec!["tendon", "move", "--hand", "h.ron", "--port", "p", "--pose", "fist"];
+        argv.extend_from_slice(extra);
+        let crate::cli::Command::Move(args) = crate::cli::Cli::try_parse_from(argv)?.command else {
+            panic!("not a move")
+        };
+        Ok(args)
+    }
+
     #[test]
     fn a_move_counts_as_reached_only_within_the_tolerance() {
         let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap();
@@ -335,58 +346,23 @@ mod tests {
 
     #[test]
     fn the_calibration_defaults_to_the_hands_file_in_calib() {
-        use clap::Parser;
         let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap();
-        let parse = |extra: &[&str]| {
-            let mut argv = vec!["tendon", "move", "--hand", "h.ron", "--port", "p", "--pose", "fist"];
-            argv.extend_from_slice(extra);
-            let cli = crate::cli::Cli::try_parse_from(argv).unwrap();
-            let crate::cli::Command::Move(args) = cli.command else { panic!("not a move") };
-            args
-        };
+        let args = |extra: &[&str]| parse(extra).unwrap();
         // Cargo runs unit tests in the package root, where calib/test-finger.ron is.
-        assert_eq!(parse(&[]).loop_args.calib_path(&hand), Some(PathBuf::from("calib/test-finger.ron")));
-        assert_eq!(parse(&["--no-calib"]).loop_args.calib_path(&hand), None);
-        let explicit = parse(&["--calib", "/tmp/x.ron"]).loop_args.calib_path(&hand);
+        assert_eq!(args(&[]).loop_args.calib_path(&hand), Some(PathBuf::from("calib/test-finger.ron")));
+        assert_eq!(args(&["--no-calib"]).loop_args.calib_path(&hand), None);
+        let explicit = args(&["--calib", "/tmp/x.ron"]).loop_args.calib_path(&hand);
         assert_eq!(explicit, Some(PathBuf::from("/tmp/x.ron")));
-        assert!(parse(&[]).loop_args.measured(&hand).unwrap().iter().all(Option::is_some));
+        assert!(args(&[]).loop_args.measured(&hand).unwrap().iter().all(Option::is_some));
         let other = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap();
-        assert_eq!(parse(&[]).loop_args.calib_path(&other), None, "no calib/robot-hand.ron");
-        let wrong = parse(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&other).unwrap_err();
+        assert_eq!(args(&[]).loop_args.calib_path(&other), None, "no calib/robot-hand.ron");
+        let wrong = args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&other).unwrap_err();
         assert!(wrong.to_string().contains("not of `robot-hand`"), "{wrong}");
-        assert!(crate::cli::Cli::try_parse_from([
-            "tendon",
-            "move",
-            "--hand",
-            "h",
-            "--port",
-            "p",
-            "--pose",
-            "fist",
-            "--calib",
-            "c.ron",
-            "--no-calib"
-        ])
-        .is_err());
+        assert!(parse(&["--calib", "c.ron", "--no-calib"]).is_err());
     }
 
     #[test]
     fn the_tolerance_parses() {
-        use clap::Parser;
-        let cli = crate::cli::Cli::try_parse_from([
-            "tendon",
-            "move",
-            "--hand",
-            "h.ron",
-            "--port",
-            "/dev/null",
-            "--pose",
-            "fist",
-            "--tolerance-deg",
-            "0.5",
-        ])
-        .unwrap();
-        let crate::cli::Command::Move(args) = cli.command else { panic!("not a move") };
-        assert_eq!(args.tolerance_deg, 0.5);
+        assert_eq!(parse(&["--tolerance-deg", "0.5"]).unwrap().tolerance_deg, 0.5);
     }
 }

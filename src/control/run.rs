@@ -1153,7 +1153,7 @@ impl<'h> Controller<'h> {
         };
         let readings = (0..self.ids.len()).map(|i| ServoReading {
             id: self.ids[i],
-            status: self.measured_ticks[i].map(|_| ServoStatus {
+            status: self.measured_ticks[i].map(|measured| ServoStatus {
                 read_at: self.read_at[i].unwrap_or_default(),
                 hardware_error: HardwareErrorStatus(self.hardware_error[i]),
                 present_current_ma: self.current_ma[i].unwrap_or(0.0),
@@ -1170,10 +1170,8 @@ impl<'h> Controller<'h> {
                     && self.take_up.is_none()
                     && self.speed_rad_s[i].abs() < STUCK_BELOW_RAD_S)
                     .then(|| {
-                        let ticks = self.measured_ticks[i].unwrap_or(self.commanded_ticks[i]);
-                        f64::from(self.commanded_ticks[i] - ticks).abs()
-                            * self.servos[i].spool.radius_mm()
-                            * crate::spool::RAD_PER_TICK
+                        f64::from(self.commanded_ticks[i] - measured).abs()
+                            * self.servos[i].spool.mm_per_tick()
                     }),
             }),
         });
