@@ -6,6 +6,13 @@
 //! median cycle's ratio (the wire time over the p50 cycle time).
 //!
 //! `cargo bench --bench loop_pty` (set `LOOP_PTY_SECONDS` for a longer run per baud).
+//!
+//! `LOOP_PTY_CPU=N` runs the loop and the simulator on CPU `N` only. Every pty `write(2)`
+//! wakes the kernel worker that moves the bytes to the other side; woken on another CPU of
+//! a virtual machine that costs some 30 µs, on the writer's own a few. The worker belongs
+//! to the kernel's unbound workqueue, whose CPUs only root can confine
+//! (`/sys/devices/virtual/workqueue/cpumask`): `scripts/bench-loop-pty.sh` runs both
+//! placements and puts the mask back. The line printed first says where the worker may run.
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -61,8 +68,47 @@ fn start_sim(root: &str, baud: u32) -> Sim {
     sim
 }
 
+/// Where the kernel's unbound workqueue may run, as the kernel prints its mask.
+const UNBOUND_WORKQUEUE_CPUMASK: &str = "/sys/devices/virtual/workqueue/cpumask";
+
+/// This process (and the simulator it starts, which inherits it) on `cpu` only.
+#[cfg(target_os = "linux")]
+fn pin_to_cpu(cpu: usize) -> std::io::Result<()> {
+    // SAFETY: `cpu_set_t` is plain data; the call reads `size_of` bytes of it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
+#[cfg(not(target_os = "linux"))]
+fn pin_to_cpu(_cpu: usize) -> std::io::Result<()> {
+    Err(std::io::Error::other("pinning is implemented for Linux only"))
+}
+
+/// Pins as `LOOP_PTY_CPU` asks and says where the loop, the simulator and the pty's kernel
+/// worker may run.
+fn placement() -> String {
+    let workers = std::fs::read_to_string(UNBOUND_WORKQUEUE_CPUMASK)
+        .map(|m| format!("kernel's pty worker on CPU mask {}", m.trim()))
+        .unwrap_or_else(|_| "kernel's pty worker: mask unknown".to_string());
+    match std::env::var("LOOP_PTY_CPU").ok().map(|v| v.parse::<usize>()) {
+        None => format!("placement: as the scheduler places them; {workers}"),
+        Some(Ok(cpu)) => match pin_to_cpu(cpu) {
+            Ok(()) => format!("placement: loop and simulator on CPU {cpu} only; {workers}"),
+            Err(e) => panic!("LOOP_PTY_CPU={cpu}: cannot pin to it: {e}"),
+        },
+        Some(Err(e)) => panic!("LOOP_PTY_CPU: not a CPU number: {e}"),
+    }
+}
+
 fn main() {
     let root = env!("CARGO_MANIFEST_DIR");
+    println!("{}", placement());
     let hand = Hand::load(format!("{root}/hands/robot-hand.ron")).expect("robot hand");
     // `cargo test` runs bench targets without `--bench`: a short smoke run then.
     let benching = std::env::args().any(|a| a == "--bench");
