@@ -28,20 +28,30 @@ fn rig(scenario: &Scenario) -> Client<SimBus> {
     client
 }
 
+/// Ticks the servo's count stands off the physical spool angle: whole turns, as the count
+/// restarts within one turn at power-on (what calibration measures is in the count's frame).
+fn count_frame_ticks(client: &mut Client<SimBus>, id: u8) -> f64 {
+    let servo = client.transport_mut().servo_mut(id).expect("a servo");
+    let count = servo.register_value("present_position").expect("present position") as f64;
+    let physical = servo.spool_angle_rad() / RAD_PER_PULSE;
+    ((count - physical) / 4096.0).round() * 4096.0
+}
+
 /// (tendon, zero error mm, radius error %) per tendon, against the plant's truth.
-fn errors(client: &Client<SimBus>, run: &CalibrationRun) -> Vec<(String, f64, f64)> {
-    let plant = client.transport().tendon_plant().expect("a tendon plant");
-    run.tendons
-        .iter()
-        .filter_map(|t| {
-            let m = t.calib.measured()?;
-            let truth = plant.tendon(&t.calib.tendon).unwrap();
-            let zero_mm =
-                (f64::from(m.zero_offset_ticks) - truth.taut_ticks()).abs() * truth.radius_mm * RAD_PER_PULSE;
-            let radius_pct = (m.radius_mm / truth.radius_mm - 1.0).abs() * 100.0;
-            Some((t.calib.tendon.clone(), zero_mm, radius_pct))
-        })
-        .collect()
+fn errors(client: &mut Client<SimBus>, run: &CalibrationRun) -> Vec<(String, f64, f64)> {
+    let mut out = Vec::new();
+    for t in &run.tendons {
+        let Some(m) = t.calib.measured() else { continue };
+        let frame = count_frame_ticks(client, t.calib.servo_id);
+        let plant = client.transport().tendon_plant().expect("a tendon plant");
+        let truth = plant.tendon(&t.calib.tendon).unwrap();
+        let zero_mm = (f64::from(m.zero_offset_ticks) - (truth.taut_ticks() + frame)).abs()
+            * truth.radius_mm
+            * RAD_PER_PULSE;
+        let radius_pct = (m.radius_mm / truth.radius_mm - 1.0).abs() * 100.0;
+        out.push((t.calib.tendon.clone(), zero_mm, radius_pct));
+    }
+    out
 }
 
 fn check_recovers(scenario: &Scenario, label: &str) {
@@ -59,7 +69,7 @@ fn check_recovers_on(hand: &Hand, scenario: &Scenario, label: &str) {
     for t in &run.tendons {
         assert_eq!(t.calib.status, CalibStatus::Ok, "{label}: {}: {:?}", t.calib.tendon, t.calib.status);
     }
-    let errs = errors(&client, &run);
+    let errs = errors(&mut client, &run);
     for (name, zero_mm, radius_pct) in &errs {
         eprintln!("{label}: {name}: zero offset off by {zero_mm:.3} mm, radius by {radius_pct:.3} %");
     }
@@ -81,6 +91,14 @@ fn finger_scenario() -> Scenario {
 #[test]
 fn calibration_recovers_the_listed_truth() {
     check_recovers(&finger_scenario(), "listed truth");
+}
+
+#[test]
+fn calibration_recovers_the_listed_truth_from_spools_far_from_taut() {
+    // Every spool at angle 0: 18 to 40 mm of string from taut, some beyond half a turn.
+    let mut scenario = finger_scenario();
+    scenario.plant.as_mut().unwrap().power_on_short_of_taut_mm = None;
+    check_recovers(&scenario, "far from taut");
 }
 
 #[test]
@@ -110,7 +128,7 @@ fn a_snapped_tendon_fails_alone_and_the_others_are_calibrated_and_saved() {
         other => panic!("{other:?}"),
     }
     // The others are calibrated: the extensor is held flexed by the deep flexor alone.
-    for (name, zero_mm, radius_pct) in errors(&client, &run) {
+    for (name, zero_mm, radius_pct) in errors(&mut client, &run) {
         eprintln!("snapped fds: {name}: zero {zero_mm:.3} mm, radius {radius_pct:.3} %");
         assert!(zero_mm < 0.2 && radius_pct < 1.0, "{name}: {zero_mm} mm, {radius_pct} %");
     }
@@ -118,7 +136,7 @@ fn a_snapped_tendon_fails_alone_and_the_others_are_calibrated_and_saved() {
     let file = calib_file::load(&out).unwrap();
     assert_eq!(file.tendons.len(), 5);
     assert!(file.tendon("fds").unwrap().measured().is_none());
-    assert_eq!(errors(&client, &run).len(), 4);
+    assert_eq!(errors(&mut client, &run).len(), 4);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -142,11 +160,11 @@ fn a_spool_that_does_not_move_fails_with_its_reason_and_the_tendons_it_holds_say
     // The ulnar interosseous needs the radial one to hold its abduction stop.
     let ulnar = reason("ulnar_interosseous");
     assert!(ulnar.contains("radial_interosseous not found taut"), "{ulnar}");
-    for (name, zero_mm, radius_pct) in errors(&client, &run) {
+    for (name, zero_mm, radius_pct) in errors(&mut client, &run) {
         eprintln!("stalled radial: {name}: zero {zero_mm:.3} mm, radius {radius_pct:.3} %");
         assert!(zero_mm < 0.2 && radius_pct < 1.0, "{name}: {zero_mm} mm, {radius_pct} %");
     }
-    assert_eq!(errors(&client, &run).len(), 3, "fdp, fds and edc calibrated");
+    assert_eq!(errors(&mut client, &run).len(), 3, "fdp, fds and edc calibrated");
 }
 
 #[test]
@@ -159,7 +177,7 @@ fn only_the_named_tendons_are_calibrated() {
     let run = calibrate(&mut client, &hand, &options, &mut |_| {}).unwrap();
     let names: Vec<&str> = run.tendons.iter().map(|t| t.calib.tendon.as_str()).collect();
     assert_eq!(names, vec!["edc", "fdp"]);
-    assert_eq!(errors(&client, &run).len(), 2);
+    assert_eq!(errors(&mut client, &run).len(), 2);
     let bad = CalibrateOptions { tendons: vec!["fdq".into()], ..CalibrateOptions::default() };
     let err = calibrate(&mut client, &hand, &bad, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("fdq") && err.contains("fdp"), "{err}");
@@ -198,7 +216,7 @@ fn a_short_self_pull_is_driven_again_at_a_higher_current_then_reported() {
     };
     let run = calibrate(&mut client, &hand, &options, &mut |_| {}).unwrap();
     assert!(run.tendons[0].redrives >= 1, "{:?}", run.tendons[0]);
-    let errs = errors(&client, &run);
+    let errs = errors(&mut client, &run);
     assert_eq!(errs.len(), 1, "{:?}", run.tendons[0].calib.status);
     assert!(errs[0].1 < 0.2 && errs[0].2 < 1.0, "{errs:?}");
 
@@ -234,7 +252,7 @@ fn a_silent_servo_fails_its_tendon_and_the_ones_it_holds_not_the_run() {
         "{}",
         reason("radial_interosseous")
     );
-    let errs = errors(&client, &run);
+    let errs = errors(&mut client, &run);
     assert_eq!(errs.len(), 3, "{errs:?}");
     for (name, zero_mm, radius_pct) in errs {
         assert!(zero_mm < 0.2 && radius_pct < 1.0, "{name}: {zero_mm} mm, {radius_pct} %");

@@ -17,10 +17,12 @@ fn client() -> Client<SimBus> {
     client_seeded(None)
 }
 
-/// The rig with its listed truth, or one drawn from `seed`.
+/// The rig with its listed truth, or one drawn from `seed`; its spools power on at angle
+/// 0, well slack, where the servos count in the plant's frame of ticks.
 fn client_seeded(seed: Option<u64>) -> Client<SimBus> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/test-finger.ron");
     let mut scenario = Scenario::load(&path).unwrap();
+    scenario.plant.as_mut().unwrap().power_on_short_of_taut_mm = None;
     if let Some(seed) = seed {
         scenario = scenario.with_plant_seed(seed);
     }

@@ -55,7 +55,7 @@ fn the_manufacturers_sdk_and_the_tendon_driver_agree_on_one_simulated_bus() {
     if skip_without_sdk("pty_sdk") {
         return;
     }
-    let mut sim = SimProcess::start("pty-sdk", "sim/test-finger.ron", &[]);
+    let mut sim = SimProcess::start_slack("pty-sdk", "sim/test-finger.ron");
 
     // The SDK finds the servos, turns torque on and Sync Writes the goals.
     let mut steps: Vec<Value> = IDS.iter().map(|&id| json!(["ping", id])).collect();

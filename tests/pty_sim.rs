@@ -26,7 +26,7 @@ fn open(sim: &SimProcess) -> Client<SerialTransport> {
 
 #[test]
 fn the_driver_over_the_pty_link() {
-    let mut sim = SimProcess::start("pty-driver", SCENARIO, &[]);
+    let mut sim = SimProcess::start_slack("pty-driver", SCENARIO);
     let mut c = open(&sim);
 
     let reply = c.ping(1).unwrap();
@@ -86,7 +86,7 @@ fn the_driver_over_the_pty_link() {
 
 #[test]
 fn the_bus_subcommands_over_the_pty_link() {
-    let mut sim = SimProcess::start("pty-cli", SCENARIO, &[]);
+    let mut sim = SimProcess::start_slack("pty-cli", SCENARIO);
     let port = sim.link_str().to_string();
 
     let (ok, out, err) = tendon(&["scan", "--port", &port]);

@@ -200,8 +200,12 @@ impl Scenario {
             if let Some(v) = spec.supply_voltage_v {
                 physics.supply_voltage_v = v;
             }
-            if let Some(deg) = spec.initial_angle_deg {
-                physics.initial_angle_rad = deg.to_radians();
+            let power_on = match &tendon_plant {
+                Some(plant) => self.power_on_angle_rad(spec, plant),
+                None => spec.initial_angle_deg.map(f64::to_radians),
+            };
+            if let Some(rad) = power_on {
+                physics.initial_angle_rad = rad;
             }
             servo.set_physics(physics);
             if let Some(fw) = spec.firmware_version {

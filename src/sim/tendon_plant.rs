@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 
 use super::faults::SplitMix64;
 use super::plant::{Plant, SpoolState};
-use super::scenario::Scenario;
+use super::scenario::{Scenario, ServoSpec};
 use super::{SimBus, SimError};
 use crate::dynamixel::control_table::RAD_PER_PULSE;
 use crate::hand::{Hand, Winding};
@@ -78,6 +78,11 @@ pub struct PlantSpec {
     /// fitted): they hang slack. Every other tendon's servo must be on the bus.
     #[serde(default)]
     pub unattached: Vec<String>,
+    /// Every spool powers on this much string (mm) short of taut at the reference pose, as
+    /// a rig is left once its tendons are threaded and wound up by hand (a servo's own
+    /// `initial_angle_deg` wins). Default: each spool at its `initial_angle_deg`, else 0.
+    #[serde(default)]
+    pub power_on_short_of_taut_mm: Option<f64>,
 }
 
 /// The hidden truth about one spool and its tendon, as a scenario writes it.
@@ -111,6 +116,11 @@ impl PlantSpec {
     /// on the bus.
     pub fn validate(&self, origin: &str, known: impl Fn(u8) -> bool) -> Result<(), SimError> {
         let bad = |message: String| SimError::Invalid { path: origin.to_string(), message };
+        if let Some(mm) = self.power_on_short_of_taut_mm {
+            if !mm.is_finite() {
+                return Err(bad(format!("power_on_short_of_taut_mm {mm} must be a number of mm")));
+            }
+        }
         for t in &self.spools {
             if !known(t.id) {
                 return Err(bad(format!("true spool for servo {}, which the scenario does not have", t.id)));
@@ -393,6 +403,12 @@ impl TrueTendon {
     /// slack taken up: the zero offset a calibration should find.
     pub fn taut_ticks(&self) -> f64 {
         self.zero_offset_ticks as f64 + self.direction() * self.slack_mm / (self.radius_mm * RAD_PER_PULSE)
+    }
+
+    /// Physical spool angle (rad) that leaves `short_mm` of string short of taut at the
+    /// reference pose.
+    pub fn angle_short_of_taut_rad(&self, short_mm: f64) -> f64 {
+        (self.taut_ticks() - self.direction() * short_mm / (self.radius_mm * RAD_PER_PULSE)) * RAD_PER_PULSE
     }
 }
 
@@ -722,11 +738,25 @@ impl Scenario {
         s
     }
 
+    /// Where `servo`'s spool is at power-on (rad, physical): its own `initial_angle_deg`,
+    /// else short of taut as the plant says, else nowhere in particular (None).
+    pub(crate) fn power_on_angle_rad(&self, servo: &ServoSpec, plant: &TendonPlant) -> Option<f64> {
+        if let Some(deg) = servo.initial_angle_deg {
+            return Some(deg.to_radians());
+        }
+        let short_mm = self.plant.as_ref()?.power_on_short_of_taut_mm?;
+        let tendon = plant.tendons().iter().find(|t| t.servo_id == servo.id && t.attached)?;
+        Some(tendon.angle_short_of_taut_rad(short_mm))
+    }
+
     /// The bus, with the tendon plant built on `hand` rather than on the file the
     /// scenario names (for a scenario compiled into the binary).
     pub fn build_bus_with_hand(&self, hand: &Hand) -> Result<SimBus, SimError> {
         let plant = TendonPlant::for_scenario_with_hand(self, hand)?;
         let mut without = self.clone();
+        for spec in &mut without.servos {
+            spec.initial_angle_deg = self.power_on_angle_rad(spec, &plant).map(f64::to_degrees);
+        }
         if let Some(p) = without.plant.as_mut() {
             p.hand = None;
         }

@@ -11,9 +11,15 @@ use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::sim::servo::addr;
 use tendon::sim::{Scenario, SimBus, TendonPlant, TrueTendon};
 
+/// A shipped scenario with its spools powered on at angle 0, where the servos count in the
+/// plant's frame of raw ticks (the frame these tests command and check in).
 pub fn scenario(file: &str) -> Scenario {
-    Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sim").join(file))
-        .unwrap_or_else(|e| panic!("{e}"))
+    let mut scenario = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sim").join(file))
+        .unwrap_or_else(|e| panic!("{e}"));
+    if let Some(plant) = scenario.plant.as_mut() {
+        plant.power_on_short_of_taut_mm = None;
+    }
+    scenario
 }
 
 pub fn bus_for(file: &str) -> SimBus {

@@ -13,6 +13,8 @@ pub struct SimProcess {
     pub link: PathBuf,
     stderr_path: PathBuf,
     stopped: bool,
+    /// A scenario written for this process, removed with it.
+    scenario_copy: Option<PathBuf>,
 }
 
 /// A path under the manifest directory (for scenario files).
@@ -36,6 +38,21 @@ impl SimProcess {
         SimProcess::start_with(tag, &args)
     }
 
+    /// Starts `tendon sim` on a shipped scenario with its spools powered on at angle 0
+    /// rather than near taut: well slack, so that the bus suites' arbitrary goals move them
+    /// freely.
+    pub fn start_slack(tag: &str, scenario: &str) -> SimProcess {
+        let mut loaded = tendon::sim::Scenario::load(&repo_path(scenario)).unwrap();
+        if let Some(plant) = loaded.plant.as_mut() {
+            plant.power_on_short_of_taut_mm = None;
+        }
+        let path = std::env::temp_dir().join(format!("tendon-{tag}-{}.ron", std::process::id()));
+        std::fs::write(&path, ron::ser::to_string_pretty(&loaded, Default::default()).unwrap()).unwrap();
+        let mut sim = SimProcess::start_path(tag, &path, &[]);
+        sim.scenario_copy = Some(path);
+        sim
+    }
+
     /// Starts `tendon sim --link <tmp>/bus` on its built-in scenario and waits for the link.
     pub fn start_built_in(tag: &str) -> SimProcess {
         SimProcess::start_with(tag, &[])
@@ -57,7 +74,7 @@ impl SimProcess {
             .stderr(stderr)
             .spawn()
             .expect("spawn tendon sim");
-        let mut sim = SimProcess { child, dir, link, stderr_path, stopped: false };
+        let mut sim = SimProcess { child, dir, link, stderr_path, stopped: false, scenario_copy: None };
         sim.wait_for_link();
         sim
     }
@@ -105,6 +122,9 @@ impl Drop for SimProcess {
             let _ = self.child.wait();
         }
         let _ = std::fs::remove_dir_all(&self.dir);
+        if let Some(path) = &self.scenario_copy {
+            let _ = std::fs::remove_file(path);
+        }
     }
 }
 

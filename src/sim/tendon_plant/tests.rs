@@ -17,7 +17,7 @@ fn plant_for(hand: &Hand, seed: u64, passive: Passive) -> TendonPlant {
 /// Spool angle that leaves `wound_mm` less string than the reference length (slack taken
 /// up first).
 fn angle_for(t: &TrueTendon, wound_mm: f64) -> f64 {
-    t.taut_ticks() * RAD_PER_PULSE + t.direction() * wound_mm / t.radius_mm
+    t.angle_short_of_taut_rad(-wound_mm)
 }
 
 #[test]
@@ -147,4 +147,30 @@ fn bad_truth_is_refused_with_its_name() {
     truth.pop();
     let err = TendonPlant::new(&hand, truth, Passive::default()).unwrap_err().to_string();
     assert!(err.contains("19 true tendons") && err.contains("20 tendons"), "{err}");
+}
+
+#[test]
+fn a_rig_powers_on_as_short_of_taut_as_its_scenario_says() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/test-finger.ron");
+    let scenario = Scenario::load(&path).unwrap();
+    assert_eq!(scenario.plant.as_ref().unwrap().power_on_short_of_taut_mm, Some(3.0));
+    let mut bus = scenario.build_bus().unwrap();
+    let tendons = bus.tendon_plant().unwrap().tendons().to_vec();
+    let mut past_a_turn = 0;
+    for t in &tendons {
+        let servo = bus.servo_mut(t.servo_id).unwrap();
+        // 3 mm more string out than the tendon's path at the reference pose.
+        let string_mm = t.available_length_mm(servo.spool_angle_rad());
+        assert!((string_mm - t.length_at_zero_mm - 3.0).abs() < 1e-9, "{}: {string_mm} mm", t.name);
+        let count = servo.register_value("present_position").unwrap();
+        assert!((0..4096).contains(&count), "{}: counts from within one turn: {count}", t.name);
+        past_a_turn += usize::from(servo.spool_angle_rad() < 0.0);
+    }
+    assert!(past_a_turn > 0, "a spool whose count is a turn off its angle");
+    // A servo's own power-on angle wins.
+    let mut own = scenario.clone();
+    own.servos[0].initial_angle_deg = Some(10.0);
+    let bus = own.build_bus().unwrap();
+    let angle = bus.servo(own.servos[0].id).unwrap().spool_angle_rad();
+    assert!((angle - 10f64.to_radians()).abs() < 1e-12, "{angle}");
 }
