@@ -32,3 +32,28 @@ fn each_tendon_move_reaches_its_pose_over_the_pty() {
     assert!(ok, "{out}\n{err}");
     assert!(out.contains("clamped") && out.contains("reached"), "{out}");
 }
+
+#[test]
+fn an_uncalibrated_move_on_a_rig_powered_on_short_of_taut_stops_and_says_to_calibrate() {
+    // Without a calibration the start is taken as every tendon just taut; the rig's spools
+    // are 3 mm short of that, on nominal radii: the tendons go slack where the plan needs
+    // them taut.
+    let sim = SimProcess::start("cli-move-uncalibrated", "sim/test-finger.ron", &[]);
+    let (ok, out, err) = tendon(&[
+        "move",
+        "--hand",
+        "hands/test-finger.ron",
+        "--port",
+        sim.link_str(),
+        "--no-calib",
+        "--pose",
+        "fist",
+    ]);
+    assert!(!ok, "{out}\n{err}");
+    assert!(err.contains("calibration: none"), "{err}");
+    assert!(err.contains("where it should be taut") && err.contains("holding at"), "{err}");
+    assert!(err.contains("hint: servo") && err.contains("tendon calibrate --hand"), "{err}");
+    // One line per slack servo, not one per cycle.
+    let slack_lines = err.lines().filter(|l| l.contains("tendon slack, up to")).count();
+    assert!((1..=5).contains(&slack_lines), "{err}");
+}

@@ -261,7 +261,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     let estimate = result.as_ref().ok().map(|r| r.estimated_rad.clone());
-    let code = report(&hand, result)?;
+    let code = report(&hand, &measured, result)?;
     Ok(match estimate {
         Some(estimate) => reached(&hand, &estimate, trajectory.end_rad(), args.tolerance_deg),
         None => code,
@@ -292,9 +292,11 @@ fn reached(hand: &Hand, estimate_rad: &[f64], target_rad: &[f64], tolerance_deg:
     }
 }
 
-/// Prints the end of a run; a fault or an interrupt is a non-zero exit.
+/// Prints the end of a run; a fault or an interrupt is a non-zero exit. `measured`: the
+/// calibration the run used, per tendon.
 pub fn report(
     hand: &Hand,
+    measured: &[Option<MeasuredSpool>],
     result: Result<tendon::control::run::RunReport, ControlError>,
 ) -> anyhow::Result<ExitCode> {
     match result {
@@ -313,13 +315,65 @@ pub fn report(
             eprintln!("{e}");
             Ok(ExitCode::from(130))
         }
-        Err(e) => Err(e.into()),
+        Err(e) => match uncalibrated_slack_hint(hand, measured, &e) {
+            Some(hint) => Err(anyhow::anyhow!("{e}\nhint: {hint}")),
+            None => Err(e.into()),
+        },
     }
+}
+
+/// What to do about a slack fault of spools without a calibration: their zero offsets were
+/// the present positions at the start, right only for a hand that started at its rest pose
+/// with every tendon just taut.
+fn uncalibrated_slack_hint(
+    hand: &Hand,
+    measured: &[Option<MeasuredSpool>],
+    e: &ControlError,
+) -> Option<String> {
+    let ControlError::Fault { faults, .. } = e else { return None };
+    let ids: Vec<String> = faults
+        .iter()
+        .filter(|f| matches!(f.kind, tendon::control::fault::FaultKind::UnexpectedSlack { .. }))
+        .filter(|f| hand.tendons.iter().zip(measured).any(|(t, m)| t.spool.servo_id == f.id && m.is_none()))
+        .map(|f| f.id.to_string())
+        .collect();
+    let servos = match ids.as_slice() {
+        [] => return None,
+        [one] => format!("servo {one} has"),
+        many => format!("servos {} have", many.join(", ")),
+    };
+    Some(format!(
+        "{servos} no calibration, so the present positions at the start were taken as the tendons \
+         just taut at the rest pose; `tendon calibrate --hand FILE --port PATH` measures the spools \
+         (or start at the rest pose with every tendon just taut)"
+    ))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_slack_fault_of_uncalibrated_spools_says_to_calibrate() {
+        use tendon::control::fault::{Fault, FaultKind};
+        let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap();
+        let slack = |id| Fault { id, kind: FaultKind::UnexpectedSlack { cycles: 26 } };
+        let fault =
+            |faults| ControlError::Fault { state: SafeState::HoldLowCurrent { current_ma: 20.0 }, faults };
+        let none = vec![None; hand.tendon_count()];
+        let hint = uncalibrated_slack_hint(&hand, &none, &fault(vec![slack(2)])).unwrap();
+        assert!(
+            hint.starts_with("servo 2 has no calibration") && hint.contains("tendon calibrate"),
+            "{hint}"
+        );
+        let hint = uncalibrated_slack_hint(&hand, &none, &fault(vec![slack(2), slack(5)])).unwrap();
+        assert!(hint.starts_with("servos 2, 5 have"), "{hint}");
+        // Calibrated spools, or another fault: no hint.
+        let all = parse(&[]).unwrap().loop_args.measured(&hand).unwrap();
+        assert_eq!(uncalibrated_slack_hint(&hand, &all, &fault(vec![slack(2)])), None);
+        let other = Fault { id: 2, kind: FaultKind::NoReply { missed_cycles: 3 } };
+        assert_eq!(uncalibrated_slack_hint(&hand, &none, &fault(vec![other])), None);
+    }
 
     /// `tendon move --hand h.ron --port p --pose fist` and `extra`, parsed.
     fn parse(extra: &[&str]) -> Result<Args, clap::Error> {

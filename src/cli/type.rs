@@ -105,7 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             eprintln!("note: {n}");
         }
     }
-    crate::cli::r#move::report(&hand, result)
+    crate::cli::r#move::report(&hand, &measured, result)
 }
 
 #[cfg(test)]

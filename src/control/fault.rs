@@ -232,7 +232,9 @@ pub enum Notice {
 impl fmt::Display for Notice {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Notice::NoReply { id, missed_cycles } => write!(f, "servo {id}: no reply ({missed_cycles} cycle(s))"),
+            Notice::NoReply { id, missed_cycles } => {
+                write!(f, "servo {id}: no reply, up to {missed_cycles} cycle(s) in a row")
+            }
             Notice::Stale { id, age_s } => write!(f, "servo {id}: reading {:.1} ms old, not used", age_s * 1e3),
             Notice::AwaitingReboot { id } => write!(f, "servo {id}: rebooting"),
             Notice::Rebooting { id, reason, overload_reboots } => match reason {
@@ -251,7 +253,19 @@ impl fmt::Display for Notice {
                 "servo {id}: {temperature_c:.0} °C, spool held at zero current until {resume_at_c:.0} °C"
             ),
             Notice::Cooled { id, temperature_c } => write!(f, "servo {id}: cooled to {temperature_c:.0} °C, resuming"),
-            Notice::Slack { id, cycles } => write!(f, "servo {id}: tendon slack ({cycles} cycle(s))"),
+            Notice::Slack { id, cycles } => write!(f, "servo {id}: tendon slack, up to {cycles} cycle(s) in a row"),
+        }
+    }
+}
+
+impl Notice {
+    /// For a notice whose count runs up each cycle its condition lasts: what runs, on
+    /// which servo, and for how many cycles so far.
+    pub fn running(&self) -> Option<(&'static str, u8, u32)> {
+        match *self {
+            Notice::Slack { id, cycles } => Some(("slack", id, cycles)),
+            Notice::NoReply { id, missed_cycles } => Some(("no reply", id, missed_cycles)),
+            _ => None,
         }
     }
 }

@@ -20,6 +20,7 @@ pub mod fault;
 pub mod interrupt;
 pub mod keyboard;
 pub mod log;
+pub mod notices;
 pub mod run;
 pub mod safety;
 pub mod timing;

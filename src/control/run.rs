@@ -49,6 +49,7 @@ use crate::control::fault::{
     Action, Fault, FaultKind, FaultMonitor, FaultPolicy, HardwareErrorStatus, SafeState, ServoGuard,
     ServoReading, ServoStatus,
 };
+use crate::control::notices::Notices;
 use crate::control::safety::{
     AbductionConstraint, Clamped, Coupling, JointLimiter, LengthLimiter, Limiter, NamedRange,
 };
@@ -209,7 +210,8 @@ pub struct RunReport {
     /// Everything the limiters clamped in the first cycle that clamped (evidence of what a
     /// target asked for).
     pub first_clamps: Vec<Clamped>,
-    /// Notices of the fault policy and the loop, in order, deduplicated per cycle.
+    /// Notices of the fault policy and the loop, in order ([`Notices`]: a count that runs
+    /// up cycle after cycle is one line per servo, its longest run).
     pub notices: Vec<String>,
 }
 
@@ -267,7 +269,7 @@ pub struct Controller<'h> {
     pending_restore: Vec<bool>,
     sweep: usize,
     moving: bool,
-    notices: Vec<String>,
+    notices: Notices,
     /// Inside a stretch of targets the pretension cannot hold (noted once per stretch).
     pretension_unheld: bool,
     /// Tendons the plan of this cycle's target lets go slack: no slack fault for them.
@@ -660,7 +662,7 @@ impl<'h> Controller<'h> {
             pending_restore: vec![false; nt],
             sweep: 0,
             moving: false,
-            notices: Vec::new(),
+            notices: Notices::default(),
             pretension_unheld: false,
             planned_slack: vec![false; hand.tendon_count()],
             speed_rad_s: vec![0.0; hand.tendon_count()],
@@ -857,10 +859,7 @@ impl<'h> Controller<'h> {
             self.gather_readings();
             let decision = self.monitor.check(now, &self.readings)?;
             for n in &decision.notices {
-                let text = n.to_string();
-                if self.notices.last() != Some(&text) {
-                    self.notices.push(text);
-                }
+                self.notices.push_notice(n);
             }
             match &decision.action {
                 Action::Safe { state, faults } => {
@@ -914,7 +913,7 @@ impl<'h> Controller<'h> {
             estimated_rad: self.eq.joints_rad.clone(),
             tensions_n: self.tension_n.clone(),
             first_clamps,
-            notices: std::mem::take(&mut self.notices),
+            notices: self.notices.take(),
         })
     }
 
@@ -1132,10 +1131,7 @@ impl<'h> Controller<'h> {
     fn take_state<T: Transport>(&mut self, client: &mut Client<T>, result: Result<(), DriverError>) {
         let now = client.transport().now().0;
         if let Err(e) = result {
-            let text = format!("state read: {e}");
-            if self.notices.last() != Some(&text) {
-                self.notices.push(text);
-            }
+            self.notices.push(format!("state read: {e}"));
         }
         let mut alerting = Vec::new();
         for i in 0..self.ids.len() {
@@ -1350,7 +1346,7 @@ impl<'h> Controller<'h> {
 
     /// Notices gathered since the last run ended (setup, safe-state writes).
     pub fn take_notices(&mut self) -> Vec<String> {
-        std::mem::take(&mut self.notices)
+        self.notices.take()
     }
 }
 
