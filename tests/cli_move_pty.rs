@@ -9,26 +9,24 @@ mod pty_support;
 
 use pty_support::{tendon, SimProcess};
 
+/// `tendon move --hand hands/test-finger.ron --port <sim>` and `args`: (success, stdout, stderr).
+fn move_finger(sim: &SimProcess, args: &[&str]) -> (bool, String, String) {
+    let mut all = vec!["move", "--hand", "hands/test-finger.ron", "--port", sim.link_str()];
+    all.extend_from_slice(args);
+    tendon(&all)
+}
+
 #[test]
 fn each_tendon_move_reaches_its_pose_over_the_pty() {
     let sim = SimProcess::start("cli-move", "sim/test-finger.ron", &[]);
     for pose in ["fist", "point", "hook", "open"] {
-        let (ok, out, err) =
-            tendon(&["move", "--hand", "hands/test-finger.ron", "--port", sim.link_str(), "--pose", pose]);
+        let (ok, out, err) = move_finger(&sim, &["--pose", pose]);
         assert!(ok, "move to {pose}: {out}\n{err}");
         assert!(err.contains("calibration: calib/test-finger.ron"), "{err}");
         assert!(out.contains("reached: every joint within"), "move to {pose}: {out}");
     }
     // A target past a joint limit is clamped before anything is sent, and still reached.
-    let (ok, out, err) = tendon(&[
-        "move",
-        "--hand",
-        "hands/test-finger.ron",
-        "--port",
-        sim.link_str(),
-        "--joints",
-        "index.pip=130",
-    ]);
+    let (ok, out, err) = move_finger(&sim, &["--joints", "index.pip=130"]);
     assert!(ok, "{out}\n{err}");
     assert!(out.contains("clamped") && out.contains("reached"), "{out}");
 }
@@ -39,16 +37,7 @@ fn an_uncalibrated_move_on_a_rig_powered_on_short_of_taut_stops_and_says_to_cali
     // are 3 mm short of that, on nominal radii: the tendons go slack where the plan needs
     // them taut.
     let sim = SimProcess::start("cli-move-uncalibrated", "sim/test-finger.ron", &[]);
-    let (ok, out, err) = tendon(&[
-        "move",
-        "--hand",
-        "hands/test-finger.ron",
-        "--port",
-        sim.link_str(),
-        "--no-calib",
-        "--pose",
-        "fist",
-    ]);
+    let (ok, out, err) = move_finger(&sim, &["--no-calib", "--pose", "fist"]);
     assert!(!ok, "{out}\n{err}");
     assert!(err.contains("calibration: none"), "{err}");
     assert!(err.contains("where it should be taut") && err.contains("holding at"), "{err}");

@@ -200,11 +200,7 @@ impl Scenario {
             if let Some(v) = spec.supply_voltage_v {
                 physics.supply_voltage_v = v;
             }
-            let power_on = match &tendon_plant {
-                Some(plant) => self.power_on_angle_rad(spec, plant),
-                None => spec.initial_angle_deg.map(f64::to_radians),
-            };
-            if let Some(rad) = power_on {
+            if let Some(rad) = self.power_on_angle_rad(spec, tendon_plant.as_ref()) {
                 physics.initial_angle_rad = rad;
             }
             servo.set_physics(physics);

@@ -740,12 +740,12 @@ impl Scenario {
 
     /// Where `servo`'s spool is at power-on (rad, physical): its own `initial_angle_deg`,
     /// else short of taut as the plant says, else nowhere in particular (None).
-    pub(crate) fn power_on_angle_rad(&self, servo: &ServoSpec, plant: &TendonPlant) -> Option<f64> {
+    pub(crate) fn power_on_angle_rad(&self, servo: &ServoSpec, plant: Option<&TendonPlant>) -> Option<f64> {
         if let Some(deg) = servo.initial_angle_deg {
             return Some(deg.to_radians());
         }
         let short_mm = self.plant.as_ref()?.power_on_short_of_taut_mm?;
-        let tendon = plant.tendons().iter().find(|t| t.servo_id == servo.id && t.attached)?;
+        let tendon = plant?.tendons().iter().find(|t| t.servo_id == servo.id && t.attached)?;
         Some(tendon.angle_short_of_taut_rad(short_mm))
     }
 
@@ -755,7 +755,7 @@ impl Scenario {
         let plant = TendonPlant::for_scenario_with_hand(self, hand)?;
         let mut without = self.clone();
         for spec in &mut without.servos {
-            spec.initial_angle_deg = self.power_on_angle_rad(spec, &plant).map(f64::to_degrees);
+            spec.initial_angle_deg = self.power_on_angle_rad(spec, Some(&plant)).map(f64::to_degrees);
         }
         if let Some(p) = without.plant.as_mut() {
             p.hand = None;
