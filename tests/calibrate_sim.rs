@@ -7,7 +7,7 @@ use std::path::Path;
 
 use tendon::calib::file as calib_file;
 use tendon::calib::procedure::{calibrate, CalibrateOptions, CalibrationRun, Progress};
-use tendon::calib::CalibStatus;
+use tendon::calib::{CalibStatus, MeasuredOver};
 use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::dynamixel::{Client, Protocol};
 use tendon::hand::Hand;
@@ -117,7 +117,12 @@ fn a_snapped_tendon_fails_alone_and_the_others_are_calibrated_and_saved() {
     let dir = std::env::temp_dir().join(format!("tendon-calib-snap-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.join("test-finger.ron");
-    let options = CalibrateOptions { out: Some(out.clone()), ..CalibrateOptions::default() };
+    // Over a pty, as `tendon calibrate` says of the simulator's link.
+    let options = CalibrateOptions {
+        out: Some(out.clone()),
+        measured_over: MeasuredOver::PseudoTerminal,
+        ..CalibrateOptions::default()
+    };
     let run = calibrate(&mut client, &hand, &options, &mut |_| {}).unwrap();
     assert!(client.transport().tendon_plant().unwrap().is_snapped("fds"));
     let failed: Vec<&str> = run.failed().map(|t| t.calib.tendon.as_str()).collect();
@@ -136,6 +141,7 @@ fn a_snapped_tendon_fails_alone_and_the_others_are_calibrated_and_saved() {
     let file = calib_file::load(&out).unwrap();
     assert_eq!(file.tendons.len(), 5);
     assert!(file.tendon("fds").unwrap().measured().is_none());
+    assert!(file.tendons.iter().all(|t| t.measured_over == MeasuredOver::PseudoTerminal), "{file:?}");
     assert_eq!(errors(&mut client, &run).len(), 4);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -150,6 +150,22 @@ fn device_name(path: &str) -> Option<String> {
     Some(real.file_name()?.to_string_lossy().into_owned())
 }
 
+/// Whether `path` (a link followed) is the slave side of a pseudo-terminal: the
+/// simulator's port, or a bridge to a bus elsewhere, rather than a local serial device.
+pub fn is_pseudo_terminal(path: &str) -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::fs::{FileTypeExt, MetadataExt};
+        // Unix98 pty slaves have majors 136-143 (`/dev/pts/N`).
+        std::fs::metadata(path)
+            .is_ok_and(|m| m.file_type().is_char_device() && (136..=143).contains(&libc::major(m.rdev())))
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        std::fs::canonicalize(path).is_ok_and(|p| p.starts_with("/dev/pts") || p.starts_with("/dev/ttys"))
+    }
+}
+
 fn read_latency_timer_ms(path: &str) -> Option<u32> {
     let dev = device_name(path)?;
     let text = std::fs::read_to_string(format!("/sys/bus/usb-serial/devices/{dev}/latency_timer")).ok()?;
@@ -375,5 +391,21 @@ mod tests {
         assert_eq!(got[0], 9);
         let deadline = port.now() + Duration::from_millis(5);
         assert_eq!(port.read(&mut got, deadline).unwrap(), 0, "nothing more arrives");
+    }
+
+    #[test]
+    fn tells_a_pseudo_terminal_from_other_files() {
+        let (_master, slave) = serialport::TTYPort::pair().expect("pty pair");
+        let name = slave.name().expect("slave name");
+        assert!(is_pseudo_terminal(&name), "{name}");
+        // Through a link, as `tendon sim --link` makes one.
+        let link = std::env::temp_dir().join(format!("tendon-pty-kind-{}", std::process::id()));
+        let _ = std::fs::remove_file(&link);
+        std::os::unix::fs::symlink(&name, &link).unwrap();
+        assert!(is_pseudo_terminal(link.to_str().unwrap()));
+        let _ = std::fs::remove_file(&link);
+        for other in ["/dev/null", "/dev/tendon-no-such-port", "Cargo.toml"] {
+            assert!(!is_pseudo_terminal(other), "{other}");
+        }
     }
 }

@@ -47,6 +47,18 @@ pub struct TendonCalib {
     pub point_count: usize,
     pub points: Vec<CalibPoint>,
     pub status: CalibStatus,
+    /// What kind of port it was measured over (files without it: a serial device).
+    #[serde(default)]
+    pub measured_over: MeasuredOver,
+}
+
+/// The kind of port a calibration was measured over. A pseudo-terminal is the simulator
+/// (or a bridge to a bus elsewhere): its spools are not the ones on a local serial device.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MeasuredOver {
+    #[default]
+    SerialDevice,
+    PseudoTerminal,
 }
 
 /// Whether a tendon's calibration succeeded.
@@ -85,6 +97,7 @@ impl TendonCalib {
             point_count: points.len(),
             points,
             status: CalibStatus::Ok,
+            measured_over: MeasuredOver::default(),
         }
     }
 
@@ -107,6 +120,7 @@ impl TendonCalib {
             point_count: points.len(),
             points,
             status: CalibStatus::Failed { reason: reason.to_string() },
+            measured_over: MeasuredOver::default(),
         }
     }
 
@@ -572,6 +586,7 @@ mod tests {
             point_count: points.len(),
             points,
             status: CalibStatus::Ok,
+            measured_over: MeasuredOver::SerialDevice,
         }
     }
 

@@ -15,7 +15,7 @@ pub mod svg;
 
 use std::path::PathBuf;
 
-pub use file::{CalibFile, CalibStatus, SaveOptions, ServoInfo, TendonCalib};
+pub use file::{CalibFile, CalibStatus, MeasuredOver, SaveOptions, ServoInfo, TendonCalib};
 
 /// One measurement: the spool position reached with the hand at a known pose, and the
 /// tendon model's predicted path-length change at that pose relative to the reference

@@ -26,6 +26,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
 
+use super::file::MeasuredOver;
 use super::fit::{fit_spool, GuardFailure, Guards, RedriveDecision, RedrivePolicy, TautDetector};
 use super::{CalibError, CalibPoint, SaveOptions, ServoInfo, TendonCalib};
 use crate::bus::Transport;
@@ -57,6 +58,8 @@ pub struct CalibrateOptions {
     pub hold_current_ma: f64,
     /// Time to let the finger settle at each reading.
     pub settle: Duration,
+    /// What kind of port the bus is on, recorded with each tendon.
+    pub measured_over: MeasuredOver,
 }
 
 impl Default for CalibrateOptions {
@@ -73,6 +76,7 @@ impl Default for CalibrateOptions {
             light_pull_currents_ma: [40.0, 65.0, 90.0],
             hold_current_ma: 330.0,
             settle: Duration::from_millis(500),
+            measured_over: MeasuredOver::default(),
         }
     }
 }
@@ -871,6 +875,9 @@ pub fn calibrate<T: Transport>(
                 redrives,
                 elapsed: rig.now().saturating_sub(started),
             });
+        }
+        if let Some(report) = reports[k].as_mut() {
+            report.calib.measured_over = options.measured_over;
         }
         if let (Some(path), Some(report)) = (&options.out, &reports[k]) {
             super::file::upsert_tendon(

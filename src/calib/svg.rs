@@ -469,6 +469,7 @@ mod tests {
             point_count: 5,
             points,
             status: CalibStatus::Ok,
+            measured_over: crate::calib::file::MeasuredOver::SerialDevice,
         };
         let mut file = CalibFile::new("h & <co>", std::time::UNIX_EPOCH);
         file.tendons.push(t);

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use tendon::calib::procedure::{calibrate, CalibrateOptions, Progress};
-use tendon::calib::{CalibStatus, SaveOptions};
+use tendon::calib::{CalibStatus, MeasuredOver, SaveOptions};
 use tendon::dynamixel::ClientConfig;
 use tendon::hand::Hand;
 
@@ -45,6 +45,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         tendons: args.tendons.clone(),
         out: Some(out.clone()),
         save: SaveOptions { overwrite_corrupt: args.overwrite_corrupt },
+        measured_over: if tendon::bus::serial::is_pseudo_terminal(&args.bus.port) {
+            MeasuredOver::PseudoTerminal
+        } else {
+            MeasuredOver::SerialDevice
+        },
         ..CalibrateOptions::default()
     };
     let bar = ProgressBar::new(1000);

@@ -6,7 +6,9 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use glam::DVec3;
+use tendon::bus::serial::is_pseudo_terminal;
 use tendon::bus::serial::SerialTransport;
+use tendon::calib::MeasuredOver;
 use tendon::control::fault::SafeState;
 use tendon::control::log::{CycleLog, CycleRecord, LogColumns};
 use tendon::control::run::{Controller, CycleView, LoopOptions};
@@ -120,7 +122,10 @@ impl LoopArgs {
         })
     }
 
-    pub fn measured(&self, hand: &Hand) -> anyhow::Result<Vec<Option<MeasuredSpool>>> {
+    /// The measured spools of the calibration, per tendon, for a bus on `port`. The default
+    /// calibration is refused where it was measured over a pseudo-terminal (the simulator)
+    /// and `port` is a serial device: its zero offsets are another rig's.
+    pub fn measured(&self, hand: &Hand, port: &str) -> anyhow::Result<Vec<Option<MeasuredSpool>>> {
         let mut out = vec![None; hand.tendon_count()];
         let path = self.calib_path(hand);
         match &path {
@@ -139,6 +144,18 @@ impl LoopArgs {
                 file.hand,
                 hand.name
             );
+            let over_pty = file.tendons.iter().any(|t| t.measured_over == MeasuredOver::PseudoTerminal);
+            if over_pty && !is_pseudo_terminal(port) {
+                let what = format!(
+                    "{} was measured over a pseudo-terminal (the simulator, or a bridge) and {port} is a serial device",
+                    path.display()
+                );
+                anyhow::ensure!(
+                    self.calib.is_some(),
+                    "{what}: its zero offsets are not this rig's. Calibrate this rig (`tendon calibrate --hand FILE --port {port}`), or pass --calib FILE to use it anyway, or --no-calib"
+                );
+                eprintln!("warning: {what}; used as --calib asks");
+            }
             for t in &file.tendons {
                 let i = hand.tendon_index(&t.tendon).with_context(|| {
                     format!("{}: tendon `{}` is not in hand `{}`", path.display(), t.tendon, hand.name)
@@ -239,7 +256,7 @@ pub fn write_row<W: std::io::Write>(log: &mut CycleLog<W>, v: &CycleView<'_>) ->
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = crate::cli::solve::load(&args.hand)?;
     let target = target(&hand, &args.target)?;
-    let measured = args.loop_args.measured(&hand)?;
+    let measured = args.loop_args.measured(&hand, &args.bus.port)?;
     let mut log = log_observer(&hand, args.loop_args.log.as_ref())?;
     let mut client = open(&args.bus, args.loop_args.return_delay_us)?;
     let mut controller = Controller::start(&mut client, &hand, &measured, args.loop_args.options())?;
@@ -351,6 +368,8 @@ fn uncalibrated_slack_hint(
 
 #[cfg(test)]
 mod tests {
+    use serialport::SerialPort;
+
     use super::*;
 
     #[test]
@@ -369,7 +388,8 @@ mod tests {
         let hint = uncalibrated_slack_hint(&hand, &none, &fault(vec![slack(2), slack(5)])).unwrap();
         assert!(hint.starts_with("servos 2, 5 have"), "{hint}");
         // Calibrated spools, or another fault: no hint.
-        let all = parse(&[]).unwrap().loop_args.measured(&hand).unwrap();
+        let (_master, pty) = serialport::TTYPort::pair().unwrap();
+        let all = parse(&[]).unwrap().loop_args.measured(&hand, &pty.name().unwrap()).unwrap();
         assert_eq!(uncalibrated_slack_hint(&hand, &all, &fault(vec![slack(2)])), None);
         let other = Fault { id: 2, kind: FaultKind::NoReply { missed_cycles: 3 } };
         assert_eq!(uncalibrated_slack_hint(&hand, &none, &fault(vec![other])), None);
@@ -405,10 +425,22 @@ mod tests {
         assert_eq!(args(&["--no-calib"]).loop_args.calib_path(&hand), None);
         let explicit = args(&["--calib", "/tmp/x.ron"]).loop_args.calib_path(&hand);
         assert_eq!(explicit, Some(PathBuf::from("/tmp/x.ron")));
-        assert!(args(&[]).loop_args.measured(&hand).unwrap().iter().all(Option::is_some));
+        let (_master, pty) = serialport::TTYPort::pair().unwrap();
+        let pty = pty.name().unwrap();
+        assert!(args(&[]).loop_args.measured(&hand, &pty).unwrap().iter().all(Option::is_some));
+        // Measured on the simulator: not taken by default for a serial device.
+        let refused = args(&[]).loop_args.measured(&hand, "/dev/null").unwrap_err().to_string();
+        assert!(
+            refused.contains("measured over a pseudo-terminal") && refused.contains("/dev/null"),
+            "{refused}"
+        );
+        assert!(refused.contains("tendon calibrate") && refused.contains("--calib"), "{refused}");
+        let asked =
+            args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&hand, "/dev/null").unwrap();
+        assert!(asked.iter().all(Option::is_some), "used when asked for");
         let other = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap();
         assert_eq!(args(&[]).loop_args.calib_path(&other), None, "no calib/robot-hand.ron");
-        let wrong = args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&other).unwrap_err();
+        let wrong = args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&other, &pty).unwrap_err();
         assert!(wrong.to_string().contains("not of `robot-hand`"), "{wrong}");
         assert!(parse(&["--calib", "c.ron", "--no-calib"]).is_err());
     }

@@ -87,7 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     };
     let bus = BusOptions { port: port.clone(), baud: args.baud, protocol: 2 };
-    let measured = args.loop_args.measured(&hand)?;
+    let measured = args.loop_args.measured(&hand, port)?;
     let mut log = crate::cli::r#move::log_observer(&hand, args.loop_args.log.as_ref())?;
     let mut client = crate::cli::r#move::open(&bus, args.loop_args.return_delay_us)?;
     let mut controller = Controller::start(&mut client, &hand, &measured, args.loop_args.options())?;
