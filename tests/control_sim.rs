@@ -159,6 +159,29 @@ fn robot_hand_plant() -> (SimBus, Vec<Option<MeasuredSpool>>) {
     (scenario.build_bus().unwrap(), measured)
 }
 
+/// The robot-hand scenario as shipped (every spool powered on 3 mm of string short of taut,
+/// its count within one turn) with a perfect calibration in the frame the servos count in.
+fn robot_hand_as_shipped() -> (SimBus, Vec<Option<MeasuredSpool>>) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/robot-hand.ron");
+    let scenario = Scenario::load(&path).unwrap();
+    let mut bus = scenario.build_bus().unwrap();
+    let tendons = bus.tendon_plant().unwrap().tendons().to_vec();
+    let measured = tendons
+        .iter()
+        .map(|t| {
+            let servo = bus.servo_mut(t.servo_id).unwrap();
+            let count = servo.register_value("present_position").unwrap() as f64;
+            let frame = ((count - servo.spool_angle_rad() / RAD_PER_PULSE) / 4096.0).round() * 4096.0;
+            Some(MeasuredSpool {
+                zero_offset_ticks: (t.taut_ticks() + frame).round() as i32,
+                radius_mm: t.radius_mm,
+                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
+            })
+        })
+        .collect();
+    (bus, measured)
+}
+
 /// Moves `client`'s hand to `pose` by a controller of its own (as each `tendon move` is)
 /// and checks every joint within a degree of it as estimated from the spools and as the
 /// plant's truth says; the worst (estimate deg, truth deg, joint). The watchdog is left to
@@ -199,6 +222,20 @@ fn every_shipped_pose_is_reached_within_a_degree_by_the_plants_truth_and_the_est
             "pose {}: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
             pose.name, worst.2, worst.0, worst.1
         );
+    }
+}
+
+/// A fist leaves the middle finger's flexor spool more than half a turn of string from its
+/// zero offset and still inside the turn it counted from at power-on: the next controller
+/// must see that it is pulling (taut), not take the turn nearest its zero offset (a slack
+/// string that would send the finger the wrong way).
+#[test]
+fn a_controller_after_a_fist_keeps_the_turn_of_a_spool_that_is_pulling() {
+    let hand = robot_hand();
+    let (bus, measured) = robot_hand_as_shipped();
+    let mut client = Client::with_config(bus, client_config());
+    for pose in ["fist", "open", "fist", "point", "open"] {
+        move_within_a_degree(&mut client, &hand, &measured, pose, 1.5);
     }
 }
 

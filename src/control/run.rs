@@ -345,14 +345,23 @@ fn pretensioned(
 /// to half a turn of slack): a finger the last move left flexed may be most of a turn from
 /// its zero offset. Otherwise the nearest turn to the zero offset (the hand taken to be
 /// within half a turn of string of its reference pose) where that is plausible, else the
-/// plausible turn nearest to it, else the nearest.
-fn matching_turns(spool: &SpoolMap, present_ticks: i32, homing_ticks: i32, path_range_mm: (f64, f64)) -> i64 {
+/// plausible turn nearest to it, else the nearest. A spool `pulling` its tendon (as the last
+/// controller left it) has no slack: only a string within the tendon's path range is
+/// plausible, which tells a flexed finger inside its power-on turn from a slack one.
+fn matching_turns(
+    spool: &SpoolMap,
+    present_ticks: i32,
+    homing_ticks: i32,
+    path_range_mm: (f64, f64),
+    pulling: bool,
+) -> i64 {
     let plausible = |turns: i64| {
         let ticks = i64::from(present_ticks) + turns * 4096;
         let Ok(ticks) = i32::try_from(ticks) else { return false };
         let string_mm = spool.available_string_length_mm(ticks);
-        // Slack up to half a turn of string: as much as the nearest turn could take up.
-        let slack_mm = std::f64::consts::PI * spool.radius_mm();
+        // Slack up to half a turn of string (as much as the nearest turn could take up),
+        // none on a pulling spool beyond what the estimate may be off.
+        let slack_mm = if pulling { TURN_MATCH_TAUT_MM } else { std::f64::consts::PI * spool.radius_mm() };
         string_mm >= path_range_mm.0 - TURN_MATCH_TAUT_MM && string_mm <= path_range_mm.1 + slack_mm
     };
     let since_power_on = i64::from(present_ticks) - i64::from(homing_ticks);
@@ -520,6 +529,18 @@ impl<'h> Controller<'h> {
             let model =
                 Model::from_number(number).ok_or(ControlError::UnknownModel { id, model_number: number })?;
             let during = |what: &str| format!("setting up servo {id} (tendon `{}`): {what}", tendon.name);
+            // Whether the spool pulls its tendon as the last controller left it (torque on,
+            // current flowing): its string is taut then, which decides its turn below.
+            let torque = client.read_u8(id, address::TORQUE_ENABLE).map_err(bus(during("torque enable")))?;
+            let current =
+                client.read_i16(id, address::PRESENT_CURRENT).map_err(bus(during("present current")))?;
+            let pulling = measured[t].is_some_and(|m| {
+                let tension_n = f64::from(current.value).abs()
+                    * model.current_a_per_lsb()
+                    * model.motor().torque_constant_nm_per_a()
+                    / (m.radius_mm * 1e-3);
+                torque.value != 0 && tension_n >= options.slack_below_n
+            });
             client.write_u8(id, address::TORQUE_ENABLE, 0).map_err(bus(during("torque off")))?;
             // A watchdog that tripped when the last controller went away refuses every goal
             // (Range Error) until it is cleared.
@@ -558,7 +579,7 @@ impl<'h> Controller<'h> {
             if calibrated {
                 let homing =
                     client.read_i32(id, address::HOMING_OFFSET).map_err(bus(during("homing offset")))?.value;
-                let turns = matching_turns(&spool, present, homing, path_ranges[t]);
+                let turns = matching_turns(&spool, present, homing, path_ranges[t], pulling);
                 if turns != 0 {
                     let shifted = i64::from(homing) + turns * 4096;
                     let written = i32::try_from(shifted)
@@ -1443,19 +1464,23 @@ mod tests {
         // nearest turn to the zero offset is another.
         let flexed = 1431 + 3400;
         assert!((spool.available_string_length_mm(flexed) - 250.0 + 41.7).abs() < 0.1);
-        assert_eq!(matching_turns(&spool, flexed, 0, range), 0);
+        assert_eq!(matching_turns(&spool, flexed, 0, range, false), 0);
         // The same reading after a power cycle with the Homing Offset a turn on: within the
         // power-on turn, so matched to the nearest turn.
-        assert_eq!(matching_turns(&spool, flexed, 4096, range), -1);
+        assert_eq!(matching_turns(&spool, flexed, 4096, range, false), -1);
+        // Unless the spool is pulling its tendon (the last controller left it holding the
+        // fist, the servo stayed powered): a pulling string has no slack to explain the
+        // nearest turn's 3.6 mm past the longest path.
+        assert_eq!(matching_turns(&spool, flexed, 4096, range, true), 0);
         // Calibrated in the second turn, powered on in the first at the reference pose.
         let second = SpoolMap::new(5000, 8.0, Winding::Positive, 250.0).unwrap();
-        assert_eq!(matching_turns(&second, 5000 - 4096, 0, range), 1);
+        assert_eq!(matching_turns(&second, 5000 - 4096, 0, range, false), 1);
         // The nearest turn would leave more string than any pose and half a turn of slack
         // take: the plausible one next to it.
         let tight = (200.0, 210.0);
-        assert_eq!(matching_turns(&spool, 1431 + 2100, 0, tight), 0);
+        assert_eq!(matching_turns(&spool, 1431 + 2100, 0, tight, false), 0);
         // Nothing plausible: the nearest turn to the zero offset.
-        assert_eq!(matching_turns(&spool, 1431 - 3 * 4096, 0, (249.0, 249.5)), 3);
+        assert_eq!(matching_turns(&spool, 1431 - 3 * 4096, 0, (249.0, 249.5), false), 3);
     }
 
     #[test]
