@@ -3,17 +3,22 @@
 //! rest pose, counting from within one turn) and one `tendon move` process per pose, each
 //! taking `calib/test-finger.ron` (what calibration measured on this scenario) by default,
 //! each ending with "reached". The second and later moves start where the one before left the
-//! finger, with its Bus Watchdog tripped.
+//! finger, with its Bus Watchdog tripped. The robot hand likewise on its own simulator, with
+//! `calib/robot-hand.ron`.
 
 mod pty_support;
 
 use pty_support::{tendon, SimProcess};
 
-/// `tendon move --hand hands/test-finger.ron --port <sim>` and `args`: (success, stdout, stderr).
-fn move_finger(sim: &SimProcess, args: &[&str]) -> (bool, String, String) {
-    let mut all = vec!["move", "--hand", "hands/test-finger.ron", "--port", sim.link_str()];
+/// `tendon move --hand <hand> --port <sim>` and `args`: (success, stdout, stderr).
+fn move_hand(sim: &SimProcess, hand: &str, args: &[&str]) -> (bool, String, String) {
+    let mut all = vec!["move", "--hand", hand, "--port", sim.link_str()];
     all.extend_from_slice(args);
     tendon(&all)
+}
+
+fn move_finger(sim: &SimProcess, args: &[&str]) -> (bool, String, String) {
+    move_hand(sim, "hands/test-finger.ron", args)
 }
 
 #[test]
@@ -45,4 +50,15 @@ fn an_uncalibrated_move_on_a_rig_powered_on_short_of_taut_stops_and_says_to_cali
     // One line per slack servo, not one per cycle.
     let slack_lines = err.lines().filter(|l| l.contains("tendon slack, up to")).count();
     assert!((1..=5).contains(&slack_lines), "{err}");
+}
+
+#[test]
+fn the_robot_hand_moves_on_its_simulator_with_the_sample_calibration() {
+    let sim = SimProcess::start("cli-move-robot-hand", "sim/robot-hand.ron", &[]);
+    for pose in ["fist", "open"] {
+        let (ok, out, err) = move_hand(&sim, "hands/robot-hand.ron", &["--baud", "3000000", "--pose", pose]);
+        assert!(ok, "move to {pose}: {out}\n{err}");
+        assert!(err.contains("calibration: calib/robot-hand.ron"), "{err}");
+        assert!(out.contains("reached: every joint within"), "move to {pose}: {out}");
+    }
 }

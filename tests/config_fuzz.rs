@@ -37,6 +37,7 @@ const SAMPLES: &[(Kind, &str, &str)] = &[
     ),
     (Kind::ServoConfig, "firmware-config/robot-hand.ron", include_str!("../firmware-config/robot-hand.ron")),
     (Kind::Calib, "calib/test-finger.ron", include_str!("../calib/test-finger.ron")),
+    (Kind::Calib, "calib/robot-hand.ron", include_str!("../calib/robot-hand.ron")),
 ];
 
 /// Pieces that make RON (and trouble): delimiters, odd numbers, option forms,

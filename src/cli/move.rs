@@ -438,10 +438,10 @@ mod tests {
         let asked =
             args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&hand, "/dev/null").unwrap();
         assert!(asked.iter().all(Option::is_some), "used when asked for");
-        let other = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap();
-        assert_eq!(args(&[]).loop_args.calib_path(&other), None, "no calib/robot-hand.ron");
+        let other = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand-wrist.ron")).unwrap();
+        assert_eq!(args(&[]).loop_args.calib_path(&other), None, "no calib/robot-hand-wrist.ron");
         let wrong = args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&other, &pty).unwrap_err();
-        assert!(wrong.to_string().contains("not of `robot-hand`"), "{wrong}");
+        assert!(wrong.to_string().contains("not of `robot-hand-wrist`"), "{wrong}");
         assert!(parse(&["--calib", "c.ron", "--no-calib"]).is_err());
     }
 
