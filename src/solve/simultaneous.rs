@@ -27,10 +27,10 @@
 //! mode the tendons whose tension would exceed their maximum. The closest pose is in the
 //! output either way.
 
-use crate::hand::{ChainModel, Hand, Routing, MAX_JOINTS, MAX_TENDONS};
+use crate::hand::{Chain, ChainModel, Hand, Routing, MAX_JOINTS, MAX_TENDONS};
 
 use super::forward::{check_len, ChainForward};
-use super::linalg::{cholesky_solve, minimize, Free, Mat, Problem, Residuals, Stop};
+use super::linalg::{cholesky_solve, minimize, Free, Mat, Outcome, Problem, Residuals, Stop};
 use super::SolveError;
 
 /// Which formulation [`solve_lengths`] uses (see the module documentation).
@@ -235,13 +235,8 @@ pub fn solve_lengths(
     check_len("equilibrium tendons", hand.tendon_count(), out.tensions_n.len())?;
     let stop =
         Stop { max_iterations: options.max_iterations, step_rad: options.step_tolerance_rad, cost: 0.0 };
-    let mut all_converged = true;
-    out.iterations = 0;
-    for (ci, chain) in hand.chains.iter().enumerate() {
+    let all_converged = per_chain(hand, out, |ci, chain, q, out| {
         let m = &chain.model;
-        let range = chain.first_joint..chain.first_joint + m.joint_count;
-        let mut q = [0.0; MAX_JOINTS];
-        q[..m.joint_count].copy_from_slice(&out.joints_rad[range.clone()]);
         let mut commanded = [0.0; MAX_TENDONS];
         for (local, &t) in chain.tendon_ids.iter().enumerate() {
             commanded[local] = lengths_mm[t];
@@ -250,18 +245,13 @@ pub fn solve_lengths(
         let outcome = match options.mode {
             SimultaneousMode::Spring => {
                 let stiffness_n_per_mm = m.tendon_stiffness_n_per_mm;
-                minimize(
-                    m,
-                    &SpringProblem { m, free, lengths_mm: commanded, stiffness_n_per_mm },
-                    &mut q,
-                    stop,
-                )
+                minimize(m, &SpringProblem { m, free, lengths_mm: commanded, stiffness_n_per_mm }, q, stop)
             }
             SimultaneousMode::Exact => {
                 let stop = Stop { cost: 0.5 * (0.01 * options.length_tolerance_mm).powi(2), ..stop };
                 let problem = ExactProblem { m, free, lengths_mm: commanded };
                 let satisfied = |cost: f64| (2.0 * cost).sqrt() <= options.length_tolerance_mm;
-                let mut outcome = minimize(m, &problem, &mut q, stop);
+                let mut outcome = minimize(m, &problem, q, stop);
                 // Least squares on paths is not convex: when the warm start leads to a
                 // false minimum, try the other starts and keep the best.
                 let mut k = 0;
@@ -271,29 +261,26 @@ pub fn solve_lengths(
                     let trial = minimize(m, &problem, &mut start, stop);
                     if trial.cost < outcome.cost {
                         outcome = trial;
-                        q = start;
+                        *q = start;
                     }
                 }
                 // In deep flexion abduction barely changes the paths, nearly evenly either
                 // way: a false minimum mirrors the answer, and every start above sits at
                 // zero abduction, between the two. Try the best pose mirrored.
                 if let Some(a) = m.abduction_limit.filter(|_| !satisfied(outcome.cost)) {
-                    let mut start = q;
+                    let mut start = *q;
                     start[a.abduction] = -start[a.abduction];
                     m.clamp(&mut start[..m.joint_count]);
                     let trial = minimize(m, &problem, &mut start, stop);
                     if trial.cost < outcome.cost {
                         outcome = trial;
-                        q = start;
+                        *q = start;
                     }
                 }
                 outcome
             }
         };
-        all_converged &= outcome.converged;
-        out.iterations = out.iterations.max(outcome.iterations);
-        out.joints_rad[range].copy_from_slice(&q[..m.joint_count]);
-        let f = ChainForward::new(m, &q);
+        let f = ChainForward::new(m, q);
         let tensions = match options.mode {
             SimultaneousMode::Spring => {
                 let mut t = [0.0; MAX_TENDONS];
@@ -304,7 +291,7 @@ pub fn solve_lengths(
                 Some(t)
             }
             SimultaneousMode::Exact => {
-                balance_tensions(m, &q, &f, &Pretension::taut(options.pretension_n)).ok()
+                balance_tensions(m, q, &f, &Pretension::taut(options.pretension_n)).ok()
             }
         };
         for (local, &t) in chain.tendon_ids.iter().enumerate() {
@@ -316,7 +303,8 @@ pub fn solve_lengths(
                 SimultaneousMode::Exact => true,
             };
         }
-    }
+        outcome
+    });
     let over = over_constraints(hand, options, out);
     if !over.is_empty() {
         return Err(SolveError::Unsatisfiable { closest_pose_rad: out.joints_rad.clone(), tendons: over });
@@ -355,15 +343,10 @@ pub fn solve_tensions(
     }
     let stop =
         Stop { max_iterations: options.max_iterations, step_rad: options.step_tolerance_rad, cost: 0.0 };
-    let mut all_converged = true;
-    out.iterations = 0;
-    for chain in &hand.chains {
+    let all_converged = per_chain(hand, out, |_, chain, q, out| {
         let m = &chain.model;
-        let range = chain.first_joint..chain.first_joint + m.joint_count;
-        let mut q = [0.0; MAX_JOINTS];
-        q[..m.joint_count].copy_from_slice(&out.joints_rad[range.clone()]);
         m.clamp(&mut q[..m.joint_count]);
-        let start = ChainForward::new(m, &q);
+        let start = ChainForward::new(m, q);
         let mut lengths_mm = [0.0; MAX_TENDONS];
         let mut stiffness_n_per_mm = [0.0; MAX_TENDONS];
         for (local, &t) in chain.tendon_ids.iter().enumerate() {
@@ -372,18 +355,16 @@ pub fn solve_tensions(
         }
         let free = Free::new(m);
         let problem = SpringProblem { m, free, lengths_mm, stiffness_n_per_mm };
-        let outcome = minimize(m, &problem, &mut q, stop);
-        all_converged &= outcome.converged;
-        out.iterations = out.iterations.max(outcome.iterations);
-        out.joints_rad[range].copy_from_slice(&q[..m.joint_count]);
-        let f = ChainForward::new(m, &q);
+        let outcome = minimize(m, &problem, q, stop);
+        let f = ChainForward::new(m, q);
         for (local, &t) in chain.tendon_ids.iter().enumerate() {
             out.path_lengths_mm[t] = f.length_mm[local];
             out.residual_mm[t] = 0.0;
             out.tensions_n[t] = tensions_n[t];
             out.taut[t] = tensions_n[t] > 0.0;
         }
-    }
+        outcome
+    });
     if !all_converged {
         return Err(SolveError::NoConvergence {
             what: "solve under constant tensions",
@@ -392,6 +373,29 @@ pub fn solve_tensions(
         });
     }
     Ok(())
+}
+
+/// Solves each chain of `hand` from its warm start in `out.joints_rad`: `solve_chain` gets
+/// the chain's index, the chain and its joints (to solve in place) and fills its tendons'
+/// results in `out`; the joints go back into `out`. Whether every chain converged.
+fn per_chain(
+    hand: &Hand,
+    out: &mut Equilibrium,
+    mut solve_chain: impl FnMut(usize, &Chain, &mut [f64; MAX_JOINTS], &mut Equilibrium) -> Outcome,
+) -> bool {
+    let mut all_converged = true;
+    out.iterations = 0;
+    for (ci, chain) in hand.chains.iter().enumerate() {
+        let n = chain.model.joint_count;
+        let range = chain.first_joint..chain.first_joint + n;
+        let mut q = [0.0; MAX_JOINTS];
+        q[..n].copy_from_slice(&out.joints_rad[range.clone()]);
+        let outcome = solve_chain(ci, chain, &mut q, out);
+        all_converged &= outcome.converged;
+        out.iterations = out.iterations.max(outcome.iterations);
+        out.joints_rad[range].copy_from_slice(&q[..n]);
+    }
+    all_converged
 }
 
 fn over_constraints(hand: &Hand, options: &SimultaneousOptions, out: &Equilibrium) -> Vec<OverConstraint> {
