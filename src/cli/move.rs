@@ -145,7 +145,9 @@ impl LoopArgs {
                 hand.name
             );
             let over_pty = file.tendons.iter().any(|t| t.measured_over == MeasuredOver::PseudoTerminal);
-            if over_pty && !is_pseudo_terminal(port) {
+            // A port that is not there is for the open to name, with the ports that are.
+            let serial_device = std::path::Path::new(port).exists() && !is_pseudo_terminal(port);
+            if over_pty && serial_device {
                 let what = format!(
                     "{} was measured over a pseudo-terminal (the simulator, or a bridge) and {port} is a serial device",
                     path.display()
