@@ -68,7 +68,8 @@ pub struct LoopArgs {
     /// Every cycle as CSV (time, targets, ticks, currents, estimate, tensions).
     #[arg(long)]
     pub log: Option<PathBuf>,
-    /// Calibration file; default `calib/<hand>.ron` when it exists. Without one, the nominal
+    /// Calibration file; default `calib/<hand>.ron` when it exists (not for a serial device
+    /// when it was measured over a pseudo-terminal, the simulator's). Without one, the nominal
     /// spool radii and the present positions at start as zero offsets (the hand must be at
     /// its rest pose, every tendon just taut).
     #[arg(long, conflicts_with = "no_calib")]
