@@ -62,14 +62,14 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
             hand.joint_count()
         );
     }
-    let ids: Vec<String> = bus.servos().iter().map(|s| format!("{} ({})", s.id(), s.model())).collect();
+    let servos: Vec<(u8, String)> = bus.servos().iter().map(|s| (s.id(), s.model().to_string())).collect();
     let stop = pty::install_stop_signals();
     let mut server = PtyServer::open_with(bus, &args.link, args.realtime, args.baud.is_none())?;
     eprintln!(
         "tendon sim: scenario {:?}, {} servos [{}] at {baud} bit/s{} on {} -> {}{}; Ctrl-C to stop",
         scenario.name,
-        ids.len(),
-        ids.join(", "),
+        servos.len(),
+        servo_summary(&servos),
         if args.baud.is_none() { " (following the client's rate)" } else { "" },
         args.link.display(),
         server.slave_path().display(),
@@ -89,8 +89,46 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Servo IDs and models, runs of consecutive IDs of one model as a range:
+/// `1-20 (XC330-T288)`, `1 (XM430-W350), 2-3 (XL330-M288)`.
+fn servo_summary(servos: &[(u8, String)]) -> String {
+    let mut sorted = servos.to_vec();
+    sorted.sort();
+    let mut runs: Vec<(u8, u8, &str)> = Vec::new();
+    for (id, model) in &sorted {
+        match runs.last_mut() {
+            Some((_, last, m)) if *m == model.as_str() && u16::from(*last) + 1 == u16::from(*id) => {
+                *last = *id
+            }
+            _ => runs.push((*id, *id, model)),
+        }
+    }
+    let run = |&(first, last, model): &(u8, u8, &str)| {
+        if first == last {
+            format!("{first} ({model})")
+        } else {
+            format!("{first}-{last} ({model})")
+        }
+    };
+    runs.iter().map(run).collect::<Vec<_>>().join(", ")
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn servo_ids_of_one_model_in_a_row_are_a_range() {
+        let s = |list: &[(u8, &str)]| {
+            super::servo_summary(&list.iter().map(|&(id, m)| (id, m.to_string())).collect::<Vec<_>>())
+        };
+        let twenty: Vec<(u8, &str)> = (1..=20).map(|id| (id, "XC330-T288")).collect();
+        assert_eq!(s(&twenty), "1-20 (XC330-T288)");
+        assert_eq!(
+            s(&[(3, "XL330-M288"), (1, "XM430-W350"), (2, "XL330-M288"), (7, "XL330-M288")]),
+            "1 (XM430-W350), 2-3 (XL330-M288), 7 (XL330-M288)"
+        );
+        assert_eq!(s(&[]), "");
+    }
+
     use crate::cli::{Cli, Command};
     use clap::Parser;
 
