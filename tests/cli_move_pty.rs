@@ -62,3 +62,24 @@ fn the_robot_hand_moves_on_its_simulator_with_the_sample_calibration() {
         assert!(out.contains("reached: every joint within"), "move to {pose}: {out}");
     }
 }
+
+#[test]
+fn the_robot_hand_types_on_its_wrist_over_the_pty_with_the_sample_calibration() {
+    // Typing plans fingertip IK for every key (the wrist's too) after the controller started:
+    // longer than the Bus Watchdog, which the run arms afresh.
+    let sim = SimProcess::start("cli-type-wrist", "sim/robot-hand-wrist.ron", &[]);
+    let (ok, out, err) = tendon(&[
+        "type",
+        "the quick brown fox",
+        "--hand",
+        "hands/robot-hand-wrist.ron",
+        "--port",
+        sim.link_str(),
+        "--baud",
+        "3000000",
+    ]);
+    assert!(ok, "{out}\n{err}");
+    assert!(err.contains("calibration: calib/robot-hand-wrist.ron"), "{err}");
+    assert!(out.contains("(wrist moved)"), "the wrist reaches keys no finger does from home: {out}");
+    assert!(out.contains("loop:"), "{out}");
+}

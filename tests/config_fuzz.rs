@@ -26,8 +26,10 @@ const SAMPLES: &[(Kind, &str, &str)] = &[
     (Kind::Hand, "hands/test-finger.ron", include_str!("../hands/test-finger.ron")),
     (Kind::Hand, "hands/robot-hand.ron", include_str!("../hands/robot-hand.ron")),
     (Kind::Hand, "hands/human.ron", include_str!("../hands/human.ron")),
+    (Kind::Hand, "hands/robot-hand-wrist.ron", include_str!("../hands/robot-hand-wrist.ron")),
     (Kind::Scenario, "sim/test-finger.ron", include_str!("../sim/test-finger.ron")),
     (Kind::Scenario, "sim/robot-hand.ron", include_str!("../sim/robot-hand.ron")),
+    (Kind::Scenario, "sim/robot-hand-wrist.ron", include_str!("../sim/robot-hand-wrist.ron")),
     (Kind::Scenario, "sim/faults.ron", include_str!("../sim/faults.ron")),
     (Kind::Scenario, "sim/mixed-protocols.ron", include_str!("../sim/mixed-protocols.ron")),
     (
@@ -36,8 +38,14 @@ const SAMPLES: &[(Kind, &str, &str)] = &[
         include_str!("../firmware-config/test-finger.ron"),
     ),
     (Kind::ServoConfig, "firmware-config/robot-hand.ron", include_str!("../firmware-config/robot-hand.ron")),
+    (
+        Kind::ServoConfig,
+        "firmware-config/robot-hand-wrist.ron",
+        include_str!("../firmware-config/robot-hand-wrist.ron"),
+    ),
     (Kind::Calib, "calib/test-finger.ron", include_str!("../calib/test-finger.ron")),
     (Kind::Calib, "calib/robot-hand.ron", include_str!("../calib/robot-hand.ron")),
+    (Kind::Calib, "calib/robot-hand-wrist.ron", include_str!("../calib/robot-hand-wrist.ron")),
 ];
 
 /// Pieces that make RON (and trouble): delimiters, odd numbers, option forms,

@@ -239,6 +239,29 @@ fn a_controller_after_a_fist_keeps_the_turn_of_a_spool_that_is_pulling() {
     }
 }
 
+/// Planning between the start and the run (typing plans fingertip IK for every key, the
+/// wrist's too) may take longer than the Bus Watchdog: the run arms it afresh, so the
+/// servos take its goals.
+#[test]
+fn a_run_long_after_the_start_still_moves_the_hand() {
+    let (bus, measured) = fault_bus(|_| false, false);
+    let hand = test_finger();
+    let mut client = Client::with_config(bus, client_config());
+    let mut controller = Controller::start(&mut client, &hand, &measured, LoopOptions::default()).unwrap();
+    // A long plan: nothing on the bus for longer than the watchdog (100 ms).
+    client.transport_mut().sleep(std::time::Duration::from_millis(400));
+    let target = hand
+        .pose_from_degrees(&[("index.mcp_flex", 40.0), ("index.pip", 30.0), ("index.dip", 15.0)])
+        .unwrap();
+    let (trajectory, _) = controller.plan_move(&target, 0.8).unwrap();
+    let report = controller.run(&mut client, &trajectory, &mut ignore).unwrap_or_else(|e| panic!("{e}"));
+    let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+    for (j, want) in target.iter().enumerate() {
+        let off_deg = (truth[j] - want).abs().to_degrees();
+        assert!(off_deg < 1.0, "{}: {off_deg:.2} deg off; notices {:?}", hand.joints[j].name, report.notices);
+    }
+}
+
 fn test_finger() -> Hand {
     Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap()
 }

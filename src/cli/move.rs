@@ -441,10 +441,10 @@ mod tests {
         let asked =
             args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&hand, "/dev/null").unwrap();
         assert!(asked.iter().all(Option::is_some), "used when asked for");
-        let other = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand-wrist.ron")).unwrap();
-        assert_eq!(args(&[]).loop_args.calib_path(&other), None, "no calib/robot-hand-wrist.ron");
+        let other = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/human.ron")).unwrap();
+        assert_eq!(args(&[]).loop_args.calib_path(&other), None, "no calib/human.ron");
         let wrong = args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&other, &pty).unwrap_err();
-        assert!(wrong.to_string().contains("not of `robot-hand-wrist`"), "{wrong}");
+        assert!(wrong.to_string().contains("not of `human`"), "{wrong}");
         assert!(parse(&["--calib", "c.ron", "--no-calib"]).is_err());
     }
 

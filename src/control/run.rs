@@ -806,6 +806,7 @@ impl<'h> Controller<'h> {
         self.notices.clear();
         // A command prepared in an earlier run belongs to another trajectory.
         self.prepared = None;
+        self.arm_watchdog(client)?;
         loop {
             let now = client.transport().now().0;
             let (_, slot) = rate.next_slot(now);
@@ -1276,6 +1277,21 @@ impl<'h> Controller<'h> {
         out.clear();
         out.extend(readings);
         self.readings = out;
+    }
+
+    /// The Bus Watchdog of every servo cleared and armed afresh: planning since the start
+    /// or the last run (typing's IK for every key) may have outlasted it, and a tripped
+    /// watchdog refuses every goal.
+    fn arm_watchdog<T: Transport>(&self, client: &mut Client<T>) -> Result<(), ControlError> {
+        let units = self.options.watchdog_ms.div_ceil(WATCHDOG_UNIT_MS);
+        if units == 0 {
+            return Ok(());
+        }
+        for value in [0, units as u8] {
+            let writes: Vec<(u8, [u8; 1])> = self.ids.iter().map(|&id| (id, [value])).collect();
+            client.sync_write(address::BUS_WATCHDOG, &writes).map_err(bus("arming the bus watchdogs"))?;
+        }
+        Ok(())
     }
 
     fn write_goal_currents<T: Transport>(&mut self, client: &mut Client<T>) {
