@@ -50,8 +50,9 @@ pub struct TargetArgs {
     /// A fingertip target, `FINGER=x,y,z` (mm, hand frame).
     #[arg(long, value_parser = parse_fingertip)]
     pub fingertip: Option<(String, DVec3)>,
-    /// Tendon lengths in mm, `tendon=mm,...`; unnamed tendons keep their rest length. The
-    /// pose they settle to (spring model) is the target.
+    /// Tendon lengths in mm, `tendon=mm,...`, as strings pulled or paid out: the other
+    /// tendons of their fingers give, other fingers keep their rest lengths. The pose they
+    /// settle to against the joints' passive stiffness (spring model) is the target.
     #[arg(long, value_delimiter = ',', value_parser = crate::cli::solve::parse_assignment)]
     pub lengths: Option<Vec<(String, f64)>>,
 }
@@ -205,20 +206,40 @@ fn target(hand: &Hand, t: &TargetArgs) -> anyhow::Result<Vec<f64>> {
         return Ok(q);
     }
     if let Some(lengths) = &t.lengths {
-        let rest = hand.rest_pose();
-        let mut l = vec![0.0; hand.tendon_count()];
-        solve::tendon_lengths(hand, &rest, &mut l)?;
-        for (name, mm) in lengths {
-            let i = hand
-                .tendon_index(name)
-                .with_context(|| format!("hand `{}` has no tendon `{name}`", hand.name))?;
-            l[i] = *mm;
-        }
-        let mut eq = solve::Equilibrium::new(hand);
-        solve::solve_lengths(hand, &l, &SimultaneousOptions::default(), &mut eq)?;
-        return Ok(eq.joints_rad);
+        return pose_for_lengths(hand, lengths);
     }
     bail!("no target: give --pose, --joints, --fingertip or --lengths")
+}
+
+/// String a tendon that gives is let out by in the solve (mm): more than any path changes,
+/// so it hangs slack.
+const GIVING_SLACK_MM: f64 = 100.0;
+
+/// The pose `lengths` (tendon, mm) settle to: each named tendon at its length, the other
+/// tendons of its chain slack (as antagonists paying out would be), the other chains'
+/// tendons at their rest lengths; the spring model against the joints' passive stiffness.
+fn pose_for_lengths(hand: &Hand, lengths: &[(String, f64)]) -> anyhow::Result<Vec<f64>> {
+    let rest = hand.rest_pose();
+    let mut l = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &rest, &mut l)?;
+    let mut named = Vec::with_capacity(lengths.len());
+    for (name, mm) in lengths {
+        let i = hand
+            .tendon_index(name)
+            .with_context(|| format!("hand `{}` has no tendon `{name}`", hand.name))?;
+        named.push((i, *mm));
+    }
+    for (i, t) in hand.tendons.iter().enumerate() {
+        if named.iter().any(|&(k, _)| hand.tendons[k].chain == t.chain) {
+            l[i] += GIVING_SLACK_MM;
+        }
+    }
+    for &(i, mm) in &named {
+        l[i] = mm;
+    }
+    let mut eq = solve::Equilibrium::new(hand);
+    solve::solve_lengths(hand, &l, &SimultaneousOptions::default(), &mut eq)?;
+    Ok(eq.joints_rad)
 }
 
 /// Opens the bus for the loop.
@@ -374,6 +395,26 @@ mod tests {
     use serialport::SerialPort;
 
     use super::*;
+
+    #[test]
+    fn a_tendon_length_pulls_its_finger_and_the_rest_of_the_hand_stays_at_rest() {
+        let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap();
+        let q = pose_for_lengths(&hand, &[("flex_index".into(), 240.0)]).unwrap();
+        let mut l = vec![0.0; hand.tendon_count()];
+        solve::tendon_lengths(&hand, &q, &mut l).unwrap();
+        let flex = hand.tendon_index("flex_index").unwrap();
+        // Shorter than at rest (250 mm) by the 10 mm asked, less the stretch its pull makes.
+        assert!((l[flex] - 240.0).abs() < 0.5, "flex_index path {} mm", l[flex]);
+        let index = hand.chain_index("index").unwrap();
+        let flexed = hand.chain_joints(index).any(|j| q[j] > 5f64.to_radians());
+        assert!(flexed, "the index flexes: {q:?}");
+        for (j, joint) in hand.joints.iter().enumerate() {
+            if !hand.chain_joints(index).contains(&j) {
+                assert!((q[j] - hand.rest_pose()[j]).abs() < 1e-6, "{} moved", joint.name);
+            }
+        }
+        assert!(pose_for_lengths(&hand, &[("flex_pinky".into(), 240.0)]).is_err());
+    }
 
     #[test]
     fn a_slack_fault_of_uncalibrated_spools_says_to_calibrate() {
