@@ -337,6 +337,11 @@ fn pretensioned(
     result
 }
 
+/// The tension (N) a spool of `radius_mm` pulls with at `current_ma` (either sign).
+fn tension_from_current_n(model: Model, current_ma: f64, radius_mm: f64) -> f64 {
+    current_ma.abs() * 1e-3 * model.motor().torque_constant_nm_per_a() / (radius_mm * 1e-3)
+}
+
 /// Whole turns to add to a spool's present position (ticks; the servo's Homing Offset
 /// `homing_ticks`) to put it in the frame of its calibrated zero offset. At power-on a
 /// servo's count restarts within one turn of its Homing Offset; a reading outside that turn
@@ -535,11 +540,9 @@ impl<'h> Controller<'h> {
             let current =
                 client.read_i16(id, address::PRESENT_CURRENT).map_err(bus(during("present current")))?;
             let pulling = measured[t].is_some_and(|m| {
-                let tension_n = f64::from(current.value).abs()
-                    * model.current_a_per_lsb()
-                    * model.motor().torque_constant_nm_per_a()
-                    / (m.radius_mm * 1e-3);
-                torque.value != 0 && tension_n >= options.slack_below_n
+                let current_ma = f64::from(current.value) * model.current_a_per_lsb() * 1e3;
+                torque.value != 0
+                    && tension_from_current_n(model, current_ma, m.radius_mm) >= options.slack_below_n
             });
             client.write_u8(id, address::TORQUE_ENABLE, 0).map_err(bus(during("torque off")))?;
             // A watchdog that tripped when the last controller went away refuses every goal
@@ -1207,9 +1210,8 @@ impl<'h> Controller<'h> {
     /// Tensions from the currents, string lengths from the spools.
     fn estimate_tensions(&mut self) {
         for (i, s) in self.servos.iter().enumerate() {
-            let kt = s.model.motor().torque_constant_nm_per_a();
             self.tension_n[i] = match self.current_ma[i] {
-                Some(ma) => ma.abs() * 1e-3 * kt / (s.spool.radius_mm() * 1e-3),
+                Some(ma) => tension_from_current_n(s.model, ma, s.spool.radius_mm()),
                 None => self.tension_n[i],
             };
             if let Some(ticks) = self.measured_ticks[i] {
