@@ -270,6 +270,8 @@ pub struct Controller<'h> {
     sweep: usize,
     moving: bool,
     notices: Notices,
+    /// Bus Watchdog of every servo while a run goes (20 ms units; 0: off).
+    watchdog_units: u8,
     /// Inside a stretch of targets the pretension cannot hold (noted once per stretch).
     pretension_unheld: bool,
     /// Tendons the plan of this cycle's target lets go slack: no slack fault for them.
@@ -340,6 +342,23 @@ fn pretensioned(
 /// The tension (N) a spool of `radius_mm` pulls with at `current_ma` (either sign).
 fn tension_from_current_n(model: Model, current_ma: f64, radius_mm: f64) -> f64 {
     current_ma.abs() * 1e-3 * model.motor().torque_constant_nm_per_a() / (radius_mm * 1e-3)
+}
+
+/// Whether servo `id`'s spool pulls its tendon as the last controller left it: torque on,
+/// and the tension its current makes at least `slack_below_n`.
+fn pulls_its_tendon<T: Transport>(
+    client: &mut Client<T>,
+    id: u8,
+    model: Model,
+    radius_mm: f64,
+    slack_below_n: f64,
+) -> Result<bool, DriverError> {
+    if client.read_u8(id, address::TORQUE_ENABLE)?.value == 0 {
+        return Ok(false);
+    }
+    let current_ma =
+        f64::from(client.read_i16(id, address::PRESENT_CURRENT)?.value) * model.current_a_per_lsb() * 1e3;
+    Ok(tension_from_current_n(model, current_ma, radius_mm) >= slack_below_n)
 }
 
 /// Whole turns to add to a spool's present position (ticks; the servo's Homing Offset
@@ -536,14 +555,12 @@ impl<'h> Controller<'h> {
             let during = |what: &str| format!("setting up servo {id} (tendon `{}`): {what}", tendon.name);
             // Whether the spool pulls its tendon as the last controller left it (torque on,
             // current flowing): its string is taut then, which decides its turn below.
-            let torque = client.read_u8(id, address::TORQUE_ENABLE).map_err(bus(during("torque enable")))?;
-            let current =
-                client.read_i16(id, address::PRESENT_CURRENT).map_err(bus(during("present current")))?;
-            let pulling = measured[t].is_some_and(|m| {
-                let current_ma = f64::from(current.value) * model.current_a_per_lsb() * 1e3;
-                torque.value != 0
-                    && tension_from_current_n(model, current_ma, m.radius_mm) >= options.slack_below_n
-            });
+            let pulling = match measured[t] {
+                Some(m) => pulls_its_tendon(client, id, model, m.radius_mm, options.slack_below_n)
+                    .map_err(bus(during("torque enable and present current")))?,
+                // Uncalibrated spools have no turns to match.
+                None => false,
+            };
             client.write_u8(id, address::TORQUE_ENABLE, 0).map_err(bus(during("torque off")))?;
             // A watchdog that tripped when the last controller went away refuses every goal
             // (Range Error) until it is cleared.
@@ -607,12 +624,8 @@ impl<'h> Controller<'h> {
             client
                 .write(id, address::GOAL_CURRENT, &current_raw(model, goal_current_ma).to_le_bytes())
                 .map_err(bus(during("goal current")))?;
+            // The watchdog is armed by each run, right before its first command.
             client.write_u8(id, address::TORQUE_ENABLE, 1).map_err(bus(during("torque on")))?;
-            if watchdog_units > 0 {
-                client
-                    .write_u8(id, address::BUS_WATCHDOG, watchdog_units as u8)
-                    .map_err(bus(during("bus watchdog")))?;
-            }
             turn_offsets.push(turn_offset);
             start_ticks.push((i64::from(present) + turn_offset) as i32);
             servos.push(ServoSetup {
@@ -687,6 +700,7 @@ impl<'h> Controller<'h> {
             sweep: 0,
             moving: false,
             notices: Notices::default(),
+            watchdog_units: watchdog_units as u8,
             pretension_unheld: false,
             planned_slack: vec![false; hand.tendon_count()],
             speed_rad_s: vec![0.0; hand.tendon_count()],
@@ -1285,11 +1299,10 @@ impl<'h> Controller<'h> {
     /// or the last run (typing's IK for every key) may have outlasted it, and a tripped
     /// watchdog refuses every goal.
     fn arm_watchdog<T: Transport>(&self, client: &mut Client<T>) -> Result<(), ControlError> {
-        let units = self.options.watchdog_ms.div_ceil(WATCHDOG_UNIT_MS);
-        if units == 0 {
+        if self.watchdog_units == 0 {
             return Ok(());
         }
-        for value in [0, units as u8] {
+        for value in [0, self.watchdog_units] {
             let writes: Vec<(u8, [u8; 1])> = self.ids.iter().map(|&id| (id, [value])).collect();
             client.sync_write(address::BUS_WATCHDOG, &writes).map_err(bus("arming the bus watchdogs"))?;
         }
@@ -1325,7 +1338,6 @@ impl<'h> Controller<'h> {
                 let turns = (f64::from(before) - f64::from(present.value)) / 4096.0;
                 self.turn_offset_ticks[i] = turns.round() as i64 * 4096;
             }
-            let units = self.options.watchdog_ms.div_ceil(WATCHDOG_UNIT_MS) as u8;
             let ma = if self.held[i] { 0.0 } else { s.goal_current_ma };
             let steps = client
                 .write_u8(id, address::TORQUE_ENABLE, 0)
@@ -1336,7 +1348,7 @@ impl<'h> Controller<'h> {
                     client.write(id, address::GOAL_CURRENT, &current_raw(s.model, ma).to_le_bytes())
                 })
                 .and_then(|_| client.write_u8(id, address::TORQUE_ENABLE, 1))
-                .and_then(|_| client.write_u8(id, address::BUS_WATCHDOG, units));
+                .and_then(|_| client.write_u8(id, address::BUS_WATCHDOG, self.watchdog_units));
             match steps {
                 Ok(_) => {
                     self.pending_restore[i] = false;
