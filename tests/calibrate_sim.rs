@@ -28,21 +28,12 @@ fn rig(scenario: &Scenario) -> Client<SimBus> {
     client
 }
 
-/// Ticks the servo's count stands off the physical spool angle: whole turns, as the count
-/// restarts within one turn at power-on (what calibration measures is in the count's frame).
-fn count_frame_ticks(client: &mut Client<SimBus>, id: u8) -> f64 {
-    let servo = client.transport_mut().servo_mut(id).expect("a servo");
-    let count = servo.register_value("present_position").expect("present position") as f64;
-    let physical = servo.spool_angle_rad() / RAD_PER_PULSE;
-    ((count - physical) / 4096.0).round() * 4096.0
-}
-
 /// (tendon, zero error mm, radius error %) per tendon, against the plant's truth.
 fn errors(client: &mut Client<SimBus>, run: &CalibrationRun) -> Vec<(String, f64, f64)> {
     let mut out = Vec::new();
     for t in &run.tendons {
         let Some(m) = t.calib.measured() else { continue };
-        let frame = count_frame_ticks(client, t.calib.servo_id);
+        let frame = client.transport_mut().servo_mut(t.calib.servo_id).expect("a servo").count_frame_ticks();
         let plant = client.transport().tendon_plant().expect("a tendon plant");
         let truth = plant.tendon(&t.calib.tendon).unwrap();
         let zero_mm = (f64::from(m.zero_offset_ticks) - (truth.taut_ticks() + frame)).abs()

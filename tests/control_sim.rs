@@ -169,9 +169,7 @@ fn robot_hand_as_shipped() -> (SimBus, Vec<Option<MeasuredSpool>>) {
     let measured = tendons
         .iter()
         .map(|t| {
-            let servo = bus.servo_mut(t.servo_id).unwrap();
-            let count = servo.register_value("present_position").unwrap() as f64;
-            let frame = ((count - servo.spool_angle_rad() / RAD_PER_PULSE) / 4096.0).round() * 4096.0;
+            let frame = bus.servo_mut(t.servo_id).unwrap().count_frame_ticks();
             Some(MeasuredSpool {
                 zero_offset_ticks: (t.taut_ticks() + frame).round() as i32,
                 radius_mm: t.radius_mm,

@@ -394,6 +394,15 @@ impl VirtualServo {
         self.angle_rad
     }
 
+    /// Ticks the servo's Present Position stands off the physical spool angle's raw ticks:
+    /// whole turns (its count restarts within one turn at power-on) plus its Homing Offset.
+    /// What calibration measures is in the count's frame; the plant's truth is in raw ticks.
+    pub fn count_frame_ticks(&mut self) -> f64 {
+        let count = self.register_value("present_position").unwrap_or(0) as f64;
+        let physical = self.direction() * self.angle_rad / RAD_PER_PULSE;
+        ((count - physical) / PULSES_PER_REV).round() * PULSES_PER_REV
+    }
+
     pub fn spool_velocity_rad_s(&self) -> f64 {
         self.velocity_rad_s
     }
