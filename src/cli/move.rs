@@ -284,7 +284,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut log = log_observer(&hand, args.loop_args.log.as_ref())?;
     let mut client = open(&args.bus, args.loop_args.return_delay_us)?;
     let mut controller = Controller::start(&mut client, &hand, &measured, args.loop_args.options())?;
-    controller.set_stop_flag(tendon::control::interrupt::install_sigint());
+    controller.set_stop_flag(tendon::control::interrupt::install());
     let (trajectory, clamps) = controller.plan_move(&target, args.loop_args.duration)?;
     for c in &clamps {
         println!("clamped: {c}");

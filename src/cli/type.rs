@@ -91,7 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut log = crate::cli::r#move::log_observer(&hand, args.loop_args.log.as_ref())?;
     let mut client = crate::cli::r#move::open(&bus, args.loop_args.return_delay_us)?;
     let mut controller = Controller::start(&mut client, &hand, &measured, args.loop_args.options())?;
-    controller.set_stop_flag(tendon::control::interrupt::install_sigint());
+    controller.set_stop_flag(tendon::control::interrupt::install());
     let (trajectory, _) = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?;
     let result = controller.run(&mut client, &trajectory, &mut |v| match log.as_mut() {
         Some(l) => crate::cli::r#move::write_row(l, v),
