@@ -120,9 +120,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             for n in controller.take_notices() {
                 eprintln!("note: {n}");
             }
-            return Err(e.into());
+            return crate::cli::r#move::stopped(&hand, &measured, e);
         }
     };
+    // Typed: the simulated hand ends in its safe state as a real one would.
+    let safe = controller.finish(&mut client);
+    if !safe.verified() {
+        eprintln!("{safe}");
+        return Ok(ExitCode::from(crate::cli::r#move::exit::NOT_SAFE));
+    }
+    println!("{safe}");
     let chains = typing::digit_chains(&hand);
     println!("typing {:?} with `{}` on the simulated bus:", args.text, hand.name);
     println!("key    finger  IK reach error  wrist   pressed at   fingertip miss (estimate)");

@@ -70,8 +70,10 @@ pub enum Command {
     /// Reset a servo's control table to factory values.
     FactoryReset(factory_reset::Args),
     /// Move the hand: a named pose, joint angles, a fingertip target or tendon lengths.
+    #[command(after_help = r#move::exit::HELP)]
     Move(r#move::Args),
     /// Type a text with the hand (the paper's typing hand); without --port, plan only.
+    #[command(after_help = r#move::exit::HELP)]
     Type(r#type::Args),
     /// No hardware: the robot hand on the simulator types "hello world"; animation in out/.
     Demo(demo::Args),

@@ -88,6 +88,12 @@ pub struct LoopArgs {
     /// Safe state on a fault or Ctrl-C: `hold` (low current) or `torque-off`.
     #[arg(long, default_value = "hold", value_parser = ["hold", "torque-off"])]
     pub safe_state: String,
+    /// Bus Watchdog of every servo while the loop runs (ms, whole 20 ms units, 20..2540):
+    /// a servo that hears nothing for that long stops. Default: 20 loop periods, at least
+    /// 100 ms. A stall longer than it is ridden out (cleared, re-armed, resumed) up to 5
+    /// times in a run.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(20..=2540))]
+    pub watchdog_ms: Option<u32>,
     /// Return Delay Time the servos use (µs; sets reply deadlines).
     #[arg(long, default_value_t = 0)]
     pub return_delay_us: u32,
@@ -104,6 +110,7 @@ impl LoopArgs {
             rate_hz: self.rate,
             pretension_n: self.pretension,
             goal_current_ma: self.goal_current,
+            watchdog_ms: self.watchdog_ms.unwrap_or_else(|| tendon::control::run::default_watchdog_ms(self.rate)),
             ..LoopOptions::default()
         };
         if self.safe_state == "torque-off" {
@@ -282,31 +289,121 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let target = target(&hand, &args.target)?;
     let measured = args.loop_args.measured(&hand, &args.bus.port)?;
     let mut log = log_observer(&hand, args.loop_args.log.as_ref())?;
+    let stop = tendon::control::interrupt::install();
     let mut client = open(&args.bus, args.loop_args.return_delay_us)?;
-    let mut controller = Controller::start(&mut client, &hand, &measured, args.loop_args.options())?;
-    controller.set_stop_flag(tendon::control::interrupt::install());
-    let (trajectory, clamps) = controller.plan_move(&target, args.loop_args.duration)?;
-    for c in &clamps {
-        println!("clamped: {c}");
-    }
-    let result = controller.run(&mut client, &trajectory, &mut |v| match log.as_mut() {
-        Some(l) => write_row(l, v),
-        None => Ok(()),
+    let mut controller = match Controller::start(&mut client, &hand, &measured, args.loop_args.options()) {
+        Ok(c) => c,
+        Err(e) => return stopped(&hand, &measured, e),
+    };
+    controller.set_stop_flag(stop);
+    let outcome = controller.plan_move(&target, args.loop_args.duration).and_then(|(trajectory, clamps)| {
+        for c in &clamps {
+            println!("clamped: {c}");
+        }
+        let result = controller.run(&mut client, &trajectory, &mut |v| match log.as_mut() {
+            Some(l) => write_row(l, v),
+            None => Ok(()),
+        });
+        result.map(|r| (r, trajectory))
     });
-    if let Some(l) = log.as_mut() {
-        l.flush()?;
-    }
-    if result.is_err() {
-        for n in controller.take_notices() {
-            eprintln!("note: {n}");
+    finish_run(&hand, &measured, &mut controller, &mut client, log.as_mut(), outcome, |r, trajectory| {
+        reached(&hand, &r.estimated_rad, trajectory.end_rad(), args.tolerance_deg)
+    })
+}
+
+/// Exit statuses of the commands that drive the hand (README, `--help`): besides 0 (done;
+/// safe state verified), 1 (refused or failed before anything moved) and 2 (usage).
+pub mod exit {
+    /// The move ended and the hand is safe, but the target was not reached.
+    pub const NOT_REACHED: u8 = 3;
+    /// A fault stopped the hand; every servo read back safe.
+    pub const FAULT_SAFE: u8 = 4;
+    /// The safe state could not be verified on every servo: power the servos off.
+    pub const NOT_SAFE: u8 = 5;
+    /// What `--help` says of them.
+    pub const HELP: &str = "Exit status: 0 done, hand safe (read back); 1 refused before anything moved; 2 usage; \
+3 target not reached, hand safe; 4 fault, hand safe; 5 safe state NOT verified (power the servos off); \
+128+N stopped by signal N (130 Ctrl-C, 143 SIGTERM), hand safe.";
+}
+
+/// The end of a command that ran the loop: on success `done` says how it went (reached or
+/// not), then the hand goes to its safe state and is read back; an error carries its own
+/// safe state. Notices, the safe state and the exit status are printed here.
+pub fn finish_run<T: tendon::bus::Transport, R, W: std::io::Write>(
+    hand: &Hand,
+    measured: &[Option<MeasuredSpool>],
+    controller: &mut Controller<'_>,
+    client: &mut Client<T>,
+    log: Option<&mut CycleLog<W>>,
+    outcome: Result<(tendon::control::run::RunReport, R), ControlError>,
+    done: impl FnOnce(&tendon::control::run::RunReport, &R) -> ExitCode,
+) -> anyhow::Result<ExitCode> {
+    let flushed = log.map_or(Ok(()), |l| l.flush());
+    match outcome {
+        Ok((report, extra)) => {
+            print_report(hand, &report);
+            let code = done(&report, &extra);
+            let safe = controller.finish(client);
+            if let Err(e) = &flushed {
+                eprintln!("error: {e}");
+            }
+            if !safe.verified() {
+                eprintln!("{safe}");
+                return Ok(ExitCode::from(exit::NOT_SAFE));
+            }
+            println!("{safe}");
+            Ok(if flushed.is_err() { non_zero(code) } else { code })
+        }
+        Err(e) => {
+            if let Err(e) = &flushed {
+                eprintln!("error: {e}");
+            }
+            for n in controller.take_notices() {
+                eprintln!("note: {n}");
+            }
+            stopped(hand, measured, e)
         }
     }
-    let estimate = result.as_ref().ok().map(|r| r.estimated_rad.clone());
-    let code = report(&hand, &measured, result)?;
-    Ok(match estimate {
-        Some(estimate) => reached(&hand, &estimate, trajectory.end_rad(), args.tolerance_deg),
-        None => code,
-    })
+}
+
+/// `code` if it is a failure already, else the generic one.
+fn non_zero(code: ExitCode) -> ExitCode {
+    if code == ExitCode::SUCCESS {
+        ExitCode::FAILURE
+    } else {
+        code
+    }
+}
+
+/// Prints an error that ended a command that drives the hand, with what its safe state
+/// read back, and returns its exit status.
+pub fn stopped(hand: &Hand, measured: &[Option<MeasuredSpool>], e: ControlError) -> anyhow::Result<ExitCode> {
+    let Some(safe) = e.safe_report() else {
+        // Nothing was written to a servo: an ordinary error.
+        return Err(e.into());
+    };
+    let verified = safe.verified();
+    match uncalibrated_slack_hint(hand, measured, &e) {
+        Some(hint) => eprintln!("error: {e}\nhint: {hint}"),
+        None => eprintln!("error: {e}"),
+    }
+    Ok(ExitCode::from(match (&e, verified) {
+        (_, false) => exit::NOT_SAFE,
+        (ControlError::Interrupted { cause, .. }, true) => cause.exit_code(),
+        (_, true) => exit::FAULT_SAFE,
+    }))
+}
+
+/// A finished run: its notices, the estimated pose and the loop timing.
+fn print_report(hand: &Hand, r: &tendon::control::run::RunReport) {
+    for n in &r.notices {
+        println!("note: {n}");
+    }
+    println!("estimated pose (deg):");
+    for (j, q) in hand.joints.iter().zip(&r.estimated_rad) {
+        println!("  {:<20} {:8.2}", j.name, q.to_degrees());
+    }
+    println!("{}", r.timing);
 }
 
 /// Says whether the estimate is within `tolerance_deg` of the (clamped) target on every
@@ -329,37 +426,7 @@ fn reached(hand: &Hand, estimate_rad: &[f64], target_rad: &[f64], tolerance_deg:
             hand.joints[worst].name,
             target_rad[worst].to_degrees()
         );
-        ExitCode::FAILURE
-    }
-}
-
-/// Prints the end of a run; a fault or an interrupt is a non-zero exit. `measured`: the
-/// calibration the run used, per tendon.
-pub fn report(
-    hand: &Hand,
-    measured: &[Option<MeasuredSpool>],
-    result: Result<tendon::control::run::RunReport, ControlError>,
-) -> anyhow::Result<ExitCode> {
-    match result {
-        Ok(r) => {
-            for n in &r.notices {
-                println!("note: {n}");
-            }
-            println!("estimated pose (deg):");
-            for (j, q) in hand.joints.iter().zip(&r.estimated_rad) {
-                println!("  {:<20} {:8.2}", j.name, q.to_degrees());
-            }
-            println!("{}", r.timing);
-            Ok(ExitCode::SUCCESS)
-        }
-        Err(e @ ControlError::Interrupted { .. }) => {
-            eprintln!("{e}");
-            Ok(ExitCode::from(130))
-        }
-        Err(e) => match uncalibrated_slack_hint(hand, measured, &e) {
-            Some(hint) => Err(anyhow::anyhow!("{e}\nhint: {hint}")),
-            None => Err(e.into()),
-        },
+        ExitCode::from(exit::NOT_REACHED)
     }
 }
 
@@ -422,7 +489,10 @@ mod tests {
         let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap();
         let slack = |id| Fault { id, kind: FaultKind::UnexpectedSlack { cycles: 26 } };
         let fault =
-            |faults| ControlError::Fault { state: SafeState::HoldLowCurrent { current_ma: 20.0 }, faults };
+            |faults| ControlError::Fault {
+                safe: tendon::control::safe_state::SafeReport::untouched(SafeState::HoldLowCurrent { current_ma: 20.0 }),
+                faults,
+            };
         let none = vec![None; hand.tendon_count()];
         let hint = uncalibrated_slack_hint(&hand, &none, &fault(vec![slack(2)])).unwrap();
         assert!(
@@ -457,7 +527,7 @@ mod tests {
         let mut estimate = target.clone();
         estimate[2] += 1.5f64.to_radians();
         assert_eq!(reached(&hand, &estimate, &target, 2.0), ExitCode::SUCCESS);
-        assert_eq!(reached(&hand, &estimate, &target, 1.0), ExitCode::FAILURE);
+        assert_eq!(reached(&hand, &estimate, &target, 1.0), ExitCode::from(exit::NOT_REACHED));
     }
 
     #[test]

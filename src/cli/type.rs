@@ -89,23 +89,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let bus = BusOptions { port: port.clone(), baud: args.baud, protocol: 2 };
     let measured = args.loop_args.measured(&hand, port)?;
     let mut log = crate::cli::r#move::log_observer(&hand, args.loop_args.log.as_ref())?;
+    let stop = tendon::control::interrupt::install();
     let mut client = crate::cli::r#move::open(&bus, args.loop_args.return_delay_us)?;
-    let mut controller = Controller::start(&mut client, &hand, &measured, args.loop_args.options())?;
-    controller.set_stop_flag(tendon::control::interrupt::install());
-    let (trajectory, _) = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?;
-    let result = controller.run(&mut client, &trajectory, &mut |v| match log.as_mut() {
-        Some(l) => crate::cli::r#move::write_row(l, v),
-        None => Ok(()),
-    });
-    if let Some(l) = log.as_mut() {
-        l.flush()?;
-    }
-    if result.is_err() {
-        for n in controller.take_notices() {
-            eprintln!("note: {n}");
-        }
-    }
-    crate::cli::r#move::report(&hand, &measured, result)
+    let mut controller = match Controller::start(&mut client, &hand, &measured, args.loop_args.options()) {
+        Ok(c) => c,
+        Err(e) => return crate::cli::r#move::stopped(&hand, &measured, e),
+    };
+    controller.set_stop_flag(stop);
+    let outcome = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)
+        .and_then(|(trajectory, _)| {
+            controller.run(&mut client, &trajectory, &mut |v| match log.as_mut() {
+                Some(l) => crate::cli::r#move::write_row(l, v),
+                None => Ok(()),
+            })
+        })
+        .map(|r| (r, ()));
+    crate::cli::r#move::finish_run(&hand, &measured, &mut controller, &mut client, log.as_mut(), outcome, |_, ()| {
+        ExitCode::SUCCESS
+    })
 }
 
 #[cfg(test)]

@@ -61,13 +61,43 @@ pub enum ControlError {
     /// The spool mapping refused a length.
     #[error(transparent)]
     Spool(#[from] crate::spool::SpoolError),
-    /// The fault policy sent the hand to its safe state; every fault names its servo.
-    #[error("stopped, {state}: {}", faults.iter().map(|f| f.to_string()).collect::<Vec<_>>().join("; "))]
-    Fault { state: crate::control::fault::SafeState, faults: Vec<crate::control::fault::Fault> },
-    /// Ctrl-C: the loop stopped cleanly in the safe state.
-    #[error("interrupted, {state}")]
-    Interrupted { state: crate::control::fault::SafeState },
+    /// The fault policy sent the hand to its safe state; every fault names its servo, and
+    /// the report says what the servos read back.
+    #[error("stopped: {}; {safe}", faults.iter().map(|f| f.to_string()).collect::<Vec<_>>().join("; "))]
+    Fault { safe: crate::control::safe_state::SafeReport, faults: Vec<crate::control::fault::Fault> },
+    /// A signal or a panic stopped the loop; the hand was put in its safe state.
+    #[error("stopped by {cause}; {safe}")]
+    Interrupted { cause: crate::control::interrupt::StopCause, safe: crate::control::safe_state::SafeReport },
     /// The cycle observer (the log) failed; the hand was put in its safe state.
-    #[error("cycle observer failed, {state}: {message}")]
-    Observer { state: crate::control::fault::SafeState, message: String },
+    #[error("cycle observer failed: {message}; {safe}")]
+    Observer { safe: crate::control::safe_state::SafeReport, message: String },
+    /// Anything else that ended a run or a start once servos had been written to: the hand
+    /// was put in its safe state.
+    #[error("{source}; {safe}")]
+    Stopped { source: Box<ControlError>, safe: crate::control::safe_state::SafeReport },
+    /// The loop stalled (the process was not run) longer than the servos' Bus Watchdog
+    /// more often than a run rides out.
+    #[error("the loop stalled {stalls} times longer than the servos' {watchdog_ms} ms Bus Watchdog (the longest {longest_ms:.0} ms; a loaded or suspended host); {safe}")]
+    LoopStalled { stalls: u32, longest_ms: f64, watchdog_ms: u32, safe: crate::control::safe_state::SafeReport },
+    /// The loop panicked (a bug): the hand was put in its safe state.
+    #[error("the control loop panicked: {message}; {safe}")]
+    Panicked { message: String, safe: crate::control::safe_state::SafeReport },
+    /// Servos with a latched hardware error at the start: nothing was written to any servo.
+    #[error("{}: nothing was written (a reboot clears it: `tendon reboot ID`, once the cause is fixed)", faults.iter().map(|f| f.to_string()).collect::<Vec<_>>().join("; "))]
+    HardwareErrorAtStart { faults: Vec<crate::control::fault::Fault> },
+}
+
+impl ControlError {
+    /// What the servos read back in the safe state this error ended in, if it did.
+    pub fn safe_report(&self) -> Option<&crate::control::safe_state::SafeReport> {
+        match self {
+            ControlError::Fault { safe, .. }
+            | ControlError::Interrupted { safe, .. }
+            | ControlError::Observer { safe, .. }
+            | ControlError::Stopped { safe, .. }
+            | ControlError::LoopStalled { safe, .. }
+            | ControlError::Panicked { safe, .. } => Some(safe),
+            _ => None,
+        }
+    }
 }

@@ -167,6 +167,8 @@ pub enum FaultKind {
     TensionOverLimit { tension_n: f64, max_n: f64 },
     UnexpectedSlack { cycles: u32 },
     NotFollowing { error_mm: f64, limit_mm: f64, cycles: u32 },
+    /// The servo's Bus Watchdog tripped (read -1): it stopped and refuses goals.
+    WatchdogTripped { watchdog_ms: u32 },
 }
 
 /// A fault on one servo.
@@ -204,6 +206,11 @@ impl fmt::Display for Fault {
                 f,
                 "spool {error_mm:.1} mm of tendon from its goal for {cycles} cycle(s) (limit {limit_mm:.1} mm): jammed, blocked or at its tension cap"
             ),
+            FaultKind::WatchdogTripped { watchdog_ms } => write!(
+                f,
+                "its {watchdog_ms} ms Bus Watchdog tripped (the loop was silent longer than that): the servo stopped and refused goals"
+            ),
+
         }
     }
 }

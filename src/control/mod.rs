@@ -22,6 +22,7 @@ pub mod keyboard;
 pub mod log;
 pub mod notices;
 pub mod run;
+pub mod safe_state;
 pub mod safety;
 pub mod timing;
 pub mod trajectory;

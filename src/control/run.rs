@@ -49,7 +49,9 @@ use crate::control::fault::{
     Action, Fault, FaultKind, FaultMonitor, FaultPolicy, HardwareErrorStatus, SafeState, ServoGuard,
     ServoReading, ServoStatus,
 };
+use crate::control::interrupt::StopCause;
 use crate::control::notices::Notices;
+use crate::control::safe_state::{self, SafeReport, SafeServo};
 use crate::control::safety::{
     AbductionConstraint, Clamped, Coupling, JointLimiter, LengthLimiter, Limiter, NamedRange,
 };
@@ -95,8 +97,21 @@ const MAX_PLANNED_RATE_HZ: f64 = 5000.0;
 /// How far from a cycle's trajectory instant a command prepared for it may be and still
 /// be sent (a cycle that starts later than foreseen computes its own).
 const PREPARED_WITHIN: Duration = Duration::from_micros(100);
+/// The most a cycle advances the trajectory (besides four periods): see [`Controller::run`].
+const MAX_TRAJECTORY_STEP: Duration = Duration::from_millis(20);
 /// One Bus Watchdog unit.
 pub const WATCHDOG_UNIT_MS: u32 = 20;
+/// What a tripped Bus Watchdog reads (-1).
+pub const WATCHDOG_TRIPPED: u8 = 0xFF;
+
+/// The Bus Watchdog a loop at `rate_hz` gets unless told otherwise (ms): twenty loop
+/// periods, at least 100 ms (a loop that misses that many cycles in a row has stopped),
+/// in whole 20 ms units, at most 2540 ms.
+pub fn default_watchdog_ms(rate_hz: f64) -> u32 {
+    let periods_ms = if rate_hz.is_finite() && rate_hz > 0.0 { 20.0 * 1e3 / rate_hz } else { 0.0 };
+    let units = (periods_ms.max(100.0) / f64::from(WATCHDOG_UNIT_MS)).ceil().min(127.0) as u32;
+    units * WATCHDOG_UNIT_MS
+}
 
 /// How the loop runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -124,6 +139,9 @@ pub struct LoopOptions {
     /// (rad/s): a position-controlled spool under load lags its unloaded antagonist in a
     /// fast move, and the antagonist goes briefly slack.
     pub slack_check_below_rad_s: f64,
+    /// Stalls as long as the Bus Watchdog a run rides out (watchdog cleared and re-armed,
+    /// the move resumed); one more ends it in the safe state.
+    pub stalls_allowed: u32,
     /// Read one servo's temperature per cycle, round robin (alerting and cooling servos are
     /// read regardless). Off, a cycle is exactly one Sync Write and one Fast Sync Read.
     pub temperature_sweep: bool,
@@ -152,6 +170,7 @@ impl Default for LoopOptions {
             settle_s: 0.3,
             slack_check_below_rad_s: 0.5,
             temperature_sweep: true,
+            stalls_allowed: 5,
         }
     }
 }
@@ -213,6 +232,10 @@ pub struct RunReport {
     /// Notices of the fault policy and the loop, in order ([`Notices`]: a count that runs
     /// up cycle after cycle is one line per servo, its longest run).
     pub notices: Vec<String>,
+    /// Stalls of the loop as long as the Bus Watchdog (or that tripped it), ridden out.
+    pub stalls: u32,
+    /// The longest gap between two cycles of at least half the watchdog (s; 0 if none).
+    pub longest_stall_s: f64,
 }
 
 /// A command computed ahead for a trajectory instant (its targets and ticks are in the
@@ -465,16 +488,28 @@ impl<'h> Controller<'h> {
         // loop then gets its own margin back.
         let loop_margin_us = client.config().margin_us;
         client.config_mut().margin_us = loop_margin_us.max(ONE_SHOT_MARGIN_US);
-        let started = Self::set_up(client, hand, measured, options);
+        let mut touched = None;
+        let started = Self::set_up(client, hand, measured, options, &mut touched);
+        // A start that fails once it has written to the servos leaves them in the safe
+        // state, read back (a servo set up before the one that failed is torque-on).
+        let started = match (started, touched) {
+            (Err(e), Some(servos)) => {
+                let safe = safe_state::enter(client, &servos, options.policy.safe_state);
+                Err(ControlError::Stopped { source: Box::new(e), safe })
+            }
+            (started, _) => started,
+        };
         client.config_mut().margin_us = loop_margin_us;
         started
     }
 
+    /// `touched` is set, to every servo the hand names, before the first write to any.
     fn set_up<T: Transport>(
         client: &mut Client<T>,
         hand: &'h Hand,
         measured: &[Option<MeasuredSpool>],
         options: LoopOptions,
+        touched: &mut Option<Vec<SafeServo>>,
     ) -> Result<Controller<'h>, ControlError> {
         if !(options.pretension_n.is_finite() && options.pretension_n > 0.0) {
             return Err(ControlError::NotPositive { what: "pretension (N)", value: options.pretension_n });
@@ -541,17 +576,35 @@ impl<'h> Controller<'h> {
             }
         }
         if !faults.is_empty() {
-            return Err(ControlError::Fault { state: SafeState::TorqueOff, faults });
+            return Err(ControlError::HardwareErrorAtStart { faults });
         }
+        let models = pings
+            .iter()
+            .map(|p| {
+                let number = p.model_number.unwrap_or(0);
+                Model::from_number(number).ok_or(ControlError::UnknownModel { id: p.id, model_number: number })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        *touched = Some(
+            pings
+                .iter()
+                .zip(&models)
+                .map(|(p, &model)| SafeServo {
+                    id: p.id,
+                    model,
+                    // Not read yet: the hold current is low anyway.
+                    current_limit_ma: f64::INFINITY,
+                    hold_ticks: None,
+                })
+                .collect(),
+        );
         let mut servos = Vec::with_capacity(nt);
         let mut turn_offsets = Vec::with_capacity(nt);
         let mut start_ticks = Vec::with_capacity(nt);
         for (t, tendon) in hand.tendons.iter().enumerate() {
             let id = tendon.spool.servo_id;
             let ping = pings[t];
-            let number = ping.model_number.unwrap_or(0);
-            let model =
-                Model::from_number(number).ok_or(ControlError::UnknownModel { id, model_number: number })?;
+            let model = models[t];
             let during = |what: &str| format!("setting up servo {id} (tendon `{}`): {what}", tendon.name);
             // Whether the spool pulls its tendon as the last controller left it (torque on,
             // current flowing): its string is taut then, which decides its turn below.
@@ -788,8 +841,45 @@ impl<'h> Controller<'h> {
     }
 
     /// Plays `trajectory` on the bus. `observer` sees every cycle (the CSV log, the
-    /// demo's animation); its error stops the loop in the safe state.
+    /// demo's animation); its error stops the loop in the safe state, as does every other
+    /// error: an error of a run always carries the [`SafeReport`] of what the servos read
+    /// back ([`ControlError::safe_report`]).
     pub fn run<T: Transport>(
+        &mut self,
+        client: &mut Client<T>,
+        trajectory: &Trajectory,
+        observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>,
+    ) -> Result<RunReport, ControlError> {
+        // A panic in the loop (or the observer) is caught here so that the hand still goes
+        // to its safe state; the panic hook has printed it already.
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.run_trajectory(client, trajectory, observer)
+        }));
+        match result {
+            Ok(Err(e)) if e.safe_report().is_none() => {
+                let safe = self.go_safe(client, self.options.policy.safe_state);
+                Err(ControlError::Stopped { source: Box::new(e), safe })
+            }
+            Ok(result) => result,
+            Err(panic) => {
+                let message = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "(no message)".into());
+                let safe = self.go_safe(client, self.options.policy.safe_state);
+                Err(ControlError::Panicked { message, safe })
+            }
+        }
+    }
+
+    /// The end of a command that drives the hand: every servo in the policy's safe state,
+    /// read back.
+    pub fn finish<T: Transport>(&mut self, client: &mut Client<T>) -> SafeReport {
+        self.go_safe(client, self.options.policy.safe_state)
+    }
+
+    fn run_trajectory<T: Transport>(
         &mut self,
         client: &mut Client<T>,
         trajectory: &Trajectory,
@@ -819,6 +909,12 @@ impl<'h> Controller<'h> {
         let mut cycles = 0u64;
         let mut frozen = 0u64;
         let mut first_clamps = Vec::new();
+        let mut stalls = 0u32;
+        let mut longest_stall = Duration::ZERO;
+        let watchdog = Duration::from_millis(u64::from(self.watchdog_units) * u64::from(WATCHDOG_UNIT_MS));
+        // The trajectory's clock runs at most this far in one cycle: a stall does not make
+        // the goals jump, the move goes on from where the hand was.
+        let max_step = (4 * period).max(MAX_TRAJECTORY_STEP);
         let mut held_before = self.held.clone();
         self.notices.clear();
         // A command prepared in an earlier run belongs to another trajectory.
@@ -833,10 +929,38 @@ impl<'h> Controller<'h> {
             let cycle_start = client.transport().now().0;
             let deadline = slot + period;
             if self.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
-                let state = self.go_safe(client, self.options.policy.safe_state);
+                let safe = self.go_safe(client, self.options.policy.safe_state);
                 // The hand is safe first; the last cycle's row is still logged.
                 let _ = self.finish_pending(observer);
-                return Err(ControlError::Interrupted { state });
+                let cause =
+                    crate::control::interrupt::requested().unwrap_or(StopCause::Signal(libc::SIGINT));
+                return Err(ControlError::Interrupted { cause, safe });
+            }
+            // A stall (the process not run: a loaded host, SIGSTOP) may have outlasted the
+            // servos' Bus Watchdog, which then stopped them and refuses goals: read it,
+            // clear and re-arm it, and go on; too many stalls end the run with that cause.
+            if let Some(gap) = last_cycle.map(|last| cycle_start - last) {
+                if !watchdog.is_zero() && gap >= watchdog / 2 {
+                    let tripped = self.rearm_after_stall(client)?;
+                    longest_stall = longest_stall.max(gap);
+                    if gap >= watchdog || tripped > 0 {
+                        stalls += 1;
+                        self.notices.push(format!(
+                            "the loop stalled {:.0} ms (the servos' Bus Watchdog is {} ms): {tripped} servo(s) read tripped and had stopped; cleared, re-armed, the move resumed from where the hand was",
+                            gap.as_secs_f64() * 1e3,
+                            watchdog.as_millis()
+                        ));
+                    }
+                    if stalls > self.options.stalls_allowed {
+                        let safe = self.go_safe(client, self.options.policy.safe_state);
+                        return Err(ControlError::LoopStalled {
+                            stalls,
+                            longest_ms: longest_stall.as_secs_f64() * 1e3,
+                            watchdog_ms: watchdog.as_millis() as u32,
+                            safe,
+                        });
+                    }
+                }
             }
             // 1. Command (only from a fresh, healthy decision), 2. read back.
             let sent = if proceed {
@@ -844,7 +968,7 @@ impl<'h> Controller<'h> {
                 if let Some(last) = last_cycle {
                     let p = cycle_start - last;
                     period = Some(p);
-                    traj_s += p.as_secs_f64();
+                    traj_s += p.min(max_step).as_secs_f64();
                 }
                 let t_s = traj_s.min(trajectory.duration_s());
                 let clamps = match self.prepared.take() {
@@ -902,8 +1026,9 @@ impl<'h> Controller<'h> {
             }
             match &decision.action {
                 Action::Safe { state, faults } => {
-                    let state = self.go_safe(client, *state);
-                    return Err(ControlError::Fault { state, faults: faults.clone() });
+                    let faults = self.attribute_to_watchdog(client, faults);
+                    let safe = self.go_safe(client, *state);
+                    return Err(ControlError::Fault { safe, faults });
                 }
                 Action::Freeze => proceed = false,
                 Action::Continue => proceed = true,
@@ -953,6 +1078,8 @@ impl<'h> Controller<'h> {
             tensions_n: self.tension_n.clone(),
             first_clamps,
             notices: self.notices.take(),
+            stalls,
+            longest_stall_s: longest_stall.as_secs_f64(),
         })
     }
 
@@ -1129,8 +1256,8 @@ impl<'h> Controller<'h> {
 
     /// The observer's error `e`, after the hand went to its safe state.
     fn observer_failed<T: Transport>(&mut self, client: &mut Client<T>, e: ControlError) -> ControlError {
-        let state = self.go_safe(client, self.options.policy.safe_state);
-        ControlError::Observer { state, message: e.to_string() }
+        let safe = self.go_safe(client, self.options.policy.safe_state);
+        ControlError::Observer { safe, message: e.to_string() }
     }
 
     /// The last cycle's joint estimate and its row for `observer`.
@@ -1309,6 +1436,18 @@ impl<'h> Controller<'h> {
         Ok(())
     }
 
+    /// After a stall: how many servos read their watchdog tripped; every watchdog is
+    /// cleared and armed again.
+    fn rearm_after_stall<T: Transport>(&mut self, client: &mut Client<T>) -> Result<usize, ControlError> {
+        let mut read = SyncReadData::new();
+        // A lost reply only lowers the count; the clear and re-arm go out regardless.
+        let _ = client.sync_read_into(address::BUS_WATCHDOG, 1, &self.ids, &mut read);
+        let tripped =
+            self.ids.iter().filter(|&&id| read.get(id).is_some_and(|d| d.first() == Some(&WATCHDOG_TRIPPED))).count();
+        self.arm_watchdog(client)?;
+        Ok(tripped)
+    }
+
     fn write_goal_currents<T: Transport>(&mut self, client: &mut Client<T>) {
         let writes: Vec<(u8, [u8; 2])> = self
             .servos
@@ -1362,37 +1501,52 @@ impl<'h> Controller<'h> {
         }
     }
 
-    /// Puts every servo in `state` in one or two broadcasts' worth of Sync Writes.
-    /// Failures are noted; the state is returned either way.
-    fn go_safe<T: Transport>(&mut self, client: &mut Client<T>, state: SafeState) -> SafeState {
-        match state {
-            SafeState::HoldLowCurrent { current_ma } => {
-                let currents: Vec<(u8, [u8; 2])> = self
-                    .servos
-                    .iter()
-                    .map(|s| (s.id, current_raw(s.model, current_ma.min(s.current_limit_ma)).to_le_bytes()))
-                    .collect();
-                let goals: Vec<(u8, [u8; 4])> = (0..self.ids.len())
-                    .map(|i| {
-                        let ticks = self.measured_ticks[i].unwrap_or(self.commanded_ticks[i]);
-                        (self.ids[i], ((i64::from(ticks) - self.turn_offset_ticks[i]) as i32).to_le_bytes())
-                    })
-                    .collect();
-                if let Err(e) = client.sync_write(address::GOAL_CURRENT, &currents) {
-                    self.notices.push(format!("safe state: goal currents: {e}"));
+    /// Every servo as the safe state needs it: held where it was last read.
+    fn safe_servos(&self) -> Vec<SafeServo> {
+        self.servos
+            .iter()
+            .enumerate()
+            .map(|(i, s)| SafeServo {
+                id: s.id,
+                model: s.model,
+                current_limit_ma: s.current_limit_ma,
+                hold_ticks: Some(
+                    (i64::from(self.measured_ticks[i].unwrap_or(self.commanded_ticks[i])) - self.turn_offset_ticks[i])
+                        as i32,
+                ),
+            })
+            .collect()
+    }
+
+    /// Puts every servo in `state` and reads them back ([`safe_state::enter`]).
+    fn go_safe<T: Transport>(&mut self, client: &mut Client<T>, state: SafeState) -> SafeReport {
+        // The loop's reply margin is tight; the safe state waits as one-shot commands do.
+        let loop_margin_us = client.config().margin_us;
+        client.config_mut().margin_us = loop_margin_us.max(ONE_SHOT_MARGIN_US);
+        let report = safe_state::enter(client, &self.safe_servos(), state);
+        client.config_mut().margin_us = loop_margin_us;
+        report
+    }
+
+    /// `faults` with a spool that did not follow its goal put down to its Bus Watchdog
+    /// where that read tripped: a tripped servo stops and refuses goals, which looks like
+    /// a jammed spool but is not one.
+    fn attribute_to_watchdog<T: Transport>(&mut self, client: &mut Client<T>, faults: &[Fault]) -> Vec<Fault> {
+        let watchdog_ms = u32::from(self.watchdog_units) * WATCHDOG_UNIT_MS;
+        faults
+            .iter()
+            .map(|f| match f.kind {
+                FaultKind::NotFollowing { .. } | FaultKind::UnexpectedSlack { .. } if watchdog_ms > 0 => {
+                    match client.read_u8(f.id, address::BUS_WATCHDOG) {
+                        Ok(r) if r.value == WATCHDOG_TRIPPED => {
+                            Fault { id: f.id, kind: FaultKind::WatchdogTripped { watchdog_ms } }
+                        }
+                        _ => f.clone(),
+                    }
                 }
-                if let Err(e) = client.sync_write(address::GOAL_POSITION, &goals) {
-                    self.notices.push(format!("safe state: goal positions: {e}"));
-                }
-            }
-            SafeState::TorqueOff => {
-                let off: Vec<(u8, [u8; 1])> = self.ids.iter().map(|&id| (id, [0u8])).collect();
-                if let Err(e) = client.sync_write(address::TORQUE_ENABLE, &off) {
-                    self.notices.push(format!("safe state: torque off: {e}"));
-                }
-            }
-        }
-        state
+                _ => f.clone(),
+            })
+            .collect()
     }
 
     /// Notices gathered since the last run ended (setup, safe-state writes).

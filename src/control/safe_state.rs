@@ -1,0 +1,403 @@
+//! The hand's safe state, entered and then verified by reading every servo back.
+//!
+//! [`enter`] is the one way every command that drives servos leaves them: at a fault, a
+//! signal, a panic, a lost port and the end of a move, a typing run or a calibration. It
+//! 1. clears the Bus Watchdog (a tripped one refuses every goal write, the hold's too),
+//! 2. writes the state: a low Goal Current and the present position as the goal (hold), or
+//!    Torque Enable 0,
+//! 3. reads Torque Enable, Hardware Error Status, Bus Watchdog and Goal Current back from
+//!    every servo, and does it again for the servos not yet found safe (a write or a reply
+//!    lost to a noisy line); a servo still energised after the hold is turned off.
+//!
+//! What it found is a [`SafeReport`]: "safe: 20 servos holding at 20 mA", or "NOT SAFE:
+//! servo 3 still torque-on at 400 mA" naming what the user must do. Only a reading
+//! counts: a servo that did not answer is never called safe.
+
+use std::fmt;
+
+use crate::bus::Transport;
+use crate::control::fault::{HardwareErrorStatus, SafeState};
+use crate::control::run::address;
+use crate::dynamixel::control_table::Model;
+use crate::dynamixel::Client;
+
+/// One servo as the safe state needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafeServo {
+    pub id: u8,
+    pub model: Model,
+    /// The hold current is at most this (mA).
+    pub current_limit_ma: f64,
+    /// The goal to hold at (the servo's own ticks: the last reading); `None` leaves the goal.
+    pub hold_ticks: Option<i32>,
+}
+
+/// What a servo read back.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Found {
+    /// Torque on, Goal Current at most the hold current.
+    Holding { goal_current_ma: f64 },
+    /// Torque off (the hand limp on this spool).
+    TorqueOff,
+    /// Torque on with more Goal Current than the safe state allows.
+    Energised { goal_current_ma: f64 },
+    /// No reading came back: its state is unknown.
+    NoAnswer { error: String },
+}
+
+/// One servo's safe state as read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServoSafety {
+    pub id: u8,
+    pub found: Found,
+    /// Its Hardware Error Status, when read and non-zero (a shutdown turns torque off).
+    pub hardware_error: Option<HardwareErrorStatus>,
+    /// Whether its Bus Watchdog still read tripped (-1) after the clear.
+    pub watchdog_tripped: bool,
+}
+
+impl ServoSafety {
+    pub fn is_safe(&self) -> bool {
+        matches!(self.found, Found::Holding { .. } | Found::TorqueOff)
+    }
+}
+
+/// What [`enter`] found on every servo.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafeReport {
+    /// The state asked for.
+    pub state: SafeState,
+    pub servos: Vec<ServoSafety>,
+    /// Rounds of writes and reads it took (1 when everything answered at once).
+    pub rounds: u32,
+}
+
+impl SafeReport {
+    /// Every servo read back safe.
+    pub fn verified(&self) -> bool {
+        !self.servos.is_empty() && self.servos.iter().all(ServoSafety::is_safe)
+    }
+
+    /// The servos not read back safe.
+    pub fn unsafe_servos(&self) -> impl Iterator<Item = &ServoSafety> {
+        self.servos.iter().filter(|s| !s.is_safe())
+    }
+
+    /// A report for a hand whose servos were never touched (nothing to make safe).
+    pub fn untouched(state: SafeState) -> SafeReport {
+        SafeReport { state, servos: Vec::new(), rounds: 0 }
+    }
+}
+
+/// Servo IDs as `1-4, 7`.
+fn id_list(ids: &[u8]) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < ids.len() {
+        let mut j = i;
+        while j + 1 < ids.len() && ids[j + 1] == ids[j].wrapping_add(1) {
+            j += 1;
+        }
+        out.push(if j > i { format!("{}-{}", ids[i], ids[j]) } else { ids[i].to_string() });
+        i = j + 1;
+    }
+    out.join(", ")
+}
+
+fn servos_word(n: usize) -> &'static str {
+    if n == 1 {
+        "servo"
+    } else {
+        "servos"
+    }
+}
+
+impl fmt::Display for SafeReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.servos.is_empty() {
+            return write!(f, "no servo was touched");
+        }
+        let ids = |pred: &dyn Fn(&ServoSafety) -> bool| -> Vec<u8> {
+            self.servos.iter().filter(|s| pred(s)).map(|s| s.id).collect()
+        };
+        let holding = ids(&|s| matches!(s.found, Found::Holding { .. }));
+        let off = ids(&|s| matches!(s.found, Found::TorqueOff));
+        let mut safe_parts = Vec::new();
+        if !holding.is_empty() {
+            let ma = match self.state {
+                SafeState::HoldLowCurrent { current_ma } => format!("{current_ma} mA"),
+                SafeState::TorqueOff => "low current".into(),
+            };
+            safe_parts.push(format!("{} {} holding at {ma}", holding.len(), servos_word(holding.len())));
+        }
+        if !off.is_empty() {
+            let which = if off.len() == self.servos.len() {
+                format!("{} {}", off.len(), servos_word(off.len()))
+            } else {
+                format!("{} {}", servos_word(off.len()), id_list(&off))
+            };
+            safe_parts.push(format!("{which} torque off"));
+        }
+        let errors: Vec<String> = self
+            .servos
+            .iter()
+            .filter_map(|s| s.hardware_error.map(|e| format!("servo {} hardware error 0x{:02X}: {e}", s.id, e.0)))
+            .collect();
+        if self.verified() {
+            write!(f, "safe: {}", safe_parts.join(", "))?;
+            if !errors.is_empty() {
+                write!(f, " ({})", errors.join("; "))?;
+            }
+            return Ok(());
+        }
+        let problems: Vec<String> = self
+            .unsafe_servos()
+            .map(|s| match &s.found {
+                Found::Energised { goal_current_ma } => {
+                    let tripped = if s.watchdog_tripped { ", its Bus Watchdog tripped" } else { "" };
+                    format!("servo {} still torque-on at {goal_current_ma:.0} mA{tripped}", s.id)
+                }
+                Found::NoAnswer { error } => format!("servo {} state unknown (no answer: {error})", s.id),
+                Found::Holding { .. } | Found::TorqueOff => unreachable!("filtered to unsafe servos"),
+            })
+            .collect();
+        write!(f, "NOT SAFE: {}", problems.join("; "))?;
+        if !safe_parts.is_empty() {
+            write!(f, " (read back safe: {})", safe_parts.join(", "))?;
+        }
+        if !errors.is_empty() {
+            write!(f, " ({})", errors.join("; "))?;
+        }
+        write!(f, ". Power the servos off before touching the hand")
+    }
+}
+
+/// Rounds of writes and read-backs before a servo is given up as unknown.
+pub const ROUNDS: u32 = 3;
+
+/// Bytes read back from Torque Enable (64) through Goal Current (102, 2 bytes).
+const READ_BACK_BYTES: u16 = address::GOAL_CURRENT + 2 - address::TORQUE_ENABLE;
+
+fn current_raw(model: Model, ma: f64) -> i16 {
+    let lsb_ma = model.current_a_per_lsb() * 1e3;
+    (ma / lsb_ma).round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
+}
+
+/// The hold current a servo gets (mA): the state's, at most its Current Limit.
+fn hold_ma(state: SafeState, servo: &SafeServo) -> f64 {
+    match state {
+        SafeState::HoldLowCurrent { current_ma } => current_ma.min(servo.current_limit_ma),
+        SafeState::TorqueOff => 0.0,
+    }
+}
+
+/// Puts `servos` in `state` and reads every one back (see the module docs). Never fails:
+/// what could not be written or read is in the report.
+pub fn enter<T: Transport>(client: &mut Client<T>, servos: &[SafeServo], state: SafeState) -> SafeReport {
+    let mut found: Vec<Option<ServoSafety>> = vec![None; servos.len()];
+    // Servos whose hold did not take (still energised after a round): turned off instead.
+    let mut turn_off = vec![matches!(state, SafeState::TorqueOff); servos.len()];
+    let mut rounds = 0;
+    while rounds < ROUNDS {
+        rounds += 1;
+        let todo: Vec<usize> =
+            (0..servos.len()).filter(|&i| !found[i].as_ref().is_some_and(ServoSafety::is_safe)).collect();
+        if todo.is_empty() {
+            break;
+        }
+        write_state(client, servos, &todo, state, &turn_off);
+        for &i in &todo {
+            let s = read_back(client, &servos[i], state, turn_off[i]);
+            if matches!(s.found, Found::Energised { .. }) {
+                turn_off[i] = true;
+            }
+            found[i] = Some(s);
+        }
+    }
+    let servos = found
+        .into_iter()
+        .zip(servos)
+        .map(|(f, s)| {
+            f.unwrap_or(ServoSafety {
+                id: s.id,
+                found: Found::NoAnswer { error: "not read".into() },
+                hardware_error: None,
+                watchdog_tripped: false,
+            })
+        })
+        .collect();
+    SafeReport { state, servos, rounds }
+}
+
+/// The writes of one round, as Sync Writes to the servos `todo`: the watchdog cleared, then
+/// the hold (or torque off for those in `turn_off`).
+fn write_state<T: Transport>(
+    client: &mut Client<T>,
+    servos: &[SafeServo],
+    todo: &[usize],
+    state: SafeState,
+    turn_off: &[bool],
+) {
+    // Each write is a broadcast: no reply to wait for, and the read-back tells what took.
+    let clear: Vec<(u8, [u8; 1])> = todo.iter().map(|&i| (servos[i].id, [0u8])).collect();
+    let _ = client.sync_write(address::BUS_WATCHDOG, &clear);
+    let (off, hold): (Vec<usize>, Vec<usize>) = todo.iter().partition(|&&i| turn_off[i]);
+    if !hold.is_empty() {
+        let currents: Vec<(u8, [u8; 2])> = hold
+            .iter()
+            .map(|&i| (servos[i].id, current_raw(servos[i].model, hold_ma(state, &servos[i])).to_le_bytes()))
+            .collect();
+        let _ = client.sync_write(address::GOAL_CURRENT, &currents);
+        let goals: Vec<(u8, [u8; 4])> = hold
+            .iter()
+            .filter_map(|&i| servos[i].hold_ticks.map(|t| (servos[i].id, t.to_le_bytes())))
+            .collect();
+        if !goals.is_empty() {
+            let _ = client.sync_write(address::GOAL_POSITION, &goals);
+        }
+    }
+    if !off.is_empty() {
+        let writes: Vec<(u8, [u8; 1])> = off.iter().map(|&i| (servos[i].id, [0u8])).collect();
+        let _ = client.sync_write(address::TORQUE_ENABLE, &writes);
+    }
+}
+
+/// One servo read back: Torque Enable through Goal Current in one Read.
+fn read_back<T: Transport>(client: &mut Client<T>, servo: &SafeServo, state: SafeState, off: bool) -> ServoSafety {
+    let id = servo.id;
+    let data = match client.read(id, address::TORQUE_ENABLE, READ_BACK_BYTES) {
+        Ok(r) => r.value,
+        Err(e) => {
+            return ServoSafety {
+                id,
+                found: Found::NoAnswer { error: e.to_string() },
+                hardware_error: None,
+                watchdog_tripped: false,
+            }
+        }
+    };
+    let at = |a: u16| usize::from(a - address::TORQUE_ENABLE);
+    let torque_on = data[at(address::TORQUE_ENABLE)] != 0;
+    let hardware = data[at(address::HARDWARE_ERROR_STATUS)];
+    let watchdog_tripped = data[at(address::BUS_WATCHDOG)] == 0xFF;
+    let gc = at(address::GOAL_CURRENT);
+    let goal_current_ma =
+        f64::from(i16::from_le_bytes([data[gc], data[gc + 1]])).abs() * servo.model.current_a_per_lsb() * 1e3;
+    // One LSB of rounding allowed.
+    let allowed_ma = if off { 0.0 } else { hold_ma(state, servo) } + servo.model.current_a_per_lsb() * 1e3;
+    let found = if !torque_on {
+        Found::TorqueOff
+    } else if !off && goal_current_ma <= allowed_ma {
+        Found::Holding { goal_current_ma }
+    } else {
+        Found::Energised { goal_current_ma }
+    };
+    ServoSafety {
+        id,
+        found,
+        hardware_error: (hardware != 0).then_some(HardwareErrorStatus(hardware)),
+        watchdog_tripped,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::SimBus;
+
+    fn servo(id: u8) -> SafeServo {
+        SafeServo { id, model: Model::Xc330T288, current_limit_ma: 910.0, hold_ticks: None }
+    }
+
+    #[test]
+    fn a_report_names_what_it_found() {
+        let hold = SafeState::HoldLowCurrent { current_ma: 20.0 };
+        let holding = |id| ServoSafety {
+            id,
+            found: Found::Holding { goal_current_ma: 20.0 },
+            hardware_error: None,
+            watchdog_tripped: false,
+        };
+        let report = SafeReport { state: hold, servos: (1..=20).map(holding).collect(), rounds: 1 };
+        assert!(report.verified());
+        assert_eq!(report.to_string(), "safe: 20 servos holding at 20 mA");
+        let mut servos: Vec<ServoSafety> = (1..=4).map(holding).collect();
+        servos[2].found = Found::Energised { goal_current_ma: 400.0 };
+        servos[2].watchdog_tripped = true;
+        let report = SafeReport { state: hold, servos, rounds: 3 };
+        assert!(!report.verified());
+        let text = report.to_string();
+        assert!(text.starts_with("NOT SAFE: servo 3 still torque-on at 400 mA"), "{text}");
+        assert!(text.contains("Power the servos off"), "{text}");
+        assert_eq!(id_list(&[1, 2, 3, 5, 7, 8]), "1-3, 5, 7-8");
+    }
+
+    #[test]
+    fn an_empty_report_is_not_verified() {
+        assert!(!SafeReport::untouched(SafeState::TorqueOff).verified());
+    }
+
+    /// Four servos torque-on at 400 mA in current-based position mode, watchdog armed.
+    fn energised_bus() -> Client<SimBus> {
+        let mut client = Client::with_config(
+            SimBus::with_servos(1_000_000, Model::Xc330T288, 1..=4).unwrap(),
+            crate::dynamixel::ClientConfig::default(),
+        );
+        for id in 1..=4 {
+            client.write_u8(id, address::OPERATING_MODE, 5).unwrap();
+            client.write(id, address::GOAL_CURRENT, &current_raw(Model::Xc330T288, 400.0).to_le_bytes()).unwrap();
+            client.write_u8(id, address::BUS_WATCHDOG, 5).unwrap();
+            client.write_u8(id, address::TORQUE_ENABLE, 1).unwrap();
+        }
+        client
+    }
+
+    fn goal_current_ma(client: &mut Client<SimBus>, id: u8) -> f64 {
+        let raw = client.transport_mut().servo_mut(id).unwrap().register_value("goal_current").unwrap();
+        raw as f64 * Model::Xc330T288.current_a_per_lsb() * 1e3
+    }
+
+    #[test]
+    fn a_tripped_watchdog_is_cleared_before_the_hold_so_the_hold_takes() {
+        let mut client = energised_bus();
+        // Silence for longer than the 100 ms watchdog: every servo trips and refuses goals.
+        let later = client.transport().now().0 + std::time::Duration::from_millis(300);
+        client.transport_mut().advance_to(crate::bus::Instant(later));
+        let tripped = client.read_u8(1, address::BUS_WATCHDOG).unwrap().value;
+        assert_eq!(tripped, 0xFF, "the watchdog tripped");
+        let servos: Vec<SafeServo> = (1..=4).map(servo).collect();
+        let report = enter(&mut client, &servos, SafeState::HoldLowCurrent { current_ma: 20.0 });
+        assert!(report.verified(), "{report}");
+        assert_eq!(report.to_string(), "safe: 4 servos holding at 20 mA");
+        for id in 1..=4 {
+            assert!(client.transport_mut().servo_mut(id).unwrap().torque_enabled());
+            assert!(goal_current_ma(&mut client, id) <= 21.0, "servo {id} holds at low current");
+        }
+    }
+
+    #[test]
+    fn torque_off_is_read_back_off() {
+        let mut client = energised_bus();
+        let servos: Vec<SafeServo> = (1..=4).map(servo).collect();
+        let report = enter(&mut client, &servos, SafeState::TorqueOff);
+        assert!(report.verified(), "{report}");
+        assert_eq!(report.to_string(), "safe: 4 servos torque off");
+        assert!((1..=4).all(|id| !client.transport_mut().servo_mut(id).unwrap().torque_enabled()));
+    }
+
+    #[test]
+    fn a_servo_that_does_not_answer_is_named_not_safe() {
+        use crate::sim::faults::{Fault, FaultInjector};
+        let mut client = energised_bus();
+        client.transport_mut().set_faults(FaultInjector::new(1, vec![Fault::NoReply { id: 3 }]));
+        let servos: Vec<SafeServo> = (1..=4).map(servo).collect();
+        let report = enter(&mut client, &servos, SafeState::HoldLowCurrent { current_ma: 20.0 });
+        assert!(!report.verified());
+        let bad: Vec<u8> = report.unsafe_servos().map(|s| s.id).collect();
+        assert_eq!(bad, vec![3]);
+        assert!(matches!(report.servos[2].found, Found::NoAnswer { .. }));
+        assert_eq!(report.rounds, ROUNDS, "tried again before giving up");
+        let text = report.to_string();
+        assert!(text.starts_with("NOT SAFE: servo 3 state unknown"), "{text}");
+    }
+}
