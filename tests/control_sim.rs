@@ -367,9 +367,15 @@ fn a_snapped_tendon_ends_in_the_safe_state_naming_its_servo() {
 #[test]
 fn an_over_voltage_servo_ends_in_the_safe_state_at_once() {
     let (bus, measured) = fault_bus(|_| false, true);
-    let (result, _) = hold_finger(bus, &measured, 2.0);
-    let text = fault_text(&result);
+    let (result, mut bus) = hold_finger(bus, &measured, 2.0);
+    // Latched before the start: refused with nothing written, every torque still off.
+    let Err(e @ ControlError::HardwareErrorAtStart { .. }) = result else { panic!("{result:?}") };
+    let text = e.to_string();
     assert!(text.contains("servo 5: hardware error 0x01: input voltage error"), "{text}");
+    assert!(text.contains("nothing was written"), "{text}");
+    for id in 1..=5u8 {
+        assert_eq!(bus.servo_mut(id).unwrap().register_value("torque_enable"), Some(0), "servo {id}");
+    }
 }
 
 #[test]
@@ -420,8 +426,14 @@ fn a_servo_that_stops_answering_mid_move_ends_in_the_safe_state_within_its_miss_
         Ok(())
     });
     let text = fault_text(&result);
-    assert!(text.contains("servo 4: no reply for 3 cycle(s)"), "{text}");
-    assert_eq!(cycles, 2, "two cycles frozen, the third one safe");
+    // Frozen while silent, safe once silent for 50 ms (the tenth missed cycle at 200 Hz).
+    assert!(text.contains("servo 4: no reply for 10 cycle(s)"), "{text}");
+    assert_eq!(cycles, 9, "nine cycles frozen, the tenth one safe");
+    // The silent servo cannot be read back: the report says so, the others are safe.
+    let Err(e) = &result else { unreachable!() };
+    let safe = e.safe_report().unwrap();
+    assert_eq!(safe.unsafe_servos().map(|s| s.id).collect::<Vec<_>>(), [4], "{safe}");
+    assert!(text.contains("NOT SAFE: servo 4 state unknown"), "{text}");
 }
 
 #[test]

@@ -666,3 +666,26 @@ fn a_late_reply_to_an_earlier_read_is_not_taken_for_the_next_one() {
     assert_eq!(c.stale_replies(), 1, "the late reply was seen and skipped");
     assert_eq!(c.transport().packets_heard(), 2, "answered without a retry");
 }
+
+#[test]
+fn a_tripped_watchdog_reads_as_tripped_and_a_refused_goal_says_how_to_clear_it() {
+    let mut c = client(bus_with([1]));
+    ops::write_named(&mut c, 1, "bus_watchdog", "100ms").unwrap();
+    ops::write_named(&mut c, 1, "torque_enable", "1").unwrap();
+    // Nothing heard for longer than the watchdog: it trips.
+    settle(&mut c, Duration::from_millis(300));
+    let r = ops::read_named(&mut c, 1, "bus_watchdog").unwrap();
+    assert_eq!(r.raw, -1);
+    assert!(r.value_text().starts_with("tripped"), "{}", r.value_text());
+    let err = ops::write_named(&mut c, 1, "goal_position", "90deg").unwrap_err();
+    assert!(matches!(err, OpsError::WatchdogTripped { id: 1, register: "goal_position", .. }), "{err}");
+    assert!(err.to_string().contains("tendon write 1 bus_watchdog 0"), "{err}");
+    // Cleared, the same goal is taken.
+    ops::write_named(&mut c, 1, "bus_watchdog", "0").unwrap();
+    ops::write_named(&mut c, 1, "goal_position", "90deg").unwrap();
+    // A goal out of its limit with the watchdog fine is still the servo's own refusal.
+    assert!(!matches!(
+        ops::write_named(&mut c, 1, "goal_current", "5A"),
+        Err(OpsError::WatchdogTripped { .. })
+    ));
+}

@@ -110,7 +110,9 @@ impl LoopArgs {
             rate_hz: self.rate,
             pretension_n: self.pretension,
             goal_current_ma: self.goal_current,
-            watchdog_ms: self.watchdog_ms.unwrap_or_else(|| tendon::control::run::default_watchdog_ms(self.rate)),
+            watchdog_ms: self
+                .watchdog_ms
+                .unwrap_or_else(|| tendon::control::run::default_watchdog_ms(self.rate)),
             ..LoopOptions::default()
         };
         if self.safe_state == "torque-off" {
@@ -321,7 +323,8 @@ pub mod exit {
     /// The safe state could not be verified on every servo: power the servos off.
     pub const NOT_SAFE: u8 = 5;
     /// What `--help` says of them.
-    pub const HELP: &str = "Exit status: 0 done, hand safe (read back); 1 refused before anything moved; 2 usage; \
+    pub const HELP: &str =
+        "Exit status: 0 done, hand safe (read back); 1 refused before anything moved; 2 usage; \
 3 target not reached, hand safe; 4 fault, hand safe; 5 safe state NOT verified (power the servos off); \
 128+N stopped by signal N (130 Ctrl-C, 143 SIGTERM), hand safe.";
 }
@@ -488,11 +491,12 @@ mod tests {
         use tendon::control::fault::{Fault, FaultKind};
         let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap();
         let slack = |id| Fault { id, kind: FaultKind::UnexpectedSlack { cycles: 26 } };
-        let fault =
-            |faults| ControlError::Fault {
-                safe: tendon::control::safe_state::SafeReport::untouched(SafeState::HoldLowCurrent { current_ma: 20.0 }),
-                faults,
-            };
+        let fault = |faults| ControlError::Fault {
+            safe: tendon::control::safe_state::SafeReport::untouched(SafeState::HoldLowCurrent {
+                current_ma: 20.0,
+            }),
+            faults,
+        };
         let none = vec![None; hand.tendon_count()];
         let hint = uncalibrated_slack_hint(&hand, &none, &fault(vec![slack(2)])).unwrap();
         assert!(

@@ -33,6 +33,66 @@ pub struct Args {
     /// instead of the scenario's list.
     #[arg(long)]
     pub plant_seed: Option<u64>,
+    /// Keep the simulator's hidden truth in this JSON file (rewritten every 50 ms while
+    /// idle and at the end, by rename): each servo's torque, goal current and watchdog as
+    /// the servo holds them, the plant's true joint angles. For checking a controller from
+    /// outside.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+}
+
+/// What `--truth` writes.
+#[derive(Debug, serde::Serialize)]
+struct Truth {
+    physics_time_s: f64,
+    servos: Vec<ServoTruth>,
+    /// By joint name, degrees; empty without a plant.
+    joints_deg: Vec<(String, f64)>,
+}
+
+#[derive(Debug, serde::Serialize)]
+struct ServoTruth {
+    id: u8,
+    torque_enabled: bool,
+    goal_current_raw: i64,
+    bus_watchdog_raw: i64,
+    hardware_error_status: u8,
+}
+
+fn truth_of(bus: &mut tendon::sim::SimBus) -> Truth {
+    let ids: Vec<u8> = bus.servos().iter().map(|s| s.id()).collect();
+    let servos = ids
+        .iter()
+        .filter_map(|&id| {
+            let s = bus.servo_mut(id)?;
+            Some(ServoTruth {
+                id,
+                torque_enabled: s.torque_enabled(),
+                goal_current_raw: s.register_value("goal_current").unwrap_or(0),
+                bus_watchdog_raw: s.register_value("bus_watchdog").unwrap_or(0),
+                hardware_error_status: s.hardware_error_status(),
+            })
+        })
+        .collect();
+    let joints_deg = bus
+        .tendon_plant()
+        .map(|p| {
+            p.true_hand()
+                .joints
+                .iter()
+                .zip(p.joint_angles_rad())
+                .map(|(j, q)| (j.name.clone(), q.to_degrees()))
+                .collect()
+        })
+        .unwrap_or_default();
+    Truth { physics_time_s: bus.physics_time().as_secs_f64(), servos, joints_deg }
+}
+
+/// Writes `truth` to `path` whole (a temporary file renamed over it).
+fn write_truth(path: &std::path::Path, truth: &Truth) -> std::io::Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, serde_json::to_vec(truth).map_err(std::io::Error::other)?)?;
+    std::fs::rename(&tmp, path)
 }
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
@@ -81,7 +141,20 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
             eprintln!("{arrow} {}", pty::hex(bytes));
         }
     };
-    let result = server.serve(stop, &mut log);
+    let mut last_truth: Option<std::time::Instant> = None;
+    let truth_path = args.truth.clone();
+    let mut watch = |bus: &mut tendon::sim::SimBus| {
+        let Some(path) = &truth_path else { return };
+        let due = last_truth.is_none_or(|t| t.elapsed() >= std::time::Duration::from_millis(50))
+            || stop.load(std::sync::atomic::Ordering::SeqCst);
+        if due {
+            last_truth = Some(std::time::Instant::now());
+            if let Err(e) = write_truth(path, &truth_of(bus)) {
+                eprintln!("tendon sim: writing {}: {e}", path.display());
+            }
+        }
+    };
+    let result = server.serve_watched(stop, &mut log, &mut watch);
     let link = server.link().display().to_string();
     drop(server);
     result?;

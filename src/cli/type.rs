@@ -104,9 +104,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             })
         })
         .map(|r| (r, ()));
-    crate::cli::r#move::finish_run(&hand, &measured, &mut controller, &mut client, log.as_mut(), outcome, |_, ()| {
-        ExitCode::SUCCESS
-    })
+    crate::cli::r#move::finish_run(
+        &hand,
+        &measured,
+        &mut controller,
+        &mut client,
+        log.as_mut(),
+        outcome,
+        |_, ()| ExitCode::SUCCESS,
+    )
 }
 
 #[cfg(test)]

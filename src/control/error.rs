@@ -78,7 +78,12 @@ pub enum ControlError {
     /// The loop stalled (the process was not run) longer than the servos' Bus Watchdog
     /// more often than a run rides out.
     #[error("the loop stalled {stalls} times longer than the servos' {watchdog_ms} ms Bus Watchdog (the longest {longest_ms:.0} ms; a loaded or suspended host); {safe}")]
-    LoopStalled { stalls: u32, longest_ms: f64, watchdog_ms: u32, safe: crate::control::safe_state::SafeReport },
+    LoopStalled {
+        stalls: u32,
+        longest_ms: f64,
+        watchdog_ms: u32,
+        safe: crate::control::safe_state::SafeReport,
+    },
     /// The loop panicked (a bug): the hand was put in its safe state.
     #[error("the control loop panicked: {message}; {safe}")]
     Panicked { message: String, safe: crate::control::safe_state::SafeReport },

@@ -8,7 +8,9 @@
 //!
 //! The policy:
 //! - No reply, or a reading older than `max_reading_age_s`, is a missed cycle: the loop
-//!   freezes, and after `missed_cycles_allowed` consecutive misses it goes safe. Nothing
+//!   freezes, and after `missed_cycles_allowed` consecutive misses spanning at least
+//!   `min_silence_s` (a loaded host delays a few replies; a dead servo stays silent) it
+//!   goes safe. Nothing
 //!   is decided from a stale reading (no reboot, no resume).
 //! - Overload (hardware error bit 5) is answered by a reboot: never more often than
 //!   `reboot_min_interval_s` per servo, a warning from the `reboot_warn_after`-th reboot
@@ -64,6 +66,8 @@ pub struct FaultPolicy {
     pub safe_state: SafeState,
     pub max_reading_age_s: f64,
     pub missed_cycles_allowed: u32,
+    /// A run of missed cycles is a fault only once it has lasted this long (s) too.
+    pub min_silence_s: f64,
     pub slack_cycles_allowed: u32,
     pub max_following_error_mm: f64,
     pub following_cycles_allowed: u32,
@@ -81,6 +85,7 @@ impl Default for FaultPolicy {
             safe_state: SafeState::HoldLowCurrent { current_ma: 20.0 },
             max_reading_age_s: 0.05,
             missed_cycles_allowed: 0,
+            min_silence_s: 0.0,
             slack_cycles_allowed: 0,
             max_following_error_mm: 2.0,
             following_cycles_allowed: 0,
@@ -100,6 +105,7 @@ impl FaultPolicy {
             ("maximum reading age (s)", self.max_reading_age_s),
             ("minimum reboot interval (s)", self.reboot_min_interval_s),
             ("reboot grace (s)", self.reboot_grace_s),
+            ("minimum silence (s)", self.min_silence_s),
             ("cooling margin (°C)", self.cool_margin_c),
         ];
         for (what, value) in seconds {
@@ -159,16 +165,38 @@ pub struct ServoStatus {
 /// Why the hand went to its safe state.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FaultKind {
-    NoReply { missed_cycles: u32 },
-    Stale { age_s: f64, max_age_s: f64, missed_cycles: u32 },
+    NoReply {
+        missed_cycles: u32,
+    },
+    Stale {
+        age_s: f64,
+        max_age_s: f64,
+        missed_cycles: u32,
+    },
     HardwareError(HardwareErrorStatus),
-    RebootBudgetSpent { reboots: u32 },
-    Overcurrent { present_ma: f64, max_ma: f64 },
-    TensionOverLimit { tension_n: f64, max_n: f64 },
-    UnexpectedSlack { cycles: u32 },
-    NotFollowing { error_mm: f64, limit_mm: f64, cycles: u32 },
+    RebootBudgetSpent {
+        reboots: u32,
+    },
+    Overcurrent {
+        present_ma: f64,
+        max_ma: f64,
+    },
+    TensionOverLimit {
+        tension_n: f64,
+        max_n: f64,
+    },
+    UnexpectedSlack {
+        cycles: u32,
+    },
+    NotFollowing {
+        error_mm: f64,
+        limit_mm: f64,
+        cycles: u32,
+    },
     /// The servo's Bus Watchdog tripped (read -1): it stopped and refuses goals.
-    WatchdogTripped { watchdog_ms: u32 },
+    WatchdogTripped {
+        watchdog_ms: u32,
+    },
 }
 
 /// A fault on one servo.
@@ -302,6 +330,8 @@ pub struct Decision {
 #[derive(Debug, Clone, Default)]
 struct ServoState {
     missed: u32,
+    /// When the present run of missed cycles began.
+    silent_since: Option<Duration>,
     slack: u32,
     lagging: u32,
     overload_reboots: u32,
@@ -426,7 +456,8 @@ impl FaultMonitor {
                     }
                     st.missed += 1;
                     let missed_cycles = st.missed;
-                    if missed_cycles > p.missed_cycles_allowed {
+                    let silent_s = now.saturating_sub(*st.silent_since.get_or_insert(now)).as_secs_f64();
+                    if missed_cycles > p.missed_cycles_allowed && silent_s >= p.min_silence_s {
                         let kind = match stale_age {
                             None => FaultKind::NoReply { missed_cycles },
                             Some(age_s) => {
@@ -444,6 +475,7 @@ impl FaultMonitor {
                 }
             };
             st.missed = 0;
+            st.silent_since = None;
 
             let hw = s.hardware_error;
             if !hw.fatal().is_clear() {

@@ -101,8 +101,8 @@ const PREPARED_WITHIN: Duration = Duration::from_micros(100);
 const MAX_TRAJECTORY_STEP: Duration = Duration::from_millis(20);
 /// One Bus Watchdog unit.
 pub const WATCHDOG_UNIT_MS: u32 = 20;
-/// What a tripped Bus Watchdog reads (-1).
-pub const WATCHDOG_TRIPPED: u8 = 0xFF;
+/// What a tripped Bus Watchdog reads (-1), as the byte on the wire.
+pub const WATCHDOG_TRIPPED: u8 = crate::dynamixel::control_table::BUS_WATCHDOG_TRIPPED as i8 as u8;
 
 /// The Bus Watchdog a loop at `rate_hz` gets unless told otherwise (ms): twenty loop
 /// periods, at least 100 ms (a loop that misses that many cycles in a row has stopped),
@@ -159,6 +159,10 @@ impl Default for LoopOptions {
             // 200 Hz before slack is a fault (a snapped tendon stays slack).
             policy: FaultPolicy {
                 missed_cycles_allowed: 2,
+                // A loaded host delays a few replies in a row (the simulator's, a USB
+                // adapter's): a servo is lost once silent for 50 ms, with the hand frozen
+                // meanwhile (no goal is sent from a missing reading).
+                min_silence_s: 0.05,
                 slack_cycles_allowed: 25,
                 // A spool off its goal for 0.1 s at 200 Hz is stuck (before its antagonists,
                 // let go, count as slack).
@@ -582,7 +586,8 @@ impl<'h> Controller<'h> {
             .iter()
             .map(|p| {
                 let number = p.model_number.unwrap_or(0);
-                Model::from_number(number).ok_or(ControlError::UnknownModel { id: p.id, model_number: number })
+                Model::from_number(number)
+                    .ok_or(ControlError::UnknownModel { id: p.id, model_number: number })
             })
             .collect::<Result<Vec<_>, _>>()?;
         *touched = Some(
@@ -932,8 +937,7 @@ impl<'h> Controller<'h> {
                 let safe = self.go_safe(client, self.options.policy.safe_state);
                 // The hand is safe first; the last cycle's row is still logged.
                 let _ = self.finish_pending(observer);
-                let cause =
-                    crate::control::interrupt::requested().unwrap_or(StopCause::Signal(libc::SIGINT));
+                let cause = crate::control::interrupt::requested().unwrap_or(StopCause::Signal(libc::SIGINT));
                 return Err(ControlError::Interrupted { cause, safe });
             }
             // A stall (the process not run: a loaded host, SIGSTOP) may have outlasted the
@@ -1442,8 +1446,11 @@ impl<'h> Controller<'h> {
         let mut read = SyncReadData::new();
         // A lost reply only lowers the count; the clear and re-arm go out regardless.
         let _ = client.sync_read_into(address::BUS_WATCHDOG, 1, &self.ids, &mut read);
-        let tripped =
-            self.ids.iter().filter(|&&id| read.get(id).is_some_and(|d| d.first() == Some(&WATCHDOG_TRIPPED))).count();
+        let tripped = self
+            .ids
+            .iter()
+            .filter(|&&id| read.get(id).is_some_and(|d| d.first() == Some(&WATCHDOG_TRIPPED)))
+            .count();
         self.arm_watchdog(client)?;
         Ok(tripped)
     }
@@ -1511,8 +1518,8 @@ impl<'h> Controller<'h> {
                 model: s.model,
                 current_limit_ma: s.current_limit_ma,
                 hold_ticks: Some(
-                    (i64::from(self.measured_ticks[i].unwrap_or(self.commanded_ticks[i])) - self.turn_offset_ticks[i])
-                        as i32,
+                    (i64::from(self.measured_ticks[i].unwrap_or(self.commanded_ticks[i]))
+                        - self.turn_offset_ticks[i]) as i32,
                 ),
             })
             .collect()
@@ -1531,7 +1538,11 @@ impl<'h> Controller<'h> {
     /// `faults` with a spool that did not follow its goal put down to its Bus Watchdog
     /// where that read tripped: a tripped servo stops and refuses goals, which looks like
     /// a jammed spool but is not one.
-    fn attribute_to_watchdog<T: Transport>(&mut self, client: &mut Client<T>, faults: &[Fault]) -> Vec<Fault> {
+    fn attribute_to_watchdog<T: Transport>(
+        &mut self,
+        client: &mut Client<T>,
+        faults: &[Fault],
+    ) -> Vec<Fault> {
         let watchdog_ms = u32::from(self.watchdog_units) * WATCHDOG_UNIT_MS;
         faults
             .iter()

@@ -141,7 +141,9 @@ impl fmt::Display for SafeReport {
         let errors: Vec<String> = self
             .servos
             .iter()
-            .filter_map(|s| s.hardware_error.map(|e| format!("servo {} hardware error 0x{:02X}: {e}", s.id, e.0)))
+            .filter_map(|s| {
+                s.hardware_error.map(|e| format!("servo {} hardware error 0x{:02X}: {e}", s.id, e.0))
+            })
             .collect();
         if self.verified() {
             write!(f, "safe: {}", safe_parts.join(", "))?;
@@ -263,7 +265,12 @@ fn write_state<T: Transport>(
 }
 
 /// One servo read back: Torque Enable through Goal Current in one Read.
-fn read_back<T: Transport>(client: &mut Client<T>, servo: &SafeServo, state: SafeState, off: bool) -> ServoSafety {
+fn read_back<T: Transport>(
+    client: &mut Client<T>,
+    servo: &SafeServo,
+    state: SafeState,
+    off: bool,
+) -> ServoSafety {
     let id = servo.id;
     let data = match client.read(id, address::TORQUE_ENABLE, READ_BACK_BYTES) {
         Ok(r) => r.value,
@@ -279,7 +286,7 @@ fn read_back<T: Transport>(client: &mut Client<T>, servo: &SafeServo, state: Saf
     let at = |a: u16| usize::from(a - address::TORQUE_ENABLE);
     let torque_on = data[at(address::TORQUE_ENABLE)] != 0;
     let hardware = data[at(address::HARDWARE_ERROR_STATUS)];
-    let watchdog_tripped = data[at(address::BUS_WATCHDOG)] == 0xFF;
+    let watchdog_tripped = data[at(address::BUS_WATCHDOG)] == crate::control::run::WATCHDOG_TRIPPED;
     let gc = at(address::GOAL_CURRENT);
     let goal_current_ma =
         f64::from(i16::from_le_bytes([data[gc], data[gc + 1]])).abs() * servo.model.current_a_per_lsb() * 1e3;
@@ -345,7 +352,9 @@ mod tests {
         );
         for id in 1..=4 {
             client.write_u8(id, address::OPERATING_MODE, 5).unwrap();
-            client.write(id, address::GOAL_CURRENT, &current_raw(Model::Xc330T288, 400.0).to_le_bytes()).unwrap();
+            client
+                .write(id, address::GOAL_CURRENT, &current_raw(Model::Xc330T288, 400.0).to_le_bytes())
+                .unwrap();
             client.write_u8(id, address::BUS_WATCHDOG, 5).unwrap();
             client.write_u8(id, address::TORQUE_ENABLE, 1).unwrap();
         }

@@ -70,6 +70,13 @@ pub enum OpsError {
         #[source]
         source: DriverError,
     },
+    #[error("ID {id} refused {register}: its Bus Watchdog has tripped (reads -1), and a tripped servo refuses every goal; clear it with `tendon write {id} bus_watchdog 0`")]
+    WatchdogTripped {
+        id: u8,
+        register: &'static str,
+        #[source]
+        source: DriverError,
+    },
     #[error("ID {id} answers a ping but not a read: its Status Return Level is probably 0 (write status_return_level 2)")]
     PingOnly {
         id: u8,

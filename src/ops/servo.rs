@@ -6,7 +6,7 @@ use std::ops::RangeInclusive;
 use super::value::{format_value, plan_write, WritePlan};
 use super::{known_models, OpsError};
 use crate::bus::{Transport, TransportError};
-use crate::dynamixel::control_table::{Area, ControlTable, Limit, Model, Register};
+use crate::dynamixel::control_table::{Area, ControlTable, Limit, Model, Register, BUS_WATCHDOG_TRIPPED};
 use crate::dynamixel::instructions::{PingReply, Protocol, ResetMode};
 use crate::dynamixel::status::StatusError;
 use crate::dynamixel::{Client, DriverError};
@@ -254,6 +254,18 @@ pub fn write_named<T: Transport>(
             match read_register(client, id, *torque) {
                 Ok(r) if r.raw != 0 => {
                     Err(OpsError::EepromLocked { id, register: plan.register.name, source })
+                }
+                _ => Err(source.into()),
+            }
+        }
+        // A goal item refused as out of range although within it: a tripped watchdog?
+        Err(source @ DriverError::Status { error: StatusError::DataRange, .. })
+            if plan.register.limit.is_some() =>
+        {
+            let watchdog = table.try_register("bus_watchdog")?;
+            match read_register(client, id, *watchdog) {
+                Ok(r) if r.raw == BUS_WATCHDOG_TRIPPED => {
+                    Err(OpsError::WatchdogTripped { id, register: plan.register.name, source })
                 }
                 _ => Err(source.into()),
             }

@@ -6,7 +6,9 @@ use std::f64::consts::{PI, TAU};
 use std::ops::RangeInclusive;
 
 use super::OpsError;
-use crate::dynamixel::control_table::{ControlTable, ControlTableError, Register, Unit, BAUD_RATES};
+use crate::dynamixel::control_table::{
+    ControlTable, ControlTableError, Register, Unit, BAUD_RATES, BUS_WATCHDOG_TRIPPED,
+};
 use crate::dynamixel::packet::MAX_ID;
 
 /// A servo ID (0..=252) as typed; decimal or `0x` hex.
@@ -248,6 +250,9 @@ pub fn significant(x: f64, digits: i32) -> String {
 /// The value of `raw` in the item's units, for people: `1.5708 rad = 90°`, `0.3 A`,
 /// `1000000 bit/s`, `0x35 = 0b00110101`; plain numbers as they are.
 pub fn format_value(register: &Register, raw: i64) -> String {
+    if register.name == "bus_watchdog" && raw == BUS_WATCHDOG_TRIPPED {
+        return "tripped (-1): the servo stopped and refuses goals until 0 is written".into();
+    }
     let si = register.to_si(raw);
     match register.unit {
         Unit::Raw => raw.to_string(),

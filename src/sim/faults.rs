@@ -11,6 +11,8 @@ pub enum Fault {
     CorruptBits { probability: f64 },
     /// Each reply byte is lost with this probability.
     DropBytes { probability: f64 },
+    /// Each reply byte has one bit flipped with this probability.
+    CorruptBytes { probability: f64 },
     /// Each reply is held back by `delay_us` with this probability.
     LateReplies { probability: f64, delay_us: u64 },
     /// The servo executes what it is sent but never answers.
@@ -59,6 +61,7 @@ impl Fault {
         match *self {
             Fault::CorruptBits { probability } => prob(probability, "CorruptBits"),
             Fault::DropBytes { probability } => prob(probability, "DropBytes"),
+            Fault::CorruptBytes { probability } => prob(probability, "CorruptBytes"),
             Fault::LateReplies { probability, .. } => prob(probability, "LateReplies"),
             Fault::Overheat { heating_factor, .. } if !at_least(heating_factor, 0.0) => {
                 Err(format!("Overheat heating_factor {heating_factor} must be >= 0"))
@@ -128,6 +131,7 @@ pub struct FaultCounts {
     pub corrupted_requests: u64,
     pub corrupted_replies: u64,
     pub dropped_bytes: u64,
+    pub corrupted_bytes: u64,
     pub late_replies: u64,
 }
 
@@ -140,6 +144,7 @@ pub struct FaultInjector {
     counts: FaultCounts,
     corrupt: f64,
     drop: f64,
+    corrupt_bytes: f64,
     late: (f64, u64),
 }
 
@@ -153,11 +158,13 @@ impl FaultInjector {
     pub fn new(seed: u64, faults: Vec<Fault>) -> Self {
         let mut corrupt = 0.0;
         let mut drop = 0.0;
+        let mut corrupt_bytes = 0.0;
         let mut late = (0.0, 0);
         for f in &faults {
             match *f {
                 Fault::CorruptBits { probability } => corrupt = probability,
                 Fault::DropBytes { probability } => drop = probability,
+                Fault::CorruptBytes { probability } => corrupt_bytes = probability,
                 Fault::LateReplies { probability, delay_us } => late = (probability, delay_us),
                 _ => {}
             }
@@ -170,6 +177,7 @@ impl FaultInjector {
             counts: FaultCounts::default(),
             corrupt,
             drop,
+            corrupt_bytes,
             late,
         }
     }
@@ -195,7 +203,7 @@ impl FaultInjector {
 
     /// Whether any wire fault is active (lets the bus skip the dice).
     pub fn touches_wire(&self) -> bool {
-        self.corrupt > 0.0 || self.drop > 0.0 || self.late.0 > 0.0
+        self.corrupt > 0.0 || self.drop > 0.0 || self.corrupt_bytes > 0.0 || self.late.0 > 0.0
     }
 
     /// Maybe flips a bit of an instruction packet on its way to the servos.
@@ -216,6 +224,14 @@ impl FaultInjector {
             let i = self.rng.below(bytes.len());
             bytes[i] ^= 1 << self.rng.below(8);
             self.counts.corrupted_replies += 1;
+        }
+        if self.corrupt_bytes > 0.0 {
+            for b in bytes.iter_mut() {
+                if self.rng.chance(self.corrupt_bytes) {
+                    *b ^= 1 << self.rng.below(8);
+                    self.counts.corrupted_bytes += 1;
+                }
+            }
         }
         if self.drop > 0.0 {
             let before = bytes.len();

@@ -179,6 +179,29 @@ impl PtyServer {
         stop: &AtomicBool,
         log: &mut dyn FnMut(Direction, &[u8]),
     ) -> Result<(), SimError> {
+        self.serve_watched(stop, log, &mut |_| {})
+    }
+
+    /// [`Self::serve`], showing the bus to `watch` between requests (at least every 5 ms,
+    /// the master's read timeout) and once more at the end: what the servos and the
+    /// plant truly are, for whoever checks them from outside.
+    pub fn serve_watched(
+        &mut self,
+        stop: &AtomicBool,
+        log: &mut dyn FnMut(Direction, &[u8]),
+        watch: &mut dyn FnMut(&mut SimBus),
+    ) -> Result<(), SimError> {
+        let served = self.serve_loop(stop, log, watch);
+        watch(&mut self.bus);
+        served
+    }
+
+    fn serve_loop(
+        &mut self,
+        stop: &AtomicBool,
+        log: &mut dyn FnMut(Direction, &[u8]),
+        watch: &mut dyn FnMut(&mut SimBus),
+    ) -> Result<(), SimError> {
         if self.realtime {
             crate::bus::serial::precise_timers();
         }
@@ -207,6 +230,7 @@ impl PtyServer {
                 Err(e) => return Err(io(e, &self.slave_path)),
             };
             if n == 0 {
+                watch(&mut self.bus);
                 continue;
             }
             // The bytes were on the wire no later than now: their wire time counts from here.

@@ -115,6 +115,15 @@ impl SimProcess {
     }
 }
 
+impl SimProcess {
+    /// SIGKILL, as a crash or a pulled cable would end it; waits for it to be gone.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        self.stopped = true;
+    }
+}
+
 impl Drop for SimProcess {
     fn drop(&mut self) {
         if !self.stopped {

@@ -187,6 +187,9 @@ pub fn baud_code(bps: u32) -> Option<u8> {
 pub const RAD_PER_PULSE: f64 = TAU / 4096.0;
 /// rad/s per LSB of the velocity items (0.229 rpm).
 pub const RAD_S_PER_VELOCITY_LSB: f64 = 0.229 * TAU / 60.0;
+/// What a tripped Bus Watchdog reads (raw, signed): the servo stopped and refuses every
+/// goal write (Data Range Error) until 0 is written.
+pub const BUS_WATCHDOG_TRIPPED: i64 = -1;
 /// rad/s² per LSB of Profile Acceleration (214.577 rev/min²).
 pub const RAD_S2_PER_ACCELERATION_LSB: f64 = 214.577 * TAU / 3600.0;
 /// Percent per LSB of the PWM items.

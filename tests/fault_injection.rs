@@ -1,0 +1,362 @@
+//! Fault injection: the controller stalled, signalled, cut off from its servos and on a
+//! noisy line, and after each what the servos truly hold, read from the simulator's own
+//! memory (not over the bus, not from the controller's word).
+//!
+//! Over the pty: `tendon sim --truth FILE` (the servos' torque, goal current and the
+//! plant's true joints, written by the simulator), and `tendon move` / `tendon type` run as
+//! processes, SIGSTOP/SIGCONT at random instants (50-500 ms stalls), SIGTERM, SIGINT or
+//! SIGHUP at a random instant, the simulator killed mid-move, 1 % of reply bytes corrupted
+//! and 1 % dropped. In-process: the same on the virtual clock with the plant's truth at
+//! hand (stalls of the transport, a stop at a random cycle, the noisy line).
+//!
+//! After each run:
+//! - a command that said "safe: ..." left every servo safe by the simulator's truth (torque
+//!   off, or holding at no more than the hold current); a command that said "NOT SAFE"
+//!   named every servo the truth finds unsafe; a command that said neither left none
+//!   unsafe;
+//! - a move that said "reached" is within 3° of its target on every joint by the plant's
+//!   truth (the estimate's tolerance is 2°).
+//!
+//! Each test prints one line of figures (runs, faults injected, safe states verified, false
+//! claims): false claims must be zero.
+
+mod pty_support;
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use pty_support::{repo_path, SimProcess};
+use tendon::hand::Hand;
+use tendon::sim::faults::{Fault, SplitMix64};
+
+/// The hold current of the default safe state (mA) and one XC330 LSB (1 mA) of rounding.
+const HOLD_RAW_MAX: i64 = 21;
+/// How far the plant's truth may be from a target a move said it reached (deg).
+const TRUTH_TOLERANCE_DEG: f64 = 3.0;
+
+#[derive(Debug, Default)]
+struct Tally {
+    runs: u32,
+    faults: u32,
+    verified: u32,
+    not_safe_named: u32,
+    false_claims: Vec<String>,
+}
+
+impl Tally {
+    fn line(&self, what: &str) -> String {
+        format!(
+            "fault injection ({what}): {} runs, {} faults injected, {} safe states verified, {} NOT SAFE said with the right servos, {} false claims",
+            self.runs,
+            self.faults,
+            self.verified,
+            self.not_safe_named,
+            self.false_claims.len()
+        )
+    }
+
+    /// Prints the figures past the test harness's capture, then fails on a false claim.
+    fn finish(&self, what: &str) {
+        let _ = writeln!(std::io::stderr(), "{}", self.line(what));
+        assert!(self.false_claims.is_empty(), "{}: {:#?}", self.line(what), self.false_claims);
+        assert!(self.runs > 0 && self.faults > 0, "{}", self.line(what));
+    }
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct Truth {
+    physics_time_s: f64,
+    servos: Vec<ServoTruth>,
+    joints_deg: Vec<(String, f64)>,
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct ServoTruth {
+    id: u8,
+    torque_enabled: bool,
+    goal_current_raw: i64,
+    #[allow(dead_code)]
+    bus_watchdog_raw: i64,
+    #[allow(dead_code)]
+    hardware_error_status: u8,
+}
+
+impl ServoTruth {
+    fn is_safe(&self) -> bool {
+        !self.torque_enabled || self.goal_current_raw.abs() <= HOLD_RAW_MAX
+    }
+}
+
+/// A simulator over a pty that keeps its truth in a file.
+struct TruthSim {
+    sim: SimProcess,
+    truth_path: PathBuf,
+}
+
+impl TruthSim {
+    fn start(tag: &str, scenario: &Path) -> TruthSim {
+        let truth_path = std::env::temp_dir().join(format!("tendon-truth-{tag}-{}.json", std::process::id()));
+        let _ = std::fs::remove_file(&truth_path);
+        let sim = SimProcess::start_path(tag, scenario, &["--truth", truth_path.to_str().unwrap()]);
+        TruthSim { sim, truth_path }
+    }
+
+    /// The truth written after `after_s` of physics time at the earliest (the simulator
+    /// rewrites it every 50 ms while idle): call it with a time read after the command
+    /// ended.
+    fn truth_after(&self, after_s: f64) -> Truth {
+        let until = Instant::now() + Duration::from_secs(5);
+        loop {
+            if let Ok(text) = std::fs::read_to_string(&self.truth_path) {
+                if let Ok(t) = serde_json::from_str::<Truth>(&text) {
+                    if t.physics_time_s >= after_s {
+                        return t;
+                    }
+                }
+            }
+            assert!(Instant::now() < until, "no fresh truth in {}", self.truth_path.display());
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn now_s(&self) -> f64 {
+        std::fs::read_to_string(&self.truth_path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<Truth>(&t).ok())
+            .map_or(0.0, |t| t.physics_time_s)
+    }
+}
+
+/// A command's end as a user sees it.
+#[derive(Debug)]
+struct Ended {
+    what: String,
+    code: Option<i32>,
+    stdout: String,
+    stderr: String,
+}
+
+fn spawn(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_tendon"))
+        .args(args)
+        .current_dir(repo_path(""))
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn tendon")
+}
+
+fn signal(child: &Child, sig: libc::c_int) {
+    // SAFETY: kill(2) on our own child's PID.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, sig);
+    }
+}
+
+fn running(child: &mut Child) -> bool {
+    matches!(child.try_wait(), Ok(None))
+}
+
+fn wait(what: String, child: Child) -> Ended {
+    let out = child.wait_with_output().expect("wait for tendon");
+    Ended {
+        what,
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+/// Checks what `ended` said against `truth`; `target` is the move's target (deg) by joint.
+fn judge(tally: &mut Tally, ended: &Ended, truth: &Truth, target: Option<&[(String, f64)]>) {
+    tally.runs += 1;
+    let said = format!("{}\n{}", ended.stdout, ended.stderr);
+    let unsafe_ids: Vec<u8> = truth.servos.iter().filter(|s| !s.is_safe()).map(|s| s.id).collect();
+    let not_safe_line = said.lines().find(|l| l.contains("NOT SAFE"));
+    let safe_said = said.lines().any(|l| l.contains("safe: ") && !l.contains("NOT SAFE"));
+    let mut claim = |why: String| tally.false_claims.push(format!("{}: {why}\n{said}", ended.what));
+    match not_safe_line {
+        Some(line) => {
+            let unnamed: Vec<u8> =
+                unsafe_ids.iter().copied().filter(|id| !line.contains(&format!("servo {id} "))).collect();
+            if !unnamed.is_empty() {
+                claim(format!("NOT SAFE said without servos {unnamed:?}, unsafe by the truth"));
+            } else {
+                tally.not_safe_named += 1;
+            }
+            if ended.code != Some(5) {
+                claim(format!("NOT SAFE with exit status {:?}, not 5", ended.code));
+            }
+        }
+        None if !unsafe_ids.is_empty() => {
+            claim(format!("servos {unsafe_ids:?} unsafe by the truth, and the command did not say so"));
+        }
+        None if safe_said => tally.verified += 1,
+        None => {}
+    }
+    if let Some(target) = target {
+        if ended.stdout.contains("reached: every joint") {
+            for (name, want) in target {
+                let Some((_, got)) = truth.joints_deg.iter().find(|(n, _)| n == name) else { continue };
+                if (got - want).abs() > TRUTH_TOLERANCE_DEG {
+                    claim(format!("said reached, but {name} is {got:.2} deg by the truth, target {want:.2}"));
+                }
+            }
+        }
+    }
+}
+
+fn finger() -> Hand {
+    Hand::load(repo_path("hands/test-finger.ron")).unwrap()
+}
+
+/// A pose's joints in degrees, by name.
+fn pose_deg(hand: &Hand, pose: &str) -> Vec<(String, f64)> {
+    let q = hand.pose(pose).unwrap();
+    hand.joints.iter().zip(q).map(|(j, q)| (j.name.clone(), q.to_degrees())).collect()
+}
+
+fn move_args<'a>(sim: &'a TruthSim, pose: &'a str) -> Vec<&'a str> {
+    vec!["move", "--hand", "hands/test-finger.ron", "--port", sim.sim.link_str(), "--pose", pose]
+}
+
+/// A scenario file: the shipped test finger with `faults`.
+fn finger_scenario(tag: &str, faults: Vec<Fault>) -> PathBuf {
+    let mut scenario = tendon::sim::Scenario::load(&repo_path("sim/test-finger.ron")).unwrap();
+    scenario.faults.extend(faults);
+    let path = std::env::temp_dir().join(format!("tendon-fi-{tag}-{}.ron", std::process::id()));
+    std::fs::write(&path, ron::ser::to_string_pretty(&scenario, Default::default()).unwrap()).unwrap();
+    path
+}
+
+const POSES: [&str; 4] = ["fist", "point", "hook", "open"];
+
+#[test]
+fn stalls_of_the_controller_end_safe_and_never_in_a_false_claim() {
+    let sim = TruthSim::start("fi-stall", &repo_path("sim/test-finger.ron"));
+    let hand = finger();
+    let mut rng = SplitMix64::new(0x5741_11);
+    let mut tally = Tally::default();
+    let mut longest_ridden_ms = 0.0f64;
+    for k in 0..6 {
+        let pose = POSES[k % POSES.len()];
+        let mut child = spawn(&move_args(&sim, pose));
+        // Stalls while it runs: SIGSTOP for 50-500 ms, some 0.1-0.6 s apart.
+        let mut stalls = 0;
+        std::thread::sleep(Duration::from_millis(300 + rng.below(300) as u64));
+        while running(&mut child) && stalls < 3 {
+            let stall_ms = 50 + rng.below(451) as u64;
+            signal(&child, libc::SIGSTOP);
+            std::thread::sleep(Duration::from_millis(stall_ms));
+            signal(&child, libc::SIGCONT);
+            stalls += 1;
+            tally.faults += 1;
+            std::thread::sleep(Duration::from_millis(100 + rng.below(500) as u64));
+        }
+        let ended = wait(format!("move {pose} with {stalls} stall(s)"), child);
+        let truth = sim.truth_after(sim.now_s() + 0.06);
+        if ended.code == Some(0) {
+            for l in ended.stdout.lines().filter(|l| l.contains("the loop stalled")) {
+                if let Some(ms) = l.split("stalled ").nth(1).and_then(|r| r.split(' ').next()) {
+                    longest_ridden_ms = longest_ridden_ms.max(ms.parse().unwrap_or(0.0));
+                }
+            }
+        }
+        // A stall is never blamed on a spool.
+        assert!(!ended.stderr.contains("jammed"), "{ended:?}");
+        judge(&mut tally, &ended, &truth, Some(&pose_deg(&hand, pose)));
+    }
+    let _ = writeln!(
+        std::io::stderr(),
+        "fault injection: the longest stall a move rode out: {longest_ridden_ms:.0} ms"
+    );
+    tally.finish("controller stalls over the pty");
+}
+
+#[test]
+fn a_signal_at_any_instant_of_a_move_or_typing_ends_in_the_verified_safe_state() {
+    let sim = TruthSim::start("fi-signal", &repo_path("sim/test-finger.ron"));
+    let hand = finger();
+    let mut rng = SplitMix64::new(0x5161_4e);
+    let mut tally = Tally::default();
+    let signals = [(libc::SIGTERM, 143), (libc::SIGINT, 130), (libc::SIGHUP, 129)];
+    for k in 0..6 {
+        let (sig, code) = signals[k % signals.len()];
+        let pose = POSES[rng.below(POSES.len())];
+        let typing = k % 2 == 1;
+        let args: Vec<&str> = if typing {
+            vec!["type", "hi", "--hand", "hands/test-finger.ron", "--port", sim.sim.link_str()]
+        } else {
+            move_args(&sim, pose)
+        };
+        let mut child = spawn(&args);
+        let at_ms = 150 + rng.below(1500) as u64;
+        std::thread::sleep(Duration::from_millis(at_ms));
+        let signalled = running(&mut child);
+        if signalled {
+            signal(&child, sig);
+            // A second one while the safe state is entered does not cut it short.
+            std::thread::sleep(Duration::from_millis(2));
+            signal(&child, sig);
+            tally.faults += 1;
+        }
+        let what = format!("{} signal {sig} at {at_ms} ms", if typing { "type" } else { "move" });
+        let ended = wait(what, child);
+        let truth = sim.truth_after(sim.now_s() + 0.06);
+        if signalled && ended.code != Some(0) && ended.code != Some(3) {
+            // Stopped by it: the shell's status for the signal, the hand safe (or NOT SAFE).
+            assert!(ended.code == Some(code) || ended.code == Some(5) || ended.code.is_none(), "{ended:?}");
+        }
+        judge(&mut tally, &ended, &truth, (!typing).then(|| pose_deg(&hand, pose)).as_deref());
+    }
+    tally.finish("signals over the pty");
+}
+
+#[test]
+fn the_simulator_killed_mid_move_is_reported_not_safe_with_every_servo() {
+    let mut tally = Tally::default();
+    let mut rng = SplitMix64::new(0xdead);
+    for k in 0..2 {
+        let sim = TruthSim::start(&format!("fi-kill-{k}"), &repo_path("sim/test-finger.ron"));
+        let child = spawn(&move_args(&sim, "fist"));
+        std::thread::sleep(Duration::from_millis(700 + rng.below(600) as u64));
+        let truth_before = sim.truth_after(0.0);
+        let mut sim = sim;
+        sim.sim.kill();
+        tally.faults += 1;
+        let ended = wait(format!("move fist, simulator killed (run {k})"), child);
+        tally.runs += 1;
+        // Nothing answers any more: every servo is named as not known safe.
+        assert_eq!(ended.code, Some(5), "{ended:?}");
+        let line =
+            ended.stderr.lines().find(|l| l.contains("NOT SAFE")).unwrap_or_else(|| panic!("{ended:?}"));
+        for s in &truth_before.servos {
+            assert!(line.contains(&format!("servo {} ", s.id)), "servo {} not named: {line}", s.id);
+        }
+        assert!(!ended.stdout.contains("safe: "), "{ended:?}");
+        tally.not_safe_named += 1;
+    }
+    tally.finish("simulator killed over the pty");
+}
+
+#[test]
+fn on_a_noisy_line_every_move_ends_reached_or_safe_and_never_in_a_false_claim() {
+    let scenario = finger_scenario(
+        "noisy",
+        vec![Fault::CorruptBytes { probability: 0.01 }, Fault::DropBytes { probability: 0.01 }],
+    );
+    let sim = TruthSim::start("fi-noisy", &scenario);
+    let hand = finger();
+    let mut tally = Tally::default();
+    for pose in ["fist", "open", "hook"] {
+        let ended = wait(format!("move {pose} on a noisy line"), spawn(&move_args(&sim, pose)));
+        tally.faults += 1;
+        let truth = sim.truth_after(sim.now_s() + 0.06);
+        judge(&mut tally, &ended, &truth, Some(&pose_deg(&hand, pose)));
+    }
+    let _ = std::fs::remove_file(&scenario);
+    tally.finish("1 % of reply bytes corrupted and 1 % dropped, over the pty");
+}
