@@ -1,6 +1,7 @@
 //! Plant faults through the SimBus transport: a tendon that snaps (its tension goes to
-//! zero, the finger falls back to rest, the spool's current drops), and the faults
-//! scenario (sim/faults.ron) with its snapped deep flexor, stalled spool and silent ID.
+//! zero, the finger falls back to rest, the spool's current drops), the faults scenario
+//! (sim/faults.ron) with its snapped deep flexor, stalled spool and silent ID, and spools
+//! whose torque goes off (by a write or an overload shutdown) held by their gear trains.
 
 mod plant_support;
 mod sim_support;
@@ -10,8 +11,9 @@ use std::time::Duration;
 use plant_support::*;
 use sim_support::{exchange_n, read, write, WRITE};
 use tendon::bus::Transport;
+use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::sim::faults::Fault;
-use tendon::sim::servo::addr;
+use tendon::sim::servo::{addr, hardware_error};
 use tendon::sim::SimBus;
 
 fn flexion(bus: &SimBus) -> [f64; 3] {
@@ -110,4 +112,90 @@ fn the_faults_scenario_snaps_the_deep_flexor_jams_a_spool_and_silences_one_id() 
     settle(&mut bus, 2000);
     assert!(plant(&bus).is_snapped("fdp"));
     assert_eq!(plant(&bus).tension_n("fdp"), Some(0.0));
+}
+
+/// The spool's hidden truth: where it physically is (raw ticks) and how fast it turns.
+fn spool_ticks(bus: &SimBus, id: u8) -> f64 {
+    bus.servo(id).unwrap().spool_angle_rad() / RAD_PER_PULSE
+}
+
+fn joints(bus: &SimBus) -> Vec<f64> {
+    plant(bus).joint_angles_rad().to_vec()
+}
+
+fn largest_change(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn an_unpowered_spool_holds_against_its_taut_tendon() {
+    let mut bus = bus_for("test-finger.ron");
+    let rest = joints(&bus);
+    current_based(&mut bus, 1, 200);
+    let fdp = truth(&bus, "fdp");
+    goal(&mut bus, 1, ticks_winding(&fdp, 25.0));
+    settle(&mut bus, 900);
+    let pulling = plant(&bus).tension_n("fdp").unwrap();
+    assert!(pulling > 2.0, "taut: {pulling} N");
+    let flexed = joints(&bus);
+    assert!(largest_change(&flexed, &rest) > 0.2, "flexed: {flexed:?} from {rest:?}");
+
+    write_ok(&mut bus, 1, addr::TORQUE_ENABLE, &[0]);
+    let off_at = spool_ticks(&bus, 1);
+    for _ in 0..40 {
+        settle(&mut bus, 50);
+        let moved = spool_ticks(&bus, 1) - off_at;
+        assert!(moved.abs() <= 3.0, "the unpowered spool turned {moved:.0} ticks at {:?}", bus.now().0);
+    }
+    assert!(largest_change(&joints(&bus), &flexed) < 0.01, "the finger stays flexed");
+    assert!(plant(&bus).tension_n("fdp").unwrap() > 0.5 * pulling, "still pulled by the finger");
+    assert_eq!(present_current_ma(&mut bus, 1), 0);
+}
+
+#[test]
+fn a_slack_string_stops_an_unpowered_spool() {
+    let mut bus = bus_for("test-finger.ron");
+    let fdp = truth(&bus, "fdp");
+    // Paying out string at full speed, away from taut: the string stays slack.
+    write_ok(&mut bus, 1, addr::OPERATING_MODE, &[4]);
+    write_ok(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
+    goal(&mut bus, 1, ticks_winding(&fdp, -200.0));
+    settle(&mut bus, 300);
+    let speed = bus.servo(1).unwrap().spool_velocity_rad_s();
+    assert!(speed.abs() > 1.0, "paying out at {speed} rad/s");
+    assert_eq!(plant(&bus).tension_n("fdp"), Some(0.0), "slack");
+
+    write_ok(&mut bus, 1, addr::TORQUE_ENABLE, &[0]);
+    settle(&mut bus, 100);
+    let stopped_at = spool_ticks(&bus, 1);
+    settle(&mut bus, 2000);
+    assert_eq!(spool_ticks(&bus, 1), stopped_at, "a slack string holds nothing, nothing turns the spool");
+    assert_eq!(bus.servo(1).unwrap().spool_velocity_rad_s(), 0.0);
+    assert_eq!(plant(&bus).tension_n("fdp"), Some(0.0));
+}
+
+#[test]
+fn an_overload_shutdown_leaves_the_finger_where_it_was() {
+    let mut bus = bus_for("test-finger.ron");
+    let rest = joints(&bus);
+    let fdp = truth(&bus, "fdp");
+    // Winding the deep flexor far past what the finger allows: the spool stalls at its
+    // current limit against the flexed finger until the servo shuts down on Overload.
+    write_ok(&mut bus, 1, addr::OPERATING_MODE, &[4]);
+    write_ok(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
+    goal(&mut bus, 1, ticks_winding(&fdp, 150.0));
+    while bus.servo(1).unwrap().torque_enabled() {
+        assert!(bus.now().0 < Duration::from_secs(10), "no overload");
+        settle(&mut bus, 5);
+    }
+    let r = read(&mut bus, 1, addr::HARDWARE_ERROR_STATUS, 1).unwrap();
+    assert_eq!(r.data, vec![hardware_error::OVERLOAD], "shut down on overload");
+    let shut_down = joints(&bus);
+    assert!(largest_change(&shut_down, &rest) > 0.5, "flexed hard: {shut_down:?} from {rest:?}");
+
+    settle(&mut bus, 2000);
+    let after = joints(&bus);
+    let drift = largest_change(&after, &shut_down);
+    assert!(drift < 0.05, "the finger moved {drift:.3} rad after the shutdown: {after:?} from {shut_down:?}");
+    assert!(plant(&bus).tension_n("fdp").unwrap() > 5.0, "the train still holds the tendon");
 }

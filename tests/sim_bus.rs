@@ -10,7 +10,7 @@ use tendon::bus::Transport;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::packet;
 use tendon::sim::faults::{Fault, FaultInjector};
-use tendon::sim::servo::addr;
+use tendon::sim::servo::{addr, ServoPhysics};
 use tendon::sim::{SimBus, SpringStop, SpringStopPlant};
 
 const BAUD: u32 = 1_000_000;
@@ -252,6 +252,45 @@ fn a_hard_stop_stalls_the_spool_into_overload() {
     let r = read(&mut bus, 1, addr::HARDWARE_ERROR_STATUS, 1).unwrap();
     assert_eq!((r.error, r.data[0]), (0x80, 0x20));
     assert!(!bus.servo(1).unwrap().torque_enabled());
+}
+
+#[test]
+fn a_load_past_the_gear_friction_back_drives_an_unpowered_spool_slowly() {
+    let mut bus = bus_with(1);
+    let servo = bus.servo_mut(1).unwrap();
+    servo.set_physics(ServoPhysics { initial_angle_rad: 5.0, ..*servo.physics() });
+    // A spring wound 5 rad: 1 N·m on the spool, past what the gear train holds.
+    let spring = SpringStop {
+        id: 1,
+        stiffness_nm_per_rad: 0.2,
+        rest_angle_rad: 0.0,
+        stop_min_rad: -10.0,
+        stop_max_rad: 10.0,
+    };
+    bus.set_plant(Box::new(SpringStopPlant::new(vec![spring])));
+    let motor = Model::Xc330T288.motor();
+    let holds_nm = motor.backdrive_friction_nm();
+    // No faster than the excess torque over the train's damping allows.
+    let top_speed = (1.0 - holds_nm) / motor.speed_torque_slope_nm_s_per_rad();
+    let mut fastest: f64 = 0.0;
+    for _ in 0..500 {
+        bus.sleep(Duration::from_millis(10));
+        let servo = bus.servo(1).unwrap();
+        assert!(!servo.torque_enabled());
+        fastest = fastest.max(servo.spool_velocity_rad_s().abs());
+        assert!(servo.spool_velocity_rad_s() <= 0.0, "turned only by the spring, never back");
+    }
+    assert!(
+        fastest > 0.5 && fastest <= top_speed,
+        "back-driven at up to {fastest} rad/s (bound {top_speed})"
+    );
+    // It yields until the spring no longer passes the friction, and stops there.
+    let held_at = holds_nm / 0.2;
+    let angle = bus.servo(1).unwrap().spool_angle_rad();
+    assert!(
+        angle > held_at && angle < held_at + 0.05,
+        "came to rest at {angle} rad, friction holds below {held_at}"
+    );
 }
 
 #[test]

@@ -13,6 +13,16 @@
 //! torque / stall current, back-EMF = supply / no-load speed, resistance = supply /
 //! stall current) whose voltage is capped by Goal PWM and PWM Limit, and a spool with
 //! reflected inertia. Temperature follows a first-order model driven by current².
+//!
+//! Powered, the spec sheet's constants already carry the gear train's losses (its torque
+//! per amp is measured at the output). Unpowered (torque off by a write or by a hardware
+//! error's shutdown) the spool is what a 288:1 train makes it, hardly back-drivable: it
+//! does not turn until the load on it passes the model's back-drive friction
+//! ([`crate::dynamixel::control_table::MotorSpec::backdrive_friction_nm`], 0.39 N·m for
+//! an XC330-T288: a tendon pulling 47 N on an 8 mm spool), and past that it turns
+//! slowly, against the same friction plus the motor's speed-torque slope on the
+//! reflected inertia. A tendon held by its joints' passive stiffness (a few N) therefore
+//! leaves the spool where it was, and a slack string (no load) stops it.
 
 use crate::dynamixel::control_table::{
     Access, Area, ControlTable, Limit, Model, Register, BAUD_RATES, RAD_PER_PULSE,
@@ -1128,11 +1138,13 @@ impl VirtualServo {
         // Spool: J dω/dt = motor + load - friction.
         if self.spool_locked {
             self.velocity_rad_s = 0.0;
-        } else {
+        } else if self.torque_enabled() {
             let torque = self.direction() * kt * self.current_a + load_nm
                 - self.physics.friction_nm_s_per_rad * self.velocity_rad_s;
             self.velocity_rad_s += torque / inertia * dt;
             self.angle_rad += self.velocity_rad_s * dt;
+        } else {
+            self.back_drive(dt, load_nm, inertia);
         }
 
         // Overload: output saturated on a stalled spool for too long.
@@ -1156,6 +1168,24 @@ impl VirtualServo {
         if self.temperature_c > f64::from(self.u8_at(addr::TEMPERATURE_LIMIT)) {
             self.latch_hardware_error(hardware_error::OVERHEATING);
         }
+    }
+
+    /// The unpowered spool: the gear train holds it against up to the model's
+    /// back-drive friction; past that it turns against the same friction plus the
+    /// motor's speed-torque slope (implicit, so any step is stable), and friction only
+    /// ever stops it, never turns it back.
+    fn back_drive(&mut self, dt: f64, load_nm: f64, inertia: f64) {
+        let motor = self.model.motor();
+        let holds_nm = motor.backdrive_friction_nm();
+        let omega = self.velocity_rad_s;
+        if omega == 0.0 && load_nm.abs() <= holds_nm {
+            return;
+        }
+        let way = if omega != 0.0 { omega.signum() } else { load_nm.signum() };
+        let damping = motor.speed_torque_slope_nm_s_per_rad() + self.physics.friction_nm_s_per_rad;
+        let next = (inertia * omega + (load_nm - way * holds_nm) * dt) / (inertia + damping * dt);
+        self.velocity_rad_s = if next * way > 0.0 { next } else { 0.0 };
+        self.angle_rad += self.velocity_rad_s * dt;
     }
 
     fn position_loop(&mut self, dt: f64, vel_s: f64, inertia: f64) -> f64 {

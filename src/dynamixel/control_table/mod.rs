@@ -729,5 +729,21 @@ mod tests {
         assert!((m.torque_constant_nm_per_a() - 1.15).abs() < 1e-9);
         assert!((m.rotor_torque_constant_nm_per_a() - 1.15 / 288.35).abs() < 1e-12);
         assert!((m.resistance_ohm() - 13.875).abs() < 1e-9);
+        assert!(
+            (m.speed_torque_slope_nm_s_per_rad() - 0.92 / (65.0 * std::f64::consts::TAU / 60.0)).abs()
+                < 1e-12
+        );
+    }
+
+    #[test]
+    fn an_unpowered_gear_train_holds_tenths_of_a_newton_metre() {
+        let holds = |m: Model| m.motor().backdrive_friction_nm();
+        assert!((holds(Model::Xc330T288) - 0.385).abs() < 0.005, "{}", holds(Model::Xc330T288));
+        assert!((holds(Model::Xl330M288) - 0.161).abs() < 0.005, "{}", holds(Model::Xl330M288));
+        assert!((holds(Model::Xm430W350) - 1.63).abs() < 0.01, "{}", holds(Model::Xm430W350));
+        // Each below its stall torque: a servo can still wind against its own train.
+        for m in Model::ALL {
+            assert!(holds(m) < 0.5 * m.motor().stall_torque_nm, "{m:?}");
+        }
     }
 }

@@ -75,6 +75,33 @@ impl MotorSpec {
     pub fn no_load_speed_rad_s(&self) -> f64 {
         self.no_load_speed_rpm * std::f64::consts::TAU / 60.0
     }
+
+    /// The motor's speed-torque slope at the output: stall torque over no-load speed
+    /// (N·m per rad/s; the same as torque constant x back-EMF / resistance).
+    pub fn speed_torque_slope_nm_s_per_rad(&self) -> f64 {
+        self.stall_torque_nm / self.no_load_speed_rad_s()
+    }
+
+    /// Torque at the output (N·m) that an unpowered servo's gear train holds without
+    /// turning: back-driving it takes more, and once turning the train resists with this
+    /// much plus [`Self::speed_torque_slope_nm_s_per_rad`] per rad/s.
+    ///
+    /// No spec sheet gives it; it is read from the spec's own figures. In a lossless motor
+    /// and gear train the output torque per ampere equals the back-EMF per output rad/s
+    /// (both are N x the rotor's constant, in SI units). The spec's stall torque per
+    /// stall current is some 70 % of its supply over no-load speed (XC330-T288: 1.15
+    /// N·m/A against 1.63 V·s/rad); the difference at stall,
+    /// `stall torque x (back-EMF constant / torque constant - 1)`, is what the 288:1
+    /// spur train and the motor's own friction take: 0.39 N·m for the XC330-T288, 0.16
+    /// N·m for the XL330-M288 (plastic gears, smaller motor), 1.6 N·m for the
+    /// XM430-W350. Taking all of it as load-independent friction reads the loss at its
+    /// highest: a real train's mesh friction grows with the torque it carries, so it
+    /// holds a little less when lightly loaded. The order is what matters here: tenths
+    /// of a N·m for the 330s, while the joints' passive stiffness pulls a tendon a few
+    /// N, a few hundredths of a N·m on a 7-8 mm spool.
+    pub fn backdrive_friction_nm(&self) -> f64 {
+        self.stall_torque_nm * (self.back_emf_v_per_rad_s() / self.torque_constant_nm_per_a() - 1.0)
+    }
 }
 
 pub(super) const XM430_W350: Columns = Columns {
