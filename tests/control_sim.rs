@@ -699,9 +699,11 @@ fn moves_by_controllers_of_their_own_start_from_where_the_last_left_the_finger()
     }
 }
 
-/// A reboot (as a power cycle) loses the servos' turn counts with the finger open: the next
-/// controller matches each spool's turn, writes it into the servo's Homing Offset, and the
-/// controllers after it, the finger left in a fist, find the servos in the calibration's frame.
+/// A reboot (as a power cycle) restarts each servo's count within one turn of its Homing
+/// Offset, with the finger open (unpowered, the spools hold it there): the turns the first
+/// controller matched at power-on stay in the Homing Offsets, the next controller matches
+/// them again, and the controllers after it, the finger left in a fist, find the servos in
+/// the calibration's frame.
 #[test]
 fn after_a_reboot_the_turns_are_matched_and_kept_in_the_homing_offset() {
     let hand = test_finger();
@@ -721,10 +723,13 @@ fn after_a_reboot_the_turns_are_matched_and_kept_in_the_homing_offset() {
     let after: Vec<i64> = (1..=5u8)
         .map(|id| client.transport_mut().servo_mut(id).unwrap().register_value("present_position").unwrap())
         .collect();
-    assert!(
-        before.iter().zip(&after).any(|(b, a)| b != a),
-        "the reboot lost a turn count: {before:?} -> {after:?}"
-    );
+    for id in 1..=5u8 {
+        let servo = client.transport_mut().servo_mut(id).unwrap();
+        let homing = servo.register_value("homing_offset").unwrap();
+        let (b, a) = (before[usize::from(id) - 1], after[usize::from(id) - 1]);
+        assert!((homing..homing + 4096).contains(&a), "servo {id}: count {a} restarts within a turn of {homing}");
+        assert!((a - b).abs() <= 3, "servo {id}: the unpowered spool held the open finger: {b} -> {a}");
+    }
     reach(&mut client, "fist");
     let homing: Vec<i64> = (1..=5u8)
         .map(|id| client.transport_mut().servo_mut(id).unwrap().register_value("homing_offset").unwrap())
