@@ -727,7 +727,10 @@ fn after_a_reboot_the_turns_are_matched_and_kept_in_the_homing_offset() {
         let servo = client.transport_mut().servo_mut(id).unwrap();
         let homing = servo.register_value("homing_offset").unwrap();
         let (b, a) = (before[usize::from(id) - 1], after[usize::from(id) - 1]);
-        assert!((homing..homing + 4096).contains(&a), "servo {id}: count {a} restarts within a turn of {homing}");
+        assert!(
+            (homing..homing + 4096).contains(&a),
+            "servo {id}: count {a} restarts within a turn of {homing}"
+        );
         assert!((a - b).abs() <= 3, "servo {id}: the unpowered spool held the open finger: {b} -> {a}");
     }
     reach(&mut client, "fist");

@@ -16,6 +16,9 @@
 //! `k * (stretch + tau * stretch rate)` (never less than zero: its internal damping lets
 //! a spool driven into a finger at its hard stops come to rest), and each spool carries
 //! `-dir * tension * r` (N·m): a tendon that pulls resists winding, and never pushes.
+//! A slack tendon pulls nothing, so its spool feels no torque at all; a spool whose servo
+//! is unpowered is held by its gear train ([`super::servo`]), so the finger stays where
+//! its tendons left it.
 //!
 //! Ticks in the truth are raw spool ticks: the physical angle over one encoder pulse, as
 //! Present Position reads with Drive Mode's reverse bit clear, no Homing Offset and the
