@@ -84,9 +84,26 @@ struct ServoTruth {
 }
 
 impl ServoTruth {
-    fn is_safe(&self) -> bool {
-        !self.torque_enabled || self.goal_current_raw.abs() <= HOLD_RAW_MAX
+    /// Torque off, or holding at no more than `hold_raw_max` of Goal Current.
+    fn is_safe(&self, hold_raw_max: i64) -> bool {
+        !self.torque_enabled || self.goal_current_raw.abs() <= hold_raw_max
     }
+}
+
+/// The most Goal Current (raw, 1 mA on an XC330) a "safe: ... holding at 20 mA" or
+/// "holding the pose at up to 86 mA" line allows, one LSB of rounding included; the
+/// default hold's without such a line.
+fn said_hold_raw_max(said: &str) -> i64 {
+    said.lines()
+        .filter(|l| l.contains("safe: ") && !l.contains("NOT SAFE"))
+        .filter_map(|l| {
+            let after = l.split("holding ").nth(1)?;
+            let before_ma = after.split(" mA").next()?;
+            before_ma.rsplit(' ').next()?.parse::<f64>().ok()
+        })
+        .map(|ma| ma.round() as i64 + 1)
+        .max()
+        .unwrap_or(HOLD_RAW_MAX)
 }
 
 /// A simulator over a pty that keeps its truth in a file.
@@ -174,7 +191,8 @@ fn wait(what: String, child: Child) -> Ended {
 fn judge(tally: &mut Tally, ended: &Ended, truth: &Truth, target: Option<&[(String, f64)]>) {
     tally.runs += 1;
     let said = format!("{}\n{}", ended.stdout, ended.stderr);
-    let unsafe_ids: Vec<u8> = truth.servos.iter().filter(|s| !s.is_safe()).map(|s| s.id).collect();
+    let hold_max = said_hold_raw_max(&said);
+    let unsafe_ids: Vec<u8> = truth.servos.iter().filter(|s| !s.is_safe(hold_max)).map(|s| s.id).collect();
     let not_safe_line = said.lines().find(|l| l.contains("NOT SAFE"));
     let safe_said = said.lines().any(|l| l.contains("safe: ") && !l.contains("NOT SAFE"));
     let mut claim = |why: String| tally.false_claims.push(format!("{}: {why}\n{said}", ended.what));
@@ -359,4 +377,230 @@ fn on_a_noisy_line_every_move_ends_reached_or_safe_and_never_in_a_false_claim() 
     }
     let _ = std::fs::remove_file(&scenario);
     tally.finish("1 % of reply bytes corrupted and 1 % dropped, over the pty");
+}
+
+/// In-process: the simulated bus behind a transport that stalls (the controller not run
+/// for 50-500 ms: nothing goes out meanwhile, the servos' clock runs on) and raises the
+/// stop flag at one random write.
+mod in_process {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::Duration;
+
+    use tendon::bus::{Instant, Transport, TransportError};
+    use tendon::control::run::{Controller, LoopOptions};
+    use tendon::control::safe_state::{Found, SafeReport};
+    use tendon::control::ControlError;
+    use tendon::dynamixel::control_table::RAD_PER_PULSE;
+    use tendon::dynamixel::{Client, ClientConfig};
+    use tendon::sim::faults::{Fault, FaultInjector, SplitMix64};
+    use tendon::sim::tendon_plant::TendonPlant;
+    use tendon::sim::{Scenario, SimBus};
+    use tendon::spool::{MeasuredSpool, Winding};
+
+    use super::{finger, repo_path, Tally, TRUTH_TOLERANCE_DEG};
+
+    struct Faulty {
+        bus: SimBus,
+        rng: SplitMix64,
+        stall_chance: f64,
+        stop_at_write: Option<u64>,
+        stop: &'static AtomicBool,
+        writes: u64,
+        stalls: u32,
+    }
+
+    impl Transport for Faulty {
+        fn name(&self) -> &str {
+            self.bus.name()
+        }
+        fn baud_rate(&self) -> u32 {
+            self.bus.baud_rate()
+        }
+        fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
+            self.bus.set_baud_rate(baud)
+        }
+        fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+            self.writes += 1;
+            if self.stop_at_write == Some(self.writes) {
+                self.stop.store(true, Ordering::SeqCst);
+            }
+            if self.stall_chance > 0.0 && self.rng.next_f64() < self.stall_chance {
+                self.stalls += 1;
+                let stall = Duration::from_millis(50 + self.rng.below(451) as u64);
+                self.bus.sleep(stall);
+            }
+            self.bus.write_all(bytes)
+        }
+        fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
+            self.bus.read(buf, deadline)
+        }
+        fn discard_input(&mut self) -> Result<(), TransportError> {
+            self.bus.discard_input()
+        }
+        fn now(&self) -> Instant {
+            self.bus.now()
+        }
+        fn sleep(&mut self, duration: Duration) {
+            self.bus.sleep(duration)
+        }
+    }
+
+    /// The shipped test finger's bus with its spools' true calibration.
+    fn finger_bus() -> (SimBus, Vec<Option<MeasuredSpool>>) {
+        let scenario = Scenario::load(&repo_path("sim/test-finger.ron")).unwrap();
+        let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
+        let hand = finger();
+        let mut measured = vec![None; hand.tendon_count()];
+        for t in plant.tendons() {
+            let i = hand.tendon_index(&t.name).unwrap();
+            measured[i] = Some(MeasuredSpool {
+                zero_offset_ticks: t.taut_ticks().round() as i32,
+                radius_mm: t.radius_mm,
+                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
+            });
+        }
+        let _ = RAD_PER_PULSE;
+        (scenario.build_bus().unwrap(), measured)
+    }
+
+    /// Servos unsafe by the simulator's memory: torque on with more Goal Current than the
+    /// report says it holds at (the default hold's where it says nothing of the servo).
+    fn unsafe_by_truth(bus: &mut SimBus, safe: &SafeReport) -> Vec<u8> {
+        let ids: Vec<u8> = bus.servos().iter().map(|s| s.id()).collect();
+        ids.into_iter()
+            .filter(|&id| {
+                let said = safe.servos.iter().find(|s| s.id == id).and_then(|s| match s.found {
+                    Found::Holding { goal_current_ma } => Some(goal_current_ma.round() as i64 + 1),
+                    _ => None,
+                });
+                let s = bus.servo_mut(id).unwrap();
+                s.torque_enabled()
+                    && s.register_value("goal_current").unwrap().abs() > said.unwrap_or(super::HOLD_RAW_MAX)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn stalls_stops_and_a_noisy_line_on_the_virtual_clock_never_end_in_a_false_claim() {
+        let hand = finger();
+        let mut rng = SplitMix64::new(0x1f_1f);
+        let mut tally = Tally::default();
+        let mut longest_ridden_s = 0.0f64;
+        for run in 0..12u64 {
+            let (mut bus, measured) = finger_bus();
+            let noisy = run % 3 == 2;
+            if noisy {
+                bus.set_faults(FaultInjector::new(
+                    run,
+                    vec![Fault::CorruptBytes { probability: 0.01 }, Fault::DropBytes { probability: 0.01 }],
+                ));
+            }
+            let stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
+            let stop_at_write = (run % 3 == 1).then(|| 30 + rng.below(600) as u64);
+            let transport = Faulty {
+                bus,
+                rng: SplitMix64::new(run),
+                stall_chance: if run % 3 == 0 { 1.0 / 150.0 } else { 0.0 },
+                stop_at_write,
+                stop,
+                writes: 0,
+                stalls: 0,
+            };
+            let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
+            let mut client = Client::with_config(transport, config);
+            let pose = super::POSES[rng.below(super::POSES.len())];
+            let target = hand.pose(pose).unwrap().to_vec();
+            let what = format!("in-process run {run}: move {pose}");
+            let options = LoopOptions::default();
+            let mut controller = match Controller::start(&mut client, &hand, &measured, options) {
+                Ok(c) => c,
+                Err(e) => {
+                    // The noisy line can defeat the start's pings (three tries each): then
+                    // nothing was written, or what was is in the safe state read back.
+                    tally.runs += 1;
+                    tally.faults += 1;
+                    let truly_unsafe = match e.safe_report() {
+                        Some(safe) => unsafe_by_truth(&mut client.transport_mut().bus, safe),
+                        None => unsafe_by_truth(
+                            &mut client.transport_mut().bus,
+                            &SafeReport::untouched(options.policy.safe_state),
+                        ),
+                    };
+                    if !truly_unsafe.is_empty() {
+                        tally
+                            .false_claims
+                            .push(format!("{what}: start failed ({e}), servos {truly_unsafe:?} left unsafe"));
+                    }
+                    continue;
+                }
+            };
+            controller.set_stop_flag(stop);
+            let (trajectory, _) = controller.plan_move(&target, 1.0).unwrap();
+            let result = controller.run(&mut client, &trajectory, &mut |_| Ok(()));
+            let faults = client.transport().stalls
+                + u32::from(stop.load(std::sync::atomic::Ordering::SeqCst))
+                + u32::from(noisy);
+            tally.faults += faults;
+            tally.runs += 1;
+            let mut claim = |why: String| tally.false_claims.push(format!("{what}: {why}"));
+            let safe = match &result {
+                Ok(report) => {
+                    longest_ridden_s = longest_ridden_s.max(report.longest_stall_s);
+                    // "Reached" by the estimate: the plant's truth must agree.
+                    let estimate_off = report
+                        .estimated_rad
+                        .iter()
+                        .zip(trajectory.end_rad())
+                        .map(|(e, t)| (e - t).abs().to_degrees())
+                        .fold(0.0, f64::max);
+                    if estimate_off <= 2.0 {
+                        let truth =
+                            client.transport().bus.tendon_plant().unwrap().joint_angles_rad().to_vec();
+                        for ((j, q), t) in hand.joints.iter().zip(&truth).zip(trajectory.end_rad()) {
+                            if (q - t).abs().to_degrees() > TRUTH_TOLERANCE_DEG {
+                                claim(format!(
+                                    "reached by the estimate, but {} is {:.2} deg by the truth, target {:.2}",
+                                    j.name,
+                                    q.to_degrees(),
+                                    t.to_degrees()
+                                ));
+                            }
+                        }
+                    }
+                    controller.finish(&mut client)
+                }
+                Err(e) => match e.safe_report() {
+                    Some(s) => s.clone(),
+                    None => panic!("{what}: an error without a safe state: {e}"),
+                },
+            };
+            let truly_unsafe = unsafe_by_truth(&mut client.transport_mut().bus, &safe);
+            if safe.verified() {
+                if truly_unsafe.is_empty() {
+                    tally.verified += 1;
+                } else {
+                    claim(format!("said {safe}, but servos {truly_unsafe:?} are not"));
+                }
+            } else {
+                let said: Vec<u8> = safe.unsafe_servos().map(|s| s.id).collect();
+                if truly_unsafe.iter().all(|id| said.contains(id)) {
+                    tally.not_safe_named += 1;
+                } else {
+                    claim(format!("said {safe}, but the truth has {truly_unsafe:?} unsafe"));
+                }
+            }
+            if let Err(e @ ControlError::Fault { .. }) = &result {
+                assert!(!e.to_string().contains("jammed"), "{what}: a stall is no jam: {e}");
+            }
+        }
+        let _ = std::io::Write::write_all(
+            &mut std::io::stderr(),
+            format!(
+                "fault injection (in-process): the longest stall a move rode out: {:.0} ms\n",
+                longest_ridden_s * 1e3
+            )
+            .as_bytes(),
+        );
+        tally.finish("stalls, stops and a noisy line, in-process");
+    }
 }

@@ -466,6 +466,9 @@ fn path_ranges_mm(hand: &Hand) -> Result<Vec<(f64, f64)>, ControlError> {
 /// Below this a spool counts as standing still (about 2 rpm, 8 velocity units).
 const STUCK_BELOW_RAD_S: f64 = 0.2;
 
+/// How much more than a spool pulls at the end of a move its pose hold allows.
+const POSE_HOLD_MARGIN: f64 = 1.25;
+
 /// Share of a tendon's tension limit its spool's Goal Current allows at stall.
 const TENSION_CAP_SHARE: f64 = 0.95;
 
@@ -600,6 +603,7 @@ impl<'h> Controller<'h> {
                     // Not read yet: the hold current is low anyway.
                     current_limit_ma: f64::INFINITY,
                     hold_ticks: None,
+                    hold_ma: None,
                 })
                 .collect(),
         );
@@ -879,9 +883,20 @@ impl<'h> Controller<'h> {
     }
 
     /// The end of a command that drives the hand: every servo in the policy's safe state,
-    /// read back.
+    /// read back. A hold keeps the pose the move reached: each spool at what it pulls now
+    /// and a quarter more (at least the state's hold current, at most its moving Goal
+    /// Current), so the hand neither sags nor pulls harder than the pose needs.
     pub fn finish<T: Transport>(&mut self, client: &mut Client<T>) -> SafeReport {
-        self.go_safe(client, self.options.policy.safe_state)
+        let state = self.options.policy.safe_state;
+        let mut servos = self.safe_servos();
+        if let SafeState::HoldLowCurrent { current_ma } = state {
+            for (i, s) in servos.iter_mut().enumerate() {
+                let pulls_ma = self.current_ma[i].map_or(0.0, f64::abs) * POSE_HOLD_MARGIN;
+                s.hold_ma =
+                    Some(pulls_ma.max(current_ma).min(self.servos[i].goal_current_ma.max(current_ma)));
+            }
+        }
+        self.enter_safe_state(client, &servos, state)
     }
 
     fn run_trajectory<T: Transport>(
@@ -1517,6 +1532,7 @@ impl<'h> Controller<'h> {
                 id: s.id,
                 model: s.model,
                 current_limit_ma: s.current_limit_ma,
+                hold_ma: None,
                 hold_ticks: Some(
                     (i64::from(self.measured_ticks[i].unwrap_or(self.commanded_ticks[i]))
                         - self.turn_offset_ticks[i]) as i32,
@@ -1527,10 +1543,20 @@ impl<'h> Controller<'h> {
 
     /// Puts every servo in `state` and reads them back ([`safe_state::enter`]).
     fn go_safe<T: Transport>(&mut self, client: &mut Client<T>, state: SafeState) -> SafeReport {
+        let servos = self.safe_servos();
+        self.enter_safe_state(client, &servos, state)
+    }
+
+    fn enter_safe_state<T: Transport>(
+        &mut self,
+        client: &mut Client<T>,
+        servos: &[SafeServo],
+        state: SafeState,
+    ) -> SafeReport {
         // The loop's reply margin is tight; the safe state waits as one-shot commands do.
         let loop_margin_us = client.config().margin_us;
         client.config_mut().margin_us = loop_margin_us.max(ONE_SHOT_MARGIN_US);
-        let report = safe_state::enter(client, &self.safe_servos(), state);
+        let report = safe_state::enter(client, servos, state);
         client.config_mut().margin_us = loop_margin_us;
         report
     }

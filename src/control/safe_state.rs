@@ -30,6 +30,9 @@ pub struct SafeServo {
     pub current_limit_ma: f64,
     /// The goal to hold at (the servo's own ticks: the last reading); `None` leaves the goal.
     pub hold_ticks: Option<i32>,
+    /// The hold current of this servo where it is not the state's (mA): the end of a move
+    /// holds the pose with what it needs.
+    pub hold_ma: Option<f64>,
 }
 
 /// What a servo read back.
@@ -124,11 +127,26 @@ impl fmt::Display for SafeReport {
         let off = ids(&|s| matches!(s.found, Found::TorqueOff));
         let mut safe_parts = Vec::new();
         if !holding.is_empty() {
+            let most_ma = self
+                .servos
+                .iter()
+                .filter_map(|s| match s.found {
+                    Found::Holding { goal_current_ma } => Some(goal_current_ma),
+                    _ => None,
+                })
+                .fold(0.0, f64::max);
             let ma = match self.state {
-                SafeState::HoldLowCurrent { current_ma } => format!("{current_ma} mA"),
-                SafeState::TorqueOff => "low current".into(),
+                SafeState::HoldLowCurrent { current_ma } if most_ma <= current_ma + 1.0 => {
+                    format!("at {current_ma} mA")
+                }
+                _ => format!("the pose at up to {most_ma:.0} mA"),
             };
-            safe_parts.push(format!("{} {} holding at {ma}", holding.len(), servos_word(holding.len())));
+            let which = if holding.len() == self.servos.len() {
+                format!("{} {}", holding.len(), servos_word(holding.len()))
+            } else {
+                format!("{} {}", servos_word(holding.len()), id_list(&holding))
+            };
+            safe_parts.push(format!("{which} holding {ma}"));
         }
         if !off.is_empty() {
             let which = if off.len() == self.servos.len() {
@@ -185,10 +203,12 @@ fn current_raw(model: Model, ma: f64) -> i16 {
     (ma / lsb_ma).round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
 }
 
-/// The hold current a servo gets (mA): the state's, at most its Current Limit.
+/// The hold current a servo gets (mA): its own or the state's, at most its Current Limit.
 fn hold_ma(state: SafeState, servo: &SafeServo) -> f64 {
     match state {
-        SafeState::HoldLowCurrent { current_ma } => current_ma.min(servo.current_limit_ma),
+        SafeState::HoldLowCurrent { current_ma } => {
+            servo.hold_ma.unwrap_or(current_ma).min(servo.current_limit_ma)
+        }
         SafeState::TorqueOff => 0.0,
     }
 }
@@ -313,7 +333,7 @@ mod tests {
     use crate::sim::SimBus;
 
     fn servo(id: u8) -> SafeServo {
-        SafeServo { id, model: Model::Xc330T288, current_limit_ma: 910.0, hold_ticks: None }
+        SafeServo { id, model: Model::Xc330T288, current_limit_ma: 910.0, hold_ticks: None, hold_ma: None }
     }
 
     #[test]
