@@ -426,9 +426,9 @@ fn a_servo_that_stops_answering_mid_move_ends_in_the_safe_state_within_its_miss_
         Ok(())
     });
     let text = fault_text(&result);
-    // Frozen while silent, safe once silent for 50 ms (the tenth missed cycle at 200 Hz).
-    assert!(text.contains("servo 4: no reply for 10 cycle(s)"), "{text}");
-    assert_eq!(cycles, 9, "nine cycles frozen, the tenth one safe");
+    // Frozen while silent, safe once silent for 100 ms (the twentieth missed cycle at 200 Hz).
+    assert!(text.contains("servo 4: no reply for 20 cycle(s)"), "{text}");
+    assert_eq!(cycles, 19, "nineteen cycles frozen, the twentieth one safe");
     // The silent servo cannot be read back: the report says so, the others are safe.
     let Err(e) = &result else { unreachable!() };
     let safe = e.safe_report().unwrap();

@@ -604,3 +604,56 @@ mod in_process {
         tally.finish("stalls, stops and a noisy line, in-process");
     }
 }
+
+#[test]
+fn the_readme_pose_sequence_under_cpu_load_reaches_or_says_the_true_cause() {
+    // Two busy loops, one per core, for as long as the sequence runs.
+    let busy = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let spinners: Vec<_> = (0..2)
+        .map(|_| {
+            let busy = busy.clone();
+            std::thread::spawn(move || {
+                let mut x = 0u64;
+                while busy.load(std::sync::atomic::Ordering::Relaxed) {
+                    x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+                    std::hint::black_box(x);
+                }
+            })
+        })
+        .collect();
+    let sim = TruthSim::start("fi-load", &repo_path("sim/test-finger.ron"));
+    let hand = finger();
+    let mut tally = Tally::default();
+    let mut reached = 0;
+    let mut stopped = Vec::new();
+    for pose in ["open", "hook", "open", "fist", "point", "hook", "rest", "fist", "open"] {
+        let ended = wait(format!("move {pose} under load"), spawn(&move_args(&sim, pose)));
+        tally.faults += 1;
+        let truth = sim.truth_after(sim.now_s() + 0.06);
+        judge(&mut tally, &ended, &truth, Some(&pose_deg(&hand, pose)));
+        if ended.code == Some(0) {
+            reached += 1;
+        } else {
+            // Not reached, or stopped: never a stall blamed on a spool, always the hand safe.
+            assert!(!ended.stderr.contains("jammed"), "{ended:?}");
+            assert!(matches!(ended.code, Some(3) | Some(4)), "{ended:?}");
+            stopped.push(
+                ended
+                    .stderr
+                    .lines()
+                    .find(|l| l.starts_with("error") || l.starts_with("not reached"))
+                    .unwrap_or("")
+                    .to_string(),
+            );
+        }
+    }
+    busy.store(false, std::sync::atomic::Ordering::Relaxed);
+    for s in spinners {
+        s.join().unwrap();
+    }
+    let _ = writeln!(
+        std::io::stderr(),
+        "fault injection (CPU load): {reached} of 9 poses reached; the others: {stopped:?}"
+    );
+    tally.finish("the README's pose sequence with two busy loops on the two cores");
+}

@@ -386,9 +386,17 @@ pub fn stopped(hand: &Hand, measured: &[Option<MeasuredSpool>], e: ControlError)
         return Err(e.into());
     };
     let verified = safe.verified();
-    match uncalibrated_slack_hint(hand, measured, &e) {
-        Some(hint) => eprintln!("error: {e}\nhint: {hint}"),
-        None => eprintln!("error: {e}"),
+    eprintln!("error: {e}");
+    if let Some(hint) = uncalibrated_slack_hint(hand, measured, &e) {
+        eprintln!("hint: {hint}");
+    }
+    if let ControlError::Fault { faults, .. } = &e {
+        if tendon::control::fault::every_servo_silent(faults, hand.tendon_count()) {
+            eprintln!(
+                "hint: every servo went silent at once: the port, the adapter, the bus power or \
+                 the machine (too loaded to serve the link in time), not the servos one by one"
+            );
+        }
     }
     Ok(ExitCode::from(match (&e, verified) {
         (_, false) => exit::NOT_SAFE,

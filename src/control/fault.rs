@@ -243,6 +243,13 @@ impl fmt::Display for Fault {
     }
 }
 
+/// Whether `faults` are every one of `servo_count` servos gone silent at once: the bus
+/// itself (port, adapter, power, a host too loaded to serve it), not one servo.
+pub fn every_servo_silent(faults: &[Fault], servo_count: usize) -> bool {
+    let silent = faults.iter().filter(|f| matches!(f.kind, FaultKind::NoReply { .. })).count();
+    servo_count > 1 && silent == servo_count
+}
+
 /// Why a servo is rebooted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RebootReason {
@@ -1046,5 +1053,15 @@ mod tests {
                 safe |= matches!(d.action, Action::Safe { .. });
             }
         }
+    }
+
+    #[test]
+    fn the_whole_bus_silent_is_told_from_one_servo_silent() {
+        let silent = |id| Fault { id, kind: FaultKind::NoReply { missed_cycles: 20 } };
+        assert!(every_servo_silent(&[silent(1), silent(2), silent(3)], 3));
+        assert!(!every_servo_silent(&[silent(1), silent(3)], 3));
+        let slack = Fault { id: 2, kind: FaultKind::UnexpectedSlack { cycles: 30 } };
+        assert!(!every_servo_silent(&[silent(1), slack, silent(3)], 3));
+        assert!(!every_servo_silent(&[silent(1)], 1), "one servo is one servo");
     }
 }

@@ -160,9 +160,9 @@ impl Default for LoopOptions {
             policy: FaultPolicy {
                 missed_cycles_allowed: 2,
                 // A loaded host delays a few replies in a row (the simulator's, a USB
-                // adapter's): a servo is lost once silent for 50 ms, with the hand frozen
+                // adapter's): a servo is lost once silent for 100 ms, the hand frozen
                 // meanwhile (no goal is sent from a missing reading).
-                min_silence_s: 0.05,
+                min_silence_s: 0.1,
                 slack_cycles_allowed: 25,
                 // A spool off its goal for 0.1 s at 200 Hz is stuck (before its antagonists,
                 // let go, count as slack).
