@@ -426,9 +426,16 @@ fn a_servo_that_stops_answering_mid_move_ends_in_the_safe_state_within_its_miss_
         Ok(())
     });
     let text = fault_text(&result);
-    // Frozen while silent, safe once silent for 100 ms (the twentieth missed cycle at 200 Hz).
-    assert!(text.contains("servo 4: no reply for 20 cycle(s)"), "{text}");
-    assert_eq!(cycles, 19, "nineteen cycles frozen, the twentieth one safe");
+    // Frozen while silent, safe once silent for 100 ms (some 20 cycles at 200 Hz; fewer,
+    // as a cycle waiting out a silent servo runs long).
+    let missed: u32 = text
+        .split("servo 4: no reply for ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!((10..=21).contains(&missed), "{text}");
+    assert_eq!(cycles, missed - 1, "every missed cycle but the last frozen, the last one safe");
     // The silent servo cannot be read back: the report says so, the others are safe.
     let Err(e) = &result else { unreachable!() };
     let safe = e.safe_report().unwrap();

@@ -94,6 +94,8 @@ impl SafeReport {
 
 /// Servo IDs as `1-4, 7`.
 fn id_list(ids: &[u8]) -> String {
+    let mut ids = ids.to_vec();
+    ids.sort_unstable();
     let mut out: Vec<String> = Vec::new();
     let mut i = 0;
     while i < ids.len() {
