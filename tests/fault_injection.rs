@@ -636,7 +636,10 @@ fn the_readme_pose_sequence_under_cpu_load_reaches_or_says_the_true_cause() {
         } else {
             // Not reached, or stopped: never a stall blamed on a spool, always the hand safe.
             assert!(!ended.stderr.contains("jammed"), "{ended:?}");
-            assert!(matches!(ended.code, Some(3) | Some(4)), "{ended:?}");
+            // 1: a servo did not answer the start in time (the machine too loaded to run
+            // the simulator), named, with nothing written (the truth is checked above).
+            let start_unanswered = ended.code == Some(1) && ended.stderr.contains("no reply from ID");
+            assert!(matches!(ended.code, Some(3) | Some(4)) || start_unanswered, "{ended:?}");
             stopped.push(
                 ended
                     .stderr
