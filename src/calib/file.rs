@@ -3,9 +3,14 @@
 //!
 //! Saving never leaves a partial file behind: the new content goes to a temporary file
 //! in the same directory, is fsynced, then renamed over the target, and the directory is
-//! fsynced. The previous version is kept as `<name>.ron.bak`. A target that does not
-//! parse is never replaced unless the caller says so ([`SaveOptions::overwrite_corrupt`]),
-//! and then it is kept as `<name>.ron.corrupt`.
+//! fsynced. The previous version is kept as `<name>.ron.bak` (or, with [`Backup::Keep`],
+//! the backup is left as it is: a calibration run makes it once, of the file as it was
+//! before the run). A target that does not parse is never replaced unless the caller says
+//! so ([`SaveOptions::overwrite_corrupt`]), and then it is kept as `<name>.ron.corrupt`.
+//!
+//! A good measurement is never lost to a failed one: [`CalibFile::record`] keeps a
+//! tendon's `Ok` calibration when a later run fails it, and writes the failure beside it
+//! (`last_failure`); only a newer good measurement replaces it.
 
 use super::fit::SpoolFit;
 use super::{CalibError, CalibPoint};
@@ -50,6 +55,22 @@ pub struct TendonCalib {
     /// What kind of port it was measured over (files without it: a serial device).
     #[serde(default)]
     pub measured_over: MeasuredOver,
+    /// When the measurement above was made, UTC ISO-8601 (absent in older files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measured_at: Option<String>,
+    /// A later run's failure that did not replace the good measurement above (status
+    /// `Ok`): the measurement stays in use until a newer good one replaces it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_failure: Option<FailedAttempt>,
+}
+
+/// A run that failed a tendon whose earlier good calibration was kept.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FailedAttempt {
+    pub reason: String,
+    /// When it failed, UTC ISO-8601.
+    pub at: String,
 }
 
 /// The kind of port a calibration was measured over. A pseudo-terminal is the simulator
@@ -98,6 +119,8 @@ impl TendonCalib {
             points,
             status: CalibStatus::Ok,
             measured_over: MeasuredOver::default(),
+            measured_at: None,
+            last_failure: None,
         }
     }
 
@@ -121,6 +144,8 @@ impl TendonCalib {
             points,
             status: CalibStatus::Failed { reason: reason.to_string() },
             measured_over: MeasuredOver::default(),
+            measured_at: None,
+            last_failure: None,
         }
     }
 
@@ -183,10 +208,38 @@ impl TendonCalib {
             CalibStatus::Failed { reason } if reason.trim().is_empty() => {
                 return Err("status is Failed with an empty reason".into());
             }
+            CalibStatus::Failed { .. } if self.last_failure.is_some() => {
+                return Err("status is Failed and a last_failure is given: a last_failure sits only beside an Ok measurement".into());
+            }
             CalibStatus::Failed { .. } => {}
+        }
+        if let Some(at) = &self.measured_at {
+            if parse_iso8601_utc(at).is_none() {
+                return Err(format!("measured_at `{at}` is not UTC ISO-8601 (YYYY-MM-DDTHH:MM:SSZ)"));
+            }
+        }
+        if let Some(f) = &self.last_failure {
+            if f.reason.trim().is_empty() {
+                return Err("last_failure has an empty reason".into());
+            }
+            if parse_iso8601_utc(&f.at).is_none() {
+                return Err(format!("last_failure at `{}` is not UTC ISO-8601 (YYYY-MM-DDTHH:MM:SSZ)", f.at));
+            }
         }
         Ok(())
     }
+}
+
+/// What [`CalibFile::record`] did with a tendon's result.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Recorded {
+    /// A good measurement, now in use.
+    Measured,
+    /// A failure, with no earlier good measurement to keep.
+    Failed,
+    /// A failure written beside the earlier good measurement (made at `measured_at`, when
+    /// the file says), which stays in use.
+    KeptEarlier { measured_at: Option<String> },
 }
 
 impl CalibFile {
@@ -199,7 +252,34 @@ impl CalibFile {
         self.tendons.iter().find(|t| t.tendon == name)
     }
 
-    /// Replace the tendon of the same name, or append it.
+    /// Records one run's result for a tendon, at `now`: a good measurement replaces what
+    /// was there; a failure replaces only a failure, and beside a good measurement it is
+    /// kept as `last_failure` while the measurement stays in use.
+    pub fn record(&mut self, mut tendon: TendonCalib, now: SystemTime) -> Recorded {
+        let at = iso8601_utc(now);
+        let slot = self.tendons.iter_mut().find(|t| t.tendon == tendon.tendon);
+        match (tendon.status.clone(), slot) {
+            (CalibStatus::Failed { reason }, Some(good)) if good.measured().is_some() => {
+                good.last_failure = Some(FailedAttempt { reason, at });
+                Recorded::KeptEarlier { measured_at: good.measured_at.clone() }
+            }
+            (status, _) => {
+                let outcome = match status {
+                    CalibStatus::Ok => {
+                        tendon.measured_at.get_or_insert(at);
+                        Recorded::Measured
+                    }
+                    CalibStatus::Failed { .. } => Recorded::Failed,
+                };
+                tendon.last_failure = None;
+                self.upsert(tendon);
+                outcome
+            }
+        }
+    }
+
+    /// Replace the tendon of the same name, or append it (whatever either holds: see
+    /// [`CalibFile::record`] for a run's results).
     pub fn upsert(&mut self, tendon: TendonCalib) {
         match self.tendons.iter_mut().find(|t| t.tendon == tendon.tendon) {
             Some(slot) => *slot = tendon,
@@ -261,7 +341,8 @@ impl CalibFile {
             .map_err(|e| CalibError::Serialize { message: e.to_string() })?;
         Ok(format!(
             "// Spool calibration of hand `{}`, written by `tendon calibrate`.\n\
-             // Saved atomically; the previous version is kept as <name>.ron.bak.\n{body}\n",
+             // Saved atomically; the file as it was before the run is kept as <name>.ron.bak.\n\
+             // Status Ok: the measurement is in use (a later failure, if any, is its last_failure).\n{body}\n",
             self.hand
         ))
     }
@@ -271,11 +352,23 @@ fn ron_options() -> ron::Options {
     ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
 }
 
-/// What to do when the target does not parse.
+/// What to do when the target does not parse, and with the previous version.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SaveOptions {
     /// Replace a corrupt target (kept as `<name>.ron.corrupt`) instead of refusing.
     pub overwrite_corrupt: bool,
+    pub backup: Backup,
+}
+
+/// What becomes of `<name>.ron.bak` when a valid target is replaced.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Backup {
+    /// The version being replaced becomes the backup.
+    #[default]
+    Previous,
+    /// The backup is left as it is (a run's later saves keep the file as it was before
+    /// the run).
+    Keep,
 }
 
 /// What `save` did besides writing the target.
@@ -402,6 +495,7 @@ pub fn save_with(
     let keep = match previous {
         None => None,
         Some(old) => match CalibFile::parse_bytes(&old, path) {
+            Ok(_) if options.backup == Backup::Keep => None,
             Ok(_) => Some((with_suffix(path, ".bak"), old)),
             Err(problem) => {
                 if !options.overwrite_corrupt {
@@ -442,15 +536,16 @@ pub fn save_with(
 }
 
 /// Records one tendon's result in the file at `path` (created, with its directory, if
-/// missing) and saves it
-/// atomically; called after each tendon so that an interrupted run keeps what it did.
+/// missing) as [`CalibFile::record`] does (a failure never replaces a good measurement)
+/// and saves it atomically; called after each tendon so that an interrupted run keeps
+/// what it did. Returns the file as saved and what became of the result.
 pub fn upsert_tendon(
     path: &Path,
     hand: &str,
     tendon: TendonCalib,
     now: SystemTime,
     options: SaveOptions,
-) -> Result<CalibFile, CalibError> {
+) -> Result<(CalibFile, Recorded), CalibError> {
     create_parent(path)?;
     upsert_tendon_with(&mut RealFs, path, hand, tendon, now, options)
 }
@@ -463,17 +558,33 @@ pub fn upsert_tendon_with(
     tendon: TendonCalib,
     now: SystemTime,
     options: SaveOptions,
-) -> Result<CalibFile, CalibError> {
+) -> Result<(CalibFile, Recorded), CalibError> {
+    let mut file = existing_target(fs, path, hand, options)?.unwrap_or_else(|| CalibFile::new(hand, now));
+    let recorded = file.record(tendon, now);
+    file.date = iso8601_utc(now);
+    save_with(fs, path, &file, options)?;
+    Ok((file, recorded))
+}
+
+/// The calibration of `hand` at `path` as saving would extend it: `None` when there is
+/// none (or a corrupt one `options` says to replace); a corrupt file or another hand's is
+/// an error.
+fn existing_target(
+    fs: &mut dyn CalibFs,
+    path: &Path,
+    hand: &str,
+    options: SaveOptions,
+) -> Result<Option<CalibFile>, CalibError> {
     let existing = fs.read(path).map_err(|source| CalibError::Io {
         action: "reading",
         path: path.to_owned(),
         source,
     })?;
-    let mut file = match existing {
-        None => CalibFile::new(hand, now),
+    let file = match existing {
+        None => return Ok(None),
         Some(bytes) => match CalibFile::parse_bytes(&bytes, path) {
             Ok(file) => file,
-            Err(_) if options.overwrite_corrupt => CalibFile::new(hand, now),
+            Err(_) if options.overwrite_corrupt => return Ok(None),
             Err(problem) => {
                 return Err(CalibError::CorruptTarget { path: path.to_owned(), problem: Box::new(problem) })
             }
@@ -486,10 +597,30 @@ pub fn upsert_tendon_with(
             found: file.hand,
         });
     }
-    file.upsert(tendon);
-    file.date = iso8601_utc(now);
-    save_with(fs, path, &file, options)?;
-    Ok(file)
+    Ok(Some(file))
+}
+
+/// Checks, before a run measures anything, that its results can be saved at `path`: a
+/// file there parses (else [`CalibError::CorruptTarget`] with its line and column, unless
+/// `options.overwrite_corrupt`) and is the calibration of `hand`, and its directory
+/// (created if missing) takes a new file. Returns the calibration there, if any.
+pub fn check_target(path: &Path, hand: &str, options: SaveOptions) -> Result<Option<CalibFile>, CalibError> {
+    let existing = existing_target(&mut RealFs, path, hand, options)?;
+    create_parent(path)?;
+    // Saving writes a temporary file beside the target and renames it: try the first.
+    let probe = with_suffix(path, &format!(".tmp-{}-probe", std::process::id()));
+    let created = std::fs::OpenOptions::new().write(true).create_new(true).open(&probe);
+    match created {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(existing)
+        }
+        Err(source) => Err(CalibError::Io {
+            action: "creating a file in the directory of",
+            path: path.to_owned(),
+            source,
+        }),
+    }
 }
 
 /// `YYYY-MM-DDTHH:MM:SSZ` for a time at or after 1970 (earlier times print as 1970).
@@ -587,6 +718,8 @@ mod tests {
             points,
             status: CalibStatus::Ok,
             measured_over: MeasuredOver::SerialDevice,
+            measured_at: None,
+            last_failure: None,
         }
     }
 
@@ -712,7 +845,9 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&path).unwrap(), garbage);
         assert!(load_if_present(&path).is_err());
 
-        let report = save(&path, &sample(), SaveOptions { overwrite_corrupt: true }).unwrap();
+        let report =
+            save(&path, &sample(), SaveOptions { overwrite_corrupt: true, ..SaveOptions::default() })
+                .unwrap();
         assert_eq!(report.previous_kept_as, Some(dir.join("h.ron.corrupt")));
         assert_eq!(std::fs::read_to_string(dir.join("h.ron.corrupt")).unwrap(), garbage);
         assert_eq!(load(&path).unwrap(), sample());
@@ -813,7 +948,7 @@ mod tests {
             save(&path, &sample(), SaveOptions::default()),
             Err(CalibError::CorruptTarget { .. })
         ));
-        save(&path, &sample(), SaveOptions { overwrite_corrupt: true }).unwrap();
+        save(&path, &sample(), SaveOptions { overwrite_corrupt: true, ..SaveOptions::default() }).unwrap();
         assert_eq!(std::fs::read(dir.join("h.ron.corrupt")).unwrap(), junk, "kept byte for byte");
         assert_eq!(load(&path).unwrap(), sample());
     }
@@ -831,18 +966,22 @@ mod tests {
     fn upsert_replaces_one_tendon_and_keeps_the_others() {
         let dir = scratch_dir("upsert");
         let path = dir.join("calib").join("test-finger.ron");
-        let f = upsert_tendon(&path, "test-finger", ok_tendon("fdp", 1, 10), at(100), SaveOptions::default())
-            .unwrap();
+        let (f, _) =
+            upsert_tendon(&path, "test-finger", ok_tendon("fdp", 1, 10), at(100), SaveOptions::default())
+                .unwrap();
         assert_eq!(f.tendons.len(), 1);
         upsert_tendon(&path, "test-finger", ok_tendon("edc", 2, 20), at(200), SaveOptions::default())
             .unwrap();
-        let f = upsert_tendon(&path, "test-finger", ok_tendon("fdp", 1, 30), at(300), SaveOptions::default())
-            .unwrap();
+        let (f, recorded) =
+            upsert_tendon(&path, "test-finger", ok_tendon("fdp", 1, 30), at(300), SaveOptions::default())
+                .unwrap();
+        assert_eq!(recorded, Recorded::Measured);
         let loaded = load(&path).unwrap();
         assert_eq!(loaded, f);
         assert_eq!(loaded.date, iso8601_utc(at(300)));
         let zeros: Vec<_> = loaded.tendons.iter().map(|t| (t.tendon.as_str(), t.zero_offset_ticks)).collect();
         assert_eq!(zeros, [("fdp", Some(30)), ("edc", Some(20))]);
+        assert_eq!(loaded.tendon("fdp").unwrap().measured_at.as_deref(), Some(iso8601_utc(at(300)).as_str()));
         let err = upsert_tendon(&path, "robot-hand", ok_tendon("x", 1, 0), at(0), SaveOptions::default())
             .unwrap_err();
         assert!(matches!(err, CalibError::HandMismatch { .. }), "{err}");
@@ -878,6 +1017,121 @@ mod tests {
         assert!((m.radius_mm - 9.2 / (1000.0 * crate::spool::RAD_PER_TICK)).abs() < 1e-9);
         assert_eq!(failed.measured(), None);
         assert!(matches!(&failed.status, CalibStatus::Failed { reason } if reason.contains("never taut")));
+    }
+
+    fn failed_tendon(name: &str, id: u8, reason: &str) -> TendonCalib {
+        let servo = ServoInfo { servo_id: id, model_number: 1220, firmware_version: 52 };
+        TendonCalib::failed(name, servo, reason, vec![])
+    }
+
+    #[test]
+    fn a_failure_is_written_beside_a_good_measurement_which_stays_in_use() {
+        let dir = scratch_dir("keep-good");
+        let path = dir.join("test-finger.ron");
+        let opts = SaveOptions::default();
+        upsert_tendon(&path, "test-finger", ok_tendon("fdp", 1, 10), at(100), opts).unwrap();
+        let (f, recorded) =
+            upsert_tendon(&path, "test-finger", failed_tendon("fdp", 1, "never taut"), at(200), opts)
+                .unwrap();
+        assert_eq!(recorded, Recorded::KeptEarlier { measured_at: Some(iso8601_utc(at(100))) });
+        let loaded = load(&path).unwrap();
+        assert_eq!(loaded, f);
+        let fdp = loaded.tendon("fdp").unwrap();
+        assert_eq!(fdp.status, CalibStatus::Ok);
+        assert_eq!(fdp.measured().unwrap().zero_offset_ticks, 10, "the good value is what `move` reads");
+        assert_eq!(
+            fdp.last_failure,
+            Some(FailedAttempt { reason: "never taut".into(), at: iso8601_utc(at(200)) })
+        );
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains("last_failure") && text.contains("never taut"), "{text}");
+        // A newer good measurement replaces it, the failure with it.
+        upsert_tendon(&path, "test-finger", ok_tendon("fdp", 1, 30), at(300), opts).unwrap();
+        let fdp = load(&path).unwrap().tendon("fdp").unwrap().clone();
+        assert_eq!((fdp.zero_offset_ticks, fdp.last_failure), (Some(30), None));
+        // A failure with no good value before it is recorded as the failure.
+        let (_, recorded) =
+            upsert_tendon(&path, "test-finger", failed_tendon("edc", 2, "jammed"), at(400), opts).unwrap();
+        assert_eq!(recorded, Recorded::Failed);
+        let (_, recorded) =
+            upsert_tendon(&path, "test-finger", failed_tendon("edc", 2, "snapped"), at(500), opts).unwrap();
+        assert_eq!(recorded, Recorded::Failed);
+        let edc = load(&path).unwrap().tendon("edc").unwrap().clone();
+        assert!(matches!(&edc.status, CalibStatus::Failed { reason } if reason == "snapped"));
+    }
+
+    #[test]
+    fn a_last_failure_beside_a_failed_status_or_with_a_bad_date_is_invalid() {
+        let mut f = sample();
+        f.tendons[1].last_failure = Some(FailedAttempt { reason: "x".into(), at: iso8601_utc(at(0)) });
+        let err = f.validate(Path::new("c.ron")).unwrap_err();
+        assert!(matches!(&err, CalibError::Invalid { tendon, .. } if tendon == "edc"), "{err}");
+        let mut f = sample();
+        f.tendons[0].last_failure = Some(FailedAttempt { reason: "x".into(), at: "soon".into() });
+        assert!(f.validate(Path::new("c.ron")).is_err());
+        let mut f = sample();
+        f.tendons[0].measured_at = Some("yesterday".into());
+        assert!(f.validate(Path::new("c.ron")).is_err());
+    }
+
+    #[test]
+    fn with_backup_keep_the_bak_stays_the_file_before_the_first_save() {
+        let dir = scratch_dir("bak-keep");
+        let path = dir.join("test-finger.ron");
+        save(&path, &sample(), SaveOptions::default()).unwrap();
+        let before = std::fs::read_to_string(&path).unwrap();
+        let mut second = sample();
+        second.tendons[0].radius_mm = Some(6.5);
+        save(&path, &second, SaveOptions::default()).unwrap();
+        let bak = dir.join("test-finger.ron.bak");
+        assert_eq!(std::fs::read_to_string(&bak).unwrap(), before);
+        let run_start = std::fs::read_to_string(&path).unwrap();
+        let keep = SaveOptions { backup: Backup::Keep, ..SaveOptions::default() };
+        let mut third = second.clone();
+        third.tendons[0].radius_mm = Some(7.0);
+        let report = save(&path, &third, keep).unwrap();
+        assert_eq!(report.previous_kept_as, None);
+        assert_eq!(std::fs::read_to_string(&bak).unwrap(), before, "left as it was");
+        assert_ne!(std::fs::read_to_string(&path).unwrap(), run_start);
+    }
+
+    #[test]
+    fn the_target_is_checked_before_a_run() {
+        let dir = scratch_dir("check");
+        let path = dir.join("sub").join("test-finger.ron");
+        assert_eq!(check_target(&path, "test-finger", SaveOptions::default()).unwrap(), None);
+        let names: Vec<_> = std::fs::read_dir(dir.join("sub")).unwrap().collect();
+        assert!(names.is_empty(), "the probe is removed: {names:?}");
+        save(&path, &sample(), SaveOptions::default()).unwrap();
+        assert_eq!(check_target(&path, "test-finger", SaveOptions::default()).unwrap(), Some(sample()));
+        let err = check_target(&path, "robot-hand", SaveOptions::default()).unwrap_err();
+        assert!(matches!(err, CalibError::HandMismatch { .. }), "{err}");
+        std::fs::write(&path, "(hand: \"test-finger\",\n date: 3").unwrap();
+        match check_target(&path, "test-finger", SaveOptions::default()).unwrap_err() {
+            CalibError::CorruptTarget { problem, .. } => {
+                assert!(matches!(*problem, CalibError::Parse { line: 2, .. }), "{problem}")
+            }
+            other => panic!("{other}"),
+        }
+        let overwrite = SaveOptions { overwrite_corrupt: true, ..SaveOptions::default() };
+        assert_eq!(check_target(&path, "test-finger", overwrite).unwrap(), None);
+        // A directory that cannot be made (a file stands where it would be).
+        let blocked = dir.join("plain-file");
+        std::fs::write(&blocked, "x").unwrap();
+        let err = check_target(&blocked.join("h.ron"), "h", SaveOptions::default()).unwrap_err();
+        assert!(matches!(err, CalibError::Io { .. }), "{err}");
+    }
+
+    #[test]
+    fn every_shipped_calibration_parses() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "ron") {
+                let f = load(&path).unwrap_or_else(|e| panic!("{e}"));
+                assert!(f.tendons.iter().all(|t| t.last_failure.is_none() && t.measured_at.is_none()));
+            }
+        }
     }
 
     proptest::proptest! {

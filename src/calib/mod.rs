@@ -1,7 +1,8 @@
 //! Spool calibration: the calibration file format (`calib/<hand>.ron`), the pure math
 //! that turns measurements into spool parameters, and the plot of the result.
 //!
-//! - [`mod@file`]: the strict RON format, atomic saving with a backup, per-tendon upsert.
+//! - [`mod@file`]: the strict RON format, atomic saving with a backup, per-tendon upsert
+//!   that never replaces a good measurement with a failure.
 //! - [`fit`]: least-squares radius and zero offset, taut detection, the guards that fail
 //!   one tendon with a clear reason, and the bounded re-drive decision.
 //! - [`svg`]: each tendon's measured points against its fitted model.
@@ -15,7 +16,10 @@ pub mod svg;
 
 use std::path::PathBuf;
 
-pub use file::{CalibFile, CalibStatus, MeasuredOver, SaveOptions, ServoInfo, TendonCalib};
+pub use file::{
+    Backup, CalibFile, CalibStatus, FailedAttempt, MeasuredOver, Recorded, SaveOptions, ServoInfo,
+    TendonCalib,
+};
 
 /// One measurement: the spool position reached with the hand at a known pose, and the
 /// tendon model's predicted path-length change at that pose relative to the reference
@@ -94,6 +98,13 @@ pub enum CalibError {
     /// A servo whose model has no control table here.
     #[error("servo {id}: model number {model_number} is not a model this controller knows")]
     UnknownModel { id: u8, model_number: u16 },
+    /// The stop flag was set (a signal): the run stops at its next step.
+    #[error("the calibration was asked to stop")]
+    Interrupted,
+    /// The run ended before its last tendon; `run` has what it did (saved as it went) and
+    /// what the servos read back after torque off.
+    #[error("calibration {stop} after {} of {} tendons; {}", run.tendons.len(), run.tendons.len() + run.unfinished.len(), run.safe)]
+    Stopped { stop: procedure::RunStop, run: Box<procedure::CalibrationRun> },
     /// A point with a NaN or infinite value.
     #[error("point {index} has a non-finite length change ({value})")]
     NotFinite { index: usize, value: f64 },

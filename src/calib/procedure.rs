@@ -21,15 +21,31 @@
 //!    fitted position at the reference length), with the residual.
 //!
 //! Each tendon is saved as soon as it is done ([`super::file::upsert_tendon`]), failures
-//! too, with their reason; one tendon failing never stops the others.
+//! too, with their reason, beside the tendon's earlier good measurement when it has one
+//! (which stays in use); one tendon failing never stops the others. The backup of the
+//! file is the file as it was before the run.
+//!
+//! Before anything moves the output file is checked (it parses, it is this hand's, its
+//! directory takes a file). Before measuring, every spool that holds tension (a run
+//! stopped midway, or a move, left a tendon wound in and the finger off its rest pose)
+//! pays out string in steps until none pulls, so the hand is back at rest, limp.
+//!
+//! The run checks the stop flag ([`CalibrateOptions::stop`]) at every step and wait of its
+//! drive loops. However it ends (done, a tendon's failure, a stop, the bus lost, a panic)
+//! every servo it wrote to goes through [`safe_state::enter`] with torque off, and the
+//! read-back is in the result.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, SystemTime};
 
-use super::file::MeasuredOver;
+use super::file::{Backup, MeasuredOver, Recorded};
 use super::fit::{fit_spool, GuardFailure, Guards, RedriveDecision, RedrivePolicy, TautDetector};
 use super::{CalibError, CalibPoint, SaveOptions, ServoInfo, TendonCalib};
 use crate::bus::Transport;
+use crate::control::fault::SafeState;
+use crate::control::interrupt::StopCause;
+use crate::control::safe_state::{self, SafeReport, SafeServo};
 use crate::dynamixel::control_table::Model;
 use crate::dynamixel::{Client, DriverError};
 use crate::hand::Hand;
@@ -60,6 +76,9 @@ pub struct CalibrateOptions {
     pub settle: Duration,
     /// What kind of port the bus is on, recorded with each tendon.
     pub measured_over: MeasuredOver,
+    /// Set (by a signal: [`crate::control::interrupt::install`]) to stop the run at its
+    /// next step; `None`: it runs to the end.
+    pub stop: Option<&'static AtomicBool>,
 }
 
 impl Default for CalibrateOptions {
@@ -77,6 +96,7 @@ impl Default for CalibrateOptions {
             hold_current_ma: 330.0,
             settle: Duration::from_millis(500),
             measured_over: MeasuredOver::default(),
+            stop: None,
         }
     }
 }
@@ -91,6 +111,8 @@ pub struct Progress {
     pub stage: &'static str,
     /// Fraction of the whole run done, 0..=1.
     pub fraction: f64,
+    /// At stage `done`: the tendon's outcome, as saved.
+    pub finished: Option<TendonReport>,
 }
 
 /// One tendon's outcome, with what the file does not keep.
@@ -103,17 +125,71 @@ pub struct TendonReport {
     pub redrives: u32,
     /// Transport time the tendon took.
     pub elapsed: Duration,
+    /// What the file made of it (`None`: no file): a failure beside an earlier good
+    /// measurement keeps that one in use.
+    pub recorded: Option<Recorded>,
 }
 
-/// The outcome of a run.
-#[derive(Clone, Debug, Default, PartialEq)]
+/// A spool that held tension at the start and paid out string until it did not.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Released {
+    pub tendon: String,
+    pub paid_out_mm: f64,
+    /// Still pulling after paying out all the string the hand model allows it.
+    pub still_pulling: bool,
+}
+
+/// The outcome of a run (complete, or as far as it got when it stopped).
+#[derive(Clone, Debug, PartialEq)]
 pub struct CalibrationRun {
+    /// The tendons done (measured or failed, and saved when there is a file), in order.
     pub tendons: Vec<TendonReport>,
+    /// The tendons asked for that the run stopped before.
+    pub unfinished: Vec<String>,
+    /// Spools that held the hand off its rest pose at the start.
+    pub released: Vec<Released>,
+    /// Every servo the run wrote to, read back after torque off.
+    pub safe: SafeReport,
 }
 
 impl CalibrationRun {
+    fn new() -> CalibrationRun {
+        CalibrationRun {
+            tendons: Vec::new(),
+            unfinished: Vec::new(),
+            released: Vec::new(),
+            safe: SafeReport::untouched(SafeState::TorqueOff),
+        }
+    }
+
     pub fn failed(&self) -> impl Iterator<Item = &TendonReport> {
         self.tendons.iter().filter(|t| t.calib.measured().is_none())
+    }
+
+    /// The tendons measured by this run.
+    pub fn measured(&self) -> impl Iterator<Item = &TendonReport> {
+        self.tendons.iter().filter(|t| t.calib.measured().is_some())
+    }
+}
+
+/// Why a run ended before its last tendon.
+#[derive(Debug)]
+pub enum RunStop {
+    /// The stop flag was set: a signal (or a panic in another thread).
+    Interrupted(StopCause),
+    /// The bus failed (a port gone, a servo that stopped answering mid-run).
+    Bus(Box<CalibError>),
+    /// The procedure panicked (a bug); the panic hook has printed it.
+    Panicked(String),
+}
+
+impl std::fmt::Display for RunStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunStop::Interrupted(cause) => write!(f, "stopped by {cause}"),
+            RunStop::Bus(e) => write!(f, "the bus failed: {e}"),
+            RunStop::Panicked(message) => write!(f, "the procedure panicked: {message}"),
+        }
     }
 }
 
@@ -140,6 +216,7 @@ impl From<CalibError> for Stop {
 struct Servo {
     id: u8,
     info: ServoInfo,
+    model: Model,
     torque_enable: u16,
     operating_mode: u16,
     goal_current: u16,
@@ -247,11 +324,21 @@ impl<T: Transport> Rig<'_, T> {
         self.client.transport().now().0
     }
 
+    /// [`CalibError::Interrupted`] once the stop flag is set.
+    fn check_stop(&self) -> Result<(), CalibError> {
+        match self.options.stop {
+            Some(flag) if flag.load(Ordering::SeqCst) => Err(CalibError::Interrupted),
+            _ => Ok(()),
+        }
+    }
+
     /// Waits on the transport's clock, talking to every spool servo at least every
-    /// [`KEEP_ALIVE`] so that a Bus Watchdog set by the configuration does not trip.
-    fn sleep(&mut self, d: Duration) {
+    /// [`KEEP_ALIVE`] so that a Bus Watchdog set by the configuration does not trip, and
+    /// looking at the stop flag as often.
+    fn sleep(&mut self, d: Duration) -> Result<(), CalibError> {
         let mut left = d;
         while !left.is_zero() {
+            self.check_stop()?;
             let chunk = left.min(KEEP_ALIVE);
             self.client.transport_mut().sleep(chunk);
             left -= chunk;
@@ -264,6 +351,7 @@ impl<T: Transport> Rig<'_, T> {
                 let _ = self.client.sync_write(led, &items);
             }
         }
+        self.check_stop()
     }
 
     fn safe_current_ma(&self, s: usize, ma: f64) -> f64 {
@@ -280,6 +368,7 @@ impl<T: Transport> Rig<'_, T> {
     }
 
     fn set_goal(&mut self, s: usize, ticks: i32) -> Result<(), CalibError> {
+        self.check_stop()?;
         let sv = self.spools[s].servo;
         with_retries(self.client, |c| c.write_i32(sv.id, sv.goal_position, ticks))
             .map_err(bus_err(sv.id, "writing Goal Position"))?;
@@ -300,6 +389,16 @@ impl<T: Transport> Rig<'_, T> {
             .map_err(bus_err(sv.id, "reading Present Current"))?
             .value;
         Ok(f64::from(raw) * sv.ma_per_lsb * self.spools[s].direction)
+    }
+
+    /// Present pull current averaged over a few readings (mA).
+    fn mean_pull_ma(&mut self, s: usize) -> Result<f64, CalibError> {
+        let mut sum = 0.0;
+        for _ in 0..4 {
+            sum += self.pull_current_ma(s)?;
+            self.sleep(Duration::from_millis(5))?;
+        }
+        Ok(sum / 4.0)
     }
 
     /// Mode 5 at the search current, holding where it is.
@@ -352,7 +451,7 @@ impl<T: Transport> Rig<'_, T> {
         loop {
             goal += dir * step;
             self.set_goal(s, goal)?;
-            self.sleep(dwell);
+            self.sleep(dwell)?;
             let here = self.position(s)?;
             let current = self.pull_current_ma(s)?;
             positions.push(here);
@@ -429,17 +528,17 @@ impl<T: Transport> Rig<'_, T> {
         if let Some(&first) = currents.first() {
             self.set_current(s, first)?;
             self.set_goal(s, goal)?;
-            self.sleep(4 * self.options.settle);
+            self.sleep(4 * self.options.settle)?;
         }
         for &ma in currents {
             self.set_current(s, ma)?;
             self.set_goal(s, goal)?;
-            self.sleep(self.options.settle);
+            self.sleep(self.options.settle)?;
             let (mut p, mut c) = (0.0, 0.0);
             for _ in 0..4 {
                 p += f64::from(self.position(s)?);
                 c += self.pull_current_ma(s)?;
-                self.sleep(Duration::from_millis(5));
+                self.sleep(Duration::from_millis(5))?;
             }
             out.push((c / 4.0, p / 4.0));
         }
@@ -677,29 +776,105 @@ fn known_poses(
 /// Least travel (mm) between the poses for a self-pull held by a helper to be of use.
 const MIN_HELPED_TRAVEL_MM: f64 = 3.0;
 
-/// Calibrates the tendons of `hand` on the bus. Bus failures that concern the whole run
-/// are errors; what concerns one tendon is its failure in the run (and in the file).
+/// Calibrates the tendons of `hand` on the bus. What concerns one tendon is its failure in
+/// the run (and in the file); what ends the run early (a stop, the bus, a panic) is
+/// [`CalibError::Stopped`] with the run as far as it got. Every servo the run wrote to is
+/// then put torque off and read back (`run.safe`). Errors before anything was written to a
+/// servo (an unknown tendon, an output file that cannot take the result, no servo
+/// answering) are plain errors.
 pub fn calibrate<T: Transport>(
     client: &mut Client<T>,
     hand: &Hand,
     options: &CalibrateOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<CalibrationRun, CalibError> {
-    let selected: Vec<usize> = if options.tendons.is_empty() {
-        (0..hand.tendon_count()).collect()
-    } else {
-        options
-            .tendons
-            .iter()
-            .map(|name| {
-                hand.tendon_index(name).ok_or_else(|| CalibError::UnknownTendon {
-                    hand: hand.name.clone(),
-                    tendon: name.clone(),
-                    known: hand.tendons.iter().map(|t| t.name.clone()).collect::<Vec<_>>().join(", "),
-                })
-            })
-            .collect::<Result<_, _>>()?
+    let selected = selected_tendons(hand, options)?;
+    if let Some(path) = &options.out {
+        super::file::check_target(path, &hand.name, options.save)?;
+    }
+    let mut session = Session { servos: Vec::new(), watchdogs: Vec::new(), run: CalibrationRun::new() };
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        measure(client, hand, options, &selected, progress, &mut session)
+    }));
+    let stop = match outcome {
+        Ok(Ok(())) => None,
+        Ok(Err(CalibError::Interrupted)) => Some(RunStop::Interrupted(
+            crate::control::interrupt::requested().unwrap_or(StopCause::Signal(libc::SIGINT)),
+        )),
+        Ok(Err(e)) => Some(RunStop::Bus(Box::new(e))),
+        Err(payload) if session.servos.is_empty() => std::panic::resume_unwind(payload),
+        Err(payload) => Some(RunStop::Panicked(
+            payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "(no message)".into()),
+        )),
     };
+    let Session { servos, watchdogs, mut run } = session;
+    if servos.is_empty() {
+        // Nothing was written to a servo: nothing to make safe.
+        return match stop {
+            None => Ok(run),
+            Some(RunStop::Bus(e)) => Err(*e),
+            Some(RunStop::Interrupted(_)) | Some(RunStop::Panicked(_)) => Err(CalibError::Interrupted),
+        };
+    }
+    run.safe = safe_state::enter(client, &servos, SafeState::TorqueOff);
+    // Each servo's own Bus Watchdog back (the safe state cleared it); with torque off it
+    // stops nothing, and a servo that does not take it is already in the report.
+    for (id, address, raw) in watchdogs {
+        let _ = client.write_u8(id, address, raw);
+    }
+    run.unfinished = selected
+        .iter()
+        .map(|&s| hand.tendons[s].name.clone())
+        .filter(|name| !run.tendons.iter().any(|t| &t.calib.tendon == name))
+        .collect();
+    match stop {
+        None => Ok(run),
+        Some(stop) => Err(CalibError::Stopped { stop, run: Box::new(run) }),
+    }
+}
+
+/// What the safe state at the end of a run needs, kept outside the procedure so that a
+/// panic in it leaves it behind.
+struct Session {
+    /// Every servo written to, from its first write.
+    servos: Vec<SafeServo>,
+    /// (ID, address, raw) of each servo's own Bus Watchdog, put back at the end.
+    watchdogs: Vec<(u8, u16, u8)>,
+    run: CalibrationRun,
+}
+
+/// The tendons `options` names (all when none), as hand indices.
+fn selected_tendons(hand: &Hand, options: &CalibrateOptions) -> Result<Vec<usize>, CalibError> {
+    if options.tendons.is_empty() {
+        return Ok((0..hand.tendon_count()).collect());
+    }
+    options
+        .tendons
+        .iter()
+        .map(|name| {
+            hand.tendon_index(name).ok_or_else(|| CalibError::UnknownTendon {
+                hand: hand.name.clone(),
+                tendon: name.clone(),
+                known: hand.tendons.iter().map(|t| t.name.clone()).collect::<Vec<_>>().join(", "),
+            })
+        })
+        .collect()
+}
+
+/// The run itself: the servos found, the hand released to its rest pose, the two phases,
+/// each tendon saved as it is done, every spool left slack near the reference pose.
+fn measure<T: Transport>(
+    client: &mut Client<T>,
+    hand: &Hand,
+    options: &CalibrateOptions,
+    selected: &[usize],
+    progress: &mut dyn FnMut(&Progress),
+    session: &mut Session,
+) -> Result<(), CalibError> {
     let mut spools = Vec::with_capacity(hand.tendon_count());
     let mut silent: Vec<(usize, String)> = Vec::new();
     for (i, t) in hand.tendons.iter().enumerate() {
@@ -729,6 +904,7 @@ pub fn calibrate<T: Transport>(
                 model_number,
                 firmware_version: ping.firmware_version.unwrap_or(0),
             },
+            model,
             torque_enable: addr("torque_enable")?,
             operating_mode: addr("operating_mode")?,
             goal_current: addr("goal_current")?,
@@ -781,19 +957,41 @@ pub fn calibrate<T: Transport>(
     let mut rig = Rig { client, hand, spools, options };
     for s in 0..rig.spools.len() {
         if rig.spools[s].silent.is_none() {
-            match rig.prepare(s) {
+            let sv = rig.spools[s].servo;
+            session.servos.push(SafeServo {
+                id: sv.id,
+                model: sv.model,
+                current_limit_ma: sv.current_limit_ma,
+                hold_ticks: None,
+            });
+            let prepared = rig.prepare(s);
+            let raw = rig.spools[s].watchdog_raw;
+            if (1..=127).contains(&raw) {
+                session.watchdogs.push((sv.id, sv.bus_watchdog, raw));
+            }
+            match prepared {
                 Ok(ticks) => rig.spools[s].start_ticks = ticks,
                 // A servo that refuses (a latched hardware error keeps torque off) is left
                 // alone like a silent one.
                 Err(e) => {
-                    let id = rig.spools[s].servo.id;
-                    let _ = rig.client.write_u8(id, rig.spools[s].servo.torque_enable, 0);
+                    let _ = rig.client.write_u8(sv.id, sv.torque_enable, 0);
                     rig.spools[s].silent = Some(format!("it cannot be driven: {e}"));
                 }
             }
         }
     }
     let count = selected.len();
+    if let Some(&first) = selected.first() {
+        progress(&Progress {
+            tendon: hand.tendons[first].name.clone(),
+            index: 0,
+            count,
+            stage: "paying out string that holds the hand off its rest pose",
+            fraction: 0.0,
+            finished: None,
+        });
+    }
+    session.run.released = release_to_rest(&mut rig)?;
     let mut reports: Vec<Option<TendonReport>> = vec![None; count];
     let mut elapsed = vec![Duration::ZERO; count];
     let mut taut_found = vec![None; count];
@@ -812,6 +1010,7 @@ pub fn calibrate<T: Transport>(
                 count,
                 stage: "taut search at the reference pose",
                 fraction: k as f64 / (2 * count) as f64,
+                finished: None,
             });
         }
         let started = rig.now();
@@ -834,6 +1033,7 @@ pub fn calibrate<T: Transport>(
                         taut_search_ticks: None,
                         redrives: 0,
                         elapsed: Duration::ZERO,
+                        recorded: None,
                     });
                 }
             }
@@ -843,13 +1043,14 @@ pub fn calibrate<T: Transport>(
         if rig.spools[s].silent.is_none() {
             let back = rig.spools[s].start_ticks;
             rig.move_to(s, back)?;
-            rig.sleep(Duration::from_millis(300));
+            rig.sleep(Duration::from_millis(300))?;
         }
         if let Some(k) = k {
             elapsed[k] = rig.now().saturating_sub(started);
         }
     }
     // Phase 2: the known poses and the fit.
+    let mut save = options.save;
     for (k, &s) in selected.iter().enumerate() {
         let name = hand.tendons[s].name.clone();
         if reports[k].is_none() {
@@ -859,6 +1060,7 @@ pub fn calibrate<T: Transport>(
                 count,
                 stage: "known poses",
                 fraction: (count + k) as f64 / (2 * count) as f64,
+                finished: None,
             });
             let started = rig.now() - elapsed[k];
             let mut redrives = 0;
@@ -874,32 +1076,32 @@ pub fn calibrate<T: Transport>(
                 taut_search_ticks: taut_found[k],
                 redrives,
                 elapsed: rig.now().saturating_sub(started),
+                recorded: None,
             });
         }
-        if let Some(report) = reports[k].as_mut() {
-            report.calib.measured_over = options.measured_over;
+        let Some(mut report) = reports[k].take() else { continue };
+        report.calib.measured_over = options.measured_over;
+        if let Some(path) = &options.out {
+            let (_, recorded) =
+                super::file::upsert_tendon(path, &hand.name, report.calib.clone(), SystemTime::now(), save)?;
+            report.recorded = Some(recorded);
+            // The backup is the file as it was before this run: later saves leave it.
+            save.backup = Backup::Keep;
         }
-        if let (Some(path), Some(report)) = (&options.out, &reports[k]) {
-            super::file::upsert_tendon(
-                path,
-                &hand.name,
-                report.calib.clone(),
-                SystemTime::now(),
-                options.save,
-            )?;
-        }
+        session.run.tendons.push(report.clone());
         progress(&Progress {
             tendon: name,
             index: k,
             count,
             stage: "done",
             fraction: (count + k + 1) as f64 / (2 * count) as f64,
+            finished: Some(report),
         });
     }
-    // Leave every spool slack at low current, near the reference pose: a few mm of string
-    // short of taut where that was found (after a power cycle the control loop matches the
-    // spool's turn to its zero offset by the string it leaves), where it started otherwise. Wait
-    // until they are there, then give each its own Bus Watchdog back.
+    // Leave every spool slack near the reference pose: a few mm of string short of taut
+    // where that was found (after a power cycle the control loop matches the spool's turn
+    // to its zero offset by the string it leaves), where it started otherwise. Wait until
+    // they are there; the safe state then turns them off.
     let mut reference = vec![0.0; hand.tendon_count()];
     let rest = hand.rest_pose();
     let have_reference = solve::tendon_lengths(hand, &rest, &mut reference).is_ok();
@@ -915,18 +1117,91 @@ pub fn calibrate<T: Transport>(
         };
         rig.move_to(s, back)?;
     }
-    rig.sleep(2 * rig.options.settle);
-    for s in 0..rig.spools.len() {
-        if rig.spools[s].silent.is_some() {
+    rig.sleep(2 * rig.options.settle)?;
+    Ok(())
+}
+
+/// Present current that counts as a tendon holding tension at the start (mA, the mean of
+/// a few readings): well above a slack spool's, well below what a finger held off its
+/// rest pose takes.
+const RELEASE_PULL_MA: f64 = 5.0;
+/// String paid out per step while releasing (mm).
+const RELEASE_STEP_MM: f64 = 3.0;
+/// String paid out beyond the tendon's travel from its rest length to its shortest before
+/// a spool that still pulls is given up on (mm).
+const RELEASE_MARGIN_MM: f64 = 10.0;
+/// Wait after each step of paying out: the finger's joints are damped.
+const RELEASE_SETTLE: Duration = Duration::from_millis(400);
+/// Wait before a release is confirmed: the finger may still be moving back.
+const RELEASE_CONFIRM: Duration = Duration::from_millis(1500);
+
+/// Returns the hand to its rest pose, limp: every spool holding tension (its tendon wound
+/// in by a run that was stopped, killed or a move) pays out string in steps until none
+/// pulls and the finger has settled, at most its tendon's travel (rest length down to its
+/// shortest) plus a margin. Spools already slack do not move.
+fn release_to_rest<T: Transport>(rig: &mut Rig<'_, T>) -> Result<Vec<Released>, CalibError> {
+    let hand = rig.hand;
+    let mut rest_mm = vec![0.0; hand.tendon_count()];
+    let have_rest = solve::tendon_lengths(hand, &hand.rest_pose(), &mut rest_mm).is_ok();
+    let n = rig.spools.len();
+    let budget_mm: Vec<f64> = (0..n)
+        .map(|s| {
+            let t = &hand.tendons[rig.spools[s].tendon];
+            let travel =
+                if have_rest { (rest_mm[rig.spools[s].tendon] - t.min_length_mm).max(0.0) } else { 0.0 };
+            travel + RELEASE_MARGIN_MM
+        })
+        .collect();
+    let mut paid_mm = vec![0.0; n];
+    let mut given_up = vec![false; n];
+    let usable: Vec<usize> = (0..n).filter(|&s| rig.spools[s].silent.is_none()).collect();
+    let mut confirming = false;
+    loop {
+        let mut pulling = Vec::new();
+        for &s in &usable {
+            if rig.mean_pull_ma(s)? > RELEASE_PULL_MA {
+                pulling.push(s);
+            }
+        }
+        if pulling.is_empty() {
+            if confirming || paid_mm.iter().all(|&p| p == 0.0) {
+                break;
+            }
+            confirming = true;
+            rig.sleep(RELEASE_CONFIRM)?;
             continue;
         }
-        let (id, raw) = (rig.spools[s].servo.id, rig.spools[s].watchdog_raw);
-        if (1..=127).contains(&raw) {
-            let address = rig.spools[s].servo.bus_watchdog;
-            rig.client.write_u8(id, address, raw).map_err(bus_err(id, "restoring Bus Watchdog"))?;
+        confirming = false;
+        let mut stepped = false;
+        for s in pulling {
+            if paid_mm[s] + RELEASE_STEP_MM > budget_mm[s] {
+                given_up[s] = true;
+                continue;
+            }
+            let here = rig.position(s)?;
+            let goal =
+                (f64::from(here) - rig.spools[s].direction * rig.ticks_for_mm(s, RELEASE_STEP_MM)).round();
+            rig.set_goal(s, goal as i32)?;
+            paid_mm[s] += RELEASE_STEP_MM;
+            stepped = true;
         }
+        if !stepped {
+            break;
+        }
+        rig.sleep(RELEASE_SETTLE)?;
     }
-    Ok(CalibrationRun { tendons: reports.into_iter().flatten().collect() })
+    // Where each spool is now is where it is slack.
+    for &s in usable.iter().filter(|&&s| paid_mm[s] > 0.0) {
+        rig.spools[s].start_ticks = rig.position(s)?;
+    }
+    Ok((0..n)
+        .filter(|&s| paid_mm[s] > 0.0)
+        .map(|s| Released {
+            tendon: hand.tendons[rig.spools[s].tendon].name.clone(),
+            paid_out_mm: paid_mm[s],
+            still_pulling: given_up[s],
+        })
+        .collect())
 }
 
 fn taut_search<T: Transport>(rig: &mut Rig<'_, T>, s: usize, started: Duration) -> Result<i32, Stop> {
@@ -940,7 +1215,7 @@ fn taut_search<T: Transport>(rig: &mut Rig<'_, T>, s: usize, started: Duration) 
     let dir = rig.spools[s].direction;
     let back = (f64::from(coarse) - dir * rig.ticks_for_mm(s, 5.0)).round() as i32;
     rig.set_goal(s, back)?;
-    rig.sleep(Duration::from_millis(500));
+    rig.sleep(Duration::from_millis(500))?;
     let fine_budget = rig.ticks_for_mm(s, 10.0) as i64;
     rig.wind_until_taut(s, 6, Duration::from_millis(100), o.fine_threshold_ma, fine_budget, started)
 }
@@ -989,9 +1264,9 @@ fn known_pose_fit<T: Transport>(
         let ticks = slack_ticks(rig, o, at_held[t].max(at_self[t]), reference[t]);
         rig.move_to(o, ticks)?;
     }
-    rig.sleep(Duration::from_millis(300));
+    rig.sleep(Duration::from_millis(300))?;
     rig.hold(&poses.antagonists, &at_held, &reference)?;
-    rig.sleep(Duration::from_millis(600));
+    rig.sleep(Duration::from_millis(600))?;
     let held_dl = at_held[tendon] - reference[tendon];
     let goal = (f64::from(taut) - dir * rig.ticks_for_mm(s, held_dl - 12.0)).round() as i32;
     let held = rig.readings(s, &rig.options.light_pull_currents_ma.clone(), goal)?;
@@ -1010,7 +1285,7 @@ fn known_pose_fit<T: Transport>(
     rig.options.guards.check_time(rig.now().saturating_sub(started))?;
     if !poses.helpers.is_empty() {
         rig.hold(&poses.helpers, &at_self, &reference)?;
-        rig.sleep(Duration::from_millis(600));
+        rig.sleep(Duration::from_millis(600))?;
     }
 
     // Pulled into its own stops, re-driven at a higher current if it falls short.

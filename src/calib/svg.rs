@@ -106,9 +106,10 @@ fn label(v: f64) -> String {
 }
 
 fn panel(s: &mut String, t: &TendonCalib, x0: f64, y0: f64) {
-    let status = match &t.status {
-        CalibStatus::Ok => "ok".to_owned(),
-        CalibStatus::Failed { reason } => format!("failed: {reason}"),
+    let status = match (&t.status, &t.last_failure) {
+        (CalibStatus::Ok, None) => "ok".to_owned(),
+        (CalibStatus::Ok, Some(f)) => format!("ok, in use; a later run failed ({}): {}", f.at, f.reason),
+        (CalibStatus::Failed { reason }, _) => format!("failed: {reason}"),
     };
     let _ = writeln!(s, r#"<g class="tendon" id="tendon-{}">"#, escape(&t.tendon));
     let _ = writeln!(
@@ -470,6 +471,8 @@ mod tests {
             points,
             status: CalibStatus::Ok,
             measured_over: crate::calib::file::MeasuredOver::SerialDevice,
+            measured_at: None,
+            last_failure: None,
         };
         let mut file = CalibFile::new("h & <co>", std::time::UNIX_EPOCH);
         file.tendons.push(t);

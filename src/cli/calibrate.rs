@@ -1,17 +1,29 @@
 //! `tendon calibrate`: measures every spool's zero offset and radius on the bus and saves
 //! `calib/<hand>.ron` after each tendon, with a progress bar; `--plot` draws the result.
+//! However it ends (done, a failure, a signal, a lost port) the servos are turned off and
+//! read back, and it says what was saved.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use tendon::calib::procedure::{calibrate, CalibrateOptions, Progress};
-use tendon::calib::{CalibStatus, MeasuredOver, SaveOptions};
+use tendon::calib::procedure::{
+    calibrate, CalibrateOptions, CalibrationRun, Progress, RunStop, TendonReport,
+};
+use tendon::calib::{CalibError, CalibStatus, MeasuredOver, Recorded, SaveOptions};
 use tendon::dynamixel::ClientConfig;
 use tendon::hand::Hand;
 
+use super::r#move::exit;
 use super::BusOptions;
+
+/// What `--help` says of the exit status.
+pub const EXIT_HELP: &str =
+    "Exit status: 0 every tendon measured, hand safe (read back torque off); 1 refused \
+before anything moved (the output file is checked first); 2 usage; 4 a tendon or the run failed, hand safe; \
+5 safe state NOT verified (power the servos off); 128+N stopped by signal N (130 Ctrl-C, 143 SIGTERM), hand \
+safe. A failed tendon never replaces its earlier good measurement, which stays in use.";
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -37,6 +49,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = Hand::load(&args.hand).with_context(|| format!("hand {}", args.hand.display()))?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("calib").join(format!("{}.ron", hand.name)));
+    let stop = tendon::control::interrupt::install();
     let mut client = super::connect::open_client(
         &args.bus,
         ClientConfig { margin_us: 50_000, ..ClientConfig::default() },
@@ -44,12 +57,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let options = CalibrateOptions {
         tendons: args.tendons.clone(),
         out: Some(out.clone()),
-        save: SaveOptions { overwrite_corrupt: args.overwrite_corrupt },
+        save: SaveOptions { overwrite_corrupt: args.overwrite_corrupt, ..SaveOptions::default() },
         measured_over: if tendon::bus::serial::is_pseudo_terminal(&args.bus.port) {
             MeasuredOver::PseudoTerminal
         } else {
             MeasuredOver::SerialDevice
         },
+        stop: Some(stop),
         ..CalibrateOptions::default()
     };
     let bar = ProgressBar::new(1000);
@@ -60,35 +74,117 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut on_progress = |p: &Progress| {
         bar.set_position((p.fraction * 1000.0).round() as u64);
         bar.set_message(format!("{} ({}/{}): {}", p.tendon, p.index + 1, p.count, p.stage));
+        if let Some(report) = &p.finished {
+            // Each tendon as it is saved, so that a stopped run has said what it kept.
+            bar.suspend(|| println!("{}", tendon_line(report)));
+        }
     };
-    let run = calibrate(&mut client, &hand, &options, &mut on_progress)?;
+    let outcome = calibrate(&mut client, &hand, &options, &mut on_progress);
     bar.finish_and_clear();
-    for t in &run.tendons {
-        let c = &t.calib;
-        match (c.measured(), &c.status) {
-            (Some(m), _) => println!(
-                "{} (ID {}): zero offset {} ticks, radius {:.3} mm, winding {}, residual {:.4} mm rms, {} points{}",
-                c.tendon,
-                c.servo_id,
-                m.zero_offset_ticks,
-                m.radius_mm,
-                i8::from(m.direction),
-                c.residual_mm_rms.unwrap_or(f64::NAN),
-                c.point_count,
-                if t.redrives > 0 { format!(", {} re-drive(s)", t.redrives) } else { String::new() }
-            ),
-            (None, CalibStatus::Failed { reason }) => println!("{} (ID {}): FAILED: {reason}", c.tendon, c.servo_id),
-            (None, CalibStatus::Ok) => println!("{} (ID {}): no measurement", c.tendon, c.servo_id),
+    let (run, stopped) = match outcome {
+        Ok(run) => (run, None),
+        Err(CalibError::Stopped { stop, run }) => (*run, Some(stop)),
+        Err(CalibError::Interrupted) => {
+            let cause = tendon::control::interrupt::requested()
+                .unwrap_or(tendon::control::interrupt::StopCause::Signal(libc::SIGINT));
+            eprintln!("stopped by {cause} before any servo was driven");
+            return Ok(ExitCode::from(cause.exit_code()));
+        }
+        Err(e) => return Err(e.into()),
+    };
+    for r in &run.released {
+        let left = if r.still_pulling { "; it still pulls: free it by hand, power off" } else { "" };
+        println!(
+            "released {}: paid out {:.0} mm of string that held the hand off its rest pose{left}",
+            r.tendon, r.paid_out_mm
+        );
+    }
+    println!("{}", saved_line(&run, &out));
+    if let Some(stop) = &stopped {
+        eprintln!("error: calibration {stop}");
+        eprintln!(
+            "note: the hand may be left off its rest pose; the next `tendon calibrate` first pays out the string that holds it there"
+        );
+    }
+    let safe = &run.safe;
+    if safe.verified() {
+        println!("{safe}");
+    } else {
+        eprintln!("{safe}");
+    }
+    let mut code = match (&stopped, safe.verified()) {
+        (_, false) => exit::NOT_SAFE,
+        (Some(RunStop::Interrupted(cause)), true) => cause.exit_code(),
+        (Some(_), true) => exit::FAULT_SAFE,
+        (None, true) if run.failed().next().is_some() => exit::FAULT_SAFE,
+        (None, true) => 0,
+    };
+    if let Some(plot) = &args.plot {
+        match write_plot(&out, plot) {
+            Ok(()) => println!("plot {}", plot.display()),
+            Err(e) => {
+                eprintln!("error: {}", super::error_chain(&e));
+                if code == 0 {
+                    code = 1;
+                }
+            }
         }
     }
-    println!("saved {}", out.display());
-    if let Some(plot) = &args.plot {
-        let file = tendon::calib::file::load(&out)?;
-        std::fs::write(plot, tendon::calib::svg::plot_svg(&file))
-            .with_context(|| format!("writing {}", plot.display()))?;
-        println!("plot {}", plot.display());
+    Ok(ExitCode::from(code))
+}
+
+fn write_plot(out: &Path, plot: &Path) -> anyhow::Result<()> {
+    let file = tendon::calib::file::load(out)?;
+    std::fs::write(plot, tendon::calib::svg::plot_svg(&file))
+        .with_context(|| format!("writing {}", plot.display()))
+}
+
+/// One tendon's outcome as saved.
+fn tendon_line(t: &TendonReport) -> String {
+    let c = &t.calib;
+    match (c.measured(), &c.status) {
+        (Some(m), _) => format!(
+            "{} (ID {}): zero offset {} ticks, radius {:.3} mm, winding {}, residual {:.4} mm rms, {} points{}",
+            c.tendon,
+            c.servo_id,
+            m.zero_offset_ticks,
+            m.radius_mm,
+            i8::from(m.direction),
+            c.residual_mm_rms.unwrap_or(f64::NAN),
+            c.point_count,
+            if t.redrives > 0 { format!(", {} re-drive(s)", t.redrives) } else { String::new() }
+        ),
+        (None, CalibStatus::Failed { reason }) => match &t.recorded {
+            Some(Recorded::KeptEarlier { measured_at }) => format!(
+                "{} (ID {}): FAILED: {reason}; its earlier measurement{} is kept and stays in use",
+                c.tendon,
+                c.servo_id,
+                measured_at.as_ref().map(|d| format!(" (of {d})")).unwrap_or_default()
+            ),
+            _ => format!("{} (ID {}): FAILED: {reason}", c.tendon, c.servo_id),
+        },
+        (None, CalibStatus::Ok) => format!("{} (ID {}): no measurement", c.tendon, c.servo_id),
     }
-    Ok(if run.failed().next().is_some() { ExitCode::from(1) } else { ExitCode::SUCCESS })
+}
+
+/// "saved 3 of 5 tendons to calib/x.ron; not measured: ..."
+fn saved_line(run: &CalibrationRun, out: &Path) -> String {
+    let total = run.tendons.len() + run.unfinished.len();
+    let mut line = format!("saved {} of {total} tendons to {}", run.measured().count(), out.display());
+    let mut missing: Vec<String> = run
+        .failed()
+        .map(|t| match &t.recorded {
+            Some(Recorded::KeptEarlier { .. }) => {
+                format!("{} (failed; earlier measurement kept)", t.calib.tendon)
+            }
+            _ => format!("{} (failed)", t.calib.tendon),
+        })
+        .collect();
+    missing.extend(run.unfinished.iter().map(|name| format!("{name} (not reached)")));
+    if !missing.is_empty() {
+        line.push_str(&format!("; not measured: {}", missing.join(", ")));
+    }
+    line
 }
 
 #[cfg(test)]

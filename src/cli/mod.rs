@@ -78,6 +78,7 @@ pub enum Command {
     /// No hardware: the robot hand on the simulator types "hello world"; animation in out/.
     Demo(demo::Args),
     /// Measure every spool's zero offset and radius; saves calib/<hand>.ron after each tendon.
+    #[command(after_help = calibrate::EXIT_HELP)]
     Calibrate(calibrate::Args),
     /// Servo configuration files against the bus: diff, apply, pull.
     Config(config::Args),
