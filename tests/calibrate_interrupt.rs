@@ -229,8 +229,28 @@ fn a_stop_flag_set_mid_drive_stops_the_run_torque_off_and_the_next_run_measures_
     assert_all_torque_off(&mut rig, "stopped run");
     assert_eq!(good_in_file(&out).len(), 5, "the stopped run kept every good tendon");
 
+    // The next run first pays out what holds the finger (stopped here, before it measures):
+    // the finger is back at its rest pose, no tendon pulling.
     STOP.store(false, Ordering::SeqCst);
     rig.client.transport_mut().sleep(Duration::from_secs(2));
+    let countdown = rig.countdown.clone();
+    let mut on = |p: &Progress| {
+        if p.stage == "taut search at the reference pose" && p.index == 0 {
+            countdown.set(Some(0));
+        }
+    };
+    let err = calibrate(&mut rig.client, &finger(), &options, &mut on).unwrap_err();
+    let CalibError::Stopped { run, .. } = err else { panic!("{err}") };
+    assert!(run.tendons.is_empty() && run.safe.verified(), "{run:?}");
+    let plant = bus(&mut rig).tendon_plant().unwrap();
+    let rest = finger().rest_pose();
+    for (j, (q, r)) in plant.joint_angles_rad().iter().zip(&rest).enumerate() {
+        assert!((q - r).abs() < 0.01, "joint {j} at {q:.3} rad, rest {r:.3}; released {:?}", run.released);
+    }
+    assert!(plant.tensions_n().iter().all(|&t| t < 0.05), "{:?}", plant.tensions_n());
+    assert_eq!(good_in_file(&out).len(), 5);
+
+    STOP.store(false, Ordering::SeqCst);
     let again = full_run(&mut rig, &out, "run after the stop");
     assert_accurate(&mut rig, &again, "run after the stop");
     let _ = std::fs::remove_dir_all(&dir);

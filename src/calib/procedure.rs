@@ -1121,23 +1121,23 @@ fn measure<T: Transport>(
     Ok(())
 }
 
-/// Present current that counts as a tendon holding tension at the start (mA, the mean of
-/// a few readings): well above a slack spool's, well below what a finger held off its
-/// rest pose takes.
-const RELEASE_PULL_MA: f64 = 5.0;
 /// String paid out per step while releasing (mm).
 const RELEASE_STEP_MM: f64 = 3.0;
 /// String paid out beyond the tendon's travel from its rest length to its shortest before
 /// a spool that still pulls is given up on (mm).
 const RELEASE_MARGIN_MM: f64 = 10.0;
+/// String a released spool pays out once it no longer pulls, so that it does not hold the
+/// finger short of its rest pose by the little tension a weak passive stiffness leaves (mm).
+const RELEASE_SLACK_MM: f64 = 5.0;
 /// Wait after each step of paying out: the finger's joints are damped.
 const RELEASE_SETTLE: Duration = Duration::from_millis(400);
-/// Wait before a release is confirmed: the finger may still be moving back.
-const RELEASE_CONFIRM: Duration = Duration::from_millis(1500);
+/// Wait before a release is confirmed: the finger is still moving back.
+const RELEASE_CONFIRM: Duration = Duration::from_millis(2000);
 
 /// Returns the hand to its rest pose, limp: every spool holding tension (its tendon wound
-/// in by a run that was stopped, killed or a move) pays out string in steps until none
-/// pulls and the finger has settled, at most its tendon's travel (rest length down to its
+/// in by a run that was stopped or killed, or by a move) pays out string in steps until
+/// none pulls (present current below the coarse taut threshold), then a few mm more, and
+/// the finger is left to settle; at most its tendon's travel (rest length down to its
 /// shortest) plus a margin. Spools already slack do not move.
 fn release_to_rest<T: Transport>(rig: &mut Rig<'_, T>) -> Result<Vec<Released>, CalibError> {
     let hand = rig.hand;
@@ -1146,56 +1146,58 @@ fn release_to_rest<T: Transport>(rig: &mut Rig<'_, T>) -> Result<Vec<Released>, 
     let n = rig.spools.len();
     let budget_mm: Vec<f64> = (0..n)
         .map(|s| {
-            let t = &hand.tendons[rig.spools[s].tendon];
-            let travel =
-                if have_rest { (rest_mm[rig.spools[s].tendon] - t.min_length_mm).max(0.0) } else { 0.0 };
+            let t = rig.spools[s].tendon;
+            let travel = if have_rest { (rest_mm[t] - hand.tendons[t].min_length_mm).max(0.0) } else { 0.0 };
             travel + RELEASE_MARGIN_MM
         })
         .collect();
-    let mut paid_mm = vec![0.0; n];
-    let mut given_up = vec![false; n];
     let usable: Vec<usize> = (0..n).filter(|&s| rig.spools[s].silent.is_none()).collect();
-    let mut confirming = false;
+    let threshold_ma = rig.options.coarse_threshold_ma;
+    let mut paid_mm = vec![0.0; n];
+    let mut slackened = vec![false; n];
+    let mut given_up = vec![false; n];
     loop {
         let mut pulling = Vec::new();
         for &s in &usable {
-            if rig.mean_pull_ma(s)? > RELEASE_PULL_MA {
+            if !given_up[s] && rig.mean_pull_ma(s)? > threshold_ma {
                 pulling.push(s);
             }
         }
-        if pulling.is_empty() {
-            if confirming || paid_mm.iter().all(|&p| p == 0.0) {
-                break;
-            }
-            confirming = true;
-            rig.sleep(RELEASE_CONFIRM)?;
-            continue;
+        // Each spool to pay out, and by how much.
+        let steps: Vec<(usize, f64)> = if pulling.is_empty() {
+            // None pulls: the released ones let go a little more, once, and the finger
+            // settles; done when a reading after that still finds none pulling.
+            usable.iter().filter(|&&s| paid_mm[s] > 0.0 && !slackened[s]).map(|&s| (s, RELEASE_SLACK_MM)).collect()
+        } else {
+            pulling.iter().map(|&s| (s, RELEASE_STEP_MM)).collect()
+        };
+        if steps.is_empty() {
+            break;
         }
-        confirming = false;
         let mut stepped = false;
-        for s in pulling {
-            if paid_mm[s] + RELEASE_STEP_MM > budget_mm[s] {
+        for (s, mm) in steps {
+            if pulling.contains(&s) && paid_mm[s] + mm > budget_mm[s] {
                 given_up[s] = true;
                 continue;
             }
             let here = rig.position(s)?;
-            let goal =
-                (f64::from(here) - rig.spools[s].direction * rig.ticks_for_mm(s, RELEASE_STEP_MM)).round();
+            let goal = (f64::from(here) - rig.spools[s].direction * rig.ticks_for_mm(s, mm)).round();
             rig.set_goal(s, goal as i32)?;
-            paid_mm[s] += RELEASE_STEP_MM;
+            paid_mm[s] += mm;
+            slackened[s] = pulling.is_empty();
             stepped = true;
         }
         if !stepped {
             break;
         }
-        rig.sleep(RELEASE_SETTLE)?;
+        rig.sleep(if pulling.is_empty() { RELEASE_CONFIRM } else { RELEASE_SETTLE })?;
     }
     // Where each spool is now is where it is slack.
     for &s in usable.iter().filter(|&&s| paid_mm[s] > 0.0) {
         rig.spools[s].start_ticks = rig.position(s)?;
     }
     Ok((0..n)
-        .filter(|&s| paid_mm[s] > 0.0)
+        .filter(|&s| paid_mm[s] > 0.0 || given_up[s])
         .map(|s| Released {
             tendon: hand.tendons[rig.spools[s].tendon].name.clone(),
             paid_out_mm: paid_mm[s],
