@@ -74,7 +74,8 @@ fn sigterm_mid_calibration_ends_torque_off_with_what_was_saved() {
     assert!(rest.iter().any(|l| l.starts_with("saved ") && l.contains(" of 5 tendons to ")), "{text}");
     assert!(err.contains("calibration stopped by SIGTERM"), "{text}");
     for id in 1..=5 {
-        let (ok, read, read_err) = tendon(&["read", &id.to_string(), "torque_enable", "--port", sim.link_str()]);
+        let (ok, read, read_err) =
+            tendon(&["read", &id.to_string(), "torque_enable", "--port", sim.link_str()]);
         assert!(ok, "{read_err}");
         assert!(read.contains("torque_enable") && read.contains(" = 0 "), "servo {id}: {read}");
     }

@@ -1167,7 +1167,11 @@ fn release_to_rest<T: Transport>(rig: &mut Rig<'_, T>) -> Result<Vec<Released>, 
         let steps: Vec<(usize, f64)> = if pulling.is_empty() {
             // None pulls: the released ones let go a little more, once, and the finger
             // settles; done when a reading after that still finds none pulling.
-            usable.iter().filter(|&&s| paid_mm[s] > 0.0 && !slackened[s]).map(|&s| (s, RELEASE_SLACK_MM)).collect()
+            usable
+                .iter()
+                .filter(|&&s| paid_mm[s] > 0.0 && !slackened[s])
+                .map(|&s| (s, RELEASE_SLACK_MM))
+                .collect()
         } else {
             pulling.iter().map(|&s| (s, RELEASE_STEP_MM)).collect()
         };
