@@ -254,12 +254,19 @@ impl CalibFile {
 
     /// Records one run's result for a tendon, at `now`: a good measurement replaces what
     /// was there; a failure replaces only a failure, and beside a good measurement it is
-    /// kept as `last_failure` while the measurement stays in use.
+    /// kept as `last_failure` while the measurement stays in use. (A good measurement of
+    /// another servo, or over another kind of port, the simulator's, is not this spool's:
+    /// a failure replaces it.)
     pub fn record(&mut self, mut tendon: TendonCalib, now: SystemTime) -> Recorded {
         let at = iso8601_utc(now);
         let slot = self.tendons.iter_mut().find(|t| t.tendon == tendon.tendon);
+        let same_spool = |good: &TendonCalib| {
+            good.measured().is_some()
+                && good.servo_id == tendon.servo_id
+                && good.measured_over == tendon.measured_over
+        };
         match (tendon.status.clone(), slot) {
-            (CalibStatus::Failed { reason }, Some(good)) if good.measured().is_some() => {
+            (CalibStatus::Failed { reason }, Some(good)) if same_spool(good) => {
                 good.last_failure = Some(FailedAttempt { reason, at });
                 Recorded::KeptEarlier { measured_at: good.measured_at.clone() }
             }
@@ -1058,6 +1065,11 @@ mod tests {
         assert_eq!(recorded, Recorded::Failed);
         let edc = load(&path).unwrap().tendon("edc").unwrap().clone();
         assert!(matches!(&edc.status, CalibStatus::Failed { reason } if reason == "snapped"));
+        // The simulator's measurement is not a real spool's to keep.
+        let mut failed_on_rig = failed_tendon("fdp", 1, "never taut");
+        failed_on_rig.measured_over = MeasuredOver::PseudoTerminal;
+        let (_, recorded) = upsert_tendon(&path, "test-finger", failed_on_rig, at(600), opts).unwrap();
+        assert_eq!(recorded, Recorded::Failed);
     }
 
     #[test]
