@@ -660,3 +660,52 @@ fn the_readme_pose_sequence_under_cpu_load_reaches_or_says_the_true_cause() {
     );
     tally.finish("the README's pose sequence with two busy loops on the two cores");
 }
+
+#[test]
+fn a_signal_at_any_instant_of_a_calibration_loses_no_good_tendon_and_ends_torque_off() {
+    let sim = TruthSim::start("fi-calibrate", &repo_path("sim/test-finger.ron"));
+    let mut rng = SplitMix64::new(0xca1b);
+    let mut tally = Tally::default();
+    let dir = std::env::temp_dir().join(format!("tendon-fi-calib-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("test-finger.ron");
+    // A good calibration to keep: the shipped one, every tendon Ok.
+    std::fs::copy(repo_path("calib/test-finger.ron"), &out).unwrap();
+    let good = |path: &Path| -> Vec<String> {
+        let file = tendon::calib::file::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        file.tendons.iter().filter(|t| t.measured().is_some()).map(|t| t.tendon.clone()).collect()
+    };
+    let before = good(&out);
+    assert_eq!(before.len(), 5);
+    let mut lost = 0;
+    for (k, sig) in [libc::SIGTERM, libc::SIGINT, libc::SIGHUP].into_iter().enumerate() {
+        let mut child = spawn(&[
+            "calibrate",
+            "--hand",
+            "hands/test-finger.ron",
+            "--port",
+            sim.sim.link_str(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let at_ms = 300 + rng.below(6000) as u64;
+        std::thread::sleep(Duration::from_millis(at_ms));
+        if running(&mut child) {
+            signal(&child, sig);
+            tally.faults += 1;
+        }
+        let ended = wait(format!("calibrate, signal {sig} at {at_ms} ms (run {k})"), child);
+        let truth = sim.truth_after(sim.now_s() + 0.06);
+        judge(&mut tally, &ended, &truth, None);
+        let after = good(&out);
+        let missing: Vec<&String> = before.iter().filter(|t| !after.contains(t)).collect();
+        if !missing.is_empty() {
+            lost += missing.len();
+            tally.false_claims.push(format!("{}: good tendons lost {missing:?}", ended.what));
+        }
+    }
+    let _ = writeln!(std::io::stderr(), "fault injection (calibration): good tendons lost: {lost}");
+    let _ = std::fs::remove_dir_all(&dir);
+    tally.finish("signals during calibration over the pty");
+}

@@ -963,6 +963,7 @@ fn measure<T: Transport>(
                 model: sv.model,
                 current_limit_ma: sv.current_limit_ma,
                 hold_ticks: None,
+                hold_ma: None,
             });
             let prepared = rig.prepare(s);
             let raw = rig.spools[s].watchdog_raw;
