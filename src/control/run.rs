@@ -891,7 +891,12 @@ impl<'h> Controller<'h> {
         let mut servos = self.safe_servos();
         if let SafeState::HoldLowCurrent { current_ma } = state {
             for (i, s) in servos.iter_mut().enumerate() {
-                let pulls_ma = self.current_ma[i].map_or(0.0, f64::abs) * POSE_HOLD_MARGIN;
+                // The last tension read (a reading lost to the line keeps the one before).
+                let setup = &self.servos[i];
+                let pulls_ma = self.tension_n[i] * setup.spool.radius_mm() * 1e-3
+                    / setup.model.motor().torque_constant_nm_per_a()
+                    * 1e3
+                    * POSE_HOLD_MARGIN;
                 s.hold_ma =
                     Some(pulls_ma.max(current_ma).min(self.servos[i].goal_current_ma.max(current_ma)));
             }
