@@ -140,7 +140,7 @@ const WITH_WRIST: &str = r#"Hand(
         (
             name: "finger_flexor",
             spool: (servo_id: 1, radius_mm: 8.0, winding: Positive),
-            length_limits_mm: (0.0, 200.0), max_tension_n: 50.0, stiffness_n_per_mm: 50.0,
+            length_limits_mm: (1.0, 200.0), max_tension_n: 50.0, stiffness_n_per_mm: 50.0,
             routing: Path((points: [
                 (body: "index.metacarpal", at_mm: (45.0, 0.0, -8.0)),
                 (body: "index.proximal", at_mm: (15.0, 0.0, -8.0)),
@@ -149,7 +149,7 @@ const WITH_WRIST: &str = r#"Hand(
         (
             name: "wrist_flexor",
             spool: (servo_id: 2, radius_mm: 8.0, winding: Positive),
-            length_limits_mm: (0.0, 200.0), max_tension_n: 50.0, stiffness_n_per_mm: 50.0,
+            length_limits_mm: (1.0, 200.0), max_tension_n: 50.0, stiffness_n_per_mm: 50.0,
             routing: Path((points: [
                 (body: "forearm", at_mm: (0.0, -80.0, -15.0)),
                 (body: "palm", at_mm: (5.0, 30.0, -10.0)),
@@ -158,7 +158,7 @@ const WITH_WRIST: &str = r#"Hand(
         (
             name: "wrist_extensor",
             spool: (servo_id: 3, radius_mm: 8.0, winding: Positive),
-            length_limits_mm: (0.0, 200.0), max_tension_n: 50.0, stiffness_n_per_mm: 50.0,
+            length_limits_mm: (1.0, 200.0), max_tension_n: 50.0, stiffness_n_per_mm: 50.0,
             routing: Path((points: [
                 (body: "forearm", at_mm: (0.0, -80.0, 15.0)),
                 (body: "index.metacarpal", at_mm: (20.0, 0.0, 10.0)),

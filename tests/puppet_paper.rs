@@ -47,7 +47,7 @@ fn line_finger() -> Hand {
         (
             name: "fdp",
             spool: (servo_id: 1, radius_mm: 8.0, winding: Positive),
-            length_limits_mm: (0.0, 200.0),
+            length_limits_mm: (1.0, 200.0),
             max_tension_n: 50.0,
             stiffness_n_per_mm: 50.0,
             routing: Path((
@@ -206,7 +206,7 @@ fn the_second_dorsal_interosseous_abducts_by_the_cosine_rule() {
         (
             name: "di2",
             spool: (servo_id: 1, radius_mm: 8.0, winding: Positive),
-            length_limits_mm: (0.0, 200.0),
+            length_limits_mm: (1.0, 200.0),
             max_tension_n: 50.0,
             stiffness_n_per_mm: 50.0,
             routing: Path((points: [

@@ -2,6 +2,8 @@
 
 use std::fmt;
 
+use super::ranges::PhysicalRange;
+
 /// A position in a hand file (1-based).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FilePos {
@@ -44,6 +46,16 @@ pub enum HandError {
     CouplesChains { at: FilePos, tendon: String, chains: String },
     #[error("{at}: `{name}`: {problem}")]
     Invalid { at: FilePos, name: String, problem: String },
+    /// A number outside the range that makes physical sense for its field.
+    #[error("{at}: `{name}`: {field} {} is outside {range}", super::ranges::readable(.value))]
+    OutOfRange { at: FilePos, name: String, field: &'static str, value: f64, range: PhysicalRange },
+    /// A hand name that would not stay one file name in `calib/<name>.ron`.
+    #[error(
+        "{at}: hand name `{name}` is not safe as a file name (the calibration is calib/<name>.ron): \
+         use 1 to {max_len} letters, digits, `-`, `_` and `.`, not starting with `.`",
+        max_len = super::ranges::MAX_NAME_LEN
+    )]
+    UnsafeName { at: FilePos, name: String },
 }
 
 impl HandError {
@@ -59,7 +71,9 @@ impl HandError {
             | HandError::UnknownJoint { at, .. }
             | HandError::CrossesNoJoint { at, .. }
             | HandError::CouplesChains { at, .. }
-            | HandError::Invalid { at, .. } => Some(*at),
+            | HandError::Invalid { at, .. }
+            | HandError::OutOfRange { at, .. }
+            | HandError::UnsafeName { at, .. } => Some(*at),
         }
     }
 }

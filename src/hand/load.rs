@@ -7,6 +7,7 @@ use glam::{DAffine3, DQuat, DVec3, EulerRot};
 
 use super::error::{FilePos, HandError, Locator};
 use super::file::{ChainKind, HandFile, RoutingFile, SegmentFile, TransformFile};
+use super::ranges::{self, PhysicalRange};
 use super::{
     AbductionLimit, Chain, ChainModel, Coupling, Hand, Joint, JointInfo, NamedPose, PathPoint, Routing,
     Segment, Spool, Tendon, MAX_JOINTS, MAX_POINTS, MAX_SEGMENTS, MAX_TENDONS,
@@ -47,6 +48,39 @@ fn finite3(v: (f64, f64, f64)) -> bool {
     v.0.is_finite() && v.1.is_finite() && v.2.is_finite()
 }
 
+/// `value` of `field` of the item `name` at `at`, checked against `range`.
+fn in_range(
+    range: PhysicalRange,
+    at: FilePos,
+    name: &str,
+    field: &'static str,
+    value: f64,
+) -> Result<(), HandError> {
+    if range.contains(value) {
+        Ok(())
+    } else {
+        Err(HandError::OutOfRange { at, name: name.to_string(), field, value, range })
+    }
+}
+
+/// Each coordinate of `v` checked against `range`.
+fn in_range3(
+    range: PhysicalRange,
+    at: FilePos,
+    name: &str,
+    field: &'static str,
+    v: (f64, f64, f64),
+) -> Result<(), HandError> {
+    [v.0, v.1, v.2].into_iter().try_for_each(|c| in_range(range, at, name, field, c))
+}
+
+/// A direction: finite, nonzero, and of a length that normalises (no overflow).
+fn direction(v: (f64, f64, f64)) -> Option<DVec3> {
+    let d = DVec3::from(v);
+    let length = d.length();
+    (finite3(v) && length.is_finite() && length >= 1e-9).then(|| d / length)
+}
+
 /// Where a body is, for resolving tendon points.
 #[derive(Clone, Copy)]
 enum Body {
@@ -68,23 +102,30 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
     let mut places = Places { locator: Locator::new(source), seen: HashMap::new() };
     let invalid =
         |at: FilePos, name: &str, problem: String| HandError::Invalid { at, name: name.to_string(), problem };
+    // The default calibration is calib/<name>.ron: the name must stay inside calib/.
+    if !ranges::is_safe_file_name(&file.name) {
+        return Err(HandError::UnsafeName {
+            at: places.locator.find("name", &file.name, 0),
+            name: file.name.clone(),
+        });
+    }
 
     // Chains: fingers in file order, then the wrist.
     let mut chains: Vec<Chain> = Vec::new();
     let mut joints: Vec<JointInfo> = Vec::new();
     let mut chain_marks: Vec<Mark> = Vec::new();
-    let mut finger_specs: Vec<(&str, ChainKind, DAffine3, &[SegmentFile])> = file
-        .fingers
-        .iter()
-        .map(|f| (f.name.as_str(), f.kind, transform(&f.base), f.segments.as_slice()))
-        .collect();
+    let mut finger_specs: Vec<(&str, ChainKind, &TransformFile, &[SegmentFile])> =
+        file.fingers.iter().map(|f| (f.name.as_str(), f.kind, &f.base, f.segments.as_slice())).collect();
     if let Some(w) = &file.wrist {
-        finger_specs.push(("wrist", ChainKind::Wrist, transform(&w.base), w.segments.as_slice()));
+        finger_specs.push(("wrist", ChainKind::Wrist, &w.base, w.segments.as_slice()));
     }
-    for (ci, &(name, kind, parent_from_base, segments)) in finger_specs.iter().enumerate() {
+    for (ci, &(name, kind, base, segments)) in finger_specs.iter().enumerate() {
         let mark =
             if kind == ChainKind::Wrist { places.mark("", "wrist") } else { places.mark("name", name) };
         let at = places.at(&mark);
+        in_range3(ranges::COORDINATE_MM, at, name, "base.translation_mm", base.translation_mm)?;
+        in_range3(ranges::BASE_ROTATION_DEG, at, name, "base.rotation_zyx_deg", base.rotation_zyx_deg)?;
+        let parent_from_base = transform(base);
         if kind != ChainKind::Wrist && ["palm", "forearm", "wrist"].contains(&name) {
             return Err(invalid(at, name, "is a reserved name (palm, forearm, wrist)".into()));
         }
@@ -132,13 +173,7 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
                     name: format!("{name}.{}", seg.name),
                 });
             }
-            if !(seg.length_mm.is_finite() && seg.length_mm >= 0.0) {
-                return Err(invalid(
-                    sat,
-                    &seg.name,
-                    format!("length {} mm must be finite and >= 0", seg.length_mm),
-                ));
-            }
+            in_range(ranges::SEGMENT_LENGTH_MM, sat, &seg.name, "length_mm", seg.length_mm)?;
             model.segments[si] = Segment {
                 length_mm: seg.length_mm,
                 first_joint: model.joint_count,
@@ -154,24 +189,26 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
                 if model.joint_count == MAX_JOINTS {
                     return Err(invalid(jat, &full, format!("a chain has at most {MAX_JOINTS} joints")));
                 }
-                let axis = DVec3::from(jf.axis);
-                if !finite3(jf.axis) || axis.length() < 1e-9 {
+                let Some(axis) = direction(jf.axis) else {
                     return Err(invalid(
                         jat,
                         &full,
                         format!("axis {:?} must be finite and nonzero", jf.axis),
                     ));
-                }
+                };
                 let (min_deg, max_deg) = jf.limits_deg;
-                if !(min_deg.is_finite() && max_deg.is_finite()) {
-                    return Err(invalid(jat, &full, "limits must be finite".into()));
-                }
+                in_range(ranges::JOINT_ANGLE_DEG, jat, &full, "limits_deg", min_deg)?;
+                in_range(ranges::JOINT_ANGLE_DEG, jat, &full, "limits_deg", max_deg)?;
                 if min_deg > max_deg {
                     return Err(HandError::LimitInverted { at: jat, joint: full, min_deg, max_deg });
                 }
-                if !(jf.stiffness_nmm_per_rad.is_finite() && jf.stiffness_nmm_per_rad >= 0.0) {
-                    return Err(invalid(jat, &full, "stiffness must be finite and >= 0".into()));
-                }
+                in_range(
+                    ranges::JOINT_STIFFNESS_NMM_PER_RAD,
+                    jat,
+                    &full,
+                    "stiffness_nmm_per_rad",
+                    jf.stiffness_nmm_per_rad,
+                )?;
                 if !(jf.rest_deg >= min_deg && jf.rest_deg <= max_deg) {
                     return Err(invalid(
                         jat,
@@ -180,7 +217,7 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
                     ));
                 }
                 model.joints[model.joint_count] = Joint {
-                    axis: axis.normalize(),
+                    axis,
                     segment: si,
                     min_rad: min_deg.to_radians(),
                     max_rad: max_deg.to_radians(),
@@ -232,12 +269,9 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
         if let Some(c) = &f.coupling {
             let follower = local(&chains, &c.follower)?;
             let leader = local(&chains, &c.leader)?;
-            if !(c.ratio.is_finite() && c.ratio > 0.0) || follower == leader {
-                return Err(invalid(
-                    at,
-                    &f.name,
-                    format!("coupling ratio {} must be > 0, joints distinct", c.ratio),
-                ));
+            in_range(ranges::COUPLING_RATIO, at, &f.name, "coupling.ratio", c.ratio)?;
+            if follower == leader {
+                return Err(invalid(at, &f.name, "a coupling needs two distinct joints".into()));
             }
             let m = &chains[ci].model;
             let (fl, fh) = (m.joints[follower].min_rad / c.ratio, m.joints[follower].max_rad / c.ratio);
@@ -290,29 +324,20 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
             return Err(HandError::DuplicateName { at: tat, what: "tendon", name: tf.name.clone() });
         }
         let (min_mm, max_mm) = tf.length_limits_mm;
-        if !(min_mm.is_finite() && max_mm.is_finite()) {
-            return Err(invalid(tat, &tf.name, "length limits must be finite".into()));
-        }
+        in_range(ranges::TENDON_LENGTH_MM, tat, &tf.name, "length_limits_mm", min_mm)?;
+        in_range(ranges::TENDON_LENGTH_MM, tat, &tf.name, "length_limits_mm", max_mm)?;
         if min_mm > max_mm {
             return Err(HandError::LengthLimitInverted { at: tat, tendon: tf.name.clone(), min_mm, max_mm });
         }
-        if !(tf.max_tension_n.is_finite() && tf.max_tension_n > 0.0) {
-            return Err(invalid(tat, &tf.name, format!("max tension {} N must be > 0", tf.max_tension_n)));
-        }
-        if !(tf.stiffness_n_per_mm.is_finite() && tf.stiffness_n_per_mm > 0.0) {
-            return Err(invalid(
-                tat,
-                &tf.name,
-                format!("stiffness {} N/mm must be > 0", tf.stiffness_n_per_mm),
-            ));
-        }
-        if !(tf.spool.radius_mm.is_finite() && tf.spool.radius_mm > 0.0) {
-            return Err(invalid(
-                tat,
-                &tf.name,
-                format!("spool radius {} mm must be > 0", tf.spool.radius_mm),
-            ));
-        }
+        in_range(ranges::TENSION_LIMIT_N, tat, &tf.name, "max_tension_n", tf.max_tension_n)?;
+        in_range(
+            ranges::TENDON_STIFFNESS_N_PER_MM,
+            tat,
+            &tf.name,
+            "stiffness_n_per_mm",
+            tf.stiffness_n_per_mm,
+        )?;
+        in_range(ranges::SPOOL_RADIUS_MM, tat, &tf.name, "spool.radius_mm", tf.spool.radius_mm)?;
         if tf.spool.servo_id > crate::dynamixel::packet::MAX_ID {
             return Err(invalid(
                 tat,
@@ -333,13 +358,7 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
                             known: known_bodies(),
                         });
                     };
-                    if !finite3(pt.at_mm) {
-                        return Err(invalid(
-                            places.at(&bmark),
-                            &tf.name,
-                            "point coordinates must be finite".into(),
-                        ));
-                    }
+                    in_range3(ranges::COORDINATE_MM, places.at(&bmark), &tf.name, "at_mm", pt.at_mm)?;
                     resolved.push((body, DVec3::from(pt.at_mm), bmark));
                 }
                 if resolved.len() < 2 || resolved.len() > MAX_POINTS {
@@ -424,14 +443,13 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
                                 "muscle_toward needs the first point on a fixed body".into(),
                             ));
                         };
-                        let v = DVec3::from(d);
-                        if !finite3(d) || v.length() < 1e-9 {
+                        let Some(v) = direction(d) else {
                             return Err(invalid(
                                 tat,
                                 &tf.name,
                                 "muscle_toward must be finite and nonzero".into(),
                             ));
-                        }
+                        };
                         Some(base_from_body.transform_vector3(v).normalize())
                     }
                 };
@@ -481,15 +499,11 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
                             chains: names,
                         });
                     }
-                    if !r.is_finite() {
-                        return Err(invalid(places.at(&jmark), &tf.name, "radius must be finite".into()));
-                    }
+                    in_range(ranges::MOMENT_ARM_MM, places.at(&jmark), &tf.name, "radii_mm", *r)?;
                     chain = Some(info.chain);
                     radius_mm[info.local] = *r;
                 }
-                if !p.length_at_zero_mm.is_finite() {
-                    return Err(invalid(tat, &tf.name, "length_at_zero_mm must be finite".into()));
-                }
+                in_range(ranges::TENDON_LENGTH_MM, tat, &tf.name, "length_at_zero_mm", p.length_at_zero_mm)?;
                 let crossed: Vec<usize> = (0..MAX_JOINTS).filter(|&j| radius_mm[j] != 0.0).collect();
                 let Some(ci) = chain.filter(|_| !crossed.is_empty()) else {
                     return Err(HandError::CrossesNoJoint { at: tat, tendon: tf.name.clone() });

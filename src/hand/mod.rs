@@ -34,6 +34,7 @@
 mod error;
 pub mod file;
 mod load;
+pub mod ranges;
 
 use glam::{DAffine3, DVec3};
 
@@ -177,6 +178,13 @@ pub struct Tendon {
     pub point_bodies: Vec<String>,
 }
 
+impl Tendon {
+    /// Whether `length_mm` is within the tendon's length limits (NaN is not).
+    pub fn within_length_limits(&self, length_mm: f64) -> bool {
+        length_mm >= self.min_length_mm && length_mm <= self.max_length_mm
+    }
+}
+
 /// A named pose (`open`, `fist`, ...): every joint of the hand, radians.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NamedPose {
@@ -261,14 +269,29 @@ impl Hand {
     /// A pose from `(joint name, degrees)` pairs; unnamed joints at rest, couplings applied
     /// (a coupled follower may not be named). Checked against limits and constraints.
     pub fn pose_from_degrees(&self, joints_deg: &[(&str, f64)]) -> Result<Vec<f64>, PoseError> {
+        let q = self.targets_from_degrees(joints_deg)?;
+        self.check_pose(&q)?;
+        Ok(q)
+    }
+
+    /// Joint targets from `(joint name, degrees)` pairs, for a controller that clamps them to
+    /// the limits itself: as [`Hand::pose_from_degrees`] (each joint known, named once and
+    /// finite, no coupled follower), but not checked against the limits.
+    pub fn targets_from_degrees(&self, joints_deg: &[(&str, f64)]) -> Result<Vec<f64>, PoseError> {
         let mut q = self.rest_pose();
-        for &(name, deg) in joints_deg {
+        for (k, &(name, deg)) in joints_deg.iter().enumerate() {
             let Some(i) = self.joint_index(name) else {
                 return Err(PoseError::UnknownJoint {
                     joint: name.to_string(),
                     known: self.joints.iter().map(|j| j.name.as_str()).collect::<Vec<_>>().join(", "),
                 });
             };
+            if joints_deg[..k].iter().any(|&(other, _)| other == name) {
+                return Err(PoseError::GivenTwice { joint: name.to_string() });
+            }
+            if !deg.is_finite() {
+                return Err(PoseError::NotFinite { joint: name.to_string(), value_deg: deg });
+            }
             let info = &self.joints[i];
             if let Some(c) = self.chains[info.chain].model.coupling {
                 if c.follower == info.local {
@@ -282,7 +305,6 @@ impl Hand {
             let r = self.chain_joints(ci);
             c.model.apply_coupling(&mut q[r]);
         }
-        self.check_pose(&q)?;
         Ok(q)
     }
 
@@ -334,6 +356,10 @@ pub enum PoseError {
     CouplingBroken { joint: String, value_deg: f64, expected_deg: f64 },
     #[error("joint vector has {actual} values, the hand has {expected} joints")]
     WrongLength { expected: usize, actual: usize },
+    #[error("joint `{joint}` is given twice")]
+    GivenTwice { joint: String },
+    #[error("joint `{joint}`: {value_deg} deg is not a finite angle")]
+    NotFinite { joint: String, value_deg: f64 },
 }
 
 impl ChainModel {

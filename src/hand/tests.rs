@@ -179,6 +179,114 @@ fn out_of_range_values_are_refused_with_the_name() {
     assert!(matches!(err, HandError::LengthLimitInverted { .. }), "{err}");
 }
 
+/// Every number outside its physical range is refused by field, with the range and the
+/// line of the item it belongs to (a segment of 1e200 mm once overflowed the solver).
+#[test]
+fn a_number_outside_its_physical_range_names_field_range_and_line() {
+    let pulleys = r#"routing: Pulleys((length_at_zero_mm: 100.0, radii_mm: [("index.mcp_flex", 8.0)])),"#;
+    let with_pulleys = |from: &str, to: &str| {
+        let src = SMALL.replacen(
+            r#"routing: Path((points: [
+                (body: "index.metacarpal", at_mm: (40.0, 0.0, -8.0)),
+                (body: "index.proximal", at_mm: (20.0, 0.0, -8.0)),
+            ])),"#,
+            pulleys,
+            1,
+        );
+        assert!(src.contains(pulleys) && src.contains(from), "{from}");
+        src.replacen(from, to, 1)
+    };
+    let cases = [
+        (with("length_mm: 40.0", "length_mm: 1e200"), "proximal", "length_mm", ranges::SEGMENT_LENGTH_MM),
+        (with("length_mm: 40.0", "length_mm: 501.0"), "proximal", "length_mm", ranges::SEGMENT_LENGTH_MM),
+        (with("(-20.0, 90.0)", "(-20.0, 270.0)"), "\"mcp_flex\"", "limits_deg", ranges::JOINT_ANGLE_DEG),
+        (with("(-20.0, 90.0)", "(-1e300, 90.0)"), "\"mcp_flex\"", "limits_deg", ranges::JOINT_ANGLE_DEG),
+        (
+            with("stiffness_nmm_per_rad: 40.0", "stiffness_nmm_per_rad: 1e9"),
+            "\"mcp_flex\"",
+            "stiffness_nmm_per_rad",
+            ranges::JOINT_STIFFNESS_NMM_PER_RAD,
+        ),
+        (
+            with("radius_mm: 8.0", "radius_mm: 800.0"),
+            "\"flexor\"",
+            "spool.radius_mm",
+            ranges::SPOOL_RADIUS_MM,
+        ),
+        (with("radius_mm: 8.0", "radius_mm: 0.0"), "\"flexor\"", "spool.radius_mm", ranges::SPOOL_RADIUS_MM),
+        (with("(10.0, 100.0)", "(0.0, 100.0)"), "\"flexor\"", "length_limits_mm", ranges::TENDON_LENGTH_MM),
+        (with("(10.0, 100.0)", "(10.0, 1e200)"), "\"flexor\"", "length_limits_mm", ranges::TENDON_LENGTH_MM),
+        (
+            with("max_tension_n: 40.0", "max_tension_n: 1e12"),
+            "\"flexor\"",
+            "max_tension_n",
+            ranges::TENSION_LIMIT_N,
+        ),
+        (
+            with("stiffness_n_per_mm: 40.0", "stiffness_n_per_mm: 0.0"),
+            "\"flexor\"",
+            "stiffness_n_per_mm",
+            ranges::TENDON_STIFFNESS_N_PER_MM,
+        ),
+        (
+            with("at_mm: (20.0, 0.0, -8.0)", "at_mm: (20.0, 0.0, -8e9)"),
+            "\"index.proximal\"",
+            "at_mm",
+            ranges::COORDINATE_MM,
+        ),
+        (
+            with("translation_mm: (0.0, 0.0, 0.0)", "translation_mm: (0.0, 1e200, 0.0)"),
+            "\"index\"",
+            "base.translation_mm",
+            ranges::COORDINATE_MM,
+        ),
+        (
+            with("rotation_zyx_deg: (90.0, 0.0, 0.0)", "rotation_zyx_deg: (90.0, 0.0, 1e200)"),
+            "\"index\"",
+            "base.rotation_zyx_deg",
+            ranges::BASE_ROTATION_DEG,
+        ),
+        (with_pulleys("8.0)]", "80.0)]"), "\"index.mcp_flex\"", "radii_mm", ranges::MOMENT_ARM_MM),
+        (
+            with_pulleys("length_at_zero_mm: 100.0", "length_at_zero_mm: -5.0"),
+            "\"flexor\"",
+            "length_at_zero_mm",
+            ranges::TENDON_LENGTH_MM,
+        ),
+    ];
+    for (src, item, expected_field, expected_range) in cases {
+        let err = Hand::from_ron_str(&src).unwrap_err();
+        let HandError::OutOfRange { at, field, range, .. } = &err else { panic!("{expected_field}: {err}") };
+        assert_eq!((*field, *range), (expected_field, expected_range), "{err}");
+        assert_eq!(at.line, line_of(&src, item), "{err}");
+        assert!(err.to_string().contains(&expected_range.to_string()), "{err}");
+    }
+}
+
+#[test]
+fn a_hand_name_must_be_safe_as_a_file_name() {
+    for name in ["../../tmp/x", "/etc/passwd", ".hidden", "a b", ""] {
+        let src = with("name: \"small\"", &format!("name: {name:?}"));
+        let err = Hand::from_ron_str(&src).unwrap_err();
+        let HandError::UnsafeName { at, name: got } = &err else { panic!("{name}: {err}") };
+        assert_eq!((got.as_str(), at.line), (name, 2), "{err}");
+        assert!(err.to_string().contains("letters, digits"), "{err}");
+    }
+    assert!(Hand::from_ron_str(&with("name: \"small\"", "name: \"small_v2.1-b\"")).is_ok());
+}
+
+#[test]
+fn a_joint_given_twice_in_a_pose_is_refused() {
+    let hand = Hand::from_ron_str(SMALL).unwrap();
+    let err = hand.pose_from_degrees(&[("index.mcp_flex", 10.0), ("index.mcp_flex", 20.0)]).unwrap_err();
+    assert_eq!(err, PoseError::GivenTwice { joint: "index.mcp_flex".into() });
+    let err = hand.targets_from_degrees(&[("index.mcp_flex", f64::NAN)]).unwrap_err();
+    assert!(matches!(err, PoseError::NotFinite { .. }), "{err}");
+    // Targets past a limit are the controller's to clamp.
+    let q = hand.targets_from_degrees(&[("index.mcp_flex", 120.0)]).unwrap();
+    assert!((q[0] - 120f64.to_radians()).abs() < 1e-12);
+}
+
 #[test]
 fn poses_with_unknown_joints_or_outside_limits_are_refused() {
     let src =
