@@ -125,6 +125,61 @@ fn pings_over_the_pty_and_removes_the_link_on_sigint() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// At a rate no Dynamixel can be set to, the simulator answers nothing, as servos on a
+/// wire would not: whether it follows the client's rate or was given a fixed one.
+#[test]
+fn answers_nothing_at_a_baud_no_servo_can_be_set_to() {
+    let dir = temp_dir("odd-baud");
+    for (tag, extra) in [("follow", &[][..]), ("fixed", &["--baud", "1000000"][..])] {
+        let link = dir.join(tag);
+        let mut child = spawn_sim(&link, extra);
+        wait_for_link(&link, &mut child);
+        let mut port = SerialTransport::open(link.to_str().unwrap(), 1_000_000).expect("open the link");
+        assert_eq!(transact(&mut port, 1, PING, &[], 1).len(), 1, "{tag}: at 1 Mbit/s servo 1 answers");
+        for odd in [123, 250_000] {
+            port.set_baud_rate(odd).unwrap();
+            let got = transact_within(&mut port, 0xFE, PING, &[], 1, Duration::from_millis(300));
+            assert!(got.is_empty(), "{tag}: at {odd} bit/s nothing answers: {got:?}");
+        }
+        port.set_baud_rate(1_000_000).unwrap();
+        assert_eq!(transact(&mut port, 1, PING, &[], 1).len(), 1, "{tag}: back at 1 Mbit/s");
+        drop(port);
+        // SAFETY: plain kill(2) of our own child.
+        assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+        assert!(wait_exit(&mut child).success());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_fixed_baud_must_be_a_dynamixel_rate() {
+    let dir = temp_dir("bad-fixed-baud");
+    let link = dir.join("bus");
+    let mut child = spawn_sim(&link, &["--baud", "123"]);
+    // Refused at once; a simulator that took the rate serves until stopped.
+    let started = std::time::Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if started.elapsed() > Duration::from_secs(30) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("tendon sim took --baud 123 and served");
+        }
+        std::thread::sleep(Duration::from_millis(25));
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(!status.success(), "{stderr}");
+    assert!(
+        stderr.contains("123 bit/s is not a Dynamixel baud rate") && stderr.contains("57600"),
+        "{stderr}"
+    );
+    assert!(std::fs::symlink_metadata(&link).is_err(), "no link made");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn refuses_a_link_path_that_is_not_its_own() {
     let dir = temp_dir("taken");

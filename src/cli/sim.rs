@@ -21,7 +21,7 @@ pub struct Args {
     /// Scenario file (RON, see sim/*.ron); default: the one-finger test rig.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Fix the bus baud rate (bit/s); servos set to another rate hear nothing.
+    /// Fix the bus baud rate (bit/s, a Dynamixel rate); servos set to another rate hear nothing.
     /// Default: follow the rate the client sets on the port (the scenario's until it
     /// sets a Dynamixel rate).
     #[arg(long)]
@@ -50,6 +50,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
         scenario.build_bus()?
     };
     if let Some(baud) = args.baud {
+        tendon::dynamixel::control_table::check_baud(baud).context("--baud")?;
         tendon::bus::Transport::set_baud_rate(&mut bus, baud).context("setting the bus baud rate")?;
     }
     let baud = tendon::bus::Transport::baud_rate(&bus);

@@ -234,7 +234,7 @@ pub const MAX_GAIN: u16 = 16_383;
 /// Largest raw Profile Velocity / Profile Acceleration.
 pub const MAX_PROFILE_RAW: u32 = 32_767;
 /// Largest Return Delay Time in µs (254 units of 2 µs).
-pub const MAX_RETURN_DELAY_US: u32 = 508;
+pub use crate::dynamixel::control_table::MAX_RETURN_DELAY_US;
 /// Largest Bus Watchdog in ms (127 units of 20 ms).
 pub const MAX_BUS_WATCHDOG_MS: u32 = 2540;
 /// Largest single-turn position.
@@ -270,7 +270,7 @@ impl ServoConfig {
                 ),
             ));
         }
-        if self.return_delay_us > MAX_RETURN_DELAY_US || self.return_delay_us % 2 != 0 {
+        if crate::dynamixel::control_table::return_delay_code(self.return_delay_us).is_err() {
             return Err(bad(
                 "return_delay_us",
                 format!(

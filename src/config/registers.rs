@@ -21,7 +21,7 @@ pub const PROFILE_VELOCITY_UNIT_RPM: f64 = 0.229;
 /// rev/min² per Profile Acceleration unit (velocity-based profile).
 pub const PROFILE_ACCELERATION_UNIT: f64 = 214.577;
 /// µs per Return Delay Time unit.
-pub const RETURN_DELAY_UNIT_US: u32 = 2;
+pub use crate::dynamixel::control_table::RETURN_DELAY_UNIT_US;
 /// ms per Bus Watchdog unit.
 pub const BUS_WATCHDOG_UNIT_MS: u32 = 20;
 

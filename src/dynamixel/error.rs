@@ -36,6 +36,17 @@ pub enum ProtocolError {
     DataLength { id: u8, expected: usize, actual: usize },
     #[error("combined reply: {0}")]
     FastReply(String),
+    #[error(
+        "{baud} bit/s is not a Dynamixel baud rate (the rates: {})",
+        super::control_table::BAUD_RATES.map(|b| b.to_string()).join(", ")
+    )]
+    NotABaudRate { baud: u32 },
+    #[error(
+        "a return delay of {us} µs is not an even number of µs in 0..={} (Return Delay Time: 0..=254 units of {} µs)",
+        super::control_table::MAX_RETURN_DELAY_US,
+        super::control_table::RETURN_DELAY_UNIT_US
+    )]
+    NotAReturnDelay { us: u32 },
 }
 
 /// What went wrong running an instruction on the bus.

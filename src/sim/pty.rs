@@ -4,8 +4,9 @@
 //!
 //! The bus's virtual clock follows the wall clock, so the servos' physics runs in real
 //! time. Unless told a fixed baud rate, the bus follows the rate the client set on the
-//! pty (when it is a Dynamixel rate): a scan over baud rates then finds each servo at
-//! its own rate only, as on a real bus. Replies go out at once, or, with `realtime`, when their last byte would have
+//! pty (the slave's termios speed): a scan over baud rates then finds each servo at its own
+//! rate only, as on a real bus. At a rate no Dynamixel can be set to (`123`), what the
+//! client sends is lost and nothing answers, fixed rate or not. Replies go out at once, or, with `realtime`, when their last byte would have
 //! arrived on a real wire (return delay and wire time included), so loop rates
 //! measured against the pty mean something.
 
@@ -211,12 +212,17 @@ impl PtyServer {
             }
             // The bytes were on the wire no later than now: their wire time counts from here.
             let arrived = self.wall();
-            if self.follow_client_baud {
-                if let Some(baud) = self.client_baud().filter(|b| BAUD_RATES.contains(b)) {
-                    if baud != self.bus.baud_rate() {
-                        self.bus.set_baud_rate(baud).map_err(|e| SimError::Pty(e.to_string()))?;
-                    }
+            match self.client_baud() {
+                // A line at a rate no servo can be set to carries nothing a servo can read,
+                // as on a real bus: the bytes are lost.
+                Some(baud) if !BAUD_RATES.contains(&baud) => {
+                    log(Direction::ToServos, &buf[..n]);
+                    continue;
                 }
+                Some(baud) if self.follow_client_baud && baud != self.bus.baud_rate() => {
+                    self.bus.set_baud_rate(baud).map_err(|e| SimError::Pty(e.to_string()))?;
+                }
+                _ => {}
             }
             log(Direction::ToServos, &buf[..n]);
             self.bus.advance_to(arrived);

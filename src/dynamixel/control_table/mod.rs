@@ -183,6 +183,25 @@ pub fn baud_code(bps: u32) -> Option<u8> {
     BAUD_RATES.iter().position(|&b| b == bps).map(|c| c as u8)
 }
 
+/// `bps` checked to be a rate the servos can be set to (a port at another rate reaches
+/// none of them), with its code; checked before a port is opened.
+pub fn check_baud(bps: u32) -> Result<u8, crate::dynamixel::ProtocolError> {
+    baud_code(bps).ok_or(crate::dynamixel::ProtocolError::NotABaudRate { baud: bps })
+}
+
+/// One Return Delay Time unit (µs), and the largest delay (254 units).
+pub const RETURN_DELAY_UNIT_US: u32 = 2;
+pub const MAX_RETURN_DELAY_US: u32 = 508;
+
+/// The Return Delay Time raw value for `us`: an even number of µs in 0..=508.
+pub fn return_delay_code(us: u32) -> Result<u8, crate::dynamixel::ProtocolError> {
+    if us <= MAX_RETURN_DELAY_US && us % RETURN_DELAY_UNIT_US == 0 {
+        Ok((us / RETURN_DELAY_UNIT_US) as u8)
+    } else {
+        Err(crate::dynamixel::ProtocolError::NotAReturnDelay { us })
+    }
+}
+
 /// Radians per encoder pulse.
 pub const RAD_PER_PULSE: f64 = TAU / 4096.0;
 /// rad/s per LSB of the velocity items (0.229 rpm).
@@ -638,6 +657,27 @@ mod tests {
         let err = Model::try_from_number(1030).unwrap_err();
         assert!(err.to_string().contains("1030"), "{err}");
         assert!(Model::from_name("xc330_t288").is_ok());
+    }
+
+    #[test]
+    fn a_baud_and_a_return_delay_are_the_ones_every_models_table_takes() {
+        for m in Model::ALL {
+            let rdt = m.table().register("return_delay_time").unwrap();
+            assert_eq!(rdt.max, i64::from(MAX_RETURN_DELAY_US / RETURN_DELAY_UNIT_US), "{m}");
+            assert!((rdt.to_si(1) - f64::from(RETURN_DELAY_UNIT_US) * 1e-6).abs() < 1e-15, "{m}");
+            assert!(m.table().register("baud_rate").unwrap().max < BAUD_RATES.len() as i64, "{m}");
+        }
+        assert_eq!(return_delay_code(0), Ok(0));
+        assert_eq!(return_delay_code(508), Ok(254));
+        for us in [1, 509, 510, u32::MAX] {
+            assert_eq!(return_delay_code(us), Err(crate::dynamixel::ProtocolError::NotAReturnDelay { us }));
+        }
+        assert_eq!(check_baud(57_600), Ok(1));
+        for baud in [0, 123, 250_000, u32::MAX] {
+            let err = check_baud(baud).unwrap_err();
+            assert_eq!(err, crate::dynamixel::ProtocolError::NotABaudRate { baud });
+            assert!(err.to_string().contains("9600, 57600, 115200, 1000000"), "{err}");
+        }
     }
 
     #[test]
