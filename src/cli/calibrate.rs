@@ -36,6 +36,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = Hand::load(&args.hand).with_context(|| format!("hand {}", args.hand.display()))?;
+    args.bus.check()?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("calib").join(format!("{}.ron", hand.name)));
     let mut client = super::connect::open_client(
         &args.bus,

@@ -38,6 +38,7 @@ fn port_and_config(
 ) -> anyhow::Result<(SerialTransport, ClientConfig)> {
     let protocol = Protocol::from_number(bus.protocol)
         .with_context(|| format!("protocol {} does not exist (1 or 2)", bus.protocol))?;
+    bus.check()?;
     let transport = SerialTransport::open(&bus.port, bus.baud)?;
     if let Some(warning) = transport.latency_warning() {
         eprintln!("warning: {warning}");

@@ -3,6 +3,7 @@
 
 use std::process::ExitCode;
 
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 
 mod calibrate;
@@ -30,12 +31,21 @@ pub struct BusOptions {
     /// Serial port of the bus (e.g. /dev/ttyUSB0, or the link made by `tendon sim`).
     #[arg(long)]
     pub port: String,
-    /// Baud rate in bit/s.
+    /// Baud rate in bit/s: a rate Dynamixel servos can be set to (another is refused
+    /// before the port is opened, with the list).
     #[arg(long, default_value_t = 1_000_000)]
     pub baud: u32,
     /// Dynamixel protocol version.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
     pub protocol: u8,
+}
+
+impl BusOptions {
+    /// Checked before the port is opened: a baud no servo can be set to reaches none.
+    pub fn check(&self) -> anyhow::Result<()> {
+        tendon::dynamixel::control_table::check_baud(self.baud).context("--baud")?;
+        Ok(())
+    }
 }
 
 /// A controller for tendon-driven robot hands on Dynamixel servo spools.

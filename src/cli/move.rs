@@ -9,10 +9,12 @@ use glam::DVec3;
 use tendon::bus::serial::is_pseudo_terminal;
 use tendon::bus::serial::SerialTransport;
 use tendon::calib::MeasuredOver;
+use tendon::control::check::{check_move_duration_s, check_tolerance_deg};
 use tendon::control::fault::SafeState;
 use tendon::control::log::{CycleLog, CycleRecord, LogColumns};
 use tendon::control::run::{Controller, CycleView, LoopOptions};
 use tendon::control::ControlError;
+use tendon::dynamixel::control_table::return_delay_code;
 use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
 use tendon::solve::{self, ReachTarget, SimultaneousOptions};
@@ -32,7 +34,7 @@ pub struct Args {
     #[command(flatten)]
     pub loop_args: LoopArgs,
     /// Largest joint error (deg, estimated from the spools) at the end that counts as the
-    /// target reached; beyond it the joint is named and the exit is non-zero.
+    /// target reached, in (0, 180]; beyond it the joint is named and the exit is non-zero.
     #[arg(long, default_value_t = 2.0)]
     pub tolerance_deg: f64,
 }
@@ -43,14 +45,15 @@ pub struct TargetArgs {
     /// A pose named in the hand file (open, fist, point, ...).
     #[arg(long)]
     pub pose: Option<String>,
-    /// Joint angles in degrees, `chain.joint=deg,...`; unnamed joints at rest. Values past a
-    /// limit are clamped to it before anything is sent.
+    /// Joint angles in degrees, `chain.joint=deg,...`, each joint once; unnamed joints at
+    /// rest. Values past a limit are clamped to it before anything is sent.
     #[arg(long, value_delimiter = ',', value_parser = crate::cli::solve::parse_assignment)]
     pub joints: Option<Vec<(String, f64)>>,
     /// A fingertip target, `FINGER=x,y,z` (mm, hand frame).
     #[arg(long, value_parser = parse_fingertip)]
     pub fingertip: Option<(String, DVec3)>,
-    /// Tendon lengths in mm, `tendon=mm,...`, as strings pulled or paid out: the other
+    /// Tendon lengths in mm, `tendon=mm,...`, each within the tendon's length limits (as
+    /// `tendon solve joints` takes them), as strings pulled or paid out: the other
     /// tendons of their fingers give, other fingers keep their rest lengths. The pose they
     /// settle to against the joints' passive stiffness (spring model) is the target.
     #[arg(long, value_delimiter = ',', value_parser = crate::cli::solve::parse_assignment)]
@@ -60,10 +63,10 @@ pub struct TargetArgs {
 /// Options of the control loop, shared with `tendon type`.
 #[derive(Debug, clap::Args)]
 pub struct LoopArgs {
-    /// Move duration (s).
+    /// Move duration (s), positive.
     #[arg(long, default_value_t = 1.5)]
     pub duration: f64,
-    /// Loop rate (Hz).
+    /// Loop rate (Hz), in (0, 10000].
     #[arg(long, default_value_t = 200.0)]
     pub rate: f64,
     /// Every cycle as CSV (time, targets, ticks, currents, estimate, tensions).
@@ -78,17 +81,20 @@ pub struct LoopArgs {
     /// Ignore `calib/<hand>.ron`: nominal spools.
     #[arg(long)]
     pub no_calib: bool,
-    /// Tension every tendon holds (N). One encoder tick of a 7.5 mm spool stretches a
-    /// 60 N/mm tendon by 0.7 N: a few ticks' worth keeps antagonists clear of slack.
+    /// Tension every tendon holds (N), below every tendon's tension limit. One encoder tick
+    /// of a 7.5 mm spool stretches a 60 N/mm tendon by 0.7 N: a few ticks' worth keeps
+    /// antagonists clear of slack.
     #[arg(long, default_value_t = 6.0)]
     pub pretension: f64,
-    /// Goal Current while moving (mA), at most each servo's Current Limit.
+    /// Goal Current while moving (mA), positive; a servo whose Current Limit (or its
+    /// tendon's tension limit) is lower gets that, and a note says so.
     #[arg(long, default_value_t = 400.0)]
     pub goal_current: f64,
     /// Safe state on a fault or Ctrl-C: `hold` (low current) or `torque-off`.
     #[arg(long, default_value = "hold", value_parser = ["hold", "torque-off"])]
     pub safe_state: String,
-    /// Return Delay Time the servos use (µs; sets reply deadlines).
+    /// Return Delay Time the servos use (µs; sets reply deadlines): an even number in
+    /// 0..=508, as the register takes.
     #[arg(long, default_value_t = 0)]
     pub return_delay_us: u32,
 }
@@ -99,6 +105,14 @@ fn parse_fingertip(s: &str) -> Result<(String, DVec3), String> {
 }
 
 impl LoopArgs {
+    /// Every option checked against `hand`, before the port is opened.
+    pub fn check(&self, hand: &Hand) -> anyhow::Result<()> {
+        self.options().check(hand)?;
+        check_move_duration_s(self.duration).context("--duration")?;
+        return_delay_code(self.return_delay_us).context("--return-delay-us")?;
+        Ok(())
+    }
+
     pub fn options(&self) -> LoopOptions {
         let mut o = LoopOptions {
             rate_hz: self.rate,
@@ -173,18 +187,8 @@ impl LoopArgs {
 
 /// A joint vector from names and degrees, without the limit check (the loop clamps).
 pub fn joints_from_degrees(hand: &Hand, joints: &[(String, f64)]) -> anyhow::Result<Vec<f64>> {
-    let mut q = hand.rest_pose();
-    for (name, deg) in joints {
-        let j = hand.joint_index(name).with_context(|| {
-            let known: Vec<&str> = hand.joints.iter().map(|j| j.name.as_str()).collect();
-            format!("no joint `{name}` in hand `{}` (joints: {})", hand.name, known.join(", "))
-        })?;
-        q[j] = deg.to_radians();
-    }
-    for (ci, c) in hand.chains.iter().enumerate() {
-        c.model.apply_coupling(&mut q[hand.chain_joints(ci)]);
-    }
-    Ok(q)
+    let pairs: Vec<(&str, f64)> = joints.iter().map(|(n, d)| (n.as_str(), *d)).collect();
+    hand.targets_from_degrees(&pairs).with_context(|| format!("--joints for hand `{}`", hand.name))
 }
 
 fn target(hand: &Hand, t: &TargetArgs) -> anyhow::Result<Vec<f64>> {
@@ -222,13 +226,10 @@ fn pose_for_lengths(hand: &Hand, lengths: &[(String, f64)]) -> anyhow::Result<Ve
     let rest = hand.rest_pose();
     let mut l = vec![0.0; hand.tendon_count()];
     solve::tendon_lengths(hand, &rest, &mut l)?;
-    let mut named = Vec::with_capacity(lengths.len());
-    for (name, mm) in lengths {
-        let i = hand
-            .tendon_index(name)
-            .with_context(|| format!("hand `{}` has no tendon `{name}`", hand.name))?;
-        named.push((i, *mm));
-    }
+    let commanded = solve::commanded_lengths(hand, lengths)
+        .with_context(|| format!("--lengths for hand `{}`", hand.name))?;
+    let named: Vec<(usize, f64)> =
+        commanded.iter().enumerate().filter_map(|(i, mm)| mm.map(|mm| (i, mm))).collect();
     for (i, t) in hand.tendons.iter().enumerate() {
         if named.iter().any(|&(k, _)| hand.tendons[k].chain == t.chain) {
             l[i] += GIVING_SLACK_MM;
@@ -240,6 +241,13 @@ fn pose_for_lengths(hand: &Hand, lengths: &[(String, f64)]) -> anyhow::Result<Ve
     let mut eq = solve::Equilibrium::new(hand);
     solve::solve_lengths(hand, &l, &SimultaneousOptions::default(), &mut eq)?;
     Ok(eq.joints_rad)
+}
+
+/// Says which servos' Goal Current the set-up capped below `--goal-current`.
+pub fn print_caps(controller: &Controller<'_>) {
+    for cap in controller.goal_current_caps() {
+        eprintln!("note: {cap}");
+    }
 }
 
 /// Opens the bus for the loop.
@@ -279,11 +287,16 @@ pub fn write_row<W: std::io::Write>(log: &mut CycleLog<W>, v: &CycleView<'_>) ->
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = crate::cli::solve::load(&args.hand)?;
+    // Every argument is checked before the port is opened.
+    args.bus.check()?;
+    args.loop_args.check(&hand)?;
+    check_tolerance_deg(args.tolerance_deg).context("--tolerance-deg")?;
     let target = target(&hand, &args.target)?;
     let measured = args.loop_args.measured(&hand, &args.bus.port)?;
     let mut log = log_observer(&hand, args.loop_args.log.as_ref())?;
     let mut client = open(&args.bus, args.loop_args.return_delay_us)?;
     let mut controller = Controller::start(&mut client, &hand, &measured, args.loop_args.options())?;
+    print_caps(&controller);
     controller.set_stop_flag(tendon::control::interrupt::install());
     let (trajectory, clamps) = controller.plan_move(&target, args.loop_args.duration)?;
     for c in &clamps {

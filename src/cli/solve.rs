@@ -166,7 +166,7 @@ fn lengths(a: LengthsArgs) -> anyhow::Result<ExitCode> {
                     "name": td.name,
                     "length_mm": f.lengths_mm[t],
                     "limits_mm": [td.min_length_mm, td.max_length_mm],
-                    "within_limits": within(td, f.lengths_mm[t]),
+                    "within_limits": td.within_length_limits(f.lengths_mm[t]),
                     "moment_arms_mm": arms,
                 })
             })
@@ -181,7 +181,7 @@ fn lengths(a: LengthsArgs) -> anyhow::Result<ExitCode> {
     let _ = writeln!(s, "\n{:<18} {:>11} {:>21}", "tendon", "length mm", "limits mm");
     for (t, td) in hand.tendons.iter().enumerate() {
         let l = f.lengths_mm[t];
-        let mark = if within(td, l) { "" } else { "  OUTSIDE LIMITS" };
+        let mark = if td.within_length_limits(l) { "" } else { "  OUTSIDE LIMITS" };
         let _ = writeln!(
             s,
             "{:<18} {:>11.4} {:>10.2}..{:<10.2}{mark}",
@@ -213,10 +213,6 @@ fn lengths(a: LengthsArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn within(td: &tendon::hand::Tendon, l: f64) -> bool {
-    l >= td.min_length_mm && l <= td.max_length_mm
-}
-
 fn joints_json(hand: &Hand, q: &[f64]) -> serde_json::Map<String, Value> {
     hand.joints.iter().zip(q).map(|(j, v)| (j.name.clone(), json!(v.to_degrees()))).collect()
 }
@@ -244,34 +240,9 @@ fn joint_table(hand: &Hand, q: &[f64]) -> String {
     s
 }
 
-/// Commanded lengths by tendon index, checked against the names and the length limits.
-fn commanded_lengths(hand: &Hand, given: &[(String, f64)]) -> anyhow::Result<Vec<Option<f64>>> {
-    let mut out = vec![None; hand.tendon_count()];
-    for (name, mm) in given {
-        let Some(t) = hand.tendon_index(name) else {
-            let known: Vec<&str> = hand.tendons.iter().map(|t| t.name.as_str()).collect();
-            bail!("no tendon named `{name}` (tendons: {})", known.join(", "));
-        };
-        let td = &hand.tendons[t];
-        if !within(td, *mm) {
-            return Err(SolveError::LengthOutOfLimits {
-                tendon: name.clone(),
-                length_mm: *mm,
-                min_mm: td.min_length_mm,
-                max_mm: td.max_length_mm,
-            }
-            .into());
-        }
-        if out[t].replace(*mm).is_some() {
-            bail!("tendon `{name}` is given twice");
-        }
-    }
-    Ok(out)
-}
-
 fn joints(a: JointsArgs) -> anyhow::Result<ExitCode> {
     let hand = load(&a.hand)?;
-    let given = commanded_lengths(&hand, &a.lengths)?;
+    let given = solve::commanded_lengths(&hand, &a.lengths)?;
     match a.mode {
         Mode::Puppet => puppet(&hand, &a, &given),
         Mode::Simultaneous | Mode::Exact => simultaneous(&hand, &a, &given),
@@ -606,11 +577,15 @@ mod tests {
     #[test]
     fn a_length_outside_its_limits_or_an_unknown_tendon_is_refused_with_the_name() {
         let h = hand("robot-hand");
-        let err = commanded_lengths(&h, &[("flex_index".into(), 10.0)]).unwrap_err().to_string();
+        let err = solve::commanded_lengths(&h, &[("flex_index", 10.0)]).unwrap_err().to_string();
         assert!(err.contains("flex_index") && err.contains("200") && err.contains("300"), "{err}");
-        let err = commanded_lengths(&h, &[("flex_pinky".into(), 250.0)]).unwrap_err().to_string();
+        let err = solve::commanded_lengths(&h, &[("flex_pinky", 250.0)]).unwrap_err().to_string();
         assert!(err.contains("flex_pinky") && err.contains("flex_index"), "{err}");
-        let ok = commanded_lengths(&h, &[("flex_index".into(), 250.0)]).unwrap();
+        let err = solve::commanded_lengths(&h, &[("flex_index", 250.0), ("flex_index", 260.0)]).unwrap_err();
+        assert_eq!(err, SolveError::TendonGivenTwice { tendon: "flex_index".into() });
+        let err = solve::commanded_lengths(&h, &[("flex_index", f64::NAN)]).unwrap_err();
+        assert!(matches!(err, SolveError::LengthOutOfLimits { .. }), "{err}");
+        let ok = solve::commanded_lengths(&h, &[("flex_index", 250.0)]).unwrap();
         assert_eq!(ok[h.tendon_index("flex_index").unwrap()], Some(250.0));
     }
 }

@@ -24,7 +24,7 @@ pub struct Args {
     /// Serial port of the bus; without it the plan is printed and nothing moves.
     #[arg(long)]
     pub port: Option<String>,
-    /// Baud rate in bit/s.
+    /// Baud rate in bit/s: a rate Dynamixel servos can be set to.
     #[arg(long, default_value_t = 1_000_000)]
     pub baud: u32,
     /// The keyboard layout (RON, key positions in the hand's frame).
@@ -72,6 +72,12 @@ pub fn print_plan(hand: &Hand, plan: &TypingPlan) {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = crate::cli::solve::load(&args.hand)?;
+    // Every argument is checked before anything is planned or the port opened.
+    let bus = args.port.as_ref().map(|port| BusOptions { port: port.clone(), baud: args.baud, protocol: 2 });
+    if let Some(bus) = &bus {
+        bus.check()?;
+    }
+    args.loop_args.check(&hand)?;
     let layout =
         KeyboardLayout::load(&args.layout).with_context(|| format!("loading {}", args.layout.display()))?;
     let plan = typing::plan_text_with(
@@ -82,15 +88,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.assign.assignment(),
     )?;
     print_plan(&hand, &plan);
-    let Some(port) = &args.port else {
+    let Some(bus) = bus else {
         println!("plan only (no --port): {:.2} s of typing", plan.duration_s);
         return Ok(ExitCode::SUCCESS);
     };
-    let bus = BusOptions { port: port.clone(), baud: args.baud, protocol: 2 };
-    let measured = args.loop_args.measured(&hand, port)?;
+    let measured = args.loop_args.measured(&hand, &bus.port)?;
     let mut log = crate::cli::r#move::log_observer(&hand, args.loop_args.log.as_ref())?;
     let mut client = crate::cli::r#move::open(&bus, args.loop_args.return_delay_us)?;
     let mut controller = Controller::start(&mut client, &hand, &measured, args.loop_args.options())?;
+    crate::cli::r#move::print_caps(&controller);
     controller.set_stop_flag(tendon::control::interrupt::install());
     let (trajectory, _) = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?;
     let result = controller.run(&mut client, &trajectory, &mut |v| match log.as_mut() {

@@ -13,6 +13,15 @@ pub enum ControlError {
     /// A duration or rate that must be positive is not.
     #[error("{what} must be positive and finite, got {value}")]
     NotPositive { what: &'static str, value: f64 },
+    /// A number outside the range `(min, max]` it must be in.
+    #[error("{what} must be in ({min}, {max}], got {value}")]
+    OutOfRange { what: &'static str, value: f64, min: f64, max: f64 },
+    /// A pretension no tendon of the hand could hold: at or above the lowest tension limit.
+    #[error(
+        "pretension {pretension_n} N must be in (0, {max_tension_n}) N: below the tension limit \
+         of tendon `{tendon}`, the lowest of the hand"
+    )]
+    PretensionOutOfRange { pretension_n: f64, tendon: String, max_tension_n: f64 },
     /// A range whose minimum lies above its maximum.
     #[error("{what} `{name}`: minimum {min} is above maximum {max}")]
     EmptyRange { what: &'static str, name: String, min: f64, max: f64 },

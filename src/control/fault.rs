@@ -95,7 +95,7 @@ impl Default for FaultPolicy {
 }
 
 impl FaultPolicy {
-    fn check(&self) -> Result<(), ControlError> {
+    pub(crate) fn check(&self) -> Result<(), ControlError> {
         let seconds = [
             ("maximum reading age (s)", self.max_reading_age_s),
             ("minimum reboot interval (s)", self.reboot_min_interval_s),

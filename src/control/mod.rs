@@ -5,8 +5,9 @@
 //! that turns each cycle's servo readings into "continue", "freeze" or "go to the safe
 //! state" ([`fault`]); the per-cycle CSV log ([`log`]); loop timing statistics
 //! ([`timing`]); the typing hand's keyboard layout and press/release plan
-//! ([`keyboard`]) and its fingertip IK on a hand model ([`typing`]); and one cycle's command from trajectory to limited tendon lengths
-//! ([`cycle`]).
+//! ([`keyboard`]) and its fingertip IK on a hand model ([`typing`]); one cycle's command from trajectory to limited tendon lengths
+//! ([`cycle`]); and the checks of a move's options against the hand, made before anything
+//! reaches the bus ([`check`]).
 //!
 //! The loop that joins these to the bus is [`run`] ([`run::run_move`], [`run::Controller`]):
 //! generic over [`crate::bus::Transport`], timed on the transport's clock (virtual on the
@@ -14,6 +15,7 @@
 //! the small traits below (or over closures), tested without hardware. Nothing here reads
 //! the wall clock: time is passed in, from a [`Clock`] or the transport.
 
+pub mod check;
 pub mod cycle;
 pub mod error;
 pub mod fault;

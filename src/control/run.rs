@@ -45,6 +45,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use crate::bus::{Instant, Transport};
+use crate::control::check::{goal_current_caps, GoalCurrentCap};
 use crate::control::fault::{
     Action, Fault, FaultKind, FaultMonitor, FaultPolicy, HardwareErrorStatus, SafeState, ServoGuard,
     ServoReading, ServoStatus,
@@ -476,18 +477,7 @@ impl<'h> Controller<'h> {
         measured: &[Option<MeasuredSpool>],
         options: LoopOptions,
     ) -> Result<Controller<'h>, ControlError> {
-        if !(options.pretension_n.is_finite() && options.pretension_n > 0.0) {
-            return Err(ControlError::NotPositive { what: "pretension (N)", value: options.pretension_n });
-        }
-        if !(options.goal_current_ma.is_finite() && options.goal_current_ma > 0.0) {
-            return Err(ControlError::NotPositive {
-                what: "goal current (mA)",
-                value: options.goal_current_ma,
-            });
-        }
-        if !(options.settle_s.is_finite() && options.settle_s >= 0.0) {
-            return Err(ControlError::NotPositive { what: "settle time (s)", value: options.settle_s });
-        }
+        options.check(hand)?;
         let nt = hand.tendon_count();
         if measured.len() != nt {
             return Err(ControlError::LengthMismatch {
@@ -743,6 +733,12 @@ impl<'h> Controller<'h> {
 
     pub fn servos(&self) -> &[ServoSetup] {
         &self.servos
+    }
+
+    /// The servos whose Goal Current the set-up capped below the one asked for (by the
+    /// Current Limit or the tendon's tension limit), to be said aloud.
+    pub fn goal_current_caps(&self) -> Vec<GoalCurrentCap> {
+        goal_current_caps(self.hand, &self.servos, self.options.goal_current_ma)
     }
 
     pub fn uses_fast_sync_read(&self) -> bool {

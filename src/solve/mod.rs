@@ -32,7 +32,36 @@ pub use simultaneous::{
     Pretension, PretensionedLengths, SimultaneousMode, SimultaneousOptions,
 };
 
-use crate::hand::PoseError;
+use crate::hand::{Hand, PoseError};
+
+/// Commanded lengths by tendon index from `(tendon name, mm)` pairs: each tendon known,
+/// named once and within its length limits (a NaN is not).
+pub fn commanded_lengths<S: AsRef<str>>(
+    hand: &Hand,
+    given: &[(S, f64)],
+) -> Result<Vec<Option<f64>>, SolveError> {
+    let mut out = vec![None; hand.tendon_count()];
+    for (name, mm) in given {
+        let name = name.as_ref();
+        let Some(t) = hand.tendon_index(name) else {
+            let known: Vec<&str> = hand.tendons.iter().map(|t| t.name.as_str()).collect();
+            return Err(SolveError::UnknownTendon { tendon: name.to_string(), known: known.join(", ") });
+        };
+        let td = &hand.tendons[t];
+        if !td.within_length_limits(*mm) {
+            return Err(SolveError::LengthOutOfLimits {
+                tendon: name.to_string(),
+                length_mm: *mm,
+                min_mm: td.min_length_mm,
+                max_mm: td.max_length_mm,
+            });
+        }
+        if out[t].replace(*mm).is_some() {
+            return Err(SolveError::TendonGivenTwice { tendon: name.to_string() });
+        }
+    }
+    Ok(out)
+}
 
 /// A fingertip target no pose within the limits reaches.
 #[derive(Debug, Clone, PartialEq)]
@@ -81,6 +110,10 @@ pub enum SolveError {
          [{min_mm:.4}, {max_mm:.4}] mm"
     )]
     LengthOutOfLimits { tendon: String, length_mm: f64, min_mm: f64, max_mm: f64 },
+    #[error("no tendon named `{tendon}` (tendons: {known})")]
+    UnknownTendon { tendon: String, known: String },
+    #[error("tendon `{tendon}` is given twice")]
+    TendonGivenTwice { tendon: String },
     #[error("{0}")]
     OutOfReach(Box<OutOfReach>),
     #[error(
