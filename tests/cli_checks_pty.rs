@@ -85,8 +85,8 @@ fn a_move_with_a_bad_argument_is_refused_before_the_port_is_opened() {
         args.extend_from_slice(extra);
         let (ended, ok, err) = tendon_or_kill(&args);
         assert!(ended && !ok, "{extra:?}: {err}");
+        assert_eq!(bytes_sent(&sim), 0, "{extra:?} reached the bus: {err}");
         assert!(err.contains(expected), "{extra:?}: expected `{expected}` in: {err}");
-        assert_eq!(bytes_sent(&sim), 0, "{extra:?} reached the bus: {}", sim.stderr());
     }
     // The servos are as the simulator started them: torque off.
     let (ok, out, err) = tendon(&["read", "1", "torque_enable", "--port", sim.link_str()]);
@@ -124,12 +124,12 @@ fn every_bus_command_refuses_a_baud_no_servo_has() {
             let (ended, ok, err) = tendon_or_kill(&args);
             assert!(ended, "{args:?} hung");
             assert!(!ok, "{args:?}: {err}");
+            assert_eq!(bytes_sent(&sim), 0, "{args:?} reached the bus: {err}");
             assert!(err.contains(&format!("{baud} bit/s is not a Dynamixel baud rate")), "{args:?}: {err}");
             assert!(
                 err.contains("9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, 4500000"),
                 "{err}"
             );
-            assert_eq!(bytes_sent(&sim), 0, "{args:?} reached the bus: {}", sim.stderr());
         }
     }
     // Every rate of --all-bauds is one the servos have: scanning them all still works.
@@ -150,8 +150,8 @@ fn type_checks_the_loop_options_before_the_port_is_opened() {
         args.extend_from_slice(extra);
         let (ended, ok, err) = tendon_or_kill(&args);
         assert!(ended && !ok, "{extra:?}: {err}");
+        assert_eq!(bytes_sent(&sim), 0, "{extra:?} reached the bus: {err}");
         assert!(err.contains(expected), "{extra:?}: {err}");
-        assert_eq!(bytes_sent(&sim), 0, "{extra:?} reached the bus: {}", sim.stderr());
     }
 }
 
