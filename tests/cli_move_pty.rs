@@ -34,6 +34,14 @@ fn each_tendon_move_reaches_its_pose_over_the_pty() {
     let (ok, out, err) = move_finger(&sim, &["--joints", "index.pip=130"]);
     assert!(ok, "{out}\n{err}");
     assert!(out.contains("clamped") && out.contains("reached"), "{out}");
+    // The move ended in its safe state with the watchdogs cleared: a goal written by hand
+    // afterwards is taken, not refused as a data range error of a tripped watchdog.
+    assert!(out.contains("safe: 5 servos holding"), "{out}");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let (ok, watchdog, err) = tendon(&["read", "1", "bus_watchdog", "--port", sim.link_str()]);
+    assert!(ok && !watchdog.contains("tripped"), "{watchdog}\n{err}");
+    let (ok, out, err) = tendon(&["write", "1", "goal_current", "15mA", "--port", sim.link_str()]);
+    assert!(ok, "a goal after the move: {out}\n{err}");
 }
 
 #[test]
