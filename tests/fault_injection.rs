@@ -43,17 +43,20 @@ struct Tally {
     verified: u32,
     not_safe_named: u32,
     false_claims: Vec<String>,
+    /// Good calibrated tendons a run lost.
+    data_lost: usize,
 }
 
 impl Tally {
     fn line(&self, what: &str) -> String {
         format!(
-            "fault injection ({what}): {} runs, {} faults injected, {} safe states verified, {} NOT SAFE said with the right servos, {} false claims",
+            "fault injection ({what}): {} runs, {} faults injected, {} safe states verified, {} NOT SAFE said with the right servos, {} false claims, {} good tendons lost",
             self.runs,
             self.faults,
             self.verified,
             self.not_safe_named,
-            self.false_claims.len()
+            self.false_claims.len(),
+            self.data_lost
         )
     }
 
@@ -61,6 +64,7 @@ impl Tally {
     fn finish(&self, what: &str) {
         let _ = writeln!(std::io::stderr(), "{}", self.line(what));
         assert!(self.false_claims.is_empty(), "{}: {:#?}", self.line(what), self.false_claims);
+        assert_eq!(self.data_lost, 0, "{}", self.line(what));
         assert!(self.runs > 0 && self.faults > 0, "{}", self.line(what));
     }
 }
@@ -678,7 +682,6 @@ fn a_signal_at_any_instant_of_a_calibration_loses_no_good_tendon_and_ends_torque
     };
     let before = good(&out);
     assert_eq!(before.len(), 5);
-    let mut lost = 0;
     for (k, sig) in [libc::SIGTERM, libc::SIGINT, libc::SIGHUP].into_iter().enumerate() {
         let mut child = spawn(&[
             "calibrate",
@@ -701,11 +704,10 @@ fn a_signal_at_any_instant_of_a_calibration_loses_no_good_tendon_and_ends_torque
         let after = good(&out);
         let missing: Vec<&String> = before.iter().filter(|t| !after.contains(t)).collect();
         if !missing.is_empty() {
-            lost += missing.len();
+            tally.data_lost += missing.len();
             tally.false_claims.push(format!("{}: good tendons lost {missing:?}", ended.what));
         }
     }
-    let _ = writeln!(std::io::stderr(), "fault injection (calibration): good tendons lost: {lost}");
     let _ = std::fs::remove_dir_all(&dir);
     tally.finish("signals during calibration over the pty");
 }
