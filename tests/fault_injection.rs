@@ -260,7 +260,7 @@ const POSES: [&str; 4] = ["fist", "point", "hook", "open"];
 fn stalls_of_the_controller_end_safe_and_never_in_a_false_claim() {
     let sim = TruthSim::start("fi-stall", &repo_path("sim/test-finger.ron"));
     let hand = finger();
-    let mut rng = SplitMix64::new(0x5741_11);
+    let mut rng = SplitMix64::new(0x0057_4111);
     let mut tally = Tally::default();
     let mut longest_ridden_ms = 0.0f64;
     for k in 0..6 {
@@ -302,7 +302,7 @@ fn stalls_of_the_controller_end_safe_and_never_in_a_false_claim() {
 fn a_signal_at_any_instant_of_a_move_or_typing_ends_in_the_verified_safe_state() {
     let sim = TruthSim::start("fi-signal", &repo_path("sim/test-finger.ron"));
     let hand = finger();
-    let mut rng = SplitMix64::new(0x5161_4e);
+    let mut rng = SplitMix64::new(0x0051_614e);
     let mut tally = Tally::default();
     let signals = [(libc::SIGTERM, 143), (libc::SIGINT, 130), (libc::SIGHUP, 129)];
     for k in 0..6 {
@@ -487,7 +487,7 @@ mod in_process {
     #[test]
     fn stalls_stops_and_a_noisy_line_on_the_virtual_clock_never_end_in_a_false_claim() {
         let hand = finger();
-        let mut rng = SplitMix64::new(0x1f_1f);
+        let mut rng = SplitMix64::new(0x1f1f);
         let mut tally = Tally::default();
         let mut longest_ridden_s = 0.0f64;
         for run in 0..12u64 {

@@ -146,7 +146,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
     let truth_path = args.truth.clone();
     let mut watch = |bus: &mut tendon::sim::SimBus| {
         let Some(path) = &truth_path else { return };
-        let due = last_truth.is_none_or(|t| t.elapsed() >= std::time::Duration::from_millis(50))
+        let due = last_truth.map_or(true, |t| t.elapsed() >= std::time::Duration::from_millis(50))
             || stop.load(std::sync::atomic::Ordering::SeqCst);
         if due {
             last_truth = Some(std::time::Instant::now());
