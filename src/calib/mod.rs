@@ -8,10 +8,12 @@
 //! - [`svg`]: each tendon's measured points against its fitted model.
 //!
 //! - [`procedure`]: the calibration run on a bus (generic over the transport).
+//! - [`select`]: a calibration checked against the hand before its spools are used.
 
 pub mod file;
 pub mod fit;
 pub mod procedure;
+pub mod select;
 pub mod svg;
 
 use std::path::PathBuf;
@@ -105,6 +107,19 @@ pub enum CalibError {
     /// what the servos read back after torque off.
     #[error("calibration {stop} after {} of {} tendons; {}", run.tendons.len(), run.tendons.len() + run.unfinished.len(), run.safe)]
     Stopped { stop: procedure::RunStop, run: Box<procedure::CalibrationRun> },
+    /// A calibration entry for a tendon the hand does not have.
+    #[error("{}: tendon `{tendon}` is not in hand `{hand}`", path.display())]
+    NotInHand { path: PathBuf, tendon: String, hand: String },
+    /// Tendons whose calibration does not fit the hand, each named with why.
+    #[error("{} does not fit hand `{hand}`: {}", path.display(), select::list(refused))]
+    NotForHand { path: PathBuf, hand: String, refused: Vec<select::RefusedTendon> },
+    /// A calibration measured over a pseudo-terminal, for a serial device, not chosen.
+    #[error(
+        "{} was measured over a pseudo-terminal (the simulator, or a bridge) and the port is a serial device: \
+         its zero offsets are not this rig's",
+        path.display()
+    )]
+    OtherRig { path: PathBuf },
     /// A point with a NaN or infinite value.
     #[error("point {index} has a non-finite length change ({value})")]
     NotFinite { index: usize, value: f64 },

@@ -41,6 +41,10 @@ pub struct Args {
     /// Also write each tendon's points against its fit as SVG.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// The hand's servo configuration (IDs and models the bus must hold); default
+    /// `firmware-config/<hand>.ron` when it exists.
+    #[arg(long, value_name = "FILE")]
+    pub firmware_config: Option<PathBuf>,
     /// Replace a calibration file that does not load (kept as .ron.corrupt).
     #[arg(long)]
     pub overwrite_corrupt: bool,
@@ -51,10 +55,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     args.bus.check()?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("calib").join(format!("{}.ron", hand.name)));
     let stop = tendon::control::interrupt::install();
+    // The spools are about to be measured: only the firmware config says what models they are.
+    let expected = super::r#move::bus_expectation(
+        &hand,
+        args.firmware_config.as_deref(),
+        &tendon::calib::select::Selection::nominal(&hand),
+    )?;
     let mut client = super::connect::open_client(
         &args.bus,
         ClientConfig { margin_us: 50_000, ..ClientConfig::default() },
     )?;
+    tendon::control::bring_up::check_bus(&mut client, &expected)?;
     let options = CalibrateOptions {
         tendons: args.tendons.clone(),
         out: Some(out.clone()),

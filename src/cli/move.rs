@@ -1,14 +1,17 @@
 //! `tendon move`: one move of the hand on the bus (a named pose, joint angles, a fingertip
 //! target or raw tendon lengths), the loop timing at the end, non-zero exit on a fault.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use glam::DVec3;
 use tendon::bus::serial::is_pseudo_terminal;
 use tendon::bus::serial::SerialTransport;
-use tendon::calib::MeasuredOver;
+use tendon::calib::select::{self, SelectOptions, Selection};
+use tendon::calib::{CalibError, MeasuredOver};
+use tendon::config::ServoConfigFile;
+use tendon::control::bring_up::{self, BusExpectation};
 use tendon::control::check::{check_move_duration_s, check_tolerance_deg};
 use tendon::control::fault::SafeState;
 use tendon::control::log::{CycleLog, CycleRecord, LogColumns};
@@ -81,6 +84,15 @@ pub struct LoopArgs {
     /// Ignore `calib/<hand>.ron`: nominal spools.
     #[arg(long)]
     pub no_calib: bool,
+    /// The hand's servo configuration (IDs and models the bus must hold); default
+    /// `firmware-config/<hand>.ron` when it exists.
+    #[arg(long, value_name = "FILE")]
+    pub firmware_config: Option<PathBuf>,
+    /// Tendons to drive on their nominal spools where the calibration does not fit them
+    /// (missing, failed, on another servo, a radius more than 25 % off nominal), with a
+    /// warning; without it such a tendon is refused by name.
+    #[arg(long, value_name = "TENDON", value_delimiter = ',', conflicts_with = "no_calib")]
+    pub allow_uncalibrated: Vec<String>,
     /// Tension every tendon holds (N), below every tendon's tension limit. One encoder tick
     /// of a 7.5 mm spool stretches a 60 N/mm tendon by 0.7 N: a few ticks' worth keeps
     /// antagonists clear of slack.
@@ -147,51 +159,78 @@ impl LoopArgs {
         })
     }
 
-    /// The measured spools of the calibration, per tendon, for a bus on `port`. The default
-    /// calibration is refused where it was measured over a pseudo-terminal (the simulator)
-    /// and `port` is a serial device: its zero offsets are another rig's.
-    pub fn measured(&self, hand: &Hand, port: &str) -> anyhow::Result<Vec<Option<MeasuredSpool>>> {
-        let mut out = vec![None; hand.tendon_count()];
+    /// The spools to drive, per tendon, for a bus on `port`: the calibration checked against
+    /// the hand ([`tendon::calib::select::for_hand`]), each refused tendon named, or none.
+    pub fn spools(&self, hand: &Hand, port: &str) -> anyhow::Result<Selection> {
         let path = self.calib_path(hand);
-        match &path {
-            Some(path) => eprintln!("calibration: {}", path.display()),
-            None => eprintln!(
+        let Some(path) = path else {
+            eprintln!(
                 "calibration: none (nominal spool radii; present positions at start as zero offsets: the hand must be at its rest pose)"
-            ),
-        }
-        if let Some(path) = &path {
-            let file =
-                tendon::calib::file::load(path).with_context(|| format!("loading {}", path.display()))?;
-            anyhow::ensure!(
-                file.hand == hand.name,
-                "{} is the calibration of hand `{}`, not of `{}`",
-                path.display(),
-                file.hand,
-                hand.name
             );
-            let over_pty = file.tendons.iter().any(|t| t.measured_over == MeasuredOver::PseudoTerminal);
-            // A port that is not there is for the open to name, with the ports that are.
-            let serial_device = std::path::Path::new(port).exists() && !is_pseudo_terminal(port);
-            if over_pty && serial_device {
-                let what = format!(
-                    "{} was measured over a pseudo-terminal (the simulator, or a bridge) and {port} is a serial device",
-                    path.display()
-                );
-                anyhow::ensure!(
-                    self.calib.is_some(),
-                    "{what}: its zero offsets are not this rig's. Calibrate this rig (`tendon calibrate --hand FILE --port {port}`), or pass --calib FILE to use it anyway, or --no-calib"
-                );
-                eprintln!("warning: {what}; used as --calib asks");
+            return Ok(Selection::nominal(hand));
+        };
+        eprintln!("calibration: {}", path.display());
+        let file = tendon::calib::file::load(&path).with_context(|| format!("loading {}", path.display()))?;
+        // A port that is not there is for the open to name, with the ports that are.
+        let port_kind = std::path::Path::new(port).exists().then(|| {
+            if is_pseudo_terminal(port) {
+                MeasuredOver::PseudoTerminal
+            } else {
+                MeasuredOver::SerialDevice
             }
-            for t in &file.tendons {
-                let i = hand.tendon_index(&t.tendon).with_context(|| {
-                    format!("{}: tendon `{}` is not in hand `{}`", path.display(), t.tendon, hand.name)
-                })?;
-                out[i] = t.measured();
-            }
+        });
+        let options = SelectOptions {
+            port: port_kind,
+            chosen: self.calib.is_some(),
+            allow_nominal: self.allow_uncalibrated.clone(),
+        };
+        let selection = select::for_hand(&file, &path, hand, &options).map_err(|e| match &e {
+            CalibError::OtherRig { .. } => anyhow::anyhow!(
+                "{e}. Calibrate this rig (`tendon calibrate --hand FILE --port {port}`), or pass --calib FILE to use it anyway, or --no-calib"
+            ),
+            CalibError::NotForHand { refused, .. } => anyhow::anyhow!(
+                "{e}\ncalibrate them again (`tendon calibrate --hand FILE --port {port} --tendon NAME`), or pass \
+                 --allow-uncalibrated {} to drive them on their nominal spools",
+                select::names(refused)
+            ),
+            _ => e.into(),
+        })?;
+        for w in selection.warnings(&path) {
+            eprintln!("warning: {w}");
         }
-        Ok(out)
+        Ok(selection)
     }
+}
+
+/// The hand's firmware config: `explicit`, else `firmware-config/<hand>.ron` where it exists.
+pub fn firmware_config(
+    hand: &Hand,
+    explicit: Option<&Path>,
+) -> anyhow::Result<Option<(ServoConfigFile, PathBuf)>> {
+    let path = match explicit {
+        Some(p) => p.to_owned(),
+        None => {
+            let default = PathBuf::from("firmware-config").join(format!("{}.ron", hand.name));
+            if !default.exists() {
+                eprintln!("firmware config: none (servo models checked against the calibration only)");
+                return Ok(None);
+            }
+            default
+        }
+    };
+    eprintln!("firmware config: {}", path.display());
+    Ok(Some((ServoConfigFile::load(&path)?, path)))
+}
+
+/// What the bus must hold for `hand`: its firmware config and the models `spools` were
+/// calibrated on.
+pub fn bus_expectation(
+    hand: &Hand,
+    explicit_config: Option<&Path>,
+    spools: &Selection,
+) -> anyhow::Result<BusExpectation> {
+    let config = firmware_config(hand, explicit_config)?;
+    Ok(BusExpectation::for_hand(hand, config.as_ref().map(|(c, p)| (c, p.as_path())), &spools.model_numbers)?)
 }
 
 /// A joint vector from names and degrees, without the limit check (the loop clamps).
@@ -301,14 +340,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     args.loop_args.check(&hand)?;
     check_tolerance_deg(args.tolerance_deg).context("--tolerance-deg")?;
     let target = target(&hand, &args.target)?;
-    let measured = args.loop_args.measured(&hand, &args.bus.port)?;
+    let spools = args.loop_args.spools(&hand, &args.bus.port)?;
+    let measured = &spools.measured;
+    let expected = bus_expectation(&hand, args.loop_args.firmware_config.as_deref(), &spools)?;
     let mut log = log_observer(&hand, args.loop_args.log.as_ref())?;
     let stop = tendon::control::interrupt::install();
     let mut client = open(&args.bus, args.loop_args.return_delay_us)?;
-    let mut controller = match Controller::start(&mut client, &hand, &measured, args.loop_args.options()) {
-        Ok(c) => c,
-        Err(e) => return stopped(&hand, &measured, e),
-    };
+    let mut controller =
+        match bring_up::start(&mut client, &hand, &expected, measured, args.loop_args.options()) {
+            Ok(c) => c,
+            Err(e) => return stopped(&hand, measured, e),
+        };
     print_caps(&controller);
     controller.set_stop_flag(stop);
     let outcome = controller.plan_move(&target, args.loop_args.duration).and_then(|(trajectory, clamps)| {
@@ -321,7 +363,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         });
         result.map(|r| (r, trajectory))
     });
-    finish_run(&hand, &measured, &mut controller, &mut client, log.as_mut(), outcome, |r, trajectory| {
+    finish_run(&hand, measured, &mut controller, &mut client, log.as_mut(), outcome, |r, trajectory| {
         reached(&hand, &r.estimated_rad, trajectory.end_rad(), args.tolerance_deg)
     })
 }
@@ -528,7 +570,7 @@ mod tests {
         assert!(hint.starts_with("servos 2, 5 have"), "{hint}");
         // Calibrated spools, or another fault: no hint.
         let (_master, pty) = serialport::TTYPort::pair().unwrap();
-        let all = parse(&[]).unwrap().loop_args.measured(&hand, &pty.name().unwrap()).unwrap();
+        let all = parse(&[]).unwrap().loop_args.spools(&hand, &pty.name().unwrap()).unwrap().measured;
         assert_eq!(uncalibrated_slack_hint(&hand, &all, &fault(vec![slack(2)])), None);
         let other = Fault { id: 2, kind: FaultKind::NoReply { missed_cycles: 3 } };
         assert_eq!(uncalibrated_slack_hint(&hand, &none, &fault(vec![other])), None);
@@ -566,21 +608,23 @@ mod tests {
         assert_eq!(explicit, Some(PathBuf::from("/tmp/x.ron")));
         let (_master, pty) = serialport::TTYPort::pair().unwrap();
         let pty = pty.name().unwrap();
-        assert!(args(&[]).loop_args.measured(&hand, &pty).unwrap().iter().all(Option::is_some));
+        assert!(args(&[]).loop_args.spools(&hand, &pty).unwrap().measured.iter().all(Option::is_some));
         // Measured on the simulator: not taken by default for a serial device.
-        let refused = args(&[]).loop_args.measured(&hand, "/dev/null").unwrap_err().to_string();
+        let refused = args(&[]).loop_args.spools(&hand, "/dev/null").unwrap_err().to_string();
         assert!(
             refused.contains("measured over a pseudo-terminal") && refused.contains("/dev/null"),
             "{refused}"
         );
         assert!(refused.contains("tendon calibrate") && refused.contains("--calib"), "{refused}");
-        let asked =
-            args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&hand, "/dev/null").unwrap();
-        assert!(asked.iter().all(Option::is_some), "used when asked for");
+        let asked = args(&["--calib", "calib/test-finger.ron"]).loop_args.spools(&hand, "/dev/null").unwrap();
+        assert!(asked.measured.iter().all(Option::is_some) && asked.other_rig, "used when asked for");
         let other = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/human.ron")).unwrap();
         assert_eq!(args(&[]).loop_args.calib_path(&other), None, "no calib/human.ron");
-        let wrong = args(&["--calib", "calib/test-finger.ron"]).loop_args.measured(&other, &pty).unwrap_err();
-        assert!(wrong.to_string().contains("not of `human`"), "{wrong}");
+        let wrong = args(&["--calib", "calib/test-finger.ron"]).loop_args.spools(&other, &pty).unwrap_err();
+        assert!(
+            matches!(wrong.downcast_ref(), Some(CalibError::HandMismatch { expected, .. }) if expected == "human"),
+            "{wrong}"
+        );
         assert!(parse(&["--calib", "c.ron", "--no-calib"]).is_err());
     }
 

@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
+use tendon::control::bring_up;
 use tendon::control::keyboard::{Assignment, KeyboardLayout, Side, StrokeTiming, TypingPlan};
-use tendon::control::run::Controller;
 use tendon::control::typing;
 use tendon::hand::Hand;
 
@@ -92,14 +92,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         println!("plan only (no --port): {:.2} s of typing", plan.duration_s);
         return Ok(ExitCode::SUCCESS);
     };
-    let measured = args.loop_args.measured(&hand, &bus.port)?;
+    let spools = args.loop_args.spools(&hand, &bus.port)?;
+    let measured = &spools.measured;
+    let expected =
+        crate::cli::r#move::bus_expectation(&hand, args.loop_args.firmware_config.as_deref(), &spools)?;
     let mut log = crate::cli::r#move::log_observer(&hand, args.loop_args.log.as_ref())?;
     let stop = tendon::control::interrupt::install();
     let mut client = crate::cli::r#move::open(&bus, args.loop_args.return_delay_us)?;
-    let mut controller = match Controller::start(&mut client, &hand, &measured, args.loop_args.options()) {
-        Ok(c) => c,
-        Err(e) => return crate::cli::r#move::stopped(&hand, &measured, e),
-    };
+    let mut controller =
+        match bring_up::start(&mut client, &hand, &expected, measured, args.loop_args.options()) {
+            Ok(c) => c,
+            Err(e) => return crate::cli::r#move::stopped(&hand, measured, e),
+        };
     crate::cli::r#move::print_caps(&controller);
     controller.set_stop_flag(stop);
     let outcome = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)
@@ -112,7 +116,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .map(|r| (r, ()));
     crate::cli::r#move::finish_run(
         &hand,
-        &measured,
+        measured,
         &mut controller,
         &mut client,
         log.as_mut(),

@@ -99,6 +99,33 @@ pub enum ControlError {
     /// Servos with a latched hardware error at the start: nothing was written to any servo.
     #[error("{}: nothing was written (a reboot clears it: `tendon reboot ID`, once the cause is fixed)", faults.iter().map(|f| f.to_string()).collect::<Vec<_>>().join("; "))]
     HardwareErrorAtStart { faults: Vec<crate::control::fault::Fault> },
+    /// The hand's firmware config disagrees with the hand or its calibration (found before
+    /// the bus is asked).
+    #[error(
+        "{} does not fit hand `{hand}`: {}",
+        path.display(),
+        crate::control::bring_up::config_mismatch_text(problems)
+    )]
+    FirmwareConfigMismatch {
+        path: std::path::PathBuf,
+        hand: String,
+        problems: Vec<crate::control::bring_up::ConfigMismatch>,
+    },
+    /// The bus is not the hand's: what does not fit, and every servo that answered.
+    #[error(
+        "{}",
+        crate::control::bring_up::wrong_bus_text(hand, port, *baud, drives, firmware_config.as_deref(), problems, found)
+    )]
+    WrongBus {
+        hand: String,
+        port: String,
+        baud: u32,
+        /// The servo IDs the hand drives.
+        drives: Vec<u8>,
+        firmware_config: Option<std::path::PathBuf>,
+        problems: Vec<crate::control::bring_up::BusMismatch>,
+        found: Vec<crate::control::bring_up::FoundServo>,
+    },
 }
 
 impl ControlError {

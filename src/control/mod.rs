@@ -9,12 +9,13 @@
 //! ([`cycle`]); and the checks of a move's options against the hand, made before anything
 //! reaches the bus ([`check`]).
 //!
-//! The loop that joins these to the bus is [`run`] ([`run::run_move`], [`run::Controller`]):
+//! Before it, [`bring_up`] checks that the bus is the hand's. The loop that joins these to the bus is [`run`] ([`run::run_move`], [`run::Controller`]):
 //! generic over [`crate::bus::Transport`], timed on the transport's clock (virtual on the
 //! simulator). [`interrupt`] is its Ctrl-C flag. Everything else here is pure: generic over
 //! the small traits below (or over closures), tested without hardware. Nothing here reads
 //! the wall clock: time is passed in, from a [`Clock`] or the transport.
 
+pub mod bring_up;
 pub mod check;
 pub mod cycle;
 pub mod error;

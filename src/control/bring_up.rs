@@ -1,0 +1,408 @@
+//! Before a controller writes anything: the bus is the hand's.
+//!
+//! A hand file for another rig would drive that rig's servos as the wrong tendons (the
+//! one-finger rig's servos 1-5 are the first five spools of the five-finger hand, all the
+//! same model). [`BusExpectation::for_hand`] gathers what the hand, its firmware config
+//! (IDs and models) and its calibration (the model each spool was measured on) say the bus
+//! holds, and refuses files that disagree; [`check_bus`] then asks the bus, with reads
+//! only: one broadcast ping lists every servo that answers, a servo of the hand missing from
+//! it is pinged alone (a reply lost in the crowd is no missing servo), and the bus is
+//! refused, with what was found, where
+//! - a servo the hand drives does not answer,
+//! - one answers with another model than the firmware config or the calibration says,
+//! - servos answer that neither the hand drives nor its firmware config lists: another
+//!   hand's bus, whose first IDs happen to be this hand's.
+//!
+//! Present positions are no evidence here: after a power cycle a servo counts from within
+//! one turn, and every count within a turn is some string length of a plausible tendon
+//! (the start's turn matching decides which); the IDs and models are what tell hands apart.
+//! [`start`] runs the check, then [`Controller::start`].
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use crate::bus::Transport;
+use crate::config::ServoConfigFile;
+use crate::control::run::{Controller, LoopOptions};
+use crate::control::ControlError;
+use crate::dynamixel::control_table::Model;
+use crate::dynamixel::instructions::PingReply;
+use crate::dynamixel::packet::MAX_ID;
+use crate::dynamixel::{Client, DriverError, ONE_SHOT_MARGIN_US};
+use crate::hand::Hand;
+use crate::spool::MeasuredSpool;
+
+/// Who says what model a servo is.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ModelSource {
+    /// The hand's firmware config, at this path.
+    FirmwareConfig(PathBuf),
+    /// The calibration of the servo's tendon (the model it was measured on).
+    Calibration,
+}
+
+impl fmt::Display for ModelSource {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ModelSource::FirmwareConfig(path) => write!(f, "{}", path.display()),
+            ModelSource::Calibration => write!(f, "its calibration"),
+        }
+    }
+}
+
+/// A servo the hand drives, and the model it must be where something says.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ExpectedServo {
+    pub id: u8,
+    pub tendon: String,
+    pub model: Option<(u16, ModelSource)>,
+}
+
+/// Where the hand's firmware config disagrees with the hand or its calibration.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ConfigMismatch {
+    /// The config is another hand's.
+    OtherHand { config_hand: String },
+    /// A servo the hand drives is not in the config.
+    NotListed { id: u8, tendon: String },
+    /// The config and the tendon's calibration name different models.
+    CalibrationModel { id: u8, tendon: String, config: u16, calibration: u16 },
+}
+
+impl fmt::Display for ConfigMismatch {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigMismatch::OtherHand { config_hand } => write!(f, "it configures hand `{config_hand}`"),
+            ConfigMismatch::NotListed { id, tendon } => {
+                write!(f, "servo {id} (tendon `{tendon}`) is not listed")
+            }
+            ConfigMismatch::CalibrationModel { id, tendon, config, calibration } => write!(
+                f,
+                "servo {id} (tendon `{tendon}`) is {}, but its calibration was measured on {}",
+                model_text(*config),
+                model_text(*calibration)
+            ),
+        }
+    }
+}
+
+/// One way the bus is not the hand's.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum BusMismatch {
+    /// A servo the hand drives does not answer.
+    Missing { id: u8, tendon: String },
+    /// A servo answers with another model than `source` says.
+    WrongModel { id: u8, tendon: String, found: u16, expected: u16, source: ModelSource },
+    /// Servos answer that the hand does not drive and its firmware config does not list.
+    Extra { ids: Vec<u8> },
+}
+
+/// A servo that answered: its ID and the model number it reported.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FoundServo {
+    pub id: u8,
+    pub model_number: Option<u16>,
+}
+
+/// What the bus of a hand must hold.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BusExpectation {
+    pub hand: String,
+    /// In the hand's tendon order.
+    pub servos: Vec<ExpectedServo>,
+    /// Servos the firmware config lists that drive no tendon: allowed on the bus.
+    pub also_listed: Vec<u8>,
+    /// The firmware config's path, where there is one.
+    pub firmware_config: Option<PathBuf>,
+}
+
+impl BusExpectation {
+    /// What `hand`, its firmware config (with its path) and the model numbers its
+    /// calibration recorded (`calibration_models`, per tendon) say the bus holds; the
+    /// config refused where it disagrees with either.
+    pub fn for_hand(
+        hand: &Hand,
+        firmware: Option<(&ServoConfigFile, &Path)>,
+        calibration_models: &[Option<u16>],
+    ) -> Result<BusExpectation, ControlError> {
+        if calibration_models.len() != hand.tendon_count() {
+            return Err(ControlError::LengthMismatch {
+                what: "calibrated models vs tendons",
+                expected: hand.tendon_count(),
+                actual: calibration_models.len(),
+            });
+        }
+        let mut problems = Vec::new();
+        if let Some((config, _)) = firmware {
+            if config.hand != hand.name {
+                problems.push(ConfigMismatch::OtherHand { config_hand: config.hand.clone() });
+            }
+        }
+        let mut servos = Vec::with_capacity(hand.tendon_count());
+        for (t, calibrated) in hand.tendons.iter().zip(calibration_models) {
+            let id = t.spool.servo_id;
+            let configured = firmware.map(|(config, path)| {
+                let number = config.servos.iter().find(|s| s.id == id).map(|s| Model::from_name(&s.model));
+                (number, path)
+            });
+            let model = match configured {
+                Some((None, _)) => {
+                    problems.push(ConfigMismatch::NotListed { id, tendon: t.name.clone() });
+                    None
+                }
+                // Loading the config checked its model names.
+                Some((Some(Err(_)), _)) => None,
+                Some((Some(Ok(m)), path)) => {
+                    if let Some(c) = calibrated.filter(|&c| c != m.number()) {
+                        problems.push(ConfigMismatch::CalibrationModel {
+                            id,
+                            tendon: t.name.clone(),
+                            config: m.number(),
+                            calibration: c,
+                        });
+                    }
+                    Some((m.number(), ModelSource::FirmwareConfig(path.to_owned())))
+                }
+                None => calibrated.map(|c| (c, ModelSource::Calibration)),
+            };
+            servos.push(ExpectedServo { id, tendon: t.name.clone(), model });
+        }
+        if let (Some((_, path)), false) = (firmware, problems.is_empty()) {
+            return Err(ControlError::FirmwareConfigMismatch {
+                path: path.to_owned(),
+                hand: hand.name.clone(),
+                problems,
+            });
+        }
+        let also_listed = firmware
+            .map(|(config, _)| {
+                config.servos.iter().map(|s| s.id).filter(|id| !servos.iter().any(|e| e.id == *id)).collect()
+            })
+            .unwrap_or_default();
+        Ok(BusExpectation {
+            hand: hand.name.clone(),
+            servos,
+            also_listed,
+            firmware_config: firmware.map(|(_, p)| p.to_owned()),
+        })
+    }
+}
+
+/// Asks the bus whether it is the hand's (reads only; see the module's documentation):
+/// every servo found, or [`ControlError::WrongBus`] with each mismatch and what answered.
+pub fn check_bus<T: Transport>(
+    client: &mut Client<T>,
+    expected: &BusExpectation,
+) -> Result<Vec<FoundServo>, ControlError> {
+    // As at the start: a slow answer here is no missed deadline of the loop.
+    let margin_us = client.config().margin_us;
+    client.config_mut().margin_us = margin_us.max(ONE_SHOT_MARGIN_US);
+    let found = find_servos(client, expected);
+    client.config_mut().margin_us = margin_us;
+    let found = found?;
+    let mut problems = Vec::new();
+    for e in &expected.servos {
+        match found.iter().find(|f| f.id == e.id) {
+            None => problems.push(BusMismatch::Missing { id: e.id, tendon: e.tendon.clone() }),
+            Some(f) => {
+                if let (Some(number), Some((expected_number, source))) = (f.model_number, &e.model) {
+                    if number != *expected_number {
+                        problems.push(BusMismatch::WrongModel {
+                            id: e.id,
+                            tendon: e.tendon.clone(),
+                            found: number,
+                            expected: *expected_number,
+                            source: source.clone(),
+                        });
+                    }
+                }
+            }
+        }
+    }
+    let extra: Vec<u8> = found
+        .iter()
+        .map(|f| f.id)
+        .filter(|id| !expected.servos.iter().any(|e| e.id == *id) && !expected.also_listed.contains(id))
+        .collect();
+    if !extra.is_empty() {
+        problems.push(BusMismatch::Extra { ids: extra });
+    }
+    if problems.is_empty() {
+        return Ok(found);
+    }
+    Err(ControlError::WrongBus {
+        hand: expected.hand.clone(),
+        port: client.transport().name().to_owned(),
+        baud: client.transport().baud_rate(),
+        drives: expected.servos.iter().map(|e| e.id).collect(),
+        firmware_config: expected.firmware_config.clone(),
+        problems,
+        found,
+    })
+}
+
+fn find_servos<T: Transport>(
+    client: &mut Client<T>,
+    expected: &BusExpectation,
+) -> Result<Vec<FoundServo>, ControlError> {
+    let during = |what: String| move |source| ControlError::Bus { during: what, source };
+    let found_servo = |p: PingReply| FoundServo { id: p.id, model_number: p.model_number };
+    let mut found: Vec<FoundServo> = client
+        .scan(0..=MAX_ID)
+        .map_err(during("listing the servos on the bus (broadcast ping)".into()))?
+        .into_iter()
+        .map(found_servo)
+        .collect();
+    for e in &expected.servos {
+        if found.iter().any(|f| f.id == e.id) {
+            continue;
+        }
+        match client.ping(e.id) {
+            Ok(p) => found.push(found_servo(p)),
+            Err(DriverError::NoReply { .. }) => {}
+            Err(source) => {
+                return Err(during(format!("looking for the servo of tendon `{}`", e.tendon))(source))
+            }
+        }
+    }
+    found.sort_by_key(|f| f.id);
+    Ok(found)
+}
+
+/// [`check_bus`], then [`Controller::start`]: nothing is written to a bus that is not the
+/// hand's.
+pub fn start<'h, T: Transport>(
+    client: &mut Client<T>,
+    hand: &'h Hand,
+    expected: &BusExpectation,
+    measured: &[Option<MeasuredSpool>],
+    options: LoopOptions,
+) -> Result<Controller<'h>, ControlError> {
+    check_bus(client, expected)?;
+    Controller::start(client, hand, measured, options)
+}
+
+/// `an XC330-T288`, or `model number 1060` for a model this controller does not know.
+pub fn model_text(number: u16) -> String {
+    match Model::from_number(number) {
+        Some(m) => format!("an {}", m.name()),
+        None => format!("model number {number}"),
+    }
+}
+
+/// IDs as ranges: `1-5, 7, 9-10`.
+pub fn id_ranges(ids: &[u8]) -> String {
+    let mut sorted = ids.to_vec();
+    sorted.sort_unstable();
+    sorted.dedup();
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < sorted.len() {
+        let mut j = i;
+        while j + 1 < sorted.len() && sorted[j + 1] == sorted[j] + 1 {
+            j += 1;
+        }
+        parts.push(if i == j { sorted[i].to_string() } else { format!("{}-{}", sorted[i], sorted[j]) });
+        i = j + 1;
+    }
+    parts.join(", ")
+}
+
+/// What answered, runs of IDs of one model: `1-4 XC330-T288, 5 XL330-M288`, or `none`.
+pub fn found_text(found: &[FoundServo]) -> String {
+    if found.is_empty() {
+        return "none".into();
+    }
+    let name = |f: &FoundServo| match f.model_number.map(|n| (n, Model::from_number(n))) {
+        Some((_, Some(m))) => m.name().to_owned(),
+        Some((n, None)) => format!("model number {n}"),
+        None => "model not reported".to_owned(),
+    };
+    let mut runs: Vec<(Vec<u8>, String)> = Vec::new();
+    for f in found {
+        let n = name(f);
+        match runs.last_mut() {
+            Some((ids, m)) if *m == n && ids.last().is_some_and(|&l| l + 1 == f.id) => ids.push(f.id),
+            _ => runs.push((vec![f.id], n)),
+        }
+    }
+    runs.iter().map(|(ids, m)| format!("{} {m}", id_ranges(ids))).collect::<Vec<_>>().join(", ")
+}
+
+/// The message of [`ControlError::WrongBus`].
+pub(crate) fn wrong_bus_text(
+    hand: &str,
+    port: &str,
+    baud: u32,
+    drives: &[u8],
+    firmware_config: Option<&Path>,
+    problems: &[BusMismatch],
+    found: &[FoundServo],
+) -> String {
+    let mut lines = Vec::new();
+    let missing: Vec<(u8, &str)> = problems
+        .iter()
+        .filter_map(|p| match p {
+            BusMismatch::Missing { id, tendon } => Some((*id, tendon.as_str())),
+            _ => None,
+        })
+        .collect();
+    match missing.as_slice() {
+        [] => {}
+        [(id, tendon)] => lines.push(format!("servo {id} (tendon `{tendon}`) does not answer")),
+        many => {
+            let ids: Vec<u8> = many.iter().map(|m| m.0).collect();
+            lines.push(format!("servos {} do not answer", id_ranges(&ids)));
+        }
+    }
+    for p in problems {
+        match p {
+            BusMismatch::Missing { .. } => {}
+            BusMismatch::WrongModel { id, tendon, found, expected, source } => lines.push(format!(
+                "servo {id} (tendon `{tendon}`) is {} but {source} says {}",
+                model_text(*found),
+                model_text(*expected).trim_start_matches("an ")
+            )),
+            BusMismatch::Extra { ids } => {
+                let listed = match firmware_config {
+                    Some(p) => format!(" and {} does not list", p.display()),
+                    None => String::new(),
+                };
+                let (servos, answer) =
+                    if ids.len() == 1 { ("servo", "answers") } else { ("servos", "answer") };
+                lines.push(format!(
+                    "{servos} {} {answer} too, which hand `{hand}` does not drive{listed}",
+                    id_ranges(ids)
+                ));
+            }
+        }
+    }
+    let nothing = if found.is_empty() { " (is the bus powered, and at this baud?)" } else { "" };
+    format!(
+        "the bus on {port} at {baud} bit/s is not hand `{hand}`'s (it drives servos {}): {}; found: {}{nothing}. \
+         Nothing was written.",
+        id_ranges(drives),
+        lines.join("; "),
+        found_text(found)
+    )
+}
+
+/// The message of [`ControlError::FirmwareConfigMismatch`].
+pub(crate) fn config_mismatch_text(problems: &[ConfigMismatch]) -> String {
+    problems.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_and_what_answered_read_as_runs() {
+        assert_eq!(id_ranges(&[5, 1, 2, 3, 7, 9, 10]), "1-3, 5, 7, 9-10");
+        assert_eq!(id_ranges(&[]), "");
+        let f = |id, model_number| FoundServo { id, model_number };
+        let found = [f(1, Some(1220)), f(2, Some(1220)), f(3, Some(1200)), f(5, Some(1220)), f(6, Some(9))];
+        assert_eq!(found_text(&found), "1-2 XC330-T288, 3 XL330-M288, 5 XC330-T288, 6 model number 9");
+        assert_eq!(found_text(&[]), "none");
+    }
+}
