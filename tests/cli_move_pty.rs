@@ -85,8 +85,11 @@ fn the_robot_hand_types_on_its_wrist_over_the_pty_with_the_sample_calibration() 
         sim.link_str(),
         "--baud",
         "3000000",
+        "--assign",
+        "reach",
     ]);
     assert!(ok, "{out}\n{err}");
+    assert!(out.contains("typed 19 of 19 keys"), "{out}");
     assert!(err.contains("calibration: calib/robot-hand-wrist.ron"), "{err}");
     assert!(out.contains("(wrist moved)"), "the wrist reaches keys no finger does from home: {out}");
     assert!(out.contains("loop:"), "{out}");

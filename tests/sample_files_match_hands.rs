@@ -63,5 +63,11 @@ fn every_calib_sample_names_tendons_of_its_hand_on_their_servos() {
             }
         }
         assert_eq!(file.tendons.len(), hand.tendons.len(), "{}: one entry per tendon", path.display());
+        // What `tendon move` checks before it uses one: every tendon fits (servo, status,
+        // a radius within the plausible band of nominal).
+        let options = tendon::calib::select::SelectOptions::default();
+        let selection =
+            tendon::calib::select::for_hand(&file, &path, &hand, &options).unwrap_or_else(|e| panic!("{e}"));
+        assert!(selection.measured.iter().all(Option::is_some), "{}", path.display());
     }
 }

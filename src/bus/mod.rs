@@ -62,9 +62,30 @@ pub enum TransportError {
         #[source]
         source: std::io::Error,
     },
-    /// The other end of the link went away.
-    #[error("{port} was disconnected")]
+    /// The port is held by another process (locked): `holders` are the processes the
+    /// operating system says hold it, where it says.
+    #[error("serial port {port} is in use by {}: stop it first, or use another port", holders_or_another(.holders))]
+    InUse { port: String, holders: Vec<PortHolder> },
+    /// The port went away while open: the other end closed (the simulator stopped, a
+    /// bridge ended) or the adapter was unplugged.
+    #[error("{port} is gone: the other end closed (the simulator stopped?) or the adapter was unplugged")]
     Disconnected { port: String },
+}
+
+/// A process that holds a serial port open.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct PortHolder {
+    pub pid: u32,
+    /// Its command line (or name), as the operating system shows it.
+    pub command: String,
+}
+
+fn holders_or_another(holders: &[PortHolder]) -> String {
+    if holders.is_empty() {
+        return "another process (it is locked)".to_string();
+    }
+    let each: Vec<String> = holders.iter().map(|h| format!("process {} (`{}`)", h.pid, h.command)).collect();
+    each.join(", ")
 }
 
 fn list_or_none(ports: &[String]) -> String {

@@ -9,7 +9,7 @@ use std::io::Read;
 use std::path::Path;
 use std::time::Duration;
 
-use super::{Instant, Transport, TransportError};
+use super::{Instant, PortHolder, Transport, TransportError};
 
 /// How long a read polls for input before it sleeps in the kernel.
 const READ_POLL: Duration = Duration::from_micros(500);
@@ -102,6 +102,11 @@ pub fn precise_timers() {
 
 fn open_error(path: &str, baud: u32, e: serialport::Error) -> TransportError {
     match e.kind() {
+        // The serial-port layer reports a port another process holds (TIOCEXCL's EBUSY, or
+        // its exclusive flock taken) as no device; the path is there.
+        serialport::ErrorKind::NoDevice if Path::new(path).exists() => {
+            TransportError::InUse { port: path.to_string(), holders: port_holders(path) }
+        }
         serialport::ErrorKind::NoDevice => {
             TransportError::NoSuchPort { port: path.to_string(), available: available_ports() }
         }
@@ -119,6 +124,103 @@ fn open_error(path: &str, baud: u32, e: serialport::Error) -> TransportError {
         }
         serialport::ErrorKind::Unknown => {
             TransportError::Io { port: path.to_string(), source: std::io::Error::other(e.description) }
+        }
+    }
+}
+
+/// The processes that hold `path` (a link followed): those with a lock on it in
+/// `/proc/locks` (the serial-port layer takes an exclusive flock on every port it opens),
+/// else those with it open (`/proc/PID/fd`); never this process. Empty where the system
+/// does not say (not Linux, or another user's processes).
+pub fn port_holders(path: &str) -> Vec<PortHolder> {
+    #[cfg(target_os = "linux")]
+    {
+        holders::of(path)
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = path;
+        Vec::new()
+    }
+}
+
+#[cfg(target_os = "linux")]
+mod holders {
+    use super::PortHolder;
+    use std::os::unix::fs::MetadataExt;
+    use std::path::{Path, PathBuf};
+
+    pub fn of(path: &str) -> Vec<PortHolder> {
+        let Ok(meta) = std::fs::metadata(path) else { return Vec::new() };
+        let own = std::process::id();
+        let mut pids = std::fs::read_to_string("/proc/locks")
+            .map(|text| locking_pids(&text, meta.dev(), meta.ino()))
+            .unwrap_or_default();
+        if pids.is_empty() {
+            if let Ok(target) = std::fs::canonicalize(path) {
+                pids = opening_pids(&target);
+            }
+        }
+        pids.retain(|&p| p != own);
+        pids.sort_unstable();
+        pids.dedup();
+        pids.into_iter().map(|pid| PortHolder { pid, command: command_of(pid) }).collect()
+    }
+
+    /// PIDs holding a lock on the inode `ino` of the file system `dev`, from the text of
+    /// `/proc/locks` (`1: FLOCK  ADVISORY  WRITE 954 fe:00:5309292 0 EOF`; waiters, marked
+    /// `->`, hold nothing).
+    pub fn locking_pids(text: &str, dev: u64, ino: u64) -> Vec<u32> {
+        let want = (u64::from(libc::major(dev)), u64::from(libc::minor(dev)), ino);
+        text.lines()
+            .filter(|l| !l.contains("->"))
+            .filter_map(|l| {
+                let fields: Vec<&str> = l.split_whitespace().collect();
+                let (pid, file) = (fields.get(4)?, fields.get(5)?);
+                let mut parts = file.split(':');
+                let major = u64::from_str_radix(parts.next()?, 16).ok()?;
+                let minor = u64::from_str_radix(parts.next()?, 16).ok()?;
+                let inode = parts.next()?.parse::<u64>().ok()?;
+                ((major, minor, inode) == want).then(|| pid.parse().ok()).flatten()
+            })
+            .collect()
+    }
+
+    /// PIDs with a file descriptor open on `target`.
+    fn opening_pids(target: &Path) -> Vec<u32> {
+        let Ok(procs) = std::fs::read_dir("/proc") else { return Vec::new() };
+        procs
+            .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+            .filter(|pid| {
+                std::fs::read_dir(format!("/proc/{pid}/fd")).is_ok_and(|fds| {
+                    fds.filter_map(Result::ok)
+                        .any(|fd| std::fs::read_link(fd.path()).is_ok_and(|p: PathBuf| p == target))
+                })
+            })
+            .collect()
+    }
+
+    /// The process's command line, shortened, else its name.
+    fn command_of(pid: u32) -> String {
+        const MAX_CHARS: usize = 100;
+        let line = std::fs::read(format!("/proc/{pid}/cmdline"))
+            .map(|b| {
+                b.split(|&c| c == 0)
+                    .filter(|a| !a.is_empty())
+                    .map(|a| String::from_utf8_lossy(a).into_owned())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            })
+            .unwrap_or_default();
+        let line = if line.is_empty() {
+            std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap_or_default().trim().to_string()
+        } else {
+            line
+        };
+        if line.chars().count() > MAX_CHARS {
+            format!("{}...", line.chars().take(MAX_CHARS).collect::<String>())
+        } else {
+            line
         }
     }
 }
@@ -173,9 +275,33 @@ fn read_latency_timer_ms(path: &str) -> Option<u32> {
 }
 
 impl SerialTransport {
+    /// An error of the open port: [`TransportError::Disconnected`] where the port is gone
+    /// (the errors a hung-up tty gives, or a poll that says it hung up), else I/O.
     fn io_error(&self, source: std::io::Error) -> TransportError {
-        TransportError::Io { port: self.name.clone(), source }
+        if is_gone(&source) || self.hung_up() {
+            TransportError::Disconnected { port: self.name.clone() }
+        } else {
+            TransportError::Io { port: self.name.clone(), source }
+        }
     }
+
+    /// Whether the port has hung up: the master side of a pty closed, a USB adapter
+    /// unplugged.
+    fn hung_up(&self) -> bool {
+        use std::os::fd::AsRawFd;
+        let mut fd = libc::pollfd { fd: self.port.as_raw_fd(), events: 0, revents: 0 };
+        // SAFETY: one valid pollfd, no wait.
+        let n = unsafe { libc::poll(&mut fd, 1, 0) };
+        n == 1 && fd.revents & (libc::POLLHUP | libc::POLLERR | libc::POLLNVAL) != 0
+    }
+}
+
+/// The errors of a tty whose other end has gone: EIO and ENXIO (a hung-up pty or tty),
+/// ENODEV (an unplugged USB adapter), a broken pipe, end of file.
+fn is_gone(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind as K;
+    matches!(e.raw_os_error(), Some(libc::EIO | libc::ENXIO | libc::ENODEV | libc::EPIPE))
+        || matches!(e.kind(), K::BrokenPipe | K::UnexpectedEof | K::WriteZero)
 }
 
 /// Writes all of `bytes` to `port`: one `write(2)` as a rule, with no readiness poll before
@@ -243,10 +369,7 @@ impl Transport for SerialTransport {
 
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
         // Reply deadlines count the request's wire time from the write.
-        write_all_now(&self.port, bytes).map_err(|e| match e.kind() {
-            std::io::ErrorKind::WriteZero => TransportError::Disconnected { port: self.name.clone() },
-            _ => self.io_error(e),
-        })
+        write_all_now(&self.port, bytes).map_err(|e| self.io_error(e))
     }
 
     fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
@@ -260,14 +383,7 @@ impl Transport for SerialTransport {
         loop {
             match self.port.bytes_to_read() {
                 // Bytes are waiting: one read(2) takes them, without the timed read's poll(2).
-                Ok(n) if n > 0 => {
-                    return read_waiting(&self.port, buf).map_err(|e| match e.kind() {
-                        std::io::ErrorKind::UnexpectedEof => {
-                            TransportError::Disconnected { port: self.name.clone() }
-                        }
-                        _ => self.io_error(e),
-                    })
-                }
+                Ok(n) if n > 0 => return read_waiting(&self.port, buf).map_err(|e| self.io_error(e)),
                 Ok(_) => {}
                 // The timed read below reports what is wrong with the port.
                 Err(_) => break,
@@ -391,6 +507,48 @@ mod tests {
         assert_eq!(got[0], 9);
         let deadline = port.now() + Duration::from_millis(5);
         assert_eq!(port.read(&mut got, deadline).unwrap(), 0, "nothing more arrives");
+    }
+
+    #[test]
+    fn a_port_another_process_holds_is_in_use_not_missing() {
+        let (_master, slave) = serialport::TTYPort::pair().expect("pty pair");
+        let name = slave.name().expect("slave name");
+        drop(slave);
+        let _first = SerialTransport::open(&name, 1_000_000).expect("open pty");
+        // This very process holds it, so no other holder is named.
+        match SerialTransport::open(&name, 1_000_000) {
+            Err(TransportError::InUse { port, holders }) => {
+                assert_eq!(port, name);
+                assert!(holders.is_empty(), "{holders:?}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_holder_of_a_lock_is_found_in_proc_locks() {
+        let text = "1: FLOCK  ADVISORY  WRITE 954 fe:00:5309292 0 EOF\n\
+                    2: FLOCK  ADVISORY  WRITE 4242 00:1a:7 0 EOF\n\
+                    2: -> FLOCK  ADVISORY  WRITE 5151 00:1a:7 0 EOF\n";
+        let dev = libc::makedev(0, 0x1a);
+        assert_eq!(holders::locking_pids(text, dev, 7), [4242]);
+        assert!(holders::locking_pids(text, dev, 8).is_empty());
+    }
+
+    #[test]
+    fn a_port_whose_other_end_closed_is_gone() {
+        let (master, slave) = serialport::TTYPort::pair().expect("pty pair");
+        let name = slave.name().expect("slave name");
+        drop(slave);
+        let mut port = SerialTransport::open(&name, 1_000_000).expect("open pty");
+        drop(master);
+        let deadline = port.now() + Duration::from_millis(50);
+        let mut buf = [0u8; 4];
+        let read = port.read(&mut buf, deadline);
+        assert!(matches!(read, Err(TransportError::Disconnected { .. })), "{read:?}");
+        let written = port.write_all(&[1, 2, 3]);
+        assert!(matches!(written, Err(TransportError::Disconnected { .. })), "{written:?}");
+        assert!(written.unwrap_err().to_string().contains("is gone"));
     }
 
     #[test]

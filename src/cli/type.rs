@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use tendon::control::bring_up;
-use tendon::control::keyboard::{Assignment, KeyboardLayout, Side, StrokeTiming, TypingPlan};
+use tendon::control::keyboard::{Assignment, KeyboardLayout, Side, StrokeTiming, TypingPlan, TypingSummary};
 use tendon::control::typing;
 use tendon::hand::Hand;
 
@@ -88,9 +88,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.assign.assignment(),
     )?;
     print_plan(&hand, &plan);
+    let summary = plan.summary();
+    if summary.typed == 0 {
+        // Nothing to type: the bus is not touched.
+        anyhow::bail!("{summary}");
+    }
     let Some(bus) = bus else {
         println!("plan only (no --port): {:.2} s of typing", plan.duration_s);
-        return Ok(ExitCode::SUCCESS);
+        return Ok(untyped(&summary, ExitCode::SUCCESS));
     };
     let spools = args.loop_args.spools(&hand, &bus.port)?;
     let measured = &spools.measured;
@@ -121,8 +126,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         &mut client,
         log.as_mut(),
         outcome,
-        |_, ()| ExitCode::SUCCESS,
+        |_, ()| untyped(&summary, ExitCode::SUCCESS),
     )
+}
+
+/// `done`, unless keys were left untyped: then the summary, and the exit status of a target
+/// not reached.
+fn untyped(summary: &TypingSummary, done: ExitCode) -> ExitCode {
+    if summary.complete() {
+        println!("{summary}");
+        return done;
+    }
+    eprintln!("not all typed: {summary}");
+    ExitCode::from(crate::cli::r#move::exit::NOT_REACHED)
 }
 
 #[cfg(test)]
@@ -139,6 +155,11 @@ mod tests {
         assert!(matches!(t.command, Command::Type(ref a) if a.assign == AssignArg::Reach));
         let t = Cli::try_parse_from(["tendon", "type", "hi", "--hand", "h.ron"]).unwrap();
         assert!(matches!(t.command, Command::Type(ref a) if a.assign == AssignArg::Nearest));
+        // The library's summary names assignments as this option does.
+        for a in [AssignArg::Nearest, AssignArg::Reach, AssignArg::Touch] {
+            use clap::ValueEnum;
+            assert_eq!(a.to_possible_value().unwrap().get_name(), a.assignment().name());
+        }
         assert!(
             Cli::try_parse_from(["tendon", "type", "hi", "--hand", "h.ron", "--assign", "wrist"]).is_err()
         );

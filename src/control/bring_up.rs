@@ -104,6 +104,20 @@ pub struct FoundServo {
     pub model_number: Option<u16>,
 }
 
+/// A bus that is not the hand's ([`ControlError::WrongBus`]): what does not fit, and
+/// every servo that answered.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WrongBus {
+    pub hand: String,
+    pub port: String,
+    pub baud: u32,
+    /// The servo IDs the hand drives.
+    pub drives: Vec<u8>,
+    pub firmware_config: Option<PathBuf>,
+    pub problems: Vec<BusMismatch>,
+    pub found: Vec<FoundServo>,
+}
+
 /// What the bus of a hand must hold.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BusExpectation {
@@ -230,7 +244,7 @@ pub fn check_bus<T: Transport>(
     if problems.is_empty() {
         return Ok(found);
     }
-    Err(ControlError::WrongBus {
+    Err(ControlError::WrongBus(Box::new(WrongBus {
         hand: expected.hand.clone(),
         port: client.transport().name().to_owned(),
         baud: client.transport().baud_rate(),
@@ -238,7 +252,7 @@ pub fn check_bus<T: Transport>(
         firmware_config: expected.firmware_config.clone(),
         problems,
         found,
-    })
+    })))
 }
 
 fn find_servos<T: Transport>(
@@ -329,62 +343,57 @@ pub fn found_text(found: &[FoundServo]) -> String {
     runs.iter().map(|(ids, m)| format!("{} {m}", id_ranges(ids))).collect::<Vec<_>>().join(", ")
 }
 
-/// The message of [`ControlError::WrongBus`].
-pub(crate) fn wrong_bus_text(
-    hand: &str,
-    port: &str,
-    baud: u32,
-    drives: &[u8],
-    firmware_config: Option<&Path>,
-    problems: &[BusMismatch],
-    found: &[FoundServo],
-) -> String {
-    let mut lines = Vec::new();
-    let missing: Vec<(u8, &str)> = problems
-        .iter()
-        .filter_map(|p| match p {
-            BusMismatch::Missing { id, tendon } => Some((*id, tendon.as_str())),
-            _ => None,
-        })
-        .collect();
-    match missing.as_slice() {
-        [] => {}
-        [(id, tendon)] => lines.push(format!("servo {id} (tendon `{tendon}`) does not answer")),
-        many => {
-            let ids: Vec<u8> = many.iter().map(|m| m.0).collect();
-            lines.push(format!("servos {} do not answer", id_ranges(&ids)));
-        }
-    }
-    for p in problems {
-        match p {
-            BusMismatch::Missing { .. } => {}
-            BusMismatch::WrongModel { id, tendon, found, expected, source } => lines.push(format!(
-                "servo {id} (tendon `{tendon}`) is {} but {source} says {}",
-                model_text(*found),
-                model_text(*expected).trim_start_matches("an ")
-            )),
-            BusMismatch::Extra { ids } => {
-                let listed = match firmware_config {
-                    Some(p) => format!(" and {} does not list", p.display()),
-                    None => String::new(),
-                };
-                let (servos, answer) =
-                    if ids.len() == 1 { ("servo", "answers") } else { ("servos", "answer") };
-                lines.push(format!(
-                    "{servos} {} {answer} too, which hand `{hand}` does not drive{listed}",
-                    id_ranges(ids)
-                ));
+impl fmt::Display for WrongBus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let WrongBus { hand, port, baud, drives, firmware_config, problems, found } = self;
+        let mut lines = Vec::new();
+        let missing: Vec<(u8, &str)> = problems
+            .iter()
+            .filter_map(|p| match p {
+                BusMismatch::Missing { id, tendon } => Some((*id, tendon.as_str())),
+                _ => None,
+            })
+            .collect();
+        match missing.as_slice() {
+            [] => {}
+            [(id, tendon)] => lines.push(format!("servo {id} (tendon `{tendon}`) does not answer")),
+            many => {
+                let ids: Vec<u8> = many.iter().map(|m| m.0).collect();
+                lines.push(format!("servos {} do not answer", id_ranges(&ids)));
             }
         }
+        for p in problems {
+            match p {
+                BusMismatch::Missing { .. } => {}
+                BusMismatch::WrongModel { id, tendon, found, expected, source } => lines.push(format!(
+                    "servo {id} (tendon `{tendon}`) is {} but {source} says {}",
+                    model_text(*found),
+                    model_text(*expected).trim_start_matches("an ")
+                )),
+                BusMismatch::Extra { ids } => {
+                    let listed = match firmware_config {
+                        Some(p) => format!(" and {} does not list", p.display()),
+                        None => String::new(),
+                    };
+                    let (servos, answer) =
+                        if ids.len() == 1 { ("servo", "answers") } else { ("servos", "answer") };
+                    lines.push(format!(
+                        "{servos} {} {answer} too, which hand `{hand}` does not drive{listed}",
+                        id_ranges(ids)
+                    ));
+                }
+            }
+        }
+        let nothing = if found.is_empty() { " (is the bus powered, and at this baud?)" } else { "" };
+        write!(
+            f,
+            "the bus on {port} at {baud} bit/s is not hand `{hand}`'s (it drives servos {}): {}; found: {}{nothing}. \
+             Nothing was written.",
+            id_ranges(drives),
+            lines.join("; "),
+            found_text(found)
+        )
     }
-    let nothing = if found.is_empty() { " (is the bus powered, and at this baud?)" } else { "" };
-    format!(
-        "the bus on {port} at {baud} bit/s is not hand `{hand}`'s (it drives servos {}): {}; found: {}{nothing}. \
-         Nothing was written.",
-        id_ranges(drives),
-        lines.join("; "),
-        found_text(found)
-    )
 }
 
 /// The message of [`ControlError::FirmwareConfigMismatch`].

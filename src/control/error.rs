@@ -112,20 +112,8 @@ pub enum ControlError {
         problems: Vec<crate::control::bring_up::ConfigMismatch>,
     },
     /// The bus is not the hand's: what does not fit, and every servo that answered.
-    #[error(
-        "{}",
-        crate::control::bring_up::wrong_bus_text(hand, port, *baud, drives, firmware_config.as_deref(), problems, found)
-    )]
-    WrongBus {
-        hand: String,
-        port: String,
-        baud: u32,
-        /// The servo IDs the hand drives.
-        drives: Vec<u8>,
-        firmware_config: Option<std::path::PathBuf>,
-        problems: Vec<crate::control::bring_up::BusMismatch>,
-        found: Vec<crate::control::bring_up::FoundServo>,
-    },
+    #[error("{0}")]
+    WrongBus(Box<crate::control::bring_up::WrongBus>),
 }
 
 impl ControlError {

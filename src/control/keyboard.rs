@@ -260,6 +260,17 @@ pub enum Assignment {
     OneHandWithinReach,
 }
 
+impl Assignment {
+    /// Its name as the front ends take it (`--assign nearest|reach|touch`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Assignment::TouchTyping { .. } => "touch",
+            Assignment::OneHandByPosition => "nearest",
+            Assignment::OneHandWithinReach => "reach",
+        }
+    }
+}
+
 /// A target per digit, indexed by [`Digit`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Fingertips(pub [DVec3; 5]);
@@ -413,6 +424,104 @@ pub struct TypingPlan {
     pub phases: Vec<Phase>,
     pub skipped: Vec<Skipped>,
     pub duration_s: f64,
+    /// How the keys were given to fingers.
+    pub assignment: Assignment,
+}
+
+impl TypingPlan {
+    /// How much of the text the plan types, and why the rest is left out.
+    pub fn summary(&self) -> TypingSummary {
+        let mut left_out: Vec<(SkipKind, Vec<char>)> = Vec::new();
+        for s in &self.skipped {
+            let kind = SkipKind::of(&s.reason);
+            match left_out.iter_mut().find(|(k, _)| *k == kind) {
+                Some((_, chars)) => chars.push(s.ch),
+                None => left_out.push((kind, vec![s.ch])),
+            }
+        }
+        TypingSummary {
+            typed: self.strokes.len(),
+            total: self.strokes.len() + self.skipped.len(),
+            left_out,
+            assignment: self.assignment,
+        }
+    }
+}
+
+/// The kind of a [`SkipReason`], without its evidence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SkipKind {
+    NoKey,
+    NoFinger,
+    Unreachable,
+}
+
+impl SkipKind {
+    pub fn of(reason: &SkipReason) -> SkipKind {
+        match reason {
+            SkipReason::NoKey => SkipKind::NoKey,
+            SkipReason::NoFinger { .. } => SkipKind::NoFinger,
+            SkipReason::Unreachable { .. } => SkipKind::Unreachable,
+        }
+    }
+}
+
+/// How much of a text a plan types: `typed 16 of 19 keys; not typed: i o o (out of reach
+/// with --assign nearest; try --assign reach)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TypingSummary {
+    pub typed: usize,
+    /// Characters in the text.
+    pub total: usize,
+    /// The characters left out, by why, in the order first met.
+    pub left_out: Vec<(SkipKind, Vec<char>)>,
+    pub assignment: Assignment,
+}
+
+impl TypingSummary {
+    /// Whether every character is typed.
+    pub fn complete(&self) -> bool {
+        self.typed == self.total
+    }
+
+    /// Why `kind` left keys out under this assignment, and what to try.
+    fn why(&self, kind: SkipKind) -> String {
+        let reach = Assignment::OneHandWithinReach.name();
+        let now = self.assignment.name();
+        match (kind, self.assignment) {
+            (SkipKind::NoKey, _) => "no key of the layout types them".into(),
+            (SkipKind::NoFinger, _) => {
+                format!("the other hand's keys in touch typing; try --assign {reach}")
+            }
+            (SkipKind::Unreachable, Assignment::OneHandWithinReach) => "out of every finger's reach".into(),
+            (SkipKind::Unreachable, _) => format!("out of reach with --assign {now}; try --assign {reach}"),
+        }
+    }
+}
+
+impl fmt::Display for TypingSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "typed {} of {} keys", self.typed, self.total)?;
+        if self.left_out.is_empty() {
+            return Ok(());
+        }
+        let shown = |c: char| {
+            if c.is_alphanumeric() || c.is_ascii_punctuation() {
+                c.to_string()
+            } else {
+                format!("{c:?}")
+            }
+        };
+        let groups: Vec<String> = self
+            .left_out
+            .iter()
+            .map(|(kind, chars)| {
+                let chars: Vec<String> = chars.iter().map(|&c| shown(c)).collect();
+                format!("{} ({})", chars.join(" "), self.why(*kind))
+            })
+            .collect();
+        write!(f, "; not typed: {}", groups.join("; "))
+    }
 }
 
 /// How far a fingertip target lies outside what a digit can reach (0 when reachable):
@@ -556,7 +665,7 @@ fn plan(
     if previous.is_some() {
         push(&mut phases, PhaseKind::Return, None, timing.return_s, rest, &mut t);
     }
-    Ok(TypingPlan { rest_mm: rest, strokes, phases, skipped, duration_s: t })
+    Ok(TypingPlan { rest_mm: rest, strokes, phases, skipped, duration_s: t, assignment })
 }
 
 #[cfg(test)]
@@ -826,6 +935,47 @@ mod tests {
             [Digit::Little, Digit::Ring, Digit::Middle, Digit::Index]
         );
         assert_eq!(k.digits_by_sideways_distance(k.key("space").unwrap()), [Digit::Thumb]);
+    }
+
+    #[test]
+    fn the_summary_counts_the_keys_typed_and_says_why_the_rest_are_not_and_what_to_try() {
+        let k = qwerty();
+        let timing = StrokeTiming::default();
+        let reach = |d: Digit, t: DVec3| match d {
+            Digit::Little if t.y > 110.0 => 14.0,
+            Digit::Ring if t.x > 80.0 => 7.0,
+            Digit::Index | Digit::Middle => 30.0,
+            _ => 0.0,
+        };
+        let nearest =
+            plan_typing_within_reach(&k, "ojopé", Assignment::OneHandByPosition, &timing, &reach, 0.5)
+                .unwrap();
+        let s = nearest.summary();
+        assert_eq!((s.typed, s.total, s.complete()), (1, 5, false));
+        assert_eq!(s.left_out, [(SkipKind::Unreachable, vec!['o', 'o', 'p']), (SkipKind::NoKey, vec!['é'])]);
+        assert_eq!(
+            s.to_string(),
+            "typed 1 of 5 keys; not typed: o o p (out of reach with --assign nearest; try --assign reach); \
+             é (no key of the layout types them)"
+        );
+        let within =
+            plan_typing_within_reach(&k, "ojop", Assignment::OneHandWithinReach, &timing, &reach, 0.5)
+                .unwrap();
+        assert_eq!(
+            within.summary().to_string(),
+            "typed 3 of 4 keys; not typed: p (out of every finger's reach)"
+        );
+        let all = plan_typing(&k, "hello world", Assignment::OneHandByPosition, &timing).unwrap().summary();
+        assert!(all.complete());
+        assert_eq!(all.to_string(), "typed 11 of 11 keys");
+        let touch = plan_typing(&k, "ja", Assignment::TouchTyping { hand: Side::Right }, &timing).unwrap();
+        assert_eq!(
+            touch.summary().to_string(),
+            "typed 1 of 2 keys; not typed: a (the other hand's keys in touch typing; try --assign reach)"
+        );
+        let none =
+            plan_typing_within_reach(&k, "pp", Assignment::OneHandByPosition, &timing, &reach, 0.5).unwrap();
+        assert_eq!(none.summary().typed, 0);
     }
 
     #[test]
