@@ -80,27 +80,40 @@ fn the_simulator_killed_mid_move_leaves_the_port_gone() {
 
 #[test]
 fn the_simulator_killed_under_a_read_loop_leaves_the_port_gone_or_missing_never_an_io_error() {
-    let mut sim = SimProcess::start("cli-port-gone-read", "sim/test-finger.ron", &[]);
-    let link = sim.link_str().to_owned();
-    let reader = std::thread::spawn(move || {
-        let mut failures = Vec::new();
-        let mut reads = 0;
-        let until = Instant::now() + Duration::from_secs(30);
-        while failures.len() < 5 && Instant::now() < until {
-            let (ok, _, err) = tendon(&["read", "--port", &link, "1", "present_position"]);
-            reads += 1;
-            if !ok {
-                failures.push(err);
+    // Reads in a loop (`read`, and `dump`: a read of every item), one at a time as a user's
+    // loop runs them; the simulator killed under them. A read that had opened the port
+    // finds it gone; one that opens it after finds none. Until a kill lands mid-read.
+    let mut gone_seen = false;
+    let mut failures = Vec::new();
+    for round in 0..30u64 {
+        let mut sim = SimProcess::start(&format!("cli-port-gone-read-{round}"), "sim/test-finger.ron", &[]);
+        let link = sim.link_str().to_owned();
+        let reader = std::thread::spawn(move || {
+            let until = Instant::now() + Duration::from_secs(10);
+            for k in 0.. {
+                let args: &[&str] = if k % 2 == 0 {
+                    &["read", "--port", &link, "1", "present_position"]
+                } else {
+                    &["dump", "1", "--port", &link]
+                };
+                let (ok, _, err) = tendon(args);
+                if !ok || Instant::now() > until {
+                    return err;
+                }
             }
+            unreachable!()
+        });
+        std::thread::sleep(Duration::from_millis(200 + 17 * round));
+        sim.kill();
+        failures.push(reader.join().unwrap());
+        gone_seen = failures.iter().any(|e| e.contains("is gone"));
+        if gone_seen {
+            break;
         }
-        (reads, failures)
-    });
-    std::thread::sleep(Duration::from_millis(700));
-    sim.kill();
-    let (reads, failures) = reader.join().unwrap();
-    assert!(reads > 5 && failures.len() == 5, "{reads} reads, failures: {failures:?}");
+    }
     for err in &failures {
         assert!(err.contains("is gone") || err.contains("does not exist"), "{err}");
         assert!(!err.contains("I/O error"), "{err}");
     }
+    assert!(gone_seen, "no kill landed mid-read in 30 rounds: {failures:?}");
 }

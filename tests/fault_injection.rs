@@ -310,7 +310,17 @@ fn a_signal_at_any_instant_of_a_move_or_typing_ends_in_the_verified_safe_state()
         let pose = POSES[rng.below(POSES.len())];
         let typing = k % 2 == 1;
         let args: Vec<&str> = if typing {
-            vec!["type", "hi", "--hand", "hands/test-finger.ron", "--port", sim.sim.link_str()]
+            // Keys the one finger reaches: a text with nothing to type is refused before the bus.
+            vec![
+                "type",
+                "thy",
+                "--assign",
+                "reach",
+                "--hand",
+                "hands/test-finger.ron",
+                "--port",
+                sim.sim.link_str(),
+            ]
         } else {
             move_args(&sim, pose)
         };

@@ -120,7 +120,12 @@ fn open_error(path: &str, baud: u32, e: serialport::Error) -> TransportError {
             TransportError::NoSuchPort { port: path.to_string(), available: available_ports() }
         }
         serialport::ErrorKind::Io(kind) => {
-            TransportError::Io { port: path.to_string(), source: std::io::Error::new(kind, e.description) }
+            let source = std::io::Error::new(kind, e.description);
+            // The other end went away while the port was being opened.
+            if is_gone(&source) {
+                return TransportError::Disconnected { port: path.to_string() };
+            }
+            TransportError::Io { port: path.to_string(), source }
         }
         serialport::ErrorKind::Unknown => {
             TransportError::Io { port: path.to_string(), source: std::io::Error::other(e.description) }

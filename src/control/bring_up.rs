@@ -11,7 +11,8 @@
 //! - a servo the hand drives does not answer,
 //! - one answers with another model than the firmware config or the calibration says,
 //! - servos answer that neither the hand drives nor its firmware config lists: another
-//!   hand's bus, whose first IDs happen to be this hand's.
+//!   hand's bus, whose first IDs happen to be this hand's (Protocol 2.0 only: 1.0 has no
+//!   broadcast ping).
 //!
 //! Present positions are no evidence here: after a power cycle a servo counts from within
 //! one turn, and every count within a turn is some string length of a plausible tendon
@@ -28,7 +29,7 @@ use crate::control::ControlError;
 use crate::dynamixel::control_table::Model;
 use crate::dynamixel::instructions::PingReply;
 use crate::dynamixel::packet::MAX_ID;
-use crate::dynamixel::{Client, DriverError, ONE_SHOT_MARGIN_US};
+use crate::dynamixel::{Client, DriverError, Protocol, ONE_SHOT_MARGIN_US};
 use crate::hand::Hand;
 use crate::spool::MeasuredSpool;
 
@@ -255,28 +256,47 @@ pub fn check_bus<T: Transport>(
     })))
 }
 
+/// Pings of a servo the broadcast missed whose replies come damaged, before giving up.
+const PING_ROUNDS: u32 = 3;
+
 fn find_servos<T: Transport>(
     client: &mut Client<T>,
     expected: &BusExpectation,
 ) -> Result<Vec<FoundServo>, ControlError> {
     let during = |what: String| move |source| ControlError::Bus { during: what, source };
     let found_servo = |p: PingReply| FoundServo { id: p.id, model_number: p.model_number };
-    let mut found: Vec<FoundServo> = client
-        .scan(0..=MAX_ID)
-        .map_err(during("listing the servos on the bus (broadcast ping)".into()))?
-        .into_iter()
-        .map(found_servo)
-        .collect();
+    // Protocol 1.0 has no broadcast ping: a scan there pings every ID in turn, seconds of
+    // silent IDs; only the hand's servos are asked.
+    let mut found: Vec<FoundServo> = if client.protocol() == Protocol::V2 {
+        client
+            .scan(0..=MAX_ID)
+            .map_err(during("listing the servos on the bus (broadcast ping)".into()))?
+            .into_iter()
+            .map(found_servo)
+            .collect()
+    } else {
+        Vec::new()
+    };
     for e in &expected.servos {
         if found.iter().any(|f| f.id == e.id) {
             continue;
         }
-        match client.ping(e.id) {
-            Ok(p) => found.push(found_servo(p)),
-            Err(DriverError::NoReply { .. }) => {}
-            Err(source) => {
-                return Err(during(format!("looking for the servo of tendon `{}`", e.tendon))(source))
+        // A damaged reply says something is there: asked again (each ping is retried by the
+        // driver too) before the start fails on a noisy line.
+        let mut rounds = 0;
+        loop {
+            rounds += 1;
+            match client.ping(e.id) {
+                Ok(p) => found.push(found_servo(p)),
+                Err(DriverError::NoReply { .. }) => {}
+                Err(source) if source.is_transient() && rounds < PING_ROUNDS => continue,
+                Err(source) => {
+                    return Err(during(format!("asking the bus for the servo of tendon `{}`", e.tendon))(
+                        source,
+                    ))
+                }
             }
+            break;
         }
     }
     found.sort_by_key(|f| f.id);

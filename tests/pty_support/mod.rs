@@ -100,14 +100,6 @@ impl SimProcess {
         std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
     }
 
-    /// SIGKILL: the simulator dies at once, as a crashed process or an unplugged adapter
-    /// leaves its port (nothing cleaned up).
-    pub fn kill(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        self.stopped = true;
-    }
-
     /// SIGINT, then the exit status; panics if it does not stop within 10 s.
     pub fn interrupt(&mut self) -> ExitStatus {
         // SAFETY: kill(2) of our own child process by its ID.
