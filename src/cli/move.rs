@@ -172,7 +172,7 @@ impl LoopArgs {
         eprintln!("calibration: {}", path.display());
         let file = tendon::calib::file::load(&path).with_context(|| format!("loading {}", path.display()))?;
         // A port that is not there is for the open to name, with the ports that are.
-        let port_kind = std::path::Path::new(port).exists().then(|| {
+        let port_kind = Path::new(port).exists().then(|| {
             if is_pseudo_terminal(port) {
                 MeasuredOver::PseudoTerminal
             } else {
