@@ -119,11 +119,11 @@ fn the_simulator_killed_under_a_read_loop_leaves_the_port_gone_or_missing_never_
             break;
         }
     }
+    // Once the simulator is gone its pty number is free, and the link may lead to another
+    // process's new pty: "in use" (or no reply) is then the truth about that one.
     for err in &failures {
-        assert!(
-            err.contains("is gone") || err.contains("does not exist") || err.contains("no reply"),
-            "{err}"
-        );
+        let honest = ["is gone", "does not exist", "no reply", "is in use by"];
+        assert!(honest.iter().any(|h| err.contains(h)), "{err}");
         assert!(!err.contains("I/O error"), "{err}");
     }
     assert!(gone_seen, "no kill landed mid-read in 30 rounds: {failures:?}");
