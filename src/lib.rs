@@ -1,19 +1,21 @@
 //! `tendon`: a controller for tendon-driven robot hands whose tendons are wound on
 //! ROBOTIS Dynamixel servo spools.
 //!
-//! Layers, each knowing only the ones below it (see `DESIGN.md` in the repository):
+//! Layers, each knowing only the ones below it (`docs/ARCHITECTURE.md` in the repository
+//! gives the data flow of a cycle and where each fact lives), top to bottom:
 //!
-//! - [`control`]: trajectories, the fixed-rate loop, safety checks, logging.
-//! - [`solve`]: joint angles <-> tendon lengths, moment arms, fingertip IK.
+//! - [`calib`]: spool calibration, its file format, the calibration chosen for a hand.
+//! - [`control`]: trajectories, the fixed-rate loop, limits, the fault policy, the checks
+//!   before the bus, bring-up, the verified safe state, stop signals, logging.
 //! - [`export`]: the hand as a MuJoCo model (MJCF).
 //! - [`render`]: SVG drawings of the hand at a pose (palm side and side views).
-//! - [`hand`]: the hand description (RON): bodies, joints, limits, tendon routing.
-//! - [`spool`]: tendon length <-> servo ticks.
-//! - [`calib`]: spool calibration and its file format.
+//! - [`solve`]: joint angles <-> tendon lengths, moment arms, fingertip IK.
 //! - [`config`]: servo configuration files and the register writes that apply them.
+//! - [`ops`]: bus operations on single servos: scan, identify, items by name with units, dump.
+//! - [`spool`]: tendon length <-> servo ticks.
+//! - [`hand`]: the hand description (RON): bodies, joints, limits, tendon routing.
 //! - [`dynamixel`]: Protocol 2.0 and 1.0 packets, instructions, control tables, the driver.
 //! - [`bus`]: the [`bus::Transport`] trait and the serial port behind it.
-//! - [`ops`]: bus operations on single servos: scan, identify, items by name with units, dump.
 //! - [`sim`]: virtual servos that answer real packets, and the tendon plant behind them.
 //!
 //! Conventions, written once: lengths in millimetres and angles in radians inside the

@@ -11,7 +11,8 @@
 //!
 //! Before it, [`bring_up`] checks that the bus is the hand's. The loop that joins these to the bus is [`run`] ([`run::run_move`], [`run::Controller`]):
 //! generic over [`crate::bus::Transport`], timed on the transport's clock (virtual on the
-//! simulator). [`interrupt`] is its Ctrl-C flag. Everything else here is pure: generic over
+//! simulator). [`interrupt`] is its stop flag (SIGINT, SIGTERM, SIGHUP, SIGQUIT, a panic), and
+//! [`safe_state`] the one way every command leaves the servos, read back. Everything else here is pure: generic over
 //! the small traits below (or over closures), tested without hardware. Nothing here reads
 //! the wall clock: time is passed in, from a [`Clock`] or the transport.
 
