@@ -120,6 +120,7 @@ fn main() {
         "{:>9} {:>10} {:>10} {:>7} {:>9} {:>9} {:>9}",
         "baud", "rate Hz", "limit Hz", "ratio", "p50 ms", "p99 ms", "p50 ratio"
     );
+    let mut failed = false;
     for baud in [1_000_000u32, 3_000_000, 4_000_000] {
         let sim = start_sim(root, baud);
         let transport = SerialTransport::open(&sim.link.display().to_string(), baud).expect("open the pty");
@@ -140,6 +141,7 @@ fn main() {
             Ok(c) => c,
             Err(e) => {
                 println!("{baud:>9} setup failed: {e}");
+                failed = true;
                 continue;
             }
         };
@@ -168,8 +170,16 @@ fn main() {
                     );
                 }
             }
-            Err(e) => println!("{baud:>9} loop stopped: {e}"),
+            Err(e) => {
+                println!("{baud:>9} loop stopped: {e}");
+                failed = true;
+            }
         }
         drop(sim);
+    }
+    // A benchmark that cannot run its loop says so by its exit status too (the test
+    // command's smoke run of it fails then).
+    if failed {
+        std::process::exit(1);
     }
 }

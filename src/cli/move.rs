@@ -125,6 +125,7 @@ fn parse_fingertip(s: &str) -> Result<(String, DVec3), String> {
 impl LoopArgs {
     /// Every option checked against `hand`, before the port is opened.
     pub fn check(&self, hand: &Hand) -> anyhow::Result<()> {
+        tendon::control::check::check_rate_hz(self.rate)?;
         self.options().check(hand)?;
         check_move_duration_s(self.duration).context("--duration")?;
         return_delay_code(self.return_delay_us).context("--return-delay-us")?;

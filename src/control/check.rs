@@ -8,9 +8,17 @@ use crate::control::run::{LoopOptions, ServoSetup};
 use crate::control::ControlError;
 use crate::hand::Hand;
 
-/// Fastest loop rate (Hz): above what a Dynamixel bus carries (one servo's cycle at
-/// 4.5 Mbit/s, a Sync Write and a Fast Sync Read, takes over 100 µs).
+/// Fastest loop rate (Hz) a user asks for (`--rate`): above what a Dynamixel bus carries
+/// (one servo's cycle at 4.5 Mbit/s, a Sync Write and a Fast Sync Read, takes over 100 µs).
+/// The library takes any positive rate: one above the wire's runs the loop free, each cycle
+/// starting when the last ends (the loop benchmark's).
 pub const MAX_LOOP_RATE_HZ: f64 = 10_000.0;
+
+/// A user's loop rate: in (0, [`MAX_LOOP_RATE_HZ`]].
+pub fn check_rate_hz(rate_hz: f64) -> Result<(), ControlError> {
+    positive_up_to("loop rate (Hz)", rate_hz, MAX_LOOP_RATE_HZ)
+}
+
 /// Largest tolerance of a move's end (deg): half a turn, beyond any joint's range.
 pub const MAX_TOLERANCE_DEG: f64 = 180.0;
 
@@ -24,12 +32,14 @@ fn positive_up_to(what: &'static str, value: f64, max: f64) -> Result<(), Contro
 }
 
 impl LoopOptions {
-    /// Checks every option against itself and against `hand`: the rate within
-    /// (0, [`MAX_LOOP_RATE_HZ`]], the pretension below every tendon's tension limit, a goal
+    /// Checks every option against itself and against `hand`: the rate positive and
+    /// finite (see [`MAX_LOOP_RATE_HZ`]), the pretension below every tendon's tension limit, a goal
     /// current positive and finite (a servo's Current Limit caps it, see
     /// [`GoalCurrentCap`]), the settle time and the fault policy's times not negative.
     pub fn check(&self, hand: &Hand) -> Result<(), ControlError> {
-        positive_up_to("loop rate (Hz)", self.rate_hz, MAX_LOOP_RATE_HZ)?;
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
+            return Err(ControlError::NotPositive { what: "loop rate (Hz)", value: self.rate_hz });
+        }
         check_pretension(hand, self.pretension_n)?;
         if !(self.goal_current_ma.is_finite() && self.goal_current_ma > 0.0) {
             return Err(ControlError::NotPositive { what: "goal current (mA)", value: self.goal_current_ma });
@@ -150,13 +160,18 @@ mod tests {
     fn a_rate_outside_its_range_is_refused_with_the_range() {
         let hand = finger();
         for rate_hz in [0.0, -1.0, f64::NAN, f64::INFINITY, 20_000.0] {
-            let err = LoopOptions { rate_hz, ..LoopOptions::default() }.check(&hand).unwrap_err();
+            let err = check_rate_hz(rate_hz).unwrap_err();
             assert!(
                 matches!(err, ControlError::OutOfRange { what: "loop rate (Hz)", max, .. } if max == MAX_LOOP_RATE_HZ),
                 "{rate_hz}: {err}"
             );
             assert!(err.to_string().contains("(0, 10000]"), "{err}");
         }
+        // The library runs a loop free at any rate above the wire's; not at none.
+        for rate_hz in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(LoopOptions { rate_hz, ..LoopOptions::default() }.check(&hand).is_err(), "{rate_hz}");
+        }
+        LoopOptions { rate_hz: 1e9, ..LoopOptions::default() }.check(&hand).unwrap();
     }
 
     #[test]
