@@ -369,6 +369,8 @@ fn the_simulator_killed_mid_move_is_reported_not_safe_with_every_servo() {
             assert!(line.contains(&format!("servo {} ", s.id)), "servo {} not named: {line}", s.id);
         }
         assert!(!ended.stdout.contains("safe: "), "{ended:?}");
+        // The cause is the port, said at once, not a silence waited out servo by servo.
+        assert!(ended.stderr.contains("error: the port") && ended.stderr.contains("is gone"), "{ended:?}");
         tally.not_safe_named += 1;
     }
     tally.finish("simulator killed over the pty");

@@ -93,6 +93,10 @@ pub enum ControlError {
         watchdog_ms: u32,
         safe: crate::control::safe_state::SafeReport,
     },
+    /// The port went away during the run (unplugged, the simulator ended); the safe state
+    /// was tried and its report says what could be read back (nothing, most likely).
+    #[error("the port {port} is gone (unplugged, or the simulator ended); {safe}")]
+    PortGone { port: String, safe: crate::control::safe_state::SafeReport },
     /// The loop panicked (a bug): the hand was put in its safe state.
     #[error("the control loop panicked: {message}; {safe}")]
     Panicked { message: String, safe: crate::control::safe_state::SafeReport },
@@ -125,7 +129,8 @@ impl ControlError {
             | ControlError::Observer { safe, .. }
             | ControlError::Stopped { safe, .. }
             | ControlError::LoopStalled { safe, .. }
-            | ControlError::Panicked { safe, .. } => Some(safe),
+            | ControlError::Panicked { safe, .. }
+            | ControlError::PortGone { safe, .. } => Some(safe),
             _ => None,
         }
     }

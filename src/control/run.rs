@@ -311,6 +311,8 @@ pub struct Controller<'h> {
     started_at: Instant,
     /// Where the spools were at start, until the first move has wound them in.
     take_up: Option<TakeUp>,
+    /// The port, where a read found it gone (unplugged, the simulator ended): the run ends.
+    port_gone: Option<String>,
 }
 
 /// The first move's take-up of slack string: a spool that starts with its tendon slack
@@ -760,6 +762,7 @@ impl<'h> Controller<'h> {
             stop: None,
             started_at: client.transport().now(),
             take_up: Some(TakeUp { from_ticks: start_ticks, duration_s: None }),
+            port_gone: None,
             servos,
             ids,
             use_fast_read,
@@ -1037,6 +1040,11 @@ impl<'h> Controller<'h> {
             // 3. Estimate: the tensions now (the fault policy needs them), the joints while
             // the next cycle's request and reply are on the wire.
             self.estimate_tensions();
+            // A port that is gone answers no more: no silence to wait out.
+            if let Some(port) = self.port_gone.take() {
+                let safe = self.go_safe(client, self.options.policy.safe_state);
+                return Err(ControlError::PortGone { port, safe });
+            }
             // 4. Decide.
             let now = client.transport().now().0;
             self.gather_readings();
@@ -1317,6 +1325,9 @@ impl<'h> Controller<'h> {
     fn take_state<T: Transport>(&mut self, client: &mut Client<T>, result: Result<(), DriverError>) {
         let now = client.transport().now().0;
         if let Err(e) = result {
+            if let DriverError::Transport(crate::bus::TransportError::Disconnected { port }) = &e {
+                self.port_gone = Some(port.clone());
+            }
             self.notices.push(format!("state read: {e}"));
         }
         let mut alerting = Vec::new();

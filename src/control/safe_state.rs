@@ -172,6 +172,15 @@ impl fmt::Display for SafeReport {
             }
             return Ok(());
         }
+        // One reason for every silent servo (a port gone) is said once.
+        let silent: Vec<&str> = self
+            .unsafe_servos()
+            .filter_map(|s| match &s.found {
+                Found::NoAnswer { error } => Some(error.as_str()),
+                _ => None,
+            })
+            .collect();
+        let one_reason = (silent.len() > 1 && silent.iter().all(|e| *e == silent[0])).then(|| silent[0]);
         let problems: Vec<String> = self
             .unsafe_servos()
             .map(|s| match &s.found {
@@ -179,11 +188,15 @@ impl fmt::Display for SafeReport {
                     let tripped = if s.watchdog_tripped { ", its Bus Watchdog tripped" } else { "" };
                     format!("servo {} still torque-on at {goal_current_ma:.0} mA{tripped}", s.id)
                 }
+                Found::NoAnswer { .. } if one_reason.is_some() => format!("servo {} state unknown", s.id),
                 Found::NoAnswer { error } => format!("servo {} state unknown (no answer: {error})", s.id),
                 Found::Holding { .. } | Found::TorqueOff => unreachable!("filtered to unsafe servos"),
             })
             .collect();
         write!(f, "NOT SAFE: {}", problems.join("; "))?;
+        if let Some(reason) = one_reason {
+            write!(f, " (no answer from any of them: {reason})")?;
+        }
         if !safe_parts.is_empty() {
             write!(f, " (read back safe: {})", safe_parts.join(", "))?;
         }
@@ -359,6 +372,23 @@ mod tests {
         assert!(text.starts_with("NOT SAFE: servo 3 still torque-on at 400 mA"), "{text}");
         assert!(text.contains("Power the servos off"), "{text}");
         assert_eq!(id_list(&[1, 2, 3, 5, 7, 8]), "1-3, 5, 7-8");
+    }
+
+    #[test]
+    fn one_reason_for_every_silent_servo_is_said_once() {
+        let silent = |id| ServoSafety {
+            id,
+            found: Found::NoAnswer { error: "/dev/ttyUSB0 is gone".into() },
+            hardware_error: None,
+            watchdog_tripped: false,
+        };
+        let report =
+            SafeReport { state: SafeState::TorqueOff, servos: (1..=3).map(silent).collect(), rounds: 3 };
+        let text = report.to_string();
+        assert_eq!(
+            text,
+            "NOT SAFE: servo 1 state unknown; servo 2 state unknown; servo 3 state unknown (no answer from any of them: /dev/ttyUSB0 is gone). Power the servos off before touching the hand"
+        );
     }
 
     #[test]
