@@ -31,12 +31,20 @@ use pty_support::{repo_path, SimProcess};
 use tendon::hand::Hand;
 use tendon::sim::faults::{Fault, SplitMix64};
 
+/// The CPU-load test loads the whole machine: the other pty tests of this file wait for it
+/// (and it for them), so that each judges the fault it injects and no other.
+static MACHINE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn sharing_the_machine() -> std::sync::RwLockReadGuard<'static, ()> {
+    MACHINE.read().unwrap_or_else(|e| e.into_inner())
+}
+
 /// The hold current of the default safe state (mA) and one XC330 LSB (1 mA) of rounding.
 const HOLD_RAW_MAX: i64 = 21;
 /// How far the plant's truth may be from a target a move said it reached (deg).
 const TRUTH_TOLERANCE_DEG: f64 = 3.0;
 
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct Tally {
     runs: u32,
     faults: u32,
@@ -45,6 +53,22 @@ struct Tally {
     false_claims: Vec<String>,
     /// Good calibrated tendons a run lost.
     data_lost: usize,
+    /// The hold the last command left the servos in (raw Goal Current at most).
+    hold_raw_max: i64,
+}
+
+impl Default for Tally {
+    fn default() -> Self {
+        Tally {
+            runs: 0,
+            faults: 0,
+            verified: 0,
+            not_safe_named: 0,
+            false_claims: Vec::new(),
+            data_lost: 0,
+            hold_raw_max: HOLD_RAW_MAX,
+        }
+    }
 }
 
 impl Tally {
@@ -95,9 +119,9 @@ impl ServoTruth {
 }
 
 /// The most Goal Current (raw, 1 mA on an XC330) a "safe: ... holding at 20 mA" or
-/// "holding the pose at up to 86 mA" line allows, one LSB of rounding included; the
-/// default hold's without such a line.
-fn said_hold_raw_max(said: &str) -> i64 {
+/// "holding the pose at up to 86 mA" line allows, one LSB of rounding included; without
+/// such a line (a command refused before it wrote anything) what the command before left.
+fn said_hold_raw_max(said: &str, before: i64) -> i64 {
     said.lines()
         .filter(|l| l.contains("safe: ") && !l.contains("NOT SAFE"))
         .filter_map(|l| {
@@ -107,7 +131,7 @@ fn said_hold_raw_max(said: &str) -> i64 {
         })
         .map(|ma| ma.round() as i64 + 1)
         .max()
-        .unwrap_or(HOLD_RAW_MAX)
+        .unwrap_or(before)
 }
 
 /// A simulator over a pty that keeps its truth in a file.
@@ -195,7 +219,8 @@ fn wait(what: String, child: Child) -> Ended {
 fn judge(tally: &mut Tally, ended: &Ended, truth: &Truth, target: Option<&[(String, f64)]>) {
     tally.runs += 1;
     let said = format!("{}\n{}", ended.stdout, ended.stderr);
-    let hold_max = said_hold_raw_max(&said);
+    let hold_max = said_hold_raw_max(&said, tally.hold_raw_max);
+    tally.hold_raw_max = hold_max;
     let unsafe_ids: Vec<u8> = truth.servos.iter().filter(|s| !s.is_safe(hold_max)).map(|s| s.id).collect();
     let not_safe_line = said.lines().find(|l| l.contains("NOT SAFE"));
     let safe_said = said.lines().any(|l| l.contains("safe: ") && !l.contains("NOT SAFE"));
@@ -258,6 +283,7 @@ const POSES: [&str; 4] = ["fist", "point", "hook", "open"];
 
 #[test]
 fn stalls_of_the_controller_end_safe_and_never_in_a_false_claim() {
+    let _machine = sharing_the_machine();
     let sim = TruthSim::start("fi-stall", &repo_path("sim/test-finger.ron"));
     let hand = finger();
     let mut rng = SplitMix64::new(0x0057_4111);
@@ -300,6 +326,7 @@ fn stalls_of_the_controller_end_safe_and_never_in_a_false_claim() {
 
 #[test]
 fn a_signal_at_any_instant_of_a_move_or_typing_ends_in_the_verified_safe_state() {
+    let _machine = sharing_the_machine();
     let sim = TruthSim::start("fi-signal", &repo_path("sim/test-finger.ron"));
     let hand = finger();
     let mut rng = SplitMix64::new(0x0051_614e);
@@ -349,6 +376,7 @@ fn a_signal_at_any_instant_of_a_move_or_typing_ends_in_the_verified_safe_state()
 
 #[test]
 fn the_simulator_killed_mid_move_is_reported_not_safe_with_every_servo() {
+    let _machine = sharing_the_machine();
     let mut tally = Tally::default();
     let mut rng = SplitMix64::new(0xdead);
     for k in 0..2 {
@@ -378,6 +406,7 @@ fn the_simulator_killed_mid_move_is_reported_not_safe_with_every_servo() {
 
 #[test]
 fn on_a_noisy_line_every_move_ends_reached_or_safe_and_never_in_a_false_claim() {
+    let _machine = sharing_the_machine();
     let scenario = finger_scenario(
         "noisy",
         vec![Fault::CorruptBytes { probability: 0.01 }, Fault::DropBytes { probability: 0.01 }],
@@ -406,7 +435,6 @@ mod in_process {
     use tendon::control::run::{Controller, LoopOptions};
     use tendon::control::safe_state::{Found, SafeReport};
     use tendon::control::ControlError;
-    use tendon::dynamixel::control_table::RAD_PER_PULSE;
     use tendon::dynamixel::{Client, ClientConfig};
     use tendon::sim::faults::{Fault, FaultInjector, SplitMix64};
     use tendon::sim::tendon_plant::TendonPlant;
@@ -475,7 +503,6 @@ mod in_process {
                 direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
             });
         }
-        let _ = RAD_PER_PULSE;
         (scenario.build_bus().unwrap(), measured)
     }
 
@@ -623,6 +650,7 @@ mod in_process {
 
 #[test]
 fn the_readme_pose_sequence_under_cpu_load_reaches_or_says_the_true_cause() {
+    let _machine = MACHINE.write().unwrap_or_else(|e| e.into_inner());
     // Two busy loops, one per core, for as long as the sequence runs.
     let busy = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
     let spinners: Vec<_> = (0..2)
@@ -679,6 +707,7 @@ fn the_readme_pose_sequence_under_cpu_load_reaches_or_says_the_true_cause() {
 
 #[test]
 fn a_signal_at_any_instant_of_a_calibration_loses_no_good_tendon_and_ends_torque_off() {
+    let _machine = sharing_the_machine();
     let sim = TruthSim::start("fi-calibrate", &repo_path("sim/test-finger.ron"));
     let mut rng = SplitMix64::new(0xca1b);
     let mut tally = Tally::default();

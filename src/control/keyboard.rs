@@ -903,17 +903,22 @@ mod tests {
             .is_err());
     }
 
-    #[test]
-    fn within_reach_gives_a_key_to_the_nearest_finger_that_reaches_it_and_reports_the_rest() {
-        let k = qwerty();
-        let timing = StrokeTiming::default();
-        // The little finger cannot reach the top row; the ring reaches everything but `p`.
-        let reach = |d: Digit, t: DVec3| match d {
+    /// Reach errors (mm): the little finger cannot reach the top row; the ring reaches
+    /// everything but `p`.
+    fn little_misses_the_top_row(d: Digit, t: DVec3) -> f64 {
+        match d {
             Digit::Little if t.y > 110.0 => 14.0,
             Digit::Ring if t.x > 80.0 => 7.0,
             Digit::Index | Digit::Middle => 30.0,
             _ => 0.0,
-        };
+        }
+    }
+
+    #[test]
+    fn within_reach_gives_a_key_to_the_nearest_finger_that_reaches_it_and_reports_the_rest() {
+        let k = qwerty();
+        let timing = StrokeTiming::default();
+        let reach = little_misses_the_top_row;
         let nearest =
             plan_typing_within_reach(&k, "ojop", Assignment::OneHandByPosition, &timing, &reach, 0.5)
                 .unwrap();
@@ -941,12 +946,7 @@ mod tests {
     fn the_summary_counts_the_keys_typed_and_says_why_the_rest_are_not_and_what_to_try() {
         let k = qwerty();
         let timing = StrokeTiming::default();
-        let reach = |d: Digit, t: DVec3| match d {
-            Digit::Little if t.y > 110.0 => 14.0,
-            Digit::Ring if t.x > 80.0 => 7.0,
-            Digit::Index | Digit::Middle => 30.0,
-            _ => 0.0,
-        };
+        let reach = little_misses_the_top_row;
         let nearest =
             plan_typing_within_reach(&k, "ojopé", Assignment::OneHandByPosition, &timing, &reach, 0.5)
                 .unwrap();

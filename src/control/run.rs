@@ -374,6 +374,11 @@ fn tension_from_current_n(model: Model, current_ma: f64, radius_mm: f64) -> f64 
     current_ma.abs() * 1e-3 * model.motor().torque_constant_nm_per_a() / (radius_mm * 1e-3)
 }
 
+/// The current (mA) a spool of `radius_mm` needs to pull with `tension_n`: the inverse.
+fn current_for_tension_ma(model: Model, tension_n: f64, radius_mm: f64) -> f64 {
+    tension_n * radius_mm * 1e-3 / model.motor().torque_constant_nm_per_a() * 1e3
+}
+
 /// Whether servo `id`'s spool pulls its tendon as the last controller left it: torque on,
 /// and the tension its current makes at least `slack_below_n`.
 fn pulls_its_tendon<T: Transport>(
@@ -479,7 +484,8 @@ const TENSION_CAP_SHARE: f64 = 0.95;
 /// that taking it up again is slow.
 const PLANNED_SLACK_MM: f64 = 1.0;
 
-fn current_raw(model: Model, ma: f64) -> i16 {
+/// `ma` in a model's Goal Current units (raw, rounded, within the register's range).
+pub(crate) fn current_raw(model: Model, ma: f64) -> i16 {
     let lsb_ma = model.current_a_per_lsb() * 1e3;
     (ma / lsb_ma).round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
 }
@@ -629,8 +635,8 @@ impl<'h> Controller<'h> {
             let current_limit_ma = f64::from(limit.value) * model.current_a_per_lsb() * 1e3;
             // Nor may a stalled spool pull its tendon past the tendon's own limit.
             let radius_mm = measured[t].map_or(tendon.spool.radius_mm, |m| m.radius_mm);
-            let by_tension_ma = TENSION_CAP_SHARE * tendon.max_tension_n * radius_mm
-                / model.motor().torque_constant_nm_per_a();
+            let by_tension_ma =
+                TENSION_CAP_SHARE * current_for_tension_ma(model, tendon.max_tension_n, radius_mm);
             let goal_current_ma = options.goal_current_ma.min(current_limit_ma).min(by_tension_ma);
             let temp_limit =
                 client.read_u8(id, address::TEMPERATURE_LIMIT).map_err(bus(during("temperature limit")))?;
@@ -892,10 +898,9 @@ impl<'h> Controller<'h> {
             for (i, s) in servos.iter_mut().enumerate() {
                 // The last tension read (a reading lost to the line keeps the one before).
                 let setup = &self.servos[i];
-                let pulls_ma = self.tension_n[i] * setup.spool.radius_mm() * 1e-3
-                    / setup.model.motor().torque_constant_nm_per_a()
-                    * 1e3
-                    * POSE_HOLD_MARGIN;
+                let pulls_ma =
+                    current_for_tension_ma(setup.model, self.tension_n[i], setup.spool.radius_mm())
+                        * POSE_HOLD_MARGIN;
                 s.hold_ma =
                     Some(pulls_ma.max(current_ma).min(self.servos[i].goal_current_ma.max(current_ma)));
             }

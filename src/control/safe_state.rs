@@ -17,7 +17,7 @@ use std::fmt;
 
 use crate::bus::Transport;
 use crate::control::fault::{HardwareErrorStatus, SafeState};
-use crate::control::run::address;
+use crate::control::run::{address, current_raw};
 use crate::dynamixel::control_table::Model;
 use crate::dynamixel::Client;
 
@@ -212,11 +212,6 @@ pub const ROUNDS: u32 = 3;
 
 /// Bytes read back from Torque Enable (64) through Goal Current (102, 2 bytes).
 const READ_BACK_BYTES: u16 = address::GOAL_CURRENT + 2 - address::TORQUE_ENABLE;
-
-fn current_raw(model: Model, ma: f64) -> i16 {
-    let lsb_ma = model.current_a_per_lsb() * 1e3;
-    (ma / lsb_ma).round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
-}
 
 /// The hold current a servo gets (mA): its own or the state's, at most its Current Limit.
 fn hold_ma(state: SafeState, servo: &SafeServo) -> f64 {
