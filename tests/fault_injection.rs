@@ -451,6 +451,8 @@ mod in_process {
         stop: &'static AtomicBool,
         writes: u64,
         stalls: u32,
+        /// A bug in the controller, as it would show: a panic in the middle of a write.
+        panic_at_write: Option<u64>,
     }
 
     impl Transport for Faulty {
@@ -465,6 +467,9 @@ mod in_process {
         }
         fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
             self.writes += 1;
+            if self.panic_at_write == Some(self.writes) {
+                panic!("injected panic at write {}", self.writes);
+            }
             if self.stop_at_write == Some(self.writes) {
                 self.stop.store(true, Ordering::SeqCst);
             }
@@ -548,6 +553,7 @@ mod in_process {
                 stop,
                 writes: 0,
                 stalls: 0,
+                panic_at_write: None,
             };
             let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
             let mut client = Client::with_config(transport, config);
@@ -645,6 +651,48 @@ mod in_process {
             .as_bytes(),
         );
         tally.finish("stalls, stops and a noisy line, in-process");
+    }
+
+    #[test]
+    fn a_panic_in_the_start_or_the_run_still_leaves_every_servo_safe_read_back() {
+        let hand = finger();
+        let mut tally = Tally::default();
+        // Writes 12 and 30 fall in the start (pings, then each servo's set-up); 300 in the run.
+        for at in [12u64, 30, 300] {
+            let (bus, measured) = finger_bus();
+            let stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
+            let transport = Faulty {
+                bus,
+                rng: SplitMix64::new(at),
+                stall_chance: 0.0,
+                stop_at_write: None,
+                stop,
+                writes: 0,
+                stalls: 0,
+                panic_at_write: Some(at),
+            };
+            let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
+            let mut client = Client::with_config(transport, config);
+            let what = format!("panic at write {at}");
+            let result =
+                Controller::start(&mut client, &hand, &measured, LoopOptions::default()).and_then(|mut c| {
+                    let (t, _) = c.plan_move(hand.pose("fist").unwrap(), 1.0)?;
+                    c.run(&mut client, &t, &mut |_| Ok(()))
+                });
+            tally.runs += 1;
+            tally.faults += 1;
+            let Err(ControlError::Panicked { safe, message }) = &result else {
+                panic!("{what}: not caught as a panic: {result:?}")
+            };
+            assert!(message.contains("injected panic"), "{what}: {message}");
+            let truly_unsafe = unsafe_by_truth(&mut client.transport_mut().bus, safe);
+            if safe.verified() && truly_unsafe.is_empty() {
+                tally.verified += 1;
+            } else {
+                tally.false_claims.push(format!("{what}: said {safe}, truth unsafe {truly_unsafe:?}"));
+            }
+        }
+        tally.finish("a panic in the start or the run, in-process");
     }
 }
 

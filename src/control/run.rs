@@ -369,6 +369,15 @@ fn pretensioned(
     result
 }
 
+/// What a caught panic said.
+fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".into())
+}
+
 /// The tension (N) a spool of `radius_mm` pulls with at `current_ma` (either sign).
 fn tension_from_current_n(model: Model, current_ma: f64, radius_mm: f64) -> f64 {
     current_ma.abs() * 1e-3 * model.motor().torque_constant_nm_per_a() / (radius_mm * 1e-3)
@@ -505,15 +514,22 @@ impl<'h> Controller<'h> {
         let loop_margin_us = client.config().margin_us;
         client.config_mut().margin_us = loop_margin_us.max(ONE_SHOT_MARGIN_US);
         let mut touched = None;
-        let started = Self::set_up(client, hand, measured, options, &mut touched);
+        // A panic in the set-up is caught as the run's is: the servos still go safe.
+        let started = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            Self::set_up(client, hand, measured, options, &mut touched)
+        }));
         // A start that fails once it has written to the servos leaves them in the safe
         // state, read back (a servo set up before the one that failed is torque-on).
         let started = match (started, touched) {
-            (Err(e), Some(servos)) => {
+            (Ok(Err(e)), Some(servos)) => {
                 let safe = safe_state::enter(client, &servos, options.policy.safe_state);
                 Err(ControlError::Stopped { source: Box::new(e), safe })
             }
-            (started, _) => started,
+            (Ok(started), _) => started,
+            (Err(panic), servos) => {
+                let safe = safe_state::enter(client, &servos.unwrap_or_default(), options.policy.safe_state);
+                Err(ControlError::Panicked { message: panic_message(panic.as_ref()), safe })
+            }
         };
         client.config_mut().margin_us = loop_margin_us;
         started
@@ -876,13 +892,8 @@ impl<'h> Controller<'h> {
             }
             Ok(result) => result,
             Err(panic) => {
-                let message = panic
-                    .downcast_ref::<&str>()
-                    .map(|s| s.to_string())
-                    .or_else(|| panic.downcast_ref::<String>().cloned())
-                    .unwrap_or_else(|| "(no message)".into());
                 let safe = self.go_safe(client, self.options.policy.safe_state);
-                Err(ControlError::Panicked { message, safe })
+                Err(ControlError::Panicked { message: panic_message(panic.as_ref()), safe })
             }
         }
     }
