@@ -123,7 +123,8 @@ impl ServoTruth {
 /// such a line (a command refused before it wrote anything) what the command before left.
 fn said_hold_raw_max(said: &str, before: i64) -> i64 {
     said.lines()
-        .filter(|l| l.contains("safe: ") && !l.contains("NOT SAFE"))
+        // "safe: ..." and the "(read back safe: ...)" of a NOT SAFE line alike.
+        .filter(|l| l.contains("safe: "))
         .filter_map(|l| {
             let after = l.split("holding ").nth(1)?;
             let before_ma = after.split(" mA").next()?;
@@ -692,7 +693,28 @@ mod in_process {
                 tally.false_claims.push(format!("{what}: said {safe}, truth unsafe {truly_unsafe:?}"));
             }
         }
-        tally.finish("a panic in the start or the run, in-process");
+        // And one in the planning between the start and the run (a command's own code).
+        let (bus, measured) = finger_bus();
+        let mut client = Client::with_config(
+            bus,
+            ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
+        );
+        let mut controller =
+            Controller::start(&mut client, &hand, &measured, LoopOptions::default()).unwrap();
+        let result: Result<(), ControlError> =
+            controller.guard(&mut client, |_, _| panic!("injected panic in the planning"));
+        tally.runs += 1;
+        tally.faults += 1;
+        let Err(ControlError::Panicked { safe, .. }) = &result else { panic!("not caught: {result:?}") };
+        let truly_unsafe = unsafe_by_truth(client.transport_mut(), safe);
+        if safe.verified() && truly_unsafe.is_empty() {
+            tally.verified += 1;
+        } else {
+            tally
+                .false_claims
+                .push(format!("panic in the planning: said {safe}, truth unsafe {truly_unsafe:?}"));
+        }
+        tally.finish("a panic in the start, the planning or the run, in-process");
     }
 }
 

@@ -354,11 +354,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         };
     print_caps(&controller);
     controller.set_stop_flag(stop);
-    let outcome = controller.plan_move(&target, args.loop_args.duration).and_then(|(trajectory, clamps)| {
+    let outcome = controller.guard(&mut client, |controller, client| {
+        let (trajectory, clamps) = controller.plan_move(&target, args.loop_args.duration)?;
         for c in &clamps {
             println!("clamped: {c}");
         }
-        let result = controller.run(&mut client, &trajectory, &mut |v| match log.as_mut() {
+        let result = controller.run(client, &trajectory, &mut |v| match log.as_mut() {
             Some(l) => write_row(l, v),
             None => Ok(()),
         });

@@ -111,14 +111,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         };
     crate::cli::r#move::print_caps(&controller);
     controller.set_stop_flag(stop);
-    let outcome = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)
-        .and_then(|(trajectory, _)| {
-            controller.run(&mut client, &trajectory, &mut |v| match log.as_mut() {
-                Some(l) => crate::cli::r#move::write_row(l, v),
-                None => Ok(()),
-            })
-        })
-        .map(|r| (r, ()));
+    let outcome = controller.guard(&mut client, |controller, client| {
+        let (trajectory, _) = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?;
+        let report = controller.run(client, &trajectory, &mut |v| match log.as_mut() {
+            Some(l) => crate::cli::r#move::write_row(l, v),
+            None => Ok(()),
+        })?;
+        Ok((report, ()))
+    });
     crate::cli::r#move::finish_run(
         &hand,
         measured,

@@ -898,6 +898,20 @@ impl<'h> Controller<'h> {
         }
     }
 
+    /// Runs `work` (planning and running moves) so that a panic anywhere in it, not only in
+    /// the loop, still ends with every servo in the safe state, read back.
+    pub fn guard<T: Transport, R>(
+        &mut self,
+        client: &mut Client<T>,
+        work: impl FnOnce(&mut Self, &mut Client<T>) -> Result<R, ControlError>,
+    ) -> Result<R, ControlError> {
+        let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&mut *self, &mut *client)));
+        done.unwrap_or_else(|panic| {
+            let safe = self.go_safe(client, self.options.policy.safe_state);
+            Err(ControlError::Panicked { message: panic_message(panic.as_ref()), safe })
+        })
+    }
+
     /// The end of a command that drives the hand: every servo in the policy's safe state,
     /// read back. A hold keeps the pose the move reached: each spool at what it pulls now
     /// and a quarter more (at least the state's hold current, at most its moving Goal
