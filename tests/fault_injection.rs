@@ -822,3 +822,26 @@ fn a_signal_at_any_instant_of_a_calibration_loses_no_good_tendon_and_ends_torque
     let _ = std::fs::remove_dir_all(&dir);
     tally.finish("signals during calibration over the pty");
 }
+
+#[test]
+fn a_closed_stdout_does_not_leave_the_hand_energised() {
+    let _machine = sharing_the_machine();
+    let sim = TruthSim::start("fi-stdout", &repo_path("sim/test-finger.ron"));
+    let mut tally = Tally::default();
+    let mut child = spawn(&move_args(&sim, "fist"));
+    // The reader goes away (`tendon move ... | head -0`): the command's printing fails.
+    drop(child.stdout.take());
+    tally.faults += 1;
+    let ended = wait("move fist, stdout closed".into(), child);
+    tally.runs += 1;
+    let truth = sim.truth_after(sim.now_s() + 0.06);
+    // Nothing printed can say what it held: the pose hold is far below the moving Goal
+    // Currents (194-400 mA here), which a skipped safe state would have left.
+    let energised: Vec<u8> = truth.servos.iter().filter(|s| !s.is_safe(100)).map(|s| s.id).collect();
+    if energised.is_empty() {
+        tally.verified += 1;
+    } else {
+        tally.false_claims.push(format!("{}: servos {energised:?} left energised ({ended:?})", ended.what));
+    }
+    tally.finish("stdout closed under a move, over the pty");
+}

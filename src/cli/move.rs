@@ -352,9 +352,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Ok(c) => c,
             Err(e) => return stopped(&hand, measured, e),
         };
-    print_caps(&controller);
     controller.set_stop_flag(stop);
     let outcome = controller.guard(&mut client, |controller, client| {
+        print_caps(controller);
         let (trajectory, clamps) = controller.plan_move(&target, args.loop_args.duration)?;
         for c in &clamps {
             println!("clamped: {c}");
@@ -401,9 +401,11 @@ pub fn finish_run<T: tendon::bus::Transport, R, W: std::io::Write>(
     let flushed = log.map_or(Ok(()), |l| l.flush());
     match outcome {
         Ok((report, extra)) => {
+            // Safe first: printing can panic too (a closed stdout), and nothing is left
+            // for it to skip then.
+            let safe = controller.finish(client);
             print_report(hand, &report);
             let code = done(&report, &extra);
-            let safe = controller.finish(client);
             if let Err(e) = &flushed {
                 eprintln!("error: {e}");
             }

@@ -109,9 +109,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Ok(c) => c,
             Err(e) => return crate::cli::r#move::stopped(&hand, measured, e),
         };
-    crate::cli::r#move::print_caps(&controller);
     controller.set_stop_flag(stop);
     let outcome = controller.guard(&mut client, |controller, client| {
+        crate::cli::r#move::print_caps(controller);
         let (trajectory, _) = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?;
         let report = controller.run(client, &trajectory, &mut |v| match log.as_mut() {
             Some(l) => crate::cli::r#move::write_row(l, v),
