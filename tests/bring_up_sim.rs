@@ -8,8 +8,9 @@ use std::path::Path;
 use tendon::calib::select::{self, SelectOptions};
 use tendon::config::ServoConfigFile;
 use tendon::control::bring_up::{self, BusExpectation, BusMismatch, ConfigMismatch, ModelSource};
-use tendon::control::run::{address, LoopOptions};
+use tendon::control::run::LoopOptions;
 use tendon::control::ControlError;
+use tendon::dynamixel::control_table::regs as address;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
@@ -54,13 +55,13 @@ fn scenario_bus(name: &str, with: Option<(u8, &str)>) -> SimBus {
 }
 
 /// Torque Enable, Bus Watchdog and Goal Current of every servo `ids`, read back.
-fn written_state(c: &mut Client<SimBus>, ids: impl IntoIterator<Item = u8>) -> Vec<(u8, u8, u16)> {
+fn written_state(c: &mut Client<SimBus>, ids: impl IntoIterator<Item = u8>) -> Vec<(u8, i8, i16)> {
     ids.into_iter()
         .map(|id| {
             (
-                c.read_u8(id, address::TORQUE_ENABLE).unwrap().value,
-                c.read_u8(id, address::BUS_WATCHDOG).unwrap().value,
-                c.read_u16(id, address::GOAL_CURRENT).unwrap().value,
+                c.read(id, address::TORQUE_ENABLE).unwrap().value,
+                c.read(id, address::BUS_WATCHDOG).unwrap().value,
+                c.read(id, address::GOAL_CURRENT).unwrap().value,
             )
         })
         .collect()

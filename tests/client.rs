@@ -52,7 +52,7 @@ fn reads_present_position() {
     let mut t = Scripted::new(1_000_000);
     t.expect(&hex("FF FF FD 00 01 07 00 02 84 00 04 00 1D 15"))
         .reply(RDT, &hex("FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0"));
-    let reply = client(&mut t).read_u32(1, 132).unwrap();
+    let reply = client(&mut t).read_at::<u32>(1, 132).unwrap();
     assert_eq!((reply.id, reply.value, reply.alert), (1, 166, false));
 }
 
@@ -65,7 +65,7 @@ fn a_silent_servo_is_named_with_port_and_baud_and_costs_only_the_computed_window
             t.expect(&request);
         }
         let mut c = client(&mut t);
-        let err = c.read_u32(7, 132).unwrap_err();
+        let err = c.read_at::<u32>(7, 132).unwrap_err();
         let message = err.to_string();
         assert!(message.contains("ID 7"), "{message}");
         assert!(message.contains("/dev/ttyTEST0"), "{message}");
@@ -94,7 +94,7 @@ fn the_return_delay_and_margin_are_configurable() {
     let config =
         ClientConfig { return_delay_us: 0, margin_us: 100, read_retries: 0, ..ClientConfig::default() };
     let mut c = Client::with_config(&mut t, config);
-    let DriverError::NoReply { waited, .. } = c.read_u32(3, 132).unwrap_err() else { panic!() };
+    let DriverError::NoReply { waited, .. } = c.read_at::<u32>(3, 132).unwrap_err() else { panic!() };
     assert_eq!(
         waited,
         wire_time(request.len(), 1_000_000) + Duration::from_micros(100) + wire_time(16, 1_000_000)
@@ -107,7 +107,7 @@ fn a_read_is_retried_after_a_lost_reply() {
     let request = read_request(1, 132, 4);
     t.expect(&request);
     t.expect(&request).reply(RDT, &status(1, 0, &2048u32.to_le_bytes()));
-    assert_eq!(client(&mut t).read_u32(1, 132).unwrap().value, 2048);
+    assert_eq!(client(&mut t).read_at::<u32>(1, 132).unwrap().value, 2048);
     assert_eq!(t.written.len(), 2);
 }
 
@@ -120,9 +120,9 @@ fn a_late_reply_is_not_awaited_and_is_discarded_before_the_next_request() {
     t.expect(&read_request(1, 132, 4)).reply(Duration::from_millis(4), &status(1, 0, &111u32.to_le_bytes()));
     t.expect(&read_request(1, 126, 4)).reply(RDT, &status(1, 0, &222u32.to_le_bytes()));
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
-    assert!(matches!(c.read_u32(1, 132), Err(DriverError::NoReply { id: 1, .. })));
+    assert!(matches!(c.read_at::<u32>(1, 132), Err(DriverError::NoReply { id: 1, .. })));
     c.transport_mut().sleep(Duration::from_millis(3));
-    assert_eq!(c.read_u32(1, 126).unwrap().value, 222);
+    assert_eq!(c.read_at::<u32>(1, 126).unwrap().value, 222);
 }
 
 #[test]
@@ -133,8 +133,8 @@ fn a_late_reply_arriving_after_the_next_request_is_skipped_as_stale() {
     t.expect(&read_request(6, 65, 1)).reply(Duration::from_micros(3000), &status(6, 0, &[1]));
     t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0, &2048u32.to_le_bytes()));
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
-    assert!(matches!(c.read_u8(6, 65), Err(DriverError::NoReply { id: 6, .. })));
-    assert_eq!(c.read_u32(6, 132).unwrap().value, 2048);
+    assert!(matches!(c.read_at::<u8>(6, 65), Err(DriverError::NoReply { id: 6, .. })));
+    assert_eq!(c.read_at::<u32>(6, 132).unwrap().value, 2048);
     assert_eq!(c.stale_replies(), 1);
     drop(c);
     t.assert_done();
@@ -145,7 +145,7 @@ fn only_a_stale_reply_is_an_error_naming_its_id_and_length() {
     let mut t = Scripted::new(1_000_000);
     t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0, &[1]));
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
-    let err = c.read_u32(6, 132).unwrap_err();
+    let err = c.read_at::<u32>(6, 132).unwrap_err();
     assert!(matches!(err, DriverError::MismatchedReply { id: 6, expected: 4, actual: 1, .. }), "{err:?}");
     let text = err.to_string();
     assert!(
@@ -155,7 +155,7 @@ fn only_a_stale_reply_is_an_error_naming_its_id_and_length() {
     assert!(err.is_transient(), "a retry may get the real reply");
     // A refusal from the right ID carries no data and is still the answer.
     t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0x07, &[]));
-    let err = client(&mut t).read_u32(6, 132).unwrap_err();
+    let err = client(&mut t).read_at::<u32>(6, 132).unwrap_err();
     assert!(matches!(err, DriverError::Status { id: 6, .. }), "{err:?}");
 }
 
@@ -164,7 +164,7 @@ fn an_early_empty_read_is_not_taken_for_a_timeout() {
     let mut t = Scripted::new(1_000_000);
     t.early_empty_reads = 3;
     t.expect(&read_request(1, 132, 4)).reply(RDT, &status(1, 0, &166u32.to_le_bytes()));
-    assert_eq!(client(&mut t).read_u32(1, 132).unwrap().value, 166);
+    assert_eq!(client(&mut t).read_at::<u32>(1, 132).unwrap().value, 166);
     assert_eq!((t.written.len(), t.early_empty_reads), (1, 0));
 }
 
@@ -173,7 +173,7 @@ fn stale_input_is_discarded_before_each_transaction() {
     let mut t = Scripted::new(1_000_000);
     t.inject_now(&status(1, 0, &999u32.to_le_bytes()));
     t.expect(&read_request(1, 132, 4)).reply(RDT, &status(1, 0, &166u32.to_le_bytes()));
-    assert_eq!(client(&mut t).read_u32(1, 132).unwrap().value, 166);
+    assert_eq!(client(&mut t).read_at::<u32>(1, 132).unwrap().value, 166);
 }
 
 #[test]
@@ -182,7 +182,7 @@ fn garbage_before_the_reply_is_skipped() {
     let mut wire = hex("00 13 FF FF FF FD 00 FF FF FD 00 01 A0 0F 55");
     wire.extend(status(1, 0, &166u32.to_le_bytes()));
     t.expect(&read_request(1, 132, 4)).reply(RDT, &wire);
-    assert_eq!(client(&mut t).read_u32(1, 132).unwrap().value, 166);
+    assert_eq!(client(&mut t).read_at::<u32>(1, 132).unwrap().value, 166);
     assert_eq!(t.written.len(), 1);
 }
 
@@ -193,7 +193,7 @@ fn a_reply_from_the_wrong_id_is_reported_never_taken_as_data() {
     for _ in 0..3 {
         t.expect(&request).reply(RDT, &status(2, 0, &5u32.to_le_bytes()));
     }
-    let err = client(&mut t).read_u32(1, 132).unwrap_err();
+    let err = client(&mut t).read_at::<u32>(1, 132).unwrap_err();
     assert!(matches!(err, DriverError::WrongId { expected: 1, actual: 2, .. }), "{err:?}");
     assert!(err.to_string().contains("came from ID 2, expected ID 1"), "{err}");
 }
@@ -204,7 +204,7 @@ fn the_right_id_after_a_wrong_one_is_taken() {
     let mut wire = status(2, 0, &5u32.to_le_bytes());
     wire.extend(status(1, 0, &6u32.to_le_bytes()));
     t.expect(&read_request(1, 132, 4)).reply(RDT, &wire);
-    assert_eq!(client(&mut t).read_u32(1, 132).unwrap().value, 6);
+    assert_eq!(client(&mut t).read_at::<u32>(1, 132).unwrap().value, 6);
 }
 
 #[test]
@@ -217,21 +217,21 @@ fn a_crc_error_is_reported_as_such_and_retried() {
     for _ in 0..3 {
         t.expect(&request).reply(RDT, &corrupt);
     }
-    let err = client(&mut t).read_u32(1, 132).unwrap_err();
+    let err = client(&mut t).read_at::<u32>(1, 132).unwrap_err();
     let DriverError::BadCrc { id: 1, claimed, computed, .. } = err else { panic!("{err:?}") };
     assert_ne!(claimed, computed);
 
     let mut t = Scripted::new(1_000_000);
     t.expect(&request).reply(RDT, &corrupt);
     t.expect(&request).reply(RDT, &status(1, 0, &166u32.to_le_bytes()));
-    assert_eq!(client(&mut t).read_u32(1, 132).unwrap().value, 166);
+    assert_eq!(client(&mut t).read_at::<u32>(1, 132).unwrap().value, 166);
 }
 
 #[test]
 fn a_status_error_names_instruction_id_and_address_and_is_not_retried() {
     let mut t = Scripted::new(1_000_000);
     t.expect(&hex("FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89")).reply(RDT, &status(1, 0x07, &[]));
-    let err = client(&mut t).write_u32(1, 116, 512).unwrap_err();
+    let err = client(&mut t).write_at::<u32>(1, 116, 512).unwrap_err();
     assert!(
         matches!(
             err,
@@ -255,9 +255,9 @@ fn the_alert_bit_is_a_flag_on_the_reply() {
     t.expect(&hex("FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89")).reply(RDT, &status(1, 0x80, &[]));
     t.expect(&read_request(1, 70, 1)).reply(RDT, &status(1, 0x80, &[0x24]));
     let mut c = client(&mut t);
-    let reply = c.read_u32(1, 132).unwrap();
+    let reply = c.read_at::<u32>(1, 132).unwrap();
     assert_eq!((reply.value, reply.alert), (166, true));
-    let ack = c.write_u32(1, 116, 512).unwrap().unwrap();
+    let ack = c.write_at::<u32>(1, 116, 512).unwrap().unwrap();
     assert!(ack.alert);
     // The alert says: read Hardware Error Status.
     let hardware = c.read_hardware_error_status(1).unwrap();
@@ -271,7 +271,7 @@ fn a_plain_write_is_retried_but_never_reg_write_action_clear_reboot_or_reset() {
     let mut t = Scripted::new(1_000_000);
     t.expect(&write);
     t.expect(&write).reply(RDT, &status(1, 0, &[]));
-    assert!(client(&mut t).write_u32(1, 116, 512).unwrap().is_some());
+    assert!(client(&mut t).write_at::<u32>(1, 116, 512).unwrap().is_some());
     assert_eq!(t.written.len(), 2);
 
     type Op =
@@ -299,9 +299,9 @@ fn a_plain_write_is_retried_but_never_reg_write_action_clear_reboot_or_reset() {
 fn an_id_above_252_is_refused_before_anything_is_sent() {
     let mut t = Scripted::new(1_000_000);
     let mut c = client(&mut t);
-    assert!(matches!(c.read_u32(253, 132), Err(DriverError::Invalid { .. })));
+    assert!(matches!(c.read_at::<u32>(253, 132), Err(DriverError::Invalid { .. })));
     assert!(matches!(c.ping(255), Err(DriverError::Invalid { .. })));
-    assert!(matches!(c.write_u8(253, 65, 1), Err(DriverError::Invalid { .. })));
+    assert!(matches!(c.write_at::<u8>(253, 65, 1), Err(DriverError::Invalid { .. })));
     assert!(matches!(c.sync_read(132, 4, &[1, 253]), Err(DriverError::Invalid { .. })));
     assert!(matches!(c.sync_write(116, &[(1, [0u8; 4]), (1, [0; 4])]), Err(DriverError::Invalid { .. })));
     assert!(matches!(
@@ -310,7 +310,7 @@ fn an_id_above_252_is_refused_before_anything_is_sent() {
     ));
     assert!(matches!(c.factory_reset(0xFE, ResetMode::All), Err(DriverError::Invalid { .. })));
     assert!(matches!(c.scan(0..=253), Err(DriverError::Invalid { .. })));
-    let err = c.read_u32(253, 132).unwrap_err().to_string();
+    let err = c.read_at::<u32>(253, 132).unwrap_err().to_string();
     assert!(err.contains("253"), "{err}");
     drop(c);
     assert!(t.written.is_empty());
@@ -322,7 +322,7 @@ fn broadcast_writes_are_not_awaited() {
     let mut bytes = Vec::new();
     packet::encode_instruction(0xFE, 0x03, &[64, 0, 1], &mut bytes);
     t.expect(&bytes);
-    assert_eq!(client(&mut t).write_u8(0xFE, 64, 1).unwrap(), None);
+    assert_eq!(client(&mut t).write_at::<u8>(0xFE, 64, 1).unwrap(), None);
     assert_eq!(t.elapsed(), wire_time(bytes.len(), 1_000_000));
 }
 
@@ -334,16 +334,16 @@ fn status_return_level_decides_what_is_awaited() {
     t.expect(&read_request(1, 132, 4)).reply(RDT, &status(1, 0, &7u32.to_le_bytes()));
     let mut c = client(&mut t);
     c.set_status_return_level(1).unwrap();
-    assert_eq!(c.write_u32(1, 116, 512).unwrap(), None);
-    assert_eq!(c.read_u32(1, 132).unwrap().value, 7);
+    assert_eq!(c.write_at::<u32>(1, 116, 512).unwrap(), None);
+    assert_eq!(c.read_at::<u32>(1, 132).unwrap().value, 7);
     drop(c);
 
     let mut t = Scripted::new(1_000_000);
     t.expect(&hex("FF FF FD 00 01 03 00 01 19 4E"))
         .reply(RDT, &hex("FF FF FD 00 01 07 00 55 00 06 04 26 65 5D"));
     let mut c = client(&mut t);
-    c.config_mut().status_return_level = ReplyLevel::Ping;
-    assert!(matches!(c.read_u32(1, 132), Err(DriverError::NotAnswered { status_return_level: 0, .. })));
+    c.config_mut().status_return_level = ReplyLevel::PingOnly;
+    assert!(matches!(c.read_at::<u32>(1, 132), Err(DriverError::NotAnswered { status_return_level: 0, .. })));
     assert!(c.ping(1).is_ok(), "ping is answered at every level");
     let err = c.set_status_return_level(3).unwrap_err();
     assert!(err.to_string().contains("Status Return Level 3 is outside 0..=2"), "{err}");
@@ -499,8 +499,8 @@ fn signed_reads_and_writes() {
     // -131073 is FF FD FF FF... on the wire its bytes FF FF FD get stuffed.
     t.expect(&write).reply(RDT, &status(1, 0, &[]));
     let mut c = client(&mut t);
-    assert_eq!(c.read_i16(1, 126).unwrap().value, -1);
-    assert!(c.write_i32(1, 116, -131_073).unwrap().is_some());
+    assert_eq!(c.read_at::<i16>(1, 126).unwrap().value, -1);
+    assert!(c.write_at::<i32>(1, 116, -131_073).unwrap().is_some());
     drop(c);
     assert_eq!(t.written[1], hex("FF FF FD 00 01 0A 00 03 74 00 FF FF FD FD FF 23 E5"));
 }
@@ -604,18 +604,18 @@ fn protocol1_ping_read_and_error_bits() {
     let mut c = Client::new(&mut t, Protocol::V1);
     let ping = c.ping(1).unwrap();
     assert_eq!((ping.id, ping.model_number), (1, None));
-    assert_eq!(c.read_u8(1, 43).unwrap().value, 32);
+    assert_eq!(c.read_at::<u8>(1, 43).unwrap().value, 32);
     // Overload + overheating: hardware conditions, reported as the alert flag.
-    let hot = c.read_u8(1, 43).unwrap();
+    let hot = c.read_at::<u8>(1, 43).unwrap();
     assert_eq!((hot.value, hot.alert), (32, true));
     // Range error: the write failed.
-    let err = c.write(1, 12, &[100, 170]).unwrap_err();
+    let err = c.write_bytes(1, 12, &[100, 170]).unwrap_err();
     assert!(matches!(err, DriverError::Status1 { id: 1, address: Some(12), .. }), "{err:?}");
     assert!(err.to_string().contains("range error"), "{err}");
     // Instructions 1.0 lacks are refused before sending.
     assert!(matches!(c.fast_sync_read(132, 4, &[1]), Err(DriverError::Invalid { .. })));
     assert!(matches!(c.reboot(1), Err(DriverError::Invalid { .. })));
-    assert!(matches!(c.read(1, 300, 1), Err(DriverError::Invalid { .. })));
+    assert!(matches!(c.read_bytes(1, 300, 1), Err(DriverError::Invalid { .. })));
     drop(c);
     t.assert_done();
 }

@@ -101,7 +101,7 @@ fn apply_then_diff_shows_no_difference() {
     let file = finger_config();
     let mut client = client_on(1..=5);
     // Servo 2 has torque on: EEPROM needs it off, and it must come back on.
-    client.write_u8(2, 64, 1).unwrap();
+    client.write_at::<u8>(2, 64, 1).unwrap();
     let before = diff(&mut client, &file).unwrap();
     assert!(before.iter().all(|d| matches!(d.presence, Presence::Found { .. })));
     let op = before[0].registers.iter().find(|r| r.register.name == "operating_mode").unwrap();
@@ -146,7 +146,7 @@ fn apply_then_diff_shows_no_difference() {
 fn a_refused_value_is_reported_and_every_servo_is_left_as_it_was() {
     let file = finger_config();
     let mut client = client_on(1..=5);
-    client.write_u8(3, 64, 1).unwrap();
+    client.write_at::<u8>(3, 64, 1).unwrap();
     let ids = [1, 2, 3, 4, 5];
     let before = snapshot(&mut client, &ids);
     // Servo 3 refuses its Current Limit (address 38).
@@ -222,10 +222,10 @@ fn pull_then_apply_round_trips() {
     let mut a = client_on(1..=5);
     assert!(apply(&mut a, &file, &ApplyOptions::default()).unwrap().ok());
     // Make the servos differ from each other and from the file.
-    a.write_u8(4, 64, 0).unwrap();
-    a.write_u16(4, 38, 300).unwrap();
-    a.write_u16(2, 84, 1200).unwrap();
-    a.write_u8(5, 98, 10).unwrap();
+    a.write_at::<u8>(4, 64, 0).unwrap();
+    a.write_at::<u16>(4, 38, 300).unwrap();
+    a.write_at::<u16>(2, 84, 1200).unwrap();
+    a.write_at::<u8>(5, 98, 10).unwrap();
     let (pulled, skipped) = pull(&mut a, "test-finger", 0..=20).unwrap();
     assert!(skipped.is_empty(), "{skipped:?}");
     assert_eq!(pulled.servos.len(), 5);

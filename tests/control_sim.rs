@@ -2,7 +2,7 @@
 //! sent, faults ending in the safe state, typing.
 
 use tendon::bus::Transport;
-use tendon::control::run::{self, address, Controller, CycleView, LoopOptions};
+use tendon::control::run::{self, Controller, CycleView, LoopOptions};
 use tendon::control::trajectory::Trajectory;
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::Model;
@@ -38,29 +38,6 @@ fn no_plant_options() -> LoopOptions {
 
 fn ignore(_: &CycleView<'_>) -> Result<(), ControlError> {
     Ok(())
-}
-
-#[test]
-fn register_addresses_match_every_model_table() {
-    for model in [Model::Xc330T288, Model::Xl330M288, Model::Xm430W350] {
-        let t = model.table();
-        for (name, addr) in [
-            ("operating_mode", address::OPERATING_MODE),
-            ("homing_offset", address::HOMING_OFFSET),
-            ("temperature_limit", address::TEMPERATURE_LIMIT),
-            ("current_limit", address::CURRENT_LIMIT),
-            ("torque_enable", address::TORQUE_ENABLE),
-            ("hardware_error_status", address::HARDWARE_ERROR_STATUS),
-            ("bus_watchdog", address::BUS_WATCHDOG),
-            ("goal_current", address::GOAL_CURRENT),
-            ("goal_position", address::GOAL_POSITION),
-            ("present_current", address::PRESENT_CURRENT),
-            ("present_position", address::PRESENT_POSITION),
-            ("present_temperature", address::PRESENT_TEMPERATURE),
-        ] {
-            assert_eq!(t.register(name).map(|r| r.address), Some(addr), "{} {name}", model.name());
-        }
-    }
 }
 
 #[test]

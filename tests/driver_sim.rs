@@ -164,7 +164,7 @@ fn sync_write_then_fast_sync_read_of_sixteen_servos() {
 #[test]
 fn bulk_read_takes_a_different_item_from_each_servo() {
     let mut c = client(bus_with([1, 2, 3]));
-    c.write_u32(2, GOAL_POSITION, 777).unwrap();
+    c.write_at::<u32>(2, GOAL_POSITION, 777).unwrap();
     let reads = [
         BulkReadEntry { id: 3, address: 0, len: 2 },
         BulkReadEntry { id: 2, address: GOAL_POSITION, len: 4 },
@@ -187,14 +187,14 @@ fn bulk_read_takes_a_different_item_from_each_servo() {
 fn reg_write_waits_for_action() {
     let mut c = client(bus_with([1, 2]));
     for id in [1, 2] {
-        c.write_u8(id, TORQUE_ENABLE, 1).unwrap();
+        c.write_at::<u8>(id, TORQUE_ENABLE, 1).unwrap();
         c.reg_write(id, GOAL_POSITION, &(500 * i32::from(id)).to_le_bytes()).unwrap();
     }
     assert_eq!(truth(&mut c, 1, "goal_position"), 0, "registered, not applied");
-    assert_eq!(c.read_u8(1, 69).unwrap().value, 1, "Registered Instruction says so");
+    assert_eq!(c.read_at::<u8>(1, 69).unwrap().value, 1, "Registered Instruction says so");
     c.action(packet::BROADCAST_ID).unwrap();
     assert_eq!((truth(&mut c, 1, "goal_position"), truth(&mut c, 2, "goal_position")), (500, 1000));
-    assert_eq!(c.read_u8(1, 69).unwrap().value, 0);
+    assert_eq!(c.read_at::<u8>(1, 69).unwrap().value, 0);
     let err = c.action(1).unwrap_err();
     assert!(
         matches!(err, DriverError::Status { id: 1, error: StatusError::Instruction, .. }),
@@ -271,8 +271,8 @@ fn clear_resets_the_multi_turn_count() {
 #[test]
 fn an_eeprom_write_with_torque_on_is_refused_with_the_access_error() {
     let mut c = client(bus_with([1]));
-    c.write_u8(1, TORQUE_ENABLE, 1).unwrap();
-    let err = c.write_u8(1, OPERATING_MODE, 4).unwrap_err();
+    c.write_at::<u8>(1, TORQUE_ENABLE, 1).unwrap();
+    let err = c.write_at::<u8>(1, OPERATING_MODE, 4).unwrap_err();
     assert!(
         matches!(err, DriverError::Status { id: 1, address: Some(11), error: StatusError::Access, .. }),
         "{err}"
@@ -281,7 +281,7 @@ fn an_eeprom_write_with_torque_on_is_refused_with_the_access_error() {
     assert!(matches!(err, OpsError::EepromLocked { id: 1, register: "operating_mode", .. }), "{err}");
     assert!(err.to_string().contains("torque_enable 0"), "{err}");
     assert_eq!(truth(&mut c, 1, "operating_mode"), 3, "nothing changed");
-    c.write_u8(1, TORQUE_ENABLE, 0).unwrap();
+    c.write_at::<u8>(1, TORQUE_ENABLE, 0).unwrap();
     ops::write_named(&mut c, 1, "operating_mode", "4").unwrap();
     assert_eq!(truth(&mut c, 1, "operating_mode"), 4);
 }
@@ -306,15 +306,15 @@ fn out_of_range_unknown_and_read_only_are_refused_before_the_write() {
     }
     assert_eq!(truth(&mut c, 1, "goal_current"), 910);
     // The limit item bounds the goal too: read, compared, not sent.
-    c.write_u16(1, 38, 500).unwrap(); // Current Limit 500 mA
+    c.write_at::<u16>(1, 38, 500).unwrap(); // Current Limit 500 mA
     let before = heard(&c);
     let err = ops::write_named(&mut c, 1, "goal_current", "600mA").unwrap_err();
     assert!(matches!(err, OpsError::BeyondLimit { limit_raw: 500, raw: 600, .. }), "{err}");
     assert_eq!(heard(&c) - before, 3, "a ping, the read of the status return level and of current_limit");
     // Had it been sent, the servo would have refused it.
-    let err = c.write_u16(1, 102, 600).unwrap_err();
+    let err = c.write_at::<u16>(1, 102, 600).unwrap_err();
     assert!(matches!(err, DriverError::Status { error: StatusError::DataLimit, .. }), "{err}");
-    let err = c.write_u16(1, 102, 2000).unwrap_err();
+    let err = c.write_at::<u16>(1, 102, 2000).unwrap_err();
     assert!(matches!(err, DriverError::Status { error: StatusError::DataRange, .. }), "{err}");
 }
 
@@ -332,8 +332,8 @@ fn a_missing_servo_is_named_with_id_port_and_baud() {
     let mut bus = bus_with([1, 2]);
     bus.set_faults(FaultInjector::new(0, vec![Fault::NoReply { id: 2 }]));
     let mut c = client(bus);
-    assert!(matches!(c.read_u32(2, PRESENT_POSITION), Err(DriverError::NoReply { id: 2, .. })));
-    assert_eq!(c.read_u32(1, PRESENT_POSITION).unwrap().value, 0);
+    assert!(matches!(c.read_at::<u32>(2, PRESENT_POSITION), Err(DriverError::NoReply { id: 2, .. })));
+    assert_eq!(c.read_at::<u32>(1, PRESENT_POSITION).unwrap().value, 0);
     let err = c.fast_sync_read(PRESENT_POSITION, 4, &[1, 2]).unwrap_err();
     assert!(matches!(err, DriverError::FastReplyIncomplete { missing_id: 2, received: 1, .. }), "{err}");
 }
@@ -402,13 +402,13 @@ fn garbage_on_the_line_then_a_good_reply_is_read() {
     // Noise with a false header and a status-looking fragment in it.
     noisy.garbage = vec![0x00, 0x13, 0xFF, 0xFF, 0xFD, 0x00, 0x01, 0xFF, 0xFF, 0x7E];
     let mut c = Client::new(noisy, Protocol::V2);
-    c.write_u32(1, GOAL_POSITION, 3000).unwrap();
-    assert_eq!(c.read_u32(1, GOAL_POSITION).unwrap().value, 3000);
+    c.write_at::<u32>(1, GOAL_POSITION, 3000).unwrap();
+    assert_eq!(c.read_at::<u32>(1, GOAL_POSITION).unwrap().value, 3000);
     assert_eq!(c.ping(1).unwrap().model_number, Some(1220));
     // Noise on the way to the servos: they skip it and answer the packet after it.
     c.transport_mut().garbage.clear();
     c.transport_mut().write_all(&[0xFF, 0x00, 0xFD, 0xFF, 0xFF]).unwrap();
-    assert_eq!(c.read_u32(1, GOAL_POSITION).unwrap().value, 3000);
+    assert_eq!(c.read_at::<u32>(1, GOAL_POSITION).unwrap().value, 3000);
 }
 
 #[test]
@@ -416,13 +416,13 @@ fn a_corrupted_reply_is_reported_as_a_crc_failure_never_taken_as_data() {
     let mut noisy = Noisy::new(bus_with([1]));
     noisy.flip = Some(9); // the first data byte of a Read reply
     let mut c = Client::with_config(noisy, ClientConfig { read_retries: 0, ..ClientConfig::default() });
-    let err = c.read_u32(1, GOAL_POSITION).unwrap_err();
+    let err = c.read_at::<u32>(1, GOAL_POSITION).unwrap_err();
     let DriverError::BadCrc { id, claimed, computed, .. } = err else { panic!("{err}") };
     assert_eq!(id, 1);
     assert_ne!(claimed, computed);
     assert!(err.to_string().contains("failed its CRC"), "{err}");
     c.transport_mut().flip = None;
-    assert_eq!(c.read_u32(1, GOAL_POSITION).unwrap().value, 0, "the next clean reply is read");
+    assert_eq!(c.read_at::<u32>(1, GOAL_POSITION).unwrap().value, 0, "the next clean reply is read");
 }
 
 #[test]
@@ -433,7 +433,7 @@ fn injected_bit_flips_give_crc_errors_or_true_values_and_nothing_else() {
     let mut bad_crc = 0;
     let mut good = 0;
     for _ in 0..200 {
-        match c.read_u16(1, 0) {
+        match c.read_at::<u16>(1, 0) {
             Ok(r) => {
                 assert_eq!(r.value, 1220, "a reply taken as data is the true model number");
                 good += 1;
@@ -459,7 +459,7 @@ fn retries_recover_from_dropped_bytes() {
         let mut failures = 0;
         for i in 0..300 {
             let id = 1 + (i % 2) as u8;
-            match c.read_u16(id, 0) {
+            match c.read_at::<u16>(id, 0) {
                 Ok(r) => assert_eq!(r.value, 1220),
                 Err(e) => {
                     assert!(e.is_transient(), "{e}");
@@ -514,7 +514,7 @@ fn dump_reads_every_item_as_the_servo_holds_it() {
     let mut bus = SimBus::new(BAUD);
     bus.add_servo(servo(Model::Xm430W350, 2)).unwrap();
     let mut c = client(bus);
-    c.write_u32(2, GOAL_POSITION, 1234).unwrap();
+    c.write_at::<u32>(2, GOAL_POSITION, 1234).unwrap();
     let dump = ops::dump(&mut c, 2).unwrap();
     let table = Model::Xm430W350.table();
     assert_eq!(dump.rows.len(), table.len(), "every item of the XM430's table");
@@ -659,9 +659,9 @@ fn a_late_reply_to_an_earlier_read_is_not_taken_for_the_next_one() {
     // The 1-byte reply misses its deadline and lands while the 4-byte read is in flight.
     c.transport_mut()
         .set_faults(FaultInjector::new(1, vec![Fault::LateReplies { probability: 1.0, delay_us: 2600 }]));
-    assert!(matches!(c.read_u8(6, TORQUE_ENABLE), Err(DriverError::NoReply { id: 6, .. })));
+    assert!(matches!(c.read_at::<u8>(6, TORQUE_ENABLE), Err(DriverError::NoReply { id: 6, .. })));
     c.transport_mut().set_faults(FaultInjector::default());
-    let goal = c.read_i32(6, GOAL_POSITION).unwrap();
+    let goal = c.read_at::<i32>(6, GOAL_POSITION).unwrap();
     assert_eq!(goal.value as i64, truth(&mut c, 6, "goal_position"));
     assert_eq!(c.stale_replies(), 1, "the late reply was seen and skipped");
     assert_eq!(c.transport().packets_heard(), 2, "answered without a retry");

@@ -6,12 +6,12 @@
 use std::time::Duration;
 
 use tendon::bus::{wire_time, Instant, Transport, TransportError};
+use tendon::dynamixel::control_table::regs as addr;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::instructions::{BulkReadEntry, ResetMode};
 use tendon::dynamixel::protocol1::{self, Decode1};
 use tendon::dynamixel::{Client, DriverError, Protocol};
 use tendon::sim::faults::{Fault, FaultInjector};
-use tendon::sim::servo::addr;
 use tendon::sim::{Scenario, SimBus, VirtualServo};
 
 const BAUD: u32 = 1_000_000;
@@ -72,16 +72,16 @@ fn scan_lists_the_servos_in_the_range_in_id_order() {
 #[test]
 fn read_and_write_by_address_reach_the_control_table() {
     let mut c = client(&[1]);
-    assert_eq!(c.read_u16(1, addr::MODEL_NUMBER).unwrap().value, 1020);
+    assert_eq!(c.read(1, addr::MODEL_NUMBER).unwrap().value, 1020);
     let before = c.transport().now();
-    assert_eq!(c.read_u8(1, addr::RETURN_DELAY_TIME).unwrap().value, 250);
+    assert_eq!(c.read(1, addr::RETURN_DELAY_TIME).unwrap().value, 250);
     // Read: 8 bytes out, 500 µs, 7 bytes back (one data byte).
     assert_eq!(c.transport().now() - before, wire_time(8 + 7, BAUD) + Duration::from_micros(500));
 
-    assert!(c.write_u8(1, addr::TORQUE_ENABLE, 1).unwrap().is_some());
-    c.write_u32(1, addr::GOAL_POSITION, 3000).unwrap();
+    assert!(c.write(1, addr::TORQUE_ENABLE, 1).unwrap().is_some());
+    c.write(1, addr::GOAL_POSITION, 3000).unwrap();
     c.transport_mut().sleep(Duration::from_secs(2));
-    let present = c.read_i32(1, addr::PRESENT_POSITION).unwrap().value;
+    let present = c.read(1, addr::PRESENT_POSITION).unwrap().value;
     assert!((present - 3000).abs() <= 20, "present position {present}");
     assert_eq!(c.transport_mut().servo_mut(1).unwrap().register_value("goal_position"), Some(3000));
 }
@@ -89,14 +89,14 @@ fn read_and_write_by_address_reach_the_control_table() {
 #[test]
 fn reg_write_waits_for_action() {
     let mut c = client(&[1, 2]);
-    c.write_u8(1, addr::TORQUE_ENABLE, 1).unwrap();
-    c.reg_write(1, addr::GOAL_POSITION, &2500u32.to_le_bytes()).unwrap();
-    assert_eq!(c.read_u8(1, addr::REGISTERED_INSTRUCTION).unwrap().value, 1);
-    assert_ne!(c.read_u32(1, addr::GOAL_POSITION).unwrap().value, 2500);
+    c.write(1, addr::TORQUE_ENABLE, 1).unwrap();
+    c.reg_write(1, addr::GOAL_POSITION.address(), &2500u32.to_le_bytes()).unwrap();
+    assert_eq!(c.read(1, addr::REGISTERED_INSTRUCTION).unwrap().value, 1);
+    assert_ne!(c.read(1, addr::GOAL_POSITION).unwrap().value, 2500);
     // A broadcast Action: executed by all, answered by none.
     assert_eq!(c.action(0xFE).unwrap(), None);
-    assert_eq!(c.read_u32(1, addr::GOAL_POSITION).unwrap().value, 2500);
-    assert_eq!(c.read_u8(1, addr::REGISTERED_INSTRUCTION).unwrap().value, 0);
+    assert_eq!(c.read(1, addr::GOAL_POSITION).unwrap().value, 2500);
+    assert_eq!(c.read(1, addr::REGISTERED_INSTRUCTION).unwrap().value, 0);
     // Action with nothing registered: the instruction bit.
     let bits = refused_bits(c.action(2));
     assert_eq!(bits, protocol1::Status1Error::INSTRUCTION);
@@ -106,7 +106,7 @@ fn reg_write_waits_for_action() {
 fn sync_write_sets_each_listed_servo() {
     let mut c = client(&[1, 2, 3]);
     let writes = [(1u8, 1000u32.to_le_bytes()), (3, 3000u32.to_le_bytes())];
-    c.sync_write(addr::GOAL_POSITION, &writes).unwrap();
+    c.sync_write(addr::GOAL_POSITION.address(), &writes).unwrap();
     let bus = c.transport_mut();
     assert_eq!(bus.servo_mut(1).unwrap().register_value("goal_position"), Some(1000));
     assert_eq!(bus.servo_mut(3).unwrap().register_value("goal_position"), Some(3000));
@@ -117,11 +117,11 @@ fn sync_write_sets_each_listed_servo() {
 #[test]
 fn bulk_read_replies_in_the_order_asked() {
     let mut c = client(&[1, 2, 3]);
-    c.write_u8(2, addr::RETURN_DELAY_TIME, 10).unwrap();
+    c.write(2, addr::RETURN_DELAY_TIME, 10).unwrap();
     let reads = [
-        BulkReadEntry { id: 3, address: addr::MODEL_NUMBER, len: 2 },
-        BulkReadEntry { id: 1, address: addr::ID, len: 1 },
-        BulkReadEntry { id: 2, address: addr::RETURN_DELAY_TIME, len: 1 },
+        BulkReadEntry { id: 3, address: addr::MODEL_NUMBER.address(), len: 2 },
+        BulkReadEntry { id: 1, address: addr::ID.address(), len: 1 },
+        BulkReadEntry { id: 2, address: addr::RETURN_DELAY_TIME.address(), len: 1 },
     ];
     let before = c.transport().now();
     let replies = c.bulk_read(&reads).unwrap();
@@ -137,21 +137,21 @@ fn bulk_read_replies_in_the_order_asked() {
 fn refusals_are_reported_as_1_0_error_bits_and_change_nothing() {
     let mut c = client(&[1]);
     // Return Delay Time is 0..=254.
-    assert_eq!(refused_bits(c.write_u8(1, addr::RETURN_DELAY_TIME, 255)), 0x08);
-    assert_eq!(c.read_u8(1, addr::RETURN_DELAY_TIME).unwrap().value, 250);
+    assert_eq!(refused_bits(c.write(1, addr::RETURN_DELAY_TIME, 255)), 0x08);
+    assert_eq!(c.read(1, addr::RETURN_DELAY_TIME).unwrap().value, 250);
     // Read-only Model Number, half of a 4-byte item, a locked EEPROM: range too.
-    assert_eq!(refused_bits(c.write_u16(1, addr::MODEL_NUMBER, 7)), 0x08);
-    assert_eq!(refused_bits(c.write_u16(1, addr::GOAL_POSITION, 7)), 0x08);
-    c.write_u8(1, addr::TORQUE_ENABLE, 1).unwrap();
-    assert_eq!(refused_bits(c.write_u8(1, addr::OPERATING_MODE, 1)), 0x08);
+    assert_eq!(refused_bits(c.write(1, addr::MODEL_NUMBER, 7)), 0x08);
+    assert_eq!(refused_bits(c.write_at::<u16>(1, addr::GOAL_POSITION.address(), 7)), 0x08);
+    c.write(1, addr::TORQUE_ENABLE, 1).unwrap();
+    assert_eq!(refused_bits(c.write(1, addr::OPERATING_MODE, 1)), 0x08);
     // A Goal Position past Max Position Limit: the angle limit bit.
-    let err = c.write_u32(1, addr::GOAL_POSITION, 5000).unwrap_err();
+    let err = c.write(1, addr::GOAL_POSITION, 5000).unwrap_err();
     let text = err.to_string();
     assert_eq!(refused_bits(Err::<(), _>(err)), 0x02);
     assert!(text.contains("ID 1") && text.contains("angle limit"), "{text}");
-    assert_ne!(c.read_u32(1, addr::GOAL_POSITION).unwrap().value, 5000);
+    assert_ne!(c.read(1, addr::GOAL_POSITION).unwrap().value, 5000);
     // More than a 1.0 status packet can carry (LEN is one byte): refused, no data.
-    assert_eq!(refused_bits(c.read(1, 0, 255)), 0x08);
+    assert_eq!(refused_bits(c.read_bytes(1, 0, 255)), 0x08);
 }
 
 #[test]
@@ -161,11 +161,11 @@ fn a_latched_hardware_error_sets_its_bit_but_the_data_still_come() {
     s.configure("shutdown", 0x35).unwrap(); // input voltage enabled
     s.set_supply_voltage(5.0);
     c.transport_mut().sleep(Duration::from_millis(5));
-    let reply = c.read_u16(1, addr::MODEL_NUMBER).unwrap();
+    let reply = c.read(1, addr::MODEL_NUMBER).unwrap();
     assert!(reply.alert, "the input voltage bit counts as 1.0's alert");
     assert_eq!(reply.value, 1020);
     assert_eq!(c.read_hardware_error_status(1).unwrap().0, 0x01);
-    let ack = c.write_u8(1, LED, 1).unwrap().expect("acknowledged");
+    let ack = c.write_at::<u8>(1, LED, 1).unwrap().expect("acknowledged");
     assert!(ack.alert);
 }
 
@@ -200,7 +200,7 @@ fn a_missing_servo_is_named_with_id_port_and_baud() {
     let text = err.to_string();
     assert!(text.contains("ID 7") && text.contains("sim") && text.contains("1000000"), "{text}");
     // Reads of a missing servo fail the same way, after their retries.
-    assert!(matches!(c.read_u8(7, addr::ID), Err(DriverError::NoReply { id: 7, attempts: 3, .. })));
+    assert!(matches!(c.read(7, addr::ID), Err(DriverError::NoReply { id: 7, attempts: 3, .. })));
 }
 
 /// The simulator behind a line that delivers `garbage` before each reply.
@@ -254,7 +254,7 @@ fn garbage_before_a_reply_is_skipped() {
             Noisy { bus: bus_v1(&[1]), garbage: garbage.clone(), pending: Vec::new() },
             Protocol::V1,
         );
-        assert_eq!(c.read_u16(1, addr::MODEL_NUMBER).unwrap().value, 1020, "after {garbage:02X?}");
+        assert_eq!(c.read(1, addr::MODEL_NUMBER).unwrap().value, 1020, "after {garbage:02X?}");
         assert_eq!(c.ping(1).unwrap().id, 1);
     }
 }
@@ -267,7 +267,7 @@ fn garbage_on_the_line_is_ignored_by_the_servos() {
     tendon::dynamixel::packet::encode_instruction(1, 0x01, &[], &mut noise);
     noise.extend([0x00, 0xFF, 0x42, 0xFF, 0xFF, 0x01, 0x02, 0x01, 0x00]);
     c.transport_mut().write_all(&noise).unwrap();
-    assert_eq!(c.read_u8(1, addr::ID).unwrap().value, 1);
+    assert_eq!(c.read(1, addr::ID).unwrap().value, 1);
 }
 
 fn raw_exchange(bus: &mut SimBus, packet: &[u8]) -> Vec<u8> {
@@ -319,7 +319,7 @@ fn instructions_1_0_lacks_get_the_instruction_bit() {
 #[test]
 fn a_1_0_reset_restores_the_factory_protocol() {
     let mut c = client(&[3]);
-    c.write_u8(3, addr::RETURN_DELAY_TIME, 0).unwrap();
+    c.write(3, addr::RETURN_DELAY_TIME, 0).unwrap();
     assert!(c.factory_reset(3, ResetMode::All).unwrap().is_some());
     let s = c.transport().servo(1).expect("the reset servo is ID 1 again");
     // ID 1, 57600 bit/s, Protocol Type 2: it no longer hears this bus or this protocol.
@@ -347,33 +347,33 @@ fn on_a_mixed_bus_each_protocol_sees_only_its_own_servos() {
     assert_eq!(ids, [1, 2]);
     assert!(matches!(v1.ping(3), Err(DriverError::NoReply { id: 3, .. })));
     // A 1.0 write to a 2.0 servo's ID goes nowhere.
-    assert!(v1.write_u8(4, addr::RETURN_DELAY_TIME, 0).is_err());
+    assert!(v1.write(4, addr::RETURN_DELAY_TIME, 0).is_err());
 
     let mut v2 = Client::new(v1.into_transport(), Protocol::V2);
     let found: Vec<(u8, Option<u16>)> =
         v2.scan(0..=10).unwrap().iter().map(|r| (r.id, r.model_number)).collect();
     assert_eq!(found, [(3, Some(1220)), (4, Some(1020))]);
-    assert_eq!(v2.read_u8(4, addr::RETURN_DELAY_TIME).unwrap().value, 250);
+    assert_eq!(v2.read(4, addr::RETURN_DELAY_TIME).unwrap().value, 250);
     assert!(matches!(v2.ping(1), Err(DriverError::NoReply { id: 1, .. })));
 
     // Servo 4 switched to 1.0 over 2.0: acknowledged in 2.0, then heard only in 1.0.
-    assert!(v2.write_u8(4, addr::PROTOCOL_TYPE, 1).unwrap().is_some());
+    assert!(v2.write(4, addr::PROTOCOL_TYPE, 1).unwrap().is_some());
     assert!(matches!(v2.ping(4), Err(DriverError::NoReply { .. })));
     // The X330 models answer 2.0 only: a range refusal, and it stays on 2.0.
-    assert!(matches!(v2.write_u8(3, addr::PROTOCOL_TYPE, 1), Err(DriverError::Status { id: 3, .. })));
+    assert!(matches!(v2.write(3, addr::PROTOCOL_TYPE, 1), Err(DriverError::Status { id: 3, .. })));
     let mut v1 = Client::new(v2.into_transport(), Protocol::V1);
     let ids: Vec<u8> = v1.scan(0..=10).unwrap().iter().map(|r| r.id).collect();
     assert_eq!(ids, [1, 2, 4]);
     // A Bulk Read over the 1.0 servos; the 2.0 one in the list silences the rest.
     let reads = [
-        BulkReadEntry { id: 4, address: addr::ID, len: 1 },
-        BulkReadEntry { id: 2, address: addr::ID, len: 1 },
+        BulkReadEntry { id: 4, address: addr::ID.address(), len: 1 },
+        BulkReadEntry { id: 2, address: addr::ID.address(), len: 1 },
     ];
     let replies = v1.bulk_read(&reads).unwrap();
     assert_eq!(replies.iter().map(|r| r.data[0]).collect::<Vec<_>>(), [4, 2]);
     let reads = [
-        BulkReadEntry { id: 3, address: addr::ID, len: 1 },
-        BulkReadEntry { id: 2, address: addr::ID, len: 1 },
+        BulkReadEntry { id: 3, address: addr::ID.address(), len: 1 },
+        BulkReadEntry { id: 2, address: addr::ID.address(), len: 1 },
     ];
     assert!(matches!(v1.bulk_read(&reads), Err(DriverError::NoReply { id: 3, .. })));
 }
@@ -395,17 +395,17 @@ fn status_return_level_decides_what_is_answered() {
     let mut c = client(&[1]);
     // The write that lowers the level is itself answered at the new level: not at all.
     c.set_status_return_level(1).unwrap();
-    assert_eq!(c.write_u8(1, STATUS_RETURN_LEVEL, 1).unwrap(), None);
+    assert_eq!(c.write_at::<u8>(1, STATUS_RETURN_LEVEL, 1).unwrap(), None);
     // Writes go unanswered (and the driver does not wait for them); reads and pings answer.
-    assert_eq!(c.write_u8(1, addr::RETURN_DELAY_TIME, 0).unwrap(), None);
-    assert_eq!(c.read_u8(1, addr::RETURN_DELAY_TIME).unwrap().value, 0);
+    assert_eq!(c.write(1, addr::RETURN_DELAY_TIME, 0).unwrap(), None);
+    assert_eq!(c.read(1, addr::RETURN_DELAY_TIME).unwrap().value, 0);
     c.set_status_return_level(0).unwrap();
-    assert_eq!(c.write_u8(1, STATUS_RETURN_LEVEL, 0).unwrap(), None);
+    assert_eq!(c.write_at::<u8>(1, STATUS_RETURN_LEVEL, 0).unwrap(), None);
     assert_eq!(c.ping(1).unwrap().id, 1);
-    assert!(matches!(c.read_u8(1, addr::ID), Err(DriverError::NotAnswered { .. })));
+    assert!(matches!(c.read(1, addr::ID), Err(DriverError::NotAnswered { .. })));
     // A client that still expects acknowledgements hears none.
     c.set_status_return_level(2).unwrap();
-    assert!(matches!(c.write_u8(1, LED, 1), Err(DriverError::NoReply { id: 1, .. })));
+    assert!(matches!(c.write_at::<u8>(1, LED, 1), Err(DriverError::NoReply { id: 1, .. })));
     assert_eq!(c.transport_mut().servo_mut(1).unwrap().register_value("led"), Some(1));
 }
 
@@ -415,23 +415,23 @@ fn a_silent_servo_in_a_bulk_read_silences_the_ones_after_it() {
     bus.set_faults(FaultInjector::new(7, vec![Fault::NoReply { id: 2 }]));
     let mut c = Client::new(bus, Protocol::V1);
     let reads: Vec<BulkReadEntry> =
-        [1, 2, 3].iter().map(|&id| BulkReadEntry { id, address: addr::ID, len: 1 }).collect();
+        [1, 2, 3].iter().map(|&id| BulkReadEntry { id, address: addr::ID.address(), len: 1 }).collect();
     let err = c.bulk_read(&reads).unwrap_err();
     assert!(matches!(err, DriverError::NoReply { id: 2, .. }), "{err:?}");
     // It still executes what it is sent.
-    c.write_u8(2, LED, 1).unwrap_err();
+    c.write_at::<u8>(2, LED, 1).unwrap_err();
     assert_eq!(c.transport_mut().servo_mut(2).unwrap().register_value("led"), Some(1));
-    assert_eq!(c.read_u8(3, addr::ID).unwrap().value, 3);
+    assert_eq!(c.read(3, addr::ID).unwrap().value, 3);
 }
 
 #[test]
 fn a_secondary_id_executes_silently_in_1_0_too() {
     let mut c = client(&[1, 2]);
-    c.write_u8(2, SECONDARY_ID, 9).unwrap();
-    assert!(matches!(c.write_u8(9, LED, 1), Err(DriverError::NoReply { id: 9, .. })));
-    assert_eq!(c.read_u8(2, LED).unwrap().value, 1);
-    assert_eq!(c.read_u8(1, LED).unwrap().value, 0);
+    c.write_at::<u8>(2, SECONDARY_ID, 9).unwrap();
+    assert!(matches!(c.write_at::<u8>(9, LED, 1), Err(DriverError::NoReply { id: 9, .. })));
+    assert_eq!(c.read_at::<u8>(2, LED).unwrap().value, 1);
+    assert_eq!(c.read_at::<u8>(1, LED).unwrap().value, 0);
     // EEPROM stays out of reach through it.
-    let _ = c.write_u8(9, addr::RETURN_DELAY_TIME, 0);
-    assert_eq!(c.read_u8(2, addr::RETURN_DELAY_TIME).unwrap().value, 250);
+    let _ = c.write(9, addr::RETURN_DELAY_TIME, 0);
+    assert_eq!(c.read(2, addr::RETURN_DELAY_TIME).unwrap().value, 250);
 }

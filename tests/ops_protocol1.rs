@@ -62,6 +62,6 @@ fn items_by_name_and_a_dump_within_one_byte_addresses() {
     assert_eq!(dump.rows.len() + dump.unreachable.len(), Model::Xm430W350.table().len());
     // An address beyond 255 cannot be put in a 1.0 packet: refused before sending.
     let sent = c.transport().packets_heard();
-    assert!(matches!(c.read(2, 600, 1), Err(DriverError::Invalid { .. })));
+    assert!(matches!(c.read_bytes(2, 600, 1), Err(DriverError::Invalid { .. })));
     assert_eq!(c.transport().packets_heard(), sent);
 }

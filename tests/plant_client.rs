@@ -8,9 +8,9 @@ use std::path::Path;
 use std::time::Duration;
 
 use tendon::bus::Transport;
+use tendon::dynamixel::control_table::regs as addr;
 use tendon::dynamixel::control_table::{Model, RAD_PER_PULSE};
 use tendon::dynamixel::{Client, Protocol};
-use tendon::sim::servo::addr;
 use tendon::sim::{Scenario, SimBus};
 
 fn client() -> Client<SimBus> {
@@ -34,12 +34,12 @@ fn client_seeded(seed: Option<u64>) -> Client<SimBus> {
 
 /// Servo `id` in current-based position mode at `goal_current_ma`, holding where it is.
 fn current_based(client: &mut Client<SimBus>, id: u8, goal_current_ma: u16) -> i32 {
-    client.write_u8(id, addr::TORQUE_ENABLE, 0).unwrap();
-    client.write_u8(id, addr::OPERATING_MODE, 5).unwrap();
-    client.write_u16(id, addr::GOAL_CURRENT, goal_current_ma).unwrap();
-    let here = client.read_i32(id, addr::PRESENT_POSITION).unwrap().value;
-    client.write_i32(id, addr::GOAL_POSITION, here).unwrap();
-    client.write_u8(id, addr::TORQUE_ENABLE, 1).unwrap();
+    client.write(id, addr::TORQUE_ENABLE, 0).unwrap();
+    client.write(id, addr::OPERATING_MODE, 5).unwrap();
+    client.write_at::<u16>(id, addr::GOAL_CURRENT.address(), goal_current_ma).unwrap();
+    let here = client.read(id, addr::PRESENT_POSITION).unwrap().value;
+    client.write(id, addr::GOAL_POSITION, here).unwrap();
+    client.write(id, addr::TORQUE_ENABLE, 1).unwrap();
     here
 }
 
@@ -53,9 +53,9 @@ fn the_driver_reads_present_current_that_follows_the_hidden_tension() {
     current_based(&mut client, 1, 180);
     let fdp = client.transport().tendon_plant().unwrap().tendon("fdp").unwrap().clone();
     let far = fdp.taut_ticks() + 60.0 / (fdp.radius_mm * RAD_PER_PULSE);
-    client.write_i32(1, addr::GOAL_POSITION, far.round() as i32).unwrap();
+    client.write(1, addr::GOAL_POSITION, far.round() as i32).unwrap();
     settle(&mut client, 2000);
-    let current_ma = f64::from(client.read_i16(1, addr::PRESENT_CURRENT).unwrap().value);
+    let current_ma = f64::from(client.read(1, addr::PRESENT_CURRENT).unwrap().value);
     let tension_n = client.transport().tendon_plant().unwrap().tension_n("fdp").unwrap();
     let kt = Model::Xc330T288.motor().torque_constant_nm_per_a();
     let predicted_ma = tension_n * fdp.radius_mm / kt;
@@ -77,14 +77,14 @@ fn winding_until_the_current_rises_finds_the_hidden_taut_tick() {
         // servo reads braking current while it still moves); note where current flows.
         let mut points = Vec::new();
         let mut goal = (fdp.taut_ticks() - 200.0).round() as i32;
-        client.write_i32(1, addr::GOAL_POSITION, goal).unwrap();
+        client.write(1, addr::GOAL_POSITION, goal).unwrap();
         settle(&mut client, 500);
         let rise = loop {
             goal += 8;
-            client.write_i32(1, addr::GOAL_POSITION, goal).unwrap();
+            client.write(1, addr::GOAL_POSITION, goal).unwrap();
             settle(&mut client, 100);
-            let ticks = f64::from(client.read_i32(1, addr::PRESENT_POSITION).unwrap().value);
-            let current = client.read_i16(1, addr::PRESENT_CURRENT).unwrap().value;
+            let ticks = f64::from(client.read(1, addr::PRESENT_POSITION).unwrap().value);
+            let current = client.read(1, addr::PRESENT_CURRENT).unwrap().value;
             points.push((ticks, current));
             if current >= 1 {
                 break ticks;
@@ -102,9 +102,9 @@ fn winding_until_the_current_rises_finds_the_hidden_taut_tick() {
         );
         // Winding on, the current keeps rising with the tension the plant computes.
         goal += (20.0 / mm_per_tick) as i32;
-        client.write_i32(1, addr::GOAL_POSITION, goal).unwrap();
+        client.write(1, addr::GOAL_POSITION, goal).unwrap();
         settle(&mut client, 1000);
-        let current_ma = f64::from(client.read_i16(1, addr::PRESENT_CURRENT).unwrap().value);
+        let current_ma = f64::from(client.read(1, addr::PRESENT_CURRENT).unwrap().value);
         let tension_n = client.transport().tendon_plant().unwrap().tension_n("fdp").unwrap();
         let kt = Model::Xc330T288.motor().torque_constant_nm_per_a();
         assert!(current_ma > 5.0, "seed {seed:?}: {current_ma} mA");

@@ -11,9 +11,10 @@ use std::time::Duration;
 use plant_support::*;
 use sim_support::{exchange_n, read, write, WRITE};
 use tendon::bus::Transport;
+use tendon::dynamixel::control_table::regs as addr;
 use tendon::dynamixel::control_table::RAD_PER_PULSE;
+use tendon::dynamixel::status::HardwareErrorStatus;
 use tendon::sim::faults::Fault;
-use tendon::sim::servo::{addr, hardware_error};
 use tendon::sim::SimBus;
 
 fn flexion(bus: &SimBus) -> [f64; 3] {
@@ -74,7 +75,9 @@ fn write_retrying(bus: &mut SimBus, id: u8, address: u16, data: &[u8]) {
 
 fn read_position_retrying(bus: &mut SimBus, id: u8) -> i32 {
     (0..20)
-        .find_map(|_| read(bus, id, addr::PRESENT_POSITION, 4).filter(|s| s.data.len() == 4).map(|s| s.i32()))
+        .find_map(|_| {
+            read(bus, id, addr::PRESENT_POSITION.address(), 4).filter(|s| s.data.len() == 4).map(|s| s.i32())
+        })
         .unwrap_or_else(|| panic!("servo {id}: no position"))
 }
 
@@ -86,10 +89,10 @@ fn the_faults_scenario_snaps_the_deep_flexor_jams_a_spool_and_silences_one_id() 
     let nominal = plant(&bus).true_hand().tendons[0].spool.radius_mm;
     assert!((fdp.radius_mm - nominal).abs() > 1e-6 && (fdp.radius_mm / nominal - 1.0).abs() <= 0.04);
     // The deep flexor in current-based position mode, wound well past taut.
-    write_retrying(&mut bus, 1, addr::OPERATING_MODE, &[5]);
-    write_retrying(&mut bus, 1, addr::GOAL_CURRENT, &150i16.to_le_bytes());
-    write_retrying(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
-    write_retrying(&mut bus, 1, addr::GOAL_POSITION, &ticks_winding(&fdp, 20.0).to_le_bytes());
+    write_retrying(&mut bus, 1, addr::OPERATING_MODE.address(), &[5]);
+    write_retrying(&mut bus, 1, addr::GOAL_CURRENT.address(), &150i16.to_le_bytes());
+    write_retrying(&mut bus, 1, addr::TORQUE_ENABLE.address(), &[1]);
+    write_retrying(&mut bus, 1, addr::GOAL_POSITION.address(), &ticks_winding(&fdp, 20.0).to_le_bytes());
     // Servo 4 executes what it hears but never answers.
     let mut p = 65u16.to_le_bytes().to_vec(); // LED
     p.push(1);
@@ -103,8 +106,8 @@ fn the_faults_scenario_snaps_the_deep_flexor_jams_a_spool_and_silences_one_id() 
     // Spool 3 (the radial interosseous) jams at 5 s: commanded after that, it does not turn.
     settle(&mut bus, 1500);
     let jammed_at = read_position_retrying(&mut bus, 3);
-    write_retrying(&mut bus, 3, addr::TORQUE_ENABLE, &[1]);
-    write_retrying(&mut bus, 3, addr::GOAL_POSITION, &(jammed_at + 2000).to_le_bytes());
+    write_retrying(&mut bus, 3, addr::TORQUE_ENABLE.address(), &[1]);
+    write_retrying(&mut bus, 3, addr::GOAL_POSITION.address(), &(jammed_at + 2000).to_le_bytes());
     settle(&mut bus, 1000);
     assert_eq!(read_position_retrying(&mut bus, 3), jammed_at, "a jammed spool stays put");
     assert!(plant(&bus).tension_n("fdp").unwrap() > 1.0, "still taut at 6.5 s");
@@ -140,7 +143,7 @@ fn an_unpowered_spool_holds_against_its_taut_tendon() {
     let flexed = joints(&bus);
     assert!(largest_change(&flexed, &rest) > 0.2, "flexed: {flexed:?} from {rest:?}");
 
-    write_ok(&mut bus, 1, addr::TORQUE_ENABLE, &[0]);
+    write_ok(&mut bus, 1, addr::TORQUE_ENABLE.address(), &[0]);
     let off_at = spool_ticks(&bus, 1);
     for _ in 0..40 {
         settle(&mut bus, 50);
@@ -157,15 +160,15 @@ fn a_slack_string_stops_an_unpowered_spool() {
     let mut bus = bus_for("test-finger.ron");
     let fdp = truth(&bus, "fdp");
     // Paying out string at full speed, away from taut: the string stays slack.
-    write_ok(&mut bus, 1, addr::OPERATING_MODE, &[4]);
-    write_ok(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
+    write_ok(&mut bus, 1, addr::OPERATING_MODE.address(), &[4]);
+    write_ok(&mut bus, 1, addr::TORQUE_ENABLE.address(), &[1]);
     goal(&mut bus, 1, ticks_winding(&fdp, -200.0));
     settle(&mut bus, 300);
     let speed = bus.servo(1).unwrap().spool_velocity_rad_s();
     assert!(speed.abs() > 1.0, "paying out at {speed} rad/s");
     assert_eq!(plant(&bus).tension_n("fdp"), Some(0.0), "slack");
 
-    write_ok(&mut bus, 1, addr::TORQUE_ENABLE, &[0]);
+    write_ok(&mut bus, 1, addr::TORQUE_ENABLE.address(), &[0]);
     settle(&mut bus, 100);
     let stopped_at = spool_ticks(&bus, 1);
     settle(&mut bus, 2000);
@@ -181,15 +184,15 @@ fn an_overload_shutdown_leaves_the_finger_where_it_was() {
     let fdp = truth(&bus, "fdp");
     // Winding the deep flexor far past what the finger allows: the spool stalls at its
     // current limit against the flexed finger until the servo shuts down on Overload.
-    write_ok(&mut bus, 1, addr::OPERATING_MODE, &[4]);
-    write_ok(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
+    write_ok(&mut bus, 1, addr::OPERATING_MODE.address(), &[4]);
+    write_ok(&mut bus, 1, addr::TORQUE_ENABLE.address(), &[1]);
     goal(&mut bus, 1, ticks_winding(&fdp, 150.0));
     while bus.servo(1).unwrap().torque_enabled() {
         assert!(bus.now().0 < Duration::from_secs(10), "no overload");
         settle(&mut bus, 5);
     }
-    let r = read(&mut bus, 1, addr::HARDWARE_ERROR_STATUS, 1).unwrap();
-    assert_eq!(r.data, vec![hardware_error::OVERLOAD], "shut down on overload");
+    let r = read(&mut bus, 1, addr::HARDWARE_ERROR_STATUS.address(), 1).unwrap();
+    assert_eq!(r.data, vec![HardwareErrorStatus::OVERLOAD], "shut down on overload");
     let shut_down = joints(&bus);
     assert!(largest_change(&shut_down, &rest) > 0.5, "flexed hard: {shut_down:?} from {rest:?}");
 

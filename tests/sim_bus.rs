@@ -7,10 +7,11 @@ use std::time::Duration;
 
 use sim_support::*;
 use tendon::bus::Transport;
+use tendon::dynamixel::control_table::regs as addr;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::packet;
 use tendon::sim::faults::{Fault, FaultInjector};
-use tendon::sim::servo::{addr, ServoPhysics};
+use tendon::sim::servo::ServoPhysics;
 use tendon::sim::{SimBus, SpringStop, SpringStopPlant};
 
 const BAUD: u32 = 1_000_000;
@@ -36,7 +37,7 @@ fn a_read_takes_exactly_the_wire_time_plus_the_return_delay() {
     let (got, elapsed) = exchange_n(&mut bus, 1, READ, &[132, 0, 4, 0], 1, WAIT);
     assert_eq!(got.len(), 1);
     assert_eq!(elapsed, wire_time(14 + 15, BAUD));
-    write(&mut bus, 1, addr::RETURN_DELAY_TIME, &[250]);
+    write(&mut bus, 1, addr::RETURN_DELAY_TIME.address(), &[250]);
     let (_, elapsed) = exchange_n(&mut bus, 1, READ, &[132, 0, 4, 0], 1, WAIT);
     assert_eq!(elapsed, wire_time(14 + 15, BAUD) + Duration::from_micros(500));
 }
@@ -45,7 +46,7 @@ fn a_read_takes_exactly_the_wire_time_plus_the_return_delay() {
 fn sync_read_replies_in_the_order_asked_one_after_another() {
     let mut bus = bus_with(3);
     for id in 1..=3 {
-        write(&mut bus, id, addr::RETURN_DELAY_TIME, &[50]); // 100 µs each
+        write(&mut bus, id, addr::RETURN_DELAY_TIME.address(), &[50]); // 100 µs each
     }
     let params = [132, 0, 4, 0, 3, 1, 2];
     let (got, elapsed) = exchange_n(&mut bus, 0xFE, SYNC_READ, &params, 3, WAIT);
@@ -59,8 +60,8 @@ fn sync_read_replies_in_the_order_asked_one_after_another() {
 fn fast_sync_read_is_one_combined_reply_on_the_wire_time() {
     let mut bus = bus_with(3);
     for (id, goal) in [(1, 100i32), (2, 2000), (3, 4000)] {
-        write(&mut bus, id, addr::TORQUE_ENABLE, &[1]);
-        write(&mut bus, id, addr::GOAL_POSITION, &goal.to_le_bytes());
+        write(&mut bus, id, addr::TORQUE_ENABLE.address(), &[1]);
+        write(&mut bus, id, addr::GOAL_POSITION.address(), &goal.to_le_bytes());
     }
     bus.sleep(Duration::from_secs(2));
     let params = [132, 0, 4, 0, 2, 3, 1];
@@ -183,7 +184,11 @@ fn a_packet_split_by_a_long_gap_is_dropped() {
 #[test]
 fn changing_a_servos_baud_rate_is_observable() {
     let mut bus = bus_with(2);
-    assert_eq!(write(&mut bus, 2, addr::BAUD_RATE, &[4]).unwrap().error, 0, "answered at the old rate");
+    assert_eq!(
+        write(&mut bus, 2, addr::BAUD_RATE.address(), &[4]).unwrap().error,
+        0,
+        "answered at the old rate"
+    );
     let (got, _) = exchange(&mut bus, 0xFE, PING, &[], WAIT);
     assert_eq!(got.iter().map(|s| s.id).collect::<Vec<_>>(), vec![1]);
     bus.set_baud_rate(2_000_000).unwrap();
@@ -196,13 +201,13 @@ fn changing_a_servos_baud_rate_is_observable() {
 fn secondary_id_executes_silently() {
     let mut bus = bus_with(2);
     for id in [1, 2] {
-        write(&mut bus, id, addr::SECONDARY_ID, &[100]);
+        write(&mut bus, id, addr::SECONDARY_ID.address(), &[100]);
     }
     let (got, _) = exchange(&mut bus, 100, WRITE, &[65, 0, 1], WAIT);
     assert!(got.is_empty());
     assert_eq!(read(&mut bus, 1, 65, 1).unwrap().data, vec![1]);
     assert_eq!(read(&mut bus, 2, 65, 1).unwrap().data, vec![1]);
-    exchange(&mut bus, 100, WRITE, &[addr::RETURN_DELAY_TIME as u8, 0, 9], WAIT);
+    exchange(&mut bus, 100, WRITE, &[addr::RETURN_DELAY_TIME.address() as u8, 0, 9], WAIT);
     assert_eq!(bus.servo(1).unwrap().return_delay_ns(), 0, "EEPROM is not writable through it");
 }
 
@@ -217,15 +222,15 @@ fn present_current_follows_a_spring_load() {
         stop_max_rad: 10.0,
     };
     bus.set_plant(Box::new(SpringStopPlant::new(vec![spring])));
-    write(&mut bus, 1, addr::OPERATING_MODE, &[4]);
-    write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
-    write(&mut bus, 1, addr::GOAL_POSITION, &2048i32.to_le_bytes()); // half a turn: pi rad
+    write(&mut bus, 1, addr::OPERATING_MODE.address(), &[4]);
+    write(&mut bus, 1, addr::TORQUE_ENABLE.address(), &[1]);
+    write(&mut bus, 1, addr::GOAL_POSITION.address(), &2048i32.to_le_bytes()); // half a turn: pi rad
     bus.sleep(Duration::from_secs(2));
     let servo = bus.servo(1).unwrap();
     let load = servo.load_torque_nm();
     assert!((load + 0.2 * servo.spool_angle_rad()).abs() < 1e-9, "the plant's torque is what the servo felt");
     let kt = Model::Xc330T288.motor().torque_constant_nm_per_a();
-    let r = read(&mut bus, 1, addr::PRESENT_CURRENT, 2).unwrap();
+    let r = read(&mut bus, 1, addr::PRESENT_CURRENT.address(), 2).unwrap();
     let ma = f64::from(i16::from_le_bytes([r.data[0], r.data[1]]));
     assert!((ma / 1000.0 * kt + load).abs() < 0.01, "present current {ma} mA carries the {load:.3} N·m load");
 }
@@ -241,15 +246,15 @@ fn a_hard_stop_stalls_the_spool_into_overload() {
         stop_max_rad: 1.0,
     };
     bus.set_plant(Box::new(SpringStopPlant::new(vec![stop])));
-    write(&mut bus, 1, addr::OPERATING_MODE, &[4]);
-    write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
-    write(&mut bus, 1, addr::GOAL_POSITION, &4000i32.to_le_bytes());
+    write(&mut bus, 1, addr::OPERATING_MODE.address(), &[4]);
+    write(&mut bus, 1, addr::TORQUE_ENABLE.address(), &[1]);
+    write(&mut bus, 1, addr::GOAL_POSITION.address(), &4000i32.to_le_bytes());
     bus.sleep(Duration::from_millis(500));
-    assert_eq!(read(&mut bus, 1, addr::HARDWARE_ERROR_STATUS, 1).unwrap().data, vec![0], "not yet");
+    assert_eq!(read(&mut bus, 1, addr::HARDWARE_ERROR_STATUS.address(), 1).unwrap().data, vec![0], "not yet");
     let angle = bus.servo(1).unwrap().spool_angle_rad();
     assert!(angle > 1.0 && angle < 1.1, "held at the stop: {angle}");
     bus.sleep(Duration::from_millis(1000));
-    let r = read(&mut bus, 1, addr::HARDWARE_ERROR_STATUS, 1).unwrap();
+    let r = read(&mut bus, 1, addr::HARDWARE_ERROR_STATUS.address(), 1).unwrap();
     assert_eq!((r.error, r.data[0]), (0x80, 0x20));
     assert!(!bus.servo(1).unwrap().torque_enabled());
 }
@@ -342,9 +347,9 @@ fn late_replies_arrive_late() {
 fn a_stalled_spool_fault_fires_at_its_time() {
     let mut bus = bus_with(1);
     bus.set_faults(FaultInjector::new(1, vec![Fault::StalledSpool { id: 1, from_s: 0.5 }]));
-    write(&mut bus, 1, addr::OPERATING_MODE, &[1]);
-    write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
-    write(&mut bus, 1, addr::GOAL_VELOCITY, &100i32.to_le_bytes());
+    write(&mut bus, 1, addr::OPERATING_MODE.address(), &[1]);
+    write(&mut bus, 1, addr::TORQUE_ENABLE.address(), &[1]);
+    write(&mut bus, 1, addr::GOAL_VELOCITY.address(), &100i32.to_le_bytes());
     bus.sleep(Duration::from_millis(400));
     assert!(bus.servo(1).unwrap().spool_velocity_rad_s() > 2.0);
     bus.sleep(Duration::from_millis(200));
@@ -355,8 +360,8 @@ fn a_stalled_spool_fault_fires_at_its_time() {
 #[test]
 fn two_servos_with_one_id_collide_on_the_wire() {
     let mut bus = bus_with(2);
-    write(&mut bus, 2, addr::RETURN_DELAY_TIME, &[0]);
-    assert_eq!(write(&mut bus, 2, addr::ID, &[1]).unwrap().error, 0, "ID 2 becomes 1");
+    write(&mut bus, 2, addr::RETURN_DELAY_TIME.address(), &[0]);
+    assert_eq!(write(&mut bus, 2, addr::ID.address(), &[1]).unwrap().error, 0, "ID 2 becomes 1");
     assert_eq!(bus.servos().iter().filter(|s| s.id() == 1).count(), 2);
     // Both answer at once. Identical replies (same temperature) overlay intact...
     let (got, _) = exchange_raw(&mut bus, &packet_read(146, 1), WAIT);
@@ -389,11 +394,11 @@ fn packet_read(address: u16, length: u16) -> Vec<u8> {
 #[test]
 fn replies_are_byte_stuffed_when_their_data_holds_a_header() {
     let mut bus = bus_with(1);
-    write(&mut bus, 1, addr::OPERATING_MODE, &[4]);
+    write(&mut bus, 1, addr::OPERATING_MODE.address(), &[4]);
     // -131073 = FF FF FD FF little-endian: the header pattern inside the data.
-    let r = write(&mut bus, 1, addr::GOAL_POSITION, &(-131_073i32).to_le_bytes()).unwrap();
+    let r = write(&mut bus, 1, addr::GOAL_POSITION.address(), &(-131_073i32).to_le_bytes()).unwrap();
     assert_eq!(r.error, 0);
-    let request = packet_read(addr::GOAL_POSITION, 4);
+    let request = packet_read(addr::GOAL_POSITION.address(), 4);
     bus.write_all(&request).unwrap();
     let deadline = bus.now() + WAIT;
     let mut wire = Vec::new();

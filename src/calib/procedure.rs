@@ -46,7 +46,10 @@ use crate::bus::Transport;
 use crate::control::fault::SafeState;
 use crate::control::interrupt::StopCause;
 use crate::control::safe_state::{self, SafeReport, SafeServo};
-use crate::dynamixel::control_table::Model;
+use crate::dynamixel::control_table::{
+    Model, OperatingMode, BUS_WATCHDOG, CURRENT_LIMIT, GOAL_CURRENT, GOAL_POSITION, LED, OPERATING_MODE,
+    PRESENT_CURRENT, PRESENT_POSITION, TORQUE_ENABLE,
+};
 use crate::dynamixel::{Client, DriverError};
 use crate::hand::Hand;
 use crate::solve::{self, Equilibrium, Forward, SimultaneousOptions};
@@ -217,14 +220,6 @@ struct Servo {
     id: u8,
     info: ServoInfo,
     model: Model,
-    torque_enable: u16,
-    operating_mode: u16,
-    goal_current: u16,
-    goal_position: u16,
-    present_current: u16,
-    present_position: u16,
-    led: u16,
-    bus_watchdog: u16,
     ma_per_lsb: f64,
     /// The servo's Current Limit (mA): Goal Current stays below it.
     current_limit_ma: f64,
@@ -245,7 +240,7 @@ struct Spool {
     /// Taut at the reference pose (from the search), once known.
     taut_ticks: Option<i32>,
     /// The Bus Watchdog the servo had (raw, 20 ms units), put back at the end.
-    watchdog_raw: u8,
+    watchdog_raw: i8,
     /// Why the servo is not used: it did not answer, or refused to be driven.
     silent: Option<String>,
 }
@@ -345,10 +340,9 @@ impl<T: Transport> Rig<'_, T> {
             if !left.is_zero() || d >= KEEP_ALIVE {
                 // A Sync Write (LED off) feeds every watchdog and asks no reply, so nothing
                 // late can be mistaken for the answer to what comes next.
-                let led = self.spools[0].servo.led;
                 let items: Vec<(u8, [u8; 1])> =
                     self.spools.iter().filter(|s| s.silent.is_none()).map(|s| (s.servo.id, [0u8])).collect();
-                let _ = self.client.sync_write(led, &items);
+                let _ = self.client.sync_write(LED.address(), &items);
             }
         }
         self.check_stop()
@@ -361,8 +355,8 @@ impl<T: Transport> Rig<'_, T> {
     fn set_current(&mut self, s: usize, ma: f64) -> Result<(), CalibError> {
         let ma = self.safe_current_ma(s, ma);
         let sv = self.spools[s].servo;
-        let raw = (ma / sv.ma_per_lsb).round() as u16;
-        with_retries(self.client, |c| c.write_u16(sv.id, sv.goal_current, raw))
+        let raw = (ma / sv.ma_per_lsb).round().clamp(0.0, f64::from(i16::MAX)) as i16;
+        with_retries(self.client, |c| c.write(sv.id, GOAL_CURRENT, raw))
             .map_err(bus_err(sv.id, "writing Goal Current"))?;
         Ok(())
     }
@@ -370,14 +364,14 @@ impl<T: Transport> Rig<'_, T> {
     fn set_goal(&mut self, s: usize, ticks: i32) -> Result<(), CalibError> {
         self.check_stop()?;
         let sv = self.spools[s].servo;
-        with_retries(self.client, |c| c.write_i32(sv.id, sv.goal_position, ticks))
+        with_retries(self.client, |c| c.write(sv.id, GOAL_POSITION, ticks))
             .map_err(bus_err(sv.id, "writing Goal Position"))?;
         Ok(())
     }
 
     fn position(&mut self, s: usize) -> Result<i32, CalibError> {
         let sv = self.spools[s].servo;
-        Ok(with_retries(self.client, |c| c.read_i32(sv.id, sv.present_position))
+        Ok(with_retries(self.client, |c| c.read(sv.id, PRESENT_POSITION))
             .map_err(bus_err(sv.id, "reading Present Position"))?
             .value)
     }
@@ -385,7 +379,7 @@ impl<T: Transport> Rig<'_, T> {
     /// Present current as tension sees it: positive when the tendon pulls.
     fn pull_current_ma(&mut self, s: usize) -> Result<f64, CalibError> {
         let sv = self.spools[s].servo;
-        let raw = with_retries(self.client, |c| c.read_i16(sv.id, sv.present_current))
+        let raw = with_retries(self.client, |c| c.read(sv.id, PRESENT_CURRENT))
             .map_err(bus_err(sv.id, "reading Present Current"))?
             .value;
         Ok(f64::from(raw) * sv.ma_per_lsb * self.spools[s].direction)
@@ -405,25 +399,24 @@ impl<T: Transport> Rig<'_, T> {
     fn prepare(&mut self, s: usize) -> Result<i32, CalibError> {
         let sv = self.spools[s].servo;
         let id = sv.id;
-        self.client.write_u8(id, sv.torque_enable, 0).map_err(bus_err(id, "turning torque off"))?;
+        self.client.write(id, TORQUE_ENABLE, 0).map_err(bus_err(id, "turning torque off"))?;
         self.client
-            .write_u8(id, sv.operating_mode, 5)
+            .write(id, OPERATING_MODE, OperatingMode::CurrentBasedPosition.raw())
             .map_err(bus_err(id, "setting current-based position mode"))?;
         // A configured Bus Watchdog stays on, widened to a second for the run: a loaded
         // host may pause longer than 100 ms, and a tripped servo refuses every goal.
-        let watchdog =
-            self.client.read_u8(id, sv.bus_watchdog).map_err(bus_err(id, "reading Bus Watchdog"))?.value;
+        let watchdog = self.client.read(id, BUS_WATCHDOG).map_err(bus_err(id, "reading Bus Watchdog"))?.value;
         self.spools[s].watchdog_raw = watchdog;
         if watchdog != 0 {
-            self.client.write_u8(id, sv.bus_watchdog, 0).map_err(bus_err(id, "clearing Bus Watchdog"))?;
+            self.client.write(id, BUS_WATCHDOG, 0).map_err(bus_err(id, "clearing Bus Watchdog"))?;
             self.client
-                .write_u8(id, sv.bus_watchdog, CALIBRATION_WATCHDOG_RAW)
+                .write(id, BUS_WATCHDOG, CALIBRATION_WATCHDOG_RAW)
                 .map_err(bus_err(id, "widening Bus Watchdog"))?;
         }
         self.set_current(s, self.options.search_current_ma)?;
         let here = self.position(s)?;
         self.set_goal(s, here)?;
-        self.client.write_u8(id, sv.torque_enable, 1).map_err(bus_err(id, "turning torque on"))?;
+        self.client.write(id, TORQUE_ENABLE, 1).map_err(bus_err(id, "turning torque on"))?;
         Ok(here)
     }
 
@@ -615,7 +608,7 @@ const REDRIVE_MARGIN: f64 = 0.8;
 const KEEP_ALIVE: Duration = Duration::from_millis(40);
 
 /// Bus Watchdog during a run (raw, 20 ms units): 1 s.
-const CALIBRATION_WATCHDOG_RAW: u8 = 50;
+const CALIBRATION_WATCHDOG_RAW: i8 = 50;
 
 /// Moment arms below this (mm) do not count as spanning a joint.
 const MIN_ARM_MM: f64 = 0.5;
@@ -823,8 +816,8 @@ pub fn calibrate<T: Transport>(
     run.safe = safe_state::enter(client, &servos, SafeState::TorqueOff);
     // Each servo's own Bus Watchdog back (the safe state cleared it); with torque off it
     // stops nothing, and a servo that does not take it is already in the report.
-    for (id, address, raw) in watchdogs {
-        let _ = client.write_u8(id, address, raw);
+    for (id, raw) in watchdogs {
+        let _ = client.write(id, BUS_WATCHDOG, raw);
     }
     run.unfinished = selected
         .iter()
@@ -843,7 +836,7 @@ struct Session {
     /// Every servo written to, from its first write.
     servos: Vec<SafeServo>,
     /// (ID, address, raw) of each servo's own Bus Watchdog, put back at the end.
-    watchdogs: Vec<(u8, u16, u8)>,
+    watchdogs: Vec<(u8, i8)>,
     run: CalibrationRun,
 }
 
@@ -890,13 +883,8 @@ fn measure<T: Transport>(
         };
         let model_number = ping.model_number.unwrap_or(0);
         let model = Model::from_number(model_number).ok_or(CalibError::UnknownModel { id, model_number })?;
-        let table = model.table();
-        let addr = |name: &str| {
-            table.register(name).map(|r| r.address).ok_or(CalibError::UnknownModel { id, model_number })
-        };
         let ma_per_lsb = model.current_a_per_lsb() * 1000.0;
-        let limit_raw =
-            client.read_u16(id, addr("current_limit")?).map_err(bus_err(id, "reading Current Limit"))?.value;
+        let limit_raw = client.read(id, CURRENT_LIMIT).map_err(bus_err(id, "reading Current Limit"))?.value;
         let servo = Servo {
             id,
             info: ServoInfo {
@@ -905,14 +893,6 @@ fn measure<T: Transport>(
                 firmware_version: ping.firmware_version.unwrap_or(0),
             },
             model,
-            torque_enable: addr("torque_enable")?,
-            operating_mode: addr("operating_mode")?,
-            goal_current: addr("goal_current")?,
-            goal_position: addr("goal_position")?,
-            present_current: addr("present_current")?,
-            present_position: addr("present_position")?,
-            led: addr("led")?,
-            bus_watchdog: addr("bus_watchdog")?,
             ma_per_lsb,
             current_limit_ma: f64::from(limit_raw) * ma_per_lsb,
             torque_constant_nm_per_a: model.motor().torque_constant_nm_per_a(),
@@ -968,14 +948,14 @@ fn measure<T: Transport>(
             let prepared = rig.prepare(s);
             let raw = rig.spools[s].watchdog_raw;
             if (1..=127).contains(&raw) {
-                session.watchdogs.push((sv.id, sv.bus_watchdog, raw));
+                session.watchdogs.push((sv.id, raw));
             }
             match prepared {
                 Ok(ticks) => rig.spools[s].start_ticks = ticks,
                 // A servo that refuses (a latched hardware error keeps torque off) is left
                 // alone like a silent one.
                 Err(e) => {
-                    let _ = rig.client.write_u8(sv.id, sv.torque_enable, 0);
+                    let _ = rig.client.write(sv.id, TORQUE_ENABLE, 0);
                     rig.spools[s].silent = Some(format!("it cannot be driven: {e}"));
                 }
             }

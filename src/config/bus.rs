@@ -14,17 +14,18 @@ use std::ops::RangeInclusive;
 use std::time::Duration;
 
 use super::models::{baud_code, baud_from_code, find_model, find_model_number, MODELS};
-use super::registers::{
-    describe, register_writes, Register, BAUD_RATE, CONFIG_REGISTERS, ID, STATUS_RETURN_LEVEL, TORQUE_ENABLE,
-};
-use super::{diff_registers, servo_config_from_registers, Area, ConfigError, RegisterDiff, ServoConfig};
+use super::registers::{describe, register_writes, CONFIG_REGISTERS};
+use super::{diff_registers, servo_config_from_registers, ConfigError, RegisterDiff, ServoConfig};
 use super::{ServoConfigFile, StatusReturnLevel};
 use crate::bus::Transport;
+use crate::dynamixel::control_table::{
+    Area, Item, BAUD_RATE, ID, PROFILE_VELOCITY, STATUS_RETURN_LEVEL, TORQUE_ENABLE,
+};
 use crate::dynamixel::{Client, DriverError};
 
 /// First and one-past-last address of the block holding every configuration register.
-const BLOCK_START: u16 = 7;
-const BLOCK_END: u16 = 116;
+const BLOCK_START: u16 = ID.address();
+const BLOCK_END: u16 = PROFILE_VELOCITY.end();
 
 /// Time a servo takes to come back after an EEPROM write of its ID or baud rate.
 const SETTLE: Duration = Duration::from_millis(20);
@@ -34,14 +35,12 @@ pub type RegisterValues = HashMap<&'static str, u32>;
 
 /// Reads every configuration register (and Torque Enable) of `id` in one Read.
 pub fn read_registers<T: Transport>(client: &mut Client<T>, id: u8) -> Result<RegisterValues, ConfigError> {
-    let reply = client.read(id, BLOCK_START, BLOCK_END - BLOCK_START).map_err(|source| ConfigError::Bus {
-        id,
-        action: "reading the configuration registers",
-        source,
-    })?;
+    let reply = client
+        .read_bytes(id, BLOCK_START, BLOCK_END - BLOCK_START)
+        .map_err(|source| ConfigError::Bus { id, action: "reading the configuration registers", source })?;
     let block = reply.value;
     let mut values = RegisterValues::new();
-    for r in CONFIG_REGISTERS.iter().chain([&TORQUE_ENABLE, &STATUS_RETURN_LEVEL]) {
+    for r in CONFIG_REGISTERS.iter().chain([&TORQUE_ENABLE.item(), &STATUS_RETURN_LEVEL.item()]) {
         let at = usize::from(r.address - BLOCK_START);
         let Some(bytes) = block.get(at..at + usize::from(r.size)) else {
             return Err(ConfigError::MissingRegister { id, register: r.name });
@@ -99,15 +98,16 @@ fn differences(
     if servo.baud != port_baud {
         let limits = model_of(servo)?;
         let wanted = u32::from(baud_code(limits, servo.baud).unwrap_or(u8::MAX));
-        let actual = values.get(BAUD_RATE.name).copied();
+        let actual = values.get(BAUD_RATE.name()).copied();
         diffs.insert(
             0,
             RegisterDiff {
-                register: BAUD_RATE,
+                register: BAUD_RATE.item(),
                 wanted_raw: wanted,
                 actual_raw: actual,
-                wanted_shown: describe(BAUD_RATE, wanted, limits, false),
-                actual_shown: actual.map_or("not read".into(), |a| describe(BAUD_RATE, a, limits, false)),
+                wanted_shown: describe(BAUD_RATE.item(), wanted, limits, false),
+                actual_shown: actual
+                    .map_or("not read".into(), |a| describe(BAUD_RATE.item(), a, limits, false)),
             },
         );
     }
@@ -163,7 +163,7 @@ pub struct ApplyOptions {
 /// One register write that was done (or would be, in a dry run).
 #[derive(Clone, Debug, PartialEq)]
 pub struct WriteDone {
-    pub register: Register,
+    pub register: Item,
     pub before_raw: u32,
     pub raw: u32,
     pub before_shown: String,
@@ -298,11 +298,11 @@ impl ApplyReport {
 fn write_raw<T: Transport>(
     client: &mut Client<T>,
     id: u8,
-    register: Register,
+    register: Item,
     raw: u32,
 ) -> Result<(), DriverError> {
     let bytes = raw.to_le_bytes();
-    client.write(id, register.address, &bytes[..usize::from(register.size)]).map(|_| ())
+    client.write_bytes(id, register.address, &bytes[..usize::from(register.size)]).map(|_| ())
 }
 
 /// Writes back `done` in reverse order (torque must be off for EEPROM items); returns
@@ -313,9 +313,7 @@ fn undo<T: Transport>(
     done: &[WriteDone],
 ) -> (Vec<&'static str>, Vec<&'static str>) {
     let (mut restored, mut failed) = (Vec::new(), Vec::new());
-    if done.iter().any(|w| w.register.area == Area::Eeprom)
-        && write_raw(client, id, TORQUE_ENABLE, 0).is_err()
-    {
+    if done.iter().any(|w| w.register.area == Area::Eeprom) && client.write(id, TORQUE_ENABLE, 0).is_err() {
         failed.extend(done.iter().map(|w| w.register.name));
         return (restored, failed);
     }
@@ -330,10 +328,10 @@ fn undo<T: Transport>(
 
 /// Turns torque back on if it was on and is now off; returns the state read back.
 fn restore_torque<T: Transport>(client: &mut Client<T>, id: u8, was_on: bool) -> Option<bool> {
-    let now_on = client.read_u8(id, TORQUE_ENABLE.address).ok().map(|r| r.value == 1);
+    let now_on = client.read(id, TORQUE_ENABLE).ok().map(|r| r.value == 1);
     if was_on && now_on == Some(false) {
-        let _ = write_raw(client, id, TORQUE_ENABLE, 1);
-        return client.read_u8(id, TORQUE_ENABLE.address).ok().map(|r| r.value == 1);
+        let _ = client.write(id, TORQUE_ENABLE, 1);
+        return client.read(id, TORQUE_ENABLE).ok().map(|r| r.value == 1);
     }
     now_on
 }
@@ -344,7 +342,7 @@ fn planned_writes(servo: &ServoConfig, values: &RegisterValues) -> Result<Vec<Wr
     let time_based_before = values.get("drive_mode").is_some_and(|d| d & 0x04 != 0);
     Ok(register_writes(servo)?
         .into_iter()
-        .filter(|w| w.register != TORQUE_ENABLE)
+        .filter(|w| w.register != TORQUE_ENABLE.item())
         .filter_map(|w| {
             let before = values.get(w.register.name).copied()?;
             (before != w.raw).then(|| WriteDone {
@@ -424,7 +422,7 @@ pub fn apply<T: Transport>(
             }
             Presence::Found { .. } => {
                 let values = read_registers(client, servo.id)?;
-                let torque_on = values.get(TORQUE_ENABLE.name) == Some(&1);
+                let torque_on = values.get(TORQUE_ENABLE.name()) == Some(&1);
                 let writes = planned_writes(servo, &values)?;
                 if options.dry_run {
                     report.servos.push(ServoApply {
@@ -494,10 +492,10 @@ fn apply_servo<T: Transport>(
     let id = servo.id;
     let needs_torque_off = torque_on && writes.iter().any(|w| w.register.area == Area::Eeprom);
     if needs_torque_off {
-        if let Err(e) = write_raw(client, id, TORQUE_ENABLE, 0) {
+        if let Err(e) = client.write(id, TORQUE_ENABLE, 0) {
             return Ok((
                 ServoOutcome::Refused {
-                    register: TORQUE_ENABLE.name,
+                    register: TORQUE_ENABLE.name(),
                     raw: 0,
                     shown: "off".into(),
                     error: e.to_string(),
@@ -510,11 +508,11 @@ fn apply_servo<T: Transport>(
     }
     // The Status Return Level goes last: it may silence the replies confirming the rest.
     let (mut main, last): (Vec<WriteDone>, Vec<WriteDone>) =
-        writes.into_iter().partition(|w| w.register != STATUS_RETURN_LEVEL);
+        writes.into_iter().partition(|w| w.register != STATUS_RETURN_LEVEL.item());
     main.extend(last);
     let mut done: Vec<WriteDone> = Vec::new();
     for w in main {
-        let level_change = w.register == STATUS_RETURN_LEVEL;
+        let level_change = w.register == STATUS_RETURN_LEVEL.item();
         let result = write_raw(client, id, w.register, w.raw);
         if let Err(e) = result {
             let (restored, not_restored) = undo(client, id, &done);
@@ -600,12 +598,12 @@ pub fn change_id<T: Transport>(
         return Ok(check);
     }
     let torque = client
-        .read_u8(from, TORQUE_ENABLE.address)
+        .read(from, TORQUE_ENABLE)
         .map_err(|source| ConfigError::Bus { id: from, action: "reading torque enable", source })?
         .value;
     let step = |client: &mut Client<T>| -> Result<(), DriverError> {
-        write_raw(client, from, TORQUE_ENABLE, 0)?;
-        write_raw(client, from, ID, u32::from(to))
+        client.write(from, TORQUE_ENABLE, 0).map(|_| ())?;
+        client.write(from, ID, to).map(|_| ())
     };
     if let Err(e) = step(client) {
         return Ok(AddressChange::IdNotConfirmed { from, to, error: e.to_string() });
@@ -614,7 +612,7 @@ pub fn change_id<T: Transport>(
     match client.ping(to) {
         Ok(_) => {
             if torque == 1 {
-                let _ = write_raw(client, to, TORQUE_ENABLE, 1);
+                let _ = client.write(to, TORQUE_ENABLE, 1);
             }
             Ok(AddressChange::IdChanged { from, to })
         }
@@ -637,9 +635,9 @@ fn change_baud<T: Transport>(
         field: "baud",
         reason: format!("{} cannot run at {} bps", limits.name, servo.baud),
     })?;
-    let torque = client.read_u8(id, TORQUE_ENABLE.address).map(|r| r.value == 1).unwrap_or(false);
-    let wrote = write_raw(client, id, TORQUE_ENABLE, 0)
-        .and_then(|()| write_raw(client, id, BAUD_RATE, u32::from(code)));
+    let torque = client.read(id, TORQUE_ENABLE).map(|r| r.value == 1).unwrap_or(false);
+    let wrote =
+        client.write(id, TORQUE_ENABLE, 0).and_then(|_| client.write(id, BAUD_RATE, code)).map(|_| ());
     let switch = |client: &mut Client<T>, baud: u32| {
         client.transport_mut().set_baud_rate(baud).map_err(|e| ConfigError::Bus {
             id,
@@ -651,7 +649,7 @@ fn change_baud<T: Transport>(
         switch(client, port_baud)?;
         let answers_at_old = client.ping(id).is_ok();
         if answers_at_old && torque {
-            let _ = write_raw(client, id, TORQUE_ENABLE, 1);
+            let _ = client.write(id, TORQUE_ENABLE, 1);
         }
         Ok(AddressChange::BaudNotConfirmed { id, from: port_baud, to: servo.baud, answers_at_old })
     };
@@ -665,7 +663,7 @@ fn change_baud<T: Transport>(
         return not_confirmed(client);
     }
     if torque {
-        let _ = write_raw(client, id, TORQUE_ENABLE, 1);
+        let _ = client.write(id, TORQUE_ENABLE, 1);
     }
     switch(client, port_baud)?;
     Ok(AddressChange::BaudChanged { id, from: port_baud, to: servo.baud })
@@ -702,7 +700,7 @@ pub fn pull<T: Transport>(
         match servo_config_from_registers(limits, &|name| values.get(name).copied()) {
             Ok(mut servo) => {
                 // The port's baud is the one it answered at, whatever the register says.
-                if let Some(code) = values.get(BAUD_RATE.name).and_then(|&c| u8::try_from(c).ok()) {
+                if let Some(code) = values.get(BAUD_RATE.name()).and_then(|&c| u8::try_from(c).ok()) {
                     servo.baud = baud_from_code(code).unwrap_or(servo.baud);
                 }
                 servos.push(servo);

@@ -16,8 +16,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+pub use crate::dynamixel::control_table::{OperatingMode, StatusReturnLevel};
 pub use registers::{
-    diff_registers, register_writes, servo_config_from_registers, Area, Register, RegisterDiff, RegisterWrite,
+    diff_registers, register_writes, servo_config_from_registers, RegisterDiff, RegisterWrite,
 };
 
 /// Errors of the configuration layer.
@@ -102,48 +103,6 @@ pub struct DriveMode {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum OperatingMode {
-    Current,
-    Velocity,
-    Position,
-    ExtendedPosition,
-    CurrentBasedPosition,
-    Pwm,
-}
-
-impl OperatingMode {
-    pub fn raw(self) -> u8 {
-        match self {
-            OperatingMode::Current => 0,
-            OperatingMode::Velocity => 1,
-            OperatingMode::Position => 3,
-            OperatingMode::ExtendedPosition => 4,
-            OperatingMode::CurrentBasedPosition => 5,
-            OperatingMode::Pwm => 16,
-        }
-    }
-
-    pub fn from_raw(raw: u8) -> Option<OperatingMode> {
-        [
-            OperatingMode::Current,
-            OperatingMode::Velocity,
-            OperatingMode::Position,
-            OperatingMode::ExtendedPosition,
-            OperatingMode::CurrentBasedPosition,
-            OperatingMode::Pwm,
-        ]
-        .into_iter()
-        .find(|m| m.raw() == raw)
-    }
-
-    /// Multi-turn modes, the only ones a spool can use: a spool's range crosses the
-    /// 0/4095 wrap of single-turn position mode.
-    pub fn suits_a_spool(self) -> bool {
-        matches!(self, OperatingMode::ExtendedPosition | OperatingMode::CurrentBasedPosition)
-    }
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PositionLimits {
     pub min_ticks: u32,
@@ -178,27 +137,6 @@ pub enum Profile {
     },
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum StatusReturnLevel {
-    /// Replies to Ping only.
-    PingOnly,
-    /// Replies to Ping and reads.
-    Read,
-    /// Replies to every instruction.
-    All,
-}
-
-impl StatusReturnLevel {
-    pub fn raw(self) -> u8 {
-        self as u8
-    }
-    pub fn from_raw(raw: u8) -> Option<StatusReturnLevel> {
-        [StatusReturnLevel::PingOnly, StatusReturnLevel::Read, StatusReturnLevel::All]
-            .get(usize::from(raw))
-            .copied()
-    }
-}
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum ShutdownCondition {
     InputVoltage,
@@ -219,12 +157,13 @@ impl ShutdownCondition {
 
     /// Its bit in the Shutdown and Hardware Error Status registers.
     pub fn mask(self) -> u8 {
+        use crate::dynamixel::status::HardwareErrorStatus as H;
         match self {
-            ShutdownCondition::InputVoltage => 0x01,
-            ShutdownCondition::Overheating => 0x04,
-            ShutdownCondition::MotorEncoder => 0x08,
-            ShutdownCondition::ElectricalShock => 0x10,
-            ShutdownCondition::Overload => 0x20,
+            ShutdownCondition::InputVoltage => H::INPUT_VOLTAGE,
+            ShutdownCondition::Overheating => H::OVERHEATING,
+            ShutdownCondition::MotorEncoder => H::MOTOR_ENCODER,
+            ShutdownCondition::ElectricalShock => H::ELECTRICAL_SHOCK,
+            ShutdownCondition::Overload => H::OVERLOAD,
         }
     }
 }

@@ -3,8 +3,8 @@
 
 use std::sync::LazyLock;
 
-use crate::dynamixel::control_table::Model;
 pub use crate::dynamixel::control_table::BAUD_RATES;
+use crate::dynamixel::control_table::{Item, Model, BAUD_RATE, CURRENT_LIMIT};
 
 /// Limits and units of one servo model.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,14 +22,13 @@ pub struct ModelLimits {
 impl ModelLimits {
     /// The limits of `model`, from its control table.
     pub fn of(model: Model) -> ModelLimits {
-        let table = model.table();
-        let max = |name: &str| table.register(name).map_or(0, |r| r.max);
+        let max = |item: Item| item.row(model).map_or(0, |r| r.max);
         ModelLimits {
             name: model.name(),
             model_number: model.number(),
             current_unit_ma: model.current_a_per_lsb() * 1000.0,
-            current_limit_max_raw: u16::try_from(max("current_limit")).unwrap_or(0),
-            max_baud_code: u8::try_from(max("baud_rate")).unwrap_or(0),
+            current_limit_max_raw: u16::try_from(max(CURRENT_LIMIT.item())).unwrap_or(0),
+            max_baud_code: u8::try_from(max(BAUD_RATE.item())).unwrap_or(0),
         }
     }
 

@@ -14,6 +14,12 @@ use super::{
     ConfigError, DriveMode, Gains, OperatingMode, PositionLimits, Profile, ServoConfig, ShutdownCondition,
     StatusReturnLevel,
 };
+use crate::dynamixel::control_table::{
+    Item, BAUD_RATE, BUS_WATCHDOG, CURRENT_LIMIT, DRIVE_MODE, ID, MAX_POSITION_LIMIT, MIN_POSITION_LIMIT,
+    OPERATING_MODE, POSITION_D_GAIN, POSITION_I_GAIN, POSITION_P_GAIN, PROFILE_ACCELERATION,
+    PROFILE_VELOCITY, RETURN_DELAY_TIME, SHUTDOWN, STATUS_RETURN_LEVEL, TORQUE_ENABLE, VELOCITY_I_GAIN,
+    VELOCITY_P_GAIN,
+};
 use std::path::Path;
 
 /// rpm per Profile Velocity unit (velocity-based profile).
@@ -29,74 +35,32 @@ const DRIVE_REVERSE: u32 = 0x01;
 const DRIVE_TIME_BASED: u32 = 0x04;
 const DRIVE_TORQUE_ON_BY_GOAL: u32 = 0x08;
 
-/// Which memory a register lives in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Area {
-    /// Kept over power cycles; writable only with torque off.
-    Eeprom,
-    /// Reset at every power-on and reboot: re-apply after each.
-    Ram,
-}
-
-/// A control-table item this module reads or writes (same names as the manufacturer's).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Register {
-    pub name: &'static str,
-    pub address: u16,
-    pub size: u8,
-    pub area: Area,
-}
-
-const fn reg(name: &'static str, address: u16, size: u8, area: Area) -> Register {
-    Register { name, address, size, area }
-}
-
-pub const ID: Register = reg("id", 7, 1, Area::Eeprom);
-pub const BAUD_RATE: Register = reg("baud_rate", 8, 1, Area::Eeprom);
-pub const RETURN_DELAY_TIME: Register = reg("return_delay_time", 9, 1, Area::Eeprom);
-pub const DRIVE_MODE: Register = reg("drive_mode", 10, 1, Area::Eeprom);
-pub const OPERATING_MODE: Register = reg("operating_mode", 11, 1, Area::Eeprom);
-pub const CURRENT_LIMIT: Register = reg("current_limit", 38, 2, Area::Eeprom);
-pub const MAX_POSITION_LIMIT: Register = reg("max_position_limit", 48, 4, Area::Eeprom);
-pub const MIN_POSITION_LIMIT: Register = reg("min_position_limit", 52, 4, Area::Eeprom);
-pub const SHUTDOWN: Register = reg("shutdown", 63, 1, Area::Eeprom);
-pub const TORQUE_ENABLE: Register = reg("torque_enable", 64, 1, Area::Ram);
-pub const STATUS_RETURN_LEVEL: Register = reg("status_return_level", 68, 1, Area::Ram);
-pub const VELOCITY_I_GAIN: Register = reg("velocity_i_gain", 76, 2, Area::Ram);
-pub const VELOCITY_P_GAIN: Register = reg("velocity_p_gain", 78, 2, Area::Ram);
-pub const POSITION_D_GAIN: Register = reg("position_d_gain", 80, 2, Area::Ram);
-pub const POSITION_I_GAIN: Register = reg("position_i_gain", 82, 2, Area::Ram);
-pub const POSITION_P_GAIN: Register = reg("position_p_gain", 84, 2, Area::Ram);
-pub const BUS_WATCHDOG: Register = reg("bus_watchdog", 98, 1, Area::Ram);
-pub const PROFILE_ACCELERATION: Register = reg("profile_acceleration", 108, 4, Area::Ram);
-pub const PROFILE_VELOCITY: Register = reg("profile_velocity", 112, 4, Area::Ram);
-
 /// Every register a [`ServoConfig`] covers, in write order (ID and baud rate first, for
 /// reading; [`register_writes`] leaves them out).
-pub const CONFIG_REGISTERS: [Register; 17] = [
-    ID,
-    BAUD_RATE,
-    RETURN_DELAY_TIME,
-    DRIVE_MODE,
-    OPERATING_MODE,
-    CURRENT_LIMIT,
-    MAX_POSITION_LIMIT,
-    MIN_POSITION_LIMIT,
-    SHUTDOWN,
-    VELOCITY_I_GAIN,
-    VELOCITY_P_GAIN,
-    POSITION_D_GAIN,
-    POSITION_I_GAIN,
-    POSITION_P_GAIN,
-    PROFILE_ACCELERATION,
-    PROFILE_VELOCITY,
-    BUS_WATCHDOG,
+pub const CONFIG_REGISTERS: [Item; 17] = [
+    ID.item(),
+    BAUD_RATE.item(),
+    RETURN_DELAY_TIME.item(),
+    DRIVE_MODE.item(),
+    OPERATING_MODE.item(),
+    CURRENT_LIMIT.item(),
+    MAX_POSITION_LIMIT.item(),
+    MIN_POSITION_LIMIT.item(),
+    SHUTDOWN.item(),
+    VELOCITY_I_GAIN.item(),
+    VELOCITY_P_GAIN.item(),
+    POSITION_D_GAIN.item(),
+    POSITION_I_GAIN.item(),
+    POSITION_P_GAIN.item(),
+    PROFILE_ACCELERATION.item(),
+    PROFILE_VELOCITY.item(),
+    BUS_WATCHDOG.item(),
 ];
 
 /// One write: which register, the raw value, and the value in its units for people.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RegisterWrite {
-    pub register: Register,
+    pub register: Item,
     pub raw: u32,
     /// E.g. `500 mA (raw 500)`.
     pub shown: String,
@@ -116,7 +80,7 @@ pub fn current_raw(ma: f64, model: &ModelLimits) -> u32 {
 
 /// The value of `register` at `raw` in its units; `time_based` says how to read the
 /// profile registers.
-pub fn describe(register: Register, raw: u32, model: &ModelLimits, time_based: bool) -> String {
+pub fn describe(register: Item, raw: u32, model: &ModelLimits, time_based: bool) -> String {
     let shown = match register.name {
         "baud_rate" => match baud_from_code(raw.min(255) as u8) {
             Some(b) => format!("{b} bps"),
@@ -193,24 +157,24 @@ pub fn register_writes_with(
     }
     let shutdown = servo.shutdown.iter().fold(0u32, |m, c| m | u32::from(c.mask()));
     let g = servo.gains;
-    let items: [(Register, u32); 17] = [
-        (TORQUE_ENABLE, 0),
-        (RETURN_DELAY_TIME, servo.return_delay_us / RETURN_DELAY_UNIT_US),
-        (DRIVE_MODE, drive),
-        (OPERATING_MODE, u32::from(servo.operating_mode.raw())),
-        (CURRENT_LIMIT, current_raw(servo.current_limit_ma, model)),
-        (MAX_POSITION_LIMIT, servo.position_limits.max_ticks),
-        (MIN_POSITION_LIMIT, servo.position_limits.min_ticks),
-        (SHUTDOWN, shutdown),
-        (VELOCITY_I_GAIN, u32::from(g.velocity_i)),
-        (VELOCITY_P_GAIN, u32::from(g.velocity_p)),
-        (POSITION_D_GAIN, u32::from(g.position_d)),
-        (POSITION_I_GAIN, u32::from(g.position_i)),
-        (POSITION_P_GAIN, u32::from(g.position_p)),
-        (PROFILE_ACCELERATION, acceleration_raw),
-        (PROFILE_VELOCITY, velocity_raw),
-        (BUS_WATCHDOG, servo.bus_watchdog_ms / BUS_WATCHDOG_UNIT_MS),
-        (STATUS_RETURN_LEVEL, u32::from(servo.status_return_level.raw())),
+    let items: [(Item, u32); 17] = [
+        (TORQUE_ENABLE.item(), 0),
+        (RETURN_DELAY_TIME.item(), servo.return_delay_us / RETURN_DELAY_UNIT_US),
+        (DRIVE_MODE.item(), drive),
+        (OPERATING_MODE.item(), u32::from(servo.operating_mode.raw())),
+        (CURRENT_LIMIT.item(), current_raw(servo.current_limit_ma, model)),
+        (MAX_POSITION_LIMIT.item(), servo.position_limits.max_ticks),
+        (MIN_POSITION_LIMIT.item(), servo.position_limits.min_ticks),
+        (SHUTDOWN.item(), shutdown),
+        (VELOCITY_I_GAIN.item(), u32::from(g.velocity_i)),
+        (VELOCITY_P_GAIN.item(), u32::from(g.velocity_p)),
+        (POSITION_D_GAIN.item(), u32::from(g.position_d)),
+        (POSITION_I_GAIN.item(), u32::from(g.position_i)),
+        (POSITION_P_GAIN.item(), u32::from(g.position_p)),
+        (PROFILE_ACCELERATION.item(), acceleration_raw),
+        (PROFILE_VELOCITY.item(), velocity_raw),
+        (BUS_WATCHDOG.item(), servo.bus_watchdog_ms / BUS_WATCHDOG_UNIT_MS),
+        (STATUS_RETURN_LEVEL.item(), u32::from(servo.status_return_level.raw())),
     ];
     Ok(items
         .into_iter()
@@ -225,7 +189,7 @@ pub fn register_writes_with(
 /// One register whose value on the servo is not the configured one.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RegisterDiff {
-    pub register: Register,
+    pub register: Item,
     pub wanted_raw: u32,
     /// `None`: the register was not read (no reply, or not asked).
     pub actual_raw: Option<u32>,
@@ -249,11 +213,12 @@ pub fn diff_registers(
         reason: format!("unknown model `{}`", servo.model),
     })?;
     let writes = register_writes_with(servo, model)?;
-    let wanted_time_based = writes.iter().any(|w| w.register == DRIVE_MODE && w.raw & DRIVE_TIME_BASED != 0);
-    let actual_time_based = read(DRIVE_MODE.name).map_or(wanted_time_based, |d| d & DRIVE_TIME_BASED != 0);
+    let wanted_time_based =
+        writes.iter().any(|w| w.register == DRIVE_MODE.item() && w.raw & DRIVE_TIME_BASED != 0);
+    let actual_time_based = read(DRIVE_MODE.name()).map_or(wanted_time_based, |d| d & DRIVE_TIME_BASED != 0);
     Ok(writes
         .into_iter()
-        .filter(|w| w.register != TORQUE_ENABLE)
+        .filter(|w| w.register != TORQUE_ENABLE.item())
         .filter_map(|w| {
             let actual = read(w.register.name);
             (actual != Some(w.raw)).then(|| RegisterDiff {
@@ -283,21 +248,21 @@ pub fn servo_config_from_registers(
     model: &ModelLimits,
     read: &dyn Fn(&'static str) -> Option<u32>,
 ) -> Result<ServoConfig, ConfigError> {
-    let id_raw = read(ID.name).ok_or(ConfigError::MissingRegister { id: 0, register: ID.name })?;
+    let id_raw = read(ID.name()).ok_or(ConfigError::MissingRegister { id: 0, register: ID.name() })?;
     let id = u8::try_from(id_raw).map_err(|_| ConfigError::BadRegister {
         id: 0,
-        register: ID.name,
+        register: ID.name(),
         raw: id_raw,
         reason: "is not a byte".into(),
     })?;
-    let get = |r: Register| read(r.name).ok_or(ConfigError::MissingRegister { id, register: r.name });
-    let bad = |r: Register, raw: u32, reason: &str| ConfigError::BadRegister {
+    let get = |r: Item| read(r.name).ok_or(ConfigError::MissingRegister { id, register: r.name });
+    let bad = |r: Item, raw: u32, reason: &str| ConfigError::BadRegister {
         id,
         register: r.name,
         raw,
         reason: reason.to_owned(),
     };
-    let small = |r: Register, max: u32| -> Result<u32, ConfigError> {
+    let small = |r: Item, max: u32| -> Result<u32, ConfigError> {
         let raw = get(r)?;
         if raw > max {
             return Err(bad(r, raw, &format!("is above {max}")));
@@ -305,35 +270,35 @@ pub fn servo_config_from_registers(
         Ok(raw)
     };
 
-    let baud_raw = get(BAUD_RATE)?;
+    let baud_raw = get(BAUD_RATE.item())?;
     let baud = u8::try_from(baud_raw)
         .ok()
         .filter(|c| *c <= model.max_baud_code)
         .and_then(baud_from_code)
-        .ok_or_else(|| bad(BAUD_RATE, baud_raw, &format!("is not a baud code of {}", model.name)))?;
+        .ok_or_else(|| bad(BAUD_RATE.item(), baud_raw, &format!("is not a baud code of {}", model.name)))?;
     debug_assert!(baud_code(model, baud).is_some());
 
-    let drive = get(DRIVE_MODE)?;
+    let drive = get(DRIVE_MODE.item())?;
     if drive & !(DRIVE_REVERSE | DRIVE_TIME_BASED | DRIVE_TORQUE_ON_BY_GOAL) != 0 {
-        return Err(bad(DRIVE_MODE, drive, "has bits this configuration does not describe"));
+        return Err(bad(DRIVE_MODE.item(), drive, "has bits this configuration does not describe"));
     }
-    let mode_raw = get(OPERATING_MODE)?;
+    let mode_raw = get(OPERATING_MODE.item())?;
     let operating_mode = u8::try_from(mode_raw)
         .ok()
         .and_then(OperatingMode::from_raw)
-        .ok_or_else(|| bad(OPERATING_MODE, mode_raw, "is not an operating mode"))?;
-    let srl_raw = get(STATUS_RETURN_LEVEL)?;
+        .ok_or_else(|| bad(OPERATING_MODE.item(), mode_raw, "is not an operating mode"))?;
+    let srl_raw = get(STATUS_RETURN_LEVEL.item())?;
     let status_return_level = u8::try_from(srl_raw)
         .ok()
         .and_then(StatusReturnLevel::from_raw)
-        .ok_or_else(|| bad(STATUS_RETURN_LEVEL, srl_raw, "is not a status return level"))?;
-    let shutdown_raw = get(SHUTDOWN)?;
+        .ok_or_else(|| bad(STATUS_RETURN_LEVEL.item(), srl_raw, "is not a status return level"))?;
+    let shutdown_raw = get(SHUTDOWN.item())?;
     let shutdown: Vec<ShutdownCondition> =
         ShutdownCondition::ALL.into_iter().filter(|c| shutdown_raw & u32::from(c.mask()) != 0).collect();
-    let watchdog = small(BUS_WATCHDOG, 127)?;
+    let watchdog = small(BUS_WATCHDOG.item(), 127)?;
 
-    let velocity = small(PROFILE_VELOCITY, super::MAX_PROFILE_RAW)?;
-    let acceleration = small(PROFILE_ACCELERATION, super::MAX_PROFILE_RAW)?;
+    let velocity = small(PROFILE_VELOCITY.item(), super::MAX_PROFILE_RAW)?;
+    let acceleration = small(PROFILE_ACCELERATION.item(), super::MAX_PROFILE_RAW)?;
     let profile = if velocity == 0 {
         Profile::Off
     } else if drive & DRIVE_TIME_BASED != 0 {
@@ -346,31 +311,32 @@ pub fn servo_config_from_registers(
             ),
         }
     };
-    let gain = |r: Register| small(r, u32::from(super::MAX_GAIN)).map(|v| v as u16);
+    let gain = |r: Item| small(r, u32::from(super::MAX_GAIN)).map(|v| v as u16);
 
     Ok(ServoConfig {
         id,
         model: model.name.to_owned(),
         baud,
-        return_delay_us: small(RETURN_DELAY_TIME, 254)? * RETURN_DELAY_UNIT_US,
+        return_delay_us: small(RETURN_DELAY_TIME.item(), 254)? * RETURN_DELAY_UNIT_US,
         drive_mode: DriveMode {
             reverse: drive & DRIVE_REVERSE != 0,
             torque_on_by_goal_update: drive & DRIVE_TORQUE_ON_BY_GOAL != 0,
         },
         operating_mode,
         current_limit_ma: round_to_thousandths(
-            f64::from(small(CURRENT_LIMIT, u32::from(model.current_limit_max_raw))?) * model.current_unit_ma,
+            f64::from(small(CURRENT_LIMIT.item(), u32::from(model.current_limit_max_raw))?)
+                * model.current_unit_ma,
         ),
         position_limits: PositionLimits {
-            min_ticks: small(MIN_POSITION_LIMIT, super::MAX_SINGLE_TURN_TICKS)?,
-            max_ticks: small(MAX_POSITION_LIMIT, super::MAX_SINGLE_TURN_TICKS)?,
+            min_ticks: small(MIN_POSITION_LIMIT.item(), super::MAX_SINGLE_TURN_TICKS)?,
+            max_ticks: small(MAX_POSITION_LIMIT.item(), super::MAX_SINGLE_TURN_TICKS)?,
         },
         gains: Gains {
-            position_p: gain(POSITION_P_GAIN)?,
-            position_i: gain(POSITION_I_GAIN)?,
-            position_d: gain(POSITION_D_GAIN)?,
-            velocity_p: gain(VELOCITY_P_GAIN)?,
-            velocity_i: gain(VELOCITY_I_GAIN)?,
+            position_p: gain(POSITION_P_GAIN.item())?,
+            position_i: gain(POSITION_I_GAIN.item())?,
+            position_d: gain(POSITION_D_GAIN.item())?,
+            velocity_p: gain(VELOCITY_P_GAIN.item())?,
+            velocity_i: gain(VELOCITY_I_GAIN.item())?,
         },
         profile,
         status_return_level,
@@ -383,6 +349,7 @@ pub fn servo_config_from_registers(
 mod tests {
     use super::*;
     use crate::config::tests::spool_servo;
+    use crate::dynamixel::control_table::Area;
     use std::collections::HashMap;
 
     fn by_name(writes: &[RegisterWrite]) -> HashMap<&'static str, u32> {
@@ -533,7 +500,7 @@ mod tests {
             servo_config_from_registers(model, &|n| tripped.get(n).copied()),
             Err(ConfigError::BadRegister { register: "bus_watchdog", raw: 255, .. })
         ));
-        assert_eq!(describe(BUS_WATCHDOG, 255, model, false), "tripped (raw 255)");
+        assert_eq!(describe(BUS_WATCHDOG.item(), 255, model, false), "tripped (raw 255)");
     }
 }
 
@@ -629,7 +596,7 @@ mod properties {
                 for w in &writes {
                     let bits = 8 * u32::from(w.register.size);
                     prop_assert!(u64::from(w.raw) < 1u64 << bits, "{} = {}", w.register.name, w.raw);
-                    if w.register == CURRENT_LIMIT {
+                    if w.register == CURRENT_LIMIT.item() {
                         prop_assert!(w.raw <= u32::from(model.current_limit_max_raw));
                     }
                 }

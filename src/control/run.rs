@@ -59,7 +59,11 @@ use crate::control::safety::{
 use crate::control::timing::{FixedRate, LoopTiming, TimingReport};
 use crate::control::trajectory::{JointSample, Trajectory};
 use crate::control::ControlError;
-use crate::dynamixel::control_table::Model;
+use crate::dynamixel::control_table::{
+    Model, OperatingMode, BUS_WATCHDOG, BUS_WATCHDOG_TRIPPED, CURRENT_LIMIT, GOAL_CURRENT, GOAL_POSITION,
+    HARDWARE_ERROR_STATUS, HOMING_OFFSET, OPERATING_MODE, PRESENT_CURRENT, PRESENT_POSITION,
+    PRESENT_TEMPERATURE, TEMPERATURE_LIMIT, TORQUE_ENABLE,
+};
 use crate::dynamixel::instructions::SyncReadData;
 use crate::dynamixel::{Client, DriverError, ONE_SHOT_MARGIN_US};
 use crate::hand::Hand;
@@ -68,25 +72,6 @@ use crate::solve::{
 };
 use crate::spool::{LengthLimits, MeasuredSpool, SpoolMap, Winding};
 
-/// Control-table addresses shared by the X-series models this controller drives
-/// (checked against every model's table in the tests).
-pub mod address {
-    pub const OPERATING_MODE: u16 = 11;
-    pub const HOMING_OFFSET: u16 = 20;
-    pub const TEMPERATURE_LIMIT: u16 = 31;
-    pub const CURRENT_LIMIT: u16 = 38;
-    pub const TORQUE_ENABLE: u16 = 64;
-    pub const HARDWARE_ERROR_STATUS: u16 = 70;
-    pub const BUS_WATCHDOG: u16 = 98;
-    pub const GOAL_CURRENT: u16 = 102;
-    pub const GOAL_POSITION: u16 = 116;
-    pub const PRESENT_CURRENT: u16 = 126;
-    pub const PRESENT_POSITION: u16 = 132;
-    pub const PRESENT_TEMPERATURE: u16 = 146;
-}
-
-/// Operating Mode 5: current-based position control.
-pub const CURRENT_BASED_POSITION: u8 = 5;
 /// Bytes read back each cycle from Present Current: current (2), velocity (4), position (4).
 pub const STATE_BYTES: u16 = 10;
 /// Fast Sync Read needs firmware 45 or later.
@@ -397,11 +382,10 @@ fn pulls_its_tendon<T: Transport>(
     radius_mm: f64,
     slack_below_n: f64,
 ) -> Result<bool, DriverError> {
-    if client.read_u8(id, address::TORQUE_ENABLE)?.value == 0 {
+    if client.read(id, TORQUE_ENABLE)?.value == 0 {
         return Ok(false);
     }
-    let current_ma =
-        f64::from(client.read_i16(id, address::PRESENT_CURRENT)?.value) * model.current_a_per_lsb() * 1e3;
+    let current_ma = f64::from(client.read(id, PRESENT_CURRENT)?.value) * model.current_a_per_lsb() * 1e3;
     Ok(tension_from_current_n(model, current_ma, radius_mm) >= slack_below_n)
 }
 
@@ -587,7 +571,7 @@ impl<'h> Controller<'h> {
         let mut faults = Vec::new();
         for p in &pings {
             let status = client
-                .read_u8(p.id, address::HARDWARE_ERROR_STATUS)
+                .read(p.id, HARDWARE_ERROR_STATUS)
                 .map_err(bus(format!("reading servo {}'s hardware error status", p.id)))?;
             if status.value != 0 {
                 faults.push(Fault {
@@ -637,29 +621,26 @@ impl<'h> Controller<'h> {
                 // Uncalibrated spools have no turns to match.
                 None => false,
             };
-            client.write_u8(id, address::TORQUE_ENABLE, 0).map_err(bus(during("torque off")))?;
+            client.write(id, TORQUE_ENABLE, 0).map_err(bus(during("torque off")))?;
             // A watchdog that tripped when the last controller went away refuses every goal
             // (Range Error) until it is cleared.
-            client.write_u8(id, address::BUS_WATCHDOG, 0).map_err(bus(during("bus watchdog clear")))?;
-            let mode = client.read_u8(id, address::OPERATING_MODE).map_err(bus(during("operating mode")))?;
-            if mode.value != CURRENT_BASED_POSITION {
+            client.write(id, BUS_WATCHDOG, 0).map_err(bus(during("bus watchdog clear")))?;
+            let mode = client.read(id, OPERATING_MODE).map_err(bus(during("operating mode")))?;
+            if mode.value != OperatingMode::CurrentBasedPosition.raw() {
                 client
-                    .write_u8(id, address::OPERATING_MODE, CURRENT_BASED_POSITION)
+                    .write(id, OPERATING_MODE, OperatingMode::CurrentBasedPosition.raw())
                     .map_err(bus(during("operating mode 5 (current-based position)")))?;
             }
-            let limit = client.read_u16(id, address::CURRENT_LIMIT).map_err(bus(during("current limit")))?;
+            let limit = client.read(id, CURRENT_LIMIT).map_err(bus(during("current limit")))?;
             let current_limit_ma = f64::from(limit.value) * model.current_a_per_lsb() * 1e3;
             // Nor may a stalled spool pull its tendon past the tendon's own limit.
             let radius_mm = measured[t].map_or(tendon.spool.radius_mm, |m| m.radius_mm);
             let by_tension_ma =
                 TENSION_CAP_SHARE * current_for_tension_ma(model, tendon.max_tension_n, radius_mm);
             let goal_current_ma = options.goal_current_ma.min(current_limit_ma).min(by_tension_ma);
-            let temp_limit =
-                client.read_u8(id, address::TEMPERATURE_LIMIT).map_err(bus(during("temperature limit")))?;
-            let mut present = client
-                .read_i32(id, address::PRESENT_POSITION)
-                .map_err(bus(during("present position")))?
-                .value;
+            let temp_limit = client.read(id, TEMPERATURE_LIMIT).map_err(bus(during("temperature limit")))?;
+            let mut present =
+                client.read(id, PRESENT_POSITION).map_err(bus(during("present position")))?.value;
             let (spool, calibrated) = match measured[t] {
                 Some(m) => {
                     (SpoolMap::new(m.zero_offset_ticks, m.radius_mm, m.direction, rest_lengths[t])?, true)
@@ -673,19 +654,18 @@ impl<'h> Controller<'h> {
             // as the servo stays powered.
             let mut turn_offset = 0i64;
             if calibrated {
-                let homing =
-                    client.read_i32(id, address::HOMING_OFFSET).map_err(bus(during("homing offset")))?.value;
+                let homing = client.read(id, HOMING_OFFSET).map_err(bus(during("homing offset")))?.value;
                 let turns = matching_turns(&spool, present, homing, path_ranges[t], pulling);
                 if turns != 0 {
                     let shifted = i64::from(homing) + turns * 4096;
                     let written = i32::try_from(shifted)
                         .ok()
                         .filter(|h| h.unsigned_abs() <= MAX_HOMING_OFFSET_TICKS)
-                        .map(|h| client.write_i32(id, address::HOMING_OFFSET, h));
+                        .map(|h| client.write(id, HOMING_OFFSET, h));
                     match written {
                         Some(Ok(_)) => {
                             present = client
-                                .read_i32(id, address::PRESENT_POSITION)
+                                .read(id, PRESENT_POSITION)
                                 .map_err(bus(during("present position after the homing offset")))?
                                 .value;
                         }
@@ -694,14 +674,12 @@ impl<'h> Controller<'h> {
                     }
                 }
             }
+            client.write(id, GOAL_POSITION, present).map_err(bus(during("goal position = present")))?;
             client
-                .write_i32(id, address::GOAL_POSITION, present)
-                .map_err(bus(during("goal position = present")))?;
-            client
-                .write(id, address::GOAL_CURRENT, &current_raw(model, goal_current_ma).to_le_bytes())
+                .write(id, GOAL_CURRENT, current_raw(model, goal_current_ma))
                 .map_err(bus(during("goal current")))?;
             // The watchdog is armed by each run, right before its first command.
-            client.write_u8(id, address::TORQUE_ENABLE, 1).map_err(bus(during("torque on")))?;
+            client.write(id, TORQUE_ENABLE, 1).map_err(bus(during("torque on")))?;
             turn_offsets.push(turn_offset);
             start_ticks.push((i64::from(present) + turn_offset) as i32);
             servos.push(ServoSetup {
@@ -793,7 +771,7 @@ impl<'h> Controller<'h> {
         for i in 0..nt {
             let id = c.ids[i];
             let t = client
-                .read_u8(id, address::PRESENT_TEMPERATURE)
+                .read(id, PRESENT_TEMPERATURE)
                 .map_err(bus(format!("reading servo {id}'s temperature")))?;
             c.temperature_c[i] = f64::from(t.value);
         }
@@ -1263,7 +1241,7 @@ impl<'h> Controller<'h> {
     ) -> Result<bool, ControlError> {
         if !self.use_fast_read {
             self.finish_pending(observer)?;
-            let sent = match client.sync_write(address::GOAL_POSITION, &self.goal_writes) {
+            let sent = match client.sync_write(GOAL_POSITION.address(), &self.goal_writes) {
                 Ok(()) => true,
                 Err(e) => {
                     self.notices.push(format!("sync write of goal positions failed: {e}"));
@@ -1279,9 +1257,9 @@ impl<'h> Controller<'h> {
         let mut read = std::mem::take(&mut self.read);
         let mut finished = Ok(());
         let result = client.sync_write_fast_sync_read_into_while(
-            address::GOAL_POSITION,
+            GOAL_POSITION.address(),
             &writes,
-            address::PRESENT_CURRENT,
+            PRESENT_CURRENT.address(),
             STATE_BYTES,
             &ids,
             &mut read,
@@ -1342,9 +1320,9 @@ impl<'h> Controller<'h> {
     /// [`Self::take_state`].
     fn read_state<T: Transport>(&mut self, client: &mut Client<T>) {
         let result = if self.use_fast_read {
-            client.fast_sync_read_into(address::PRESENT_CURRENT, STATE_BYTES, &self.ids, &mut self.read)
+            client.fast_sync_read_into(PRESENT_CURRENT.address(), STATE_BYTES, &self.ids, &mut self.read)
         } else {
-            client.sync_read_into(address::PRESENT_CURRENT, STATE_BYTES, &self.ids, &mut self.read)
+            client.sync_read_into(PRESENT_CURRENT.address(), STATE_BYTES, &self.ids, &mut self.read)
         };
         self.take_state(client, result);
     }
@@ -1391,7 +1369,7 @@ impl<'h> Controller<'h> {
         }
         for &i in &alerting {
             let id = self.ids[i];
-            match client.read_u8(id, address::HARDWARE_ERROR_STATUS) {
+            match client.read(id, HARDWARE_ERROR_STATUS) {
                 Ok(r) => self.hardware_error[i] = r.value,
                 Err(e) => self.notices.push(format!("servo {id}: hardware error status: {e}")),
             }
@@ -1402,7 +1380,7 @@ impl<'h> Controller<'h> {
         for i in 0..n {
             let cooling = self.monitor.is_cooling(self.ids[i]).unwrap_or(false);
             if (self.options.temperature_sweep && i == swept) || alerting.contains(&i) || cooling {
-                if let Ok(t) = client.read_u8(self.ids[i], address::PRESENT_TEMPERATURE) {
+                if let Ok(t) = client.read(self.ids[i], PRESENT_TEMPERATURE) {
                     self.temperature_c[i] = f64::from(t.value);
                 }
             }
@@ -1492,7 +1470,7 @@ impl<'h> Controller<'h> {
         }
         for value in [0, self.watchdog_units] {
             let writes: Vec<(u8, [u8; 1])> = self.ids.iter().map(|&id| (id, [value])).collect();
-            client.sync_write(address::BUS_WATCHDOG, &writes).map_err(bus("arming the bus watchdogs"))?;
+            client.sync_write(BUS_WATCHDOG.address(), &writes).map_err(bus("arming the bus watchdogs"))?;
         }
         Ok(())
     }
@@ -1502,7 +1480,7 @@ impl<'h> Controller<'h> {
     fn rearm_after_stall<T: Transport>(&mut self, client: &mut Client<T>) -> Result<usize, ControlError> {
         let mut read = SyncReadData::new();
         // A lost reply only lowers the count; the clear and re-arm go out regardless.
-        let _ = client.sync_read_into(address::BUS_WATCHDOG, 1, &self.ids, &mut read);
+        let _ = client.sync_read_into(BUS_WATCHDOG.address(), 1, &self.ids, &mut read);
         let tripped = self
             .ids
             .iter()
@@ -1522,7 +1500,7 @@ impl<'h> Controller<'h> {
                 (s.id, current_raw(s.model, ma).to_le_bytes())
             })
             .collect();
-        if let Err(e) = client.sync_write(address::GOAL_CURRENT, &writes) {
+        if let Err(e) = client.sync_write(GOAL_CURRENT.address(), &writes) {
             self.notices.push(format!("sync write of goal currents failed: {e}"));
         }
     }
@@ -1536,22 +1514,20 @@ impl<'h> Controller<'h> {
             }
             let s = self.servos[i];
             let id = s.id;
-            let Ok(present) = client.read_i32(id, address::PRESENT_POSITION) else { continue };
+            let Ok(present) = client.read(id, PRESENT_POSITION) else { continue };
             if let Some(before) = self.measured_ticks[i] {
                 let turns = (f64::from(before) - f64::from(present.value)) / 4096.0;
                 self.turn_offset_ticks[i] = turns.round() as i64 * 4096;
             }
             let ma = if self.held[i] { 0.0 } else { s.goal_current_ma };
             let steps = client
-                .write_u8(id, address::TORQUE_ENABLE, 0)
-                .and_then(|_| client.write_u8(id, address::BUS_WATCHDOG, 0))
-                .and_then(|_| client.write_u8(id, address::OPERATING_MODE, CURRENT_BASED_POSITION))
-                .and_then(|_| client.write_i32(id, address::GOAL_POSITION, present.value))
-                .and_then(|_| {
-                    client.write(id, address::GOAL_CURRENT, &current_raw(s.model, ma).to_le_bytes())
-                })
-                .and_then(|_| client.write_u8(id, address::TORQUE_ENABLE, 1))
-                .and_then(|_| client.write_u8(id, address::BUS_WATCHDOG, self.watchdog_units));
+                .write(id, TORQUE_ENABLE, 0)
+                .and_then(|_| client.write(id, BUS_WATCHDOG, 0))
+                .and_then(|_| client.write(id, OPERATING_MODE, OperatingMode::CurrentBasedPosition.raw()))
+                .and_then(|_| client.write(id, GOAL_POSITION, present.value))
+                .and_then(|_| client.write(id, GOAL_CURRENT, current_raw(s.model, ma)))
+                .and_then(|_| client.write(id, TORQUE_ENABLE, 1))
+                .and_then(|_| client.write(id, BUS_WATCHDOG, self.watchdog_units as i8));
             match steps {
                 Ok(_) => {
                     self.pending_restore[i] = false;
@@ -1616,8 +1592,8 @@ impl<'h> Controller<'h> {
             .iter()
             .map(|f| match f.kind {
                 FaultKind::NotFollowing { .. } | FaultKind::UnexpectedSlack { .. } if watchdog_ms > 0 => {
-                    match client.read_u8(f.id, address::BUS_WATCHDOG) {
-                        Ok(r) if r.value == WATCHDOG_TRIPPED => {
+                    match client.read(f.id, BUS_WATCHDOG) {
+                        Ok(r) if i64::from(r.value) == BUS_WATCHDOG_TRIPPED => {
                             Fault { id: f.id, kind: FaultKind::WatchdogTripped { watchdog_ms } }
                         }
                         _ => f.clone(),

@@ -17,8 +17,10 @@ use std::fmt;
 
 use crate::bus::Transport;
 use crate::control::fault::{HardwareErrorStatus, SafeState};
-use crate::control::run::{address, current_raw};
-use crate::dynamixel::control_table::Model;
+use crate::control::run::current_raw;
+use crate::dynamixel::control_table::{
+    Model, BUS_WATCHDOG, GOAL_CURRENT, GOAL_POSITION, HARDWARE_ERROR_STATUS, TORQUE_ENABLE,
+};
 use crate::dynamixel::Client;
 
 /// One servo as the safe state needs it.
@@ -211,7 +213,7 @@ impl fmt::Display for SafeReport {
 pub const ROUNDS: u32 = 3;
 
 /// Bytes read back from Torque Enable (64) through Goal Current (102, 2 bytes).
-const READ_BACK_BYTES: u16 = address::GOAL_CURRENT + 2 - address::TORQUE_ENABLE;
+const READ_BACK_BYTES: u16 = GOAL_CURRENT.end() - TORQUE_ENABLE.address();
 
 /// The hold current a servo gets (mA): its own or the state's, at most its Current Limit.
 fn hold_ma(state: SafeState, servo: &SafeServo) -> f64 {
@@ -272,25 +274,25 @@ fn write_state<T: Transport>(
 ) {
     // Each write is a broadcast: no reply to wait for, and the read-back tells what took.
     let clear: Vec<(u8, [u8; 1])> = todo.iter().map(|&i| (servos[i].id, [0u8])).collect();
-    let _ = client.sync_write(address::BUS_WATCHDOG, &clear);
+    let _ = client.sync_write(BUS_WATCHDOG.address(), &clear);
     let (off, hold): (Vec<usize>, Vec<usize>) = todo.iter().partition(|&&i| turn_off[i]);
     if !hold.is_empty() {
         let currents: Vec<(u8, [u8; 2])> = hold
             .iter()
             .map(|&i| (servos[i].id, current_raw(servos[i].model, hold_ma(state, &servos[i])).to_le_bytes()))
             .collect();
-        let _ = client.sync_write(address::GOAL_CURRENT, &currents);
+        let _ = client.sync_write(GOAL_CURRENT.address(), &currents);
         let goals: Vec<(u8, [u8; 4])> = hold
             .iter()
             .filter_map(|&i| servos[i].hold_ticks.map(|t| (servos[i].id, t.to_le_bytes())))
             .collect();
         if !goals.is_empty() {
-            let _ = client.sync_write(address::GOAL_POSITION, &goals);
+            let _ = client.sync_write(GOAL_POSITION.address(), &goals);
         }
     }
     if !off.is_empty() {
         let writes: Vec<(u8, [u8; 1])> = off.iter().map(|&i| (servos[i].id, [0u8])).collect();
-        let _ = client.sync_write(address::TORQUE_ENABLE, &writes);
+        let _ = client.sync_write(TORQUE_ENABLE.address(), &writes);
     }
 }
 
@@ -302,7 +304,7 @@ fn read_back<T: Transport>(
     off: bool,
 ) -> ServoSafety {
     let id = servo.id;
-    let data = match client.read(id, address::TORQUE_ENABLE, READ_BACK_BYTES) {
+    let data = match client.read_bytes(id, TORQUE_ENABLE.address(), READ_BACK_BYTES) {
         Ok(r) => r.value,
         Err(e) => {
             return ServoSafety {
@@ -313,11 +315,11 @@ fn read_back<T: Transport>(
             }
         }
     };
-    let at = |a: u16| usize::from(a - address::TORQUE_ENABLE);
-    let torque_on = data[at(address::TORQUE_ENABLE)] != 0;
-    let hardware = data[at(address::HARDWARE_ERROR_STATUS)];
-    let watchdog_tripped = data[at(address::BUS_WATCHDOG)] == crate::control::run::WATCHDOG_TRIPPED;
-    let gc = at(address::GOAL_CURRENT);
+    let at = |a: u16| usize::from(a - TORQUE_ENABLE.address());
+    let torque_on = data[at(TORQUE_ENABLE.address())] != 0;
+    let hardware = data[at(HARDWARE_ERROR_STATUS.address())];
+    let watchdog_tripped = data[at(BUS_WATCHDOG.address())] == crate::control::run::WATCHDOG_TRIPPED;
+    let gc = at(GOAL_CURRENT.address());
     let goal_current_ma =
         f64::from(i16::from_le_bytes([data[gc], data[gc + 1]])).abs() * servo.model.current_a_per_lsb() * 1e3;
     // One LSB of rounding allowed.
@@ -340,6 +342,7 @@ fn read_back<T: Transport>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dynamixel::control_table::{OperatingMode, OPERATING_MODE};
     use crate::sim::SimBus;
 
     fn servo(id: u8) -> SafeServo {
@@ -398,12 +401,10 @@ mod tests {
             crate::dynamixel::ClientConfig::default(),
         );
         for id in 1..=4 {
-            client.write_u8(id, address::OPERATING_MODE, 5).unwrap();
-            client
-                .write(id, address::GOAL_CURRENT, &current_raw(Model::Xc330T288, 400.0).to_le_bytes())
-                .unwrap();
-            client.write_u8(id, address::BUS_WATCHDOG, 5).unwrap();
-            client.write_u8(id, address::TORQUE_ENABLE, 1).unwrap();
+            client.write(id, OPERATING_MODE, OperatingMode::CurrentBasedPosition.raw()).unwrap();
+            client.write(id, GOAL_CURRENT, current_raw(Model::Xc330T288, 400.0)).unwrap();
+            client.write(id, BUS_WATCHDOG, 5).unwrap();
+            client.write(id, TORQUE_ENABLE, 1).unwrap();
         }
         client
     }
@@ -419,8 +420,12 @@ mod tests {
         // Silence for longer than the 100 ms watchdog: every servo trips and refuses goals.
         let later = client.transport().now().0 + std::time::Duration::from_millis(300);
         client.transport_mut().advance_to(crate::bus::Instant(later));
-        let tripped = client.read_u8(1, address::BUS_WATCHDOG).unwrap().value;
-        assert_eq!(tripped, 0xFF, "the watchdog tripped");
+        let tripped = client.read(1, BUS_WATCHDOG).unwrap().value;
+        assert_eq!(
+            i64::from(tripped),
+            crate::dynamixel::control_table::BUS_WATCHDOG_TRIPPED,
+            "the watchdog tripped"
+        );
         let servos: Vec<SafeServo> = (1..=4).map(servo).collect();
         let report = enter(&mut client, &servos, SafeState::HoldLowCurrent { current_ma: 20.0 });
         assert!(report.verified(), "{report}");

@@ -18,6 +18,7 @@
 use std::ops::RangeInclusive;
 use std::time::Duration;
 
+use super::control_table::{Reg, RegValue, HARDWARE_ERROR_STATUS};
 use super::error::{DriverError, ProtocolError};
 use super::instructions::FastFault;
 use super::instructions::{
@@ -30,9 +31,6 @@ use super::packet::{self, Decode, BROADCAST_ID, STATUS};
 use super::protocol1::{self, Decode1, Status1Error};
 use super::status::{HardwareErrorStatus, StatusByte, StatusError, ALERT};
 use crate::bus::{wire_time, Instant, Transport};
-
-/// Where X-series servos keep Hardware Error Status.
-pub const HARDWARE_ERROR_STATUS_ADDRESS: u16 = 70;
 
 /// How the driver talks to the bus.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -176,7 +174,7 @@ impl<T: Transport> Client<T> {
     /// Sets the Status Return Level the servos are known to use (0, 1 or 2).
     pub fn set_status_return_level(&mut self, level: u8) -> Result<(), DriverError> {
         self.config.status_return_level = match level {
-            0 => ReplyLevel::Ping,
+            0 => ReplyLevel::PingOnly,
             1 => ReplyLevel::Read,
             2 => ReplyLevel::All,
             _ => {
@@ -855,13 +853,43 @@ impl<T: Transport> Client<T> {
         Ok(found)
     }
 
-    /// Hardware Error Status (X-series address 70): what a reply's alert flag is about.
+    /// Hardware Error Status: what a reply's alert flag is about.
     pub fn read_hardware_error_status(&mut self, id: u8) -> Result<HardwareErrorStatus, DriverError> {
-        Ok(HardwareErrorStatus(self.read_u8(id, HARDWARE_ERROR_STATUS_ADDRESS)?.value))
+        Ok(HardwareErrorStatus(self.read(id, HARDWARE_ERROR_STATUS)?.value))
+    }
+
+    /// One item, as its value type: `client.read(1, PRESENT_CURRENT)` gives an `i16`.
+    pub fn read<V: RegValue>(&mut self, id: u8, reg: Reg<V>) -> Result<Response<V>, DriverError> {
+        self.read_at(id, reg.address())
+    }
+
+    /// Writes one item. `None` when no acknowledgement was awaited (broadcast, or
+    /// Status Return Level below 2).
+    pub fn write<V: RegValue>(&mut self, id: u8, reg: Reg<V>, value: V) -> Result<Option<Ack>, DriverError> {
+        self.write_at(id, reg.address(), value)
+    }
+
+    /// A `V` at `address`, for items without a constant (indirect data, another
+    /// layout): `client.read_at::<u32>(1, 132)`.
+    pub fn read_at<V: RegValue>(&mut self, id: u8, address: u16) -> Result<Response<V>, DriverError> {
+        let mut b = [0u8; 4];
+        let bytes = &mut b[..usize::from(V::SIZE)];
+        let alert = self.read_into(id, address, bytes)?;
+        Ok(Response { id, alert, value: V::from_bytes(bytes) })
+    }
+
+    /// Writes a `V` at `address` (see [`Self::read_at`]).
+    pub fn write_at<V: RegValue>(
+        &mut self,
+        id: u8,
+        address: u16,
+        value: V,
+    ) -> Result<Option<Ack>, DriverError> {
+        self.write_bytes(id, address, &value.to_bytes()[..usize::from(V::SIZE)])
     }
 
     /// `len` bytes from `address`.
-    pub fn read(&mut self, id: u8, address: u16, len: u16) -> Result<Response<Vec<u8>>, DriverError> {
+    pub fn read_bytes(&mut self, id: u8, address: u16, len: u16) -> Result<Response<Vec<u8>>, DriverError> {
         self.run(&Read { id, address, len })
     }
 
@@ -883,49 +911,10 @@ impl<T: Transport> Client<T> {
         Ok(status.alert)
     }
 
-    pub fn read_u8(&mut self, id: u8, address: u16) -> Result<Response<u8>, DriverError> {
-        let mut b = [0; 1];
-        let alert = self.read_into(id, address, &mut b)?;
-        Ok(Response { id, alert, value: b[0] })
-    }
-    pub fn read_u16(&mut self, id: u8, address: u16) -> Result<Response<u16>, DriverError> {
-        let mut b = [0; 2];
-        let alert = self.read_into(id, address, &mut b)?;
-        Ok(Response { id, alert, value: u16::from_le_bytes(b) })
-    }
-    pub fn read_u32(&mut self, id: u8, address: u16) -> Result<Response<u32>, DriverError> {
-        let mut b = [0; 4];
-        let alert = self.read_into(id, address, &mut b)?;
-        Ok(Response { id, alert, value: u32::from_le_bytes(b) })
-    }
-    /// Signed items (goals, present current, velocity, position) are two's complement.
-    pub fn read_i16(&mut self, id: u8, address: u16) -> Result<Response<i16>, DriverError> {
-        let mut b = [0; 2];
-        let alert = self.read_into(id, address, &mut b)?;
-        Ok(Response { id, alert, value: i16::from_le_bytes(b) })
-    }
-    pub fn read_i32(&mut self, id: u8, address: u16) -> Result<Response<i32>, DriverError> {
-        let mut b = [0; 4];
-        let alert = self.read_into(id, address, &mut b)?;
-        Ok(Response { id, alert, value: i32::from_le_bytes(b) })
-    }
-
     /// Writes `data` at `address`. `None` when no acknowledgement was awaited
     /// (broadcast, or Status Return Level below 2).
-    pub fn write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<Option<Ack>, DriverError> {
+    pub fn write_bytes(&mut self, id: u8, address: u16, data: &[u8]) -> Result<Option<Ack>, DriverError> {
         self.run(&Write { id, address, data })
-    }
-    pub fn write_u8(&mut self, id: u8, address: u16, value: u8) -> Result<Option<Ack>, DriverError> {
-        self.write(id, address, &[value])
-    }
-    pub fn write_u16(&mut self, id: u8, address: u16, value: u16) -> Result<Option<Ack>, DriverError> {
-        self.write(id, address, &value.to_le_bytes())
-    }
-    pub fn write_u32(&mut self, id: u8, address: u16, value: u32) -> Result<Option<Ack>, DriverError> {
-        self.write(id, address, &value.to_le_bytes())
-    }
-    pub fn write_i32(&mut self, id: u8, address: u16, value: i32) -> Result<Option<Ack>, DriverError> {
-        self.write(id, address, &value.to_le_bytes())
     }
 
     pub fn reg_write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<Option<Ack>, DriverError> {

@@ -6,13 +6,17 @@ use std::ops::RangeInclusive;
 use super::value::{format_value, plan_write, WritePlan};
 use super::{known_models, OpsError};
 use crate::bus::{Transport, TransportError};
-use crate::dynamixel::control_table::{Area, ControlTable, Limit, Model, Register, BUS_WATCHDOG_TRIPPED};
+use crate::dynamixel::control_table::{
+    Area, ControlTable, Limit, Model, OperatingMode, Register, BUS_WATCHDOG, BUS_WATCHDOG_TRIPPED,
+    FIRMWARE_VERSION, MAX_POSITION_LIMIT, MIN_POSITION_LIMIT, MODEL_NUMBER, OPERATING_MODE,
+    STATUS_RETURN_LEVEL, TORQUE_ENABLE,
+};
 use crate::dynamixel::instructions::{PingReply, Protocol, ResetMode};
 use crate::dynamixel::status::StatusError;
 use crate::dynamixel::{Client, DriverError};
 
 /// Model number (2 bytes at 0) through Firmware Version (1 byte at 6).
-const IDENTITY_BYTES: u16 = 7;
+const IDENTITY_BYTES: u16 = FIRMWARE_VERSION.end();
 /// Bytes per Read when dumping a control table.
 const DUMP_CHUNK: u16 = 128;
 /// Protocol 1.0 addresses are one byte.
@@ -63,8 +67,9 @@ fn identity_of<T: Transport>(client: &mut Client<T>, reply: &PingReply) -> Resul
     let (model_number, firmware_version, alert) = match (reply.model_number, reply.firmware_version) {
         (Some(number), Some(fw)) => (number, fw, reply.alert),
         _ => {
-            let r = client.read(reply.id, 0, IDENTITY_BYTES)?;
-            (u16::from_le_bytes([r.value[0], r.value[1]]), r.value[6], reply.alert || r.alert)
+            let r = client.read_bytes(reply.id, MODEL_NUMBER.address(), IDENTITY_BYTES)?;
+            let firmware = FIRMWARE_VERSION.decode(&r.value[usize::from(FIRMWARE_VERSION.address())..]);
+            (MODEL_NUMBER.decode(&r.value), firmware, reply.alert || r.alert)
         }
     };
     Ok(Identity {
@@ -163,7 +168,7 @@ pub fn read_register<T: Transport>(
     id: u8,
     register: Register,
 ) -> Result<Reading, OpsError> {
-    let r = client.read(id, register.address, u16::from(register.size))?;
+    let r = client.read_bytes(id, register.address, u16::from(register.size))?;
     Ok(Reading { id, register, raw: register.decode(&r.value), alert: r.alert })
 }
 
@@ -200,7 +205,7 @@ pub fn read_address<T: Transport>(
         }
     };
     let len = len.or(register.map(|r| u16::from(r.size))).unwrap_or(1);
-    let r = client.read(id, address, len)?;
+    let r = client.read_bytes(id, address, len)?;
     Ok(RawRead { id, address, bytes: r.value, alert: r.alert, register })
 }
 
@@ -238,7 +243,7 @@ pub fn write_named<T: Transport>(
     }
     let assumed = client.config().status_return_level;
     client.set_status_return_level(level)?;
-    let written = client.write(id, plan.register.address, &plan.bytes);
+    let written = client.write_bytes(id, plan.register.address, &plan.bytes);
     client.config_mut().status_return_level = assumed;
     match written {
         Ok(ack) => Ok(WriteOutcome {
@@ -250,7 +255,7 @@ pub fn write_named<T: Transport>(
         Err(source @ DriverError::Status { error: StatusError::Access, .. })
             if plan.register.area == Area::Eeprom =>
         {
-            let torque = table.try_register("torque_enable")?;
+            let torque = TORQUE_ENABLE.row(table.model())?;
             match read_register(client, id, *torque) {
                 Ok(r) if r.raw != 0 => {
                     Err(OpsError::EepromLocked { id, register: plan.register.name, source })
@@ -262,7 +267,7 @@ pub fn write_named<T: Transport>(
         Err(source @ DriverError::Status { error: StatusError::DataRange, .. })
             if plan.register.limit.is_some() =>
         {
-            let watchdog = table.try_register("bus_watchdog")?;
+            let watchdog = BUS_WATCHDOG.row(table.model())?;
             match read_register(client, id, *watchdog) {
                 Ok(r) if r.raw == BUS_WATCHDOG_TRIPPED => {
                     Err(OpsError::WatchdogTripped { id, register: plan.register.name, source })
@@ -280,7 +285,7 @@ fn status_return_level<T: Transport>(
     id: u8,
     table: &ControlTable,
 ) -> Result<u8, OpsError> {
-    match read_register(client, id, *table.try_register("status_return_level")?) {
+    match read_register(client, id, *STATUS_RETURN_LEVEL.row(table.model())?) {
         Ok(r) => Ok(r.raw.clamp(0, 2) as u8),
         Err(OpsError::Driver(DriverError::NoReply { .. })) => Ok(0),
         Err(e) => Err(e),
@@ -312,11 +317,10 @@ fn check_limit<T: Transport>(
             }
         }
         Limit::PositionWindow => {
-            const POSITION_MODE: i64 = 3;
-            let mode = read_register(client, id, *table.try_register("operating_mode")?)?;
-            if mode.raw == POSITION_MODE {
-                let min = read_register(client, id, *table.try_register("min_position_limit")?)?;
-                let max = read_register(client, id, *table.try_register("max_position_limit")?)?;
+            let mode = read_register(client, id, *OPERATING_MODE.row(table.model())?)?;
+            if mode.raw == i64::from(OperatingMode::Position.raw()) {
+                let min = read_register(client, id, *MIN_POSITION_LIMIT.row(table.model())?)?;
+                let max = read_register(client, id, *MAX_POSITION_LIMIT.row(table.model())?)?;
                 if plan.raw < min.raw {
                     return Err(beyond(&min));
                 }
@@ -351,7 +355,7 @@ pub fn dump<T: Transport>(client: &mut Client<T>, id: u8) -> Result<Dump, OpsErr
     while (memory.len() as u16) < end {
         let address = memory.len() as u16;
         let len = DUMP_CHUNK.min(end - address);
-        memory.extend_from_slice(&client.read(id, address, len)?.value);
+        memory.extend_from_slice(&client.read_bytes(id, address, len)?.value);
     }
     let (reachable, unreachable): (Vec<&Register>, Vec<&Register>) =
         table.iter().partition(|r| r.end() <= end);

@@ -7,7 +7,7 @@ use std::ops::RangeInclusive;
 
 use super::OpsError;
 use crate::dynamixel::control_table::{
-    ControlTable, ControlTableError, Register, Unit, BAUD_RATES, BUS_WATCHDOG_TRIPPED,
+    ControlTable, ControlTableError, Register, Unit, BAUD_RATES, BUS_WATCHDOG, BUS_WATCHDOG_TRIPPED,
 };
 use crate::dynamixel::packet::MAX_ID;
 
@@ -250,7 +250,7 @@ pub fn significant(x: f64, digits: i32) -> String {
 /// The value of `raw` in the item's units, for people: `1.5708 rad = 90°`, `0.3 A`,
 /// `1000000 bit/s`, `0x35 = 0b00110101`; plain numbers as they are.
 pub fn format_value(register: &Register, raw: i64) -> String {
-    if register.name == "bus_watchdog" && raw == BUS_WATCHDOG_TRIPPED {
+    if register.item() == BUS_WATCHDOG.item() && raw == BUS_WATCHDOG_TRIPPED {
         return "tripped (-1): the servo stopped and refuses goals until 0 is written".into();
     }
     let si = register.to_si(raw);

@@ -24,83 +24,13 @@
 //! reflected inertia. A tendon held by its joints' passive stiffness (a few N) therefore
 //! leaves the spool where it was, and a slack string (no load) stops it.
 
+use crate::dynamixel::control_table::regs::*;
 use crate::dynamixel::control_table::{
     Access, Area, ControlTable, Limit, Model, Register, BAUD_RATES, RAD_PER_PULSE,
     RAD_S2_PER_ACCELERATION_LSB, RAD_S_PER_VELOCITY_LSB,
 };
 use crate::dynamixel::device::{status, DeviceRequest, FactoryResetMode, BACKUP_KEY, CLEAR_MULTI_TURN};
-
-/// Addresses shared by the whole X-series layout (see the control tables).
-pub mod addr {
-    pub const MODEL_NUMBER: u16 = 0;
-    pub const FIRMWARE_VERSION: u16 = 6;
-    pub const ID: u16 = 7;
-    pub const BAUD_RATE: u16 = 8;
-    pub const RETURN_DELAY_TIME: u16 = 9;
-    pub const DRIVE_MODE: u16 = 10;
-    pub const OPERATING_MODE: u16 = 11;
-    pub const SECONDARY_ID: u16 = 12;
-    pub const PROTOCOL_TYPE: u16 = 13;
-    pub const HOMING_OFFSET: u16 = 20;
-    pub const MOVING_THRESHOLD: u16 = 24;
-    pub const TEMPERATURE_LIMIT: u16 = 31;
-    pub const MAX_VOLTAGE_LIMIT: u16 = 32;
-    pub const MIN_VOLTAGE_LIMIT: u16 = 34;
-    pub const PWM_LIMIT: u16 = 36;
-    pub const CURRENT_LIMIT: u16 = 38;
-    pub const VELOCITY_LIMIT: u16 = 44;
-    pub const MAX_POSITION_LIMIT: u16 = 48;
-    pub const MIN_POSITION_LIMIT: u16 = 52;
-    pub const STARTUP_CONFIGURATION: u16 = 60;
-    pub const SHUTDOWN: u16 = 63;
-    pub const TORQUE_ENABLE: u16 = 64;
-    pub const STATUS_RETURN_LEVEL: u16 = 68;
-    pub const REGISTERED_INSTRUCTION: u16 = 69;
-    pub const HARDWARE_ERROR_STATUS: u16 = 70;
-    pub const VELOCITY_I_GAIN: u16 = 76;
-    pub const VELOCITY_P_GAIN: u16 = 78;
-    pub const POSITION_P_GAIN: u16 = 84;
-    pub const BUS_WATCHDOG: u16 = 98;
-    pub const GOAL_PWM: u16 = 100;
-    pub const GOAL_CURRENT: u16 = 102;
-    pub const GOAL_VELOCITY: u16 = 104;
-    pub const PROFILE_ACCELERATION: u16 = 108;
-    pub const PROFILE_VELOCITY: u16 = 112;
-    pub const GOAL_POSITION: u16 = 116;
-    pub const REALTIME_TICK: u16 = 120;
-    pub const MOVING: u16 = 122;
-    pub const MOVING_STATUS: u16 = 123;
-    pub const PRESENT_PWM: u16 = 124;
-    pub const PRESENT_CURRENT: u16 = 126;
-    pub const PRESENT_VELOCITY: u16 = 128;
-    pub const PRESENT_POSITION: u16 = 132;
-    pub const VELOCITY_TRAJECTORY: u16 = 136;
-    pub const POSITION_TRAJECTORY: u16 = 140;
-    pub const PRESENT_INPUT_VOLTAGE: u16 = 144;
-    pub const PRESENT_TEMPERATURE: u16 = 146;
-    pub const BACKUP_READY: u16 = 147;
-    /// First RAM address.
-    pub const RAM_START: u16 = 64;
-}
-
-/// Hardware Error Status (70) and Shutdown (63) bits.
-pub mod hardware_error {
-    pub const INPUT_VOLTAGE: u8 = 0x01;
-    pub const OVERHEATING: u8 = 0x04;
-    pub const MOTOR_ENCODER: u8 = 0x08;
-    pub const ELECTRICAL_SHOCK: u8 = 0x10;
-    pub const OVERLOAD: u8 = 0x20;
-}
-
-/// Operating Mode (11) values.
-pub mod mode {
-    pub const CURRENT: u8 = 0;
-    pub const VELOCITY: u8 = 1;
-    pub const POSITION: u8 = 3;
-    pub const EXTENDED_POSITION: u8 = 4;
-    pub const CURRENT_BASED_POSITION: u8 = 5;
-    pub const PWM: u8 = 16;
-}
+use crate::dynamixel::status::HardwareErrorStatus;
 
 const PULSES_PER_REV: f64 = 4096.0;
 /// Position error (rad) at which the position loop asks for stall torque.
@@ -262,7 +192,7 @@ impl VirtualServo {
             watchdog_idle_s: 0.0,
             watchdog_tripped: false,
         };
-        servo.mem[usize::from(addr::ID)] = id;
+        servo.set(ID, id);
         servo.power_on();
         servo
     }
@@ -286,7 +216,7 @@ impl VirtualServo {
 
     /// Sets the firmware version the servo reports (address 6, ping).
     pub fn set_firmware_version(&mut self, version: u8) {
-        self.mem[usize::from(addr::FIRMWARE_VERSION)] = version;
+        self.set(FIRMWARE_VERSION, version);
     }
 
     /// Sets an item as if configured before power-on (EEPROM or RAM, torque ignored),
@@ -317,33 +247,33 @@ impl VirtualServo {
     }
 
     pub fn id(&self) -> u8 {
-        self.mem[usize::from(addr::ID)]
+        self.value(ID)
     }
 
     /// The firmware version the servo reports.
     pub fn firmware_version(&self) -> u8 {
-        self.mem[usize::from(addr::FIRMWARE_VERSION)]
+        self.value(FIRMWARE_VERSION)
     }
 
     pub fn secondary_id(&self) -> Option<u8> {
-        let id = self.mem[usize::from(addr::SECONDARY_ID)];
+        let id = self.value(SECONDARY_ID);
         (id <= crate::dynamixel::packet::MAX_ID).then_some(id)
     }
 
     /// The baud rate the servo listens at (bit/s).
     pub fn baud_bps(&self) -> u32 {
-        BAUD_RATES.get(usize::from(self.mem[usize::from(addr::BAUD_RATE)])).copied().unwrap_or(57_600)
+        BAUD_RATES.get(usize::from(self.value(BAUD_RATE))).copied().unwrap_or(57_600)
     }
 
     /// Return Delay Time in nanoseconds (2 µs per LSB).
     pub fn return_delay_ns(&self) -> u64 {
-        u64::from(self.mem[usize::from(addr::RETURN_DELAY_TIME)]) * 2_000
+        u64::from(self.value(RETURN_DELAY_TIME)) * 2_000
     }
 
     /// The protocol the servo answers (Protocol Type, address 13): 1.0 when it is 1,
     /// 2.0 otherwise.
     pub fn protocol(&self) -> crate::dynamixel::Protocol {
-        match self.mem[usize::from(addr::PROTOCOL_TYPE)] {
+        match self.value(PROTOCOL_TYPE) {
             1 => crate::dynamixel::Protocol::V1,
             _ => crate::dynamixel::Protocol::V2,
         }
@@ -355,11 +285,11 @@ impl VirtualServo {
     }
 
     pub fn status_return_level(&self) -> u8 {
-        self.mem[usize::from(addr::STATUS_RETURN_LEVEL)]
+        self.value(STATUS_RETURN_LEVEL)
     }
 
     pub fn hardware_error_status(&self) -> u8 {
-        self.mem[usize::from(addr::HARDWARE_ERROR_STATUS)]
+        self.value(HARDWARE_ERROR_STATUS)
     }
 
     /// The alert bit every status packet carries while a hardware error is latched.
@@ -372,11 +302,16 @@ impl VirtualServo {
     }
 
     pub fn torque_enabled(&self) -> bool {
-        self.mem[usize::from(addr::TORQUE_ENABLE)] != 0
+        self.value(TORQUE_ENABLE) != 0
     }
 
     pub fn operating_mode(&self) -> u8 {
-        self.mem[usize::from(addr::OPERATING_MODE)]
+        self.value(OPERATING_MODE)
+    }
+
+    /// The operating mode (a write takes only the modes there are).
+    fn mode(&self) -> Option<OperatingMode> {
+        OperatingMode::from_raw(self.operating_mode())
     }
 
     /// Whether a Reg Write is waiting for Action.
@@ -469,15 +404,6 @@ impl VirtualServo {
         self.mem[usize::from(a)]
     }
 
-    fn u16_at(&self, a: u16) -> u16 {
-        let a = usize::from(a);
-        u16::from_le_bytes([self.mem[a], self.mem[a + 1]])
-    }
-
-    fn i16_at(&self, a: u16) -> i16 {
-        self.u16_at(a) as i16
-    }
-
     fn i32_at(&self, a: u16) -> i32 {
         let a = usize::from(a);
         i32::from_le_bytes([self.mem[a], self.mem[a + 1], self.mem[a + 2], self.mem[a + 3]])
@@ -492,9 +418,14 @@ impl VirtualServo {
         self.mem[a..a + 2].copy_from_slice(&v.to_le_bytes());
     }
 
-    fn set_i32(&mut self, a: u16, v: i32) {
-        let a = usize::from(a);
-        self.mem[a..a + 4].copy_from_slice(&v.to_le_bytes());
+    /// The value of a typed item in memory.
+    fn value<T: RegValue>(&self, reg: Reg<T>) -> T {
+        reg.decode(&self.mem[usize::from(reg.address())..usize::from(reg.end())])
+    }
+
+    fn set<T: RegValue>(&mut self, reg: Reg<T>, v: T) {
+        let a = usize::from(reg.address());
+        self.mem[a..usize::from(reg.end())].copy_from_slice(&v.to_bytes()[..usize::from(T::SIZE)]);
     }
 
     fn get(&self, reg: &Register) -> i64 {
@@ -507,7 +438,7 @@ impl VirtualServo {
     }
 
     fn direction(&self) -> f64 {
-        if self.u8_at(addr::DRIVE_MODE) & 0x01 != 0 {
+        if self.value(DRIVE_MODE) & 0x01 != 0 {
             -1.0
         } else {
             1.0
@@ -515,13 +446,17 @@ impl VirtualServo {
     }
 
     fn time_based_profile(&self) -> bool {
-        self.u8_at(addr::DRIVE_MODE) & 0x04 != 0
+        self.value(DRIVE_MODE) & 0x04 != 0
     }
 
     fn is_position_mode(&self) -> bool {
         matches!(
-            self.operating_mode(),
-            mode::POSITION | mode::EXTENDED_POSITION | mode::CURRENT_BASED_POSITION
+            self.mode(),
+            Some(
+                OperatingMode::Position
+                    | OperatingMode::ExtendedPosition
+                    | OperatingMode::CurrentBasedPosition
+            )
         )
     }
 
@@ -539,24 +474,24 @@ impl VirtualServo {
     }
 
     fn homing_offset(&self) -> i32 {
-        self.i32_at(addr::HOMING_OFFSET)
+        self.value(HOMING_OFFSET)
     }
 
     fn current_limit_a(&self) -> f64 {
-        f64::from(self.u16_at(addr::CURRENT_LIMIT)) * self.model.current_a_per_lsb()
+        f64::from(self.value(CURRENT_LIMIT)) * self.model.current_a_per_lsb()
     }
 
     // ---- power-on, reboot, resets -------------------------------------------------
 
     /// RAM back to defaults, as at power-on or after Reboot.
     fn power_on(&mut self) {
-        let ram = usize::from(addr::RAM_START);
+        let ram = usize::from(RAM_START);
         let defaults = self.table.defaults();
         self.mem[ram..].copy_from_slice(&defaults[ram..]);
-        let pwm_limit = self.u16_at(addr::PWM_LIMIT) as i16;
-        let current_limit = self.u16_at(addr::CURRENT_LIMIT) as i16;
-        self.set_i16(addr::GOAL_PWM, pwm_limit);
-        self.set_i16(addr::GOAL_CURRENT, current_limit);
+        let pwm_limit = self.value(PWM_LIMIT) as i16;
+        let current_limit = self.value(CURRENT_LIMIT) as i16;
+        self.set(GOAL_PWM, pwm_limit);
+        self.set(GOAL_CURRENT, current_limit);
         self.registered = None;
         self.watchdog_tripped = false;
         self.watchdog_idle_s = 0.0;
@@ -565,14 +500,14 @@ impl VirtualServo {
         self.velocity_integral_nm = 0.0;
         self.current_a = 0.0;
         self.pwm_fraction = 0.0;
-        self.set_u8(addr::BACKUP_READY, u8::from(self.backup.is_some()));
-        if self.u8_at(addr::STARTUP_CONFIGURATION) & 0x02 != 0 {
+        self.set(BACKUP_READY, u8::from(self.backup.is_some()));
+        if self.value(STARTUP_CONFIGURATION) & 0x02 != 0 {
             self.restore_ram_backup();
         }
         self.reset_turns();
         self.hold_here();
-        if self.u8_at(addr::STARTUP_CONFIGURATION) & 0x01 != 0 {
-            self.set_u8(addr::TORQUE_ENABLE, 1);
+        if self.value(STARTUP_CONFIGURATION) & 0x01 != 0 {
+            self.set(TORQUE_ENABLE, 1);
         }
     }
 
@@ -595,16 +530,16 @@ impl VirtualServo {
         self.velocity_target_rad_s = 0.0;
         self.profile_kind = ProfileKind::None;
         let goal = (pos / RAD_PER_PULSE).round() + f64::from(self.homing_offset());
-        self.set_i32(addr::GOAL_POSITION, goal.clamp(-1_048_575.0, 1_048_575.0) as i32);
+        self.set(GOAL_POSITION, goal.clamp(-1_048_575.0, 1_048_575.0) as i32);
     }
 
     fn latch_hardware_error(&mut self, bit: u8) {
-        if self.u8_at(addr::SHUTDOWN) & bit == 0 {
+        if self.value(SHUTDOWN) & bit == 0 {
             return;
         }
         let hw = self.hardware_error_status() | bit;
-        self.set_u8(addr::HARDWARE_ERROR_STATUS, hw);
-        self.set_u8(addr::TORQUE_ENABLE, 0);
+        self.set(HARDWARE_ERROR_STATUS, hw);
+        self.set(TORQUE_ENABLE, 0);
     }
 
     // ---- instructions ---------------------------------------------------------------
@@ -754,7 +689,7 @@ impl VirtualServo {
                     return Err(status::DATA_LIMIT);
                 }
             }
-            if reg.address == addr::TORQUE_ENABLE && raw == 1 && self.hardware_error_status() != 0 {
+            if reg.address == TORQUE_ENABLE.address() && raw == 1 && self.hardware_error_status() != 0 {
                 // A latched hardware error keeps the output off until Reboot.
                 return Err(status::RESULT_FAIL);
             }
@@ -767,17 +702,17 @@ impl VirtualServo {
         match limit {
             Limit::Symmetric(name) => {
                 let bound = match name {
-                    "pwm_limit" => i64::from(self.u16_at(addr::PWM_LIMIT)),
-                    "current_limit" => i64::from(self.u16_at(addr::CURRENT_LIMIT)),
-                    "velocity_limit" => i64::from(self.i32_at(addr::VELOCITY_LIMIT)),
+                    "pwm_limit" => i64::from(self.value(PWM_LIMIT)),
+                    "current_limit" => i64::from(self.value(CURRENT_LIMIT)),
+                    "velocity_limit" => i64::from(self.i32_at(VELOCITY_LIMIT.address())),
                     other => self.table.register(other).map_or(i64::MAX, |r| self.get(r)),
                 };
                 raw.abs() <= bound
             }
             Limit::PositionWindow => {
-                self.operating_mode() != mode::POSITION
-                    || (i64::from(self.i32_at(addr::MIN_POSITION_LIMIT))
-                        ..=i64::from(self.i32_at(addr::MAX_POSITION_LIMIT)))
+                self.mode() != Some(OperatingMode::Position)
+                    || (i64::from(self.i32_at(MIN_POSITION_LIMIT.address()))
+                        ..=i64::from(self.i32_at(MAX_POSITION_LIMIT.address())))
                         .contains(&raw)
             }
         }
@@ -818,7 +753,7 @@ impl VirtualServo {
             self.torque_switched_on();
         }
         if touched_indirect {
-            self.after_write(addr::RAM_START, self.mem.len() as u16);
+            self.after_write(RAM_START, self.mem.len() as u16);
         } else {
             self.after_write(address, end);
         }
@@ -827,30 +762,30 @@ impl VirtualServo {
     /// Side effects of items in `address..end` having been written.
     fn after_write(&mut self, address: u16, end: u16) {
         let touches = |a: u16, size: u16| address < a + size && a < end;
-        if touches(addr::BUS_WATCHDOG, 1) && self.u8_at(addr::BUS_WATCHDOG) == 0 {
+        if touches(BUS_WATCHDOG.address(), 1) && self.u8_at(BUS_WATCHDOG.address()) == 0 {
             self.watchdog_tripped = false;
         }
-        let goal_written = touches(addr::GOAL_POSITION, 4)
-            || touches(addr::GOAL_VELOCITY, 4)
-            || touches(addr::GOAL_CURRENT, 2)
-            || touches(addr::GOAL_PWM, 2);
-        if goal_written && !self.torque_enabled() && self.u8_at(addr::DRIVE_MODE) & 0x08 != 0 {
+        let goal_written = touches(GOAL_POSITION.address(), 4)
+            || touches(GOAL_VELOCITY.address(), 4)
+            || touches(GOAL_CURRENT.address(), 2)
+            || touches(GOAL_PWM.address(), 2);
+        if goal_written && !self.torque_enabled() && self.value(DRIVE_MODE) & 0x08 != 0 {
             // Drive Mode bit 3: "Torque On by Goal Update".
             if self.hardware_error_status() == 0 {
-                self.set_u8(addr::TORQUE_ENABLE, 1);
+                self.set(TORQUE_ENABLE, 1);
                 self.torque_switched_on_keep_goal();
             }
         }
-        if touches(addr::GOAL_POSITION, 4)
-            || touches(addr::PROFILE_VELOCITY, 4)
-            || touches(addr::PROFILE_ACCELERATION, 4)
+        if touches(GOAL_POSITION.address(), 4)
+            || touches(PROFILE_VELOCITY.address(), 4)
+            || touches(PROFILE_ACCELERATION.address(), 4)
         {
             self.plan_profile();
         }
     }
 
     fn torque_switched_on(&mut self) {
-        if self.operating_mode() == mode::POSITION {
+        if self.mode() == Some(OperatingMode::Position) {
             self.reset_turns();
         }
         // The servo takes its present position as the goal, so it does not jump.
@@ -860,7 +795,7 @@ impl VirtualServo {
     }
 
     fn torque_switched_on_keep_goal(&mut self) {
-        if self.operating_mode() == mode::POSITION {
+        if self.mode() == Some(OperatingMode::Position) {
             self.reset_turns();
         }
         let pos = self.position_rad();
@@ -872,18 +807,20 @@ impl VirtualServo {
 
     fn mode_changed(&mut self) {
         let defaults = self.table.defaults();
-        for a in [addr::VELOCITY_I_GAIN, addr::VELOCITY_P_GAIN, 80, 82, addr::POSITION_P_GAIN, 88, 90] {
+        for a in
+            [VELOCITY_I_GAIN.address(), VELOCITY_P_GAIN.address(), 80, 82, POSITION_P_GAIN.address(), 88, 90]
+        {
             let a = usize::from(a);
             self.mem[a..a + 2].copy_from_slice(&defaults[a..a + 2]);
         }
-        self.set_i32(addr::PROFILE_ACCELERATION, 0);
-        self.set_i32(addr::PROFILE_VELOCITY, 0);
-        let pwm_limit = self.u16_at(addr::PWM_LIMIT) as i16;
-        let current_limit = self.u16_at(addr::CURRENT_LIMIT) as i16;
-        self.set_i16(addr::GOAL_PWM, pwm_limit);
-        self.set_i16(addr::GOAL_CURRENT, current_limit);
-        self.set_i32(addr::GOAL_VELOCITY, 0);
-        if self.operating_mode() == mode::POSITION {
+        self.set(PROFILE_ACCELERATION, 0);
+        self.set(PROFILE_VELOCITY, 0);
+        let pwm_limit = self.value(PWM_LIMIT) as i16;
+        let current_limit = self.value(CURRENT_LIMIT) as i16;
+        self.set(GOAL_PWM, pwm_limit);
+        self.set(GOAL_CURRENT, current_limit);
+        self.set(GOAL_VELOCITY, 0);
+        if self.mode() == Some(OperatingMode::Position) {
             self.reset_turns();
         }
         self.hold_here();
@@ -892,29 +829,29 @@ impl VirtualServo {
     fn reg_write(&mut self, address: u16, bytes: &[u8], secondary: bool) -> Result<(), u8> {
         self.check_write(address, bytes, secondary)?;
         self.registered = Some((address, bytes.to_vec()));
-        self.set_u8(addr::REGISTERED_INSTRUCTION, 1);
+        self.set(REGISTERED_INSTRUCTION, 1);
         Ok(())
     }
 
     fn action(&mut self) -> Result<(), u8> {
         let Some((address, bytes)) = self.registered.take() else { return Err(status::INSTRUCTION) };
-        self.set_u8(addr::REGISTERED_INSTRUCTION, 0);
+        self.set(REGISTERED_INSTRUCTION, 0);
         // Checked again: torque or limits may have changed since it was registered.
         self.write(address, &bytes, false)
     }
 
     fn factory_reset(&mut self, mode: FactoryResetMode) {
-        let id = self.u8_at(addr::ID);
-        let baud = self.u8_at(addr::BAUD_RATE);
-        let identity: Vec<u8> = self.mem[..usize::from(addr::ID)].to_vec();
-        let eeprom = usize::from(addr::RAM_START);
+        let id = self.value(ID);
+        let baud = self.value(BAUD_RATE);
+        let identity: Vec<u8> = self.mem[..usize::from(ID.address())].to_vec();
+        let eeprom = usize::from(RAM_START);
         self.mem[..eeprom].copy_from_slice(&self.table.defaults()[..eeprom]);
-        self.mem[..usize::from(addr::ID)].copy_from_slice(&identity);
+        self.mem[..usize::from(ID.address())].copy_from_slice(&identity);
         if mode != FactoryResetMode::All {
-            self.set_u8(addr::ID, id);
+            self.set(ID, id);
         }
         if mode == FactoryResetMode::ExceptIdAndBaud {
-            self.set_u8(addr::BAUD_RATE, baud);
+            self.set(BAUD_RATE, baud);
         }
         self.power_on();
     }
@@ -946,12 +883,13 @@ impl VirtualServo {
         }
         if option == 1 {
             self.backup = Some(self.mem.clone());
-            self.set_u8(addr::BACKUP_READY, 1);
+            self.set(BACKUP_READY, 1);
             return Ok(());
         }
         let Some(saved) = self.backup.clone() else { return Err(status::RESULT_FAIL) };
-        let eeprom = usize::from(addr::RAM_START);
-        self.mem[usize::from(addr::ID)..eeprom].copy_from_slice(&saved[usize::from(addr::ID)..eeprom]);
+        let eeprom = usize::from(RAM_START);
+        self.mem[usize::from(ID.address())..eeprom]
+            .copy_from_slice(&saved[usize::from(ID.address())..eeprom]);
         self.power_on();
         Ok(())
     }
@@ -971,7 +909,7 @@ impl VirtualServo {
     }
 
     fn is_moving(&self) -> bool {
-        let threshold = f64::from(self.i32_at(addr::MOVING_THRESHOLD)) * RAD_S_PER_VELOCITY_LSB;
+        let threshold = f64::from(self.i32_at(MOVING_THRESHOLD.address())) * RAD_S_PER_VELOCITY_LSB;
         self.velocity_rad_s.abs() > threshold || self.profile_ongoing()
     }
 
@@ -988,14 +926,14 @@ impl VirtualServo {
         if !self.is_position_mode() {
             return;
         }
-        let goal = f64::from(self.i32_at(addr::GOAL_POSITION) - self.homing_offset());
+        let goal = f64::from(self.value(GOAL_POSITION) - self.homing_offset());
         self.goal_rad = goal * RAD_PER_PULSE;
         if !self.torque_enabled() {
             return;
         }
-        let pv = f64::from(self.i32_at(addr::PROFILE_VELOCITY));
-        let pa = f64::from(self.i32_at(addr::PROFILE_ACCELERATION));
-        let velocity_limit = f64::from(self.i32_at(addr::VELOCITY_LIMIT)) * RAD_S_PER_VELOCITY_LSB;
+        let pv = f64::from(self.i32_at(PROFILE_VELOCITY.address()));
+        let pa = f64::from(self.i32_at(PROFILE_ACCELERATION.address()));
+        let velocity_limit = f64::from(self.i32_at(VELOCITY_LIMIT.address())) * RAD_S_PER_VELOCITY_LSB;
         let distance = (self.goal_rad - self.traj_pos_rad).abs();
         let (vmax, acc) = if self.time_based_profile() {
             // Profile Velocity is the total time, Profile Acceleration the ramp time (ms).
@@ -1084,32 +1022,31 @@ impl VirtualServo {
         let vel_s = self.velocity_servo_rad_s();
         let mut saturated = false;
         if self.torque_enabled() {
-            let pwm_cap =
-                f64::from(self.u16_at(addr::PWM_LIMIT).min(self.i16_at(addr::GOAL_PWM).unsigned_abs()))
-                    / 885.0;
+            let pwm_cap = f64::from(self.value(PWM_LIMIT).min(self.value(GOAL_PWM).unsigned_abs())) / 885.0;
             let limit_a = self.current_limit_a();
-            let u = match self.operating_mode() {
-                mode::PWM => {
-                    let u = f64::from(self.i16_at(addr::GOAL_PWM)) / 885.0;
-                    let cap = f64::from(self.u16_at(addr::PWM_LIMIT)) / 885.0;
+            let u = match self.mode() {
+                Some(OperatingMode::Pwm) => {
+                    let u = f64::from(self.value(GOAL_PWM)) / 885.0;
+                    let cap = f64::from(self.value(PWM_LIMIT)) / 885.0;
                     saturated = u.abs() >= cap;
                     u.clamp(-cap, cap)
                 }
                 m => {
                     let demand_a = match m {
-                        mode::CURRENT => {
-                            f64::from(self.i16_at(addr::GOAL_CURRENT)) * self.model.current_a_per_lsb()
+                        Some(OperatingMode::Current) => {
+                            f64::from(self.value(GOAL_CURRENT)) * self.model.current_a_per_lsb()
                         }
-                        mode::VELOCITY => self.velocity_loop(dt, vel_s, inertia) / kt,
+                        Some(OperatingMode::Velocity) => self.velocity_loop(dt, vel_s, inertia) / kt,
                         _ => self.position_loop(dt, vel_s, inertia) / kt,
                     };
-                    let cap_a = if matches!(m, mode::CURRENT | mode::CURRENT_BASED_POSITION) {
-                        (f64::from(self.i16_at(addr::GOAL_CURRENT).unsigned_abs())
-                            * self.model.current_a_per_lsb())
-                        .min(limit_a)
-                    } else {
-                        limit_a
-                    };
+                    let cap_a =
+                        if matches!(m, Some(OperatingMode::Current | OperatingMode::CurrentBasedPosition)) {
+                            (f64::from(self.value(GOAL_CURRENT).unsigned_abs())
+                                * self.model.current_a_per_lsb())
+                            .min(limit_a)
+                        } else {
+                            limit_a
+                        };
                     let i = demand_a.clamp(-cap_a, cap_a);
                     if supply <= 0.0 {
                         0.0
@@ -1125,7 +1062,7 @@ impl VirtualServo {
             self.pwm_fraction = u;
             self.current_a = (u * supply - ke * vel_s) / r;
             let limit = self.current_limit_a();
-            if limit > 0.0 && self.current_a.abs() > limit && self.operating_mode() != mode::PWM {
+            if limit > 0.0 && self.current_a.abs() > limit && self.mode() != Some(OperatingMode::Pwm) {
                 self.current_a = self.current_a.clamp(-limit, limit);
             }
         } else {
@@ -1151,7 +1088,7 @@ impl VirtualServo {
         if self.torque_enabled() && saturated && self.velocity_rad_s.abs() < STALL_SPEED_RAD_S {
             self.saturated_stall_s += dt;
             if self.saturated_stall_s >= self.physics.overload_time_s {
-                self.latch_hardware_error(hardware_error::OVERLOAD);
+                self.latch_hardware_error(HardwareErrorStatus::OVERLOAD);
             }
         } else {
             self.saturated_stall_s = 0.0;
@@ -1165,8 +1102,8 @@ impl VirtualServo {
         let target = self.physics.ambient_c + rise;
         self.temperature_c +=
             (target - self.temperature_c) * (dt / self.physics.thermal_time_constant_s).min(1.0);
-        if self.temperature_c > f64::from(self.u8_at(addr::TEMPERATURE_LIMIT)) {
-            self.latch_hardware_error(hardware_error::OVERHEATING);
+        if self.temperature_c > f64::from(self.value(TEMPERATURE_LIMIT)) {
+            self.latch_hardware_error(HardwareErrorStatus::OVERHEATING);
         }
     }
 
@@ -1195,7 +1132,7 @@ impl VirtualServo {
             self.step_profile(dt);
         }
         let motor = self.model.motor();
-        let gain = f64::from(self.u16_at(addr::POSITION_P_GAIN)) / self.default_gain(addr::POSITION_P_GAIN);
+        let gain = f64::from(self.value(POSITION_P_GAIN)) / self.default_gain(POSITION_P_GAIN.address());
         let kp = motor.stall_torque_nm / FULL_TORQUE_ERROR_RAD * gain;
         let kd = 2.0 * POSITION_DAMPING_RATIO * (kp * inertia).sqrt();
         kp * (self.traj_pos_rad - self.position_rad()) + kd * (self.traj_vel_rad_s - vel_s)
@@ -1205,17 +1142,17 @@ impl VirtualServo {
         let goal = if self.watchdog_tripped {
             0.0
         } else {
-            f64::from(self.i32_at(addr::GOAL_VELOCITY)) * RAD_S_PER_VELOCITY_LSB
+            f64::from(self.value(GOAL_VELOCITY)) * RAD_S_PER_VELOCITY_LSB
         };
-        let acc = f64::from(self.i32_at(addr::PROFILE_ACCELERATION)) * RAD_S2_PER_ACCELERATION_LSB;
+        let acc = f64::from(self.i32_at(PROFILE_ACCELERATION.address())) * RAD_S2_PER_ACCELERATION_LSB;
         self.velocity_target_rad_s = if acc > 0.0 {
             self.velocity_target_rad_s + (goal - self.velocity_target_rad_s).clamp(-acc * dt, acc * dt)
         } else {
             goal
         };
         let motor = self.model.motor();
-        let p = f64::from(self.u16_at(addr::VELOCITY_P_GAIN)) / self.default_gain(addr::VELOCITY_P_GAIN);
-        let i = f64::from(self.u16_at(addr::VELOCITY_I_GAIN)) / self.default_gain(addr::VELOCITY_I_GAIN);
+        let p = f64::from(self.value(VELOCITY_P_GAIN)) / self.default_gain(VELOCITY_P_GAIN.address());
+        let i = f64::from(self.value(VELOCITY_I_GAIN)) / self.default_gain(VELOCITY_I_GAIN.address());
         // Nominal velocity loop: critically damped on the reflected inertia at 20 ms.
         let kv = inertia / 0.02 * p;
         let ki = kv / 0.05 * i;
@@ -1233,24 +1170,21 @@ impl VirtualServo {
 
     fn check_supply(&mut self) {
         let decivolts = self.physics.supply_voltage_v * 10.0;
-        let (lo, hi) = (
-            f64::from(self.u16_at(addr::MIN_VOLTAGE_LIMIT)),
-            f64::from(self.u16_at(addr::MAX_VOLTAGE_LIMIT)),
-        );
+        let (lo, hi) = (f64::from(self.value(MIN_VOLTAGE_LIMIT)), f64::from(self.value(MAX_VOLTAGE_LIMIT)));
         if decivolts < lo || decivolts > hi {
-            self.latch_hardware_error(hardware_error::INPUT_VOLTAGE);
+            self.latch_hardware_error(HardwareErrorStatus::INPUT_VOLTAGE);
         }
     }
 
     fn step_watchdog(&mut self, dt: f64) {
-        let wd = self.u8_at(addr::BUS_WATCHDOG);
+        let wd = self.u8_at(BUS_WATCHDOG.address());
         if self.watchdog_tripped || !self.torque_enabled() || wd == 0 || wd > 127 {
             return;
         }
         self.watchdog_idle_s += dt;
         if self.watchdog_idle_s > f64::from(wd) * 0.02 {
             self.watchdog_tripped = true;
-            self.set_u8(addr::BUS_WATCHDOG, 0xFF);
+            self.set_u8(BUS_WATCHDOG.address(), 0xFF);
             let pos = self.position_rad();
             self.goal_rad = pos;
             self.traj_pos_rad = pos;
@@ -1266,28 +1200,25 @@ impl VirtualServo {
         let pos = (self.position_pulses() + homing).round();
         let vel = (self.velocity_servo_rad_s() / RAD_S_PER_VELOCITY_LSB).round();
         let clamp_i32 = |x: f64| x.clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32;
-        self.set_i16(addr::PRESENT_PWM, (self.pwm_fraction * 885.0).round() as i16);
-        self.set_i16(addr::PRESENT_CURRENT, (self.current_a / lsb_a).round().clamp(-32768.0, 32767.0) as i16);
-        self.set_i32(addr::PRESENT_VELOCITY, clamp_i32(vel));
-        self.set_i32(addr::PRESENT_POSITION, clamp_i32(pos));
+        self.set(PRESENT_PWM, (self.pwm_fraction * 885.0).round() as i16);
+        self.set(PRESENT_CURRENT, (self.current_a / lsb_a).round().clamp(-32768.0, 32767.0) as i16);
+        self.set(PRESENT_VELOCITY, clamp_i32(vel));
+        self.set(PRESENT_POSITION, clamp_i32(pos));
         let traj_vel = if self.is_position_mode() { self.traj_vel_rad_s } else { self.velocity_target_rad_s };
-        self.set_i32(addr::VELOCITY_TRAJECTORY, clamp_i32((traj_vel / RAD_S_PER_VELOCITY_LSB).round()));
-        self.set_i32(
-            addr::POSITION_TRAJECTORY,
-            clamp_i32((self.traj_pos_rad / RAD_PER_PULSE + homing).round()),
-        );
-        self.set_i16(addr::PRESENT_INPUT_VOLTAGE, (self.physics.supply_voltage_v * 10.0).round() as i16);
-        self.set_u8(addr::PRESENT_TEMPERATURE, self.temperature_c.round().clamp(0.0, 255.0) as u8);
+        self.set(VELOCITY_TRAJECTORY, clamp_i32((traj_vel / RAD_S_PER_VELOCITY_LSB).round()));
+        self.set(POSITION_TRAJECTORY, clamp_i32((self.traj_pos_rad / RAD_PER_PULSE + homing).round()));
+        self.set_i16(PRESENT_INPUT_VOLTAGE.address(), (self.physics.supply_voltage_v * 10.0).round() as i16);
+        self.set(PRESENT_TEMPERATURE, self.temperature_c.round().clamp(0.0, 255.0) as u8);
         let tick = ((self.since_boot_s * 1000.0) as u64 % 32768) as i16;
-        self.set_i16(addr::REALTIME_TICK, tick);
+        self.set_i16(REALTIME_TICK.address(), tick);
         let moving = self.is_moving();
-        self.set_u8(addr::MOVING, u8::from(moving));
+        self.set(MOVING, u8::from(moving));
         let ongoing = self.profile_ongoing();
         let in_position = self.is_position_mode()
             && !ongoing
             && (self.goal_rad - self.position_rad()).abs() / RAD_PER_PULSE <= IN_POSITION_PULSES;
         let status = u8::from(in_position) | (u8::from(ongoing) << 1) | self.profile_kind.bits();
-        self.set_u8(addr::MOVING_STATUS, status);
+        self.set(MOVING_STATUS, status);
     }
 }
 
@@ -1321,10 +1252,10 @@ mod tests {
     #[test]
     fn position_mode_reaches_the_goal_on_a_trapezoid() {
         let mut s = servo();
-        s.write(addr::PROFILE_VELOCITY, &100u32.to_le_bytes(), false).unwrap();
-        s.write(addr::PROFILE_ACCELERATION, &50u32.to_le_bytes(), false).unwrap();
-        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
-        s.write(addr::GOAL_POSITION, &3000i32.to_le_bytes(), false).unwrap();
+        s.write(PROFILE_VELOCITY.address(), &100u32.to_le_bytes(), false).unwrap();
+        s.write(PROFILE_ACCELERATION.address(), &50u32.to_le_bytes(), false).unwrap();
+        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        s.write(GOAL_POSITION.address(), &3000i32.to_le_bytes(), false).unwrap();
         assert_eq!(s.register_value("moving_status").map(|v| v & 0x30), Some(0x30), "trapezoidal");
         run(&mut s, 0.2, 0.0);
         assert_eq!(s.register_value("moving"), Some(1));
@@ -1340,7 +1271,7 @@ mod tests {
     #[test]
     fn present_current_follows_the_load() {
         let mut s = servo();
-        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
+        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
         let load = -0.46; // half the stall torque
         run(&mut s, 1.0, load);
         let kt = Model::Xc330T288.motor().torque_constant_nm_per_a();
@@ -1355,9 +1286,9 @@ mod tests {
         let mut physics = *s.physics();
         physics.friction_nm_s_per_rad = 0.5;
         s.set_physics(physics);
-        s.write(addr::OPERATING_MODE, &[mode::CURRENT_BASED_POSITION], false).unwrap();
-        s.write(addr::GOAL_CURRENT, &200i16.to_le_bytes(), false).unwrap();
-        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
+        s.write(OPERATING_MODE.address(), &[OperatingMode::CurrentBasedPosition.raw()], false).unwrap();
+        s.write(GOAL_CURRENT.address(), &200i16.to_le_bytes(), false).unwrap();
+        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
         run(&mut s, 1.0, -0.5);
         let got = s.register_value("present_current").unwrap();
         assert!((got - 200).abs() <= 2, "capped at goal current, got {got}");
@@ -1367,9 +1298,9 @@ mod tests {
     #[test]
     fn velocity_mode_holds_the_goal_velocity_under_load() {
         let mut s = servo();
-        s.write(addr::OPERATING_MODE, &[mode::VELOCITY], false).unwrap();
-        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
-        s.write(addr::GOAL_VELOCITY, &150i32.to_le_bytes(), false).unwrap();
+        s.write(OPERATING_MODE.address(), &[OperatingMode::Velocity.raw()], false).unwrap();
+        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        s.write(GOAL_VELOCITY.address(), &150i32.to_le_bytes(), false).unwrap();
         run(&mut s, 1.0, -0.2);
         let v = s.register_value("present_velocity").unwrap();
         assert!((v - 150).abs() <= 2, "{v}");
@@ -1378,9 +1309,9 @@ mod tests {
     #[test]
     fn pwm_mode_runs_at_a_fraction_of_no_load_speed() {
         let mut s = servo();
-        s.write(addr::OPERATING_MODE, &[mode::PWM], false).unwrap();
-        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
-        s.write(addr::GOAL_PWM, &442i16.to_le_bytes(), false).unwrap();
+        s.write(OPERATING_MODE.address(), &[OperatingMode::Pwm.raw()], false).unwrap();
+        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        s.write(GOAL_PWM.address(), &442i16.to_le_bytes(), false).unwrap();
         run(&mut s, 0.5, 0.0);
         let half = Model::Xc330T288.motor().no_load_speed_rad_s() * 442.0 / 885.0;
         assert!((s.spool_velocity_rad_s() - half).abs() < 0.05 * half, "{}", s.spool_velocity_rad_s());
@@ -1390,11 +1321,11 @@ mod tests {
     #[test]
     fn a_time_based_profile_arrives_on_time() {
         let mut s = servo();
-        s.write(addr::DRIVE_MODE, &[0x04], false).unwrap();
-        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
-        s.write(addr::PROFILE_VELOCITY, &1000u32.to_le_bytes(), false).unwrap(); // 1 s in all
-        s.write(addr::PROFILE_ACCELERATION, &250u32.to_le_bytes(), false).unwrap(); // 0.25 s ramps
-        s.write(addr::GOAL_POSITION, &2048i32.to_le_bytes(), false).unwrap();
+        s.write(DRIVE_MODE.address(), &[0x04], false).unwrap();
+        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        s.write(PROFILE_VELOCITY.address(), &1000u32.to_le_bytes(), false).unwrap(); // 1 s in all
+        s.write(PROFILE_ACCELERATION.address(), &250u32.to_le_bytes(), false).unwrap(); // 0.25 s ramps
+        s.write(GOAL_POSITION.address(), &2048i32.to_le_bytes(), false).unwrap();
         run(&mut s, 0.5, 0.0);
         let mid = s.register_value("position_trajectory").unwrap();
         assert!((mid - 1024).abs() <= 10, "half way at half time: {mid}");
@@ -1408,8 +1339,8 @@ mod tests {
         let mut s = servo();
         s.set_physics(ServoPhysics { initial_angle_rad: 1.0, ..*s.physics() });
         let forward = s.register_value("present_position").unwrap();
-        s.write(addr::DRIVE_MODE, &[0x01], false).unwrap();
-        s.write(addr::OPERATING_MODE, &[mode::EXTENDED_POSITION], false).unwrap();
+        s.write(DRIVE_MODE.address(), &[0x01], false).unwrap();
+        s.write(OPERATING_MODE.address(), &[OperatingMode::ExtendedPosition.raw()], false).unwrap();
         let reverse = s.register_value("present_position").unwrap();
         assert_eq!(forward, (1.0 / RAD_PER_PULSE).round() as i64);
         assert_eq!(reverse, -forward, "extended mode keeps the sign: no reset within a turn");
@@ -1418,20 +1349,20 @@ mod tests {
     #[test]
     fn goal_pwm_and_velocity_limit_cap_a_position_move() {
         let mut s = servo();
-        s.write(addr::OPERATING_MODE, &[mode::EXTENDED_POSITION], false).unwrap();
-        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
-        s.write(addr::GOAL_PWM, &221i16.to_le_bytes(), false).unwrap(); // a quarter
-        s.write(addr::GOAL_POSITION, &40_000i32.to_le_bytes(), false).unwrap();
+        s.write(OPERATING_MODE.address(), &[OperatingMode::ExtendedPosition.raw()], false).unwrap();
+        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        s.write(GOAL_PWM.address(), &221i16.to_le_bytes(), false).unwrap(); // a quarter
+        s.write(GOAL_POSITION.address(), &40_000i32.to_le_bytes(), false).unwrap();
         run(&mut s, 0.5, 0.0);
         let quarter = Model::Xc330T288.motor().no_load_speed_rad_s() * 221.0 / 885.0;
         assert!((s.spool_velocity_rad_s() - quarter).abs() < 0.05 * quarter, "{}", s.spool_velocity_rad_s());
         // With a profile, Velocity Limit caps Profile Velocity.
         let mut s = servo();
-        s.write(addr::OPERATING_MODE, &[mode::EXTENDED_POSITION], false).unwrap();
-        s.write(addr::VELOCITY_LIMIT, &100u32.to_le_bytes(), false).unwrap();
-        s.write(addr::TORQUE_ENABLE, &[1], false).unwrap();
-        s.write(addr::PROFILE_VELOCITY, &300u32.to_le_bytes(), false).unwrap();
-        s.write(addr::GOAL_POSITION, &40_000i32.to_le_bytes(), false).unwrap();
+        s.write(OPERATING_MODE.address(), &[OperatingMode::ExtendedPosition.raw()], false).unwrap();
+        s.write(VELOCITY_LIMIT.address(), &100u32.to_le_bytes(), false).unwrap();
+        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        s.write(PROFILE_VELOCITY.address(), &300u32.to_le_bytes(), false).unwrap();
+        s.write(GOAL_POSITION.address(), &40_000i32.to_le_bytes(), false).unwrap();
         run(&mut s, 0.5, 0.0);
         let v = s.register_value("present_velocity").unwrap();
         assert!((v - 100).abs() <= 2, "{v}");

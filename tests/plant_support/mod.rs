@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use crate::sim_support::{exchange_n, read, write, SYNC_READ};
 use tendon::bus::Transport;
+use tendon::dynamixel::control_table::regs as addr;
 use tendon::dynamixel::control_table::RAD_PER_PULSE;
-use tendon::sim::servo::addr;
 use tendon::sim::{Scenario, SimBus, TendonPlant, TrueTendon};
 
 /// A shipped scenario with its spools powered on at angle 0, where the servos count in the
@@ -42,39 +42,41 @@ pub fn write_ok(bus: &mut SimBus, id: u8, address: u16, data: &[u8]) {
 
 /// Current-based position mode (5) with `goal_current_ma`, torque on, holding where it is.
 pub fn current_based(bus: &mut SimBus, id: u8, goal_current_ma: i16) {
-    write_ok(bus, id, addr::TORQUE_ENABLE, &[0]);
-    write_ok(bus, id, addr::OPERATING_MODE, &[5]);
-    write_ok(bus, id, addr::GOAL_CURRENT, &goal_current_ma.to_le_bytes());
+    write_ok(bus, id, addr::TORQUE_ENABLE.address(), &[0]);
+    write_ok(bus, id, addr::OPERATING_MODE.address(), &[5]);
+    write_ok(bus, id, addr::GOAL_CURRENT.address(), &goal_current_ma.to_le_bytes());
     let here = present_position(bus, id);
-    write_ok(bus, id, addr::GOAL_POSITION, &here.to_le_bytes());
-    write_ok(bus, id, addr::TORQUE_ENABLE, &[1]);
+    write_ok(bus, id, addr::GOAL_POSITION.address(), &here.to_le_bytes());
+    write_ok(bus, id, addr::TORQUE_ENABLE.address(), &[1]);
 }
 
 /// Torque on in the mode the servo is in, holding its present position.
 pub fn hold(bus: &mut SimBus, id: u8) {
     let here = present_position(bus, id);
-    write_ok(bus, id, addr::GOAL_POSITION, &here.to_le_bytes());
-    write_ok(bus, id, addr::TORQUE_ENABLE, &[1]);
+    write_ok(bus, id, addr::GOAL_POSITION.address(), &here.to_le_bytes());
+    write_ok(bus, id, addr::TORQUE_ENABLE.address(), &[1]);
 }
 
 pub fn goal(bus: &mut SimBus, id: u8, ticks: i32) {
-    write_ok(bus, id, addr::GOAL_POSITION, &ticks.to_le_bytes());
+    write_ok(bus, id, addr::GOAL_POSITION.address(), &ticks.to_le_bytes());
 }
 
 pub fn present_position(bus: &mut SimBus, id: u8) -> i32 {
-    let s = read(bus, id, addr::PRESENT_POSITION, 4).unwrap_or_else(|| panic!("servo {id} did not answer"));
+    let s = read(bus, id, addr::PRESENT_POSITION.address(), 4)
+        .unwrap_or_else(|| panic!("servo {id} did not answer"));
     s.i32()
 }
 
 /// Present Current in mA (signed).
 pub fn present_current_ma(bus: &mut SimBus, id: u8) -> i16 {
-    let s = read(bus, id, addr::PRESENT_CURRENT, 2).unwrap_or_else(|| panic!("servo {id} did not answer"));
+    let s = read(bus, id, addr::PRESENT_CURRENT.address(), 2)
+        .unwrap_or_else(|| panic!("servo {id} did not answer"));
     i16::from_le_bytes([s.data[0], s.data[1]])
 }
 
 /// Present Position of every ID in one Sync Read.
 pub fn sync_positions(bus: &mut SimBus, ids: &[u8]) -> Vec<i32> {
-    let mut p = addr::PRESENT_POSITION.to_le_bytes().to_vec();
+    let mut p = addr::PRESENT_POSITION.address().to_le_bytes().to_vec();
     p.extend_from_slice(&4u16.to_le_bytes());
     p.extend_from_slice(ids);
     let (got, _) = exchange_n(bus, 0xFE, SYNC_READ, &p, ids.len(), Duration::from_millis(20));

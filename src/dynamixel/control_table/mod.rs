@@ -8,6 +8,7 @@
 
 mod indirect;
 mod models;
+pub mod regs;
 
 use std::f64::consts::TAU;
 use std::fmt;
@@ -15,6 +16,7 @@ use std::sync::OnceLock;
 
 use models::Columns;
 pub use models::MotorSpec;
+pub use regs::*;
 
 /// Errors of control-table lookups and conversions.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -295,6 +297,31 @@ pub struct Register {
 }
 
 impl Register {
+    /// The row of `item` with its `(default, min, max)` and unit; no limit, any value.
+    fn of(item: Item, (default, min, max): (i64, i64, i64), unit: Unit) -> Register {
+        let Item { name, address, size, signed, access, area } = item;
+        Register {
+            name,
+            address,
+            size,
+            access,
+            area,
+            signed,
+            min,
+            max,
+            default,
+            unit,
+            limit: None,
+            values: &[],
+        }
+    }
+
+    /// The item without its range and unit.
+    pub fn item(&self) -> Item {
+        let Register { name, address, size, signed, access, area, .. } = *self;
+        Item { name, address, size, signed, access, area }
+    }
+
     /// One past the last byte of the item.
     pub fn end(&self) -> u16 {
         self.address + u16::from(self.size)
@@ -483,163 +510,115 @@ impl<'a> IntoIterator for &'a ControlTable {
     }
 }
 
-/// The X-series layout with `model`'s columns filled in (e-manual control tables).
+/// The X-series layout with `model`'s columns filled in (e-manual control tables): each
+/// typed item of [`regs`] with its `(default, min, max)` and unit on this model.
 fn layout(model: Model) -> Vec<Register> {
-    use Access::{R, RW};
-    use Area::{Eeprom as E, Ram as M};
     let c = model.columns();
     let amps = Unit::Amperes(c.current_a_per_lsb);
     let i32_min = i64::from(i32::MIN);
     let i32_max = i64::from(i32::MAX);
-    #[allow(clippy::too_many_arguments)]
-    fn reg(
-        name: &'static str,
-        address: u16,
-        size: u8,
-        access: Access,
-        area: Area,
-        signed: bool,
-        (default, min, max): (i64, i64, i64),
-        unit: Unit,
-    ) -> Register {
-        Register {
-            name,
-            address,
-            size,
-            access,
-            area,
-            signed,
-            min,
-            max,
-            default,
-            unit,
-            limit: None,
-            values: &[],
-        }
+    fn row<T>(reg: Reg<T>, (default, min, max): (i64, i64, i64), unit: Unit) -> Register {
+        Register::of(reg.item(), (default, min, max), unit)
     }
     let limited = |r: Register, limit: Limit| Register { limit: Some(limit), ..r };
     let mut regs = vec![
-        reg("model_number", 0, 2, R, E, false, (c.model_number, 0, 65535), Unit::Raw),
-        reg("model_information", 2, 4, R, E, false, (0, 0, i64::from(u32::MAX)), Unit::Raw),
-        reg("firmware_version", 6, 1, R, E, false, (52, 0, 255), Unit::Raw),
-        reg("id", 7, 1, RW, E, false, (1, 0, 252), Unit::Raw),
-        reg("baud_rate", 8, 1, RW, E, false, (1, 0, c.baud_rate_max), Unit::BaudCode),
-        reg("return_delay_time", 9, 1, RW, E, false, (250, 0, 254), Unit::Seconds(2e-6)),
+        row(MODEL_NUMBER, (c.model_number, 0, 65535), Unit::Raw),
+        row(MODEL_INFORMATION, (0, 0, i64::from(u32::MAX)), Unit::Raw),
+        row(FIRMWARE_VERSION, (52, 0, 255), Unit::Raw),
+        row(ID, (1, 0, 252), Unit::Raw),
+        row(BAUD_RATE, (1, 0, c.baud_rate_max), Unit::BaudCode),
+        row(RETURN_DELAY_TIME, (250, 0, 254), Unit::Seconds(2e-6)),
         // The printed range is 0–5; bit 3 (torque on by goal update) postdates it.
-        reg("drive_mode", 10, 1, RW, E, false, (0, 0, 13), Unit::Bits),
+        row(DRIVE_MODE, (0, 0, 13), Unit::Bits),
         Register {
-            values: &[0, 1, 3, 4, 5, 16],
-            ..reg("operating_mode", 11, 1, RW, E, false, (3, 0, 16), Unit::Raw)
+            values: &OperatingMode::RAW_VALUES,
+            ..row(OPERATING_MODE, (OperatingMode::Position.raw().into(), 0, 16), Unit::Raw)
         },
-        reg("secondary_id", 12, 1, RW, E, false, (255, 0, 255), Unit::Raw),
-        reg("protocol_type", 13, 1, RW, E, false, c.protocol_type, Unit::Raw),
-        reg("homing_offset", 20, 4, RW, E, true, (0, -1_044_479, 1_044_479), Unit::Pulse),
-        reg("moving_threshold", 24, 4, RW, E, false, (10, 0, 1023), Unit::Rpm0229),
-        reg("temperature_limit", 31, 1, RW, E, false, (c.temperature_limit, 0, 100), Unit::Celsius),
-        reg("max_voltage_limit", 32, 2, RW, E, false, c.max_voltage_limit, Unit::Volts(0.1)),
-        reg("min_voltage_limit", 34, 2, RW, E, false, c.min_voltage_limit, Unit::Volts(0.1)),
-        reg("pwm_limit", 36, 2, RW, E, false, (885, 0, 885), Unit::PwmPercent),
-        reg("current_limit", 38, 2, RW, E, false, (c.current_limit_max, 0, c.current_limit_max), amps),
-        reg("velocity_limit", 44, 4, RW, E, false, c.velocity_limit, Unit::Rpm0229),
-        reg("max_position_limit", 48, 4, RW, E, false, (4095, 0, 4095), Unit::Pulse),
-        reg("min_position_limit", 52, 4, RW, E, false, (0, 0, 4095), Unit::Pulse),
-        reg("startup_configuration", 60, 1, RW, E, false, (0, 0, 3), Unit::Bits),
+        row(SECONDARY_ID, (255, 0, 255), Unit::Raw),
+        row(PROTOCOL_TYPE, c.protocol_type, Unit::Raw),
+        row(HOMING_OFFSET, (0, -1_044_479, 1_044_479), Unit::Pulse),
+        row(MOVING_THRESHOLD, (10, 0, 1023), Unit::Rpm0229),
+        row(TEMPERATURE_LIMIT, (c.temperature_limit, 0, 100), Unit::Celsius),
+        row(MAX_VOLTAGE_LIMIT, c.max_voltage_limit, Unit::Volts(0.1)),
+        row(MIN_VOLTAGE_LIMIT, c.min_voltage_limit, Unit::Volts(0.1)),
+        row(PWM_LIMIT, (885, 0, 885), Unit::PwmPercent),
+        row(CURRENT_LIMIT, (c.current_limit_max, 0, c.current_limit_max), amps),
+        row(VELOCITY_LIMIT, c.velocity_limit, Unit::Rpm0229),
+        row(MAX_POSITION_LIMIT, (4095, 0, 4095), Unit::Pulse),
+        row(MIN_POSITION_LIMIT, (0, 0, 4095), Unit::Pulse),
+        row(STARTUP_CONFIGURATION, (0, 0, 3), Unit::Bits),
     ];
     if let Some((default, volts_per_s)) = c.pwm_slope {
-        regs.push(reg(
-            "pwm_slope",
-            62,
-            1,
-            RW,
-            E,
-            false,
-            (default, 1, 255),
-            Unit::VoltsPerSecond(volts_per_s),
-        ));
+        regs.push(row(PWM_SLOPE, (default, 1, 255), Unit::VoltsPerSecond(volts_per_s)));
     }
     let velocity_max = c.velocity_limit.2;
+    let current_max = c.current_limit_max;
     regs.extend([
-        reg("shutdown", 63, 1, RW, E, false, (c.shutdown, 0, 255), Unit::Bits),
-        reg("torque_enable", 64, 1, RW, M, false, (0, 0, 1), Unit::Raw),
-        reg("led", 65, 1, RW, M, false, (0, 0, 1), Unit::Raw),
-        reg("status_return_level", 68, 1, RW, M, false, (2, 0, 2), Unit::Raw),
-        reg("registered_instruction", 69, 1, R, M, false, (0, 0, 1), Unit::Raw),
-        reg("hardware_error_status", 70, 1, R, M, false, (0, 0, 255), Unit::Bits),
-        reg("velocity_i_gain", 76, 2, RW, M, false, (c.velocity_i_gain, 0, 16383), Unit::Raw),
-        reg("velocity_p_gain", 78, 2, RW, M, false, (c.velocity_p_gain, 0, 16383), Unit::Raw),
-        reg("position_d_gain", 80, 2, RW, M, false, (0, 0, 16383), Unit::Raw),
-        reg("position_i_gain", 82, 2, RW, M, false, (0, 0, 16383), Unit::Raw),
-        reg("position_p_gain", 84, 2, RW, M, false, (c.position_p_gain, 0, 16383), Unit::Raw),
-        reg("feedforward_2nd_gain", 88, 2, RW, M, false, (0, 0, 16383), Unit::Raw),
-        reg("feedforward_1st_gain", 90, 2, RW, M, false, (0, 0, 16383), Unit::Raw),
+        row(SHUTDOWN, (c.shutdown, 0, 255), Unit::Bits),
+        row(TORQUE_ENABLE, (0, 0, 1), Unit::Raw),
+        row(LED, (0, 0, 1), Unit::Raw),
+        row(STATUS_RETURN_LEVEL, (2, 0, 2), Unit::Raw),
+        row(REGISTERED_INSTRUCTION, (0, 0, 1), Unit::Raw),
+        row(HARDWARE_ERROR_STATUS, (0, 0, 255), Unit::Bits),
+        row(VELOCITY_I_GAIN, (c.velocity_i_gain, 0, 16383), Unit::Raw),
+        row(VELOCITY_P_GAIN, (c.velocity_p_gain, 0, 16383), Unit::Raw),
+        row(POSITION_D_GAIN, (0, 0, 16383), Unit::Raw),
+        row(POSITION_I_GAIN, (0, 0, 16383), Unit::Raw),
+        row(POSITION_P_GAIN, (c.position_p_gain, 0, 16383), Unit::Raw),
+        row(FEEDFORWARD_2ND_GAIN, (0, 0, 16383), Unit::Raw),
+        row(FEEDFORWARD_1ST_GAIN, (0, 0, 16383), Unit::Raw),
         // Reads -1 once tripped; writes take 0 (off, and clears a trip) to 127.
-        reg("bus_watchdog", 98, 1, RW, M, true, (0, 0, 127), Unit::Seconds(0.02)),
+        row(BUS_WATCHDOG, (0, 0, 127), Unit::Seconds(0.02)),
+        limited(row(GOAL_PWM, (885, -885, 885), Unit::PwmPercent), Limit::Symmetric(PWM_LIMIT.name())),
         limited(
-            reg("goal_pwm", 100, 2, RW, M, true, (885, -885, 885), Unit::PwmPercent),
-            Limit::Symmetric("pwm_limit"),
+            row(GOAL_CURRENT, (current_max, -current_max, current_max), amps),
+            Limit::Symmetric(CURRENT_LIMIT.name()),
         ),
         limited(
-            reg(
-                "goal_current",
-                102,
-                2,
-                RW,
-                M,
-                true,
-                (c.current_limit_max, -c.current_limit_max, c.current_limit_max),
-                amps,
-            ),
-            Limit::Symmetric("current_limit"),
+            row(GOAL_VELOCITY, (0, -velocity_max, velocity_max), Unit::Rpm0229),
+            Limit::Symmetric(VELOCITY_LIMIT.name()),
         ),
-        limited(
-            reg("goal_velocity", 104, 4, RW, M, true, (0, -velocity_max, velocity_max), Unit::Rpm0229),
-            Limit::Symmetric("velocity_limit"),
-        ),
-        reg("profile_acceleration", 108, 4, RW, M, false, (0, 0, 32767), Unit::ProfileAcceleration),
-        reg("profile_velocity", 112, 4, RW, M, false, (0, 0, 32767), Unit::Rpm0229),
-        limited(
-            reg("goal_position", 116, 4, RW, M, true, (0, -1_048_575, 1_048_575), Unit::Pulse),
-            Limit::PositionWindow,
-        ),
-        reg("realtime_tick", 120, 2, R, M, false, (0, 0, 32767), Unit::Seconds(0.001)),
-        reg("moving", 122, 1, R, M, false, (0, 0, 1), Unit::Raw),
-        reg("moving_status", 123, 1, R, M, false, (0, 0, 255), Unit::Bits),
-        reg("present_pwm", 124, 2, R, M, true, (0, -885, 885), Unit::PwmPercent),
-        reg("present_current", 126, 2, R, M, true, (0, -32768, 32767), amps),
-        reg("present_velocity", 128, 4, R, M, true, (0, i32_min, i32_max), Unit::Rpm0229),
-        reg("present_position", 132, 4, R, M, true, (0, i32_min, i32_max), Unit::Pulse),
-        reg("velocity_trajectory", 136, 4, R, M, true, (0, i32_min, i32_max), Unit::Rpm0229),
-        reg("position_trajectory", 140, 4, R, M, true, (0, i32_min, i32_max), Unit::Pulse),
-        reg("present_input_voltage", 144, 2, R, M, false, (0, 0, 65535), Unit::Volts(0.1)),
-        reg("present_temperature", 146, 1, R, M, false, (0, 0, 255), Unit::Celsius),
-        reg("backup_ready", 147, 1, R, M, false, (0, 0, 1), Unit::Raw),
+        row(PROFILE_ACCELERATION, (0, 0, 32767), Unit::ProfileAcceleration),
+        row(PROFILE_VELOCITY, (0, 0, 32767), Unit::Rpm0229),
+        limited(row(GOAL_POSITION, (0, -1_048_575, 1_048_575), Unit::Pulse), Limit::PositionWindow),
+        row(REALTIME_TICK, (0, 0, 32767), Unit::Seconds(0.001)),
+        row(MOVING, (0, 0, 1), Unit::Raw),
+        row(MOVING_STATUS, (0, 0, 255), Unit::Bits),
+        row(PRESENT_PWM, (0, -885, 885), Unit::PwmPercent),
+        row(PRESENT_CURRENT, (0, -32768, 32767), amps),
+        row(PRESENT_VELOCITY, (0, i32_min, i32_max), Unit::Rpm0229),
+        row(PRESENT_POSITION, (0, i32_min, i32_max), Unit::Pulse),
+        row(VELOCITY_TRAJECTORY, (0, i32_min, i32_max), Unit::Rpm0229),
+        row(POSITION_TRAJECTORY, (0, i32_min, i32_max), Unit::Pulse),
+        row(PRESENT_INPUT_VOLTAGE, (0, 0, 65535), Unit::Volts(0.1)),
+        row(PRESENT_TEMPERATURE, (0, 0, 255), Unit::Celsius),
+        row(BACKUP_READY, (0, 0, 1), Unit::Raw),
     ]);
     for &(first, address_start, count, data_start) in c.indirect {
         for k in 0..count {
             let n = first + k;
-            regs.push(reg(
-                indirect::INDIRECT_ADDRESS[n - 1],
-                address_start + 2 * k as u16,
-                2,
-                RW,
-                M,
-                false,
-                (i64::from(data_start) + k as i64, 64, c.indirect_target_max),
-                Unit::Raw,
-            ));
+            let item = Item {
+                name: indirect::INDIRECT_ADDRESS[n - 1],
+                address: address_start + 2 * k as u16,
+                size: 2,
+                signed: false,
+                access: Access::RW,
+                area: Area::Ram,
+            };
+            let target = i64::from(data_start) + k as i64;
+            regs.push(Register::of(item, (target, i64::from(RAM_START), c.indirect_target_max), Unit::Raw));
         }
         for k in 0..count {
             let n = first + k;
-            regs.push(reg(
-                indirect::INDIRECT_DATA[n - 1],
-                data_start + k as u16,
-                1,
-                RW,
-                M,
-                false,
-                (0, 0, 255),
-                Unit::Raw,
-            ));
+            let item = Item {
+                name: indirect::INDIRECT_DATA[n - 1],
+                address: data_start + k as u16,
+                size: 1,
+                signed: false,
+                access: Access::RW,
+                area: Area::Ram,
+            };
+            regs.push(Register::of(item, (0, 0, 255), Unit::Raw));
         }
     }
     regs.sort_by_key(|r| r.address);

@@ -2,8 +2,7 @@
 //! within one turn; only while stopped, else Result Fail), or clear errors on devices
 //! that support it. Never retried: a spool that moved between the two would lose turns.
 
-use super::{check_target, parse_ack, Ack, Instruction, Protocol, Replies, ReplyLevel};
-use crate::dynamixel::error::ProtocolError;
+use super::Acknowledged;
 
 /// What to clear.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -30,23 +29,15 @@ pub struct Clear {
     pub kind: ClearKind,
 }
 
-impl Instruction for Clear {
+impl Acknowledged for Clear {
     const CODE: u8 = 0x10;
     const NAME: &'static str = "Clear";
-    const ANSWERED_AT: ReplyLevel = ReplyLevel::All;
     const RETRY_SAFE: bool = false;
-    type Reply = Option<Ack>;
 
-    fn packet_id(&self) -> u8 {
+    fn id(&self) -> u8 {
         self.id
     }
-    fn validate(&self) -> Result<(), ProtocolError> {
-        check_target(self.id)
-    }
-    fn encode_params(&self, out: &mut Vec<u8>) {
+    fn params(&self, out: &mut Vec<u8>) {
         out.extend_from_slice(&self.kind.params());
-    }
-    fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
-        parse_ack(replies, self.id)
     }
 }

@@ -2,8 +2,7 @@
 //! servo's backup, or restore from it (the servo then reboots). Torque must be off,
 //! else Result Fail. Never retried.
 
-use super::{check_target, parse_ack, Ack, Instruction, Protocol, Replies, ReplyLevel};
-use crate::dynamixel::error::ProtocolError;
+use super::Acknowledged;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BackupOperation {
@@ -17,27 +16,19 @@ pub struct ControlTableBackup {
     pub operation: BackupOperation,
 }
 
-impl Instruction for ControlTableBackup {
+impl Acknowledged for ControlTableBackup {
     const CODE: u8 = 0x20;
     const NAME: &'static str = "Control Table Backup";
-    const ANSWERED_AT: ReplyLevel = ReplyLevel::All;
     const RETRY_SAFE: bool = false;
-    type Reply = Option<Ack>;
 
-    fn packet_id(&self) -> u8 {
+    fn id(&self) -> u8 {
         self.id
     }
-    fn validate(&self) -> Result<(), ProtocolError> {
-        check_target(self.id)
-    }
-    fn encode_params(&self, out: &mut Vec<u8>) {
+    fn params(&self, out: &mut Vec<u8>) {
         out.push(match self.operation {
             BackupOperation::Store => 0x01,
             BackupOperation::Restore => 0x02,
         });
         out.extend_from_slice(b"CTRL");
-    }
-    fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
-        parse_ack(replies, self.id)
     }
 }

@@ -2,7 +2,7 @@
 //! modes. Never retried, and never broadcast in the reset-everything mode (servos
 //! ignore that, and it would put every servo on ID 1).
 
-use super::{check_target, parse_ack, Ack, Instruction, Protocol, Replies, ReplyLevel};
+use super::Acknowledged;
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 
@@ -34,28 +34,25 @@ pub struct FactoryReset {
     pub mode: ResetMode,
 }
 
-impl Instruction for FactoryReset {
+impl Acknowledged for FactoryReset {
     const CODE: u8 = 0x06;
     const NAME: &'static str = "Factory Reset";
-    const ANSWERED_AT: ReplyLevel = ReplyLevel::All;
     const RETRY_SAFE: bool = false;
-    type Reply = Option<Ack>;
 
-    fn packet_id(&self) -> u8 {
+    fn id(&self) -> u8 {
         self.id
     }
-    fn validate(&self) -> Result<(), ProtocolError> {
-        check_target(self.id)?;
+    fn check(&self) -> Result<(), ProtocolError> {
         if self.id == BROADCAST_ID && self.mode == ResetMode::All {
             return Err(ProtocolError::BroadcastNotAllowed { instruction: "Factory Reset of everything" });
         }
         Ok(())
     }
-    fn encode_params(&self, out: &mut Vec<u8>) {
+    fn params(&self, out: &mut Vec<u8>) {
         out.push(self.mode.option());
     }
     /// Protocol 1.0's Reset has no option: it always resets everything.
-    fn encode_params_v1(&self, _out: &mut Vec<u8>) -> Result<(), ProtocolError> {
+    fn params_v1(&self, _out: &mut Vec<u8>) -> Result<(), ProtocolError> {
         match self.mode {
             ResetMode::All => Ok(()),
             _ => Err(ProtocolError::Unsupported {
@@ -63,8 +60,5 @@ impl Instruction for FactoryReset {
                 protocol: 1,
             }),
         }
-    }
-    fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
-        parse_ack(replies, self.id)
     }
 }

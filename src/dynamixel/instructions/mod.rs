@@ -72,14 +72,9 @@ impl Protocol {
     }
 }
 
-/// The lowest Status Return Level (control table address 68) at which servos answer an
-/// instruction: 0 answers only Ping, 1 also the read family, 2 everything.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum ReplyLevel {
-    Ping = 0,
-    Read = 1,
-    All = 2,
-}
+/// The lowest Status Return Level at which servos answer an instruction (the control
+/// table's own type).
+pub use super::control_table::StatusReturnLevel as ReplyLevel;
 
 /// How the servos answer: one status packet each, or one combined packet (Fast reads).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -132,6 +127,79 @@ pub trait Instruction {
     }
     /// The typed reply from the checked status packets, in the order they came.
     fn parse_reply(&self, replies: &Replies, protocol: Protocol) -> Result<Self::Reply, ProtocolError>;
+}
+
+/// A one-servo instruction answered by a bare acknowledgement (Write, Reg Write, Action,
+/// Reboot, Clear, Factory Reset, Control Table Backup). Its [`Instruction`] follows from
+/// what is said here: the target is checked, the reply is [`parse_ack`]'s, and a write's
+/// parameters are its address and bytes.
+pub trait Acknowledged {
+    /// The instruction byte.
+    const CODE: u8;
+    /// The instruction's name in messages.
+    const NAME: &'static str;
+    /// See [`Instruction::RETRY_SAFE`].
+    const RETRY_SAFE: bool;
+    /// The target servo, or [`BROADCAST_ID`].
+    fn id(&self) -> u8;
+    /// The write family: the address and the bytes written (never empty).
+    fn written(&self) -> Option<(u16, &[u8])> {
+        None
+    }
+    /// Checks beyond the target ID and a write's bytes.
+    fn check(&self) -> Result<(), ProtocolError> {
+        Ok(())
+    }
+    /// The Protocol 2.0 parameters of an instruction that is not a write.
+    fn params(&self, _out: &mut Vec<u8>) {}
+    /// The Protocol 1.0 parameters of an instruction that is not a write, if it exists there.
+    fn params_v1(&self, _out: &mut Vec<u8>) -> Result<(), ProtocolError> {
+        Err(ProtocolError::Unsupported { instruction: Self::NAME, protocol: 1 })
+    }
+}
+
+impl<A: Acknowledged> Instruction for A {
+    const CODE: u8 = <A as Acknowledged>::CODE;
+    const NAME: &'static str = <A as Acknowledged>::NAME;
+    const ANSWERED_AT: ReplyLevel = ReplyLevel::All;
+    const RETRY_SAFE: bool = <A as Acknowledged>::RETRY_SAFE;
+    type Reply = Option<Ack>;
+
+    fn packet_id(&self) -> u8 {
+        self.id()
+    }
+    fn address(&self) -> Option<u16> {
+        self.written().map(|(address, _)| address)
+    }
+    fn validate(&self) -> Result<(), ProtocolError> {
+        check_target(self.id())?;
+        if self.written().is_some_and(|(_, data)| data.is_empty()) {
+            return Err(ProtocolError::Empty { instruction: Self::NAME, what: "byte" });
+        }
+        self.check()
+    }
+    fn encode_params(&self, out: &mut Vec<u8>) {
+        match self.written() {
+            Some((address, data)) => {
+                out.extend_from_slice(&address.to_le_bytes());
+                out.extend_from_slice(data);
+            }
+            None => self.params(out),
+        }
+    }
+    fn encode_params_v1(&self, out: &mut Vec<u8>) -> Result<(), ProtocolError> {
+        match self.written() {
+            Some((address, data)) => {
+                v1_address(Self::NAME, address, out)?;
+                out.extend_from_slice(data);
+                Ok(())
+            }
+            None => self.params_v1(out),
+        }
+    }
+    fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
+        parse_ack(replies, self.id())
+    }
 }
 
 /// Appends a whole Protocol 2.0 instruction packet for `request` to `out`: parameters
@@ -357,35 +425,6 @@ pub(crate) fn v1_address(
 
 /// What Write and Reg Write share: the same target, parameters and reply; they differ only
 /// in when the servo applies the bytes.
-pub(crate) mod write_body {
-    use super::{check_target, v1_address};
-    use crate::dynamixel::error::ProtocolError;
-
-    pub(crate) fn validate(instruction: &'static str, id: u8, data: &[u8]) -> Result<(), ProtocolError> {
-        check_target(id)?;
-        if data.is_empty() {
-            return Err(ProtocolError::Empty { instruction, what: "byte" });
-        }
-        Ok(())
-    }
-
-    pub(crate) fn encode(address: u16, data: &[u8], out: &mut Vec<u8>) {
-        out.extend_from_slice(&address.to_le_bytes());
-        out.extend_from_slice(data);
-    }
-
-    pub(crate) fn encode_v1(
-        instruction: &'static str,
-        address: u16,
-        data: &[u8],
-        out: &mut Vec<u8>,
-    ) -> Result<(), ProtocolError> {
-        v1_address(instruction, address, out)?;
-        out.extend_from_slice(data);
-        Ok(())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -395,7 +434,7 @@ mod tests {
     fn in_place_stuffing_matches_the_framing_encoder() {
         let data = [0x74, 0x00, 0xFF, 0xFF, 0xFD, 0xFF];
         let mut expected = Vec::new();
-        packet::encode_instruction(1, write::Write::CODE, &data, &mut expected);
+        packet::encode_instruction(1, <Write as Instruction>::CODE, &data, &mut expected);
         let mut out = Vec::new();
         encode_packet(&Write { id: 1, address: 0x74, data: &data[2..] }, &mut out);
         assert_eq!(out, expected);

@@ -50,7 +50,7 @@ fn ping_len(protocol: Protocol) -> usize {
 impl Instruction for Ping {
     const CODE: u8 = 0x01;
     const NAME: &'static str = "Ping";
-    const ANSWERED_AT: ReplyLevel = ReplyLevel::Ping;
+    const ANSWERED_AT: ReplyLevel = ReplyLevel::PingOnly;
     const RETRY_SAFE: bool = true;
     type Reply = PingReply;
 

@@ -3,8 +3,7 @@
 //! Never retried: a repeat after a lost reply would re-register it, and an Action
 //! between the two would apply it twice.
 
-use super::{parse_ack, write_body, Ack, Instruction, Protocol, Replies, ReplyLevel};
-use crate::dynamixel::error::ProtocolError;
+use super::Acknowledged;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RegWrite<'a> {
@@ -13,29 +12,15 @@ pub struct RegWrite<'a> {
     pub data: &'a [u8],
 }
 
-impl Instruction for RegWrite<'_> {
+impl Acknowledged for RegWrite<'_> {
     const CODE: u8 = 0x04;
     const NAME: &'static str = "Reg Write";
-    const ANSWERED_AT: ReplyLevel = ReplyLevel::All;
     const RETRY_SAFE: bool = false;
-    type Reply = Option<Ack>;
 
-    fn packet_id(&self) -> u8 {
+    fn id(&self) -> u8 {
         self.id
     }
-    fn address(&self) -> Option<u16> {
-        Some(self.address)
-    }
-    fn validate(&self) -> Result<(), ProtocolError> {
-        write_body::validate(Self::NAME, self.id, self.data)
-    }
-    fn encode_params(&self, out: &mut Vec<u8>) {
-        write_body::encode(self.address, self.data, out);
-    }
-    fn encode_params_v1(&self, out: &mut Vec<u8>) -> Result<(), ProtocolError> {
-        write_body::encode_v1(Self::NAME, self.address, self.data, out)
-    }
-    fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
-        parse_ack(replies, self.id)
+    fn written(&self) -> Option<(u16, &[u8])> {
+        Some((self.address, self.data))
     }
 }

@@ -24,11 +24,12 @@
 //! A broadcast Reset is ignored, as 2.0's broadcast Factory Reset of everything is.
 
 use super::{SimBus, Status};
+use crate::dynamixel::control_table::regs::{GOAL_POSITION, GOAL_VELOCITY};
 use crate::dynamixel::device::protocol1::{self as device1, DeviceRequest1};
 use crate::dynamixel::device::{status, DeviceRequest};
 use crate::dynamixel::protocol1::{self, Decode1, Status1Error, BROADCAST_ID};
+use crate::dynamixel::status::HardwareErrorStatus;
 use crate::dynamixel::Protocol::V1;
-use crate::sim::servo::{addr, hardware_error};
 
 /// The 1.0 error bits of an X-series error number (alert bit ignored) for an
 /// instruction that starts at `address`.
@@ -40,7 +41,7 @@ pub(crate) fn error_bits(error: u8, address: Option<u16>) -> u8 {
         // Goal PWM, Current and Velocity (100..108) have limits too; a write that starts
         // past them and fails a limit failed Goal Position's.
         status::DATA_LIMIT
-            if address.is_some_and(|a| a > addr::GOAL_VELOCITY && a <= addr::GOAL_POSITION) =>
+            if address.is_some_and(|a| a > GOAL_VELOCITY.address() && a <= GOAL_POSITION.address()) =>
         {
             Status1Error::ANGLE_LIMIT
         }
@@ -51,13 +52,13 @@ pub(crate) fn error_bits(error: u8, address: Option<u16>) -> u8 {
 /// The 1.0 hardware bits of a Hardware Error Status value.
 pub(crate) fn hardware_bits(hardware_error_status: u8) -> u8 {
     let mut bits = 0;
-    if hardware_error_status & hardware_error::INPUT_VOLTAGE != 0 {
+    if hardware_error_status & HardwareErrorStatus::INPUT_VOLTAGE != 0 {
         bits |= Status1Error::INPUT_VOLTAGE;
     }
-    if hardware_error_status & hardware_error::OVERHEATING != 0 {
+    if hardware_error_status & HardwareErrorStatus::OVERHEATING != 0 {
         bits |= Status1Error::OVERHEATING;
     }
-    if hardware_error_status & hardware_error::OVERLOAD != 0 {
+    if hardware_error_status & HardwareErrorStatus::OVERLOAD != 0 {
         bits |= Status1Error::OVERLOAD;
     }
     bits
@@ -163,6 +164,7 @@ impl SimBus {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dynamixel::control_table::regs::GOAL_CURRENT;
 
     #[test]
     fn x_series_refusals_land_on_the_1_0_bits() {
@@ -171,14 +173,17 @@ mod tests {
         assert_eq!(error_bits(status::DATA_RANGE | status::ALERT, Some(64)), 0x08);
         assert_eq!(error_bits(status::ACCESS, Some(0)), 0x08);
         assert_eq!(error_bits(status::DATA_LENGTH, Some(116)), 0x08);
-        assert_eq!(error_bits(status::DATA_LIMIT, Some(addr::GOAL_POSITION)), 0x02);
-        assert_eq!(error_bits(status::DATA_LIMIT, Some(addr::GOAL_CURRENT)), 0x08);
+        assert_eq!(error_bits(status::DATA_LIMIT, Some(GOAL_POSITION.address())), 0x02);
+        assert_eq!(error_bits(status::DATA_LIMIT, Some(GOAL_CURRENT.address())), 0x08);
         assert_eq!(error_bits(status::ALERT, Some(132)), 0);
     }
 
     #[test]
     fn hardware_errors_with_a_1_0_bit_keep_it() {
         assert_eq!(hardware_bits(0x01 | 0x04 | 0x20), 0x25);
-        assert_eq!(hardware_bits(hardware_error::MOTOR_ENCODER | hardware_error::ELECTRICAL_SHOCK), 0);
+        assert_eq!(
+            hardware_bits(HardwareErrorStatus::MOTOR_ENCODER | HardwareErrorStatus::ELECTRICAL_SHOCK),
+            0
+        );
     }
 }
