@@ -118,63 +118,43 @@ pub trait Transport {
     fn sleep(&mut self, duration: Duration);
 }
 
-impl<T: Transport + ?Sized> Transport for &mut T {
-    fn name(&self) -> &str {
-        (**self).name()
-    }
-    fn baud_rate(&self) -> u32 {
-        (**self).baud_rate()
-    }
-    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
-        (**self).set_baud_rate(baud)
-    }
-    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        (**self).write_all(bytes)
-    }
-    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
-        (**self).read(buf, deadline)
-    }
-    fn discard_input(&mut self) -> Result<(), TransportError> {
-        (**self).discard_input()
-    }
-    fn now(&self) -> Instant {
-        (**self).now()
-    }
-    fn sleep(&mut self, duration: Duration) {
-        (**self).sleep(duration)
-    }
+/// A transport behind a pointer (`&mut`, `Box`) is that transport: every method forwards.
+macro_rules! forward_transport {
+    ($($pointer:ty),*) => {$(
+        impl<T: Transport + ?Sized> Transport for $pointer {
+            fn name(&self) -> &str {
+                (**self).name()
+            }
+            fn baud_rate(&self) -> u32 {
+                (**self).baud_rate()
+            }
+            fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
+                (**self).set_baud_rate(baud)
+            }
+            fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+                (**self).write_all(bytes)
+            }
+            fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
+                (**self).read(buf, deadline)
+            }
+            fn discard_input(&mut self) -> Result<(), TransportError> {
+                (**self).discard_input()
+            }
+            fn now(&self) -> Instant {
+                (**self).now()
+            }
+            fn sleep(&mut self, duration: Duration) {
+                (**self).sleep(duration)
+            }
+        }
+    )*};
 }
 
-impl<T: Transport + ?Sized> Transport for Box<T> {
-    fn name(&self) -> &str {
-        (**self).name()
-    }
-    fn baud_rate(&self) -> u32 {
-        (**self).baud_rate()
-    }
-    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
-        (**self).set_baud_rate(baud)
-    }
-    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        (**self).write_all(bytes)
-    }
-    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
-        (**self).read(buf, deadline)
-    }
-    fn discard_input(&mut self) -> Result<(), TransportError> {
-        (**self).discard_input()
-    }
-    fn now(&self) -> Instant {
-        (**self).now()
-    }
-    fn sleep(&mut self, duration: Duration) {
-        (**self).sleep(duration)
-    }
-}
+forward_transport!(&mut T, Box<T>);
 
 /// Time one byte takes on the wire at `baud`: a start bit, 8 data bits, a stop bit.
 pub fn byte_time(baud: u32) -> Duration {
-    Duration::from_nanos(10_000_000_000 / u64::from(baud.max(1)))
+    wire_time(1, baud)
 }
 
 /// Time `bytes` bytes take on the wire at `baud`.

@@ -191,13 +191,8 @@ impl<'a> BulkReadEntries<'a> {
     }
 }
 
-/// One servo's entry of a Bulk Write.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct BulkWriteEntry<'a> {
-    pub id: u8,
-    pub address: u16,
-    pub data: &'a [u8],
-}
+/// One servo's entry of a Bulk Write (the instruction's own type).
+pub use crate::dynamixel::instructions::BulkWriteEntry;
 
 /// The entries of a Bulk Write: `[ID][addr LE16][len LE16][len data bytes]` each,
 /// validated when decoded.

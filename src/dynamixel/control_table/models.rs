@@ -142,11 +142,10 @@ pub(super) const XL330_M288: Columns = Columns {
     indirect_target_max: 227,
 };
 
+/// The XC330-T288 shares the X330 layout of the XL330-M288 (baud rates, protocol
+/// types, temperature limit, current unit, indirect blocks); the rest is its own.
 pub(super) const XC330_T288: Columns = Columns {
     model_number: 1220,
-    baud_rate_max: 6,
-    protocol_type: (2, 2, 22),
-    temperature_limit: 70,
     max_voltage_limit: (140, 55, 140),
     min_voltage_limit: (55, 55, 140),
     current_limit_max: 910,
@@ -156,9 +155,7 @@ pub(super) const XC330_T288: Columns = Columns {
     velocity_i_gain: 1200,
     velocity_p_gain: 40,
     position_p_gain: 900,
-    current_a_per_lsb: 1e-3,
-    indirect: &[(1, 168, 20, 208)],
-    indirect_target_max: 227,
+    ..XL330_M288
 };
 
 pub(super) const XM430_W350_MOTOR: MotorSpec = MotorSpec {

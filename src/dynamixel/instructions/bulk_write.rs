@@ -1,7 +1,7 @@
 //! Bulk Write (0x93): a different item and value for each servo in one broadcast
 //! packet; no servo answers. Each ID may appear once.
 
-use super::{check_ids, Instruction, Protocol, Replies, ReplyLevel};
+use super::{check_ids, parse_unanswered, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 
@@ -54,16 +54,7 @@ impl Instruction for BulkWrite<'_> {
             out.extend_from_slice(w.data);
         }
     }
-    fn reply_count(&self) -> usize {
-        0
-    }
-    fn expected_reply(&self, _index: usize, _protocol: Protocol) -> (u8, usize) {
-        (BROADCAST_ID, 0)
-    }
     fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<(), ProtocolError> {
-        match replies.len() {
-            0 => Ok(()),
-            n => Err(ProtocolError::ReplyCount { expected: 0, actual: n }),
-        }
+        parse_unanswered(replies)
     }
 }

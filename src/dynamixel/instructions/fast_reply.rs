@@ -137,13 +137,8 @@ fn walk_fixed<const L: usize, const B: usize>(
     errors_out: &mut [u8],
 ) -> FastOutcome {
     let count = ids.len();
-    if let Some(stopped) = check_prefix(wire) {
+    if let Some(stopped) = check_uniform_prefix(wire, count, L) {
         return stopped;
-    }
-    let expected = 1 + count * (L + 4);
-    let actual = usize::from(u16::from_le_bytes([wire[5], wire[6]]));
-    if actual != expected {
-        return FastOutcome { blocks: 0, consumed: 0, fault: Some(FastFault::Length { expected, actual }) };
     }
     let stride = L + 4;
     let mut start = crc::update(0, &wire[..8]);
@@ -171,22 +166,34 @@ fn walk_fixed<const L: usize, const B: usize>(
         start = crc::update_over_itself(claimed);
         done = index + 1;
     }
-    let consumed = 8 + done * stride;
-    if done < count {
-        return FastOutcome { blocks: done, consumed, fault: Some(FastFault::Truncated { index: done }) };
+    finished(done, count, stride)
+}
+
+/// [`check_prefix`], and the length field of `count` blocks of `len` data bytes.
+fn check_uniform_prefix(wire: &[u8], count: usize, len: usize) -> Option<FastOutcome> {
+    if let Some(stopped) = check_prefix(wire) {
+        return Some(stopped);
     }
-    FastOutcome { blocks: count, consumed, fault: None }
+    let expected = 1 + count * (len + 4);
+    let actual = usize::from(u16::from_le_bytes([wire[5], wire[6]]));
+    (actual != expected).then_some(FastOutcome {
+        blocks: 0,
+        consumed: 0,
+        fault: Some(FastFault::Length { expected, actual }),
+    })
+}
+
+/// The outcome once `done` of `count` blocks of `stride` bytes passed.
+fn finished(done: usize, count: usize, stride: usize) -> FastOutcome {
+    let consumed = 8 + done * stride;
+    let fault = (done < count).then_some(FastFault::Truncated { index: done });
+    FastOutcome { blocks: done, consumed, fault }
 }
 
 fn walk_any(wire: &[u8], ids: &[u8], len: usize, data_out: &mut [u8], errors_out: &mut [u8]) -> FastOutcome {
     let count = ids.len();
-    if let Some(stopped) = check_prefix(wire) {
+    if let Some(stopped) = check_uniform_prefix(wire, count, len) {
         return stopped;
-    }
-    let expected = 1 + count * (len + 4);
-    let actual = usize::from(u16::from_le_bytes([wire[5], wire[6]]));
-    if actual != expected {
-        return FastOutcome { blocks: 0, consumed: 0, fault: Some(FastFault::Length { expected, actual }) };
     }
     let stride = len + 4;
     let mut start = crc::update(0, &wire[..8]);
@@ -215,9 +222,5 @@ fn walk_any(wire: &[u8], ids: &[u8], len: usize, data_out: &mut [u8], errors_out
         start = crc::update_over_itself(claimed);
         done = index + 1;
     }
-    let consumed = 8 + done * stride;
-    if done < count {
-        return FastOutcome { blocks: done, consumed, fault: Some(FastFault::Truncated { index: done }) };
-    }
-    FastOutcome { blocks: count, consumed, fault: None }
+    finished(done, count, stride)
 }

@@ -401,6 +401,14 @@ pub(crate) fn expect_status<'a>(
 }
 
 /// Parses the optional empty acknowledgement of a write-like instruction.
+/// The reply of a broadcast no servo answers (Sync Write, Bulk Write): none.
+pub(crate) fn parse_unanswered(replies: &Replies) -> Result<(), ProtocolError> {
+    match replies.len() {
+        0 => Ok(()),
+        n => Err(ProtocolError::ReplyCount { expected: 0, actual: n }),
+    }
+}
+
 pub(crate) fn parse_ack(replies: &Replies, id: u8) -> Result<Option<Ack>, ProtocolError> {
     match replies.len() {
         0 => Ok(None),

@@ -2,7 +2,7 @@
 //! broadcast packet; no servo answers. Encoding writes straight into the caller's
 //! buffer, so a control loop that reuses it does not allocate.
 
-use super::{check_ids, u8_field, v1_address, Instruction, Protocol, Replies, ReplyLevel};
+use super::{check_ids, parse_unanswered, u8_field, v1_address, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 
@@ -78,16 +78,7 @@ impl<D: AsRef<[u8]>> Instruction for SyncWrite<'_, D> {
         }
         Ok(())
     }
-    fn reply_count(&self) -> usize {
-        0
-    }
-    fn expected_reply(&self, _index: usize, _protocol: Protocol) -> (u8, usize) {
-        (BROADCAST_ID, 0)
-    }
     fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<(), ProtocolError> {
-        match replies.len() {
-            0 => Ok(()),
-            n => Err(ProtocolError::ReplyCount { expected: 0, actual: n }),
-        }
+        parse_unanswered(replies)
     }
 }
