@@ -957,11 +957,7 @@ impl<T: Transport> Client<T> {
         ids: &[u8],
         out: &mut SyncReadData,
     ) -> Result<(), DriverError> {
-        let request = SyncRead { address, len, ids };
-        let result = self.run_raw(&request);
-        let parsed = request.parse_reply_into(&self.replies, out);
-        result?;
-        parsed.map_err(|e| self.bad_reply::<SyncRead>(e))
+        self.sync_read_with(&SyncRead { address, len, ids }, (address, len, ids), out)
     }
     pub fn fast_sync_read(
         &mut self,
@@ -981,11 +977,20 @@ impl<T: Transport> Client<T> {
         ids: &[u8],
         out: &mut SyncReadData,
     ) -> Result<(), DriverError> {
-        let request = FastSyncRead { address, len, ids };
-        let result = self.run_raw(&request);
+        self.sync_read_with(&FastSyncRead { address, len, ids }, (address, len, ids), out)
+    }
+    /// Runs `request`, a Sync Read or a Fast Sync Read of `len` bytes at `address` from
+    /// `ids`, into `out`: what came is kept even when the exchange failed.
+    fn sync_read_with<I: Instruction>(
+        &mut self,
+        request: &I,
+        (address, len, ids): (u16, u16, &[u8]),
+        out: &mut SyncReadData,
+    ) -> Result<(), DriverError> {
+        let result = self.run_raw(request);
         let parsed = instructions::sync_read::parse_sync_reply(address, len, ids, &self.replies, out);
         result?;
-        parsed.map_err(|e| self.bad_reply::<FastSyncRead>(e))
+        parsed.map_err(|e| self.bad_reply::<I>(e))
     }
     /// A Sync Write and then a Fast Sync Read in one write to the port: one system call,
     /// and the line carries the read right after the goals (a control loop's cycle). The
