@@ -73,7 +73,7 @@ use crate::solve::{
 use crate::spool::{LengthLimits, MeasuredSpool, SpoolMap, Winding};
 
 /// Bytes read back each cycle from Present Current: current (2), velocity (4), position (4).
-pub const STATE_BYTES: u16 = 10;
+pub const STATE_BYTES: u16 = PRESENT_POSITION.end() - PRESENT_CURRENT.address();
 /// Fast Sync Read needs firmware 45 or later.
 pub const FAST_READ_FIRMWARE: u8 = 45;
 /// Cycles whose timing [`Controller::run`] makes room for at most, and the rate it

@@ -310,8 +310,8 @@ fn check_limit<T: Transport>(
         limit_value: limit.value_text(),
     };
     match limit {
-        Limit::Symmetric(name) => {
-            let bound = read_register(client, id, *table.try_register(name)?)?;
+        Limit::Symmetric(item) => {
+            let bound = read_register(client, id, *item.row(table.model())?)?;
             if plan.raw.abs() > bound.raw {
                 return Err(beyond(&bound));
             }

@@ -700,13 +700,8 @@ impl VirtualServo {
 
     fn within_limit(&self, limit: Limit, raw: i64) -> bool {
         match limit {
-            Limit::Symmetric(name) => {
-                let bound = match name {
-                    "pwm_limit" => i64::from(self.value(PWM_LIMIT)),
-                    "current_limit" => i64::from(self.value(CURRENT_LIMIT)),
-                    "velocity_limit" => i64::from(self.i32_at(VELOCITY_LIMIT.address())),
-                    other => self.table.register(other).map_or(i64::MAX, |r| self.get(r)),
-                };
+            Limit::Symmetric(item) => {
+                let bound = self.table.starting_at(item.address).map_or(i64::MAX, |r| self.get(r));
                 raw.abs() <= bound
             }
             Limit::PositionWindow => {

@@ -141,8 +141,8 @@ pub enum Area {
 /// outside it is a Data Limit error, not a Data Range error).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Limit {
-    /// `-value..=value` of the named item.
-    Symmetric(&'static str),
+    /// `-value..=value` of this item.
+    Symmetric(Item),
     /// Between Min and Max Position Limit, in (single-turn) Position mode only.
     PositionWindow,
 }
@@ -569,14 +569,14 @@ fn layout(model: Model) -> Vec<Register> {
         row(FEEDFORWARD_1ST_GAIN, (0, 0, 16383), Unit::Raw),
         // Reads -1 once tripped; writes take 0 (off, and clears a trip) to 127.
         row(BUS_WATCHDOG, (0, 0, 127), Unit::Seconds(0.02)),
-        limited(row(GOAL_PWM, (885, -885, 885), Unit::PwmPercent), Limit::Symmetric(PWM_LIMIT.name())),
+        limited(row(GOAL_PWM, (885, -885, 885), Unit::PwmPercent), Limit::Symmetric(PWM_LIMIT.item())),
         limited(
             row(GOAL_CURRENT, (current_max, -current_max, current_max), amps),
-            Limit::Symmetric(CURRENT_LIMIT.name()),
+            Limit::Symmetric(CURRENT_LIMIT.item()),
         ),
         limited(
             row(GOAL_VELOCITY, (0, -velocity_max, velocity_max), Unit::Rpm0229),
-            Limit::Symmetric(VELOCITY_LIMIT.name()),
+            Limit::Symmetric(VELOCITY_LIMIT.item()),
         ),
         row(PROFILE_ACCELERATION, (0, 0, 32767), Unit::ProfileAcceleration),
         row(PROFILE_VELOCITY, (0, 0, 32767), Unit::Rpm0229),
