@@ -13,31 +13,53 @@ use super::packet;
 
 /// Instruction codes of Protocol 2.0.
 pub mod code {
+    /// Ping: the servo answers with its model number and firmware version.
     pub const PING: u8 = 0x01;
+    /// Read: bytes of the control table.
     pub const READ: u8 = 0x02;
+    /// Write: bytes to the control table, applied at once.
     pub const WRITE: u8 = 0x03;
+    /// Reg Write: a write held until Action.
     pub const REG_WRITE: u8 = 0x04;
+    /// Action: applies the held Reg Write.
     pub const ACTION: u8 = 0x05;
+    /// Factory Reset: the control table back to its defaults.
     pub const FACTORY_RESET: u8 = 0x06;
+    /// Reboot.
     pub const REBOOT: u8 = 0x08;
+    /// Clear: the multi-turn count, or latched errors.
     pub const CLEAR: u8 = 0x10;
+    /// Control Table Backup: store or restore the control table.
     pub const CONTROL_TABLE_BACKUP: u8 = 0x20;
+    /// Sync Read: the same item from several servos, one status packet each.
     pub const SYNC_READ: u8 = 0x82;
+    /// Sync Write: the same item to several servos.
     pub const SYNC_WRITE: u8 = 0x83;
+    /// Fast Sync Read: a Sync Read answered in one combined status packet.
     pub const FAST_SYNC_READ: u8 = 0x8A;
+    /// Bulk Read: a different item from each of several servos.
     pub const BULK_READ: u8 = 0x92;
+    /// Bulk Write: a different item to each of several servos.
     pub const BULK_WRITE: u8 = 0x93;
+    /// Fast Bulk Read: a Bulk Read answered in one combined status packet.
     pub const FAST_BULK_READ: u8 = 0x9A;
 }
 
 /// Status error numbers (bits 6–0 of a status packet's error byte).
 pub mod status {
+    /// The instruction failed.
     pub const RESULT_FAIL: u8 = 0x01;
+    /// Undefined instruction, or Action without a Reg Write before it.
     pub const INSTRUCTION: u8 = 0x02;
+    /// The packet's CRC does not match.
     pub const CRC: u8 = 0x03;
+    /// Data out of the item's range.
     pub const DATA_RANGE: u8 = 0x04;
+    /// Data shorter than the item.
     pub const DATA_LENGTH: u8 = 0x05;
+    /// Data outside the item's limit (e.g. Max Position Limit).
     pub const DATA_LIMIT: u8 = 0x06;
+    /// Access refused: a read-only item written, a write-only item read, or an EEPROM item written with torque on.
     pub const ACCESS: u8 = 0x07;
     /// Bit 7: a hardware error is latched (read Hardware Error Status).
     pub const ALERT: u8 = 0x80;
@@ -55,6 +77,7 @@ pub enum FactoryResetMode {
 }
 
 impl FactoryResetMode {
+    /// The mode for an option byte; `None` for a byte that is no mode.
     pub fn from_byte(byte: u8) -> Option<Self> {
         match byte {
             0xFF => Some(Self::All),
@@ -64,6 +87,7 @@ impl FactoryResetMode {
         }
     }
 
+    /// The option byte of this mode.
     pub fn byte(self) -> u8 {
         match self {
             Self::All => 0xFF,
@@ -83,38 +107,140 @@ pub const BACKUP_KEY: [u8; 4] = *b"CTRL";
 /// A decoded instruction, borrowing the packet's parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DeviceRequest<'a> {
+    /// Answer with the model number and firmware version.
     Ping,
-    Read { address: u16, length: u16 },
-    Write { address: u16, data: &'a [u8] },
-    RegWrite { address: u16, data: &'a [u8] },
+    /// Answer with `length` bytes from `address`.
+    Read {
+        /// The control-table address of the first byte.
+        address: u16,
+        /// The number of bytes.
+        length: u16,
+    },
+    /// Write `data` at `address` now.
+    Write {
+        /// The control-table address of the first byte.
+        address: u16,
+        /// The bytes to write.
+        data: &'a [u8],
+    },
+    /// Hold a write of `data` at `address` until Action.
+    RegWrite {
+        /// The control-table address of the first byte.
+        address: u16,
+        /// The bytes to write.
+        data: &'a [u8],
+    },
+    /// Apply the held Reg Write.
     Action,
+    /// Reset the control table to its defaults.
     FactoryReset(FactoryResetMode),
+    /// Restart the servo.
     Reboot,
-    Clear { option: u8, key: [u8; 4] },
-    ControlTableBackup { option: u8, key: [u8; 4] },
-    SyncRead { address: u16, length: u16, ids: &'a [u8] },
-    SyncWrite { address: u16, length: u16, entries: SyncWriteEntries<'a> },
-    FastSyncRead { address: u16, length: u16, ids: &'a [u8] },
-    BulkRead { entries: BulkReadEntries<'a> },
-    BulkWrite { entries: BulkWriteEntries<'a> },
-    FastBulkRead { entries: BulkReadEntries<'a> },
+    /// Reset the multi-turn count or clear errors ([`CLEAR_MULTI_TURN`], [`CLEAR_ERRORS`]).
+    Clear {
+        /// What to clear (0x01 multi-turn, 0x02 errors).
+        option: u8,
+        /// The 4-byte key that must go with the option.
+        key: [u8; 4],
+    },
+    /// Store or restore the control table ([`BACKUP_KEY`]).
+    ControlTableBackup {
+        /// 1: store, 2: restore.
+        option: u8,
+        /// The 4-byte key, "CTRL".
+        key: [u8; 4],
+    },
+    /// The same `length` bytes at `address` from each of `ids`, one status packet each.
+    SyncRead {
+        /// The control-table address of the first byte.
+        address: u16,
+        /// The number of bytes per servo.
+        length: u16,
+        /// The servos asked, in answering order.
+        ids: &'a [u8],
+    },
+    /// The same item written to several servos, each with its own data.
+    SyncWrite {
+        /// The control-table address of the first byte.
+        address: u16,
+        /// The number of data bytes per servo.
+        length: u16,
+        /// Each servo's ID and data.
+        entries: SyncWriteEntries<'a>,
+    },
+    /// A Sync Read answered in one combined status packet.
+    FastSyncRead {
+        /// The control-table address of the first byte.
+        address: u16,
+        /// The number of bytes per servo.
+        length: u16,
+        /// The servos asked, in answering order.
+        ids: &'a [u8],
+    },
+    /// A different item from each servo, one status packet each.
+    BulkRead {
+        /// Each servo's ID, address and length, in answering order.
+        entries: BulkReadEntries<'a>,
+    },
+    /// A different item written to each servo.
+    BulkWrite {
+        /// Each servo's ID, address and data.
+        entries: BulkWriteEntries<'a>,
+    },
+    /// A Bulk Read answered in one combined status packet.
+    FastBulkRead {
+        /// Each servo's ID, address and length, in answering order.
+        entries: BulkReadEntries<'a>,
+    },
 }
 
 /// Why an instruction's parameters could not be decoded.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum RequestError {
+    /// An instruction code the protocol does not define.
     #[error("unknown instruction 0x{instruction:02X}")]
-    UnknownInstruction { instruction: u8 },
+    UnknownInstruction {
+        /// The instruction code.
+        instruction: u8,
+    },
+    /// Parameters of a length the instruction cannot have.
     #[error("instruction 0x{instruction:02X} takes {expected} parameter bytes, got {actual}")]
-    WrongLength { instruction: u8, expected: &'static str, actual: usize },
+    WrongLength {
+        /// The instruction code.
+        instruction: u8,
+        /// The parameter lengths it takes, as text (e.g. "at least 3 (address, data)").
+        expected: &'static str,
+        /// The number of parameter bytes received.
+        actual: usize,
+    },
+    /// A Factory Reset option byte that is no mode.
     #[error("factory reset option 0x{option:02X} is not 0xFF, 0x01 or 0x02")]
-    BadResetMode { option: u8 },
+    BadResetMode {
+        /// The option byte received.
+        option: u8,
+    },
+    /// The same servo ID twice in one multi-servo instruction.
     #[error("ID {id} appears more than once in instruction 0x{instruction:02X}")]
-    DuplicateId { instruction: u8, id: u8 },
+    DuplicateId {
+        /// The instruction code.
+        instruction: u8,
+        /// The repeated servo ID.
+        id: u8,
+    },
+    /// A listed ID above the protocol's highest servo ID.
     #[error("ID {id} in instruction 0x{instruction:02X} is not a servo ID (0-252)")]
-    BadId { instruction: u8, id: u8 },
+    BadId {
+        /// The instruction code.
+        instruction: u8,
+        /// The ID listed.
+        id: u8,
+    },
+    /// A multi-servo instruction that lists no servo.
     #[error("instruction 0x{instruction:02X} lists no servo")]
-    NoEntries { instruction: u8 },
+    NoEntries {
+        /// The instruction code.
+        instruction: u8,
+    },
 }
 
 impl RequestError {
@@ -149,10 +275,12 @@ impl<'a> SyncWriteEntries<'a> {
         self.iter().find(|&(i, _)| i == id).map(|(_, d)| d)
     }
 
+    /// The number of servos.
     pub fn len(&self) -> usize {
         self.raw.len() / (self.length + 1)
     }
 
+    /// Whether no servo is listed.
     pub fn is_empty(&self) -> bool {
         self.raw.is_empty()
     }
@@ -161,8 +289,11 @@ impl<'a> SyncWriteEntries<'a> {
 /// One servo's entry of a Bulk Read or Fast Bulk Read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BulkReadEntry {
+    /// The servo ID.
     pub id: u8,
+    /// The control-table address of the first byte to read.
     pub address: u16,
+    /// The number of bytes to read.
     pub length: u16,
 }
 
@@ -173,6 +304,7 @@ pub struct BulkReadEntries<'a> {
 }
 
 impl<'a> BulkReadEntries<'a> {
+    /// The entries, in packet order.
     pub fn iter(&self) -> impl Iterator<Item = BulkReadEntry> + 'a {
         let raw: &'a [u8] = self.raw;
         raw.chunks_exact(5).map(|c| BulkReadEntry {
@@ -182,10 +314,12 @@ impl<'a> BulkReadEntries<'a> {
         })
     }
 
+    /// The number of servos.
     pub fn len(&self) -> usize {
         self.raw.len() / 5
     }
 
+    /// Whether no servo is listed.
     pub fn is_empty(&self) -> bool {
         self.raw.is_empty()
     }
@@ -194,8 +328,11 @@ impl<'a> BulkReadEntries<'a> {
 /// One servo's entry of a Bulk Write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BulkWriteEntry<'a> {
+    /// The servo ID.
     pub id: u8,
+    /// The control-table address of the first byte to write.
     pub address: u16,
+    /// The bytes to write.
     pub data: &'a [u8],
 }
 
@@ -207,6 +344,7 @@ pub struct BulkWriteEntries<'a> {
 }
 
 impl<'a> BulkWriteEntries<'a> {
+    /// The entries, in packet order (a truncated last entry ends the iteration).
     pub fn iter(&self) -> BulkWriteIter<'a> {
         BulkWriteIter { rest: self.raw }
     }

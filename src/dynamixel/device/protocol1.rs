@@ -33,6 +33,7 @@ pub struct BulkReadEntries1<'a> {
 }
 
 impl<'a> BulkReadEntries1<'a> {
+    /// The entries, in packet order.
     pub fn iter(&self) -> impl Iterator<Item = BulkReadEntry> + 'a {
         let raw: &'a [u8] = self.raw;
         raw.chunks_exact(3).map(|c| BulkReadEntry {
@@ -42,10 +43,12 @@ impl<'a> BulkReadEntries1<'a> {
         })
     }
 
+    /// The number of servos.
     pub fn len(&self) -> usize {
         self.raw.len() / 3
     }
 
+    /// Whether no servo is listed.
     pub fn is_empty(&self) -> bool {
         self.raw.is_empty()
     }
