@@ -80,8 +80,11 @@ fn stuff_body(head: &[u8], params: &[u8], out: &mut Vec<u8>) {
 /// One block of a Fast Sync Read / Fast Bulk Read combined reply.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FastBlock<'a> {
+    /// The servo ID.
     pub id: u8,
+    /// The servo's error byte (as in a status packet).
     pub error: u8,
+    /// The data read.
     pub data: &'a [u8],
 }
 
@@ -121,10 +124,22 @@ pub enum Decode {
     Packet(PacketInfo),
     /// No whole packet yet. The first `garbage` bytes can never start one and may be
     /// dropped; keep the rest and read more.
-    Incomplete { garbage: usize },
+    Incomplete {
+        /// Bytes that can never start a packet.
+        garbage: usize,
+    },
     /// A header whose packet fails its CRC. Drop `consumed` bytes and decode again:
     /// the decoder resynchronises on the next header.
-    BadCrc { consumed: usize, id: u8, claimed: u16, computed: u16 },
+    BadCrc {
+        /// Bytes to drop before decoding again.
+        consumed: usize,
+        /// The ID in the packet.
+        id: u8,
+        /// The CRC carried in the packet.
+        claimed: u16,
+        /// The CRC computed over the bytes received.
+        computed: u16,
+    },
 }
 
 /// Where a decoded packet sat in the buffer, and its routing fields.
@@ -134,7 +149,9 @@ pub struct PacketInfo {
     pub consumed: usize,
     /// Bytes of garbage before the header.
     pub garbage: usize,
+    /// The servo ID.
     pub id: u8,
+    /// The instruction code of an instruction packet, 0x55 (Status) for a status packet.
     pub instruction: u8,
 }
 

@@ -13,7 +13,9 @@ use std::fmt;
 
 use super::error::ProtocolError;
 
+/// The two bytes that start every packet.
 pub const HEADER: [u8; 2] = [0xFF, 0xFF];
+/// The ID every servo obeys and none answers.
 pub const BROADCAST_ID: u8 = 0xFE;
 /// Bytes a packet adds around its parameters: header, ID, LEN, INST/ERR, checksum.
 pub const OVERHEAD: usize = 6;
@@ -60,16 +62,31 @@ pub enum Decode1 {
     /// A whole packet with a good checksum; its parameters are in the caller's buffer.
     Packet(Packet1),
     /// No whole packet yet; the first `garbage` bytes can be dropped.
-    Incomplete { garbage: usize },
+    Incomplete {
+        /// Bytes that can never start a packet.
+        garbage: usize,
+    },
     /// A packet failing its checksum: drop `consumed` bytes and decode again.
-    BadChecksum { consumed: usize, id: u8, claimed: u8, computed: u8 },
+    BadChecksum {
+        /// Bytes to drop before decoding again.
+        consumed: usize,
+        /// The ID in the packet.
+        id: u8,
+        /// The checksum carried in the packet.
+        claimed: u8,
+        /// The checksum computed over the bytes received.
+        computed: u8,
+    },
 }
 
 /// Where a decoded packet sat, and its fields.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Packet1 {
+    /// Bytes from the buffer's start through the packet's checksum: drop these to go on.
     pub consumed: usize,
+    /// Bytes of garbage before the header.
     pub garbage: usize,
+    /// The servo ID.
     pub id: u8,
     /// The instruction of an instruction packet, the error byte of a status packet.
     pub code: u8,
@@ -136,12 +153,19 @@ fn decode_from(buf: &[u8], mut from: usize, params: &mut Vec<u8>, look_ahead: bo
 pub struct Status1Error(pub u8);
 
 impl Status1Error {
+    /// The supply voltage is outside the limits.
     pub const INPUT_VOLTAGE: u8 = 0x01;
+    /// A goal position outside the angle limits.
     pub const ANGLE_LIMIT: u8 = 0x02;
+    /// The internal temperature is above its limit.
     pub const OVERHEATING: u8 = 0x04;
+    /// An instruction parameter out of range.
     pub const RANGE: u8 = 0x08;
+    /// The instruction packet's checksum did not match.
     pub const CHECKSUM: u8 = 0x10;
+    /// The load exceeds the maximum torque.
     pub const OVERLOAD: u8 = 0x20;
+    /// An undefined instruction, or Action without a Reg Write.
     pub const INSTRUCTION: u8 = 0x40;
     /// The bits that say this instruction failed.
     pub const FAILURES: u8 = Self::ANGLE_LIMIT | Self::RANGE | Self::CHECKSUM | Self::INSTRUCTION;
@@ -167,24 +191,31 @@ impl Status1Error {
     pub fn hardware(self) -> bool {
         self.0 & Self::HARDWARE != 0
     }
+    /// The instruction bit is set.
     pub fn instruction(self) -> bool {
         self.0 & Self::INSTRUCTION != 0
     }
+    /// The overload bit is set.
     pub fn overload(self) -> bool {
         self.0 & Self::OVERLOAD != 0
     }
+    /// The checksum bit is set.
     pub fn checksum(self) -> bool {
         self.0 & Self::CHECKSUM != 0
     }
+    /// The range bit is set.
     pub fn range(self) -> bool {
         self.0 & Self::RANGE != 0
     }
+    /// The overheating bit is set.
     pub fn overheating(self) -> bool {
         self.0 & Self::OVERHEATING != 0
     }
+    /// The angle-limit bit is set.
     pub fn angle_limit(self) -> bool {
         self.0 & Self::ANGLE_LIMIT != 0
     }
+    /// The input-voltage bit is set.
     pub fn input_voltage(self) -> bool {
         self.0 & Self::INPUT_VOLTAGE != 0
     }

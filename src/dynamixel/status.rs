@@ -92,10 +92,15 @@ impl StatusByte {
 pub struct HardwareErrorStatus(pub u8);
 
 impl HardwareErrorStatus {
+    /// The supply voltage is outside the limits.
     pub const INPUT_VOLTAGE: u8 = 0x01;
+    /// The internal temperature is above its limit.
     pub const OVERHEATING: u8 = 0x04;
+    /// The motor encoder fails.
     pub const MOTOR_ENCODER: u8 = 0x08;
+    /// An electrical shock on the circuit, or not enough power to drive the motor.
     pub const ELECTRICAL_SHOCK: u8 = 0x10;
+    /// A load the servo could not overcome for a while.
     pub const OVERLOAD: u8 = 0x20;
 
     /// Each defined bit with its name, in bit order.
@@ -107,18 +112,23 @@ impl HardwareErrorStatus {
         (Self::OVERLOAD, "overload error"),
     ];
 
+    /// The input-voltage bit is set.
     pub fn input_voltage(self) -> bool {
         self.0 & Self::INPUT_VOLTAGE != 0
     }
+    /// The overheating bit is set.
     pub fn overheating(self) -> bool {
         self.0 & Self::OVERHEATING != 0
     }
+    /// The motor-encoder bit is set.
     pub fn motor_encoder(self) -> bool {
         self.0 & Self::MOTOR_ENCODER != 0
     }
+    /// The electrical-shock bit is set.
     pub fn electrical_shock(self) -> bool {
         self.0 & Self::ELECTRICAL_SHOCK != 0
     }
+    /// The overload bit is set.
     pub fn overload(self) -> bool {
         self.0 & Self::OVERLOAD != 0
     }
