@@ -5,8 +5,10 @@
 use super::{check_target, parse_ack, Ack, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 
+/// Action: apply the writes held by Reg Write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Action {
+    /// The servo ID, or 254 to broadcast.
     pub id: u8,
 }
 

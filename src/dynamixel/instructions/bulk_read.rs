@@ -8,22 +8,31 @@ use crate::dynamixel::packet::BROADCAST_ID;
 /// What to read from one servo.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BulkReadEntry {
+    /// The servo ID.
     pub id: u8,
+    /// The control-table address of the first byte.
     pub address: u16,
+    /// The number of bytes.
     pub len: u16,
 }
 
 /// What one servo answered.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct BulkReadReply {
+    /// The servo ID.
     pub id: u8,
+    /// The control-table address read.
     pub address: u16,
+    /// A hardware error is latched (read Hardware Error Status).
     pub alert: bool,
+    /// The bytes read.
     pub data: Vec<u8>,
 }
 
+/// Bulk Read: a different item from each servo, one status packet each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BulkRead<'a> {
+    /// One entry per servo, in answering order.
     pub reads: &'a [BulkReadEntry],
 }
 

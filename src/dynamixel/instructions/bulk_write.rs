@@ -8,13 +8,18 @@ use crate::dynamixel::packet::BROADCAST_ID;
 /// What to write to one servo.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BulkWriteEntry<'a> {
+    /// The servo ID.
     pub id: u8,
+    /// The control-table address of the first byte.
     pub address: u16,
+    /// The bytes to write.
     pub data: &'a [u8],
 }
 
+/// Bulk Write: a different item to each servo, in one broadcast packet.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BulkWrite<'a> {
+    /// One entry per servo.
     pub writes: &'a [BulkWriteEntry<'a>],
 }
 

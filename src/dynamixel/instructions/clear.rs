@@ -24,9 +24,12 @@ impl ClearKind {
     }
 }
 
+/// Clear: the multi-turn count or latched errors of one servo.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Clear {
+    /// The servo ID, or 254 to broadcast.
     pub id: u8,
+    /// What to clear.
     pub kind: ClearKind,
 }
 

@@ -5,15 +5,21 @@
 use super::{check_target, parse_ack, Ack, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 
+/// What Control Table Backup does.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BackupOperation {
+    /// Store the control table in the backup (option 0x01).
     Store,
+    /// Restore the control table from the backup (option 0x02); the servo reboots.
     Restore,
 }
 
+/// Control Table Backup: store or restore one servo's control table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ControlTableBackup {
+    /// The servo ID, or 254 to broadcast.
     pub id: u8,
+    /// Store or restore.
     pub operation: BackupOperation,
 }
 

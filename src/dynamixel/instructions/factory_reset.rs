@@ -28,9 +28,12 @@ impl ResetMode {
     }
 }
 
+/// Factory Reset: one servo's control table back to factory values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FactoryReset {
+    /// The servo ID, or 254 to broadcast (not with [`ResetMode::All`]).
     pub id: u8,
+    /// What the reset keeps.
     pub mode: ResetMode,
 }
 

@@ -8,8 +8,10 @@ use super::{Instruction, Protocol, Replies, ReplyForm, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 
+/// Fast Bulk Read: a Bulk Read answered in one combined packet.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FastBulkRead<'a> {
+    /// One entry per servo, in answering order.
     pub reads: &'a [BulkReadEntry],
 }
 

@@ -13,27 +13,53 @@ use crate::dynamixel::packet::{BROADCAST_ID, HEADER, STATUS};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FastFault {
     /// The bytes end inside the block of `index`: more may come, or that servo is silent.
-    Truncated { index: usize },
+    Truncated {
+        /// The block's position in request order, from 0.
+        index: usize,
+    },
     /// The block of `index` fails its running CRC.
-    BadCrc { index: usize, claimed: u16, computed: u16 },
+    BadCrc {
+        /// The block's position in request order, from 0.
+        index: usize,
+        /// The CRC carried in the block.
+        claimed: u16,
+        /// The running CRC computed through the block's data.
+        computed: u16,
+    },
     /// The block of `index` passed its CRC but came from another servo.
-    WrongId { index: usize, expected: u8, actual: u8 },
+    WrongId {
+        /// The block's position in request order, from 0.
+        index: usize,
+        /// The servo ID due at that position.
+        expected: u8,
+        /// The servo ID in the block.
+        actual: u8,
+    },
     /// The bytes do not start with a combined-reply header.
     NotFastReply,
     /// LEN disagrees with the request's layout.
-    Length { expected: usize, actual: usize },
+    Length {
+        /// The LEN the request's layout gives.
+        expected: usize,
+        /// The LEN in the packet.
+        actual: usize,
+    },
 }
 
 /// How far a walk got: `blocks` blocks checked and handed over, `consumed` bytes of the
 /// packet used (all of it when complete), and the fault that stopped it, if any.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FastOutcome {
+    /// Blocks checked and handed over.
     pub blocks: usize,
+    /// Bytes of the packet used (all of it when complete).
     pub consumed: usize,
+    /// Why the walk stopped, if it did.
     pub fault: Option<FastFault>,
 }
 
 impl FastOutcome {
+    /// Whether every block came, with good CRCs.
     pub fn is_complete(&self) -> bool {
         self.fault.is_none()
     }

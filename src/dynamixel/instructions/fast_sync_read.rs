@@ -8,10 +8,14 @@ use super::{Instruction, Protocol, Replies, ReplyForm, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 
+/// Fast Sync Read: a Sync Read answered in one combined packet.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FastSyncRead<'a> {
+    /// The control-table address of the first byte.
     pub address: u16,
+    /// The number of bytes per servo.
     pub len: u16,
+    /// The servos asked, in answering order.
     pub ids: &'a [u8],
 }
 

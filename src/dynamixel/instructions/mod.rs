@@ -76,15 +76,20 @@ impl Protocol {
 /// instruction: 0 answers only Ping, 1 also the read family, 2 everything.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum ReplyLevel {
+    /// Answered at every level: Ping.
     Ping = 0,
+    /// Answered at level 1 and up: the read family.
     Read = 1,
+    /// Answered only at level 2: writes and the rest.
     All = 2,
 }
 
 /// How the servos answer: one status packet each, or one combined packet (Fast reads).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ReplyForm {
+    /// One status packet per servo.
     Statuses,
+    /// One combined status packet for all servos (Fast Sync/Bulk Read).
     Combined,
 }
 
@@ -252,23 +257,31 @@ pub(crate) fn u8_field(
 /// read Hardware Error Status; the instruction still ran).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Response<T> {
+    /// The servo ID that answered.
     pub id: u8,
+    /// A hardware error is latched (read Hardware Error Status).
     pub alert: bool,
+    /// The value read.
     pub value: T,
 }
 
 /// The empty status packet that acknowledges a write-like instruction.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Ack {
+    /// The servo ID that answered.
     pub id: u8,
+    /// A hardware error is latched (read Hardware Error Status).
     pub alert: bool,
 }
 
 /// One checked status packet: who sent it, its alert flag, its data.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Status<'a> {
+    /// The servo ID that sent it.
     pub id: u8,
+    /// A hardware error is latched (read Hardware Error Status).
     pub alert: bool,
+    /// The packet's data (its parameters after the error byte).
     pub data: &'a [u8],
 }
 
@@ -288,27 +301,34 @@ pub struct Replies {
 }
 
 impl Replies {
+    /// An empty set.
     pub fn new() -> Self {
         Self::default()
     }
+    /// Forgets every packet, keeping the buffer.
     pub fn clear(&mut self) {
         self.data.clear();
         self.entries.clear();
     }
+    /// Adds one servo's status packet.
     pub fn push(&mut self, id: u8, alert: bool, data: &[u8]) {
         let start = self.data.len();
         self.data.extend_from_slice(data);
         self.entries.push(Entry { id, alert, start, end: self.data.len() });
     }
+    /// The number of packets.
     pub fn len(&self) -> usize {
         self.entries.len()
     }
+    /// Whether there is no packet.
     pub fn is_empty(&self) -> bool {
         self.entries.is_empty()
     }
+    /// The `index`-th packet, in arrival order.
     pub fn get(&self, index: usize) -> Option<Status<'_>> {
         self.entries.get(index).map(|e| Status { id: e.id, alert: e.alert, data: &self.data[e.start..e.end] })
     }
+    /// Every packet, in arrival order.
     pub fn iter(&self) -> impl Iterator<Item = Status<'_>> {
         (0..self.len()).filter_map(|i| self.get(i))
     }

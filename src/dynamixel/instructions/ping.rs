@@ -7,15 +7,20 @@ use crate::dynamixel::error::ProtocolError;
 /// Ping one servo.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Ping {
+    /// The servo ID.
     pub id: u8,
 }
 
 /// A servo that answered a ping. Protocol 1.0 replies carry no model or firmware.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PingReply {
+    /// The servo ID that answered.
     pub id: u8,
+    /// A hardware error is latched (read Hardware Error Status).
     pub alert: bool,
+    /// The model number (e.g. 1020 for XM430-W350); `None` in Protocol 1.0.
     pub model_number: Option<u16>,
+    /// The firmware version; `None` in Protocol 1.0.
     pub firmware_version: Option<u8>,
 }
 

@@ -5,10 +5,14 @@ use super::{
 };
 use crate::dynamixel::error::ProtocolError;
 
+/// Read: bytes of one servo's control table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Read {
+    /// The servo ID.
     pub id: u8,
+    /// The control-table address of the first byte.
     pub address: u16,
+    /// The number of bytes.
     pub len: u16,
 }
 

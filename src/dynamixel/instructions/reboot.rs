@@ -5,8 +5,10 @@
 use super::{check_target, parse_ack, Ack, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 
+/// Reboot: restart one servo.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Reboot {
+    /// The servo ID, or 254 to broadcast.
     pub id: u8,
 }
 

@@ -6,10 +6,14 @@
 use super::{parse_ack, write_body, Ack, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 
+/// Reg Write: a write one servo holds until Action.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RegWrite<'a> {
+    /// The servo ID, or 254 to broadcast.
     pub id: u8,
+    /// The control-table address of the first byte.
     pub address: u16,
+    /// The bytes to write.
     pub data: &'a [u8],
 }
 

@@ -8,10 +8,14 @@ use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 use crate::dynamixel::status::ALERT;
 
+/// Sync Read: the same item from several servos, one status packet each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SyncRead<'a> {
+    /// The control-table address of the first byte.
     pub address: u16,
+    /// The number of bytes per servo.
     pub len: u16,
+    /// The servos asked, in answering order.
     pub ids: &'a [u8],
 }
 
@@ -116,6 +120,7 @@ pub struct SyncReadData {
 }
 
 impl SyncReadData {
+    /// An empty buffer, sized by its first read.
     pub fn new() -> Self {
         Self::default()
     }
@@ -153,6 +158,7 @@ impl SyncReadData {
         outcome
     }
 
+    /// The control-table address read.
     pub fn address(&self) -> u16 {
         self.address
     }
@@ -160,6 +166,7 @@ impl SyncReadData {
     pub fn len(&self) -> usize {
         self.len
     }
+    /// Whether no servo's data was received.
     pub fn is_empty(&self) -> bool {
         self.received == 0
     }
@@ -171,6 +178,7 @@ impl SyncReadData {
     pub fn received(&self) -> usize {
         self.received
     }
+    /// Whether every servo asked answered.
     pub fn is_complete(&self) -> bool {
         self.received == self.ids.len()
     }
@@ -206,15 +214,19 @@ impl SyncReadData {
     pub fn u8_at(&self, index: usize, offset: usize) -> Option<u8> {
         self.bytes::<1>(index, offset).map(|b| b[0])
     }
+    /// A little-endian `u16` at `offset` within the `index`-th servo's bytes.
     pub fn u16_at(&self, index: usize, offset: usize) -> Option<u16> {
         self.bytes(index, offset).map(u16::from_le_bytes)
     }
+    /// A little-endian `i16` at `offset` within the `index`-th servo's bytes.
     pub fn i16_at(&self, index: usize, offset: usize) -> Option<i16> {
         self.bytes(index, offset).map(i16::from_le_bytes)
     }
+    /// A little-endian `u32` at `offset` within the `index`-th servo's bytes.
     pub fn u32_at(&self, index: usize, offset: usize) -> Option<u32> {
         self.bytes(index, offset).map(u32::from_le_bytes)
     }
+    /// A little-endian `i32` at `offset` within the `index`-th servo's bytes.
     pub fn i32_at(&self, index: usize, offset: usize) -> Option<i32> {
         self.bytes(index, offset).map(i32::from_le_bytes)
     }

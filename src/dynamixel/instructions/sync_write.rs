@@ -10,7 +10,9 @@ use crate::dynamixel::packet::BROADCAST_ID;
 /// `[(1, 2048i32.to_le_bytes()), (2, 1024i32.to_le_bytes())]` for Goal Position.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SyncWrite<'a, D> {
+    /// The control-table address of the first byte.
     pub address: u16,
+    /// `(servo ID, bytes)` per servo, all of one length.
     pub writes: &'a [(u8, D)],
 }
 

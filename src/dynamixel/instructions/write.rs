@@ -5,10 +5,14 @@
 use super::{parse_ack, write_body, Ack, Instruction, Protocol, Replies, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 
+/// Write: bytes into one servo's control table, applied at once.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Write<'a> {
+    /// The servo ID, or 254 to broadcast.
     pub id: u8,
+    /// The control-table address of the first byte.
     pub address: u16,
+    /// The bytes to write.
     pub data: &'a [u8],
 }
 
