@@ -48,33 +48,59 @@ impl fmt::Display for Instant {
 pub enum TransportError {
     /// The port could not be opened; `available` lists the ports that do exist.
     #[error("serial port {port} does not exist; ports found: {}", list_or_none(.available))]
-    NoSuchPort { port: String, available: Vec<String> },
+    NoSuchPort {
+        /// The port's name.
+        port: String,
+        /// The serial ports found.
+        available: Vec<String>,
+    },
     /// The port exists but this user may not open it.
     #[error("permission denied opening {port}: add your user to the `{group}` group (sudo usermod -aG {group} $USER, then log in again)")]
-    PermissionDenied { port: String, group: String },
+    PermissionDenied {
+        /// The port's name.
+        port: String,
+        /// The group that may open it (e.g. `dialout`).
+        group: String,
+    },
     /// The baud rate is not one the port or the bus supports.
     #[error("baud rate {baud} is not supported by {port}")]
-    UnsupportedBaud { port: String, baud: u32 },
+    UnsupportedBaud {
+        /// The port's name.
+        port: String,
+        /// The rate asked, in bit/s.
+        baud: u32,
+    },
     /// An operating-system error on the port.
     #[error("I/O error on {port}: {source}")]
     Io {
+        /// The port's name.
         port: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
     /// The port is held by another process (locked): `holders` are the processes the
     /// operating system says hold it, where it says.
     #[error("serial port {port} is in use by {}: stop it first, or use another port", holders_or_another(.holders))]
-    InUse { port: String, holders: Vec<PortHolder> },
+    InUse {
+        /// The port's name.
+        port: String,
+        /// The processes holding it, as far as known.
+        holders: Vec<PortHolder>,
+    },
     /// The port went away while open: the other end closed (the simulator stopped, a
     /// bridge ended) or the adapter was unplugged.
     #[error("{port} is gone: the other end closed (the simulator stopped?) or the adapter was unplugged")]
-    Disconnected { port: String },
+    Disconnected {
+        /// The port's name.
+        port: String,
+    },
 }
 
 /// A process that holds a serial port open.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct PortHolder {
+    /// Its process ID.
     pub pid: u32,
     /// Its command line (or name), as the operating system shows it.
     pub command: String,

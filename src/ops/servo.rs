@@ -21,8 +21,11 @@ const PROTOCOL1_ADDRESS_END: u16 = 256;
 /// Who answered on an ID.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Identity {
+    /// The servo ID.
     pub id: u8,
+    /// The model number it reported.
     pub model_number: u16,
+    /// Its firmware version.
     pub firmware_version: u8,
     /// `None` for a model number this crate has no control table for.
     pub model: Option<Model>,
@@ -79,7 +82,9 @@ fn identity_of<T: Transport>(client: &mut Client<T>, reply: &PingReply) -> Resul
 /// A servo found by a scan, and the baud rate it answered at.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Found {
+    /// Who answered.
     pub identity: Identity,
+    /// The baud rate it answered at, in bit/s.
     pub baud: u32,
 }
 
@@ -134,9 +139,13 @@ fn scan_into<T: Transport>(
 /// One item read from a servo.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reading {
+    /// The servo ID.
     pub id: u8,
+    /// The item read.
     pub register: Register,
+    /// The value in the item's raw units.
     pub raw: i64,
+    /// A hardware error is latched (read Hardware Error Status).
     pub alert: bool,
 }
 
@@ -170,9 +179,13 @@ pub fn read_register<T: Transport>(
 /// Raw bytes read at an address.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RawRead {
+    /// The servo ID.
     pub id: u8,
+    /// The control-table address of the first byte.
     pub address: u16,
+    /// The bytes read.
     pub bytes: Vec<u8>,
+    /// A hardware error is latched (read Hardware Error Status).
     pub alert: bool,
     /// The item starting at `address`, when the length was taken from it.
     pub register: Option<Register>,
@@ -207,10 +220,13 @@ pub fn read_address<T: Transport>(
 /// A write that went out.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WriteOutcome {
+    /// Who the write went to.
     pub identity: Identity,
+    /// What was written.
     pub plan: WritePlan,
     /// Whether the servo acknowledged it (Status Return Level 2).
     pub acknowledged: bool,
+    /// A hardware error is latched (from the acknowledgement).
     pub alert: bool,
 }
 
@@ -332,6 +348,7 @@ fn check_limit<T: Transport>(
 /// A whole control table as read from a servo.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dump {
+    /// Who the table was read from.
     pub identity: Identity,
     /// Every item read, in address order, with its raw value.
     pub rows: Vec<(Register, i64)>,

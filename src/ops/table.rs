@@ -24,14 +24,17 @@ impl Table {
         }
     }
 
+    /// Appends a row, one cell per column.
     pub fn push(&mut self, row: Vec<String>) {
         self.rows.push(row);
     }
 
+    /// The rows, in the order pushed.
     pub fn rows(&self) -> &[Vec<String>] {
         &self.rows
     }
 
+    /// The column headers, without their alignment marks.
     pub fn headers(&self) -> &[String] {
         &self.headers
     }

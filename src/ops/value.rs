@@ -45,7 +45,9 @@ pub fn parse_id_range(text: &str) -> Result<RangeInclusive<u8>, OpsError> {
 /// A control-table item as typed: its name, or its address (decimal or `0x` hex).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Item {
+    /// A name, e.g. `goal_position`.
     Name(String),
+    /// An address.
     Address(u16),
 }
 
@@ -209,7 +211,9 @@ pub fn parse_value(register: &Register, text: &str) -> Result<i64, OpsError> {
 /// the servo to refuse but what depends on its state (torque on, limit items).
 #[derive(Clone, Debug, PartialEq)]
 pub struct WritePlan {
+    /// The item written.
     pub register: Register,
+    /// The value in the item's raw units.
     pub raw: i64,
     /// The little-endian bytes of the Write instruction.
     pub bytes: Vec<u8>,
