@@ -57,11 +57,21 @@ pub fn read_registers<T: Transport>(client: &mut Client<T>, id: u8) -> Result<Re
 #[derive(Clone, Debug, PartialEq)]
 pub enum Presence {
     /// It answered, with the configured model.
-    Found { model_number: u16, firmware_version: Option<u8> },
+    Found {
+        /// The model number it reported.
+        model_number: u16,
+        /// Its firmware version (`None` in Protocol 1.0).
+        firmware_version: Option<u8>,
+    },
     /// Nothing answered at its ID (at the port's baud).
     Missing,
     /// Something else answers at its ID.
-    WrongModel { expected: String, found_model_number: Option<u16> },
+    WrongModel {
+        /// The configured model's name.
+        expected: String,
+        /// The model number that answered, if known.
+        found_model_number: Option<u16>,
+    },
 }
 
 fn find_servo<T: Transport>(client: &mut Client<T>, servo: &ServoConfig) -> Result<Presence, ConfigError> {
@@ -117,7 +127,9 @@ fn differences(
 /// One servo of a diff.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ServoDiff {
+    /// The servo ID.
     pub id: u8,
+    /// Whether it answered, and as what.
     pub presence: Presence,
     /// Registers that differ (empty when the servo is as configured or was not found).
     pub registers: Vec<RegisterDiff>,
@@ -163,10 +175,15 @@ pub struct ApplyOptions {
 /// One register write that was done (or would be, in a dry run).
 #[derive(Clone, Debug, PartialEq)]
 pub struct WriteDone {
+    /// The item written.
     pub register: Register,
+    /// The value before, raw.
     pub before_raw: u32,
+    /// The value written, raw.
     pub raw: u32,
+    /// The value before, with its unit.
     pub before_shown: String,
+    /// The value written, with its unit.
     pub shown: String,
 }
 
@@ -175,36 +192,51 @@ pub struct WriteDone {
 pub enum ServoOutcome {
     /// Every differing register written and read back equal (empty: nothing differed).
     Applied {
+        /// The writes, in order.
         writes: Vec<WriteDone>,
     },
     /// Dry run: these writes would be made.
     WouldWrite {
+        /// The writes, in order.
         writes: Vec<WriteDone>,
     },
     /// The servo refused (or did not confirm) a write; `restored` lists the earlier writes
     /// undone, `not_restored` those that could not be.
     Refused {
+        /// The item refused.
         register: &'static str,
+        /// The value refused, raw.
         raw: u32,
+        /// The value refused, with its unit.
         shown: String,
+        /// The refusal, as text.
         error: String,
+        /// The items put back to their earlier values.
         restored: Vec<&'static str>,
+        /// The items that could not be put back.
         not_restored: Vec<&'static str>,
     },
     /// Written, but reading back disagrees.
     VerifyFailed {
+        /// The items whose read-back differs.
         mismatches: Vec<RegisterDiff>,
     },
     /// Put back to its previous values because another servo refused.
     RolledBack {
+        /// How many writes were undone.
         writes_undone: usize,
+        /// The items that could not be put back.
         not_restored: Vec<&'static str>,
     },
     /// Not touched because an earlier servo refused.
     Skipped,
+    /// Nothing answered at its ID.
     Missing,
+    /// Something else answers at its ID.
     WrongModel {
+        /// The configured model's name.
         expected: String,
+        /// The model number that answered, if known.
         found_model_number: Option<u16>,
     },
 }
@@ -212,42 +244,61 @@ pub enum ServoOutcome {
 /// The outcome of an ID or baud change.
 #[derive(Clone, Debug, PartialEq)]
 pub enum AddressChange {
+    /// The servo now answers at its new ID.
     IdChanged {
+        /// The old ID.
         from: u8,
+        /// The new ID.
         to: u8,
     },
     /// Refused: the target ID already answers (two servos would share it).
     IdTaken {
+        /// The old ID.
         from: u8,
+        /// The ID asked for.
         to: u8,
+        /// The model number of the servo already there, if known.
         model_number: Option<u16>,
     },
     /// Nothing answers at `from`.
     IdNotFound {
+        /// The ID that did not answer.
         from: u8,
     },
     /// The servo wrote the new ID but does not answer at it.
     IdNotConfirmed {
+        /// The old ID.
         from: u8,
+        /// The ID written.
         to: u8,
+        /// The failure at the new ID, as text.
         error: String,
     },
+    /// The servo now answers at its new baud rate.
     BaudChanged {
+        /// The servo ID.
         id: u8,
+        /// The old rate, in bit/s.
         from: u32,
+        /// The new rate, in bit/s.
         to: u32,
     },
     /// The servo did not answer at the new baud; `answers_at_old` says whether it still
     /// answers at the old one (the write did not take).
     BaudNotConfirmed {
+        /// The servo ID.
         id: u8,
+        /// The old rate, in bit/s.
         from: u32,
+        /// The rate written, in bit/s.
         to: u32,
+        /// Whether it still answers at the old rate.
         answers_at_old: bool,
     },
 }
 
 impl AddressChange {
+    /// Whether the change took (the servo answers at its new ID or baud).
     pub fn ok(&self) -> bool {
         matches!(self, AddressChange::IdChanged { .. } | AddressChange::BaudChanged { .. })
     }
@@ -256,18 +307,24 @@ impl AddressChange {
 /// One servo of an apply.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ServoApply {
+    /// The servo ID.
     pub id: u8,
+    /// What happened to it.
     pub outcome: ServoOutcome,
     /// Whether torque was on before, and whether it is on now.
     pub torque_before: Option<bool>,
+    /// Whether torque is on after the apply (`None`: not read).
     pub torque_after: Option<bool>,
 }
 
 /// The outcome of [`apply`].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ApplyReport {
+    /// Whether nothing was written (a dry run).
     pub dry_run: bool,
+    /// The ID changes, done first.
     pub address_changes: Vec<AddressChange>,
+    /// Each configured servo's outcome, in file order.
     pub servos: Vec<ServoApply>,
     /// Baud changes, done after every servo's registers.
     pub baud_changes: Vec<AddressChange>,
@@ -674,7 +731,9 @@ fn change_baud<T: Transport>(
 /// Servos seen by [`pull`] that it could not describe.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Unpulled {
+    /// The servo ID.
     pub id: u8,
+    /// Why it could not be described.
     pub reason: String,
 }
 

@@ -9,7 +9,9 @@ pub use crate::dynamixel::control_table::BAUD_RATES;
 /// Limits and units of one servo model.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ModelLimits {
+    /// The model's name, e.g. `XM430-W350`.
     pub name: &'static str,
+    /// The model number a ping reports.
     pub model_number: u16,
     /// mA per Current Limit / Goal Current unit.
     pub current_unit_ma: f64,
