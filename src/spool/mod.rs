@@ -27,31 +27,71 @@ pub const RAD_PER_TICK: f64 = TAU / TICKS_PER_TURN as f64;
 pub enum SpoolError {
     /// A requested length lies outside the tendon's length limits.
     #[error("tendon {tendon}: length {length_mm:.3} mm is outside its limits [{min_mm:.3}, {max_mm:.3}] mm")]
-    LengthOutOfLimits { tendon: String, length_mm: f64, min_mm: f64, max_mm: f64 },
+    LengthOutOfLimits {
+        /// The tendon's name.
+        tendon: String,
+        /// The length asked, in mm.
+        length_mm: f64,
+        /// The shortest allowed length, in mm.
+        min_mm: f64,
+        /// The longest allowed length, in mm.
+        max_mm: f64,
+    },
     /// The length maps to a spool position the servo cannot reach in multi-turn mode.
     #[error(
         "tendon {tendon}: length {length_mm:.3} mm needs spool position {ticks} ticks, outside the \
          multi-turn range [{MIN_EXTENDED_TICKS}, {MAX_EXTENDED_TICKS}]"
     )]
-    TicksOutOfRange { tendon: String, length_mm: f64, ticks: i64 },
+    TicksOutOfRange {
+        /// The tendon's name.
+        tendon: String,
+        /// The length asked, in mm.
+        length_mm: f64,
+        /// The spool position it needs, in ticks.
+        ticks: i64,
+    },
     /// A length or parameter that is NaN or infinite.
     #[error("tendon {tendon}: {what} is not a finite number ({value})")]
-    NotFinite { tendon: String, what: &'static str, value: f64 },
+    NotFinite {
+        /// The tendon's name.
+        tendon: String,
+        /// Which quantity.
+        what: &'static str,
+        /// The value found.
+        value: f64,
+    },
     /// A spool radius that is zero, negative or not finite.
     #[error("spool radius {radius_mm} mm is not a positive finite number")]
-    BadRadius { radius_mm: f64 },
+    BadRadius {
+        /// The radius given, in mm.
+        radius_mm: f64,
+    },
     /// A zero offset outside the multi-turn range.
     #[error("zero offset {zero_offset_ticks} ticks is outside the multi-turn range [{MIN_EXTENDED_TICKS}, {MAX_EXTENDED_TICKS}]")]
-    BadZeroOffset { zero_offset_ticks: i32 },
+    BadZeroOffset {
+        /// The offset given, in ticks.
+        zero_offset_ticks: i32,
+    },
     /// A reference-pose tendon length that is NaN or infinite.
     #[error("tendon length at the zero offset ({length_mm}) is not a finite number")]
-    BadLengthAtZero { length_mm: f64 },
+    BadLengthAtZero {
+        /// The length given, in mm.
+        length_mm: f64,
+    },
     /// A winding direction other than +1 or -1 in a file.
     #[error("winding direction must be 1 or -1, found {found}")]
-    BadDirection { found: i8 },
+    BadDirection {
+        /// The value in the file.
+        found: i8,
+    },
     /// Tendon length limits with min > max or not finite.
     #[error("length limits [{min_mm}, {max_mm}] mm are not an ordered pair of finite numbers")]
-    BadLimits { min_mm: f64, max_mm: f64 },
+    BadLimits {
+        /// The lower limit given, in mm.
+        min_mm: f64,
+        /// The upper limit given, in mm.
+        max_mm: f64,
+    },
 }
 
 /// Which way the spool winds its tendon. `Positive`: increasing ticks wind the tendon on
@@ -59,7 +99,9 @@ pub enum SpoolError {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(try_from = "i8", into = "i8")]
 pub enum Winding {
+    /// Increasing ticks wind the tendon on (`1` in files).
     Positive,
+    /// Increasing ticks unwind the tendon (`-1` in files).
     Negative,
 }
 
@@ -105,11 +147,14 @@ impl From<Winding> for i8 {
 /// A tendon's allowed length range (from the hand file).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LengthLimits {
+    /// The shortest allowed length, in mm.
     pub min_mm: f64,
+    /// The longest allowed length, in mm.
     pub max_mm: f64,
 }
 
 impl LengthLimits {
+    /// Limits from `min_mm` to `max_mm`; refused unless both are finite and ordered.
     pub fn new(min_mm: f64, max_mm: f64) -> Result<Self, SpoolError> {
         if !(min_mm.is_finite() && max_mm.is_finite() && min_mm <= max_mm) {
             return Err(SpoolError::BadLimits { min_mm, max_mm });
@@ -121,15 +166,20 @@ impl LengthLimits {
 /// Spool parameters as the hand file gives them: the zero offset is not known.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NominalSpool {
+    /// The spool's radius to the tendon's centre line, in mm.
     pub radius_mm: f64,
+    /// Which way it winds.
     pub direction: Winding,
 }
 
 /// Spool parameters as calibration measured them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeasuredSpool {
+    /// The tick at which the tendon is just taut at the reference pose.
     pub zero_offset_ticks: i32,
+    /// The spool's radius to the tendon's centre line, in mm.
     pub radius_mm: f64,
+    /// Which way it winds.
     pub direction: Winding,
 }
 
@@ -146,7 +196,9 @@ pub enum SpoolSource {
 /// The outcome of [`SpoolMap::resolve`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ResolvedSpool {
+    /// The map to use.
     pub map: SpoolMap,
+    /// Whether its parameters were measured or nominal.
     pub source: SpoolSource,
     /// Calibration found the opposite winding to the hand file's: the hand file (or the
     /// build) is wrong and should be looked at.
@@ -203,15 +255,19 @@ impl SpoolMap {
         }
     }
 
+    /// The tick at which the tendon is just taut at the reference pose.
     pub fn zero_offset_ticks(&self) -> i32 {
         self.zero_offset_ticks
     }
+    /// The spool's radius, in mm.
     pub fn radius_mm(&self) -> f64 {
         self.radius_mm
     }
+    /// Which way it winds.
     pub fn direction(&self) -> Winding {
         self.direction
     }
+    /// The tendon's length at the zero offset (the reference pose), in mm.
     pub fn length_at_zero_mm(&self) -> f64 {
         self.length_at_zero_mm
     }
