@@ -8,29 +8,61 @@
 #[serde(deny_unknown_fields)]
 pub enum Fault {
     /// Each packet (either direction) has one bit flipped with this probability.
-    CorruptBits { probability: f64 },
+    CorruptBits {
+        /// The chance per packet, in 0..=1.
+        probability: f64,
+    },
     /// Each reply byte is lost with this probability.
-    DropBytes { probability: f64 },
+    DropBytes {
+        /// The chance per byte, in 0..=1.
+        probability: f64,
+    },
     /// Each reply byte has one bit flipped with this probability.
-    CorruptBytes { probability: f64 },
+    CorruptBytes {
+        /// The chance per byte, in 0..=1.
+        probability: f64,
+    },
     /// Each reply is held back by `delay_us` with this probability.
-    LateReplies { probability: f64, delay_us: u64 },
+    LateReplies {
+        /// The chance per reply, in 0..=1.
+        probability: f64,
+        /// How long a late reply is held back, in µs.
+        delay_us: u64,
+    },
     /// The servo executes what it is sent but never answers.
-    NoReply { id: u8 },
+    NoReply {
+        /// The silent servo's ID.
+        id: u8,
+    },
     /// The servo heats `heating_factor` times faster than normal.
-    Overheat { id: u8, heating_factor: f64 },
+    Overheat {
+        /// The servo ID.
+        id: u8,
+        /// The heating rate over the normal one (>= 0).
+        heating_factor: f64,
+    },
     /// The spool jams from `from_s` (simulated seconds) on.
     StalledSpool {
+        /// The servo ID.
         id: u8,
+        /// When the spool jams, in simulated seconds.
         #[serde(default)]
         from_s: f64,
     },
     /// The tendon on this spool snaps at `at_s` (the plant's job).
-    TendonSnap { id: u8, at_s: f64 },
+    TendonSnap {
+        /// The servo ID of the spool.
+        id: u8,
+        /// When the tendon snaps, in simulated seconds.
+        at_s: f64,
+    },
     /// The supply at this servo changes to `volts` at `from_s`.
     SupplyVoltage {
+        /// The servo ID.
         id: u8,
+        /// The new supply voltage, in V.
         volts: f64,
+        /// When it changes, in simulated seconds.
         #[serde(default)]
         from_s: f64,
     },
@@ -87,10 +119,30 @@ pub(crate) fn at_least(x: f64, lo: f64) -> bool {
 /// A fault that fires at a time, for the bus to apply.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TimedFault {
-    Overheat { id: u8, heating_factor: f64 },
-    StalledSpool { id: u8 },
-    TendonSnap { id: u8 },
-    SupplyVoltage { id: u8, volts: f64 },
+    /// The servo starts heating `heating_factor` times faster.
+    Overheat {
+        /// The servo ID.
+        id: u8,
+        /// The heating rate over the normal one.
+        heating_factor: f64,
+    },
+    /// The servo's spool jams.
+    StalledSpool {
+        /// The servo ID.
+        id: u8,
+    },
+    /// The tendon on the servo's spool snaps.
+    TendonSnap {
+        /// The servo ID of the spool.
+        id: u8,
+    },
+    /// The supply at the servo changes.
+    SupplyVoltage {
+        /// The servo ID.
+        id: u8,
+        /// The new supply voltage, in V.
+        volts: f64,
+    },
 }
 
 /// SplitMix64: small, fast, and plenty for fault dice.
@@ -98,10 +150,12 @@ pub enum TimedFault {
 pub struct SplitMix64(u64);
 
 impl SplitMix64 {
+    /// A generator started from `seed`.
     pub fn new(seed: u64) -> Self {
         SplitMix64(seed)
     }
 
+    /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
@@ -128,10 +182,15 @@ impl SplitMix64 {
 /// What the injector has done so far.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct FaultCounts {
+    /// Instruction packets with a bit flipped.
     pub corrupted_requests: u64,
+    /// Status packets with a bit flipped.
     pub corrupted_replies: u64,
+    /// Reply bytes lost.
     pub dropped_bytes: u64,
+    /// Reply bytes with a bit flipped.
     pub corrupted_bytes: u64,
+    /// Replies held back.
     pub late_replies: u64,
 }
 
@@ -155,6 +214,7 @@ impl Default for FaultInjector {
 }
 
 impl FaultInjector {
+    /// An injector for `faults`, its dice seeded with `seed`.
     pub fn new(seed: u64, faults: Vec<Fault>) -> Self {
         let mut corrupt = 0.0;
         let mut drop = 0.0;
@@ -182,10 +242,12 @@ impl FaultInjector {
         }
     }
 
+    /// The faults it applies.
     pub fn faults(&self) -> &[Fault] {
         &self.faults
     }
 
+    /// What it has done so far.
     pub fn counts(&self) -> FaultCounts {
         self.counts
     }
