@@ -100,7 +100,7 @@ impl HardwareErrorStatus {
     pub const MOTOR_ENCODER: u8 = 0x08;
     /// An electrical shock on the circuit, or not enough power to drive the motor.
     pub const ELECTRICAL_SHOCK: u8 = 0x10;
-    /// A load the servo could not overcome for a while.
+    /// A load above the maximum output, lasting.
     pub const OVERLOAD: u8 = 0x20;
 
     /// Each defined bit with its name, in bit order.

@@ -47,7 +47,7 @@ pub fn parse_id_range(text: &str) -> Result<RangeInclusive<u8>, OpsError> {
 pub enum Item {
     /// A name, e.g. `goal_position`.
     Name(String),
-    /// An address.
+    /// A control-table address.
     Address(u16),
 }
 

@@ -165,22 +165,27 @@ impl SimBus {
         self.plant = plant;
     }
 
+    /// The plant behind the spools.
     pub fn plant(&self) -> &dyn Plant {
         self.plant.as_ref()
     }
 
+    /// The plant behind the spools, to change.
     pub fn plant_mut(&mut self) -> &mut dyn Plant {
         self.plant.as_mut()
     }
 
+    /// Replaces the fault injector.
     pub fn set_faults(&mut self, faults: FaultInjector) {
         self.faults = faults;
     }
 
+    /// The fault injector.
     pub fn faults(&self) -> &FaultInjector {
         &self.faults
     }
 
+    /// The fault injector, to add faults while running.
     pub fn faults_mut(&mut self) -> &mut FaultInjector {
         &mut self.faults
     }
@@ -201,10 +206,12 @@ impl SimBus {
         self.servos.iter().find(|s| s.id() == id)
     }
 
+    /// The servo whose ID is `id` now, to change.
     pub fn servo_mut(&mut self, id: u8) -> Option<&mut VirtualServo> {
         self.servos.iter_mut().find(|s| s.id() == id)
     }
 
+    /// Every servo on the bus.
     pub fn servos(&self) -> &[VirtualServo] {
         &self.servos
     }

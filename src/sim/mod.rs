@@ -55,22 +55,48 @@ pub use tendon_plant::{TendonPlant, TrueTendon};
 pub enum SimError {
     /// A scenario file that is not valid RON for a scenario.
     #[error("{path}:{line}:{column}: {message}")]
-    Parse { path: String, line: usize, column: usize, message: String },
+    Parse {
+        /// The file's path.
+        path: String,
+        /// The line of the error, from 1.
+        line: usize,
+        /// The column of the error, from 1.
+        column: usize,
+        /// What the parser says.
+        message: String,
+    },
     /// A scenario that parses but cannot be built.
     #[error("{path}: {message}")]
-    Invalid { path: String, message: String },
+    Invalid {
+        /// The file's path.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
     /// Two servos with one ID on a bus.
     #[error("two servos with ID {id} on one bus")]
-    DuplicateId { id: u8 },
+    DuplicateId {
+        /// The repeated servo ID.
+        id: u8,
+    },
+    /// A file or device that could not be read, written or made.
     #[error("{path}: {source}")]
     Io {
+        /// The path concerned.
         path: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
     /// The link path is taken by something that is not our link.
     #[error("{path} exists and is not a link made by `tendon sim` ({what}); refusing to replace it")]
-    LinkExists { path: String, what: String },
+    LinkExists {
+        /// The link's path.
+        path: String,
+        /// What is there instead.
+        what: String,
+    },
+    /// The pseudo-terminal could not be made (the system's reason).
     #[error("pseudo-terminal: {0}")]
     Pty(String),
 }

@@ -128,10 +128,12 @@ impl PtyServer {
         &self.slave_path
     }
 
+    /// The symlink clients open.
     pub fn link(&self) -> &Path {
         &self.link
     }
 
+    /// The simulated bus behind the pty.
     pub fn bus(&self) -> &SimBus {
         &self.bus
     }

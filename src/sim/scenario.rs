@@ -21,6 +21,7 @@ fn default_baud() -> u32 {
 #[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
+    /// The scenario's name, for messages.
     pub name: String,
     /// The bus baud rate (bit/s); servos configured for another rate hear nothing.
     #[serde(default = "default_baud")]
@@ -28,8 +29,10 @@ pub struct Scenario {
     /// Seed of the fault dice.
     #[serde(default)]
     pub seed: u64,
+    /// The servos on the bus.
     pub servos: Vec<ServoSpec>,
     #[serde(default)]
+    /// Faults to inject.
     pub faults: Vec<Fault>,
     /// Springs and hard stops on spools (the test plant).
     #[serde(default)]
@@ -49,6 +52,7 @@ pub struct Scenario {
 #[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoSpec {
+    /// The servo ID.
     pub id: u8,
     /// Model name, e.g. "XC330-T288".
     pub model: String,
@@ -56,6 +60,7 @@ pub struct ServoSpec {
     #[serde(default)]
     pub baud: Option<u32>,
     #[serde(default)]
+    /// The firmware version a ping reports; default: the simulator's.
     pub firmware_version: Option<u8>,
     /// The protocol the servo answers, 1 or 2 (its Protocol Type); default 2.
     #[serde(default)]
@@ -65,6 +70,7 @@ pub struct ServoSpec {
     #[serde(default)]
     pub settings: BTreeMap<String, i64>,
     #[serde(default)]
+    /// The supply voltage, in V; default: the model's nominal voltage.
     pub supply_voltage_v: Option<f64>,
     /// Spool angle at power-on (degrees, physical).
     #[serde(default)]
