@@ -69,12 +69,15 @@ reg_value!(u8 => false, i8 => true, u16 => false, i16 => true, u32 => false, i32
 pub struct Item {
     /// The manufacturer's name in snake_case (`goal_position`).
     pub name: &'static str,
+    /// The address of its first byte.
     pub address: u16,
     /// Size in bytes: 1, 2 or 4.
     pub size: u8,
     /// Whether the bytes hold a two's-complement signed value.
     pub signed: bool,
+    /// Who may access it over the bus.
     pub access: Access,
+    /// EEPROM or RAM.
     pub area: Area,
 }
 
@@ -291,11 +294,17 @@ pub const RAM_START: u16 = TORQUE_ENABLE.address();
 /// Operating Mode (address 11) values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum OperatingMode {
+    /// 0: Goal Current drives the motor.
     Current,
+    /// 1: Goal Velocity, through the velocity loop.
     Velocity,
+    /// 3: Goal Position within one turn, between the position limits.
     Position,
+    /// 4: Goal Position over many turns.
     ExtendedPosition,
+    /// 5: Goal Position over many turns with the current capped at Goal Current.
     CurrentBasedPosition,
+    /// 16: Goal PWM drives the motor directly.
     Pwm,
 }
 

@@ -4,8 +4,10 @@
 
 use super::Acknowledged;
 
+/// Reboot: restart one servo.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Reboot {
+    /// The servo ID, or 254 to broadcast.
     pub id: u8,
 }
 
