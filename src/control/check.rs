@@ -91,16 +91,24 @@ pub enum CappedBy {
     /// The servo's Current Limit (its register).
     CurrentLimit,
     /// The share of its tendon's tension limit the spool may pull with at stall.
-    TensionLimit { max_tension_n: f64 },
+    TensionLimit {
+        /// The tendon's tension limit, in newtons.
+        max_tension_n: f64,
+    },
 }
 
 /// A servo whose Goal Current the set-up capped below the one asked for.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GoalCurrentCap {
+    /// The servo's ID on the bus.
     pub id: u8,
+    /// The tendon its spool drives.
     pub tendon: String,
+    /// The Goal Current asked for, in mA.
     pub asked_ma: f64,
+    /// The Goal Current set, in mA.
     pub applied_ma: f64,
+    /// What capped it.
     pub by: CappedBy,
 }
 

@@ -38,7 +38,10 @@ pub use crate::dynamixel::status::HardwareErrorStatus;
 #[serde(deny_unknown_fields)]
 pub enum SafeState {
     /// Every spool held at a low goal current, so tendons stay taut but cannot pull hard.
-    HoldLowCurrent { current_ma: f64 },
+    HoldLowCurrent {
+        /// The goal current each spool is held at, in mA.
+        current_ma: f64,
+    },
     /// Torque off on every servo: the hand goes limp.
     TorqueOff,
 }
@@ -55,7 +58,9 @@ impl fmt::Display for SafeState {
 /// While a spool cools, does the rest of the hand wait or carry on?
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 pub enum ThermalHold {
+    /// The whole hand freezes until the spool has cooled.
     Hand,
+    /// Only the cooling spool waits; the rest of the hand carries on.
     Spool,
 }
 
@@ -63,19 +68,31 @@ pub enum ThermalHold {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FaultPolicy {
+    /// Where the hand goes on a fault.
     pub safe_state: SafeState,
+    /// A reading older than this (s) counts as a missed cycle.
     pub max_reading_age_s: f64,
+    /// Consecutive missed cycles ridden out (frozen) before the safe state.
     pub missed_cycles_allowed: u32,
     /// A run of missed cycles is a fault only once it has lasted this long (s) too.
     pub min_silence_s: f64,
+    /// Cycles a tendon may read slack where it should be taut before the safe state.
     pub slack_cycles_allowed: u32,
+    /// How far (mm of tendon) a still spool may stay from its goal while the plan is slow.
     pub max_following_error_mm: f64,
+    /// Cycles a spool may stay beyond `max_following_error_mm` before the safe state.
     pub following_cycles_allowed: u32,
+    /// The shortest time (s) between two overload reboots of one servo.
     pub reboot_min_interval_s: f64,
+    /// From this overload reboot of a servo on, each one is reported with a warning.
     pub reboot_warn_after: u32,
+    /// After this many overload reboots of a servo without a cure, the safe state.
     pub reboot_give_up_after: u32,
+    /// For this long (s) after a reboot, a silent or slack servo is expected.
     pub reboot_grace_s: f64,
+    /// How far (°C) below its limit an overheated servo must cool before it resumes.
     pub cool_margin_c: f64,
+    /// Whether the rest of the hand waits while a spool cools.
     pub thermal_hold: ThermalHold,
 }
 
@@ -129,15 +146,20 @@ impl FaultPolicy {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoGuard {
+    /// The servo's ID on the bus.
     pub id: u8,
+    /// The present current above which the servo is at fault, in mA.
     pub max_current_ma: f64,
+    /// The tendon tension above which the servo is at fault, in newtons.
     pub max_tension_n: f64,
+    /// The temperature at which the servo is held to cool, in °C.
     pub temperature_limit_c: f64,
 }
 
 /// What one servo reported this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoReading {
+    /// The servo's ID on the bus.
     pub id: u8,
     /// `None`: the servo did not answer this cycle.
     pub status: Option<ServoStatus>,
@@ -148,8 +170,11 @@ pub struct ServoReading {
 pub struct ServoStatus {
     /// When it was read, on the loop's clock.
     pub read_at: Duration,
+    /// The servo's Hardware Error Status.
     pub hardware_error: HardwareErrorStatus,
+    /// Its Present Current, in mA.
     pub present_current_ma: f64,
+    /// Its Present Temperature, in °C.
     pub temperature_c: f64,
     /// Estimated tension of the tendon on this spool.
     pub tension_n: f64,
@@ -165,36 +190,58 @@ pub struct ServoStatus {
 /// Why the hand went to its safe state.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FaultKind {
+    /// The servo did not answer.
     NoReply {
+        /// Consecutive cycles without a reply.
         missed_cycles: u32,
     },
+    /// The servo's readings were too old to use.
     Stale {
+        /// The age of the last reading, in seconds.
         age_s: f64,
+        /// The policy's `max_reading_age_s`.
         max_age_s: f64,
+        /// Consecutive cycles without a fresh reading.
         missed_cycles: u32,
     },
+    /// A hardware error no reboot or cooling cures (input voltage, encoder, electrical shock).
     HardwareError(HardwareErrorStatus),
+    /// Overload reboots did not cure the servo: `reboot_give_up_after` were spent.
     RebootBudgetSpent {
+        /// How many overload reboots were issued.
         reboots: u32,
     },
+    /// The present current was above the servo's limit.
     Overcurrent {
+        /// The present current, in mA.
         present_ma: f64,
+        /// The servo's current limit, in mA.
         max_ma: f64,
     },
+    /// The tendon's tension was above the servo's limit.
     TensionOverLimit {
+        /// The estimated tension, in newtons.
         tension_n: f64,
+        /// The servo's tension limit, in newtons.
         max_n: f64,
     },
+    /// The tendon was slack where the plan wants it taut, for too long.
     UnexpectedSlack {
+        /// Consecutive cycles it was slack.
         cycles: u32,
     },
+    /// The spool stayed away from its goal, standing still, while the plan was slow.
     NotFollowing {
+        /// How far the spool was from its goal, in mm of tendon.
         error_mm: f64,
+        /// The policy's `max_following_error_mm`.
         limit_mm: f64,
+        /// Consecutive cycles it stayed that far.
         cycles: u32,
     },
     /// The servo's Bus Watchdog tripped (read -1): it stopped and refuses goals.
     WatchdogTripped {
+        /// The Bus Watchdog the servo was armed with, in milliseconds.
         watchdog_ms: u32,
     },
 }
@@ -202,7 +249,9 @@ pub enum FaultKind {
 /// A fault on one servo.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Fault {
+    /// The servo's ID on the bus.
     pub id: u8,
+    /// What went wrong.
     pub kind: FaultKind,
 }
 
@@ -253,22 +302,82 @@ pub fn every_servo_silent(faults: &[Fault], servo_count: usize) -> bool {
 /// Why a servo is rebooted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RebootReason {
+    /// Overload (hardware error bit 5): a reboot clears it.
     Overload,
+    /// The servo has cooled: a reboot clears its latched overheating bit.
     ClearOverheating,
 }
 
 /// Things worth telling the user that are not (yet) faults.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Notice {
-    NoReply { id: u8, missed_cycles: u32 },
-    Stale { id: u8, age_s: f64 },
-    AwaitingReboot { id: u8 },
-    Rebooting { id: u8, reason: RebootReason, overload_reboots: u32 },
-    RebootDeferred { id: u8, wait_s: f64 },
-    RebootWarning { id: u8, overload_reboots: u32, give_up_after: u32 },
-    Cooling { id: u8, temperature_c: f64, resume_at_c: f64 },
-    Cooled { id: u8, temperature_c: f64 },
-    Slack { id: u8, cycles: u32 },
+    /// The servo did not answer; the loop froze.
+    NoReply {
+        /// The servo's ID.
+        id: u8,
+        /// Consecutive cycles without a reply so far.
+        missed_cycles: u32,
+    },
+    /// The servo's reading was too old to use; the loop froze.
+    Stale {
+        /// The servo's ID.
+        id: u8,
+        /// The reading's age, in seconds.
+        age_s: f64,
+    },
+    /// The servo is silent because it is rebooting (within its grace time).
+    AwaitingReboot {
+        /// The servo's ID.
+        id: u8,
+    },
+    /// The servo is rebooted this cycle.
+    Rebooting {
+        /// The servo's ID.
+        id: u8,
+        /// Why it is rebooted.
+        reason: RebootReason,
+        /// Overload reboots of this servo so far, this one included.
+        overload_reboots: u32,
+    },
+    /// An overload reboot waits for the shortest interval since the last one.
+    RebootDeferred {
+        /// The servo's ID.
+        id: u8,
+        /// How long until the next reboot is allowed, in seconds.
+        wait_s: f64,
+    },
+    /// A servo has been rebooted for overload often; it gives up soon.
+    RebootWarning {
+        /// The servo's ID.
+        id: u8,
+        /// Overload reboots of this servo so far.
+        overload_reboots: u32,
+        /// The policy's `reboot_give_up_after`.
+        give_up_after: u32,
+    },
+    /// A spool overheated: it is held at zero current until it cools.
+    Cooling {
+        /// The servo's ID.
+        id: u8,
+        /// Its temperature, in °C.
+        temperature_c: f64,
+        /// The temperature it resumes at, in °C.
+        resume_at_c: f64,
+    },
+    /// A cooled spool resumes.
+    Cooled {
+        /// The servo's ID.
+        id: u8,
+        /// Its temperature, in °C.
+        temperature_c: f64,
+    },
+    /// A tendon is slack where it should be taut (not yet a fault).
+    Slack {
+        /// The servo's ID.
+        id: u8,
+        /// Consecutive cycles slack so far.
+        cycles: u32,
+    },
 }
 
 impl fmt::Display for Notice {
@@ -320,17 +429,24 @@ pub enum Action {
     /// Send no new target this cycle (the servos hold their last goals).
     Freeze,
     /// Go to `state` now and stop; `faults` is never empty.
-    Safe { state: SafeState, faults: Vec<Fault> },
+    Safe {
+        /// The safe state to enter.
+        state: SafeState,
+        /// The faults, each naming its servo.
+        faults: Vec<Fault>,
+    },
 }
 
 /// The monitor's answer for one cycle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decision {
+    /// What the whole hand does this cycle.
     pub action: Action,
     /// Servos to reboot this cycle (then restore their mode and torque).
     pub reboot: Vec<u8>,
     /// Spools to hold at zero goal current this cycle (cooling).
     pub held_at_zero_current: Vec<u8>,
+    /// What to tell the user this cycle.
     pub notices: Vec<Notice>,
 }
 
@@ -359,6 +475,8 @@ pub struct FaultMonitor {
 }
 
 impl FaultMonitor {
+    /// A monitor holding each servo of `guards` to `policy`; refuses a bad policy, a servo twice, or a limit
+    /// that is not a number.
     pub fn new(policy: FaultPolicy, guards: Vec<ServoGuard>) -> Result<Self, ControlError> {
         policy.check()?;
         for (i, g) in guards.iter().enumerate() {
@@ -380,6 +498,7 @@ impl FaultMonitor {
         Ok(Self { policy, guards, states, latched: None, by_guard })
     }
 
+    /// The policy the monitor applies.
     pub fn policy(&self) -> &FaultPolicy {
         &self.policy
     }

@@ -32,20 +32,28 @@ use crate::control::ControlError;
 /// The digits of one hand.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Deserialize, serde::Serialize)]
 pub enum Digit {
+    /// The thumb.
     Thumb,
+    /// The index finger.
     Index,
+    /// The middle finger.
     Middle,
+    /// The ring finger.
     Ring,
+    /// The little finger.
     Little,
 }
 
 impl Digit {
+    /// Every digit, thumb first, in [`Digit::index`] order.
     pub const ALL: [Digit; 5] = [Digit::Thumb, Digit::Index, Digit::Middle, Digit::Ring, Digit::Little];
 
+    /// Its index in per-digit arrays: thumb 0 to little 4.
     pub fn index(self) -> usize {
         self as usize
     }
 
+    /// Its name as printed and written in files (`"thumb"`).
     pub fn name(self) -> &'static str {
         match self {
             Digit::Thumb => "thumb",
@@ -66,7 +74,9 @@ impl fmt::Display for Digit {
 /// Left or right hand.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Deserialize, serde::Serialize)]
 pub enum Side {
+    /// The left hand.
     Left,
+    /// The right hand.
     Right,
 }
 
@@ -78,6 +88,7 @@ pub struct TouchFinger(pub Side, pub Digit);
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Key {
+    /// The key's name, unique in the layout (`"a"`, `"space"`).
     pub label: String,
     /// The characters this key types (without modifiers).
     pub chars: String,
@@ -95,7 +106,9 @@ pub struct Key {
 #[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct HomeKey {
+    /// The digit that rests there.
     pub digit: Digit,
+    /// The label of the key it rests on.
     pub key: String,
 }
 
@@ -103,11 +116,13 @@ pub struct HomeKey {
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct KeyboardLayout {
+    /// The layout's name.
     pub name: String,
     /// Fingertip height above a key top between strokes (mm).
     pub hover_mm: f64,
     /// The robot hand's resting keys: all four fingers, optionally the thumb.
     pub home: Vec<HomeKey>,
+    /// Every key of the layout.
     pub keys: Vec<Key>,
 }
 
@@ -252,7 +267,10 @@ impl KeyboardLayout {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Assignment {
     /// The standard table, for the hand on `hand`'s side.
-    TouchTyping { hand: Side },
+    TouchTyping {
+        /// The side of the typist this hand is.
+        hand: Side,
+    },
     /// One hand, each key to the finger whose home key is nearest sideways.
     OneHandByPosition,
     /// One hand, each key to the finger nearest it sideways that can reach it (needs a
@@ -292,11 +310,15 @@ impl std::ops::IndexMut<Digit> for Fingertips {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StrokeTiming {
+    /// Moving the typing finger to above its key (and the last one back to rest), in seconds.
     pub approach_s: f64,
+    /// Pressing down to the press depth, in seconds.
     pub press_s: f64,
     /// May be zero (no hold phase).
     pub hold_s: f64,
+    /// Lifting back above the key, in seconds.
     pub release_s: f64,
+    /// The final return of every finger to rest, in seconds.
     pub return_s: f64,
 }
 
@@ -331,11 +353,15 @@ impl StrokeTiming {
 pub struct Stroke {
     /// Position of the character in the text (in characters).
     pub text_index: usize,
+    /// The character.
     pub ch: char,
+    /// The label of the key that types it.
     pub key: String,
+    /// The digit that types it.
     pub digit: Digit,
     /// `hover_mm` above the strike point.
     pub above_mm: DVec3,
+    /// The strike point on the key top, in the hand's frame (mm).
     pub surface_mm: DVec3,
     /// `press_depth_mm` below the strike point.
     pub pressed_mm: DVec3,
@@ -367,16 +393,31 @@ pub enum SkipReason {
     /// No key of the layout types it.
     NoKey,
     /// The assignment gives the key to no finger of this hand.
-    NoFinger { key: String, touch: TouchFinger },
+    NoFinger {
+        /// The key's label.
+        key: String,
+        /// The key's touch-typing finger.
+        touch: TouchFinger,
+    },
     /// The finger cannot reach the key (reach error above the tolerance).
-    Unreachable { key: String, digit: Digit, error_mm: f64 },
+    Unreachable {
+        /// The key's label.
+        key: String,
+        /// The digit the key was given to.
+        digit: Digit,
+        /// How far outside the digit's reach the key is, in mm.
+        error_mm: f64,
+    },
 }
 
 /// A character not typed, and why.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Skipped {
+    /// Position of the character in the text (in characters).
     pub text_index: usize,
+    /// The character.
     pub ch: char,
+    /// Why it is not typed.
     pub reason: SkipReason,
 }
 
@@ -398,31 +439,45 @@ impl fmt::Display for Skipped {
 /// What a phase of the plan does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PhaseKind {
+    /// The typing finger to above its key, the previous one back to rest.
     Approach,
+    /// The typing finger down to the press depth.
     Press,
+    /// The finger held at the bottom of the press.
     Hold,
+    /// The finger back above the key.
     Release,
+    /// Every finger back to rest (the plan's last phase).
     Return,
 }
 
 /// A span of the plan at the end of which every fingertip is at `fingertips_mm`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Phase {
+    /// What the phase does.
     pub kind: PhaseKind,
     /// Index into [`TypingPlan::strokes`]; `None` for the final return.
     pub stroke: Option<usize>,
+    /// When the phase starts, in seconds from the plan's start.
     pub start_s: f64,
+    /// How long it lasts, in seconds.
     pub duration_s: f64,
+    /// Every fingertip's target at the end of the phase, in the hand's frame (mm).
     pub fingertips_mm: Fingertips,
 }
 
 /// A text turned into fingertip targets over time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TypingPlan {
+    /// Every fingertip's resting point, in the hand's frame (mm).
     pub rest_mm: Fingertips,
+    /// The keys typed, in order.
     pub strokes: Vec<Stroke>,
+    /// The timeline, in order, without gaps.
     pub phases: Vec<Phase>,
+    /// The characters not typed, in text order.
     pub skipped: Vec<Skipped>,
+    /// The plan's length, in seconds.
     pub duration_s: f64,
     /// How the keys were given to fingers.
     pub assignment: Assignment,
@@ -451,12 +506,16 @@ impl TypingPlan {
 /// The kind of a [`SkipReason`], without its evidence.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SkipKind {
+    /// No key of the layout types it.
     NoKey,
+    /// The assignment gives the key to no finger of this hand.
     NoFinger,
+    /// The finger cannot reach the key.
     Unreachable,
 }
 
 impl SkipKind {
+    /// The kind of `reason`.
     pub fn of(reason: &SkipReason) -> SkipKind {
         match reason {
             SkipReason::NoKey => SkipKind::NoKey,
@@ -470,11 +529,13 @@ impl SkipKind {
 /// with --assign nearest; try --assign reach)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TypingSummary {
+    /// Characters typed.
     pub typed: usize,
     /// Characters in the text.
     pub total: usize,
     /// The characters left out, by why, in the order first met.
     pub left_out: Vec<(SkipKind, Vec<char>)>,
+    /// How the keys were given to fingers.
     pub assignment: Assignment,
 }
 
@@ -527,6 +588,7 @@ impl fmt::Display for TypingSummary {
 /// How far a fingertip target lies outside what a digit can reach (0 when reachable):
 /// the caller's fingertip IK. Closures `Fn(Digit, DVec3) -> f64` are reach checks.
 pub trait FingertipReach {
+    /// How far (mm) `target_mm` (in the hand's frame) lies outside what `digit` can reach; 0 when reachable.
     fn reach_error_mm(&self, digit: Digit, target_mm: DVec3) -> f64;
 
     /// The error for one keystroke, its above-key and pressed targets together (the

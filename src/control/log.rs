@@ -14,14 +14,18 @@ use crate::control::ControlError;
 /// The names behind the columns: joints, servos, tendons.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LogColumns {
+    /// The joints' names, in the order of the joint columns.
     pub joints: Vec<String>,
+    /// The servos' IDs, in the order of the tick and current columns.
     pub servo_ids: Vec<u8>,
+    /// The tendons' names, in the order of the tension columns.
     pub tendons: Vec<String>,
 }
 
 /// One cycle's values, borrowed from the loop's buffers.
 #[derive(Debug, Clone, Copy)]
 pub struct CycleRecord<'a> {
+    /// The cycle's time, in seconds from the start of the run.
     pub time_s: f64,
     /// One per joint.
     pub target_rad: &'a [f64],
@@ -148,10 +152,12 @@ impl<W: io::Write> CycleLog<W> {
         self.rows
     }
 
+    /// Flushes the writer.
     pub fn flush(&mut self) -> Result<(), ControlError> {
         Ok(self.out.flush()?)
     }
 
+    /// The writer, with everything written so far.
     pub fn into_inner(self) -> W {
         self.out
     }

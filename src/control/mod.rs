@@ -49,14 +49,17 @@ pub struct ManualClock {
 }
 
 impl ManualClock {
+    /// A clock reading `start`.
     pub fn new(start: Duration) -> Self {
         Self { now: std::cell::Cell::new(start) }
     }
 
+    /// Moves the clock on by `by`.
     pub fn advance(&self, by: Duration) {
         self.now.set(self.now.get() + by);
     }
 
+    /// Sets the clock to `to` (backwards too).
     pub fn set(&self, to: Duration) {
         self.now.set(to);
     }
@@ -74,6 +77,8 @@ pub use cycle::TendonModel;
 /// lengths or goal currents, one value per channel. The solver, the spool mapping and the
 /// bus sit behind implementations of this; [`safety::Limited`] wraps one in a limiter.
 pub trait CommandSink {
+    /// Why a send failed.
     type Error;
+    /// Sends one command: one value per channel, in the sink's order and unit.
     fn send(&mut self, values: &[f64]) -> Result<(), Self::Error>;
 }

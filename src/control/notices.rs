@@ -6,6 +6,7 @@
 
 use crate::control::fault::Notice;
 
+/// The notices of one run (or one step of it), one line each, in order.
 #[derive(Debug, Default)]
 pub struct Notices {
     lines: Vec<String>,
@@ -37,6 +38,7 @@ impl Notices {
         }
     }
 
+    /// Forgets every line.
     pub fn clear(&mut self) {
         self.lines.clear();
         self.runs.clear();

@@ -24,7 +24,9 @@ use crate::dynamixel::Client;
 /// One servo as the safe state needs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafeServo {
+    /// The servo's ID on the bus.
     pub id: u8,
+    /// Its model (for the addresses and the current unit).
     pub model: Model,
     /// The hold current is at most this (mA).
     pub current_limit_ma: f64,
@@ -39,19 +41,30 @@ pub struct SafeServo {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Found {
     /// Torque on, Goal Current at most the hold current.
-    Holding { goal_current_ma: f64 },
+    Holding {
+        /// The Goal Current read back, in mA.
+        goal_current_ma: f64,
+    },
     /// Torque off (the hand limp on this spool).
     TorqueOff,
     /// Torque on with more Goal Current than the safe state allows.
-    Energised { goal_current_ma: f64 },
+    Energised {
+        /// The Goal Current read back, in mA.
+        goal_current_ma: f64,
+    },
     /// No reading came back: its state is unknown.
-    NoAnswer { error: String },
+    NoAnswer {
+        /// Why nothing came back (the driver's error).
+        error: String,
+    },
 }
 
 /// One servo's safe state as read back.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServoSafety {
+    /// The servo's ID on the bus.
     pub id: u8,
+    /// What it read back.
     pub found: Found,
     /// Its Hardware Error Status, when read and non-zero (a shutdown turns torque off).
     pub hardware_error: Option<HardwareErrorStatus>,
@@ -60,6 +73,7 @@ pub struct ServoSafety {
 }
 
 impl ServoSafety {
+    /// Whether it read back holding or torque off.
     pub fn is_safe(&self) -> bool {
         matches!(self.found, Found::Holding { .. } | Found::TorqueOff)
     }
@@ -70,6 +84,7 @@ impl ServoSafety {
 pub struct SafeReport {
     /// The state asked for.
     pub state: SafeState,
+    /// Every servo, as read back.
     pub servos: Vec<ServoSafety>,
     /// Rounds of writes and reads it took (1 when everything answered at once).
     pub rounds: u32,

@@ -16,8 +16,11 @@ use crate::control::{CommandSink, ControlError};
 /// What a clamped value is.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Channel {
+    /// A joint, by name (values in radians).
     Joint(String),
+    /// A tendon, by name (lengths in mm).
     Tendon(String),
+    /// A servo, by ID (goal currents in mA).
     Servo(u8),
 }
 
@@ -39,18 +42,33 @@ pub enum Limit {
     /// The channel's own maximum.
     Max(f64),
     /// A coupled joint set from its leader: `follower = ratio * leader + offset`.
-    Coupling { leader: String },
+    Coupling {
+        /// The leader joint's name.
+        leader: String,
+    },
     /// The abduction range allowed at the present MCP flexion.
-    Abduction { flexion_rad: f64, min_rad: f64, max_rad: f64 },
+    Abduction {
+        /// The MCP flexion the range was taken at, in radians.
+        flexion_rad: f64,
+        /// The lowest abduction allowed there, in radians.
+        min_rad: f64,
+        /// The highest abduction allowed there, in radians.
+        max_rad: f64,
+    },
 }
 
 /// One value a limiter changed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Clamped {
+    /// The value's index in the command vector.
     pub index: usize,
+    /// What the value is.
     pub channel: Channel,
+    /// The value asked for (rad, mm or mA, as the channel).
     pub requested: f64,
+    /// The value sent instead.
     pub applied: f64,
+    /// The limit that moved it.
     pub limit: Limit,
 }
 
@@ -78,8 +96,11 @@ pub trait Limiter {
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct NamedRange {
+    /// The joint's or tendon's name.
     pub name: String,
+    /// The lowest value allowed (rad for joints, mm for tendons).
     pub min: f64,
+    /// The highest value allowed (rad for joints, mm for tendons).
     pub max: f64,
 }
 
@@ -138,8 +159,11 @@ fn original(reports: &[Clamped], index: usize, present: f64) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct AbductionPoint {
+    /// The MCP flexion angle, in radians.
     pub flexion_rad: f64,
+    /// The lowest abduction allowed at it, in radians.
     pub min_rad: f64,
+    /// The highest abduction allowed at it, in radians.
     pub max_rad: f64,
 }
 
@@ -241,9 +265,13 @@ impl AbductionConstraint {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Coupling {
+    /// Index of the coupled joint in the joint vector.
     pub follower: usize,
+    /// Index of the joint it follows.
     pub leader: usize,
+    /// How far the follower turns per radian of the leader.
     pub ratio: f64,
+    /// The follower's angle when the leader is at zero, in radians.
     pub offset_rad: f64,
 }
 
@@ -260,6 +288,8 @@ pub struct JointLimiter {
 }
 
 impl JointLimiter {
+    /// A limiter over the joints named by `ranges` (radians), in that order; refuses a bad range, a coupling
+    /// or constraint naming no joint, or a chain of couplings.
     pub fn new(
         ranges: Vec<NamedRange>,
         couplings: Vec<Coupling>,
@@ -298,6 +328,7 @@ impl JointLimiter {
         Ok(Self { names, ranges, couplings, abduction })
     }
 
+    /// The joints' names, in command order.
     pub fn joint_names(&self) -> &[String] {
         &self.names
     }
@@ -369,6 +400,7 @@ impl LengthLimiter {
         Ok(Self { names, ranges: ranges_mm })
     }
 
+    /// The tendons' names, in command order.
     pub fn tendon_names(&self) -> &[String] {
         &self.names
     }
@@ -390,7 +422,9 @@ impl Limiter for LengthLimiter {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurrentLimit {
+    /// The servo's ID on the bus.
     pub id: u8,
+    /// The largest goal current allowed either way, in mA.
     pub max_current_ma: f64,
 }
 
@@ -402,6 +436,7 @@ pub struct CurrentLimiter {
 }
 
 impl CurrentLimiter {
+    /// A limiter over the servos of `limits`, in that order; refuses a negative limit or a servo twice.
     pub fn new(limits: Vec<CurrentLimit>) -> Result<Self, ControlError> {
         for (i, l) in limits.iter().enumerate() {
             if !(l.max_current_ma.is_finite() && l.max_current_ma >= 0.0) {
@@ -418,6 +453,7 @@ impl CurrentLimiter {
         Ok(Self { names, limits })
     }
 
+    /// The servos' IDs, in command order.
     pub fn servo_ids(&self) -> impl Iterator<Item = u8> + '_ {
         self.limits.iter().map(|l| l.id)
     }
@@ -438,8 +474,10 @@ impl Limiter for CurrentLimiter {
 /// Errors of a [`Limited`] sink: the limiter refused the input, or the sink failed.
 #[derive(Debug, thiserror::Error)]
 pub enum LimitedError<E> {
+    /// The limiter refused the command (wrong length, not a number).
     #[error(transparent)]
     Limit(ControlError),
+    /// The wrapped sink failed.
     #[error(transparent)]
     Sink(E),
 }
@@ -455,6 +493,7 @@ pub struct Limited<S, L> {
 }
 
 impl<S: CommandSink, L: Limiter> Limited<S, L> {
+    /// `inner` behind `limiter`.
     pub fn new(inner: S, limiter: L) -> Self {
         Self { inner, limiter, buffer: Vec::new(), last_clamped: Vec::new() }
     }
@@ -464,10 +503,12 @@ impl<S: CommandSink, L: Limiter> Limited<S, L> {
         &self.last_clamped
     }
 
+    /// The wrapped sink.
     pub fn inner(&self) -> &S {
         &self.inner
     }
 
+    /// The wrapped sink, unwrapped.
     pub fn into_inner(self) -> S {
         self.inner
     }

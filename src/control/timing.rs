@@ -25,10 +25,12 @@ pub struct FixedRate {
 }
 
 impl FixedRate {
+    /// Slots at `rate_hz` from `start`; refuses a rate that is not positive and finite.
     pub fn new(start: Duration, rate_hz: f64) -> Result<Self, ControlError> {
         Ok(Self { start, period: period_of(rate_hz)? })
     }
 
+    /// The time between two slots.
     pub fn period(&self) -> Duration {
         self.period
     }
@@ -105,6 +107,7 @@ impl LoopTiming {
         out
     }
 
+    /// Cycles measured so far.
     pub fn cycles(&self) -> usize {
         self.cycle_ns.len()
     }
@@ -145,16 +148,23 @@ fn percentile_ns(sorted: &[u64], p: f64) -> Option<u64> {
 /// Loop timing at the end of a move. Cycle time is a cycle's start to the end of its work.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TimingReport {
+    /// Cycles measured.
     pub cycles: usize,
     /// From the first cycle's start to the last one's.
     pub span_s: f64,
+    /// The rate the loop was asked for, in Hz.
     pub target_rate_hz: f64,
     /// Cycles per second between the first and last start; `None` under two cycles.
     pub achieved_rate_hz: Option<f64>,
+    /// The median cycle time, in seconds; `None` without cycles.
     pub p50_s: Option<f64>,
+    /// The 90th-percentile cycle time, in seconds.
     pub p90_s: Option<f64>,
+    /// The 99th-percentile cycle time, in seconds.
     pub p99_s: Option<f64>,
+    /// The longest cycle time, in seconds.
     pub max_s: Option<f64>,
+    /// Cycles whose work ended after their deadline.
     pub missed_deadlines: u64,
 }
 

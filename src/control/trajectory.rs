@@ -11,8 +11,11 @@ use crate::control::ControlError;
 /// Position, velocity and acceleration of every joint at one instant.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct JointSample {
+    /// Every joint's angle, in radians.
     pub position_rad: Vec<f64>,
+    /// Every joint's velocity, in rad/s.
     pub velocity_rad_s: Vec<f64>,
+    /// Every joint's acceleration, in rad/s².
     pub acceleration_rad_s2: Vec<f64>,
 }
 
@@ -87,14 +90,17 @@ impl MinimumJerk {
         Ok(Self { start_rad, end_rad, duration_s })
     }
 
+    /// The joint angles it starts at, in radians.
     pub fn start_rad(&self) -> &[f64] {
         &self.start_rad
     }
 
+    /// The joint angles it ends at, in radians.
     pub fn end_rad(&self) -> &[f64] {
         &self.end_rad
     }
 
+    /// How long it lasts, in seconds.
     pub fn duration_s(&self) -> f64 {
         self.duration_s
     }
@@ -137,9 +143,13 @@ pub enum SegmentKind {
 /// One segment of a [`Trajectory`], with a label for reports ("press h").
 #[derive(Debug, Clone, PartialEq)]
 pub struct Segment {
+    /// A move or a hold.
     pub kind: SegmentKind,
+    /// What it is for, in reports (`"press h"`).
     pub label: String,
+    /// When it starts, in seconds from the trajectory's start.
     pub start_s: f64,
+    /// Its motion (a hold is a move to where it starts).
     pub motion: MinimumJerk,
 }
 
@@ -189,14 +199,17 @@ impl Trajectory {
         self.segments.push(Segment { kind, label, start_s, motion });
     }
 
+    /// The segments, in order.
     pub fn segments(&self) -> &[Segment] {
         &self.segments
     }
 
+    /// The whole trajectory's length, in seconds.
     pub fn duration_s(&self) -> f64 {
         self.duration_s
     }
 
+    /// How many joints each sample has.
     pub fn joint_count(&self) -> usize {
         self.start_rad.len()
     }
@@ -254,6 +267,8 @@ pub struct SampleTimes {
 }
 
 impl SampleTimes {
+    /// The sample times over `duration_s` at `rate_hz`; refuses a rate that is not positive or a negative
+    /// duration.
     pub fn new(duration_s: f64, rate_hz: f64) -> Result<Self, ControlError> {
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
             return Err(ControlError::NotPositive { what: "sample rate (Hz)", value: rate_hz });
