@@ -7,7 +7,9 @@ use super::ranges::PhysicalRange;
 /// A position in a hand file (1-based).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FilePos {
+    /// The line (1-based).
     pub line: usize,
+    /// The column (1-based).
     pub column: usize,
 }
 
@@ -17,45 +19,141 @@ impl fmt::Display for FilePos {
     }
 }
 
+/// Errors of loading a hand file: each says where in the file and which name.
 #[derive(Debug, thiserror::Error)]
 pub enum HandError {
+    /// The file could not be read.
     #[error("cannot read hand file {path}: {source}")]
     Io {
+        /// The file's path.
         path: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The file is not valid RON for the hand format.
     #[error("{at}: {message}")]
-    Parse { at: FilePos, message: String },
+    Parse {
+        /// Where the parser stopped.
+        at: FilePos,
+        /// The parser's message.
+        message: String,
+    },
+    /// Two joints, bodies or tendons share a name.
     #[error("{at}: duplicate {what} name `{name}`")]
-    DuplicateName { at: FilePos, what: &'static str, name: String },
+    DuplicateName {
+        /// Where the second one is.
+        at: FilePos,
+        /// What kind of item (`"joint"`, `"tendon"`, ...).
+        what: &'static str,
+        /// The shared name.
+        name: String,
+    },
+    /// A joint's lower limit lies above its upper one.
     #[error("{at}: joint `{joint}` has min {min_deg} deg > max {max_deg} deg")]
-    LimitInverted { at: FilePos, joint: String, min_deg: f64, max_deg: f64 },
+    LimitInverted {
+        /// Where the joint is.
+        at: FilePos,
+        /// The joint's name.
+        joint: String,
+        /// Its lower limit, in degrees.
+        min_deg: f64,
+        /// Its upper limit, in degrees.
+        max_deg: f64,
+    },
+    /// A tendon's shortest length lies above its longest.
     #[error("{at}: tendon `{tendon}` has min length {min_mm} mm > max {max_mm} mm")]
-    LengthLimitInverted { at: FilePos, tendon: String, min_mm: f64, max_mm: f64 },
+    LengthLimitInverted {
+        /// Where the tendon is.
+        at: FilePos,
+        /// The tendon's name.
+        tendon: String,
+        /// Its shortest length, in mm.
+        min_mm: f64,
+        /// Its longest length, in mm.
+        max_mm: f64,
+    },
+    /// A tendon is anchored to a body the hand does not have.
     #[error("{at}: tendon `{tendon}` names body `{body}`, which does not exist (bodies: {known})")]
-    UnknownBody { at: FilePos, tendon: String, body: String, known: String },
+    UnknownBody {
+        /// Where the tendon is.
+        at: FilePos,
+        /// The tendon's name.
+        tendon: String,
+        /// The body it names.
+        body: String,
+        /// The hand's bodies, comma-separated.
+        known: String,
+    },
+    /// A tendon or coupling names a joint the hand does not have.
     #[error("{at}: `{owner}` names joint `{joint}`, which does not exist (joints: {known})")]
-    UnknownJoint { at: FilePos, owner: String, joint: String, known: String },
+    UnknownJoint {
+        /// Where the name is.
+        at: FilePos,
+        /// The tendon or joint that names it.
+        owner: String,
+        /// The joint name given.
+        joint: String,
+        /// The hand's joints, comma-separated.
+        known: String,
+    },
+    /// A tendon that crosses no joint (it could move nothing).
     #[error("{at}: tendon `{tendon}` crosses no joint")]
-    CrossesNoJoint { at: FilePos, tendon: String },
+    CrossesNoJoint {
+        /// Where the tendon is.
+        at: FilePos,
+        /// The tendon's name.
+        tendon: String,
+    },
+    /// A tendon crossing joints of more than one chain (not supported).
     #[error(
         "{at}: tendon `{tendon}` crosses joints of more than one chain ({chains}); \
          tendons coupling chains are not supported"
     )]
-    CouplesChains { at: FilePos, tendon: String, chains: String },
+    CouplesChains {
+        /// Where the tendon is.
+        at: FilePos,
+        /// The tendon's name.
+        tendon: String,
+        /// The chains it crosses, comma-separated.
+        chains: String,
+    },
+    /// A value that is wrong for a reason no other variant names.
     #[error("{at}: `{name}`: {problem}")]
-    Invalid { at: FilePos, name: String, problem: String },
+    Invalid {
+        /// Where it is.
+        at: FilePos,
+        /// The joint, body or tendon it belongs to.
+        name: String,
+        /// What is wrong.
+        problem: String,
+    },
     /// A number outside the range that makes physical sense for its field.
     #[error("{at}: `{name}`: {field} {} is outside {range}", super::ranges::readable(.value))]
-    OutOfRange { at: FilePos, name: String, field: &'static str, value: f64, range: PhysicalRange },
+    OutOfRange {
+        /// Where the number is.
+        at: FilePos,
+        /// The joint, body or tendon it belongs to.
+        name: String,
+        /// The field's name in the file.
+        field: &'static str,
+        /// The number given.
+        value: f64,
+        /// The range it must lie in.
+        range: PhysicalRange,
+    },
     /// A hand name that would not stay one file name in `calib/<name>.ron`.
     #[error(
         "{at}: hand name `{name}` is not safe as a file name (the calibration is calib/<name>.ron): \
          use 1 to {max_len} letters, digits, `-`, `_` and `.`, not starting with `.`",
         max_len = super::ranges::MAX_NAME_LEN
     )]
-    UnsafeName { at: FilePos, name: String },
+    UnsafeName {
+        /// Where the name is.
+        at: FilePos,
+        /// The name given.
+        name: String,
+    },
 }
 
 impl HandError {

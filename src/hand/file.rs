@@ -8,11 +8,16 @@ use serde::Deserialize;
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Hand")]
 pub struct HandFile {
+    /// The hand's name: letters, digits, `-`, `_`, `.` (its calibration is `calib/<name>.ron`).
     pub name: String,
+    /// The fingers and the thumb, in order.
     pub fingers: Vec<FingerFile>,
+    /// The wrist, if the hand has one.
     #[serde(default)]
     pub wrist: Option<WristFile>,
+    /// Every tendon.
     pub tendons: Vec<TendonFile>,
+    /// Named poses (`open`, `fist`, ...).
     #[serde(default)]
     pub poses: Vec<PoseFile>,
 }
@@ -20,9 +25,12 @@ pub struct HandFile {
 /// Finger or thumb; informational (the chain's segments and joints say what it is).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 pub enum ChainKind {
+    /// A finger.
     #[default]
     Finger,
+    /// The thumb.
     Thumb,
+    /// The wrist.
     Wrist,
 }
 
@@ -30,14 +38,19 @@ pub enum ChainKind {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Finger")]
 pub struct FingerFile {
+    /// The chain's name (`"index"`), the first part of its joints' and bodies' names.
     pub name: String,
+    /// Finger or thumb (default finger).
     #[serde(default)]
     pub kind: ChainKind,
     /// Where the chain's base frame sits in the hand frame.
     pub base: TransformFile,
+    /// The bones, proximal first.
     pub segments: Vec<SegmentFile>,
+    /// The abduction range's dependence on flexion, if any.
     #[serde(default)]
     pub abduction_limit: Option<AbductionLimitFile>,
+    /// A joint that follows another, if any.
     #[serde(default)]
     pub coupling: Option<CouplingFile>,
 }
@@ -49,6 +62,7 @@ pub struct FingerFile {
 pub struct WristFile {
     /// Where the wrist's base frame sits in the forearm frame.
     pub base: TransformFile,
+    /// The bones, proximal first.
     pub segments: Vec<SegmentFile>,
 }
 
@@ -56,7 +70,9 @@ pub struct WristFile {
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TransformFile {
+    /// The translation, in mm.
     pub translation_mm: (f64, f64, f64),
+    /// The rotations about z, y and x, in degrees (default none).
     #[serde(default)]
     pub rotation_zyx_deg: (f64, f64, f64),
 }
@@ -65,7 +81,9 @@ pub struct TransformFile {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Segment")]
 pub struct SegmentFile {
+    /// The bone's name, unique in its chain (body `chain.segment`).
     pub name: String,
+    /// The bone's length, in mm.
     pub length_mm: f64,
     /// Joints at the segment's base, applied in order (the second axis is in the frame the
     /// first one has rotated).
@@ -73,9 +91,11 @@ pub struct SegmentFile {
     pub joints: Vec<JointFile>,
 }
 
+/// A revolute joint at a segment's base.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Joint")]
 pub struct JointFile {
+    /// The joint's name, unique in its chain (full name `chain.joint`).
     pub name: String,
     /// Rotation axis in the parent segment's frame (normalised on load).
     pub axis: (f64, f64, f64),
@@ -83,6 +103,7 @@ pub struct JointFile {
     pub limits_deg: (f64, f64),
     /// Passive stiffness about the rest angle, N·mm/rad.
     pub stiffness_nmm_per_rad: f64,
+    /// The angle its spring rests at, in degrees (default 0).
     #[serde(default)]
     pub rest_deg: f64,
 }
@@ -93,8 +114,11 @@ pub struct JointFile {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AbductionLimitFile {
+    /// The abduction joint's name in the chain (`"mcp_abd"`).
     pub abduction: String,
+    /// The flexion joint's name in the chain (`"mcp_flex"`).
     pub flexion: String,
+    /// How much of the abduction range is lost at full flexion (0 to 1).
     pub k: f64,
 }
 
@@ -102,21 +126,29 @@ pub struct AbductionLimitFile {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CouplingFile {
+    /// The coupled joint's name in the chain.
     pub follower: String,
+    /// The name of the joint it follows in the chain.
     pub leader: String,
+    /// How far the follower turns per degree of the leader.
     pub ratio: f64,
 }
 
+/// A tendon: its spool, limits and routing.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Tendon")]
 pub struct TendonFile {
+    /// The tendon's name, unique in the hand.
     pub name: String,
+    /// The spool it is wound on.
     pub spool: SpoolFile,
     /// (min, max) path length in mm the controller may command.
     pub length_limits_mm: (f64, f64),
+    /// The highest tension allowed, in newtons.
     pub max_tension_n: f64,
     /// One-sided spring: tension = stiffness * max(0, path length - available string).
     pub stiffness_n_per_mm: f64,
+    /// Where it runs across the joints.
     pub routing: RoutingFile,
     /// Joints (full names) flexed one at a time by the puppet solve; default: the joints it
     /// crosses, distal first.
@@ -133,14 +165,19 @@ pub enum Winding {
     Negative,
 }
 
+/// The spool a tendon is wound on.
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpoolFile {
+    /// The ID of the servo turning it (unique in the hand).
     pub servo_id: u8,
+    /// Its radius, in mm.
     pub radius_mm: f64,
+    /// Which servo rotation winds the tendon on.
     pub winding: Winding,
 }
 
+/// How a tendon runs across its joints.
 #[derive(Debug, Clone, Deserialize)]
 pub enum RoutingFile {
     /// Straight segments between points fixed in bodies, origin first, insertion last.
@@ -149,6 +186,7 @@ pub enum RoutingFile {
     Pulleys(PulleysFile),
 }
 
+/// A tendon path through points on bodies.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PathFile {
@@ -157,28 +195,35 @@ pub struct PathFile {
     /// the projection of the second point onto the line, `(p2 - p1) . (-toward)`.
     #[serde(default)]
     pub muscle_toward: Option<(f64, f64, f64)>,
+    /// The path's points, origin first, insertion last.
     pub points: Vec<PointFile>,
 }
 
+/// A tendon path point on a body.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Point")]
 pub struct PointFile {
     /// `palm`, `forearm` (with a wrist) or `finger.segment`.
     pub body: String,
+    /// The point in the body's frame, in mm.
     pub at_mm: (f64, f64, f64),
 }
 
+/// A tendon routed over pulleys of fixed radius.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PulleysFile {
+    /// The tendon's length with every joint at zero, in mm.
     pub length_at_zero_mm: f64,
     /// (joint full name, signed radius mm); positive: flexing the joint shortens the path.
     pub radii_mm: Vec<(String, f64)>,
 }
 
+/// A named pose.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Pose")]
 pub struct PoseFile {
+    /// The pose's name.
     pub name: String,
     /// (joint full name, degrees); unnamed joints stay at rest.
     pub joints_deg: Vec<(String, f64)>,

@@ -57,18 +57,24 @@ pub struct Joint {
     pub axis: DVec3,
     /// The segment this joint moves (local index in the chain).
     pub segment: usize,
+    /// The lowest angle allowed, in radians.
     pub min_rad: f64,
+    /// The highest angle allowed, in radians.
     pub max_rad: f64,
+    /// The joint's passive spring stiffness, in N·mm/rad.
     pub stiffness_nmm_per_rad: f64,
+    /// The angle the spring rests at, in radians.
     pub rest_rad: f64,
 }
 
 /// One bone of a chain.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Segment {
+    /// The bone's length along its +x, in mm.
     pub length_mm: f64,
     /// Local index of the first joint moving this segment.
     pub first_joint: usize,
+    /// How many joints move this segment.
     pub joint_count: usize,
 }
 
@@ -76,7 +82,9 @@ pub struct Segment {
 /// fixed (`segment: None`, coordinates in the chain's base frame).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PathPoint {
+    /// The segment the point is on (local index); `None` for a point fixed in the chain's base frame.
     pub segment: Option<usize>,
+    /// The point, in mm, in that segment's frame (or the base frame).
     pub point_mm: DVec3,
 }
 
@@ -88,9 +96,21 @@ pub enum Routing {
     /// Straight segments through `points[..count]`. With `muscle_toward` (unit, chain base
     /// frame; the first point is then fixed) the first segment is measured as the projection
     /// `(p2 - p1) . (-muscle_toward)`: the muscle is far away along that line.
-    Path { points: [PathPoint; MAX_POINTS], count: usize, muscle_toward: Option<DVec3> },
+    Path {
+        /// The path points, proximal first; only `..count` are used.
+        points: [PathPoint; MAX_POINTS],
+        /// How many points the path has.
+        count: usize,
+        /// The direction the muscle lies in (unit, chain base frame), if far away.
+        muscle_toward: Option<DVec3>,
+    },
     /// `l = length_at_zero_mm - sum_j radius_mm[j] * q_j` over the chain's local joints.
-    Pulleys { length_at_zero_mm: f64, radius_mm: [f64; MAX_JOINTS] },
+    Pulleys {
+        /// The tendon's length with every joint at zero, in mm.
+        length_at_zero_mm: f64,
+        /// The pulley radius at each local joint, in mm (0: not crossed).
+        radius_mm: [f64; MAX_JOINTS],
+    },
 }
 
 /// Abduction limits scaled by `1 - k * clamp(flex, 0, flex_max) / flex_max`.
@@ -98,15 +118,20 @@ pub enum Routing {
 pub struct AbductionLimit {
     /// Local joint indices.
     pub abduction: usize,
+    /// Local index of the flexion joint the range depends on.
     pub flexion: usize,
+    /// How much of the abduction range is lost at full flexion (0 to 1).
     pub k: f64,
 }
 
 /// `q[follower] = ratio * q[leader]` (local joint indices).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coupling {
+    /// Local index of the coupled joint.
     pub follower: usize,
+    /// Local index of the joint it follows.
     pub leader: usize,
+    /// How far the follower turns per radian of the leader.
     pub ratio: f64,
 }
 
@@ -115,29 +140,40 @@ pub struct Coupling {
 pub struct ChainModel {
     /// Hand frame from the chain base frame (forearm frame from it, for the wrist).
     pub parent_from_base: DAffine3,
+    /// The bones, proximal first; only `..segment_count` are used.
     pub segments: [Segment; MAX_SEGMENTS],
+    /// How many bones the chain has.
     pub segment_count: usize,
+    /// The joints, proximal first; only `..joint_count` are used.
     pub joints: [Joint; MAX_JOINTS],
+    /// How many joints the chain has.
     pub joint_count: usize,
     /// Routing of the tendons acting on this chain (local tendon index).
     pub tendons: [Routing; MAX_TENDONS],
     /// Stiffness of each local tendon, N/mm.
     pub tendon_stiffness_n_per_mm: [f64; MAX_TENDONS],
+    /// How many tendons act on the chain.
     pub tendon_count: usize,
+    /// The abduction range's dependence on flexion, if the chain has one.
     pub abduction_limit: Option<AbductionLimit>,
+    /// A joint that follows another, if the chain has one.
     pub coupling: Option<Coupling>,
 }
 
 /// A finger, the thumb or the wrist.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Chain {
+    /// The chain's name (`"index"`, `"thumb"`, `"wrist"`).
     pub name: String,
+    /// Finger, thumb or wrist.
     pub kind: ChainKind,
+    /// The bones' names, proximal first (body `chain.segment`).
     pub segment_names: Vec<String>,
     /// Global index of the chain's first joint; its joints are contiguous.
     pub first_joint: usize,
     /// Global indices of the tendons acting on the chain, by local index.
     pub tendon_ids: Vec<usize>,
+    /// The chain's numbers, for the solver.
     pub model: ChainModel,
 }
 
@@ -146,26 +182,39 @@ pub struct Chain {
 pub struct JointInfo {
     /// `chain.joint`.
     pub name: String,
+    /// Index of its chain in [`Hand::chains`].
     pub chain: usize,
+    /// Its index among the chain's joints.
     pub local: usize,
 }
 
 /// The spool a tendon is wound on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Spool {
+    /// The ID of the servo turning the spool.
     pub servo_id: u8,
+    /// The spool's radius, in mm.
     pub radius_mm: f64,
+    /// Which servo rotation winds the tendon on.
     pub winding: Winding,
 }
 
+/// One tendon: its spool, limits and where it runs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tendon {
+    /// The tendon's name, unique in the hand.
     pub name: String,
+    /// The spool it is wound on.
     pub spool: Spool,
+    /// The shortest length allowed, in mm.
     pub min_length_mm: f64,
+    /// The longest length allowed, in mm.
     pub max_length_mm: f64,
+    /// The highest tension allowed, in newtons.
     pub max_tension_n: f64,
+    /// The tendon's elastic stiffness, in N/mm.
     pub stiffness_n_per_mm: f64,
+    /// Index of the chain it acts on in [`Hand::chains`].
     pub chain: usize,
     /// Index among its chain's tendons.
     pub local: usize,
@@ -188,18 +237,24 @@ impl Tendon {
 /// A named pose (`open`, `fist`, ...): every joint of the hand, radians.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NamedPose {
+    /// The pose's name.
     pub name: String,
+    /// One angle per joint of the hand, in joint order.
     pub joints_rad: Vec<f64>,
 }
 
 /// A checked hand.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hand {
+    /// The hand's name (also its calibration's file name).
     pub name: String,
     /// Fingers in file order, then the wrist if any.
     pub chains: Vec<Chain>,
+    /// Every joint, in joint-vector order (chain by chain).
     pub joints: Vec<JointInfo>,
+    /// Every tendon, in file order.
     pub tendons: Vec<Tendon>,
+    /// The named poses, in file order.
     pub poses: Vec<NamedPose>,
     /// Chain index of the wrist.
     pub wrist: Option<usize>,
@@ -219,10 +274,12 @@ impl Hand {
         load::load(source)
     }
 
+    /// How many joints the hand has.
     pub fn joint_count(&self) -> usize {
         self.joints.len()
     }
 
+    /// How many tendons the hand has.
     pub fn tendon_count(&self) -> usize {
         self.tendons.len()
     }
@@ -232,10 +289,12 @@ impl Hand {
         self.joints.iter().position(|j| j.name == name)
     }
 
+    /// Index of the tendon named `name`.
     pub fn tendon_index(&self, name: &str) -> Option<usize> {
         self.tendons.iter().position(|t| t.name == name)
     }
 
+    /// Index of the chain named `name`.
     pub fn chain_index(&self, name: &str) -> Option<usize> {
         self.chains.iter().position(|c| c.name == name)
     }
@@ -346,20 +405,66 @@ impl Hand {
 /// A joint vector that does not fit the hand.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PoseError {
+    /// A joint name the hand does not have.
     #[error("no joint named `{joint}` (joints: {known})")]
-    UnknownJoint { joint: String, known: String },
+    UnknownJoint {
+        /// The name given.
+        joint: String,
+        /// The hand's joints, comma-separated.
+        known: String,
+    },
+    /// A coupled joint set directly instead of through its leader.
     #[error("joint `{joint}` follows `{leader}` by a coupling; set `{leader}` instead")]
-    CoupledJoint { joint: String, leader: String },
+    CoupledJoint {
+        /// The coupled joint.
+        joint: String,
+        /// The joint it follows.
+        leader: String,
+    },
+    /// An angle outside the joint's limits.
     #[error("joint `{joint}` at {value_deg:.4} deg is outside [{min_deg:.4}, {max_deg:.4}] deg")]
-    OutOfLimits { joint: String, value_deg: f64, min_deg: f64, max_deg: f64 },
+    OutOfLimits {
+        /// The joint's name.
+        joint: String,
+        /// The angle given, in degrees.
+        value_deg: f64,
+        /// Its lower limit, in degrees.
+        min_deg: f64,
+        /// Its upper limit, in degrees.
+        max_deg: f64,
+    },
+    /// A coupled joint's angle that is not its leader's times the ratio.
     #[error("joint `{joint}` at {value_deg:.4} deg breaks its coupling (expected {expected_deg:.4} deg)")]
-    CouplingBroken { joint: String, value_deg: f64, expected_deg: f64 },
+    CouplingBroken {
+        /// The coupled joint.
+        joint: String,
+        /// The angle given, in degrees.
+        value_deg: f64,
+        /// The angle the coupling gives, in degrees.
+        expected_deg: f64,
+    },
+    /// A joint vector of the wrong length.
     #[error("joint vector has {actual} values, the hand has {expected} joints")]
-    WrongLength { expected: usize, actual: usize },
+    WrongLength {
+        /// The hand's joint count.
+        expected: usize,
+        /// The values given.
+        actual: usize,
+    },
+    /// A joint given twice.
     #[error("joint `{joint}` is given twice")]
-    GivenTwice { joint: String },
+    GivenTwice {
+        /// The joint's name.
+        joint: String,
+    },
+    /// An angle that is not a finite number.
     #[error("joint `{joint}`: {value_deg} deg is not a finite angle")]
-    NotFinite { joint: String, value_deg: f64 },
+    NotFinite {
+        /// The joint's name.
+        joint: String,
+        /// The value given, in degrees.
+        value_deg: f64,
+    },
 }
 
 impl ChainModel {

@@ -10,8 +10,11 @@ use std::fmt;
 /// An inclusive range with its unit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PhysicalRange {
+    /// The smallest value allowed.
     pub min: f64,
+    /// The largest value allowed.
     pub max: f64,
+    /// The values' unit as printed (`"mm"`; empty for a ratio).
     pub unit: &'static str,
 }
 
