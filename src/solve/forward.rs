@@ -135,12 +135,14 @@ pub fn tendon_length_and_arms(
 /// Lengths and moment arms of all of a chain's tendons at local joint angles `q`.
 #[derive(Debug, Clone, Copy)]
 pub struct ChainForward {
+    /// Each local tendon's path length, in mm.
     pub length_mm: [f64; MAX_TENDONS],
     /// `arm_mm[t][j] = -dl_t/dq_j`.
     pub arm_mm: [[f64; MAX_JOINTS]; MAX_TENDONS],
 }
 
 impl ChainForward {
+    /// The lengths and moment arms of `m`'s tendons at local joint angles `q` (radians).
     #[inline]
     pub fn new(m: &ChainModel, q: &[f64]) -> ChainForward {
         let mut kinematics = None;
@@ -164,6 +166,7 @@ pub struct MomentArms {
 }
 
 impl MomentArms {
+    /// A zero matrix sized for `hand`.
     pub fn new(hand: &Hand) -> MomentArms {
         MomentArms {
             tendons: hand.tendon_count(),
@@ -179,9 +182,11 @@ impl MomentArms {
     pub fn row(&self, tendon: usize) -> &[f64] {
         &self.data[tendon * self.joints..(tendon + 1) * self.joints]
     }
+    /// Rows: tendons of the hand.
     pub fn tendon_count(&self) -> usize {
         self.tendons
     }
+    /// Columns: joints of the hand.
     pub fn joint_count(&self) -> usize {
         self.joints
     }
@@ -190,7 +195,9 @@ impl MomentArms {
 /// Every tendon's length and the moment-arm matrix of a hand at one pose.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Forward {
+    /// Each tendon's path length, in mm.
     pub lengths_mm: Vec<f64>,
+    /// Each tendon's moment arm at each joint.
     pub moment_arms: MomentArms,
 }
 

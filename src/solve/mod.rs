@@ -66,10 +66,13 @@ pub fn commanded_lengths<S: AsRef<str>>(
 /// A fingertip target no pose within the limits reaches.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutOfReach {
+    /// The chain whose fingertip was asked to reach it.
     pub finger: String,
+    /// The target, in mm, in the hand frame (the forearm frame for the wrist).
     pub target_mm: [f64; 3],
     /// The nearest reachable point.
     pub nearest_mm: [f64; 3],
+    /// From the nearest reachable point to the target, in mm.
     pub distance_mm: f64,
     /// Joints at a limit in the nearest pose (full names).
     pub joints_at_limit: Vec<String>,
@@ -97,25 +100,68 @@ impl std::fmt::Display for OutOfReach {
 /// Errors of the solver layer.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolveError {
+    /// A vector of the wrong length.
     #[error("{what}: expected {expected} values, got {actual}")]
-    WrongLength { what: &'static str, expected: usize, actual: usize },
+    WrongLength {
+        /// What the vector is (e.g. "joint angles").
+        what: &'static str,
+        /// The length required.
+        expected: usize,
+        /// The length given.
+        actual: usize,
+    },
+    /// A chain index the hand does not have.
     #[error("no chain {index} (the hand has {count})")]
-    NoSuchChain { index: usize, count: usize },
+    NoSuchChain {
+        /// The index given.
+        index: usize,
+        /// How many chains the hand has.
+        count: usize,
+    },
+    /// A tendon index the hand does not have.
     #[error("no tendon {index} (the hand has {count})")]
-    NoSuchTendon { index: usize, count: usize },
+    NoSuchTendon {
+        /// The index given.
+        index: usize,
+        /// How many tendons the hand has.
+        count: usize,
+    },
+    /// A joint vector that does not fit the hand.
     #[error(transparent)]
     Pose(#[from] PoseError),
+    /// A commanded tendon length outside the tendon's limits.
     #[error(
         "tendon `{tendon}`: commanded length {length_mm:.4} mm is outside its limits \
          [{min_mm:.4}, {max_mm:.4}] mm"
     )]
-    LengthOutOfLimits { tendon: String, length_mm: f64, min_mm: f64, max_mm: f64 },
+    LengthOutOfLimits {
+        /// The tendon's name.
+        tendon: String,
+        /// The length commanded, in mm.
+        length_mm: f64,
+        /// Its shortest length allowed, in mm.
+        min_mm: f64,
+        /// Its longest length allowed, in mm.
+        max_mm: f64,
+    },
+    /// A tendon name the hand does not have.
     #[error("no tendon named `{tendon}` (tendons: {known})")]
-    UnknownTendon { tendon: String, known: String },
+    UnknownTendon {
+        /// The name given.
+        tendon: String,
+        /// The hand's tendons, comma-separated.
+        known: String,
+    },
+    /// A tendon given twice.
     #[error("tendon `{tendon}` is given twice")]
-    TendonGivenTwice { tendon: String },
+    TendonGivenTwice {
+        /// The tendon's name.
+        tendon: String,
+    },
+    /// A fingertip target out of reach: the nearest point and pose.
     #[error("{0}")]
     OutOfReach(Box<OutOfReach>),
+    /// No pose gives the commanded lengths: the tendons over-constrain it.
     #[error(
         "no pose satisfies the commanded lengths; closest pose leaves: {}",
         tendons.iter().map(|t| t.to_string()).collect::<Vec<_>>().join(", ")
@@ -126,15 +172,45 @@ pub enum SolveError {
         /// The tendons that over-constrain it, worst first.
         tendons: Vec<OverConstraint>,
     },
+    /// A pose a chain cannot hold with every tendon taut.
     #[error(
         "chain `{chain}` cannot hold this pose with every tendon taut (tendon `{tendon}` would \
          need {tension_n:.3} N, below the pretension floor); the chain is not fully controllable here"
     )]
-    TensionInfeasible { chain: String, tendon: String, tension_n: f64 },
+    TensionInfeasible {
+        /// The chain's name.
+        chain: String,
+        /// The tendon that would go slack.
+        tendon: String,
+        /// The tension it would need, in newtons (below the pretension floor).
+        tension_n: f64,
+    },
+    /// A pose that needs a tension above a tendon's limit.
     #[error("tendon `{tendon}` would need {tension_n:.3} N to hold this pose, above its maximum {max_n} N")]
-    TensionAboveLimit { tendon: String, tension_n: f64, max_n: f64 },
+    TensionAboveLimit {
+        /// The tendon's name.
+        tendon: String,
+        /// The tension it would need, in newtons.
+        tension_n: f64,
+        /// Its tension limit, in newtons.
+        max_n: f64,
+    },
+    /// A tension that is not a pull (negative or not a number).
     #[error("tendon `{tendon}`: a tension of {tension_n} N is not a pull (finite and at least 0)")]
-    NotAPull { tendon: String, tension_n: f64 },
+    NotAPull {
+        /// The tendon's name.
+        tendon: String,
+        /// The tension given, in newtons.
+        tension_n: f64,
+    },
+    /// An iterative solve that did not converge.
     #[error("{what} did not converge in {iterations} iterations (residual {residual:e})")]
-    NoConvergence { what: &'static str, iterations: usize, residual: f64 },
+    NoConvergence {
+        /// Which solve (e.g. "simultaneous solve").
+        what: &'static str,
+        /// The iterations it ran.
+        iterations: usize,
+        /// The worst residual left (mm of tendon for the simultaneous solve).
+        residual: f64,
+    },
 }

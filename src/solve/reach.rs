@@ -19,6 +19,7 @@ use super::{OutOfReach, SolveError};
 /// Where the fingertip should be, in the hand frame (the forearm frame for the wrist chain).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReachTarget {
+    /// The fingertip's target position, in mm.
     pub position_mm: DVec3,
     /// Wanted direction of the last segment (unit vector, same frame), if any.
     pub distal_direction: Option<DVec3>,
@@ -26,6 +27,7 @@ pub struct ReachTarget {
     pub direction_weight_mm: f64,
     /// Position error (mm) still counted as reached.
     pub tolerance_mm: f64,
+    /// The most iterations the IK may take.
     pub max_iterations: usize,
 }
 
@@ -51,7 +53,9 @@ impl ReachTarget {
 /// How the IK went.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReachResult {
+    /// The iterations the IK took.
     pub iterations: usize,
+    /// From the fingertip to the target, in mm.
     pub position_error_mm: f64,
     /// Angle between the last segment and the wanted direction (0 when none was asked).
     pub direction_error_rad: f64,

@@ -36,14 +36,19 @@ use super::SolveError;
 /// Which formulation [`solve_lengths`] uses (see the module documentation).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SimultaneousMode {
+    /// Tendons as one-sided springs: the pose where the chain's energy is least.
     #[default]
     Spring,
+    /// Commanded lengths as hard constraints, every tendon taut.
     Exact,
 }
 
+/// The settings of [`solve_lengths`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimultaneousOptions {
+    /// Which formulation to solve.
     pub mode: SimultaneousMode,
+    /// The most Gauss-Newton iterations per chain.
     pub max_iterations: usize,
     /// Joint step (rad) below which the solve has converged.
     pub step_tolerance_rad: f64,
@@ -68,9 +73,11 @@ impl Default for SimultaneousOptions {
 /// A tendon that over-constrains the closest pose.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OverConstraint {
+    /// The tendon's name.
     pub tendon: String,
     /// Path length minus commanded length at the closest pose (mm).
     pub excess_mm: f64,
+    /// Its tension at the closest pose, in newtons.
     pub tension_n: f64,
 }
 
@@ -84,8 +91,11 @@ impl std::fmt::Display for OverConstraint {
 /// start of the next solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Equilibrium {
+    /// The pose, one angle per joint of the hand (radians).
     pub joints_rad: Vec<f64>,
+    /// Each tendon's tension, in newtons.
     pub tensions_n: Vec<f64>,
+    /// Whether each tendon is taut (tension above 0).
     pub taut: Vec<bool>,
     /// Path length of each tendon at the pose.
     pub path_lengths_mm: Vec<f64>,
@@ -495,12 +505,16 @@ fn balance_tensions(
 /// (spring model) and the bare path lengths.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PretensionedLengths {
+    /// The lengths to command, one per tendon, in mm.
     pub lengths_mm: Vec<f64>,
+    /// The tensions they will hold (spring model), in newtons.
     pub tensions_n: Vec<f64>,
+    /// Each tendon's path length at the pose, in mm.
     pub path_lengths_mm: Vec<f64>,
 }
 
 impl PretensionedLengths {
+    /// Buffers sized for `hand`.
     pub fn new(hand: &Hand) -> PretensionedLengths {
         let nt = hand.tendon_count();
         PretensionedLengths {
