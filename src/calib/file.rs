@@ -30,6 +30,7 @@ pub struct CalibFile {
     pub hand: String,
     /// When the file was last written, UTC ISO-8601 (`2026-12-13T05:12:10Z`).
     pub date: String,
+    /// One entry per tendon calibrated (or tried).
     pub tendons: Vec<TendonCalib>,
 }
 
@@ -37,20 +38,27 @@ pub struct CalibFile {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TendonCalib {
+    /// The tendon's name in the hand file.
     pub tendon: String,
+    /// The ID of the servo turning its spool.
     pub servo_id: u8,
+    /// The servo's model number, as read.
     pub model_number: u16,
+    /// The servo's firmware version, as read.
     pub firmware_version: u8,
     /// The tick at which the tendon is just taut at the reference pose.
     pub zero_offset_ticks: Option<i32>,
     /// Effective radius: mm of tendon per spool radian.
     pub radius_mm: Option<f64>,
+    /// Which servo rotation winds the tendon on (as fitted).
     pub direction: Option<Winding>,
     /// Root-mean-square residual of the radius fit.
     pub residual_mm_rms: Option<f64>,
     /// Number of measured points; equals `points.len()`.
     pub point_count: usize,
+    /// The measured points.
     pub points: Vec<CalibPoint>,
+    /// Whether the calibration succeeded.
     pub status: CalibStatus,
     /// What kind of port it was measured over (files without it: a serial device).
     #[serde(default)]
@@ -68,6 +76,7 @@ pub struct TendonCalib {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FailedAttempt {
+    /// Why it failed.
     pub reason: String,
     /// When it failed, UTC ISO-8601.
     pub at: String,
@@ -77,8 +86,10 @@ pub struct FailedAttempt {
 /// (or a bridge to a bus elsewhere): its spools are not the ones on a local serial device.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum MeasuredOver {
+    /// A serial device (a real bus).
     #[default]
     SerialDevice,
+    /// A pseudo-terminal: the simulator, or a bridge to a bus elsewhere.
     PseudoTerminal,
 }
 
@@ -86,15 +97,23 @@ pub enum MeasuredOver {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum CalibStatus {
+    /// Measured and fitted.
     Ok,
-    Failed { reason: String },
+    /// Not measured: the guard or fit that stopped it.
+    Failed {
+        /// Why it failed.
+        reason: String,
+    },
 }
 
 /// The servo a spool is on, as read from the bus.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ServoInfo {
+    /// The servo's ID.
     pub servo_id: u8,
+    /// Its model number.
     pub model_number: u16,
+    /// Its firmware version.
     pub firmware_version: u8,
 }
 
@@ -239,7 +258,10 @@ pub enum Recorded {
     Failed,
     /// A failure written beside the earlier good measurement (made at `measured_at`, when
     /// the file says), which stays in use.
-    KeptEarlier { measured_at: Option<String> },
+    KeptEarlier {
+        /// When the kept measurement was made, UTC ISO-8601 (if the file says).
+        measured_at: Option<String>,
+    },
 }
 
 impl CalibFile {
@@ -248,6 +270,7 @@ impl CalibFile {
         CalibFile { hand: hand.into(), date: iso8601_utc(now), tendons: Vec::new() }
     }
 
+    /// The calibration of the tendon named `name`.
     pub fn tendon(&self, name: &str) -> Option<&TendonCalib> {
         self.tendons.iter().find(|t| t.tendon == name)
     }
@@ -364,6 +387,7 @@ fn ron_options() -> ron::Options {
 pub struct SaveOptions {
     /// Replace a corrupt target (kept as `<name>.ron.corrupt`) instead of refusing.
     pub overwrite_corrupt: bool,
+    /// What becomes of the previous version.
     pub backup: Backup,
 }
 
@@ -395,6 +419,7 @@ pub trait CalibFs {
     fn rename(&mut self, from: &Path, to: &Path) -> io::Result<()>;
     /// Fsync a directory so that a rename in it is durable.
     fn sync_dir(&mut self, dir: &Path) -> io::Result<()>;
+    /// Remove `path`.
     fn remove_file(&mut self, path: &Path) -> io::Result<()>;
 }
 

@@ -13,7 +13,9 @@ use std::time::Duration;
 /// The spool parameters a fit found.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpoolFit {
+    /// The spool's fitted radius, in mm.
     pub radius_mm: f64,
+    /// Which servo rotation winds the tendon on.
     pub direction: Winding,
     /// The fitted zero offset, rounded to the nearest tick.
     pub zero_offset_ticks: i32,
@@ -21,6 +23,7 @@ pub struct SpoolFit {
     pub zero_offset_exact_ticks: f64,
     /// Root-mean-square of the length residuals.
     pub residual_mm_rms: f64,
+    /// How many points were fitted.
     pub point_count: usize,
 }
 
@@ -220,11 +223,47 @@ fn knee(ticks: &[i32], currents_ma: &[f64], split: usize) -> Option<f64> {
 /// Not an error of the program: an outcome recorded as the tendon's `Failed` status.
 #[derive(Clone, Debug, PartialEq)]
 pub enum GuardFailure {
-    NeverTaut { travel_ticks: i64, limit_ticks: i64 },
-    SpoolDidNotMove { commanded_ticks: i64, moved_ticks: i64, min_motion_ticks: i64 },
-    LimitsTooClose { span_rad: f64, min_span_rad: f64 },
-    TimedOut { elapsed: Duration, limit: Duration },
-    TravelShort { measured_mm: f64, predicted_mm: f64, redrives: u32, current_ma: f64 },
+    /// The spool travelled its limit without the tendon getting taut: slack, snapped or unhooked.
+    NeverTaut {
+        /// The spool travel so far, in ticks.
+        travel_ticks: i64,
+        /// The travel allowed, in ticks.
+        limit_ticks: i64,
+    },
+    /// The spool moved less than commanded: stalled, latched or blocked.
+    SpoolDidNotMove {
+        /// The motion commanded, in ticks.
+        commanded_ticks: i64,
+        /// The motion measured, in ticks.
+        moved_ticks: i64,
+        /// The least motion that counts as moving, in ticks.
+        min_motion_ticks: i64,
+    },
+    /// The spool positions at a joint's two stops are implausibly close.
+    LimitsTooClose {
+        /// The spool travel between the stops, in radians.
+        span_rad: f64,
+        /// The least travel expected, in radians.
+        min_span_rad: f64,
+    },
+    /// The tendon took longer than its time limit.
+    TimedOut {
+        /// The time spent.
+        elapsed: Duration,
+        /// The time allowed.
+        limit: Duration,
+    },
+    /// The joint's travel stayed much shorter than predicted after every re-drive.
+    TravelShort {
+        /// The length change measured, in mm.
+        measured_mm: f64,
+        /// The length change the model predicts, in mm.
+        predicted_mm: f64,
+        /// The re-drives tried.
+        redrives: u32,
+        /// The current of the last drive, in mA.
+        current_ma: f64,
+    },
 }
 
 impl std::fmt::Display for GuardFailure {
@@ -324,6 +363,7 @@ impl Guards {
         Ok(())
     }
 
+    /// Fails once `elapsed` is past the time limit.
     pub fn check_time(&self, elapsed: Duration) -> Result<(), GuardFailure> {
         if elapsed > self.time_limit {
             return Err(GuardFailure::TimedOut { elapsed, limit: self.time_limit });
@@ -338,7 +378,9 @@ impl Guards {
 pub struct RedrivePolicy {
     /// Travel below this fraction of the predicted counts as short.
     pub short_fraction: f64,
+    /// The most re-drives of one joint.
     pub max_redrives: u32,
+    /// How much the current rises per re-drive, in mA.
     pub current_step_ma: f64,
     /// The servo's configured current limit: never exceeded.
     pub max_current_ma: f64,
@@ -357,7 +399,12 @@ pub enum RedriveDecision {
     /// The travel is plausible: use the measurement.
     Accept,
     /// Drive again at `current_ma`; this will be re-drive number `redrive`.
-    Redrive { redrive: u32, current_ma: f64 },
+    Redrive {
+        /// The re-drive's number (1 for the first).
+        redrive: u32,
+        /// The current to drive at, in mA.
+        current_ma: f64,
+    },
     /// Out of attempts (or of current): fail this tendon with the reason.
     GiveUp(GuardFailure),
 }

@@ -29,7 +29,9 @@ pub use file::{
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CalibPoint {
+    /// The spool position reached, in the servo's ticks.
     pub ticks: i32,
+    /// The predicted path-length change from the reference pose, in mm.
     pub length_change_mm: f64,
 }
 
@@ -39,10 +41,26 @@ pub struct CalibPoint {
 pub enum CalibError {
     /// The file is not valid RON for this format.
     #[error("{}:{line}:{col}: {message}", path.display())]
-    Parse { path: PathBuf, line: usize, col: usize, message: String },
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The line of the error (1-based).
+        line: usize,
+        /// The column of the error (1-based).
+        col: usize,
+        /// The parser's message.
+        message: String,
+    },
     /// The file parses but its content is inconsistent.
     #[error("{}: tendon {tendon}: {reason}", path.display())]
-    Invalid { path: PathBuf, tendon: String, reason: String },
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The tendon whose entry is inconsistent.
+        tendon: String,
+        /// What is inconsistent.
+        reason: String,
+    },
     /// Saving would replace a file that does not load (`problem` says where and why:
     /// a [`CalibError::Parse`] with line and column, or [`CalibError::Invalid`]).
     #[error(
@@ -51,76 +69,156 @@ pub enum CalibError {
         path.display()
     )]
     CorruptTarget {
+        /// The file that would be replaced.
         path: PathBuf,
+        /// Why it does not load.
         #[source]
         problem: Box<CalibError>,
     },
     /// The date is not UTC ISO-8601.
     #[error("{}: date `{date}` is not UTC ISO-8601 (YYYY-MM-DDTHH:MM:SSZ)", path.display())]
-    BadDate { path: PathBuf, date: String },
+    BadDate {
+        /// The file.
+        path: PathBuf,
+        /// The date as written.
+        date: String,
+    },
     /// The file on disk belongs to another hand.
     #[error("{} holds the calibration of hand `{found}`, not `{expected}`", path.display())]
-    HandMismatch { path: PathBuf, expected: String, found: String },
+    HandMismatch {
+        /// The file.
+        path: PathBuf,
+        /// The hand the calibration was asked for.
+        expected: String,
+        /// The hand the file is for.
+        found: String,
+    },
     /// A file-system operation failed; nothing was replaced.
     #[error("{action} {}: {source}", path.display())]
     Io {
+        /// What was being done (`"writing"`, `"renaming"`, ...).
         action: &'static str,
+        /// The file or directory.
         path: PathBuf,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
     /// Serialising the file failed (a bug, or a value RON cannot write).
     #[error("could not write the calibration as RON: {message}")]
-    Serialize { message: String },
+    Serialize {
+        /// The serialiser's message.
+        message: String,
+    },
     /// A fit was given fewer usable points than it needs.
     #[error("fit needs at least {needed} points, got {found}")]
-    TooFewPoints { needed: usize, found: usize },
+    TooFewPoints {
+        /// The points the fit needs.
+        needed: usize,
+        /// The usable points given.
+        found: usize,
+    },
     /// Every point has the same spool position: nothing to fit a slope to.
     #[error("spool did not move: every point is at {ticks} ticks")]
-    NoSpoolMotion { ticks: i32 },
+    NoSpoolMotion {
+        /// The spool position of every point.
+        ticks: i32,
+    },
     /// The predicted length changes do not change with the spool position.
     #[error(
         "predicted length change does not vary with spool position (slope {slope_mm_per_tick:e} mm/tick)"
     )]
-    FlatFit { slope_mm_per_tick: f64 },
+    FlatFit {
+        /// The fitted slope, in mm per tick.
+        slope_mm_per_tick: f64,
+    },
     /// The bus failed during a run (not one tendon's failure, which the file records).
     #[error("servo {id}: {action}: {source}")]
     Bus {
+        /// The servo's ID.
         id: u8,
+        /// What was being done.
         action: &'static str,
+        /// The driver's error.
         #[source]
         source: crate::dynamixel::DriverError,
     },
     /// A tendon name the hand does not have.
     #[error("hand `{hand}` has no tendon `{tendon}` (tendons: {known})")]
-    UnknownTendon { hand: String, tendon: String, known: String },
+    UnknownTendon {
+        /// The hand's name.
+        hand: String,
+        /// The name given.
+        tendon: String,
+        /// The hand's tendons, comma-separated.
+        known: String,
+    },
     /// No servo of the hand answered.
     #[error("no servo of hand `{hand}` answers (servo {first}: {reason})")]
-    NoServo { hand: String, first: u8, reason: String },
+    NoServo {
+        /// The hand's name.
+        hand: String,
+        /// The first servo asked.
+        first: u8,
+        /// Why it did not answer (the driver's error).
+        reason: String,
+    },
     /// A servo whose model has no control table here.
     #[error("servo {id}: model number {model_number} is not a model this controller knows")]
-    UnknownModel { id: u8, model_number: u16 },
+    UnknownModel {
+        /// The servo's ID.
+        id: u8,
+        /// The model number it answered.
+        model_number: u16,
+    },
     /// The stop flag was set (a signal): the run stops at its next step.
     #[error("the calibration was asked to stop")]
     Interrupted,
     /// The run ended before its last tendon; `run` has what it did (saved as it went) and
     /// what the servos read back after torque off.
     #[error("calibration {stop} after {} of {} tendons; {}", run.tendons.len(), run.tendons.len() + run.unfinished.len(), run.safe)]
-    Stopped { stop: procedure::RunStop, run: Box<procedure::CalibrationRun> },
+    Stopped {
+        /// Why the run stopped.
+        stop: procedure::RunStop,
+        /// What the run did, and what the servos read back.
+        run: Box<procedure::CalibrationRun>,
+    },
     /// A calibration entry for a tendon the hand does not have.
     #[error("{}: tendon `{tendon}` is not in hand `{hand}`", path.display())]
-    NotInHand { path: PathBuf, tendon: String, hand: String },
+    NotInHand {
+        /// The calibration file.
+        path: PathBuf,
+        /// The tendon's name.
+        tendon: String,
+        /// The hand's name.
+        hand: String,
+    },
     /// Tendons whose calibration does not fit the hand, each named with why.
     #[error("{} does not fit hand `{hand}`: {}", path.display(), select::list(refused))]
-    NotForHand { path: PathBuf, hand: String, refused: Vec<select::RefusedTendon> },
+    NotForHand {
+        /// The calibration file.
+        path: PathBuf,
+        /// The hand's name.
+        hand: String,
+        /// Every tendon refused, with why.
+        refused: Vec<select::RefusedTendon>,
+    },
     /// A calibration measured over a pseudo-terminal, for a serial device, not chosen.
     #[error(
         "{} was measured over a pseudo-terminal (the simulator, or a bridge) and the port is a serial device: \
          its zero offsets are not this rig's",
         path.display()
     )]
-    OtherRig { path: PathBuf },
+    OtherRig {
+        /// The calibration file.
+        path: PathBuf,
+    },
     /// A point with a NaN or infinite value.
     #[error("point {index} has a non-finite length change ({value})")]
-    NotFinite { index: usize, value: f64 },
+    NotFinite {
+        /// The point's index (0-based).
+        index: usize,
+        /// The value found.
+        value: f64,
+    },
 }

@@ -9,8 +9,15 @@ pub use svg::{animated_document, document, draw_frame, Layout};
 /// Errors of the render layer.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RenderError {
+    /// The solver refused the pose.
     #[error(transparent)]
     Solve(#[from] crate::solve::SolveError),
+    /// An animation without frames or with a frame time that is not positive.
     #[error("an animation needs at least one frame and a positive frame time (got {frames} frames, {frame_time_s} s)")]
-    EmptyAnimation { frames: usize, frame_time_s: f64 },
+    EmptyAnimation {
+        /// The frames given.
+        frames: usize,
+        /// The frame time given, in seconds.
+        frame_time_s: f64,
+    },
 }

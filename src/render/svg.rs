@@ -28,11 +28,14 @@ use crate::xml::escape;
 /// One of the two views.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum View {
+    /// Looking at the palm (along the hand frame's z).
     PalmSide,
+    /// Looking at the radial side (along the hand frame's x).
     Side,
 }
 
 impl View {
+    /// Both views, in page order.
     pub const ALL: [View; 2] = [View::PalmSide, View::Side];
 
     fn title(self) -> &'static str {
@@ -69,13 +72,17 @@ impl View {
 /// Where each view sits on the page; fixed for a hand so that every pose fits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Layout {
+    /// The drawing's scale, in pixels per mm.
     pub px_per_mm: f64,
     /// Lower-left corner (drawing plane, mm) of each view's window.
     pub window_min_mm: [DVec2; 2],
+    /// The size (drawing plane, mm) of each view's window.
     pub window_size_mm: [DVec2; 2],
     /// Top-left of each view on the page (px).
     pub panel_origin_px: [DVec2; 2],
+    /// The page's width, in pixels.
     pub width_px: f64,
+    /// The page's height, in pixels.
     pub height_px: f64,
 }
 

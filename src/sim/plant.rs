@@ -14,6 +14,7 @@ pub struct SpoolState {
     pub id: u8,
     /// Physical spool angle (rad, multi-turn, continuous since the simulation began).
     pub angle_rad: f64,
+    /// Spool angular velocity, in rad/s.
     pub velocity_rad_s: f64,
 }
 
@@ -35,6 +36,7 @@ pub trait Plant: Send {
         None
     }
 
+    /// The plant as mutable `Any`, for tests that set a concrete plant's hidden truth.
     fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
         None
     }
@@ -55,6 +57,7 @@ impl Plant for NoLoad {
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpringStop {
+    /// ID of the servo driving the spool.
     pub id: u8,
     /// Torsion spring stiffness about the spool (N·m/rad); 0 for none.
     #[serde(default)]
@@ -65,6 +68,7 @@ pub struct SpringStop {
     /// Hard stops (rad); the spool meets a very stiff wall beyond them.
     #[serde(default = "neg_inf")]
     pub stop_min_rad: f64,
+    /// The upper hard stop (rad).
     #[serde(default = "pos_inf")]
     pub stop_max_rad: f64,
 }
@@ -99,12 +103,14 @@ impl SpringStop {
 /// Springs and hard stops on some spools; the others run free.
 #[derive(Clone, Debug, Default)]
 pub struct SpringStopPlant {
+    /// The spools with a spring and stops.
     pub springs: Vec<SpringStop>,
     /// Spools whose spring has "snapped" (their torque is zero from then on).
     pub snapped: Vec<u8>,
 }
 
 impl SpringStopPlant {
+    /// Springs and stops on `springs`' spools, none snapped.
     pub fn new(springs: Vec<SpringStop>) -> Self {
         SpringStopPlant { springs, snapped: Vec::new() }
     }

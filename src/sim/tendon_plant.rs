@@ -97,6 +97,7 @@ pub struct TrueSpool {
     /// Name of the tendon in the hand file; default: the tendon the hand puts on `id`.
     #[serde(default)]
     pub tendon: Option<String>,
+    /// The spool's true effective radius (mm of tendon per radian).
     pub radius_mm: f64,
     /// Raw spool ticks at which the string, less its slack, matches the tendon's path
     /// at the reference pose (just taut there when `slack_mm` is 0; see
@@ -326,6 +327,7 @@ fn sign(w: Winding) -> f64 {
 pub struct TrueTendon {
     /// Tendon name in the hand file.
     pub name: String,
+    /// Servo driving the spool.
     pub servo_id: u8,
     /// Effective spool radius (mm of tendon per radian).
     pub radius_mm: f64,
@@ -333,6 +335,7 @@ pub struct TrueTendon {
     pub zero_offset_ticks: i64,
     /// Which spool rotation winds the tendon on (physical frame).
     pub winding: Winding,
+    /// The tendon's true elastic stiffness, in N/mm.
     pub stiffness_n_per_mm: f64,
     /// String to take up past the zero offset before the tendon pulls (mm).
     pub slack_mm: f64,
@@ -569,6 +572,7 @@ impl TendonPlant {
         &self.tendons
     }
 
+    /// The truth of the tendon named `name`.
     pub fn tendon(&self, name: &str) -> Option<&TrueTendon> {
         self.tendons.iter().find(|t| t.name == name)
     }
@@ -589,6 +593,7 @@ impl TendonPlant {
         &self.tension_n
     }
 
+    /// Present tension of the tendon named `name` (N), as in [`TendonPlant::tensions_n`].
     pub fn tension_n(&self, name: &str) -> Option<f64> {
         self.truth_hand.tendon_index(name).map(|i| self.tension_n[i])
     }
@@ -608,6 +613,7 @@ impl TendonPlant {
         &self.state.path_lengths_mm
     }
 
+    /// Whether the tendon named `name` has snapped.
     pub fn is_snapped(&self, name: &str) -> bool {
         self.truth_hand.tendon_index(name).is_some_and(|i| self.snapped[i])
     }
@@ -724,6 +730,7 @@ impl SimBus {
         self.plant().as_any().and_then(|a| a.downcast_ref())
     }
 
+    /// The tendon plant behind the spools, mutable (to change its hidden truth).
     pub fn tendon_plant_mut(&mut self) -> Option<&mut TendonPlant> {
         self.plant_mut().as_any_mut().and_then(|a| a.downcast_mut())
     }
