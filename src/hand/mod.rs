@@ -266,10 +266,43 @@ impl Hand {
         self.poses.iter().find(|p| p.name == name).map(|p| p.joints_rad.as_slice())
     }
 
+    /// A named pose from the file, or the error that names the poses it has.
+    pub fn named_pose(&self, name: &str) -> Result<&[f64], PoseError> {
+        self.pose(name).ok_or_else(|| PoseError::UnknownPose {
+            hand: self.name.clone(),
+            pose: name.to_string(),
+            known: self.poses.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", "),
+        })
+    }
+
+    /// The chain (a finger, the thumb, the wrist) named `name`, or the error that names the
+    /// chains there are.
+    pub fn chain_named(&self, name: &str) -> Result<usize, PoseError> {
+        self.chain_index(name).ok_or_else(|| PoseError::UnknownChain {
+            hand: self.name.clone(),
+            chain: name.to_string(),
+            known: self.chains.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", "),
+        })
+    }
+
     /// A pose from `(joint name, degrees)` pairs; unnamed joints at rest, couplings applied
     /// (a coupled follower may not be named). Checked against limits and constraints.
     pub fn pose_from_degrees(&self, joints_deg: &[(&str, f64)]) -> Result<Vec<f64>, PoseError> {
-        let q = self.targets_from_degrees(joints_deg)?;
+        self.pose_from_degrees_on(None, joints_deg)
+    }
+
+    /// As [`Hand::pose_from_degrees`], from the named pose `base` instead of the rest pose:
+    /// the joints named override it, couplings are applied again and the whole pose checked.
+    pub fn pose_from_degrees_on(
+        &self,
+        base: Option<&str>,
+        joints_deg: &[(&str, f64)],
+    ) -> Result<Vec<f64>, PoseError> {
+        let start = match base {
+            Some(name) => self.named_pose(name)?.to_vec(),
+            None => self.rest_pose(),
+        };
+        let q = self.set_degrees(start, joints_deg)?;
         self.check_pose(&q)?;
         Ok(q)
     }
@@ -278,7 +311,12 @@ impl Hand {
     /// the limits itself: as [`Hand::pose_from_degrees`] (each joint known, named once and
     /// finite, no coupled follower), but not checked against the limits.
     pub fn targets_from_degrees(&self, joints_deg: &[(&str, f64)]) -> Result<Vec<f64>, PoseError> {
-        let mut q = self.rest_pose();
+        self.set_degrees(self.rest_pose(), joints_deg)
+    }
+
+    /// `q` with the named joints set (each known, named once, finite, no coupled follower)
+    /// and the couplings applied.
+    fn set_degrees(&self, mut q: Vec<f64>, joints_deg: &[(&str, f64)]) -> Result<Vec<f64>, PoseError> {
         for (k, &(name, deg)) in joints_deg.iter().enumerate() {
             let Some(i) = self.joint_index(name) else {
                 return Err(PoseError::UnknownJoint {
@@ -346,6 +384,10 @@ impl Hand {
 /// A joint vector that does not fit the hand.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PoseError {
+    #[error("hand `{hand}` has no pose `{pose}` (poses: {known})")]
+    UnknownPose { hand: String, pose: String, known: String },
+    #[error("hand `{hand}` has no finger `{chain}` (fingers: {known})")]
+    UnknownChain { hand: String, chain: String, known: String },
     #[error("no joint named `{joint}` (joints: {known})")]
     UnknownJoint { joint: String, known: String },
     #[error("joint `{joint}` follows `{leader}` by a coupling; set `{leader}` instead")]
@@ -436,5 +478,7 @@ fn ordered(a: f64, b: f64) -> (f64, f64) {
     }
 }
 
+#[cfg(test)]
+mod pose_tests;
 #[cfg(test)]
 mod tests;
