@@ -7,6 +7,8 @@
 //! - [`simultaneous`]: all tendon lengths at once, two formulations (see that module):
 //!   `Spring` (tendons as one-sided springs, lowest energy within the limits: the physics) and
 //!   `Exact` (the commanded lengths as hard constraints on taut tendons, least squares).
+//! - [`pull`]: tendons pulled to given lengths, the rest of their fingers giving -> the pose
+//!   they settle to.
 //! - [`mod@reach`]: fingertip IK, a target position (optionally the distal direction) -> joint
 //!   angles within limits and constraints -> tendon lengths.
 //!
@@ -18,6 +20,7 @@
 
 pub mod forward;
 mod linalg;
+pub mod pull;
 pub mod puppet;
 pub mod reach;
 pub mod simultaneous;
@@ -25,6 +28,7 @@ pub mod simultaneous;
 pub use forward::{
     fingertip, forward, segment_frames, tendon_lengths, tendon_path_points, Forward, MomentArms,
 };
+pub use pull::pose_for_lengths;
 pub use puppet::{puppet, PuppetResult};
 pub use reach::{reach, ReachResult, ReachTarget};
 pub use simultaneous::{
