@@ -9,9 +9,13 @@
 //! unless the caller allows it on its nominal spool ([`SelectOptions::allow_nominal`]).
 //! The servo models the calibration recorded come back with the spools, for the bus check
 //! at start (`crate::control::bring_up`).
+//!
+//! Which file: the one the user names ([`Source::Chosen`]), else the hand's own
+//! `calib/<hand>.ron` where it exists ([`Source::Default`]), else none (every spool nominal);
+//! [`source`] decides, [`SelectOptions::for_run`] says what the port it will drive is.
 
 use std::fmt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::{CalibError, CalibFile, CalibStatus, MeasuredOver};
 use crate::hand::Hand;
@@ -75,6 +79,55 @@ impl fmt::Display for RefusedTendon {
     }
 }
 
+/// Where a hand's calibration is kept unless another file is named: `calib/<hand>.ron`,
+/// relative to the working directory (where `tendon calibrate` saves it).
+pub fn default_path(hand: &Hand) -> PathBuf {
+    PathBuf::from("calib").join(format!("{}.ron", hand.name))
+}
+
+/// Where the calibration of a run comes from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// Named by the user: used even when measured over another kind of port (with a warning).
+    Chosen(PathBuf),
+    /// The hand's own file ([`default_path`]), found.
+    Default(PathBuf),
+}
+
+impl Source {
+    /// The file.
+    pub fn path(&self) -> &Path {
+        match self {
+            Source::Chosen(p) | Source::Default(p) => p,
+        }
+    }
+}
+
+/// The calibration to use: `chosen`, else [`default_path`] where it exists (measured
+/// spools win over nominal ones); none when `ignore` (every spool nominal).
+pub fn source(hand: &Hand, chosen: Option<&Path>, ignore: bool) -> Option<Source> {
+    if ignore {
+        return None;
+    }
+    match chosen {
+        Some(path) => Some(Source::Chosen(path.to_owned())),
+        None => {
+            let default = default_path(hand);
+            default.exists().then_some(Source::Default(default))
+        }
+    }
+}
+
+/// The kind of port `port` is: a pseudo-terminal (the simulator, a bridge) or a serial
+/// device.
+pub fn measured_over(port: &str) -> MeasuredOver {
+    if crate::bus::serial::is_pseudo_terminal(port) {
+        MeasuredOver::PseudoTerminal
+    } else {
+        MeasuredOver::SerialDevice
+    }
+}
+
 /// What the caller says about the calibration.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SelectOptions {
@@ -87,6 +140,19 @@ pub struct SelectOptions {
     /// Tendons to drive on their nominal spools where their calibration does not fit (each
     /// comes back in [`Selection::nominal`], for a warning).
     pub allow_nominal: Vec<String>,
+}
+
+impl SelectOptions {
+    /// The options of a run that drives the hand over `port` with the file from `source`,
+    /// `allow_nominal` as the user allows. A port that is not there is of no kind: the open
+    /// names it, with the ports that are.
+    pub fn for_run(port: &str, source: &Source, allow_nominal: Vec<String>) -> SelectOptions {
+        SelectOptions {
+            port: Path::new(port).exists().then(|| measured_over(port)),
+            chosen: matches!(source, Source::Chosen(_)),
+            allow_nominal,
+        }
+    }
 }
 
 /// The spools a hand's controller uses, per tendon of the hand.
@@ -247,6 +313,32 @@ mod tests {
             CalibError::NotForHand { refused, .. } => refused,
             other => panic!("{other}"),
         }
+    }
+
+    #[test]
+    fn a_chosen_file_wins_the_hands_own_is_the_default_and_none_can_be_asked_for() {
+        // Cargo runs unit tests in the package root, where calib/test-finger.ron is.
+        let hand = finger();
+        assert_eq!(default_path(&hand), PathBuf::from("calib/test-finger.ron"));
+        assert_eq!(source(&hand, None, false), Some(Source::Default(default_path(&hand))));
+        assert_eq!(source(&hand, None, true), None);
+        let chosen = Path::new("/tmp/x.ron");
+        assert_eq!(source(&hand, Some(chosen), false), Some(Source::Chosen(chosen.to_owned())));
+        assert_eq!(source(&hand, Some(chosen), false).unwrap().path(), chosen);
+        let human = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/human.ron")).unwrap();
+        assert_eq!(source(&human, None, false), None, "no calib/human.ron");
+    }
+
+    #[test]
+    fn a_runs_options_say_the_kind_of_port_and_whether_the_file_was_chosen() {
+        let default = Source::Default(PathBuf::from("calib/test-finger.ron"));
+        let o = SelectOptions::for_run("/dev/null", &default, vec!["fdp".into()]);
+        assert_eq!(o.port, Some(MeasuredOver::SerialDevice));
+        assert!(!o.chosen && o.allow_nominal == ["fdp"]);
+        assert_eq!(SelectOptions::for_run("/dev/not-there", &default, vec![]).port, None);
+        let chosen = Source::Chosen(PathBuf::from("c.ron"));
+        assert!(SelectOptions::for_run("/dev/null", &chosen, vec![]).chosen);
+        assert_eq!(measured_over("/dev/null"), MeasuredOver::SerialDevice);
     }
 
     #[test]

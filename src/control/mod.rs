@@ -7,7 +7,8 @@
 //! ([`timing`]); the typing hand's keyboard layout and press/release plan
 //! ([`keyboard`]) and its fingertip IK on a hand model ([`typing`]); one cycle's command from trajectory to limited tendon lengths
 //! ([`cycle`]); and the checks of a move's options against the hand, made before anything
-//! reaches the bus ([`check`]).
+//! reaches the bus ([`check`]); a move's target from what a front end names ([`target`]), and the
+//! remedies shown under an error that stopped the hand ([`hint`]).
 //!
 //! Before it, [`bring_up`] checks that the bus is the hand's. The loop that joins these to the bus is [`run`] ([`run::run_move`], [`run::Controller`]):
 //! generic over [`crate::bus::Transport`], timed on the transport's clock (virtual on the
@@ -21,6 +22,7 @@ pub mod check;
 pub mod cycle;
 pub mod error;
 pub mod fault;
+pub mod hint;
 pub mod interrupt;
 pub mod keyboard;
 pub mod log;
@@ -28,6 +30,7 @@ pub mod notices;
 pub mod run;
 pub mod safe_state;
 pub mod safety;
+pub mod target;
 pub mod timing;
 pub mod trajectory;
 pub mod typing;

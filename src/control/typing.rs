@@ -292,3 +292,36 @@ pub fn typing_trajectory(
 pub fn stroke_uses_wrist(hand: &Hand, stroke: &Stroke) -> bool {
     stroke_wrist_pose(hand, stroke).1
 }
+
+/// How far `stroke`'s fingertip is from the key's pressed point (mm, in the forearm frame
+/// the keyboard is fixed in) at pose `q`: the miss of a press as the hand was estimated;
+/// `None` when the hand has no chain for the stroke's digit or the pose does not fit it.
+pub fn fingertip_miss_mm(hand: &Hand, stroke: &Stroke, q: &[f64]) -> Option<f64> {
+    let chain = digit_chains(hand)[stroke.digit.index()]?;
+    let tip = solve::fingertip(hand, chain, q).ok()?;
+    Some((forearm_from_hand(hand, q).transform_point3(tip) - stroke.pressed_mm).length())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_press_misses_by_the_fingertips_distance_from_the_key() {
+        let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap();
+        let layout = KeyboardLayout::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/keyboards/qwerty.ron"
+        )))
+        .unwrap();
+        let plan = plan_text(&hand, &layout, "j", &StrokeTiming::default()).unwrap();
+        let stroke = &plan.strokes[0];
+        let chain = digit_chains(&hand)[stroke.digit.index()].unwrap();
+        let (q, error_mm) = reach_digit(&hand, chain, stroke.pressed_mm, &typing_start(&hand));
+        let miss = fingertip_miss_mm(&hand, stroke, &q).unwrap();
+        assert!((miss - error_mm).abs() < 1e-6 && miss < REACH_TOLERANCE_MM, "{miss} vs {error_mm}");
+        let far = fingertip_miss_mm(&hand, stroke, &hand.rest_pose()).unwrap();
+        assert!(far > miss, "at rest the fingertip is off the key: {far} mm");
+        assert_eq!(fingertip_miss_mm(&hand, stroke, &[]), None, "a pose that does not fit the hand");
+    }
+}

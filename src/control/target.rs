@@ -1,0 +1,78 @@
+//! A move's target as a front end names it, turned into joint targets, and the judgment at
+//! the end of whether the hand reached it. Named poses and joint angles come from
+//! [`Hand::named_pose`] and [`Hand::targets_from_degrees`], tendon lengths from
+//! [`solve::pose_for_lengths`]; a fingertip target is solved here, from the typing start.
+
+use glam::DVec3;
+
+use crate::control::typing::typing_start;
+use crate::hand::Hand;
+use crate::solve::{self, ReachTarget, SolveError};
+
+/// The joint targets that put `chain`'s fingertip at `position_mm` (hand frame): fingertip
+/// IK from the typing start (a slight curl, from which it converges), other chains there.
+pub fn fingertip_targets(hand: &Hand, chain: usize, position_mm: DVec3) -> Result<Vec<f64>, SolveError> {
+    let mut q = typing_start(hand);
+    solve::reach(hand, chain, &ReachTarget::position(position_mm), &mut q)?;
+    Ok(q)
+}
+
+/// The joint furthest from its target at the end of a move.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorstJoint {
+    /// Global joint index.
+    pub joint: usize,
+    /// How far the estimate is from the target (deg, at least 0).
+    pub off_deg: f64,
+}
+
+impl WorstJoint {
+    /// Whether every joint is within `tolerance_deg` of its target.
+    pub fn within(&self, tolerance_deg: f64) -> bool {
+        self.off_deg <= tolerance_deg
+    }
+}
+
+/// The joint whose estimate is furthest from its target (the first of equals; joint 0 at
+/// 0 deg for empty vectors).
+pub fn worst_joint(estimate_rad: &[f64], target_rad: &[f64]) -> WorstJoint {
+    estimate_rad.iter().zip(target_rad).map(|(e, t)| (e - t).abs().to_degrees()).enumerate().fold(
+        WorstJoint { joint: 0, off_deg: 0.0 },
+        |w, (joint, off_deg)| if off_deg > w.off_deg { WorstJoint { joint, off_deg } } else { w },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hand(name: &str) -> Hand {
+        Hand::load(format!("{}/hands/{name}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap()
+    }
+
+    #[test]
+    fn a_move_counts_as_reached_only_within_the_tolerance() {
+        let hand = hand("test-finger");
+        let target = hand.pose("hook").unwrap().to_vec();
+        let mut estimate = target.clone();
+        estimate[2] += 1.5f64.to_radians();
+        let worst = worst_joint(&estimate, &target);
+        assert_eq!(worst.joint, 2);
+        assert!((worst.off_deg - 1.5).abs() < 1e-9);
+        assert!(worst.within(2.0) && !worst.within(1.0));
+        assert_eq!(worst_joint(&target, &target), WorstJoint { joint: 0, off_deg: 0.0 });
+    }
+
+    #[test]
+    fn a_fingertip_target_is_reached_or_refused_as_out_of_reach() {
+        let hand = hand("robot-hand");
+        let index = hand.chain_named("index").unwrap();
+        let rest_tip = solve::fingertip(&hand, index, &typing_start(&hand)).unwrap();
+        let target = rest_tip + DVec3::new(0.0, -5.0, -5.0);
+        let q = fingertip_targets(&hand, index, target).unwrap();
+        let tip = solve::fingertip(&hand, index, &q).unwrap();
+        assert!((tip - target).length() < 0.1, "{tip} for {target}");
+        let far = fingertip_targets(&hand, index, DVec3::new(500.0, 130.0, -40.0));
+        assert!(matches!(far, Err(SolveError::OutOfReach(_))), "{far:?}");
+    }
+}
