@@ -11,19 +11,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 use tendon::calib::procedure::{
     calibrate, CalibrateOptions, CalibrationRun, Progress, RunStop, TendonReport,
 };
-use tendon::calib::{CalibError, CalibStatus, MeasuredOver, Recorded, SaveOptions};
+use tendon::calib::select::{self, Selection};
+use tendon::calib::{CalibError, CalibStatus, Recorded, SaveOptions};
 use tendon::dynamixel::ClientConfig;
 use tendon::hand::Hand;
 
-use super::r#move::exit;
-use super::BusOptions;
-
-/// What `--help` says of the exit status.
-pub const EXIT_HELP: &str =
-    "Exit status: 0 every tendon measured, hand safe (read back torque off); 1 refused \
-before anything moved (the output file is checked first); 2 usage; 4 a tendon or the run failed, hand safe; \
-5 safe state NOT verified (power the servos off); 128+N stopped by signal N (130 Ctrl-C, 143 SIGTERM), hand \
-safe. A failed tendon never replaces its earlier good measurement, which stays in use.";
+use super::common::FirmwareConfigArg;
+use super::{exit, BusOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -41,10 +35,8 @@ pub struct Args {
     /// Also write each tendon's points against its fit as SVG.
     #[arg(long)]
     pub plot: Option<PathBuf>,
-    /// The hand's servo configuration (IDs and models the bus must hold); default
-    /// `firmware-config/<hand>.ron` when it exists.
-    #[arg(long, value_name = "FILE")]
-    pub firmware_config: Option<PathBuf>,
+    #[command(flatten)]
+    pub firmware: FirmwareConfigArg,
     /// Replace a calibration file that does not load (kept as .ron.corrupt).
     #[arg(long)]
     pub overwrite_corrupt: bool,
@@ -53,14 +45,10 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = Hand::load(&args.hand).with_context(|| format!("hand {}", args.hand.display()))?;
     args.bus.check()?;
-    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("calib").join(format!("{}.ron", hand.name)));
+    let out = args.out.clone().unwrap_or_else(|| select::default_path(&hand));
     let stop = tendon::control::interrupt::install();
     // The spools are about to be measured: only the firmware config says what models they are.
-    let expected = super::r#move::bus_expectation(
-        &hand,
-        args.firmware_config.as_deref(),
-        &tendon::calib::select::Selection::nominal(&hand),
-    )?;
+    let expected = args.firmware.bus_expectation(&hand, &Selection::nominal(&hand))?;
     let mut client = super::connect::open_client(
         &args.bus,
         ClientConfig { margin_us: 50_000, ..ClientConfig::default() },
@@ -70,11 +58,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         tendons: args.tendons.clone(),
         out: Some(out.clone()),
         save: SaveOptions { overwrite_corrupt: args.overwrite_corrupt, ..SaveOptions::default() },
-        measured_over: if tendon::bus::serial::is_pseudo_terminal(&args.bus.port) {
-            MeasuredOver::PseudoTerminal
-        } else {
-            MeasuredOver::SerialDevice
-        },
+        measured_over: select::measured_over(&args.bus.port),
         stop: Some(stop),
         ..CalibrateOptions::default()
     };

@@ -7,9 +7,27 @@ use anyhow::Context;
 use tendon::bus::serial::SerialTransport;
 use tendon::bus::{Instant, Transport, TransportError};
 use tendon::dynamixel::{Client, ClientConfig, Protocol, StaleReply, ONE_SHOT_MARGIN_US};
-use tendon::ops::Identity;
+use tendon::ops::{self, Identity};
 
 use super::BusOptions;
+
+/// The bus and one servo on it: what the single-servo subcommands (`read`, `write`, `dump`,
+/// `reboot`, `factory-reset`) take first.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServoArgs {
+    #[command(flatten)]
+    pub bus: BusOptions,
+    /// Servo ID (0-252).
+    #[arg(value_parser = ops::parse_id)]
+    pub id: u8,
+}
+
+impl ServoArgs {
+    /// The bus opened as [`open`] does.
+    pub fn open(&self, verbose: u8) -> anyhow::Result<Client<Logged<SerialTransport>>> {
+        open(&self.bus, verbose)
+    }
+}
 
 /// The port opened at the given baud with a driver speaking the given protocol; with
 /// `verbose` > 0 every byte sent and received is logged on stderr.

@@ -18,7 +18,6 @@ use tendon::hand::Hand;
 use tendon::render::{animated_document, Layout};
 use tendon::sim::tendon_plant::TendonPlant;
 use tendon::sim::Scenario;
-use tendon::solve;
 use tendon::spool::{MeasuredSpool, Winding};
 
 const HAND: &str = include_str!("../../hands/robot-hand.ron");
@@ -120,26 +119,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             for n in controller.take_notices() {
                 eprintln!("note: {n}");
             }
-            return crate::cli::r#move::stopped(&hand, &measured, e);
+            return super::drive::stopped(&hand, &measured, e);
         }
     };
     // Typed: the simulated hand ends in its safe state as a real one would.
     let safe = controller.finish(&mut client);
     if !safe.verified() {
         eprintln!("{safe}");
-        return Ok(ExitCode::from(crate::cli::r#move::exit::NOT_SAFE));
+        return Ok(ExitCode::from(super::exit::NOT_SAFE));
     }
     println!("{safe}");
-    let chains = typing::digit_chains(&hand);
     println!("typing {:?} with `{}` on the simulated bus:", args.text, hand.name);
     println!("key    finger  IK reach error  wrist   pressed at   fingertip miss (estimate)");
     for (k, s) in plan.strokes.iter().enumerate() {
-        let miss = match (&at_press[k], chains[s.digit.index()]) {
-            (Some(q), Some(chain)) => solve::fingertip(&hand, chain, q)
-                .map(|p| (typing::forearm_from_hand(&hand, q).transform_point3(p) - s.pressed_mm).length())
-                .ok(),
-            _ => None,
-        };
+        let miss = at_press[k].as_ref().and_then(|q| typing::fingertip_miss_mm(&hand, s, q));
         let miss = miss.map_or_else(|| "-".to_owned(), |m| format!("{m:.1} mm"));
         let wrist = if typing::stroke_uses_wrist(&hand, s) { "moved" } else { "home" };
         println!(

@@ -4,20 +4,17 @@ use std::process::ExitCode;
 
 use tendon::ops::{self, table::dump_table};
 
-use super::{connect, BusOptions};
+use super::connect::{self, ServoArgs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    pub bus: BusOptions,
-    /// Servo ID (0-252).
-    #[arg(value_parser = ops::parse_id)]
-    pub id: u8,
+    pub servo: ServoArgs,
 }
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus, verbose)?;
-    let dump = ops::dump(&mut client, args.id)?;
+    let mut client = args.servo.open(verbose)?;
+    let dump = ops::dump(&mut client, args.servo.id)?;
     println!("{}", connect::describe(&dump.identity));
     print!("{}", dump_table(&dump));
     if !dump.unreachable.is_empty() {
@@ -28,7 +25,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
             names.join(", ")
         );
     }
-    connect::warn_alert(args.id, dump.identity.alert);
+    connect::warn_alert(args.servo.id, dump.identity.alert);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -41,7 +38,7 @@ mod tests {
     fn parses_dump() {
         let cli = Cli::try_parse_from(["tendon", "dump", "12", "--port", "p", "--protocol", "2"]).unwrap();
         let Command::Dump(args) = cli.command else { panic!("not dump") };
-        assert_eq!(args.id, 12);
+        assert_eq!(args.servo.id, 12);
         assert!(Cli::try_parse_from(["tendon", "dump", "253", "--port", "p"]).is_err());
         assert!(Cli::try_parse_from(["tendon", "dump", "--port", "p"]).is_err(), "the ID is required");
     }

@@ -4,7 +4,6 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use tendon::hand::Hand;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -32,7 +31,7 @@ pub struct MjcfArgs {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     match args.format {
         Format::Mjcf(a) => {
-            let hand = Hand::load(&a.hand).with_context(|| format!("loading {}", a.hand.display()))?;
+            let hand = super::common::load_hand(&a.hand)?;
             let xml = tendon::export::mjcf(&hand);
             match &a.output {
                 Some(path) => {
@@ -44,7 +43,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                         hand.tendon_count()
                     );
                 }
-                None => super::solve::emit(&xml)?,
+                None => super::common::emit(&xml)?,
             }
             Ok(ExitCode::SUCCESS)
         }

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use tendon::dynamixel::instructions::ResetMode;
 use tendon::ops;
 
-use super::{connect, BusOptions};
+use super::connect::ServoArgs;
 
 /// What a factory reset may keep.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -18,10 +18,7 @@ pub enum Keep {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    pub bus: BusOptions,
-    /// Servo ID (0-252).
-    #[arg(value_parser = ops::parse_id)]
-    pub id: u8,
+    pub servo: ServoArgs,
     /// What to keep: `id`, or `id,baud`. Without it everything is reset: the servo
     /// then answers on ID 1 at 57600 bit/s.
     #[arg(long, value_enum, value_delimiter = ',')]
@@ -36,15 +33,15 @@ impl Args {
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
     let mode = args.mode()?;
-    let mut client = connect::open(&args.bus, verbose)?;
-    let ack = client.factory_reset(args.id, mode)?;
+    let mut client = args.servo.open(verbose)?;
+    let ack = client.factory_reset(args.servo.id, mode)?;
     let kept = match mode {
         ResetMode::All => "nothing kept: it now answers on ID 1 at 57600 bit/s",
         ResetMode::KeepId => "ID kept; baud rate back to 57600 bit/s",
         ResetMode::KeepIdAndBaud => "ID and baud rate kept",
     };
     let sent = if ack.is_some() { "factory reset" } else { "sent a factory reset (not acknowledged)" };
-    println!("ID {} {sent}: {kept}", args.id);
+    println!("ID {} {sent}: {kept}", args.servo.id);
     Ok(ExitCode::SUCCESS)
 }
 

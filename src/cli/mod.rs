@@ -7,10 +7,13 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 
 mod calibrate;
+mod common;
 mod config;
 mod connect;
 mod demo;
+mod drive;
 mod dump;
+mod exit;
 mod export;
 mod factory_reset;
 mod r#move;
@@ -80,15 +83,15 @@ pub enum Command {
     /// Reset a servo's control table to factory values.
     FactoryReset(factory_reset::Args),
     /// Move the hand: a named pose, joint angles, a fingertip target or tendon lengths.
-    #[command(after_help = r#move::exit::HELP)]
+    #[command(after_help = exit::HELP)]
     Move(r#move::Args),
     /// Type a text with the hand (the paper's typing hand); without --port, plan only.
-    #[command(after_help = r#move::exit::HELP)]
+    #[command(after_help = exit::HELP)]
     Type(r#type::Args),
     /// No hardware: the robot hand on the simulator types "hello world"; animation in out/.
     Demo(demo::Args),
     /// Measure every spool's zero offset and radius; saves calib/<hand>.ron after each tendon.
-    #[command(after_help = calibrate::EXIT_HELP)]
+    #[command(after_help = exit::CALIBRATE_HELP)]
     Calibrate(calibrate::Args),
     /// Servo configuration files against the bus: diff, apply, pull.
     Config(config::Args),
@@ -144,13 +147,8 @@ mod tests {
 
     #[test]
     fn move_type_and_demo_parse() {
-        let m = Cli::try_parse_from([
-            "tendon",
-            "move",
-            "--hand",
-            "h.ron",
-            "--port",
-            "/dev/x",
+        use r#move::tests::parse_move;
+        let m = parse_move(&[
             "--pose",
             "fist",
             "--duration",
@@ -165,54 +163,14 @@ mod tests {
             "c.ron",
         ])
         .unwrap();
-        assert!(
-            matches!(m.command, Command::Move(ref a) if a.target.pose.as_deref() == Some("fist") && a.bus.baud == 3_000_000)
-        );
-        let m = Cli::try_parse_from([
-            "tendon",
-            "move",
-            "--hand",
-            "h",
-            "--port",
-            "p",
-            "--fingertip",
-            "index=1,2,3",
-        ])
-        .unwrap();
-        assert!(
-            matches!(m.command, Command::Move(ref a) if a.target.fingertip.as_ref().map(|f| f.0.as_str()) == Some("index"))
-        );
-        let m = Cli::try_parse_from([
-            "tendon",
-            "move",
-            "--hand",
-            "h",
-            "--port",
-            "p",
-            "--joints",
-            "index.pip=45,index.mcp_flex=10",
-        ])
-        .unwrap();
-        assert!(
-            matches!(m.command, Command::Move(ref a) if a.target.joints.as_ref().map(Vec::len) == Some(2))
-        );
-        assert!(
-            Cli::try_parse_from(["tendon", "move", "--hand", "h", "--port", "p"]).is_err(),
-            "a target is required"
-        );
-        assert!(Cli::try_parse_from([
-            "tendon",
-            "move",
-            "--hand",
-            "h",
-            "--port",
-            "p",
-            "--pose",
-            "a",
-            "--lengths",
-            "x=1"
-        ])
-        .is_err());
+        assert!(m.target.pose.as_deref() == Some("fist") && m.bus.baud == 3_000_000);
+        assert_eq!((m.loop_args.duration, m.loop_args.rate), (2.0, 500.0));
+        let m = parse_move(&["--fingertip", "index=1,2,3"]).unwrap();
+        assert_eq!(m.target.fingertip.as_ref().map(|f| f.0.as_str()), Some("index"));
+        let m = parse_move(&["--joints", "index.pip=45,index.mcp_flex=10"]).unwrap();
+        assert_eq!(m.target.joints.as_ref().map(Vec::len), Some(2));
+        assert!(parse_move(&[]).is_err(), "a target is required");
+        assert!(parse_move(&["--pose", "a", "--lengths", "x=1"]).is_err());
         let t = Cli::try_parse_from(["tendon", "type", "the quick", "--hand", "h.ron", "--layout", "k.ron"])
             .unwrap();
         assert!(matches!(t.command, Command::Type(ref a) if a.text == "the quick" && a.port.is_none()));

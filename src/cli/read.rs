@@ -5,15 +5,12 @@ use std::process::ExitCode;
 
 use tendon::ops::{self, Item};
 
-use super::{connect, BusOptions};
+use super::connect::{self, ServoArgs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    pub bus: BusOptions,
-    /// Servo ID (0-252).
-    #[arg(value_parser = ops::parse_id)]
-    pub id: u8,
+    pub servo: ServoArgs,
     /// Register name as in the control table (`present_position`) or an address (`132`, `0x84`).
     #[arg(value_parser = ops::parse_item)]
     pub item: Item,
@@ -23,13 +20,13 @@ pub struct Args {
 }
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus, verbose)?;
+    let mut client = args.servo.open(verbose)?;
     match &args.item {
         Item::Name(name) => {
             if args.len.is_some() {
                 anyhow::bail!("a length goes with an address, not with a register name ({name})");
             }
-            let r = ops::read_named(&mut client, args.id, name)?;
+            let r = ops::read_named(&mut client, args.servo.id, name)?;
             println!(
                 "ID {} {} (address {}, {} byte(s)) = {} ({})",
                 r.id,
@@ -42,7 +39,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
             connect::warn_alert(r.id, r.alert);
         }
         Item::Address(address) => {
-            let r = ops::read_address(&mut client, args.id, *address, args.len)?;
+            let r = ops::read_address(&mut client, args.servo.id, *address, args.len)?;
             let hex: Vec<String> = r.bytes.iter().map(|b| format!("{b:02X}")).collect();
             let named = match r.register {
                 Some(reg) => {
@@ -74,10 +71,10 @@ mod tests {
     fn parses_read_by_name_and_by_address() {
         let cli = Cli::try_parse_from(["tendon", "read", "1", "present_position", "--port", "p"]).unwrap();
         let Command::Read(args) = cli.command else { panic!("not read") };
-        assert_eq!((args.id, args.item, args.len), (1, Item::Name("present_position".into()), None));
+        assert_eq!((args.servo.id, args.item, args.len), (1, Item::Name("present_position".into()), None));
         let cli = Cli::try_parse_from(["tendon", "read", "--port", "p", "3", "0x84", "4"]).unwrap();
         let Command::Read(args) = cli.command else { panic!("not read") };
-        assert_eq!((args.id, args.item, args.len), (3, Item::Address(132), Some(4)));
+        assert_eq!((args.servo.id, args.item, args.len), (3, Item::Address(132), Some(4)));
     }
 
     #[test]

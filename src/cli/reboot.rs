@@ -3,25 +3,20 @@
 
 use std::process::ExitCode;
 
-use tendon::ops;
-
-use super::{connect, BusOptions};
+use super::connect::ServoArgs;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    pub bus: BusOptions,
-    /// Servo ID (0-252).
-    #[arg(value_parser = ops::parse_id)]
-    pub id: u8,
+    pub servo: ServoArgs,
 }
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus, verbose)?;
-    let ack = client.reboot(args.id)?;
+    let mut client = args.servo.open(verbose)?;
+    let ack = client.reboot(args.servo.id)?;
     println!(
         "ID {} {}: RAM items back to their defaults, torque off",
-        args.id,
+        args.servo.id,
         if ack.is_some() { "rebooting" } else { "sent a reboot (not acknowledged)" }
     );
     Ok(ExitCode::SUCCESS)
@@ -36,7 +31,7 @@ mod tests {
     fn parses_reboot() {
         let cli = Cli::try_parse_from(["tendon", "reboot", "4", "--port", "p", "--baud", "3000000"]).unwrap();
         let Command::Reboot(args) = cli.command else { panic!("not reboot") };
-        assert_eq!((args.id, args.bus.baud), (4, 3_000_000));
+        assert_eq!((args.servo.id, args.servo.bus.baud), (4, 3_000_000));
         assert!(Cli::try_parse_from(["tendon", "reboot", "254", "--port", "p"]).is_err());
     }
 }

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use tendon::render::{document, Layout};
 
-use super::solve::{load, parse_assignment, pose};
+use super::common::{load_hand, pairs, parse_assignment};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -33,31 +33,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if !(args.px_per_mm.is_finite() && args.px_per_mm > 0.0) {
         bail!("--px-per-mm must be positive, got {}", args.px_per_mm);
     }
-    let hand = load(&args.hand)?;
-    let q = match &args.pose {
-        None => pose(&hand, &args.joints)?,
-        Some(name) => {
-            let Some(named) = hand.pose(name) else {
-                let known: Vec<&str> = hand.poses.iter().map(|p| p.name.as_str()).collect();
-                bail!("no pose named `{name}` in {} (poses: {})", args.hand.display(), known.join(", "));
-            };
-            // Named joints override the pose; couplings and limits are checked again.
-            let mut pairs: Vec<(String, f64)> =
-                hand.joints.iter().zip(named).map(|(j, v)| (j.name.clone(), v.to_degrees())).collect();
-            pairs.retain(|(n, _)| {
-                let i = hand.joint_index(n).unwrap_or(0);
-                let info = &hand.joints[i];
-                hand.chains[info.chain].model.coupling.map_or(true, |c| c.follower != info.local)
-            });
-            for (n, d) in &args.joints {
-                match pairs.iter_mut().find(|(p, _)| p == n) {
-                    Some(slot) => slot.1 = *d,
-                    None => pairs.push((n.clone(), *d)),
-                }
-            }
-            pose(&hand, &pairs)?
-        }
-    };
+    let hand = load_hand(&args.hand)?;
+    // Named joints override the pose; couplings and limits are checked again.
+    let q = hand.pose_from_degrees_on(args.pose.as_deref(), &pairs(&args.joints))?;
     let layout = Layout::for_hand(&hand, args.px_per_mm);
     let title = match &args.pose {
         Some(p) => format!("{} — {p}", hand.name),

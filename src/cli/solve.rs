@@ -1,15 +1,18 @@
 //! `tendon solve lengths|joints|reach`: the tendon solver on the command line. Degrees and
 //! millimetres in, tables for people out, `--json` for programs.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use glam::DVec3;
-use serde_json::{json, Value};
+use serde::Serialize;
 use tendon::hand::Hand;
 use tendon::solve::{self, Equilibrium, Forward, SimultaneousMode, SimultaneousOptions, SolveError};
+
+use super::common::{emit, load_hand as load, pairs, parse_assignment, parse_vec3};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -96,55 +99,97 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
 }
 
-/// Writes to standard output; a closed pipe (`| head`) is not an error.
-pub(crate) fn emit(text: &str) -> anyhow::Result<()> {
-    use std::io::Write;
-    let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e).context("writing to standard output"),
-        _ => Ok(()),
-    }
-}
-
-/// `name=value`.
-pub(crate) fn parse_assignment(s: &str) -> Result<(String, f64), String> {
-    let (name, value) =
-        s.split_once('=').ok_or_else(|| format!("`{s}` is not NAME=VALUE (e.g. index.pip=45)"))?;
-    let name = name.trim();
-    if name.is_empty() {
-        return Err(format!("`{s}` has no name before `=`"));
-    }
-    let v: f64 = value.trim().parse().map_err(|e| format!("`{s}`: `{value}` is not a number ({e})"))?;
-    if !v.is_finite() {
-        return Err(format!("`{s}`: the value must be finite"));
-    }
-    Ok((name.to_string(), v))
-}
-
-/// `x,y,z`.
-pub(crate) fn parse_vec3(s: &str) -> Result<DVec3, String> {
-    let parts: Vec<&str> = s.split(',').collect();
-    if parts.len() != 3 {
-        return Err(format!("`{s}` is not x,y,z ({} values)", parts.len()));
-    }
-    let mut v = [0.0f64; 3];
-    for (slot, p) in v.iter_mut().zip(&parts) {
-        *slot = p.trim().parse().map_err(|e| format!("`{s}`: `{p}` is not a number ({e})"))?;
-        if !slot.is_finite() {
-            return Err(format!("`{s}`: values must be finite"));
-        }
-    }
-    Ok(DVec3::from(v))
-}
-
-pub(crate) fn load(path: &std::path::Path) -> anyhow::Result<Hand> {
-    Hand::load(path).with_context(|| format!("loading {}", path.display()))
-}
-
 /// The pose named on the command line (degrees), checked against limits and constraints.
-pub(crate) fn pose(hand: &Hand, joints_deg: &[(String, f64)]) -> anyhow::Result<Vec<f64>> {
-    let pairs: Vec<(&str, f64)> = joints_deg.iter().map(|(n, d)| (n.as_str(), *d)).collect();
-    Ok(hand.pose_from_degrees(&pairs)?)
+fn pose(hand: &Hand, joints_deg: &[(String, f64)]) -> anyhow::Result<Vec<f64>> {
+    Ok(hand.pose_from_degrees(&pairs(joints_deg))?)
+}
+
+// `--json` output. Fields are in alphabetical order, the order the output has always had
+// (a `serde_json::Value` sorts its keys): programs reading it see the same bytes.
+
+/// By joint (or tendon) name.
+type ByName = BTreeMap<String, f64>;
+
+/// One JSON object and a newline on standard output.
+fn print_json(value: &impl Serialize) -> anyhow::Result<()> {
+    emit(&format!("{}\n", serde_json::to_string_pretty(value)?))
+}
+
+fn joints_deg(hand: &Hand, q: &[f64]) -> ByName {
+    hand.joints.iter().zip(q).map(|(j, v)| (j.name.clone(), v.to_degrees())).collect()
+}
+
+/// `solve lengths --json`.
+#[derive(Serialize)]
+struct LengthsJson {
+    hand: String,
+    joints_deg: ByName,
+    tendons: Vec<TendonLengthJson>,
+}
+
+#[derive(Serialize)]
+struct TendonLengthJson {
+    length_mm: f64,
+    limits_mm: [f64; 2],
+    moment_arms_mm: ByName,
+    name: String,
+    within_limits: bool,
+}
+
+/// `solve joints --mode puppet --json`.
+#[derive(Serialize)]
+struct PuppetJson {
+    hand: String,
+    joints_deg: ByName,
+    mode: &'static str,
+    tendons: Vec<PulledJson>,
+}
+
+#[derive(Serialize)]
+struct PulledJson {
+    commanded_mm: f64,
+    fully_flexed: bool,
+    joints_at_limit: Vec<String>,
+    moving_joint: Option<String>,
+    name: String,
+    path_length_mm: f64,
+    taut: bool,
+}
+
+/// `solve joints --json` (simultaneous and exact modes).
+#[derive(Serialize)]
+struct SimultaneousJson {
+    error: Option<String>,
+    hand: String,
+    joints_deg: ByName,
+    mode: &'static str,
+    solved: bool,
+    tendons: Vec<TendonStateJson>,
+}
+
+#[derive(Serialize)]
+struct TendonStateJson {
+    commanded_mm: f64,
+    given: bool,
+    name: String,
+    path_length_mm: f64,
+    taut: bool,
+    tension_n: f64,
+}
+
+/// `solve reach --json`.
+#[derive(Serialize)]
+struct ReachJson {
+    direction_error_deg: Option<f64>,
+    error_mm: f64,
+    finger: String,
+    fingertip_mm: [f64; 3],
+    hand: String,
+    joints_at_limit: Option<Vec<String>>,
+    joints_deg: ByName,
+    reached: bool,
+    target_mm: [f64; 3],
+    tendon_lengths_mm: ByName,
 }
 
 fn lengths(a: LengthsArgs) -> anyhow::Result<ExitCode> {
@@ -153,26 +198,22 @@ fn lengths(a: LengthsArgs) -> anyhow::Result<ExitCode> {
     let mut f = Forward::new(&hand);
     solve::forward(&hand, &q, &mut f)?;
     if a.json {
-        let tendons: Vec<Value> = hand
+        let tendons = hand
             .tendons
             .iter()
             .enumerate()
-            .map(|(t, td)| {
-                let arms: serde_json::Map<String, Value> = hand
+            .map(|(t, td)| TendonLengthJson {
+                length_mm: f.lengths_mm[t],
+                limits_mm: [td.min_length_mm, td.max_length_mm],
+                moment_arms_mm: hand
                     .chain_joints(td.chain)
-                    .map(|j| (hand.joints[j].name.clone(), json!(f.moment_arms.get(t, j))))
-                    .collect();
-                json!({
-                    "name": td.name,
-                    "length_mm": f.lengths_mm[t],
-                    "limits_mm": [td.min_length_mm, td.max_length_mm],
-                    "within_limits": td.within_length_limits(f.lengths_mm[t]),
-                    "moment_arms_mm": arms,
-                })
+                    .map(|j| (hand.joints[j].name.clone(), f.moment_arms.get(t, j)))
+                    .collect(),
+                name: td.name.clone(),
+                within_limits: td.within_length_limits(f.lengths_mm[t]),
             })
             .collect();
-        let out = json!({ "hand": hand.name, "joints_deg": joints_json(&hand, &q), "tendons": tendons });
-        emit(&format!("{}\n", serde_json::to_string_pretty(&out)?))?;
+        print_json(&LengthsJson { hand: hand.name.clone(), joints_deg: joints_deg(&hand, &q), tendons })?;
         return Ok(ExitCode::SUCCESS);
     }
     let mut s = String::new();
@@ -211,10 +252,6 @@ fn lengths(a: LengthsArgs) -> anyhow::Result<ExitCode> {
     }
     emit(&s)?;
     Ok(ExitCode::SUCCESS)
-}
-
-fn joints_json(hand: &Hand, q: &[f64]) -> serde_json::Map<String, Value> {
-    hand.joints.iter().zip(q).map(|(j, v)| (j.name.clone(), json!(v.to_degrees()))).collect()
 }
 
 /// Joint name, angle and limits (degrees), marking joints at a limit.
@@ -263,24 +300,20 @@ fn puppet(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::Result<
     let mut lengths = vec![0.0; hand.tendon_count()];
     solve::tendon_lengths(hand, &q, &mut lengths)?;
     if a.json {
-        let tendons: Vec<Value> = pulled
+        let tendons = pulled
             .iter()
-            .map(|(t, mm, r)| {
-                json!({
-                    "name": hand.tendons[*t].name,
-                    "commanded_mm": mm,
-                    "path_length_mm": lengths[*t],
-                    "taut": !r.slack,
-                    "fully_flexed": r.fully_flexed,
-                    "moving_joint": r.moving_joint.map(|j| hand.joints[j].name.clone()),
-                    "joints_at_limit": r.at_limit.iter().map(|&j| hand.joints[j].name.clone()).collect::<Vec<_>>(),
-                })
+            .map(|(t, mm, r)| PulledJson {
+                commanded_mm: *mm,
+                fully_flexed: r.fully_flexed,
+                joints_at_limit: r.at_limit.iter().map(|&j| hand.joints[j].name.clone()).collect(),
+                moving_joint: r.moving_joint.map(|j| hand.joints[j].name.clone()),
+                name: hand.tendons[*t].name.clone(),
+                path_length_mm: lengths[*t],
+                taut: !r.slack,
             })
             .collect();
-        let out = json!({
-            "hand": hand.name, "mode": "puppet", "joints_deg": joints_json(hand, &q), "tendons": tendons,
-        });
-        emit(&format!("{}\n", serde_json::to_string_pretty(&out)?))?;
+        let joints_deg = joints_deg(hand, &q);
+        print_json(&PuppetJson { hand: hand.name.clone(), joints_deg, mode: "puppet", tendons })?;
         return Ok(ExitCode::SUCCESS);
     }
     let mut s =
@@ -329,26 +362,27 @@ fn simultaneous(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::R
     };
     let mode_name = if a.mode == Mode::Exact { "exact" } else { "simultaneous" };
     if a.json {
-        let tendons: Vec<Value> = hand
+        let tendons = hand
             .tendons
             .iter()
             .enumerate()
-            .map(|(t, td)| {
-                json!({
-                    "name": td.name,
-                    "commanded_mm": commanded[t],
-                    "given": given[t].is_some(),
-                    "path_length_mm": eq.path_lengths_mm[t],
-                    "taut": eq.taut[t],
-                    "tension_n": eq.tensions_n[t],
-                })
+            .map(|(t, td)| TendonStateJson {
+                commanded_mm: commanded[t],
+                given: given[t].is_some(),
+                name: td.name.clone(),
+                path_length_mm: eq.path_lengths_mm[t],
+                taut: eq.taut[t],
+                tension_n: eq.tensions_n[t],
             })
             .collect();
-        let out = json!({
-            "hand": hand.name, "mode": mode_name, "solved": failure.is_none(), "error": failure,
-            "joints_deg": joints_json(hand, &eq.joints_rad), "tendons": tendons,
-        });
-        emit(&format!("{}\n", serde_json::to_string_pretty(&out)?))?;
+        print_json(&SimultaneousJson {
+            solved: failure.is_none(),
+            error: failure.clone(),
+            hand: hand.name.clone(),
+            joints_deg: joints_deg(hand, &eq.joints_rad),
+            mode: mode_name,
+            tendons,
+        })?;
     } else {
         let mut s = format!("hand `{}`, {mode_name} mode\n", hand.name);
         if let Some(e) = &failure {
@@ -383,10 +417,7 @@ fn simultaneous(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::R
 
 fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let hand = load(&a.hand)?;
-    let Some(chain) = hand.chain_index(&a.finger) else {
-        let known: Vec<&str> = hand.chains.iter().map(|c| c.name.as_str()).collect();
-        bail!("no finger named `{}` (fingers: {})", a.finger, known.join(", "));
-    };
+    let chain = hand.chain_named(&a.finger)?;
     let mut target = solve::ReachTarget::position(a.target);
     if let Some(d) = a.direction {
         if d.length() < 1e-9 {
@@ -409,23 +440,24 @@ fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let chain_tendons = &hand.chains[chain].tendon_ids;
     let chain_joints: Vec<usize> = hand.chain_joints(chain).collect();
     if a.json {
-        let joints: serde_json::Map<String, Value> =
-            chain_joints.iter().map(|&j| (hand.joints[j].name.clone(), json!(q[j].to_degrees()))).collect();
-        let tendons: serde_json::Map<String, Value> =
-            chain_tendons.iter().map(|&t| (hand.tendons[t].name.clone(), json!(lengths[t]))).collect();
-        let out = json!({
-            "hand": hand.name,
-            "finger": a.finger,
-            "reached": miss.is_none(),
-            "target_mm": a.target.to_array(),
-            "fingertip_mm": tip.to_array(),
-            "error_mm": (tip - a.target).length(),
-            "direction_error_deg": result.map(|r| r.direction_error_rad.to_degrees()),
-            "joints_at_limit": miss.as_ref().map(|o| o.joints_at_limit.clone()),
-            "joints_deg": joints,
-            "tendon_lengths_mm": tendons,
-        });
-        emit(&format!("{}\n", serde_json::to_string_pretty(&out)?))?;
+        print_json(&ReachJson {
+            direction_error_deg: result.map(|r| r.direction_error_rad.to_degrees()),
+            error_mm: (tip - a.target).length(),
+            finger: a.finger.clone(),
+            fingertip_mm: tip.to_array(),
+            hand: hand.name.clone(),
+            joints_at_limit: miss.as_ref().map(|o| o.joints_at_limit.clone()),
+            joints_deg: chain_joints
+                .iter()
+                .map(|&j| (hand.joints[j].name.clone(), q[j].to_degrees()))
+                .collect(),
+            reached: miss.is_none(),
+            target_mm: a.target.to_array(),
+            tendon_lengths_mm: chain_tendons
+                .iter()
+                .map(|&t| (hand.tendons[t].name.clone(), lengths[t]))
+                .collect(),
+        })?;
     } else {
         let mut s = format!("hand `{}`, finger `{}`\n", hand.name, a.finger);
         match &miss {

@@ -6,13 +6,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use tendon::control::bring_up;
 use tendon::control::keyboard::{Assignment, KeyboardLayout, Side, StrokeTiming, TypingPlan, TypingSummary};
 use tendon::control::typing;
 use tendon::hand::Hand;
 
-use crate::cli::r#move::LoopArgs;
-use crate::cli::BusOptions;
+use super::common::load_hand;
+use super::drive::{drive, LoopArgs};
+use super::{exit, BusOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -71,7 +71,7 @@ pub fn print_plan(hand: &Hand, plan: &TypingPlan) {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let hand = crate::cli::solve::load(&args.hand)?;
+    let hand = load_hand(&args.hand)?;
     // Every argument is checked before anything is planned or the port opened.
     let bus = args.port.as_ref().map(|port| BusOptions { port: port.clone(), baud: args.baud, protocol: 2 });
     if let Some(bus) = &bus {
@@ -97,37 +97,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         println!("plan only (no --port): {:.2} s of typing", plan.duration_s);
         return Ok(untyped(&summary, ExitCode::SUCCESS));
     };
-    let spools = args.loop_args.spools(&hand, &bus.port)?;
-    let measured = &spools.measured;
-    let expected =
-        crate::cli::r#move::bus_expectation(&hand, args.loop_args.firmware_config.as_deref(), &spools)?;
-    let mut log = crate::cli::r#move::log_observer(&hand, args.loop_args.log.as_ref())?;
-    let stop = tendon::control::interrupt::install();
-    let mut client = crate::cli::r#move::open(&bus, args.loop_args.return_delay_us)?;
-    let mut controller =
-        match bring_up::start(&mut client, &hand, &expected, measured, args.loop_args.options()) {
-            Ok(c) => c,
-            Err(e) => return crate::cli::r#move::stopped(&hand, measured, e),
-        };
-    controller.set_stop_flag(stop);
-    let outcome = controller.guard(&mut client, |controller, client| {
-        crate::cli::r#move::print_caps(controller);
-        let (trajectory, _) = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?;
-        let report = controller.run(client, &trajectory, &mut |v| match log.as_mut() {
-            Some(l) => crate::cli::r#move::write_row(l, v),
-            None => Ok(()),
-        })?;
-        Ok((report, ()))
-    });
-    crate::cli::r#move::finish_run(
-        &hand,
-        measured,
-        &mut controller,
-        &mut client,
-        log.as_mut(),
-        outcome,
-        |_, ()| untyped(&summary, ExitCode::SUCCESS),
-    )
+    let plan_run = |controller: &tendon::control::run::Controller<'_>| {
+        Ok(typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?.0)
+    };
+    drive(&hand, &bus, &args.loop_args, plan_run, |_, _| untyped(&summary, ExitCode::SUCCESS))
 }
 
 /// `done`, unless keys were left untyped: then the summary, and the exit status of a target
@@ -138,7 +111,7 @@ fn untyped(summary: &TypingSummary, done: ExitCode) -> ExitCode {
         return done;
     }
     eprintln!("not all typed: {summary}");
-    ExitCode::from(crate::cli::r#move::exit::NOT_REACHED)
+    ExitCode::from(exit::NOT_REACHED)
 }
 
 #[cfg(test)]

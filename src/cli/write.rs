@@ -5,15 +5,12 @@ use std::process::ExitCode;
 
 use tendon::ops;
 
-use super::{connect, BusOptions};
+use super::connect::{self, ServoArgs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    pub bus: BusOptions,
-    /// Servo ID (0-252).
-    #[arg(value_parser = ops::parse_id)]
-    pub id: u8,
+    pub servo: ServoArgs,
     /// Register name as in the control table (`goal_position`, `goal_current`, ...).
     pub name: String,
     /// The value: with a unit where the item has one (`90deg`, `1.5rad`, `300mA`,
@@ -23,8 +20,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus, verbose)?;
-    let w = ops::write_named(&mut client, args.id, &args.name, &args.value)?;
+    let mut client = args.servo.open(verbose)?;
+    let w = ops::write_named(&mut client, args.servo.id, &args.name, &args.value)?;
     let r = &w.plan.register;
     println!(
         "ID {} {} (address {}) = {} ({}): {}",
@@ -49,7 +46,7 @@ mod tests {
         let cli =
             Cli::try_parse_from(["tendon", "write", "2", "goal_position", "90deg", "--port", "p"]).unwrap();
         let Command::Write(args) = cli.command else { panic!("not write") };
-        assert_eq!((args.id, args.name.as_str(), args.value.as_str()), (2, "goal_position", "90deg"));
+        assert_eq!((args.servo.id, args.name.as_str(), args.value.as_str()), (2, "goal_position", "90deg"));
         let cli =
             Cli::try_parse_from(["tendon", "write", "--port", "p", "2", "goal_current", "-300mA"]).unwrap();
         let Command::Write(args) = cli.command else { panic!("not write") };
