@@ -185,8 +185,7 @@ fn saved_line(run: &CalibrationRun, out: &Path) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::super::{Cli, Command};
-    use clap::Parser;
+    use crate::cli::test_support::*;
 
     #[test]
     fn calibrate_parses() {

@@ -220,9 +220,8 @@ fn print_outcome(id: u8, outcome: &ServoOutcome, dry_run: bool) {
 
 #[cfg(test)]
 mod tests {
-    use super::super::Cli;
     use super::*;
-    use clap::Parser;
+    use crate::cli::test_support::{Cli, Parser};
 
     #[test]
     fn config_subcommands_parse() {

@@ -169,10 +169,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
-    use clap::Parser;
-
     use super::DemoHand;
-    use crate::cli::{Cli, Command};
+    use crate::cli::test_support::*;
 
     #[test]
     fn demo_types_with_the_wrist_hand_unless_told_otherwise() {

@@ -314,14 +314,11 @@ mod tests {
 
     use super::*;
     use crate::cli::r#move::tests::parse;
-
-    fn finger() -> Hand {
-        Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap()
-    }
+    use crate::cli::test_support::shipped_hand;
 
     #[test]
     fn the_calibration_defaults_to_the_hands_file_in_calib() {
-        let hand = finger();
+        let hand = shipped_hand("test-finger");
         let args = |extra: &[&str]| parse(extra).unwrap().loop_args;
         let (_master, pty) = serialport::TTYPort::pair().unwrap();
         let pty = pty.name().unwrap();
@@ -337,7 +334,7 @@ mod tests {
         assert!(refused.contains("tendon calibrate") && refused.contains("--calib"), "{refused}");
         let asked = args(&["--calib", "calib/test-finger.ron"]).spools(&hand, "/dev/null").unwrap();
         assert!(asked.measured.iter().all(Option::is_some) && asked.other_rig, "used when asked for");
-        let other = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/human.ron")).unwrap();
+        let other = shipped_hand("human");
         let wrong = args(&["--calib", "calib/test-finger.ron"]).spools(&other, &pty).unwrap_err();
         assert!(
             matches!(wrong.downcast_ref(), Some(CalibError::HandMismatch { expected, .. }) if expected == "human"),

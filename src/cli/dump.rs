@@ -6,15 +6,12 @@ use tendon::ops::{self, table::dump_table};
 
 use super::connect::{self, ServoArgs};
 
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    #[command(flatten)]
-    pub servo: ServoArgs,
-}
+/// The bus and the servo: nothing else.
+pub type Args = ServoArgs;
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
-    let mut client = args.servo.open(verbose)?;
-    let dump = ops::dump(&mut client, args.servo.id)?;
+    let mut client = args.open(verbose)?;
+    let dump = ops::dump(&mut client, args.id)?;
     println!("{}", connect::describe(&dump.identity));
     print!("{}", dump_table(&dump));
     if !dump.unreachable.is_empty() {
@@ -25,20 +22,19 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
             names.join(", ")
         );
     }
-    connect::warn_alert(args.servo.id, dump.identity.alert);
+    connect::warn_alert(args.id, dump.identity.alert);
     Ok(ExitCode::SUCCESS)
 }
 
 #[cfg(test)]
 mod tests {
-    use crate::cli::{Cli, Command};
-    use clap::Parser;
+    use crate::cli::test_support::*;
 
     #[test]
     fn parses_dump() {
         let cli = Cli::try_parse_from(["tendon", "dump", "12", "--port", "p", "--protocol", "2"]).unwrap();
         let Command::Dump(args) = cli.command else { panic!("not dump") };
-        assert_eq!(args.servo.id, 12);
+        assert_eq!(args.id, 12);
         assert!(Cli::try_parse_from(["tendon", "dump", "253", "--port", "p"]).is_err());
         assert!(Cli::try_parse_from(["tendon", "dump", "--port", "p"]).is_err(), "the ID is required");
     }

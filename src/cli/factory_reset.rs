@@ -48,8 +48,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cli::{Cli, Command};
-    use clap::Parser;
+    use crate::cli::test_support::*;
 
     fn mode(argv: &[&str]) -> Result<ResetMode, ops::OpsError> {
         let cli = Cli::try_parse_from(argv).unwrap();

@@ -140,6 +140,18 @@ pub fn error_chain(err: &anyhow::Error) -> String {
     message
 }
 
+/// What the subcommands' unit tests share: the parser and the shipped hands.
+#[cfg(test)]
+pub(crate) mod test_support {
+    pub(crate) use super::{Cli, Command};
+    pub(crate) use clap::Parser;
+
+    /// `hands/<name>.ron`.
+    pub(crate) fn shipped_hand(name: &str) -> tendon::hand::Hand {
+        tendon::hand::Hand::load(format!("{}/hands/{name}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

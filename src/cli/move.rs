@@ -117,15 +117,13 @@ fn reached(hand: &Hand, estimate_rad: &[f64], target_rad: &[f64], tolerance_deg:
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::cli::test_support::*;
 
     /// `tendon move --hand h.ron --port p` and `extra`, parsed.
     pub(crate) fn parse_move(extra: &[&str]) -> Result<Args, clap::Error> {
-        use clap::Parser;
         let mut argv = vec!["tendon", "move", "--hand", "h.ron", "--port", "p"];
         argv.extend_from_slice(extra);
-        let crate::cli::Command::Move(args) = crate::cli::Cli::try_parse_from(argv)?.command else {
-            panic!("not a move")
-        };
+        let Command::Move(args) = Cli::try_parse_from(argv)?.command else { panic!("not a move") };
         Ok(args)
     }
 
@@ -135,18 +133,18 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn a_move_counts_as_reached_only_within_the_tolerance() {
-        let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap();
-        let target = hand.pose("hook").unwrap().to_vec();
-        let mut estimate = target.clone();
-        estimate[2] += 1.5f64.to_radians();
-        assert_eq!(reached(&hand, &estimate, &target, 2.0), ExitCode::SUCCESS);
-        assert_eq!(reached(&hand, &estimate, &target, 1.0), ExitCode::from(exit::NOT_REACHED));
+    fn a_move_short_of_its_target_exits_as_not_reached() {
+        let hand = shipped_hand("test-finger");
+        let target = vec![0.0; hand.joint_count()];
+        let mut off = target.clone();
+        off[2] = 1.5f64.to_radians();
+        assert_eq!(reached(&hand, &off, &target, 2.0), ExitCode::SUCCESS);
+        assert_eq!(reached(&hand, &off, &target, 1.0), ExitCode::from(exit::NOT_REACHED));
     }
 
     #[test]
     fn each_kind_of_target_is_read_by_the_library() {
-        let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap();
+        let hand = shipped_hand("robot-hand");
         let t = |extra: &[&str]| target(&hand, &parse_move(extra).unwrap().target);
         assert_eq!(t(&["--pose", "fist"]).unwrap(), hand.pose("fist").unwrap());
         let err = t(&["--pose", "nope"]).unwrap_err().to_string();

@@ -43,8 +43,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
-    use crate::cli::{Cli, Command};
-    use clap::Parser;
+    use crate::cli::test_support::*;
 
     #[test]
     fn parses_ping_of_one_servo_or_all() {

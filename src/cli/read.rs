@@ -63,8 +63,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
-    use crate::cli::{Cli, Command};
-    use clap::Parser;
+    use crate::cli::test_support::*;
     use tendon::ops::Item;
 
     #[test]

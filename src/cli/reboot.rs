@@ -5,18 +5,15 @@ use std::process::ExitCode;
 
 use super::connect::ServoArgs;
 
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    #[command(flatten)]
-    pub servo: ServoArgs,
-}
+/// The bus and the servo: nothing else.
+pub type Args = ServoArgs;
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
-    let mut client = args.servo.open(verbose)?;
-    let ack = client.reboot(args.servo.id)?;
+    let mut client = args.open(verbose)?;
+    let ack = client.reboot(args.id)?;
     println!(
         "ID {} {}: RAM items back to their defaults, torque off",
-        args.servo.id,
+        args.id,
         if ack.is_some() { "rebooting" } else { "sent a reboot (not acknowledged)" }
     );
     Ok(ExitCode::SUCCESS)
@@ -24,14 +21,13 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
-    use crate::cli::{Cli, Command};
-    use clap::Parser;
+    use crate::cli::test_support::*;
 
     #[test]
     fn parses_reboot() {
         let cli = Cli::try_parse_from(["tendon", "reboot", "4", "--port", "p", "--baud", "3000000"]).unwrap();
         let Command::Reboot(args) = cli.command else { panic!("not reboot") };
-        assert_eq!((args.servo.id, args.servo.bus.baud), (4, 3_000_000));
+        assert_eq!((args.id, args.bus.baud), (4, 3_000_000));
         assert!(Cli::try_parse_from(["tendon", "reboot", "254", "--port", "p"]).is_err());
     }
 }

@@ -49,9 +49,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
-    use clap::Parser;
-
-    use crate::cli::{Cli, Command};
+    use crate::cli::test_support::*;
 
     #[test]
     fn render_parses_joints_pose_and_output() {

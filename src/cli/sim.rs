@@ -203,8 +203,7 @@ mod tests {
         assert_eq!(s(&[]), "");
     }
 
-    use crate::cli::{Cli, Command};
-    use clap::Parser;
+    use crate::cli::test_support::*;
 
     #[test]
     fn parses_the_sim_command_line() {

@@ -495,10 +495,8 @@ fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
-    use clap::Parser;
-
     use super::*;
-    use crate::cli::{Cli, Command};
+    use crate::cli::test_support::*;
 
     fn parse(args: &[&str]) -> What {
         let cli = Cli::try_parse_from(args).unwrap_or_else(|e| panic!("{args:?}: {e}"));
@@ -593,13 +591,9 @@ mod tests {
         .is_err());
     }
 
-    fn hand(name: &str) -> Hand {
-        Hand::load(format!("{}/hands/{name}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap()
-    }
-
     #[test]
     fn an_angle_outside_its_limits_names_the_joint_and_the_limits() {
-        let h = hand("robot-hand");
+        let h = shipped_hand("robot-hand");
         let err = pose(&h, &[("index.pip".into(), 130.0)]).unwrap_err().to_string();
         assert!(err.contains("index.pip") && err.contains("130") && err.contains("100"), "{err}");
         let err = pose(&h, &[("index.knuckle".into(), 10.0)]).unwrap_err().to_string();
@@ -608,7 +602,7 @@ mod tests {
 
     #[test]
     fn a_length_outside_its_limits_or_an_unknown_tendon_is_refused_with_the_name() {
-        let h = hand("robot-hand");
+        let h = shipped_hand("robot-hand");
         let err = solve::commanded_lengths(&h, &[("flex_index", 10.0)]).unwrap_err().to_string();
         assert!(err.contains("flex_index") && err.contains("200") && err.contains("300"), "{err}");
         let err = solve::commanded_lengths(&h, &[("flex_pinky", 250.0)]).unwrap_err().to_string();

@@ -116,10 +116,8 @@ fn untyped(summary: &TypingSummary, done: ExitCode) -> ExitCode {
 
 #[cfg(test)]
 mod tests {
-    use clap::Parser;
-
     use super::AssignArg;
-    use crate::cli::{Cli, Command};
+    use crate::cli::test_support::*;
 
     #[test]
     fn type_takes_an_assignment_and_defaults_to_the_nearest_finger() {
