@@ -56,6 +56,13 @@ pub enum Mode {
     Exact,
 }
 
+impl Mode {
+    /// As `--mode` takes it (and the output names it).
+    fn name(self) -> String {
+        clap::ValueEnum::to_possible_value(&self).map_or_else(String::new, |v| v.get_name().to_owned())
+    }
+}
+
 #[derive(Debug, clap::Args)]
 pub struct JointsArgs {
     /// The hand description (RON).
@@ -141,7 +148,7 @@ struct TendonLengthJson {
 struct PuppetJson {
     hand: String,
     joints_deg: ByName,
-    mode: &'static str,
+    mode: String,
     tendons: Vec<PulledJson>,
 }
 
@@ -162,7 +169,7 @@ struct SimultaneousJson {
     error: Option<String>,
     hand: String,
     joints_deg: ByName,
-    mode: &'static str,
+    mode: String,
     solved: bool,
     tendons: Vec<TendonStateJson>,
 }
@@ -313,7 +320,7 @@ fn puppet(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::Result<
             })
             .collect();
         let joints_deg = joints_deg(hand, &q);
-        print_json(&PuppetJson { hand: hand.name.clone(), joints_deg, mode: "puppet", tendons })?;
+        print_json(&PuppetJson { hand: hand.name.clone(), joints_deg, mode: a.mode.name(), tendons })?;
         return Ok(ExitCode::SUCCESS);
     }
     let mut s =
@@ -360,7 +367,7 @@ fn simultaneous(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::R
         Err(e @ (SolveError::Unsatisfiable { .. } | SolveError::NoConvergence { .. })) => Some(e.to_string()),
         Err(e) => return Err(e.clone().into()),
     };
-    let mode_name = if a.mode == Mode::Exact { "exact" } else { "simultaneous" };
+    let mode_name = a.mode.name();
     if a.json {
         let tendons = hand
             .tendons

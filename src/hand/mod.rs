@@ -384,10 +384,26 @@ impl Hand {
 /// A joint vector that does not fit the hand.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PoseError {
+    /// No pose of that name in the hand file.
     #[error("hand `{hand}` has no pose `{pose}` (poses: {known})")]
-    UnknownPose { hand: String, pose: String, known: String },
+    UnknownPose {
+        /// The hand's name.
+        hand: String,
+        /// The name asked for.
+        pose: String,
+        /// The hand's poses, comma-separated.
+        known: String,
+    },
+    /// No chain (finger, thumb, wrist) of that name.
     #[error("hand `{hand}` has no finger `{chain}` (fingers: {known})")]
-    UnknownChain { hand: String, chain: String, known: String },
+    UnknownChain {
+        /// The hand's name.
+        hand: String,
+        /// The name asked for.
+        chain: String,
+        /// The hand's chains, comma-separated.
+        known: String,
+    },
     #[error("no joint named `{joint}` (joints: {known})")]
     UnknownJoint { joint: String, known: String },
     #[error("joint `{joint}` follows `{leader}` by a coupling; set `{leader}` instead")]
