@@ -4,19 +4,13 @@ use std::process::ExitCode;
 
 use tendon::ops::{self, table::dump_table};
 
-use super::{connect, BusOptions};
+use super::connect::{self, ServoArgs};
 
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    #[command(flatten)]
-    pub bus: BusOptions,
-    /// Servo ID (0-252).
-    #[arg(value_parser = ops::parse_id)]
-    pub id: u8,
-}
+/// The bus and the servo: nothing else.
+pub type Args = ServoArgs;
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus, verbose)?;
+    let mut client = args.open(verbose)?;
     let dump = ops::dump(&mut client, args.id)?;
     println!("{}", connect::describe(&dump.identity));
     print!("{}", dump_table(&dump));
@@ -34,8 +28,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
-    use crate::cli::{Cli, Command};
-    use clap::Parser;
+    use crate::cli::test_support::*;
 
     #[test]
     fn parses_dump() {

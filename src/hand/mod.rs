@@ -325,10 +325,43 @@ impl Hand {
         self.poses.iter().find(|p| p.name == name).map(|p| p.joints_rad.as_slice())
     }
 
+    /// A named pose from the file, or the error that names the poses it has.
+    pub fn named_pose(&self, name: &str) -> Result<&[f64], PoseError> {
+        self.pose(name).ok_or_else(|| PoseError::UnknownPose {
+            hand: self.name.clone(),
+            pose: name.to_string(),
+            known: self.poses.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", "),
+        })
+    }
+
+    /// The chain (a finger, the thumb, the wrist) named `name`, or the error that names the
+    /// chains there are.
+    pub fn chain_named(&self, name: &str) -> Result<usize, PoseError> {
+        self.chain_index(name).ok_or_else(|| PoseError::UnknownChain {
+            hand: self.name.clone(),
+            chain: name.to_string(),
+            known: self.chains.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", "),
+        })
+    }
+
     /// A pose from `(joint name, degrees)` pairs; unnamed joints at rest, couplings applied
     /// (a coupled follower may not be named). Checked against limits and constraints.
     pub fn pose_from_degrees(&self, joints_deg: &[(&str, f64)]) -> Result<Vec<f64>, PoseError> {
-        let q = self.targets_from_degrees(joints_deg)?;
+        self.pose_from_degrees_on(None, joints_deg)
+    }
+
+    /// As [`Hand::pose_from_degrees`], from the named pose `base` instead of the rest pose:
+    /// the joints named override it, couplings are applied again and the whole pose checked.
+    pub fn pose_from_degrees_on(
+        &self,
+        base: Option<&str>,
+        joints_deg: &[(&str, f64)],
+    ) -> Result<Vec<f64>, PoseError> {
+        let start = match base {
+            Some(name) => self.named_pose(name)?.to_vec(),
+            None => self.rest_pose(),
+        };
+        let q = self.set_degrees(start, joints_deg)?;
         self.check_pose(&q)?;
         Ok(q)
     }
@@ -337,7 +370,12 @@ impl Hand {
     /// the limits itself: as [`Hand::pose_from_degrees`] (each joint known, named once and
     /// finite, no coupled follower), but not checked against the limits.
     pub fn targets_from_degrees(&self, joints_deg: &[(&str, f64)]) -> Result<Vec<f64>, PoseError> {
-        let mut q = self.rest_pose();
+        self.set_degrees(self.rest_pose(), joints_deg)
+    }
+
+    /// `q` with the named joints set (each known, named once, finite, no coupled follower)
+    /// and the couplings applied.
+    fn set_degrees(&self, mut q: Vec<f64>, joints_deg: &[(&str, f64)]) -> Result<Vec<f64>, PoseError> {
         for (k, &(name, deg)) in joints_deg.iter().enumerate() {
             let Some(i) = self.joint_index(name) else {
                 return Err(PoseError::UnknownJoint {
@@ -405,6 +443,26 @@ impl Hand {
 /// A joint vector that does not fit the hand.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PoseError {
+    /// No pose of that name in the hand file.
+    #[error("hand `{hand}` has no pose `{pose}` (poses: {known})")]
+    UnknownPose {
+        /// The hand's name.
+        hand: String,
+        /// The name asked for.
+        pose: String,
+        /// The hand's poses, comma-separated.
+        known: String,
+    },
+    /// No chain (finger, thumb, wrist) of that name.
+    #[error("hand `{hand}` has no finger `{chain}` (fingers: {known})")]
+    UnknownChain {
+        /// The hand's name.
+        hand: String,
+        /// The name asked for.
+        chain: String,
+        /// The hand's chains, comma-separated.
+        known: String,
+    },
     /// A joint name the hand does not have.
     #[error("no joint named `{joint}` (joints: {known})")]
     UnknownJoint {
@@ -541,5 +599,7 @@ fn ordered(a: f64, b: f64) -> (f64, f64) {
     }
 }
 
+#[cfg(test)]
+mod pose_tests;
 #[cfg(test)]
 mod tests;
