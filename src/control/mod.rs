@@ -7,7 +7,8 @@
 //! ([`timing`]); the typing hand's keyboard layout and press/release plan
 //! ([`keyboard`]) and its fingertip IK on a hand model ([`typing`]); one cycle's command from trajectory to limited tendon lengths
 //! ([`cycle`]); and the checks of a move's options against the hand, made before anything
-//! reaches the bus ([`check`]).
+//! reaches the bus ([`check`]); a move's target from what a front end names ([`target`]), and the
+//! remedies shown under an error that stopped the hand ([`hint`]).
 //!
 //! Before it, [`bring_up`] checks that the bus is the hand's. The loop that joins these to the bus is [`run`] ([`run::run_move`], [`run::Controller`]):
 //! generic over [`crate::bus::Transport`], timed on the transport's clock (virtual on the
@@ -21,6 +22,7 @@ pub mod check;
 pub mod cycle;
 pub mod error;
 pub mod fault;
+pub mod hint;
 pub mod interrupt;
 pub mod keyboard;
 pub mod log;
@@ -28,6 +30,7 @@ pub mod notices;
 pub mod run;
 pub mod safe_state;
 pub mod safety;
+pub mod target;
 pub mod timing;
 pub mod trajectory;
 pub mod typing;
@@ -49,14 +52,17 @@ pub struct ManualClock {
 }
 
 impl ManualClock {
+    /// A clock reading `start`.
     pub fn new(start: Duration) -> Self {
         Self { now: std::cell::Cell::new(start) }
     }
 
+    /// Moves the clock on by `by`.
     pub fn advance(&self, by: Duration) {
         self.now.set(self.now.get() + by);
     }
 
+    /// Sets the clock to `to` (backwards too).
     pub fn set(&self, to: Duration) {
         self.now.set(to);
     }
@@ -74,6 +80,8 @@ pub use cycle::TendonModel;
 /// lengths or goal currents, one value per channel. The solver, the spool mapping and the
 /// bus sit behind implementations of this; [`safety::Limited`] wraps one in a limiter.
 pub trait CommandSink {
+    /// Why a send failed.
     type Error;
+    /// Sends one command: one value per channel, in the sink's order and unit.
     fn send(&mut self, values: &[f64]) -> Result<(), Self::Error>;
 }
