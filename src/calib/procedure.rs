@@ -43,6 +43,7 @@ use super::file::{Backup, MeasuredOver, Recorded};
 use super::fit::{fit_spool, GuardFailure, Guards, RedriveDecision, RedrivePolicy, TautDetector};
 use super::{CalibError, CalibPoint, SaveOptions, ServoInfo, TendonCalib};
 use crate::bus::Transport;
+use crate::control::bring_up::{bring_up_servo, BringUpStep, ServoBringUp};
 use crate::control::fault::SafeState;
 use crate::control::interrupt::StopCause;
 use crate::control::safe_state::{self, SafeReport, SafeServo};
@@ -218,7 +219,6 @@ struct Servo {
     info: ServoInfo,
     model: Model,
     torque_enable: u16,
-    operating_mode: u16,
     goal_current: u16,
     goal_position: u16,
     present_current: u16,
@@ -401,29 +401,32 @@ impl<T: Transport> Rig<'_, T> {
         Ok(sum / 4.0)
     }
 
-    /// Mode 5 at the search current, holding where it is.
+    /// Current-based position control at the search current, holding where it is: the
+    /// servo bring-up ([`bring_up_servo`]), retried whole after a lost reply.
     fn prepare(&mut self, s: usize) -> Result<i32, CalibError> {
         let sv = self.spools[s].servo;
         let id = sv.id;
-        self.client.write_u8(id, sv.torque_enable, 0).map_err(bus_err(id, "turning torque off"))?;
-        self.client
-            .write_u8(id, sv.operating_mode, 5)
-            .map_err(bus_err(id, "setting current-based position mode"))?;
         // A configured Bus Watchdog stays on, widened to a second for the run: a loaded
         // host may pause longer than 100 ms, and a tripped servo refuses every goal.
         let watchdog =
             self.client.read_u8(id, sv.bus_watchdog).map_err(bus_err(id, "reading Bus Watchdog"))?.value;
         self.spools[s].watchdog_raw = watchdog;
-        if watchdog != 0 {
-            self.client.write_u8(id, sv.bus_watchdog, 0).map_err(bus_err(id, "clearing Bus Watchdog"))?;
-            self.client
-                .write_u8(id, sv.bus_watchdog, CALIBRATION_WATCHDOG_RAW)
-                .map_err(bus_err(id, "widening Bus Watchdog"))?;
-        }
-        self.set_current(s, self.options.search_current_ma)?;
+        let ma = self.safe_current_ma(s, self.options.search_current_ma);
         let here = self.position(s)?;
-        self.set_goal(s, here)?;
-        self.client.write_u8(id, sv.torque_enable, 1).map_err(bus_err(id, "turning torque on"))?;
+        self.check_stop()?;
+        let to = ServoBringUp {
+            goal_ticks: here,
+            goal_current_raw: (ma / sv.ma_per_lsb).round() as i16,
+            watchdog_raw: if watchdog != 0 { CALIBRATION_WATCHDOG_RAW } else { 0 },
+        };
+        let mut failed = BringUpStep::TorqueOff;
+        with_retries(self.client, |c| {
+            bring_up_servo(c, id, &to).map_err(|f| {
+                failed = f.step;
+                f.source
+            })
+        })
+        .map_err(bus_err(id, failed.what()))?;
         Ok(here)
     }
 
@@ -906,7 +909,6 @@ fn measure<T: Transport>(
             },
             model,
             torque_enable: addr("torque_enable")?,
-            operating_mode: addr("operating_mode")?,
             goal_current: addr("goal_current")?,
             goal_position: addr("goal_position")?,
             present_current: addr("present_current")?,

@@ -18,13 +18,18 @@
 //! one turn, and every count within a turn is some string length of a plausible tendon
 //! (the start's turn matching decides which); the IDs and models are what tell hands apart.
 //! [`start`] runs the check, then [`Controller::start`].
+//!
+//! Then each servo's bring-up, written once: [`release_servo`] (torque off, watchdog
+//! cleared, current-based position mode) and [`engage_servo`] (goal position and current,
+//! torque on, watchdog), used by the loop's start, its restore after a reboot and
+//! calibration.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
 
 use crate::bus::Transport;
 use crate::config::ServoConfigFile;
-use crate::control::run::{Controller, LoopOptions};
+use crate::control::run::{address, ClientHandle, Controller, LoopOptions, CURRENT_BASED_POSITION};
 use crate::control::ControlError;
 use crate::dynamixel::control_table::Model;
 use crate::dynamixel::instructions::PingReply;
@@ -305,15 +310,122 @@ fn find_servos<T: Transport>(
 
 /// [`check_bus`], then [`Controller::start`]: nothing is written to a bus that is not the
 /// hand's.
-pub fn start<'h, T: Transport>(
-    client: &mut Client<T>,
+pub fn start<'h, C: ClientHandle>(
+    mut client: C,
     hand: &'h Hand,
     expected: &BusExpectation,
     measured: &[Option<MeasuredSpool>],
     options: LoopOptions,
-) -> Result<Controller<'h>, ControlError> {
-    check_bus(client, expected)?;
+) -> Result<Controller<'h, C>, ControlError> {
+    check_bus(client.client_mut(), expected)?;
     Controller::start(client, hand, measured, options)
+}
+
+/// What one servo is brought up to: current-based position control holding
+/// `goal_ticks` at `goal_current_raw`, torque on, its Bus Watchdog at `watchdog_raw`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServoBringUp {
+    /// Goal Position (raw, the servo's own frame).
+    pub goal_ticks: i32,
+    /// Goal Current (raw).
+    pub goal_current_raw: i16,
+    /// Bus Watchdog after torque on (20 ms units); 0 leaves it off (the loop arms it
+    /// itself right before its first command).
+    pub watchdog_raw: u8,
+}
+
+/// One step of a servo's bring-up, in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BringUpStep {
+    TorqueOff,
+    WatchdogClear,
+    OperatingModeRead,
+    OperatingMode,
+    GoalPosition,
+    GoalCurrent,
+    TorqueOn,
+    WatchdogArm,
+}
+
+impl BringUpStep {
+    /// The step as an error names it.
+    pub fn what(self) -> &'static str {
+        match self {
+            BringUpStep::TorqueOff => "torque off",
+            BringUpStep::WatchdogClear => "bus watchdog clear",
+            BringUpStep::OperatingModeRead => "operating mode",
+            BringUpStep::OperatingMode => "operating mode 5 (current-based position)",
+            BringUpStep::GoalPosition => "goal position",
+            BringUpStep::GoalCurrent => "goal current",
+            BringUpStep::TorqueOn => "torque on",
+            BringUpStep::WatchdogArm => "bus watchdog",
+        }
+    }
+}
+
+impl fmt::Display for BringUpStep {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.what())
+    }
+}
+
+/// A bring-up step the servo did not take.
+#[derive(Debug, thiserror::Error)]
+#[error("{step}: {source}")]
+pub struct BringUpFailed {
+    pub step: BringUpStep,
+    #[source]
+    pub source: DriverError,
+}
+
+fn step(step: BringUpStep) -> impl FnOnce(DriverError) -> BringUpFailed {
+    move |source| BringUpFailed { step, source }
+}
+
+/// The first half of a servo's bring-up: torque off (the registers below refuse writes
+/// with torque on), its Bus Watchdog cleared (a watchdog that tripped when the last
+/// controller went away refuses every goal until it is), Operating Mode 5
+/// (current-based position; an EEPROM item, written only where it differs).
+pub fn release_servo<T: Transport>(client: &mut Client<T>, id: u8) -> Result<(), BringUpFailed> {
+    client.write_u8(id, address::TORQUE_ENABLE, 0).map_err(step(BringUpStep::TorqueOff))?;
+    client.write_u8(id, address::BUS_WATCHDOG, 0).map_err(step(BringUpStep::WatchdogClear))?;
+    let mode = client.read_u8(id, address::OPERATING_MODE).map_err(step(BringUpStep::OperatingModeRead))?;
+    if mode.value != CURRENT_BASED_POSITION {
+        client
+            .write_u8(id, address::OPERATING_MODE, CURRENT_BASED_POSITION)
+            .map_err(step(BringUpStep::OperatingMode))?;
+    }
+    Ok(())
+}
+
+/// The second half, on a released servo: Goal Position, Goal Current, torque on, then
+/// the Bus Watchdog (armed last: a servo that then hears nothing stops).
+pub fn engage_servo<T: Transport>(
+    client: &mut Client<T>,
+    id: u8,
+    to: &ServoBringUp,
+) -> Result<(), BringUpFailed> {
+    client.write_i32(id, address::GOAL_POSITION, to.goal_ticks).map_err(step(BringUpStep::GoalPosition))?;
+    client
+        .write(id, address::GOAL_CURRENT, &to.goal_current_raw.to_le_bytes())
+        .map_err(step(BringUpStep::GoalCurrent))?;
+    client.write_u8(id, address::TORQUE_ENABLE, 1).map_err(step(BringUpStep::TorqueOn))?;
+    if to.watchdog_raw != 0 {
+        client.write_u8(id, address::BUS_WATCHDOG, to.watchdog_raw).map_err(step(BringUpStep::WatchdogArm))?;
+    }
+    Ok(())
+}
+
+/// A servo's whole bring-up: [`release_servo`], then [`engage_servo`]. The loop's start
+/// runs the two halves with its reads (limits, homing offset) between them; the restore
+/// after a reboot and calibration run this.
+pub fn bring_up_servo<T: Transport>(
+    client: &mut Client<T>,
+    id: u8,
+    to: &ServoBringUp,
+) -> Result<(), BringUpFailed> {
+    release_servo(client, id)?;
+    engage_servo(client, id, to)
 }
 
 /// `an XC330-T288`, or `model number 1060` for a model this controller does not know.

@@ -5,20 +5,22 @@
 //! that turns each cycle's servo readings into "continue", "freeze" or "go to the safe
 //! state" ([`fault`]); the per-cycle CSV log ([`log`]); loop timing statistics
 //! ([`timing`]); the typing hand's keyboard layout and press/release plan
-//! ([`keyboard`]) and its fingertip IK on a hand model ([`typing`]); one cycle's command from trajectory to limited tendon lengths
-//! ([`cycle`]); and the checks of a move's options against the hand, made before anything
-//! reaches the bus ([`check`]).
+//! ([`keyboard`]) and its fingertip IK on a hand model ([`typing`]); one cycle's
+//! computation without I/O, from trajectory sample and readings to goals, estimate and
+//! faults ([`core`]); and the checks of a move's options against the hand, made before
+//! anything reaches the bus ([`check`]).
 //!
-//! Before it, [`bring_up`] checks that the bus is the hand's. The loop that joins these to the bus is [`run`] ([`run::run_move`], [`run::Controller`]):
-//! generic over [`crate::bus::Transport`], timed on the transport's clock (virtual on the
-//! simulator). [`interrupt`] is its stop flag (SIGINT, SIGTERM, SIGHUP, SIGQUIT, a panic), and
-//! [`safe_state`] the one way every command leaves the servos, read back. Everything else here is pure: generic over
-//! the small traits below (or over closures), tested without hardware. Nothing here reads
-//! the wall clock: time is passed in, from a [`Clock`] or the transport.
+//! Before it, [`bring_up`] checks that the bus is the hand's and holds the one servo
+//! bring-up sequence. The runner that joins the core to the bus is [`run`]
+//! ([`run::run_move`], [`run::Controller`], which owns the [`crate::dynamixel::Client`]),
+//! timed on the transport's clock (virtual on the simulator). [`interrupt`] is its stop
+//! flag (SIGINT, SIGTERM, SIGHUP, SIGQUIT, a panic), and [`safe_state`] the one way every
+//! command leaves the servos, read back. Everything else here is pure, tested without
+//! hardware. Nothing here reads the wall clock: time is passed in, from the transport.
 
 pub mod bring_up;
 pub mod check;
-pub mod cycle;
+pub mod core;
 pub mod error;
 pub mod fault;
 pub mod interrupt;
@@ -32,48 +34,4 @@ pub mod timing;
 pub mod trajectory;
 pub mod typing;
 
-use std::time::Duration;
-
 pub use error::ControlError;
-
-/// A monotonic clock: the wall clock on hardware, the simulator's virtual clock in tests.
-pub trait Clock {
-    /// Time since the clock's epoch.
-    fn now(&self) -> Duration;
-}
-
-/// A clock that only moves when told to (tests, offline planning).
-#[derive(Debug, Default)]
-pub struct ManualClock {
-    now: std::cell::Cell<Duration>,
-}
-
-impl ManualClock {
-    pub fn new(start: Duration) -> Self {
-        Self { now: std::cell::Cell::new(start) }
-    }
-
-    pub fn advance(&self, by: Duration) {
-        self.now.set(self.now.get() + by);
-    }
-
-    pub fn set(&self, to: Duration) {
-        self.now.set(to);
-    }
-}
-
-impl Clock for ManualClock {
-    fn now(&self) -> Duration {
-        self.now.get()
-    }
-}
-
-pub use cycle::TendonModel;
-
-/// Where the loop's commands go once the limiters have passed them: joint targets, tendon
-/// lengths or goal currents, one value per channel. The solver, the spool mapping and the
-/// bus sit behind implementations of this; [`safety::Limited`] wraps one in a limiter.
-pub trait CommandSink {
-    type Error;
-    fn send(&mut self, values: &[f64]) -> Result<(), Self::Error>;
-}

@@ -1,24 +1,24 @@
 //! Safety limits as clamping decorators: joint ranges and the paper's joint constraints,
-//! tendon length ranges, and per-servo current limits.
+//! and tendon length ranges.
 //!
 //! Each limiter takes a command vector, clamps it in place and reports every value it
 //! changed (name, requested, applied, which limit). Bad input (wrong length, a NaN) is an
-//! error and changes nothing. [`Limited`] wraps any [`CommandSink`] in a limiter, so the
-//! loop cannot send a value past a limit however the target was produced.
+//! error and changes nothing. The loop's core ([`crate::control::core`]) passes every
+//! command through them, so it cannot send a value past a limit however the target was
+//! produced.
 //!
 //! The fault policy (safe state, reboot budget, thermal hold) is in
 //! [`fault`](crate::control::fault).
 
 use std::fmt;
 
-use crate::control::{CommandSink, ControlError};
+use crate::control::ControlError;
 
 /// What a clamped value is.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Channel {
     Joint(String),
     Tendon(String),
-    Servo(u8),
 }
 
 impl fmt::Display for Channel {
@@ -26,7 +26,6 @@ impl fmt::Display for Channel {
         match self {
             Channel::Joint(name) => write!(f, "joint {name}"),
             Channel::Tendon(name) => write!(f, "tendon {name}"),
-            Channel::Servo(id) => write!(f, "servo {id}"),
         }
     }
 }
@@ -386,106 +385,6 @@ impl Limiter for LengthLimiter {
     }
 }
 
-/// A servo's current limit: goal currents are held within `±max_current_ma`.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct CurrentLimit {
-    pub id: u8,
-    pub max_current_ma: f64,
-}
-
-/// Clamps goal currents (mA, signed) to each servo's limit.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CurrentLimiter {
-    names: Vec<String>,
-    limits: Vec<CurrentLimit>,
-}
-
-impl CurrentLimiter {
-    pub fn new(limits: Vec<CurrentLimit>) -> Result<Self, ControlError> {
-        for (i, l) in limits.iter().enumerate() {
-            if !(l.max_current_ma.is_finite() && l.max_current_ma >= 0.0) {
-                return Err(ControlError::NotPositive {
-                    what: "current limit (mA)",
-                    value: l.max_current_ma,
-                });
-            }
-            if limits[..i].iter().any(|o| o.id == l.id) {
-                return Err(ControlError::Duplicate { what: "servo", name: l.id.to_string() });
-            }
-        }
-        let names = limits.iter().map(|l| format!("servo {}", l.id)).collect();
-        Ok(Self { names, limits })
-    }
-
-    pub fn servo_ids(&self) -> impl Iterator<Item = u8> + '_ {
-        self.limits.iter().map(|l| l.id)
-    }
-}
-
-impl Limiter for CurrentLimiter {
-    fn limit(&self, currents_ma: &mut [f64]) -> Result<Vec<Clamped>, ControlError> {
-        check_input("goal currents (mA)", &self.names, currents_ma)?;
-        let mut out = Vec::new();
-        for (i, l) in self.limits.iter().enumerate() {
-            let m = l.max_current_ma;
-            out.extend(clamp_one(i, || Channel::Servo(l.id), &mut currents_ma[i], -m, m));
-        }
-        Ok(out)
-    }
-}
-
-/// Errors of a [`Limited`] sink: the limiter refused the input, or the sink failed.
-#[derive(Debug, thiserror::Error)]
-pub enum LimitedError<E> {
-    #[error(transparent)]
-    Limit(ControlError),
-    #[error(transparent)]
-    Sink(E),
-}
-
-/// A [`CommandSink`] behind a [`Limiter`]: every command is clamped before it is sent,
-/// and what was clamped is kept for the caller to report.
-#[derive(Debug)]
-pub struct Limited<S, L> {
-    inner: S,
-    limiter: L,
-    buffer: Vec<f64>,
-    last_clamped: Vec<Clamped>,
-}
-
-impl<S: CommandSink, L: Limiter> Limited<S, L> {
-    pub fn new(inner: S, limiter: L) -> Self {
-        Self { inner, limiter, buffer: Vec::new(), last_clamped: Vec::new() }
-    }
-
-    /// What the last successful [`CommandSink::send`] clamped.
-    pub fn last_clamped(&self) -> &[Clamped] {
-        &self.last_clamped
-    }
-
-    pub fn inner(&self) -> &S {
-        &self.inner
-    }
-
-    pub fn into_inner(self) -> S {
-        self.inner
-    }
-}
-
-impl<S: CommandSink, L: Limiter> CommandSink for Limited<S, L> {
-    type Error = LimitedError<S::Error>;
-
-    fn send(&mut self, values: &[f64]) -> Result<(), Self::Error> {
-        self.buffer.clear();
-        self.buffer.extend_from_slice(values);
-        let clamped = self.limiter.limit(&mut self.buffer).map_err(LimitedError::Limit)?;
-        self.inner.send(&self.buffer).map_err(LimitedError::Sink)?;
-        self.last_clamped = clamped;
-        Ok(())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -628,52 +527,6 @@ mod tests {
         assert_eq!(clamped[1].limit, Limit::Min(170.0));
         let mut ok = [190.0, 180.0];
         assert!(l.limit(&mut ok).unwrap().is_empty());
-    }
-
-    #[test]
-    fn goal_currents_are_held_within_each_servos_limit_both_ways() {
-        let l = CurrentLimiter::new(vec![
-            CurrentLimit { id: 1, max_current_ma: 300.0 },
-            CurrentLimit { id: 7, max_current_ma: 910.0 },
-        ])
-        .unwrap();
-        let mut ma = [-450.0, 900.0];
-        let clamped = l.limit(&mut ma).unwrap();
-        assert_eq!(ma, [-300.0, 900.0]);
-        assert_eq!(clamped.len(), 1);
-        assert_eq!(clamped[0].channel, Channel::Servo(1));
-        assert_eq!(
-            clamped[0].to_string(),
-            "servo 1: requested -450.0000, applied -300.0000 (minimum -300.0000)"
-        );
-        assert!(CurrentLimiter::new(vec![CurrentLimit { id: 1, max_current_ma: -1.0 }]).is_err());
-        let twice =
-            vec![CurrentLimit { id: 1, max_current_ma: 1.0 }, CurrentLimit { id: 1, max_current_ma: 2.0 }];
-        assert!(matches!(CurrentLimiter::new(twice), Err(ControlError::Duplicate { .. })));
-    }
-
-    #[derive(Default)]
-    struct Recorder(Vec<Vec<f64>>);
-
-    impl CommandSink for Recorder {
-        type Error = std::convert::Infallible;
-        fn send(&mut self, values: &[f64]) -> Result<(), Self::Error> {
-            self.0.push(values.to_vec());
-            Ok(())
-        }
-    }
-
-    #[test]
-    fn a_limited_sink_only_ever_receives_clamped_commands() {
-        let limiter = LengthLimiter::new(vec![range("fdp", 180.0, 200.0)]).unwrap();
-        let mut sink = Limited::new(Recorder::default(), limiter);
-        sink.send(&[250.0]).unwrap();
-        assert_eq!(sink.last_clamped().len(), 1);
-        sink.send(&[190.0]).unwrap();
-        assert!(sink.last_clamped().is_empty());
-        assert!(matches!(sink.send(&[f64::NAN]), Err(LimitedError::Limit(_))));
-        assert!(matches!(sink.send(&[1.0, 2.0]), Err(LimitedError::Limit(_))));
-        assert_eq!(sink.into_inner().0, vec![vec![200.0], vec![190.0]], "refused commands are not sent");
     }
 
     proptest! {

@@ -1,13 +1,13 @@
 //! Loop timing: the fixed-rate schedule, and the statistics printed at the end of a move
 //! (achieved rate, cycle-time percentiles, missed deadlines).
 //!
-//! Times are [`Duration`]s on the loop's own [`Clock`] (virtual in the simulator), so the
+//! Times are [`Duration`]s on the transport's clock (virtual in the simulator), so the
 //! statistics of a simulated run mean the same as those of a real one.
 
 use std::fmt;
 use std::time::Duration;
 
-use crate::control::{Clock, ControlError};
+use crate::control::ControlError;
 
 fn period_of(rate_hz: f64) -> Result<Duration, ControlError> {
     if rate_hz.is_finite() && rate_hz > 0.0 && 1.0 / rate_hz >= 1e-9 {
@@ -90,19 +90,6 @@ impl LoopTiming {
         if end > deadline {
             self.missed += 1;
         }
-    }
-
-    /// Runs `work` as one cycle timed on `clock`, due by `deadline`.
-    pub fn measure<C: Clock + ?Sized, T>(
-        &mut self,
-        clock: &C,
-        deadline: Duration,
-        work: impl FnOnce() -> T,
-    ) -> T {
-        let start = clock.now();
-        let out = work();
-        self.record(start, clock.now(), deadline);
-        out
     }
 
     pub fn cycles(&self) -> usize {
@@ -196,7 +183,6 @@ impl fmt::Display for TimingReport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::ManualClock;
 
     fn ms(v: u64) -> Duration {
         Duration::from_millis(v)
@@ -222,17 +208,19 @@ mod tests {
 
     #[test]
     fn overruns_count_as_missed_deadlines_and_lower_the_achieved_rate() {
-        let clock = ManualClock::new(ms(0));
-        let rate = FixedRate::new(clock.now(), 100.0).unwrap();
+        let mut now = ms(0);
+        let rate = FixedRate::new(now, 100.0).unwrap();
         let mut timing = LoopTiming::new(100.0).unwrap();
         // Work of 4 ms per cycle, except every tenth cycle takes 25 ms.
         let mut k = 0;
         for cycle in 0..50u64 {
             let deadline = rate.slot(k + 1);
-            timing.measure(&clock, deadline, || clock.advance(ms(if cycle % 10 == 9 { 25 } else { 4 })));
-            let (next, at) = rate.next_slot(clock.now());
-            assert!(at >= clock.now());
-            clock.set(at);
+            let start = now;
+            now += ms(if cycle % 10 == 9 { 25 } else { 4 });
+            timing.record(start, now, deadline);
+            let (next, at) = rate.next_slot(now);
+            assert!(at >= now);
+            now = at;
             k = next;
         }
         let r = timing.report();
