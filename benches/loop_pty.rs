@@ -147,7 +147,7 @@ fn main() {
         };
         let mut trajectory = Trajectory::new(controller.estimate_rad().to_vec()).expect("trajectory");
         trajectory.hold(seconds, "hold").expect("hold");
-        match controller.run(&mut client, &trajectory, &mut |_| Ok(())) {
+        match controller.run(&trajectory, &mut |_| Ok(())) {
             Ok(r) => {
                 let limit = wire_limit_hz(hand.tendon_count(), baud, 0);
                 let rate = r.timing.achieved_rate_hz.unwrap_or(0.0);

@@ -113,7 +113,7 @@ fn a_target_past_a_joint_limit_is_clamped_before_anything_is_sent() {
     let (trajectory, clamps) = controller.plan_move(&target, 0.4).unwrap();
     assert!(clamps.iter().any(|c| c.index == flex), "{clamps:?}");
     controller
-        .run(&mut client, &trajectory, &mut |v: &CycleView<'_>| {
+        .run(&trajectory, &mut |v: &CycleView<'_>| {
             highest = highest.max(v.target_rad[flex]);
             commanded = v.commanded_ticks.to_vec();
             Ok(())
@@ -193,7 +193,7 @@ fn move_within_a_degree(
 ) -> (f64, f64, String) {
     let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
     let want = hand.pose(pose).unwrap();
-    let report = run::run_move(client, hand, measured, want, duration_s, options, &mut ignore)
+    let report = run::run_move(&mut *client, hand, measured, want, duration_s, options, &mut ignore)
         .unwrap_or_else(|e| panic!("pose {pose}: {e}"));
     let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
     let mut worst = (0.0f64, 0.0f64, String::new());
@@ -247,12 +247,12 @@ fn a_run_long_after_the_start_still_moves_the_hand() {
     let mut client = Client::with_config(bus, client_config());
     let mut controller = Controller::start(&mut client, &hand, &measured, LoopOptions::default()).unwrap();
     // A long plan: nothing on the bus for longer than the watchdog (100 ms).
-    client.transport_mut().sleep(std::time::Duration::from_millis(400));
+    controller.client_mut().transport_mut().sleep(std::time::Duration::from_millis(400));
     let target = hand
         .pose_from_degrees(&[("index.mcp_flex", 40.0), ("index.pip", 30.0), ("index.dip", 15.0)])
         .unwrap();
     let (trajectory, _) = controller.plan_move(&target, 0.8).unwrap();
-    let report = controller.run(&mut client, &trajectory, &mut ignore).unwrap_or_else(|e| panic!("{e}"));
+    let report = controller.run(&trajectory, &mut ignore).unwrap_or_else(|e| panic!("{e}"));
     let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
     for (j, want) in target.iter().enumerate() {
         let off_deg = (truth[j] - want).abs().to_degrees();
@@ -312,7 +312,7 @@ fn hold_finger(
         .unwrap();
     let options = LoopOptions { settle_s: seconds, ..LoopOptions::default() };
     let result = match Controller::start(&mut client, &hand, measured, options) {
-        Ok(mut c) => c.plan_move(&target, 0.5).and_then(|(t, _)| c.run(&mut client, &t, &mut ignore)),
+        Ok(mut c) => c.plan_move(&target, 0.5).and_then(|(t, _)| c.run(&t, &mut ignore)),
         Err(e) => Err(e),
     };
     (result, client.into_transport())
@@ -390,7 +390,7 @@ fn a_stalled_spool_ends_in_the_safe_state_naming_its_servo() {
     let mut t = Trajectory::new(c.estimate_rad().to_vec()).unwrap();
     t.move_to(one, 0.5, "one").unwrap().hold(5.5, "wait").unwrap().move_to(other, 0.5, "other").unwrap();
     t.hold(20.0, "hold").unwrap();
-    let result = c.run(&mut client, &t, &mut ignore);
+    let result = c.run(&t, &mut ignore);
     let text = fault_text(&result);
     // Its Goal Current caps its pull below the tendon's limit: the jam shows as a spool
     // that stays off its goal.
@@ -417,11 +417,11 @@ fn a_servo_that_stops_answering_mid_move_ends_in_the_safe_state_within_its_miss_
     let mut c = Controller::start(&mut client, &hand, &measured, options).unwrap();
     let target = hand.pose_from_degrees(&[("index.mcp_flex", 20.0)]).unwrap();
     let (t, _) = c.plan_move(&target, 0.3).unwrap();
-    c.run(&mut client, &t, &mut ignore).unwrap();
-    client.transport_mut().set_faults(FaultInjector::new(1, vec![Fault::NoReply { id: 4 }]));
+    c.run(&t, &mut ignore).unwrap();
+    c.client_mut().transport_mut().set_faults(FaultInjector::new(1, vec![Fault::NoReply { id: 4 }]));
     let (t, _) = c.plan_move(&hand.rest_pose(), 0.3).unwrap();
     let mut cycles = 0;
-    let result = c.run(&mut client, &t, &mut |_: &CycleView<'_>| {
+    let result = c.run(&t, &mut |_: &CycleView<'_>| {
         cycles += 1;
         Ok(())
     });
@@ -471,7 +471,7 @@ fn an_overheating_servo_is_held_at_zero_current_while_it_cools() {
         .pose_from_degrees(&[("index.mcp_flex", 20.0), ("index.pip", 20.0), ("index.dip", 10.0)])
         .unwrap();
     let (t, _) = c.plan_move(&target, 0.5).unwrap();
-    let result = c.run(&mut client, &t, &mut ignore);
+    let result = c.run(&t, &mut ignore);
     let notices = match &result {
         Ok(r) => r.notices.clone(),
         Err(e) => panic!("{e}"),
@@ -512,7 +512,7 @@ fn typing_the_quick_brown_fox_presses_every_reachable_key() {
     let press_at: Vec<f64> = plan.strokes.iter().map(|s| lead_in + s.pressed_at_s).collect();
     let mut at_press: Vec<Option<Vec<f64>>> = vec![None; press_at.len()];
     let report = c
-        .run(&mut client, &trajectory, &mut |v: &CycleView<'_>| {
+        .run(&trajectory, &mut |v: &CycleView<'_>| {
             for (k, &t) in press_at.iter().enumerate() {
                 if at_press[k].is_none() && v.trajectory_s >= t {
                     at_press[k] = Some(v.estimated_rad.to_vec());
@@ -574,7 +574,7 @@ fn an_overloaded_servo_is_rebooted_within_its_budget_then_the_hand_goes_safe() {
     let flex = hand.pose_from_degrees(&[("index.mcp_flex", 10.0)]).unwrap();
     let (mut t, _) = c.plan_move(&flex, 0.5).unwrap();
     t.hold(30.0, "hold").unwrap();
-    let result = c.run(&mut client, &t, &mut ignore);
+    let result = c.run(&t, &mut ignore);
     let text = fault_text(&result);
     let notices = c.take_notices();
     assert!(text.contains("servo 1: overload persists after 5 reboots"), "{text}; {notices:?}");
@@ -658,9 +658,9 @@ fn after_its_own_calibration_the_test_finger_reaches_every_shipped_pose_within_a
         let want = hand.pose(name).unwrap();
         let (t, _) = c.plan_move(want, 1.5).unwrap();
         let report = c
-            .run(&mut client, &t, &mut ignore)
+            .run(&t, &mut ignore)
             .unwrap_or_else(|e| panic!("pose {name}: {e}; notices {:?}", c.take_notices()));
-        let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+        let truth = c.client().transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
         for (j, want) in want.iter().enumerate() {
             let est = (report.estimated_rad[j] - want).abs().to_degrees();
             let tru = (truth[j] - want).abs().to_degrees();
@@ -779,7 +779,7 @@ fn every_cycle_sends_the_targets_of_its_own_trajectory_instant() {
         }
         Ok(())
     };
-    let report = controller.run(&mut client, &trajectory, &mut observe).unwrap();
+    let report = controller.run(&trajectory, &mut observe).unwrap();
     assert_eq!(report.frozen_cycles, 0);
     assert!(sent.len() > 100, "{} cycles sent", sent.len());
     for (k, (t_s, target)) in sent.iter().enumerate() {
@@ -856,10 +856,14 @@ fn replies_late_for_the_loop_still_set_the_hand_up_and_the_loop_keeps_its_margin
     let measured = vec![None; hand.tendon_count()];
     let mut controller = Controller::start(&mut client, &hand, &measured, no_plant_options())
         .unwrap_or_else(|e| panic!("start with 3 ms late replies: {e}"));
-    assert_eq!(client.config().margin_us, client_config().margin_us, "the loop's margin is back");
+    assert_eq!(
+        controller.client().config().margin_us,
+        client_config().margin_us,
+        "the loop's margin is back"
+    );
     let mut trajectory = Trajectory::new(controller.estimate_rad().to_vec()).unwrap();
     trajectory.hold(0.05, "hold").unwrap();
-    let result = controller.run(&mut client, &trajectory, &mut ignore);
+    let result = controller.run(&trajectory, &mut ignore);
     let text = match &result {
         Ok(r) => format!("{r:?}"),
         Err(e) => e.to_string(),

@@ -586,8 +586,8 @@ mod in_process {
             };
             controller.set_stop_flag(stop);
             let (trajectory, _) = controller.plan_move(&target, 1.0).unwrap();
-            let result = controller.run(&mut client, &trajectory, &mut |_| Ok(()));
-            let faults = client.transport().stalls
+            let result = controller.run(&trajectory, &mut |_| Ok(()));
+            let faults = controller.client().transport().stalls
                 + u32::from(stop.load(std::sync::atomic::Ordering::SeqCst))
                 + u32::from(noisy);
             tally.faults += faults;
@@ -604,8 +604,14 @@ mod in_process {
                         .map(|(e, t)| (e - t).abs().to_degrees())
                         .fold(0.0, f64::max);
                     if estimate_off <= 2.0 {
-                        let truth =
-                            client.transport().bus.tendon_plant().unwrap().joint_angles_rad().to_vec();
+                        let truth = controller
+                            .client()
+                            .transport()
+                            .bus
+                            .tendon_plant()
+                            .unwrap()
+                            .joint_angles_rad()
+                            .to_vec();
                         for ((j, q), t) in hand.joints.iter().zip(&truth).zip(trajectory.end_rad()) {
                             if (q - t).abs().to_degrees() > TRUTH_TOLERANCE_DEG {
                                 claim(format!(
@@ -617,7 +623,7 @@ mod in_process {
                             }
                         }
                     }
-                    controller.finish(&mut client)
+                    controller.finish()
                 }
                 Err(e) => match e.safe_report() {
                     Some(s) => s.clone(),
@@ -678,7 +684,7 @@ mod in_process {
             let result =
                 Controller::start(&mut client, &hand, &measured, LoopOptions::default()).and_then(|mut c| {
                     let (t, _) = c.plan_move(hand.pose("fist").unwrap(), 1.0)?;
-                    c.run(&mut client, &t, &mut |_| Ok(()))
+                    c.run(&t, &mut |_| Ok(()))
                 });
             tally.runs += 1;
             tally.faults += 1;
@@ -701,8 +707,7 @@ mod in_process {
         );
         let mut controller =
             Controller::start(&mut client, &hand, &measured, LoopOptions::default()).unwrap();
-        let result: Result<(), ControlError> =
-            controller.guard(&mut client, |_, _| panic!("injected panic in the planning"));
+        let result: Result<(), ControlError> = controller.guard(|_| panic!("injected panic in the planning"));
         tally.runs += 1;
         tally.faults += 1;
         let Err(ControlError::Panicked { safe, .. }) = &result else { panic!("not caught: {result:?}") };

@@ -233,7 +233,7 @@ fn loop_allocations_per_cycle(options: LoopOptions) -> Vec<usize> {
         counts.push(ALLOCATIONS.with(|a| a.get()));
         Ok(())
     };
-    let report = controller.run(&mut client, &trajectory, &mut observe).unwrap();
+    let report = controller.run(&trajectory, &mut observe).unwrap();
     assert!(report.cycles > 100 && report.frozen_cycles == 0, "{report:?}");
     assert!(counts.len() < counts.capacity(), "the observer's own buffer did not grow");
     counts.windows(2).map(|w| w[1] - w[0]).collect()

@@ -147,7 +147,7 @@ fn the_demo_path_types_every_character_of_hello_world_on_the_simulator() {
     let (trajectory, _) = typing::typing_trajectory(&hand, &plan, c.estimate_rad(), lead_in).unwrap();
     let press_at: Vec<f64> = plan.strokes.iter().map(|s| lead_in + s.pressed_at_s).collect();
     let mut at_press: Vec<Option<Vec<f64>>> = vec![None; press_at.len()];
-    c.run(&mut client, &trajectory, &mut |v: &CycleView<'_>| {
+    c.run(&trajectory, &mut |v: &CycleView<'_>| {
         for (k, &t) in press_at.iter().enumerate() {
             if at_press[k].is_none() && v.trajectory_s >= t {
                 at_press[k] = Some(v.estimated_rad.to_vec());
@@ -262,7 +262,7 @@ fn every_key_of_hello_world_is_pressed_to_its_point_with_one_wrist_pose_per_key(
 
     let press_at: Vec<f64> = plan.strokes.iter().map(|s| lead_in + s.pressed_at_s).collect();
     let mut at_press: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; press_at.len()];
-    c.run(&mut client, &trajectory, &mut |v: &CycleView<'_>| {
+    c.run(&trajectory, &mut |v: &CycleView<'_>| {
         for (k, &t) in press_at.iter().enumerate() {
             if at_press[k].is_none() && v.trajectory_s >= t {
                 at_press[k] = Some((v.estimated_rad.to_vec(), truth.borrow().clone()));

@@ -114,7 +114,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         Ok(())
     };
-    let report = match controller.run(&mut client, &trajectory, &mut observer) {
+    let report = match controller.run(&trajectory, &mut observer) {
         Ok(r) => r,
         Err(e) => {
             for n in controller.take_notices() {
@@ -124,7 +124,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     };
     // Typed: the simulated hand ends in its safe state as a real one would.
-    let safe = controller.finish(&mut client);
+    let safe = controller.finish();
     if !safe.verified() {
         eprintln!("{safe}");
         return Ok(ExitCode::from(crate::cli::r#move::exit::NOT_SAFE));

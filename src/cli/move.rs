@@ -15,7 +15,7 @@ use tendon::control::bring_up::{self, BusExpectation};
 use tendon::control::check::{check_move_duration_s, check_tolerance_deg};
 use tendon::control::fault::SafeState;
 use tendon::control::log::{CycleLog, CycleRecord, LogColumns};
-use tendon::control::run::{Controller, CycleView, LoopOptions};
+use tendon::control::run::{ClientHandle, Controller, CycleView, LoopOptions};
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::return_delay_code;
 use tendon::dynamixel::{Client, ClientConfig};
@@ -293,7 +293,7 @@ fn pose_for_lengths(hand: &Hand, lengths: &[(String, f64)]) -> anyhow::Result<Ve
 }
 
 /// Says which servos' Goal Current the set-up capped below `--goal-current`.
-pub fn print_caps(controller: &Controller<'_>) {
+pub fn print_caps<C: ClientHandle>(controller: &Controller<'_, C>) {
     for cap in controller.goal_current_caps() {
         eprintln!("note: {cap}");
     }
@@ -353,19 +353,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Err(e) => return stopped(&hand, measured, e),
         };
     controller.set_stop_flag(stop);
-    let outcome = controller.guard(&mut client, |controller, client| {
+    let outcome = controller.guard(|controller| {
         print_caps(controller);
         let (trajectory, clamps) = controller.plan_move(&target, args.loop_args.duration)?;
         for c in &clamps {
             println!("clamped: {c}");
         }
-        let result = controller.run(client, &trajectory, &mut |v| match log.as_mut() {
+        let result = controller.run(&trajectory, &mut |v| match log.as_mut() {
             Some(l) => write_row(l, v),
             None => Ok(()),
         });
         result.map(|r| (r, trajectory))
     });
-    finish_run(&hand, measured, &mut controller, &mut client, log.as_mut(), outcome, |r, trajectory| {
+    finish_run(&hand, measured, &mut controller, log.as_mut(), outcome, |r, trajectory| {
         reached(&hand, &r.estimated_rad, trajectory.end_rad(), args.tolerance_deg)
     })
 }
@@ -389,11 +389,10 @@ pub mod exit {
 /// The end of a command that ran the loop: on success `done` says how it went (reached or
 /// not), then the hand goes to its safe state and is read back; an error carries its own
 /// safe state. Notices, the safe state and the exit status are printed here.
-pub fn finish_run<T: tendon::bus::Transport, R, W: std::io::Write>(
+pub fn finish_run<C: ClientHandle, R, W: std::io::Write>(
     hand: &Hand,
     measured: &[Option<MeasuredSpool>],
-    controller: &mut Controller<'_>,
-    client: &mut Client<T>,
+    controller: &mut Controller<'_, C>,
     log: Option<&mut CycleLog<W>>,
     outcome: Result<(tendon::control::run::RunReport, R), ControlError>,
     done: impl FnOnce(&tendon::control::run::RunReport, &R) -> ExitCode,
@@ -403,7 +402,7 @@ pub fn finish_run<T: tendon::bus::Transport, R, W: std::io::Write>(
         Ok((report, extra)) => {
             // Safe first: printing can panic too (a closed stdout), and nothing is left
             // for it to skip then.
-            let safe = controller.finish(client);
+            let safe = controller.finish();
             print_report(hand, &report);
             let code = done(&report, &extra);
             if let Err(e) = &flushed {

@@ -110,24 +110,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Err(e) => return crate::cli::r#move::stopped(&hand, measured, e),
         };
     controller.set_stop_flag(stop);
-    let outcome = controller.guard(&mut client, |controller, client| {
+    let outcome = controller.guard(|controller| {
         crate::cli::r#move::print_caps(controller);
         let (trajectory, _) = typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?;
-        let report = controller.run(client, &trajectory, &mut |v| match log.as_mut() {
+        let report = controller.run(&trajectory, &mut |v| match log.as_mut() {
             Some(l) => crate::cli::r#move::write_row(l, v),
             None => Ok(()),
         })?;
         Ok((report, ()))
     });
-    crate::cli::r#move::finish_run(
-        &hand,
-        measured,
-        &mut controller,
-        &mut client,
-        log.as_mut(),
-        outcome,
-        |_, ()| untyped(&summary, ExitCode::SUCCESS),
-    )
+    crate::cli::r#move::finish_run(&hand, measured, &mut controller, log.as_mut(), outcome, |_, ()| {
+        untyped(&summary, ExitCode::SUCCESS)
+    })
 }
 
 /// `done`, unless keys were left untyped: then the summary, and the exit status of a target

@@ -411,7 +411,9 @@ pub fn engage_servo<T: Transport>(
         .map_err(step(BringUpStep::GoalCurrent))?;
     client.write_u8(id, address::TORQUE_ENABLE, 1).map_err(step(BringUpStep::TorqueOn))?;
     if to.watchdog_raw != 0 {
-        client.write_u8(id, address::BUS_WATCHDOG, to.watchdog_raw).map_err(step(BringUpStep::WatchdogArm))?;
+        client
+            .write_u8(id, address::BUS_WATCHDOG, to.watchdog_raw)
+            .map_err(step(BringUpStep::WatchdogArm))?;
     }
     Ok(())
 }

@@ -458,23 +458,27 @@ impl<'h> ControlCore<'h> {
         self.readings.clear();
         self.readings.extend((0..servos.len()).map(|i| ServoReading {
             id: servos[i].id,
-            status: r.ticks[i].map(|measured| ServoStatus {
-                read_at: r.read_at[i].unwrap_or_default(),
-                hardware_error: HardwareErrorStatus(r.hardware_error[i]),
-                present_current_ma: r.current_ma[i].unwrap_or(0.0),
-                temperature_c: r.temperature_c[i],
-                tension_n: tension_n[i],
-                slack: tension_n[i] < options.slack_below_n,
-                expected_taut: options.expect_taut
-                    && !held_chain(i)
-                    && settled
-                    && !command.planned_slack[i],
-                // A spool still turning is catching up; one at a standstill off its goal is stuck.
-                following_error_mm: (settled
-                    && !held_chain(i)
-                    && taken_up
-                    && r.speed_rad_s[i].abs() < STUCK_BELOW_RAD_S)
-                    .then(|| f64::from(command.goal_ticks[i] - measured).abs() * servos[i].spool.mm_per_tick()),
+            status: r.ticks[i].map(|measured| {
+                ServoStatus {
+                    read_at: r.read_at[i].unwrap_or_default(),
+                    hardware_error: HardwareErrorStatus(r.hardware_error[i]),
+                    present_current_ma: r.current_ma[i].unwrap_or(0.0),
+                    temperature_c: r.temperature_c[i],
+                    tension_n: tension_n[i],
+                    slack: tension_n[i] < options.slack_below_n,
+                    expected_taut: options.expect_taut
+                        && !held_chain(i)
+                        && settled
+                        && !command.planned_slack[i],
+                    // A spool still turning is catching up; one at a standstill off its goal is stuck.
+                    following_error_mm: (settled
+                        && !held_chain(i)
+                        && taken_up
+                        && r.speed_rad_s[i].abs() < STUCK_BELOW_RAD_S)
+                        .then(|| {
+                            f64::from(command.goal_ticks[i] - measured).abs() * servos[i].spool.mm_per_tick()
+                        }),
+                }
             }),
         }));
     }

@@ -440,7 +440,11 @@ pub(crate) fn current_raw(model: Model, ma: f64) -> i16 {
 
 /// The start's checks of its arguments, before the bus: returns the Bus Watchdog in
 /// 20 ms units.
-fn check_start(hand: &Hand, measured: &[Option<MeasuredSpool>], options: &LoopOptions) -> Result<u8, ControlError> {
+fn check_start(
+    hand: &Hand,
+    measured: &[Option<MeasuredSpool>],
+    options: &LoopOptions,
+) -> Result<u8, ControlError> {
     options.check(hand)?;
     let nt = hand.tendon_count();
     if measured.len() != nt {
@@ -472,11 +476,16 @@ fn check_start(hand: &Hand, measured: &[Option<MeasuredSpool>], options: &LoopOp
 /// Every servo of the hand, pinged before any is touched (a missing one leaves the hand
 /// as it was), with its model; a servo with a latched hardware error refuses torque: it
 /// is reported and nothing is touched.
-fn find_servos<T: Transport>(client: &mut Client<T>, hand: &Hand) -> Result<Vec<(PingReply, Model)>, ControlError> {
+fn find_servos<T: Transport>(
+    client: &mut Client<T>,
+    hand: &Hand,
+) -> Result<Vec<(PingReply, Model)>, ControlError> {
     let mut pings = Vec::with_capacity(hand.tendon_count());
     for tendon in &hand.tendons {
         let id = tendon.spool.servo_id;
-        pings.push(client.ping(id).map_err(bus(format!("looking for the servo of tendon `{}`", tendon.name)))?);
+        pings.push(
+            client.ping(id).map_err(bus(format!("looking for the servo of tendon `{}`", tendon.name)))?,
+        );
     }
     let mut faults = Vec::new();
     for p in &pings {
@@ -484,7 +493,8 @@ fn find_servos<T: Transport>(client: &mut Client<T>, hand: &Hand) -> Result<Vec<
             .read_u8(p.id, address::HARDWARE_ERROR_STATUS)
             .map_err(bus(format!("reading servo {}'s hardware error status", p.id)))?;
         if status.value != 0 {
-            faults.push(Fault { id: p.id, kind: FaultKind::HardwareError(HardwareErrorStatus(status.value)) });
+            faults
+                .push(Fault { id: p.id, kind: FaultKind::HardwareError(HardwareErrorStatus(status.value)) });
         }
     }
     if !faults.is_empty() {
@@ -494,7 +504,8 @@ fn find_servos<T: Transport>(client: &mut Client<T>, hand: &Hand) -> Result<Vec<
         .into_iter()
         .map(|p| {
             let number = p.model_number.unwrap_or(0);
-            let model = Model::from_number(number).ok_or(ControlError::UnknownModel { id: p.id, model_number: number })?;
+            let model = Model::from_number(number)
+                .ok_or(ControlError::UnknownModel { id: p.id, model_number: number })?;
             Ok((p, model))
         })
         .collect()
@@ -529,7 +540,8 @@ fn set_up_servo<T: Transport>(
 ) -> Result<ServoStart, ControlError> {
     let (id, tendon) = (ping.id, t.tendon);
     let during = |what: &str| format!("setting up servo {id} (tendon `{}`): {what}", tendon.name);
-    let step = |f: bring_up::BringUpFailed| ControlError::Bus { during: during(f.step.what()), source: f.source };
+    let step =
+        |f: bring_up::BringUpFailed| ControlError::Bus { during: during(f.step.what()), source: f.source };
     // Whether the spool pulls its tendon as the last controller left it (torque on,
     // current flowing): its string is taut then, which decides its turn below.
     let pulling = match t.measured {
@@ -545,7 +557,8 @@ fn set_up_servo<T: Transport>(
     let radius_mm = t.measured.map_or(tendon.spool.radius_mm, |m| m.radius_mm);
     let by_tension_ma = TENSION_CAP_SHARE * current_for_tension_ma(model, tendon.max_tension_n, radius_mm);
     let goal_current_ma = options.goal_current_ma.min(current_limit_ma).min(by_tension_ma);
-    let temp_limit = client.read_u8(id, address::TEMPERATURE_LIMIT).map_err(bus(during("temperature limit")))?;
+    let temp_limit =
+        client.read_u8(id, address::TEMPERATURE_LIMIT).map_err(bus(during("temperature limit")))?;
     let present =
         client.read_i32(id, address::PRESENT_POSITION).map_err(bus(during("present position")))?.value;
     let spool = match t.measured {
@@ -556,7 +569,11 @@ fn set_up_servo<T: Transport>(
         Some(_) => into_calibration_turns(client, id, &spool, present, t.path_range_mm, pulling, &during)?,
         None => (present, 0),
     };
-    let to = ServoBringUp { goal_ticks: present, goal_current_raw: current_raw(model, goal_current_ma), watchdog_raw: 0 };
+    let to = ServoBringUp {
+        goal_ticks: present,
+        goal_current_raw: current_raw(model, goal_current_ma),
+        watchdog_raw: 0,
+    };
     bring_up::engage_servo(client, id, &to).map_err(step)?;
     Ok(ServoStart {
         setup: ServoSetup {
@@ -650,7 +667,8 @@ fn set_up<'h, T: Transport>(
     }
     let servos: Vec<ServoSetup> = starts.iter().map(|s| s.setup).collect();
     let ids: Vec<u8> = servos.iter().map(|s| s.id).collect();
-    let use_fast_read = servos.iter().all(|s| !matches!(s.firmware_version, Some(v) if v < FAST_READ_FIRMWARE));
+    let use_fast_read =
+        servos.iter().all(|s| !matches!(s.firmware_version, Some(v) if v < FAST_READ_FIRMWARE));
     let start_ticks = starts.iter().map(|s| s.start_ticks).collect();
     let core = ControlCore::new(hand, options, servos, start_ticks, rest_lengths)?;
     let bus = BusState {
@@ -677,7 +695,9 @@ fn read_start_state<'h, T: Transport>(
 ) -> Result<Started<'h>, ControlError> {
     for i in 0..state.ids.len() {
         let id = state.ids[i];
-        let t = client.read_u8(id, address::PRESENT_TEMPERATURE).map_err(bus(format!("reading servo {id}'s temperature")))?;
+        let t = client
+            .read_u8(id, address::PRESENT_TEMPERATURE)
+            .map_err(bus(format!("reading servo {id}'s temperature")))?;
         state.readings.temperature_c[i] = f64::from(t.value);
     }
     let mut notices = Notices::default();
@@ -685,8 +705,11 @@ fn read_start_state<'h, T: Transport>(
     core.estimate_tensions(&state.readings);
     core.estimate_joints();
     let ticks = &state.readings.ticks;
-    let target_rad =
-        if ticks.iter().all(Option::is_some) { core.estimate_rad().to_vec() } else { core.hand().rest_pose() };
+    let target_rad = if ticks.iter().all(Option::is_some) {
+        core.estimate_rad().to_vec()
+    } else {
+        core.hand().rest_pose()
+    };
     let goal_ticks =
         core.servos().iter().zip(ticks).map(|(s, t)| t.unwrap_or(s.spool.zero_offset_ticks())).collect();
     Ok(Started { core, bus: state, command: Command::holding(target_rad, goal_ticks), notices })
@@ -708,7 +731,12 @@ impl BusState {
 
     /// One Fast Sync Read (or Sync Read) of current, velocity and position, then
     /// [`Self::take_state`].
-    fn read_state<T: Transport>(&mut self, client: &mut Client<T>, core: &ControlCore<'_>, notices: &mut Notices) {
+    fn read_state<T: Transport>(
+        &mut self,
+        client: &mut Client<T>,
+        core: &ControlCore<'_>,
+        notices: &mut Notices,
+    ) {
         let result = if self.use_fast_read {
             client.fast_sync_read_into(address::PRESENT_CURRENT, STATE_BYTES, &self.ids, &mut self.read)
         } else {
@@ -748,7 +776,8 @@ impl BusState {
             let raw_velocity = i32::from_le_bytes([data[2], data[3], data[4], data[5]]);
             let raw_position = i32::from_le_bytes([data[6], data[7], data[8], data[9]]);
             let model = core.servos()[i].model;
-            r.speed_rad_s[i] = f64::from(raw_velocity) * crate::dynamixel::control_table::RAD_S_PER_VELOCITY_LSB;
+            r.speed_rad_s[i] =
+                f64::from(raw_velocity) * crate::dynamixel::control_table::RAD_S_PER_VELOCITY_LSB;
             r.current_ma[i] = Some(f64::from(raw_current) * model.current_a_per_lsb() * 1e3);
             r.ticks[i] = Some((i64::from(raw_position) + self.turn_offset_ticks[i]) as i32);
             r.read_at[i] = Some(now);
@@ -770,7 +799,10 @@ impl BusState {
         let swept = self.sweep % n.max(1);
         self.sweep = self.sweep.wrapping_add(1);
         for (i, &id) in self.ids.iter().enumerate() {
-            if (core.options().temperature_sweep && i == swept) || alerting.contains(&i) || core.is_cooling(id) {
+            if (core.options().temperature_sweep && i == swept)
+                || alerting.contains(&i)
+                || core.is_cooling(id)
+            {
                 if let Ok(t) = client.read_u8(id, address::PRESENT_TEMPERATURE) {
                     r.temperature_c[i] = f64::from(t.value);
                 }
@@ -808,7 +840,12 @@ impl BusState {
     }
 
     /// Every servo's Goal Current as the core has it now (zero for a held spool).
-    fn write_goal_currents<T: Transport>(&self, client: &mut Client<T>, core: &ControlCore<'_>, notices: &mut Notices) {
+    fn write_goal_currents<T: Transport>(
+        &self,
+        client: &mut Client<T>,
+        core: &ControlCore<'_>,
+        notices: &mut Notices,
+    ) {
         let writes: Vec<(u8, [u8; 2])> = core
             .servos()
             .iter()
@@ -823,7 +860,12 @@ impl BusState {
     /// After a reboot: RAM is back to defaults and the turn count lost. The turns from the
     /// last reading, then the bring-up ([`bring_up::bring_up_servo`]) holding the present
     /// position, the watchdog armed.
-    fn restore_rebooted<T: Transport>(&mut self, client: &mut Client<T>, core: &ControlCore<'_>, notices: &mut Notices) {
+    fn restore_rebooted<T: Transport>(
+        &mut self,
+        client: &mut Client<T>,
+        core: &ControlCore<'_>,
+        notices: &mut Notices,
+    ) {
         for i in 0..self.ids.len() {
             if !self.pending_restore[i] {
                 continue;
@@ -844,7 +886,8 @@ impl BusState {
             match bring_up::bring_up_servo(client, id, &to) {
                 Ok(()) => {
                     self.pending_restore[i] = false;
-                    notices.push(format!("servo {id}: restored after reboot (mode 5, {ma:.0} mA, torque on)"));
+                    notices
+                        .push(format!("servo {id}: restored after reboot (mode 5, {ma:.0} mA, torque on)"));
                 }
                 Err(e) => notices.push(format!("servo {id}: restore after reboot failed, retrying: {e}")),
             }
@@ -1012,7 +1055,11 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
 
     /// A minimum-jerk move from the present estimate to `target_rad` (clamped to the
     /// limits first), then the settle hold.
-    pub fn plan_move(&self, target_rad: &[f64], duration_s: f64) -> Result<(Trajectory, Vec<Clamped>), ControlError> {
+    pub fn plan_move(
+        &self,
+        target_rad: &[f64],
+        duration_s: f64,
+    ) -> Result<(Trajectory, Vec<Clamped>), ControlError> {
         self.core.plan_move(target_rad, duration_s)
     }
 
@@ -1037,8 +1084,9 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
     ) -> Result<RunReport, ControlError> {
         // A panic in the loop (or the observer) is caught here so that the hand still goes
         // to its safe state; the panic hook has printed it already.
-        let result =
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run_trajectory(trajectory, observer)));
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.run_trajectory(trajectory, observer)
+        }));
         match result {
             Ok(Err(e)) if e.safe_report().is_none() => {
                 let safe = self.go_safe(self.core.options().policy.safe_state);
@@ -1205,7 +1253,10 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
     }
 
     /// The stop flag is set: the hand is safe first; the last cycle's row is still logged.
-    fn interrupted(&mut self, observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>) -> ControlError {
+    fn interrupted(
+        &mut self,
+        observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>,
+    ) -> ControlError {
         let safe = self.go_safe(self.core.options().policy.safe_state);
         let _ = self.pending.finish(&mut self.core, &self.bus.readings, observer);
         let cause = crate::control::interrupt::requested().unwrap_or(StopCause::Signal(libc::SIGINT));
