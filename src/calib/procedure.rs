@@ -415,13 +415,14 @@ impl<T: Transport> Rig<'_, T> {
         let here = self.position(s)?;
         self.check_stop()?;
         let to = ServoBringUp {
+            id,
             goal_ticks: here,
             goal_current_raw: (ma / sv.ma_per_lsb).round() as i16,
             watchdog_raw: if watchdog != 0 { CALIBRATION_WATCHDOG_RAW } else { 0 },
         };
         let mut failed = BringUpStep::TorqueOff;
         with_retries(self.client, |c| {
-            bring_up_servo(c, id, &to).map_err(|f| {
+            bring_up_servo(c, &to).map_err(|f| {
                 failed = f.step;
                 f.source
             })

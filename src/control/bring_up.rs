@@ -325,6 +325,7 @@ pub fn start<'h, C: ClientHandle>(
 /// `goal_ticks` at `goal_current_raw`, torque on, its Bus Watchdog at `watchdog_raw`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ServoBringUp {
+    pub id: u8,
     /// Goal Position (raw, the servo's own frame).
     pub goal_ticks: i32,
     /// Goal Current (raw).
@@ -363,15 +364,9 @@ impl BringUpStep {
     }
 }
 
-impl fmt::Display for BringUpStep {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.what())
-    }
-}
-
 /// A bring-up step the servo did not take.
 #[derive(Debug, thiserror::Error)]
-#[error("{step}: {source}")]
+#[error("{}: {source}", step.what())]
 pub struct BringUpFailed {
     pub step: BringUpStep,
     #[source]
@@ -400,11 +395,8 @@ pub fn release_servo<T: Transport>(client: &mut Client<T>, id: u8) -> Result<(),
 
 /// The second half, on a released servo: Goal Position, Goal Current, torque on, then
 /// the Bus Watchdog (armed last: a servo that then hears nothing stops).
-pub fn engage_servo<T: Transport>(
-    client: &mut Client<T>,
-    id: u8,
-    to: &ServoBringUp,
-) -> Result<(), BringUpFailed> {
+pub fn engage_servo<T: Transport>(client: &mut Client<T>, to: &ServoBringUp) -> Result<(), BringUpFailed> {
+    let id = to.id;
     client.write_i32(id, address::GOAL_POSITION, to.goal_ticks).map_err(step(BringUpStep::GoalPosition))?;
     client
         .write(id, address::GOAL_CURRENT, &to.goal_current_raw.to_le_bytes())
@@ -421,13 +413,9 @@ pub fn engage_servo<T: Transport>(
 /// A servo's whole bring-up: [`release_servo`], then [`engage_servo`]. The loop's start
 /// runs the two halves with its reads (limits, homing offset) between them; the restore
 /// after a reboot and calibration run this.
-pub fn bring_up_servo<T: Transport>(
-    client: &mut Client<T>,
-    id: u8,
-    to: &ServoBringUp,
-) -> Result<(), BringUpFailed> {
-    release_servo(client, id)?;
-    engage_servo(client, id, to)
+pub fn bring_up_servo<T: Transport>(client: &mut Client<T>, to: &ServoBringUp) -> Result<(), BringUpFailed> {
+    release_servo(client, to.id)?;
+    engage_servo(client, to)
 }
 
 /// `an XC330-T288`, or `model number 1060` for a model this controller does not know.

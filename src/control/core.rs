@@ -644,6 +644,14 @@ mod tests {
         r
     }
 
+    /// [`core`] and its command for pose `q`, at rest.
+    fn commanding<'h>(hand: &'h Hand, q: &[f64]) -> (ControlCore<'h>, Command) {
+        let mut c = core(hand, LoopOptions::default());
+        let mut cmd = Command::default();
+        c.command(&sample(q), &mut cmd, &mut Notices::default()).unwrap();
+        (c, cmd)
+    }
+
     fn sample(q: &[f64]) -> JointSample {
         JointSample { position_rad: q.to_vec(), velocity_rad_s: vec![0.0; q.len()], ..JointSample::default() }
     }
@@ -743,10 +751,7 @@ mod tests {
     fn a_spool_off_its_goal_at_a_standstill_ends_in_the_safe_state() {
         let hand = finger();
         let options = LoopOptions::default();
-        let mut c = core(&hand, options);
-        let pose = hand.pose("fist").unwrap().to_vec();
-        let mut cmd = Command::default();
-        c.command(&sample(&pose), &mut cmd, &mut Notices::default()).unwrap();
+        let (mut c, cmd) = commanding(&hand, hand.pose("fist").unwrap());
         let mut action = Action::Continue;
         let mut cycles = 0;
         // Tendon 0's spool stays 200 ticks short of its goal, not turning.
@@ -768,9 +773,7 @@ mod tests {
     #[test]
     fn a_missing_reply_freezes_and_keeps_the_last_tension() {
         let hand = finger();
-        let mut c = core(&hand, LoopOptions::default());
-        let mut cmd = Command::default();
-        c.command(&sample(&hand.rest_pose()), &mut cmd, &mut Notices::default()).unwrap();
+        let (mut c, cmd) = commanding(&hand, &hand.rest_pose());
         let at = Duration::from_millis(5);
         let r = readings_at(&c, &cmd, 6.0, at);
         c.estimate_tensions(&r);
@@ -786,9 +789,7 @@ mod tests {
     #[test]
     fn the_first_move_winds_slack_in_along_a_ramp() {
         let hand = finger();
-        let mut c = core(&hand, LoopOptions::default());
-        let mut cmd = Command::default();
-        c.command(&sample(&hand.rest_pose()), &mut cmd, &mut Notices::default()).unwrap();
+        let (mut c, mut cmd) = commanding(&hand, &hand.rest_pose());
         let goals = cmd.goal_ticks.clone();
         // Spool 0 starts 400 ticks (about 4.6 mm of a 7.5 mm spool) off its goal.
         let mut from = goals.clone();

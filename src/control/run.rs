@@ -570,11 +570,12 @@ fn set_up_servo<T: Transport>(
         None => (present, 0),
     };
     let to = ServoBringUp {
+        id,
         goal_ticks: present,
         goal_current_raw: current_raw(model, goal_current_ma),
         watchdog_raw: 0,
     };
-    bring_up::engage_servo(client, id, &to).map_err(step)?;
+    bring_up::engage_servo(client, &to).map_err(step)?;
     Ok(ServoStart {
         setup: ServoSetup {
             id,
@@ -879,11 +880,12 @@ impl BusState {
             }
             let ma = core.goal_current_ma(i);
             let to = ServoBringUp {
+                id,
                 goal_ticks: present.value,
                 goal_current_raw: current_raw(s.model, ma),
                 watchdog_raw: self.watchdog_units,
             };
-            match bring_up::bring_up_servo(client, id, &to) {
+            match bring_up::bring_up_servo(client, &to) {
                 Ok(()) => {
                     self.pending_restore[i] = false;
                     notices
@@ -1146,12 +1148,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
                 self.send_command(&mut run, trajectory, cycle_start, observer)
             } else {
                 run.frozen += 1;
-                self.prepared = None;
-                let Self { client, core, bus, pending, notices, .. } = self;
-                pending.finish(core, &bus.readings, observer).map(|()| {
-                    bus.read_state(client.client_mut(), core, notices);
-                    false
-                })
+                self.read_frozen(observer)
             };
             let sent = match sent {
                 Ok(sent) => sent,
@@ -1169,9 +1166,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
             // 4. Decide.
             run.proceed = self.decide(&mut run.held_before)?;
             run.cycles += 1;
-            self.pending.target_rad.clone_from(&self.command.target_rad);
-            self.pending.goal_ticks.clone_from(&self.command.goal_ticks);
-            self.pending.cycle = Some(PendingCycle {
+            self.keep_pending(PendingCycle {
                 time_s: (cycle_start - run.start).as_secs_f64(),
                 trajectory_s: run.traj_s,
                 sent,
@@ -1185,7 +1180,33 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         if let Err(e) = pending.finish(core, &bus.readings, observer) {
             return Err(self.observer_failed(e));
         }
-        Ok(RunReport {
+        Ok(self.report(run))
+    }
+
+    /// A frozen cycle: nothing is sent (the trajectory's clock stops), the last cycle is
+    /// finished and the state read again. An error is `observer`'s.
+    fn read_frozen(
+        &mut self,
+        observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>,
+    ) -> Result<bool, ControlError> {
+        self.prepared = None;
+        let Self { client, core, bus, pending, notices, .. } = self;
+        pending.finish(core, &bus.readings, observer)?;
+        bus.read_state(client.client_mut(), core, notices);
+        Ok(false)
+    }
+
+    /// This cycle, with the command it sent, for the observer (the row is made while the
+    /// next cycle's request and reply are on the wire).
+    fn keep_pending(&mut self, cycle: PendingCycle) {
+        self.pending.target_rad.clone_from(&self.command.target_rad);
+        self.pending.goal_ticks.clone_from(&self.command.goal_ticks);
+        self.pending.cycle = Some(cycle);
+    }
+
+    /// The end of a run that went to its end.
+    fn report(&mut self, run: RunState) -> RunReport {
+        RunReport {
             timing: run.timing.report(),
             cycles: run.cycles,
             frozen_cycles: run.frozen,
@@ -1195,7 +1216,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
             notices: self.notices.take(),
             stalls: run.stalls,
             longest_stall_s: run.longest_stall.as_secs_f64(),
-        })
+        }
     }
 
     /// A run's clock and counts, its timing's room reserved; the watchdogs armed.
