@@ -1576,6 +1576,35 @@ mod tests {
     }
 
     #[test]
+    fn a_runner_that_owns_its_client_gives_it_back_with_the_hand_safe() {
+        use crate::dynamixel::ClientConfig;
+        use crate::sim::SimBus;
+        let hand = Hand::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/test-finger.ron"))
+            .unwrap();
+        let n = hand.tendon_count();
+        let mut bus = SimBus::with_servos(3_000_000, Model::Xc330T288, 1..=n as u8).unwrap();
+        for id in 1..=n as u8 {
+            bus.servo_mut(id).unwrap().configure("return_delay_time", 0).unwrap();
+        }
+        let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
+        let options = LoopOptions { expect_taut: false, ..LoopOptions::default() };
+        // No hand on this bus: the tendons read slack, which is not checked.
+        let mut controller =
+            Controller::start(Client::with_config(bus, config), &hand, &vec![None; n], options).unwrap();
+        let (trajectory, _) = controller.plan_move(&hand.rest_pose(), 0.1).unwrap();
+        let report = controller.run(&trajectory, &mut |_| Ok(())).unwrap();
+        assert!(report.cycles > 10 && report.frozen_cycles == 0, "{report:?}");
+        let safe = controller.finish();
+        assert!(safe.verified(), "{safe}");
+        let mut client = controller.into_client();
+        for id in 1..=n as u8 {
+            let torque = client.read_u8(id, address::TORQUE_ENABLE).unwrap().value;
+            let goal_current = client.read_i16(id, address::GOAL_CURRENT).unwrap().value;
+            assert!(torque == 0 || goal_current < current_raw(Model::Xc330T288, 100.0), "servo {id}");
+        }
+    }
+
+    #[test]
     fn path_ranges_cover_the_shipped_poses() {
         let hand = Hand::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/test-finger.ron"))
             .unwrap();
