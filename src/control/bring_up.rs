@@ -325,6 +325,7 @@ pub fn start<'h, C: ClientHandle>(
 /// `goal_ticks` at `goal_current_raw`, torque on, its Bus Watchdog at `watchdog_raw`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ServoBringUp {
+    /// The servo.
     pub id: u8,
     /// Goal Position (raw, the servo's own frame).
     pub goal_ticks: i32,
@@ -338,13 +339,21 @@ pub struct ServoBringUp {
 /// One step of a servo's bring-up, in order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BringUpStep {
+    /// Torque Enable 0.
     TorqueOff,
+    /// Bus Watchdog 0.
     WatchdogClear,
+    /// Operating Mode read.
     OperatingModeRead,
+    /// Operating Mode 5 written.
     OperatingMode,
+    /// Goal Position written.
     GoalPosition,
+    /// Goal Current written.
     GoalCurrent,
+    /// Torque Enable 1.
     TorqueOn,
+    /// Bus Watchdog armed.
     WatchdogArm,
 }
 
@@ -368,7 +377,9 @@ impl BringUpStep {
 #[derive(Debug, thiserror::Error)]
 #[error("{}: {source}", step.what())]
 pub struct BringUpFailed {
+    /// The step that failed (those before it were taken).
     pub step: BringUpStep,
+    /// What the bus said.
     #[source]
     pub source: DriverError,
 }

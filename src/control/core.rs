@@ -50,11 +50,16 @@ pub struct ServoSetup {
 pub struct Readings {
     /// Present position; `None`: no (or a short) reply this cycle.
     pub ticks: Vec<Option<i32>>,
+    /// Present current (mA); `None` as `ticks`.
     pub current_ma: Vec<Option<f64>>,
+    /// Present velocity of the spool (rad/s).
     pub speed_rad_s: Vec<f64>,
     /// When the last good reply came (transport clock).
     pub read_at: Vec<Option<Duration>>,
+    /// Hardware Error Status (read when a reply raises its alert bit; 0 otherwise).
     pub hardware_error: Vec<u8>,
+    /// Present temperature (degrees C), read one servo per cycle and for alerting or
+    /// cooling ones.
     pub temperature_c: Vec<f64>,
 }
 
@@ -212,14 +217,17 @@ impl<'h> ControlCore<'h> {
         })
     }
 
+    /// The hand it drives.
     pub fn hand(&self) -> &'h Hand {
         self.hand
     }
 
+    /// The loop's options it was made with.
     pub fn options(&self) -> &LoopOptions {
         &self.options
     }
 
+    /// Every servo, in tendon order.
     pub fn servos(&self) -> &[ServoSetup] {
         &self.servos
     }

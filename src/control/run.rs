@@ -244,8 +244,11 @@ struct PreparedCommand {
 /// [`Controller::into_client`]), or one lent to it (`&mut Client`), which stays the
 /// caller's however the start ends.
 pub trait ClientHandle {
+    /// The transport under the client.
     type Transport: Transport;
+    /// The client, to look at.
     fn client(&self) -> &Client<Self::Transport>;
+    /// The client, to talk on the bus with.
     fn client_mut(&mut self) -> &mut Client<Self::Transport>;
 }
 
