@@ -7,8 +7,9 @@
 //! ([`timing`]); the typing hand's keyboard layout and press/release plan
 //! ([`keyboard`]) and its fingertip IK on a hand model ([`typing`]); one cycle's
 //! computation without I/O, from trajectory sample and readings to goals, estimate and
-//! faults ([`core`]); and the checks of a move's options against the hand, made before
-//! anything reaches the bus ([`check`]).
+//! faults ([`core`]); the checks of a move's options against the hand, made before
+//! anything reaches the bus ([`check`]); a move's target from what a front end names
+//! ([`target`]), and the remedies shown under an error that stopped the hand ([`hint`]).
 //!
 //! Before it, [`bring_up`] checks that the bus is the hand's and holds the one servo
 //! bring-up sequence. The runner that joins the core to the bus is [`run`]
@@ -23,6 +24,7 @@ pub mod check;
 pub mod core;
 pub mod error;
 pub mod fault;
+pub mod hint;
 pub mod interrupt;
 pub mod keyboard;
 pub mod log;
@@ -30,6 +32,7 @@ pub mod notices;
 pub mod run;
 pub mod safe_state;
 pub mod safety;
+pub mod target;
 pub mod timing;
 pub mod trajectory;
 pub mod typing;

@@ -17,7 +17,9 @@ use crate::control::ControlError;
 /// What a clamped value is.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Channel {
+    /// A joint, by name (values in radians).
     Joint(String),
+    /// A tendon, by name (lengths in mm).
     Tendon(String),
 }
 
@@ -38,18 +40,33 @@ pub enum Limit {
     /// The channel's own maximum.
     Max(f64),
     /// A coupled joint set from its leader: `follower = ratio * leader + offset`.
-    Coupling { leader: String },
+    Coupling {
+        /// The leader joint's name.
+        leader: String,
+    },
     /// The abduction range allowed at the present MCP flexion.
-    Abduction { flexion_rad: f64, min_rad: f64, max_rad: f64 },
+    Abduction {
+        /// The MCP flexion the range was taken at, in radians.
+        flexion_rad: f64,
+        /// The lowest abduction allowed there, in radians.
+        min_rad: f64,
+        /// The highest abduction allowed there, in radians.
+        max_rad: f64,
+    },
 }
 
 /// One value a limiter changed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Clamped {
+    /// The value's index in the command vector.
     pub index: usize,
+    /// What the value is.
     pub channel: Channel,
+    /// The value asked for (rad, mm or mA, as the channel).
     pub requested: f64,
+    /// The value sent instead.
     pub applied: f64,
+    /// The limit that moved it.
     pub limit: Limit,
 }
 
@@ -77,8 +94,11 @@ pub trait Limiter {
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct NamedRange {
+    /// The joint's or tendon's name.
     pub name: String,
+    /// The lowest value allowed (rad for joints, mm for tendons).
     pub min: f64,
+    /// The highest value allowed (rad for joints, mm for tendons).
     pub max: f64,
 }
 
@@ -137,8 +157,11 @@ fn original(reports: &[Clamped], index: usize, present: f64) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct AbductionPoint {
+    /// The MCP flexion angle, in radians.
     pub flexion_rad: f64,
+    /// The lowest abduction allowed at it, in radians.
     pub min_rad: f64,
+    /// The highest abduction allowed at it, in radians.
     pub max_rad: f64,
 }
 
@@ -240,9 +263,13 @@ impl AbductionConstraint {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Coupling {
+    /// Index of the coupled joint in the joint vector.
     pub follower: usize,
+    /// Index of the joint it follows.
     pub leader: usize,
+    /// How far the follower turns per radian of the leader.
     pub ratio: f64,
+    /// The follower's angle when the leader is at zero, in radians.
     pub offset_rad: f64,
 }
 
@@ -259,6 +286,8 @@ pub struct JointLimiter {
 }
 
 impl JointLimiter {
+    /// A limiter over the joints named by `ranges` (radians), in that order; refuses a bad range, a coupling
+    /// or constraint naming no joint, or a chain of couplings.
     pub fn new(
         ranges: Vec<NamedRange>,
         couplings: Vec<Coupling>,
@@ -297,6 +326,7 @@ impl JointLimiter {
         Ok(Self { names, ranges, couplings, abduction })
     }
 
+    /// The joints' names, in command order.
     pub fn joint_names(&self) -> &[String] {
         &self.names
     }
@@ -368,6 +398,7 @@ impl LengthLimiter {
         Ok(Self { names, ranges: ranges_mm })
     }
 
+    /// The tendons' names, in command order.
     pub fn tendon_names(&self) -> &[String] {
         &self.names
     }
