@@ -43,12 +43,13 @@ use super::file::{Backup, MeasuredOver, Recorded};
 use super::fit::{fit_spool, GuardFailure, Guards, RedriveDecision, RedrivePolicy, TautDetector};
 use super::{CalibError, CalibPoint, SaveOptions, ServoInfo, TendonCalib};
 use crate::bus::Transport;
+use crate::control::bring_up::{bring_up_servo, BringUpStep, ServoBringUp};
 use crate::control::fault::SafeState;
 use crate::control::interrupt::StopCause;
 use crate::control::safe_state::{self, SafeReport, SafeServo};
 use crate::dynamixel::control_table::{
-    Model, OperatingMode, BUS_WATCHDOG, CURRENT_LIMIT, GOAL_CURRENT, GOAL_POSITION, LED, OPERATING_MODE,
-    PRESENT_CURRENT, PRESENT_POSITION, TORQUE_ENABLE,
+    Model, BUS_WATCHDOG, CURRENT_LIMIT, GOAL_CURRENT, GOAL_POSITION, LED, PRESENT_CURRENT, PRESENT_POSITION,
+    TORQUE_ENABLE,
 };
 use crate::dynamixel::{Client, DriverError};
 use crate::hand::Hand;
@@ -395,28 +396,32 @@ impl<T: Transport> Rig<'_, T> {
         Ok(sum / 4.0)
     }
 
-    /// Mode 5 at the search current, holding where it is.
+    /// Current-based position control at the search current, holding where it is: the
+    /// servo bring-up ([`bring_up_servo`]), retried whole after a lost reply.
     fn prepare(&mut self, s: usize) -> Result<i32, CalibError> {
         let sv = self.spools[s].servo;
         let id = sv.id;
-        self.client.write(id, TORQUE_ENABLE, 0).map_err(bus_err(id, "turning torque off"))?;
-        self.client
-            .write(id, OPERATING_MODE, OperatingMode::CurrentBasedPosition.raw())
-            .map_err(bus_err(id, "setting current-based position mode"))?;
         // A configured Bus Watchdog stays on, widened to a second for the run: a loaded
         // host may pause longer than 100 ms, and a tripped servo refuses every goal.
         let watchdog = self.client.read(id, BUS_WATCHDOG).map_err(bus_err(id, "reading Bus Watchdog"))?.value;
         self.spools[s].watchdog_raw = watchdog;
-        if watchdog != 0 {
-            self.client.write(id, BUS_WATCHDOG, 0).map_err(bus_err(id, "clearing Bus Watchdog"))?;
-            self.client
-                .write(id, BUS_WATCHDOG, CALIBRATION_WATCHDOG_RAW)
-                .map_err(bus_err(id, "widening Bus Watchdog"))?;
-        }
-        self.set_current(s, self.options.search_current_ma)?;
+        let ma = self.safe_current_ma(s, self.options.search_current_ma);
         let here = self.position(s)?;
-        self.set_goal(s, here)?;
-        self.client.write(id, TORQUE_ENABLE, 1).map_err(bus_err(id, "turning torque on"))?;
+        self.check_stop()?;
+        let to = ServoBringUp {
+            id,
+            goal_ticks: here,
+            goal_current_raw: (ma / sv.ma_per_lsb).round() as i16,
+            watchdog_raw: if watchdog != 0 { CALIBRATION_WATCHDOG_RAW } else { 0 },
+        };
+        let mut failed = BringUpStep::TorqueOff;
+        with_retries(self.client, |c| {
+            bring_up_servo(c, &to).map_err(|f| {
+                failed = f.step;
+                f.source
+            })
+        })
+        .map_err(bus_err(id, failed.what()))?;
         Ok(here)
     }
 

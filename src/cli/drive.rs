@@ -149,6 +149,9 @@ fn with_remedy(e: CalibError, port: &str) -> anyhow::Error {
     }
 }
 
+/// The controller as `move` and `type` run it: on the serial port, lent to it.
+pub type LoopController<'h, 'c> = Controller<'h, &'c mut Client<SerialTransport>>;
+
 /// Drives `hand` over `bus` through one trajectory: the spools, the bus check, the log, the
 /// stop flag, the port, the bring-up; then, inside the controller's guard, `plan` (from the
 /// started controller) and the run; then the end ([`finish_run`]), `done` judging a run that
@@ -157,7 +160,7 @@ pub fn drive(
     hand: &Hand,
     bus: &BusOptions,
     loop_args: &LoopArgs,
-    plan: impl FnOnce(&Controller<'_>) -> Result<Trajectory, ControlError>,
+    plan: impl FnOnce(&LoopController<'_, '_>) -> Result<Trajectory, ControlError>,
     done: impl FnOnce(&RunReport, &Trajectory) -> ExitCode,
 ) -> anyhow::Result<ExitCode> {
     let spools = loop_args.spools(hand, &bus.port)?;
@@ -171,20 +174,20 @@ pub fn drive(
         Err(e) => return stopped(hand, measured, e),
     };
     controller.set_stop_flag(stop);
-    let outcome = controller.guard(&mut client, |controller, client| {
+    let outcome = controller.guard(|controller| {
         print_caps(controller);
         let trajectory = plan(controller)?;
-        let report = controller.run(client, &trajectory, &mut |v| match log.as_mut() {
+        let report = controller.run(&trajectory, &mut |v| match log.as_mut() {
             Some(l) => write_row(l, v),
             None => Ok(()),
         })?;
         Ok((report, trajectory))
     });
-    finish_run(hand, measured, &mut controller, &mut client, log.as_mut(), outcome, done)
+    finish_run(hand, measured, &mut controller, log.as_mut(), outcome, done)
 }
 
 /// Says which servos' Goal Current the set-up capped below `--goal-current`.
-fn print_caps(controller: &Controller<'_>) {
+fn print_caps(controller: &LoopController<'_, '_>) {
     for cap in controller.goal_current_caps() {
         eprintln!("note: {cap}");
     }
@@ -228,11 +231,10 @@ fn write_row<W: std::io::Write>(log: &mut CycleLog<W>, v: &CycleView<'_>) -> Res
 /// The end of a command that ran the loop: on success `done` says how it went (reached or
 /// not), then the hand goes to its safe state and is read back; an error carries its own
 /// safe state. Notices, the safe state and the exit status are printed here.
-fn finish_run<T: tendon::bus::Transport, W: std::io::Write>(
+fn finish_run<W: std::io::Write>(
     hand: &Hand,
     measured: &[Option<MeasuredSpool>],
-    controller: &mut Controller<'_>,
-    client: &mut Client<T>,
+    controller: &mut LoopController<'_, '_>,
     log: Option<&mut CycleLog<W>>,
     outcome: Result<(RunReport, Trajectory), ControlError>,
     done: impl FnOnce(&RunReport, &Trajectory) -> ExitCode,
@@ -242,7 +244,7 @@ fn finish_run<T: tendon::bus::Transport, W: std::io::Write>(
         Ok((report, trajectory)) => {
             // Safe first: printing can panic too (a closed stdout), and nothing is left
             // for it to skip then.
-            let safe = controller.finish(client);
+            let safe = controller.finish();
             print_report(hand, &report);
             let code = done(&report, &trajectory);
             if let Err(e) = &flushed {

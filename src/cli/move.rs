@@ -82,7 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     check_tolerance_deg(args.tolerance_deg).context("--tolerance-deg")?;
     let target = target(&hand, &args.target)?;
     let duration_s = args.loop_args.duration;
-    let plan = |controller: &tendon::control::run::Controller<'_>| {
+    let plan = |controller: &crate::cli::drive::LoopController<'_, '_>| {
         let (trajectory, clamps) = controller.plan_move(&target, duration_s)?;
         for c in &clamps {
             println!("clamped: {c}");

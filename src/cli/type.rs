@@ -97,7 +97,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         println!("plan only (no --port): {:.2} s of typing", plan.duration_s);
         return Ok(untyped(&summary, ExitCode::SUCCESS));
     };
-    let plan_run = |controller: &tendon::control::run::Controller<'_>| {
+    let plan_run = |controller: &crate::cli::drive::LoopController<'_, '_>| {
         Ok(typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?.0)
     };
     drive(&hand, &bus, &args.loop_args, plan_run, |_, _| untyped(&summary, ExitCode::SUCCESS))
