@@ -1,0 +1,18 @@
+//! The `tendon` command end to end, as a user runs it: the bus subcommands, `move`, `type`,
+//! `calibrate` over `tendon sim` on a pty, the argument checks, honest port messages, and
+//! `solve`, `render`, `export` without a bus.
+
+#[path = "../support"]
+mod support {
+    pub mod sim_process;
+}
+
+mod bus_commands_pty;
+mod calibrate_pty;
+mod checks_pty;
+mod identity_pty;
+mod move_pty;
+mod port_pty;
+mod python_sdk_alongside_pty;
+mod solve_render_export;
+mod type_pty;

@@ -1,0 +1,12 @@
+//! The control loop (`control`) on the in-process simulated bus: bring-up, poses, limits,
+//! faults, typing (with a wrist), and no allocation in the steady-state cycle.
+
+#[path = "../support"]
+mod support {
+    pub mod hands;
+}
+
+mod bring_up;
+mod loop_sim;
+mod no_alloc;
+mod typing_wrist;

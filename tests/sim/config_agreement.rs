@@ -1,0 +1,77 @@
+//! Two layers checked against each other: the servo configuration's register list agrees
+//! with the control tables, and every configuration file in
+//! `firmware-config/` is accepted, write by write, by virtual servos that refuse what
+//! real ones refuse, and reads back as written.
+
+use crate::support::packets as sim_support;
+
+use std::path::Path;
+
+use sim_support::*;
+use tendon::config::models::MODELS;
+use tendon::config::registers::{register_writes, Area as ConfigArea, CONFIG_REGISTERS};
+use tendon::config::ServoConfigFile;
+use tendon::dynamixel::control_table::{Area, Model};
+use tendon::sim::SimBus;
+
+#[test]
+fn config_registers_agree_with_the_control_tables() {
+    for limits in MODELS.iter() {
+        // The model facts are read from the tables; the register list is the config's own.
+        let model = Model::from_number(limits.model_number).expect("a model the tables know");
+        let table = model.table();
+        for r in CONFIG_REGISTERS {
+            let t = table.register(r.name).unwrap_or_else(|| panic!("{model} lacks {}", r.name));
+            assert_eq!((t.address, t.size), (r.address, r.size), "{model} {}", r.name);
+            let area = if r.area == ConfigArea::Eeprom { Area::Eeprom } else { Area::Ram };
+            assert_eq!(t.area, area, "{model} {}", r.name);
+        }
+    }
+}
+
+#[test]
+fn every_firmware_config_is_accepted_by_the_virtual_servos() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware-config");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
+        .collect();
+    files.sort();
+    assert!(!files.is_empty());
+    for path in files {
+        let file = ServoConfigFile::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        for servo in &file.servos {
+            let model = Model::from_name(&servo.model).unwrap();
+            let mut bus = SimBus::with_servos(servo.baud, model, [servo.id]).unwrap();
+            // Torque on first: the configuration's own order must turn it off before EEPROM.
+            assert_eq!(write(&mut bus, servo.id, 64, &[1]).unwrap().error, 0);
+            let writes = register_writes(servo).unwrap();
+            for w in &writes {
+                let reply = write(&mut bus, servo.id, w.register.address, &w.data());
+                let error = reply.map_or(0, |r| r.error);
+                assert_eq!(
+                    error,
+                    0,
+                    "{}: servo {}: {} = {} refused",
+                    path.display(),
+                    servo.id,
+                    w.register.name,
+                    w.shown
+                );
+            }
+            for w in &writes {
+                let got = read(&mut bus, servo.id, w.register.address, u16::from(w.register.size))
+                    .unwrap_or_else(|| panic!("{}: servo {} silent", path.display(), servo.id));
+                assert_eq!(
+                    got.data,
+                    w.data(),
+                    "{}: servo {}: {} reads back",
+                    path.display(),
+                    servo.id,
+                    w.register.name
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,188 @@
+//! The exported MJCF against MuJoCo itself: for every shipped hand, MuJoCo's tendon lengths
+//! and moment arms (`-ten_J`) at random poses within the limits must equal ours. Runs
+//! `tests/python/check_mjcf.py` (needs python3 with `mujoco` and `numpy`, installed by
+//! `scripts/test.sh`); without them the test fails under CI (env `CI` set) and is skipped
+//! with a loud message otherwise.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use tendon::export::MJCF_METRES_PER_MM;
+use tendon::hand::{Hand, Routing};
+use tendon::solve::{self, Forward};
+
+use crate::support::finger_on_a_wrist::finger_on_a_wrist;
+
+const SHIPPED: [&str; 3] = ["test-finger.ron", "robot-hand.ron", "human.ron"];
+
+const POSES: usize = 8;
+/// Tendons MuJoCo measures exactly as we do (straight segments, fixed tendons).
+const EXACT_TOLERANCE_MM: f64 = 1e-6;
+/// Tendons whose far muscle is a site 1e6 m away: the straight segment from it differs from
+/// our projection by lateral² / (2 distance), under 2e-6 mm, plus rounding at that distance.
+const FAR_MUSCLE_TOLERANCE_MM: f64 = 1e-5;
+
+fn manifest(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// xorshift64*: the same poses on every run.
+struct Rng(u64);
+impl Rng {
+    fn unit(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Random poses within the joint limits, the abduction limit and the couplings.
+fn poses(hand: &Hand, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = Rng(seed);
+    let mut out = vec![hand.rest_pose()];
+    while out.len() < POSES {
+        let mut q: Vec<f64> = hand
+            .joints
+            .iter()
+            .map(|info| {
+                let j = hand.joint(info);
+                j.min_rad + rng.unit() * (j.max_rad - j.min_rad)
+            })
+            .collect();
+        for (ci, c) in hand.chains.iter().enumerate() {
+            c.model.clamp(&mut q[hand.chain_joints(ci)]);
+        }
+        hand.check_pose(&q).unwrap();
+        out.push(q);
+    }
+    out
+}
+
+fn json_str(s: &str) -> String {
+    let mut o = String::from("\"");
+    for ch in s.chars() {
+        match ch {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(o, "\\u{:04x}", c as u32);
+            }
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
+fn json_list<T>(items: impl IntoIterator<Item = T>, f: impl Fn(T) -> String) -> String {
+    format!("[{}]", items.into_iter().map(f).collect::<Vec<_>>().join(", "))
+}
+
+/// EXPECTED.json for `check_mjcf.py`: names, limits, and our lengths and moment arms.
+fn expected_json(hand: &Hand, seed: u64) -> String {
+    let mut f = Forward::new(hand);
+    let tolerance: Vec<f64> = hand
+        .tendons
+        .iter()
+        .map(|t| match hand.chains[t.chain].model.tendons[t.local] {
+            Routing::Path { muscle_toward: Some(_), .. } => FAR_MUSCLE_TOLERANCE_MM,
+            _ => EXACT_TOLERANCE_MM,
+        })
+        .collect();
+    let mut poses_json = Vec::new();
+    for q in poses(hand, seed) {
+        solve::forward(hand, &q, &mut f).unwrap();
+        let arms = json_list(0..hand.tendon_count(), |t| {
+            json_list(f.moment_arms.row(t).iter(), |v| format!("{v:e}"))
+        });
+        poses_json.push(format!(
+            "{{\"q_rad\": {}, \"lengths_mm\": {}, \"arms_mm\": {arms}}}",
+            json_list(q.iter(), |v| format!("{v:e}")),
+            json_list(f.lengths_mm.iter(), |v| format!("{v:e}")),
+        ));
+    }
+    format!(
+        "{{\"hand\": {}, \"model_unit_mm\": {:e}, \"joints\": {}, \"limits_rad\": {}, \"tendons\": {}, \
+         \"tolerance_length_mm\": {}, \"tolerance_arm_mm\": {}, \"couplings\": {}, \"keyframes\": {}, \"poses\": [{}]}}\n",
+        json_str(&hand.name),
+        1.0 / MJCF_METRES_PER_MM,
+        json_list(&hand.joints, |j| json_str(&j.name)),
+        json_list(&hand.joints, |j| {
+            let m = hand.joint(j);
+            format!("[{:e}, {:e}]", m.min_rad, m.max_rad)
+        }),
+        json_list(&hand.tendons, |t| json_str(&t.name)),
+        json_list(&tolerance, |v| format!("{v:e}")),
+        json_list(&tolerance, |v| format!("{v:e}")),
+        json_list(hand.chains.iter().filter_map(|c| c.model.coupling.map(|cp| (c, cp))), |(c, cp)| {
+            format!(
+                "[{}, {}, {:e}]",
+                json_str(&hand.joints[c.first_joint + cp.follower].name),
+                json_str(&hand.joints[c.first_joint + cp.leader].name),
+                cp.ratio
+            )
+        }),
+        json_list(&hand.poses, |p| format!(
+            "{{\"name\": {}, \"q_rad\": {}}}",
+            json_str(&p.name),
+            json_list(p.joints_rad.iter(), |v| format!("{v:e}"))
+        )),
+        poses_json.join(",\n  "),
+    )
+}
+
+#[test]
+fn mujoco_computes_our_tendon_lengths_and_moment_arms_for_every_shipped_hand_and_a_wrist() {
+    let dir = std::env::temp_dir().join(format!("tendon-mjcf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let script = manifest("tests/python/check_mjcf.py");
+    let mut failures = Vec::new();
+    let mut hands: Vec<Hand> =
+        SHIPPED.iter().map(|file| Hand::load(manifest(&format!("hands/{file}"))).unwrap()).collect();
+    let mut on_wrist = finger_on_a_wrist();
+    on_wrist.name = "test-finger-on-a-wrist".into();
+    hands.push(on_wrist);
+    for (i, hand) in hands.iter().enumerate() {
+        let xml = dir.join(format!("{}.xml", hand.name));
+        let expected = dir.join(format!("{}.json", hand.name));
+        std::fs::write(&xml, tendon::export::mjcf(hand)).unwrap();
+        std::fs::write(&expected, expected_json(hand, 0x9e37_79b9_7f4a_7c15 ^ (i as u64 + 1))).unwrap();
+        let out = match Command::new("python3").arg(&script).arg(&xml).arg(&expected).output() {
+            Ok(out) => out,
+            Err(e) => {
+                skip_or_fail(&format!("cannot run python3: {e}"));
+                return;
+            }
+        };
+        print!("{}", String::from_utf8_lossy(&out.stdout));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        match out.status.code() {
+            Some(0) => {}
+            Some(3) => {
+                skip_or_fail(stderr.trim());
+                return;
+            }
+            _ => failures.push(format!("{}: {}\n{stderr}", hand.name, out.status)),
+        }
+    }
+    if failures.is_empty() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    assert!(failures.is_empty(), "MuJoCo disagrees with the forward solve:\n{}", failures.join("\n"));
+}
+
+fn skip_or_fail(why: &str) {
+    if std::env::var_os("CI").is_some() {
+        panic!("the MuJoCo comparison cannot run under CI: {why} (scripts/test.sh installs tests/python/requirements.txt)");
+    }
+    // Straight to the stderr stream: the test harness captures `eprintln!`, and a skip must
+    // be seen.
+    use std::io::Write as _;
+    let _ = write!(
+        std::io::stderr(),
+        "\n*** SKIPPED the MuJoCo comparison of the MJCF export: {why}\n\
+         *** install with: python3 -m pip install -r tests/python/requirements.txt\n\n"
+    );
+}
