@@ -5,12 +5,15 @@
 //! are not; no good measurement is ever lost; the run after a stopped or killed one
 //! returns the hand to its rest pose and measures every tendon again.
 
+use crate::support::paths::repo_path;
+
 use std::cell::Cell;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use crate::support::tampered::{Tamper, Tampered};
 use tendon::bus::{Instant, Transport, TransportError};
 use tendon::calib::file as calib_file;
 use tendon::calib::procedure::{calibrate, CalibrateOptions, CalibrationRun, Progress, RunStop};
@@ -21,16 +24,12 @@ use tendon::dynamixel::{Client, Protocol};
 use tendon::hand::Hand;
 use tendon::sim::{Scenario, SimBus};
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
 fn finger() -> Hand {
-    Hand::load(root().join("hands/test-finger.ron")).unwrap()
+    Hand::load(repo_path("hands/test-finger.ron")).unwrap()
 }
 
 fn finger_scenario() -> Scenario {
-    Scenario::load(&root().join("sim/test-finger.ron")).unwrap()
+    Scenario::load(&repo_path("sim/test-finger.ron")).unwrap()
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -49,44 +48,32 @@ enum Then {
     Stop(&'static AtomicBool),
 }
 
-/// The simulated bus behind a countdown of host writes, armed from a test's progress
-/// callback; when it acts it notes the time.
+/// A countdown of host writes, armed from a test's progress callback; when it acts it
+/// notes the time.
 struct Wire {
-    bus: SimBus,
     countdown: Rc<Cell<Option<u32>>>,
     then: Then,
     acted_at: Rc<Cell<Option<Duration>>>,
     dead: bool,
 }
 
-impl Wire {
-    fn gone(&self) -> TransportError {
-        TransportError::Disconnected { port: "wire".into() }
-    }
+fn gone() -> TransportError {
+    TransportError::Disconnected { port: "wire".into() }
 }
 
-impl Transport for Wire {
-    fn name(&self) -> &str {
-        self.bus.name()
-    }
-    fn baud_rate(&self) -> u32 {
-        self.bus.baud_rate()
-    }
-    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
-        self.bus.set_baud_rate(baud)
-    }
-    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+impl Tamper for Wire {
+    fn write(&mut self, bus: &mut SimBus, _: &[u8], _: &mut Vec<u8>) -> Result<bool, TransportError> {
         if self.dead {
-            return Err(self.gone());
+            return Err(gone());
         }
         match self.countdown.get() {
             Some(0) => {
                 self.countdown.set(None);
-                self.acted_at.set(Some(self.bus.now().0));
+                self.acted_at.set(Some(bus.now().0));
                 match self.then {
                     Then::Die => {
                         self.dead = true;
-                        return Err(self.gone());
+                        return Err(gone());
                     }
                     Then::Stop(flag) => flag.store(true, Ordering::SeqCst),
                 }
@@ -94,28 +81,18 @@ impl Transport for Wire {
             Some(n) => self.countdown.set(Some(n - 1)),
             None => {}
         }
-        self.bus.write_all(bytes)
+        Ok(true)
     }
-    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
+    fn read(&mut self, bus: &mut SimBus, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
         if self.dead {
-            return Err(self.gone());
+            return Err(gone());
         }
-        self.bus.read(buf, deadline)
-    }
-    fn discard_input(&mut self) -> Result<(), TransportError> {
-        self.bus.discard_input()
-    }
-    fn now(&self) -> Instant {
-        self.bus.now()
-    }
-    fn sleep(&mut self, d: Duration) {
-        // The world goes on while nobody talks to it.
-        self.bus.sleep(d)
+        bus.read(buf, deadline)
     }
 }
 
 struct Rig {
-    client: Client<Wire>,
+    client: Client<Tampered<Wire>>,
     countdown: Rc<Cell<Option<u32>>>,
     acted_at: Rc<Cell<Option<Duration>>>,
 }
@@ -123,14 +100,8 @@ struct Rig {
 fn rig(scenario: &Scenario, then: Then) -> Rig {
     let countdown = Rc::new(Cell::new(None));
     let acted_at = Rc::new(Cell::new(None));
-    let wire = Wire {
-        bus: scenario.build_bus().unwrap(),
-        countdown: countdown.clone(),
-        then,
-        acted_at: acted_at.clone(),
-        dead: false,
-    };
-    let mut client = Client::new(wire, Protocol::V2);
+    let wire = Wire { countdown: countdown.clone(), then, acted_at: acted_at.clone(), dead: false };
+    let mut client = Client::new(Tampered::new(scenario.build_bus().unwrap(), wire), Protocol::V2);
     client.config_mut().return_delay_us = 0;
     Rig { client, countdown, acted_at }
 }
@@ -364,7 +335,7 @@ fn an_output_file_that_cannot_take_the_result_is_refused_before_anything_is_sent
     assert_eq!(std::fs::read_to_string(&corrupt).unwrap(), text, "left as it was");
 
     let other_hand = dir.join("other.ron");
-    let mut file = calib_file::load(&root().join("calib/robot-hand.ron")).unwrap();
+    let mut file = calib_file::load(&repo_path("calib/robot-hand.ron")).unwrap();
     file.tendons.truncate(1);
     calib_file::save(&other_hand, &file, Default::default()).unwrap();
     assert!(matches!(refused(other_hand), CalibError::HandMismatch { .. }));

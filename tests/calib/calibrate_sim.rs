@@ -3,7 +3,7 @@
 //! scenario, never from the controller, and must be recovered within 0.2 mm of tendon and
 //! 1 % for several seeds; a snapped tendon fails alone.
 
-use std::path::Path;
+use crate::support::paths::repo_path;
 
 use tendon::calib::file as calib_file;
 use tendon::calib::procedure::{calibrate, CalibrateOptions, CalibrationRun, Progress};
@@ -13,12 +13,8 @@ use tendon::dynamixel::{Client, Protocol};
 use tendon::hand::Hand;
 use tendon::sim::{Scenario, SimBus};
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
 fn finger() -> Hand {
-    Hand::load(root().join("hands/test-finger.ron")).unwrap()
+    Hand::load(repo_path("hands/test-finger.ron")).unwrap()
 }
 
 fn rig(scenario: &Scenario) -> Client<SimBus> {
@@ -76,7 +72,7 @@ fn check_recovers_on(hand: &Hand, scenario: &Scenario, label: &str) {
 }
 
 fn finger_scenario() -> Scenario {
-    Scenario::load(&root().join("sim/test-finger.ron")).unwrap()
+    Scenario::load(&repo_path("sim/test-finger.ron")).unwrap()
 }
 
 #[test]
@@ -260,7 +256,7 @@ fn a_silent_servo_fails_its_tendon_and_the_ones_it_holds_not_the_run() {
 fn the_fault_scenario_ends_with_each_tendon_failed_for_its_own_reason() {
     // sim/faults.ron: a noisy line with late replies, servo 4 silent, 2 overheating, 3
     // jammed after 5 s, the deep flexor snapping at 8 s, servo 5 over its supply limit.
-    let scenario = Scenario::load(&root().join("sim/faults.ron")).unwrap();
+    let scenario = Scenario::load(&repo_path("sim/faults.ron")).unwrap();
     let hand = finger();
     let mut client = rig(&scenario);
     let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
@@ -287,8 +283,8 @@ fn every_robot_hand_tendon_is_calibrated_for_three_seeded_truths() {
     // The thumb's IP follows its MCP (0.9): the MCP's extension stop is where the IP meets
     // its own, which the known poses must count as a stop. Its abductor and adductor span
     // the MCP with a 1 mm arm, too weak to pin it: another tendon holds it for them.
-    let hand = Hand::load(root().join("hands/robot-hand.ron")).unwrap();
-    let shipped = Scenario::load(&root().join("sim/robot-hand.ron")).unwrap();
+    let hand = Hand::load(repo_path("hands/robot-hand.ron")).unwrap();
+    let shipped = Scenario::load(&repo_path("sim/robot-hand.ron")).unwrap();
     for seed in [2u64, 5, 9] {
         check_recovers_on(&hand, &shipped.clone().with_plant_seed(seed), &format!("robot hand, seed {seed}"));
     }

@@ -3,6 +3,12 @@
 //!
 //! `cargo test --test calib calibrate_sim -- --nocapture` prints the recovered figures.
 
+#[path = "../support"]
+mod support {
+    pub mod paths;
+    pub mod tampered;
+}
+
 mod calibrate_interrupt;
 mod calibrate_sim;
 mod pipeline;

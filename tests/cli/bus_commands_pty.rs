@@ -2,11 +2,9 @@
 //! simulator runs as `tendon sim --link` in its own process, and the controller talks
 //! to it through the serial transport, as it would to a USB adapter.
 
-use crate::support::sim_process as pty_support;
-
 use std::time::Duration;
 
-use pty_support::{tendon, SimProcess};
+use crate::support::sim_process::{tendon, SimProcess};
 use tendon::bus::serial::SerialTransport;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::{Client, ClientConfig, DriverError};

@@ -2,14 +2,13 @@
 //! the safe state (every servo read back torque off from the simulator), exits 128+N, and
 //! the file holds every tendon it measured before the signal.
 
-use crate::support::sim_process as pty_support;
-
 use std::io::{BufRead, BufReader, Read};
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use pty_support::{repo_path, tendon, SimProcess};
+use crate::support::paths::repo_path;
+use crate::support::sim_process::{tendon, SimProcess};
 use tendon::calib::file as calib_file;
 use tendon::calib::CalibStatus;
 

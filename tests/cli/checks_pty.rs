@@ -2,12 +2,10 @@
 //! commands is refused, naming the value and its range, and the simulator (logging every
 //! byte it is sent, `-v`) has seen not one byte; its servos are as they were.
 
-use crate::support::sim_process as pty_support;
-
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use pty_support::{tendon, SimProcess};
+use crate::support::sim_process::{tendon, SimProcess};
 
 /// The test-finger rig's simulator, logging every byte it is sent.
 fn logging_sim(tag: &str) -> SimProcess {
@@ -186,7 +184,7 @@ fn a_capped_goal_current_is_said_aloud() {
 fn a_hand_file_without_physical_sense_is_refused_on_load() {
     let dir = std::env::temp_dir().join(format!("tendon-checks-hand-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let shipped = std::fs::read_to_string(pty_support::repo_path("hands/test-finger.ron")).unwrap();
+    let shipped = std::fs::read_to_string(crate::support::paths::repo_path("hands/test-finger.ron")).unwrap();
     let huge = dir.join("huge.ron");
     std::fs::write(&huge, shipped.replacen("length_mm: 42.0", "length_mm: 1e200", 1)).unwrap();
     let line = shipped[..shipped.find("length_mm: 42.0").unwrap()].matches('\n').count() + 1;

@@ -4,9 +4,8 @@
 //! the hand (a tendon on another servo, an implausible radius, a failed tendon) is refused by
 //! name, and used with those tendons nominal only when `--allow-uncalibrated` says so.
 
-use crate::support::sim_process as pty_support;
-
-use pty_support::{repo_path, tendon, SimProcess};
+use crate::support::paths::repo_path;
+use crate::support::sim_process::{tendon, SimProcess};
 use tendon::calib::{CalibStatus, SaveOptions};
 
 /// `tendon move` on `sim` with `args`: (exit code, stdout, stderr).

@@ -6,9 +6,7 @@
 //! finger, with its Bus Watchdog tripped. The robot hand likewise on its own simulator, with
 //! `calib/robot-hand.ron`.
 
-use crate::support::sim_process as pty_support;
-
-use pty_support::{tendon, SimProcess};
+use crate::support::sim_process::{tendon, SimProcess};
 
 /// `tendon move --hand <hand> --port <sim>` and `args`: (success, stdout, stderr).
 fn move_hand(sim: &SimProcess, hand: &str, args: &[&str]) -> (bool, String, String) {

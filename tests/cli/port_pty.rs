@@ -2,12 +2,10 @@
 //! holds says the port is in use, and by which process; a port that vanishes mid-command
 //! (the simulator killed) is "gone", not an I/O error.
 
-use crate::support::sim_process as pty_support;
-
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use pty_support::{tendon, SimProcess};
+use crate::support::sim_process::{tendon, SimProcess};
 
 /// `tendon move` of the finger in the background, its stderr piped.
 fn spawn_move(sim: &SimProcess, duration_s: &str) -> Child {

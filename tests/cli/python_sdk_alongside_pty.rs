@@ -6,11 +6,9 @@
 //! Without python3 and the package the test fails when `CI` is set and is skipped,
 //! loudly, otherwise.
 
-use crate::support::sim_process as pty_support;
-
 use std::time::Duration;
 
-use pty_support::{run_sdk_script, skip_without_sdk, tendon, SimProcess};
+use crate::support::sim_process::{run_sdk_script, skip_without_sdk, tendon, SimProcess};
 use serde_json::{json, Value};
 use tendon::bus::serial::SerialTransport;
 use tendon::dynamixel::control_table::Model;

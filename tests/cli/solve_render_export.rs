@@ -1,6 +1,7 @@
 //! The `tendon solve`, `render` and `export` subcommands end to end: the binary's output
 //! against the library's answers, and its errors on bad input.
 
+use crate::support::paths::repo_path;
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -8,8 +9,9 @@ use serde_json::Value;
 use tendon::hand::Hand;
 use tendon::solve::{self, Forward};
 
+/// A repository file's path as an argument.
 fn manifest(rel: &str) -> String {
-    format!("{}/{rel}", env!("CARGO_MANIFEST_DIR"))
+    repo_path(rel).display().to_string()
 }
 
 fn tendon(args: &[&str]) -> Output {

@@ -2,9 +2,7 @@
 //! and says which keys were left and what to try; a text with nothing typeable is refused
 //! before the bus is touched.
 
-use crate::support::sim_process as pty_support;
-
-use pty_support::SimProcess;
+use crate::support::sim_process::SimProcess;
 
 #[test]
 fn a_text_typed_in_part_exits_non_zero_naming_the_keys_left_and_what_to_try() {

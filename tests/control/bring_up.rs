@@ -3,7 +3,7 @@
 //! servo of another model than the firmware config or the calibration says, a servo
 //! missing; and nothing is written to a bus that is refused.
 
-use std::path::Path;
+use crate::support::paths::repo_path;
 
 use tendon::calib::select::{self, SelectOptions};
 use tendon::config::ServoConfigFile;
@@ -18,16 +18,12 @@ use tendon::sim::{Scenario, SimBus};
 const XC330: u16 = 1220;
 const XL330: u16 = 1200;
 
-fn repo(relative: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
-}
-
 fn hand(name: &str) -> Hand {
-    Hand::load(repo(&format!("hands/{name}.ron"))).unwrap()
+    Hand::load(repo_path(&format!("hands/{name}.ron"))).unwrap()
 }
 
 fn config(name: &str) -> (ServoConfigFile, std::path::PathBuf) {
-    let path = repo(&format!("firmware-config/{name}.ron"));
+    let path = repo_path(&format!("firmware-config/{name}.ron"));
     (ServoConfigFile::load(&path).unwrap(), path)
 }
 
@@ -46,7 +42,7 @@ fn bare_bus(ids: std::ops::RangeInclusive<u8>) -> SimBus {
 
 /// The shipped scenario of `name`, with servo `id` of `model`.
 fn scenario_bus(name: &str, with: Option<(u8, &str)>) -> SimBus {
-    let mut s = Scenario::load(&repo(&format!("sim/{name}.ron"))).unwrap();
+    let mut s = Scenario::load(&repo_path(&format!("sim/{name}.ron"))).unwrap();
     if let Some((id, model)) = with {
         s.servos.iter_mut().find(|sv| sv.id == id).unwrap().model = model.into();
     }
@@ -139,7 +135,7 @@ fn a_servo_of_another_model_than_the_firmware_config_says_is_refused() {
 #[test]
 fn a_servo_of_another_model_than_its_calibration_was_measured_on_is_refused() {
     let finger = hand("test-finger");
-    let calib_path = repo("calib/test-finger.ron");
+    let calib_path = repo_path("calib/test-finger.ron");
     let file = tendon::calib::file::load(&calib_path).unwrap();
     let spools = select::for_hand(&file, &calib_path, &finger, &SelectOptions::default()).unwrap();
     // No firmware config: the calibration's models are the expectation.

@@ -1,6 +1,8 @@
 //! The control loop on the simulated bus: poses reached, limits clamped before anything is
 //! sent, faults ending in the safe state, typing.
 
+use crate::support::paths::repo_path;
+
 use tendon::bus::Transport;
 use tendon::control::run::{self, address, Controller, CycleView, LoopOptions};
 use tendon::control::trajectory::Trajectory;
@@ -16,7 +18,7 @@ use tendon::solve::{Equilibrium, SimultaneousMode, SimultaneousOptions};
 use tendon::spool::{MeasuredSpool, SpoolMap, Winding};
 
 fn robot_hand() -> Hand {
-    Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap()
+    Hand::load(repo_path("hands/robot-hand.ron")).unwrap()
 }
 
 fn client_config() -> ClientConfig {
@@ -143,7 +145,7 @@ fn a_target_past_a_joint_limit_is_clamped_before_anything_is_sent() {
 /// plant's hidden truth; calibration's own accuracy is the calibration tests' business).
 /// The controller does not see the true tendon stiffness or slack.
 fn robot_hand_plant() -> (SimBus, Vec<Option<MeasuredSpool>>) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/robot-hand.ron");
+    let path = repo_path("sim/robot-hand.ron");
     let mut scenario = Scenario::load(&path).unwrap();
     let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
     let mut measured = Vec::new();
@@ -162,7 +164,7 @@ fn robot_hand_plant() -> (SimBus, Vec<Option<MeasuredSpool>>) {
 /// The robot-hand scenario as shipped (every spool powered on 3 mm of string short of taut,
 /// its count within one turn) with a perfect calibration in the frame the servos count in.
 fn robot_hand_as_shipped() -> (SimBus, Vec<Option<MeasuredSpool>>) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/robot-hand.ron");
+    let path = repo_path("sim/robot-hand.ron");
     let scenario = Scenario::load(&path).unwrap();
     let mut bus = scenario.build_bus().unwrap();
     let tendons = bus.tendon_plant().unwrap().tendons().to_vec();
@@ -261,7 +263,7 @@ fn a_run_long_after_the_start_still_moves_the_hand() {
 }
 
 fn test_finger() -> Hand {
-    Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/test-finger.ron")).unwrap()
+    Hand::load(repo_path("hands/test-finger.ron")).unwrap()
 }
 
 /// The fault scenario with only the faults `keep` selects (and the XL330's over-voltage
@@ -275,7 +277,7 @@ fn fault_bus_with(
     map: impl Fn(Fault) -> Option<Fault>,
     over_voltage: bool,
 ) -> (SimBus, Vec<Option<MeasuredSpool>>) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/faults.ron");
+    let path = repo_path("sim/faults.ron");
     let mut scenario = Scenario::load(&path).unwrap();
     scenario.faults = scenario.faults.drain(..).filter_map(map).collect();
     if !over_voltage {
@@ -487,9 +489,7 @@ fn typing_the_quick_brown_fox_presses_every_reachable_key() {
     use tendon::control::keyboard::{KeyboardLayout, SkipReason, StrokeTiming};
     use tendon::control::typing;
     let hand = robot_hand();
-    let layout =
-        KeyboardLayout::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("keyboards/qwerty.ron"))
-            .unwrap();
+    let layout = KeyboardLayout::load(&repo_path("keyboards/qwerty.ron")).unwrap();
     let text = "the quick brown fox";
     let plan = typing::plan_text(&hand, &layout, text, &StrokeTiming::default()).unwrap();
     // Every character has a key and a finger; the ones left out are out of reach, among
@@ -613,7 +613,7 @@ fn after_its_own_calibration_the_test_finger_reaches_every_shipped_pose_within_a
 
     // A plant whose hidden spools are not the hand file's: radii, zero offsets, tendon
     // stiffness and slack drawn from the seed; the spools start wherever they are.
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/test-finger.ron");
+    let path = repo_path("sim/test-finger.ron");
     let scenario = Scenario::load(&path).unwrap().with_plant_seed(21);
     let mut client = Client::with_config(scenario.build_bus().unwrap(), client_config());
     let radius_off: Vec<f64> = {

@@ -4,6 +4,7 @@
 #[path = "../support"]
 mod support {
     pub mod hands;
+    pub mod paths;
 }
 
 mod bring_up;

@@ -4,8 +4,7 @@
 //! the in-process simulated bus. Allocations are counted per thread by a wrapping global
 //! allocator.
 
-use crate::support::hands as hands_common;
-use hands_common as common;
+use crate::support::paths::repo_path;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -216,7 +215,7 @@ impl Transport for Uncounted {
 }
 
 fn loop_allocations_per_cycle(options: LoopOptions) -> Vec<usize> {
-    let hand = Hand::load(concat!(env!("CARGO_MANIFEST_DIR"), "/hands/robot-hand.ron")).unwrap();
+    let hand = Hand::load(repo_path("hands/robot-hand.ron")).unwrap();
     let n = hand.tendon_count();
     let mut bus = SimBus::with_servos(3_000_000, Model::Xc330T288, 1..=n as u8).unwrap();
     for id in 1..=n as u8 {
@@ -257,8 +256,8 @@ fn the_control_loop_cycle_does_not_allocate_in_the_steady_state() {
 
 #[test]
 fn forward_simultaneous_and_reach_do_not_allocate() {
-    for name in common::SHIPPED {
-        let hand = common::load(name);
+    for name in crate::support::hands::SHIPPED {
+        let hand = crate::support::hands::load(name);
         let pose = hand.pose("pinch").unwrap_or(hand.pose("fist").unwrap()).to_vec();
         let mut forward = Forward::new(&hand);
         let mut lengths = vec![0.0; hand.tendon_count()];

@@ -3,7 +3,7 @@
 //! demo's path (reach-aware assignment, the wrist hand, the control loop on the simulator)
 //! presses every key of "hello world".
 
-use std::path::Path;
+use crate::support::paths::repo_path;
 
 use tendon::control::keyboard::{Assignment, Digit, KeyboardLayout, SkipReason, StrokeTiming};
 use tendon::control::run::{Controller, CycleView, LoopOptions};
@@ -16,21 +16,17 @@ use tendon::sim::{Scenario, SimBus};
 use tendon::solve;
 use tendon::spool::{MeasuredSpool, Winding};
 
-fn path(rel: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-}
-
 fn wrist_hand() -> Hand {
-    Hand::load(path("hands/robot-hand-wrist.ron")).unwrap()
+    Hand::load(repo_path("hands/robot-hand-wrist.ron")).unwrap()
 }
 
 fn qwerty() -> KeyboardLayout {
-    KeyboardLayout::load(&path("keyboards/qwerty.ron")).unwrap()
+    KeyboardLayout::load(&repo_path("keyboards/qwerty.ron")).unwrap()
 }
 
 /// The wrist hand's plant, the servos at the taut position, spools calibrated from the truth.
 fn wrist_hand_plant(hand: &Hand) -> (SimBus, Vec<Option<MeasuredSpool>>) {
-    let mut scenario = Scenario::load(&path("sim/robot-hand-wrist.ron")).unwrap();
+    let mut scenario = Scenario::load(&repo_path("sim/robot-hand-wrist.ron")).unwrap();
     let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
     let mut measured = vec![None; hand.tendon_count()];
     for t in plant.tendons() {
@@ -48,7 +44,7 @@ fn wrist_hand_plant(hand: &Hand) -> (SimBus, Vec<Option<MeasuredSpool>>) {
 #[test]
 fn the_wrist_hand_is_the_robot_hand_plus_a_two_axis_wrist_on_servos_21_to_24() {
     let hand = wrist_hand();
-    let plain = Hand::load(path("hands/robot-hand.ron")).unwrap();
+    let plain = Hand::load(repo_path("hands/robot-hand.ron")).unwrap();
     let w = hand.wrist.expect("a wrist chain");
     assert_eq!(hand.chains[w].name, "wrist");
     let wrist_joints: Vec<&str> = hand.joints[hand.chain_joints(w)].iter().map(|j| j.name.as_str()).collect();
@@ -66,7 +62,7 @@ fn the_wrist_hand_is_the_robot_hand_plus_a_two_axis_wrist_on_servos_21_to_24() {
     let q = hand.rest_pose();
     assert!(typing::forearm_from_hand(&hand, &q).abs_diff_eq(glam::DAffine3::IDENTITY, 1e-12));
     // The scenario parses and puts the plant's wrist tendons on servos 21..24.
-    let scenario = Scenario::load(&path("sim/robot-hand-wrist.ron")).unwrap();
+    let scenario = Scenario::load(&repo_path("sim/robot-hand-wrist.ron")).unwrap();
     assert_eq!(scenario.servos.len(), 24);
     let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
     for (name, id) in

@@ -22,16 +22,21 @@
 
 #[path = "../support"]
 mod support {
+    pub mod paths;
+    // The pty simulator is shared with the cli binary; fault injection starts and kills it
+    // but runs the controller its own way (not `tendon()`, no SIGINT to the simulator, no SDK).
+    #[allow(dead_code)]
     pub mod sim_process;
+    pub mod tampered;
 }
-use support::sim_process as pty_support;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use pty_support::{repo_path, SimProcess};
+use crate::support::paths::repo_path;
+use crate::support::sim_process::SimProcess;
 use tendon::hand::Hand;
 use tendon::sim::faults::{Fault, SplitMix64};
 
@@ -436,7 +441,8 @@ mod in_process {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::time::Duration;
 
-    use tendon::bus::{Instant, Transport, TransportError};
+    use crate::support::tampered::{Tamper, Tampered};
+    use tendon::bus::{Transport, TransportError};
     use tendon::control::run::{Controller, LoopOptions};
     use tendon::control::safe_state::{Found, SafeReport};
     use tendon::control::ControlError;
@@ -448,8 +454,9 @@ mod in_process {
 
     use super::{finger, repo_path, Tally, TRUTH_TOLERANCE_DEG};
 
+    /// A controller not run for a while (a stall before a write), a stop flag set at one
+    /// write, or a panic in the middle of one.
     struct Faulty {
-        bus: SimBus,
         rng: SplitMix64,
         stall_chance: f64,
         stop_at_write: Option<u64>,
@@ -460,17 +467,8 @@ mod in_process {
         panic_at_write: Option<u64>,
     }
 
-    impl Transport for Faulty {
-        fn name(&self) -> &str {
-            self.bus.name()
-        }
-        fn baud_rate(&self) -> u32 {
-            self.bus.baud_rate()
-        }
-        fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
-            self.bus.set_baud_rate(baud)
-        }
-        fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+    impl Tamper for Faulty {
+        fn write(&mut self, bus: &mut SimBus, _: &[u8], _: &mut Vec<u8>) -> Result<bool, TransportError> {
             self.writes += 1;
             if self.panic_at_write == Some(self.writes) {
                 panic!("injected panic at write {}", self.writes);
@@ -481,25 +479,12 @@ mod in_process {
             if self.stall_chance > 0.0 && self.rng.next_f64() < self.stall_chance {
                 self.stalls += 1;
                 let stall = Duration::from_millis(50 + self.rng.below(451) as u64);
-                self.bus.sleep(stall);
+                bus.sleep(stall);
             }
-            self.bus.write_all(bytes)
-        }
-        fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
-            self.bus.read(buf, deadline)
-        }
-        fn discard_input(&mut self) -> Result<(), TransportError> {
-            self.bus.discard_input()
-        }
-        fn now(&self) -> Instant {
-            self.bus.now()
-        }
-        fn sleep(&mut self, duration: Duration) {
-            self.bus.sleep(duration)
+            Ok(true)
         }
     }
 
-    /// The shipped test finger's bus with its spools' true calibration.
     fn finger_bus() -> (SimBus, Vec<Option<MeasuredSpool>>) {
         let scenario = Scenario::load(&repo_path("sim/test-finger.ron")).unwrap();
         let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
@@ -550,8 +535,7 @@ mod in_process {
             }
             let stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
             let stop_at_write = (run % 3 == 1).then(|| 30 + rng.below(600) as u64);
-            let transport = Faulty {
-                bus,
+            let faulty = Faulty {
                 rng: SplitMix64::new(run),
                 stall_chance: if run % 3 == 0 { 1.0 / 150.0 } else { 0.0 },
                 stop_at_write,
@@ -560,6 +544,7 @@ mod in_process {
                 stalls: 0,
                 panic_at_write: None,
             };
+            let transport = Tampered::new(bus, faulty);
             let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
             let mut client = Client::with_config(transport, config);
             let pose = super::POSES[rng.below(super::POSES.len())];
@@ -666,8 +651,7 @@ mod in_process {
         for at in [12u64, 30, 300] {
             let (bus, measured) = finger_bus();
             let stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
-            let transport = Faulty {
-                bus,
+            let faulty = Faulty {
                 rng: SplitMix64::new(at),
                 stall_chance: 0.0,
                 stop_at_write: None,
@@ -676,6 +660,7 @@ mod in_process {
                 stalls: 0,
                 panic_at_write: Some(at),
             };
+            let transport = Tampered::new(bus, faulty);
             let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
             let mut client = Client::with_config(transport, config);
             let what = format!("panic at write {at}");

@@ -2,11 +2,9 @@
 //! bytes back. Timeouts, retries, wrong IDs, CRC errors, garbage, stale input, Status
 //! Return Level, broadcast, and a servo missing from a fast sync read.
 
-use crate::support::scripted as common;
-
 use std::time::Duration;
 
-use common::{hex, Scripted};
+use crate::support::scripted::{hex, Scripted};
 use tendon::bus::{wire_time, Transport};
 use tendon::dynamixel::instructions::{
     encode_packet, BulkReadEntry, BulkWriteEntry, ClearKind, FastSyncRead, Ping, Read, ReplyLevel, ResetMode,

@@ -1,10 +1,12 @@
 //! Servo configuration against the simulated bus: apply then diff, refusals, dry runs,
 //! pull round trips, ID and baud changes. The truth is read from the virtual servos.
 
-use std::path::Path;
-use std::time::Duration;
+use crate::support::paths::repo_path;
 
-use tendon::bus::{Instant, Transport, TransportError};
+use std::path::Path;
+
+use crate::support::tampered::{Tamper, Tampered};
+use tendon::bus::{Transport, TransportError};
 use tendon::config::bus::{
     apply, change_id, diff, pull, AddressChange, ApplyOptions, Presence, ServoOutcome,
 };
@@ -19,78 +21,41 @@ const WRITE: u8 = 0x03;
 const DATA_RANGE: u8 = 0x04;
 
 fn finger_config() -> ServoConfigFile {
-    ServoConfigFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware-config/test-finger.ron"))
-        .unwrap()
+    ServoConfigFile::load(&repo_path("firmware-config/test-finger.ron")).unwrap()
 }
 
-/// The simulated bus behind a filter that counts Write instructions and can make one
-/// servo refuse writes at one address with a Data Range error, as a servo whose firmware
-/// takes a narrower range would.
+/// A filter that counts Write instructions and can make one servo refuse writes at one
+/// address with a Data Range error, as a servo whose firmware takes a narrower range would.
+#[derive(Default)]
 struct Filtered {
-    bus: SimBus,
     refuse: Option<(u8, u16)>,
     writes_seen: usize,
-    pending: Vec<u8>,
 }
 
-impl Filtered {
-    fn new(bus: SimBus) -> Self {
-        Filtered { bus, refuse: None, writes_seen: 0, pending: Vec::new() }
-    }
-}
-
-impl Transport for Filtered {
-    fn name(&self) -> &str {
-        self.bus.name()
-    }
-    fn baud_rate(&self) -> u32 {
-        self.bus.baud_rate()
-    }
-    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
-        self.bus.set_baud_rate(baud)
-    }
-    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+impl Tamper for Filtered {
+    fn write(&mut self, _: &mut SimBus, bytes: &[u8], inject: &mut Vec<u8>) -> Result<bool, TransportError> {
         let mut params = Vec::new();
         if let Decode::Packet(info) = packet::decode(bytes, &mut params) {
             if info.instruction == WRITE {
                 self.writes_seen += 1;
                 let address = u16::from_le_bytes([params[0], params[1]]);
                 if self.refuse == Some((info.id, address)) {
-                    packet::encode_status(info.id, DATA_RANGE, &[], &mut self.pending);
-                    return Ok(());
+                    packet::encode_status(info.id, DATA_RANGE, &[], inject);
+                    return Ok(false);
                 }
             }
         }
-        self.bus.write_all(bytes)
-    }
-    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
-        if !self.pending.is_empty() {
-            let n = self.pending.len().min(buf.len());
-            buf[..n].copy_from_slice(&self.pending[..n]);
-            self.pending.drain(..n);
-            return Ok(n);
-        }
-        self.bus.read(buf, deadline)
-    }
-    fn discard_input(&mut self) -> Result<(), TransportError> {
-        self.pending.clear();
-        self.bus.discard_input()
-    }
-    fn now(&self) -> Instant {
-        self.bus.now()
-    }
-    fn sleep(&mut self, duration: Duration) {
-        self.bus.sleep(duration)
+        Ok(true)
     }
 }
 
-fn client_on(ids: std::ops::RangeInclusive<u8>) -> Client<Filtered> {
+fn client_on(ids: std::ops::RangeInclusive<u8>) -> Client<Tampered<Filtered>> {
     let bus = SimBus::with_servos(1_000_000, Model::Xc330T288, ids).unwrap();
-    Client::new(Filtered::new(bus), Protocol::V2)
+    Client::new(Tampered::new(bus, Filtered::default()), Protocol::V2)
 }
 
 /// Every configuration register of every servo, as the virtual servos hold them.
-fn snapshot(client: &mut Client<Filtered>, ids: &[u8]) -> Vec<Vec<u8>> {
+fn snapshot(client: &mut Client<Tampered<Filtered>>, ids: &[u8]) -> Vec<Vec<u8>> {
     ids.iter()
         .map(|&id| client.transport_mut().bus.servo_mut(id).unwrap().memory()[7..116].to_vec())
         .collect()
@@ -320,7 +285,7 @@ fn a_missing_or_wrong_servo_stops_apply_before_anything_is_written() {
     let mut xl = tendon::sim::VirtualServo::new(Model::Xl330M288, 4);
     xl.configure("baud_rate", 3).unwrap(); // 1 Mbps (it ships at 57600)
     bus.add_servo(xl).unwrap();
-    let mut client = Client::new(Filtered::new(bus), Protocol::V2);
+    let mut client = Client::new(Tampered::new(bus, Filtered::default()), Protocol::V2);
     let report = apply(&mut client, &file, &ApplyOptions::default()).unwrap();
     assert!(!report.ok());
     assert_eq!(client.transport().writes_seen, 0);

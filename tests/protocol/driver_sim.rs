@@ -5,6 +5,7 @@
 
 use std::time::Duration;
 
+use crate::support::tampered::{Tamper, Tampered};
 use tendon::bus::{Instant, Transport, TransportError};
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::instructions::{BulkReadEntry, ClearKind, ResetMode};
@@ -338,45 +339,23 @@ fn a_missing_servo_is_named_with_id_port_and_baud() {
     assert!(matches!(err, DriverError::FastReplyIncomplete { missing_id: 2, received: 1, .. }), "{err}");
 }
 
-/// A transport that puts `garbage` before the first bytes of every reply, or flips a
-/// bit in the reply byte at `flip`: line noise and corruption, deterministically.
+/// A line that puts `garbage` before the first bytes of every reply, or flips a bit in the
+/// reply byte at `flip`: line noise and corruption, deterministically.
+#[derive(Default)]
 struct Noisy {
-    bus: SimBus,
     garbage: Vec<u8>,
     flip: Option<usize>,
-    pending: Vec<u8>,
     offset: usize,
 }
 
-impl Noisy {
-    fn new(bus: SimBus) -> Self {
-        Noisy { bus, garbage: Vec::new(), flip: None, pending: Vec::new(), offset: 0 }
-    }
-}
-
-impl Transport for Noisy {
-    fn name(&self) -> &str {
-        "noisy-sim"
-    }
-    fn baud_rate(&self) -> u32 {
-        self.bus.baud_rate()
-    }
-    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
-        self.bus.set_baud_rate(baud)
-    }
-    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.pending = self.garbage.clone();
+impl Tamper for Noisy {
+    fn write(&mut self, _: &mut SimBus, _: &[u8], inject: &mut Vec<u8>) -> Result<bool, TransportError> {
+        inject.clone_from(&self.garbage);
         self.offset = 0;
-        self.bus.write_all(bytes)
+        Ok(true)
     }
-    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
-        if !self.pending.is_empty() {
-            let n = self.pending.len().min(buf.len());
-            buf[..n].copy_from_slice(&self.pending[..n]);
-            self.pending.drain(..n);
-            return Ok(n);
-        }
-        let n = self.bus.read(buf, deadline)?;
+    fn read(&mut self, bus: &mut SimBus, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
+        let n = bus.read(buf, deadline)?;
         if let Some(at) = self.flip {
             if (self.offset..self.offset + n).contains(&at) {
                 buf[at - self.offset] ^= 0x10;
@@ -385,22 +364,13 @@ impl Transport for Noisy {
         self.offset += n;
         Ok(n)
     }
-    fn discard_input(&mut self) -> Result<(), TransportError> {
-        self.bus.discard_input()
-    }
-    fn now(&self) -> Instant {
-        self.bus.now()
-    }
-    fn sleep(&mut self, d: Duration) {
-        self.bus.sleep(d)
-    }
 }
 
 #[test]
 fn garbage_on_the_line_then_a_good_reply_is_read() {
-    let mut noisy = Noisy::new(bus_with([1]));
     // Noise with a false header and a status-looking fragment in it.
-    noisy.garbage = vec![0x00, 0x13, 0xFF, 0xFF, 0xFD, 0x00, 0x01, 0xFF, 0xFF, 0x7E];
+    let garbage = vec![0x00, 0x13, 0xFF, 0xFF, 0xFD, 0x00, 0x01, 0xFF, 0xFF, 0x7E];
+    let noisy = Tampered::new(bus_with([1]), Noisy { garbage, ..Noisy::default() });
     let mut c = Client::new(noisy, Protocol::V2);
     c.write_u32(1, GOAL_POSITION, 3000).unwrap();
     assert_eq!(c.read_u32(1, GOAL_POSITION).unwrap().value, 3000);
@@ -413,8 +383,8 @@ fn garbage_on_the_line_then_a_good_reply_is_read() {
 
 #[test]
 fn a_corrupted_reply_is_reported_as_a_crc_failure_never_taken_as_data() {
-    let mut noisy = Noisy::new(bus_with([1]));
-    noisy.flip = Some(9); // the first data byte of a Read reply
+    // The first data byte of a Read reply.
+    let noisy = Tampered::new(bus_with([1]), Noisy { flip: Some(9), ..Noisy::default() });
     let mut c = Client::with_config(noisy, ClientConfig { read_retries: 0, ..ClientConfig::default() });
     let err = c.read_u32(1, GOAL_POSITION).unwrap_err();
     let DriverError::BadCrc { id, claimed, computed, .. } = err else { panic!("{err}") };

@@ -3,9 +3,12 @@
 //! refusals as 1.0 error bits, hardware bits, a missing servo, garbage, and a bus that
 //! carries both protocols at once.
 
+use crate::support::paths::repo_path;
+
 use std::time::Duration;
 
-use tendon::bus::{wire_time, Instant, Transport, TransportError};
+use crate::support::tampered::{Tamper, Tampered};
+use tendon::bus::{wire_time, Transport, TransportError};
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::instructions::{BulkReadEntry, ResetMode};
 use tendon::dynamixel::protocol1::{self, Decode1};
@@ -203,44 +206,15 @@ fn a_missing_servo_is_named_with_id_port_and_baud() {
     assert!(matches!(c.read_u8(7, addr::ID), Err(DriverError::NoReply { id: 7, attempts: 3, .. })));
 }
 
-/// The simulator behind a line that delivers `garbage` before each reply.
+/// A line that delivers `garbage` before each reply.
 struct Noisy {
-    bus: SimBus,
     garbage: Vec<u8>,
-    pending: Vec<u8>,
 }
 
-impl Transport for Noisy {
-    fn name(&self) -> &str {
-        self.bus.name()
-    }
-    fn baud_rate(&self) -> u32 {
-        self.bus.baud_rate()
-    }
-    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
-        self.bus.set_baud_rate(baud)
-    }
-    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.pending = self.garbage.clone();
-        self.bus.write_all(bytes)
-    }
-    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
-        if !self.pending.is_empty() {
-            let n = self.pending.len().min(buf.len());
-            buf[..n].copy_from_slice(&self.pending[..n]);
-            self.pending.drain(..n);
-            return Ok(n);
-        }
-        self.bus.read(buf, deadline)
-    }
-    fn discard_input(&mut self) -> Result<(), TransportError> {
-        self.bus.discard_input()
-    }
-    fn now(&self) -> Instant {
-        self.bus.now()
-    }
-    fn sleep(&mut self, duration: Duration) {
-        self.bus.sleep(duration)
+impl Tamper for Noisy {
+    fn write(&mut self, _: &mut SimBus, _: &[u8], inject: &mut Vec<u8>) -> Result<bool, TransportError> {
+        inject.clone_from(&self.garbage);
+        Ok(true)
     }
 }
 
@@ -250,10 +224,8 @@ fn garbage_before_a_reply_is_skipped() {
     for garbage in
         [vec![0x00, 0x13, 0xFF], vec![0xFF, 0xFF, 0x01, 0x09, 0x00], vec![0xFF, 0xFF, 0x01, 0x02, 0x00, 0x00]]
     {
-        let mut c = Client::new(
-            Noisy { bus: bus_v1(&[1]), garbage: garbage.clone(), pending: Vec::new() },
-            Protocol::V1,
-        );
+        let mut c =
+            Client::new(Tampered::new(bus_v1(&[1]), Noisy { garbage: garbage.clone() }), Protocol::V1);
         assert_eq!(c.read_u16(1, addr::MODEL_NUMBER).unwrap().value, 1020, "after {garbage:02X?}");
         assert_eq!(c.ping(1).unwrap().id, 1);
     }
@@ -380,7 +352,7 @@ fn on_a_mixed_bus_each_protocol_sees_only_its_own_servos() {
 
 #[test]
 fn the_mixed_sample_scenario_splits_by_protocol() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/mixed-protocols.ron");
+    let path = repo_path("sim/mixed-protocols.ron");
     let bus = Scenario::load(&path).unwrap().build_bus().unwrap();
     let mut v1 = Client::new(bus, Protocol::V1);
     let ids: Vec<u8> = v1.scan(0..=252).unwrap().iter().map(|r| r.id).collect();

@@ -4,8 +4,9 @@
 
 #[path = "../support"]
 mod support {
-    pub mod packets;
+    pub mod paths;
     pub mod scripted;
+    pub mod tampered;
 }
 
 mod client_scripted;

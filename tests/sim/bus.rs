@@ -1,11 +1,9 @@
 //! The in-process bus: who answers, in which order, and when, on the virtual clock;
 //! garbage, missing servos, baud changes, faults, and the plant behind the spools.
 
-use crate::support::packets as sim_support;
-
 use std::time::Duration;
 
-use sim_support::*;
+use crate::support::packets::*;
 use tendon::bus::Transport;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::packet;

@@ -3,11 +3,9 @@
 //! `firmware-config/` is accepted, write by write, by virtual servos that refuse what
 //! real ones refuse, and reads back as written.
 
-use crate::support::packets as sim_support;
+use crate::support::paths::repo_path;
 
-use std::path::Path;
-
-use sim_support::*;
+use crate::support::packets::*;
 use tendon::config::models::MODELS;
 use tendon::config::registers::{register_writes, Area as ConfigArea, CONFIG_REGISTERS};
 use tendon::config::ServoConfigFile;
@@ -31,7 +29,7 @@ fn config_registers_agree_with_the_control_tables() {
 
 #[test]
 fn every_firmware_config_is_accepted_by_the_virtual_servos() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware-config");
+    let dir = repo_path("firmware-config");
     let mut files: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().path())

@@ -1,13 +1,11 @@
 //! `tendon sim --link PATH` over a real pseudo-terminal, driven with the serial
 //! transport: ping through it, stop it with SIGINT, and the link is gone.
 
-use crate::support::packets as sim_support;
-
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-use sim_support::{decode_all, Status, PING};
+use crate::support::packets::{decode_all, Status, PING};
 use tendon::bus::serial::SerialTransport;
 use tendon::bus::Transport;
 use tendon::dynamixel::packet;

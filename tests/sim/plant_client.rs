@@ -4,7 +4,8 @@
 //! that current rises finds the true taut tick (what calibration has to recover), for the
 //! listed truth and three seeded ones.
 
-use std::path::Path;
+use crate::support::paths::repo_path;
+
 use std::time::Duration;
 
 use tendon::bus::Transport;
@@ -20,7 +21,7 @@ fn client() -> Client<SimBus> {
 /// The rig with its listed truth, or one drawn from `seed`; its spools power on at angle
 /// 0, well slack, where the servos count in the plant's frame of ticks.
 fn client_seeded(seed: Option<u64>) -> Client<SimBus> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/test-finger.ron");
+    let path = repo_path("sim/test-finger.ron");
     let mut scenario = Scenario::load(&path).unwrap();
     scenario.plant.as_mut().unwrap().power_on_short_of_taut_mm = None;
     if let Some(seed) = seed {

@@ -3,13 +3,10 @@
 //! (sim/faults.ron) with its snapped deep flexor, stalled spool and silent ID, and spools
 //! whose torque goes off (by a write or an overload shutdown) held by their gear trains.
 
-use crate::support::packets as sim_support;
-use crate::support::plant as plant_support;
-
 use std::time::Duration;
 
-use plant_support::*;
-use sim_support::{exchange_n, read, write, WRITE};
+use crate::support::packets::{exchange_n, read, write, WRITE};
+use crate::support::plant::*;
 use tendon::bus::Transport;
 use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::sim::faults::Fault;

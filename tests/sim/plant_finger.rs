@@ -3,10 +3,7 @@
 //! hand model predicts for the true parameters, present current follows tension x true
 //! radius through the servo's torque constant, hard stops hold, tendons never push.
 
-use crate::support::packets as sim_support;
-use crate::support::plant as plant_support;
-
-use plant_support::*;
+use crate::support::plant::*;
 use tendon::dynamixel::control_table::Model;
 use tendon::sim::SimBus;
 use tendon::solve::{self, Equilibrium, SimultaneousOptions};

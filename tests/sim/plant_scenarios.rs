@@ -4,15 +4,13 @@
 //! hand flexes one finger at 3 Mbit/s; `tendon sim --scenario sim/robot-hand.ron` serves
 //! it on a pty.
 
-use crate::support::packets as sim_support;
-use crate::support::plant as plant_support;
+use crate::support::paths::repo_path;
 
-use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use plant_support::*;
-use sim_support::{decode_all, PING};
+use crate::support::packets::{decode_all, PING};
+use crate::support::plant::*;
 use tendon::bus::serial::SerialTransport;
 use tendon::bus::Transport;
 use tendon::dynamixel::packet;
@@ -106,7 +104,7 @@ fn refused(text: &str) -> String {
 }
 
 fn finger_scenario(plant: &str) -> String {
-    let hand = Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/test-finger.ron");
+    let hand = repo_path("hands/test-finger.ron");
     let plant = plant.replace("HAND", &hand.display().to_string());
     format!(
         r#"(name: "x", servos: [
@@ -149,7 +147,7 @@ fn bad_plant_sections_are_refused_with_the_name_at_fault() {
     let err = refused(&finger_scenario(r#"(hand: "HAND", seed: 1, stiffness: 3.0)"#));
     assert!(err.contains("stiffness"), "unknown field: {err}");
     // A servo missing for one of the hand's tendons.
-    let hand = Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/test-finger.ron");
+    let hand = repo_path("hands/test-finger.ron");
     let four = format!(
         r#"(name: "x", servos: [(id: 1, model: "XC330-T288"), (id: 2, model: "XC330-T288"),
             (id: 3, model: "XC330-T288"), (id: 4, model: "XC330-T288")],
@@ -203,7 +201,7 @@ fn tendon_sim_serves_the_robot_hand_with_its_plant() {
     let dir = std::env::temp_dir().join(format!("tendon-plant-pty-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let link = dir.join("bus");
-    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/robot-hand.ron");
+    let scenario = repo_path("sim/robot-hand.ron");
     let mut child = Command::new(env!("CARGO_BIN_EXE_tendon"))
         .args(["sim", "--link"])
         .arg(&link)

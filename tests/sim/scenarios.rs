@@ -1,16 +1,14 @@
 //! Every scenario file in `sim/` parses, builds a bus, and that bus answers as the
 //! file says.
 
-use crate::support::packets as sim_support;
+use crate::support::paths::repo_path;
 
-use std::path::Path;
-
-use sim_support::*;
+use crate::support::packets::*;
 use tendon::bus::Transport;
 use tendon::sim::Scenario;
 
 fn scenario_files() -> Vec<std::path::PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim");
+    let dir = repo_path("sim");
     let mut files: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -52,7 +50,7 @@ fn every_scenario_file_parses_and_builds() {
 
 #[test]
 fn the_robot_hand_has_twenty_spools_with_hidden_truth() {
-    let scenario = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/robot-hand.ron")).unwrap();
+    let scenario = Scenario::load(&repo_path("sim/robot-hand.ron")).unwrap();
     assert_eq!(scenario.servos.len(), 20);
     let plant = scenario.plant.as_ref().unwrap();
     assert_eq!(plant.spools.len(), 20);
@@ -64,7 +62,7 @@ fn the_robot_hand_has_twenty_spools_with_hidden_truth() {
 
 #[test]
 fn the_faults_scenario_latches_its_voltage_fault() {
-    let scenario = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/faults.ron")).unwrap();
+    let scenario = Scenario::load(&repo_path("sim/faults.ron")).unwrap();
     let mut bus = scenario.build_bus().unwrap();
     bus.sleep(std::time::Duration::from_millis(10));
     assert_eq!(bus.servo(5).unwrap().hardware_error_status(), 0x01);

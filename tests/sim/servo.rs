@@ -2,11 +2,9 @@
 //! refusals and their codes, Reg Write/Action, Reboot, Factory Reset, Clear, Status
 //! Return Level, hardware errors and the Bus Watchdog.
 
-use crate::support::packets as sim_support;
-
 use std::time::Duration;
 
-use sim_support::*;
+use crate::support::packets::*;
 use tendon::bus::Transport;
 use tendon::dynamixel::control_table::Model;
 use tendon::sim::servo::addr;

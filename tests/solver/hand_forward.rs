@@ -1,10 +1,7 @@
 //! Forward solve on the shipped hands: analytic moment arms against finite differences,
 //! fingertip kinematics against hand-computed geometry.
 
-use crate::support::hands as hands_common;
-use hands_common as common;
-
-use common::{load, SHIPPED};
+use crate::support::hands::{load, SHIPPED};
 use proptest::prelude::*;
 use tendon::hand::Hand;
 use tendon::solve::{self, Forward};
@@ -209,7 +206,7 @@ fn every_tendon_of_the_shipped_hands_stays_within_its_length_limits_over_the_joi
         let mut l = vec![0.0; hand.tendon_count()];
         for s in 0..200u64 {
             let u: Vec<f64> = (0..32).map(|i| ((s * 7919 + i * 104_729) % 1000) as f64 / 1000.0).collect();
-            let q = common::pose_inside(&hand, &u, 0.0);
+            let q = crate::support::poses::pose_inside(&hand, &u, 0.0);
             solve::tendon_lengths(&hand, &q, &mut l).unwrap();
             for (t, td) in hand.tendons.iter().enumerate() {
                 assert!(

@@ -6,6 +6,8 @@
 mod support {
     pub mod finger_on_a_wrist;
     pub mod hands;
+    pub mod paths;
+    pub mod poses;
 }
 
 mod config_fuzz;

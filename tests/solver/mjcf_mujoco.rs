@@ -4,8 +4,10 @@
 //! `scripts/test.sh`); without them the test fails under CI (env `CI` set) and is skipped
 //! with a loud message otherwise.
 
+use crate::support::paths::repo_path;
+
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+
 use std::process::Command;
 
 use tendon::export::MJCF_METRES_PER_MM;
@@ -22,10 +24,6 @@ const EXACT_TOLERANCE_MM: f64 = 1e-6;
 /// Tendons whose far muscle is a site 1e6 m away: the straight segment from it differs from
 /// our projection by lateral² / (2 distance), under 2e-6 mm, plus rounding at that distance.
 const FAR_MUSCLE_TOLERANCE_MM: f64 = 1e-5;
-
-fn manifest(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-}
 
 /// xorshift64*: the same poses on every run.
 struct Rng(u64);
@@ -137,10 +135,10 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
 fn mujoco_computes_our_tendon_lengths_and_moment_arms_for_every_shipped_hand_and_a_wrist() {
     let dir = std::env::temp_dir().join(format!("tendon-mjcf-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let script = manifest("tests/python/check_mjcf.py");
+    let script = repo_path("tests/python/check_mjcf.py");
     let mut failures = Vec::new();
     let mut hands: Vec<Hand> =
-        SHIPPED.iter().map(|file| Hand::load(manifest(&format!("hands/{file}"))).unwrap()).collect();
+        SHIPPED.iter().map(|file| Hand::load(repo_path(&format!("hands/{file}"))).unwrap()).collect();
     let mut on_wrist = finger_on_a_wrist();
     on_wrist.name = "test-finger-on-a-wrist".into();
     hands.push(on_wrist);

@@ -9,6 +9,8 @@
 //! b, c and their dot products), independently of the solver, which only root-finds on the
 //! path length.
 
+use crate::support::paths::repo_path;
+
 use glam::DVec3;
 use tendon::hand::Hand;
 use tendon::solve;
@@ -249,7 +251,7 @@ fn the_second_dorsal_interosseous_abducts_by_the_cosine_rule() {
 
 #[test]
 fn the_shipped_human_fdp_flexes_dip_then_pip_then_mcp() {
-    let hand = Hand::load(format!("{}/hands/human.ron", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let hand = Hand::load(repo_path("hands/human.ron")).unwrap();
     let t = hand.tendon_index("fdp_index").unwrap();
     let open = hand.pose("open").unwrap().to_vec();
     let mut l = vec![0.0; hand.tendon_count()];
@@ -281,7 +283,7 @@ fn the_shipped_human_fdp_flexes_dip_then_pip_then_mcp() {
 
 #[test]
 fn on_a_coupled_finger_the_leader_takes_the_stage_and_drags_its_follower() {
-    let hand = Hand::load(format!("{}/hands/robot-hand.ron", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let hand = Hand::load(repo_path("hands/robot-hand.ron")).unwrap();
     let t = hand.tendon_index("flex_index").unwrap();
     let rest = hand.rest_pose();
     let mut l = vec![0.0; hand.tendon_count()];

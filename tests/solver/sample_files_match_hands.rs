@@ -2,14 +2,16 @@
 //! configures exactly the servos the hand of the same name winds its tendons on, and every
 //! tendon of a `calib/<hand>.ron` sample is a tendon of that hand on the same servo.
 
-use std::path::{Path, PathBuf};
+use crate::support::paths::repo_path;
+
+use std::path::PathBuf;
 
 use tendon::calib::file as calib_file;
 use tendon::config::ServoConfigFile;
 use tendon::hand::Hand;
 
 fn ron_files(dir: &str) -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+    let dir = repo_path(dir);
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
         .map(|e| e.unwrap().path())
@@ -20,7 +22,7 @@ fn ron_files(dir: &str) -> Vec<PathBuf> {
 }
 
 fn hand_named(name: &str) -> Hand {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hands").join(format!("{name}.ron"));
+    let path = repo_path("hands").join(format!("{name}.ron"));
     Hand::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 

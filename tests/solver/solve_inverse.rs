@@ -1,10 +1,8 @@
 //! Inverse solves on the shipped hands: the simultaneous round trip in both formulations,
 //! limits never violated, over-constrained lengths, fingertip IK from perturbed starts.
 
-use crate::support::hands as hands_common;
-use hands_common as common;
-
-use common::{load, pose_inside, SHIPPED};
+use crate::support::hands::{load, SHIPPED};
+use crate::support::poses::{energy, is_stable_minimum, pose_inside, well_reaches};
 use proptest::prelude::*;
 use tendon::solve::{
     self, Equilibrium, Pretension, PretensionedLengths, ReachTarget, SimultaneousMode, SimultaneousOptions,
@@ -73,20 +71,20 @@ proptest! {
         }
         // Strings pulling over a joint can balance it unstably (a saddle of the energy): no
         // minimiser returns such a pose, and the hand would not stay there either.
-        if !common::is_stable_minimum(&hand, &q, &cmd.lengths_mm) {
+        if !is_stable_minimum(&hand, &q, &cmd.lengths_mm) {
             return Ok(());
         }
         let start: Vec<f64> = q.iter().zip(&p).map(|(x, p)| x + 0.05 * p).collect(); // up to ~3 degrees away
         let radius_rad = q.iter().zip(&start).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
-        let in_the_well = common::well_reaches(&hand, &q, &cmd.lengths_mm, radius_rad);
+        let in_the_well = well_reaches(&hand, &q, &cmd.lengths_mm, radius_rad);
         for from in [&q, &start] {
             let mut eq = Equilibrium::new(&hand);
             eq.joints_rad.copy_from_slice(from);
             solve::solve_lengths(&hand, &cmd.lengths_mm, &SimultaneousOptions::default(), &mut eq).unwrap();
             hand.check_pose(&eq.joints_rad).unwrap();
             if from == &start && !in_the_well {
-                let settled = common::energy(&hand, &eq.joints_rad, &cmd.lengths_mm);
-                let started = common::energy(&hand, &start, &cmd.lengths_mm);
+                let settled = energy(&hand, &eq.joints_rad, &cmd.lengths_mm);
+                let started = energy(&hand, &start, &cmd.lengths_mm);
                 prop_assert!(settled <= started + 1e-9, "{} N mm from {}", settled, started);
                 continue;
             }
@@ -327,7 +325,7 @@ fn a_barely_stable_pose_is_held_from_a_start_a_degree_away() {
     let mut cmd = PretensionedLengths::new(&hand);
     let plan = Pretension { target_n: 5.0, floor_n: 0.0, slack_mm: 1.0 };
     solve::lengths_for_pose_with(&hand, &q, &plan, &mut cmd).unwrap();
-    assert!(common::is_stable_minimum(&hand, &q, &cmd.lengths_mm));
+    assert!(is_stable_minimum(&hand, &q, &cmd.lengths_mm));
     let dip = hand.joint_index("middle.dip").unwrap();
     let mut eq = Equilibrium::new(&hand);
     eq.joints_rad.copy_from_slice(&q);

@@ -1,12 +1,13 @@
 //! A test hand with a wrist: the test finger on a two-axis wrist (shared by tests).
 
+use crate::support::paths::repo_path;
+
 use tendon::hand::Hand;
 
 /// The test finger on a two-axis wrist with a wrist flexor (far muscle) and extensor, so the
 /// forearm -> wrist -> palm part of the export is checked too.
 pub fn finger_on_a_wrist() -> Hand {
-    let src =
-        std::fs::read_to_string(format!("{}/hands/test-finger.ron", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let src = std::fs::read_to_string(repo_path("hands/test-finger.ron")).unwrap();
     let wrist = r#"    wrist: (base: (translation_mm: (0.0, -30.0, 0.0), rotation_zyx_deg: (0.0, 0.0, 0.0)), segments: [
         (name: "carpus", length_mm: 0.0, joints: [
             (name: "flex", axis: (1.0, 0.0, 0.0), limits_deg: (-60.0, 70.0), stiffness_nmm_per_rad: 200.0),

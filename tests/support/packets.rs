@@ -1,6 +1,5 @@
 //! Raw-packet helpers for the simulator tests: build instructions with the real
 //! encoder, push them through the SimBus transport, decode whatever comes back.
-#![allow(dead_code)]
 
 use std::time::Duration;
 

@@ -1,8 +1,8 @@
 //! Helpers for the tendon-plant tests: scenarios from `sim/`, spool set-up and reads in
 //! raw packets through the SimBus transport, and the hidden truth the tests compare with.
-#![allow(dead_code)]
 
-use std::path::Path;
+use crate::support::paths::repo_path;
+
 use std::time::Duration;
 
 use crate::support::packets::{exchange_n, read, write, SYNC_READ};
@@ -14,8 +14,7 @@ use tendon::sim::{Scenario, SimBus, TendonPlant, TrueTendon};
 /// A shipped scenario with its spools powered on at angle 0, where the servos count in the
 /// plant's frame of raw ticks (the frame these tests command and check in).
 pub fn scenario(file: &str) -> Scenario {
-    let mut scenario = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("sim").join(file))
-        .unwrap_or_else(|e| panic!("{e}"));
+    let mut scenario = Scenario::load(&repo_path("sim").join(file)).unwrap_or_else(|e| panic!("{e}"));
     if let Some(plant) = scenario.plant.as_mut() {
         plant.power_on_short_of_taut_mm = None;
     }

@@ -2,8 +2,6 @@
 //! and answers with canned bytes after given delays, on a virtual clock (no sleeping).
 //! Bytes arrive one byte time apart at the transport's baud, as on a real line.
 
-#![allow(dead_code)]
-
 use std::collections::VecDeque;
 use std::time::Duration;
 

@@ -1,7 +1,8 @@
 //! `tendon sim --link` as a child process for the pty suites: started on a scenario,
 //! awaited until its link exists, stopped with SIGINT (and killed if a test fails
 //! before it stops it).
-#![allow(dead_code)]
+
+use crate::support::paths::repo_path;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -15,11 +16,6 @@ pub struct SimProcess {
     stopped: bool,
     /// A scenario written for this process, removed with it.
     scenario_copy: Option<PathBuf>,
-}
-
-/// A path under the manifest directory (for scenario files).
-pub fn repo_path(relative: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
 }
 
 impl SimProcess {
@@ -53,12 +49,9 @@ impl SimProcess {
         sim
     }
 
-    /// Starts `tendon sim --link <tmp>/bus` on its built-in scenario and waits for the link.
-    pub fn start_built_in(tag: &str) -> SimProcess {
-        SimProcess::start_with(tag, &[])
-    }
-
-    fn start_with(tag: &str, args: &[&str]) -> SimProcess {
+    /// Starts `tendon sim --link <tmp>/bus ARGS` (no `--scenario`: its built-in one) and
+    /// waits for the link.
+    pub fn start_with(tag: &str, args: &[&str]) -> SimProcess {
         let dir = std::env::temp_dir().join(format!("tendon-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();

@@ -2,16 +2,14 @@
 //! tests/python/requirements.txt) as a client of `tendon sim` over a pty: ping,
 //! broadcast ping, reads, writes, refusals, sync/fast sync/bulk reads, reboot.
 
-use crate::support::sim_process as pty_support;
-
-use pty_support::{run_sdk_script, skip_without_sdk, SimProcess};
+use crate::support::sim_process::{run_sdk_script, skip_without_sdk, SimProcess};
 
 #[test]
 fn the_manufacturers_sdk_talks_to_the_simulated_bus() {
     if skip_without_sdk("sim_sdk") {
         return;
     }
-    let mut sim = SimProcess::start_built_in("sim-sdk");
+    let mut sim = SimProcess::start_with("sim-sdk", &[]);
     let v = run_sdk_script("sdk_client.py", &sim, &["1000000"]);
     let status = sim.interrupt();
     assert!(status.success(), "tendon sim: {status}");

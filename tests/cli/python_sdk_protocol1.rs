@@ -3,9 +3,7 @@
 //! each protocol finds only its own servos; 1.0 reads, writes, a range refusal, Reg
 //! Write/Action, Sync Write and Bulk Read come out as the SDK expects them.
 
-use crate::support::sim_process as pty_support;
-
-use pty_support::{run_sdk_script, skip_without_sdk, SimProcess};
+use crate::support::sim_process::{run_sdk_script, skip_without_sdk, SimProcess};
 
 use serde_json::json;
 
