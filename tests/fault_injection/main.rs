@@ -19,6 +19,11 @@
 //!
 //! Each test prints one line of figures (runs, faults injected, safe states verified, false
 //! claims): false claims must be zero.
+//!
+//! A test binary of its own: cargo runs one test binary at a time, and the tests of one
+//! binary on parallel threads; its CPU-load test loads the whole machine and its pty tests
+//! judge timing (stalls, signals at random instants), so no test of another layer may run
+//! beside them. Within it, `MACHINE` keeps the CPU-load test apart from its pty tests.
 
 #[path = "../support"]
 mod support {
