@@ -7,7 +7,7 @@ use crate::support::paths::repo_path;
 
 use tendon::calib::file as calib_file;
 use tendon::calib::procedure::{calibrate, CalibrateOptions, CalibrationRun, Progress};
-use tendon::calib::{CalibStatus, MeasuredOver};
+use tendon::calib::{CalibError, CalibStatus, MeasuredOver};
 use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::dynamixel::{Client, Protocol};
 use tendon::hand::Hand;
@@ -75,6 +75,14 @@ fn finger_scenario() -> Scenario {
     Scenario::load(&repo_path("sim/test-finger.ron")).unwrap()
 }
 
+/// Why tendon `name` failed in `run` ("calibrated" if it did not).
+fn failure_reason(run: &CalibrationRun, name: &str) -> String {
+    match &run.tendons.iter().find(|t| t.calib.tendon == name).unwrap().calib.status {
+        CalibStatus::Failed { reason } => reason.clone(),
+        CalibStatus::Ok => "calibrated".to_string(),
+    }
+}
+
 #[test]
 fn calibration_recovers_the_listed_truth() {
     check_recovers(&finger_scenario(), "listed truth");
@@ -140,11 +148,7 @@ fn a_spool_that_does_not_move_fails_with_its_reason_and_the_tendons_it_holds_say
     let hand = finger();
     let mut client = rig(&scenario);
     let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
-    let reason = |name: &str| match &run.tendons.iter().find(|t| t.calib.tendon == name).unwrap().calib.status
-    {
-        CalibStatus::Failed { reason } => reason.clone(),
-        CalibStatus::Ok => String::new(),
-    };
+    let reason = |name: &str| failure_reason(&run, name);
     assert!(
         reason("radial_interosseous").contains("spool did not move"),
         "{}",
@@ -172,8 +176,10 @@ fn only_the_named_tendons_are_calibrated() {
     assert_eq!(names, vec!["edc", "fdp"]);
     assert_eq!(errors(&mut client, &run).len(), 2);
     let bad = CalibrateOptions { tendons: vec!["fdq".into()], ..CalibrateOptions::default() };
-    let err = calibrate(&mut client, &hand, &bad, &mut |_| {}).unwrap_err().to_string();
-    assert!(err.contains("fdq") && err.contains("fdp"), "{err}");
+    let err = calibrate(&mut client, &hand, &bad, &mut |_| {}).unwrap_err();
+    let CalibError::UnknownTendon { tendon, known, .. } = &err else { panic!("{err}") };
+    assert_eq!(tendon, "fdq");
+    assert!(known.split(", ").any(|t| t == "fdp"), "the known tendons are listed: {err}");
 }
 
 #[test]
@@ -234,11 +240,7 @@ fn a_silent_servo_fails_its_tendon_and_the_ones_it_holds_not_the_run() {
     let hand = finger();
     let mut client = rig(&scenario);
     let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
-    let reason = |name: &str| match &run.tendons.iter().find(|t| t.calib.tendon == name).unwrap().calib.status
-    {
-        CalibStatus::Failed { reason } => reason.clone(),
-        CalibStatus::Ok => String::new(),
-    };
+    let reason = |name: &str| failure_reason(&run, name);
     assert!(reason("ulnar_interosseous").contains("no reply from ID 4"), "{}", reason("ulnar_interosseous"));
     assert!(
         reason("radial_interosseous").contains("ulnar_interosseous"),
@@ -260,11 +262,7 @@ fn the_fault_scenario_ends_with_each_tendon_failed_for_its_own_reason() {
     let hand = finger();
     let mut client = rig(&scenario);
     let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
-    let reason = |name: &str| match &run.tendons.iter().find(|t| t.calib.tendon == name).unwrap().calib.status
-    {
-        CalibStatus::Failed { reason } => reason.clone(),
-        CalibStatus::Ok => "calibrated".to_string(),
-    };
+    let reason = |name: &str| failure_reason(&run, name);
     assert!(reason("fdp").contains("never taut"), "{}", reason("fdp"));
     assert!(client.transport().tendon_plant().unwrap().is_snapped("fdp"));
     assert!(reason("fds").contains("ID 5 refused Write at address 64"), "{}", reason("fds"));

@@ -1,15 +1,19 @@
 //! The control loop on the simulated bus: poses reached, limits clamped before anything is
 //! sent, faults ending in the safe state, typing.
 
+use crate::rig::powered_at_taut;
 use crate::support::paths::repo_path;
+use crate::support::true_spools::true_spool;
 
 use tendon::bus::Transport;
+use tendon::control::fault::FaultKind;
 use tendon::control::run::{self, address, Controller, CycleView, LoopOptions};
 use tendon::control::trajectory::Trajectory;
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::control_table::RAD_PER_PULSE;
-use tendon::dynamixel::{Client, ClientConfig};
+use tendon::dynamixel::status::HardwareErrorStatus;
+use tendon::dynamixel::{Client, ClientConfig, DriverError};
 use tendon::hand::Hand;
 use tendon::sim::faults::{Fault, FaultInjector};
 use tendon::sim::tendon_plant::TendonPlant;
@@ -145,20 +149,7 @@ fn a_target_past_a_joint_limit_is_clamped_before_anything_is_sent() {
 /// plant's hidden truth; calibration's own accuracy is the calibration tests' business).
 /// The controller does not see the true tendon stiffness or slack.
 fn robot_hand_plant() -> (SimBus, Vec<Option<MeasuredSpool>>) {
-    let path = repo_path("sim/robot-hand.ron");
-    let mut scenario = Scenario::load(&path).unwrap();
-    let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
-    let mut measured = Vec::new();
-    for t in plant.tendons() {
-        let spec = scenario.servos.iter_mut().find(|s| s.id == t.servo_id).unwrap();
-        spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
-        measured.push(Some(MeasuredSpool {
-            zero_offset_ticks: t.taut_ticks().round() as i32,
-            radius_mm: t.radius_mm,
-            direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
-        }));
-    }
-    (scenario.build_bus().unwrap(), measured)
+    powered_at_taut(Scenario::load(&repo_path("sim/robot-hand.ron")).unwrap(), &robot_hand())
 }
 
 /// The robot-hand scenario as shipped (every spool powered on 3 mm of string short of taut,
@@ -172,11 +163,7 @@ fn robot_hand_as_shipped() -> (SimBus, Vec<Option<MeasuredSpool>>) {
         .iter()
         .map(|t| {
             let frame = bus.servo_mut(t.servo_id).unwrap().count_frame_ticks();
-            Some(MeasuredSpool {
-                zero_offset_ticks: (t.taut_ticks() + frame).round() as i32,
-                radius_mm: t.radius_mm,
-                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
-            })
+            Some(true_spool(t, frame))
         })
         .collect();
     (bus, measured)
@@ -285,20 +272,7 @@ fn fault_bus_with(
             s.supply_voltage_v = None;
         }
     }
-    let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
-    let hand = test_finger();
-    let mut measured = vec![None; hand.tendon_count()];
-    for t in plant.tendons() {
-        let spec = scenario.servos.iter_mut().find(|s| s.id == t.servo_id).unwrap();
-        spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
-        let i = hand.tendon_index(&t.name).unwrap();
-        measured[i] = Some(MeasuredSpool {
-            zero_offset_ticks: t.taut_ticks().round() as i32,
-            radius_mm: t.radius_mm,
-            direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
-        });
-    }
-    (scenario.build_bus().unwrap(), measured)
+    powered_at_taut(scenario, &test_finger())
 }
 
 /// Holds the finger slightly flexed for `seconds`, returning how the loop ended.
@@ -320,9 +294,12 @@ fn hold_finger(
     (result, client.into_transport())
 }
 
-fn fault_text(result: &Result<run::RunReport, ControlError>) -> String {
+/// The faults that sent the hand to its safe state (servo and kind), and the whole message.
+fn safe_state_faults(result: &Result<run::RunReport, ControlError>) -> (Vec<(u8, FaultKind)>, String) {
     match result {
-        Err(e @ ControlError::Fault { .. }) => e.to_string(),
+        Err(e @ ControlError::Fault { faults, .. }) => {
+            (faults.iter().map(|f| (f.id, f.kind.clone())).collect(), e.to_string())
+        }
         Err(e) => panic!("expected the safe state, got another error: {e}"),
         Ok(r) => panic!("expected the safe state, the move ended normally: {:?}", r.notices),
     }
@@ -356,8 +333,8 @@ fn a_second_move_starts_after_the_first_controller_left_the_watchdog_to_trip() {
 fn a_snapped_tendon_ends_in_the_safe_state_naming_its_servo() {
     let (bus, measured) = fault_bus(|f| matches!(f, Fault::TendonSnap { .. }), false);
     let (result, mut bus) = hold_finger(bus, &measured, 12.0);
-    let text = fault_text(&result);
-    assert!(text.contains("servo 1: tendon slack"), "{text}");
+    let (faults, text) = safe_state_faults(&result);
+    assert!(faults.iter().any(|f| matches!(f, (1, FaultKind::UnexpectedSlack { .. }))), "{text}");
     assert!(text.contains("holding at 20 mA"), "{text}");
     // The safe state: every spool at the hold current, nothing more.
     for id in 1..=5u8 {
@@ -372,8 +349,13 @@ fn an_over_voltage_servo_ends_in_the_safe_state_at_once() {
     let (result, mut bus) = hold_finger(bus, &measured, 2.0);
     // Latched before the start: refused with nothing written, every torque still off.
     let Err(e @ ControlError::HardwareErrorAtStart { .. }) = result else { panic!("{result:?}") };
+    let ControlError::HardwareErrorAtStart { faults } = &e else { unreachable!() };
     let text = e.to_string();
-    assert!(text.contains("servo 5: hardware error 0x01: input voltage error"), "{text}");
+    // Bit 0 of Hardware Error Status: input voltage.
+    assert!(
+        faults.iter().any(|f| f.id == 5 && f.kind == FaultKind::HardwareError(HardwareErrorStatus(0x01))),
+        "{text}"
+    );
     assert!(text.contains("nothing was written"), "{text}");
     for id in 1..=5u8 {
         assert_eq!(bus.servo_mut(id).unwrap().register_value("torque_enable"), Some(0), "servo {id}");
@@ -393,18 +375,18 @@ fn a_stalled_spool_ends_in_the_safe_state_naming_its_servo() {
     t.move_to(one, 0.5, "one").unwrap().hold(5.5, "wait").unwrap().move_to(other, 0.5, "other").unwrap();
     t.hold(20.0, "hold").unwrap();
     let result = c.run(&mut client, &t, &mut ignore);
-    let text = fault_text(&result);
+    let (faults, text) = safe_state_faults(&result);
     // Its Goal Current caps its pull below the tendon's limit: the jam shows as a spool
     // that stays off its goal.
-    assert!(text.contains("servo 3: spool") && text.contains("from its goal"), "{text}");
+    assert!(faults.iter().any(|f| matches!(f, (3, FaultKind::NotFollowing { .. }))), "{text}");
 }
 
 #[test]
 fn a_servo_that_never_answers_stops_the_start_before_anything_is_sent() {
     let (bus, measured) = fault_bus(|f| matches!(f, Fault::NoReply { .. }), false);
     let (result, mut bus) = hold_finger(bus, &measured, 1.0);
-    let text = result.err().map(|e| e.to_string()).unwrap_or_default();
-    assert!(text.contains("no reply from ID 4"), "{text}");
+    let err = result.err().expect("the start is refused");
+    assert!(matches!(&err, ControlError::Bus { source: DriverError::NoReply { id: 4, .. }, .. }), "{err}");
     for id in [1u8, 2, 3, 5] {
         assert_eq!(bus.servo_mut(id).unwrap().register_value("torque_enable"), Some(0), "servo {id}");
     }
@@ -427,14 +409,15 @@ fn a_servo_that_stops_answering_mid_move_ends_in_the_safe_state_within_its_miss_
         cycles += 1;
         Ok(())
     });
-    let text = fault_text(&result);
+    let (faults, text) = safe_state_faults(&result);
     // Frozen while silent, safe once silent for 100 ms (some 20 cycles at 200 Hz; fewer,
     // as a cycle waiting out a silent servo runs long).
-    let missed: u32 = text
-        .split("servo 4: no reply for ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .and_then(|n| n.parse().ok())
+    let missed = faults
+        .iter()
+        .find_map(|f| match f {
+            (4, FaultKind::NoReply { missed_cycles }) => Some(*missed_cycles),
+            _ => None,
+        })
         .unwrap_or_else(|| panic!("{text}"));
     assert!((10..=21).contains(&missed), "{text}");
     assert_eq!(cycles, missed - 1, "every missed cycle but the last frozen, the last one safe");
@@ -575,9 +558,9 @@ fn an_overloaded_servo_is_rebooted_within_its_budget_then_the_hand_goes_safe() {
     let (mut t, _) = c.plan_move(&flex, 0.5).unwrap();
     t.hold(30.0, "hold").unwrap();
     let result = c.run(&mut client, &t, &mut ignore);
-    let text = fault_text(&result);
+    let (faults, text) = safe_state_faults(&result);
     let notices = c.take_notices();
-    assert!(text.contains("servo 1: overload persists after 5 reboots"), "{text}; {notices:?}");
+    assert!(faults.contains(&(1, FaultKind::RebootBudgetSpent { reboots: 5 })), "{text}; {notices:?}");
     let reboots = notices.iter().filter(|n| n.starts_with("servo 1: overload, reboot")).count();
     let restored = notices.iter().filter(|n| n.starts_with("servo 1: restored after reboot")).count();
     assert_eq!((reboots, restored), (5, 5), "{notices:?}");

@@ -10,4 +10,5 @@ mod support {
 mod bring_up;
 mod loop_sim;
 mod no_alloc;
+mod rig;
 mod typing_wrist;

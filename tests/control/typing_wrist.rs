@@ -3,6 +3,7 @@
 //! demo's path (reach-aware assignment, the wrist hand, the control loop on the simulator)
 //! presses every key of "hello world".
 
+use crate::rig::powered_at_taut;
 use crate::support::paths::repo_path;
 
 use tendon::control::keyboard::{Assignment, Digit, KeyboardLayout, SkipReason, StrokeTiming};
@@ -26,19 +27,7 @@ fn qwerty() -> KeyboardLayout {
 
 /// The wrist hand's plant, the servos at the taut position, spools calibrated from the truth.
 fn wrist_hand_plant(hand: &Hand) -> (SimBus, Vec<Option<MeasuredSpool>>) {
-    let mut scenario = Scenario::load(&repo_path("sim/robot-hand-wrist.ron")).unwrap();
-    let plant = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
-    let mut measured = vec![None; hand.tendon_count()];
-    for t in plant.tendons() {
-        let spec = scenario.servos.iter_mut().find(|s| s.id == t.servo_id).unwrap();
-        spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
-        measured[hand.tendon_index(&t.name).unwrap()] = Some(MeasuredSpool {
-            zero_offset_ticks: t.taut_ticks().round() as i32,
-            radius_mm: t.radius_mm,
-            direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
-        });
-    }
-    (scenario.build_bus().unwrap(), measured)
+    powered_at_taut(Scenario::load(&repo_path("sim/robot-hand-wrist.ron")).unwrap(), hand)
 }
 
 #[test]

@@ -33,6 +33,7 @@ mod support {
     #[allow(dead_code)]
     pub mod sim_process;
     pub mod tampered;
+    pub mod true_spools;
 }
 
 use std::io::Write as _;
@@ -447,6 +448,7 @@ mod in_process {
     use std::time::Duration;
 
     use crate::support::tampered::{Tamper, Tampered};
+    use crate::support::true_spools::true_spool;
     use tendon::bus::{Transport, TransportError};
     use tendon::control::run::{Controller, LoopOptions};
     use tendon::control::safe_state::{Found, SafeReport};
@@ -455,7 +457,7 @@ mod in_process {
     use tendon::sim::faults::{Fault, FaultInjector, SplitMix64};
     use tendon::sim::tendon_plant::TendonPlant;
     use tendon::sim::{Scenario, SimBus};
-    use tendon::spool::{MeasuredSpool, Winding};
+    use tendon::spool::MeasuredSpool;
 
     use super::{finger, repo_path, Tally, TRUTH_TOLERANCE_DEG};
 
@@ -497,11 +499,7 @@ mod in_process {
         let mut measured = vec![None; hand.tendon_count()];
         for t in plant.tendons() {
             let i = hand.tendon_index(&t.name).unwrap();
-            measured[i] = Some(MeasuredSpool {
-                zero_offset_ticks: t.taut_ticks().round() as i32,
-                radius_mm: t.radius_mm,
-                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
-            });
+            measured[i] = Some(true_spool(t, 0.0));
         }
         (scenario.build_bus().unwrap(), measured)
     }

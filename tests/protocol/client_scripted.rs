@@ -46,7 +46,7 @@ fn ping_reads_model_and_firmware() {
 }
 
 #[test]
-fn reads_present_position() {
+fn a_read_is_one_exact_packet_and_its_reply_decoded() {
     let mut t = Scripted::new(1_000_000);
     t.expect(&hex("FF FF FD 00 01 07 00 02 84 00 04 00 1D 15"))
         .reply(RDT, &hex("FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0"));

@@ -327,8 +327,8 @@ fn a_missing_servo_is_named_with_id_port_and_baud() {
     assert_eq!((id, port.as_str(), baud, attempts), (9, "sim", BAUD, 3));
     let text = err.to_string();
     assert!(text.contains("ID 9") && text.contains("sim") && text.contains("1000000"), "{text}");
-    let err = ops::read_named(&mut c, 9, "present_position").unwrap_err().to_string();
-    assert!(err.contains("ID 9") && err.contains("1000000"), "{err}");
+    let err = ops::read_named(&mut c, 9, "present_position").unwrap_err();
+    assert!(matches!(err, OpsError::Driver(DriverError::NoReply { id: 9, baud: BAUD, .. })), "{err}");
     // A servo that hears but never answers looks the same.
     let mut bus = bus_with([1, 2]);
     bus.set_faults(FaultInjector::new(0, vec![Fault::NoReply { id: 2 }]));

@@ -230,7 +230,7 @@ fn check_status_v2(v: &Vector) {
 }
 
 #[test]
-fn protocol2_vectors() {
+fn every_protocol2_vector_encodes_decodes_or_is_refused_as_published() {
     let vectors = load("protocol2.tsv");
     let mut seen = BTreeSet::new();
     for v in &vectors {
@@ -309,7 +309,7 @@ fn status_v1(v: &Vector) -> (u8, Status1Error, Vec<u8>) {
 }
 
 #[test]
-fn protocol1_vectors() {
+fn every_protocol1_vector_encodes_decodes_or_is_refused_as_published() {
     let vectors = load("protocol1.tsv");
     for v in &vectors {
         match v.kind.as_str() {

@@ -204,17 +204,23 @@ fn secondary_id_executes_silently() {
     assert_eq!(bus.servo(1).unwrap().return_delay_ns(), 0, "EEPROM is not writable through it");
 }
 
+/// Servo 1 against a spring of `stiffness_nm_per_rad` (rest at 0) between hard stops at
+/// ±`stop_rad`.
+fn spring_on_servo_1(bus: &mut SimBus, stiffness_nm_per_rad: f64, stop_rad: f64) {
+    let spring = SpringStop {
+        id: 1,
+        stiffness_nm_per_rad,
+        rest_angle_rad: 0.0,
+        stop_min_rad: -stop_rad,
+        stop_max_rad: stop_rad,
+    };
+    bus.set_plant(Box::new(SpringStopPlant::new(vec![spring])));
+}
+
 #[test]
 fn present_current_follows_a_spring_load() {
     let mut bus = bus_with(1);
-    let spring = SpringStop {
-        id: 1,
-        stiffness_nm_per_rad: 0.2,
-        rest_angle_rad: 0.0,
-        stop_min_rad: -10.0,
-        stop_max_rad: 10.0,
-    };
-    bus.set_plant(Box::new(SpringStopPlant::new(vec![spring])));
+    spring_on_servo_1(&mut bus, 0.2, 10.0);
     write(&mut bus, 1, addr::OPERATING_MODE, &[4]);
     write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
     write(&mut bus, 1, addr::GOAL_POSITION, &2048i32.to_le_bytes()); // half a turn: pi rad
@@ -231,14 +237,7 @@ fn present_current_follows_a_spring_load() {
 #[test]
 fn a_hard_stop_stalls_the_spool_into_overload() {
     let mut bus = bus_with(1);
-    let stop = SpringStop {
-        id: 1,
-        stiffness_nm_per_rad: 0.0,
-        rest_angle_rad: 0.0,
-        stop_min_rad: -1.0,
-        stop_max_rad: 1.0,
-    };
-    bus.set_plant(Box::new(SpringStopPlant::new(vec![stop])));
+    spring_on_servo_1(&mut bus, 0.0, 1.0);
     write(&mut bus, 1, addr::OPERATING_MODE, &[4]);
     write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
     write(&mut bus, 1, addr::GOAL_POSITION, &4000i32.to_le_bytes());
@@ -258,14 +257,7 @@ fn a_load_past_the_gear_friction_back_drives_an_unpowered_spool_slowly() {
     let servo = bus.servo_mut(1).unwrap();
     servo.set_physics(ServoPhysics { initial_angle_rad: 5.0, ..*servo.physics() });
     // A spring wound 5 rad: 1 N·m on the spool, past what the gear train holds.
-    let spring = SpringStop {
-        id: 1,
-        stiffness_nm_per_rad: 0.2,
-        rest_angle_rad: 0.0,
-        stop_min_rad: -10.0,
-        stop_max_rad: 10.0,
-    };
-    bus.set_plant(Box::new(SpringStopPlant::new(vec![spring])));
+    spring_on_servo_1(&mut bus, 0.2, 10.0);
     let motor = Model::Xc330T288.motor();
     let holds_nm = motor.backdrive_friction_nm();
     // No faster than the excess torque over the train's damping allows.

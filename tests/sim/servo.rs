@@ -129,7 +129,7 @@ fn reboot_brings_a_multi_turn_position_back_within_one_turn() {
 }
 
 #[test]
-fn factory_reset_modes() {
+fn factory_reset_keeps_what_its_mode_says_and_ignores_a_broadcast_reset_all() {
     let mut bus = bus_with(1);
     write(&mut bus, 1, addr::RETURN_DELAY_TIME, &[0]);
     let (got, _) = exchange(&mut bus, 0xFE, FACTORY_RESET, &[0xFF], WAIT);
