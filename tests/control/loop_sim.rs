@@ -1,7 +1,7 @@
 //! The control loop on the simulated bus: poses reached, limits clamped before anything is
 //! sent, faults ending in the safe state, typing.
 
-use crate::rig::powered_at_taut;
+use crate::rig::{assert_pressed, powered_at_taut};
 use crate::support::paths::repo_path;
 use crate::support::true_spools::true_spool;
 
@@ -11,15 +11,13 @@ use tendon::control::run::{self, address, Controller, CycleView, LoopOptions};
 use tendon::control::trajectory::Trajectory;
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::Model;
-use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::dynamixel::status::HardwareErrorStatus;
 use tendon::dynamixel::{Client, ClientConfig, DriverError};
 use tendon::hand::Hand;
 use tendon::sim::faults::{Fault, FaultInjector};
-use tendon::sim::tendon_plant::TendonPlant;
 use tendon::sim::{Scenario, SimBus};
 use tendon::solve::{Equilibrium, SimultaneousMode, SimultaneousOptions};
-use tendon::spool::{MeasuredSpool, SpoolMap, Winding};
+use tendon::spool::{MeasuredSpool, SpoolMap};
 
 fn robot_hand() -> Hand {
     Hand::load(repo_path("hands/robot-hand.ron")).unwrap()
@@ -516,28 +514,7 @@ fn typing_the_quick_brown_fox_presses_every_reachable_key() {
         let q = at_press[k].as_ref().unwrap();
         let tip = tendon::solve::fingertip(&hand, chains[s.digit.index()].unwrap(), q).unwrap();
         let key = layout.key(&s.key).unwrap();
-        // Pressed: below the key top, within the key top sideways and in depth.
-        assert!(
-            tip.z < key.position_mm.z,
-            "{:?}: fingertip at z {:.2}, key top {:.2}",
-            s.ch,
-            tip.z,
-            key.position_mm.z
-        );
-        assert!(
-            (tip.x - key.position_mm.x).abs() < key.size_mm.1 / 2.0,
-            "{:?}: x {:.2} vs {:.2}",
-            s.ch,
-            tip.x,
-            key.position_mm.x
-        );
-        assert!(
-            (tip.y - key.position_mm.y).abs() < key.size_mm.0 / 2.0,
-            "{:?}: y {:.2} vs {:.2}",
-            s.ch,
-            tip.y,
-            key.position_mm.y
-        );
+        assert_pressed(s.ch, tip, key);
     }
 }
 

@@ -5,6 +5,7 @@
 mod support {
     pub mod hands;
     pub mod paths;
+    pub mod true_spools;
 }
 
 mod bring_up;

@@ -3,19 +3,18 @@
 //! demo's path (reach-aware assignment, the wrist hand, the control loop on the simulator)
 //! presses every key of "hello world".
 
-use crate::rig::powered_at_taut;
+use crate::rig::{assert_pressed, powered_at_taut};
 use crate::support::paths::repo_path;
 
 use tendon::control::keyboard::{Assignment, Digit, KeyboardLayout, SkipReason, StrokeTiming};
 use tendon::control::run::{Controller, CycleView, LoopOptions};
 use tendon::control::typing;
-use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
 use tendon::sim::tendon_plant::TendonPlant;
 use tendon::sim::{Scenario, SimBus};
 use tendon::solve;
-use tendon::spool::{MeasuredSpool, Winding};
+use tendon::spool::MeasuredSpool;
 
 fn wrist_hand() -> Hand {
     Hand::load(repo_path("hands/robot-hand-wrist.ron")).unwrap()
@@ -149,17 +148,8 @@ fn the_demo_path_types_every_character_of_hello_world_on_the_simulator() {
         let tip =
             typing::forearm_from_hand(&hand, q).transform_point3(solve::fingertip(&hand, chain, q).unwrap());
         let key = layout.key(&s.key).unwrap();
-        // Pressed (as estimated from the spools): below the key top, the keys the wrist
-        // moved for too.
-        assert!(
-            tip.z < key.position_mm.z,
-            "{:?}: fingertip z {:.2}, key top {:.2}",
-            s.ch,
-            tip.z,
-            key.position_mm.z
-        );
-        assert!((tip.x - key.position_mm.x).abs() < key.size_mm.1 / 2.0, "{:?}: x {:.2}", s.ch, tip.x);
-        assert!((tip.y - key.position_mm.y).abs() < key.size_mm.0 / 2.0, "{:?}: y {:.2}", s.ch, tip.y);
+        // Pressed (as estimated from the spools), the keys the wrist moved for too.
+        assert_pressed(s.ch, tip, key);
         if s.ch == 'o' {
             assert!(q[w.clone()].iter().any(|a| a.abs() > 0.02), "{:?}: wrist at {:?}", s.ch, &q[w.clone()]);
         }

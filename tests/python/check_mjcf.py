@@ -38,6 +38,14 @@ def dense_tendon_jacobian(model, data):
     return flat.reshape(nt, nv)
 
 
+def model_id(model, obj, kind, name, problems):
+    """The id of the `kind` called `name`, or -1 with the problem noted."""
+    i = mujoco.mj_name2id(model, obj, name)
+    if i < 0:
+        problems.append(f"{kind} `{name}` is not in the model")
+    return i
+
+
 def joint_id(model, name):
     return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
 
@@ -115,19 +123,11 @@ def main(argv):
     unit_mm = float(exp["model_unit_mm"])
     problems = []
 
-    joint_ids = []
-    for name in exp["joints"]:
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-        if jid < 0:
-            problems.append(f"joint `{name}` is not in the model")
-        joint_ids.append(jid)
+    joint_ids = [model_id(model, mujoco.mjtObj.mjOBJ_JOINT, "joint", n, problems) for n in exp["joints"]]
     tendon_ids = []
     offsets = []
     for name in exp["tendons"]:
-        tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, name)
-        if tid < 0:
-            problems.append(f"tendon `{name}` is not in the model")
-        tendon_ids.append(tid)
+        tendon_ids.append(model_id(model, mujoco.mjtObj.mjOBJ_TENDON, "tendon", name, problems))
         try:
             offsets.append(float(model.numeric(f"{name}.length_offset").data[0]))
         except KeyError:
