@@ -383,7 +383,7 @@ fn a_stalled_spool_ends_in_the_safe_state_naming_its_servo() {
 fn a_servo_that_never_answers_stops_the_start_before_anything_is_sent() {
     let (bus, measured) = fault_bus(|f| matches!(f, Fault::NoReply { .. }), false);
     let (result, mut bus) = hold_finger(bus, &measured, 1.0);
-    let err = result.err().expect("the start is refused");
+    let err = result.expect_err("the start is refused");
     assert!(matches!(&err, ControlError::Bus { source: DriverError::NoReply { id: 4, .. }, .. }), "{err}");
     for id in [1u8, 2, 3, 5] {
         assert_eq!(bus.servo_mut(id).unwrap().register_value("torque_enable"), Some(0), "servo {id}");
