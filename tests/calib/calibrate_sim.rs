@@ -17,6 +17,13 @@ fn finger() -> Hand {
     Hand::load(repo_path("hands/test-finger.ron")).unwrap()
 }
 
+/// The one-finger rig of plant seed `seed` with `fault` injected, and its hand.
+fn finger_rig_with(seed: u64, fault: tendon::sim::faults::Fault) -> (Hand, Client<SimBus>) {
+    let mut scenario = finger_scenario().with_plant_seed(seed);
+    scenario.faults.push(fault);
+    (finger(), rig(&scenario))
+}
+
 fn rig(scenario: &Scenario) -> Client<SimBus> {
     let bus = scenario.build_bus().unwrap();
     let mut client = Client::new(bus, Protocol::V2);
@@ -105,10 +112,7 @@ fn calibration_recovers_seeded_truths() {
 
 #[test]
 fn a_snapped_tendon_fails_alone_and_the_others_are_calibrated_and_saved() {
-    let mut scenario = finger_scenario().with_plant_seed(7);
-    scenario.faults.push(tendon::sim::faults::Fault::TendonSnap { id: 5, at_s: 0.0 });
-    let hand = finger();
-    let mut client = rig(&scenario);
+    let (hand, mut client) = finger_rig_with(7, tendon::sim::faults::Fault::TendonSnap { id: 5, at_s: 0.0 });
     let dir = std::env::temp_dir().join(format!("tendon-calib-snap-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.join("test-finger.ron");
@@ -143,10 +147,8 @@ fn a_snapped_tendon_fails_alone_and_the_others_are_calibrated_and_saved() {
 
 #[test]
 fn a_spool_that_does_not_move_fails_with_its_reason_and_the_tendons_it_holds_say_so() {
-    let mut scenario = finger_scenario().with_plant_seed(11);
-    scenario.faults.push(tendon::sim::faults::Fault::StalledSpool { id: 3, from_s: 0.0 });
-    let hand = finger();
-    let mut client = rig(&scenario);
+    let (hand, mut client) =
+        finger_rig_with(11, tendon::sim::faults::Fault::StalledSpool { id: 3, from_s: 0.0 });
     let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
     let reason = |name: &str| failure_reason(&run, name);
     assert!(
@@ -235,10 +237,7 @@ fn a_short_self_pull_is_driven_again_at_a_higher_current_then_reported() {
 
 #[test]
 fn a_silent_servo_fails_its_tendon_and_the_ones_it_holds_not_the_run() {
-    let mut scenario = finger_scenario().with_plant_seed(4);
-    scenario.faults.push(tendon::sim::faults::Fault::NoReply { id: 4 });
-    let hand = finger();
-    let mut client = rig(&scenario);
+    let (hand, mut client) = finger_rig_with(4, tendon::sim::faults::Fault::NoReply { id: 4 });
     let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
     let reason = |name: &str| failure_reason(&run, name);
     assert!(reason("ulnar_interosseous").contains("no reply from ID 4"), "{}", reason("ulnar_interosseous"));
