@@ -8,6 +8,7 @@ use crate::support::packets::*;
 use tendon::bus::Transport;
 use tendon::dynamixel::control_table::Model;
 use tendon::sim::servo::addr;
+use tendon::sim::SimBus;
 
 const ACCESS: u8 = 0x07;
 const DATA_LENGTH: u8 = 0x05;
@@ -112,11 +113,17 @@ fn reboot_restores_ram_and_clears_the_latch() {
     assert_eq!(read(&mut bus, 1, addr::RETURN_DELAY_TIME, 1).unwrap().data, vec![0], "EEPROM kept");
 }
 
-#[test]
-fn reboot_brings_a_multi_turn_position_back_within_one_turn() {
+/// One servo in Extended Position mode (4, multi-turn), torque on.
+fn one_servo_torque_on_multi_turn() -> SimBus {
     let mut bus = bus_with(1);
     write(&mut bus, 1, addr::OPERATING_MODE, &[4]);
     write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
+    bus
+}
+
+#[test]
+fn reboot_brings_a_multi_turn_position_back_within_one_turn() {
+    let mut bus = one_servo_torque_on_multi_turn();
     write(&mut bus, 1, addr::GOAL_POSITION, &10_000i32.to_le_bytes());
     bus.sleep(Duration::from_secs(3));
     let before = read(&mut bus, 1, addr::PRESENT_POSITION, 4).unwrap().i32();
@@ -159,9 +166,7 @@ fn factory_reset_keeps_what_its_mode_says_and_ignores_a_broadcast_reset_all() {
 
 #[test]
 fn clear_refuses_while_moving() {
-    let mut bus = bus_with(1);
-    write(&mut bus, 1, addr::OPERATING_MODE, &[4]);
-    write(&mut bus, 1, addr::TORQUE_ENABLE, &[1]);
+    let mut bus = one_servo_torque_on_multi_turn();
     write(&mut bus, 1, addr::PROFILE_VELOCITY, &50u32.to_le_bytes());
     write(&mut bus, 1, addr::GOAL_POSITION, &9000i32.to_le_bytes());
     bus.sleep(Duration::from_millis(200));
