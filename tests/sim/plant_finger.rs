@@ -5,7 +5,7 @@
 
 use crate::support::plant::*;
 use tendon::dynamixel::control_table::Model;
-use tendon::sim::SimBus;
+use tendon::sim::{SimBus, TrueTendon};
 use tendon::solve::{self, Equilibrium, SimultaneousOptions};
 
 /// The rig's spools (the superficial flexor is not fitted).
@@ -74,6 +74,14 @@ fn winding_the_deep_flexor_flexes_the_finger_as_the_true_model_predicts() {
     assert!(p.tension_n("fdp").unwrap() > 0.0);
 }
 
+/// The fdp spool's Present Current (mA), the plant's true fdp tension (N), and the current
+/// that tension predicts through the true radius and the torque constant (mA).
+fn fdp_current(bus: &mut SimBus, fdp: &TrueTendon) -> (f64, f64, f64) {
+    let current_ma = f64::from(present_current_ma(bus, 1));
+    let tension_n = plant(bus).tension_n("fdp").unwrap();
+    (current_ma, tension_n, tension_n * fdp.radius_mm * 1e-3 / kt() * 1e3)
+}
+
 #[test]
 fn present_current_follows_tension_times_the_true_radius() {
     for goal_current_ma in [60i16, 120, 240] {
@@ -83,9 +91,7 @@ fn present_current_follows_tension_times_the_true_radius() {
         // the goal current.
         goal(&mut bus, 1, ticks_winding(&fdp, 80.0));
         settle(&mut bus, 2000);
-        let current_ma = f64::from(present_current_ma(&mut bus, 1));
-        let tension_n = plant(&bus).tension_n("fdp").unwrap();
-        let predicted_ma = tension_n * fdp.radius_mm * 1e-3 / kt() * 1e3;
+        let (current_ma, tension_n, predicted_ma) = fdp_current(&mut bus, &fdp);
         eprintln!("goal {goal_current_ma} mA: present {current_ma} mA, tension {tension_n:.3} N -> {predicted_ma:.2} mA");
         assert!(
             (current_ma - predicted_ma).abs() <= 1.0 + 0.02 * predicted_ma,
@@ -103,9 +109,7 @@ fn present_current_follows_tension_times_the_true_radius() {
     let fdp = truth(&bus, "fdp");
     goal(&mut bus, 1, ticks_winding(&fdp, 15.0));
     settle(&mut bus, 1500);
-    let current_ma = f64::from(present_current_ma(&mut bus, 1));
-    let tension_n = plant(&bus).tension_n("fdp").unwrap();
-    let predicted_ma = tension_n * fdp.radius_mm * 1e-3 / kt() * 1e3;
+    let (current_ma, tension_n, predicted_ma) = fdp_current(&mut bus, &fdp);
     eprintln!("holding: present {current_ma} mA, tension {tension_n:.3} N -> {predicted_ma:.2} mA");
     assert!(tension_n > 0.2, "{tension_n}");
     assert!((current_ma - predicted_ma).abs() <= 1.0 + 0.02 * predicted_ma, "{current_ma} vs {predicted_ma}");
