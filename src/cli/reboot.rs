@@ -3,21 +3,13 @@
 
 use std::process::ExitCode;
 
-use tendon::ops;
+use super::connect::ServoArgs;
 
-use super::{connect, BusOptions};
-
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    #[command(flatten)]
-    pub bus: BusOptions,
-    /// Servo ID (0-252).
-    #[arg(value_parser = ops::parse_id)]
-    pub id: u8,
-}
+/// The bus and the servo: nothing else.
+pub type Args = ServoArgs;
 
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
-    let mut client = connect::open(&args.bus, verbose)?;
+    let mut client = args.open(verbose)?;
     let ack = client.reboot(args.id)?;
     println!(
         "ID {} {}: RAM items back to their defaults, torque off",
@@ -29,8 +21,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
-    use crate::cli::{Cli, Command};
-    use clap::Parser;
+    use crate::cli::test_support::*;
 
     #[test]
     fn parses_reboot() {
