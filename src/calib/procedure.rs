@@ -63,12 +63,15 @@ pub struct CalibrateOptions {
     pub tendons: Vec<String>,
     /// Where to save after each tendon; `None`: keep in memory only.
     pub out: Option<PathBuf>,
+    /// How saving treats a corrupt file and the previous version.
     pub save: SaveOptions,
+    /// Limits that abort a tendon's measurement (travel, time, current).
     pub guards: Guards,
     /// Goal Current while searching for tautness (mA).
     pub search_current_ma: f64,
-    /// Present current that counts as taut in the coarse and fine searches (mA).
+    /// Present current that counts as taut in the coarse search (mA).
     pub coarse_threshold_ma: f64,
+    /// Present current that counts as taut in the fine search (mA).
     pub fine_threshold_ma: f64,
     /// Goal Currents at which the spool position is read at a pose the tendon holds itself (mA).
     pub self_pull_currents_ma: [f64; 3],
@@ -108,10 +111,13 @@ impl Default for CalibrateOptions {
 /// Where the run is, for a progress bar.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Progress {
+    /// Name of the tendon being calibrated.
     pub tendon: String,
     /// Tendon number (0-based) and how many there are.
     pub index: usize,
+    /// Number of tendons in the run.
     pub count: usize,
+    /// What the run is doing, e.g. `known poses` or `done`.
     pub stage: &'static str,
     /// Fraction of the whole run done, 0..=1.
     pub fraction: f64,
@@ -122,6 +128,7 @@ pub struct Progress {
 /// One tendon's outcome, with what the file does not keep.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TendonReport {
+    /// The tendon's calibration, as saved to the file.
     pub calib: TendonCalib,
     /// Where the taut search found tension at the reference pose (ticks).
     pub taut_search_ticks: Option<i32>,
@@ -137,7 +144,9 @@ pub struct TendonReport {
 /// A spool that held tension at the start and paid out string until it did not.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Released {
+    /// Name of the tendon the spool drives.
     pub tendon: String,
+    /// String paid out before it went slack, in mm.
     pub paid_out_mm: f64,
     /// Still pulling after paying out all the string the hand model allows it.
     pub still_pulling: bool,
@@ -166,6 +175,7 @@ impl CalibrationRun {
         }
     }
 
+    /// The tendons whose calibration failed in this run.
     pub fn failed(&self) -> impl Iterator<Item = &TendonReport> {
         self.tendons.iter().filter(|t| t.calib.measured().is_none())
     }

@@ -32,11 +32,24 @@ pub enum TendonProblem {
     /// The file has no entry for the tendon.
     Missing,
     /// Calibration of this tendon failed.
-    Failed { reason: String },
+    Failed {
+        /// Why the calibration failed, as the file records it.
+        reason: String,
+    },
     /// Measured on another servo than the one the hand drives the tendon with.
-    WrongServo { calibrated_id: u8, hand_id: u8 },
+    WrongServo {
+        /// The servo ID the tendon was calibrated on.
+        calibrated_id: u8,
+        /// The servo ID the hand drives the tendon with.
+        hand_id: u8,
+    },
     /// The measured radius is outside [`RADIUS_BAND_SHARE`] of the nominal one.
-    ImplausibleRadius { radius_mm: f64, nominal_mm: f64 },
+    ImplausibleRadius {
+        /// The measured spool radius, in mm.
+        radius_mm: f64,
+        /// The hand model's nominal spool radius, in mm.
+        nominal_mm: f64,
+    },
 }
 
 impl TendonProblem {
@@ -69,7 +82,9 @@ impl fmt::Display for TendonProblem {
 /// One tendon refused, by name.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RefusedTendon {
+    /// The tendon's name in the hand model.
     pub tendon: String,
+    /// Why its calibration is refused.
     pub problem: TendonProblem,
 }
 

@@ -27,32 +27,79 @@ pub use registers::{
 pub enum ConfigError {
     /// Not valid RON for this format.
     #[error("{}:{line}:{col}: {message}", path.display())]
-    Parse { path: PathBuf, line: usize, col: usize, message: String },
+    Parse {
+        /// The file that failed to parse.
+        path: PathBuf,
+        /// Line of the error, from 1.
+        line: usize,
+        /// Column of the error, from 1.
+        col: usize,
+        /// What the RON parser objected to.
+        message: String,
+    },
     /// A value that no servo of that model accepts, or that breaks a rule of the file.
     #[error("{}: servo {id}: {field}: {reason}", path.display())]
-    Invalid { path: PathBuf, id: u8, field: &'static str, reason: String },
+    Invalid {
+        /// The file holding the value.
+        path: PathBuf,
+        /// The servo ID whose entry holds the value.
+        id: u8,
+        /// The configuration field at fault (`baud`, `gains`, ...).
+        field: &'static str,
+        /// Why the value is refused.
+        reason: String,
+    },
     /// The file as a whole is unusable (no servos, no hand name).
     #[error("{}: {reason}", path.display())]
-    Empty { path: PathBuf, reason: String },
+    Empty {
+        /// The unusable file.
+        path: PathBuf,
+        /// What is missing.
+        reason: String,
+    },
+    /// The file could not be read.
     #[error("reading {}: {source}", path.display())]
     Io {
+        /// The file that could not be read.
         path: PathBuf,
+        /// The underlying I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The configuration could not be turned into RON text.
     #[error("could not write the configuration as RON: {message}")]
-    Serialize { message: String },
+    Serialize {
+        /// What the RON serializer reported.
+        message: String,
+    },
     /// A register value read from a servo that the configuration cannot express.
     #[error("servo {id}: register {register} holds {raw}, which {reason}")]
-    BadRegister { id: u8, register: &'static str, raw: u32, reason: String },
+    BadRegister {
+        /// The servo ID the register was read from.
+        id: u8,
+        /// The register's control-table name.
+        register: &'static str,
+        /// The raw value the register holds.
+        raw: u32,
+        /// Why the configuration cannot express it.
+        reason: String,
+    },
     /// A register needed to describe a servo was not supplied.
     #[error("servo {id}: register {register} was not read")]
-    MissingRegister { id: u8, register: &'static str },
+    MissingRegister {
+        /// The servo ID being described.
+        id: u8,
+        /// The control-table name of the missing register.
+        register: &'static str,
+    },
     /// The bus failed (not a refusal of one value, which an apply report carries).
     #[error("servo {id}: {action}: {source}")]
     Bus {
+        /// The servo ID being talked to.
         id: u8,
+        /// What was being done (`read`, `write Current Limit`, ...).
         action: &'static str,
+        /// The driver's error.
         #[source]
         source: crate::dynamixel::DriverError,
     },
@@ -62,7 +109,9 @@ pub enum ConfigError {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoConfigFile {
+    /// Name of the hand (matches the file name `<hand>.ron`).
     pub hand: String,
+    /// One entry per spool servo; IDs are unique.
     pub servos: Vec<ServoConfig>,
 }
 
@@ -70,20 +119,27 @@ pub struct ServoConfigFile {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoConfig {
+    /// Servo ID on the bus (0..=252).
     pub id: u8,
     /// Model name as the manufacturer writes it: `XC330-T288`.
     pub model: String,
+    /// Baud rate in bps; must be one the model supports.
     pub baud: u32,
     /// Return Delay Time, in µs (the register counts 2 µs).
     pub return_delay_us: u32,
+    /// Drive Mode bits (direction, torque-on by goal update).
     pub drive_mode: DriveMode,
+    /// Operating Mode; must be a multi-turn mode that can drive a spool.
     pub operating_mode: OperatingMode,
-    /// Current Limit: the ceiling on Goal Current, so on tendon tension.
+    /// Current Limit in mA: the ceiling on Goal Current, so on tendon tension.
     pub current_limit_ma: f64,
     /// Min/Max Position Limit (used by single-turn position mode only).
     pub position_limits: PositionLimits,
+    /// Position and velocity controller gains.
     pub gains: Gains,
+    /// The servo's own motion profile.
     pub profile: Profile,
+    /// Which instructions the servo answers with a status packet.
     pub status_return_level: StatusReturnLevel,
     /// Conditions that latch a hardware error and drop torque.
     pub shutdown: Vec<ShutdownCondition>,
@@ -102,10 +158,13 @@ pub struct DriveMode {
     pub torque_on_by_goal_update: bool,
 }
 
+/// Min/Max Position Limit, in encoder ticks (0..=4095, min <= max).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PositionLimits {
+    /// Min Position Limit, in ticks.
     pub min_ticks: u32,
+    /// Max Position Limit, in ticks.
     pub max_ticks: u32,
 }
 
@@ -113,10 +172,15 @@ pub struct PositionLimits {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Gains {
+    /// Position P Gain.
     pub position_p: u16,
+    /// Position I Gain.
     pub position_i: u16,
+    /// Position D Gain.
     pub position_d: u16,
+    /// Velocity P Gain.
     pub velocity_p: u16,
+    /// Velocity I Gain.
     pub velocity_i: u16,
 }
 
@@ -124,29 +188,41 @@ pub struct Gains {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum Profile {
+    /// No profile: each goal is taken at once.
     Off,
     /// Speed and acceleration caps (0.229 rpm and 214.577 rev/min² units on the servo).
     VelocityBased {
+        /// Profile Velocity cap in rpm (> 0).
         velocity_rpm: f64,
+        /// Profile Acceleration cap in rev/min² (0 = rectangular velocity profile).
         acceleration_rev_per_min2: f64,
     },
     /// Each move takes `duration_ms`, accelerating for `acceleration_ms`.
     TimeBased {
+        /// Time each move takes, in ms (1..=32767).
         duration_ms: u32,
+        /// Time spent accelerating, in ms (at most half of `duration_ms`).
         acceleration_ms: u32,
     },
 }
 
+/// A hardware fault that, when enabled in Shutdown, latches an error and drops torque.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum ShutdownCondition {
+    /// Input voltage outside the allowed range.
     InputVoltage,
+    /// Internal temperature above the Temperature Limit.
     Overheating,
+    /// Motor encoder fault.
     MotorEncoder,
+    /// Electrical shock on the circuit, or too little power to drive the motor.
     ElectricalShock,
+    /// Persistent load above the servo's maximum output.
     Overload,
 }
 
 impl ShutdownCondition {
+    /// Every condition, in bit order.
     pub const ALL: [ShutdownCondition; 5] = [
         ShutdownCondition::InputVoltage,
         ShutdownCondition::Overheating,
@@ -377,6 +453,7 @@ impl ServoConfigFile {
         Ok(file)
     }
 
+    /// Reads, parses and validates the file at `path`.
     pub fn load(path: &Path) -> Result<ServoConfigFile, ConfigError> {
         let text = std::fs::read_to_string(path)
             .map_err(|source| ConfigError::Io { path: path.to_owned(), source })?;
@@ -391,6 +468,7 @@ impl ServoConfigFile {
             .map_err(|e| ConfigError::Serialize { message: e.to_string() })
     }
 
+    /// The entry for servo `id`, if listed.
     pub fn servo(&self, id: u8) -> Option<&ServoConfig> {
         self.servos.iter().find(|s| s.id == id)
     }

@@ -60,7 +60,9 @@ pub const CONFIG_REGISTERS: [Item; 17] = [
 /// One write: which register, the raw value, and the value in its units for people.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RegisterWrite {
+    /// The control-table item written.
     pub register: Item,
+    /// The raw value, in the register's own units.
     pub raw: u32,
     /// E.g. `500 mA (raw 500)`.
     pub shown: String,
@@ -189,12 +191,15 @@ pub fn register_writes_with(
 /// One register whose value on the servo is not the configured one.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RegisterDiff {
+    /// The control-table item that differs.
     pub register: Item,
+    /// The raw value the configuration asks for.
     pub wanted_raw: u32,
     /// `None`: the register was not read (no reply, or not asked).
     pub actual_raw: Option<u32>,
     /// Both values in their units, for people.
     pub wanted_shown: String,
+    /// The value read from the servo, in its units (or why there is none).
     pub actual_shown: String,
 }
 
