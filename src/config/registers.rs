@@ -199,7 +199,7 @@ pub struct RegisterDiff {
     pub actual_raw: Option<u32>,
     /// Both values in their units, for people.
     pub wanted_shown: String,
-    /// The value read from the servo, in its units (or why there is none).
+    /// The value read from the servo, in its units (`not read` when there is none).
     pub actual_shown: String,
 }
 

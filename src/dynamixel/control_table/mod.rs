@@ -21,20 +21,66 @@ pub use regs::*;
 /// Errors of control-table lookups and conversions.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControlTableError {
+    /// A Model Number (address 0) this crate has no control table for.
     #[error("unknown model number {number} (known: {})", known_models())]
-    UnknownModel { number: u16 },
+    UnknownModel {
+        /// The model number read or asked for.
+        number: u16,
+    },
+    /// A model name this crate has no control table for.
     #[error("unknown model name {name:?} (known: {})", known_models())]
-    UnknownModelName { name: String },
+    UnknownModelName {
+        /// The name asked for.
+        name: String,
+    },
+    /// No item of that name in the model's control table.
     #[error("{model} has no register named {name:?}")]
-    UnknownRegister { model: Model, name: String },
+    UnknownRegister {
+        /// The model whose table was searched.
+        model: Model,
+        /// The item name asked for.
+        name: String,
+    },
+    /// No item covers that address in the model's control table.
     #[error("{model} has no register at address {address}")]
-    UnknownAddress { model: Model, address: u16 },
+    UnknownAddress {
+        /// The model whose table was searched.
+        model: Model,
+        /// The control-table address asked for.
+        address: u16,
+    },
+    /// A raw value outside the item's range.
     #[error("{name} = {value} is outside its range {min}..={max}")]
-    OutOfRange { name: &'static str, value: i64, min: i64, max: i64 },
+    OutOfRange {
+        /// The item's name.
+        name: &'static str,
+        /// The raw value refused.
+        value: i64,
+        /// Smallest raw value the item takes.
+        min: i64,
+        /// Largest raw value the item takes.
+        max: i64,
+    },
+    /// A raw value that is not one of the item's allowed codes.
     #[error("{name} = {value} is not one of {allowed:?}")]
-    NotAllowed { name: &'static str, value: i64, allowed: &'static [i64] },
+    NotAllowed {
+        /// The item's name.
+        name: &'static str,
+        /// The raw value refused.
+        value: i64,
+        /// The raw values the item takes.
+        allowed: &'static [i64],
+    },
+    /// A value in SI units that no raw value of the item stands for.
     #[error("{value} {unit} is not a value {name} can hold")]
-    NotRepresentable { name: &'static str, value: f64, unit: &'static str },
+    NotRepresentable {
+        /// The item's name.
+        name: &'static str,
+        /// The value refused, in `unit`.
+        value: f64,
+        /// The unit of `value`.
+        unit: &'static str,
+    },
 }
 
 fn known_models() -> String {
@@ -44,12 +90,16 @@ fn known_models() -> String {
 /// A servo model this crate knows the control table of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Model {
+    /// XM430-W350 (model number 1020).
     Xm430W350,
+    /// XL330-M288 (model number 1200).
     Xl330M288,
+    /// XC330-T288 (model number 1220).
     Xc330T288,
 }
 
 impl Model {
+    /// Every known model.
     pub const ALL: [Model; 3] = [Model::Xm430W350, Model::Xl330M288, Model::Xc330T288];
 
     /// The model with this model number (address 0), if this crate knows it.
@@ -133,7 +183,9 @@ pub enum Access {
 /// or RAM (reset to defaults at power-on and reboot).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Area {
+    /// Non-volatile; writable only with torque off.
     Eeprom,
+    /// Volatile; reset to defaults at power-on and reboot.
     Ram,
 }
 
@@ -193,6 +245,7 @@ pub fn check_baud(bps: u32) -> Result<u8, crate::dynamixel::ProtocolError> {
 
 /// One Return Delay Time unit (µs), and the largest delay (254 units).
 pub const RETURN_DELAY_UNIT_US: u32 = 2;
+/// Largest Return Delay Time, in µs (254 units of 2 µs).
 pub const MAX_RETURN_DELAY_US: u32 = 508;
 
 /// The Return Delay Time raw value for `us`: an even number of µs in 0..=508.
@@ -277,18 +330,23 @@ impl Unit {
 pub struct Register {
     /// The manufacturer's name in snake_case (`goal_position`).
     pub name: &'static str,
+    /// Control-table address of the first byte.
     pub address: u16,
     /// Size in bytes: 1, 2 or 4.
     pub size: u8,
+    /// Read-only or read-write.
     pub access: Access,
+    /// EEPROM or RAM.
     pub area: Area,
     /// Whether the bytes hold a two's-complement signed value.
     pub signed: bool,
     /// The range a write must fall in (Data Range error outside it).
     pub min: i64,
+    /// Largest raw value a write may carry.
     pub max: i64,
     /// The value as shipped (for measured items: what a fresh servo reads).
     pub default: i64,
+    /// What one raw count stands for.
     pub unit: Unit,
     /// A bound set by another item (Data Limit error outside it).
     pub limit: Option<Limit>,
@@ -332,6 +390,7 @@ impl Register {
         (self.address..self.end()).contains(&address)
     }
 
+    /// Whether the item can be written (access RW).
     pub fn is_writable(&self) -> bool {
         self.access == Access::RW
     }
@@ -406,6 +465,7 @@ pub struct ControlTable {
 pub struct IndirectBlock {
     /// Number of the first item (indirect_address_N / indirect_data_N).
     pub first_number: usize,
+    /// Number of address/data item pairs in the block.
     pub count: usize,
     /// Address of indirect_address_{first_number}; items are 2 bytes each.
     pub address_start: u16,
@@ -457,6 +517,7 @@ impl ControlTable {
         self.registers.len()
     }
 
+    /// Whether the table has no items.
     pub fn is_empty(&self) -> bool {
         self.registers.is_empty()
     }
