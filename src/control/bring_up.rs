@@ -61,8 +61,11 @@ impl fmt::Display for ModelSource {
 /// A servo the hand drives, and the model it must be where something says.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ExpectedServo {
+    /// The servo ID on the bus.
     pub id: u8,
+    /// Name of the tendon it drives.
     pub tendon: String,
+    /// The model number it must report, and who says so; `None`: nothing says.
     pub model: Option<(u16, ModelSource)>,
 }
 
@@ -70,11 +73,28 @@ pub struct ExpectedServo {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum ConfigMismatch {
     /// The config is another hand's.
-    OtherHand { config_hand: String },
+    OtherHand {
+        /// The hand name the config file gives.
+        config_hand: String,
+    },
     /// A servo the hand drives is not in the config.
-    NotListed { id: u8, tendon: String },
+    NotListed {
+        /// The servo ID missing from the config.
+        id: u8,
+        /// Name of the tendon it drives.
+        tendon: String,
+    },
     /// The config and the tendon's calibration name different models.
-    CalibrationModel { id: u8, tendon: String, config: u16, calibration: u16 },
+    CalibrationModel {
+        /// The servo ID the two disagree on.
+        id: u8,
+        /// Name of the tendon it drives.
+        tendon: String,
+        /// The model number the config names.
+        config: u16,
+        /// The model number the calibration was measured on.
+        calibration: u16,
+    },
 }
 
 impl fmt::Display for ConfigMismatch {
@@ -98,17 +118,38 @@ impl fmt::Display for ConfigMismatch {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum BusMismatch {
     /// A servo the hand drives does not answer.
-    Missing { id: u8, tendon: String },
+    Missing {
+        /// The servo ID that did not answer.
+        id: u8,
+        /// Name of the tendon it drives.
+        tendon: String,
+    },
     /// A servo answers with another model than `source` says.
-    WrongModel { id: u8, tendon: String, found: u16, expected: u16, source: ModelSource },
+    WrongModel {
+        /// The servo ID that answered.
+        id: u8,
+        /// Name of the tendon it drives.
+        tendon: String,
+        /// The model number it reported.
+        found: u16,
+        /// The model number `source` names.
+        expected: u16,
+        /// Who says it must be `expected`.
+        source: ModelSource,
+    },
     /// Servos answer that the hand does not drive and its firmware config does not list.
-    Extra { ids: Vec<u8> },
+    Extra {
+        /// The IDs of the servos that should not be there.
+        ids: Vec<u8>,
+    },
 }
 
 /// A servo that answered: its ID and the model number it reported.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FoundServo {
+    /// The servo ID that answered.
     pub id: u8,
+    /// The model number it reported; `None` in Protocol 1.0.
     pub model_number: Option<u16>,
 }
 
@@ -116,19 +157,26 @@ pub struct FoundServo {
 /// every servo that answered.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WrongBus {
+    /// Name of the hand the bus was checked for.
     pub hand: String,
+    /// The name of the bus transport (the serial port).
     pub port: String,
+    /// The bus's baud rate, in bps.
     pub baud: u32,
     /// The servo IDs the hand drives.
     pub drives: Vec<u8>,
+    /// The firmware config checked against, where there is one.
     pub firmware_config: Option<PathBuf>,
+    /// Every way the bus does not fit, in the order found.
     pub problems: Vec<BusMismatch>,
+    /// Every servo that answered.
     pub found: Vec<FoundServo>,
 }
 
 /// What the bus of a hand must hold.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BusExpectation {
+    /// Name of the hand.
     pub hand: String,
     /// In the hand's tendon order.
     pub servos: Vec<ExpectedServo>,
