@@ -33,12 +33,19 @@ use crate::spool::{LengthLimits, SpoolMap};
 /// One servo as the loop drives it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoSetup {
+    /// The servo ID on the bus.
     pub id: u8,
+    /// The model it reported.
     pub model: Model,
+    /// Firmware version from its ping reply; `None` when the reply carried none.
     pub firmware_version: Option<u8>,
+    /// Its Current Limit, as read at start (mA).
     pub current_limit_ma: f64,
+    /// The Goal Current it is driven with (mA), at most its Current Limit.
     pub goal_current_ma: f64,
+    /// Its Temperature Limit, as read at start (°C).
     pub temperature_limit_c: f64,
+    /// Spool ticks to tendon length for this servo's tendon.
     pub spool: SpoolMap,
     /// Whether the spool map came from calibration.
     pub calibrated: bool,

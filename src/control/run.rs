@@ -103,6 +103,7 @@ pub fn default_watchdog_ms(rate_hz: f64) -> u32 {
 /// How the loop runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopOptions {
+    /// Control loop rate (Hz).
     pub rate_hz: f64,
     /// Tension every tendon is commanded to hold (N). One encoder tick of a 7.5 mm spool
     /// stretches a 60 N/mm tendon by 0.7 N: the pretension must be several ticks' worth
@@ -114,6 +115,7 @@ pub struct LoopOptions {
     pub watchdog_ms: u32,
     /// How joint angles are estimated from the spools.
     pub estimator: SimultaneousMode,
+    /// How the loop reacts to faults: where the hand goes, what counts as a missed reading.
     pub policy: FaultPolicy,
     /// A tendon whose tension (from its present current) is below this is slack (N).
     pub slack_below_n: f64,
@@ -179,8 +181,11 @@ pub struct CycleView<'a> {
     pub target_rad: &'a [f64],
     /// One per servo (tendon order).
     pub commanded_ticks: &'a [i32],
+    /// Present positions read this cycle (ticks), one per servo; `None`: no reading.
     pub measured_ticks: &'a [Option<i32>],
+    /// Present currents read this cycle (mA), one per servo; `None`: no reading.
     pub current_ma: &'a [Option<f64>],
+    /// Joint estimate from the spools (rad), one per joint.
     pub estimated_rad: &'a [f64],
     /// From the present currents (N), one per tendon.
     pub tension_n: &'a [f64],
@@ -199,11 +204,15 @@ struct PendingCycle {
 /// The end of a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunReport {
+    /// Loop rate and cycle-time statistics.
     pub timing: TimingReport,
+    /// Cycles run.
     pub cycles: u64,
     /// Cycles in which nothing was sent (stale or missing readings, reboots, cooling).
     pub frozen_cycles: u64,
+    /// Joint estimate at the end (rad), one per joint.
     pub estimated_rad: Vec<f64>,
+    /// Tendon tensions at the end (N), one per tendon.
     pub tensions_n: Vec<f64>,
     /// Everything the limiters clamped in the first cycle that clamped (evidence of what a
     /// target asked for).
@@ -1015,6 +1024,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         self.stop = Some(stop);
     }
 
+    /// The servos the loop drives, in tendon order.
     pub fn servos(&self) -> &[ServoSetup] {
         self.core.servos()
     }
@@ -1025,6 +1035,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         goal_current_caps(self.core.hand(), self.core.servos(), self.core.options().goal_current_ma)
     }
 
+    /// Whether readings use Fast Sync Read (every servo's firmware supports it).
     pub fn uses_fast_sync_read(&self) -> bool {
         self.bus.use_fast_read
     }
