@@ -35,6 +35,7 @@ use crate::bus::{wire_time, Instant, Transport};
 /// How the driver talks to the bus.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ClientConfig {
+    /// Protocol 1.0 or 2.0.
     pub protocol: Protocol,
     /// The Return Delay Time the client assumes the servos use, in µs (register 9 × 2).
     /// Default 500 µs, as servos ship.
@@ -86,10 +87,15 @@ pub struct Client<T: Transport> {
 /// data length): most often a late reply to an earlier request.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct StaleReply {
+    /// The instruction in flight when the packet came.
     pub instruction: &'static str,
+    /// The servo ID the request expected a reply from.
     pub expected_id: u8,
+    /// The data length (bytes) the request expected.
     pub expected_len: usize,
+    /// The servo ID the skipped packet carried.
     pub id: u8,
+    /// The data length (bytes) the skipped packet carried.
     pub len: usize,
 }
 
@@ -147,6 +153,7 @@ impl<T: Transport> Client<T> {
         Self::with_config(transport, ClientConfig { protocol, ..ClientConfig::default() })
     }
 
+    /// A client with `config`.
     pub fn with_config(transport: T, config: ClientConfig) -> Self {
         Client {
             transport,
@@ -162,12 +169,15 @@ impl<T: Transport> Client<T> {
         }
     }
 
+    /// The client's configuration.
     pub fn config(&self) -> &ClientConfig {
         &self.config
     }
+    /// The client's configuration, to change (takes effect on the next request).
     pub fn config_mut(&mut self) -> &mut ClientConfig {
         &mut self.config
     }
+    /// The protocol the client speaks.
     pub fn protocol(&self) -> Protocol {
         self.config.protocol
     }
@@ -191,12 +201,15 @@ impl<T: Transport> Client<T> {
         };
         Ok(())
     }
+    /// The bus transport.
     pub fn transport(&self) -> &T {
         &self.transport
     }
+    /// The bus transport, mutably.
     pub fn transport_mut(&mut self) -> &mut T {
         &mut self.transport
     }
+    /// Gives back the transport, dropping the client.
     pub fn into_transport(self) -> T {
         self.transport
     }
@@ -917,18 +930,23 @@ impl<T: Transport> Client<T> {
         self.run(&Write { id, address, data })
     }
 
+    /// Registers a write of `data` at `address`, applied on the next Action.
     pub fn reg_write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<Option<Ack>, DriverError> {
         self.run(&RegWrite { id, address, data })
     }
+    /// Applies the writes registered with Reg Write.
     pub fn action(&mut self, id: u8) -> Result<Option<Ack>, DriverError> {
         self.run(&Action { id })
     }
+    /// Reboots the servo (clears a latched hardware error; RAM returns to defaults).
     pub fn reboot(&mut self, id: u8) -> Result<Option<Ack>, DriverError> {
         self.run(&Reboot { id })
     }
+    /// Resets the control table to factory defaults, keeping the ID (and baud) as `mode` says.
     pub fn factory_reset(&mut self, id: u8, mode: ResetMode) -> Result<Option<Ack>, DriverError> {
         self.run(&FactoryReset { id, mode })
     }
+    /// Clears the state `kind` names (e.g. the multi-turn revolution count).
     pub fn clear(&mut self, id: u8, kind: ClearKind) -> Result<Option<Ack>, DriverError> {
         self.run(&Clear { id, kind })
     }
@@ -936,6 +954,7 @@ impl<T: Transport> Client<T> {
     pub fn clear_multi_turn(&mut self, id: u8) -> Result<Option<Ack>, DriverError> {
         self.clear(id, ClearKind::MultiTurn)
     }
+    /// Stores the control table to, or restores it from, the servo's backup area.
     pub fn control_table_backup(
         &mut self,
         id: u8,
@@ -959,6 +978,7 @@ impl<T: Transport> Client<T> {
     ) -> Result<(), DriverError> {
         self.sync_read_with(&SyncRead { address, len, ids }, (address, len, ids), out)
     }
+    /// As [`Self::sync_read`], with all replies in one combined status packet.
     pub fn fast_sync_read(
         &mut self,
         address: u16,
@@ -1049,12 +1069,15 @@ impl<T: Transport> Client<T> {
     ) -> Result<(), DriverError> {
         self.run(&SyncWrite { address, writes })
     }
+    /// Each entry's bytes (its own address and length) from its servo.
     pub fn bulk_read(&mut self, reads: &[BulkReadEntry]) -> Result<Vec<BulkReadReply>, DriverError> {
         self.run(&BulkRead { reads })
     }
+    /// Each entry's bytes written at its own address on its servo, in one packet.
     pub fn bulk_write(&mut self, writes: &[BulkWriteEntry<'_>]) -> Result<(), DriverError> {
         self.run(&BulkWrite { writes })
     }
+    /// As [`Self::bulk_read`], with all replies in one combined status packet.
     pub fn fast_bulk_read(&mut self, reads: &[BulkReadEntry]) -> Result<Vec<BulkReadReply>, DriverError> {
         self.run(&FastBulkRead { reads })
     }
