@@ -1,5 +1,5 @@
 //! The device side of Protocol 2.0: an instruction packet's (instruction, parameters),
-//! as [`packet::decode`](super::packet::decode) delivers them, turned into a typed
+//! as [`packet::decode`] delivers them, turned into a typed
 //! [`DeviceRequest`] a servo (real or simulated) can execute. Borrowing, no allocation:
 //! the per-servo entries of the sync and bulk instructions are iterated in place.
 //!

@@ -210,6 +210,7 @@ impl VirtualServo {
         }
     }
 
+    /// The motor, spool and supply model the servo simulates.
     pub fn physics(&self) -> &ServoPhysics {
         &self.physics
     }
@@ -242,10 +243,12 @@ impl VirtualServo {
 
     // ---- identity and bus-facing state -------------------------------------------
 
+    /// The model the servo simulates.
     pub fn model(&self) -> Model {
         self.model
     }
 
+    /// Its ID (control-table item `id`).
     pub fn id(&self) -> u8 {
         self.value(ID)
     }
@@ -255,6 +258,7 @@ impl VirtualServo {
         self.value(FIRMWARE_VERSION)
     }
 
+    /// Its Secondary ID; `None` when unset (above 252).
     pub fn secondary_id(&self) -> Option<u8> {
         let id = self.value(SECONDARY_ID);
         (id <= crate::dynamixel::packet::MAX_ID).then_some(id)
@@ -284,10 +288,12 @@ impl VirtualServo {
         self.baud_bps() == baud && self.protocol() == protocol
     }
 
+    /// Its Status Return Level (0: ping only, 1: reads, 2: all).
     pub fn status_return_level(&self) -> u8 {
         self.value(STATUS_RETURN_LEVEL)
     }
 
+    /// Its Hardware Error Status bits (0: no error latched).
     pub fn hardware_error_status(&self) -> u8 {
         self.value(HARDWARE_ERROR_STATUS)
     }
@@ -301,10 +307,12 @@ impl VirtualServo {
         }
     }
 
+    /// Whether Torque Enable is on.
     pub fn torque_enabled(&self) -> bool {
         self.value(TORQUE_ENABLE) != 0
     }
 
+    /// Its Operating Mode, raw.
     pub fn operating_mode(&self) -> u8 {
         self.value(OPERATING_MODE)
     }
@@ -348,6 +356,7 @@ impl VirtualServo {
         ((count - physical) / PULSES_PER_REV).round() * PULSES_PER_REV
     }
 
+    /// Spool angular velocity (rad/s, sign of the servo's direction).
     pub fn spool_velocity_rad_s(&self) -> f64 {
         self.velocity_rad_s
     }
@@ -367,6 +376,7 @@ impl VirtualServo {
         self.direction() * self.model.motor().torque_constant_nm_per_a() * self.current_a
     }
 
+    /// Internal temperature (°C).
     pub fn temperature_c(&self) -> f64 {
         self.temperature_c
     }
@@ -379,6 +389,7 @@ impl VirtualServo {
         }
     }
 
+    /// Whether the spool is mechanically locked (jammed).
     pub fn spool_locked(&self) -> bool {
         self.spool_locked
     }

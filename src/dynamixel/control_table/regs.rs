@@ -1,6 +1,6 @@
 //! The X-series items as typed constants: each item's name, address, value type (so its
 //! size and signedness), access and area, written here once. The per-model tables are
-//! built from these constants ([`super::layout`]), so a constant and its table row cannot
+//! built from these constants (`super::layout`), so a constant and its table row cannot
 //! disagree; [`Reg::row`] gives the row (range, default, unit) of a model.
 //!
 //! A read through [`crate::dynamixel::Client::read`] returns the constant's value type;

@@ -133,7 +133,7 @@ pub trait Instruction {
 
 /// A one-servo instruction answered by a bare acknowledgement (Write, Reg Write, Action,
 /// Reboot, Clear, Factory Reset, Control Table Backup). Its [`Instruction`] follows from
-/// what is said here: the target is checked, the reply is [`parse_ack`]'s, and a write's
+/// what is said here: the target is checked, the reply is `parse_ack`'s, and a write's
 /// parameters are its address and bytes.
 pub trait Acknowledged {
     /// The instruction byte.
