@@ -109,7 +109,7 @@ pub enum ConfigError {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoConfigFile {
-    /// Name of the hand (matches the file name `<hand>.ron`).
+    /// Name of the hand this file configures (not empty).
     pub hand: String,
     /// One entry per spool servo; IDs are unique.
     pub servos: Vec<ServoConfig>,

@@ -37,7 +37,7 @@ pub struct ServoSetup {
     pub id: u8,
     /// The model it reported.
     pub model: Model,
-    /// Firmware version from its ping reply; `None` when the reply carried none.
+    /// Firmware version from its ping reply; `None` in Protocol 1.0.
     pub firmware_version: Option<u8>,
     /// Its Current Limit, as read at start (mA).
     pub current_limit_ma: f64,
