@@ -249,80 +249,73 @@ fn build_joint(jf: &JointFile, segment: usize, at: FilePos, full: &str) -> Resul
 fn constrain(fingers: &[FingerFile], built: &mut Chains, places: &Places) -> Result<(), HandError> {
     let Chains { chains, joints, at } = built;
     for (ci, f) in fingers.iter().enumerate() {
-        let finger = FingerJoints { name: &f.name, chain: ci, first_joint: chains[ci].first_joint, joints };
+        let first_joint = chains[ci].first_joint;
+        let finger = Finger { name: &f.name, chain: ci, first_joint, joints, at: at[ci], places };
         let model = &mut chains[ci].model;
         if let Some(a) = &f.abduction_limit {
-            model.abduction_limit = Some(abduction_limit(a, &finger, at[ci], places)?);
+            model.abduction_limit = Some(finger.abduction_limit(a)?);
         }
         if let Some(c) = &f.coupling {
-            model.coupling = Some(coupling(c, model, &finger, at[ci], places)?);
+            model.coupling = Some(finger.coupling(c, model)?);
         }
     }
     Ok(())
 }
 
-/// A finger's joints, as its constraints name them (`mcp_flex`, without the finger's name).
-struct FingerJoints<'a> {
+/// A finger as its constraints see it: joints by short name (`mcp_flex`), errors at `at`.
+struct Finger<'a> {
     name: &'a str,
     chain: usize,
     first_joint: usize,
     joints: &'a [JointInfo],
+    at: FilePos,
+    places: &'a Places<'a>,
 }
 
-impl FingerJoints<'_> {
+impl Finger<'_> {
     /// The local index of the finger's joint `short`.
-    fn local(&self, short: &str, places: &Places) -> Result<usize, HandError> {
+    fn local(&self, short: &str) -> Result<usize, HandError> {
         let full = format!("{}.{short}", self.name);
         let global = self.joints.iter().position(|j| j.name == full);
         global.map(|g| g - self.first_joint).ok_or_else(|| HandError::UnknownJoint {
-            at: places.first("", short),
+            at: self.places.first("", short),
             owner: self.name.to_string(),
             joint: short.to_string(),
             known: joint_list(self.joints, self.chain),
         })
     }
-}
 
-/// The abduction limit of the finger named at `at`: two distinct joints, `k` in [0, 1].
-fn abduction_limit(
-    a: &AbductionLimitFile,
-    finger: &FingerJoints,
-    at: FilePos,
-    places: &Places,
-) -> Result<AbductionLimit, HandError> {
-    let abduction = finger.local(&a.abduction, places)?;
-    let flexion = finger.local(&a.flexion, places)?;
-    if !(0.0..=1.0).contains(&a.k) || abduction == flexion {
-        let problem = format!("abduction limit k = {} must be in [0, 1], joints distinct", a.k);
-        return Err(invalid(at, finger.name, problem));
+    /// Two distinct joints, `k` in [0, 1].
+    fn abduction_limit(&self, a: &AbductionLimitFile) -> Result<AbductionLimit, HandError> {
+        let abduction = self.local(&a.abduction)?;
+        let flexion = self.local(&a.flexion)?;
+        if !(0.0..=1.0).contains(&a.k) || abduction == flexion {
+            let problem = format!("abduction limit k = {} must be in [0, 1], joints distinct", a.k);
+            return Err(invalid(self.at, self.name, problem));
+        }
+        Ok(AbductionLimit { abduction, flexion, k: a.k })
     }
-    Ok(AbductionLimit { abduction, flexion, k: a.k })
-}
 
-/// The coupling of the finger named at `at`: two distinct joints whose ranges overlap under
-/// the ratio, the follower not in the abduction limit already in `model`.
-fn coupling(
-    c: &CouplingFile,
-    model: &ChainModel,
-    finger: &FingerJoints,
-    at: FilePos,
-    places: &Places,
-) -> Result<Coupling, HandError> {
-    let follower = finger.local(&c.follower, places)?;
-    let leader = finger.local(&c.leader, places)?;
-    in_range(ranges::COUPLING_RATIO, at, finger.name, "coupling.ratio", c.ratio)?;
-    if follower == leader {
-        return Err(invalid(at, finger.name, "a coupling needs two distinct joints"));
+    /// Two distinct joints whose ranges overlap under the ratio, the follower not in the
+    /// abduction limit already in `model`.
+    fn coupling(&self, c: &CouplingFile, model: &ChainModel) -> Result<Coupling, HandError> {
+        let follower = self.local(&c.follower)?;
+        let leader = self.local(&c.leader)?;
+        let refuse = |problem: &str| Err(invalid(self.at, self.name, problem));
+        in_range(ranges::COUPLING_RATIO, self.at, self.name, "coupling.ratio", c.ratio)?;
+        if follower == leader {
+            return refuse("a coupling needs two distinct joints");
+        }
+        let (f, l) = (&model.joints[follower], &model.joints[leader]);
+        let (fl, fh) = (f.min_rad / c.ratio, f.max_rad / c.ratio);
+        if fl.max(l.min_rad) > fh.min(l.max_rad) {
+            return refuse("the coupled joints' ranges do not overlap");
+        }
+        if model.abduction_limit.is_some_and(|a| [a.abduction, a.flexion].contains(&follower)) {
+            return refuse("a coupled follower cannot be in the abduction limit");
+        }
+        Ok(Coupling { follower, leader, ratio: c.ratio })
     }
-    let (f, l) = (&model.joints[follower], &model.joints[leader]);
-    let (fl, fh) = (f.min_rad / c.ratio, f.max_rad / c.ratio);
-    if fl.max(l.min_rad) > fh.min(l.max_rad) {
-        return Err(invalid(at, finger.name, "the coupled joints' ranges do not overlap"));
-    }
-    if model.abduction_limit.is_some_and(|a| [a.abduction, a.flexion].contains(&follower)) {
-        return Err(invalid(at, finger.name, "a coupled follower cannot be in the abduction limit"));
-    }
-    Ok(Coupling { follower, leader, ratio: c.ratio })
 }
 
 // ---- Step 4: bodies ----

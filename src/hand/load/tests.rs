@@ -3,38 +3,29 @@
 
 use super::*;
 
-/// Two fingers of three segments, `metacarpal` fixed, `proximal` on two joints, `distal` on
-/// one; no tendons.
-const TWO_FINGERS: &str = r#"Hand(
-    name: "two",
-    fingers: [
-        Finger(
-            name: "index",
-            base: (translation_mm: (0.0, 0.0, 0.0), rotation_zyx_deg: (90.0, 0.0, 0.0)),
-            segments: [
-                (name: "metacarpal", length_mm: 60.0),
-                (name: "proximal", length_mm: 40.0, joints: [
-                    (name: "mcp_abd", axis: (0.0, 0.0, 1.0), limits_deg: (-20.0, 20.0), stiffness_nmm_per_rad: 40.0),
-                    (name: "mcp_flex", axis: (0.0, 1.0, 0.0), limits_deg: (-20.0, 90.0), stiffness_nmm_per_rad: 40.0),
-                ]),
-                (name: "distal", length_mm: 25.0, joints: [
-                    (name: "pip", axis: (0.0, 1.0, 0.0), limits_deg: (0.0, 100.0), stiffness_nmm_per_rad: 40.0),
-                ]),
-            ],
-        ),
-        Finger(
-            name: "ring",
-            base: (translation_mm: (20.0, 0.0, 0.0), rotation_zyx_deg: (90.0, 0.0, 0.0)),
-            segments: [
-                (name: "metacarpal", length_mm: 60.0),
-                (name: "proximal", length_mm: 40.0, joints: [
-                    (name: "mcp_flex", axis: (0.0, 1.0, 0.0), limits_deg: (-20.0, 90.0), stiffness_nmm_per_rad: 40.0),
-                ]),
-            ],
-        ),
-    ],
-    tendons: [],
-)"#;
+/// Two fingers, `index` and `ring`, of three segments: `metacarpal` fixed, `proximal` on
+/// `mcp_abd` and `mcp_flex`, `distal` on `pip`; no tendons.
+fn two_fingers_text() -> String {
+    let joint = |name: &str, axis: &str, limits: &str| {
+        format!("(name: \"{name}\", axis: {axis}, limits_deg: {limits}, stiffness_nmm_per_rad: 40.0)")
+    };
+    let finger = |name: &str, x_mm: f64| {
+        let abd = joint("mcp_abd", "(0.0, 0.0, 1.0)", "(-20.0, 20.0)");
+        let flex = joint("mcp_flex", "(0.0, 1.0, 0.0)", "(-20.0, 90.0)");
+        let pip = joint("pip", "(0.0, 1.0, 0.0)", "(0.0, 100.0)");
+        format!(
+            "    Finger(name: \"{name}\", base: (translation_mm: ({x_mm:?}, 0.0, 0.0), rotation_zyx_deg: (90.0, 0.0, 0.0)),\n\
+             \x20       segments: [(name: \"metacarpal\", length_mm: 60.0),\n\
+             \x20           (name: \"proximal\", length_mm: 40.0, joints: [{abd},\n{flex}]),\n\
+             \x20           (name: \"distal\", length_mm: 25.0, joints: [{pip}])]),\n"
+        )
+    };
+    format!(
+        "Hand(name: \"two\", fingers: [\n{}{}],\n    tendons: [],\n)",
+        finger("index", 0.0),
+        finger("ring", 20.0)
+    )
+}
 
 fn line_of(src: &str, needle: &str) -> usize {
     src[..src.find(needle).unwrap_or_else(|| panic!("{needle}"))].matches('\n').count() + 1
@@ -47,8 +38,9 @@ fn ron<T: serde::de::DeserializeOwned>(text: &str) -> T {
 
 /// The two fingers' chains, through step 2.
 fn two_fingers() -> Chains {
-    let file = parse(TWO_FINGERS).unwrap();
-    build_chains(&chain_specs(&file), &mut Places::new(TWO_FINGERS)).unwrap()
+    let text = two_fingers_text();
+    let file = parse(&text).unwrap();
+    build_chains(&chain_specs(&file), &mut Places::new(&text)).unwrap()
 }
 
 /// A tendon on spool 1 with `routing`, as the text it is parsed from.
@@ -85,7 +77,8 @@ fn check_name_refuses_a_name_that_leaves_calib_and_points_at_it() {
 
 #[test]
 fn check_chain_refuses_reserved_dotted_duplicate_names_and_a_wrong_segment_count() {
-    let file = parse(TWO_FINGERS).unwrap();
+    let text = two_fingers_text();
+    let file = parse(&text).unwrap();
     let built = two_fingers();
     let at = FilePos { line: 7, column: 3 };
     let spec = |name| ChainSpec {
@@ -119,10 +112,11 @@ fn check_chain_refuses_reserved_dotted_duplicate_names_and_a_wrong_segment_count
 
 #[test]
 fn build_chain_refuses_a_duplicate_segment_or_joint_and_a_sixth_joint() {
-    let file = parse(TWO_FINGERS).unwrap();
+    let text = two_fingers_text();
+    let file = parse(&text).unwrap();
     let index = &file.fingers[0];
     let spec = |segments| ChainSpec { name: "index", kind: ChainKind::Finger, base: &index.base, segments };
-    let mut places = Places::new(TWO_FINGERS);
+    let mut places = Places::new(&text);
 
     let mut twice = index.segments.clone();
     twice[2].name = "proximal".into();
@@ -179,7 +173,8 @@ fn constrain_refuses_unknown_or_repeated_joints_and_a_coupling_that_cannot_hold(
         ("coupling: (follower: \"dip\", leader: \"pip\", ratio: 0.5)", "dip"),
     ];
     for (constraint, unknown) in cases {
-        let src = TWO_FINGERS.replacen("name: \"index\",", &format!("name: \"index\", {constraint},"), 1);
+        let src =
+            two_fingers_text().replacen("name: \"index\",", &format!("name: \"index\", {constraint},"), 1);
         let file = parse(&src).unwrap();
         let mut built = build_chains(&chain_specs(&file), &mut Places::new(&src)).unwrap();
         let err = constrain(&file.fingers, &mut built, &Places::new(&src)).unwrap_err();
@@ -201,7 +196,7 @@ fn constrain_refuses_unknown_or_repeated_joints_and_a_coupling_that_cannot_hold(
     ];
     for (constraints, expected) in refused {
         // The pip's range leaves out zero: mcp_abd's range, through 0.5, does not reach it.
-        let src = TWO_FINGERS
+        let src = two_fingers_text()
             .replacen("name: \"index\",", &format!("name: \"index\", {constraints},"), 1)
             .replacen("limits_deg: (0.0, 100.0)", "limits_deg: (30.0, 100.0), rest_deg: 30.0", 1);
         let file = parse(&src).unwrap();
@@ -218,7 +213,7 @@ fn bodies_are_fixed_until_the_first_joint_of_a_finger() {
     let bodies = Bodies::of(&built.chains, false);
     assert_eq!(
         bodies.known(),
-        "palm, index.metacarpal, index.proximal, index.distal, ring.metacarpal, ring.proximal"
+        "palm, index.metacarpal, index.proximal, index.distal, ring.metacarpal, ring.proximal, ring.distal"
     );
     assert!(matches!(bodies.find("index.metacarpal"), Some(Body::Hand(_))));
     assert!(matches!(bodies.find("index.distal"), Some(Body::Moving { chain: 0, segment: 2 })));
@@ -303,7 +298,7 @@ fn pulley_routing_refuses_unknown_repeated_cross_chain_and_zero_radii() {
         assert!(matches!(route(radii).unwrap_err(), HandError::CrossesNoJoint { .. }), "{radii}");
     }
     let routed = route("(\"ring.mcp_flex\", 4.0)").unwrap();
-    assert_eq!((routed.chain, routed.crossed_local.as_slice()), (1, &[0][..]));
+    assert_eq!((routed.chain, routed.crossed_local.as_slice()), (1, &[1][..]));
 }
 
 #[test]
@@ -347,7 +342,7 @@ fn puppet_order_defaults_to_distal_first_and_refuses_a_joint_not_crossed() {
 
 #[test]
 fn build_pose_refuses_a_second_pose_of_a_name_and_names_an_unknown_joint() {
-    let hand = Hand::from_ron_str(&TWO_FINGERS.replacen(
+    let hand = Hand::from_ron_str(&two_fingers_text().replacen(
         "tendons: [],",
         r#"tendons: [(name: "f", spool: (servo_id: 1, radius_mm: 8.0, winding: Positive),
             length_limits_mm: (10.0, 100.0), max_tension_n: 40.0, stiffness_n_per_mm: 40.0,
