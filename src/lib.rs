@@ -17,6 +17,8 @@
 //! - [`dynamixel`]: Protocol 2.0 and 1.0 packets, instructions, control tables, the driver.
 //! - [`bus`]: the [`bus::Transport`] trait and the serial port behind it.
 //! - [`sim`]: virtual servos that answer real packets, and the tendon plant behind them.
+//! - [`xml`], [`ron_file`]: below every layer: XML escaping; reading RON files, their
+//!   errors at a line and column.
 //!
 //! Conventions, written once: lengths in millimetres and angles in radians inside the
 //! library (degrees only at the edges: files and the command line), right-handed frames,
@@ -31,6 +33,7 @@ pub mod export;
 pub mod hand;
 pub mod ops;
 pub mod render;
+pub mod ron_file;
 pub mod sim;
 pub mod solve;
 pub mod spool;

@@ -14,6 +14,7 @@
 
 use super::fit::SpoolFit;
 use super::{CalibError, CalibPoint};
+use crate::ron_file::{self, Optionals, RonError};
 use crate::spool::{MeasuredSpool, Winding, MAX_EXTENDED_TICKS, MIN_EXTENDED_TICKS};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -316,12 +317,7 @@ impl CalibFile {
 
     /// Parses and validates; `path` is only used in error messages.
     pub fn parse(text: &str, path: &Path) -> Result<CalibFile, CalibError> {
-        let file: CalibFile = ron_options().from_str(text).map_err(|e| CalibError::Parse {
-            path: path.to_owned(),
-            line: e.position.line,
-            col: e.position.col,
-            message: e.code.to_string(),
-        })?;
+        let file: CalibFile = ron_file::parse(text, Optionals::Bare).map_err(parse_error(path))?;
         file.validate(path)?;
         Ok(file)
     }
@@ -329,21 +325,13 @@ impl CalibFile {
     /// Like [`CalibFile::parse`], for raw file content: bytes that are not UTF-8 are a
     /// parse error at their line and column.
     pub fn parse_bytes(bytes: &[u8], path: &Path) -> Result<CalibFile, CalibError> {
-        match std::str::from_utf8(bytes) {
-            Ok(text) => CalibFile::parse(text, path),
-            Err(e) => {
-                let good = &bytes[..e.valid_up_to()];
-                let line = 1 + good.iter().filter(|&&b| b == b'\n').count();
-                let col = 1 + good.iter().rev().take_while(|&&b| b != b'\n').count();
-                Err(CalibError::Parse { path: path.to_owned(), line, col, message: "not UTF-8 text".into() })
-            }
-        }
+        CalibFile::parse(ron_file::text(bytes).map_err(parse_error(path))?, path)
     }
 
     /// The file's text as `save` writes it.
     pub fn to_text(&self) -> Result<String, CalibError> {
         let pretty = ron::ser::PrettyConfig::new().depth_limit(3).struct_names(false);
-        let body = ron_options()
+        let body = ron_file::options(Optionals::Bare)
             .to_string_pretty(self, pretty)
             .map_err(|e| CalibError::Serialize { message: e.to_string() })?;
         Ok(format!(
@@ -355,8 +343,9 @@ impl CalibFile {
     }
 }
 
-fn ron_options() -> ron::Options {
-    ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+/// A RON error in the calibration file at `path`.
+fn parse_error(path: &Path) -> impl Fn(RonError) -> CalibError + '_ {
+    |e| CalibError::Parse { path: path.to_owned(), line: e.line, col: e.column, message: e.message }
 }
 
 /// What to do when the target does not parse, and with the previous version.

@@ -428,12 +428,10 @@ impl ServoConfigFile {
 
     /// Parses and validates; `path` is only used in messages.
     pub fn parse(text: &str, path: &Path) -> Result<ServoConfigFile, ConfigError> {
-        let file: ServoConfigFile = ron::from_str(text).map_err(|e| ConfigError::Parse {
-            path: path.to_owned(),
-            line: e.position.line,
-            col: e.position.col,
-            message: e.code.to_string(),
-        })?;
+        let file: ServoConfigFile =
+            crate::ron_file::parse(text, crate::ron_file::Optionals::Wrapped).map_err(|e| {
+                ConfigError::Parse { path: path.to_owned(), line: e.line, col: e.column, message: e.message }
+            })?;
         file.validate(path)?;
         Ok(file)
     }

@@ -984,8 +984,10 @@ mod tests {
         assert_eq!(p.safe_state, SafeState::TorqueOff);
         assert_eq!(p.missed_cycles_allowed, 1);
         assert_eq!(p.reboot_min_interval_s, 2.0);
-        let err = ron::from_str::<FaultPolicy>("(safe_state: TorqueOff, reboot_interval: 1.0)").unwrap_err();
-        assert_eq!((err.position.line, err.position.col), (1, 40), "{err}");
+        let text = "(safe_state: TorqueOff, reboot_interval: 1.0)";
+        let err =
+            crate::ron_file::parse::<FaultPolicy>(text, crate::ron_file::Optionals::Wrapped).unwrap_err();
+        assert_eq!((err.line, err.column), (1, 40), "{err}");
         let p: FaultPolicy = ron::from_str("(safe_state: HoldLowCurrent(current_ma: 35.0))").unwrap();
         assert_eq!(p.safe_state, SafeState::HoldLowCurrent { current_ma: 35.0 });
     }

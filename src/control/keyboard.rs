@@ -114,12 +114,13 @@ pub struct KeyboardLayout {
 impl KeyboardLayout {
     /// Parses and checks a layout; `source_name` (a path) is used in errors.
     pub fn from_ron_str(text: &str, source_name: &str) -> Result<Self, ControlError> {
-        let layout: KeyboardLayout = ron::from_str(text).map_err(|e| ControlError::Layout {
-            source_name: source_name.to_owned(),
-            line: e.position.line,
-            column: e.position.col,
-            message: e.code.to_string(),
-        })?;
+        let layout: KeyboardLayout = crate::ron_file::parse(text, crate::ron_file::Optionals::Wrapped)
+            .map_err(|e| ControlError::Layout {
+                source_name: source_name.to_owned(),
+                line: e.line,
+                column: e.column,
+                message: e.message,
+            })?;
         layout
             .check()
             .map_err(|message| ControlError::BadLayout { source_name: source_name.to_owned(), message })?;

@@ -28,6 +28,7 @@ use super::{
     AbductionLimit, Chain, ChainModel, Coupling, Hand, Joint, JointInfo, NamedPose, PathPoint, Routing,
     Segment, Spool, Tendon, MAX_JOINTS, MAX_POINTS, MAX_SEGMENTS, MAX_TENDONS,
 };
+use crate::ron_file::{self, Optionals};
 
 pub(super) fn load(source: &str) -> Result<Hand, HandError> {
     let file = parse(source)?;
@@ -56,11 +57,8 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
 /// The RON text as a [`HandFile`].
 fn parse(source: &str) -> Result<HandFile, HandError> {
     // Optional fields may be written bare (`muscle_toward: (-1.0, 0.0, 0.0)`) or as `Some(..)`.
-    let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-    options.from_str(source).map_err(|e| HandError::Parse {
-        at: FilePos { line: e.position.line, column: e.position.col },
-        message: e.code.to_string(),
-    })
+    ron_file::parse(source, Optionals::Bare)
+        .map_err(|e| HandError::Parse { at: FilePos { line: e.line, column: e.column }, message: e.message })
 }
 
 /// The default calibration is `calib/<name>.ron`: the name must stay inside `calib/`.

@@ -12,6 +12,7 @@ use super::servo::{ServoPhysics, VirtualServo};
 use super::tendon_plant::TendonPlant;
 use super::{SimBus, SimError};
 use crate::dynamixel::control_table::{baud_code, Area, Model};
+use crate::ron_file::{self, Optionals};
 
 fn default_baud() -> u32 {
     1_000_000
@@ -76,14 +77,11 @@ pub use super::tendon_plant::{PlantSpec, TrueSpool};
 impl Scenario {
     /// Parses a scenario; `origin` names the text in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Scenario, SimError> {
-        // Optional fields take a bare value (`baud: 57600`), as people write them.
-        let options =
-            ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        let scenario: Scenario = options.from_str(text).map_err(|e| SimError::Parse {
+        let scenario: Scenario = ron_file::parse(text, Optionals::Bare).map_err(|e| SimError::Parse {
             path: origin.to_string(),
-            line: e.position.line,
-            column: e.position.col,
-            message: e.code.to_string(),
+            line: e.line,
+            column: e.column,
+            message: e.message,
         })?;
         scenario.validate(origin)?;
         Ok(scenario)

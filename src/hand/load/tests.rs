@@ -32,8 +32,7 @@ fn line_of(src: &str, needle: &str) -> usize {
 }
 
 fn ron<T: serde::de::DeserializeOwned>(text: &str) -> T {
-    let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-    options.from_str(text).unwrap_or_else(|e| panic!("{e}: {text}"))
+    ron_file::parse(text, Optionals::Bare).unwrap_or_else(|e| panic!("{e}: {text}"))
 }
 
 /// The two fingers' chains, through step 2.
