@@ -12,8 +12,8 @@
 //! - [`solve`]: joint angles <-> tendon lengths, moment arms, fingertip IK.
 //! - [`config`]: servo configuration files and the register writes that apply them.
 //! - [`ops`]: bus operations on single servos: scan, identify, items by name with units, dump.
-//! - [`spool`]: tendon length <-> servo ticks.
 //! - [`hand`]: the hand description (RON): bodies, joints, limits, tendon routing.
+//! - [`spool`]: tendon length <-> servo ticks.
 //! - [`dynamixel`]: Protocol 2.0 and 1.0 packets, instructions, control tables, the driver.
 //! - [`bus`]: the [`bus::Transport`] trait and the serial port behind it.
 //! - [`sim`]: virtual servos that answer real packets, and the tendon plant behind them.

@@ -917,10 +917,7 @@ fn measure<T: Transport>(
             current_limit_ma: f64::from(limit_raw) * ma_per_lsb,
             torque_constant_nm_per_a: model.motor().torque_constant_nm_per_a(),
         };
-        let direction = match t.spool.winding {
-            crate::hand::Winding::Positive => 1.0,
-            crate::hand::Winding::Negative => -1.0,
-        };
+        let direction = t.spool.winding.sign();
         spools.push(Spool {
             tendon: i,
             servo,
@@ -948,7 +945,7 @@ fn measure<T: Transport>(
         spool.tendon = i;
         spool.servo.id = t.spool.servo_id;
         spool.servo.info = ServoInfo { servo_id: t.spool.servo_id, model_number: 0, firmware_version: 0 };
-        spool.direction = if t.spool.winding == crate::hand::Winding::Positive { 1.0 } else { -1.0 };
+        spool.direction = t.spool.winding.sign();
         spool.nominal_radius_mm = t.spool.radius_mm;
         spool.max_tension_n = t.max_tension_n;
         spool.silent = Some(reason);

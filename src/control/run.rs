@@ -66,7 +66,7 @@ use crate::hand::Hand;
 use crate::solve::{
     self, Equilibrium, Pretension, PretensionedLengths, SimultaneousMode, SimultaneousOptions,
 };
-use crate::spool::{LengthLimits, MeasuredSpool, SpoolMap, Winding};
+use crate::spool::{LengthLimits, MeasuredSpool, SpoolMap};
 
 /// Control-table addresses shared by the X-series models this controller drives
 /// (checked against every model's table in the tests).
@@ -664,9 +664,10 @@ impl<'h> Controller<'h> {
                 Some(m) => {
                     (SpoolMap::new(m.zero_offset_ticks, m.radius_mm, m.direction, rest_lengths[t])?, true)
                 }
-                None => {
-                    (SpoolMap::new(present, tendon.spool.radius_mm, winding(tendon), rest_lengths[t])?, false)
-                }
+                None => (
+                    SpoolMap::new(present, tendon.spool.radius_mm, tendon.spool.winding, rest_lengths[t])?,
+                    false,
+                ),
             };
             // Put the servo's own position in the calibration's frame of turns, in its
             // Homing Offset (torque is off): the next controller finds it there for as long
@@ -1634,13 +1635,6 @@ impl<'h> Controller<'h> {
     }
 }
 
-fn winding(t: &crate::hand::Tendon) -> Winding {
-    match t.spool.winding {
-        crate::hand::file::Winding::Positive => Winding::Positive,
-        crate::hand::file::Winding::Negative => Winding::Negative,
-    }
-}
-
 /// The hand's joint limits, couplings and shrinking abduction ranges as a limiter.
 pub fn joint_limiter(hand: &Hand) -> Result<JointLimiter, ControlError> {
     let mut ranges = Vec::with_capacity(hand.joint_count());
@@ -1717,6 +1711,7 @@ pub fn wire_limit_hz(servos: usize, baud: u32, return_delay_us: u32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::spool::Winding;
 
     #[test]
     fn a_spool_reading_keeps_its_turn_count_while_powered_and_is_matched_after_power_on() {

@@ -4,6 +4,8 @@
 
 use serde::Deserialize;
 
+use crate::spool::Winding;
+
 /// A whole hand file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Hand")]
@@ -124,21 +126,22 @@ pub struct TendonFile {
     pub puppet_order: Vec<String>,
 }
 
-/// Which way the spool winds the tendon.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-pub enum Winding {
-    /// A positive servo rotation winds string on (shortens the available length).
-    Positive,
-    /// A negative servo rotation winds string on.
-    Negative,
-}
-
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpoolFile {
     pub servo_id: u8,
     pub radius_mm: f64,
+    /// Written by name (`Positive`, `Negative`); calibration files write it as `1` or `-1`.
+    #[serde(with = "WindingByName")]
     pub winding: Winding,
+}
+
+/// [`Winding`] as the hand file writes it: by the variant's name.
+#[derive(Deserialize)]
+#[serde(remote = "Winding", rename = "Winding")]
+enum WindingByName {
+    Positive,
+    Negative,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -38,8 +38,9 @@ pub mod ranges;
 
 use glam::{DAffine3, DVec3};
 
+pub use crate::spool::Winding;
 pub use error::{FilePos, HandError};
-pub use file::{ChainKind, Winding};
+pub use file::ChainKind;
 
 /// Most joints in one chain (finger MCP 2 + PIP + DIP, thumb CMC 2 + MCP 2 + IP).
 pub const MAX_JOINTS: usize = 5;

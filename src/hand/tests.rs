@@ -360,3 +360,19 @@ fn an_unknown_joint_in_a_pose_lists_the_joints() {
     assert_eq!(joint, "index.knuckle");
     assert!(known.contains("index.mcp_flex") && known.contains("thumb.cmc_abd"));
 }
+
+/// The hand file names the winding (`Positive`, `Negative`); calibration files write the same
+/// `spool::Winding` as `1` or `-1`.
+#[test]
+fn a_winding_is_written_by_name() {
+    let err = Hand::from_ron_str(&with("winding: Positive", "winding: Sideways")).unwrap_err();
+    let HandError::Parse { message, .. } = &err else { panic!("{err}") };
+    assert_eq!(
+        message,
+        "Unexpected variant named `Sideways` in enum `Winding`, expected either `Positive` or `Negative` instead"
+    );
+    let err = Hand::from_ron_str(&with("winding: Positive", "winding: 1")).unwrap_err();
+    assert!(matches!(&err, HandError::Parse { message, .. } if message.contains("\"1\"")), "{err}");
+    let hand = Hand::from_ron_str(&with("winding: Positive", "winding: Negative")).unwrap();
+    assert_eq!(hand.tendons[0].spool.winding, crate::spool::Winding::Negative);
+}

@@ -314,13 +314,6 @@ fn tendon_names(hand: &Hand) -> String {
     hand.tendons.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
 }
 
-fn sign(w: Winding) -> f64 {
-    match w {
-        Winding::Positive => 1.0,
-        Winding::Negative => -1.0,
-    }
-}
-
 /// The hidden truth about one tendon and its spool, resolved against the hand.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrueTendon {
@@ -356,7 +349,7 @@ impl TrueTendon {
             name: tendon.name.clone(),
             servo_id: tendon.spool.servo_id,
             radius_mm,
-            zero_offset_ticks: (sign(tendon.spool.winding) * offset).round() as i64,
+            zero_offset_ticks: (tendon.spool.winding.sign() * offset).round() as i64,
             winding: tendon.spool.winding,
             stiffness_n_per_mm,
             slack_mm,
@@ -383,7 +376,7 @@ impl TrueTendon {
 
     /// +1 when positive rotation winds the tendon on.
     pub fn direction(&self) -> f64 {
-        sign(self.winding)
+        self.winding.sign()
     }
 
     /// Spool angle of the zero offset (rad, physical).
