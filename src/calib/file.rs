@@ -108,20 +108,11 @@ impl TendonCalib {
         points: Vec<CalibPoint>,
     ) -> TendonCalib {
         TendonCalib {
-            tendon: tendon.to_owned(),
-            servo_id: servo.servo_id,
-            model_number: servo.model_number,
-            firmware_version: servo.firmware_version,
             zero_offset_ticks: Some(fit.zero_offset_ticks),
             radius_mm: Some(fit.radius_mm),
             direction: Some(fit.direction),
             residual_mm_rms: Some(fit.residual_mm_rms),
-            point_count: points.len(),
-            points,
-            status: CalibStatus::Ok,
-            measured_over: MeasuredOver::default(),
-            measured_at: None,
-            last_failure: None,
+            ..TendonCalib::unfitted(tendon, servo, CalibStatus::Ok, points)
         }
     }
 
@@ -132,6 +123,11 @@ impl TendonCalib {
         reason: impl std::fmt::Display,
         points: Vec<CalibPoint>,
     ) -> TendonCalib {
+        TendonCalib::unfitted(tendon, servo, CalibStatus::Failed { reason: reason.to_string() }, points)
+    }
+
+    /// The servo, the points and the status of a run, with nothing fitted.
+    fn unfitted(tendon: &str, servo: ServoInfo, status: CalibStatus, points: Vec<CalibPoint>) -> TendonCalib {
         TendonCalib {
             tendon: tendon.to_owned(),
             servo_id: servo.servo_id,
@@ -143,7 +139,7 @@ impl TendonCalib {
             residual_mm_rms: None,
             point_count: points.len(),
             points,
-            status: CalibStatus::Failed { reason: reason.to_string() },
+            status,
             measured_over: MeasuredOver::default(),
             measured_at: None,
             last_failure: None,

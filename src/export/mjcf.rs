@@ -460,12 +460,7 @@ fn quat(q: DQuat) -> String {
 mod tests {
     use super::*;
 
-    fn shipped() -> Vec<Hand> {
-        ["test-finger", "robot-hand", "human"]
-            .iter()
-            .map(|n| Hand::load(format!("{}/hands/{n}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap())
-            .collect()
-    }
+    use crate::hand::tests::shipped_hands as shipped;
 
     fn attr<'a>(n: &roxmltree::Node<'a, 'a>, name: &str) -> &'a str {
         n.attribute(name).unwrap_or_else(|| panic!("<{}> has no `{name}`", n.tag_name().name()))

@@ -438,4 +438,4 @@ fn ordered(a: f64, b: f64) -> (f64, f64) {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

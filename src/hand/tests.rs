@@ -5,6 +5,14 @@ fn shipped(name: &str) -> String {
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
+/// The shipped finger, five-finger hand and human hand, for the tests of the layers above.
+pub(crate) fn shipped_hands() -> Vec<Hand> {
+    ["test-finger", "robot-hand", "human"]
+        .iter()
+        .map(|n| Hand::from_ron_str(&shipped(&format!("{n}.ron"))).unwrap_or_else(|e| panic!("{n}: {e}")))
+        .collect()
+}
+
 #[test]
 fn test_finger_loads() {
     let hand = Hand::from_ron_str(&shipped("test-finger.ron")).unwrap();

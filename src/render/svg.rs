@@ -527,12 +527,7 @@ pub fn animated_document(
 mod tests {
     use super::*;
 
-    fn shipped() -> Vec<Hand> {
-        ["test-finger", "robot-hand", "human"]
-            .iter()
-            .map(|n| Hand::load(format!("{}/hands/{n}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap())
-            .collect()
-    }
+    use crate::hand::tests::shipped_hands as shipped;
 
     #[test]
     fn the_drawing_is_well_formed_with_both_views_and_one_path_per_tendon_in_each() {
