@@ -17,8 +17,11 @@ pub enum Optionals {
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("line {line}, column {column}: {message}")]
 pub struct RonError {
+    /// 1-based line.
     pub line: usize,
+    /// 1-based column.
     pub column: usize,
+    /// What RON (or the UTF-8 check) found wrong.
     pub message: String,
 }
 
