@@ -605,7 +605,6 @@ mod tests {
     use super::*;
     use crate::control::fault::{Action, FaultKind};
     use crate::control::safety::{Channel, Limit};
-    use crate::spool::Winding;
 
     fn finger() -> Hand {
         Hand::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/test-finger.ron")).unwrap()
@@ -624,21 +623,15 @@ mod tests {
             .tendons
             .iter()
             .zip(&rest)
-            .map(|(t, &l)| {
-                let winding = match t.spool.winding {
-                    crate::hand::file::Winding::Positive => Winding::Positive,
-                    crate::hand::file::Winding::Negative => Winding::Negative,
-                };
-                ServoSetup {
-                    id: t.spool.servo_id,
-                    model: Model::Xc330T288,
-                    firmware_version: Some(52),
-                    current_limit_ma: 910.0,
-                    goal_current_ma: 400.0,
-                    temperature_limit_c: 70.0,
-                    spool: SpoolMap::new(2048, t.spool.radius_mm, winding, l).unwrap(),
-                    calibrated: false,
-                }
+            .map(|(t, &l)| ServoSetup {
+                id: t.spool.servo_id,
+                model: Model::Xc330T288,
+                firmware_version: Some(52),
+                current_limit_ma: 910.0,
+                goal_current_ma: 400.0,
+                temperature_limit_c: 70.0,
+                spool: SpoolMap::new(2048, t.spool.radius_mm, t.spool.winding, l).unwrap(),
+                calibrated: false,
             })
             .collect();
         let start = vec![2048; servos.len()];

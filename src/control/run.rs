@@ -71,7 +71,7 @@ use crate::dynamixel::instructions::{PingReply, SyncReadData};
 use crate::dynamixel::{Client, DriverError, ONE_SHOT_MARGIN_US};
 use crate::hand::Hand;
 use crate::solve::{self, SimultaneousMode};
-use crate::spool::{MeasuredSpool, SpoolMap, Winding};
+use crate::spool::{MeasuredSpool, SpoolMap};
 
 /// Bytes read back each cycle from Present Current: current (2), velocity (4), position (4).
 pub const STATE_BYTES: u16 = PRESENT_POSITION.end() - PRESENT_CURRENT.address();
@@ -557,7 +557,7 @@ fn set_up_servo<T: Transport>(
     let present = client.read(id, PRESENT_POSITION).map_err(bus(during("present position")))?.value;
     let spool = match t.measured {
         Some(m) => SpoolMap::new(m.zero_offset_ticks, m.radius_mm, m.direction, t.rest_length_mm)?,
-        None => SpoolMap::new(present, tendon.spool.radius_mm, winding(tendon), t.rest_length_mm)?,
+        None => SpoolMap::new(present, tendon.spool.radius_mm, tendon.spool.winding, t.rest_length_mm)?,
     };
     let (present, turn_offset_ticks) = match t.measured {
         Some(_) => into_calibration_turns(client, id, &spool, present, t.path_range_mm, pulling, &during)?,
@@ -1500,13 +1500,6 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
     }
 }
 
-fn winding(t: &crate::hand::Tendon) -> Winding {
-    match t.spool.winding {
-        crate::hand::file::Winding::Positive => Winding::Positive,
-        crate::hand::file::Winding::Negative => Winding::Negative,
-    }
-}
-
 /// Sets up the servos and moves the hand from its present estimate to `target_rad` in
 /// `duration_s` (plus the settle hold). The target is clamped to the limits before
 /// anything is sent.
@@ -1541,6 +1534,7 @@ pub fn wire_limit_hz(servos: usize, baud: u32, return_delay_us: u32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::spool::Winding;
 
     #[test]
     fn a_spool_reading_keeps_its_turn_count_while_powered_and_is_matched_after_power_on() {

@@ -4,6 +4,8 @@
 
 use serde::Deserialize;
 
+use crate::spool::Winding;
+
 /// A whole hand file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Hand")]
@@ -156,15 +158,6 @@ pub struct TendonFile {
     pub puppet_order: Vec<String>,
 }
 
-/// Which way the spool winds the tendon.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-pub enum Winding {
-    /// A positive servo rotation winds string on (shortens the available length).
-    Positive,
-    /// A negative servo rotation winds string on.
-    Negative,
-}
-
 /// The spool a tendon is wound on.
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -173,8 +166,18 @@ pub struct SpoolFile {
     pub servo_id: u8,
     /// Its radius, in mm.
     pub radius_mm: f64,
-    /// Which servo rotation winds the tendon on.
+    /// Which servo rotation winds the tendon on; written by name (`Positive`, `Negative`),
+    /// where calibration files write it as `1` or `-1`.
+    #[serde(with = "WindingByName")]
     pub winding: Winding,
+}
+
+/// [`Winding`] as the hand file writes it: by the variant's name.
+#[derive(Deserialize)]
+#[serde(remote = "Winding", rename = "Winding")]
+enum WindingByName {
+    Positive,
+    Negative,
 }
 
 /// How a tendon runs across its joints.

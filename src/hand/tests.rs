@@ -5,6 +5,14 @@ fn shipped(name: &str) -> String {
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
+/// The shipped finger, five-finger hand and human hand, for the tests of the layers above.
+pub(crate) fn shipped_hands() -> Vec<Hand> {
+    ["test-finger", "robot-hand", "human"]
+        .iter()
+        .map(|n| Hand::from_ron_str(&shipped(&format!("{n}.ron"))).unwrap_or_else(|e| panic!("{n}: {e}")))
+        .collect()
+}
+
 #[test]
 fn test_finger_loads() {
     let hand = Hand::from_ron_str(&shipped("test-finger.ron")).unwrap();
@@ -359,4 +367,20 @@ fn an_unknown_joint_in_a_pose_lists_the_joints() {
     let PoseError::UnknownJoint { joint, known } = err else { panic!() };
     assert_eq!(joint, "index.knuckle");
     assert!(known.contains("index.mcp_flex") && known.contains("thumb.cmc_abd"));
+}
+
+/// The hand file names the winding (`Positive`, `Negative`); calibration files write the same
+/// `spool::Winding` as `1` or `-1`.
+#[test]
+fn a_winding_is_written_by_name() {
+    let err = Hand::from_ron_str(&with("winding: Positive", "winding: Sideways")).unwrap_err();
+    let HandError::Parse { message, .. } = &err else { panic!("{err}") };
+    assert_eq!(
+        message,
+        "Unexpected variant named `Sideways` in enum `Winding`, expected either `Positive` or `Negative` instead"
+    );
+    let err = Hand::from_ron_str(&with("winding: Positive", "winding: 1")).unwrap_err();
+    assert!(matches!(&err, HandError::Parse { message, .. } if message.contains("\"1\"")), "{err}");
+    let hand = Hand::from_ron_str(&with("winding: Positive", "winding: Negative")).unwrap();
+    assert_eq!(hand.tendons[0].spool.winding, crate::spool::Winding::Negative);
 }
