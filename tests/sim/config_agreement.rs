@@ -1,7 +1,7 @@
 //! Every configuration file in `firmware-config/` is accepted, write by write, by virtual
 //! servos that refuse what real ones refuse, and reads back as written.
 
-use crate::support::paths::repo_path;
+use crate::support::ron_files::ron_files;
 
 use crate::support::packets::*;
 use tendon::config::registers::register_writes;
@@ -11,13 +11,7 @@ use tendon::sim::SimBus;
 
 #[test]
 fn every_firmware_config_is_accepted_by_the_virtual_servos() {
-    let dir = repo_path("firmware-config");
-    let mut files: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
-        .collect();
-    files.sort();
+    let files = ron_files("firmware-config");
     assert!(!files.is_empty());
     for path in files {
         let file = ServoConfigFile::load(&path).unwrap_or_else(|e| panic!("{e}"));

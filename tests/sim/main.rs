@@ -6,6 +6,7 @@ mod support {
     pub mod packets;
     pub mod paths;
     pub mod plant;
+    pub mod ron_files;
 }
 
 mod bus;

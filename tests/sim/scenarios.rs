@@ -2,20 +2,14 @@
 //! file says.
 
 use crate::support::paths::repo_path;
+use crate::support::ron_files::ron_files;
 
 use crate::support::packets::*;
 use tendon::bus::Transport;
 use tendon::sim::Scenario;
 
 fn scenario_files() -> Vec<std::path::PathBuf> {
-    let dir = repo_path("sim");
-    let mut files: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
-        .collect();
-    files.sort();
-    files
+    ron_files("sim")
 }
 
 #[test]

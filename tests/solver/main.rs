@@ -8,6 +8,7 @@ mod support {
     pub mod hands;
     pub mod paths;
     pub mod poses;
+    pub mod ron_files;
 }
 
 mod config_fuzz;

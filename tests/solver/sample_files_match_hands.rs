@@ -3,23 +3,11 @@
 //! tendon of a `calib/<hand>.ron` sample is a tendon of that hand on the same servo.
 
 use crate::support::paths::repo_path;
-
-use std::path::PathBuf;
+use crate::support::ron_files::ron_files;
 
 use tendon::calib::file as calib_file;
 use tendon::config::ServoConfigFile;
 use tendon::hand::Hand;
-
-fn ron_files(dir: &str) -> Vec<PathBuf> {
-    let dir = repo_path(dir);
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
-        .collect();
-    files.sort();
-    files
-}
 
 fn hand_named(name: &str) -> Hand {
     let path = repo_path("hands").join(format!("{name}.ron"));
