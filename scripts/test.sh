@@ -10,3 +10,6 @@ fi
 # `cargo test` on its own draws a fresh seed each run and explores further.
 export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261213}"
 cargo test --all-targets
+# `--all-targets` leaves out the documentation's examples (the crate-level one calibrates and
+# moves a finger on the simulator): they run here.
+cargo test --doc
