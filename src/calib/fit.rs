@@ -439,22 +439,8 @@ impl RedrivePolicy {
 mod tests {
     use super::*;
 
-    /// SplitMix64 with Box-Muller: a fixed-seed source of Gaussian noise.
-    struct Noise(u64);
-    impl Noise {
-        fn uniform(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        }
-        fn gaussian(&mut self, sigma: f64) -> f64 {
-            let (u1, u2) = (self.uniform(), self.uniform());
-            sigma * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-        }
-    }
+    // Fixed-seed Gaussian noise.
+    use crate::sim::faults::SplitMix64 as Noise;
 
     /// Points a taut tendon would give: poses spread over `span_mm` of predicted length
     /// change, spool positions from the true parameters, noise on the length.
@@ -466,7 +452,7 @@ mod tests {
         sigma_mm: f64,
         n: usize,
     ) -> Vec<CalibPoint> {
-        let mut noise = Noise(seed);
+        let mut noise = Noise::new(seed);
         let span_mm = 30.0;
         (0..n)
             .map(|i| {
@@ -555,7 +541,7 @@ mod tests {
     #[test]
     fn taut_detection_in_a_noisy_ramp() {
         // Current flat near 10 mA, then rising 2 mA per sample from sample 200; noise 5 mA.
-        let mut noise = Noise(42);
+        let mut noise = Noise::new(42);
         let series: Vec<f64> =
             (0..400).map(|i| 10.0 + 2.0 * (i as f64 - 200.0).max(0.0) + noise.gaussian(5.0)).collect();
         let onset = detect_taut(&series, 60.0, 5).unwrap();
@@ -568,7 +554,7 @@ mod tests {
     fn the_taut_tick_is_found_below_the_threshold_crossing() {
         // Slack at 10 mA until tick 1000, then +0.5 mA per tick; winding towards lower
         // ticks this time, 3 ticks a sample, noise 2 mA.
-        let mut noise = Noise(7);
+        let mut noise = Noise::new(7);
         let ticks: Vec<i32> = (0..300).map(|i| 1300 - 3 * i).collect();
         let currents: Vec<f64> = ticks
             .iter()

@@ -169,6 +169,18 @@ impl SplitMix64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 
+    /// Uniform in (0, 1): never 0, so that its logarithm is finite.
+    pub fn next_open_f64(&mut self) -> f64 {
+        ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+
+    /// Gaussian with standard deviation `sigma` (Box-Muller on two [`Self::next_open_f64`]):
+    /// fixed-seed measurement noise.
+    pub fn gaussian(&mut self, sigma: f64) -> f64 {
+        let (u1, u2) = (self.next_open_f64(), self.next_open_f64());
+        sigma * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+
     /// Uniform in 0..n (n > 0).
     pub fn below(&mut self, n: usize) -> usize {
         (self.next_u64() % n.max(1) as u64) as usize

@@ -12,22 +12,8 @@ use tendon::calib::svg::plot_svg;
 use tendon::calib::{CalibPoint, SaveOptions, ServoInfo, TendonCalib};
 use tendon::spool::{LengthLimits, NominalSpool, SpoolMap, SpoolSource, Winding, RAD_PER_TICK};
 
-/// SplitMix64 with Box-Muller: fixed-seed noise.
-struct Noise(u64);
-impl Noise {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn gaussian(&mut self, sigma: f64) -> f64 {
-        let (u1, u2) = (self.uniform(), self.uniform());
-        sigma * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-}
+// Fixed-seed Gaussian noise.
+use tendon::sim::faults::SplitMix64 as Noise;
 
 /// What the test knows and the pipeline does not.
 #[derive(Clone, Copy)]
@@ -106,13 +92,13 @@ fn scratch(name: &str) -> PathBuf {
 #[test]
 fn calibration_recovers_hidden_spools_and_reports_a_snapped_tendon() {
     for seed in [11u64, 23, 97] {
-        let mut noise = Noise(seed);
+        let mut noise = Noise::new(seed);
         let truths: Vec<Truth> = (0..4)
             .map(|i| Truth {
-                zero_ticks: (noise.uniform() * 200_000.0 - 100_000.0) as i32,
-                radius_mm: 4.0 + 4.0 * noise.uniform(),
+                zero_ticks: (noise.next_open_f64() * 200_000.0 - 100_000.0) as i32,
+                radius_mm: 4.0 + 4.0 * noise.next_open_f64(),
                 direction: if i % 2 == 0 { Winding::Positive } else { Winding::Negative },
-                ma_per_mm: 40.0 + 40.0 * noise.uniform(),
+                ma_per_mm: 40.0 + 40.0 * noise.next_open_f64(),
                 snapped: i == 2,
             })
             .collect();
