@@ -12,7 +12,7 @@ use tendon::dynamixel::instructions::{
 };
 use tendon::dynamixel::packet::{self, FastBlock};
 use tendon::dynamixel::status::StatusError;
-use tendon::dynamixel::{Client, ClientConfig, DriverError, Protocol};
+use tendon::dynamixel::{Client, ClientConfig, DriverError, Protocol, ProtocolError};
 
 const RDT: Duration = Duration::from_micros(500);
 
@@ -64,13 +64,17 @@ fn a_silent_servo_is_named_with_port_and_baud_and_costs_only_the_computed_window
         }
         let mut c = client(&mut t);
         let err = c.read_at::<u32>(7, 132).unwrap_err();
+        // The one check of the driver's wording: what a user reads names the servo, the
+        // port, the baud rate and the attempts.
         let message = err.to_string();
         assert!(message.contains("ID 7"), "{message}");
         assert!(message.contains("/dev/ttyTEST0"), "{message}");
         assert!(message.contains(&format!("{baud} bps")), "{message}");
         assert!(message.contains("3 attempt"), "{message}");
-        let DriverError::NoReply { waited, attempts, .. } = err else { panic!("{err:?}") };
-        assert_eq!(attempts, 3);
+        let DriverError::NoReply { id, port, baud: said_baud, waited, attempts, .. } = err else {
+            panic!("{err:?}")
+        };
+        assert_eq!((id, port.as_str(), said_baud, attempts), (7, "/dev/ttyTEST0", baud, 3));
         // Request wire time + return delay + reply wire time (15 bytes at most) + margin.
         let request_time = wire_time(request.len(), baud);
         let expected = request_time + RDT + wire_time(11 + 4 + 1, baud) + Duration::from_millis(2);
@@ -144,11 +148,10 @@ fn only_a_stale_reply_is_an_error_naming_its_id_and_length() {
     t.expect(&read_request(6, 132, 4)).reply(RDT, &status(6, 0, &[1]));
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
     let err = c.read_at::<u32>(6, 132).unwrap_err();
-    assert!(matches!(err, DriverError::MismatchedReply { id: 6, expected: 4, actual: 1, .. }), "{err:?}");
-    let text = err.to_string();
     assert!(
-        text.contains("stale or mismatched") && text.contains("ID 6") && text.contains("1 data bytes"),
-        "{text}"
+        matches!(&err, DriverError::MismatchedReply { instruction: "Read", id: 6, expected: 4, actual: 1, port }
+            if port == "/dev/ttyTEST0"),
+        "{err:?}"
     );
     assert!(err.is_transient(), "a retry may get the real reply");
     // A refusal from the right ID carries no data and is still the answer.
@@ -192,8 +195,10 @@ fn a_reply_from_the_wrong_id_is_reported_never_taken_as_data() {
         t.expect(&request).reply(RDT, &status(2, 0, &5u32.to_le_bytes()));
     }
     let err = client(&mut t).read_at::<u32>(1, 132).unwrap_err();
-    assert!(matches!(err, DriverError::WrongId { expected: 1, actual: 2, .. }), "{err:?}");
-    assert!(err.to_string().contains("came from ID 2, expected ID 1"), "{err}");
+    assert!(
+        matches!(err, DriverError::WrongId { instruction: "Read", expected: 1, actual: 2, .. }),
+        "{err:?}"
+    );
 }
 
 #[test]
@@ -242,7 +247,6 @@ fn a_status_error_names_instruction_id_and_address_and_is_not_retried() {
         ),
         "{err:?}"
     );
-    assert!(err.to_string().contains("ID 1 refused Write at address 116: access error"), "{err}");
     assert_eq!(t.written.len(), 1);
 }
 
@@ -308,8 +312,14 @@ fn an_id_above_252_is_refused_before_anything_is_sent() {
     ));
     assert!(matches!(c.factory_reset(0xFE, ResetMode::All), Err(DriverError::Invalid { .. })));
     assert!(matches!(c.scan(0..=253), Err(DriverError::Invalid { .. })));
-    let err = c.read_at::<u32>(253, 132).unwrap_err().to_string();
-    assert!(err.contains("253"), "{err}");
+    let err = c.read_at::<u32>(253, 132).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            DriverError::Invalid { instruction: "Read", source: ProtocolError::IdOutOfRange { id: 253 } }
+        ),
+        "{err:?}"
+    );
     drop(c);
     assert!(t.written.is_empty());
 }
@@ -344,7 +354,16 @@ fn status_return_level_decides_what_is_awaited() {
     assert!(matches!(c.read_at::<u32>(1, 132), Err(DriverError::NotAnswered { status_return_level: 0, .. })));
     assert!(c.ping(1).is_ok(), "ping is answered at every level");
     let err = c.set_status_return_level(3).unwrap_err();
-    assert!(err.to_string().contains("Status Return Level 3 is outside 0..=2"), "{err}");
+    assert!(
+        matches!(
+            &err,
+            DriverError::Invalid {
+                source: ProtocolError::OutOfRange { what: "Status Return Level", value: 3, min: 0, max: 2 },
+                ..
+            }
+        ),
+        "{err:?}"
+    );
     drop(c);
     assert_eq!(t.written.len(), 1);
 }
@@ -453,7 +472,6 @@ fn a_servo_missing_from_a_fast_sync_read_is_named_and_the_prefix_kept() {
     let mut out = SyncReadData::new();
     let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::FastReplyIncomplete { missing_id: 7, received: 1, .. }), "{err:?}");
-    assert!(err.to_string().contains("no block from ID 7"), "{err}");
     assert_eq!((out.received(), out.u32_at(0, 0), out.missing()), (1, Some(166), Some(7)));
     drop(c);
 
@@ -608,8 +626,10 @@ fn protocol1_ping_read_and_error_bits() {
     assert_eq!((hot.value, hot.alert), (32, true));
     // Range error: the write failed.
     let err = c.write_bytes(1, 12, &[100, 170]).unwrap_err();
-    assert!(matches!(err, DriverError::Status1 { id: 1, address: Some(12), .. }), "{err:?}");
-    assert!(err.to_string().contains("range error"), "{err}");
+    assert!(
+        matches!(err, DriverError::Status1 { id: 1, address: Some(12), error, .. } if error.range()),
+        "{err:?}"
+    );
     // Instructions 1.0 lacks are refused before sending.
     assert!(matches!(c.fast_sync_read(132, 4, &[1]), Err(DriverError::Invalid { .. })));
     assert!(matches!(c.reboot(1), Err(DriverError::Invalid { .. })));

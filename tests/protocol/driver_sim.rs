@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use crate::support::tampered::{Tamper, Tampered};
 use tendon::bus::{Instant, Transport, TransportError};
-use tendon::dynamixel::control_table::Model;
+use tendon::dynamixel::control_table::{ControlTableError, Model};
 use tendon::dynamixel::instructions::{BulkReadEntry, ClearKind, ResetMode};
 use tendon::dynamixel::packet;
 use tendon::dynamixel::status::StatusError;
@@ -279,8 +279,17 @@ fn an_eeprom_write_with_torque_on_is_refused_with_the_access_error() {
         "{err}"
     );
     let err = ops::write_named(&mut c, 1, "operating_mode", "4").unwrap_err();
-    assert!(matches!(err, OpsError::EepromLocked { id: 1, register: "operating_mode", .. }), "{err}");
-    assert!(err.to_string().contains("torque_enable 0"), "{err}");
+    assert!(
+        matches!(
+            err,
+            OpsError::EepromLocked {
+                id: 1,
+                register: "operating_mode",
+                source: DriverError::Status { error: StatusError::Access, .. }
+            }
+        ),
+        "{err:?}"
+    );
     assert_eq!(truth(&mut c, 1, "operating_mode"), 3, "nothing changed");
     c.write_at::<u8>(1, TORQUE_ENABLE, 0).unwrap();
     ops::write_named(&mut c, 1, "operating_mode", "4").unwrap();
@@ -291,18 +300,29 @@ fn an_eeprom_write_with_torque_on_is_refused_with_the_access_error() {
 fn out_of_range_unknown_and_read_only_are_refused_before_the_write() {
     let mut c = client(bus_with([1]));
     let heard = |c: &Client<SimBus>| c.transport().packets_heard();
-    let cases = [
-        ("goal_current", "2A", "outside its range"),
-        ("goal_position", "2000rev", "outside its range"),
-        ("goal_positon", "1", "no register named"),
-        ("present_position", "1", "read-only"),
-        ("operating_mode", "2", "not one of"),
-        ("goal_position", "90 degrees", "unknown unit"),
+    let cases: [(&str, &str, fn(&OpsError) -> bool); 6] = [
+        ("goal_current", "2A", |e| matches!(e, OpsError::OutOfRange { register: "goal_current", .. })),
+        ("goal_position", "2000rev", |e| matches!(e, OpsError::OutOfRange { register: "goal_position", .. })),
+        (
+            "goal_positon",
+            "1",
+            |e| matches!(e, OpsError::Table(ControlTableError::UnknownRegister { name, .. }) if name == "goal_positon"),
+        ),
+        ("present_position", "1", |e| matches!(e, OpsError::ReadOnly { register: "present_position", .. })),
+        ("operating_mode", "2", |e| {
+            matches!(e, OpsError::NotAllowed { register: "operating_mode", raw: 2, .. })
+        }),
+        // An unknown unit has no variant of its own: a bad value whose reason names the unit.
+        (
+            "goal_position",
+            "90 degrees",
+            |e| matches!(e, OpsError::BadValue { register: "goal_position", text, .. } if text == "90 degrees"),
+        ),
     ];
-    for (name, value, says) in cases {
+    for (name, value, is_expected) in cases {
         let before = heard(&c);
-        let err = ops::write_named(&mut c, 1, name, value).unwrap_err().to_string();
-        assert!(err.contains(says), "{name} {value}: {err}");
+        let err = ops::write_named(&mut c, 1, name, value).unwrap_err();
+        assert!(is_expected(&err), "{name} {value}: {err:?}");
         assert_eq!(heard(&c) - before, 1, "{name} {value}: only the ping that named the model went out");
     }
     assert_eq!(truth(&mut c, 1, "goal_current"), 910);
@@ -325,8 +345,6 @@ fn a_missing_servo_is_named_with_id_port_and_baud() {
     let err = c.ping(9).unwrap_err();
     let DriverError::NoReply { id, ref port, baud, attempts, .. } = err else { panic!("{err}") };
     assert_eq!((id, port.as_str(), baud, attempts), (9, "sim", BAUD, 3));
-    let text = err.to_string();
-    assert!(text.contains("ID 9") && text.contains("sim") && text.contains("1000000"), "{text}");
     let err = ops::read_named(&mut c, 9, "present_position").unwrap_err();
     assert!(matches!(err, OpsError::Driver(DriverError::NoReply { id: 9, baud: BAUD, .. })), "{err}");
     // A servo that hears but never answers looks the same.
@@ -390,7 +408,6 @@ fn a_corrupted_reply_is_reported_as_a_crc_failure_never_taken_as_data() {
     let DriverError::BadCrc { id, claimed, computed, .. } = err else { panic!("{err}") };
     assert_eq!(id, 1);
     assert_ne!(claimed, computed);
-    assert!(err.to_string().contains("failed its CRC"), "{err}");
     c.transport_mut().flip = None;
     assert_eq!(c.read_at::<u32>(1, GOAL_POSITION).unwrap().value, 0, "the next clean reply is read");
 }
@@ -617,7 +634,10 @@ fn writes_follow_the_servos_status_return_level() {
     assert!(!w.acknowledged);
     assert_eq!(truth(&mut c, 2, "goal_position"), 1024);
     let err = ops::read_named(&mut c, 2, "goal_position").unwrap_err();
-    assert!(err.to_string().contains("Status Return Level is probably 0"), "{err}");
+    assert!(
+        matches!(err, OpsError::PingOnly { id: 2, source: DriverError::NoReply { id: 2, .. } }),
+        "{err:?}"
+    );
     assert_eq!(c.config().status_return_level, tendon::dynamixel::instructions::ReplyLevel::All, "restored");
 }
 
@@ -649,6 +669,7 @@ fn a_tripped_watchdog_reads_as_tripped_and_a_refused_goal_says_how_to_clear_it()
     assert!(r.value_text().starts_with("tripped"), "{}", r.value_text());
     let err = ops::write_named(&mut c, 1, "goal_position", "90deg").unwrap_err();
     assert!(matches!(err, OpsError::WatchdogTripped { id: 1, register: "goal_position", .. }), "{err}");
+    // The one check of the bus operations' wording: the refusal says how to clear the trip.
     assert!(err.to_string().contains("tendon write 1 bus_watchdog 0"), "{err}");
     // Cleared, the same goal is taken.
     ops::write_named(&mut c, 1, "bus_watchdog", "0").unwrap();

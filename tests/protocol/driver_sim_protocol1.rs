@@ -149,9 +149,8 @@ fn refusals_are_reported_as_1_0_error_bits_and_change_nothing() {
     assert_eq!(refused_bits(c.write(1, addr::OPERATING_MODE, 1)), 0x08);
     // A Goal Position past Max Position Limit: the angle limit bit.
     let err = c.write(1, addr::GOAL_POSITION, 5000).unwrap_err();
-    let text = err.to_string();
+    assert!(matches!(err, DriverError::Status1 { id: 1, error, .. } if error.angle_limit()), "{err:?}");
     assert_eq!(refused_bits(Err::<(), _>(err)), 0x02);
-    assert!(text.contains("ID 1") && text.contains("angle limit"), "{text}");
     assert_ne!(c.read(1, addr::GOAL_POSITION).unwrap().value, 5000);
     // More than a 1.0 status packet can carry (LEN is one byte): refused, no data.
     assert_eq!(refused_bits(c.read_bytes(1, 0, 255)), 0x08);
@@ -200,8 +199,6 @@ fn a_missing_servo_is_named_with_id_port_and_baud() {
     let err = c.ping(7).unwrap_err();
     let DriverError::NoReply { id, ref port, baud, .. } = err else { panic!("{err:?}") };
     assert_eq!((id, port.as_str(), baud), (7, "sim", BAUD));
-    let text = err.to_string();
-    assert!(text.contains("ID 7") && text.contains("sim") && text.contains("1000000"), "{text}");
     // Reads of a missing servo fail the same way, after their retries.
     assert!(matches!(c.read(7, addr::ID), Err(DriverError::NoReply { id: 7, attempts: 3, .. })));
 }

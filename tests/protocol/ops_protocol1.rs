@@ -4,7 +4,7 @@
 
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::{Client, DriverError, Protocol};
-use tendon::ops;
+use tendon::ops::{self, OpsError};
 use tendon::sim::{SimBus, VirtualServo};
 
 const BAUD: u32 = 1_000_000;
@@ -50,7 +50,7 @@ fn items_by_name_and_a_dump_within_one_byte_addresses() {
     ops::write_named(&mut c, 2, "goal_position", "180deg").unwrap();
     assert_eq!(ops::read_named(&mut c, 2, "goal_position").unwrap().raw, 2048);
     let err = ops::write_named(&mut c, 2, "goal_current", "5A").unwrap_err();
-    assert!(err.to_string().contains("outside its range"), "{err}");
+    assert!(matches!(err, OpsError::OutOfRange { register: "goal_current", .. }), "{err:?}");
     let dump = ops::dump(&mut c, 2).unwrap();
     assert!(dump.rows.iter().all(|(r, _)| r.end() <= 256));
     assert!(dump.rows.iter().any(|(r, raw)| r.name == "goal_position" && *raw == 2048));
