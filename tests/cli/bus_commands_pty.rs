@@ -4,11 +4,11 @@
 
 use std::time::Duration;
 
-use crate::support::sim_process::{tendon, SimProcess};
+use crate::support::sim_process::{tendon, tendon_exit, SimProcess};
 use tendon::bus::serial::SerialTransport;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::{Client, ClientConfig, DriverError};
-use tendon::ops;
+use tendon::ops::{self, OpsError};
 
 const SCENARIO: &str = "sim/test-finger.ron";
 const GOAL_POSITION: u16 = 116;
@@ -42,7 +42,7 @@ fn the_driver_over_the_pty_link() {
     let r = ops::read_named(&mut c, 2, "goal_current").unwrap();
     assert_eq!((r.raw, r.value_text().as_str()), (250, "0.25 A"));
     let err = ops::write_named(&mut c, 2, "goal_current", "5A").unwrap_err();
-    assert!(err.to_string().contains("outside its range"), "{err}");
+    assert!(matches!(err, OpsError::OutOfRange { register: "goal_current", .. }), "{err:?}");
     assert_eq!(ops::read_named(&mut c, 2, "goal_current").unwrap().raw, 250, "nothing was written");
 
     // Sync Write the goals of all five, then one Fast Sync Read of where they are.
@@ -73,8 +73,10 @@ fn the_driver_over_the_pty_link() {
 
     // A servo that is not there is named with ID, port and baud.
     let err = c.ping(9).unwrap_err();
-    assert!(matches!(err, DriverError::NoReply { id: 9, baud: 1_000_000, .. }), "{err}");
-    assert!(err.to_string().contains(sim.link_str()), "{err}");
+    assert!(
+        matches!(&err, DriverError::NoReply { id: 9, baud: 1_000_000, port, .. } if port == sim.link_str()),
+        "{err:?}"
+    );
 
     drop(c);
     let status = sim.interrupt();
@@ -108,8 +110,9 @@ fn the_bus_subcommands_over_the_pty_link() {
     assert!(ok && out.contains("= 512 (0.785398 rad = 45°)"), "{out}");
     let (ok, out, _) = tendon(&["read", "3", "116", "4", "--port", &port]);
     assert!(ok && out.contains("00 02 00 00"), "{out}");
-    let (ok, _, err) = tendon(&["write", "3", "goal_position", "-45deg", "--port", &port]);
-    assert!(!ok && err.contains("beyond min_position_limit = 0"), "position mode keeps to the limits: {err}");
+    let (code, _, err) = tendon_exit(&["write", "3", "goal_position", "-45deg", "--port", &port]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("beyond min_position_limit = 0"), "position mode keeps to the limits: {err}");
     let (ok, out, err) = tendon(&["write", "3", "goal_current", "-300mA", "--port", &port]);
     assert!(ok && out.contains("= -300 (-0.3 A)"), "{out}{err}");
     let (ok, _, err) = tendon(&["-v", "read", "2", "present_temperature", "--port", &port]);
@@ -126,19 +129,21 @@ fn the_bus_subcommands_over_the_pty_link() {
     assert_eq!(rows, Model::Xc330T288.table().len(), "one row per item:\n{out}");
     assert!(out.lines().any(|l| l.contains("baud_rate") && l.contains("1000000 bit/s")), "{out}");
 
-    // Failures: non-zero exit, the reason on stderr, nothing written.
-    let (ok, _, err) = tendon(&["write", "3", "goal_current", "2A", "--port", &port]);
-    assert!(!ok && err.contains("outside its range"), "{err}");
-    let (ok, _, err) = tendon(&["write", "3", "present_position", "0", "--port", &port]);
-    assert!(!ok && err.contains("read-only"), "{err}");
-    let (ok, _, err) = tendon(&["write", "3", "goal_postion", "0", "--port", &port]);
-    assert!(!ok && err.contains("no register named \"goal_postion\""), "{err}");
-    let (ok, _, err) = tendon(&["read", "253", "goal_position", "--port", &port]);
-    assert!(!ok && err.contains("253"), "{err}");
-    let (ok, _, err) = tendon(&["read", "9", "goal_position", "--port", &port]);
-    assert!(!ok && err.contains("ID 9") && err.contains(&port) && err.contains("1000000"), "{err}");
-    let (ok, _, err) = tendon(&["scan", "--port", "/dev/tendon-no-such-port"]);
-    assert!(!ok && err.contains("/dev/tendon-no-such-port") && err.contains("ports found"), "{err}");
+    // Failures: a non-zero exit (2: refused as usage, before the port is opened), the
+    // reason on stderr, nothing written.
+    let refusals: [(&[&str], i32, &[&str]); 6] = [
+        (&["write", "3", "goal_current", "2A", "--port", &port], 1, &["outside its range"]),
+        (&["write", "3", "present_position", "0", "--port", &port], 1, &["read-only"]),
+        (&["write", "3", "goal_postion", "0", "--port", &port], 1, &["no register named \"goal_postion\""]),
+        (&["read", "253", "goal_position", "--port", &port], 2, &["\"253\" is not a servo ID"]),
+        (&["read", "9", "goal_position", "--port", &port], 1, &["ID 9", &port, "1000000"]),
+        (&["scan", "--port", "/dev/tendon-no-such-port"], 1, &["/dev/tendon-no-such-port", "ports found"]),
+    ];
+    for (args, status, says) in refusals {
+        let (code, _, err) = tendon_exit(args);
+        assert_eq!(code, Some(status), "{args:?}: {err}");
+        assert!(says.iter().all(|s| err.contains(s)), "{args:?}: expected {says:?} in: {err}");
+    }
     let (ok, out, _) = tendon(&["read", "3", "goal_current", "--port", &port]);
     assert!(ok && out.contains("= -300"), "the refused writes changed nothing: {out}");
 
@@ -154,6 +159,7 @@ fn the_bus_subcommands_over_the_pty_link() {
     let status = sim.interrupt();
     assert!(status.success(), "{status}: {}", sim.stderr());
     assert!(std::fs::symlink_metadata(&sim.link).is_err(), "the link is removed on exit");
-    let (ok, _, err) = tendon(&["scan", "--port", &port]);
-    assert!(!ok && err.contains("does not exist"), "{err}");
+    let (code, _, err) = tendon_exit(&["scan", "--port", &port]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("does not exist"), "{err}");
 }

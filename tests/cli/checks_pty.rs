@@ -18,8 +18,8 @@ fn bytes_sent(sim: &SimProcess) -> usize {
 }
 
 /// `tendon args`, killed if it has not ended within a minute (a refused argument ends at
-/// once; a hang is the failure): (ended, success, stderr).
-fn tendon_or_kill(args: &[&str]) -> (bool, bool, String) {
+/// once; a hang is the failure): (ended, exit status, stderr).
+fn tendon_or_kill(args: &[&str]) -> (bool, Option<i32>, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_tendon"))
         .args(args)
         .stdin(Stdio::null())
@@ -41,7 +41,7 @@ fn tendon_or_kill(args: &[&str]) -> (bool, bool, String) {
     };
     let mut stderr = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
-    (status.is_some(), status.is_some_and(|s| s.success()), stderr)
+    (status.is_some(), status.and_then(|s| s.code()), stderr)
 }
 
 /// Each bad value of `tendon move` is refused with what is wrong and the range, and the bus
@@ -81,8 +81,8 @@ fn a_move_with_a_bad_argument_is_refused_before_the_port_is_opened() {
             args.extend(["--pose", "open"]);
         }
         args.extend_from_slice(extra);
-        let (ended, ok, err) = tendon_or_kill(&args);
-        assert!(ended && !ok, "{extra:?}: {err}");
+        let (ended, code, err) = tendon_or_kill(&args);
+        assert!(ended && code == Some(1), "{extra:?}: {code:?} {err}");
         assert_eq!(bytes_sent(&sim), 0, "{extra:?} reached the bus: {err}");
         assert!(err.contains(expected), "{extra:?}: expected `{expected}` in: {err}");
     }
@@ -119,9 +119,9 @@ fn every_bus_command_refuses_a_baud_no_servo_has() {
             ],
         ];
         for args in commands {
-            let (ended, ok, err) = tendon_or_kill(&args);
+            let (ended, code, err) = tendon_or_kill(&args);
             assert!(ended, "{args:?} hung");
-            assert!(!ok, "{args:?}: {err}");
+            assert_eq!(code, Some(1), "{args:?}: {err}");
             assert_eq!(bytes_sent(&sim), 0, "{args:?} reached the bus: {err}");
             assert!(err.contains(&format!("{baud} bit/s is not a Dynamixel baud rate")), "{args:?}: {err}");
             assert!(
@@ -131,8 +131,8 @@ fn every_bus_command_refuses_a_baud_no_servo_has() {
         }
     }
     // Every rate of --all-bauds is one the servos have: scanning them all still works.
-    let (ended, ok, err) = tendon_or_kill(&["scan", "--port", port, "--all-bauds", "--ids", "1-2"]);
-    assert!(ended && ok, "{err}");
+    let (ended, code, err) = tendon_or_kill(&["scan", "--port", port, "--all-bauds", "--ids", "1-2"]);
+    assert!(ended && code == Some(0), "{code:?} {err}");
 }
 
 /// `tendon type` shares the loop's options with `move`: checked before the port is opened.
@@ -146,8 +146,8 @@ fn type_checks_the_loop_options_before_the_port_is_opened() {
     ] {
         let mut args = vec!["type", "hi", "--hand", "hands/test-finger.ron", "--port", sim.link_str()];
         args.extend_from_slice(extra);
-        let (ended, ok, err) = tendon_or_kill(&args);
-        assert!(ended && !ok, "{extra:?}: {err}");
+        let (ended, code, err) = tendon_or_kill(&args);
+        assert!(ended && code == Some(1), "{extra:?}: {code:?} {err}");
         assert_eq!(bytes_sent(&sim), 0, "{extra:?} reached the bus: {err}");
         assert!(err.contains(expected), "{extra:?}: {err}");
     }
@@ -193,15 +193,15 @@ fn a_hand_file_without_physical_sense_is_refused_on_load() {
         vec!["solve", "joints", "--hand", huge, "--lengths", "fdp=100"],
         vec!["move", "--hand", huge, "--port", "/nonexistent", "--lengths", "fdp=100"],
     ] {
-        let (ended, ok, err) = tendon_or_kill(&args);
-        assert!(ended && !ok, "{args:?}: {err}");
+        let (ended, code, err) = tendon_or_kill(&args);
+        assert!(ended && code == Some(1), "{args:?}: {code:?} {err}");
         assert!(!err.contains("panicked"), "{err}");
         assert!(err.contains(&format!("line {line}")), "{err}");
         assert!(err.contains("`proximal`: length_mm 1e200 is outside 0..=500 mm"), "{err}");
     }
     let escaping = dir.join("escaping.ron");
     std::fs::write(&escaping, shipped.replacen("name: \"test-finger\"", "name: \"../../tmp/x\"", 1)).unwrap();
-    let (ended, ok, err) = tendon_or_kill(&[
+    let (ended, code, err) = tendon_or_kill(&[
         "move",
         "--hand",
         escaping.to_str().unwrap(),
@@ -210,7 +210,7 @@ fn a_hand_file_without_physical_sense_is_refused_on_load() {
         "--pose",
         "open",
     ]);
-    assert!(ended && !ok, "{err}");
+    assert!(ended && code == Some(1), "{code:?} {err}");
     assert!(err.contains("hand name `../../tmp/x` is not safe as a file name"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -5,21 +5,12 @@
 //! name, and used with those tendons nominal only when `--allow-uncalibrated` says so.
 
 use crate::support::paths::repo_path;
-use crate::support::sim_process::{tendon, SimProcess};
+use crate::support::sim_process::{tendon, tendon_exit, SimProcess};
 use tendon::calib::{CalibStatus, SaveOptions};
 
 /// `tendon move` on `sim` with `args`: (exit code, stdout, stderr).
 fn move_on(sim: &SimProcess, args: &[&str]) -> (Option<i32>, String, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tendon"))
-        .args(["move", "--port", sim.link_str()])
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    tendon_exit(&[&["move", "--port", sim.link_str()], args].concat())
 }
 
 /// A register of servo `id` read back through `tendon read`.
@@ -109,7 +100,7 @@ fn a_calibration_that_does_not_fit_the_hand_is_refused_by_name_unless_allowed() 
     assert!(read(&sim, "1000000", "1", "torque_enable").contains("= 0"), "nothing was written");
 
     // Allowed: those three nominal, each said aloud; the other two measured.
-    let (_, out, err) = move_on(
+    let (code, out, err) = move_on(
         &sim,
         &[
             "--hand",
@@ -130,5 +121,6 @@ fn a_calibration_that_does_not_fit_the_hand_is_refused_by_name_unless_allowed() 
     }
     assert!(!err.contains("does not fit"), "{out}\n{err}");
     assert!(out.contains("safe:") || err.contains("safe:"), "the move ran: {out}\n{err}");
+    assert!(matches!(code, Some(0 | 3 | 4)), "the move ran and ended safe: {code:?}\n{out}\n{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -6,16 +6,16 @@
 //! finger, with its Bus Watchdog tripped. The robot hand likewise on its own simulator, with
 //! `calib/robot-hand.ron`.
 
-use crate::support::sim_process::{tendon, SimProcess};
+use crate::support::sim_process::{tendon, tendon_exit, SimProcess};
 
-/// `tendon move --hand <hand> --port <sim>` and `args`: (success, stdout, stderr).
-fn move_hand(sim: &SimProcess, hand: &str, args: &[&str]) -> (bool, String, String) {
+/// `tendon move --hand <hand> --port <sim>` and `args`: (exit status, stdout, stderr).
+fn move_hand(sim: &SimProcess, hand: &str, args: &[&str]) -> (Option<i32>, String, String) {
     let mut all = vec!["move", "--hand", hand, "--port", sim.link_str()];
     all.extend_from_slice(args);
-    tendon(&all)
+    tendon_exit(&all)
 }
 
-fn move_finger(sim: &SimProcess, args: &[&str]) -> (bool, String, String) {
+fn move_finger(sim: &SimProcess, args: &[&str]) -> (Option<i32>, String, String) {
     move_hand(sim, "hands/test-finger.ron", args)
 }
 
@@ -23,14 +23,14 @@ fn move_finger(sim: &SimProcess, args: &[&str]) -> (bool, String, String) {
 fn each_tendon_move_reaches_its_pose_over_the_pty() {
     let sim = SimProcess::start("cli-move", "sim/test-finger.ron", &[]);
     for pose in ["fist", "point", "hook", "open"] {
-        let (ok, out, err) = move_finger(&sim, &["--pose", pose]);
-        assert!(ok, "move to {pose}: {out}\n{err}");
+        let (code, out, err) = move_finger(&sim, &["--pose", pose]);
+        assert_eq!(code, Some(0), "move to {pose}: {out}\n{err}");
         assert!(err.contains("calibration: calib/test-finger.ron"), "{err}");
         assert!(out.contains("reached: every joint within"), "move to {pose}: {out}");
     }
     // A target past a joint limit is clamped before anything is sent, and still reached.
-    let (ok, out, err) = move_finger(&sim, &["--joints", "index.pip=130"]);
-    assert!(ok, "{out}\n{err}");
+    let (code, out, err) = move_finger(&sim, &["--joints", "index.pip=130"]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
     assert!(out.contains("clamped") && out.contains("reached"), "{out}");
     // The move ended in its safe state with the watchdogs cleared: a goal written by hand
     // afterwards is taken, not refused as a data range error of a tripped watchdog.
@@ -48,8 +48,8 @@ fn an_uncalibrated_move_on_a_rig_powered_on_short_of_taut_stops_and_says_to_cali
     // are 3 mm short of that, on nominal radii: the tendons go slack where the plan needs
     // them taut.
     let sim = SimProcess::start("cli-move-uncalibrated", "sim/test-finger.ron", &[]);
-    let (ok, out, err) = move_finger(&sim, &["--no-calib", "--pose", "fist"]);
-    assert!(!ok, "{out}\n{err}");
+    let (code, out, err) = move_finger(&sim, &["--no-calib", "--pose", "fist"]);
+    assert_eq!(code, Some(4), "a fault stopped the hand, and it is safe: {out}\n{err}");
     assert!(err.contains("calibration: none"), "{err}");
     assert!(err.contains("where it should be taut") && err.contains("holding at"), "{err}");
     assert!(err.contains("hint: servo") && err.contains("tendon calibrate --hand"), "{err}");
@@ -62,8 +62,9 @@ fn an_uncalibrated_move_on_a_rig_powered_on_short_of_taut_stops_and_says_to_cali
 fn the_robot_hand_moves_on_its_simulator_with_the_sample_calibration() {
     let sim = SimProcess::start("cli-move-robot-hand", "sim/robot-hand.ron", &[]);
     for pose in ["fist", "open"] {
-        let (ok, out, err) = move_hand(&sim, "hands/robot-hand.ron", &["--baud", "3000000", "--pose", pose]);
-        assert!(ok, "move to {pose}: {out}\n{err}");
+        let (code, out, err) =
+            move_hand(&sim, "hands/robot-hand.ron", &["--baud", "3000000", "--pose", pose]);
+        assert_eq!(code, Some(0), "move to {pose}: {out}\n{err}");
         assert!(err.contains("calibration: calib/robot-hand.ron"), "{err}");
         assert!(out.contains("reached: every joint within"), "move to {pose}: {out}");
     }

@@ -5,7 +5,7 @@
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::support::sim_process::{tendon, SimProcess};
+use crate::support::sim_process::{tendon_exit, SimProcess};
 
 /// `tendon move` of the finger in the background, its stderr piped.
 fn spawn_move(sim: &SimProcess, duration_s: &str) -> Child {
@@ -47,14 +47,14 @@ fn a_second_controller_on_a_held_link_says_it_is_in_use_and_by_whom() {
     let first = spawn_move(&sim, "4");
     let pid = first.id();
     wait_for_lock(pid);
-    let (ok, out, err) = tendon(&["read", "--port", sim.link_str(), "1", "present_position"]);
-    assert!(!ok, "{out}");
+    let (code, out, err) = tendon_exit(&["read", "--port", sim.link_str(), "1", "present_position"]);
+    assert_eq!(code, Some(1), "{out}\n{err}");
     assert!(err.contains("is in use by process") && err.contains(&pid.to_string()), "{err}");
     assert!(err.contains("tendon move"), "the holder's command: {err}");
     assert!(!err.contains("does not exist"), "{err}");
-    let (ok, out, err) =
-        tendon(&["move", "--hand", "hands/test-finger.ron", "--port", sim.link_str(), "--pose", "open"]);
-    assert!(!ok, "{out}");
+    let (code, out, err) =
+        tendon_exit(&["move", "--hand", "hands/test-finger.ron", "--port", sim.link_str(), "--pose", "open"]);
+    assert_eq!(code, Some(1), "refused before anything moved: {out}\n{err}");
     assert!(err.contains("is in use by process") && err.contains(&pid.to_string()), "{err}");
     // The first controller was not disturbed.
     let (code, out, err) = finish(first);
@@ -71,7 +71,8 @@ fn the_simulator_killed_mid_move_leaves_the_port_gone() {
     std::thread::sleep(Duration::from_millis(1500));
     sim.kill();
     let (code, out, err) = finish(mv);
-    assert_ne!(code, Some(0), "{out}\n{err}");
+    // No servo can be read back once the port is gone: the safe state is not verified.
+    assert_eq!(code, Some(5), "{out}\n{err}");
     assert!(err.contains("is gone"), "{err}");
     assert!(!err.contains("I/O error"), "{err}");
 }
@@ -97,12 +98,12 @@ fn the_simulator_killed_under_a_read_loop_leaves_the_port_gone_or_missing_never_
                     } else {
                         &["dump", "1", "--port", &link]
                     };
-                    let (ok, _, err) = tendon(args);
+                    let (code, _, err) = tendon_exit(args);
                     // A read that failed before the kill (a slow simulator on a loaded
                     // machine) is not what this is about.
                     let after_kill = killed.load(std::sync::atomic::Ordering::SeqCst);
-                    if (!ok && after_kill) || Instant::now() > until {
-                        return err;
+                    if (code != Some(0) && after_kill) || Instant::now() > until {
+                        return (code, err);
                     }
                 }
                 unreachable!()
@@ -112,14 +113,15 @@ fn the_simulator_killed_under_a_read_loop_leaves_the_port_gone_or_missing_never_
         killed.store(true, std::sync::atomic::Ordering::SeqCst);
         sim.kill();
         failures.push(reader.join().unwrap());
-        gone_seen = failures.iter().any(|e| e.contains("is gone"));
+        gone_seen = failures.iter().any(|(_, e)| e.contains("is gone"));
         if gone_seen {
             break;
         }
     }
     // Once the simulator is gone its pty number is free, and the link may lead to another
     // process's new pty: "in use" (or no reply) is then the truth about that one.
-    for err in &failures {
+    for (code, err) in &failures {
+        assert_eq!(*code, Some(1), "{err}");
         let honest = ["is gone", "does not exist", "no reply", "is in use by"];
         assert!(honest.iter().any(|h| err.contains(h)), "{err}");
         assert!(!err.contains("I/O error"), "{err}");

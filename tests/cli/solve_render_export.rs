@@ -62,7 +62,7 @@ fn solve_lengths_prints_the_forward_solve_of_the_named_pose() {
 
     let table = tendon(&["solve", "lengths", "--hand", &hand_path, "--joints", "index.mcp_flex=30"]);
     let text = String::from_utf8_lossy(&table.stdout);
-    assert!(table.status.success());
+    assert_eq!(table.status.code(), Some(0), "{}", String::from_utf8_lossy(&table.stderr));
     assert!(text.contains("moment arms") && text.contains("fdp") && text.contains("mcp_flex"), "{text}");
 }
 
@@ -76,8 +76,8 @@ fn an_angle_outside_its_limits_fails_naming_the_joint_and_its_limits() {
         "--joints",
         "index.pip=130",
     ]);
-    assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("index.pip") && err.contains("130") && err.contains("100.0000"), "{err}");
     assert!(out.stdout.is_empty());
 }
@@ -143,12 +143,13 @@ fn solve_joints_puppet_flexes_the_dip_first() {
 fn solve_joints_refuses_a_length_outside_its_limits_or_an_unknown_tendon() {
     let hand = manifest("hands/test-finger.ron");
     let out = tendon(&["solve", "joints", "--hand", &hand, "--lengths", "fdp=500"]);
-    assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("fdp") && err.contains("500") && err.contains("160"), "{err}");
     let out = tendon(&["solve", "joints", "--hand", &hand, "--lengths", "fpd=100"]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("fpd") && err.contains("fdp"), "{err}");
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("fpd") && err.contains("fdp"), "{err}");
 }
 
 #[test]
@@ -167,8 +168,8 @@ fn solve_reach_reaches_a_reachable_point_and_reports_the_nearest_for_an_unreacha
     assert_eq!(v["tendon_lengths_mm"].as_object().unwrap().len(), hand.chains[index].tendon_ids.len());
 
     let out = tendon(&["solve", "reach", "--hand", &hand_path, "--finger", "index", "--target", "-30,400,0"]);
-    assert!(!out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{text}");
     assert!(text.contains("OUT OF REACH") && text.contains("nearest reachable point"), "{text}");
 }
 
@@ -203,5 +204,6 @@ fn render_and_export_write_files_that_parse() {
     let out =
         tendon(&["render", "--hand", &manifest("hands/robot-hand.ron"), "--pose", "nope", "-o", "/dev/null"]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("nope") && err.contains("fist"), "{err}");
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("nope") && err.contains("fist"), "{err}");
 }

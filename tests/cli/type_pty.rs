@@ -2,20 +2,22 @@
 //! and says which keys were left and what to try; a text with nothing typeable is refused
 //! before the bus is touched.
 
-use crate::support::sim_process::SimProcess;
+use crate::support::sim_process::{tendon_exit, SimProcess};
 
 #[test]
 fn a_text_typed_in_part_exits_non_zero_naming_the_keys_left_and_what_to_try() {
     let sim = SimProcess::start("cli-type-part", "sim/robot-hand.ron", &[]);
     let typing = |text: &str| {
-        let args =
-            ["type", text, "--hand", "hands/robot-hand.ron", "--port", sim.link_str(), "--baud", "3000000"];
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_tendon")).args(args).output().unwrap();
-        (
-            out.status.code(),
-            String::from_utf8_lossy(&out.stdout).into_owned(),
-            String::from_utf8_lossy(&out.stderr).into_owned(),
-        )
+        tendon_exit(&[
+            "type",
+            text,
+            "--hand",
+            "hands/robot-hand.ron",
+            "--port",
+            sim.link_str(),
+            "--baud",
+            "3000000",
+        ])
     };
     // Nothing typeable: refused before the bus is touched.
     let (code, out, err) = typing("ooo");

@@ -169,7 +169,7 @@ fn a_fixed_baud_must_be_a_dynamixel_rate() {
     };
     let mut stderr = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
-    assert!(!status.success(), "{stderr}");
+    assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(
         stderr.contains("123 bit/s is not a Dynamixel baud rate") && stderr.contains("57600"),
         "{stderr}"
@@ -185,9 +185,9 @@ fn refuses_a_link_path_that_is_not_its_own() {
     std::fs::write(&link, b"not a link").unwrap();
     let mut child = spawn_sim(&link, &[]);
     let status = wait_exit(&mut child);
-    assert!(!status.success());
     let mut stderr = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("refusing"), "{stderr}");
     assert_eq!(std::fs::read(&link).unwrap(), b"not a link", "left alone");
     std::fs::remove_dir_all(&dir).unwrap();
@@ -202,9 +202,9 @@ fn a_malformed_scenario_is_reported_with_line_and_column() {
     let link = dir.join("bus");
     let mut child = spawn_sim(&link, &["--scenario", scenario.to_str().unwrap()]);
     let status = wait_exit(&mut child);
-    assert!(!status.success());
     let mut stderr = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("bad.ron:3:"), "{stderr}");
     assert!(std::fs::symlink_metadata(&link).is_err(), "nothing started");
     std::fs::remove_dir_all(&dir).unwrap();

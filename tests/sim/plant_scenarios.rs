@@ -14,7 +14,7 @@ use crate::support::plant::*;
 use tendon::bus::serial::SerialTransport;
 use tendon::bus::Transport;
 use tendon::dynamixel::packet;
-use tendon::sim::{Scenario, TrueTendon};
+use tendon::sim::{Scenario, SimError, TrueTendon};
 
 #[test]
 fn every_plant_scenario_hides_a_truth_off_the_hand_file() {
@@ -96,10 +96,19 @@ fn seeds_draw_different_truths_deterministically() {
     assert_eq!(mixed[1], truth_of(&base.with_plant_seed(9))[1]);
 }
 
-fn refused(text: &str) -> String {
+fn refused(text: &str) -> SimError {
     match Scenario::parse(text, "bad.ron").and_then(|s| s.build_bus()) {
         Ok(_) => panic!("accepted: {text}"),
-        Err(e) => e.to_string(),
+        Err(e) => e,
+    }
+}
+
+/// What a scenario refused by the plant's checks says: they have no variant of their own
+/// (`SimError::Invalid` carries the reason as text), so the text is the evidence.
+fn invalid(text: &str) -> String {
+    match refused(text) {
+        SimError::Invalid { message, .. } => message,
+        other => panic!("expected an invalid plant, got {other:?}"),
     }
 }
 
@@ -120,32 +129,35 @@ fn bad_plant_sections_are_refused_with_the_name_at_fault() {
     let bus = Scenario::parse(&ok, "ok.ron").unwrap().build_bus().unwrap();
     assert!(bus.tendon_plant().is_some());
 
-    let err = refused(&finger_scenario(r#"(hand: "HAND")"#));
+    let err = invalid(&finger_scenario(r#"(hand: "HAND")"#));
     assert!(err.contains("fdp") && err.contains("seed"), "no truth, no seed: {err}");
-    let err = refused(&finger_scenario(
+    let err = invalid(&finger_scenario(
         r#"(hand: "HAND", seed: 1, spools: [(id: 1, tendon: "fdq", radius_mm: 8.0, zero_offset_ticks: 100)])"#,
     ));
     assert!(err.contains("fdq") && err.contains("fds"), "unknown tendon, with the known ones: {err}");
-    let err = refused(&finger_scenario(
+    let err = invalid(&finger_scenario(
         r#"(hand: "HAND", seed: 1, spools: [(id: 2, tendon: "fdp", radius_mm: 8.0, zero_offset_ticks: 100)])"#,
     ));
     assert!(err.contains("fdp") && err.contains("servo 1"), "tendon on another servo: {err}");
-    let err = refused(&finger_scenario(
+    let err = invalid(&finger_scenario(
         r#"(hand: "HAND", seed: 1, spools: [(id: 1, radius_mm: -8.0, zero_offset_ticks: 100)])"#,
     ));
     assert!(err.contains("radius_mm") && err.contains("-8"), "{err}");
-    let err = refused(&finger_scenario(
+    let err = invalid(&finger_scenario(
         r#"(hand: "HAND", seed: 1, spools: [(id: 1, radius_mm: 8.0, zero_offset_ticks: 100, direction: 2)])"#,
     ));
     assert!(err.contains("direction 2"), "{err}");
-    let err = refused(&finger_scenario(r#"(hand: "HAND", seed: 1, reference_pose: "claw")"#));
+    let err = invalid(&finger_scenario(r#"(hand: "HAND", seed: 1, reference_pose: "claw")"#));
     assert!(err.contains("claw") && err.contains("fist"), "{err}");
-    let err = refused(&finger_scenario(r#"(hand: "HAND", seed: 1, joint_time_constant_s: -1.0)"#));
+    let err = invalid(&finger_scenario(r#"(hand: "HAND", seed: 1, joint_time_constant_s: -1.0)"#));
     assert!(err.contains("joint_time_constant_s"), "{err}");
-    let err = refused(&finger_scenario(r#"(hand: "/nonexistent/hand.ron", seed: 1)"#));
+    let err = invalid(&finger_scenario(r#"(hand: "/nonexistent/hand.ron", seed: 1)"#));
     assert!(err.contains("/nonexistent/hand.ron"), "{err}");
     let err = refused(&finger_scenario(r#"(hand: "HAND", seed: 1, stiffness: 3.0)"#));
-    assert!(err.contains("stiffness"), "unknown field: {err}");
+    assert!(
+        matches!(&err, SimError::Parse { path, message, .. } if path == "bad.ron" && message.contains("stiffness")),
+        "unknown field: {err:?}"
+    );
     // A servo missing for one of the hand's tendons.
     let hand = repo_path("hands/test-finger.ron");
     let four = format!(
@@ -154,22 +166,22 @@ fn bad_plant_sections_are_refused_with_the_name_at_fault() {
             plant: (hand: "{}", seed: 1))"#,
         hand.display()
     );
-    let err = refused(&four);
+    let err = invalid(&four);
     assert!(err.contains("`fds`") && err.contains("servo 5") && err.contains("unattached"), "{err}");
     // ... unless the scenario says the rig has no spool for it.
     let fitted = four.replace("seed: 1)", r#"seed: 1, unattached: ["fds"])"#);
     let bus = Scenario::parse(&fitted, "fitted.ron").unwrap().build_bus().unwrap();
     assert!(!plant(&bus).tendon("fds").unwrap().attached);
     assert!(plant(&bus).tendon_on(5).is_none());
-    let err = refused(&four.replace("seed: 1)", r#"seed: 1, unattached: ["fsd"])"#));
+    let err = invalid(&four.replace("seed: 1)", r#"seed: 1, unattached: ["fsd"])"#));
     assert!(err.contains("unattached tendon `fsd`") && err.contains("fds"), "{err}");
-    let err = refused(&finger_scenario(
+    let err = invalid(&finger_scenario(
         r#"(hand: "HAND", unattached: ["fds"], seed: 1, spools: [(id: 5, radius_mm: 8.0, zero_offset_ticks: 100)])"#,
     ));
     assert!(err.contains("fds") && err.contains("unattached"), "{err}");
     // Springs and a hand cannot both hang on the spools.
     let both = ok.replace("plant:", "springs: [(id: 1, stiffness_nm_per_rad: 0.1)], plant:");
-    assert!(refused(&both).contains("springs"));
+    assert!(invalid(&both).contains("springs"));
 }
 
 #[test]

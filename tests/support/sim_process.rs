@@ -132,9 +132,16 @@ impl Drop for SimProcess {
 
 /// Runs the built `tendon` with `args`: (success, stdout, stderr).
 pub fn tendon(args: &[&str]) -> (bool, String, String) {
+    let (code, out, err) = tendon_exit(args);
+    (code == Some(0), out, err)
+}
+
+/// Runs the built `tendon` with `args`: (exit status, stdout, stderr); the status is
+/// `None` when a signal ended it.
+pub fn tendon_exit(args: &[&str]) -> (Option<i32>, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_tendon")).args(args).output().expect("run tendon");
     (
-        out.status.success(),
+        out.status.code(),
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
