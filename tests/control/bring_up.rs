@@ -79,9 +79,11 @@ fn the_finger_rigs_hand_is_refused_on_the_robot_hands_bus_and_nothing_is_written
     let before = written_state(&mut c, 1..=20);
     let measured = vec![None; finger.tendon_count()];
     let e = bring_up::start(&mut c, &finger, &expected, &measured, LoopOptions::default()).err().unwrap();
-    let text = e.to_string();
-    assert_eq!(wrong_bus(e), [BusMismatch::Extra { ids: (6..=20).collect() }]);
-    assert!(text.contains("servos 6-20 answer too") && text.contains("found: 1-20 XC330-T288"), "{text}");
+    let ControlError::WrongBus(wrong) = e else { panic!("{e:?}") };
+    assert_eq!(wrong.hand, "test-finger");
+    assert_eq!(wrong.problems, [BusMismatch::Extra { ids: (6..=20).collect() }]);
+    let found: Vec<(u8, Option<u16>)> = wrong.found.iter().map(|f| (f.id, f.model_number)).collect();
+    assert_eq!(found, (1..=20).map(|id| (id, Some(Model::Xc330T288.number()))).collect::<Vec<_>>());
     assert_eq!(written_state(&mut c, 1..=20), before, "nothing written");
 
     // Without a firmware config, the hand alone says which servos belong.
@@ -113,7 +115,6 @@ fn a_servo_of_another_model_than_the_firmware_config_says_is_refused() {
     let expected = BusExpectation::for_hand(&finger, Some((&cfg, &path)), &[None; 5]).unwrap();
     let mut c = client(scenario_bus("test-finger", Some((5, "XL330-M288"))));
     let e = bring_up::check_bus(&mut c, &expected).unwrap_err();
-    let text = e.to_string();
     assert_eq!(
         wrong_bus(e),
         [BusMismatch::WrongModel {
@@ -123,10 +124,6 @@ fn a_servo_of_another_model_than_the_firmware_config_says_is_refused() {
             expected: XC330,
             source: ModelSource::FirmwareConfig(path.clone()),
         }]
-    );
-    assert!(
-        text.contains("servo 5 (tendon `fds`) is an XL330-M288 but") && text.contains("says XC330-T288"),
-        "{text}"
     );
     // The shipped rig passes, and every servo is listed.
     let found = bring_up::check_bus(&mut client(scenario_bus("test-finger", None)), &expected).unwrap();

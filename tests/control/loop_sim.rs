@@ -6,8 +6,9 @@ use crate::support::paths::repo_path;
 use crate::support::true_spools::true_spool;
 
 use tendon::bus::Transport;
-use tendon::control::fault::FaultKind;
+use tendon::control::fault::{FaultKind, SafeState};
 use tendon::control::run::{self, Controller, CycleView, LoopOptions};
+use tendon::control::safe_state::Found;
 use tendon::control::trajectory::Trajectory;
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::Model;
@@ -310,7 +311,14 @@ fn a_snapped_tendon_ends_in_the_safe_state_naming_its_servo() {
     let (result, mut bus) = hold_finger(bus, &measured, 12.0);
     let (faults, text) = safe_state_faults(&result);
     assert!(faults.iter().any(|f| matches!(f, (1, FaultKind::UnexpectedSlack { .. }))), "{text}");
-    assert!(text.contains("holding at 20 mA"), "{text}");
+    let safe = result.as_ref().unwrap_err().safe_report().unwrap();
+    assert_eq!(safe.state, SafeState::HoldLowCurrent { current_ma: 20.0 }, "{text}");
+    assert!(
+        safe.servos.iter().all(
+            |s| matches!(s.found, Found::Holding { goal_current_ma } if (goal_current_ma - 20.0).abs() <= 1.0)
+        ),
+        "every servo read back holding at 20 mA: {text}"
+    );
     // The safe state: every spool at the hold current, nothing more.
     for id in 1..=5u8 {
         let s = bus.servo_mut(id).unwrap();
@@ -325,13 +333,11 @@ fn an_over_voltage_servo_ends_in_the_safe_state_at_once() {
     // Latched before the start: refused with nothing written, every torque still off.
     let Err(e @ ControlError::HardwareErrorAtStart { .. }) = result else { panic!("{result:?}") };
     let ControlError::HardwareErrorAtStart { faults } = &e else { unreachable!() };
-    let text = e.to_string();
     // Bit 0 of Hardware Error Status: input voltage.
     assert!(
         faults.iter().any(|f| f.id == 5 && f.kind == FaultKind::HardwareError(HardwareErrorStatus(0x01))),
-        "{text}"
+        "{e}"
     );
-    assert!(text.contains("nothing was written"), "{text}");
     for id in 1..=5u8 {
         assert_eq!(bus.servo_mut(id).unwrap().register_value("torque_enable"), Some(0), "servo {id}");
     }
@@ -400,7 +406,10 @@ fn a_servo_that_stops_answering_mid_move_ends_in_the_safe_state_within_its_miss_
     let Err(e) = &result else { unreachable!() };
     let safe = e.safe_report().unwrap();
     assert_eq!(safe.unsafe_servos().map(|s| s.id).collect::<Vec<_>>(), [4], "{safe}");
-    assert!(text.contains("NOT SAFE: servo 4 state unknown"), "{text}");
+    assert!(
+        safe.unsafe_servos().all(|s| matches!(s.found, Found::NoAnswer { .. })),
+        "its state is unknown, not energised: {text}"
+    );
 }
 
 #[test]
@@ -801,9 +810,12 @@ fn replies_late_for_the_loop_still_set_the_hand_up_and_the_loop_keeps_its_margin
     let mut trajectory = Trajectory::new(controller.estimate_rad().to_vec()).unwrap();
     trajectory.hold(0.05, "hold").unwrap();
     let result = controller.run(&trajectory, &mut ignore);
-    let text = match &result {
-        Ok(r) => format!("{r:?}"),
-        Err(e) => e.to_string(),
-    };
-    assert!(text.contains("no reply"), "{text}");
+    match &result {
+        Err(ControlError::Fault { faults, .. }) => {
+            assert!(faults.iter().any(|f| matches!(f.kind, FaultKind::NoReply { .. })), "{result:?}")
+        }
+        // The run's notices are text: no variant to match.
+        Ok(r) => assert!(r.notices.iter().any(|n| n.contains("no reply")), "{r:?}"),
+        Err(e) => panic!("expected late replies to count as missed, got {e:?}"),
+    }
 }
