@@ -162,7 +162,10 @@ fn full_run(rig: &mut Rig, out: &Path, label: &str) -> CalibrationRun {
         .unwrap_or_else(|e| panic!("{label}: {e}"));
     assert!(lost.is_empty(), "{label}: good measurements lost mid-run: {lost:?}");
     assert!(run.safe.verified(), "{label}: {}", run.safe);
-    assert_eq!(run.safe.to_string(), "safe: 5 servos torque off", "{label}");
+    // Servo order follows the hand's tendons, not the IDs.
+    let mut found: Vec<(u8, &Found)> = run.safe.servos.iter().map(|s| (s.id, &s.found)).collect();
+    found.sort_by_key(|&(id, _)| id);
+    assert_eq!(found, (1..=5).map(|id| (id, &Found::TorqueOff)).collect::<Vec<_>>(), "{label}: {}", run.safe);
     assert_all_torque_off(rig, label);
     run
 }
@@ -246,7 +249,12 @@ fn a_run_killed_midway_leaves_the_next_run_to_release_the_hand_and_measure_every
     let CalibError::Stopped { stop: RunStop::Bus(_), run } = err else { panic!("{err}") };
     // Nothing could be read back: the run says so, servo by servo.
     assert!(!run.safe.verified());
-    assert!(run.safe.to_string().starts_with("NOT SAFE: servo 1 state unknown"), "{}", run.safe);
+    assert!(
+        run.safe.servos.iter().all(|s| matches!(s.found, Found::NoAnswer { .. })),
+        "every servo's state unknown: {}",
+        run.safe
+    );
+    assert_eq!(run.safe.unsafe_servos().next().map(|s| s.id), Some(1), "{}", run.safe);
     let plant = bus(&mut rig).tendon_plant().unwrap();
     let flexed = plant.joint_angles_rad().iter().any(|q| q.abs() > 0.1);
     let pulling = plant.tensions_n().iter().any(|&t| t > 5.0);

@@ -450,6 +450,7 @@ mod in_process {
     use crate::support::tampered::{Tamper, Tampered};
     use crate::support::true_spools::true_spool;
     use tendon::bus::{Transport, TransportError};
+    use tendon::control::fault::FaultKind;
     use tendon::control::run::{Controller, LoopOptions};
     use tendon::control::safe_state::{Found, SafeReport};
     use tendon::control::ControlError;
@@ -637,8 +638,12 @@ mod in_process {
                     claim(format!("said {safe}, but the truth has {truly_unsafe:?} unsafe"));
                 }
             }
-            if let Err(e @ ControlError::Fault { .. }) = &result {
-                assert!(!e.to_string().contains("jammed"), "{what}: a stall is no jam: {e}");
+            if let Err(e @ ControlError::Fault { faults, .. }) = &result {
+                // A spool off its goal is what reads as "jammed".
+                assert!(
+                    faults.iter().all(|f| !matches!(f.kind, FaultKind::NotFollowing { .. })),
+                    "{what}: a stall is no jam: {e}"
+                );
             }
         }
         let _ = std::io::Write::write_all(

@@ -300,7 +300,8 @@ fn an_eeprom_write_with_torque_on_is_refused_with_the_access_error() {
 fn out_of_range_unknown_and_read_only_are_refused_before_the_write() {
     let mut c = client(bus_with([1]));
     let heard = |c: &Client<SimBus>| c.transport().packets_heard();
-    let cases: [(&str, &str, fn(&OpsError) -> bool); 6] = [
+    type Case = (&'static str, &'static str, fn(&OpsError) -> bool);
+    let cases: [Case; 6] = [
         ("goal_current", "2A", |e| matches!(e, OpsError::OutOfRange { register: "goal_current", .. })),
         ("goal_position", "2000rev", |e| matches!(e, OpsError::OutOfRange { register: "goal_position", .. })),
         (

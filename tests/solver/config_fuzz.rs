@@ -154,9 +154,13 @@ fn check(kind: Kind, text: &str) {
             }
             Ok(_) => {}
             Err(e) => {
-                assert!(e.to_string().starts_with("fuzz.ron"), "{e}");
-                if let SimError::Parse { line, .. } = e {
-                    assert!(line >= 1);
+                // Every refusal of a scenario names its file.
+                match &e {
+                    SimError::Parse { path, line, .. } => assert!(path == "fuzz.ron" && *line >= 1, "{e:?}"),
+                    SimError::Invalid { path, .. } | SimError::Io { path, .. } => {
+                        assert_eq!(path, "fuzz.ron", "{e:?}")
+                    }
+                    other => panic!("a scenario refused without its file: {other:?}"),
                 }
             }
         },

@@ -179,7 +179,10 @@ fn a_target_out_of_reach_gives_the_nearest_point_and_the_joint_at_its_limit() {
     assert!((glam::DVec3::from(o.nearest_mm) - glam::DVec3::new(0.0, 148.0, 0.0)).length() < 1e-3, "{err}");
     assert!(o.joints_at_limit.contains(&"index.pip".to_string()), "{err}");
     assert!(o.joints_at_limit.contains(&"index.dip".to_string()), "{err}");
-    assert!(err.to_string().contains("out of reach"));
+    // The solver's one wording check: the message names the finger, the gap and the limits.
+    let msg = err.to_string();
+    assert!(msg.contains("out of reach of `index`") && msg.contains("50.000 mm away"), "{msg}");
+    assert!(msg.contains("at its limit: ") && msg.contains("index.pip"), "{msg}");
 }
 
 #[test]
@@ -288,7 +291,6 @@ fn lengths_that_would_stretch_a_tendon_past_its_maximum_tension_are_refused_with
     assert!(tendons.iter().all(|t| t.tension_n > 80.0), "{err}");
     hand.check_pose(closest_pose_rad).unwrap();
     assert_eq!(&eq.joints_rad, closest_pose_rad);
-    assert!(err.to_string().contains("flex_middle"));
 }
 
 #[test]
