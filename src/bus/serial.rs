@@ -490,7 +490,11 @@ mod tests {
     fn a_missing_port_is_named_with_the_ports_that_exist() {
         let err = SerialTransport::open("/dev/tendon-no-such-port", 1_000_000).unwrap_err();
         let text = err.to_string();
-        assert!(matches!(err, TransportError::NoSuchPort { .. }), "{text}");
+        assert!(
+            matches!(&err, TransportError::NoSuchPort { port, .. } if port == "/dev/tendon-no-such-port"),
+            "{text}"
+        );
+        // The transport's one wording check: the message names the port and lists the others.
         assert!(text.contains("/dev/tendon-no-such-port"), "{text}");
         assert!(text.contains("ports found"), "{text}");
     }
@@ -550,10 +554,12 @@ mod tests {
         let deadline = port.now() + Duration::from_millis(50);
         let mut buf = [0u8; 4];
         let read = port.read(&mut buf, deadline);
-        assert!(matches!(read, Err(TransportError::Disconnected { .. })), "{read:?}");
+        assert!(matches!(&read, Err(TransportError::Disconnected { port }) if *port == name), "{read:?}");
         let written = port.write_all(&[1, 2, 3]);
-        assert!(matches!(written, Err(TransportError::Disconnected { .. })), "{written:?}");
-        assert!(written.unwrap_err().to_string().contains("is gone"));
+        assert!(
+            matches!(&written, Err(TransportError::Disconnected { port }) if *port == name),
+            "{written:?}"
+        );
     }
 
     #[test]

@@ -173,6 +173,7 @@ mod tests {
                 matches!(err, ControlError::OutOfRange { what: "loop rate (Hz)", max, .. } if max == MAX_LOOP_RATE_HZ),
                 "{rate_hz}: {err}"
             );
+            // The control layer's one wording check: the message names the range.
             assert!(err.to_string().contains("(0, 10000]"), "{err}");
         }
         // The library runs a loop free at any rate above the wire's; not at none.
@@ -188,11 +189,12 @@ mod tests {
         // The interosseous tendons have the lowest limit, 40 N.
         for pretension_n in [1000.0, 40.0, 0.0, -6.0, f64::NAN] {
             let err = LoopOptions { pretension_n, ..LoopOptions::default() }.check(&hand).unwrap_err();
-            let ControlError::PretensionOutOfRange { tendon, max_tension_n, .. } = &err else {
+            let ControlError::PretensionOutOfRange { tendon, max_tension_n, pretension_n: given } = &err
+            else {
                 panic!("{pretension_n}: {err}")
             };
             assert_eq!((tendon.as_str(), *max_tension_n), ("radial_interosseous", 40.0));
-            assert!(err.to_string().contains("(0, 40) N"), "{err}");
+            assert!(given.to_bits() == pretension_n.to_bits(), "{err}");
         }
         LoopOptions { pretension_n: 39.0, ..LoopOptions::default() }.check(&hand).unwrap();
     }

@@ -862,8 +862,11 @@ mod tests {
         assert_eq!(m.overload_reboots(1), Some(0));
         let d = m.check(secs(1.01), &cycle(1.01, 1, stale_overload)).unwrap();
         let f = faults(&d);
-        assert!(matches!(f[0].kind, FaultKind::Stale { missed_cycles: 2, .. }), "{f:?}");
-        assert!(f[0].to_string().starts_with("servo 1: reading 210.0 ms old (limit 50.0 ms)"), "{}", f[0]);
+        assert!(
+            matches!(f[0], Fault { id: 1, kind: FaultKind::Stale { missed_cycles: 2, age_s, max_age_s } }
+                if (age_s - 0.21).abs() < 1e-9 && max_age_s == 0.05),
+            "{f:?}"
+        );
         // A reading exactly at the age limit is still fresh.
         let mut m = monitor(FaultPolicy::default());
         let edge = cycle(0.0, 1, |_| {});

@@ -853,12 +853,21 @@ mod tests {
                 "press_depth_mm must be positive",
             ),
         ];
+        // A layout's checks carry their reason as text (no variant each).
         for (text, expect) in cases {
             let err = KeyboardLayout::from_ron_str(&text, "bad.ron").unwrap_err();
-            assert!(err.to_string().contains(expect), "{err} does not say {expect:?}");
+            assert!(
+                matches!(&err, ControlError::BadLayout { source_name, message }
+                    if source_name == "bad.ron" && message.contains(expect)),
+                "{err:?} does not say {expect:?}"
+            );
         }
         let missing = KeyboardLayout::load(Path::new("/no/such/layout.ron")).unwrap_err();
-        assert!(missing.to_string().starts_with("reading /no/such/layout.ron:"), "{missing}");
+        assert!(
+            matches!(&missing, ControlError::ReadFile { path, source }
+                if path == "/no/such/layout.ron" && source.kind() == std::io::ErrorKind::NotFound),
+            "{missing:?}"
+        );
     }
 
     #[test]

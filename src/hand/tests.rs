@@ -180,7 +180,11 @@ fn out_of_range_values_are_refused_with_the_name() {
         ("servo_id: 1", "servo_id: 253", "flexor"),
     ] {
         let err = Hand::from_ron_str(&with(from, to)).unwrap_err();
-        assert!(err.to_string().contains(name), "{to}: {err}");
+        let named = match &err {
+            HandError::OutOfRange { name, .. } | HandError::Invalid { name, .. } => name,
+            other => panic!("{to}: {other:?}"),
+        };
+        assert_eq!(named, name, "{to}: {err}");
         assert!(err.position().is_some());
     }
     let err = Hand::from_ron_str(&with("(10.0, 100.0)", "(100.0, 10.0)")).unwrap_err();
@@ -267,6 +271,7 @@ fn a_number_outside_its_physical_range_names_field_range_and_line() {
         let HandError::OutOfRange { at, field, range, .. } = &err else { panic!("{expected_field}: {err}") };
         assert_eq!((*field, *range), (expected_field, expected_range), "{err}");
         assert_eq!(at.line, line_of(&src, item), "{err}");
+        // The hand file's one wording check: the message names the range.
         assert!(err.to_string().contains(&expected_range.to_string()), "{err}");
     }
 }
@@ -278,7 +283,6 @@ fn a_hand_name_must_be_safe_as_a_file_name() {
         let err = Hand::from_ron_str(&src).unwrap_err();
         let HandError::UnsafeName { at, name: got } = &err else { panic!("{name}: {err}") };
         assert_eq!((got.as_str(), at.line), (name, 2), "{err}");
-        assert!(err.to_string().contains("letters, digits"), "{err}");
     }
     assert!(Hand::from_ron_str(&with("name: \"small\"", "name: \"small_v2.1-b\"")).is_ok());
 }
@@ -307,7 +311,11 @@ fn poses_with_unknown_joints_or_outside_limits_are_refused() {
         1,
     );
     let err = Hand::from_ron_str(&src).unwrap_err();
-    assert!(err.to_string().contains("far") && err.to_string().contains("120"), "{err}");
+    // The pose's own refusal reaches the hand file as text: no variant carries the angle.
+    assert!(
+        matches!(&err, HandError::Invalid { name, problem, .. } if name == "far" && problem.contains("120")),
+        "{err:?}"
+    );
 }
 
 #[test]

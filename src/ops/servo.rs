@@ -406,7 +406,11 @@ mod tests {
         assert_eq!(reset_mode(false, false).unwrap(), ResetMode::All);
         assert_eq!(reset_mode(true, false).unwrap(), ResetMode::KeepId);
         assert_eq!(reset_mode(true, true).unwrap(), ResetMode::KeepIdAndBaud);
-        assert!(reset_mode(false, true).unwrap_err().to_string().contains("--keep id,baud"));
+        let err = reset_mode(false, true).unwrap_err();
+        assert!(
+            matches!(&err, OpsError::BadKeep { text, reason } if text == "baud" && reason.contains("--keep id,baud")),
+            "{err:?}"
+        );
     }
 
     #[test]
@@ -414,7 +418,10 @@ mod tests {
         let identity =
             Identity { id: 4, model_number: 1030, firmware_version: 45, model: None, alert: false };
         assert_eq!(identity.model_name(), "unknown (1030)");
-        let err = identity.table().unwrap_err().to_string();
-        assert!(err.contains("ID 4") && err.contains("1030") && err.contains("XC330-T288 = 1220"), "{err}");
+        let err = identity.table().unwrap_err();
+        assert!(
+            matches!(&err, OpsError::UnknownModel { id: 4, number: 1030, known } if known.contains("XC330-T288 = 1220")),
+            "{err:?}"
+        );
     }
 }

@@ -283,22 +283,40 @@ mod tests {
         *model.table().register(name).unwrap()
     }
 
+    /// The reason a typed value was refused, after checking the variant names the
+    /// register and the text: the reasons are text, with no variant of their own.
+    fn bad_value(result: Result<i64, OpsError>, register: &str, text: &str) -> String {
+        match result {
+            Err(OpsError::BadValue { register: r, text: t, reason }) if r == register && t == text => reason,
+            other => panic!("expected {register}: {text:?} refused as a bad value, got {other:?}"),
+        }
+    }
+
     #[test]
     fn ids_and_ranges() {
         assert_eq!(parse_id("0").unwrap(), 0);
         assert_eq!(parse_id("252").unwrap(), 252);
         assert_eq!(parse_id("0x10").unwrap(), 16);
         for bad in ["253", "254", "-1", "1000", "one", ""] {
-            let err = parse_id(bad).unwrap_err().to_string();
-            assert!(err.contains(&format!("{bad:?}")), "{err}");
+            let err = parse_id(bad).unwrap_err();
+            assert!(matches!(&err, OpsError::BadId { text, .. } if text == bad), "{err:?}");
         }
-        assert!(parse_id("253").unwrap_err().to_string().contains("0..=252"));
+        // Why an argument is refused is text (no variant per reason): the range it names.
+        assert!(matches!(parse_id("253"), Err(OpsError::BadId { reason, .. }) if reason.contains("0..=252")));
         assert_eq!(parse_id_range("1-20").unwrap(), 1..=20);
         assert_eq!(parse_id_range("3..=7").unwrap(), 3..=7);
         assert_eq!(parse_id_range("3..7").unwrap(), 3..=7);
         assert_eq!(parse_id_range("9").unwrap(), 9..=9);
-        assert!(parse_id_range("5-2").unwrap_err().to_string().contains("5 is above 2"));
-        assert!(parse_id_range("0-253").unwrap_err().to_string().contains("253"));
+        let err = parse_id_range("5-2").unwrap_err();
+        assert!(
+            matches!(&err, OpsError::BadIdRange { text, reason } if text == "5-2" && reason == "5 is above 2"),
+            "{err:?}"
+        );
+        let err = parse_id_range("0-253").unwrap_err();
+        assert!(
+            matches!(&err, OpsError::BadIdRange { text, reason } if text == "0-253" && reason.contains("\"253\"")),
+            "the end at fault: {err:?}"
+        );
     }
 
     #[test]
@@ -306,8 +324,12 @@ mod tests {
         assert_eq!(parse_item("goal_position").unwrap(), Item::Name("goal_position".into()));
         assert_eq!(parse_item("116").unwrap(), Item::Address(116));
         assert_eq!(parse_item("0x74").unwrap(), Item::Address(116));
-        assert!(parse_item("70000").unwrap_err().to_string().contains("0..=65535"));
-        assert!(parse_item("12abc").unwrap_err().to_string().contains("\"12abc\""));
+        let err = parse_item("70000").unwrap_err();
+        assert!(
+            matches!(&err, OpsError::BadItem { text, reason } if text == "70000" && reason.contains("0..=65535")),
+            "{err:?}"
+        );
+        assert!(matches!(parse_item("12abc"), Err(OpsError::BadItem { text, .. }) if text == "12abc"));
     }
 
     #[test]
@@ -320,11 +342,11 @@ mod tests {
         assert_eq!(parse_value(&gp, "2rev").unwrap(), 8192);
         assert_eq!(parse_value(&gp, "2048").unwrap(), 2048);
         assert_eq!(parse_value(&gp, "0x800").unwrap(), 2048);
-        assert!(parse_value(&gp, "1e3").unwrap_err().to_string().contains("whole number"));
-        let err = parse_value(&gp, "90degs").unwrap_err().to_string();
-        assert!(err.contains("unknown unit \"degs\"") && err.contains("deg, °"), "{err}");
-        let err = parse_value(&gp, "1.5").unwrap_err().to_string();
-        assert!(err.contains("whole number") && err.contains("rad"), "{err}");
+        assert!(bad_value(parse_value(&gp, "1e3"), "goal_position", "1e3").contains("whole number"));
+        let reason = bad_value(parse_value(&gp, "90degs"), "goal_position", "90degs");
+        assert!(reason.contains("unknown unit \"degs\"") && reason.contains("deg, °"), "{reason}");
+        let reason = bad_value(parse_value(&gp, "1.5"), "goal_position", "1.5");
+        assert!(reason.contains("whole number") && reason.contains("rad"), "{reason}");
     }
 
     #[test]
@@ -338,14 +360,13 @@ mod tests {
         assert_eq!(parse_value(&xm, "269mA").unwrap(), 100, "2.69 mA per LSB");
         assert_eq!(parse_value(&xm, "0.3A").unwrap(), (300.0f64 / 2.69).round() as i64);
         let err = parse_value(&xc, "2A").unwrap_err();
-        match &err {
-            OpsError::OutOfRange { raw, min, max, .. } => assert_eq!((*raw, *min, *max), (2000, -910, 910)),
-            other => panic!("{other}"),
-        }
-        let msg = err.to_string();
-        assert!(msg.contains("goal_current = 2A (raw 2000)") && msg.contains("-0.91 A..=0.91 A"), "{msg}");
-        let err = parse_value(&xc, "12V").unwrap_err().to_string();
-        assert!(err.contains("unknown unit \"V\"") && err.contains("A, mA"), "{err}");
+        let OpsError::OutOfRange { register, text, raw, min, max, si_min, si_max } = err else {
+            panic!("{err:?}")
+        };
+        assert_eq!((register, text.as_str(), raw, min, max), ("goal_current", "2A", 2000, -910, 910));
+        assert_eq!((si_min.as_deref(), si_max.as_deref()), (Some("-0.91 A"), Some("0.91 A")));
+        let reason = bad_value(parse_value(&xc, "12V"), "goal_current", "12V");
+        assert!(reason.contains("unknown unit \"V\"") && reason.contains("A, mA"), "{reason}");
     }
 
     #[test]
@@ -364,8 +385,8 @@ mod tests {
         assert_eq!(parse_value(&baud, "1Mbps").unwrap(), 3);
         assert_eq!(parse_value(&baud, "3").unwrap(), 3, "a raw integer is the code");
         assert!(parse_value(&baud, "4.5Mbps").is_err(), "X330 stops at 4 Mbit/s");
-        let err = parse_value(&baud, "12345bps").unwrap_err().to_string();
-        assert!(err.contains("no baud-rate code"), "{err}");
+        let reason = bad_value(parse_value(&baud, "12345bps"), "baud_rate", "12345bps");
+        assert!(reason.contains("no baud-rate code"), "{reason}");
         let pwm = reg(Model::Xc330T288, "goal_pwm");
         assert_eq!(parse_value(&pwm, "100%").unwrap(), 885);
         let temp = reg(Model::Xc330T288, "temperature_limit");
@@ -376,14 +397,14 @@ mod tests {
     fn plain_items_take_plain_numbers_and_allowed_values() {
         let id = reg(Model::Xc330T288, "id");
         assert_eq!(parse_value(&id, "7").unwrap(), 7);
-        assert!(parse_value(&id, "7deg").unwrap_err().to_string().contains("plain numbers"));
+        assert!(bad_value(parse_value(&id, "7deg"), "id", "7deg").contains("plain numbers"));
         assert!(matches!(parse_value(&id, "253"), Err(OpsError::OutOfRange { max: 252, .. })));
         let mode = reg(Model::Xc330T288, "operating_mode");
         assert!(matches!(parse_value(&mode, "2"), Err(OpsError::NotAllowed { raw: 2, .. })));
         assert_eq!(parse_value(&mode, "16").unwrap(), 16);
         let shutdown = reg(Model::Xc330T288, "shutdown");
         assert_eq!(parse_value(&shutdown, "0b110101").unwrap(), 0x35);
-        assert!(parse_value(&shutdown, "").unwrap_err().to_string().contains("no number"));
+        assert_eq!(bad_value(parse_value(&shutdown, ""), "shutdown", ""), "no number");
     }
 
     #[test]
@@ -393,10 +414,17 @@ mod tests {
         assert_eq!((plan.register.address, plan.raw, plan.bytes.clone()), (116, 1024, vec![0, 4, 0, 0]));
         let plan = plan_write(table, "goal_current", "-1mA").unwrap();
         assert_eq!(plan.bytes, vec![0xFF, 0xFF]);
-        let err = plan_write(table, "goal_positon", "1").unwrap_err().to_string();
-        assert!(err.contains("XC330-T288 has no register named \"goal_positon\""), "{err}");
-        let err = plan_write(table, "present_position", "1").unwrap_err().to_string();
-        assert!(err.contains("present_position is read-only on XC330-T288"), "{err}");
+        let err = plan_write(table, "goal_positon", "1").unwrap_err();
+        assert!(
+            matches!(&err, OpsError::Table(ControlTableError::UnknownRegister { model: Model::Xc330T288, name })
+                if name == "goal_positon"),
+            "{err:?}"
+        );
+        let err = plan_write(table, "present_position", "1").unwrap_err();
+        assert!(
+            matches!(err, OpsError::ReadOnly { model: Model::Xc330T288, register: "present_position" }),
+            "{err:?}"
+        );
         assert!(plan_write(table, "torque_enable", "2").is_err());
         assert!(
             plan_write(Model::Xm430W350.table(), "pwm_slope", "1").is_err(),

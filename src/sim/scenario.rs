@@ -255,32 +255,42 @@ impl SimBus {
 mod tests {
     use super::*;
 
+    /// What a scenario refused after parsing says, checked to name its file: the
+    /// scenario's checks carry their reason as text (`SimError::Invalid`, no variant each).
+    fn invalid(text: &str) -> String {
+        match Scenario::parse(text, "s.ron") {
+            Err(SimError::Invalid { path, message }) if path == "s.ron" => message,
+            other => panic!("expected s.ron refused as invalid, got {other:?}"),
+        }
+    }
+
     #[test]
     fn errors_carry_line_and_column() {
         let text = "(\n  name: \"x\",\n  servos: [],\n  colour: 3,\n)";
         let err = Scenario::parse(text, "bad.ron").unwrap_err();
-        let SimError::Parse { line, column, .. } = &err else { panic!("{err}") };
-        assert_eq!(*line, 4, "{err}");
+        let SimError::Parse { path, line, column, .. } = &err else { panic!("{err}") };
+        assert_eq!((path.as_str(), *line), ("bad.ron", 4), "{err}");
         assert!(*column >= 3, "{err}");
+        // The simulator's one wording check: the message starts with file and line.
         assert!(err.to_string().starts_with("bad.ron:4:"), "{err}");
     }
 
     #[test]
     fn bad_settings_are_named() {
         let text = r#"(name: "x", servos: [(id: 1, model: "XC330-T288", settings: {"goal_positon": 5})])"#;
-        let err = Scenario::parse(text, "s.ron").unwrap_err().to_string();
+        let err = invalid(text);
         assert!(err.contains("goal_positon") && err.contains("servo 1"), "{err}");
         let text =
             r#"(name: "x", servos: [(id: 1, model: "XC330-T288", settings: {"current_limit": 5000})])"#;
-        let err = Scenario::parse(text, "s.ron").unwrap_err().to_string();
+        let err = invalid(text);
         assert!(err.contains("current_limit") && err.contains("5000"), "{err}");
         let text = r#"(name: "x", servos: [(id: 1, model: "XC330-T281")])"#;
-        assert!(Scenario::parse(text, "s.ron").unwrap_err().to_string().contains("XC330-T281"));
+        assert!(invalid(text).contains("XC330-T281"));
         let text = r#"(name: "x", servos: [(id: 1, model: "XC330-T288", baud: 4500000)])"#;
-        let err = Scenario::parse(text, "s.ron").unwrap_err().to_string();
+        let err = invalid(text);
         assert!(err.contains("4500000"), "{err}");
         let text = r#"(name: "x", servos: [(id: 1, model: "XC330-T288")], faults: [NoReply(id: 2)])"#;
-        assert!(Scenario::parse(text, "s.ron").unwrap_err().to_string().contains("servo 2"));
+        assert!(invalid(text).contains("servo 2"));
     }
 
     #[test]
@@ -294,10 +304,10 @@ mod tests {
         assert_eq!(bus.servo(2).unwrap().protocol(), crate::dynamixel::Protocol::V2);
         // The X330 models answer 2.0 only.
         let text = r#"(name: "x", servos: [(id: 4, model: "XC330-T288", protocol: 1)])"#;
-        let err = Scenario::parse(text, "s.ron").unwrap_err().to_string();
+        let err = invalid(text);
         assert!(err.contains("servo 4") && err.contains("protocol 1"), "{err}");
         let text = r#"(name: "x", servos: [(id: 1, model: "XM430-W350", protocol: 3)])"#;
-        assert!(Scenario::parse(text, "s.ron").unwrap_err().to_string().contains("protocol 3"));
+        assert!(invalid(text).contains("protocol 3"));
     }
 
     #[test]

@@ -142,10 +142,16 @@ fn bad_truth_is_refused_with_its_name() {
     let mut truth: Vec<TrueTendon> =
         (0..hand.tendon_count()).map(|i| TrueTendon::drawn(&hand, i, 1, lengths[i])).collect();
     truth[3].radius_mm = 0.0;
-    let err = TendonPlant::new(&hand, truth.clone(), Passive::default()).unwrap_err().to_string();
+    // The plant's checks carry their reason as text (no variant each); the hand is named.
+    let message = |result: Result<TendonPlant, SimError>| match result {
+        Err(SimError::Invalid { path, message }) if path == hand.name => message,
+        Err(other) => panic!("expected {} refused as invalid, got {other:?}", hand.name),
+        Ok(_) => panic!("accepted"),
+    };
+    let err = message(TendonPlant::new(&hand, truth.clone(), Passive::default()));
     assert!(err.contains("abd_ulnar_index"), "{err}");
     truth.pop();
-    let err = TendonPlant::new(&hand, truth, Passive::default()).unwrap_err().to_string();
+    let err = message(TendonPlant::new(&hand, truth, Passive::default()));
     assert!(err.contains("19 true tendons") && err.contains("20 tendons"), "{err}");
 }
 
