@@ -564,18 +564,7 @@ pub fn upsert_tendon(
     options: SaveOptions,
 ) -> Result<(CalibFile, Recorded), CalibError> {
     create_parent(path)?;
-    upsert_tendon_with(&mut RealFs, path, hand, tendon, now, options)
-}
-
-/// [`upsert_tendon`] on any [`CalibFs`].
-pub fn upsert_tendon_with(
-    fs: &mut dyn CalibFs,
-    path: &Path,
-    hand: &str,
-    tendon: TendonCalib,
-    now: SystemTime,
-    options: SaveOptions,
-) -> Result<(CalibFile, Recorded), CalibError> {
+    let fs = &mut RealFs;
     let mut file = existing_target(fs, path, hand, options)?.unwrap_or_else(|| CalibFile::new(hand, now));
     let recorded = file.record(tendon, now);
     file.date = iso8601_utc(now);

@@ -83,25 +83,27 @@ pub fn current_raw(ma: f64, model: &ModelLimits) -> u32 {
 /// The value of `register` at `raw` in its units; `time_based` says how to read the
 /// profile registers.
 pub fn describe(register: Item, raw: u32, model: &ModelLimits, time_based: bool) -> String {
-    let shown = match register.name {
-        "baud_rate" => match baud_from_code(raw.min(255) as u8) {
+    let is = |reg: Item| register == reg;
+    let profile = is(PROFILE_VELOCITY.item()) || is(PROFILE_ACCELERATION.item());
+    let shown = match raw {
+        _ if is(BAUD_RATE.item()) => match baud_from_code(raw.min(255) as u8) {
             Some(b) => format!("{b} bps"),
             None => "unknown code".into(),
         },
-        "return_delay_time" => format!("{} µs", raw * RETURN_DELAY_UNIT_US),
-        "current_limit" => format!("{:.0} mA", f64::from(raw) * model.current_unit_ma),
-        "bus_watchdog" if raw == 0 => "off".into(),
-        "bus_watchdog" if raw > 127 => "tripped".into(),
-        "bus_watchdog" => format!("{} ms", raw * BUS_WATCHDOG_UNIT_MS),
-        "operating_mode" => match OperatingMode::from_raw(raw.min(255) as u8) {
+        _ if is(RETURN_DELAY_TIME.item()) => format!("{} µs", raw * RETURN_DELAY_UNIT_US),
+        _ if is(CURRENT_LIMIT.item()) => format!("{:.0} mA", f64::from(raw) * model.current_unit_ma),
+        0 if is(BUS_WATCHDOG.item()) => "off".into(),
+        128.. if is(BUS_WATCHDOG.item()) => "tripped".into(),
+        _ if is(BUS_WATCHDOG.item()) => format!("{} ms", raw * BUS_WATCHDOG_UNIT_MS),
+        _ if is(OPERATING_MODE.item()) => match OperatingMode::from_raw(raw.min(255) as u8) {
             Some(m) => format!("{m:?}"),
             None => "unknown mode".into(),
         },
-        "status_return_level" => match StatusReturnLevel::from_raw(raw.min(255) as u8) {
+        _ if is(STATUS_RETURN_LEVEL.item()) => match StatusReturnLevel::from_raw(raw.min(255) as u8) {
             Some(l) => format!("{l:?}"),
             None => "unknown level".into(),
         },
-        "shutdown" => {
+        _ if is(SHUTDOWN.item()) => {
             let names: Vec<String> = ShutdownCondition::ALL
                 .iter()
                 .filter(|c| raw & u32::from(c.mask()) != 0)
@@ -109,26 +111,33 @@ pub fn describe(register: Item, raw: u32, model: &ModelLimits, time_based: bool)
                 .collect();
             format!("[{}]", names.join(", "))
         }
-        "drive_mode" => format!("0x{raw:02X}"),
-        "profile_velocity" | "profile_acceleration" if raw == 0 => "0 (no limit)".into(),
-        "profile_velocity" | "profile_acceleration" if time_based => format!("{raw} ms"),
-        "profile_velocity" => format!("{:.3} rpm", f64::from(raw) * PROFILE_VELOCITY_UNIT_RPM),
-        "profile_acceleration" => format!("{:.3} rev/min²", f64::from(raw) * PROFILE_ACCELERATION_UNIT),
-        "max_position_limit" | "min_position_limit" => format!("{raw} ticks"),
+        _ if is(DRIVE_MODE.item()) => format!("0x{raw:02X}"),
+        0 if profile => "0 (no limit)".into(),
+        _ if profile && time_based => format!("{raw} ms"),
+        _ if is(PROFILE_VELOCITY.item()) => format!("{:.3} rpm", f64::from(raw) * PROFILE_VELOCITY_UNIT_RPM),
+        _ if is(PROFILE_ACCELERATION.item()) => {
+            format!("{:.3} rev/min²", f64::from(raw) * PROFILE_ACCELERATION_UNIT)
+        }
+        _ if is(MAX_POSITION_LIMIT.item()) || is(MIN_POSITION_LIMIT.item()) => format!("{raw} ticks"),
         _ => return format!("{raw}"),
     };
     format!("{shown} (raw {raw})")
 }
 
-/// The writes that put `servo` on the wire, in order, after validating it against the
-/// built-in model table.
-pub fn register_writes(servo: &ServoConfig) -> Result<Vec<RegisterWrite>, ConfigError> {
-    let model = find_model(&*MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
+/// `servo`'s model in the built-in table.
+fn model_of(servo: &ServoConfig) -> Result<&'static ModelLimits, ConfigError> {
+    find_model(&*MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
         path: "(servo configuration)".into(),
         id: servo.id,
         field: "model",
         reason: format!("unknown model `{}`", servo.model),
-    })?;
+    })
+}
+
+/// The writes that put `servo` on the wire, in order, after validating it against the
+/// built-in model table.
+pub fn register_writes(servo: &ServoConfig) -> Result<Vec<RegisterWrite>, ConfigError> {
+    let model = model_of(servo)?;
     register_writes_with(servo, model)
 }
 
@@ -211,12 +220,7 @@ pub fn diff_registers(
     servo: &ServoConfig,
     read: &dyn Fn(&'static str) -> Option<u32>,
 ) -> Result<Vec<RegisterDiff>, ConfigError> {
-    let model = find_model(&*MODELS, &servo.model).ok_or_else(|| ConfigError::Invalid {
-        path: "(servo configuration)".into(),
-        id: servo.id,
-        field: "model",
-        reason: format!("unknown model `{}`", servo.model),
-    })?;
+    let model = model_of(servo)?;
     let writes = register_writes_with(servo, model)?;
     let wanted_time_based =
         writes.iter().any(|w| w.register == DRIVE_MODE.item() && w.raw & DRIVE_TIME_BASED != 0);

@@ -105,15 +105,8 @@ impl MinimumJerk {
         self.duration_s
     }
 
-    /// The state at `t_s` seconds after the start (clamped to [0, duration]).
-    #[must_use]
-    pub fn sample(&self, t_s: f64) -> JointSample {
-        let mut out = JointSample::default();
-        self.sample_into(t_s, &mut out);
-        out
-    }
-
-    /// As [`Self::sample`], reusing `out`'s buffers (no allocation once sized).
+    /// The state at `t_s` seconds after the start (clamped to [0, duration]), in `out`'s
+    /// buffers (no allocation once sized); [`Trajectory::sample`] gives a new one.
     pub fn sample_into(&self, t_s: f64, out: &mut JointSample) {
         let (s, ds, dds) = min_jerk_profile(t_s / self.duration_s);
         let inv_t = 1.0 / self.duration_s;
@@ -310,6 +303,19 @@ mod tests {
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol
+    }
+
+    /// A move's state at `t_s`, as a new sample.
+    trait Sampled {
+        fn sample(&self, t_s: f64) -> JointSample;
+    }
+
+    impl Sampled for MinimumJerk {
+        fn sample(&self, t_s: f64) -> JointSample {
+            let mut out = JointSample::default();
+            self.sample_into(t_s, &mut out);
+            out
+        }
     }
 
     fn two_joint_move() -> MinimumJerk {

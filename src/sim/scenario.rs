@@ -11,7 +11,7 @@ use super::plant::{SpringStop, SpringStopPlant};
 use super::servo::{ServoPhysics, VirtualServo};
 use super::tendon_plant::TendonPlant;
 use super::{SimBus, SimError};
-use crate::dynamixel::control_table::{baud_code, Area, Model};
+use crate::dynamixel::control_table::{check_baud, Area, Model, BAUD_RATE, ID, PROTOCOL_TYPE};
 use crate::ron_file::{self, Optionals};
 
 fn default_baud() -> u32 {
@@ -120,11 +120,9 @@ impl Scenario {
             let model = Model::from_name(&s.model).map_err(|e| bad(format!("servo {}: {e}", s.id)))?;
             let table = model.table();
             if let Some(baud) = s.baud {
-                let code = baud_code(baud).ok_or_else(|| {
-                    bad(format!("servo {}: {baud} bit/s is not a Dynamixel baud rate", s.id))
-                })?;
-                table
-                    .try_register("baud_rate")
+                let code = check_baud(baud).map_err(|e| bad(format!("servo {}: {e}", s.id)))?;
+                BAUD_RATE
+                    .row(model)
                     .and_then(|r| r.check(i64::from(code)))
                     .map_err(|_| bad(format!("servo {}: {model} does not support {baud} bit/s", s.id)))?;
             }
@@ -132,11 +130,11 @@ impl Scenario {
                 if p != 1 && p != 2 {
                     return Err(bad(format!("servo {}: protocol {p} is not 1 or 2", s.id)));
                 }
-                table
-                    .try_register("protocol_type")
+                PROTOCOL_TYPE
+                    .row(model)
                     .and_then(|r| r.check(i64::from(p)))
                     .map_err(|_| bad(format!("servo {}: {model} does not speak protocol {p}", s.id)))?;
-                if s.settings.contains_key("protocol_type") {
+                if s.settings.contains_key(PROTOCOL_TYPE.name()) {
                     return Err(bad(format!(
                         "servo {}: set the protocol with the `protocol` field or protocol_type, not both",
                         s.id
@@ -145,7 +143,7 @@ impl Scenario {
             }
             for (name, &value) in &s.settings {
                 let reg = table.try_register(name).map_err(|e| bad(format!("servo {}: {e}", s.id)))?;
-                if name == "id" || name == "baud_rate" {
+                if name == ID.name() || name == BAUD_RATE.name() {
                     return Err(bad(format!(
                         "servo {}: set {name} with the `id`/`baud` fields, not settings",
                         s.id
@@ -213,11 +211,11 @@ impl Scenario {
             }
             let baud = spec.baud.unwrap_or(self.baud);
             let mut settings: Vec<(&str, i64)> = Vec::new();
-            if let Some(code) = baud_code(baud) {
-                settings.push(("baud_rate", i64::from(code)));
+            if let Ok(code) = check_baud(baud) {
+                settings.push((BAUD_RATE.name(), i64::from(code)));
             }
             if let Some(p) = spec.protocol {
-                settings.push(("protocol_type", i64::from(p)));
+                settings.push((PROTOCOL_TYPE.name(), i64::from(p)));
             }
             // EEPROM first: RAM settings would be lost to the power-on an EEPROM one implies.
             let table = model.table();
