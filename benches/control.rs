@@ -8,7 +8,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use tendon::control::fault::{
     FaultMonitor, FaultPolicy, HardwareErrorStatus, ServoGuard, ServoReading, ServoStatus,
 };
-use tendon::control::log::{CycleLog, CycleRecord, LogColumns};
+use tendon::control::log::{CycleLog, CycleView, LogColumns};
 use tendon::control::safety::{AbductionConstraint, Coupling, JointLimiter, Limiter, NamedRange};
 use tendon::control::trajectory::{JointSample, Trajectory};
 
@@ -74,8 +74,10 @@ fn per_cycle(c: &mut Criterion) {
             joints.copy_from_slice(&sample.position_rad);
             let clamped = limiter.limit(&mut joints).unwrap();
             let decision = monitor.check(t, &readings(t)).unwrap();
-            log.write(&CycleRecord {
+            log.write(&CycleView {
                 time_s: t.as_secs_f64(),
+                trajectory_s: t.as_secs_f64(),
+                sent: true,
                 target_rad: &joints,
                 commanded_ticks: &ticks,
                 measured_ticks: &measured,

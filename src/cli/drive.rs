@@ -12,8 +12,8 @@ use tendon::calib::CalibError;
 use tendon::control::bring_up;
 use tendon::control::check::check_move_duration_s;
 use tendon::control::fault::SafeState;
-use tendon::control::log::{CycleLog, CycleRecord, LogColumns};
-use tendon::control::run::{Controller, CycleView, LoopOptions, RunReport};
+use tendon::control::log::{CycleLog, LogColumns};
+use tendon::control::run::{Controller, LoopOptions, RunReport};
 use tendon::control::trajectory::Trajectory;
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::return_delay_code;
@@ -178,7 +178,7 @@ pub fn drive(
         print_caps(controller);
         let trajectory = plan(controller)?;
         let report = controller.run(&trajectory, &mut |v| match log.as_mut() {
-            Some(l) => write_row(l, v),
+            Some(l) => l.write(v),
             None => Ok(()),
         })?;
         Ok((report, trajectory))
@@ -214,18 +214,6 @@ fn log_observer(
         tendons: hand.tendons.iter().map(|t| t.name.clone()).collect(),
     };
     Ok(Some(CycleLog::new(std::io::BufWriter::new(file), columns)?))
-}
-
-fn write_row<W: std::io::Write>(log: &mut CycleLog<W>, v: &CycleView<'_>) -> Result<(), ControlError> {
-    log.write(&CycleRecord {
-        time_s: v.time_s,
-        target_rad: v.target_rad,
-        commanded_ticks: v.commanded_ticks,
-        measured_ticks: v.measured_ticks,
-        current_ma: v.current_ma,
-        estimated_rad: v.estimated_rad,
-        tension_n: v.tension_n,
-    })
 }
 
 /// The end of a command that ran the loop: on success `done` says how it went (reached or

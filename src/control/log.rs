@@ -22,23 +22,28 @@ pub struct LogColumns {
     pub tendons: Vec<String>,
 }
 
-/// One cycle's values, borrowed from the loop's buffers.
+/// One cycle as the loop's observer sees it and the log records it (borrowed from the
+/// loop's buffers).
 #[derive(Debug, Clone, Copy)]
-pub struct CycleRecord<'a> {
-    /// The cycle's time, in seconds from the start of the run.
+pub struct CycleView<'a> {
+    /// Since the start of the run (transport clock).
     pub time_s: f64,
-    /// One per joint.
+    /// Trajectory time (stops while frozen).
+    pub trajectory_s: f64,
+    /// Joint targets after the limits (the last ones sent).
     pub target_rad: &'a [f64],
-    /// One per servo.
+    /// One per servo (tendon order).
     pub commanded_ticks: &'a [i32],
-    /// One per servo; `None` where the servo did not answer.
+    /// Present positions read this cycle (ticks), one per servo; `None`: no reading.
     pub measured_ticks: &'a [Option<i32>],
-    /// One per servo.
+    /// Present currents read this cycle (mA), one per servo; `None`: no reading.
     pub current_ma: &'a [Option<f64>],
-    /// One per joint.
+    /// Joint estimate from the spools (rad), one per joint.
     pub estimated_rad: &'a [f64],
-    /// One per tendon.
+    /// From the present currents (N), one per tendon.
     pub tension_n: &'a [f64],
+    /// Whether goals were sent this cycle.
+    pub sent: bool,
 }
 
 /// Writes the header on creation, then one row per [`CycleLog::write`].
@@ -73,6 +78,13 @@ fn push_f64(row: &mut String, v: f64) {
     }
 }
 
+/// One column per name, `prefix`, the name and `suffix` (the unit).
+fn push_columns<N: std::fmt::Display>(header: &mut String, prefix: &str, names: &[N], suffix: &str) {
+    for name in names {
+        let _ = write!(header, ",{prefix}{name}{suffix}");
+    }
+}
+
 impl<W: io::Write> CycleLog<W> {
     /// Starts a log: checks the names and writes the header.
     pub fn new(mut out: W, columns: LogColumns) -> Result<Self, ControlError> {
@@ -80,31 +92,20 @@ impl<W: io::Write> CycleLog<W> {
             check_name(name)?;
         }
         let mut header = String::from("time_s");
-        for j in &columns.joints {
-            let _ = write!(header, ",target_{j}_rad");
-        }
-        for id in &columns.servo_ids {
-            let _ = write!(header, ",commanded_ticks_{id}");
-        }
-        for id in &columns.servo_ids {
-            let _ = write!(header, ",measured_ticks_{id}");
-        }
-        for id in &columns.servo_ids {
-            let _ = write!(header, ",current_{id}_ma");
-        }
-        for j in &columns.joints {
-            let _ = write!(header, ",estimated_{j}_rad");
-        }
-        for t in &columns.tendons {
-            let _ = write!(header, ",tension_{t}_n");
-        }
+        let (joints, ids, tendons) = (&columns.joints, &columns.servo_ids, &columns.tendons);
+        push_columns(&mut header, "target_", joints, "_rad");
+        push_columns(&mut header, "commanded_ticks_", ids, "");
+        push_columns(&mut header, "measured_ticks_", ids, "");
+        push_columns(&mut header, "current_", ids, "_ma");
+        push_columns(&mut header, "estimated_", joints, "_rad");
+        push_columns(&mut header, "tension_", tendons, "_n");
         header.push('\n');
         out.write_all(header.as_bytes())?;
         Ok(Self { out, columns, row: String::new(), rows: 0 })
     }
 
     /// Appends one cycle. Lengths must match the columns; on error nothing is written.
-    pub fn write(&mut self, r: &CycleRecord<'_>) -> Result<(), ControlError> {
+    pub fn write(&mut self, r: &CycleView<'_>) -> Result<(), ControlError> {
         let (joints, servos, tendons) =
             (self.columns.joints.len(), self.columns.servo_ids.len(), self.columns.tendons.len());
         check_len("logged joint targets", joints, r.target_rad.len())?;
@@ -175,9 +176,11 @@ mod tests {
         }
     }
 
-    fn record<'a>(measured: &'a [Option<i32>], current: &'a [Option<f64>]) -> CycleRecord<'a> {
-        CycleRecord {
+    fn record<'a>(measured: &'a [Option<i32>], current: &'a [Option<f64>]) -> CycleView<'a> {
+        CycleView {
             time_s: 0.01,
+            trajectory_s: 0.01,
+            sent: true,
             target_rad: &[0.5, 1.25],
             commanded_ticks: &[2048, -300],
             measured_ticks: measured,
@@ -203,7 +206,7 @@ mod tests {
     fn rows_read_back_as_the_values_written_with_gaps_where_a_servo_was_silent() {
         let mut log = CycleLog::new(Vec::new(), columns()).unwrap();
         log.write(&record(&[Some(2040), None], &[Some(112.5), None])).unwrap();
-        log.write(&CycleRecord {
+        log.write(&CycleView {
             time_s: 0.02,
             ..record(&[Some(2041), Some(-299)], &[Some(-3.0), Some(8.0)])
         })
@@ -231,7 +234,7 @@ mod tests {
             err,
             ControlError::LengthMismatch { what: "logged measured ticks", expected: 2, actual: 1 }
         ));
-        let nan_time = CycleRecord { time_s: f64::NAN, ..record(&[None, None], &[None, None]) };
+        let nan_time = CycleView { time_s: f64::NAN, ..record(&[None, None], &[None, None]) };
         assert!(log.write(&nan_time).is_err());
         assert_eq!(log.out.len(), before);
         assert_eq!(log.rows(), 0);

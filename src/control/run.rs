@@ -170,28 +170,7 @@ impl Default for LoopOptions {
 
 pub use crate::control::core::{joint_limiter, ServoSetup, TAKE_UP_MIN_MM, TAKE_UP_MM_PER_S};
 
-/// What the observer sees each cycle (borrowed from the loop's buffers).
-#[derive(Debug, Clone, Copy)]
-pub struct CycleView<'a> {
-    /// Since the start of the run (transport clock).
-    pub time_s: f64,
-    /// Trajectory time (stops while frozen).
-    pub trajectory_s: f64,
-    /// Joint targets after the limits (the last ones sent).
-    pub target_rad: &'a [f64],
-    /// One per servo (tendon order).
-    pub commanded_ticks: &'a [i32],
-    /// Present positions read this cycle (ticks), one per servo; `None`: no reading.
-    pub measured_ticks: &'a [Option<i32>],
-    /// Present currents read this cycle (mA), one per servo; `None`: no reading.
-    pub current_ma: &'a [Option<f64>],
-    /// Joint estimate from the spools (rad), one per joint.
-    pub estimated_rad: &'a [f64],
-    /// From the present currents (N), one per tendon.
-    pub tension_n: &'a [f64],
-    /// Whether goals were sent this cycle.
-    pub sent: bool,
-}
+pub use crate::control::log::CycleView;
 
 /// What a [`CycleView`] of a cycle carries besides the controller's buffers.
 #[derive(Debug, Clone, Copy)]
