@@ -2,6 +2,8 @@
 //! keyboard layout): how optional fields may be written, and a parse error as a line, a
 //! column and a message. Each layer's error carries these three with the name of its file.
 
+use std::path::{Path, PathBuf};
+
 use serde::de::DeserializeOwned;
 
 /// How a file may write an optional field.
@@ -17,6 +19,28 @@ pub enum Optionals {
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("line {line}, column {column}: {message}")]
 pub struct RonError {
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// What RON (or the UTF-8 check) found wrong.
+    pub message: String,
+}
+
+impl RonError {
+    /// The error as found in the file at `path`.
+    pub fn in_file(self, path: &Path) -> FileParseError {
+        FileParseError { path: path.to_owned(), line: self.line, column: self.column, message: self.message }
+    }
+}
+
+/// A RON file that did not parse: the file, where (1-based) and why; the calibration and
+/// configuration layers carry it as their `Parse` error.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{}:{line}:{column}: {message}", path.display())]
+pub struct FileParseError {
+    /// The file.
+    pub path: PathBuf,
     /// 1-based line.
     pub line: usize,
     /// 1-based column.

@@ -364,7 +364,7 @@ impl CalibFile {
 
 /// A RON error in the calibration file at `path`.
 fn parse_error(path: &Path) -> impl Fn(RonError) -> CalibError + '_ {
-    |e| CalibError::Parse { path: path.to_owned(), line: e.line, col: e.column, message: e.message }
+    |e| CalibError::Parse(e.in_file(path))
 }
 
 /// What to do when the target does not parse, and with the previous version.
@@ -688,6 +688,7 @@ fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ron_file::FileParseError;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
     fn scratch_dir(name: &str) -> PathBuf {
@@ -773,7 +774,7 @@ mod tests {
     fn unknown_fields_and_syntax_errors_report_line_and_column() {
         let text = sample().to_text().unwrap().replace("servo_id: 2,", "servo_id: 2,\n            spool: 3,");
         match CalibFile::parse(&text, Path::new("calib/x.ron")) {
-            Err(CalibError::Parse { line, col, message, .. }) => {
+            Err(CalibError::Parse(FileParseError { line, column: col, message, .. })) => {
                 assert!(message.contains("spool"), "{message}");
                 let bad_line = text.lines().position(|l| l.contains("spool: 3")).unwrap() + 1;
                 assert_eq!(line, bad_line);
@@ -839,7 +840,10 @@ mod tests {
         let err = save(&path, &sample(), SaveOptions::default()).unwrap_err();
         match &err {
             CalibError::CorruptTarget { problem, .. } => {
-                assert!(matches!(**problem, CalibError::Parse { line: 1, col, .. } if col > 1), "{problem}")
+                assert!(
+                    matches!(**problem, CalibError::Parse(FileParseError { line: 1, column, .. }) if column > 1),
+                    "{problem}"
+                )
             }
             other => panic!("{other}"),
         }
@@ -947,7 +951,9 @@ mod tests {
         let junk = b"(hand: \"h\",\n  da\xff\xfete".to_vec();
         std::fs::write(&path, &junk).unwrap();
         match load(&path) {
-            Err(CalibError::Parse { line: 2, col: 5, message, .. }) => assert!(message.contains("UTF-8")),
+            Err(CalibError::Parse(FileParseError { line: 2, column: 5, message, .. })) => {
+                assert!(message.contains("UTF-8"))
+            }
             other => panic!("{other:?}"),
         }
         assert!(matches!(
@@ -1120,7 +1126,7 @@ mod tests {
         std::fs::write(&path, "(hand: \"test-finger\",\n date: 3").unwrap();
         match check_target(&path, "test-finger", SaveOptions::default()).unwrap_err() {
             CalibError::CorruptTarget { problem, .. } => {
-                assert!(matches!(*problem, CalibError::Parse { line: 2, .. }), "{problem}")
+                assert!(matches!(*problem, CalibError::Parse(FileParseError { line: 2, .. })), "{problem}")
             }
             other => panic!("{other}"),
         }

@@ -40,17 +40,8 @@ pub struct CalibPoint {
 #[non_exhaustive]
 pub enum CalibError {
     /// The file is not valid RON for this format.
-    #[error("{}:{line}:{col}: {message}", path.display())]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// The line of the error (1-based).
-        line: usize,
-        /// The column of the error (1-based).
-        col: usize,
-        /// The parser's message.
-        message: String,
-    },
+    #[error(transparent)]
+    Parse(#[from] crate::ron_file::FileParseError),
     /// The file parses but its content is inconsistent.
     #[error("{}: tendon {tendon}: {reason}", path.display())]
     Invalid {
@@ -133,16 +124,8 @@ pub enum CalibError {
         slope_mm_per_tick: f64,
     },
     /// The bus failed during a run (not one tendon's failure, which the file records).
-    #[error("servo {id}: {action}: {source}")]
-    Bus {
-        /// The servo's ID.
-        id: u8,
-        /// What was being done.
-        action: &'static str,
-        /// The driver's error.
-        #[source]
-        source: crate::dynamixel::DriverError,
-    },
+    #[error(transparent)]
+    Bus(#[from] crate::config::ServoBusError),
     /// A tendon name the hand does not have.
     #[error("hand `{hand}` has no tendon `{tendon}` (tendons: {known})")]
     UnknownTendon {

@@ -290,7 +290,7 @@ impl SpoolCaps {
 }
 
 fn bus_err(id: u8, action: &'static str) -> impl FnOnce(DriverError) -> CalibError {
-    move |source| CalibError::Bus { id, action, source }
+    move |source| crate::config::ServoBusError { id, action, source }.into()
 }
 
 /// Tries a bus exchange again after a lost, damaged or stale reply (a late reply to an

@@ -16,7 +16,7 @@ use std::time::Duration;
 use super::models::{baud_code, baud_from_code, find_model, find_model_number, MODELS};
 use super::registers::{describe, register_writes, CONFIG_REGISTERS};
 use super::{diff_registers, servo_config_from_registers, ConfigError, RegisterDiff, ServoConfig};
-use super::{ServoConfigFile, StatusReturnLevel};
+use super::{ServoBusError, ServoConfigFile, StatusReturnLevel};
 use crate::bus::Transport;
 use crate::dynamixel::control_table::{
     Area, Item, BAUD_RATE, ID, PROFILE_VELOCITY, STATUS_RETURN_LEVEL, TORQUE_ENABLE,
@@ -37,7 +37,7 @@ pub type RegisterValues = HashMap<&'static str, u32>;
 pub fn read_registers<T: Transport>(client: &mut Client<T>, id: u8) -> Result<RegisterValues, ConfigError> {
     let reply = client
         .read_bytes(id, BLOCK_START, BLOCK_END - BLOCK_START)
-        .map_err(|source| ConfigError::Bus { id, action: "reading the configuration registers", source })?;
+        .map_err(ServoBusError::of(id, "reading the configuration registers"))?;
     let block = reply.value;
     let mut values = RegisterValues::new();
     for r in CONFIG_REGISTERS.iter().chain([&TORQUE_ENABLE.item(), &STATUS_RETURN_LEVEL.item()]) {
@@ -84,7 +84,7 @@ fn find_servo<T: Transport>(client: &mut Client<T>, servo: &ServoConfig) -> Resu
             Ok(Presence::WrongModel { expected: servo.model.clone(), found_model_number: reply.model_number })
         }
         Err(DriverError::NoReply { .. }) => Ok(Presence::Missing),
-        Err(source) => Err(ConfigError::Bus { id: servo.id, action: "pinging", source }),
+        Err(source) => Err(ServoBusError { id: servo.id, action: "pinging", source }.into()),
     }
 }
 
@@ -588,11 +588,9 @@ fn apply_servo<T: Transport>(
         }
         if level_change {
             let level = StatusReturnLevel::from_raw(w.raw as u8).map_or(2, StatusReturnLevel::raw);
-            client.set_status_return_level(level).map_err(|source| ConfigError::Bus {
-                id,
-                action: "following the new status return level",
-                source,
-            })?;
+            client
+                .set_status_return_level(level)
+                .map_err(ServoBusError::of(id, "following the new status return level"))?;
         }
         done.push(w);
     }
@@ -626,12 +624,12 @@ fn check_id_change<T: Transport>(
     match client.ping(to) {
         Ok(reply) => return Ok(AddressChange::IdTaken { from, to, model_number: reply.model_number }),
         Err(DriverError::NoReply { .. }) => {}
-        Err(source) => return Err(ConfigError::Bus { id: to, action: "pinging the new ID", source }),
+        Err(source) => return Err(ServoBusError { id: to, action: "pinging the new ID", source }.into()),
     }
     match client.ping(from) {
         Ok(_) => Ok(AddressChange::IdChanged { from, to }),
         Err(DriverError::NoReply { .. }) => Ok(AddressChange::IdNotFound { from }),
-        Err(source) => Err(ConfigError::Bus { id: from, action: "pinging", source }),
+        Err(source) => Err(ServoBusError { id: from, action: "pinging", source }.into()),
     }
 }
 
@@ -654,10 +652,8 @@ pub fn change_id<T: Transport>(
     if !check.ok() || from == to {
         return Ok(check);
     }
-    let torque = client
-        .read(from, TORQUE_ENABLE)
-        .map_err(|source| ConfigError::Bus { id: from, action: "reading torque enable", source })?
-        .value;
+    let torque =
+        client.read(from, TORQUE_ENABLE).map_err(ServoBusError::of(from, "reading torque enable"))?.value;
     let step = |client: &mut Client<T>| -> Result<(), DriverError> {
         client.write(from, TORQUE_ENABLE, 0).map(|_| ())?;
         client.write(from, ID, to).map(|_| ())
@@ -696,10 +692,12 @@ fn change_baud<T: Transport>(
     let wrote =
         client.write(id, TORQUE_ENABLE, 0).and_then(|_| client.write(id, BAUD_RATE, code)).map(|_| ());
     let switch = |client: &mut Client<T>, baud: u32| {
-        client.transport_mut().set_baud_rate(baud).map_err(|e| ConfigError::Bus {
-            id,
-            action: "switching the port baud",
-            source: DriverError::Transport(e),
+        client.transport_mut().set_baud_rate(baud).map_err(|e| {
+            ConfigError::from(ServoBusError {
+                id,
+                action: "switching the port baud",
+                source: DriverError::Transport(e),
+            })
         })
     };
     let not_confirmed = |client: &mut Client<T>| -> Result<AddressChange, ConfigError> {
@@ -741,7 +739,7 @@ pub fn pull<T: Transport>(
     hand: &str,
     ids: RangeInclusive<u8>,
 ) -> Result<(ServoConfigFile, Vec<Unpulled>), ConfigError> {
-    let found = client.scan(ids).map_err(|source| ConfigError::Bus { id: 0, action: "scanning", source })?;
+    let found = client.scan(ids).map_err(ServoBusError::of(0, "scanning"))?;
     let mut servos = Vec::new();
     let mut skipped = Vec::new();
     for reply in found {

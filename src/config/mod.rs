@@ -21,22 +21,35 @@ pub use registers::{
     diff_registers, register_writes, servo_config_from_registers, RegisterDiff, RegisterWrite,
 };
 
+/// A bus failure while talking to one servo: which servo, what was being done, the
+/// driver's error. The configuration and calibration layers both carry it.
+#[derive(Debug, thiserror::Error)]
+#[error("servo {id}: {action}: {source}")]
+pub struct ServoBusError {
+    /// The servo ID being talked to.
+    pub id: u8,
+    /// What was being done (`pinging`, `reading Current Limit`, ...).
+    pub action: &'static str,
+    /// The driver's error.
+    #[source]
+    pub source: crate::dynamixel::DriverError,
+}
+
+impl ServoBusError {
+    /// For `map_err`: the driver's error of `action` on servo `id` (`?` turns it into
+    /// the layer's error).
+    pub fn of(id: u8, action: &'static str) -> impl FnOnce(crate::dynamixel::DriverError) -> ServoBusError {
+        move |source| ServoBusError { id, action, source }
+    }
+}
+
 /// Errors of the configuration layer.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ConfigError {
     /// Not valid RON for this format.
-    #[error("{}:{line}:{col}: {message}", path.display())]
-    Parse {
-        /// The file that failed to parse.
-        path: PathBuf,
-        /// Line of the error, from 1.
-        line: usize,
-        /// Column of the error, from 1.
-        col: usize,
-        /// What the RON parser objected to.
-        message: String,
-    },
+    #[error(transparent)]
+    Parse(#[from] crate::ron_file::FileParseError),
     /// A value that no servo of that model accepts, or that breaks a rule of the file.
     #[error("{}: servo {id}: {field}: {reason}", path.display())]
     Invalid {
@@ -93,16 +106,8 @@ pub enum ConfigError {
         register: &'static str,
     },
     /// The bus failed (not a refusal of one value, which an apply report carries).
-    #[error("servo {id}: {action}: {source}")]
-    Bus {
-        /// The servo ID being talked to.
-        id: u8,
-        /// What was being done (`read`, `write Current Limit`, ...).
-        action: &'static str,
-        /// The driver's error.
-        #[source]
-        source: crate::dynamixel::DriverError,
-    },
+    #[error(transparent)]
+    Bus(#[from] ServoBusError),
 }
 
 /// The servo configuration of one hand.
@@ -443,10 +448,8 @@ impl ServoConfigFile {
 
     /// Parses and validates; `path` is only used in messages.
     pub fn parse(text: &str, path: &Path) -> Result<ServoConfigFile, ConfigError> {
-        let file: ServoConfigFile =
-            crate::ron_file::parse(text, crate::ron_file::Optionals::Wrapped).map_err(|e| {
-                ConfigError::Parse { path: path.to_owned(), line: e.line, col: e.column, message: e.message }
-            })?;
+        let file: ServoConfigFile = crate::ron_file::parse(text, crate::ron_file::Optionals::Wrapped)
+            .map_err(|e| ConfigError::Parse(e.in_file(path)))?;
         file.validate(path)?;
         Ok(file)
     }
@@ -597,7 +600,9 @@ mod tests {
     fn parse_errors_carry_line_and_column() {
         let text = file_of(vec![spool_servo(1)]).to_text().unwrap().replace("baud:", "baud_rate:");
         match ServoConfigFile::parse(&text, Path::new("firmware-config/x.ron")) {
-            Err(ConfigError::Parse { line, col, message, .. }) => {
+            Err(ConfigError::Parse(crate::ron_file::FileParseError {
+                line, column: col, message, ..
+            })) => {
                 let expected = text.lines().position(|l| l.contains("baud_rate")).unwrap() + 1;
                 assert_eq!(line, expected, "{message}");
                 assert!(col > 1);

@@ -206,11 +206,8 @@ mod tests {
     fn rows_read_back_as_the_values_written_with_gaps_where_a_servo_was_silent() {
         let mut log = CycleLog::new(Vec::new(), columns()).unwrap();
         log.write(&record(&[Some(2040), None], &[Some(112.5), None])).unwrap();
-        log.write(&CycleView {
-            time_s: 0.02,
-            ..record(&[Some(2041), Some(-299)], &[Some(-3.0), Some(8.0)])
-        })
-        .unwrap();
+        log.write(&CycleView { time_s: 0.02, ..record(&[Some(2041), Some(-299)], &[Some(-3.0), Some(8.0)]) })
+            .unwrap();
         assert_eq!(log.rows(), 2);
         let text = String::from_utf8(log.into_inner()).unwrap();
         let lines: Vec<&str> = text.lines().collect();

@@ -328,7 +328,10 @@ fn an_output_file_that_cannot_take_the_result_is_refused_before_anything_is_sent
     std::fs::write(&corrupt, text).unwrap();
     match refused(corrupt.clone()) {
         CalibError::CorruptTarget { problem, .. } => {
-            assert!(matches!(*problem, CalibError::Parse { line: 3, .. }), "{problem}")
+            assert!(
+                matches!(*problem, CalibError::Parse(tendon::ron_file::FileParseError { line: 3, .. })),
+                "{problem}"
+            )
         }
         other => panic!("{other}"),
     }

@@ -12,6 +12,7 @@ use tendon::calib::file::CalibFile;
 use tendon::calib::CalibError;
 use tendon::config::{ConfigError, ServoConfigFile};
 use tendon::hand::{Hand, HandError};
+use tendon::ron_file::FileParseError;
 use tendon::sim::{Scenario, SimError};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -169,7 +170,7 @@ fn check(kind: Kind, text: &str) {
             }
             Err(e) => {
                 assert!(!e.to_string().is_empty());
-                if let ConfigError::Parse { line, .. } = e {
+                if let ConfigError::Parse(FileParseError { line, .. }) = e {
                     assert!(line >= 1);
                 }
             }
@@ -183,7 +184,7 @@ fn check(kind: Kind, text: &str) {
             }
             Err(e) => {
                 assert!(!e.to_string().is_empty());
-                if let CalibError::Parse { line, .. } = e {
+                if let CalibError::Parse(FileParseError { line, .. }) = e {
                     assert!(line >= 1);
                 }
             }
