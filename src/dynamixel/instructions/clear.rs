@@ -2,8 +2,6 @@
 //! within one turn; only while stopped, else Result Fail), or clear errors on devices
 //! that support it. Never retried: a spool that moved between the two would lose turns.
 
-use super::Acknowledged;
-
 /// What to clear.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ClearKind {
@@ -23,23 +21,14 @@ impl ClearKind {
     }
 }
 
-/// Clear: the multi-turn count or latched errors of one servo.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Clear {
-    /// The servo ID, or 254 to broadcast.
-    pub id: u8,
-    /// What to clear.
-    pub kind: ClearKind,
-}
-
-impl Acknowledged for Clear {
-    const CODE: u8 = 0x10;
-    const NAME: &'static str = "Clear";
-    const RETRY_SAFE: bool = false;
-
-    fn id(&self) -> u8 {
-        self.id
+acknowledged! {
+    /// Clear: the multi-turn count or latched errors of one servo.
+    pub struct Clear {
+        /// What to clear.
+        pub kind: ClearKind,
     }
+    code: 0x10, name: "Clear", retry_safe: false;
+
     fn params(&self, out: &mut Vec<u8>) {
         out.extend_from_slice(&self.kind.params());
     }

@@ -2,8 +2,6 @@
 //! servo's backup, or restore from it (the servo then reboots). Torque must be off,
 //! else Result Fail. Never retried.
 
-use super::Acknowledged;
-
 /// What Control Table Backup does.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BackupOperation {
@@ -13,23 +11,14 @@ pub enum BackupOperation {
     Restore,
 }
 
-/// Control Table Backup: store or restore one servo's control table.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ControlTableBackup {
-    /// The servo ID, or 254 to broadcast.
-    pub id: u8,
-    /// Store or restore.
-    pub operation: BackupOperation,
-}
-
-impl Acknowledged for ControlTableBackup {
-    const CODE: u8 = 0x20;
-    const NAME: &'static str = "Control Table Backup";
-    const RETRY_SAFE: bool = false;
-
-    fn id(&self) -> u8 {
-        self.id
+acknowledged! {
+    /// Control Table Backup: store or restore one servo's control table.
+    pub struct ControlTableBackup {
+        /// Store or restore.
+        pub operation: BackupOperation,
     }
+    code: 0x20, name: "Control Table Backup", retry_safe: false;
+
     fn params(&self, out: &mut Vec<u8>) {
         out.push(match self.operation {
             BackupOperation::Store => 0x01,

@@ -2,7 +2,6 @@
 //! modes. Never retried, and never broadcast in the reset-everything mode (servos
 //! ignore that, and it would put every servo on ID 1).
 
-use super::Acknowledged;
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 
@@ -28,23 +27,15 @@ impl ResetMode {
     }
 }
 
-/// Factory Reset: one servo's control table back to factory values.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct FactoryReset {
-    /// The servo ID, or 254 to broadcast (not with [`ResetMode::All`]).
-    pub id: u8,
-    /// What the reset keeps.
-    pub mode: ResetMode,
-}
-
-impl Acknowledged for FactoryReset {
-    const CODE: u8 = 0x06;
-    const NAME: &'static str = "Factory Reset";
-    const RETRY_SAFE: bool = false;
-
-    fn id(&self) -> u8 {
-        self.id
+acknowledged! {
+    /// Factory Reset: one servo's control table back to factory values. Not broadcast
+    /// with [`ResetMode::All`].
+    pub struct FactoryReset {
+        /// What the reset keeps.
+        pub mode: ResetMode,
     }
+    code: 0x06, name: "Factory Reset", retry_safe: false;
+
     fn check(&self) -> Result<(), ProtocolError> {
         if self.id == BROADCAST_ID && self.mode == ResetMode::All {
             return Err(ProtocolError::BroadcastNotAllowed { instruction: "Factory Reset of everything" });

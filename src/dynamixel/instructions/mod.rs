@@ -6,6 +6,59 @@
 //! checked for CRC, ID and error byte. The driver ([`super::client::Client::run`]) is
 //! the one place that sends them and attaches context to errors.
 
+/// Declares a one-servo instruction answered by a bare acknowledgement, the one way
+/// such an instruction is written: the struct (its first field the target `id`, then its
+/// own fields) and its [`Acknowledged`] impl from the code, the name, whether it may be
+/// retried, and whatever it says beyond the defaults (parameters, checks). The write
+/// family (`write pub struct ...<'a>;`) has its address and bytes as parameters.
+macro_rules! acknowledged {
+    (
+        $(#[$attr:meta])*
+        write pub struct $name:ident<$lt:lifetime>;
+        code: $code:expr, name: $text:expr, retry_safe: $retry:expr;
+    ) => {
+        acknowledged! {
+            $(#[$attr])*
+            pub struct $name<$lt> {
+                /// The control-table address of the first byte.
+                pub address: u16,
+                /// The bytes to write.
+                pub data: &$lt [u8],
+            }
+            code: $code, name: $text, retry_safe: $retry;
+
+            fn written(&self) -> Option<(u16, &[u8])> {
+                Some((self.address, self.data))
+            }
+        }
+    };
+    (
+        $(#[$attr:meta])*
+        pub struct $name:ident $(<$lt:lifetime>)? { $($fields:tt)* }
+        code: $code:expr, name: $text:expr, retry_safe: $retry:expr;
+        $($body:tt)*
+    ) => {
+        $(#[$attr])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub struct $name $(<$lt>)? {
+            /// The servo ID, or 254 to broadcast.
+            pub id: u8,
+            $($fields)*
+        }
+
+        impl $(<$lt>)? $crate::dynamixel::instructions::Acknowledged for $name $(<$lt>)? {
+            const CODE: u8 = $code;
+            const NAME: &'static str = $text;
+            const RETRY_SAFE: bool = $retry;
+
+            fn id(&self) -> u8 {
+                self.id
+            }
+            $($body)*
+        }
+    };
+}
+
 pub mod action;
 pub mod bulk_read;
 pub mod bulk_write;
@@ -448,8 +501,6 @@ pub(crate) fn v1_address(
     Ok(())
 }
 
-/// What Write and Reg Write share: the same target, parameters and reply; they differ only
-/// in when the servo applies the bytes.
 #[cfg(test)]
 mod tests {
     use super::*;
