@@ -25,7 +25,8 @@ use super::instructions::{
     self, check_id, encode_packet, encode_packet_v1, fast_reply, Ack, Action, BackupOperation, BulkRead,
     BulkReadEntry, BulkReadReply, BulkWrite, BulkWriteEntry, Clear, ClearKind, ControlTableBackup,
     FactoryReset, FastBulkRead, FastSyncRead, Instruction, Ping, PingReply, Protocol, Read, Reboot, RegWrite,
-    Replies, ReplyForm, ReplyLevel, ResetMode, Response, SyncRead, SyncReadData, SyncWrite, Write,
+    Replies, ReplyForm, ReplyLevel, ResetMode, Response, SyncRead, SyncReadData, SyncReadRequest, SyncWrite,
+    Write,
 };
 use super::packet::{self, Decode, BROADCAST_ID, STATUS};
 use super::protocol1::{self, Decode1, Status1Error};
@@ -976,7 +977,7 @@ impl<T: Transport> Client<T> {
         ids: &[u8],
         out: &mut SyncReadData,
     ) -> Result<(), DriverError> {
-        self.sync_read_with(&SyncRead { address, len, ids }, (address, len, ids), out)
+        self.sync_read_with(&SyncRead { address, len, ids }, out)
     }
     /// As [`Self::sync_read`], with all replies in one combined status packet.
     pub fn fast_sync_read(
@@ -997,20 +998,29 @@ impl<T: Transport> Client<T> {
         ids: &[u8],
         out: &mut SyncReadData,
     ) -> Result<(), DriverError> {
-        self.sync_read_with(&FastSyncRead { address, len, ids }, (address, len, ids), out)
+        self.sync_read_with(&FastSyncRead { address, len, ids }, out)
     }
-    /// Runs `request`, a Sync Read or a Fast Sync Read of `len` bytes at `address` from
-    /// `ids`, into `out`: what came is kept even when the exchange failed.
-    fn sync_read_with<I: Instruction>(
+    /// Runs a Sync Read or a Fast Sync Read into `out`: what came is kept even when the
+    /// exchange failed.
+    fn sync_read_with<const FAST: bool>(
         &mut self,
-        request: &I,
-        (address, len, ids): (u16, u16, &[u8]),
+        request: &SyncReadRequest<'_, FAST>,
         out: &mut SyncReadData,
     ) -> Result<(), DriverError> {
         let result = self.run_raw(request);
-        let parsed = instructions::sync_read::parse_sync_reply(address, len, ids, &self.replies, out);
+        self.keep_sync_reply(request, result, out)
+    }
+    /// The end of every Sync Read: the replies parsed into `out` whatever `result` was,
+    /// then the exchange's error first, else the parse's.
+    fn keep_sync_reply<const FAST: bool>(
+        &mut self,
+        request: &SyncReadRequest<'_, FAST>,
+        result: Result<(), DriverError>,
+        out: &mut SyncReadData,
+    ) -> Result<(), DriverError> {
+        let parsed = request.parse_reply_into(&self.replies, out);
         result?;
-        parsed.map_err(|e| self.bad_reply::<I>(e))
+        parsed.map_err(|e| self.bad_reply::<SyncReadRequest<'_, FAST>>(e))
     }
     /// A Sync Write and then a Fast Sync Read in one write to the port: one system call,
     /// and the line carries the read right after the goals (a control loop's cycle). The
@@ -1057,9 +1067,7 @@ impl<T: Transport> Client<T> {
         let once = self.tx.len();
         let count = self.prepare_appended(&read)?;
         let result = self.send_tries(&read, count, self.config.read_retries, once, while_waiting);
-        let parsed = instructions::sync_read::parse_sync_reply(read_address, len, ids, &self.replies, out);
-        result?;
-        parsed.map_err(|e| self.bad_reply::<FastSyncRead>(e))
+        self.keep_sync_reply(&read, result, out)
     }
     /// One item written to many servos: `(id, bytes)` each, all the same length.
     pub fn sync_write<D: AsRef<[u8]>>(

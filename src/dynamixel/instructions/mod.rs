@@ -89,7 +89,7 @@ pub use ping::{Ping, PingReply};
 pub use read::Read;
 pub use reboot::Reboot;
 pub use reg_write::RegWrite;
-pub use sync_read::{SyncRead, SyncReadData};
+pub use sync_read::{SyncRead, SyncReadData, SyncReadRequest};
 pub use sync_write::SyncWrite;
 pub use write::Write;
 

@@ -1,16 +1,19 @@
 //! Sync Read (0x82): the same `len` bytes from `address` of several servos, one status
 //! packet each, in the order of the ID list. A servo missing from the chain silences
 //! the ones after it, so the data is a prefix in request order ([`SyncReadData`]).
+//! The request is Fast Sync Read's too ([`SyncReadRequest`]); only the reply differs.
 
 use super::fast_reply::FastOutcome;
-use super::{check_ids, expect_status, Instruction, Protocol, Replies, ReplyLevel};
+use super::{check_ids, expect_status, Instruction, Protocol, Replies, ReplyForm, ReplyLevel};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 use crate::dynamixel::status::ALERT;
 
-/// Sync Read: the same item from several servos, one status packet each.
+/// A Sync Read request: the same `len` bytes at `address` from each of `ids`. One
+/// request and one reply layout for both forms: each servo's status packet (`FAST` false,
+/// [`SyncRead`]) or one combined packet (`FAST` true, [`super::FastSyncRead`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct SyncRead<'a> {
+pub struct SyncReadRequest<'a, const FAST: bool> {
     /// The control-table address of the first byte.
     pub address: u16,
     /// The number of bytes per servo.
@@ -19,53 +22,35 @@ pub struct SyncRead<'a> {
     pub ids: &'a [u8],
 }
 
-impl SyncRead<'_> {
-    /// Fills `out` (reusing its buffers) from checked replies.
+/// Sync Read: the same item from several servos, one status packet each.
+pub type SyncRead<'a> = SyncReadRequest<'a, false>;
+
+impl<const FAST: bool> SyncReadRequest<'_, FAST> {
+    /// Fills `out` (reusing its buffers) from checked replies, one status packet per
+    /// servo in request order; on an error `out` holds the servos before it.
     pub fn parse_reply_into(&self, replies: &Replies, out: &mut SyncReadData) -> Result<(), ProtocolError> {
-        parse_sync_reply(self.address, self.len, self.ids, replies, out)
+        let ids = self.ids;
+        out.reset(self.address, self.len, ids);
+        if replies.len() > ids.len() {
+            return Err(ProtocolError::ReplyCount { expected: ids.len(), actual: replies.len() });
+        }
+        for (index, &id) in ids.iter().enumerate().take(replies.len()) {
+            let s = expect_status(replies, index, id, usize::from(self.len))?;
+            out.set(index, if s.alert { ALERT } else { 0 }, s.data);
+        }
+        if replies.len() < ids.len() {
+            return Err(ProtocolError::ReplyCount { expected: ids.len(), actual: replies.len() });
+        }
+        Ok(())
     }
 }
 
-pub(crate) fn encode_sync_read_params(address: u16, len: u16, ids: &[u8], out: &mut Vec<u8>) {
-    out.extend_from_slice(&address.to_le_bytes());
-    out.extend_from_slice(&len.to_le_bytes());
-    out.extend_from_slice(ids);
-}
-
-pub(crate) fn validate_sync_read(name: &'static str, len: u16, ids: &[u8]) -> Result<(), ProtocolError> {
-    check_ids(name, ids.iter().copied())?;
-    if len == 0 {
-        return Err(ProtocolError::Empty { instruction: name, what: "byte" });
-    }
-    Ok(())
-}
-
-pub(crate) fn parse_sync_reply(
-    address: u16,
-    len: u16,
-    ids: &[u8],
-    replies: &Replies,
-    out: &mut SyncReadData,
-) -> Result<(), ProtocolError> {
-    out.reset(address, len, ids);
-    if replies.len() > ids.len() {
-        return Err(ProtocolError::ReplyCount { expected: ids.len(), actual: replies.len() });
-    }
-    for (index, &id) in ids.iter().enumerate().take(replies.len()) {
-        let s = expect_status(replies, index, id, usize::from(len))?;
-        out.set(index, if s.alert { ALERT } else { 0 }, s.data);
-    }
-    if replies.len() < ids.len() {
-        return Err(ProtocolError::ReplyCount { expected: ids.len(), actual: replies.len() });
-    }
-    Ok(())
-}
-
-impl Instruction for SyncRead<'_> {
-    const CODE: u8 = 0x82;
-    const NAME: &'static str = "Sync Read";
+impl<const FAST: bool> Instruction for SyncReadRequest<'_, FAST> {
+    const CODE: u8 = if FAST { 0x8A } else { 0x82 };
+    const NAME: &'static str = if FAST { "Fast Sync Read" } else { "Sync Read" };
     const ANSWERED_AT: ReplyLevel = ReplyLevel::Read;
     const RETRY_SAFE: bool = true;
+    const FORM: ReplyForm = if FAST { ReplyForm::Combined } else { ReplyForm::Statuses };
     type Reply = SyncReadData;
 
     fn packet_id(&self) -> u8 {
@@ -75,10 +60,16 @@ impl Instruction for SyncRead<'_> {
         Some(self.address)
     }
     fn validate(&self) -> Result<(), ProtocolError> {
-        validate_sync_read(Self::NAME, self.len, self.ids)
+        check_ids(Self::NAME, self.ids.iter().copied())?;
+        if self.len == 0 {
+            return Err(ProtocolError::Empty { instruction: Self::NAME, what: "byte" });
+        }
+        Ok(())
     }
     fn encode_params(&self, out: &mut Vec<u8>) {
-        encode_sync_read_params(self.address, self.len, self.ids, out);
+        out.extend_from_slice(&self.address.to_le_bytes());
+        out.extend_from_slice(&self.len.to_le_bytes());
+        out.extend_from_slice(self.ids);
     }
     fn reply_count(&self) -> usize {
         self.ids.len()
