@@ -1,7 +1,10 @@
 //! Bulk Read (0x92): a different item from each servo, one status packet each in
-//! list order. Each ID may appear once.
+//! list order. Each ID may appear once. The request is Fast Bulk Read's too
+//! ([`BulkReadRequest`]); only the reply differs.
 
-use super::{check_ids, expect_status, u8_field, v1_address, Instruction, Protocol, Replies, ReplyLevel};
+use super::{
+    check_ids, expect_status, u8_field, v1_address, Instruction, Protocol, Replies, ReplyForm, ReplyLevel,
+};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 
@@ -29,64 +32,49 @@ pub struct BulkReadReply {
     pub data: Vec<u8>,
 }
 
-/// Bulk Read: a different item from each servo, one status packet each.
+/// A Bulk Read request: each entry's bytes from its servo. One request and one reply
+/// layout for both forms: each servo's status packet (`FAST` false, [`BulkRead`]) or one
+/// combined packet (`FAST` true, [`super::FastBulkRead`], Protocol 2.0 only).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct BulkRead<'a> {
+pub struct BulkReadRequest<'a, const FAST: bool> {
     /// One entry per servo, in answering order.
     pub reads: &'a [BulkReadEntry],
 }
 
-pub(crate) fn validate_bulk_read(name: &'static str, reads: &[BulkReadEntry]) -> Result<(), ProtocolError> {
-    check_ids(name, reads.iter().map(|r| r.id))?;
-    if reads.iter().any(|r| r.len == 0) {
-        return Err(ProtocolError::Empty { instruction: name, what: "byte per servo" });
-    }
-    Ok(())
-}
+/// Bulk Read: a different item from each servo, one status packet each.
+pub type BulkRead<'a> = BulkReadRequest<'a, false>;
 
-pub(crate) fn encode_bulk_read_params(reads: &[BulkReadEntry], out: &mut Vec<u8>) {
-    for r in reads {
-        out.push(r.id);
-        out.extend_from_slice(&r.address.to_le_bytes());
-        out.extend_from_slice(&r.len.to_le_bytes());
-    }
-}
-
-pub(crate) fn parse_bulk_reply(
-    reads: &[BulkReadEntry],
-    replies: &Replies,
-) -> Result<Vec<BulkReadReply>, ProtocolError> {
-    if replies.len() != reads.len() {
-        return Err(ProtocolError::ReplyCount { expected: reads.len(), actual: replies.len() });
-    }
-    reads
-        .iter()
-        .enumerate()
-        .map(|(index, r)| {
-            let s = expect_status(replies, index, r.id, usize::from(r.len))?;
-            Ok(BulkReadReply { id: r.id, address: r.address, alert: s.alert, data: s.data.to_vec() })
-        })
-        .collect()
-}
-
-impl Instruction for BulkRead<'_> {
-    const CODE: u8 = 0x92;
-    const NAME: &'static str = "Bulk Read";
+impl<const FAST: bool> Instruction for BulkReadRequest<'_, FAST> {
+    const CODE: u8 = if FAST { 0x9A } else { 0x92 };
+    const NAME: &'static str = if FAST { "Fast Bulk Read" } else { "Bulk Read" };
     const ANSWERED_AT: ReplyLevel = ReplyLevel::Read;
     const RETRY_SAFE: bool = true;
+    const FORM: ReplyForm = if FAST { ReplyForm::Combined } else { ReplyForm::Statuses };
     type Reply = Vec<BulkReadReply>;
 
     fn packet_id(&self) -> u8 {
         BROADCAST_ID
     }
     fn validate(&self) -> Result<(), ProtocolError> {
-        validate_bulk_read(Self::NAME, self.reads)
+        check_ids(Self::NAME, self.reads.iter().map(|r| r.id))?;
+        if self.reads.iter().any(|r| r.len == 0) {
+            return Err(ProtocolError::Empty { instruction: Self::NAME, what: "byte per servo" });
+        }
+        Ok(())
     }
     fn encode_params(&self, out: &mut Vec<u8>) {
-        encode_bulk_read_params(self.reads, out);
+        for r in self.reads {
+            out.push(r.id);
+            out.extend_from_slice(&r.address.to_le_bytes());
+            out.extend_from_slice(&r.len.to_le_bytes());
+        }
     }
-    /// Protocol 1.0: `00`, then per servo its length, ID and address, one byte each.
+    /// Protocol 1.0 (Bulk Read only): `00`, then per servo its length, ID and address,
+    /// one byte each.
     fn encode_params_v1(&self, out: &mut Vec<u8>) -> Result<(), ProtocolError> {
+        if FAST {
+            return Err(ProtocolError::Unsupported { instruction: Self::NAME, protocol: 1 });
+        }
         out.push(0x00);
         for r in self.reads {
             out.push(u8_field(Self::NAME, "length", usize::from(r.len))?);
@@ -102,6 +90,16 @@ impl Instruction for BulkRead<'_> {
         (self.reads[index].id, usize::from(self.reads[index].len))
     }
     fn parse_reply(&self, replies: &Replies, _protocol: Protocol) -> Result<Self::Reply, ProtocolError> {
-        parse_bulk_reply(self.reads, replies)
+        if replies.len() != self.reads.len() {
+            return Err(ProtocolError::ReplyCount { expected: self.reads.len(), actual: replies.len() });
+        }
+        self.reads
+            .iter()
+            .enumerate()
+            .map(|(index, r)| {
+                let s = expect_status(replies, index, r.id, usize::from(r.len))?;
+                Ok(BulkReadReply { id: r.id, address: r.address, alert: s.alert, data: s.data.to_vec() })
+            })
+            .collect()
     }
 }

@@ -77,7 +77,7 @@ pub mod sync_write;
 pub mod write;
 
 pub use action::Action;
-pub use bulk_read::{BulkRead, BulkReadEntry, BulkReadReply};
+pub use bulk_read::{BulkRead, BulkReadEntry, BulkReadReply, BulkReadRequest};
 pub use bulk_write::{BulkWrite, BulkWriteEntry};
 pub use clear::{Clear, ClearKind};
 pub use control_table_backup::{BackupOperation, ControlTableBackup};
