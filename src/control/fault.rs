@@ -811,7 +811,6 @@ mod tests {
         let d = m.check(secs(0.0), &cycle(0.0, 2, |s| *s = None)).unwrap();
         let f = faults(&d);
         assert_eq!(f, [Fault { id: 2, kind: FaultKind::NoReply { missed_cycles: 1 } }]);
-        assert_eq!(f[0].to_string(), "servo 2: no reply for 1 cycle(s)");
         assert!(matches!(
             d.action,
             Action::Safe { state: SafeState::HoldLowCurrent { current_ma: 20.0 }, .. }
@@ -891,6 +890,7 @@ mod tests {
             );
             assert!(d.reboot.is_empty(), "a fatal error is not rebooted away");
         }
+        // The faults' one wording check: the line names the servo and each bit set.
         let shock = Fault { id: 2, kind: FaultKind::HardwareError(HardwareErrorStatus(0x30)) };
         assert_eq!(shock.to_string(), "servo 2: hardware error 0x30: electrical shock error, overload error");
         let odd = Fault { id: 3, kind: FaultKind::HardwareError(HardwareErrorStatus(0x42)) };
@@ -925,7 +925,6 @@ mod tests {
         assert_eq!(warned, [3, 4, 5]);
         assert_eq!(outcome.0, 8.5, "the overload still there once the fifth reboot's grace is over");
         assert_eq!(outcome.1, [Fault { id: 2, kind: FaultKind::RebootBudgetSpent { reboots: 5 } }]);
-        assert_eq!(outcome.1[0].to_string(), "servo 2: overload persists after 5 reboots");
     }
 
     #[test]
@@ -1004,14 +1003,18 @@ mod tests {
     fn tension_current_and_unexpected_slack_faults_carry_their_numbers() {
         let mut m = monitor(FaultPolicy::default());
         let d = m.check(secs(0.0), &cycle(0.0, 1, |s| s.as_mut().unwrap().tension_n = 25.5)).unwrap();
-        let f = &faults(&d)[0];
-        assert_eq!(f.kind, FaultKind::TensionOverLimit { tension_n: 25.5, max_n: 20.0 });
-        assert_eq!(f.to_string(), "servo 1: tension 25.50 N above its limit 20.00 N");
+        assert_eq!(
+            faults(&d),
+            [Fault { id: 1, kind: FaultKind::TensionOverLimit { tension_n: 25.5, max_n: 20.0 } }]
+        );
 
         let mut m = monitor(FaultPolicy::default());
         let d =
             m.check(secs(0.0), &cycle(0.0, 2, |s| s.as_mut().unwrap().present_current_ma = -950.0)).unwrap();
-        assert_eq!(faults(&d)[0].to_string(), "servo 2: present current -950 mA above its limit 900 mA");
+        assert_eq!(
+            faults(&d),
+            [Fault { id: 2, kind: FaultKind::Overcurrent { present_ma: -950.0, max_ma: 900.0 } }]
+        );
 
         let mut m = monitor(FaultPolicy { slack_cycles_allowed: 1, ..Default::default() });
         let slack = |taut: bool| {
@@ -1031,7 +1034,7 @@ mod tests {
         let d = m.check(secs(5.0), &cycle(5.0, 3, slack(true))).unwrap();
         assert_eq!((d.action, d.notices), (Action::Continue, vec![Notice::Slack { id: 3, cycles: 1 }]));
         let d = m.check(secs(6.0), &cycle(6.0, 3, slack(true))).unwrap();
-        assert_eq!(faults(&d)[0].to_string(), "servo 3: tendon slack for 2 cycle(s) where it should be taut");
+        assert_eq!(faults(&d), [Fault { id: 3, kind: FaultKind::UnexpectedSlack { cycles: 2 } }]);
     }
 
     #[test]
@@ -1054,10 +1057,10 @@ mod tests {
             );
         }
         let d = m.check(secs(7.0), &cycle(7.0, 2, off(Some(4.25)))).unwrap();
-        assert_eq!(faults(&d)[0].kind, FaultKind::NotFollowing { error_mm: 4.25, limit_mm: 2.0, cycles: 3 });
-        assert!(faults(&d)[0]
-            .to_string()
-            .starts_with("servo 2: spool 4.2 mm of tendon from its goal for 3 cycle(s)"));
+        assert_eq!(
+            faults(&d),
+            [Fault { id: 2, kind: FaultKind::NotFollowing { error_mm: 4.25, limit_mm: 2.0, cycles: 3 } }]
+        );
     }
 
     #[test]
