@@ -17,7 +17,10 @@
 //! Present positions are no evidence here: after a power cycle a servo counts from within
 //! one turn, and every count within a turn is some string length of a plausible tendon
 //! (the start's turn matching decides which); the IDs and models are what tell hands apart.
-//! [`start`] runs the check, then [`Controller::start`].
+//! [`start`] runs the check, then [`Controller::start_found`] with the servos it found;
+//! [`Controller::start`] finds the hand's servos itself ([`find_hand_servos`]): either way
+//! the start-up asks the bus once which servos are there, and a servo of the hand that does
+//! not answer is refused by ID and port before any servo is written.
 //!
 //! Then each servo's bring-up, written once: [`release_servo`] (torque off, watchdog
 //! cleared, current-based position mode) and [`engage_servo`] (goal position and current,
@@ -144,13 +147,21 @@ pub enum BusMismatch {
     },
 }
 
-/// A servo that answered: its ID and the model number it reported.
+/// A servo that answered its ping: what the loop's start-up takes from it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FoundServo {
     /// The servo ID that answered.
     pub id: u8,
     /// The model number it reported; `None` in Protocol 1.0.
     pub model_number: Option<u16>,
+    /// The firmware version it reported; `None` in Protocol 1.0.
+    pub firmware_version: Option<u8>,
+}
+
+impl From<PingReply> for FoundServo {
+    fn from(p: PingReply) -> Self {
+        FoundServo { id: p.id, model_number: p.model_number, firmware_version: p.firmware_version }
+    }
 }
 
 /// A bus that is not the hand's ([`ControlError::WrongBus`]): what does not fit, and
@@ -264,12 +275,7 @@ pub fn check_bus<T: Transport>(
     client: &mut Client<T>,
     expected: &BusExpectation,
 ) -> Result<Vec<FoundServo>, ControlError> {
-    // As at the start: a slow answer here is no missed deadline of the loop.
-    let margin_us = client.config().margin_us;
-    client.config_mut().margin_us = margin_us.max(ONE_SHOT_MARGIN_US);
-    let found = find_servos(client, expected);
-    client.config_mut().margin_us = margin_us;
-    let found = found?;
+    let found = find_servos(client, &expected.servos, MAX_ID)?;
     let mut problems = Vec::new();
     for e in &expected.servos {
         match found.iter().find(|f| f.id == e.id) {
@@ -297,6 +303,52 @@ pub fn check_bus<T: Transport>(
     if !extra.is_empty() {
         problems.push(BusMismatch::Extra { ids: extra });
     }
+    refuse_if_any(client, expected, problems, found)
+}
+
+/// The servos of `hand` on the bus, in tendon order, for a start no [`check_bus`] came
+/// before: one broadcast ping of the IDs up to the hand's highest (each servo it missed
+/// pinged alone); [`ControlError::WrongBus`] naming each servo of the hand that did not
+/// answer. Servos the hand does not drive may answer too.
+pub fn find_hand_servos<T: Transport>(
+    client: &mut Client<T>,
+    hand: &Hand,
+) -> Result<Vec<FoundServo>, ControlError> {
+    let expected = BusExpectation::for_hand(hand, None, &vec![None; hand.tendon_count()])?;
+    let last_id = expected.servos.iter().map(|e| e.id).max().unwrap_or(0);
+    let found = find_servos(client, &expected.servos, last_id)?;
+    servos_of_hand(client, hand, &found)
+}
+
+/// The servo of each of `hand`'s tendons among those `found` (by [`check_bus`]), in tendon
+/// order; [`ControlError::WrongBus`] naming any that is not there.
+pub fn servos_of_hand<T: Transport>(
+    client: &Client<T>,
+    hand: &Hand,
+    found: &[FoundServo],
+) -> Result<Vec<FoundServo>, ControlError> {
+    let expected = BusExpectation::for_hand(hand, None, &vec![None; hand.tendon_count()])?;
+    let problems = missing(&expected.servos, found);
+    refuse_if_any(client, &expected, problems, found.to_vec())?;
+    Ok(expected.servos.iter().filter_map(|e| found.iter().find(|f| f.id == e.id).copied()).collect())
+}
+
+/// A servo of `expected` that is not among `found`.
+fn missing(expected: &[ExpectedServo], found: &[FoundServo]) -> Vec<BusMismatch> {
+    expected
+        .iter()
+        .filter(|e| !found.iter().any(|f| f.id == e.id))
+        .map(|e| BusMismatch::Missing { id: e.id, tendon: e.tendon.clone() })
+        .collect()
+}
+
+/// `found`, unless there are `problems`: then the bus (its port and baud) is refused.
+fn refuse_if_any<T: Transport>(
+    client: &Client<T>,
+    expected: &BusExpectation,
+    problems: Vec<BusMismatch>,
+    found: Vec<FoundServo>,
+) -> Result<Vec<FoundServo>, ControlError> {
     if problems.is_empty() {
         return Ok(found);
     }
@@ -314,25 +366,40 @@ pub fn check_bus<T: Transport>(
 /// Pings of a servo the broadcast missed whose replies come damaged, before giving up.
 const PING_ROUNDS: u32 = 3;
 
+/// Every servo that answers: one broadcast ping of IDs `0..=last_id`, then each servo of
+/// `expected` it missed alone (a reply lost in the crowd is no missing servo).
 fn find_servos<T: Transport>(
     client: &mut Client<T>,
-    expected: &BusExpectation,
+    expected: &[ExpectedServo],
+    last_id: u8,
+) -> Result<Vec<FoundServo>, ControlError> {
+    // As at the start: a slow answer here is no missed deadline of the loop.
+    let margin_us = client.config().margin_us;
+    client.config_mut().margin_us = margin_us.max(ONE_SHOT_MARGIN_US);
+    let found = ping_servos(client, expected, last_id);
+    client.config_mut().margin_us = margin_us;
+    found
+}
+
+fn ping_servos<T: Transport>(
+    client: &mut Client<T>,
+    expected: &[ExpectedServo],
+    last_id: u8,
 ) -> Result<Vec<FoundServo>, ControlError> {
     let during = |what: String| move |source| ControlError::Bus { during: what, source };
-    let found_servo = |p: PingReply| FoundServo { id: p.id, model_number: p.model_number };
     // Protocol 1.0 has no broadcast ping: a scan there pings every ID in turn, seconds of
     // silent IDs; only the hand's servos are asked.
     let mut found: Vec<FoundServo> = if client.protocol() == Protocol::V2 {
         client
-            .scan(0..=MAX_ID)
+            .scan(0..=last_id)
             .map_err(during("listing the servos on the bus (broadcast ping)".into()))?
             .into_iter()
-            .map(found_servo)
+            .map(FoundServo::from)
             .collect()
     } else {
         Vec::new()
     };
-    for e in &expected.servos {
+    for e in expected {
         if found.iter().any(|f| f.id == e.id) {
             continue;
         }
@@ -342,7 +409,7 @@ fn find_servos<T: Transport>(
         loop {
             rounds += 1;
             match client.ping(e.id) {
-                Ok(p) => found.push(found_servo(p)),
+                Ok(p) => found.push(p.into()),
                 Err(DriverError::NoReply { .. }) => {}
                 Err(source) if source.is_transient() && rounds < PING_ROUNDS => continue,
                 Err(source) => {
@@ -358,8 +425,8 @@ fn find_servos<T: Transport>(
     Ok(found)
 }
 
-/// [`check_bus`], then [`Controller::start`]: nothing is written to a bus that is not the
-/// hand's.
+/// [`check_bus`], then [`Controller::start_found`] with the servos it found: nothing is
+/// written to a bus that is not the hand's, and the bus is asked once which servos it holds.
 pub fn start<'h, C: ClientHandle>(
     mut client: C,
     hand: &'h Hand,
@@ -367,8 +434,8 @@ pub fn start<'h, C: ClientHandle>(
     measured: &[Option<MeasuredSpool>],
     options: LoopOptions,
 ) -> Result<Controller<'h, C>, ControlError> {
-    check_bus(client.client_mut(), expected)?;
-    Controller::start(client, hand, measured, options)
+    let found = check_bus(client.client_mut(), expected)?;
+    Controller::start_found(client, hand, &found, measured, options)
 }
 
 /// What one servo is brought up to: current-based position control holding
@@ -588,7 +655,7 @@ mod tests {
     fn ids_and_what_answered_read_as_runs() {
         assert_eq!(id_ranges(&[5, 1, 2, 3, 7, 9, 10]), "1-3, 5, 7, 9-10");
         assert_eq!(id_ranges(&[]), "");
-        let f = |id, model_number| FoundServo { id, model_number };
+        let f = |id, model_number| FoundServo { id, model_number, firmware_version: None };
         let found = [f(1, Some(1220)), f(2, Some(1220)), f(3, Some(1200)), f(5, Some(1220)), f(6, Some(9))];
         assert_eq!(found_text(&found), "1-2 XC330-T288, 3 XL330-M288, 5 XC330-T288, 6 model number 9");
         assert_eq!(found_text(&[]), "none");

@@ -51,7 +51,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use crate::bus::Transport;
-use crate::control::bring_up::{self, ServoBringUp};
+use crate::control::bring_up::{self, FoundServo, ServoBringUp};
 use crate::control::check::{goal_current_caps, GoalCurrentCap};
 use crate::control::core::{current_for_tension_ma, tension_from_current_n, Command, ControlCore, Readings};
 use crate::control::fault::{Action, Fault, FaultKind, FaultPolicy, HardwareErrorStatus, SafeState};
@@ -67,7 +67,7 @@ use crate::dynamixel::control_table::{
     HARDWARE_ERROR_STATUS, HOMING_OFFSET, PRESENT_CURRENT, PRESENT_POSITION, PRESENT_TEMPERATURE,
     TEMPERATURE_LIMIT, TORQUE_ENABLE,
 };
-use crate::dynamixel::instructions::{PingReply, SyncReadData};
+use crate::dynamixel::instructions::SyncReadData;
 use crate::dynamixel::{Client, DriverError, ONE_SHOT_MARGIN_US};
 use crate::hand::Hand;
 use crate::solve::{self, SimultaneousMode};
@@ -448,22 +448,21 @@ fn check_start(
     Ok(watchdog_units as u8)
 }
 
-/// Every servo of the hand, pinged before any is touched (a missing one leaves the hand
-/// as it was), with its model; a servo with a latched hardware error refuses torque: it
-/// is reported and nothing is touched.
-fn find_servos<T: Transport>(
+/// Every servo of the hand as the start-up found it ([`bring_up`]: one broadcast ping,
+/// before any is touched; a missing one leaves the hand as it was), in tendon order, with
+/// its model; a servo with a latched hardware error refuses torque: it is reported and
+/// nothing is touched.
+fn hand_servos<T: Transport>(
     client: &mut Client<T>,
     hand: &Hand,
-) -> Result<Vec<(PingReply, Model)>, ControlError> {
-    let mut pings = Vec::with_capacity(hand.tendon_count());
-    for tendon in &hand.tendons {
-        let id = tendon.spool.servo_id;
-        pings.push(
-            client.ping(id).map_err(bus(format!("looking for the servo of tendon `{}`", tendon.name)))?,
-        );
-    }
+    found: Option<&[FoundServo]>,
+) -> Result<Vec<(FoundServo, Model)>, ControlError> {
+    let servos = match found {
+        Some(found) => bring_up::servos_of_hand(client, hand, found)?,
+        None => bring_up::find_hand_servos(client, hand)?,
+    };
     let mut faults = Vec::new();
-    for p in &pings {
+    for p in &servos {
         let status = client
             .read(p.id, HARDWARE_ERROR_STATUS)
             .map_err(bus(format!("reading servo {}'s hardware error status", p.id)))?;
@@ -475,7 +474,7 @@ fn find_servos<T: Transport>(
     if !faults.is_empty() {
         return Err(ControlError::HardwareErrorAtStart { faults });
     }
-    pings
+    servos
         .into_iter()
         .map(|p| {
             let number = p.model_number.unwrap_or(0);
@@ -509,11 +508,11 @@ struct TendonStart<'a> {
 /// right before its first command).
 fn set_up_servo<T: Transport>(
     client: &mut Client<T>,
-    (ping, model): (PingReply, Model),
+    (found, model): (FoundServo, Model),
     t: &TendonStart<'_>,
     options: &LoopOptions,
 ) -> Result<ServoStart, ControlError> {
-    let (id, tendon) = (ping.id, t.tendon);
+    let (id, tendon) = (found.id, t.tendon);
     let during = |what: &str| format!("setting up servo {id} (tendon `{}`): {what}", tendon.name);
     let step =
         |f: bring_up::BringUpFailed| ControlError::Bus { during: during(f.step.what()), source: f.source };
@@ -553,7 +552,7 @@ fn set_up_servo<T: Transport>(
         setup: ServoSetup {
             id,
             model,
-            firmware_version: ping.firmware_version,
+            firmware_version: found.firmware_version,
             current_limit_ma,
             goal_current_ma,
             temperature_limit_c: f64::from(temp_limit.value),
@@ -605,6 +604,7 @@ fn into_calibration_turns<T: Transport>(
 fn set_up<'h, T: Transport>(
     client: &mut Client<T>,
     hand: &'h Hand,
+    found: Option<&[FoundServo]>,
     measured: &[Option<MeasuredSpool>],
     options: LoopOptions,
     touched: &mut Option<Vec<SafeServo>>,
@@ -615,7 +615,7 @@ fn set_up<'h, T: Transport>(
     solve::tendon_lengths(hand, &hand.rest_pose(), &mut rest_lengths)?;
     // Only calibrated spools have turns to match.
     let path_ranges = if measured.iter().any(Option::is_some) { path_ranges_mm(hand)? } else { Vec::new() };
-    let found = find_servos(client, hand)?;
+    let found = hand_servos(client, hand, found)?;
     *touched = Some(
         found
             .iter()
@@ -929,12 +929,36 @@ struct RunState {
 }
 
 impl<'h, C: ClientHandle> Controller<'h, C> {
-    /// Sets up every servo the hand's tendons name and reads the starting state; the
-    /// controller then owns `client` (lend it as `&mut Client` to keep it whatever
-    /// happens). `measured[t]`: calibrated spool parameters of tendon `t`, if any.
+    /// Finds the hand's servos on the bus ([`bring_up::find_hand_servos`]), sets up every
+    /// servo the hand's tendons name and reads the starting state; the controller then
+    /// owns `client` (lend it as `&mut Client` to keep it whatever happens).
+    /// `measured[t]`: calibrated spool parameters of tendon `t`, if any.
     pub fn start(
+        client: C,
+        hand: &'h Hand,
+        measured: &[Option<MeasuredSpool>],
+        options: LoopOptions,
+    ) -> Result<Self, ControlError> {
+        Self::start_on(client, hand, None, measured, options)
+    }
+
+    /// [`Self::start`] on the servos a bus check found ([`bring_up::check_bus`]): the bus
+    /// is not asked again which servos it holds; a servo of the hand not among `found` is
+    /// refused before any is written.
+    pub fn start_found(
+        client: C,
+        hand: &'h Hand,
+        found: &[FoundServo],
+        measured: &[Option<MeasuredSpool>],
+        options: LoopOptions,
+    ) -> Result<Self, ControlError> {
+        Self::start_on(client, hand, Some(found), measured, options)
+    }
+
+    fn start_on(
         mut client: C,
         hand: &'h Hand,
+        found: Option<&[FoundServo]>,
         measured: &[Option<MeasuredSpool>],
         options: LoopOptions,
     ) -> Result<Self, ControlError> {
@@ -946,7 +970,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         let mut touched = None;
         // A panic in the set-up is caught as the run's is: the servos still go safe.
         let started = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            set_up(client.client_mut(), hand, measured, options, &mut touched)
+            set_up(client.client_mut(), hand, found, measured, options, &mut touched)
         }));
         // A start that fails once it has written to the servos leaves them in the safe
         // state, read back (a servo set up before the one that failed is torque-on).

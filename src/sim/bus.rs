@@ -84,6 +84,9 @@ pub struct SimBus {
     torques: Vec<f64>,
     due: Vec<TimedFault>,
     packets_heard: u64,
+    /// Packets decoded per instruction code: `[code][0]` addressed to one ID, `[code][1]`
+    /// broadcast.
+    heard_by_instruction: Box<[[u64; 2]; 256]>,
 }
 
 impl std::fmt::Debug for SimBus {
@@ -123,6 +126,7 @@ impl SimBus {
             torques: Vec::new(),
             due: Vec::new(),
             packets_heard: 0,
+            heard_by_instruction: Box::new([[0; 2]; 256]),
         }
     }
 
@@ -219,6 +223,12 @@ impl SimBus {
     /// Instruction packets the servos have decoded so far.
     pub fn packets_heard(&self) -> u64 {
         self.packets_heard
+    }
+
+    /// Instruction packets with code `instruction` the servos have decoded so far, sent to
+    /// one ID or, with `broadcast`, to all: what a host asked of the bus.
+    pub fn instructions_heard(&self, instruction: u8, broadcast: bool) -> u64 {
+        self.heard_by_instruction[usize::from(instruction)][usize::from(broadcast)]
     }
 
     /// Simulated time of the physics (may run ahead of [`Transport::now`] while an
@@ -429,10 +439,11 @@ impl SimBus {
         self.queue_reply(start);
     }
 
-    /// A whole `protocol` packet has arrived at `end_ns`: the physics catch up with it
-    /// and the servos listening for that protocol note it.
-    fn hear_packet(&mut self, protocol: Protocol, end_ns: u64) {
+    /// A whole `protocol` packet of `instruction` to `id` has arrived at `end_ns`: the
+    /// physics catch up with it and the servos listening for that protocol note it.
+    fn hear_packet(&mut self, protocol: Protocol, id: u8, instruction: u8, end_ns: u64) {
         self.packets_heard += 1;
+        self.heard_by_instruction[usize::from(instruction)][usize::from(id == BROADCAST_ID)] += 1;
         self.run_physics_until(end_ns);
         let baud = self.baud;
         for s in self.servos.iter_mut().filter(|s| s.listens(baud, protocol)) {
@@ -441,7 +452,7 @@ impl SimBus {
     }
 
     fn execute_packet(&mut self, id: u8, instruction: u8, params: &[u8], end_ns: u64) {
-        self.hear_packet(V2, end_ns);
+        self.hear_packet(V2, id, instruction, end_ns);
         let request = DeviceRequest::decode(instruction, params);
         if id == BROADCAST_ID {
             if let Ok(request) = request {

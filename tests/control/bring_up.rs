@@ -1,17 +1,22 @@
 //! Before anything is written, the bus must be the hand's (`control::bring_up`), on the
 //! in-process simulated bus: the one-finger rig's hand on the five-finger hand's bus, a
 //! servo of another model than the firmware config or the calibration says, a servo
-//! missing; and nothing is written to a bus that is refused.
+//! missing; nothing is written to a bus that is refused; and the start-up asks the bus once
+//! which servos it holds.
 
 use crate::support::paths::repo_path;
 
+use tendon::bus::Transport;
 use tendon::calib::select::{self, SelectOptions};
 use tendon::config::ServoConfigFile;
 use tendon::control::bring_up::{self, BusExpectation, BusMismatch, ConfigMismatch, ModelSource};
-use tendon::control::run::LoopOptions;
+use tendon::control::run::{Controller, LoopOptions};
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::regs as address;
 use tendon::dynamixel::control_table::Model;
+use tendon::dynamixel::instructions::{
+    Acknowledged, BulkWrite, Instruction, Ping, RegWrite, SyncWrite, Write,
+};
 use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
 use tendon::sim::{Scenario, SimBus};
@@ -33,7 +38,7 @@ fn client(bus: SimBus) -> Client<SimBus> {
 }
 
 /// `ids`, all XC330-T288 at 1 Mbit/s, return delay 0.
-fn bare_bus(ids: std::ops::RangeInclusive<u8>) -> SimBus {
+fn bare_bus(ids: impl IntoIterator<Item = u8> + Clone) -> SimBus {
     let mut bus = SimBus::with_servos(1_000_000, Model::Xc330T288, ids.clone()).unwrap();
     for id in ids {
         bus.servo_mut(id).unwrap().configure("return_delay_time", 0).unwrap();
@@ -200,4 +205,78 @@ fn a_servo_the_firmware_config_lists_beside_the_hands_may_answer() {
     );
     let mut c = client(bare_bus(1..=6));
     assert_eq!(bring_up::check_bus(&mut c, &expected).unwrap().len(), 6);
+}
+
+/// Pings the servos heard: (broadcast, addressed to one servo).
+fn pings_heard(c: &Client<SimBus>) -> (u64, u64) {
+    let bus = c.transport();
+    (bus.instructions_heard(Ping::CODE, true), bus.instructions_heard(Ping::CODE, false))
+}
+
+/// Every instruction that writes a control table the servos heard, broadcast or not.
+fn writes_heard(c: &Client<SimBus>) -> u64 {
+    let codes = [
+        <Write<'_> as Acknowledged>::CODE,
+        <RegWrite<'_> as Acknowledged>::CODE,
+        <SyncWrite<'_, &[u8]> as Instruction>::CODE,
+        <BulkWrite<'_> as Instruction>::CODE,
+    ];
+    codes
+        .iter()
+        .map(|&code| {
+            c.transport().instructions_heard(code, true) + c.transport().instructions_heard(code, false)
+        })
+        .sum()
+}
+
+/// A start on a bus with no hand behind it: the tendons read slack, which is not checked.
+fn bare_start_options() -> LoopOptions {
+    LoopOptions { expect_taut: false, ..LoopOptions::default() }
+}
+
+#[test]
+fn the_start_asks_the_bus_once_which_servos_it_holds() {
+    let finger = hand("test-finger");
+    let measured = vec![None; finger.tendon_count()];
+    // Started alone: one broadcast ping finds the hand's servos, none is pinged again.
+    let mut c = client(bare_bus(1..=5));
+    let controller = Controller::start(&mut c, &finger, &measured, bare_start_options()).unwrap();
+    let in_tendon_order: Vec<u8> = finger.tendons.iter().map(|t| t.spool.servo_id).collect();
+    assert_eq!(controller.servos().iter().map(|s| s.id).collect::<Vec<_>>(), in_tendon_order);
+    drop(controller);
+    assert_eq!(pings_heard(&c), (1, 0));
+    // After the bus check: the check's broadcast ping is the start's too.
+    let (cfg, path) = config("test-finger");
+    let expected = BusExpectation::for_hand(&finger, Some((&cfg, &path)), &[None; 5]).unwrap();
+    let mut c = client(bare_bus(1..=5));
+    let controller = bring_up::start(&mut c, &finger, &expected, &measured, bare_start_options()).unwrap();
+    let firmware: Vec<Option<u8>> = controller.servos().iter().map(|s| s.firmware_version).collect();
+    assert!(firmware.iter().all(Option::is_some), "{firmware:?}");
+    drop(controller);
+    assert_eq!(pings_heard(&c), (1, 0));
+}
+
+#[test]
+fn a_servo_missing_at_the_start_is_named_with_its_port_before_anything_is_written() {
+    let finger = hand("test-finger");
+    let measured = vec![None; finger.tendon_count()];
+    let mut c = client(bare_bus([1, 2, 3, 5]));
+    let e = Controller::start(&mut c, &finger, &measured, bare_start_options()).err().unwrap();
+    let text = e.to_string();
+    let ControlError::WrongBus(wrong) = e else { panic!("{text}") };
+    let tendon = finger.tendons.iter().find(|t| t.spool.servo_id == 4).unwrap().name.clone();
+    assert_eq!(wrong.problems, [BusMismatch::Missing { id: 4, tendon }]);
+    assert_eq!(wrong.port, c.transport().name());
+    assert!(text.contains("servo 4 (tendon `") && text.contains(&format!("on {} at", wrong.port)), "{text}");
+    // The broadcast missed it, so it was asked alone (each try of the driver's); nothing
+    // was written.
+    assert_eq!(pings_heard(&c), (1, u64::from(c.config().read_retries) + 1));
+    assert_eq!(writes_heard(&c), 0);
+    // Started on a list a check found without it: refused the same way, the bus not asked.
+    let found = bring_up::find_hand_servos(&mut client(bare_bus(1..=5)), &finger).unwrap();
+    let mut c = client(bare_bus(1..=5));
+    let e =
+        Controller::start_found(&mut c, &finger, &found[..3], &measured, bare_start_options()).err().unwrap();
+    assert!(matches!(&e, ControlError::WrongBus(w) if w.problems.len() == 2), "{e}");
+    assert_eq!((pings_heard(&c), writes_heard(&c)), ((0, 0), 0));
 }

@@ -6,13 +6,14 @@ use crate::support::paths::repo_path;
 use crate::support::true_spools::true_spool;
 
 use tendon::bus::Transport;
+use tendon::control::bring_up::BusMismatch;
 use tendon::control::fault::FaultKind;
 use tendon::control::run::{self, Controller, CycleView, LoopOptions};
 use tendon::control::trajectory::Trajectory;
 use tendon::control::ControlError;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::status::HardwareErrorStatus;
-use tendon::dynamixel::{Client, ClientConfig, DriverError};
+use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
 use tendon::sim::faults::{Fault, FaultInjector};
 use tendon::sim::{Scenario, SimBus};
@@ -361,7 +362,8 @@ fn a_servo_that_never_answers_stops_the_start_before_anything_is_sent() {
     let (bus, measured) = fault_bus(|f| matches!(f, Fault::NoReply { .. }), false);
     let (result, mut bus) = hold_finger(bus, &measured, 1.0);
     let err = result.expect_err("the start is refused");
-    assert!(matches!(&err, ControlError::Bus { source: DriverError::NoReply { id: 4, .. }, .. }), "{err}");
+    let ControlError::WrongBus(wrong) = &err else { panic!("{err}") };
+    assert!(matches!(&wrong.problems[..], [BusMismatch::Missing { id: 4, .. }]), "{err}");
     for id in [1u8, 2, 3, 5] {
         assert_eq!(bus.servo_mut(id).unwrap().register_value("torque_enable"), Some(0), "servo {id}");
     }

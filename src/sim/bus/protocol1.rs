@@ -132,7 +132,7 @@ impl SimBus {
     }
 
     fn execute_packet1(&mut self, id: u8, instruction: u8, params: &[u8], end_ns: u64) {
-        self.hear_packet(V1, end_ns);
+        self.hear_packet(V1, id, instruction, end_ns);
         let request = device1::decode(instruction, params);
         if id == BROADCAST_ID {
             if let Ok(request) = request {
