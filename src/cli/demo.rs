@@ -3,27 +3,41 @@
 //! true spool parameters) types "hello world" through the real control loop, each key with
 //! the nearest finger that reaches it, the wrist moving for keys no finger reaches from
 //! home; prints per key the finger, the reach error, whether the wrist moved and the time,
-//! and writes an animated SVG of the hand (estimated from the spools) to `out/`.
+//! and writes an animated SVG of the hand (estimated from the spools) to `out/`. The spools
+//! are the shipped calibration's (`calib/<hand>.ron`, what `tendon calibrate` measured on
+//! that simulator), as a user's run would take them; the plant's truth stays hidden.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+use tendon::calib::file::CalibFile;
+use tendon::calib::select::{self, SelectOptions};
 use tendon::control::keyboard::{Assignment, KeyboardLayout, StrokeTiming};
 use tendon::control::run::{Controller, CycleView, LoopOptions};
 use tendon::control::typing;
-use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
 use tendon::render::{animated_document, Layout};
-use tendon::sim::tendon_plant::TendonPlant;
 use tendon::sim::Scenario;
-use tendon::spool::{MeasuredSpool, Winding};
 
-const HAND: &str = include_str!("../../hands/robot-hand.ron");
-const SCENARIO: &str = include_str!("../../sim/robot-hand.ron");
-const WRIST_HAND: &str = include_str!("../../hands/robot-hand-wrist.ron");
-const WRIST_SCENARIO: &str = include_str!("../../sim/robot-hand-wrist.ron");
+/// One shipped hand the demo types with: its files, built in.
+struct DemoFiles {
+    hand: &'static str,
+    scenario: (&'static str, &'static str),
+    calib: (&'static str, &'static str),
+}
+
+const ROBOT_HAND: DemoFiles = DemoFiles {
+    hand: include_str!("../../hands/robot-hand.ron"),
+    scenario: (include_str!("../../sim/robot-hand.ron"), "sim/robot-hand.ron"),
+    calib: (include_str!("../../calib/robot-hand.ron"), "calib/robot-hand.ron"),
+};
+const ROBOT_HAND_WRIST: DemoFiles = DemoFiles {
+    hand: include_str!("../../hands/robot-hand-wrist.ron"),
+    scenario: (include_str!("../../sim/robot-hand-wrist.ron"), "sim/robot-hand-wrist.ron"),
+    calib: (include_str!("../../calib/robot-hand-wrist.ron"), "calib/robot-hand-wrist.ron"),
+};
 const LAYOUT: &str = include_str!("../../keyboards/qwerty.ron");
 
 #[derive(Debug, clap::Args)]
@@ -52,33 +66,23 @@ pub enum DemoHand {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let wall = std::time::Instant::now();
-    let (hand_text, scenario_text, scenario_name) = match args.hand {
-        DemoHand::RobotHand => (HAND, SCENARIO, "sim/robot-hand.ron"),
-        DemoHand::RobotHandWrist => (WRIST_HAND, WRIST_SCENARIO, "sim/robot-hand-wrist.ron"),
+    let files = match args.hand {
+        DemoHand::RobotHand => ROBOT_HAND,
+        DemoHand::RobotHandWrist => ROBOT_HAND_WRIST,
     };
-    let hand = Hand::from_ron_str(hand_text)?;
+    let hand = Hand::from_ron_str(files.hand)?;
     let layout = KeyboardLayout::from_ron_str(LAYOUT, "keyboards/qwerty.ron")?;
-    let mut scenario = Scenario::parse(scenario_text, scenario_name)?;
-    // The hand is put at its reference pose before the start, every tendon just taut, and
-    // its spools are calibrated: the spool parameters a calibration finds (zero offset,
-    // radius, winding) stand in here from the plant's truth. Uncalibrated, the hand file's
-    // nominal radii are a few per cent off, and on tendons this stiff that is newtons of
-    // pretension error: the slack check stops the hand. The true tendon stiffness and slack
-    // stay hidden from the controller.
-    let plant = TendonPlant::for_scenario_with_hand(&scenario, &hand)?;
-    let mut measured = vec![None; hand.tendon_count()];
-    for t in plant.tendons() {
-        if let Some(spec) = scenario.servos.iter_mut().find(|s| s.id == t.servo_id) {
-            spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
-        }
-        if let Some(i) = hand.tendon_index(&t.name) {
-            measured[i] = Some(MeasuredSpool {
-                zero_offset_ticks: t.taut_ticks().round() as i32,
-                radius_mm: t.radius_mm,
-                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
-            });
-        }
-    }
+    let scenario = Scenario::parse(files.scenario.0, files.scenario.1)?;
+    // The simulator powers the spools on a few mm of string short of taut, as a rig is
+    // left; the calibration measured on it puts each reading in its frame of turns and
+    // gives the zero offsets, radii and windings (uncalibrated, the hand file's nominal
+    // radii are a few per cent off, and on tendons this stiff that is newtons of
+    // pretension error: the slack check stops the hand).
+    let calib_path = Path::new(files.calib.1);
+    let calib = CalibFile::parse(files.calib.0, calib_path)?;
+    let spools = select::for_hand(&calib, calib_path, &hand, &SelectOptions::default())?;
+    let measured = spools.measured;
+    eprintln!("calibration: {} (what `tendon calibrate` measured on this simulator)", calib_path.display());
     let bus = scenario.build_bus_with_hand(&hand)?;
     let mut client = Client::with_config(
         bus,

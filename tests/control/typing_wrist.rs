@@ -1,11 +1,12 @@
 //! The typing hand with a wrist: the robot hand on a two-axis wrist (hands/robot-hand-wrist.ron,
 //! sim/robot-hand-wrist.ron) reaches keys no finger reaches from the home wrist pose, and the
-//! demo's path (reach-aware assignment, the wrist hand, the control loop on the simulator)
-//! presses every key of "hello world".
+//! demo's path (reach-aware assignment, the wrist hand, the shipped calibration, the control
+//! loop on the simulator) presses every key of "hello world".
 
 use crate::rig::{assert_pressed, powered_at_taut};
 use crate::support::paths::repo_path;
 
+use tendon::calib::select::{self, SelectOptions};
 use tendon::control::keyboard::{Assignment, Digit, KeyboardLayout, SkipReason, StrokeTiming};
 use tendon::control::run::{Controller, CycleView, LoopOptions};
 use tendon::control::typing;
@@ -120,9 +121,16 @@ fn the_demo_path_types_every_character_of_hello_world_on_the_simulator() {
         plan.strokes.iter().filter(|s| typing::stroke_uses_wrist(&hand, s)).map(|s| s.ch).collect();
     assert!(uses_wrist.contains(&'o') && !uses_wrist.contains(&'h'), "{uses_wrist:?}");
 
-    let (bus, measured) = wrist_hand_plant(&hand);
+    // As the demo runs: the scenario as shipped (its spools powered on short of taut) and
+    // the calibration `tendon calibrate` measured on it; the plant's truth only judges.
+    let scenario = Scenario::load(&repo_path("sim/robot-hand-wrist.ron")).unwrap();
+    let calib_path = repo_path("calib/robot-hand-wrist.ron");
+    let file = tendon::calib::file::load(&calib_path).unwrap();
+    let measured = select::for_hand(&file, &calib_path, &hand, &SelectOptions::default()).unwrap().measured;
+    let truth = std::rc::Rc::new(std::cell::RefCell::new(vec![0.0; hand.joint_count()]));
+    let tap = TruthTap { bus: scenario.build_bus_with_hand(&hand).unwrap(), truth_rad: truth.clone() };
     let mut client = Client::with_config(
-        bus,
+        tap,
         ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
     );
     let options = LoopOptions { settle_s: 0.2, ..LoopOptions::default() };
@@ -130,11 +138,11 @@ fn the_demo_path_types_every_character_of_hello_world_on_the_simulator() {
     let lead_in = 0.8;
     let (trajectory, _) = typing::typing_trajectory(&hand, &plan, c.estimate_rad(), lead_in).unwrap();
     let press_at: Vec<f64> = plan.strokes.iter().map(|s| lead_in + s.pressed_at_s).collect();
-    let mut at_press: Vec<Option<Vec<f64>>> = vec![None; press_at.len()];
+    let mut at_press: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; press_at.len()];
     c.run(&trajectory, &mut |v: &CycleView<'_>| {
         for (k, &t) in press_at.iter().enumerate() {
             if at_press[k].is_none() && v.trajectory_s >= t {
-                at_press[k] = Some(v.estimated_rad.to_vec());
+                at_press[k] = Some((v.estimated_rad.to_vec(), truth.borrow().clone()));
             }
         }
         Ok(())
@@ -143,15 +151,29 @@ fn the_demo_path_types_every_character_of_hello_world_on_the_simulator() {
     let chains = typing::digit_chains(&hand);
     let w = hand.chain_joints(hand.wrist.unwrap());
     for (k, s) in plan.strokes.iter().enumerate() {
-        let q = at_press[k].as_ref().expect("the estimate at the press");
+        let (est, tru) = at_press[k].as_ref().expect("a cycle at the press");
         let chain = chains[s.digit.index()].unwrap();
-        let tip =
-            typing::forearm_from_hand(&hand, q).transform_point3(solve::fingertip(&hand, chain, q).unwrap());
+        let tip_at = |q: &[f64]| {
+            typing::forearm_from_hand(&hand, q).transform_point3(solve::fingertip(&hand, chain, q).unwrap())
+        };
         let key = layout.key(&s.key).unwrap();
-        // Pressed (as estimated from the spools), the keys the wrist moved for too.
-        assert_pressed(s.ch, tip, key);
+        eprintln!(
+            "{:?}: fingertip miss at the press {:.2} mm estimated, {:.2} mm true",
+            s.ch,
+            (tip_at(est) - s.pressed_mm).length(),
+            (tip_at(tru) - s.pressed_mm).length()
+        );
+        // Pressed, as estimated from the calibrated spools and truly, the keys the wrist
+        // moved for too.
+        assert_pressed(s.ch, tip_at(est), key);
+        assert_pressed(s.ch, tip_at(tru), key);
         if s.ch == 'o' {
-            assert!(q[w.clone()].iter().any(|a| a.abs() > 0.02), "{:?}: wrist at {:?}", s.ch, &q[w.clone()]);
+            assert!(
+                tru[w.clone()].iter().any(|a| a.abs() > 0.02),
+                "{:?}: wrist at {:?}",
+                s.ch,
+                &tru[w.clone()]
+            );
         }
     }
 }
