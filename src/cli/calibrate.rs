@@ -14,18 +14,14 @@ use tendon::calib::procedure::{
 use tendon::calib::select::{self, Selection};
 use tendon::calib::{CalibError, CalibStatus, Recorded, SaveOptions};
 use tendon::dynamixel::ClientConfig;
-use tendon::hand::Hand;
 
-use super::common::FirmwareConfigArg;
-use super::{exit, BusOptions};
+use super::common::{FirmwareConfigArg, HandOnBusArgs};
+use super::exit;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Hand description (RON).
-    #[arg(long)]
-    pub hand: PathBuf,
     #[command(flatten)]
-    pub bus: BusOptions,
+    pub on: HandOnBusArgs,
     /// Calibrate only these tendons (repeat); default: all.
     #[arg(long = "tendon")]
     pub tendons: Vec<String>,
@@ -43,14 +39,13 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let hand = Hand::load(&args.hand).with_context(|| format!("hand {}", args.hand.display()))?;
-    args.bus.check()?;
+    let hand = args.on.load()?;
     let out = args.out.clone().unwrap_or_else(|| select::default_path(&hand));
     let stop = tendon::control::interrupt::install();
     // The spools are about to be measured: only the firmware config says what models they are.
     let expected = args.firmware.bus_expectation(&hand, &Selection::nominal(&hand))?;
     let mut client = super::connect::open_client(
-        &args.bus,
+        &args.on.bus,
         ClientConfig { margin_us: 50_000, ..ClientConfig::default() },
     )?;
     tendon::control::bring_up::check_bus(&mut client, &expected)?;
@@ -58,7 +53,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         tendons: args.tendons.clone(),
         out: Some(out.clone()),
         save: SaveOptions { overwrite_corrupt: args.overwrite_corrupt, ..SaveOptions::default() },
-        measured_over: select::measured_over(&args.bus.port),
+        measured_over: select::measured_over(&args.on.bus.port),
         stop: Some(stop),
         ..CalibrateOptions::default()
     };

@@ -1,8 +1,8 @@
 //! What several subcommands share that is neither the loop ([`super::drive`]) nor the bus
-//! ([`super::connect`]): loading a hand, parsing `name=value` lists and vectors, writing to
+//! ([`super::connect`]): the hand file, parsing `name=value` lists and vectors, writing to
 //! standard output, the hand's firmware config.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::Context;
 use glam::DVec3;
@@ -11,9 +11,39 @@ use tendon::config::ServoConfigFile;
 use tendon::control::bring_up::BusExpectation;
 use tendon::hand::Hand;
 
-/// The hand file at `path`.
-pub fn load_hand(path: &Path) -> anyhow::Result<Hand> {
-    Hand::load(path).with_context(|| format!("loading {}", path.display()))
+use super::BusOptions;
+
+/// `--hand`, for every subcommand that works on a hand.
+#[derive(Debug, Clone, clap::Args)]
+pub struct HandArg {
+    /// The hand description (RON).
+    #[arg(long = "hand", id = "hand", value_name = "HAND")]
+    pub path: PathBuf,
+}
+
+impl HandArg {
+    /// The hand file, loaded.
+    pub fn load(&self) -> anyhow::Result<Hand> {
+        Hand::load(&self.path).with_context(|| format!("loading {}", self.path.display()))
+    }
+}
+
+/// `--hand` and the bus it is on, for the commands that drive a hand over a port.
+#[derive(Debug, Clone, clap::Args)]
+pub struct HandOnBusArgs {
+    #[command(flatten)]
+    pub hand: HandArg,
+    #[command(flatten)]
+    pub bus: BusOptions,
+}
+
+impl HandOnBusArgs {
+    /// The hand, loaded, and the bus options checked: before the port is opened.
+    pub fn load(&self) -> anyhow::Result<Hand> {
+        let hand = self.hand.load()?;
+        self.bus.check()?;
+        Ok(hand)
+    }
 }
 
 /// `name=value`.

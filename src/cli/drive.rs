@@ -1,6 +1,6 @@
 //! What `move` and `type` share: the options of the control loop, the choice of spools, and
 //! the one place the controller is started and run on the bus ([`drive`]), with the end of
-//! the run (the safe state, the report, the exit status).
+//! the run (the safe state, the report, the exit status; [`stopped`] ends `demo`'s too).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -303,8 +303,7 @@ mod tests {
     use tendon::calib::MeasuredOver;
 
     use super::*;
-    use crate::cli::r#move::tests::parse;
-    use crate::cli::test_support::shipped_hand;
+    use crate::cli::test_support::{parse_move_fist as parse, shipped_hand};
 
     #[test]
     fn the_calibration_defaults_to_the_hands_file_in_calib() {

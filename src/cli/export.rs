@@ -5,6 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use super::common::HandArg;
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(subcommand)]
@@ -20,9 +22,8 @@ pub enum Format {
 
 #[derive(Debug, clap::Args)]
 pub struct MjcfArgs {
-    /// The hand description (RON).
-    #[arg(long)]
-    pub hand: PathBuf,
+    #[command(flatten)]
+    pub hand: HandArg,
     /// Where to write the model; standard output when absent.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
@@ -31,7 +32,7 @@ pub struct MjcfArgs {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     match args.format {
         Format::Mjcf(a) => {
-            let hand = super::common::load_hand(&a.hand)?;
+            let hand = a.hand.load()?;
             let xml = tendon::export::mjcf(&hand);
             match &a.output {
                 Some(path) => {
@@ -61,7 +62,7 @@ mod tests {
                 .unwrap();
         let Command::Export(args) = cli.command else { panic!("not export") };
         let super::Format::Mjcf(a) = args.format;
-        assert_eq!(a.hand.to_str(), Some("hands/human.ron"));
+        assert_eq!(a.hand.path.to_str(), Some("hands/human.ron"));
         assert_eq!(a.output.as_deref().and_then(|p| p.to_str()), Some("h.xml"));
         assert!(Cli::try_parse_from(["tendon", "export", "mjcf"]).is_err(), "--hand is required");
         assert!(Cli::try_parse_from(["tendon", "export", "urdf", "--hand", "x"]).is_err());

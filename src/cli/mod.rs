@@ -146,6 +146,19 @@ pub(crate) mod test_support {
     pub(crate) use super::{Cli, Command};
     pub(crate) use clap::Parser;
 
+    /// `tendon move --hand h.ron --port p` and `extra`, parsed.
+    pub(crate) fn parse_move(extra: &[&str]) -> Result<super::r#move::Args, clap::Error> {
+        let mut argv = vec!["tendon", "move", "--hand", "h.ron", "--port", "p"];
+        argv.extend_from_slice(extra);
+        let Command::Move(args) = Cli::try_parse_from(argv)?.command else { panic!("not a move") };
+        Ok(args)
+    }
+
+    /// `tendon move --hand h.ron --port p --pose fist` and `extra`, parsed.
+    pub(crate) fn parse_move_fist(extra: &[&str]) -> Result<super::r#move::Args, clap::Error> {
+        parse_move(&[&["--pose", "fist"], extra].concat())
+    }
+
     /// `hands/<name>.ron`.
     pub(crate) fn shipped_hand(name: &str) -> tendon::hand::Hand {
         tendon::hand::Hand::load(format!("{}/hands/{name}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap()
@@ -159,7 +172,7 @@ mod tests {
 
     #[test]
     fn move_type_and_demo_parse() {
-        use r#move::tests::parse_move;
+        use super::test_support::parse_move;
         let m = parse_move(&[
             "--pose",
             "fist",
@@ -175,7 +188,7 @@ mod tests {
             "c.ron",
         ])
         .unwrap();
-        assert!(m.target.pose.as_deref() == Some("fist") && m.bus.baud == 3_000_000);
+        assert!(m.target.pose.as_deref() == Some("fist") && m.on.bus.baud == 3_000_000);
         assert_eq!((m.loop_args.duration, m.loop_args.rate), (2.0, 500.0));
         let m = parse_move(&["--fingertip", "index=1,2,3"]).unwrap();
         assert_eq!(m.target.fingertip.as_ref().map(|f| f.0.as_str()), Some("index"));

@@ -1,7 +1,6 @@
 //! `tendon move`: one move of the hand on the bus (a named pose, joint angles, a fingertip
 //! target or raw tendon lengths), the loop timing at the end, non-zero exit on a fault.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
@@ -10,17 +9,14 @@ use tendon::control::check::check_tolerance_deg;
 use tendon::control::target::{fingertip_targets, worst_joint};
 use tendon::hand::Hand;
 
-use super::common::{load_hand, pairs, parse_assignment, parse_fingertip};
+use super::common::{pairs, parse_assignment, parse_fingertip, HandOnBusArgs};
 use super::drive::{drive, LoopArgs};
-use super::{exit, BusOptions};
+use super::exit;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The hand description (RON).
-    #[arg(long)]
-    pub hand: PathBuf,
     #[command(flatten)]
-    pub bus: BusOptions,
+    pub on: HandOnBusArgs,
     #[command(flatten)]
     pub target: TargetArgs,
     #[command(flatten)]
@@ -75,9 +71,8 @@ fn target(hand: &Hand, t: &TargetArgs) -> anyhow::Result<Vec<f64>> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let hand = load_hand(&args.hand)?;
     // Every argument is checked before the port is opened.
-    args.bus.check()?;
+    let hand = args.on.load()?;
     args.loop_args.check(&hand)?;
     check_tolerance_deg(args.tolerance_deg).context("--tolerance-deg")?;
     let target = target(&hand, &args.target)?;
@@ -89,7 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         Ok(trajectory)
     };
-    drive(&hand, &args.bus, &args.loop_args, plan, |r, trajectory| {
+    drive(&hand, &args.on.bus, &args.loop_args, plan, |r, trajectory| {
         reached(&hand, &r.estimated_rad, trajectory.end_rad(), args.tolerance_deg)
     })
 }
@@ -115,22 +110,9 @@ fn reached(hand: &Hand, estimate_rad: &[f64], target_rad: &[f64], tolerance_deg:
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
     use crate::cli::test_support::*;
-
-    /// `tendon move --hand h.ron --port p` and `extra`, parsed.
-    pub(crate) fn parse_move(extra: &[&str]) -> Result<Args, clap::Error> {
-        let mut argv = vec!["tendon", "move", "--hand", "h.ron", "--port", "p"];
-        argv.extend_from_slice(extra);
-        let Command::Move(args) = Cli::try_parse_from(argv)?.command else { panic!("not a move") };
-        Ok(args)
-    }
-
-    /// `tendon move --hand h.ron --port p --pose fist` and `extra`, parsed.
-    pub(crate) fn parse(extra: &[&str]) -> Result<Args, clap::Error> {
-        parse_move(&[&["--pose", "fist"], extra].concat())
-    }
 
     #[test]
     fn a_move_short_of_its_target_exits_as_not_reached() {
@@ -161,6 +143,6 @@ pub(crate) mod tests {
 
     #[test]
     fn the_tolerance_parses() {
-        assert_eq!(parse(&["--tolerance-deg", "0.5"]).unwrap().tolerance_deg, 0.5);
+        assert_eq!(parse_move_fist(&["--tolerance-deg", "0.5"]).unwrap().tolerance_deg, 0.5);
     }
 }

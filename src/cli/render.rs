@@ -7,13 +7,12 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use tendon::render::{document, Layout};
 
-use super::common::{load_hand, pairs, parse_assignment};
+use super::common::{pairs, parse_assignment, HandArg};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The hand description (RON).
-    #[arg(long)]
-    pub hand: PathBuf,
+    #[command(flatten)]
+    pub hand: HandArg,
     /// Joint angles in degrees, `chain.joint=deg` separated by commas; unnamed joints stay at
     /// rest (or at the `--pose`).
     #[arg(long, value_delimiter = ',', value_parser = parse_assignment)]
@@ -33,7 +32,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if !(args.px_per_mm.is_finite() && args.px_per_mm > 0.0) {
         bail!("--px-per-mm must be positive, got {}", args.px_per_mm);
     }
-    let hand = load_hand(&args.hand)?;
+    let hand = args.hand.load()?;
     // Named joints override the pose; couplings and limits are checked again.
     let q = hand.pose_from_degrees_on(args.pose.as_deref(), &pairs(&args.joints))?;
     let layout = Layout::for_hand(&hand, args.px_per_mm);

@@ -3,7 +3,6 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::bail;
@@ -12,7 +11,7 @@ use serde::Serialize;
 use tendon::hand::Hand;
 use tendon::solve::{self, Equilibrium, Forward, SimultaneousMode, SimultaneousOptions, SolveError};
 
-use super::common::{emit, load_hand as load, pairs, parse_assignment, parse_vec3};
+use super::common::{emit, pairs, parse_assignment, parse_vec3, HandArg};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -32,9 +31,8 @@ pub enum What {
 
 #[derive(Debug, clap::Args)]
 pub struct LengthsArgs {
-    /// The hand description (RON).
-    #[arg(long)]
-    pub hand: PathBuf,
+    #[command(flatten)]
+    pub hand: HandArg,
     /// Joint angles in degrees, `chain.joint=deg` separated by commas; unnamed joints stay at
     /// rest, coupled followers follow their leader.
     #[arg(long, value_delimiter = ',', value_parser = parse_assignment)]
@@ -65,9 +63,8 @@ impl Mode {
 
 #[derive(Debug, clap::Args)]
 pub struct JointsArgs {
-    /// The hand description (RON).
-    #[arg(long)]
-    pub hand: PathBuf,
+    #[command(flatten)]
+    pub hand: HandArg,
     /// Tendon lengths in mm, `tendon=mm` separated by commas. An unnamed tendon is paid out
     /// to its maximum length in simultaneous mode and keeps its length at rest in exact mode.
     #[arg(long, value_delimiter = ',', value_parser = parse_assignment, required = true)]
@@ -81,9 +78,8 @@ pub struct JointsArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct ReachArgs {
-    /// The hand description (RON).
-    #[arg(long)]
-    pub hand: PathBuf,
+    #[command(flatten)]
+    pub hand: HandArg,
     /// The finger (chain) whose tip should reach the target.
     #[arg(long)]
     pub finger: String,
@@ -200,7 +196,7 @@ struct ReachJson {
 }
 
 fn lengths(a: LengthsArgs) -> anyhow::Result<ExitCode> {
-    let hand = load(&a.hand)?;
+    let hand = a.hand.load()?;
     let q = pose(&hand, &a.joints)?;
     let mut f = Forward::new(&hand);
     solve::forward(&hand, &q, &mut f)?;
@@ -285,7 +281,7 @@ fn joint_table(hand: &Hand, q: &[f64]) -> String {
 }
 
 fn joints(a: JointsArgs) -> anyhow::Result<ExitCode> {
-    let hand = load(&a.hand)?;
+    let hand = a.hand.load()?;
     let given = solve::commanded_lengths(&hand, &a.lengths)?;
     match a.mode {
         Mode::Puppet => puppet(&hand, &a, &given),
@@ -423,7 +419,7 @@ fn simultaneous(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::R
 }
 
 fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
-    let hand = load(&a.hand)?;
+    let hand = a.hand.load()?;
     let chain = hand.chain_named(&a.finger)?;
     let mut target = solve::ReachTarget::position(a.target);
     if let Some(d) = a.direction {

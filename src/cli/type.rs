@@ -10,7 +10,7 @@ use tendon::control::keyboard::{Assignment, KeyboardLayout, Side, StrokeTiming, 
 use tendon::control::typing;
 use tendon::hand::Hand;
 
-use super::common::load_hand;
+use super::common::HandArg;
 use super::drive::{drive, LoopArgs};
 use super::{exit, BusOptions};
 
@@ -18,9 +18,8 @@ use super::{exit, BusOptions};
 pub struct Args {
     /// The text to type.
     pub text: String,
-    /// The hand description (RON).
-    #[arg(long)]
-    pub hand: PathBuf,
+    #[command(flatten)]
+    pub hand: HandArg,
     /// Serial port of the bus; without it the plan is printed and nothing moves.
     #[arg(long)]
     pub port: Option<String>,
@@ -71,7 +70,7 @@ pub fn print_plan(hand: &Hand, plan: &TypingPlan) {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let hand = load_hand(&args.hand)?;
+    let hand = args.hand.load()?;
     // Every argument is checked before anything is planned or the port opened.
     let bus = args.port.as_ref().map(|port| BusOptions { port: port.clone(), baud: args.baud, protocol: 2 });
     if let Some(bus) = &bus {
