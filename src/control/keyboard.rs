@@ -977,18 +977,19 @@ mod tests {
         }
     }
 
+    /// `text` planned on QWERTY by `assignment` with [`little_misses_the_top_row`].
+    fn top_row_plan(text: &str, assignment: Assignment) -> TypingPlan {
+        let reach = little_misses_the_top_row;
+        plan_typing_within_reach(&qwerty(), text, assignment, &StrokeTiming::default(), &reach, 0.5).unwrap()
+    }
+
     #[test]
     fn within_reach_gives_a_key_to_the_nearest_finger_that_reaches_it_and_reports_the_rest() {
         let k = qwerty();
-        let timing = StrokeTiming::default();
-        let reach = little_misses_the_top_row;
-        let nearest =
-            plan_typing_within_reach(&k, "ojop", Assignment::OneHandByPosition, &timing, &reach, 0.5)
-                .unwrap();
+        let nearest = top_row_plan("ojop", Assignment::OneHandByPosition);
         let typed: String = nearest.strokes.iter().map(|s| s.ch).collect();
         assert_eq!(typed, "j");
-        let p = plan_typing_within_reach(&k, "ojop", Assignment::OneHandWithinReach, &timing, &reach, 0.5)
-            .unwrap();
+        let p = top_row_plan("ojop", Assignment::OneHandWithinReach);
         let typed: Vec<(char, Digit)> = p.strokes.iter().map(|s| (s.ch, s.digit)).collect();
         assert_eq!(typed, [('o', Digit::Ring), ('j', Digit::Little), ('o', Digit::Ring)]);
         assert!(p.strokes.iter().all(|s| s.reach_error_mm == Some(0.0)));
@@ -1009,10 +1010,7 @@ mod tests {
     fn the_summary_counts_the_keys_typed_and_says_why_the_rest_are_not_and_what_to_try() {
         let k = qwerty();
         let timing = StrokeTiming::default();
-        let reach = little_misses_the_top_row;
-        let nearest =
-            plan_typing_within_reach(&k, "ojopé", Assignment::OneHandByPosition, &timing, &reach, 0.5)
-                .unwrap();
+        let nearest = top_row_plan("ojopé", Assignment::OneHandByPosition);
         let s = nearest.summary();
         assert_eq!((s.typed, s.total, s.complete()), (1, 5, false));
         assert_eq!(s.left_out, [(SkipKind::Unreachable, vec!['o', 'o', 'p']), (SkipKind::NoKey, vec!['é'])]);
@@ -1021,9 +1019,7 @@ mod tests {
             "typed 1 of 5 keys; not typed: o o p (out of reach with --assign nearest; try --assign reach); \
              é (no key of the layout types them)"
         );
-        let within =
-            plan_typing_within_reach(&k, "ojop", Assignment::OneHandWithinReach, &timing, &reach, 0.5)
-                .unwrap();
+        let within = top_row_plan("ojop", Assignment::OneHandWithinReach);
         assert_eq!(
             within.summary().to_string(),
             "typed 3 of 4 keys; not typed: p (out of every finger's reach)"
@@ -1036,8 +1032,7 @@ mod tests {
             touch.summary().to_string(),
             "typed 1 of 2 keys; not typed: a (the other hand's keys in touch typing; try --assign reach)"
         );
-        let none =
-            plan_typing_within_reach(&k, "pp", Assignment::OneHandByPosition, &timing, &reach, 0.5).unwrap();
+        let none = top_row_plan("pp", Assignment::OneHandByPosition);
         assert_eq!(none.summary().typed, 0);
     }
 

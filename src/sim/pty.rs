@@ -322,10 +322,16 @@ pub fn hex(bytes: &[u8]) -> String {
 mod tests {
     use super::*;
 
+    /// An empty directory of this test process's own, for links and files.
+    fn scratch_dir(tag: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("tendon-pty-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
     #[test]
     fn refuses_to_replace_what_is_not_its_link() {
-        let dir = std::env::temp_dir().join(format!("tendon-pty-test-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch_dir("test");
         let file = dir.join("file");
         std::fs::write(&file, b"keep me").unwrap();
         let err = PtyServer::open(SimBus::new(1_000_000), &file, false).unwrap_err();
@@ -349,8 +355,7 @@ mod tests {
 
     #[test]
     fn sees_the_baud_rate_the_client_sets() {
-        let dir = std::env::temp_dir().join(format!("tendon-pty-baud-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch_dir("baud");
         let link = dir.join("bus");
         let server = PtyServer::open(SimBus::new(1_000_000), &link, false).unwrap();
         let mut client = crate::bus::serial::SerialTransport::open(link.to_str().unwrap(), 57_600).unwrap();
@@ -375,8 +380,7 @@ mod tests {
         use crate::dynamixel::control_table::Model;
         use crate::dynamixel::instructions::{encode_packet, FastSyncRead, Ping, SyncWrite};
 
-        let dir = std::env::temp_dir().join(format!("tendon-pty-wire-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch_dir("wire");
         let link = dir.join("bus");
         let baud = 1_000_000;
         let ids: Vec<u8> = (1..=20).collect();

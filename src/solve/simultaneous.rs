@@ -118,6 +118,12 @@ impl Equilibrium {
             iterations: 0,
         }
     }
+
+    /// Sized for `hand`, as [`Self::new`] makes it: a solve refuses another hand's buffers.
+    fn check_size(&self, hand: &Hand) -> Result<(), SolveError> {
+        check_len("equilibrium joints", hand.joint_count(), self.joints_rad.len())?;
+        check_len("equilibrium tendons", hand.tendon_count(), self.tensions_n.len())
+    }
 }
 
 struct SpringProblem<'a> {
@@ -241,8 +247,7 @@ pub fn solve_lengths(
     out: &mut Equilibrium,
 ) -> Result<(), SolveError> {
     check_len("tendon lengths", hand.tendon_count(), lengths_mm.len())?;
-    check_len("equilibrium joints", hand.joint_count(), out.joints_rad.len())?;
-    check_len("equilibrium tendons", hand.tendon_count(), out.tensions_n.len())?;
+    out.check_size(hand)?;
     let stop =
         Stop { max_iterations: options.max_iterations, step_rad: options.step_tolerance_rad, cost: 0.0 };
     let all_converged = per_chain(hand, out, |ci, chain, q, out| {
@@ -345,8 +350,7 @@ pub fn solve_tensions(
     out: &mut Equilibrium,
 ) -> Result<(), SolveError> {
     check_len("tendon tensions", hand.tendon_count(), tensions_n.len())?;
-    check_len("equilibrium joints", hand.joint_count(), out.joints_rad.len())?;
-    check_len("equilibrium tendons", hand.tendon_count(), out.tensions_n.len())?;
+    out.check_size(hand)?;
     if let Some((t, &tension_n)) = tensions_n.iter().enumerate().find(|(_, t)| !(t.is_finite() && **t >= 0.0))
     {
         return Err(SolveError::NotAPull { tendon: hand.tendons[t].name.clone(), tension_n });
