@@ -1301,11 +1301,17 @@ mod tests {
         assert!(s.spool_velocity_rad_s() < -0.1, "the load wins and back-drives the spool");
     }
 
+    /// A servo in `mode`, torque on.
+    fn torque_on_in(mode: OperatingMode) -> VirtualServo {
+        let mut s = servo();
+        s.write(OPERATING_MODE.address(), &[mode.raw()], false).unwrap();
+        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        s
+    }
+
     #[test]
     fn velocity_mode_holds_the_goal_velocity_under_load() {
-        let mut s = servo();
-        s.write(OPERATING_MODE.address(), &[OperatingMode::Velocity.raw()], false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        let mut s = torque_on_in(OperatingMode::Velocity);
         s.write(GOAL_VELOCITY.address(), &150i32.to_le_bytes(), false).unwrap();
         run(&mut s, 1.0, -0.2);
         let v = s.register_value("present_velocity").unwrap();
@@ -1314,9 +1320,7 @@ mod tests {
 
     #[test]
     fn pwm_mode_runs_at_a_fraction_of_no_load_speed() {
-        let mut s = servo();
-        s.write(OPERATING_MODE.address(), &[OperatingMode::Pwm.raw()], false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        let mut s = torque_on_in(OperatingMode::Pwm);
         s.write(GOAL_PWM.address(), &442i16.to_le_bytes(), false).unwrap();
         run(&mut s, 0.5, 0.0);
         let half = Model::Xc330T288.motor().no_load_speed_rad_s() * 442.0 / 885.0;
@@ -1354,9 +1358,7 @@ mod tests {
 
     #[test]
     fn goal_pwm_and_velocity_limit_cap_a_position_move() {
-        let mut s = servo();
-        s.write(OPERATING_MODE.address(), &[OperatingMode::ExtendedPosition.raw()], false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        let mut s = torque_on_in(OperatingMode::ExtendedPosition);
         s.write(GOAL_PWM.address(), &221i16.to_le_bytes(), false).unwrap(); // a quarter
         s.write(GOAL_POSITION.address(), &40_000i32.to_le_bytes(), false).unwrap();
         run(&mut s, 0.5, 0.0);
