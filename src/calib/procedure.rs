@@ -351,9 +351,9 @@ impl<T: Transport> Rig<'_, T> {
             if !left.is_zero() || d >= KEEP_ALIVE {
                 // A Sync Write (LED off) feeds every watchdog and asks no reply, so nothing
                 // late can be mistaken for the answer to what comes next.
-                let items: Vec<(u8, [u8; 1])> =
-                    self.spools.iter().filter(|s| s.silent.is_none()).map(|s| (s.servo.id, [0u8])).collect();
-                let _ = self.client.sync_write(LED.address(), &items);
+                let items: Vec<(u8, u8)> =
+                    self.spools.iter().filter(|s| s.silent.is_none()).map(|s| (s.servo.id, 0)).collect();
+                let _ = self.client.sync_write_reg(LED, &items);
             }
         }
         self.check_stop()

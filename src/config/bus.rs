@@ -19,7 +19,7 @@ use super::{diff_registers, servo_config_from_registers, ConfigError, RegisterDi
 use super::{ServoConfigFile, StatusReturnLevel};
 use crate::bus::Transport;
 use crate::dynamixel::control_table::{
-    Area, Item, BAUD_RATE, ID, PROFILE_VELOCITY, STATUS_RETURN_LEVEL, TORQUE_ENABLE,
+    Area, Item, RegValue, BAUD_RATE, ID, PROFILE_VELOCITY, STATUS_RETURN_LEVEL, TORQUE_ENABLE,
 };
 use crate::dynamixel::{Client, DriverError};
 
@@ -45,9 +45,7 @@ pub fn read_registers<T: Transport>(client: &mut Client<T>, id: u8) -> Result<Re
         let Some(bytes) = block.get(at..at + usize::from(r.size)) else {
             return Err(ConfigError::MissingRegister { id, register: r.name });
         };
-        let mut le = [0u8; 4];
-        le[..bytes.len()].copy_from_slice(bytes);
-        values.insert(r.name, u32::from_le_bytes(le));
+        values.insert(r.name, u32::from_bytes(bytes));
     }
     Ok(values)
 }

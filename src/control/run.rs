@@ -65,9 +65,9 @@ use crate::control::ControlError;
 use crate::dynamixel::control_table::{
     Model, BUS_WATCHDOG, BUS_WATCHDOG_TRIPPED, CURRENT_LIMIT, GOAL_CURRENT, GOAL_POSITION,
     HARDWARE_ERROR_STATUS, HOMING_OFFSET, PRESENT_CURRENT, PRESENT_POSITION, PRESENT_TEMPERATURE,
-    TEMPERATURE_LIMIT, TORQUE_ENABLE,
+    PRESENT_VELOCITY, TEMPERATURE_LIMIT, TORQUE_ENABLE,
 };
-use crate::dynamixel::instructions::{PingReply, SyncReadData};
+use crate::dynamixel::instructions::{FastSyncRead, PingReply, SyncReadData, SyncWrite};
 use crate::dynamixel::{Client, DriverError, ONE_SHOT_MARGIN_US};
 use crate::hand::Hand;
 use crate::solve::{self, SimultaneousMode};
@@ -88,8 +88,6 @@ const PREPARED_WITHIN: Duration = Duration::from_micros(100);
 const MAX_TRAJECTORY_STEP: Duration = Duration::from_millis(20);
 /// One Bus Watchdog unit.
 pub const WATCHDOG_UNIT_MS: u32 = 20;
-/// What a tripped Bus Watchdog reads (-1), as the byte on the wire.
-pub const WATCHDOG_TRIPPED: u8 = crate::dynamixel::control_table::BUS_WATCHDOG_TRIPPED as i8 as u8;
 
 /// The Bus Watchdog a loop at `rate_hz` gets unless told otherwise (ms): twenty loop
 /// periods, at least 100 ms (a loop that misses that many cycles in a row has stopped),
@@ -272,7 +270,7 @@ struct BusState {
     ids: Vec<u8>,
     use_fast_read: bool,
     /// The Sync Write of goal positions, reused from cycle to cycle.
-    goal_writes: Vec<(u8, [u8; 4])>,
+    goal_writes: Vec<(u8, i32)>,
     read: SyncReadData,
     readings: Readings,
     /// Multi-turn correction per servo (a reboot loses the turn count).
@@ -719,7 +717,7 @@ impl BusState {
                 .iter()
                 .zip(goal_ticks)
                 .zip(&self.turn_offset_ticks)
-                .map(|((&id, &ticks), &turns)| (id, ((i64::from(ticks) - turns) as i32).to_le_bytes())),
+                .map(|((&id, &ticks), &turns)| (id, (i64::from(ticks) - turns) as i32)),
         );
     }
 
@@ -759,23 +757,25 @@ impl BusState {
         let r = &mut self.readings;
         let mut alerting = Vec::new();
         for (i, &id) in self.ids.iter().enumerate() {
-            let data = match self.read.get(id) {
-                Some(data) if data.len() >= usize::from(STATE_BYTES) => data,
-                _ => {
-                    r.lost(i);
-                    continue;
-                }
+            let index = self.read.ids().iter().position(|&x| x == id);
+            let read = &self.read;
+            let state = index.and_then(|k| {
+                Some((
+                    read.value(k, PRESENT_CURRENT)?,
+                    read.value(k, PRESENT_VELOCITY)?,
+                    read.value(k, PRESENT_POSITION)?,
+                ))
+            });
+            let Some((raw_current, raw_velocity, raw_position)) = state else {
+                r.lost(i);
+                continue;
             };
-            let raw_current = i16::from_le_bytes([data[0], data[1]]);
-            let raw_velocity = i32::from_le_bytes([data[2], data[3], data[4], data[5]]);
-            let raw_position = i32::from_le_bytes([data[6], data[7], data[8], data[9]]);
             let model = core.servos()[i].model;
             r.speed_rad_s[i] =
                 f64::from(raw_velocity) * crate::dynamixel::control_table::RAD_S_PER_VELOCITY_LSB;
             r.current_ma[i] = Some(f64::from(raw_current) * model.current_a_per_lsb() * 1e3);
             r.ticks[i] = Some((i64::from(raw_position) + self.turn_offset_ticks[i]) as i32);
             r.read_at[i] = Some(now);
-            let index = self.read.ids().iter().position(|&x| x == id);
             if index.is_some_and(|k| self.read.alert(k)) {
                 alerting.push(i);
             } else {
@@ -811,9 +811,10 @@ impl BusState {
         if self.watchdog_units == 0 {
             return Ok(());
         }
-        for value in [0, self.watchdog_units] {
-            let writes: Vec<(u8, [u8; 1])> = self.ids.iter().map(|&id| (id, [value])).collect();
-            client.sync_write(BUS_WATCHDOG.address(), &writes).map_err(bus("arming the bus watchdogs"))?;
+        // At most 127, checked at the start.
+        for value in [0, self.watchdog_units as i8] {
+            let writes: Vec<(u8, i8)> = self.ids.iter().map(|&id| (id, value)).collect();
+            client.sync_write_reg(BUS_WATCHDOG, &writes).map_err(bus("arming the bus watchdogs"))?;
         }
         Ok(())
     }
@@ -824,11 +825,8 @@ impl BusState {
         let mut read = SyncReadData::new();
         // A lost reply only lowers the count; the clear and re-arm go out regardless.
         let _ = client.sync_read_into(BUS_WATCHDOG.address(), 1, &self.ids, &mut read);
-        let tripped = self
-            .ids
-            .iter()
-            .filter(|&&id| read.get(id).is_some_and(|d| d.first() == Some(&WATCHDOG_TRIPPED)))
-            .count();
+        let tripped =
+            read.values(BUS_WATCHDOG).filter(|r| i64::from(r.value) == BUS_WATCHDOG_TRIPPED).count();
         self.arm_watchdog(client)?;
         Ok(tripped)
     }
@@ -840,13 +838,13 @@ impl BusState {
         core: &ControlCore<'_>,
         notices: &mut Notices,
     ) {
-        let writes: Vec<(u8, [u8; 2])> = core
+        let writes: Vec<(u8, i16)> = core
             .servos()
             .iter()
             .enumerate()
-            .map(|(i, s)| (s.id, current_raw(s.model, core.goal_current_ma(i)).to_le_bytes()))
+            .map(|(i, s)| (s.id, current_raw(s.model, core.goal_current_ma(i))))
             .collect();
-        if let Err(e) = client.sync_write(GOAL_CURRENT.address(), &writes) {
+        if let Err(e) = client.sync_write_reg(GOAL_CURRENT, &writes) {
             notices.push(format!("sync write of goal currents failed: {e}"));
         }
     }
@@ -1359,7 +1357,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         let client = client.client_mut();
         if !bus.use_fast_read {
             pending.finish(core, &bus.readings, observer)?;
-            let sent = match client.sync_write(GOAL_POSITION.address(), &bus.goal_writes) {
+            let sent = match client.sync_write_reg(GOAL_POSITION, &bus.goal_writes) {
                 Ok(()) => true,
                 Err(e) => {
                     notices.push(format!("sync write of goal positions failed: {e}"));
@@ -1371,11 +1369,8 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         }
         let mut finished = Ok(());
         let result = client.sync_write_fast_sync_read_into_while(
-            GOAL_POSITION.address(),
-            &bus.goal_writes,
-            PRESENT_CURRENT.address(),
-            STATE_BYTES,
-            &bus.ids,
+            &SyncWrite::of(GOAL_POSITION, &bus.goal_writes),
+            &FastSyncRead { address: PRESENT_CURRENT.address(), len: STATE_BYTES, ids: &bus.ids },
             &mut bus.read,
             &mut || {
                 if let Some(next) = next {

@@ -19,7 +19,8 @@ use crate::bus::Transport;
 use crate::control::fault::{HardwareErrorStatus, SafeState};
 use crate::control::run::current_raw;
 use crate::dynamixel::control_table::{
-    Model, BUS_WATCHDOG, GOAL_CURRENT, GOAL_POSITION, HARDWARE_ERROR_STATUS, TORQUE_ENABLE,
+    Model, BUS_WATCHDOG, BUS_WATCHDOG_TRIPPED, GOAL_CURRENT, GOAL_POSITION, HARDWARE_ERROR_STATUS,
+    TORQUE_ENABLE,
 };
 use crate::dynamixel::Client;
 
@@ -75,6 +76,10 @@ pub struct ServoSafety {
 }
 
 impl ServoSafety {
+    /// A servo whose state is unknown: `error` says why.
+    fn unread(id: u8, error: String) -> Self {
+        ServoSafety { id, found: Found::NoAnswer { error }, hardware_error: None, watchdog_tripped: false }
+    }
     /// Whether it read back holding or torque off.
     pub fn is_safe(&self) -> bool {
         matches!(self.found, Found::Holding { .. } | Found::TorqueOff)
@@ -266,14 +271,7 @@ pub fn enter<T: Transport>(client: &mut Client<T>, servos: &[SafeServo], state: 
     let servos = found
         .into_iter()
         .zip(servos)
-        .map(|(f, s)| {
-            f.unwrap_or(ServoSafety {
-                id: s.id,
-                found: Found::NoAnswer { error: "not read".into() },
-                hardware_error: None,
-                watchdog_tripped: false,
-            })
-        })
+        .map(|(f, s)| f.unwrap_or_else(|| ServoSafety::unread(s.id, "not read".into())))
         .collect();
     SafeReport { state, servos, rounds }
 }
@@ -288,26 +286,24 @@ fn write_state<T: Transport>(
     turn_off: &[bool],
 ) {
     // Each write is a broadcast: no reply to wait for, and the read-back tells what took.
-    let clear: Vec<(u8, [u8; 1])> = todo.iter().map(|&i| (servos[i].id, [0u8])).collect();
-    let _ = client.sync_write(BUS_WATCHDOG.address(), &clear);
+    let clear: Vec<(u8, i8)> = todo.iter().map(|&i| (servos[i].id, 0)).collect();
+    let _ = client.sync_write_reg(BUS_WATCHDOG, &clear);
     let (off, hold): (Vec<usize>, Vec<usize>) = todo.iter().partition(|&&i| turn_off[i]);
     if !hold.is_empty() {
-        let currents: Vec<(u8, [u8; 2])> = hold
+        let currents: Vec<(u8, i16)> = hold
             .iter()
-            .map(|&i| (servos[i].id, current_raw(servos[i].model, hold_ma(state, &servos[i])).to_le_bytes()))
+            .map(|&i| (servos[i].id, current_raw(servos[i].model, hold_ma(state, &servos[i]))))
             .collect();
-        let _ = client.sync_write(GOAL_CURRENT.address(), &currents);
-        let goals: Vec<(u8, [u8; 4])> = hold
-            .iter()
-            .filter_map(|&i| servos[i].hold_ticks.map(|t| (servos[i].id, t.to_le_bytes())))
-            .collect();
+        let _ = client.sync_write_reg(GOAL_CURRENT, &currents);
+        let goals: Vec<(u8, i32)> =
+            hold.iter().filter_map(|&i| servos[i].hold_ticks.map(|t| (servos[i].id, t))).collect();
         if !goals.is_empty() {
-            let _ = client.sync_write(GOAL_POSITION.address(), &goals);
+            let _ = client.sync_write_reg(GOAL_POSITION, &goals);
         }
     }
     if !off.is_empty() {
-        let writes: Vec<(u8, [u8; 1])> = off.iter().map(|&i| (servos[i].id, [0u8])).collect();
-        let _ = client.sync_write(TORQUE_ENABLE.address(), &writes);
+        let writes: Vec<(u8, u8)> = off.iter().map(|&i| (servos[i].id, 0)).collect();
+        let _ = client.sync_write_reg(TORQUE_ENABLE, &writes);
     }
 }
 
@@ -319,24 +315,24 @@ fn read_back<T: Transport>(
     off: bool,
 ) -> ServoSafety {
     let id = servo.id;
-    let data = match client.read_bytes(id, TORQUE_ENABLE.address(), READ_BACK_BYTES) {
+    let start = TORQUE_ENABLE.address();
+    let data = match client.read_bytes(id, start, READ_BACK_BYTES) {
         Ok(r) => r.value,
-        Err(e) => {
-            return ServoSafety {
-                id,
-                found: Found::NoAnswer { error: e.to_string() },
-                hardware_error: None,
-                watchdog_tripped: false,
-            }
-        }
+        Err(e) => return ServoSafety::unread(id, e.to_string()),
     };
-    let at = |a: u16| usize::from(a - TORQUE_ENABLE.address());
-    let torque_on = data[at(TORQUE_ENABLE.address())] != 0;
-    let hardware = data[at(HARDWARE_ERROR_STATUS.address())];
-    let watchdog_tripped = data[at(BUS_WATCHDOG.address())] == crate::control::run::WATCHDOG_TRIPPED;
-    let gc = at(GOAL_CURRENT.address());
-    let goal_current_ma =
-        f64::from(i16::from_le_bytes([data[gc], data[gc + 1]])).abs() * servo.model.current_a_per_lsb() * 1e3;
+    let fields = (
+        TORQUE_ENABLE.decode_in(&data, start),
+        HARDWARE_ERROR_STATUS.decode_in(&data, start),
+        BUS_WATCHDOG.decode_in(&data, start),
+        GOAL_CURRENT.decode_in(&data, start),
+    );
+    // The driver checks a reply's length; this only keeps a short block from panicking.
+    let (Some(torque), Some(hardware), Some(watchdog), Some(goal_current)) = fields else {
+        return ServoSafety::unread(id, format!("{} bytes read, not {READ_BACK_BYTES}", data.len()));
+    };
+    let torque_on = torque != 0;
+    let watchdog_tripped = i64::from(watchdog) == BUS_WATCHDOG_TRIPPED;
+    let goal_current_ma = f64::from(goal_current).abs() * servo.model.current_a_per_lsb() * 1e3;
     // One LSB of rounding allowed.
     let allowed_ma = if off { 0.0 } else { hold_ma(state, servo) } + servo.model.current_a_per_lsb() * 1e3;
     let found = if !torque_on {

@@ -25,8 +25,8 @@ use super::instructions::{
     self, check_id, encode_packet, encode_packet_v1, fast_reply, Ack, Action, BackupOperation, BulkRead,
     BulkReadEntry, BulkReadReply, BulkWrite, BulkWriteEntry, Clear, ClearKind, ControlTableBackup,
     FactoryReset, FastBulkRead, FastSyncRead, Instruction, Ping, PingReply, Protocol, Read, Reboot, RegWrite,
-    Replies, ReplyForm, ReplyLevel, ResetMode, Response, SyncRead, SyncReadData, SyncReadRequest, SyncWrite,
-    Write,
+    Replies, ReplyForm, ReplyLevel, ResetMode, Response, SlotData, SyncRead, SyncReadData, SyncReadRequest,
+    SyncWrite, Write,
 };
 use super::packet::{self, Decode, BROADCAST_ID, STATUS};
 use super::protocol1::{self, Decode1, Status1Error};
@@ -1026,56 +1026,60 @@ impl<T: Transport> Client<T> {
     /// and the line carries the read right after the goals (a control loop's cycle). The
     /// reply goes into `out` as with [`Self::fast_sync_read_into`]. Both requests are
     /// checked before anything is sent; a retry of the read does not repeat the Sync Write.
-    #[allow(clippy::too_many_arguments)]
-    pub fn sync_write_fast_sync_read_into<D: AsRef<[u8]>>(
+    pub fn sync_write_fast_sync_read_into<D: SlotData>(
         &mut self,
-        write_address: u16,
-        writes: &[(u8, D)],
-        read_address: u16,
-        len: u16,
-        ids: &[u8],
+        write: &SyncWrite<'_, D>,
+        read: &FastSyncRead<'_>,
         out: &mut SyncReadData,
     ) -> Result<(), DriverError> {
-        self.sync_write_fast_sync_read_into_while(
-            write_address,
-            writes,
-            read_address,
-            len,
-            ids,
-            out,
-            &mut || {},
-        )
+        self.sync_write_fast_sync_read_into_while(write, read, out, &mut || {})
     }
     /// As [`Self::sync_write_fast_sync_read_into`], running `while_waiting` once the
     /// requests have been written, while they and the reply are on the wire (it may not
     /// send: a control loop prepares its next command there). It runs only if the
     /// requests went out.
-    #[allow(clippy::too_many_arguments)]
-    pub fn sync_write_fast_sync_read_into_while<D: AsRef<[u8]>>(
+    pub fn sync_write_fast_sync_read_into_while<D: SlotData>(
         &mut self,
-        write_address: u16,
-        writes: &[(u8, D)],
-        read_address: u16,
-        len: u16,
-        ids: &[u8],
+        write: &SyncWrite<'_, D>,
+        read: &FastSyncRead<'_>,
         out: &mut SyncReadData,
         while_waiting: &mut dyn FnMut(),
     ) -> Result<(), DriverError> {
-        let write = SyncWrite { address: write_address, writes };
-        let read = FastSyncRead { address: read_address, len, ids };
-        self.prepare(&write)?;
+        self.prepare(write)?;
         let once = self.tx.len();
-        let count = self.prepare_appended(&read)?;
-        let result = self.send_tries(&read, count, self.config.read_retries, once, while_waiting);
-        self.keep_sync_reply(&read, result, out)
+        let count = self.prepare_appended(read)?;
+        let result = self.send_tries(read, count, self.config.read_retries, once, while_waiting);
+        self.keep_sync_reply(read, result, out)
     }
     /// One item written to many servos: `(id, bytes)` each, all the same length.
-    pub fn sync_write<D: AsRef<[u8]>>(
-        &mut self,
-        address: u16,
-        writes: &[(u8, D)],
-    ) -> Result<(), DriverError> {
+    pub fn sync_write<D: SlotData>(&mut self, address: u16, writes: &[(u8, D)]) -> Result<(), DriverError> {
         self.run(&SyncWrite { address, writes })
+    }
+    /// One item from each of `ids`, as its value type, in request order:
+    /// `client.sync_read_reg(PRESENT_POSITION, &[1, 2])` gives each servo's `i32`.
+    pub fn sync_read_reg<V: RegValue>(
+        &mut self,
+        reg: Reg<V>,
+        ids: &[u8],
+    ) -> Result<Vec<Response<V>>, DriverError> {
+        Ok(self.sync_read(reg.address(), reg.len(), ids)?.values(reg).collect())
+    }
+    /// As [`Self::sync_read_reg`], with all replies in one combined status packet.
+    pub fn fast_sync_read_reg<V: RegValue>(
+        &mut self,
+        reg: Reg<V>,
+        ids: &[u8],
+    ) -> Result<Vec<Response<V>>, DriverError> {
+        Ok(self.fast_sync_read(reg.address(), reg.len(), ids)?.values(reg).collect())
+    }
+    /// One item written to many servos as its value type, `(id, value)` each:
+    /// `client.sync_write_reg(GOAL_POSITION, &[(1, 2048), (2, 1024)])`.
+    pub fn sync_write_reg<V: RegValue>(
+        &mut self,
+        reg: Reg<V>,
+        writes: &[(u8, V)],
+    ) -> Result<(), DriverError> {
+        self.run(&SyncWrite::of(reg, writes))
     }
     /// Each entry's bytes (its own address and length) from its servo.
     pub fn bulk_read(&mut self, reads: &[BulkReadEntry]) -> Result<Vec<BulkReadReply>, DriverError> {

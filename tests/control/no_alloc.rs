@@ -170,7 +170,9 @@ fn a_client_control_cycle_does_not_allocate() {
     // Both requests in one write, as the loop sends them.
     let n = allocations_in(|| {
         for _ in 0..100 {
-            client.sync_write_fast_sync_read_into(116, &writes, 126, 10, &ids, &mut data).unwrap();
+            let write = SyncWrite { address: 116, writes: &writes };
+            let read = FastSyncRead { address: 126, len: 10, ids: &ids };
+            client.sync_write_fast_sync_read_into(&write, &read, &mut data).unwrap();
         }
     });
     assert_eq!(n, 0);

@@ -382,7 +382,9 @@ fn a_sync_write_and_a_fast_sync_read_go_out_in_one_write_and_a_retry_repeats_onl
     let mut t = Scripted::new(1_000_000);
     let goals = [(3u8, 100i32.to_le_bytes()), (7, 200i32.to_le_bytes()), (4, (-5i32).to_le_bytes())];
     let mut both = Vec::new();
-    encode_packet(&SyncWrite { address: 116, writes: &goals }, &mut both);
+    let write = SyncWrite { address: 116, writes: &goals };
+    let read_request = FastSyncRead { address: 132, len: 4, ids: &[3, 7, 4] };
+    encode_packet(&write, &mut both);
     let read = hex("FF FF FD 00 FE 0A 00 8A 84 00 04 00 03 07 04 20 F2");
     both.extend_from_slice(&read);
     let reply = hex(
@@ -392,14 +394,14 @@ fn a_sync_write_and_a_fast_sync_read_go_out_in_one_write_and_a_retry_repeats_onl
     t.expect(&both);
     t.expect(&read).reply(RDT, &reply);
     let mut out = SyncReadData::new();
-    client(&mut t).sync_write_fast_sync_read_into(116, &goals, 132, 4, &[3, 7, 4], &mut out).unwrap();
+    client(&mut t).sync_write_fast_sync_read_into(&write, &read_request, &mut out).unwrap();
     assert_eq!(t.written, [both.clone(), read.clone()]);
     assert_eq!(out.get(7), Some(&2079u32.to_le_bytes()[..]));
     t.assert_done();
     // Answered at once: one write, and the reply taken.
     let mut t = Scripted::new(1_000_000);
     t.expect(&both).reply(RDT, &reply);
-    client(&mut t).sync_write_fast_sync_read_into(116, &goals, 132, 4, &[3, 7, 4], &mut out).unwrap();
+    client(&mut t).sync_write_fast_sync_read_into(&write, &read_request, &mut out).unwrap();
     assert_eq!(t.written, [both]);
     assert_eq!(out.get(4), Some(&1023u32.to_le_bytes()[..]));
     t.assert_done();
@@ -410,11 +412,13 @@ fn a_bad_read_behind_a_sync_write_sends_neither() {
     let mut t = Scripted::new(1_000_000);
     let goals = [(3u8, 100i32.to_le_bytes())];
     let mut out = SyncReadData::new();
-    let err =
-        client(&mut t).sync_write_fast_sync_read_into(116, &goals, 132, 4, &[3, 253], &mut out).unwrap_err();
+    let write = SyncWrite { address: 116, writes: &goals };
+    let bad_read = FastSyncRead { address: 132, len: 4, ids: &[3, 253] };
+    let err = client(&mut t).sync_write_fast_sync_read_into(&write, &bad_read, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::Invalid { .. }), "{err:?}");
-    let err =
-        client(&mut t).sync_write_fast_sync_read_into(116, &[(253u8, [0u8; 4])], 132, 4, &[3], &mut out);
+    let bad_write = SyncWrite { address: 116, writes: &[(253u8, [0u8; 4])] };
+    let read = FastSyncRead { address: 132, len: 4, ids: &[3] };
+    let err = client(&mut t).sync_write_fast_sync_read_into(&bad_write, &read, &mut out);
     assert!(matches!(err, Err(DriverError::Invalid { .. })), "{err:?}");
     assert!(t.written.is_empty(), "nothing sent: {:?}", t.written);
 }

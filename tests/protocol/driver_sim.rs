@@ -7,11 +7,13 @@ use std::time::Duration;
 
 use crate::support::tampered::{Tamper, Tampered};
 use tendon::bus::{Instant, Transport, TransportError};
-use tendon::dynamixel::control_table::Model;
-use tendon::dynamixel::instructions::{BulkReadEntry, ClearKind, ResetMode};
+use tendon::dynamixel::control_table::{self as ct, Model};
+use tendon::dynamixel::instructions::{
+    BulkReadEntry, ClearKind, FastSyncRead, ResetMode, Response, SyncReadData, SyncWrite,
+};
 use tendon::dynamixel::packet;
 use tendon::dynamixel::status::StatusError;
-use tendon::dynamixel::{Client, ClientConfig, DriverError, Protocol};
+use tendon::dynamixel::{Client, ClientConfig, DriverError, Protocol, ProtocolError};
 use tendon::ops::{self, OpsError};
 use tendon::sim::faults::{Fault, FaultInjector};
 use tendon::sim::{Scenario, SimBus, VirtualServo};
@@ -658,4 +660,126 @@ fn a_tripped_watchdog_reads_as_tripped_and_a_refused_goal_says_how_to_clear_it()
         ops::write_named(&mut c, 1, "goal_current", "5A"),
         Err(OpsError::WatchdogTripped { .. })
     ));
+}
+
+/// The typed sync calls: each servo's value goes out as the item's own type and comes back
+/// as it (sign and width kept), in request order, the plain and the fast read agreeing.
+#[test]
+fn typed_sync_write_and_read_round_trip_each_servos_value() {
+    let ids = [3u8, 1, 2];
+    let mut c = client(bus_with(ids));
+    // Extended Position mode: goals beyond one turn and below zero.
+    c.sync_write_reg(ct::OPERATING_MODE, &[(3, 4), (1, 4), (2, 4)]).unwrap();
+    let goals = [(3u8, -131_073i32), (1, 1_000_000), (2, 7)];
+    c.sync_write_reg(ct::GOAL_POSITION, &goals).unwrap();
+    let currents = [(3u8, -300i16), (1, 0), (2, 450)];
+    c.sync_write_reg(ct::GOAL_CURRENT, &currents).unwrap();
+    for (&(id, goal), &(_, current)) in goals.iter().zip(&currents) {
+        assert_eq!(truth(&mut c, id, "goal_position"), i64::from(goal), "ID {id}'s goal position");
+        assert_eq!(truth(&mut c, id, "goal_current"), i64::from(current), "ID {id}'s goal current");
+    }
+    let read = c.sync_read_reg(ct::GOAL_POSITION, &ids).unwrap();
+    assert_eq!(read.iter().map(|r| (r.id, r.value)).collect::<Vec<_>>(), goals);
+    let fast = c.fast_sync_read_reg(ct::GOAL_CURRENT, &ids).unwrap();
+    assert_eq!(fast.iter().map(|r| (r.id, r.value)).collect::<Vec<_>>(), currents);
+    assert!(read.iter().all(|r| !r.alert) && fast.iter().all(|r| !r.alert));
+}
+
+/// One read of neighbouring items (the control loop's current, velocity and position),
+/// each taken out as its type; an item the read did not cover is `None`, not a guess.
+#[test]
+fn items_are_taken_out_of_a_block_read_by_their_constants() {
+    let ids = [1u8, 2];
+    let mut c = client(bus_with(ids));
+    c.sync_write_reg(ct::TORQUE_ENABLE, &[(1, 1), (2, 1)]).unwrap();
+    c.sync_write_reg(ct::GOAL_POSITION, &[(1, 1000), (2, 3000)]).unwrap();
+    settle(&mut c, Duration::from_secs(1));
+    let len = ct::PRESENT_POSITION.end() - ct::PRESENT_CURRENT.address();
+    let mut block = SyncReadData::new();
+    c.fast_sync_read_into(ct::PRESENT_CURRENT.address(), len, &ids, &mut block).unwrap();
+    for (k, &id) in ids.iter().enumerate() {
+        let position = block.value(k, ct::PRESENT_POSITION).unwrap();
+        assert_eq!(i64::from(position), truth(&mut c, id, "present_position"), "ID {id}");
+        assert_eq!(
+            block.value(k, ct::PRESENT_CURRENT).map(i64::from),
+            Some(truth(&mut c, id, "present_current"))
+        );
+        assert_eq!(
+            block.value(k, ct::PRESENT_VELOCITY).map(i64::from),
+            Some(truth(&mut c, id, "present_velocity"))
+        );
+        assert_eq!(block.value(k, ct::PRESENT_TEMPERATURE), None, "after the block");
+        assert_eq!(block.value(k, ct::GOAL_POSITION), None, "before the block");
+    }
+    let positions: Vec<(u8, i32)> = block.values(ct::PRESENT_POSITION).map(|r| (r.id, r.value)).collect();
+    assert!((positions[0].1 - 1000).abs() <= 2 && (positions[1].1 - 3000).abs() <= 2, "{positions:?}");
+    // Half an item is not an item: Present Velocity's last two bytes are past this read.
+    let short = c.sync_read(ct::PRESENT_CURRENT.address(), 4, &ids).unwrap();
+    assert_eq!(
+        (short.value(0, ct::PRESENT_CURRENT).is_some(), short.value(0, ct::PRESENT_VELOCITY)),
+        (true, None)
+    );
+    // Bulk Read: a different item from each servo, taken out by the same constants.
+    let entries = [BulkReadEntry::of(1, ct::PRESENT_POSITION), BulkReadEntry::of(2, ct::GOAL_POSITION)];
+    let replies = c.bulk_read(&entries).unwrap();
+    assert_eq!(replies[0].value(ct::PRESENT_POSITION), Some(positions[0].1));
+    assert_eq!(replies[1].value(ct::GOAL_POSITION), Some(3000));
+    assert_eq!(replies[1].value(ct::PRESENT_POSITION), None);
+}
+
+/// Bad IDs and unequal sizes are refused with the variant that says which, before a byte
+/// goes on the bus.
+#[test]
+fn typed_sync_calls_refuse_bad_ids_and_sizes_before_sending() {
+    let mut c = client(bus_with([1, 2]));
+    let refused = |result: Result<(), DriverError>| match result {
+        Err(DriverError::Invalid { source, .. }) => source,
+        other => panic!("not refused: {other:?}"),
+    };
+    let dropped = |result: Result<Vec<Response<i32>>, DriverError>| refused(result.map(drop));
+    assert!(matches!(
+        refused(c.sync_write_reg(ct::GOAL_POSITION, &[(1, 5), (1, 6)])),
+        ProtocolError::DuplicateId { id: 1, .. }
+    ));
+    assert!(matches!(
+        refused(c.sync_write_reg(ct::LED, &[(1, 1), (253, 1)])),
+        ProtocolError::IdOutOfRange { id: 253 }
+    ));
+    assert!(matches!(refused(c.sync_write_reg::<u8>(ct::LED, &[])), ProtocolError::Empty { .. }));
+    assert!(matches!(dropped(c.sync_read_reg(ct::PRESENT_POSITION, &[])), ProtocolError::Empty { .. }));
+    assert!(matches!(
+        dropped(c.fast_sync_read_reg(ct::PRESENT_POSITION, &[1, 254])),
+        ProtocolError::IdOutOfRange { id: 254 }
+    ));
+    assert!(matches!(
+        refused(c.sync_write(ct::GOAL_POSITION.address(), &[(1, vec![0u8; 4]), (2, vec![0; 2])])),
+        ProtocolError::UnequalLength { id: 2, expected: 4, actual: 2, .. }
+    ));
+    // Both requests of a cycle are checked before either goes out.
+    let mut out = SyncReadData::new();
+    let read = FastSyncRead { address: ct::PRESENT_POSITION.address(), len: 4, ids: &[1, 2] };
+    let goals = [(1u8, 5i32), (2, 5), (1, 6)];
+    assert!(matches!(
+        refused(c.sync_write_fast_sync_read_into(&SyncWrite::of(ct::GOAL_POSITION, &goals), &read, &mut out)),
+        ProtocolError::DuplicateId { id: 1, .. }
+    ));
+    assert_eq!(c.transport().packets_heard(), 0, "nothing reached the bus");
+}
+
+/// A servo that does not answer a typed sync read is named, with the port.
+#[test]
+fn a_typed_sync_read_names_the_servo_that_did_not_answer() {
+    let mut bus = bus_with([1, 2, 3]);
+    bus.set_faults(FaultInjector::new(0, vec![Fault::NoReply { id: 2 }]));
+    let mut c = client(bus);
+    let port = c.transport().name().to_string();
+    match c.sync_read_reg(ct::PRESENT_POSITION, &[1, 2, 3]) {
+        Err(DriverError::NoReply { id: 2, port: p, .. }) => assert_eq!(p, port),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        c.fast_sync_read_reg(ct::PRESENT_POSITION, &[1, 2, 3]),
+        Err(DriverError::FastReplyIncomplete { missing_id: 2, .. })
+    ));
+    assert_eq!(c.sync_read_reg(ct::PRESENT_POSITION, &[3, 1]).unwrap().len(), 2);
 }

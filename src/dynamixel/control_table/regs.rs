@@ -133,6 +133,13 @@ impl<T: RegValue> Reg<T> {
     pub fn decode(self, bytes: &[u8]) -> T {
         T::from_bytes(bytes)
     }
+
+    /// The item's value within `block`, bytes read from address `start` on (one read of
+    /// several neighbouring items); `None` if the block does not hold all of it.
+    pub fn decode_in(self, block: &[u8], start: u16) -> Option<T> {
+        let at = usize::from(self.item.address.checked_sub(start)?);
+        block.get(at..at + usize::from(T::SIZE)).map(T::from_bytes)
+    }
 }
 
 impl<T> Reg<T> {

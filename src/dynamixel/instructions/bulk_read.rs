@@ -5,6 +5,7 @@
 use super::{
     check_ids, expect_status, u8_field, v1_address, Instruction, Protocol, Replies, ReplyForm, ReplyLevel,
 };
+use crate::dynamixel::control_table::{Reg, RegValue};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 
@@ -19,6 +20,13 @@ pub struct BulkReadEntry {
     pub len: u16,
 }
 
+impl BulkReadEntry {
+    /// `reg` from servo `id`.
+    pub fn of<V: RegValue>(id: u8, reg: Reg<V>) -> Self {
+        BulkReadEntry { id, address: reg.address(), len: reg.len() }
+    }
+}
+
 /// What one servo answered.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct BulkReadReply {
@@ -30,6 +38,13 @@ pub struct BulkReadReply {
     pub alert: bool,
     /// The bytes read.
     pub data: Vec<u8>,
+}
+
+impl BulkReadReply {
+    /// `reg`'s value in the bytes read, if the entry covered it.
+    pub fn value<V: RegValue>(&self, reg: Reg<V>) -> Option<V> {
+        reg.decode_in(&self.data, self.address)
+    }
 }
 
 /// A Bulk Read request: each entry's bytes from its servo. One request and one reply

@@ -90,7 +90,7 @@ pub use read::Read;
 pub use reboot::Reboot;
 pub use reg_write::RegWrite;
 pub use sync_read::{SyncRead, SyncReadData, SyncReadRequest};
-pub use sync_write::SyncWrite;
+pub use sync_write::{SlotData, SyncWrite};
 pub use write::Write;
 
 use super::crc;

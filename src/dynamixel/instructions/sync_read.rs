@@ -4,7 +4,8 @@
 //! The request is Fast Sync Read's too ([`SyncReadRequest`]); only the reply differs.
 
 use super::fast_reply::FastOutcome;
-use super::{check_ids, expect_status, Instruction, Protocol, Replies, ReplyForm, ReplyLevel};
+use super::{check_ids, expect_status, Instruction, Protocol, Replies, ReplyForm, ReplyLevel, Response};
+use crate::dynamixel::control_table::{Reg, RegValue};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
 use crate::dynamixel::status::ALERT;
@@ -197,6 +198,18 @@ impl SyncReadData {
     pub fn iter(&self) -> impl Iterator<Item = (u8, bool, &[u8])> + '_ {
         (0..self.received)
             .map(|i| (self.ids[i], self.errors[i] & ALERT != 0, &self.data[i * self.len..(i + 1) * self.len]))
+    }
+    /// `reg`'s value in the `index`-th servo's bytes, if received and the read covered
+    /// it: `data.value(k, PRESENT_POSITION)` after a read from Present Current on.
+    pub fn value<V: RegValue>(&self, index: usize, reg: Reg<V>) -> Option<V> {
+        reg.decode_in(self.data(index)?, self.address)
+    }
+    /// `reg` of every received servo whose read covered it, in request order.
+    pub fn values<V: RegValue>(&self, reg: Reg<V>) -> impl Iterator<Item = Response<V>> + '_ {
+        (0..self.received).filter_map(move |index| {
+            let value = self.value(index, reg)?;
+            Some(Response { id: self.ids[index], alert: self.alert(index), value })
+        })
     }
     fn bytes<const N: usize>(&self, index: usize, offset: usize) -> Option<[u8; N]> {
         self.data(index)?.get(offset..offset + N)?.try_into().ok()
