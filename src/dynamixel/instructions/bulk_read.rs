@@ -3,7 +3,8 @@
 //! ([`BulkReadRequest`]); only the reply differs.
 
 use super::{
-    check_ids, expect_status, u8_field, v1_address, Instruction, Protocol, Replies, ReplyForm, ReplyLevel,
+    check_ids, encode_span, expect_status, u8_field, v1_address, Instruction, Protocol, Replies, ReplyForm,
+    ReplyLevel,
 };
 use crate::dynamixel::control_table::{Reg, RegValue};
 use crate::dynamixel::error::ProtocolError;
@@ -80,8 +81,7 @@ impl<const FAST: bool> Instruction for BulkReadRequest<'_, FAST> {
     fn encode_params(&self, out: &mut Vec<u8>) {
         for r in self.reads {
             out.push(r.id);
-            out.extend_from_slice(&r.address.to_le_bytes());
-            out.extend_from_slice(&r.len.to_le_bytes());
+            encode_span(r.address, r.len, out);
         }
     }
     /// Protocol 1.0 (Bulk Read only): `00`, then per servo its length, ID and address,

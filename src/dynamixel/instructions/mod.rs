@@ -363,6 +363,20 @@ pub fn check_ids(instruction: &'static str, ids: impl Iterator<Item = u8>) -> Re
     }
 }
 
+/// A read's length: at least one byte.
+pub(crate) fn check_read_len(instruction: &'static str, len: u16) -> Result<(), ProtocolError> {
+    if len == 0 {
+        return Err(ProtocolError::Empty { instruction, what: "byte" });
+    }
+    Ok(())
+}
+
+/// A read's address and length as Protocol 2.0 parameters.
+pub(crate) fn encode_span(address: u16, len: u16, out: &mut Vec<u8>) {
+    out.extend_from_slice(&address.to_le_bytes());
+    out.extend_from_slice(&len.to_le_bytes());
+}
+
 pub(crate) fn u8_field(
     instruction: &'static str,
     what: &'static str,

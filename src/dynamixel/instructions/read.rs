@@ -1,7 +1,8 @@
 //! Read (0x02): `len` bytes of one servo's control table from `address`.
 
 use super::{
-    check_id, expect_status, u8_field, v1_address, Instruction, Protocol, Replies, ReplyLevel, Response,
+    check_id, check_read_len, encode_span, expect_status, u8_field, v1_address, Instruction, Protocol,
+    Replies, ReplyLevel, Response,
 };
 use crate::dynamixel::error::ProtocolError;
 
@@ -31,14 +32,10 @@ impl Instruction for Read {
     }
     fn validate(&self) -> Result<(), ProtocolError> {
         check_id(self.id)?;
-        if self.len == 0 {
-            return Err(ProtocolError::Empty { instruction: Self::NAME, what: "byte" });
-        }
-        Ok(())
+        check_read_len(Self::NAME, self.len)
     }
     fn encode_params(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.address.to_le_bytes());
-        out.extend_from_slice(&self.len.to_le_bytes());
+        encode_span(self.address, self.len, out);
     }
     fn encode_params_v1(&self, out: &mut Vec<u8>) -> Result<(), ProtocolError> {
         v1_address(Self::NAME, self.address, out)?;

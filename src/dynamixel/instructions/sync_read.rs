@@ -4,7 +4,10 @@
 //! The request is Fast Sync Read's too ([`SyncReadRequest`]); only the reply differs.
 
 use super::fast_reply::FastOutcome;
-use super::{check_ids, expect_status, Instruction, Protocol, Replies, ReplyForm, ReplyLevel, Response};
+use super::{
+    check_ids, check_read_len, encode_span, expect_status, Instruction, Protocol, Replies, ReplyForm,
+    ReplyLevel, Response,
+};
 use crate::dynamixel::control_table::{Reg, RegValue};
 use crate::dynamixel::error::ProtocolError;
 use crate::dynamixel::packet::BROADCAST_ID;
@@ -62,14 +65,10 @@ impl<const FAST: bool> Instruction for SyncReadRequest<'_, FAST> {
     }
     fn validate(&self) -> Result<(), ProtocolError> {
         check_ids(Self::NAME, self.ids.iter().copied())?;
-        if self.len == 0 {
-            return Err(ProtocolError::Empty { instruction: Self::NAME, what: "byte" });
-        }
-        Ok(())
+        check_read_len(Self::NAME, self.len)
     }
     fn encode_params(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.address.to_le_bytes());
-        out.extend_from_slice(&self.len.to_le_bytes());
+        encode_span(self.address, self.len, out);
         out.extend_from_slice(self.ids);
     }
     fn reply_count(&self) -> usize {
