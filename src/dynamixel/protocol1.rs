@@ -12,6 +12,7 @@
 use std::fmt;
 
 use super::error::ProtocolError;
+use super::status::error_bits;
 
 /// The two bytes that start every packet.
 pub const HEADER: [u8; 2] = [0xFF, 0xFF];
@@ -152,35 +153,30 @@ fn decode_from(buf: &[u8], mut from: usize, params: &mut Vec<u8>, look_ahead: bo
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct Status1Error(pub u8);
 
+error_bits! {
+    Status1Error {
+        /// The supply voltage is outside the limits.
+        INPUT_VOLTAGE = 0x01, input_voltage, "input voltage error";
+        /// A goal position outside the angle limits.
+        ANGLE_LIMIT = 0x02, angle_limit, "angle limit error";
+        /// The internal temperature is above its limit.
+        OVERHEATING = 0x04, overheating, "overheating error";
+        /// An instruction parameter out of range.
+        RANGE = 0x08, range, "range error";
+        /// The instruction packet's checksum did not match.
+        CHECKSUM = 0x10, checksum, "checksum error";
+        /// The load exceeds the maximum torque.
+        OVERLOAD = 0x20, overload, "overload error";
+        /// An undefined instruction, or Action without a Reg Write.
+        INSTRUCTION = 0x40, instruction, "instruction error";
+    }
+}
+
 impl Status1Error {
-    /// The supply voltage is outside the limits.
-    pub const INPUT_VOLTAGE: u8 = 0x01;
-    /// A goal position outside the angle limits.
-    pub const ANGLE_LIMIT: u8 = 0x02;
-    /// The internal temperature is above its limit.
-    pub const OVERHEATING: u8 = 0x04;
-    /// An instruction parameter out of range.
-    pub const RANGE: u8 = 0x08;
-    /// The instruction packet's checksum did not match.
-    pub const CHECKSUM: u8 = 0x10;
-    /// The load exceeds the maximum torque.
-    pub const OVERLOAD: u8 = 0x20;
-    /// An undefined instruction, or Action without a Reg Write.
-    pub const INSTRUCTION: u8 = 0x40;
     /// The bits that say this instruction failed.
     pub const FAILURES: u8 = Self::ANGLE_LIMIT | Self::RANGE | Self::CHECKSUM | Self::INSTRUCTION;
     /// The bits that report a hardware condition.
     pub const HARDWARE: u8 = Self::INPUT_VOLTAGE | Self::OVERHEATING | Self::OVERLOAD;
-
-    const NAMES: [(u8, &'static str); 7] = [
-        (Self::INPUT_VOLTAGE, "input voltage error"),
-        (Self::ANGLE_LIMIT, "angle limit error"),
-        (Self::OVERHEATING, "overheating error"),
-        (Self::RANGE, "range error"),
-        (Self::CHECKSUM, "checksum error"),
-        (Self::OVERLOAD, "overload error"),
-        (Self::INSTRUCTION, "instruction error"),
-    ];
 
     /// The failure bits, if any is set.
     pub fn failure(self) -> Option<Status1Error> {
@@ -191,34 +187,6 @@ impl Status1Error {
     pub fn hardware(self) -> bool {
         self.0 & Self::HARDWARE != 0
     }
-    /// The instruction bit is set.
-    pub fn instruction(self) -> bool {
-        self.0 & Self::INSTRUCTION != 0
-    }
-    /// The overload bit is set.
-    pub fn overload(self) -> bool {
-        self.0 & Self::OVERLOAD != 0
-    }
-    /// The checksum bit is set.
-    pub fn checksum(self) -> bool {
-        self.0 & Self::CHECKSUM != 0
-    }
-    /// The range bit is set.
-    pub fn range(self) -> bool {
-        self.0 & Self::RANGE != 0
-    }
-    /// The overheating bit is set.
-    pub fn overheating(self) -> bool {
-        self.0 & Self::OVERHEATING != 0
-    }
-    /// The angle-limit bit is set.
-    pub fn angle_limit(self) -> bool {
-        self.0 & Self::ANGLE_LIMIT != 0
-    }
-    /// The input-voltage bit is set.
-    pub fn input_voltage(self) -> bool {
-        self.0 & Self::INPUT_VOLTAGE != 0
-    }
 }
 
 impl fmt::Display for Status1Error {
@@ -226,7 +194,7 @@ impl fmt::Display for Status1Error {
         if self.0 == 0 {
             return f.write_str("no error");
         }
-        let names: Vec<&str> = Self::NAMES.iter().filter(|(b, _)| self.0 & b != 0).map(|(_, n)| *n).collect();
+        let names: Vec<&str> = self.names().collect();
         write!(f, "{} ({:#04x})", names.join(", "), self.0)
     }
 }

@@ -91,47 +91,46 @@ impl StatusByte {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct HardwareErrorStatus(pub u8);
 
+/// Declares the bits of an error byte, each once: its constant, its name (in
+/// [`HardwareErrorStatus::BITS`] and the like, for display) and its test. The 2.0 Hardware
+/// Error Status and the 1.0 status error byte are both written with it.
+macro_rules! error_bits {
+    ($ty:ident { $($(#[$doc:meta])* $konst:ident = $bit:literal, $test:ident, $name:literal;)* }) => {
+        impl $ty {
+            $($(#[$doc])* pub const $konst: u8 = $bit;)*
+            /// Each defined bit with its name, in bit order.
+            pub const BITS: &'static [(u8, &'static str)] = &[$((Self::$konst, $name)),*];
+            $(
+                #[doc = concat!("Whether the ", $name, " bit is set.")]
+                pub fn $test(self) -> bool {
+                    self.0 & Self::$konst != 0
+                }
+            )*
+            /// Names of the set bits that have one, in bit order.
+            pub fn names(self) -> impl Iterator<Item = &'static str> {
+                Self::BITS.iter().filter(move |(bit, _)| self.0 & bit != 0).map(|(_, name)| *name)
+            }
+        }
+    };
+}
+pub(crate) use error_bits;
+
+error_bits! {
+    HardwareErrorStatus {
+        /// The supply voltage is outside the limits.
+        INPUT_VOLTAGE = 0x01, input_voltage, "input voltage error";
+        /// The internal temperature is above its limit.
+        OVERHEATING = 0x04, overheating, "overheating error";
+        /// The motor encoder fails.
+        MOTOR_ENCODER = 0x08, motor_encoder, "motor encoder error";
+        /// An electrical shock on the circuit, or not enough power to drive the motor.
+        ELECTRICAL_SHOCK = 0x10, electrical_shock, "electrical shock error";
+        /// A load above the maximum output, lasting.
+        OVERLOAD = 0x20, overload, "overload error";
+    }
+}
+
 impl HardwareErrorStatus {
-    /// The supply voltage is outside the limits.
-    pub const INPUT_VOLTAGE: u8 = 0x01;
-    /// The internal temperature is above its limit.
-    pub const OVERHEATING: u8 = 0x04;
-    /// The motor encoder fails.
-    pub const MOTOR_ENCODER: u8 = 0x08;
-    /// An electrical shock on the circuit, or not enough power to drive the motor.
-    pub const ELECTRICAL_SHOCK: u8 = 0x10;
-    /// A load above the maximum output, lasting.
-    pub const OVERLOAD: u8 = 0x20;
-
-    /// Each defined bit with its name, in bit order.
-    pub const BITS: [(u8, &'static str); 5] = [
-        (Self::INPUT_VOLTAGE, "input voltage error"),
-        (Self::OVERHEATING, "overheating error"),
-        (Self::MOTOR_ENCODER, "motor encoder error"),
-        (Self::ELECTRICAL_SHOCK, "electrical shock error"),
-        (Self::OVERLOAD, "overload error"),
-    ];
-
-    /// The input-voltage bit is set.
-    pub fn input_voltage(self) -> bool {
-        self.0 & Self::INPUT_VOLTAGE != 0
-    }
-    /// The overheating bit is set.
-    pub fn overheating(self) -> bool {
-        self.0 & Self::OVERHEATING != 0
-    }
-    /// The motor-encoder bit is set.
-    pub fn motor_encoder(self) -> bool {
-        self.0 & Self::MOTOR_ENCODER != 0
-    }
-    /// The electrical-shock bit is set.
-    pub fn electrical_shock(self) -> bool {
-        self.0 & Self::ELECTRICAL_SHOCK != 0
-    }
-    /// The overload bit is set.
-    pub fn overload(self) -> bool {
-        self.0 & Self::OVERLOAD != 0
-    }
     /// No condition is latched.
     pub fn is_clear(self) -> bool {
         self.0 == 0
@@ -139,10 +138,6 @@ impl HardwareErrorStatus {
     /// The bits no reboot or cooling cures (all but overload and overheating).
     pub fn fatal(self) -> HardwareErrorStatus {
         HardwareErrorStatus(self.0 & !(Self::OVERLOAD | Self::OVERHEATING))
-    }
-    /// Names of the set bits that have one.
-    pub fn names(self) -> impl Iterator<Item = &'static str> {
-        Self::BITS.into_iter().filter(move |(bit, _)| self.0 & bit != 0).map(|(_, name)| name)
     }
 }
 
