@@ -297,26 +297,40 @@ pub struct BulkReadEntry {
     pub length: u16,
 }
 
-/// The entries of a Bulk Read: `[ID][addr LE16][len LE16]` each.
+/// The entries of a Bulk Read: `[ID][addr LE16][len LE16]` each in Protocol 2.0,
+/// `[length][ID][address]` (one byte apiece) in 1.0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BulkReadEntries<'a> {
     raw: &'a [u8],
+    v1: bool,
 }
 
 impl<'a> BulkReadEntries<'a> {
+    /// Bytes per entry.
+    fn stride(&self) -> usize {
+        if self.v1 {
+            3
+        } else {
+            5
+        }
+    }
+
     /// The entries, in packet order.
     pub fn iter(&self) -> impl Iterator<Item = BulkReadEntry> + 'a {
-        let raw: &'a [u8] = self.raw;
-        raw.chunks_exact(5).map(|c| BulkReadEntry {
-            id: c[0],
-            address: u16::from_le_bytes([c[1], c[2]]),
-            length: u16::from_le_bytes([c[3], c[4]]),
+        let (raw, v1): (&'a [u8], bool) = (self.raw, self.v1);
+        raw.chunks_exact(self.stride()).map(move |c| {
+            if v1 {
+                BulkReadEntry { id: c[1], address: u16::from(c[2]), length: u16::from(c[0]) }
+            } else {
+                let le = |at: usize| u16::from_le_bytes([c[at], c[at + 1]]);
+                BulkReadEntry { id: c[0], address: le(1), length: le(3) }
+            }
         })
     }
 
     /// The number of servos.
     pub fn len(&self) -> usize {
-        self.raw.len() / 5
+        self.raw.len() / self.stride()
     }
 
     /// Whether no servo is listed.
@@ -497,7 +511,7 @@ impl<'a> DeviceRequest<'a> {
                 if n == 0 || n % 5 != 0 {
                     return Err(wrong(instruction, "a multiple of 5 (ID, address, length)", n));
                 }
-                let entries = BulkReadEntries { raw: params };
+                let entries = BulkReadEntries { raw: params, v1: false };
                 check_ids(instruction, packet::MAX_ID, entries.iter().map(|e| e.id))?;
                 Ok(if instruction == code::BULK_READ {
                     DeviceRequest::BulkRead { entries }

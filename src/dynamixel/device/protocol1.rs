@@ -5,12 +5,12 @@
 //! Ping, Read, Write, Reg Write, Action, Reset and Sync Write mean what their 2.0
 //! namesakes mean, so they decode to the same [`DeviceRequest`] (Reset is 2.0's
 //! Factory Reset of everything: 1.0 has no option byte). Bulk Read lays its entries out
-//! differently (`00`, then length, ID, address per servo) and has its own entries type.
+//! differently (`00`, then length, ID, address per servo), which its entries know.
 //! Every other code (Reboot, Clear, Sync Read, the fast reads, Bulk Write) is unknown
 //! to 1.0 and refused as an unknown instruction.
 
 use super::{
-    check_ids, code, exact, sync_write_entries, wrong, BulkReadEntry, DeviceRequest, FactoryResetMode,
+    check_ids, code, exact, sync_write_entries, wrong, BulkReadEntries, DeviceRequest, FactoryResetMode,
     RequestError,
 };
 
@@ -23,35 +23,7 @@ pub enum DeviceRequest1<'a> {
     /// An instruction that does what its 2.0 counterpart does.
     Common(DeviceRequest<'a>),
     /// Bulk Read: each listed servo answers in turn, in list order.
-    BulkRead(BulkReadEntries1<'a>),
-}
-
-/// The entries of a 1.0 Bulk Read: `[length][ID][address]` each, one byte apiece.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct BulkReadEntries1<'a> {
-    raw: &'a [u8],
-}
-
-impl<'a> BulkReadEntries1<'a> {
-    /// The entries, in packet order.
-    pub fn iter(&self) -> impl Iterator<Item = BulkReadEntry> + 'a {
-        let raw: &'a [u8] = self.raw;
-        raw.chunks_exact(3).map(|c| BulkReadEntry {
-            id: c[1],
-            address: u16::from(c[2]),
-            length: u16::from(c[0]),
-        })
-    }
-
-    /// The number of servos.
-    pub fn len(&self) -> usize {
-        self.raw.len() / 3
-    }
-
-    /// Whether no servo is listed.
-    pub fn is_empty(&self) -> bool {
-        self.raw.is_empty()
-    }
+    BulkRead(BulkReadEntries<'a>),
 }
 
 /// Decodes a 1.0 instruction packet's instruction code and parameters.
@@ -99,7 +71,7 @@ pub fn decode(instruction: u8, params: &[u8]) -> Result<DeviceRequest1<'_>, Requ
             if n < 4 || params[0] != 0 || (n - 1) % 3 != 0 {
                 return Err(wrong(instruction, "00 + a multiple of 3 (length, ID, address)", n));
             }
-            let entries = BulkReadEntries1 { raw: &params[1..] };
+            let entries = BulkReadEntries { raw: &params[1..], v1: true };
             check_ids(instruction, MAX_ID, entries.iter().map(|e| e.id))?;
             return Ok(DeviceRequest1::BulkRead(entries));
         }
@@ -111,6 +83,7 @@ pub fn decode(instruction: u8, params: &[u8]) -> Result<DeviceRequest1<'_>, Requ
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dynamixel::device::BulkReadEntry;
 
     #[test]
     fn the_manuals_bulk_read_lists_length_id_address() {
