@@ -26,7 +26,7 @@
 
 use crate::dynamixel::control_table::regs::*;
 use crate::dynamixel::control_table::{
-    Access, Area, ControlTable, Limit, Model, Register, BAUD_RATES, RAD_PER_PULSE,
+    Access, Area, ControlTable, Limit, Model, Register, BAUD_RATES, BUS_WATCHDOG_TRIPPED, RAD_PER_PULSE,
     RAD_S2_PER_ACCELERATION_LSB, RAD_S_PER_VELOCITY_LSB,
 };
 use crate::dynamixel::device::{status, DeviceRequest, FactoryResetMode, BACKUP_KEY, CLEAR_MULTI_TURN};
@@ -411,24 +411,6 @@ impl VirtualServo {
 
     // ---- memory helpers -----------------------------------------------------------
 
-    fn u8_at(&self, a: u16) -> u8 {
-        self.mem[usize::from(a)]
-    }
-
-    fn i32_at(&self, a: u16) -> i32 {
-        let a = usize::from(a);
-        i32::from_le_bytes([self.mem[a], self.mem[a + 1], self.mem[a + 2], self.mem[a + 3]])
-    }
-
-    fn set_u8(&mut self, a: u16, v: u8) {
-        self.mem[usize::from(a)] = v;
-    }
-
-    fn set_i16(&mut self, a: u16, v: i16) {
-        let a = usize::from(a);
-        self.mem[a..a + 2].copy_from_slice(&v.to_le_bytes());
-    }
-
     /// The value of a typed item in memory.
     fn value<T: RegValue>(&self, reg: Reg<T>) -> T {
         reg.decode(&self.mem[usize::from(reg.address())..usize::from(reg.end())])
@@ -717,8 +699,7 @@ impl VirtualServo {
             }
             Limit::PositionWindow => {
                 self.mode() != Some(OperatingMode::Position)
-                    || (i64::from(self.i32_at(MIN_POSITION_LIMIT.address()))
-                        ..=i64::from(self.i32_at(MAX_POSITION_LIMIT.address())))
+                    || (i64::from(self.value(MIN_POSITION_LIMIT))..=i64::from(self.value(MAX_POSITION_LIMIT)))
                         .contains(&raw)
             }
         }
@@ -768,7 +749,7 @@ impl VirtualServo {
     /// Side effects of items in `address..end` having been written.
     fn after_write(&mut self, address: u16, end: u16) {
         let touches = |a: u16, size: u16| address < a + size && a < end;
-        if touches(BUS_WATCHDOG.address(), 1) && self.u8_at(BUS_WATCHDOG.address()) == 0 {
+        if touches(BUS_WATCHDOG.address(), 1) && self.value(BUS_WATCHDOG) == 0 {
             self.watchdog_tripped = false;
         }
         let goal_written = touches(GOAL_POSITION.address(), 4)
@@ -915,7 +896,7 @@ impl VirtualServo {
     }
 
     fn is_moving(&self) -> bool {
-        let threshold = f64::from(self.i32_at(MOVING_THRESHOLD.address())) * RAD_S_PER_VELOCITY_LSB;
+        let threshold = f64::from(self.value(MOVING_THRESHOLD)) * RAD_S_PER_VELOCITY_LSB;
         self.velocity_rad_s.abs() > threshold || self.profile_ongoing()
     }
 
@@ -937,9 +918,9 @@ impl VirtualServo {
         if !self.torque_enabled() {
             return;
         }
-        let pv = f64::from(self.i32_at(PROFILE_VELOCITY.address()));
-        let pa = f64::from(self.i32_at(PROFILE_ACCELERATION.address()));
-        let velocity_limit = f64::from(self.i32_at(VELOCITY_LIMIT.address())) * RAD_S_PER_VELOCITY_LSB;
+        let pv = f64::from(self.value(PROFILE_VELOCITY));
+        let pa = f64::from(self.value(PROFILE_ACCELERATION));
+        let velocity_limit = f64::from(self.value(VELOCITY_LIMIT)) * RAD_S_PER_VELOCITY_LSB;
         let distance = (self.goal_rad - self.traj_pos_rad).abs();
         let (vmax, acc) = if self.time_based_profile() {
             // Profile Velocity is the total time, Profile Acceleration the ramp time (ms).
@@ -1138,7 +1119,7 @@ impl VirtualServo {
             self.step_profile(dt);
         }
         let motor = self.model.motor();
-        let gain = f64::from(self.value(POSITION_P_GAIN)) / self.default_gain(POSITION_P_GAIN.address());
+        let gain = f64::from(self.value(POSITION_P_GAIN)) / self.default_gain(POSITION_P_GAIN);
         let kp = motor.stall_torque_nm / FULL_TORQUE_ERROR_RAD * gain;
         let kd = 2.0 * POSITION_DAMPING_RATIO * (kp * inertia).sqrt();
         kp * (self.traj_pos_rad - self.position_rad()) + kd * (self.traj_vel_rad_s - vel_s)
@@ -1150,15 +1131,15 @@ impl VirtualServo {
         } else {
             f64::from(self.value(GOAL_VELOCITY)) * RAD_S_PER_VELOCITY_LSB
         };
-        let acc = f64::from(self.i32_at(PROFILE_ACCELERATION.address())) * RAD_S2_PER_ACCELERATION_LSB;
+        let acc = f64::from(self.value(PROFILE_ACCELERATION)) * RAD_S2_PER_ACCELERATION_LSB;
         self.velocity_target_rad_s = if acc > 0.0 {
             self.velocity_target_rad_s + (goal - self.velocity_target_rad_s).clamp(-acc * dt, acc * dt)
         } else {
             goal
         };
         let motor = self.model.motor();
-        let p = f64::from(self.value(VELOCITY_P_GAIN)) / self.default_gain(VELOCITY_P_GAIN.address());
-        let i = f64::from(self.value(VELOCITY_I_GAIN)) / self.default_gain(VELOCITY_I_GAIN.address());
+        let p = f64::from(self.value(VELOCITY_P_GAIN)) / self.default_gain(VELOCITY_P_GAIN);
+        let i = f64::from(self.value(VELOCITY_I_GAIN)) / self.default_gain(VELOCITY_I_GAIN);
         // Nominal velocity loop: critically damped on the reflected inertia at 20 ms.
         let kv = inertia / 0.02 * p;
         let ki = kv / 0.05 * i;
@@ -1168,10 +1149,9 @@ impl VirtualServo {
         kv * err + self.velocity_integral_nm
     }
 
-    /// The shipped value of a 2-byte gain item (never zero, it divides).
-    fn default_gain(&self, a: u16) -> f64 {
-        let d = self.table.defaults();
-        f64::from(u16::from_le_bytes([d[usize::from(a)], d[usize::from(a) + 1]]).max(1))
+    /// The shipped value of a gain item (never zero, it divides).
+    fn default_gain(&self, reg: Reg<u16>) -> f64 {
+        f64::from(reg.decode_in(self.table.defaults(), 0).unwrap_or(1).max(1))
     }
 
     fn check_supply(&mut self) {
@@ -1183,14 +1163,14 @@ impl VirtualServo {
     }
 
     fn step_watchdog(&mut self, dt: f64) {
-        let wd = self.u8_at(BUS_WATCHDOG.address());
-        if self.watchdog_tripped || !self.torque_enabled() || wd == 0 || wd > 127 {
+        let wd = self.value(BUS_WATCHDOG);
+        if self.watchdog_tripped || !self.torque_enabled() || wd <= 0 {
             return;
         }
         self.watchdog_idle_s += dt;
         if self.watchdog_idle_s > f64::from(wd) * 0.02 {
             self.watchdog_tripped = true;
-            self.set_u8(BUS_WATCHDOG.address(), 0xFF);
+            self.set(BUS_WATCHDOG, BUS_WATCHDOG_TRIPPED as i8);
             let pos = self.position_rad();
             self.goal_rad = pos;
             self.traj_pos_rad = pos;
@@ -1213,10 +1193,10 @@ impl VirtualServo {
         let traj_vel = if self.is_position_mode() { self.traj_vel_rad_s } else { self.velocity_target_rad_s };
         self.set(VELOCITY_TRAJECTORY, clamp_i32((traj_vel / RAD_S_PER_VELOCITY_LSB).round()));
         self.set(POSITION_TRAJECTORY, clamp_i32((self.traj_pos_rad / RAD_PER_PULSE + homing).round()));
-        self.set_i16(PRESENT_INPUT_VOLTAGE.address(), (self.physics.supply_voltage_v * 10.0).round() as i16);
+        self.set(PRESENT_INPUT_VOLTAGE, (self.physics.supply_voltage_v * 10.0).round() as u16);
         self.set(PRESENT_TEMPERATURE, self.temperature_c.round().clamp(0.0, 255.0) as u8);
-        let tick = ((self.since_boot_s * 1000.0) as u64 % 32768) as i16;
-        self.set_i16(REALTIME_TICK.address(), tick);
+        let tick = ((self.since_boot_s * 1000.0) as u64 % 32768) as u16;
+        self.set(REALTIME_TICK, tick);
         let moving = self.is_moving();
         self.set(MOVING, u8::from(moving));
         let ongoing = self.profile_ongoing();
@@ -1235,6 +1215,19 @@ mod tests {
     fn servo() -> VirtualServo {
         let mut s = VirtualServo::new(Model::Xc330T288, 1);
         s.configure("return_delay_time", 0).unwrap();
+        s
+    }
+
+    /// Writes `reg` as a Write instruction would (with its checks).
+    fn write_reg<V: RegValue>(s: &mut VirtualServo, reg: Reg<V>, value: V) {
+        s.write(reg.address(), &value.to_bytes()[..usize::from(V::SIZE)], false).unwrap();
+    }
+
+    /// A servo in `mode`, torque on.
+    fn torque_on_in(mode: OperatingMode) -> VirtualServo {
+        let mut s = servo();
+        write_reg(&mut s, OPERATING_MODE, mode.raw());
+        write_reg(&mut s, TORQUE_ENABLE, 1);
         s
     }
 
@@ -1258,10 +1251,10 @@ mod tests {
     #[test]
     fn position_mode_reaches_the_goal_on_a_trapezoid() {
         let mut s = servo();
-        s.write(PROFILE_VELOCITY.address(), &100u32.to_le_bytes(), false).unwrap();
-        s.write(PROFILE_ACCELERATION.address(), &50u32.to_le_bytes(), false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
-        s.write(GOAL_POSITION.address(), &3000i32.to_le_bytes(), false).unwrap();
+        write_reg(&mut s, PROFILE_VELOCITY, 100);
+        write_reg(&mut s, PROFILE_ACCELERATION, 50);
+        write_reg(&mut s, TORQUE_ENABLE, 1);
+        write_reg(&mut s, GOAL_POSITION, 3000);
         assert_eq!(s.register_value("moving_status").map(|v| v & 0x30), Some(0x30), "trapezoidal");
         run(&mut s, 0.2, 0.0);
         assert_eq!(s.register_value("moving"), Some(1));
@@ -1277,7 +1270,7 @@ mod tests {
     #[test]
     fn present_current_follows_the_load() {
         let mut s = servo();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        write_reg(&mut s, TORQUE_ENABLE, 1);
         let load = -0.46; // half the stall torque
         run(&mut s, 1.0, load);
         let kt = Model::Xc330T288.motor().torque_constant_nm_per_a();
@@ -1292,9 +1285,9 @@ mod tests {
         let mut physics = *s.physics();
         physics.friction_nm_s_per_rad = 0.5;
         s.set_physics(physics);
-        s.write(OPERATING_MODE.address(), &[OperatingMode::CurrentBasedPosition.raw()], false).unwrap();
-        s.write(GOAL_CURRENT.address(), &200i16.to_le_bytes(), false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
+        write_reg(&mut s, OPERATING_MODE, OperatingMode::CurrentBasedPosition.raw());
+        write_reg(&mut s, GOAL_CURRENT, 200);
+        write_reg(&mut s, TORQUE_ENABLE, 1);
         run(&mut s, 1.0, -0.5);
         let got = s.register_value("present_current").unwrap();
         assert!((got - 200).abs() <= 2, "capped at goal current, got {got}");
@@ -1303,10 +1296,8 @@ mod tests {
 
     #[test]
     fn velocity_mode_holds_the_goal_velocity_under_load() {
-        let mut s = servo();
-        s.write(OPERATING_MODE.address(), &[OperatingMode::Velocity.raw()], false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
-        s.write(GOAL_VELOCITY.address(), &150i32.to_le_bytes(), false).unwrap();
+        let mut s = torque_on_in(OperatingMode::Velocity);
+        write_reg(&mut s, GOAL_VELOCITY, 150);
         run(&mut s, 1.0, -0.2);
         let v = s.register_value("present_velocity").unwrap();
         assert!((v - 150).abs() <= 2, "{v}");
@@ -1314,10 +1305,8 @@ mod tests {
 
     #[test]
     fn pwm_mode_runs_at_a_fraction_of_no_load_speed() {
-        let mut s = servo();
-        s.write(OPERATING_MODE.address(), &[OperatingMode::Pwm.raw()], false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
-        s.write(GOAL_PWM.address(), &442i16.to_le_bytes(), false).unwrap();
+        let mut s = torque_on_in(OperatingMode::Pwm);
+        write_reg(&mut s, GOAL_PWM, 442);
         run(&mut s, 0.5, 0.0);
         let half = Model::Xc330T288.motor().no_load_speed_rad_s() * 442.0 / 885.0;
         assert!((s.spool_velocity_rad_s() - half).abs() < 0.05 * half, "{}", s.spool_velocity_rad_s());
@@ -1327,11 +1316,11 @@ mod tests {
     #[test]
     fn a_time_based_profile_arrives_on_time() {
         let mut s = servo();
-        s.write(DRIVE_MODE.address(), &[0x04], false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
-        s.write(PROFILE_VELOCITY.address(), &1000u32.to_le_bytes(), false).unwrap(); // 1 s in all
-        s.write(PROFILE_ACCELERATION.address(), &250u32.to_le_bytes(), false).unwrap(); // 0.25 s ramps
-        s.write(GOAL_POSITION.address(), &2048i32.to_le_bytes(), false).unwrap();
+        write_reg(&mut s, DRIVE_MODE, 0x04);
+        write_reg(&mut s, TORQUE_ENABLE, 1);
+        write_reg(&mut s, PROFILE_VELOCITY, 1000); // 1 s in all
+        write_reg(&mut s, PROFILE_ACCELERATION, 250); // 0.25 s ramps
+        write_reg(&mut s, GOAL_POSITION, 2048);
         run(&mut s, 0.5, 0.0);
         let mid = s.register_value("position_trajectory").unwrap();
         assert!((mid - 1024).abs() <= 10, "half way at half time: {mid}");
@@ -1345,8 +1334,8 @@ mod tests {
         let mut s = servo();
         s.set_physics(ServoPhysics { initial_angle_rad: 1.0, ..*s.physics() });
         let forward = s.register_value("present_position").unwrap();
-        s.write(DRIVE_MODE.address(), &[0x01], false).unwrap();
-        s.write(OPERATING_MODE.address(), &[OperatingMode::ExtendedPosition.raw()], false).unwrap();
+        write_reg(&mut s, DRIVE_MODE, 0x01);
+        write_reg(&mut s, OPERATING_MODE, OperatingMode::ExtendedPosition.raw());
         let reverse = s.register_value("present_position").unwrap();
         assert_eq!(forward, (1.0 / RAD_PER_PULSE).round() as i64);
         assert_eq!(reverse, -forward, "extended mode keeps the sign: no reset within a turn");
@@ -1354,21 +1343,19 @@ mod tests {
 
     #[test]
     fn goal_pwm_and_velocity_limit_cap_a_position_move() {
-        let mut s = servo();
-        s.write(OPERATING_MODE.address(), &[OperatingMode::ExtendedPosition.raw()], false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
-        s.write(GOAL_PWM.address(), &221i16.to_le_bytes(), false).unwrap(); // a quarter
-        s.write(GOAL_POSITION.address(), &40_000i32.to_le_bytes(), false).unwrap();
+        let mut s = torque_on_in(OperatingMode::ExtendedPosition);
+        write_reg(&mut s, GOAL_PWM, 221); // a quarter
+        write_reg(&mut s, GOAL_POSITION, 40_000);
         run(&mut s, 0.5, 0.0);
         let quarter = Model::Xc330T288.motor().no_load_speed_rad_s() * 221.0 / 885.0;
         assert!((s.spool_velocity_rad_s() - quarter).abs() < 0.05 * quarter, "{}", s.spool_velocity_rad_s());
         // With a profile, Velocity Limit caps Profile Velocity.
         let mut s = servo();
-        s.write(OPERATING_MODE.address(), &[OperatingMode::ExtendedPosition.raw()], false).unwrap();
-        s.write(VELOCITY_LIMIT.address(), &100u32.to_le_bytes(), false).unwrap();
-        s.write(TORQUE_ENABLE.address(), &[1], false).unwrap();
-        s.write(PROFILE_VELOCITY.address(), &300u32.to_le_bytes(), false).unwrap();
-        s.write(GOAL_POSITION.address(), &40_000i32.to_le_bytes(), false).unwrap();
+        write_reg(&mut s, OPERATING_MODE, OperatingMode::ExtendedPosition.raw());
+        write_reg(&mut s, VELOCITY_LIMIT, 100);
+        write_reg(&mut s, TORQUE_ENABLE, 1);
+        write_reg(&mut s, PROFILE_VELOCITY, 300);
+        write_reg(&mut s, GOAL_POSITION, 40_000);
         run(&mut s, 0.5, 0.0);
         let v = s.register_value("present_velocity").unwrap();
         assert!((v - 100).abs() <= 2, "{v}");
