@@ -32,8 +32,7 @@ mod tests {
 
     #[test]
     fn parses_dump() {
-        let cli = Cli::try_parse_from(["tendon", "dump", "12", "--port", "p", "--protocol", "2"]).unwrap();
-        let Command::Dump(args) = cli.command else { panic!("not dump") };
+        let args = parse_args!(Dump, ["dump", "12", "--port", "p", "--protocol", "2"]);
         assert_eq!(args.id, 12);
         assert!(Cli::try_parse_from(["tendon", "dump", "253", "--port", "p"]).is_err());
         assert!(Cli::try_parse_from(["tendon", "dump", "--port", "p"]).is_err(), "the ID is required");

@@ -146,6 +146,16 @@ pub(crate) mod test_support {
     pub(crate) use super::{Cli, Command};
     pub(crate) use clap::Parser;
 
+    /// The arguments of `tendon <args>`, which must parse as the subcommand `$command`.
+    macro_rules! parse_args {
+        ($command:ident, [$($arg:expr),* $(,)?]) => {{
+            let cli = Cli::try_parse_from(["tendon", $($arg),*]).unwrap();
+            let Command::$command(args) = cli.command else { panic!(concat!("not ", stringify!($command))) };
+            args
+        }};
+    }
+    pub(crate) use parse_args;
+
     /// `hands/<name>.ron`.
     pub(crate) fn shipped_hand(name: &str) -> tendon::hand::Hand {
         tendon::hand::Hand::load(format!("{}/hands/{name}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap()

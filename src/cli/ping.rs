@@ -47,12 +47,9 @@ mod tests {
 
     #[test]
     fn parses_ping_of_one_servo_or_all() {
-        let cli =
-            Cli::try_parse_from(["tendon", "ping", "7", "--port", "/tmp/bus", "--baud", "57600"]).unwrap();
-        let Command::Ping(args) = cli.command else { panic!("not ping") };
+        let args = parse_args!(Ping, ["ping", "7", "--port", "/tmp/bus", "--baud", "57600"]);
         assert_eq!((args.id, args.bus.baud, args.bus.protocol), (Some(7), 57_600, 2));
-        let cli = Cli::try_parse_from(["tendon", "ping", "--port", "/tmp/bus"]).unwrap();
-        let Command::Ping(args) = cli.command else { panic!("not ping") };
+        let args = parse_args!(Ping, ["ping", "--port", "/tmp/bus"]);
         assert_eq!(args.id, None, "no ID: broadcast");
     }
 

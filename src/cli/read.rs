@@ -68,11 +68,9 @@ mod tests {
 
     #[test]
     fn parses_read_by_name_and_by_address() {
-        let cli = Cli::try_parse_from(["tendon", "read", "1", "present_position", "--port", "p"]).unwrap();
-        let Command::Read(args) = cli.command else { panic!("not read") };
+        let args = parse_args!(Read, ["read", "1", "present_position", "--port", "p"]);
         assert_eq!((args.servo.id, args.item, args.len), (1, Item::Name("present_position".into()), None));
-        let cli = Cli::try_parse_from(["tendon", "read", "--port", "p", "3", "0x84", "4"]).unwrap();
-        let Command::Read(args) = cli.command else { panic!("not read") };
+        let args = parse_args!(Read, ["read", "--port", "p", "3", "0x84", "4"]);
         assert_eq!((args.servo.id, args.item, args.len), (3, Item::Address(132), Some(4)));
     }
 

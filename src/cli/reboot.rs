@@ -25,8 +25,7 @@ mod tests {
 
     #[test]
     fn parses_reboot() {
-        let cli = Cli::try_parse_from(["tendon", "reboot", "4", "--port", "p", "--baud", "3000000"]).unwrap();
-        let Command::Reboot(args) = cli.command else { panic!("not reboot") };
+        let args = parse_args!(Reboot, ["reboot", "4", "--port", "p", "--baud", "3000000"]);
         assert_eq!((args.id, args.bus.baud), (4, 3_000_000));
         assert!(Cli::try_parse_from(["tendon", "reboot", "254", "--port", "p"]).is_err());
     }

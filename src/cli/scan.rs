@@ -58,29 +58,16 @@ mod tests {
 
     #[test]
     fn parses_scan() {
-        let cli = Cli::try_parse_from([
-            "tendon",
-            "scan",
-            "--port",
-            "/dev/ttyUSB0",
-            "--ids",
-            "1-20",
-            "--protocol",
-            "1",
-        ])
-        .unwrap();
-        let Command::Scan(args) = cli.command else { panic!("not scan") };
+        let args = parse_args!(Scan, ["scan", "--port", "/dev/ttyUSB0", "--ids", "1-20", "--protocol", "1"]);
         assert_eq!(args.bus.port, "/dev/ttyUSB0");
         assert_eq!(args.bus.baud, 1_000_000, "the default baud");
         assert_eq!(args.bus.protocol, 1);
         assert_eq!(args.ids, 1..=20);
         assert!(!args.all_bauds);
-        let cli = Cli::try_parse_from(["tendon", "scan", "--port", "p", "--all-bauds"]).unwrap();
-        let Command::Scan(args) = cli.command else { panic!("not scan") };
+        let args = parse_args!(Scan, ["scan", "--port", "p", "--all-bauds"]);
         assert!(args.all_bauds);
         assert_eq!(args.ids, 0..=252);
-        let cli = Cli::try_parse_from(["tendon", "scan", "--port", "p", "--baud", "57600"]).unwrap();
-        let Command::Scan(args) = cli.command else { panic!("not scan") };
+        let args = parse_args!(Scan, ["scan", "--port", "p", "--baud", "57600"]);
         assert_eq!(args.bus.baud, 57_600);
     }
 

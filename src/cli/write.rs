@@ -42,13 +42,9 @@ mod tests {
 
     #[test]
     fn parses_write_with_units_and_negative_values() {
-        let cli =
-            Cli::try_parse_from(["tendon", "write", "2", "goal_position", "90deg", "--port", "p"]).unwrap();
-        let Command::Write(args) = cli.command else { panic!("not write") };
+        let args = parse_args!(Write, ["write", "2", "goal_position", "90deg", "--port", "p"]);
         assert_eq!((args.servo.id, args.name.as_str(), args.value.as_str()), (2, "goal_position", "90deg"));
-        let cli =
-            Cli::try_parse_from(["tendon", "write", "--port", "p", "2", "goal_current", "-300mA"]).unwrap();
-        let Command::Write(args) = cli.command else { panic!("not write") };
+        let args = parse_args!(Write, ["write", "--port", "p", "2", "goal_current", "-300mA"]);
         assert_eq!(args.value, "-300mA");
     }
 
