@@ -45,25 +45,8 @@ pub mod code {
     pub const FAST_BULK_READ: u8 = 0x9A;
 }
 
-/// Status error numbers (bits 6–0 of a status packet's error byte).
-pub mod status {
-    /// The instruction failed.
-    pub const RESULT_FAIL: u8 = 0x01;
-    /// Undefined instruction, or Action without a Reg Write before it.
-    pub const INSTRUCTION: u8 = 0x02;
-    /// The packet's CRC does not match.
-    pub const CRC: u8 = 0x03;
-    /// Data out of the item's range.
-    pub const DATA_RANGE: u8 = 0x04;
-    /// Data shorter than the item.
-    pub const DATA_LENGTH: u8 = 0x05;
-    /// Data outside the item's limit (e.g. Max Position Limit).
-    pub const DATA_LIMIT: u8 = 0x06;
-    /// Access refused: a read-only item written, a write-only item read, or an EEPROM item written with torque on.
-    pub const ACCESS: u8 = 0x07;
-    /// Bit 7: a hardware error is latched (read Hardware Error Status).
-    pub const ALERT: u8 = 0x80;
-}
+/// Status error numbers a servo answers with (the driver's, [`super::status::number`]).
+pub use super::status::number as status;
 
 /// What Factory Reset resets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

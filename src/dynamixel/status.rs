@@ -10,6 +10,27 @@ use std::fmt;
 /// The alert bit of a Protocol 2.0 error byte.
 pub const ALERT: u8 = 0x80;
 
+/// The Protocol 2.0 error numbers (bits 6..0 of a status packet's error byte), as a
+/// servo sends them and [`StatusError`] reads them.
+pub mod number {
+    /// The instruction failed.
+    pub const RESULT_FAIL: u8 = 0x01;
+    /// Undefined instruction, or Action without a Reg Write before it.
+    pub const INSTRUCTION: u8 = 0x02;
+    /// The packet's CRC does not match.
+    pub const CRC: u8 = 0x03;
+    /// Data out of the item's range.
+    pub const DATA_RANGE: u8 = 0x04;
+    /// Data shorter than the item.
+    pub const DATA_LENGTH: u8 = 0x05;
+    /// Data outside the item's limit (e.g. Max Position Limit).
+    pub const DATA_LIMIT: u8 = 0x06;
+    /// Access refused: a read-only item written, a write-only item read, or an EEPROM item written with torque on.
+    pub const ACCESS: u8 = 0x07;
+    /// Bit 7: a hardware error is latched (read Hardware Error Status).
+    pub use super::ALERT;
+}
+
 /// Why a servo refused an instruction (Protocol 2.0 error number, bits 6..0).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, thiserror::Error)]
 pub enum StatusError {
@@ -44,13 +65,13 @@ impl StatusError {
     pub fn from_byte(error: u8) -> Option<StatusError> {
         Some(match error & !ALERT {
             0x00 => return None,
-            0x01 => StatusError::ResultFail,
-            0x02 => StatusError::Instruction,
-            0x03 => StatusError::Crc,
-            0x04 => StatusError::DataRange,
-            0x05 => StatusError::DataLength,
-            0x06 => StatusError::DataLimit,
-            0x07 => StatusError::Access,
+            number::RESULT_FAIL => StatusError::ResultFail,
+            number::INSTRUCTION => StatusError::Instruction,
+            number::CRC => StatusError::Crc,
+            number::DATA_RANGE => StatusError::DataRange,
+            number::DATA_LENGTH => StatusError::DataLength,
+            number::DATA_LIMIT => StatusError::DataLimit,
+            number::ACCESS => StatusError::Access,
             other => StatusError::Other(other),
         })
     }
@@ -58,13 +79,13 @@ impl StatusError {
     /// The error number on the wire.
     pub fn number(self) -> u8 {
         match self {
-            StatusError::ResultFail => 0x01,
-            StatusError::Instruction => 0x02,
-            StatusError::Crc => 0x03,
-            StatusError::DataRange => 0x04,
-            StatusError::DataLength => 0x05,
-            StatusError::DataLimit => 0x06,
-            StatusError::Access => 0x07,
+            StatusError::ResultFail => number::RESULT_FAIL,
+            StatusError::Instruction => number::INSTRUCTION,
+            StatusError::Crc => number::CRC,
+            StatusError::DataRange => number::DATA_RANGE,
+            StatusError::DataLength => number::DATA_LENGTH,
+            StatusError::DataLimit => number::DATA_LIMIT,
+            StatusError::Access => number::ACCESS,
             StatusError::Other(n) => n,
         }
     }
