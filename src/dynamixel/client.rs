@@ -68,6 +68,9 @@ impl Default for ClientConfig {
     }
 }
 
+/// What a typed sync read gives: each servo's value with its alert flag, in request order.
+type SyncValues<V> = Result<Vec<Response<V>>, DriverError>;
+
 /// A Dynamixel bus master over a transport.
 pub struct Client<T: Transport> {
     transport: T,
@@ -1057,19 +1060,11 @@ impl<T: Transport> Client<T> {
     }
     /// One item from each of `ids`, as its value type, in request order:
     /// `client.sync_read_reg(PRESENT_POSITION, &[1, 2])` gives each servo's `i32`.
-    pub fn sync_read_reg<V: RegValue>(
-        &mut self,
-        reg: Reg<V>,
-        ids: &[u8],
-    ) -> Result<Vec<Response<V>>, DriverError> {
+    pub fn sync_read_reg<V: RegValue>(&mut self, reg: Reg<V>, ids: &[u8]) -> SyncValues<V> {
         Ok(self.sync_read(reg.address(), reg.len(), ids)?.values(reg).collect())
     }
     /// As [`Self::sync_read_reg`], with all replies in one combined status packet.
-    pub fn fast_sync_read_reg<V: RegValue>(
-        &mut self,
-        reg: Reg<V>,
-        ids: &[u8],
-    ) -> Result<Vec<Response<V>>, DriverError> {
+    pub fn fast_sync_read_reg<V: RegValue>(&mut self, reg: Reg<V>, ids: &[u8]) -> SyncValues<V> {
         Ok(self.fast_sync_read(reg.address(), reg.len(), ids)?.values(reg).collect())
     }
     /// One item written to many servos as its value type, `(id, value)` each:
