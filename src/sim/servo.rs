@@ -1231,6 +1231,13 @@ mod tests {
         s
     }
 
+    /// A move to `goal` on a profile of `velocity` and `acceleration` (raw units).
+    fn move_on_profile(s: &mut VirtualServo, velocity: u32, acceleration: u32, goal: i32) {
+        write_reg(s, PROFILE_VELOCITY, velocity);
+        write_reg(s, PROFILE_ACCELERATION, acceleration);
+        write_reg(s, GOAL_POSITION, goal);
+    }
+
     fn run(s: &mut VirtualServo, seconds: f64, load: f64) {
         let dt = 0.0005;
         for _ in 0..(seconds / dt) as usize {
@@ -1251,10 +1258,8 @@ mod tests {
     #[test]
     fn position_mode_reaches_the_goal_on_a_trapezoid() {
         let mut s = servo();
-        write_reg(&mut s, PROFILE_VELOCITY, 100);
-        write_reg(&mut s, PROFILE_ACCELERATION, 50);
         write_reg(&mut s, TORQUE_ENABLE, 1);
-        write_reg(&mut s, GOAL_POSITION, 3000);
+        move_on_profile(&mut s, 100, 50, 3000);
         assert_eq!(s.register_value("moving_status").map(|v| v & 0x30), Some(0x30), "trapezoidal");
         run(&mut s, 0.2, 0.0);
         assert_eq!(s.register_value("moving"), Some(1));
@@ -1318,9 +1323,7 @@ mod tests {
         let mut s = servo();
         write_reg(&mut s, DRIVE_MODE, 0x04);
         write_reg(&mut s, TORQUE_ENABLE, 1);
-        write_reg(&mut s, PROFILE_VELOCITY, 1000); // 1 s in all
-        write_reg(&mut s, PROFILE_ACCELERATION, 250); // 0.25 s ramps
-        write_reg(&mut s, GOAL_POSITION, 2048);
+        move_on_profile(&mut s, 1000, 250, 2048); // 1 s in all, 0.25 s ramps
         run(&mut s, 0.5, 0.0);
         let mid = s.register_value("position_trajectory").unwrap();
         assert!((mid - 1024).abs() <= 10, "half way at half time: {mid}");
