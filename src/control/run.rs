@@ -67,7 +67,7 @@ use crate::dynamixel::control_table::{
     HARDWARE_ERROR_STATUS, HOMING_OFFSET, PRESENT_CURRENT, PRESENT_POSITION, PRESENT_TEMPERATURE,
     PRESENT_VELOCITY, TEMPERATURE_LIMIT, TORQUE_ENABLE,
 };
-use crate::dynamixel::instructions::{FastSyncRead, PingReply, SyncReadData, SyncWrite};
+use crate::dynamixel::instructions::{FastSyncRead, PingReply, SyncRead, SyncReadData, SyncWrite};
 use crate::dynamixel::{Client, DriverError, ONE_SHOT_MARGIN_US};
 use crate::hand::Hand;
 use crate::solve::{self, SimultaneousMode};
@@ -729,10 +729,11 @@ impl BusState {
         core: &ControlCore<'_>,
         notices: &mut Notices,
     ) {
+        let (address, len, ids) = (PRESENT_CURRENT.address(), STATE_BYTES, &self.ids[..]);
         let result = if self.use_fast_read {
-            client.fast_sync_read_into(PRESENT_CURRENT.address(), STATE_BYTES, &self.ids, &mut self.read)
+            client.sync_read_into(&FastSyncRead { address, len, ids }, &mut self.read)
         } else {
-            client.sync_read_into(PRESENT_CURRENT.address(), STATE_BYTES, &self.ids, &mut self.read)
+            client.sync_read_into(&SyncRead { address, len, ids }, &mut self.read)
         };
         self.take_state(client, core, notices, result);
     }
@@ -824,7 +825,8 @@ impl BusState {
     fn rearm_after_stall<T: Transport>(&mut self, client: &mut Client<T>) -> Result<usize, ControlError> {
         let mut read = SyncReadData::new();
         // A lost reply only lowers the count; the clear and re-arm go out regardless.
-        let _ = client.sync_read_into(BUS_WATCHDOG.address(), 1, &self.ids, &mut read);
+        let request = SyncRead { address: BUS_WATCHDOG.address(), len: BUS_WATCHDOG.len(), ids: &self.ids };
+        let _ = client.sync_read_into(&request, &mut read);
         let tripped =
             read.values(BUS_WATCHDOG).filter(|r| i64::from(r.value) == BUS_WATCHDOG_TRIPPED).count();
         self.arm_watchdog(client)?;

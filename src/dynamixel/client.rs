@@ -971,17 +971,6 @@ impl<T: Transport> Client<T> {
     pub fn sync_read(&mut self, address: u16, len: u16, ids: &[u8]) -> Result<SyncReadData, DriverError> {
         self.run(&SyncRead { address, len, ids })
     }
-    /// As [`Self::sync_read`], into `out` without allocating. On error `out` holds the
-    /// servos that answered before the failure.
-    pub fn sync_read_into(
-        &mut self,
-        address: u16,
-        len: u16,
-        ids: &[u8],
-        out: &mut SyncReadData,
-    ) -> Result<(), DriverError> {
-        self.sync_read_with(&SyncRead { address, len, ids }, out)
-    }
     /// As [`Self::sync_read`], with all replies in one combined status packet.
     pub fn fast_sync_read(
         &mut self,
@@ -991,21 +980,11 @@ impl<T: Transport> Client<T> {
     ) -> Result<SyncReadData, DriverError> {
         self.run(&FastSyncRead { address, len, ids })
     }
-    /// As [`Self::fast_sync_read`], into `out` without allocating once `out` and the
-    /// client's buffers have grown. On [`DriverError::FastReplyIncomplete`] `out` holds
-    /// the blocks that passed their CRC before the missing servo.
-    pub fn fast_sync_read_into(
-        &mut self,
-        address: u16,
-        len: u16,
-        ids: &[u8],
-        out: &mut SyncReadData,
-    ) -> Result<(), DriverError> {
-        self.sync_read_with(&FastSyncRead { address, len, ids }, out)
-    }
-    /// Runs a Sync Read or a Fast Sync Read into `out`: what came is kept even when the
-    /// exchange failed.
-    fn sync_read_with<const FAST: bool>(
+    /// A Sync Read or a Fast Sync Read (`request`) into `out`, without allocating once `out`
+    /// and the client's buffers have grown: what came is kept even when the exchange
+    /// failed. On error `out` holds the servos that answered before the failure (of a
+    /// Fast Sync Read, the blocks that passed their CRC before the missing servo).
+    pub fn sync_read_into<const FAST: bool>(
         &mut self,
         request: &SyncReadRequest<'_, FAST>,
         out: &mut SyncReadData,
@@ -1027,7 +1006,7 @@ impl<T: Transport> Client<T> {
     }
     /// A Sync Write and then a Fast Sync Read in one write to the port: one system call,
     /// and the line carries the read right after the goals (a control loop's cycle). The
-    /// reply goes into `out` as with [`Self::fast_sync_read_into`]. Both requests are
+    /// reply goes into `out` as with [`Self::sync_read_into`]. Both requests are
     /// checked before anything is sent; a retry of the read does not repeat the Sync Write.
     pub fn sync_write_fast_sync_read_into<D: SlotData>(
         &mut self,

@@ -154,11 +154,13 @@ fn a_client_control_cycle_does_not_allocate() {
     let mut data = SyncReadData::new();
     let cycle = |client: &mut Client<Canned>, data: &mut SyncReadData| {
         client.sync_write(116, &writes).unwrap();
-        client.fast_sync_read_into(126, 10, &ids, data).unwrap();
+        client.sync_read_into(&FastSyncRead { address: 126, len: 10, ids: &ids }, data).unwrap();
     };
     cycle(&mut client, &mut data);
     let writes_alloc = allocations_in(|| client.sync_write(116, &writes).unwrap());
-    let reads_alloc = allocations_in(|| client.fast_sync_read_into(126, 10, &ids, &mut data).unwrap());
+    let reads_alloc = allocations_in(|| {
+        client.sync_read_into(&FastSyncRead { address: 126, len: 10, ids: &ids }, &mut data).unwrap()
+    });
     assert_eq!((writes_alloc, reads_alloc), (0, 0));
     let n = allocations_in(|| {
         for _ in 0..100 {

@@ -8,7 +8,7 @@ use crate::support::scripted::{hex, Scripted};
 use tendon::bus::{wire_time, Transport};
 use tendon::dynamixel::instructions::{
     encode_packet, BulkReadEntry, BulkWriteEntry, ClearKind, FastSyncRead, Ping, Read, ReplyLevel, ResetMode,
-    SyncReadData, SyncWrite,
+    SyncRead, SyncReadData, SyncWrite,
 };
 use tendon::dynamixel::packet::{self, FastBlock};
 use tendon::dynamixel::status::StatusError;
@@ -363,7 +363,7 @@ fn sync_read_collects_replies_in_request_order_and_names_a_missing_servo() {
     t.expect(&request).reply(RDT, &hex("FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0"));
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
     let mut out = SyncReadData::new();
-    let err = c.sync_read_into(132, 4, &[1, 2], &mut out).unwrap_err();
+    let err = c.sync_read_into(&SyncRead { address: 132, len: 4, ids: &[1, 2] }, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::NoReply { id: 2, .. }), "{err:?}");
     assert_eq!((out.received(), out.get(1), out.missing()), (1, Some(&166u32.to_le_bytes()[..]), Some(2)));
 }
@@ -455,7 +455,7 @@ fn a_servo_missing_from_a_fast_sync_read_is_named_and_the_prefix_kept() {
     t.expect(&request).reply(RDT, truncated);
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
     let mut out = SyncReadData::new();
-    let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
+    let err = c.sync_read_into(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::FastReplyIncomplete { missing_id: 7, received: 1, .. }), "{err:?}");
     assert!(err.to_string().contains("no block from ID 7"), "{err}");
     assert_eq!((out.received(), out.u32_at(0, 0), out.missing()), (1, Some(166), Some(7)));
@@ -467,7 +467,7 @@ fn a_servo_missing_from_a_fast_sync_read_is_named_and_the_prefix_kept() {
     let mut t = Scripted::new(1_000_000);
     t.expect(&request).reply(RDT, &corrupt);
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
-    let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
+    let err = c.sync_read_into(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::BadCrc { id: 7, .. }), "{err:?}");
     assert_eq!(out.received(), 1);
 }
@@ -484,7 +484,7 @@ fn a_truncated_fast_reply_after_garbage_is_still_salvaged() {
     t.expect(&request).reply(RDT, &wire);
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
     let mut out = SyncReadData::new();
-    let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
+    let err = c.sync_read_into(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::FastReplyIncomplete { missing_id: 4, received: 2, .. }), "{err:?}");
     assert_eq!((out.u32_at(0, 0), out.u32_at(1, 0)), (Some(166), Some(2079)));
 }
@@ -534,7 +534,7 @@ fn fast_sync_read_into_reuses_its_buffers() {
     let mut c = client(&mut t);
     let mut out = SyncReadData::new();
     for cycle in 0..3u32 {
-        c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap();
+        c.sync_read_into(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut out).unwrap();
         assert_eq!(out.u32_at(19, 0), Some(2000 + cycle));
     }
 }

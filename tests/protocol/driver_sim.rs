@@ -696,7 +696,8 @@ fn items_are_taken_out_of_a_block_read_by_their_constants() {
     settle(&mut c, Duration::from_secs(1));
     let len = ct::PRESENT_POSITION.end() - ct::PRESENT_CURRENT.address();
     let mut block = SyncReadData::new();
-    c.fast_sync_read_into(ct::PRESENT_CURRENT.address(), len, &ids, &mut block).unwrap();
+    c.sync_read_into(&FastSyncRead { address: ct::PRESENT_CURRENT.address(), len, ids: &ids }, &mut block)
+        .unwrap();
     for (k, &id) in ids.iter().enumerate() {
         let position = block.value(k, ct::PRESENT_POSITION).unwrap();
         assert_eq!(i64::from(position), truth(&mut c, id, "present_position"), "ID {id}");
