@@ -45,25 +45,8 @@ pub mod code {
     pub const FAST_BULK_READ: u8 = 0x9A;
 }
 
-/// Status error numbers (bits 6–0 of a status packet's error byte).
-pub mod status {
-    /// The instruction failed.
-    pub const RESULT_FAIL: u8 = 0x01;
-    /// Undefined instruction, or Action without a Reg Write before it.
-    pub const INSTRUCTION: u8 = 0x02;
-    /// The packet's CRC does not match.
-    pub const CRC: u8 = 0x03;
-    /// Data out of the item's range.
-    pub const DATA_RANGE: u8 = 0x04;
-    /// Data shorter than the item.
-    pub const DATA_LENGTH: u8 = 0x05;
-    /// Data outside the item's limit (e.g. Max Position Limit).
-    pub const DATA_LIMIT: u8 = 0x06;
-    /// Access refused: a read-only item written, a write-only item read, or an EEPROM item written with torque on.
-    pub const ACCESS: u8 = 0x07;
-    /// Bit 7: a hardware error is latched (read Hardware Error Status).
-    pub const ALERT: u8 = 0x80;
-}
+/// Status error numbers a servo answers with (the driver's, [`super::status::number`]).
+pub use super::status::number as status;
 
 /// What Factory Reset resets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -297,26 +280,40 @@ pub struct BulkReadEntry {
     pub length: u16,
 }
 
-/// The entries of a Bulk Read: `[ID][addr LE16][len LE16]` each.
+/// The entries of a Bulk Read: `[ID][addr LE16][len LE16]` each in Protocol 2.0,
+/// `[length][ID][address]` (one byte apiece) in 1.0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BulkReadEntries<'a> {
     raw: &'a [u8],
+    v1: bool,
 }
 
 impl<'a> BulkReadEntries<'a> {
+    /// Bytes per entry.
+    fn stride(&self) -> usize {
+        if self.v1 {
+            3
+        } else {
+            5
+        }
+    }
+
     /// The entries, in packet order.
     pub fn iter(&self) -> impl Iterator<Item = BulkReadEntry> + 'a {
-        let raw: &'a [u8] = self.raw;
-        raw.chunks_exact(5).map(|c| BulkReadEntry {
-            id: c[0],
-            address: u16::from_le_bytes([c[1], c[2]]),
-            length: u16::from_le_bytes([c[3], c[4]]),
+        let (raw, v1): (&'a [u8], bool) = (self.raw, self.v1);
+        raw.chunks_exact(self.stride()).map(move |c| {
+            if v1 {
+                BulkReadEntry { id: c[1], address: u16::from(c[2]), length: u16::from(c[0]) }
+            } else {
+                let le = |at: usize| u16::from_le_bytes([c[at], c[at + 1]]);
+                BulkReadEntry { id: c[0], address: le(1), length: le(3) }
+            }
         })
     }
 
     /// The number of servos.
     pub fn len(&self) -> usize {
-        self.raw.len() / 5
+        self.raw.len() / self.stride()
     }
 
     /// Whether no servo is listed.
@@ -497,7 +494,7 @@ impl<'a> DeviceRequest<'a> {
                 if n == 0 || n % 5 != 0 {
                     return Err(wrong(instruction, "a multiple of 5 (ID, address, length)", n));
                 }
-                let entries = BulkReadEntries { raw: params };
+                let entries = BulkReadEntries { raw: params, v1: false };
                 check_ids(instruction, packet::MAX_ID, entries.iter().map(|e| e.id))?;
                 Ok(if instruction == code::BULK_READ {
                     DeviceRequest::BulkRead { entries }

@@ -8,7 +8,7 @@ use crate::support::scripted::{hex, Scripted};
 use tendon::bus::{wire_time, Transport};
 use tendon::dynamixel::instructions::{
     encode_packet, BulkReadEntry, BulkWriteEntry, ClearKind, FastSyncRead, Ping, Read, ReplyLevel, ResetMode,
-    SyncReadData, SyncWrite,
+    SyncRead, SyncReadData, SyncWrite,
 };
 use tendon::dynamixel::packet::{self, FastBlock};
 use tendon::dynamixel::status::StatusError;
@@ -382,7 +382,7 @@ fn sync_read_collects_replies_in_request_order_and_names_a_missing_servo() {
     t.expect(&request).reply(RDT, &hex("FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0"));
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
     let mut out = SyncReadData::new();
-    let err = c.sync_read_into(132, 4, &[1, 2], &mut out).unwrap_err();
+    let err = c.sync_read_into(&SyncRead { address: 132, len: 4, ids: &[1, 2] }, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::NoReply { id: 2, .. }), "{err:?}");
     assert_eq!((out.received(), out.get(1), out.missing()), (1, Some(&166u32.to_le_bytes()[..]), Some(2)));
 }
@@ -401,7 +401,9 @@ fn a_sync_write_and_a_fast_sync_read_go_out_in_one_write_and_a_retry_repeats_onl
     let mut t = Scripted::new(1_000_000);
     let goals = [(3u8, 100i32.to_le_bytes()), (7, 200i32.to_le_bytes()), (4, (-5i32).to_le_bytes())];
     let mut both = Vec::new();
-    encode_packet(&SyncWrite { address: 116, writes: &goals }, &mut both);
+    let write = SyncWrite { address: 116, writes: &goals };
+    let read_request = FastSyncRead { address: 132, len: 4, ids: &[3, 7, 4] };
+    encode_packet(&write, &mut both);
     let read = hex("FF FF FD 00 FE 0A 00 8A 84 00 04 00 03 07 04 20 F2");
     both.extend_from_slice(&read);
     let reply = hex(
@@ -411,14 +413,14 @@ fn a_sync_write_and_a_fast_sync_read_go_out_in_one_write_and_a_retry_repeats_onl
     t.expect(&both);
     t.expect(&read).reply(RDT, &reply);
     let mut out = SyncReadData::new();
-    client(&mut t).sync_write_fast_sync_read_into(116, &goals, 132, 4, &[3, 7, 4], &mut out).unwrap();
+    client(&mut t).sync_write_fast_sync_read_into(&write, &read_request, &mut out).unwrap();
     assert_eq!(t.written, [both.clone(), read.clone()]);
     assert_eq!(out.get(7), Some(&2079u32.to_le_bytes()[..]));
     t.assert_done();
     // Answered at once: one write, and the reply taken.
     let mut t = Scripted::new(1_000_000);
     t.expect(&both).reply(RDT, &reply);
-    client(&mut t).sync_write_fast_sync_read_into(116, &goals, 132, 4, &[3, 7, 4], &mut out).unwrap();
+    client(&mut t).sync_write_fast_sync_read_into(&write, &read_request, &mut out).unwrap();
     assert_eq!(t.written, [both]);
     assert_eq!(out.get(4), Some(&1023u32.to_le_bytes()[..]));
     t.assert_done();
@@ -429,11 +431,13 @@ fn a_bad_read_behind_a_sync_write_sends_neither() {
     let mut t = Scripted::new(1_000_000);
     let goals = [(3u8, 100i32.to_le_bytes())];
     let mut out = SyncReadData::new();
-    let err =
-        client(&mut t).sync_write_fast_sync_read_into(116, &goals, 132, 4, &[3, 253], &mut out).unwrap_err();
+    let write = SyncWrite { address: 116, writes: &goals };
+    let bad_read = FastSyncRead { address: 132, len: 4, ids: &[3, 253] };
+    let err = client(&mut t).sync_write_fast_sync_read_into(&write, &bad_read, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::Invalid { .. }), "{err:?}");
-    let err =
-        client(&mut t).sync_write_fast_sync_read_into(116, &[(253u8, [0u8; 4])], 132, 4, &[3], &mut out);
+    let bad_write = SyncWrite { address: 116, writes: &[(253u8, [0u8; 4])] };
+    let read = FastSyncRead { address: 132, len: 4, ids: &[3] };
+    let err = client(&mut t).sync_write_fast_sync_read_into(&bad_write, &read, &mut out);
     assert!(matches!(err, Err(DriverError::Invalid { .. })), "{err:?}");
     assert!(t.written.is_empty(), "nothing sent: {:?}", t.written);
 }
@@ -470,7 +474,7 @@ fn a_servo_missing_from_a_fast_sync_read_is_named_and_the_prefix_kept() {
     t.expect(&request).reply(RDT, truncated);
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
     let mut out = SyncReadData::new();
-    let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
+    let err = c.sync_read_into(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::FastReplyIncomplete { missing_id: 7, received: 1, .. }), "{err:?}");
     assert_eq!((out.received(), out.u32_at(0, 0), out.missing()), (1, Some(166), Some(7)));
     drop(c);
@@ -481,7 +485,7 @@ fn a_servo_missing_from_a_fast_sync_read_is_named_and_the_prefix_kept() {
     let mut t = Scripted::new(1_000_000);
     t.expect(&request).reply(RDT, &corrupt);
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
-    let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
+    let err = c.sync_read_into(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::BadCrc { id: 7, .. }), "{err:?}");
     assert_eq!(out.received(), 1);
 }
@@ -498,7 +502,7 @@ fn a_truncated_fast_reply_after_garbage_is_still_salvaged() {
     t.expect(&request).reply(RDT, &wire);
     let mut c = Client::with_config(&mut t, ClientConfig { read_retries: 0, ..ClientConfig::default() });
     let mut out = SyncReadData::new();
-    let err = c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap_err();
+    let err = c.sync_read_into(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut out).unwrap_err();
     assert!(matches!(err, DriverError::FastReplyIncomplete { missing_id: 4, received: 2, .. }), "{err:?}");
     assert_eq!((out.u32_at(0, 0), out.u32_at(1, 0)), (Some(166), Some(2079)));
 }
@@ -548,7 +552,7 @@ fn fast_sync_read_into_reuses_its_buffers() {
     let mut c = client(&mut t);
     let mut out = SyncReadData::new();
     for cycle in 0..3u32 {
-        c.fast_sync_read_into(132, 4, &ids, &mut out).unwrap();
+        c.sync_read_into(&FastSyncRead { address: 132, len: 4, ids: &ids }, &mut out).unwrap();
         assert_eq!(out.u32_at(19, 0), Some(2000 + cycle));
     }
 }

@@ -90,7 +90,7 @@ pub use read::Read;
 pub use reboot::Reboot;
 pub use reg_write::RegWrite;
 pub use sync_read::{SyncRead, SyncReadData, SyncReadRequest};
-pub use sync_write::SyncWrite;
+pub use sync_write::{SlotData, SyncWrite};
 pub use write::Write;
 
 use super::crc;
@@ -361,6 +361,20 @@ pub fn check_ids(instruction: &'static str, ids: impl Iterator<Item = u8>) -> Re
     } else {
         Err(ProtocolError::Empty { instruction, what: "servo ID" })
     }
+}
+
+/// A read's length: at least one byte.
+pub(crate) fn check_read_len(instruction: &'static str, len: u16) -> Result<(), ProtocolError> {
+    if len == 0 {
+        return Err(ProtocolError::Empty { instruction, what: "byte" });
+    }
+    Ok(())
+}
+
+/// A read's address and length as Protocol 2.0 parameters.
+pub(crate) fn encode_span(address: u16, len: u16, out: &mut Vec<u8>) {
+    out.extend_from_slice(&address.to_le_bytes());
+    out.extend_from_slice(&len.to_le_bytes());
 }
 
 pub(crate) fn u8_field(
