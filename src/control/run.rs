@@ -67,7 +67,7 @@ use crate::dynamixel::control_table::{
     HARDWARE_ERROR_STATUS, HOMING_OFFSET, PRESENT_CURRENT, PRESENT_POSITION, PRESENT_TEMPERATURE,
     PRESENT_VELOCITY, TEMPERATURE_LIMIT, TORQUE_ENABLE,
 };
-use crate::dynamixel::instructions::{FastSyncRead, PingReply, SyncRead, SyncReadData, SyncWrite};
+use crate::dynamixel::instructions::{FastSyncRead, SyncRead, SyncReadData, SyncWrite};
 use crate::dynamixel::{Client, DriverError, ONE_SHOT_MARGIN_US};
 use crate::hand::Hand;
 use crate::solve::{self, SimultaneousMode};
