@@ -108,19 +108,13 @@ pub struct FirmwareConfigArg {
 }
 
 impl FirmwareConfigArg {
-    /// The hand's firmware config: `--firmware-config`, else `firmware-config/<hand>.ron`
-    /// where it exists; says on stderr which.
+    /// The hand's firmware config as the library chooses it ([`tendon::config::source`]:
+    /// `--firmware-config`, else `firmware-config/<hand>.ron` where it exists); says on
+    /// stderr which.
     pub fn load(&self, hand: &Hand) -> anyhow::Result<Option<(ServoConfigFile, PathBuf)>> {
-        let path = match &self.firmware_config {
-            Some(p) => p.clone(),
-            None => {
-                let default = PathBuf::from("firmware-config").join(format!("{}.ron", hand.name));
-                if !default.exists() {
-                    eprintln!("firmware config: none (servo models checked against the calibration only)");
-                    return Ok(None);
-                }
-                default
-            }
+        let Some(path) = tendon::config::source(&hand.name, self.firmware_config.as_deref()) else {
+            eprintln!("firmware config: none (servo models checked against the calibration only)");
+            return Ok(None);
         };
         eprintln!("firmware config: {}", path.display());
         Ok(Some((ServoConfigFile::load(&path)?, path)))

@@ -475,9 +475,34 @@ impl ServoConfigFile {
     }
 }
 
+/// Where the servo configuration of hand `hand_name` is kept unless another file is named:
+/// `firmware-config/<hand>.ron`, relative to the working directory.
+pub fn default_path(hand_name: &str) -> PathBuf {
+    PathBuf::from("firmware-config").join(format!("{hand_name}.ron"))
+}
+
+/// The servo configuration a run of hand `hand_name` checks the bus against: `chosen`, else
+/// [`default_path`] where it exists; none otherwise (the servo models are then checked
+/// against the calibration only).
+pub fn source(hand_name: &str, chosen: Option<&Path>) -> Option<PathBuf> {
+    match chosen {
+        Some(path) => Some(path.to_owned()),
+        None => Some(default_path(hand_name)).filter(|p| p.exists()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_named_configuration_wins_else_the_hands_own_where_it_exists() {
+        // Tests run in the package root, where the shipped configurations are.
+        assert_eq!(source("test-finger", None), Some(PathBuf::from("firmware-config/test-finger.ron")));
+        assert_eq!(source("no-such-hand", None), None);
+        let named = Path::new("elsewhere/x.ron");
+        assert_eq!(source("test-finger", Some(named)), Some(named.to_owned()), "named, used even if absent");
+    }
 
     pub(crate) fn spool_servo(id: u8) -> ServoConfig {
         ServoConfig {
