@@ -23,6 +23,8 @@ const JOINT_SLIDER_MARGIN_DEG = 10;
 const HOLD_MS = 600;
 // Commands from a moving slider or a drag go out at most this often (the last one always).
 const SEND_INTERVAL_MS = 40;
+// The same command again within this time is not sent twice.
+const REPEAT_MS = 300;
 // A pressed key stays lit at least this long, so a one-cycle press is visible.
 const PRESS_SHOW_MS = 300;
 const FALLBACK_REFRESH_MS = 250;
@@ -131,16 +133,22 @@ function dispatch(msg) {
 const slots = new Map();
 function sendThrottled(key, msg, now = false) {
   let s = slots.get(key);
-  if (!s) { s = { last: 0, timer: null, msg: null }; slots.set(key, s); }
+  if (!s) { s = { last: 0, timer: null, msg: null, sent: '' }; slots.set(key, s); }
   s.msg = msg;
+  const flush = () => {
+    s.timer = null;
+    const repeat = performance.now() - s.last < REPEAT_MS;
+    s.last = performance.now();
+    const text = JSON.stringify(s.msg);
+    // The `change` right after the last `input` repeats it: one is enough.
+    if ((text !== s.sent || !repeat) && send(s.msg)) s.sent = text;
+  };
   const wait = SEND_INTERVAL_MS - (performance.now() - s.last);
   if (now || wait <= 0) {
     clearTimeout(s.timer);
-    s.timer = null;
-    s.last = performance.now();
-    send(s.msg);
+    flush();
   } else if (!s.timer) {
-    s.timer = setTimeout(() => { s.timer = null; s.last = performance.now(); send(s.msg); }, wait);
+    s.timer = setTimeout(flush, wait);
   }
 }
 
@@ -673,9 +681,13 @@ function onSafe(m) {
     t.append(head);
     for (const sv of m.servos) {
       const r = el('tr');
-      r.append(el('td', null, String(sv.id)), el('td', sv.torque_on ? 'bad' : 'good', sv.torque_on ? 'on' : 'off'),
-        el('td', sv.hardware_error ? 'bad' : null, String(sv.hardware_error)), el('td', null, String(sv.watchdog)),
-        el('td', null, `${sv.goal_current_ma} mA`));
+      // A null is a value the read-back did not get.
+      const known = (v) => v !== null && v !== undefined;
+      r.append(el('td', null, String(sv.id)),
+        el('td', !known(sv.torque_on) || sv.torque_on ? 'bad' : 'good', known(sv.torque_on) ? (sv.torque_on ? 'on' : 'off') : 'not read'),
+        el('td', !known(sv.hardware_error) || sv.hardware_error ? 'bad' : null, known(sv.hardware_error) ? String(sv.hardware_error) : 'not read'),
+        el('td', null, String(sv.watchdog)),
+        el('td', null, known(sv.goal_current_ma) ? `${fmt(sv.goal_current_ma, 0)} mA` : 'not read'));
       t.append(r);
     }
     box.append(t);
