@@ -522,6 +522,8 @@ function render() {
   rec.setAttribute('aria-pressed', String(!!s.recording));
   rec.classList.toggle('on', !!s.recording);
   rec.textContent = s.recording ? '● Recording' : '● Record';
+  $('mode-now').textContent = `mode: ${s.mode}`;
+  $('mode-now').dataset.mode = s.mode;
   ui.view?.setState(s);
 }
 
