@@ -72,6 +72,8 @@
 pub mod bus;
 pub mod calib;
 pub mod config;
+#[cfg(feature = "console")]
+pub mod console;
 pub mod control;
 pub mod dynamixel;
 pub mod export;

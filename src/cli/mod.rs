@@ -10,6 +10,7 @@ mod calibrate;
 mod common;
 mod config;
 mod connect;
+mod console;
 mod demo;
 mod drive;
 mod dump;
@@ -101,6 +102,9 @@ pub enum Command {
     Solve(solve::Args),
     /// Draw the hand at a pose (palm side and side views) as SVG.
     Render(render::Args),
+    /// The hand console: the controller and a live web page on 127.0.0.1 (prints the URL).
+    #[command(after_help = exit::HELP)]
+    Console(console::Args),
 }
 
 /// Runs the parsed command.
@@ -123,6 +127,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Export(args) => export::run(args),
         Command::Solve(args) => solve::run(args),
         Command::Render(args) => render::run(args),
+        Command::Console(args) => console::run(args),
     }
 }
 

@@ -160,6 +160,8 @@ pub struct ControlCore<'h> {
     /// Where the spools were at start, until the first move has wound them in.
     take_up: Option<TakeUp>,
     readings: Vec<ServoReading>,
+    /// Tendons whose muscle is lost: commanded slack.
+    lost: Vec<bool>,
 }
 
 impl<'h> ControlCore<'h> {
@@ -220,8 +222,29 @@ impl<'h> ControlCore<'h> {
             pretension_unheld: false,
             take_up: Some(TakeUp { from_ticks: start_ticks, duration_s: None }),
             readings: Vec::with_capacity(nt),
+            lost: vec![false; nt],
             servos,
         })
+    }
+
+    /// Marks tendons whose muscle is lost (`lost[t]`, one per tendon): their spools are
+    /// commanded to the tendon's longest length (paid out, slack, never past a length
+    /// limit) and planned slack.
+    pub fn set_lost(&mut self, lost: &[bool]) -> Result<(), ControlError> {
+        if lost.len() != self.lost.len() {
+            return Err(ControlError::LengthMismatch {
+                what: "lost tendons vs tendons",
+                expected: self.lost.len(),
+                actual: lost.len(),
+            });
+        }
+        self.lost.copy_from_slice(lost);
+        Ok(())
+    }
+
+    /// The tendons marked lost.
+    pub fn lost(&self) -> &[bool] {
+        &self.lost
     }
 
     /// The hand it drives.
@@ -307,6 +330,37 @@ impl<'h> ControlCore<'h> {
         Ok((trajectory, clamps))
     }
 
+    /// A recording's rows ([`crate::control::recording`]) as a trajectory: from the present
+    /// estimate to the first row in `lead_in_s`, then row to row in the recorded time (a row
+    /// equal to the last is a hold), each row clamped to the limits first; then the settle
+    /// hold. Returns what the limits clamped.
+    pub fn plan_replay(
+        &self,
+        rows: &[crate::control::recording::Row],
+        lead_in_s: f64,
+    ) -> Result<(Trajectory, Vec<Clamped>), ControlError> {
+        let mut start = self.eq.joints_rad.clone();
+        self.clamp_pose(&mut start)?;
+        let mut trajectory = Trajectory::new(start)?;
+        let mut clamps = Vec::new();
+        let mut last_t_s = None;
+        for (t_s, q) in rows {
+            let step_s = last_t_s.map_or(lead_in_s, |last| t_s - last);
+            last_t_s = Some(*t_s);
+            let mut target = q.clone();
+            clamps.extend(self.clamp_pose(&mut target)?);
+            if target == trajectory.end_rad() {
+                trajectory.hold(step_s, "replay")?;
+            } else {
+                trajectory.move_to(target, step_s, "replay")?;
+            }
+        }
+        if self.options.settle_s > 0.0 {
+            trajectory.hold(self.options.settle_s, "settle")?;
+        }
+        Ok((trajectory, clamps))
+    }
+
     /// The command for `sample`: limited joints -> pretensioned lengths -> limited
     /// lengths -> ticks, into `out`; returns what the limits clamped. A pose no plan holds
     /// is said in `notices`, once per stretch of such poses.
@@ -346,6 +400,11 @@ impl<'h> ControlCore<'h> {
                     *l -= self.options.pretension_n / t.stiffness_n_per_mm;
                 }
             }
+        }
+        // A lost muscle pulls nothing: its spool pays out to the longest length allowed.
+        for (i, _) in self.lost.iter().enumerate().filter(|(_, &l)| l) {
+            self.lengths_mm[i] = self.length_limits[i].max_mm;
+            out.planned_slack[i] = true;
         }
         clamps.extend(self.length_limiter.limit(&mut self.lengths_mm)?);
         out.goal_ticks.resize(self.servos.len(), 0);

@@ -145,6 +145,24 @@ pub enum ControlError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// A file could not be written.
+    #[error("writing {path}: {source}")]
+    WriteFile {
+        /// The file's path.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A recording of joint commands that does not read ([`crate::control::recording`]).
+    #[error("recording {path}:{line}: {message}")]
+    Recording {
+        /// The file.
+        path: String,
+        /// Its line (1-based).
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
     /// Writing the log failed.
     #[error("writing the cycle log: {0}")]
     Io(#[from] std::io::Error),

@@ -9,7 +9,9 @@
 //! computation without I/O, from trajectory sample and readings to goals, estimate and
 //! faults ([`core`]); the checks of a move's options against the hand, made before
 //! anything reaches the bus ([`check`]); a move's target from what a front end names
-//! ([`target`]), and the remedies shown under an error that stopped the hand ([`hint`]).
+//! ([`target`]), the remedies shown under an error that stopped the hand ([`hint`]), a joint
+//! source a front end moves while the loop runs ([`live`]) and recordings of joint commands
+//! that `tendon move --replay` plays ([`recording`]).
 //!
 //! Before it, [`bring_up`] checks that the bus is the hand's and holds the one servo
 //! bring-up sequence. The runner that joins the core to the bus is [`run`]
@@ -27,8 +29,10 @@ pub mod fault;
 pub mod hint;
 pub mod interrupt;
 pub mod keyboard;
+pub mod live;
 pub mod log;
 pub mod notices;
+pub mod recording;
 pub mod run;
 pub mod safe_state;
 pub mod safety;

@@ -56,6 +56,7 @@ use crate::control::check::{goal_current_caps, GoalCurrentCap};
 use crate::control::core::{current_for_tension_ma, tension_from_current_n, Command, ControlCore, Readings};
 use crate::control::fault::{Action, Fault, FaultKind, FaultPolicy, HardwareErrorStatus, SafeState};
 use crate::control::interrupt::StopCause;
+use crate::control::live::JointSource;
 use crate::control::notices::Notices;
 use crate::control::safe_state::{self, SafeReport, SafeServo};
 use crate::control::safety::{Clamped, JointLimiter};
@@ -920,7 +921,7 @@ fn prepare_command(
     core: &mut ControlCore<'_>,
     next: &mut Command,
     notices: &mut Notices,
-    (trajectory, trajectory_s): (&Trajectory, f64),
+    (trajectory, trajectory_s): (&dyn JointSource, f64),
     sample: &mut JointSample,
 ) -> Option<PreparedCommand> {
     trajectory.sample_into(trajectory_s, sample);
@@ -1019,6 +1020,13 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         &self.core
     }
 
+    /// Tendons whose muscle is lost (`lost[t]`): from the next command on, their spools
+    /// pay out to the tendon's longest length (slack, within the limits) and the slack
+    /// check leaves them alone.
+    pub fn set_lost_tendons(&mut self, lost: &[bool]) -> Result<(), ControlError> {
+        self.core.set_lost(lost)
+    }
+
     /// Checks `stop` every cycle: when set, the loop ends in the safe state.
     pub fn set_stop_flag(&mut self, stop: &'static AtomicBool) {
         self.stop = Some(stop);
@@ -1060,6 +1068,15 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         self.core.plan_move(target_rad, duration_s)
     }
 
+    /// A recording's rows played from the present estimate ([`ControlCore::plan_replay`]).
+    pub fn plan_replay(
+        &self,
+        rows: &[crate::control::recording::Row],
+        lead_in_s: f64,
+    ) -> Result<(Trajectory, Vec<Clamped>), ControlError> {
+        self.core.plan_replay(rows, lead_in_s)
+    }
+
     /// Joint limits, abduction range and couplings; returns what changed.
     pub fn clamp_pose(&self, q: &mut [f64]) -> Result<Vec<Clamped>, ControlError> {
         self.core.clamp_pose(q)
@@ -1070,13 +1087,14 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         self.notices.take()
     }
 
-    /// Plays `trajectory` on the bus. `observer` sees every cycle (the CSV log, the
+    /// Plays `trajectory` on the bus (a [`Trajectory`], or a live source the hand follows
+    /// until stopped: [`crate::control::live`]). `observer` sees every cycle (the CSV log, the
     /// demo's animation); its error stops the loop in the safe state, as does every other
     /// error: an error of a run always carries the [`SafeReport`] of what the servos read
     /// back ([`ControlError::safe_report`]).
     pub fn run(
         &mut self,
-        trajectory: &Trajectory,
+        trajectory: &dyn JointSource,
         observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>,
     ) -> Result<RunReport, ControlError> {
         // A panic in the loop (or the observer) is caught here so that the hand still goes
@@ -1128,7 +1146,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
 
     fn run_trajectory(
         &mut self,
-        trajectory: &Trajectory,
+        trajectory: &dyn JointSource,
         observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>,
     ) -> Result<RunReport, ControlError> {
         let mut run = self.begin_run(trajectory)?;
@@ -1215,7 +1233,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
     }
 
     /// A run's clock and counts, its timing's room reserved; the watchdogs armed.
-    fn begin_run(&mut self, trajectory: &Trajectory) -> Result<RunState, ControlError> {
+    fn begin_run(&mut self, trajectory: &dyn JointSource) -> Result<RunState, ControlError> {
         let nj = self.core.hand().joint_count();
         if trajectory.joint_count() != nj {
             return Err(ControlError::LengthMismatch {
@@ -1315,7 +1333,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
     fn send_command(
         &mut self,
         run: &mut RunState,
-        trajectory: &Trajectory,
+        trajectory: &dyn JointSource,
         cycle_start: Duration,
         observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>,
     ) -> Result<bool, ControlError> {
@@ -1351,7 +1369,7 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
     /// ([`Pending::finish`]). Returns whether the goals went out; an error is `observer`'s.
     fn send_goals_and_read_state(
         &mut self,
-        next: Option<(&Trajectory, f64)>,
+        next: Option<(&dyn JointSource, f64)>,
         sample: &mut JointSample,
         observer: &mut dyn FnMut(&CycleView<'_>) -> Result<(), ControlError>,
     ) -> Result<bool, ControlError> {

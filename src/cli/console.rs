@@ -1,0 +1,176 @@
+//! `tendon console`: the controller and its web console in one process. Parses, starts the
+//! library's console (`tendon::console`) on the bus or the in-process simulator, prints the
+//! URL, serves until a signal, and prints the safe state read back.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use tendon::console::protocol::CalibrationInfo;
+use tendon::console::sim_clock::RealTimeSim;
+use tendon::console::{worker, ConsoleConfig};
+use tendon::control::keyboard::KeyboardLayout;
+use tendon::dynamixel::control_table::RAD_PER_PULSE;
+use tendon::dynamixel::{Client, ClientConfig};
+use tendon::hand::Hand;
+use tendon::sim::tendon_plant::TendonPlant;
+use tendon::sim::Scenario;
+use tendon::spool::{MeasuredSpool, Winding};
+
+use super::common::load_hand;
+use super::drive::LoopArgs;
+use super::{exit, BusOptions};
+
+const LAYOUT: &str = include_str!("../../keyboards/qwerty.ron");
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The hand description (RON).
+    #[arg(long)]
+    pub hand: PathBuf,
+    /// Serial port of the bus.
+    #[arg(long, conflicts_with = "sim", required_unless_present = "sim")]
+    pub port: Option<String>,
+    /// Baud rate of the bus (bit/s).
+    #[arg(long, default_value_t = 1_000_000, requires = "port")]
+    pub baud: u32,
+    /// Run on the in-process simulator of this scenario (RON) instead of a bus.
+    #[arg(long)]
+    pub sim: Option<PathBuf>,
+    /// Address to listen on (default 127.0.0.1 and a free port).
+    #[arg(long, default_value = "127.0.0.1:0")]
+    pub listen: std::net::SocketAddr,
+    /// The keyboard layout typing uses (RON); default the shipped QWERTY.
+    #[arg(long)]
+    pub layout: Option<PathBuf>,
+    /// Where recordings go.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// The loop's options, as `tendon move` takes them (`--duration` and `--log` unused).
+    #[command(flatten)]
+    pub loop_args: LoopArgs,
+}
+
+/// The spools of a simulated hand: the plant's truth stands in for a calibration (as in
+/// `tendon demo`), the hand put at its reference pose with every tendon just taut.
+fn sim_spools(scenario: &mut Scenario, hand: &Hand) -> anyhow::Result<Vec<Option<MeasuredSpool>>> {
+    let plant = TendonPlant::for_scenario_with_hand(scenario, hand)?;
+    let mut measured = vec![None; hand.tendon_count()];
+    for t in plant.tendons() {
+        if let Some(spec) = scenario.servos.iter_mut().find(|s| s.id == t.servo_id) {
+            spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
+        }
+        if let Some(i) = hand.tendon_index(&t.name) {
+            measured[i] = Some(MeasuredSpool {
+                zero_offset_ticks: t.taut_ticks().round() as i32,
+                radius_mm: t.radius_mm,
+                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
+            });
+        }
+    }
+    Ok(measured)
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let hand = load_hand(&args.hand)?;
+    args.loop_args.check(&hand)?;
+    let layout = match &args.layout {
+        Some(p) => KeyboardLayout::load(p)?,
+        None => KeyboardLayout::from_ron_str(LAYOUT, "keyboards/qwerty.ron")?,
+    };
+    let options = args.loop_args.options();
+    let stop = tendon::control::interrupt::install();
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the server's runtime")?;
+    let listener = runtime
+        .block_on(tokio::net::TcpListener::bind(args.listen))
+        .with_context(|| format!("listening on {}", args.listen))?;
+    let addr = listener.local_addr()?;
+    let config = |measured: Vec<Option<MeasuredSpool>>, source: String, calibration| ConsoleConfig {
+        hand: hand.clone(),
+        measured,
+        options,
+        source,
+        calibration,
+        layout: Some(layout.clone()),
+        out_dir: args.out.clone(),
+    };
+    let running = if let Some(path) = &args.sim {
+        let mut scenario = Scenario::load(path)?;
+        let measured = sim_spools(&mut scenario, &hand)?;
+        let bus = scenario.build_bus_with_hand(&hand)?;
+        let (sim, truth) = RealTimeSim::new(bus, std::sync::Arc::new(hand.clone()));
+        let client = Client::with_config(
+            sim,
+            ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
+        );
+        let calibration = hand
+            .tendons
+            .iter()
+            .map(|t| CalibrationInfo {
+                tendon: t.name.clone(),
+                file: path.display().to_string(),
+                date: String::new(),
+                measured_over: "plant truth".into(),
+            })
+            .collect();
+        worker::spawn(client, config(measured, format!("sim {}", path.display()), calibration), Some(truth))?
+    } else {
+        let port = args.port.clone().context("--port or --sim")?;
+        let bus = BusOptions { port: port.clone(), baud: args.baud, protocol: 2 };
+        bus.check()?;
+        let spools = args.loop_args.spools(&hand, &port)?;
+        let calibration = hand
+            .tendons
+            .iter()
+            .zip(&spools.measured)
+            .map(|(t, m)| CalibrationInfo {
+                tendon: t.name.clone(),
+                file: if m.is_some() { format!("calib/{}.ron", hand.name) } else { "nominal".into() },
+                date: String::new(),
+                measured_over: if m.is_some() { "serial".into() } else { "nominal".into() },
+            })
+            .collect();
+        let client = super::connect::open_client(
+            &bus,
+            ClientConfig {
+                return_delay_us: args.loop_args.return_delay_us,
+                margin_us: 1500,
+                ..ClientConfig::default()
+            },
+        )?;
+        worker::spawn(
+            client,
+            config(spools.measured.clone(), format!("port {port} @ {}", args.baud), calibration),
+            None,
+        )?
+    };
+    println!("console: http://{addr}/");
+    let console = running.console.clone();
+    let shutdown = async move {
+        while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
+    };
+    runtime.block_on(tendon::console::server::serve(console.clone(), listener, shutdown))?;
+    console.shutdown();
+    let safe = running.thread.join().map_err(|_| anyhow::anyhow!("the control loop's thread panicked"))?;
+    let cause = tendon::control::interrupt::requested();
+    match safe {
+        Some(safe) if safe.verified() => {
+            println!("{safe}");
+            Ok(cause.map_or(ExitCode::SUCCESS, |c| ExitCode::from(c.exit_code())))
+        }
+        Some(safe) => {
+            eprintln!("{safe}");
+            Ok(ExitCode::from(exit::NOT_SAFE))
+        }
+        None => {
+            println!("no servo was touched");
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

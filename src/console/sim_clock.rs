@@ -1,0 +1,151 @@
+//! The in-process simulator paced on the wall clock, for the console: the virtual bus
+//! answers at once, so a loop on it would run as fast as the machine goes; a person
+//! watching needs the hand to move in real time. [`RealTimeSim`] is the [`SimBus`] with its
+//! clock held to the wall clock (never behind it) and the plant's truth published for
+//! `/api/sim`.
+
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use serde::Serialize;
+
+use crate::bus::{Instant, Transport, TransportError};
+use crate::hand::Hand;
+use crate::sim::SimBus;
+use crate::solve;
+
+/// How often the truth is published (wall time).
+const PUBLISH_EVERY: Duration = Duration::from_millis(10);
+
+/// One servo as the simulator has it.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ServoTruth {
+    /// Its ID.
+    pub id: u8,
+    /// Goal Position (raw ticks).
+    pub goal_position: i64,
+    /// Present Position (raw ticks).
+    pub present_position: i64,
+    /// Torque Enable.
+    pub torque_on: bool,
+    /// Goal Current (raw).
+    pub goal_current: i64,
+}
+
+/// The simulator's truth, as `/api/sim` gives it.
+#[derive(Debug, Clone, Serialize, Default, PartialEq)]
+pub struct SimTruth {
+    /// The simulator's clock (s).
+    pub t_s: f64,
+    /// Every servo.
+    pub servos: Vec<ServoTruth>,
+    /// The plant's true joint angles (deg), per joint.
+    pub joints_deg: Vec<f64>,
+    /// The fingertips at the true angles (mm), per chain.
+    pub fingertips_mm: Vec<[f64; 3]>,
+}
+
+/// A [`SimBus`] whose clock follows the wall clock.
+pub struct RealTimeSim {
+    bus: SimBus,
+    origin: std::time::Instant,
+    hand: Arc<Hand>,
+    truth: Arc<Mutex<SimTruth>>,
+    last_publish: Option<std::time::Instant>,
+}
+
+impl RealTimeSim {
+    /// `bus` from now on in real time; its truth published into the returned handle
+    /// (joints and fingertips on `hand`, the one the plant is built on).
+    pub fn new(bus: SimBus, hand: Arc<Hand>) -> (RealTimeSim, Arc<Mutex<SimTruth>>) {
+        let truth = Arc::new(Mutex::new(SimTruth::default()));
+        let mut sim = RealTimeSim {
+            bus,
+            origin: std::time::Instant::now(),
+            hand,
+            truth: truth.clone(),
+            last_publish: None,
+        };
+        sim.publish();
+        (sim, truth)
+    }
+
+    fn wall(&self) -> Instant {
+        Instant(self.origin.elapsed())
+    }
+
+    /// The bus's clock brought up to the wall clock.
+    fn catch_up(&mut self) {
+        let wall = self.wall();
+        self.bus.advance_to(wall);
+    }
+
+    fn publish(&mut self) {
+        if self.last_publish.is_some_and(|t| t.elapsed() < PUBLISH_EVERY) {
+            return;
+        }
+        self.last_publish = Some(std::time::Instant::now());
+        let ids: Vec<u8> = self.bus.servos().iter().map(|s| s.id()).collect();
+        let mut servos = Vec::with_capacity(ids.len());
+        for id in ids {
+            if let Some(s) = self.bus.servo_mut(id) {
+                servos.push(ServoTruth {
+                    id,
+                    goal_position: s.register_value("goal_position").unwrap_or(0),
+                    present_position: s.register_value("present_position").unwrap_or(0),
+                    torque_on: s.torque_enabled(),
+                    goal_current: s.register_value("goal_current").unwrap_or(0),
+                });
+            }
+        }
+        let q = self.bus.tendon_plant().map(|p| p.joint_angles_rad().to_vec()).unwrap_or_default();
+        let fingertips_mm = if q.len() == self.hand.joint_count() {
+            (0..self.hand.chains.len())
+                .filter_map(|c| solve::fingertip(&self.hand, c, &q).ok().map(|p| p.to_array()))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let truth = SimTruth {
+            t_s: self.bus.now().0.as_secs_f64(),
+            servos,
+            joints_deg: q.iter().map(|r| r.to_degrees()).collect(),
+            fingertips_mm,
+        };
+        *self.truth.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = truth;
+    }
+}
+
+impl Transport for RealTimeSim {
+    fn name(&self) -> &str {
+        self.bus.name()
+    }
+    fn baud_rate(&self) -> u32 {
+        self.bus.baud_rate()
+    }
+    fn set_baud_rate(&mut self, baud: u32) -> Result<(), TransportError> {
+        self.bus.set_baud_rate(baud)
+    }
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.catch_up();
+        self.bus.write_all(bytes)
+    }
+    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> Result<usize, TransportError> {
+        self.bus.read(buf, deadline)
+    }
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        self.bus.discard_input()
+    }
+    fn now(&self) -> Instant {
+        self.bus.now().max(self.wall())
+    }
+    fn sleep(&mut self, duration: Duration) {
+        let until = self.now().0 + duration;
+        let wall = self.wall().0;
+        if until > wall {
+            std::thread::sleep(until - wall);
+        }
+        self.bus.advance_to(Instant(until));
+        self.publish();
+    }
+}
