@@ -9,7 +9,8 @@
 //! computation without I/O, from trajectory sample and readings to goals, estimate and
 //! faults ([`core`]); the checks of a move's options against the hand, made before
 //! anything reaches the bus ([`check`]); a move's target from what a front end names
-//! ([`target`]), and the remedies shown under an error that stopped the hand ([`hint`]).
+//! ([`target`]), the remedies shown under an error that stopped the hand ([`hint`]), and
+//! what the hand can no longer reach when tendons are lost ([`loss`]).
 //!
 //! Before it, [`bring_up`] checks that the bus is the hand's and holds the one servo
 //! bring-up sequence. The runner that joins the core to the bus is [`run`]
@@ -28,6 +29,7 @@ pub mod hint;
 pub mod interrupt;
 pub mod keyboard;
 pub mod log;
+pub mod loss;
 pub mod notices;
 pub mod run;
 pub mod safe_state;

@@ -7,6 +7,8 @@
 //! - [`simultaneous`]: all tendon lengths at once, two formulations (see that module):
 //!   `Spring` (tendons as one-sided springs, lowest energy within the limits: the physics) and
 //!   `Exact` (the commanded lengths as hard constraints on taut tendons, least squares).
+//! - [`hold`]: what the tendons still pulling can hold when others are lost: each joint's
+//!   held range, the held pose nearest a target, the hand narrowed to those ranges.
 //! - [`pull`]: tendons pulled to given lengths, the rest of their fingers giving -> the pose
 //!   they settle to.
 //! - [`mod@reach`]: fingertip IK, a target position (optionally the distal direction) -> joint
@@ -19,6 +21,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod forward;
+pub mod hold;
 mod linalg;
 pub mod pull;
 pub mod puppet;
@@ -27,6 +30,9 @@ pub mod simultaneous;
 
 pub use forward::{
     fingertip, forward, segment_frames, tendon_lengths, tendon_path_points, Forward, MomentArms,
+};
+pub use hold::{
+    chain_held_ranges, hand_within, held_ranges, lost_tendons, nearest_held_pose, HeldPose, HeldRange,
 };
 pub use pull::pose_for_lengths;
 pub use puppet::{puppet, PuppetResult};
@@ -38,6 +44,14 @@ pub use simultaneous::{
 
 use crate::hand::{Hand, PoseError};
 
+/// The index of the tendon named `name`, or the error that lists the hand's tendons.
+pub fn tendon_named(hand: &Hand, name: &str) -> Result<usize, SolveError> {
+    hand.tendon_index(name).ok_or_else(|| {
+        let known: Vec<&str> = hand.tendons.iter().map(|t| t.name.as_str()).collect();
+        SolveError::UnknownTendon { tendon: name.to_string(), known: known.join(", ") }
+    })
+}
+
 /// Commanded lengths by tendon index from `(tendon name, mm)` pairs: each tendon known,
 /// named once and within its length limits (a NaN is not).
 pub fn commanded_lengths<S: AsRef<str>>(
@@ -47,10 +61,7 @@ pub fn commanded_lengths<S: AsRef<str>>(
     let mut out = vec![None; hand.tendon_count()];
     for (name, mm) in given {
         let name = name.as_ref();
-        let Some(t) = hand.tendon_index(name) else {
-            let known: Vec<&str> = hand.tendons.iter().map(|t| t.name.as_str()).collect();
-            return Err(SolveError::UnknownTendon { tendon: name.to_string(), known: known.join(", ") });
-        };
+        let t = tendon_named(hand, name)?;
         let td = &hand.tendons[t];
         if !td.within_length_limits(*mm) {
             return Err(SolveError::LengthOutOfLimits {

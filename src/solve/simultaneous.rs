@@ -355,17 +355,11 @@ pub fn solve_tensions(
         Stop { max_iterations: options.max_iterations, step_rad: options.step_tolerance_rad, cost: 0.0 };
     let all_converged = per_chain(hand, out, |_, chain, q, out| {
         let m = &chain.model;
-        m.clamp(&mut q[..m.joint_count]);
-        let start = ChainForward::new(m, q);
-        let mut lengths_mm = [0.0; MAX_TENDONS];
-        let mut stiffness_n_per_mm = [0.0; MAX_TENDONS];
+        let mut local_n = [0.0; MAX_TENDONS];
         for (local, &t) in chain.tendon_ids.iter().enumerate() {
-            lengths_mm[local] = start.length_mm[local] - SOFT_STRETCH_MM;
-            stiffness_n_per_mm[local] = tensions_n[t] / SOFT_STRETCH_MM;
+            local_n[local] = tensions_n[t];
         }
-        let free = Free::new(m);
-        let problem = SpringProblem { m, free, lengths_mm, stiffness_n_per_mm };
-        let outcome = minimize(m, &problem, q, stop);
+        let outcome = chain_under_tensions(m, &local_n, q, stop);
         let f = ChainForward::new(m, q);
         for (local, &t) in chain.tendon_ids.iter().enumerate() {
             out.path_lengths_mm[t] = f.length_mm[local];
@@ -383,6 +377,26 @@ pub fn solve_tensions(
         });
     }
     Ok(())
+}
+
+/// One chain settled under constant tensions (N, by local tendon), from its warm start `q`
+/// (clamped first), in place.
+pub(crate) fn chain_under_tensions(
+    m: &ChainModel,
+    tensions_n: &[f64; MAX_TENDONS],
+    q: &mut [f64; MAX_JOINTS],
+    stop: Stop,
+) -> Outcome {
+    m.clamp(&mut q[..m.joint_count]);
+    let start = ChainForward::new(m, q);
+    let mut lengths_mm = [0.0; MAX_TENDONS];
+    let mut stiffness_n_per_mm = [0.0; MAX_TENDONS];
+    for local in 0..m.tendon_count {
+        lengths_mm[local] = start.length_mm[local] - SOFT_STRETCH_MM;
+        stiffness_n_per_mm[local] = tensions_n[local] / SOFT_STRETCH_MM;
+    }
+    let free = Free::new(m);
+    minimize(m, &SpringProblem { m, free, lengths_mm, stiffness_n_per_mm }, q, stop)
 }
 
 /// Solves each chain of `hand` from its warm start in `out.joints_rad`: `solve_chain` gets

@@ -1,0 +1,210 @@
+//! Muscle loss (the paper's use for medical students and rehabilitation): switch tendons
+//! off as if their muscles were lost and report what the hand can no longer reach, by how
+//! much: each joint's range still held, each hand-file pose's nearest held pose, each key
+//! of a keyboard layout.
+//!
+//! The physics is the solver's ([`crate::solve::hold`]): a pose is reachable when the
+//! tendons still pulling, with tensions between zero and their limits, hold it against the
+//! joints' passive springs. Keys are checked by fingertip IK on the hand narrowed to the
+//! held joint ranges ([`crate::solve::hand_within`]), with the finger the assignment picks
+//! (the typing plan's own reach check, [`crate::control::typing`]).
+//!
+//! The report's field names are the console's `loss` message (docs/console.md); angles in
+//! degrees there, as on every front end.
+
+use serde::Serialize;
+
+use crate::control::keyboard::{Assignment, KeyboardLayout, SkipReason, StrokeTiming};
+use crate::control::typing;
+use crate::control::ControlError;
+use crate::hand::Hand;
+use crate::solve;
+
+/// A pose's joint error (radians) still counted as reaching it: half a degree.
+pub const POSE_TOLERANCE_RAD: f64 = 0.5 * std::f64::consts::PI / 180.0;
+
+/// Degrees of range below which a joint counts as having lost none (numerical noise of the
+/// range search).
+const NO_LOSS_DEG: f64 = 1e-6;
+
+/// What the hand can still reach without some of its tendons.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LossReport {
+    /// The tendons lost, by name.
+    pub without: Vec<String>,
+    /// Every joint's range still held.
+    pub joints: Vec<JointLoss>,
+    /// Every pose of the hand file, and how near the hand still gets to it.
+    pub poses: Vec<PoseLoss>,
+    /// Every key of the layout (empty without one), and how near its finger still gets.
+    pub keys: Vec<KeyLoss>,
+}
+
+/// One joint's range still held.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JointLoss {
+    /// The joint's full name (`index.dip`).
+    pub joint: String,
+    /// The lowest angle still held, in degrees.
+    pub min_deg: f64,
+    /// The highest angle still held, in degrees.
+    pub max_deg: f64,
+    /// Degrees of the intact hand's held range no longer held.
+    pub lost_deg: f64,
+}
+
+/// One hand-file pose.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PoseLoss {
+    /// The pose's name.
+    pub pose: String,
+    /// Whether the nearest held pose is within [`POSE_TOLERANCE_RAD`] of it at every joint.
+    pub reachable: bool,
+    /// The largest joint error of the nearest held pose, in degrees.
+    pub error_deg: f64,
+    /// The joint furthest off (`None` when the pose is reachable).
+    pub joint: Option<String>,
+}
+
+/// One key of the layout.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct KeyLoss {
+    /// The key's label.
+    pub label: String,
+    /// Whether its finger still reaches it (above the key and pressed).
+    pub reachable: bool,
+    /// Whether the intact hand reaches it (a key out of reach anyway is not a loss).
+    pub reachable_intact: bool,
+    /// How far the fingertip stays from the key, in mm (`None`: no finger of the hand takes it).
+    pub error_mm: Option<f64>,
+    /// The finger the assignment picks (`None`: none of this hand).
+    pub finger: Option<String>,
+}
+
+/// The keys' assignment to fingers: the nearest finger that still reaches the key, so a
+/// key counts as lost only when no finger of the hand reaches it any more.
+pub const KEY_ASSIGNMENT: Assignment = Assignment::OneHandWithinReach;
+
+/// The lost-tendon mask (by tendon index) of the tendons named in `without`: each a tendon
+/// of the hand (an unknown name is refused with the hand's tendons listed), named once.
+pub fn lost_named<S: AsRef<str>>(hand: &Hand, without: &[S]) -> Result<Vec<bool>, ControlError> {
+    let indices =
+        without.iter().map(|n| solve::tendon_named(hand, n.as_ref())).collect::<Result<Vec<_>, _>>()?;
+    Ok(solve::lost_tendons(hand, &indices)?)
+}
+
+/// `hand` narrowed to what it can still hold without the tendons named in `without`: each
+/// joint's limits are its held range ([`solve::hand_within`]). Fingertip IK on it (the
+/// typing plan's reach check) uses only angles the remaining tendons hold.
+pub fn hand_without<S: AsRef<str>>(hand: &Hand, without: &[S]) -> Result<Hand, ControlError> {
+    let lost = lost_named(hand, without)?;
+    Ok(solve::hand_within(hand, &solve::held_ranges(hand, &lost)?)?)
+}
+
+/// What `hand` can still reach with the tendons named in `without` lost: its joints, the
+/// hand file's poses and, given a layout, its keys (each given to the nearest finger that
+/// reaches it, [`KEY_ASSIGNMENT`]). Names are checked before anything is solved.
+pub fn muscle_loss<S: AsRef<str>>(
+    hand: &Hand,
+    layout: Option<&KeyboardLayout>,
+    without: &[S],
+) -> Result<LossReport, ControlError> {
+    let lost = lost_named(hand, without)?;
+    let intact_mask = vec![false; hand.tendon_count()];
+    // Chains that lost a tendon; the others hold what they held intact.
+    let chains: Vec<usize> =
+        (0..hand.chains.len()).filter(|&c| hand.chains[c].tendon_ids.iter().any(|&t| lost[t])).collect();
+    let mut held = Vec::with_capacity(hand.joint_count());
+    let mut intact = Vec::with_capacity(hand.joint_count());
+    for ci in 0..hand.chains.len() {
+        let now = solve::chain_held_ranges(hand, ci, &lost)?;
+        if chains.contains(&ci) {
+            intact.extend(solve::chain_held_ranges(hand, ci, &intact_mask)?);
+        } else {
+            intact.extend_from_slice(&now);
+        }
+        held.extend(now);
+    }
+    let joints = hand
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(j, info)| {
+            let lost_deg = (intact[j].span_rad() - held[j].span_rad()).to_degrees().max(0.0);
+            JointLoss {
+                joint: info.name.clone(),
+                min_deg: held[j].min_rad.to_degrees(),
+                max_deg: held[j].max_rad.to_degrees(),
+                lost_deg: if lost_deg < NO_LOSS_DEG { 0.0 } else { lost_deg },
+            }
+        })
+        .collect();
+    let mut poses = Vec::with_capacity(hand.poses.len());
+    for p in &hand.poses {
+        let near = solve::nearest_held_pose(hand, &p.joints_rad, &lost, &chains)?;
+        let (j, error_rad) = near
+            .joints_rad
+            .iter()
+            .zip(&p.joints_rad)
+            .map(|(a, b)| (a - b).abs())
+            .enumerate()
+            .fold((0, 0.0), |best, (j, e)| if e > best.1 { (j, e) } else { best });
+        let reachable = error_rad <= POSE_TOLERANCE_RAD;
+        poses.push(PoseLoss {
+            pose: p.name.clone(),
+            reachable,
+            error_deg: error_rad.to_degrees(),
+            joint: (!reachable).then(|| hand.joints[j].name.clone()),
+        });
+    }
+    let keys = match layout {
+        Some(layout) => key_losses(hand, &solve::hand_within(hand, &held)?, layout)?,
+        None => Vec::new(),
+    };
+    Ok(LossReport { without: without.iter().map(|n| n.as_ref().to_string()).collect(), joints, poses, keys })
+}
+
+/// Every key of `layout`, planned alone on `within` (the hand narrowed to its held ranges),
+/// and whether the intact `hand` reaches it.
+fn key_losses(hand: &Hand, within: &Hand, layout: &KeyboardLayout) -> Result<Vec<KeyLoss>, ControlError> {
+    let mut out = Vec::with_capacity(layout.keys.len());
+    for key in &layout.keys {
+        let Some(ch) = key.chars.chars().next() else {
+            out.push(KeyLoss {
+                label: key.label.clone(),
+                reachable: false,
+                reachable_intact: false,
+                error_mm: None,
+                finger: None,
+            });
+            continue;
+        };
+        let (reachable, error_mm, finger) = key_reach(within, layout, ch)?;
+        out.push(KeyLoss {
+            label: key.label.clone(),
+            reachable,
+            reachable_intact: reachable || key_reach(hand, layout, ch)?.0,
+            error_mm,
+            finger,
+        });
+    }
+    Ok(out)
+}
+
+/// Whether `hand` types `ch` on `layout`, the finger's reach error (mm; `None`: no finger
+/// takes it) and the finger.
+fn key_reach(
+    hand: &Hand,
+    layout: &KeyboardLayout,
+    ch: char,
+) -> Result<(bool, Option<f64>, Option<String>), ControlError> {
+    let plan =
+        typing::plan_text_with(hand, layout, &ch.to_string(), &StrokeTiming::default(), KEY_ASSIGNMENT)?;
+    Ok(match (plan.strokes.first(), plan.skipped.first().map(|s| &s.reason)) {
+        (Some(stroke), _) => (true, stroke.reach_error_mm, Some(stroke.digit.name().to_string())),
+        (None, Some(SkipReason::Unreachable { digit, error_mm, .. })) => {
+            (false, Some(*error_mm), Some(digit.name().to_string()))
+        }
+        (None, _) => (false, None, None),
+    })
+}
