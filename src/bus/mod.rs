@@ -2,9 +2,10 @@
 //!
 //! [`Transport`] is deliberately small and carries its own notion of time, so that the
 //! in-process simulator can run on a virtual clock and tests never sleep on the wall
-//! clock. The serial implementation over the `serialport` crate lives in [`serial`].
+//! clock. The serial implementation over the `serialport` crate lives in [`serial`]; [`shared`] lends one transport to two threads.
 
 pub mod serial;
+pub mod shared;
 
 use std::fmt;
 use std::ops::{Add, Sub};

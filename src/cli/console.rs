@@ -7,15 +7,11 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use tendon::console::protocol::CalibrationInfo;
-use tendon::console::sim_clock::RealTimeSim;
+use tendon::console::sim_clock::sim_setup;
 use tendon::console::{worker, ConsoleConfig};
 use tendon::control::keyboard::KeyboardLayout;
-use tendon::dynamixel::control_table::RAD_PER_PULSE;
-use tendon::dynamixel::{Client, ClientConfig};
-use tendon::hand::Hand;
-use tendon::sim::tendon_plant::TendonPlant;
-use tendon::sim::Scenario;
-use tendon::spool::{MeasuredSpool, Winding};
+use tendon::dynamixel::ClientConfig;
+use tendon::spool::MeasuredSpool;
 
 use super::common::load_hand;
 use super::drive::LoopArgs;
@@ -51,26 +47,6 @@ pub struct Args {
     pub loop_args: LoopArgs,
 }
 
-/// The spools of a simulated hand: the plant's truth stands in for a calibration (as in
-/// `tendon demo`), the hand put at its reference pose with every tendon just taut.
-fn sim_spools(scenario: &mut Scenario, hand: &Hand) -> anyhow::Result<Vec<Option<MeasuredSpool>>> {
-    let plant = TendonPlant::for_scenario_with_hand(scenario, hand)?;
-    let mut measured = vec![None; hand.tendon_count()];
-    for t in plant.tendons() {
-        if let Some(spec) = scenario.servos.iter_mut().find(|s| s.id == t.servo_id) {
-            spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
-        }
-        if let Some(i) = hand.tendon_index(&t.name) {
-            measured[i] = Some(MeasuredSpool {
-                zero_offset_ticks: t.taut_ticks().round() as i32,
-                radius_mm: t.radius_mm,
-                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
-            });
-        }
-    }
-    Ok(measured)
-}
-
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = load_hand(&args.hand)?;
     args.loop_args.check(&hand)?;
@@ -99,25 +75,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         out_dir: args.out.clone(),
     };
     let running = if let Some(path) = &args.sim {
-        let mut scenario = Scenario::load(path)?;
-        let measured = sim_spools(&mut scenario, &hand)?;
-        let bus = scenario.build_bus_with_hand(&hand)?;
-        let (sim, truth) = RealTimeSim::new(bus, std::sync::Arc::new(hand.clone()));
-        let client = Client::with_config(
-            sim,
-            ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
-        );
-        let calibration = hand
-            .tendons
-            .iter()
-            .map(|t| CalibrationInfo {
-                tendon: t.name.clone(),
-                file: path.display().to_string(),
-                date: String::new(),
-                measured_over: "plant truth".into(),
-            })
-            .collect();
-        worker::spawn(client, config(measured, format!("sim {}", path.display()), calibration), Some(truth))?
+        let sim = sim_setup(&hand, path)?;
+        worker::spawn(sim.client, config(sim.measured, sim.source, sim.calibration), Some(sim.truth))?
     } else {
         let port = args.port.clone().context("--port or --sim")?;
         let bus = BusOptions { port: port.clone(), baud: args.baud, protocol: 2 };

@@ -12,13 +12,11 @@ use anyhow::Context;
 use tendon::control::keyboard::{Assignment, KeyboardLayout, StrokeTiming};
 use tendon::control::run::{Controller, CycleView, LoopOptions};
 use tendon::control::typing;
-use tendon::dynamixel::control_table::RAD_PER_PULSE;
 use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
 use tendon::render::{animated_document, Layout};
-use tendon::sim::tendon_plant::TendonPlant;
+use tendon::sim::tendon_plant::taut_with_true_spools;
 use tendon::sim::Scenario;
-use tendon::spool::{MeasuredSpool, Winding};
 
 const HAND: &str = include_str!("../../hands/robot-hand.ron");
 const SCENARIO: &str = include_str!("../../sim/robot-hand.ron");
@@ -59,26 +57,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = Hand::from_ron_str(hand_text)?;
     let layout = KeyboardLayout::from_ron_str(LAYOUT, "keyboards/qwerty.ron")?;
     let mut scenario = Scenario::parse(scenario_text, scenario_name)?;
-    // The hand is put at its reference pose before the start, every tendon just taut, and
-    // its spools are calibrated: the spool parameters a calibration finds (zero offset,
-    // radius, winding) stand in here from the plant's truth. Uncalibrated, the hand file's
-    // nominal radii are a few per cent off, and on tendons this stiff that is newtons of
-    // pretension error: the slack check stops the hand. The true tendon stiffness and slack
-    // stay hidden from the controller.
-    let plant = TendonPlant::for_scenario_with_hand(&scenario, &hand)?;
-    let mut measured = vec![None; hand.tendon_count()];
-    for t in plant.tendons() {
-        if let Some(spec) = scenario.servos.iter_mut().find(|s| s.id == t.servo_id) {
-            spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
-        }
-        if let Some(i) = hand.tendon_index(&t.name) {
-            measured[i] = Some(MeasuredSpool {
-                zero_offset_ticks: t.taut_ticks().round() as i32,
-                radius_mm: t.radius_mm,
-                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
-            });
-        }
-    }
+    // The hand at its reference pose, every tendon taut, its spools as calibrated.
+    let measured = taut_with_true_spools(&mut scenario, &hand)?;
     let bus = scenario.build_bus_with_hand(&hand)?;
     let mut client = Client::with_config(
         bus,

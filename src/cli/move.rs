@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use glam::DVec3;
 use tendon::control::check::check_tolerance_deg;
+use tendon::control::recording::load_recording;
 use tendon::control::target::{fingertip_targets, worst_joint};
 use tendon::hand::Hand;
 
@@ -50,6 +51,11 @@ pub struct TargetArgs {
     /// settle to against the joints' passive stiffness (spring model) is the target.
     #[arg(long, value_delimiter = ',', value_parser = parse_assignment)]
     pub lengths: Option<Vec<(String, f64)>>,
+    /// A recording of joint commands (CSV: `t_s` and one `<joint>_deg` column per joint, as
+    /// `tendon console` records them) played in its own time, after a lead-in of
+    /// `--duration` to its first row; every row clamped to the limits.
+    #[arg(long, value_name = "FILE")]
+    pub replay: Option<PathBuf>,
 }
 
 /// The joint targets of the move: the library's reading of what the user named.
@@ -71,7 +77,7 @@ fn target(hand: &Hand, t: &TargetArgs) -> anyhow::Result<Vec<f64>> {
             .with_context(|| format!("--lengths for hand `{}`", hand.name))?;
         return Ok(tendon::solve::pose_for_lengths(hand, &commanded)?);
     }
-    bail!("no target: give --pose, --joints, --fingertip or --lengths")
+    bail!("no target: give --pose, --joints, --fingertip, --lengths or --replay")
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -80,10 +86,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     args.bus.check()?;
     args.loop_args.check(&hand)?;
     check_tolerance_deg(args.tolerance_deg).context("--tolerance-deg")?;
-    let target = target(&hand, &args.target)?;
     let duration_s = args.loop_args.duration;
+    let (target, replay) = match &args.target.replay {
+        Some(path) => (Vec::new(), Some(load_recording(&hand, path)?)),
+        None => (target(&hand, &args.target)?, None),
+    };
     let plan = |controller: &crate::cli::drive::LoopController<'_, '_>| {
-        let (trajectory, clamps) = controller.plan_move(&target, duration_s)?;
+        let (trajectory, clamps) = match &replay {
+            Some(rows) => controller.plan_replay(rows, duration_s)?,
+            None => controller.plan_move(&target, duration_s)?,
+        };
         for c in &clamps {
             println!("clamped: {c}");
         }

@@ -61,9 +61,6 @@ pub enum ConsoleError {
     /// A request that cannot be carried out as asked.
     #[error("{0}")]
     Refused(String),
-    /// The muscle-loss analysis is not in this build.
-    #[error("muscle loss not built")]
-    MuscleLossNotBuilt,
     /// The controller refused.
     #[error(transparent)]
     Control(#[from] crate::control::ControlError),
@@ -73,6 +70,9 @@ pub enum ConsoleError {
     /// The hand refused (a pose or chain name).
     #[error(transparent)]
     Pose(#[from] crate::hand::PoseError),
+    /// The simulator refused its scenario.
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
     /// The server could not listen or serve.
     #[error("server: {0}")]
     Server(String),

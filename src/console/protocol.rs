@@ -239,9 +239,13 @@ pub enum ServerMessage {
         report: String,
         /// Each servo.
         servos: Vec<SafeServoInfo>,
-        /// From the E-STOP (or the stop) to the read-back (ms).
+        /// From the E-STOP to the read-back (ms; 0 for a stop no E-STOP asked).
         elapsed_ms: f64,
+        /// Who read it back: `loop` (at its next cycle) or `server` (the loop not answering).
+        by: String,
     },
+    /// The answer to `muscle_loss`, to every client: what can no longer be reached.
+    Loss(crate::control::loss::LossReport),
     /// The answer to `fingertip`.
     Reach {
         /// The chain.

@@ -2,8 +2,9 @@
 //! compiled in, `/ws` carrying the messages of [`super::protocol`] to and from
 //! [`Console::handle`], `/render.svg`, `/api/state`, `/api/sim`. One task builds the `state`
 //! message at [`STATE_HZ`] for every client (a `watch` channel: a slow client skips states,
-//! it never holds the others or the loop back) and says when an E-STOP waits past
-//! [`super::worker::STALL_AFTER`] for the loop's read-back.
+//! it never holds the others or the loop back); when an E-STOP waits past
+//! [`super::worker::STALL_AFTER`] for the loop's read-back, it says so and puts the hand
+//! safe from the server's side ([`Console::safe_from_server`]).
 
 use std::future::Future;
 use std::sync::Arc;
@@ -72,9 +73,12 @@ async fn publish_state(console: Arc<Console>, tx: watch::Sender<Arc<str>>) {
             Some(waited) if waited >= STALL_AFTER && !stall_said => {
                 stall_said = true;
                 console.broadcast(&ServerMessage::error(format!(
-                    "the control loop has not answered the E-STOP for {} ms: it is stalled; the servos' Bus Watchdog stops them on their own",
+                    "the control loop has not answered the E-STOP for {} ms: the server puts the hand in its safe state",
                     waited.as_millis()
                 )));
+                let console = console.clone();
+                // Bus I/O: off the reactor.
+                tokio::task::spawn_blocking(move || console.safe_from_server());
             }
             None => stall_said = false,
             _ => {}

@@ -15,8 +15,10 @@ use tokio::sync::broadcast;
 use crate::control::core::joint_limiter;
 use crate::control::keyboard::{Assignment, KeyboardLayout, SkipReason, StrokeTiming, TypingPlan};
 use crate::control::live::LiveInput;
+use crate::control::loss;
 use crate::control::recording::Recorder;
 use crate::control::run::LoopOptions;
+use crate::control::safe_state::{SafeReport, SafeServo};
 use crate::control::safety::{JointLimiter, Limiter};
 use crate::control::typing;
 use crate::hand::Hand;
@@ -29,7 +31,7 @@ use super::protocol::{
 };
 use super::sim_clock::SimTruth;
 use super::snapshot::Snapshot;
-use super::worker::WorkerCommand;
+use super::worker::{safe_message, SafeBy, WorkerCommand};
 use super::ConsoleError;
 
 /// What the console is started with.
@@ -55,6 +57,9 @@ pub struct ConsoleConfig {
 pub const REACHED_WITHIN_MM: f64 = 1.0;
 /// Lead-in before the first stroke of a typed text (s).
 const TYPING_LEAD_IN_S: f64 = 0.6;
+
+/// The safe state from the server's side: servos in, read-back out.
+pub(crate) type Emergency = Box<dyn FnMut(&[SafeServo]) -> SafeReport + Send>;
 
 /// Who is connected and who holds control.
 #[derive(Debug, Default)]
@@ -126,8 +131,18 @@ pub struct Console {
     pub(crate) stop: &'static AtomicBool,
     /// The hand is in its safe state (or not yet up).
     pub(crate) estop: AtomicBool,
-    /// When the last E-STOP was asked (for `elapsed_ms`), and whether its `safe` came.
+    /// When the last E-STOP was asked (for `elapsed_ms`; cleared by a re-arm).
     pub(crate) estop_at: Mutex<Option<Instant>>,
+    /// A `safe` message has answered the last E-STOP.
+    pub(crate) safe_done: AtomicBool,
+    /// A controller is up on the loop's thread (between its start and its safe state).
+    pub(crate) loop_running: AtomicBool,
+    /// The servos as the loop's safe state has them (refreshed every run).
+    pub(crate) safe_servos: Mutex<Vec<SafeServo>>,
+    /// The safe state from the server's side, on the loop's bus.
+    emergency: Mutex<Emergency>,
+    /// Fault injection: the loop's next cycle stalls this long (tests, drills).
+    pub(crate) stall_next_cycle: Mutex<Option<std::time::Duration>>,
     pub(crate) events: broadcast::Sender<Arc<str>>,
     pub(crate) commands: Mutex<mpsc::Sender<WorkerCommand>>,
     pub(crate) sim_truth: Option<Arc<Mutex<SimTruth>>>,
@@ -135,7 +150,8 @@ pub struct Console {
     pub(crate) lost: Mutex<Vec<bool>>,
 }
 
-fn guard<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+/// A lock whose holder panicked still guards plain data: used as it is.
+pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
@@ -146,6 +162,7 @@ impl Console {
         input: LiveInput,
         commands: mpsc::Sender<WorkerCommand>,
         sim_truth: Option<Arc<Mutex<SimTruth>>>,
+        emergency: Emergency,
     ) -> Result<Console, ConsoleError> {
         let hand = &config.hand;
         let (events, _) = broadcast::channel(256);
@@ -171,6 +188,11 @@ impl Console {
             stop,
             estop: AtomicBool::new(true),
             estop_at: Mutex::new(None),
+            safe_done: AtomicBool::new(true),
+            loop_running: AtomicBool::new(false),
+            safe_servos: Mutex::new(Vec::new()),
+            emergency: Mutex::new(emergency),
+            stall_next_cycle: Mutex::new(None),
             events,
             commands: Mutex::new(commands),
             sim_truth,
@@ -185,12 +207,12 @@ impl Console {
 
     /// The simulator's truth (`--sim` only).
     pub fn sim_truth(&self) -> Option<SimTruth> {
-        self.sim_truth.as_ref().map(|t| guard(t).clone())
+        self.sim_truth.as_ref().map(|t| lock(t).clone())
     }
 
     /// The hand at the estimate, drawn by [`crate::render`] (the 2D fallback).
     pub fn render_svg(&self) -> Result<String, crate::render::RenderError> {
-        let q = guard(&self.snapshot).estimated_rad.clone();
+        let q = lock(&self.snapshot).estimated_rad.clone();
         let layout = crate::render::Layout::for_hand(&self.hand, 2.0);
         crate::render::document(&self.hand, &q, &layout, &format!("{} (estimate)", self.hand.name))
     }
@@ -198,7 +220,7 @@ impl Console {
     /// A new client: its id and its `hello`.
     pub fn connect(&self) -> (u32, ServerMessage) {
         let id = self.next_client.fetch_add(1, Ordering::SeqCst);
-        guard(&self.session).clients.insert(id);
+        lock(&self.session).clients.insert(id);
         let (hand, keyboard, source, calibration, rate_hz) = self.hello.clone();
         (id, ServerMessage::Hello { client_id: id, hand, keyboard, source, calibration, rate_hz })
     }
@@ -207,7 +229,7 @@ impl Console {
     /// puts it in the safe state. Returns whether it did.
     pub fn disconnect(&self, client_id: u32) -> bool {
         let last = {
-            let mut s = guard(&self.session);
+            let mut s = lock(&self.session);
             s.clients.remove(&client_id);
             s.release_control(client_id);
             s.clients.is_empty()
@@ -230,20 +252,59 @@ impl Console {
     }
 
     /// E-STOP: the loop's stop flag (the path a signal takes); the loop answers with the
-    /// safe state read back (`safe`). Works from any client, owner or not.
+    /// safe state read back (`safe`). Works from any client, owner or not. With no loop
+    /// running (already safe, or not yet up) the server reads the safe state back itself.
     pub fn estop_now(&self) {
-        *guard(&self.estop_at) = Some(Instant::now());
+        *lock(&self.estop_at) = Some(Instant::now());
+        self.safe_done.store(false, Ordering::SeqCst);
         self.stop.store(true, Ordering::SeqCst);
+        if !self.loop_running.load(Ordering::SeqCst) {
+            self.safe_from_server();
+        }
     }
 
     /// Whether an E-STOP is waiting for its read-back, since how long.
     pub fn estop_pending_for(&self) -> Option<std::time::Duration> {
-        guard(&self.estop_at).map(|t| t.elapsed())
+        if self.safe_done.load(Ordering::SeqCst) {
+            return None;
+        }
+        lock(&self.estop_at).map(|t| t.elapsed())
+    }
+
+    /// The safe state from the server's side (the loop stalled past [`STALL_AFTER`], or not
+    /// running): torque off on every servo
+    /// ([`super::worker::STALL_AFTER`]) (the server does not know where the loop last
+    /// read the spools, so it cannot hold them there), read back and said (`safe`, by
+    /// `server`). The loop, if it comes back, finds its stop flag and goes safe too.
+    pub fn safe_from_server(&self) -> Option<SafeReport> {
+        let servos = lock(&self.safe_servos).clone();
+        if servos.is_empty() {
+            // No servo was ever brought up: nothing to make safe.
+            self.safe_done.store(true, Ordering::SeqCst);
+            return None;
+        }
+        let report = (lock(&self.emergency))(&servos);
+        self.publish_safe(&report, SafeBy::Server);
+        Some(report)
+    }
+
+    /// The `safe` message of `safe`, to every client; the E-STOP it answers is done.
+    pub(crate) fn publish_safe(&self, safe: &SafeReport, by: SafeBy) {
+        let elapsed_ms = lock(&self.estop_at).map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3);
+        self.estop.store(true, Ordering::SeqCst);
+        self.safe_done.store(true, Ordering::SeqCst);
+        self.broadcast(&safe_message(safe, elapsed_ms, by));
+    }
+
+    /// Fault injection (tests, drills): the loop's next cycle does not come back for
+    /// `stall`, as a loop thread held up by its host would.
+    pub fn stall_loop_once(&self, stall: std::time::Duration) {
+        *lock(&self.stall_next_cycle) = Some(stall);
     }
 
     /// Ends the console: the hand safe (read back by the loop's thread, which then ends).
     pub fn shutdown(&self) {
-        let _ = guard(&self.commands).send(WorkerCommand::Shutdown);
+        let _ = lock(&self.commands).send(WorkerCommand::Shutdown);
         self.estop_now();
     }
 
@@ -266,7 +327,7 @@ impl Console {
 
     fn try_handle(&self, client_id: u32, request: Request) -> Result<Vec<ServerMessage>, ConsoleError> {
         if request.moves_the_hand() {
-            guard(&self.session).check_owner(client_id)?;
+            lock(&self.session).check_owner(client_id)?;
             if !matches!(request, Request::Rearm | Request::MuscleLoss { .. })
                 && self.estop.load(Ordering::SeqCst)
             {
@@ -275,12 +336,12 @@ impl Console {
         }
         match request {
             Request::TakeControl { name } => {
-                let mut s = guard(&self.session);
+                let mut s = lock(&self.session);
                 let granted = s.take_control(client_id, &name);
                 Ok(vec![ServerMessage::Control { granted, owner: s.owner.clone() }])
             }
             Request::ReleaseControl => {
-                let mut s = guard(&self.session);
+                let mut s = lock(&self.session);
                 s.release_control(client_id);
                 Ok(vec![ServerMessage::Control { granted: false, owner: s.owner.clone() }])
             }
@@ -292,8 +353,9 @@ impl Console {
                 if !self.estop.load(Ordering::SeqCst) {
                     return Err(ConsoleError::Refused("the hand is armed already".into()));
                 }
-                *guard(&self.estop_at) = None;
-                guard(&self.commands)
+                *lock(&self.estop_at) = None;
+                self.safe_done.store(true, Ordering::SeqCst);
+                lock(&self.commands)
                     .send(WorkerCommand::Rearm)
                     .map_err(|_| ConsoleError::Refused("the control loop has ended".into()))?;
                 Ok(Vec::new())
@@ -414,19 +476,26 @@ impl Console {
                         SkipReason::NoKey => None,
                     })
                     .collect();
-                let mut s = guard(&self.session);
+                let mut s = lock(&self.session);
                 s.mode = "typing";
                 s.typing = Some(Typing { text, plan, generation, unreachable });
                 Ok(Vec::new())
             }
             Request::MuscleLoss { without } => {
-                for name in &without {
-                    self.tendon_named(name)?;
-                }
-                Err(ConsoleError::MuscleLossNotBuilt)
+                let report = loss::muscle_loss(&self.hand, self.layout.as_ref(), &without)?;
+                let lost = loss::lost_named(&self.hand, &without)?;
+                *lock(&self.lost) = lost.clone();
+                lock(&self.commands)
+                    .send(WorkerCommand::SetLost(lost))
+                    .map_err(|_| ConsoleError::Refused("the control loop has ended".into()))?;
+                // The run going on ends at its next cycle; the next one drives without them.
+                self.input.end_run();
+                // Every client shows what the loop now drives without.
+                self.broadcast(&ServerMessage::Loss(report));
+                Ok(Vec::new())
             }
             Request::Record { on } => {
-                let mut s = guard(&self.session);
+                let mut s = lock(&self.session);
                 if on && s.recorder.is_none() {
                     s.recorder = Some(Recorder::create(&self.out_dir, "console", &self.hand)?);
                 } else if !on {
@@ -443,7 +512,7 @@ impl Console {
     fn follow(&self, mut q: Vec<f64>, mode: &'static str) -> Result<(), ConsoleError> {
         self.limiter.limit(&mut q)?;
         self.input.set_setpoint(&q)?;
-        let mut s = guard(&self.session);
+        let mut s = lock(&self.session);
         s.mode = mode;
         s.typing = None;
         Ok(())
@@ -476,10 +545,10 @@ impl Console {
 
     /// The `state` message now (and the row of a recording that goes on).
     pub fn state(&self) -> ServerMessage {
-        let snap = guard(&self.snapshot).clone();
+        let snap = lock(&self.snapshot).clone();
         let hand = &*self.hand;
         let progress = self.input.progress();
-        let mut session = guard(&self.session);
+        let mut session = lock(&self.session);
         if let Some(r) = session.recorder.as_mut() {
             if snap.live && !self.estop.load(Ordering::SeqCst) {
                 // A failed write ends the recording; the hand is unaffected.

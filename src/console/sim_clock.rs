@@ -2,7 +2,7 @@
 //! answers at once, so a loop on it would run as fast as the machine goes; a person
 //! watching needs the hand to move in real time. [`RealTimeSim`] is the [`SimBus`] with its
 //! clock held to the wall clock (never behind it) and the plant's truth published for
-//! `/api/sim`.
+//! `/api/sim`; [`sim_setup`] builds it from a scenario file, as `tendon console --sim` does.
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -10,8 +10,14 @@ use std::time::Duration;
 use serde::Serialize;
 
 use crate::bus::{Instant, Transport, TransportError};
+use crate::dynamixel::{Client, ClientConfig};
 use crate::hand::Hand;
-use crate::sim::SimBus;
+use crate::sim::tendon_plant::taut_with_true_spools;
+use crate::sim::{Scenario, SimBus};
+use crate::spool::MeasuredSpool;
+
+use super::protocol::CalibrationInfo;
+use super::ConsoleError;
 use crate::solve;
 
 /// How often the truth is published (wall time).
@@ -148,4 +154,44 @@ impl Transport for RealTimeSim {
         self.bus.advance_to(Instant(until));
         self.publish();
     }
+}
+
+/// The in-process simulator of a scenario, ready for [`super::worker::spawn`].
+pub struct SimSetup {
+    /// A client on the real-time simulator.
+    pub client: Client<RealTimeSim>,
+    /// The spools, as a perfect calibration would find them.
+    pub measured: Vec<Option<MeasuredSpool>>,
+    /// The calibration in use per tendon, as `hello` says it.
+    pub calibration: Vec<CalibrationInfo>,
+    /// `sim <scenario>`.
+    pub source: String,
+    /// The simulator's truth, for `/api/sim`.
+    pub truth: Arc<Mutex<SimTruth>>,
+}
+
+/// The scenario at `path` simulated for `hand` in real time: the hand at its reference
+/// pose, every tendon just taut, the spools from the plant's truth
+/// ([`taut_with_true_spools`]).
+pub fn sim_setup(hand: &Hand, path: &std::path::Path) -> Result<SimSetup, ConsoleError> {
+    let mut scenario = Scenario::load(path)?;
+    let measured = taut_with_true_spools(&mut scenario, hand)?;
+    let bus = scenario.build_bus_with_hand(hand)?;
+    let (sim, truth) = RealTimeSim::new(bus, Arc::new(hand.clone()));
+    // The simulator answers at once: the loop's reply margin can be tight.
+    let client = Client::with_config(
+        sim,
+        ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
+    );
+    let calibration = hand
+        .tendons
+        .iter()
+        .map(|t| CalibrationInfo {
+            tendon: t.name.clone(),
+            file: path.display().to_string(),
+            date: String::new(),
+            measured_over: "plant truth".into(),
+        })
+        .collect();
+    Ok(SimSetup { client, measured, calibration, source: format!("sim {}", path.display()), truth })
 }

@@ -3,33 +3,61 @@
 //! until the stop flag (E-STOP, the last client gone, a signal) puts the hand in its safe
 //! state; the `safe` message carries the read-back. A re-arm starts a new controller on the
 //! same bus; the end of the console ends the thread with the hand safe.
+//!
+//! The bus is shared ([`SharedTransport`]) with the console's emergency path: when the loop
+//! does not answer an E-STOP within [`STALL_AFTER`], the server puts the servos in their
+//! safe state itself ([`Console::safe_from_server`]).
 
 use std::sync::atomic::Ordering;
 use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
+use crate::bus::shared::SharedTransport;
 use crate::bus::Transport;
+use crate::control::fault::SafeState;
 use crate::control::live::{LiveLimits, LiveSource};
-use crate::control::run::{Controller, CycleView};
-use crate::control::safe_state::{Found, SafeReport};
+use crate::control::run::{ClientHandle, Controller, CycleView};
+use crate::control::safe_state::{self, Found, SafeReport};
 use crate::control::ControlError;
 use crate::dynamixel::Client;
 use crate::spool::{MeasuredSpool, SpoolMap};
 
 use super::protocol::{SafeServoInfo, ServerMessage};
-use super::session::{Console, ConsoleConfig};
+use super::session::{lock, Console, ConsoleConfig, Emergency};
 use super::sim_clock::SimTruth;
 use super::ConsoleError;
+
+/// How long an E-STOP may wait for the loop's read-back before the server says the loop
+/// is stalled and puts the hand safe itself.
+pub const STALL_AFTER: Duration = Duration::from_millis(200);
 
 /// What the server asks of the loop's thread.
 #[derive(Debug, Clone, PartialEq)]
 pub enum WorkerCommand {
     /// Bring the hand up again (a new controller start).
     Rearm,
-    /// Drive without these tendons (one flag per tendon).
+    /// Drive without these tendons (one flag per tendon), from the next run on.
     SetLost(Vec<bool>),
     /// End: the hand safe, the thread done.
     Shutdown,
+}
+
+/// Who read the safe state back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SafeBy {
+    /// The control loop, at its next cycle.
+    Loop,
+    /// The server, the loop not answering (or not running).
+    Server,
+}
+
+impl SafeBy {
+    fn name(self) -> &'static str {
+        match self {
+            SafeBy::Loop => "loop",
+            SafeBy::Server => "server",
+        }
+    }
 }
 
 /// The console and its loop's thread.
@@ -40,24 +68,34 @@ pub struct Running {
     pub thread: std::thread::JoinHandle<Option<SafeReport>>,
 }
 
-/// Starts the console: the loop's thread on `client` (the controller started there), the
-/// shared side returned at once (the hand reads `estop` until the first start is done).
+/// Starts the console: the loop's thread on `client`'s bus (the controller started there),
+/// the shared side returned at once (`estop` reads true until the first start is done).
 pub fn spawn<T: Transport + Send + 'static>(
     client: Client<T>,
     config: ConsoleConfig,
     sim_truth: Option<Arc<std::sync::Mutex<SimTruth>>>,
 ) -> Result<Running, ConsoleError> {
-    let limits = LiveLimits::default();
-    let (source, input) = LiveSource::new(&config.hand.rest_pose(), limits)?;
+    let client_config = *client.config();
+    let shared = SharedTransport::new(client.into_transport());
+    let loop_client = Client::with_config(shared.clone(), client_config);
+    // The emergency path: a second client on the same bus, one-shot margins.
+    let mut emergency_client = Client::with_config(shared, client_config);
+    emergency_client.config_mut().margin_us = client_config.margin_us.max(EMERGENCY_MARGIN_US);
+    let emergency: Emergency =
+        Box::new(move |servos| safe_state::enter(&mut emergency_client, servos, SafeState::TorqueOff));
+    let (source, input) = LiveSource::new(&config.hand.rest_pose(), LiveLimits::default())?;
     let (tx, rx) = mpsc::channel();
-    let console = Arc::new(Console::new(&config, input, tx, sim_truth)?);
+    let console = Arc::new(Console::new(&config, input, tx, sim_truth, emergency)?);
     let shared = console.clone();
     let thread = std::thread::Builder::new()
         .name("control-loop".into())
-        .spawn(move || run_loop(client, &config, &shared, &source, &rx))
+        .spawn(move || run_loop(loop_client, &config, &shared, &source, &rx))
         .map_err(|e| ConsoleError::Server(format!("starting the control loop's thread: {e}")))?;
     Ok(Running { console, thread })
 }
+
+/// Reply margin of the emergency path's reads (µs), as one-shot commands have.
+const EMERGENCY_MARGIN_US: u32 = 5_000;
 
 /// The thread's body: start, run until stopped, report safe, wait for a re-arm.
 fn run_loop<T: Transport>(
@@ -71,24 +109,25 @@ fn run_loop<T: Transport>(
     let mut last = None;
     loop {
         console.stop.store(false, Ordering::SeqCst);
+        console.loop_running.store(true, Ordering::SeqCst);
         let mut shutdown = false;
         match Controller::start(&mut client, hand, &config.measured, config.options) {
             Ok(mut controller) => {
                 controller.set_stop_flag(console.stop);
                 let (report, ended) = armed(&mut controller, console, source, rx, &config.measured);
                 shutdown = ended;
-                let _ = controller.client_mut();
                 last = Some(report);
             }
             Err(e) => {
                 console.broadcast(&ServerMessage::error(format!("the hand did not come up: {e}")));
                 if let Some(safe) = e.safe_report() {
-                    publish_safe(console, safe);
+                    console.publish_safe(safe, SafeBy::Loop);
                     last = Some(safe.clone());
                 }
             }
         }
         console.estop.store(true, Ordering::SeqCst);
+        console.loop_running.store(false, Ordering::SeqCst);
         if shutdown {
             return last;
         }
@@ -103,13 +142,9 @@ fn run_loop<T: Transport>(
     }
 }
 
-fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
 /// Runs the live source until the stop flag ends a run: the safe report, and whether the
 /// console is shutting down.
-fn armed<C: crate::control::run::ClientHandle>(
+fn armed<C: ClientHandle>(
     controller: &mut Controller<'_, C>,
     console: &Console,
     source: &LiveSource,
@@ -119,7 +154,9 @@ fn armed<C: crate::control::run::ClientHandle>(
     let hand = console.hand();
     let spools: Vec<SpoolMap> = controller.servos().iter().map(|s| s.spool).collect();
     // From where the hand is: the setpoint is the estimate.
-    let _ = source.restart(controller.estimate_rad(), false);
+    if let Err(e) = source.restart(controller.estimate_rad(), false) {
+        console.broadcast(&ServerMessage::error(e.to_string()));
+    }
     let mut shutdown = false;
     console.estop.store(false, Ordering::SeqCst);
     loop {
@@ -132,17 +169,22 @@ fn armed<C: crate::control::run::ClientHandle>(
         }
         if shutdown {
             let safe = controller.finish();
-            publish_safe(console, &safe);
+            console.publish_safe(&safe, SafeBy::Loop);
             return (safe, true);
         }
         let lost = lock(&console.lost).clone();
         if let Err(e) = controller.set_lost_tendons(&lost) {
             console.broadcast(&ServerMessage::error(e.to_string()));
         }
+        *lock(&console.safe_servos) = controller.safe_servos();
         source.begin_run();
         lock(&console.snapshot).begin_run();
         let mut observer = |v: &CycleView<'_>| {
             lock(&console.snapshot).record(v, &spools);
+            if let Some(stall) = lock(&console.stall_next_cycle).take() {
+                // Fault injection: the loop's thread does not come back for `stall`.
+                std::thread::sleep(stall);
+            }
             // A signal to the process stops the loop as E-STOP does.
             if crate::control::interrupt::requested().is_some() {
                 console.stop.store(true, Ordering::SeqCst);
@@ -163,7 +205,7 @@ fn armed<C: crate::control::run::ClientHandle>(
                 if !matches!(e, ControlError::Interrupted { .. }) {
                     console.broadcast(&ServerMessage::error(format!("the loop stopped: {e}")));
                 }
-                publish_safe(console, &safe);
+                console.publish_safe(&safe, SafeBy::Loop);
                 let signalled = crate::control::interrupt::requested().is_some();
                 return (safe, signalled || matches!(rx.try_recv(), Ok(WorkerCommand::Shutdown)));
             }
@@ -194,15 +236,8 @@ fn fault_message(
     }
 }
 
-/// The `safe` message of `safe`, to every client; the E-STOP it answers is done.
-fn publish_safe(console: &Console, safe: &SafeReport) {
-    let elapsed = lock(&console.estop_at).take().map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3);
-    console.estop.store(true, Ordering::SeqCst);
-    console.broadcast(&safe_message(safe, elapsed));
-}
-
 /// A safe report as the `safe` message.
-pub fn safe_message(safe: &SafeReport, elapsed_ms: f64) -> ServerMessage {
+pub fn safe_message(safe: &SafeReport, elapsed_ms: f64, by: SafeBy) -> ServerMessage {
     ServerMessage::Safe {
         safe: safe.verified(),
         report: safe.to_string(),
@@ -211,8 +246,9 @@ pub fn safe_message(safe: &SafeReport, elapsed_ms: f64) -> ServerMessage {
             .iter()
             .map(|s| {
                 let (torque_on, goal_current_ma) = match &s.found {
-                    Found::Holding { goal_current_ma } => (Some(true), Some(*goal_current_ma)),
-                    Found::Energised { goal_current_ma } => (Some(true), Some(*goal_current_ma)),
+                    Found::Holding { goal_current_ma } | Found::Energised { goal_current_ma } => {
+                        (Some(true), Some(*goal_current_ma))
+                    }
                     Found::TorqueOff => (Some(false), None),
                     Found::NoAnswer { .. } => (None, None),
                 };
@@ -226,9 +262,6 @@ pub fn safe_message(safe: &SafeReport, elapsed_ms: f64) -> ServerMessage {
             })
             .collect(),
         elapsed_ms,
+        by: by.name().to_owned(),
     }
 }
-
-/// How long an E-STOP may wait for the loop's read-back before the server says the loop
-/// is stalled.
-pub const STALL_AFTER: Duration = Duration::from_millis(200);

@@ -1460,8 +1460,9 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
         ControlError::Observer { safe, message: e.to_string() }
     }
 
-    /// Every servo as the safe state needs it: held where it was last read.
-    fn safe_servos(&self) -> Vec<SafeServo> {
+    /// Every servo as the safe state needs it: held where it was last read (what a second
+    /// thread needs to put the hand safe when this loop does not answer).
+    pub fn safe_servos(&self) -> Vec<SafeServo> {
         self.core
             .servos()
             .iter()

@@ -458,6 +458,33 @@ pub struct TendonPlant {
     unconverged_steps: u64,
 }
 
+/// Puts the hand of `scenario` at its reference pose with every tendon just taut (each
+/// servo's initial angle) and returns the spool maps a perfect calibration would find there,
+/// by tendon (`None` for a tendon the plant does not drive): what a front end on the
+/// simulator (`tendon demo`, `tendon console --sim`) uses instead of a calibration run.
+/// Uncalibrated, the hand file's nominal radii are a few per cent off, and on tendons this
+/// stiff that is newtons of pretension error. The tendons' stiffness and slack stay hidden.
+pub fn taut_with_true_spools(
+    scenario: &mut Scenario,
+    hand: &Hand,
+) -> Result<Vec<Option<crate::spool::MeasuredSpool>>, SimError> {
+    let plant = TendonPlant::for_scenario_with_hand(scenario, hand)?;
+    let mut measured = vec![None; hand.tendon_count()];
+    for t in plant.tendons() {
+        if let Some(spec) = scenario.servos.iter_mut().find(|s| s.id == t.servo_id) {
+            spec.initial_angle_deg = Some((t.taut_ticks() * RAD_PER_PULSE).to_degrees());
+        }
+        if let Some(i) = hand.tendon_index(&t.name) {
+            measured[i] = Some(crate::spool::MeasuredSpool {
+                zero_offset_ticks: t.taut_ticks().round() as i32,
+                radius_mm: t.radius_mm,
+                direction: if t.direction() > 0.0 { Winding::Positive } else { Winding::Negative },
+            });
+        }
+    }
+    Ok(measured)
+}
+
 impl TendonPlant {
     /// A plant for `hand` with one truth per tendon, in hand order.
     pub fn new(hand: &Hand, tendons: Vec<TrueTendon>, passive: Passive) -> Result<TendonPlant, SimError> {
