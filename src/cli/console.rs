@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use tendon::console::protocol::CalibrationInfo;
-use tendon::console::sim_clock::sim_setup;
+use tendon::console::sim_clock::{sim_setup, RealTimeSim};
 use tendon::console::{worker, ConsoleConfig};
 use tendon::control::keyboard::KeyboardLayout;
 use tendon::dynamixel::ClientConfig;
@@ -76,7 +76,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let running = if let Some(path) = &args.sim {
         let sim = sim_setup(&hand, path)?;
-        worker::spawn(sim.client, config(sim.measured, sim.source, sim.calibration), Some(sim.truth))?
+        worker::spawn(
+            sim.client,
+            config(sim.measured, sim.source, sim.calibration),
+            Some(RealTimeSim::truth),
+        )?
     } else {
         let port = args.port.clone().context("--port or --sim")?;
         let bus = BusOptions { port: port.clone(), baud: args.baud, protocol: 2 };

@@ -14,6 +14,32 @@ pub struct ChainInfo {
     pub name: String,
     /// Its joints (global indices).
     pub joints: Vec<usize>,
+    /// The abduction range narrowing with flexion, if the chain has one.
+    pub abduction_limit: Option<AbductionInfo>,
+    /// A joint that follows another, if the chain has one.
+    pub coupling: Option<CouplingInfo>,
+}
+
+/// The abduction range scaled by `1 - k * clamp(flexion, 0, max) / max` (global indices).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct AbductionInfo {
+    /// The abduction joint.
+    pub abduction: usize,
+    /// The flexion joint its range depends on.
+    pub flexion: usize,
+    /// The share of the range lost at full flexion.
+    pub k: f64,
+}
+
+/// `follower = ratio * leader` (global indices).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct CouplingInfo {
+    /// The joint that follows.
+    pub follower: usize,
+    /// The joint it follows.
+    pub leader: usize,
+    /// Its ratio.
+    pub ratio: f64,
 }
 
 /// A joint and its range.
@@ -254,8 +280,10 @@ pub enum ServerMessage {
         reached: bool,
         /// Fingertip to target (mm).
         error_mm: f64,
-        /// The joint at its limit that stops it, if any.
+        /// The joint at its limit that stops it, if any (the first of `joints_at_limit`).
         limiting_joint: Option<String>,
+        /// Every joint of the chain at a limit in the pose it goes to.
+        joints_at_limit: Vec<String>,
         /// The target (mm).
         target_mm: [f64; 3],
     },

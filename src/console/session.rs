@@ -22,12 +22,12 @@ use crate::control::safe_state::{SafeReport, SafeServo};
 use crate::control::safety::{JointLimiter, Limiter};
 use crate::control::typing;
 use crate::hand::Hand;
-use crate::solve::{self, ReachTarget};
+use crate::solve::{self, ReachTarget, SolveError};
 use crate::spool::MeasuredSpool;
 
 use super::protocol::{
-    CalibrationInfo, ChainInfo, Figure, HandInfo, JointInfo, KeyInfo, KeyboardInfo, MuscleMode, Owner,
-    Request, ServerMessage, State, TendonInfo, TypingInfo,
+    AbductionInfo, CalibrationInfo, ChainInfo, CouplingInfo, Figure, HandInfo, JointInfo, KeyInfo,
+    KeyboardInfo, MuscleMode, Owner, Request, ServerMessage, State, TendonInfo, TypingInfo,
 };
 use super::sim_clock::SimTruth;
 use super::snapshot::Snapshot;
@@ -60,6 +60,9 @@ const TYPING_LEAD_IN_S: f64 = 0.6;
 
 /// The safe state from the server's side: servos in, read-back out.
 pub(crate) type Emergency = Box<dyn FnMut(&[SafeServo]) -> SafeReport + Send>;
+
+/// The simulator's truth, read off the loop's bus.
+pub(crate) type TruthFn = Box<dyn Fn() -> SimTruth + Send + Sync>;
 
 /// Who is connected and who holds control.
 #[derive(Debug, Default)]
@@ -145,7 +148,7 @@ pub struct Console {
     pub(crate) stall_next_cycle: Mutex<Option<std::time::Duration>>,
     pub(crate) events: broadcast::Sender<Arc<str>>,
     pub(crate) commands: Mutex<mpsc::Sender<WorkerCommand>>,
-    pub(crate) sim_truth: Option<Arc<Mutex<SimTruth>>>,
+    sim_truth: Option<TruthFn>,
     /// The tendons the loop drives without.
     pub(crate) lost: Mutex<Vec<bool>>,
 }
@@ -161,7 +164,7 @@ impl Console {
         config: &ConsoleConfig,
         input: LiveInput,
         commands: mpsc::Sender<WorkerCommand>,
-        sim_truth: Option<Arc<Mutex<SimTruth>>>,
+        sim_truth: Option<TruthFn>,
         emergency: Emergency,
     ) -> Result<Console, ConsoleError> {
         let hand = &config.hand;
@@ -207,7 +210,7 @@ impl Console {
 
     /// The simulator's truth (`--sim` only).
     pub fn sim_truth(&self) -> Option<SimTruth> {
-        self.sim_truth.as_ref().map(|t| lock(t).clone())
+        self.sim_truth.as_ref().map(|read| read())
     }
 
     /// The hand at the estimate, drawn by [`crate::render`] (the 2D fallback).
@@ -305,7 +308,8 @@ impl Console {
     /// Ends the console: the hand safe (read back by the loop's thread, which then ends).
     pub fn shutdown(&self) {
         let _ = lock(&self.commands).send(WorkerCommand::Shutdown);
-        self.estop_now();
+        // The loop's own safe state (hold), not the server's torque-off.
+        self.stop.store(true, Ordering::SeqCst);
     }
 
     /// Answers `request` from `client_id`: the messages for that client. A refused request
@@ -434,15 +438,23 @@ impl Console {
                 }
                 let mut q = self.input.setpoint_rad();
                 let target = ReachTarget::position(DVec3::from_array(target_mm));
-                let result = solve::reach(&self.hand, c, &target, &mut q)?;
-                let reached = result.position_error_mm <= REACHED_WITHIN_MM;
-                let limiting_joint = if reached { None } else { self.joint_at_limit(c, &q) };
+                let (error_mm, joints_at_limit) = match solve::reach(&self.hand, c, &target, &mut q) {
+                    Ok(result) => (result.position_error_mm, self.joints_at_limit(c, &q)),
+                    // Out of reach: the finger goes to the nearest point it reaches.
+                    Err(SolveError::OutOfReach(o)) => {
+                        q.clone_from(&o.nearest_pose_rad);
+                        (o.distance_mm, o.joints_at_limit)
+                    }
+                    Err(e) => return Err(e.into()),
+                };
+                let reached = error_mm <= REACHED_WITHIN_MM;
                 self.follow(q, "fingertip")?;
                 Ok(vec![ServerMessage::Reach {
                     chain,
                     reached,
-                    error_mm: result.position_error_mm,
-                    limiting_joint,
+                    error_mm,
+                    limiting_joint: if reached { None } else { joints_at_limit.first().cloned() },
+                    joints_at_limit,
                     target_mm,
                 }])
             }
@@ -534,13 +546,16 @@ impl Console {
         })
     }
 
-    /// A joint of `chain` at one of its limits in `q`, if any.
-    fn joint_at_limit(&self, chain: usize, q: &[f64]) -> Option<String> {
-        self.hand.chain_joints(chain).find_map(|j| {
-            let joint = self.hand.joint(&self.hand.joints[j]);
-            let at = (q[j] - joint.min_rad).abs() < 1e-3 || (q[j] - joint.max_rad).abs() < 1e-3;
-            at.then(|| self.hand.joints[j].name.clone())
-        })
+    /// The joints of `chain` at one of their limits in `q`.
+    fn joints_at_limit(&self, chain: usize, q: &[f64]) -> Vec<String> {
+        self.hand
+            .chain_joints(chain)
+            .filter(|&j| {
+                let joint = self.hand.joint(&self.hand.joints[j]);
+                (q[j] - joint.min_rad).abs() < 1e-3 || (q[j] - joint.max_rad).abs() < 1e-3
+            })
+            .map(|j| self.hand.joints[j].name.clone())
+            .collect()
     }
 
     /// The `state` message now (and the row of a recording that goes on).
@@ -638,7 +653,23 @@ fn hand_info(hand: &Hand) -> HandInfo {
             .chains
             .iter()
             .enumerate()
-            .map(|(i, c)| ChainInfo { name: c.name.clone(), joints: hand.chain_joints(i).collect() })
+            .map(|(i, c)| {
+                let first = c.first_joint;
+                ChainInfo {
+                    name: c.name.clone(),
+                    joints: hand.chain_joints(i).collect(),
+                    abduction_limit: c.model.abduction_limit.map(|a| AbductionInfo {
+                        abduction: first + a.abduction,
+                        flexion: first + a.flexion,
+                        k: a.k,
+                    }),
+                    coupling: c.model.coupling.map(|cp| CouplingInfo {
+                        follower: first + cp.follower,
+                        leader: first + cp.leader,
+                        ratio: cp.ratio,
+                    }),
+                }
+            })
             .collect(),
         joints: hand
             .joints

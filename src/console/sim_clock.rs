@@ -1,10 +1,10 @@
 //! The in-process simulator paced on the wall clock, for the console: the virtual bus
 //! answers at once, so a loop on it would run as fast as the machine goes; a person
 //! watching needs the hand to move in real time. [`RealTimeSim`] is the [`SimBus`] with its
-//! clock held to the wall clock (never behind it) and the plant's truth published for
-//! `/api/sim`; [`sim_setup`] builds it from a scenario file, as `tendon console --sim` does.
+//! clock held to the wall clock (never behind it) and the plant's truth read for
+//! `/api/sim` ([`RealTimeSim::truth`]); [`sim_setup`] builds it from a scenario file, as `tendon console --sim` does.
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Duration;
 
 use serde::Serialize;
@@ -19,9 +19,6 @@ use crate::spool::MeasuredSpool;
 use super::protocol::CalibrationInfo;
 use super::ConsoleError;
 use crate::solve;
-
-/// How often the truth is published (wall time).
-const PUBLISH_EVERY: Duration = Duration::from_millis(10);
 
 /// One servo as the simulator has it.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -56,24 +53,13 @@ pub struct RealTimeSim {
     bus: SimBus,
     origin: std::time::Instant,
     hand: Arc<Hand>,
-    truth: Arc<Mutex<SimTruth>>,
-    last_publish: Option<std::time::Instant>,
 }
 
 impl RealTimeSim {
-    /// `bus` from now on in real time; its truth published into the returned handle
-    /// (joints and fingertips on `hand`, the one the plant is built on).
-    pub fn new(bus: SimBus, hand: Arc<Hand>) -> (RealTimeSim, Arc<Mutex<SimTruth>>) {
-        let truth = Arc::new(Mutex::new(SimTruth::default()));
-        let mut sim = RealTimeSim {
-            bus,
-            origin: std::time::Instant::now(),
-            hand,
-            truth: truth.clone(),
-            last_publish: None,
-        };
-        sim.publish();
-        (sim, truth)
+    /// `bus` from now on in real time (joints and fingertips of its truth on `hand`, the
+    /// one the plant is built on).
+    pub fn new(bus: SimBus, hand: Arc<Hand>) -> RealTimeSim {
+        RealTimeSim { bus, origin: std::time::Instant::now(), hand }
     }
 
     fn wall(&self) -> Instant {
@@ -86,11 +72,10 @@ impl RealTimeSim {
         self.bus.advance_to(wall);
     }
 
-    fn publish(&mut self) {
-        if self.last_publish.is_some_and(|t| t.elapsed() < PUBLISH_EVERY) {
-            return;
-        }
-        self.last_publish = Some(std::time::Instant::now());
+    /// The simulator's truth now (its clock caught up with the wall clock first, so a hand
+    /// no loop drives still settles as it would).
+    pub fn truth(&mut self) -> SimTruth {
+        self.catch_up();
         let ids: Vec<u8> = self.bus.servos().iter().map(|s| s.id()).collect();
         let mut servos = Vec::with_capacity(ids.len());
         for id in ids {
@@ -112,13 +97,12 @@ impl RealTimeSim {
         } else {
             Vec::new()
         };
-        let truth = SimTruth {
+        SimTruth {
             t_s: self.bus.now().0.as_secs_f64(),
             servos,
             joints_deg: q.iter().map(|r| r.to_degrees()).collect(),
             fingertips_mm,
-        };
-        *self.truth.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = truth;
+        }
     }
 }
 
@@ -152,11 +136,11 @@ impl Transport for RealTimeSim {
             std::thread::sleep(until - wall);
         }
         self.bus.advance_to(Instant(until));
-        self.publish();
     }
 }
 
-/// The in-process simulator of a scenario, ready for [`super::worker::spawn`].
+/// The in-process simulator of a scenario, ready for [`super::worker::spawn`] (with
+/// [`RealTimeSim::truth`] for `/api/sim`).
 pub struct SimSetup {
     /// A client on the real-time simulator.
     pub client: Client<RealTimeSim>,
@@ -166,8 +150,6 @@ pub struct SimSetup {
     pub calibration: Vec<CalibrationInfo>,
     /// `sim <scenario>`.
     pub source: String,
-    /// The simulator's truth, for `/api/sim`.
-    pub truth: Arc<Mutex<SimTruth>>,
 }
 
 /// The scenario at `path` simulated for `hand` in real time: the hand at its reference
@@ -177,7 +159,7 @@ pub fn sim_setup(hand: &Hand, path: &std::path::Path) -> Result<SimSetup, Consol
     let mut scenario = Scenario::load(path)?;
     let measured = taut_with_true_spools(&mut scenario, hand)?;
     let bus = scenario.build_bus_with_hand(hand)?;
-    let (sim, truth) = RealTimeSim::new(bus, Arc::new(hand.clone()));
+    let sim = RealTimeSim::new(bus, Arc::new(hand.clone()));
     // The simulator answers at once: the loop's reply margin can be tight.
     let client = Client::with_config(
         sim,
@@ -193,5 +175,5 @@ pub fn sim_setup(hand: &Hand, path: &std::path::Path) -> Result<SimSetup, Consol
             measured_over: "plant truth".into(),
         })
         .collect();
-    Ok(SimSetup { client, measured, calibration, source: format!("sim {}", path.display()), truth })
+    Ok(SimSetup { client, measured, calibration, source: format!("sim {}", path.display()) })
 }

@@ -23,7 +23,7 @@ use crate::dynamixel::Client;
 use crate::spool::{MeasuredSpool, SpoolMap};
 
 use super::protocol::{SafeServoInfo, ServerMessage};
-use super::session::{lock, Console, ConsoleConfig, Emergency};
+use super::session::{lock, Console, ConsoleConfig, Emergency, TruthFn};
 use super::sim_clock::SimTruth;
 use super::ConsoleError;
 
@@ -70,13 +70,16 @@ pub struct Running {
 
 /// Starts the console: the loop's thread on `client`'s bus (the controller started there),
 /// the shared side returned at once (`estop` reads true until the first start is done).
+/// `sim_truth` reads a simulator's truth off the bus for `/api/sim`.
 pub fn spawn<T: Transport + Send + 'static>(
     client: Client<T>,
     config: ConsoleConfig,
-    sim_truth: Option<Arc<std::sync::Mutex<SimTruth>>>,
+    sim_truth: Option<fn(&mut T) -> SimTruth>,
 ) -> Result<Running, ConsoleError> {
     let client_config = *client.config();
     let shared = SharedTransport::new(client.into_transport());
+    let truth_bus = shared.clone();
+    let sim_truth = sim_truth.map(|read| -> TruthFn { Box::new(move || read(&mut truth_bus.lock())) });
     let loop_client = Client::with_config(shared.clone(), client_config);
     // The emergency path: a second client on the same bus, one-shot margins.
     let mut emergency_client = Client::with_config(shared, client_config);

@@ -1,0 +1,123 @@
+//! `tendon console` as a user starts it: on its in-process simulator, and on a bus (a
+//! pseudo-terminal served by `tendon sim --link`); it prints its URL on 127.0.0.1, serves,
+//! and on SIGINT ends with the safe state read back.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use serde_json::json;
+
+use crate::serve::get;
+use crate::support::paths::repo_path;
+use crate::support::sim_process::SimProcess;
+
+struct Console {
+    child: Child,
+    url: String,
+    stdout: BufReader<std::process::ChildStdout>,
+}
+
+impl Console {
+    fn start(args: &[&str]) -> Console {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_tendon"))
+            .arg("console")
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        stdout.read_line(&mut line).unwrap();
+        let url = line
+            .trim()
+            .strip_prefix("console: ")
+            .unwrap_or_else(|| panic!("first line: {line:?}"))
+            .to_owned();
+        Console { child, url, stdout }
+    }
+
+    fn addr(&self) -> std::net::SocketAddr {
+        self.url.trim_start_matches("http://").trim_end_matches('/').parse().unwrap()
+    }
+
+    /// SIGINT; the rest of stdout and the exit status.
+    fn interrupt(mut self) -> (String, std::process::ExitStatus) {
+        // SAFETY: kill(2) of our own child process by its ID.
+        assert_eq!(unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGINT) }, 0);
+        let mut rest = String::new();
+        std::io::Read::read_to_string(&mut self.stdout, &mut rest).unwrap();
+        let status = self.child.wait().unwrap();
+        (rest, status)
+    }
+}
+
+impl Drop for Console {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tendon_console_on_its_simulator_prints_a_loopback_url_serves_and_ends_safe() {
+    let hand = repo_path("hands/robot-hand.ron");
+    let sim = repo_path("sim/robot-hand.ron");
+    let console = Console::start(&["--hand", hand.to_str().unwrap(), "--sim", sim.to_str().unwrap()]);
+    assert!(console.url.starts_with("http://127.0.0.1:"), "{}", console.url);
+    let addr = console.addr();
+    let mut armed = false;
+    for _ in 0..200 {
+        let (status, _, body) = get(addr, "/api/state").await;
+        let state: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        if status == 200 && state["estop"] == false {
+            armed = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(armed, "the hand came up");
+    assert_eq!(get(addr, "/api/sim").await.0, 200);
+    let (rest, status) = tokio::task::spawn_blocking(move || console.interrupt()).await.unwrap();
+    assert!(rest.contains("safe: 20 servos holding"), "{rest}");
+    assert_eq!(status.code(), Some(130), "SIGINT's exit status");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tendon_console_drives_a_bus_on_a_port_the_same_way() {
+    let sim = SimProcess::start("console-port", "sim/test-finger.ron", &[]);
+    let hand = repo_path("hands/test-finger.ron");
+    let console = Console::start(&["--hand", hand.to_str().unwrap(), "--port", sim.link_str()]);
+    let addr = console.addr();
+    let (ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws")).await.unwrap();
+    let mut c = crate::harness::Client { ws };
+    let hello = c.next_of("hello", Duration::from_secs(5)).await;
+    assert!(hello["source"].as_str().unwrap().starts_with("port "), "{}", hello["source"]);
+    assert_eq!(hello["calibration"][0]["file"], "calib/test-finger.ron");
+    // Armed once its controller is up on the port.
+    let mut armed = false;
+    for _ in 0..200 {
+        if c.next_of("state", Duration::from_secs(2)).await["estop"] == false {
+            armed = true;
+            break;
+        }
+    }
+    assert!(armed, "the hand came up on the port");
+    assert_eq!(get(addr, "/api/sim").await.0, 404, "no simulator's truth on a real bus");
+    c.take_control("pty").await;
+    c.send(json!({"type": "joints", "deg": {"index.pip": 60.0}})).await;
+    let mut reached = false;
+    for _ in 0..300 {
+        let st = c.next_of("state", Duration::from_secs(2)).await;
+        if (st["estimated_deg"][2].as_f64().unwrap() - 60.0).abs() < 3.0 {
+            reached = true;
+            break;
+        }
+    }
+    assert!(reached, "the estimate from the spools followed the slider");
+    let (rest, status) = tokio::task::spawn_blocking(move || console.interrupt()).await.unwrap();
+    assert!(rest.contains("safe: 5 servos holding"), "{rest} ({status})");
+    drop(sim);
+}
