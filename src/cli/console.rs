@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use tendon::console::protocol::CalibrationInfo;
+use tendon::calib::select;
+use tendon::console::session::calibration_in_use;
 use tendon::console::sim_clock::{sim_setup, RealTimeSim};
 use tendon::console::{worker, ConsoleConfig};
 use tendon::control::keyboard::KeyboardLayout;
@@ -86,17 +87,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let bus = BusOptions { port: port.clone(), baud: args.baud, protocol: 2 };
         bus.check()?;
         let spools = args.loop_args.spools(&hand, &port)?;
-        let calibration = hand
-            .tendons
-            .iter()
-            .zip(&spools.measured)
-            .map(|(t, m)| CalibrationInfo {
-                tendon: t.name.clone(),
-                file: if m.is_some() { format!("calib/{}.ron", hand.name) } else { "nominal".into() },
-                date: String::new(),
-                measured_over: if m.is_some() { "serial".into() } else { "nominal".into() },
-            })
-            .collect();
+        let source = select::source(&hand, args.loop_args.calib.as_deref(), args.loop_args.no_calib);
+        let file = match &source {
+            Some(s) => Some((s.path(), tendon::calib::file::load(s.path())?)),
+            None => None,
+        };
+        let calibration = calibration_in_use(&hand, file.as_ref().map(|(p, f)| (*p, f)), &spools.measured);
         let client = super::connect::open_client(
             &bus,
             ClientConfig {

@@ -12,6 +12,7 @@ use std::time::Instant;
 use glam::DVec3;
 use tokio::sync::broadcast;
 
+use crate::calib::file::{CalibFile, MeasuredOver};
 use crate::control::core::joint_limiter;
 use crate::control::keyboard::{Assignment, KeyboardLayout, SkipReason, StrokeTiming, TypingPlan};
 use crate::control::live::LiveInput;
@@ -643,6 +644,44 @@ pub fn figure(hand: &Hand, q: &[f64]) -> Figure {
         })
         .collect();
     Figure { chains, tendons }
+}
+
+/// The calibration in use per tendon, as `hello` says it: from `file` (its path and what it
+/// holds) where the tendon drives a measured spool, the nominal spool otherwise.
+pub fn calibration_in_use(
+    hand: &Hand,
+    file: Option<(&std::path::Path, &CalibFile)>,
+    measured: &[Option<MeasuredSpool>],
+) -> Vec<CalibrationInfo> {
+    hand.tendons
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let entry = file.and_then(|(path, f)| {
+                let c = f.tendons.iter().find(|c| c.tendon == t.name)?;
+                measured.get(i)?.as_ref()?;
+                Some((path, f, c))
+            });
+            match entry {
+                Some((path, f, c)) => CalibrationInfo {
+                    tendon: t.name.clone(),
+                    file: path.display().to_string(),
+                    date: c.measured_at.clone().unwrap_or_else(|| f.date.clone()),
+                    measured_over: match c.measured_over {
+                        MeasuredOver::SerialDevice => "serial",
+                        MeasuredOver::PseudoTerminal => "pty",
+                    }
+                    .into(),
+                },
+                None => CalibrationInfo {
+                    tendon: t.name.clone(),
+                    file: "nominal".into(),
+                    date: String::new(),
+                    measured_over: "nominal".into(),
+                },
+            }
+        })
+        .collect()
 }
 
 /// The hand as `hello` describes it.

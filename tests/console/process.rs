@@ -95,7 +95,13 @@ async fn tendon_console_drives_a_bus_on_a_port_the_same_way() {
     let mut c = crate::harness::Client { ws };
     let hello = c.next_of("hello", Duration::from_secs(5)).await;
     assert!(hello["source"].as_str().unwrap().starts_with("port "), "{}", hello["source"]);
-    assert_eq!(hello["calibration"][0]["file"], "calib/test-finger.ron");
+    // The calibration `tendon move` would take on this port, with what it records.
+    let calib = &hello["calibration"][0];
+    assert_eq!(
+        (calib["file"].as_str(), calib["measured_over"].as_str()),
+        (Some("calib/test-finger.ron"), Some("pty"))
+    );
+    assert!(calib["date"].as_str().unwrap().starts_with("20"), "{calib}");
     // Armed once its controller is up on the port.
     let mut armed = false;
     for _ in 0..200 {
