@@ -1,5 +1,6 @@
 //! `tendon move`: one move of the hand on the bus (a named pose, joint angles, a fingertip
-//! target or raw tendon lengths), the loop timing at the end, non-zero exit on a fault.
+//! target, raw tendon lengths, or a recording of joint commands replayed), the loop timing
+//! at the end, non-zero exit on a fault.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -169,6 +170,13 @@ pub(crate) mod tests {
         assert!(err.starts_with("--lengths for hand `robot-hand`: no tendon named `flex_pinky`"), "{err}");
         let q = t(&["--lengths", "flex_index=240"]).unwrap();
         assert!(q[hand.joint_index("index.pip").unwrap()] > 1f64.to_radians(), "{q:?}");
+    }
+
+    #[test]
+    fn a_recording_is_a_target_of_its_own() {
+        let args = parse_move(&["--replay", "out/console-1.csv"]).unwrap();
+        assert_eq!(args.target.replay.as_deref(), Some(std::path::Path::new("out/console-1.csv")));
+        assert!(parse_move(&["--replay", "a.csv", "--pose", "fist"]).is_err(), "one target at a time");
     }
 
     #[test]

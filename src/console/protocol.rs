@@ -326,6 +326,7 @@ pub enum MuscleMode {
 
 /// A page's request (tagged by `type`).
 #[derive(Debug, Clone, Deserialize, PartialEq)]
+// Requests without fields are `{}` variants: serde refuses unknown fields only in those.
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Request {
     /// Take control under `name`.
@@ -334,7 +335,7 @@ pub enum Request {
         name: String,
     },
     /// Give control up.
-    ReleaseControl,
+    ReleaseControl {},
     /// Muscle lengths (mm) by tendon.
     Muscles {
         /// Puppet or multitask.
@@ -365,9 +366,9 @@ pub enum Request {
         text: String,
     },
     /// The safe state now.
-    Estop,
+    Estop {},
     /// Bring the hand up again.
-    Rearm,
+    Rearm {},
     /// Tendons to drive without.
     MuscleLoss {
         /// Their names.
@@ -385,7 +386,10 @@ impl Request {
     pub fn moves_the_hand(&self) -> bool {
         !matches!(
             self,
-            Request::TakeControl { .. } | Request::ReleaseControl | Request::Estop | Request::Record { .. }
+            Request::TakeControl { .. }
+                | Request::ReleaseControl {}
+                | Request::Estop {}
+                | Request::Record { .. }
         )
     }
 }
@@ -401,7 +405,7 @@ mod tests {
         let r: Request =
             serde_json::from_str(r#"{"type":"muscles","mode":"puppet","lengths_mm":{"fdp":240.5}}"#).unwrap();
         assert!(matches!(r, Request::Muscles { mode: MuscleMode::Puppet, .. }));
-        assert_eq!(serde_json::from_str::<Request>(r#"{"type":"estop"}"#).unwrap(), Request::Estop);
+        assert_eq!(serde_json::from_str::<Request>(r#"{"type":"estop"}"#).unwrap(), Request::Estop {});
         assert!(serde_json::from_str::<Request>(r#"{"type":"estop","x":1}"#).is_err());
         assert!(serde_json::from_str::<Request>(r#"{"type":"fly"}"#).is_err());
         let m =

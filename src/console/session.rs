@@ -333,7 +333,7 @@ impl Console {
     fn try_handle(&self, client_id: u32, request: Request) -> Result<Vec<ServerMessage>, ConsoleError> {
         if request.moves_the_hand() {
             lock(&self.session).check_owner(client_id)?;
-            if !matches!(request, Request::Rearm | Request::MuscleLoss { .. })
+            if !matches!(request, Request::Rearm {} | Request::MuscleLoss { .. })
                 && self.estop.load(Ordering::SeqCst)
             {
                 return Err(ConsoleError::NotArmed);
@@ -345,16 +345,16 @@ impl Console {
                 let granted = s.take_control(client_id, &name);
                 Ok(vec![ServerMessage::Control { granted, owner: s.owner.clone() }])
             }
-            Request::ReleaseControl => {
+            Request::ReleaseControl {} => {
                 let mut s = lock(&self.session);
                 s.release_control(client_id);
                 Ok(vec![ServerMessage::Control { granted: false, owner: s.owner.clone() }])
             }
-            Request::Estop => {
+            Request::Estop {} => {
                 self.estop_now();
                 Ok(Vec::new())
             }
-            Request::Rearm => {
+            Request::Rearm {} => {
                 if !self.estop.load(Ordering::SeqCst) {
                     return Err(ConsoleError::Refused("the hand is armed already".into()));
                 }

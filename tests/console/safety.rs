@@ -156,7 +156,8 @@ async fn a_reload_gets_hello_and_the_live_state_with_its_owner() {
     assert_ne!(hello["client_id"], json!(null));
     let st = b.next_of("state", Duration::from_secs(1)).await;
     assert_eq!(st["owner"]["name"], "alice");
-    assert!((at(&st["commanded_deg"], pip) - 90.0).abs() < 1e-3, "{}", st["commanded_deg"]);
+    // The state each client gets is at most one publishing period older than the loop's.
+    assert!((at(&st["commanded_deg"], pip) - 90.0).abs() < 0.05, "{}", st["commanded_deg"]);
     assert!((at(&st["estimated_deg"], pip) - 90.0).abs() < 4.0, "{}", st["estimated_deg"]);
     // The first tab closes at rest: nothing stops, control is free again.
     drop(a);
