@@ -10,7 +10,7 @@ use serde_json::json;
 
 use crate::serve::get;
 use crate::support::paths::repo_path;
-use crate::support::sim_process::SimProcess;
+use crate::support::sim_process::{tendon, SimProcess};
 
 struct Console {
     child: Child,
@@ -126,4 +126,47 @@ async fn tendon_console_drives_a_bus_on_a_port_the_same_way() {
     let (rest, status) = tokio::task::spawn_blocking(move || console.interrupt()).await.unwrap();
     assert!(rest.contains("safe: 5 servos holding"), "{rest} ({status})");
     drop(sim);
+}
+
+#[test]
+fn tendon_move_replays_a_recording_over_the_pty_and_refuses_a_broken_one_before_the_bus() {
+    let sim = SimProcess::start("console-replay", "sim/test-finger.ron", &[]);
+    let dir = std::env::temp_dir().join(format!("tendon-console-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("session.csv");
+    // As the console writes it: the time, then every joint in the hand file's order.
+    std::fs::write(
+        &file,
+        "t_s,index.mcp_abd_deg,index.mcp_flex_deg,index.pip_deg,index.dip_deg\n\
+         0.0000,0.0,10.0,15.0,10.0\n0.5000,0.0,30.0,40.0,20.0\n1.0000,0.0,30.0,60.0,30.0\n",
+    )
+    .unwrap();
+    let hand = repo_path("hands/test-finger.ron");
+    let (ok, out, err) = tendon(&[
+        "move",
+        "--hand",
+        hand.to_str().unwrap(),
+        "--port",
+        sim.link_str(),
+        "--replay",
+        file.to_str().unwrap(),
+        "--duration",
+        "0.5",
+    ]);
+    assert!(ok, "{out}\n{err}");
+    assert!(out.contains("reached: every joint within") && out.contains("safe: 5 servos holding"), "{out}");
+    let broken = dir.join("broken.csv");
+    std::fs::write(&broken, "t_s,index.pip_deg\n0.0,10.0\n").unwrap();
+    let (ok, out, err) = tendon(&[
+        "move",
+        "--hand",
+        hand.to_str().unwrap(),
+        "--port",
+        "/nonexistent",
+        "--replay",
+        broken.to_str().unwrap(),
+    ]);
+    assert!(!ok, "{out}");
+    assert!(err.contains("broken.csv:1: header is `t_s,index.pip_deg`"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
 }
