@@ -30,9 +30,13 @@ pub struct Served {
 
 /// `hands/<hand>.ron` on `sim/<hand>.ron`, served; the loop at 100 Hz, typing on QWERTY.
 pub async fn serve(hand: &str) -> Served {
-    let hand_path = repo_path(&format!("hands/{hand}.ron"));
-    let hand = Hand::load(&hand_path).unwrap();
-    let sim = sim_setup(&hand, &repo_path(&format!("sim/{hand_name}.ron", hand_name = hand.name))).unwrap();
+    serve_on(hand, &repo_path(&format!("sim/{hand}.ron"))).await
+}
+
+/// `hands/<hand>.ron` on the scenario at `scenario`, served.
+pub async fn serve_on(hand: &str, scenario: &std::path::Path) -> Served {
+    let hand = Hand::load(repo_path(&format!("hands/{hand}.ron"))).unwrap();
+    let sim = sim_setup(&hand, scenario).unwrap();
     let layout = KeyboardLayout::load(&repo_path("keyboards/qwerty.ron")).unwrap();
     let out_dir = std::env::temp_dir().join(format!("tendon-console-{}-{}", hand.name, unique()));
     let config = ConsoleConfig {

@@ -5,7 +5,8 @@ use std::time::Duration;
 
 use serde_json::json;
 
-use crate::harness::{at, serve, Served};
+use crate::harness::{at, serve, serve_on, Served};
+use crate::support::paths::repo_path;
 
 const SETTLE: Duration = Duration::from_secs(10);
 
@@ -164,5 +165,27 @@ async fn a_reload_gets_hello_and_the_live_state_with_its_owner() {
     tokio::time::sleep(Duration::from_millis(300)).await;
     let st = b.next_of("state", Duration::from_secs(1)).await;
     assert_eq!((st["estop"].as_bool(), st["owner"].is_null()), (Some(false), true), "{st}");
+    served.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_fault_is_said_as_it_happens_naming_the_servo_its_tendon_and_why() {
+    // The rig with fdp's spool (servo 1) jammed from 1 s of simulated time on.
+    let mut scenario = tendon::sim::Scenario::load(&repo_path("sim/test-finger.ron")).unwrap();
+    scenario.faults.push(tendon::sim::faults::Fault::StalledSpool { id: 1, from_s: 1.0 });
+    let path = std::env::temp_dir().join(format!("tendon-console-jam-{}.ron", std::process::id()));
+    std::fs::write(&path, ron::ser::to_string_pretty(&scenario, Default::default()).unwrap()).unwrap();
+    let served = serve_on("test-finger", &path).await;
+    let (mut c, _) = served.client().await;
+    c.take_control("alice").await;
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    c.send(json!({"type": "pose", "name": "fist"})).await;
+    let fault = c.next_of("fault", Duration::from_secs(10)).await;
+    assert_eq!((fault["servo_id"].as_u64(), fault["tendon"].as_str()), (Some(1), Some("fdp")), "{fault}");
+    assert!(fault["reason"].as_str().unwrap().contains("servo 1"), "{fault}");
+    let safe = c.next_of("safe", Duration::from_secs(5)).await;
+    assert_eq!(safe["by"], "loop", "{safe}");
+    served.wait_for(SETTLE, "the state says estop", |s| s.state_json()["estop"] == true).await;
+    let _ = std::fs::remove_file(path);
     served.shutdown().await;
 }
