@@ -172,6 +172,9 @@ impl Console {
         let (events, _) = broadcast::channel(256);
         // One flag per console, for the life of the process (the loop takes a 'static one).
         let stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
+        let rest = hand.rest_pose();
+        let mut rest_mm = vec![0.0; hand.tendon_count()];
+        solve::tendon_lengths(hand, &rest, &mut rest_mm)?;
         Ok(Console {
             hand: Arc::new(hand.clone()),
             limiter: joint_limiter(hand)?,
@@ -186,7 +189,7 @@ impl Console {
             slack_below_n: config.options.slack_below_n,
             out_dir: config.out_dir.clone(),
             input,
-            snapshot: Mutex::new(Snapshot::new(&hand.rest_pose(), hand.tendon_count())),
+            snapshot: Mutex::new(Snapshot::new(&rest, &rest_mm)),
             session: Mutex::new(Session { mode: "idle", ..Session::default() }),
             next_client: AtomicU32::new(1),
             stop,

@@ -39,15 +39,16 @@ pub struct Snapshot {
 }
 
 impl Snapshot {
-    /// Buffers for a hand of `joints` joints and `tendons` tendons, at `rest_rad`.
-    pub fn new(rest_rad: &[f64], tendons: usize) -> Snapshot {
+    /// Buffers for a hand at `rest_rad`, its tendons at `rest_mm` (until the first cycle).
+    pub fn new(rest_rad: &[f64], rest_mm: &[f64]) -> Snapshot {
+        let tendons = rest_mm.len();
         Snapshot {
             t_s: 0.0,
             cycles: 0,
             target_rad: rest_rad.to_vec(),
             estimated_rad: rest_rad.to_vec(),
-            commanded_mm: vec![0.0; tendons],
-            estimated_mm: vec![0.0; tendons],
+            commanded_mm: rest_mm.to_vec(),
+            estimated_mm: rest_mm.to_vec(),
             tension_n: vec![0.0; tendons],
             current_ma: vec![f64::NAN; tendons],
             live: false,
