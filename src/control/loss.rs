@@ -60,6 +60,8 @@ pub struct PoseLoss {
     pub pose: String,
     /// Whether the nearest held pose is within [`POSE_TOLERANCE_RAD`] of it at every joint.
     pub reachable: bool,
+    /// Whether the intact hand holds it (a pose out of reach anyway is not a loss).
+    pub reachable_intact: bool,
     /// The largest joint error of the nearest held pose, in degrees.
     pub error_deg: f64,
     /// The joint furthest off (`None` when the pose is reachable).
@@ -139,20 +141,28 @@ pub fn muscle_loss<S: AsRef<str>>(
             }
         })
         .collect();
+    let worst = |near: &[f64], target: &[f64]| {
+        near.iter().zip(target).map(|(a, b)| (a - b).abs()).enumerate().fold((0, 0.0), |best, (j, e)| {
+            if e > best.1 {
+                (j, e)
+            } else {
+                best
+            }
+        })
+    };
     let mut poses = Vec::with_capacity(hand.poses.len());
     for p in &hand.poses {
         let near = solve::nearest_held_pose(hand, &p.joints_rad, &lost, &chains)?;
-        let (j, error_rad) = near
-            .joints_rad
-            .iter()
-            .zip(&p.joints_rad)
-            .map(|(a, b)| (a - b).abs())
-            .enumerate()
-            .fold((0, 0.0), |best, (j, e)| if e > best.1 { (j, e) } else { best });
+        let (j, error_rad) = worst(&near.joints_rad, &p.joints_rad);
         let reachable = error_rad <= POSE_TOLERANCE_RAD;
+        let reachable_intact = reachable || {
+            let near = solve::nearest_held_pose(hand, &p.joints_rad, &intact_mask, &chains)?;
+            worst(&near.joints_rad, &p.joints_rad).1 <= POSE_TOLERANCE_RAD
+        };
         poses.push(PoseLoss {
             pose: p.name.clone(),
             reachable,
+            reachable_intact,
             error_deg: error_rad.to_degrees(),
             joint: (!reachable).then(|| hand.joints[j].name.clone()),
         });
@@ -207,4 +217,122 @@ fn key_reach(
         }
         (None, _) => (false, None, None),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::typing::REACH_TOLERANCE_MM;
+
+    fn hand(name: &str) -> Hand {
+        Hand::load(format!("{}/hands/{name}.ron", env!("CARGO_MANIFEST_DIR"))).unwrap()
+    }
+
+    fn qwerty() -> KeyboardLayout {
+        KeyboardLayout::load(std::path::Path::new(&format!(
+            "{}/keyboards/qwerty.ron",
+            env!("CARGO_MANIFEST_DIR")
+        )))
+        .unwrap()
+    }
+
+    fn joint<'r>(r: &'r LossReport, name: &str) -> &'r JointLoss {
+        r.joints.iter().find(|j| j.joint == name).unwrap()
+    }
+
+    fn pose<'r>(r: &'r LossReport, name: &str) -> &'r PoseLoss {
+        r.poses.iter().find(|p| p.pose == name).unwrap()
+    }
+
+    #[test]
+    fn without_the_deep_flexor_the_dip_flexes_no_further_than_its_rest() {
+        // Only the FDP flexes the DIP of the test finger; the extensor crossing it can only
+        // straighten it. So the DIP is held between straight and its rest angle (10 deg).
+        let h = hand("test-finger");
+        let r = muscle_loss(&h, None, &["fdp"]).unwrap();
+        let dip = joint(&r, "index.dip");
+        assert!(dip.min_deg.abs() < 1e-6 && (dip.max_deg - 10.0).abs() < 1e-6, "{dip:?}");
+        assert!((dip.lost_deg - 70.0).abs() < 1e-6, "{dip:?}");
+        // The superficial flexor still flexes the PIP and the MCP all the way.
+        for name in ["index.pip", "index.mcp_flex"] {
+            assert_eq!(joint(&r, name).lost_deg, 0.0, "{:?}", joint(&r, name));
+        }
+        let fist = pose(&r, "fist");
+        assert!(!fist.reachable && fist.reachable_intact, "{fist:?}");
+        assert_eq!(fist.joint.as_deref(), Some("index.dip"));
+        assert!((fist.error_deg - 60.0).abs() < 0.5, "{fist:?}");
+        // Straightening needs no flexor: held as before.
+        let open = pose(&r, "open");
+        assert!(open.reachable && open.reachable_intact, "{open:?}");
+    }
+
+    #[test]
+    fn without_the_radial_interosseous_the_abduction_side_of_the_range_is_lost() {
+        let h = hand("test-finger");
+        let r = muscle_loss(&h, None, &["radial_interosseous"]).unwrap();
+        let abd = joint(&r, "index.mcp_abd");
+        // Nothing else pulls the finger radially: the range stops at rest (0 deg).
+        assert!((abd.min_deg + 20.0).abs() < 1e-6 && abd.max_deg.abs() < 1e-6, "{abd:?}");
+        assert!((abd.lost_deg - 20.0).abs() < 1e-6);
+        // The human hand's first dorsal interosseous likewise.
+        let h = hand("human");
+        let r = muscle_loss(&h, None, &["di1"]).unwrap();
+        let abd = joint(&r, "index.mcp_abd");
+        assert!((abd.min_deg + 20.0).abs() < 1e-6 && abd.max_deg.abs() < 1e-6, "{abd:?}");
+        let spread = pose(&r, "spread");
+        assert!(!spread.reachable && spread.joint.as_deref() == Some("index.mcp_abd"), "{spread:?}");
+    }
+
+    #[test]
+    fn without_a_tendon_with_a_redundant_partner_nothing_is_lost() {
+        // The extensor indicis extends the index alongside the EDC: losing it loses no
+        // range, and every pose the intact hand holds is still held.
+        let h = hand("human");
+        let r = muscle_loss(&h, Some(&qwerty()), &["extensor_indicis"]).unwrap();
+        for j in &r.joints {
+            assert_eq!(j.lost_deg, 0.0, "{j:?}");
+        }
+        for p in &r.poses {
+            assert_eq!(p.reachable, p.reachable_intact, "{p:?}");
+        }
+        for k in &r.keys {
+            assert_eq!(k.reachable, k.reachable_intact, "{k:?}");
+        }
+        assert!(r.keys.iter().any(|k| k.reachable), "no key reached at all");
+    }
+
+    #[test]
+    fn without_every_flexor_of_a_finger_none_of_its_keys_is_typed_by_it() {
+        let h = hand("robot-hand");
+        let layout = qwerty();
+        let intact = muscle_loss(&h, Some(&layout), &[] as &[&str]).unwrap();
+        let r = muscle_loss(&h, Some(&layout), &["flex_index"]).unwrap();
+        assert_eq!(r.without, ["flex_index"]);
+        assert!(joint(&r, "index.pip").max_deg.abs() < 1e-6 && joint(&r, "index.dip").max_deg.abs() < 1e-6);
+        // The index typed keys intact; now it types none, and the keys no other finger
+        // takes over are lost, with the distance the index still falls short.
+        let by_index: Vec<&KeyLoss> =
+            intact.keys.iter().filter(|k| k.reachable && k.finger.as_deref() == Some("index")).collect();
+        assert!(by_index.len() > 3, "{by_index:?}");
+        assert!(!r.keys.iter().any(|k| k.reachable && k.finger.as_deref() == Some("index")));
+        let lost: Vec<&KeyLoss> = r.keys.iter().filter(|k| k.reachable_intact && !k.reachable).collect();
+        assert!(!lost.is_empty());
+        for k in &lost {
+            assert!(k.error_mm.unwrap() > REACH_TOLERANCE_MM, "{k:?}");
+        }
+        // The intact report loses nothing and agrees with itself.
+        for k in &intact.keys {
+            assert_eq!(k.reachable, k.reachable_intact, "{k:?}");
+        }
+        assert!(intact.joints.iter().all(|j| j.lost_deg == 0.0));
+    }
+
+    #[test]
+    fn an_unknown_or_repeated_tendon_is_refused_with_the_hand_s_tendons() {
+        let h = hand("test-finger");
+        let err = muscle_loss(&h, None, &["fpl"]).unwrap_err().to_string();
+        assert!(err.contains("fpl") && err.contains("fdp, fds, edc"), "{err}");
+        let err = muscle_loss(&h, None, &["fdp", "fdp"]).unwrap_err().to_string();
+        assert!(err.contains("fdp") && err.contains("twice"), "{err}");
+    }
 }

@@ -494,4 +494,83 @@ mod tests {
         assert!(matches!(lost_tendons(&h, &[99]), Err(SolveError::NoSuchTendon { .. })));
         assert!(matches!(lost_tendons(&h, &[0, 0]), Err(SolveError::TendonGivenTwice { .. })));
     }
+
+    /// Each joint's lowest and highest settled angle over a grid of `levels` tensions per
+    /// pulling tendon (every combination): the range search done by brute force.
+    fn grid_ranges(hand: &Hand, chain: usize, lost: &[bool], levels: usize) -> Vec<(f64, f64)> {
+        let hold = ChainHold::new(hand, chain, lost);
+        let n = hold.m.joint_count;
+        let mut out = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
+        let count = levels.pow(hold.pulling.len() as u32);
+        for mut code in 0..count {
+            let mut t = [0.0; MAX_TENDONS];
+            for &local in &hold.pulling {
+                t[local] = hold.max_n[local] * (code % levels) as f64 / (levels - 1) as f64;
+                code /= levels;
+            }
+            let q = hold.settle(&t);
+            for j in 0..n {
+                out[j] = (out[j].0.min(q[j]), out[j].1.max(q[j]));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn held_ranges_agree_with_a_brute_force_grid_over_the_tensions() {
+        let h = hand("test-finger");
+        let idx = |n: &str| h.tendon_index(n).unwrap();
+        for without in [vec![], vec![idx("fdp")], vec![idx("radial_interosseous")], vec![idx("edc")]] {
+            let lost = lost_tendons(&h, &without).unwrap();
+            let held = chain_held_ranges(&h, 0, &lost).unwrap();
+            let grid = grid_ranges(&h, 0, &lost, 5);
+            for (j, (r, g)) in held.iter().zip(&grid).enumerate() {
+                let name = &h.joints[j].name;
+                // The search finds at least what the grid does, and not much more: the
+                // grid's 15 N steps leave at most a degree or two between its points.
+                assert!(
+                    r.min_rad <= g.0 + 1e-6 && r.max_rad >= g.1 - 1e-6,
+                    "{without:?} {name}: {r:?} vs {g:?}"
+                );
+                assert!(
+                    g.0 - r.min_rad < 2f64.to_radians() && r.max_rad - g.1 < 2f64.to_radians(),
+                    "{without:?} {name}: {r:?} vs {g:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_held_pose_balances_the_tensions_against_the_joint_springs() {
+        // The equilibrium checked from the moment arms, outside the solver: at every joint
+        // strictly inside its limits, the tendons' torque equals the passive spring's (to
+        // the settle's soft-spring tension, which drifts a part in a few thousand).
+        let h = hand("test-finger");
+        let m = &h.chains[0].model;
+        let lost = lost_tendons(&h, &[h.tendon_index("fds").unwrap()]).unwrap();
+        let mut inside = 0;
+        for pose in &h.poses {
+            let held = nearest_held_pose(&h, &pose.joints_rad, &lost, &[0]).unwrap();
+            let q = &held.joints_rad;
+            let mut f = crate::solve::Forward::new(&h);
+            crate::solve::forward(&h, q, &mut f).unwrap();
+            for j in 0..m.joint_count {
+                let (lo, hi) = m.bounds(j, q);
+                if q[j] < lo + 1e-4 || q[j] > hi - 1e-4 {
+                    continue;
+                }
+                inside += 1;
+                let tendon_nmm: f64 =
+                    (0..h.tendon_count()).map(|t| held.tensions_n[t] * f.moment_arms.get(t, j)).sum();
+                let spring_nmm = m.joints[j].stiffness_nmm_per_rad * (q[j] - m.joints[j].rest_rad);
+                assert!(
+                    (tendon_nmm - spring_nmm).abs() < 5e-3 * (1.0 + spring_nmm.abs()),
+                    "{} {}: tendons {tendon_nmm} N mm, spring {spring_nmm} N mm",
+                    pose.name,
+                    h.joints[j].name
+                );
+            }
+        }
+        assert!(inside > 3, "only {inside} joints inside their limits: the check checked little");
+    }
 }
