@@ -6,9 +6,11 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::bail;
+use anyhow::{bail, Context};
 use glam::DVec3;
 use serde::Serialize;
+use tendon::control::keyboard::KeyboardLayout;
+use tendon::control::loss;
 use tendon::hand::Hand;
 use tendon::solve::{self, Equilibrium, Forward, SimultaneousMode, SimultaneousOptions, SolveError};
 
@@ -85,14 +87,22 @@ pub struct ReachArgs {
     #[arg(long)]
     pub hand: PathBuf,
     /// The finger (chain) whose tip should reach the target.
-    #[arg(long)]
-    pub finger: String,
+    #[arg(long, required_unless_present = "without", conflicts_with = "without")]
+    pub finger: Option<String>,
     /// Target fingertip position `x,y,z` in mm, hand frame.
-    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
-    pub target: DVec3,
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true, required_unless_present = "without", conflicts_with = "without")]
+    pub target: Option<DVec3>,
     /// Wanted direction of the distal segment `x,y,z`, hand frame (optional).
-    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true, conflicts_with = "without")]
     pub direction: Option<DVec3>,
+    /// Muscle loss: these tendons pull nothing (names separated by commas); prints each
+    /// joint's range still held, each pose's nearest held pose and, with --layout, each key
+    /// still reached (by the nearest finger that reaches it).
+    #[arg(long, value_delimiter = ',')]
+    pub without: Vec<String>,
+    /// With --without: the keyboard layout (RON) whose keys are checked.
+    #[arg(long, requires = "without")]
+    pub layout: Option<PathBuf>,
     /// Print JSON instead of tables.
     #[arg(long)]
     pub json: bool,
@@ -424,8 +434,15 @@ fn simultaneous(hand: &Hand, a: &JointsArgs, given: &[Option<f64>]) -> anyhow::R
 
 fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let hand = load(&a.hand)?;
-    let chain = hand.chain_named(&a.finger)?;
-    let mut target = solve::ReachTarget::position(a.target);
+    if !a.without.is_empty() {
+        return muscle_loss(&hand, &a);
+    }
+    // Both given: clap requires them without --without.
+    let (Some(finger), Some(target_mm)) = (a.finger.clone(), a.target) else {
+        bail!("--finger and --target are required (or --without for muscle loss)");
+    };
+    let chain = hand.chain_named(&finger)?;
+    let mut target = solve::ReachTarget::position(target_mm);
     if let Some(d) = a.direction {
         if d.length() < 1e-9 {
             bail!("--direction must be a nonzero vector");
@@ -449,8 +466,8 @@ fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
     if a.json {
         print_json(&ReachJson {
             direction_error_deg: result.map(|r| r.direction_error_rad.to_degrees()),
-            error_mm: (tip - a.target).length(),
-            finger: a.finger.clone(),
+            error_mm: (tip - target_mm).length(),
+            finger: finger.clone(),
             fingertip_mm: tip.to_array(),
             hand: hand.name.clone(),
             joints_at_limit: miss.as_ref().map(|o| o.joints_at_limit.clone()),
@@ -459,23 +476,23 @@ fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
                 .map(|&j| (hand.joints[j].name.clone(), q[j].to_degrees()))
                 .collect(),
             reached: miss.is_none(),
-            target_mm: a.target.to_array(),
+            target_mm: target_mm.to_array(),
             tendon_lengths_mm: chain_tendons
                 .iter()
                 .map(|&t| (hand.tendons[t].name.clone(), lengths[t]))
                 .collect(),
         })?;
     } else {
-        let mut s = format!("hand `{}`, finger `{}`\n", hand.name, a.finger);
+        let mut s = format!("hand `{}`, finger `{}`\n", hand.name, finger);
         match &miss {
             None => {
                 let _ = writeln!(
                     s,
                     "reached ({}, {}, {}) mm: error {:.3e} mm",
-                    a.target.x,
-                    a.target.y,
-                    a.target.z,
-                    (tip - a.target).length()
+                    target_mm.x,
+                    target_mm.y,
+                    target_mm.z,
+                    (tip - target_mm).length()
                 );
                 if let Some(r) = result.filter(|_| a.direction.is_some()) {
                     let _ =
@@ -498,6 +515,69 @@ fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
         emit(&s)?;
     }
     Ok(if miss.is_none() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+/// `solve reach --without`: the muscle-loss report of the library, as tables or JSON.
+fn muscle_loss(hand: &Hand, a: &ReachArgs) -> anyhow::Result<ExitCode> {
+    // The names are checked (by the library) before the layout is read.
+    loss::lost_named(hand, &a.without)?;
+    let layout = match &a.layout {
+        Some(path) => {
+            Some(KeyboardLayout::load(path).with_context(|| format!("loading {}", path.display()))?)
+        }
+        None => None,
+    };
+    let r = loss::muscle_loss(hand, layout.as_ref(), &a.without)?;
+    if a.json {
+        print_json(&r)?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut s = format!("hand `{}` without {}\n", hand.name, r.without.join(", "));
+    let _ = writeln!(s, "\n{:<18} {:>19} {:>9}", "joint", "held deg", "lost deg");
+    for j in &r.joints {
+        let mark = if j.lost_deg > 0.0 { "  LOST" } else { "" };
+        let range = format!("{:.2}..{:.2}", j.min_deg, j.max_deg);
+        let _ = writeln!(s, "{:<18} {range:>19} {:>9.2}{mark}", j.joint, j.lost_deg);
+    }
+    let _ = writeln!(s, "\n{:<12} {:<5} {:>9}  nearest held pose", "pose", "held", "error deg");
+    for p in &r.poses {
+        let held = if p.reachable { "yes" } else { "no" };
+        let nearest = if p.reachable {
+            "the pose".to_string()
+        } else if !p.reachable_intact {
+            "(not held by the intact hand either)".to_string()
+        } else {
+            let off: Vec<String> = p
+                .off
+                .iter()
+                .map(|o| format!("{} {:.2} (pose {:.2})", o.joint, o.held_deg, o.pose_deg))
+                .collect();
+            off.join(", ")
+        };
+        let _ = writeln!(s, "{:<12} {held:<5} {:>9.2}  {nearest}", p.pose, p.error_deg);
+    }
+    if !r.keys.is_empty() {
+        let _ = writeln!(s, "\n{:<14} {:<8} reach", "key", "finger");
+        for k in &r.keys {
+            let finger = k.finger.as_deref().unwrap_or("-");
+            let reach = match (k.reachable, k.error_mm) {
+                (true, _) => "reached".to_string(),
+                (false, Some(e)) => format!("out of reach by {e:.2} mm"),
+                (false, None) => "no finger takes it".to_string(),
+            };
+            let mark = match (k.reachable, k.reachable_intact) {
+                (false, true) => "  LOST",
+                (false, false) => "  (out of reach intact too)",
+                _ => "",
+            };
+            let _ = writeln!(s, "{:<14} {finger:<8} {reach}{mark}", k.label);
+        }
+        let lost = r.keys.iter().filter(|k| k.reachable_intact && !k.reachable).count();
+        let reached = r.keys.iter().filter(|k| k.reachable).count();
+        let _ = writeln!(s, "\n{reached} of {} keys reached; {lost} lost with the muscles", r.keys.len());
+    }
+    emit(&s)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 #[cfg(test)]
@@ -590,12 +670,30 @@ mod tests {
         ]) else {
             panic!("not reach")
         };
-        assert_eq!(a.target, DVec3::new(-20.0, 150.5, -30.0));
-        assert_eq!(a.finger, "index");
+        assert_eq!(a.target, Some(DVec3::new(-20.0, 150.5, -30.0)));
+        assert_eq!(a.finger.as_deref(), Some("index"));
         assert!(Cli::try_parse_from([
             "tendon", "solve", "reach", "--hand", "h", "--finger", "i", "--target", "1,2"
         ])
         .is_err());
+    }
+
+    #[test]
+    fn solve_reach_without_takes_tendons_instead_of_a_target() {
+        let What::Reach(a) = parse(&["tendon", "solve", "reach", "--hand", "h.ron", "--without", "fdp,fds"])
+        else {
+            panic!("not reach")
+        };
+        assert_eq!(a.without, ["fdp", "fds"]);
+        assert_eq!((a.finger, a.target, a.layout), (None, None, None));
+        let both = ["tendon", "solve", "reach", "--hand", "h", "--without", "fdp", "--finger", "index"];
+        assert!(Cli::try_parse_from(both).is_err(), "a target and a muscle loss at once");
+        assert!(
+            Cli::try_parse_from(["tendon", "solve", "reach", "--hand", "h", "--finger", "index"]).is_err()
+        );
+        assert!(
+            Cli::try_parse_from(["tendon", "solve", "reach", "--hand", "h", "--layout", "k.ron"]).is_err()
+        );
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use tendon::control::keyboard::{Assignment, KeyboardLayout, Side, StrokeTiming, TypingPlan, TypingSummary};
-use tendon::control::typing;
+use tendon::control::{loss, typing};
 use tendon::hand::Hand;
 
 use super::common::load_hand;
@@ -35,6 +35,13 @@ pub struct Args {
     /// right hand's touch-typing fingers; the other hand's keys reported).
     #[arg(long, value_enum, default_value_t = AssignArg::Nearest)]
     pub assign: AssignArg,
+    /// Muscle loss: plan as if these tendons pulled nothing (names separated by commas),
+    /// on what the others still hold; the keys the loss costs are marked. Plan only.
+    #[arg(long, value_delimiter = ',', conflicts_with = "port")]
+    pub without: Vec<String>,
+    /// Print the plan and stop (the same as leaving out --port).
+    #[arg(long, conflicts_with = "port")]
+    pub plan_only: bool,
     #[command(flatten)]
     pub loop_args: LoopArgs,
 }
@@ -80,14 +87,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     args.loop_args.check(&hand)?;
     let layout =
         KeyboardLayout::load(&args.layout).with_context(|| format!("loading {}", args.layout.display()))?;
-    let plan = typing::plan_text_with(
-        &hand,
-        &layout,
-        &args.text,
-        &StrokeTiming::default(),
-        args.assign.assignment(),
-    )?;
+    let timing = StrokeTiming::default();
+    let assignment = args.assign.assignment();
+    let (plan, lost) = if args.without.is_empty() {
+        (typing::plan_text_with(&hand, &layout, &args.text, &timing, assignment)?, Vec::new())
+    } else {
+        let l = loss::plan_text_without(&hand, &layout, &args.text, &timing, assignment, &args.without)?;
+        println!("without {}: planned on what the other tendons still hold", args.without.join(", "));
+        (l.plan, l.lost)
+    };
     print_plan(&hand, &plan);
+    let chars: Vec<char> = args.text.chars().collect();
+    for &i in &lost {
+        println!("lost with the muscles: character {i} ({:?}), typed by the intact hand", chars[i]);
+    }
     let summary = plan.summary();
     if summary.typed == 0 {
         // Nothing to type: the bus is not touched.

@@ -14,7 +14,7 @@
 
 use serde::Serialize;
 
-use crate::control::keyboard::{Assignment, KeyboardLayout, SkipReason, StrokeTiming};
+use crate::control::keyboard::{Assignment, KeyboardLayout, SkipReason, StrokeTiming, TypingPlan};
 use crate::control::typing;
 use crate::control::ControlError;
 use crate::hand::Hand;
@@ -66,6 +66,20 @@ pub struct PoseLoss {
     pub error_deg: f64,
     /// The joint furthest off (`None` when the pose is reachable).
     pub joint: Option<String>,
+    /// The nearest held pose where it misses the pose by more than [`POSE_TOLERANCE_RAD`],
+    /// furthest off first (empty when reachable).
+    pub off: Vec<JointOff>,
+}
+
+/// A joint where the nearest held pose misses the pose.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JointOff {
+    /// The joint's full name.
+    pub joint: String,
+    /// The pose's angle, in degrees.
+    pub pose_deg: f64,
+    /// The nearest held pose's angle, in degrees.
+    pub held_deg: f64,
 }
 
 /// One key of the layout.
@@ -159,12 +173,22 @@ pub fn muscle_loss<S: AsRef<str>>(
             let near = solve::nearest_held_pose(hand, &p.joints_rad, &intact_mask, &chains)?;
             worst(&near.joints_rad, &p.joints_rad).1 <= POSE_TOLERANCE_RAD
         };
+        let mut off: Vec<JointOff> = (0..hand.joint_count())
+            .filter(|&j| (near.joints_rad[j] - p.joints_rad[j]).abs() > POSE_TOLERANCE_RAD)
+            .map(|j| JointOff {
+                joint: hand.joints[j].name.clone(),
+                pose_deg: p.joints_rad[j].to_degrees(),
+                held_deg: near.joints_rad[j].to_degrees(),
+            })
+            .collect();
+        off.sort_by(|a, b| (b.held_deg - b.pose_deg).abs().total_cmp(&(a.held_deg - a.pose_deg).abs()));
         poses.push(PoseLoss {
             pose: p.name.clone(),
             reachable,
             reachable_intact,
             error_deg: error_rad.to_degrees(),
             joint: (!reachable).then(|| hand.joints[j].name.clone()),
+            off,
         });
     }
     let keys = match layout {
@@ -172,6 +196,38 @@ pub fn muscle_loss<S: AsRef<str>>(
         None => Vec::new(),
     };
     Ok(LossReport { without: without.iter().map(|n| n.as_ref().to_string()).collect(), joints, poses, keys })
+}
+
+/// A text's typing plan without some tendons, against the intact hand's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TypingLoss {
+    /// The plan on the hand narrowed to what its remaining tendons hold ([`hand_without`]).
+    pub plan: TypingPlan,
+    /// The text positions (in characters) of the keys the intact hand types and this plan
+    /// does not: the keys lost with the muscles.
+    pub lost: Vec<usize>,
+}
+
+/// `text` planned on `hand` without the tendons named in `without` (names checked first),
+/// and which of its keys the loss costs.
+pub fn plan_text_without<S: AsRef<str>>(
+    hand: &Hand,
+    layout: &KeyboardLayout,
+    text: &str,
+    timing: &StrokeTiming,
+    assignment: Assignment,
+    without: &[S],
+) -> Result<TypingLoss, ControlError> {
+    let within = hand_without(hand, without)?;
+    let plan = typing::plan_text_with(&within, layout, text, timing, assignment)?;
+    let intact = typing::plan_text_with(hand, layout, text, timing, assignment)?;
+    let lost = plan
+        .skipped
+        .iter()
+        .map(|s| s.text_index)
+        .filter(|i| !intact.skipped.iter().any(|s| s.text_index == *i))
+        .collect();
+    Ok(TypingLoss { plan, lost })
 }
 
 /// Every key of `layout`, planned alone on `within` (the hand narrowed to its held ranges),

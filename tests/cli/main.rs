@@ -14,6 +14,7 @@ mod calibrate_pty;
 mod checks_pty;
 mod identity_pty;
 mod move_pty;
+mod muscle_loss;
 mod port_pty;
 mod python_sdk;
 mod python_sdk_alongside_pty;
