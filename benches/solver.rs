@@ -2,8 +2,12 @@
 //! (every length and the moment-arm matrix), the simultaneous inverse (spring equilibrium,
 //! from the rest pose and warm-started from the answer as the control loop does) and
 //! fingertip IK for one finger. Buffers are made once; the solves do not allocate.
+//! Then the muscle-loss report the console computes on a click (held ranges, poses, the
+//! qwerty keys), which allocates and takes a fraction of a second.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use tendon::control::keyboard::KeyboardLayout;
+use tendon::control::loss;
 use tendon::hand::Hand;
 use tendon::solve::{self, Equilibrium, Forward, PretensionedLengths, ReachTarget, SimultaneousOptions};
 
@@ -62,5 +66,22 @@ fn benches(c: &mut Criterion) {
     });
 }
 
-criterion_group!(solver, benches);
+fn muscle_loss(c: &mut Criterion) {
+    let hand = robot_hand();
+    let layout = KeyboardLayout::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/keyboards/qwerty.ron"
+    )))
+    .expect("qwerty.ron loads");
+    let mut group = c.benchmark_group("muscle loss (robot hand, qwerty)");
+    group.sample_size(10);
+    for without in [&["flex_index"][..], &["ext_thumb"], &["flex_index", "flex_middle"]] {
+        group.bench_function(format!("without {}", without.join(",")), |b| {
+            b.iter(|| loss::muscle_loss(&hand, Some(&layout), black_box(without)).expect("muscle loss"))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(solver, benches, muscle_loss);
 criterion_main!(solver);
