@@ -7,7 +7,11 @@
 //! tendons still pulling, with tensions between zero and their limits, hold it against the
 //! joints' passive springs. Keys are checked by fingertip IK on the hand narrowed to the
 //! held joint ranges ([`crate::solve::hand_within`]), with the finger the assignment picks
-//! (the typing plan's own reach check, [`crate::control::typing`]).
+//! (the typing plan's own reach check, [`crate::control::typing`]). The held ranges are
+//! each joint's own extremes, so the narrowed hand bounds what the tendons hold from
+//! outside: a key out of its reach is out of reach of the remaining tendons; a key it
+//! reaches may still need two joints at angles the tendons cannot hold together (poses
+//! are checked against held poses themselves, by the nearest one).
 //!
 //! The report's field names are the console's `loss` message (docs/console.md); angles in
 //! degrees there, as on every front end.
