@@ -321,6 +321,12 @@ mod tests {
         assert!(!fist.reachable && fist.reachable_intact, "{fist:?}");
         assert_eq!(fist.joint.as_deref(), Some("index.dip"));
         assert!((fist.error_deg - 60.0).abs() < 0.5, "{fist:?}");
+        // The human index likewise: the FDP is the only flexor of its DIP (rest 10 deg).
+        let human = hand("human");
+        let lost = lost_named(&human, &["fdp_index"]).unwrap();
+        let held = solve::held_ranges(&human, &lost).unwrap();
+        let dip = held[human.joint_index("index.dip").unwrap()];
+        assert!(dip.min_rad.abs() < 1e-9 && (dip.max_rad.to_degrees() - 10.0).abs() < 1e-6, "{dip:?}");
         // Straightening needs no flexor: held as before.
         let open = pose(&r, "open");
         assert!(open.reachable && open.reachable_intact, "{open:?}");
