@@ -1,11 +1,13 @@
 //! `tendon move`: one move of the hand on the bus (a named pose, joint angles, a fingertip
-//! target or raw tendon lengths), the loop timing at the end, non-zero exit on a fault.
+//! target, raw tendon lengths, or a recording of joint commands replayed), the loop timing
+//! at the end, non-zero exit on a fault.
 
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use glam::DVec3;
 use tendon::control::check::check_tolerance_deg;
+use tendon::control::recording::load_recording;
 use tendon::control::target::{fingertip_targets, worst_joint};
 use tendon::hand::Hand;
 
@@ -46,6 +48,11 @@ pub struct TargetArgs {
     /// settle to against the joints' passive stiffness (spring model) is the target.
     #[arg(long, value_delimiter = ',', value_parser = parse_assignment)]
     pub lengths: Option<Vec<(String, f64)>>,
+    /// A recording of joint commands (CSV: `t_s` and one `<joint>_deg` column per joint, as
+    /// `tendon console` records them) played in its own time, after a lead-in of
+    /// `--duration` to its first row; every row clamped to the limits.
+    #[arg(long, value_name = "FILE")]
+    pub replay: Option<PathBuf>,
 }
 
 /// The joint targets of the move: the library's reading of what the user named.
@@ -67,7 +74,7 @@ fn target(hand: &Hand, t: &TargetArgs) -> anyhow::Result<Vec<f64>> {
             .with_context(|| format!("--lengths for hand `{}`", hand.name))?;
         return Ok(tendon::solve::pose_for_lengths(hand, &commanded)?);
     }
-    bail!("no target: give --pose, --joints, --fingertip or --lengths")
+    bail!("no target: give --pose, --joints, --fingertip, --lengths or --replay")
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -75,10 +82,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let hand = args.on.load()?;
     args.loop_args.check(&hand)?;
     check_tolerance_deg(args.tolerance_deg).context("--tolerance-deg")?;
-    let target = target(&hand, &args.target)?;
     let duration_s = args.loop_args.duration;
+    let (target, replay) = match &args.target.replay {
+        Some(path) => (Vec::new(), Some(load_recording(&hand, path)?)),
+        None => (target(&hand, &args.target)?, None),
+    };
     let plan = |controller: &crate::cli::drive::LoopController<'_, '_>| {
-        let (trajectory, clamps) = controller.plan_move(&target, duration_s)?;
+        let (trajectory, clamps) = match &replay {
+            Some(rows) => controller.plan_replay(rows, duration_s)?,
+            None => controller.plan_move(&target, duration_s)?,
+        };
         for c in &clamps {
             println!("clamped: {c}");
         }
@@ -139,6 +152,13 @@ mod tests {
         assert!(err.starts_with("--lengths for hand `robot-hand`: no tendon named `flex_pinky`"), "{err}");
         let q = t(&["--lengths", "flex_index=240"]).unwrap();
         assert!(q[hand.joint_index("index.pip").unwrap()] > 1f64.to_radians(), "{q:?}");
+    }
+
+    #[test]
+    fn a_recording_is_a_target_of_its_own() {
+        let args = parse_move(&["--replay", "out/console-1.csv"]).unwrap();
+        assert_eq!(args.target.replay.as_deref(), Some(std::path::Path::new("out/console-1.csv")));
+        assert!(parse_move(&["--replay", "a.csv", "--pose", "fist"]).is_err(), "one target at a time");
     }
 
     #[test]
