@@ -14,7 +14,7 @@ use tendon::control::keyboard::KeyboardLayout;
 use tendon::dynamixel::ClientConfig;
 use tendon::spool::MeasuredSpool;
 
-use super::common::load_hand;
+use super::common::HandArg;
 use super::drive::LoopArgs;
 use super::{exit, BusOptions};
 
@@ -22,9 +22,8 @@ const LAYOUT: &str = include_str!("../../keyboards/qwerty.ron");
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The hand description (RON).
-    #[arg(long)]
-    pub hand: PathBuf,
+    #[command(flatten)]
+    pub hand: HandArg,
     /// Serial port of the bus.
     #[arg(long, conflicts_with = "sim", required_unless_present = "sim")]
     pub port: Option<String>,
@@ -49,7 +48,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let hand = load_hand(&args.hand)?;
+    let hand = args.hand.load()?;
     args.loop_args.check(&hand)?;
     let layout = match &args.layout {
         Some(p) => KeyboardLayout::load(p)?,

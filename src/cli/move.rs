@@ -2,6 +2,7 @@
 //! target, raw tendon lengths, or a recording of joint commands replayed), the loop timing
 //! at the end, non-zero exit on a fault.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
