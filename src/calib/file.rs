@@ -783,7 +783,10 @@ mod tests {
             other => panic!("expected a parse error, got {other:?}"),
         }
         let err = CalibFile::parse("(hand: \"x\", date: ", Path::new("calib/x.ron")).unwrap_err();
-        assert!(err.to_string().starts_with("calib/x.ron:1:"), "{err}");
+        assert!(
+            matches!(&err, CalibError::Parse(FileParseError { path, line: 1, .. }) if path == Path::new("calib/x.ron")),
+            "{err}"
+        );
     }
 
     #[test]
@@ -792,19 +795,29 @@ mod tests {
         f.tendons[0].point_count = 5;
         let err = f.validate(Path::new("c.ron")).unwrap_err();
         assert!(
-            matches!(&err, CalibError::Invalid { tendon, reason, .. }
-            if tendon == "fdp" && reason.contains("point_count is 5 but 2")),
+            matches!(&err, CalibError::Invalid { path, tendon, reason }
+            if path == Path::new("c.ron") && tendon == "fdp" && reason == "point_count is 5 but 2 points are listed"),
             "{err}"
         );
+        // The one wording check of the family: the message names the file, the tendon and why.
+        assert_eq!(err.to_string(), "c.ron: tendon fdp: point_count is 5 but 2 points are listed");
 
         let mut f = sample();
         f.tendons[0].radius_mm = None;
         let err = f.validate(Path::new("c.ron")).unwrap_err();
-        assert!(err.to_string().contains("radius_mm missing"), "{err}");
+        assert!(
+            matches!(&err, CalibError::Invalid { tendon, reason, .. }
+            if tendon == "fdp" && reason == "status is Ok but radius_mm missing"),
+            "{err}"
+        );
 
         let mut f = sample();
         f.tendons[1].tendon = "fdp".into();
-        assert!(f.validate(Path::new("c.ron")).unwrap_err().to_string().contains("listed twice"));
+        let err = f.validate(Path::new("c.ron")).unwrap_err();
+        assert!(
+            matches!(&err, CalibError::Invalid { tendon, reason, .. } if tendon == "fdp" && reason == "listed twice"),
+            "{err}"
+        );
 
         let mut f = sample();
         f.date = "yesterday".into();
@@ -839,7 +852,8 @@ mod tests {
         std::fs::write(&path, garbage).unwrap();
         let err = save(&path, &sample(), SaveOptions::default()).unwrap_err();
         match &err {
-            CalibError::CorruptTarget { problem, .. } => {
+            CalibError::CorruptTarget { path: target, problem } => {
+                assert_eq!(target, &path);
                 assert!(
                     matches!(**problem, CalibError::Parse(FileParseError { line: 1, column, .. }) if column > 1),
                     "{problem}"
@@ -924,7 +938,11 @@ mod tests {
             let mut fs = FailingFs { ops: 0, fail_at };
             let err = save_with(&mut fs, &path, &new, SaveOptions::default()).unwrap_err();
             assert!(matches!(err, CalibError::Io { .. }), "step {fail_at}: {err}");
-            assert!(err.to_string().contains("injected failure"), "{err}");
+            assert!(
+                matches!(&err, CalibError::Io { source, .. }
+                if source.to_string() == format!("injected failure at operation {fail_at}")),
+                "{err}"
+            );
             let now = std::fs::read_to_string(&path).unwrap();
             if fail_at < 5 {
                 assert_eq!(now, old_text, "failure at step {fail_at} changed the file");

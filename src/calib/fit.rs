@@ -585,7 +585,11 @@ mod tests {
         assert!(g.check_taut_search(9000, true).is_ok());
         let e = g.check_taut_search(-8192, false).unwrap_err();
         assert_eq!(e, GuardFailure::NeverTaut { travel_ticks: 8192, limit_ticks: 8192 });
-        assert!(e.to_string().contains("slack, snapped or unhooked"));
+        // The one wording check of the family: the message names the travel, the limit and the likely causes.
+        assert_eq!(
+            e.to_string(),
+            "never taut after 8192 ticks of spool travel (limit 8192): slack, snapped or unhooked"
+        );
 
         assert!(g.check_spool_moved(500, 100, 580).is_ok());
         assert!(g.check_spool_moved(5, 100, 100).is_ok(), "a tiny command is not a test of motion");
@@ -599,7 +603,10 @@ mod tests {
         );
 
         assert!(g.check_time(Duration::from_secs(29)).is_ok());
-        assert!(g.check_time(Duration::from_secs(31)).unwrap_err().to_string().contains("31.0 s"));
+        assert_eq!(
+            g.check_time(Duration::from_secs(31)),
+            Err(GuardFailure::TimedOut { elapsed: Duration::from_secs(31), limit: g.time_limit })
+        );
     }
 
     #[test]

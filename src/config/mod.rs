@@ -550,7 +550,7 @@ mod tests {
         let (id, field, reason) =
             invalid_field(&file_of(vec![spool_servo(3), spool_servo(4), spool_servo(3)]));
         assert_eq!((id, field), (3, "id"));
-        assert!(reason.contains("entries 1 and 3"), "{reason}");
+        assert_eq!(reason, "duplicate: entries 1 and 3 both use it");
         let (id, field, _) = invalid_field(&file_of(vec![spool_servo(253)]));
         assert_eq!((id, field), (253, "id"));
     }
@@ -561,7 +561,7 @@ mod tests {
         s.current_limit_ma = 911.0;
         let (_, field, reason) = invalid_field(&file_of(vec![s.clone()]));
         assert_eq!(field, "current_limit_ma");
-        assert!(reason.contains("910 mA") && reason.contains("XC330-T288"), "{reason}");
+        assert_eq!(reason, "911 mA is above the XC330-T288 maximum of 910 mA");
         // The same current is fine on an XM430 (2.69 mA units, up to 3209 mA).
         s.model = "XM430-W350".into();
         file_of(vec![s.clone()]).validate(Path::new("f.ron")).unwrap();
@@ -572,7 +572,7 @@ mod tests {
         s.baud = 4_500_000;
         let (_, field, reason) = invalid_field(&file_of(vec![s]));
         assert_eq!(field, "baud");
-        assert!(reason.contains("4000000"), "{reason}");
+        assert_eq!(reason, "XC330-T288 cannot run at 4500000 bps; it supports 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000");
 
         type Breaker = fn(&mut ServoConfig);
         let cases: Vec<(Breaker, &str)> = vec![

@@ -502,7 +502,15 @@ mod tests {
         let mut strange = regs.clone();
         strange.insert("baud_rate", 7);
         let err = servo_config_from_registers(model, &|n| strange.get(n).copied()).unwrap_err();
-        assert!(err.to_string().contains("XC330-T288"), "{err}");
+        assert!(
+            matches!(&err, ConfigError::BadRegister { id: 3, register: "baud_rate", raw: 7, .. }),
+            "{err}"
+        );
+        // The one wording check of the family: the message names servo, register, value and model.
+        assert_eq!(
+            err.to_string(),
+            "servo 3: register baud_rate holds 7, which is not a baud code of XC330-T288"
+        );
         let mut tripped = regs.clone();
         tripped.insert("bus_watchdog", 0xFF);
         assert!(matches!(

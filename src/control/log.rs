@@ -262,6 +262,9 @@ mod tests {
     #[test]
     fn a_failing_writer_is_an_error_not_a_panic() {
         let err = CycleLog::new(Broken, columns()).unwrap_err();
-        assert!(err.to_string().contains("disk full"), "{err}");
+        assert!(
+            matches!(&err, ControlError::Io(e) if e.kind() == io::ErrorKind::Other && e.to_string() == "disk full"),
+            "{err}"
+        );
     }
 }
