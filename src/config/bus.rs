@@ -21,6 +21,7 @@ use crate::bus::Transport;
 use crate::dynamixel::control_table::{
     Area, Item, RegValue, BAUD_RATE, ID, PROFILE_VELOCITY, STATUS_RETURN_LEVEL, TORQUE_ENABLE,
 };
+use crate::dynamixel::status::StatusError;
 use crate::dynamixel::{Client, DriverError};
 
 /// First and one-past-last address of the block holding every configuration register.
@@ -209,6 +210,9 @@ pub enum ServoOutcome {
         shown: String,
         /// The refusal, as text.
         error: String,
+        /// The servo's error number, when it answered with one (`None`: it did not answer,
+        /// or the exchange failed otherwise).
+        status: Option<StatusError>,
         /// The items put back to their earlier values.
         restored: Vec<&'static str>,
         /// The items that could not be put back.
@@ -347,6 +351,14 @@ impl ApplyReport {
                 _ => 0,
             })
             .sum()
+    }
+}
+
+/// The error number a servo answered with, if the failure was that answer.
+fn status_of(e: &DriverError) -> Option<StatusError> {
+    match e {
+        DriverError::Status { error, .. } => Some(*error),
+        _ => None,
     }
 }
 
@@ -554,6 +566,7 @@ fn apply_servo<T: Transport>(
                     raw: 0,
                     shown: "off".into(),
                     error: e.to_string(),
+                    status: status_of(&e),
                     restored: Vec::new(),
                     not_restored: Vec::new(),
                 },
@@ -578,6 +591,7 @@ fn apply_servo<T: Transport>(
                     raw: w.raw,
                     shown: w.shown.clone(),
                     error: e.to_string(),
+                    status: status_of(&e),
                     restored,
                     not_restored,
                 },

@@ -13,6 +13,7 @@ use tendon::config::bus::{
 use tendon::config::ServoConfigFile;
 use tendon::dynamixel::control_table::Model;
 use tendon::dynamixel::packet::{self, Decode};
+use tendon::dynamixel::status::StatusError;
 use tendon::dynamixel::{Client, Protocol};
 use tendon::sim::SimBus;
 
@@ -120,10 +121,15 @@ fn a_refused_value_is_reported_and_every_servo_is_left_as_it_was() {
     assert!(!report.ok());
     let s3 = report.servos.iter().find(|s| s.id == 3).unwrap();
     match &s3.outcome {
-        ServoOutcome::Refused { register, shown, error, restored, not_restored, .. } => {
-            assert_eq!(*register, "current_limit");
+        ServoOutcome::Refused { register, raw, shown, error, status, restored, not_restored } => {
+            assert_eq!((*register, *raw), ("current_limit", 500));
             assert_eq!(shown, "500 mA (raw 500)");
-            assert!(error.contains("ID 3") && error.to_lowercase().contains("range"), "{error}");
+            assert_eq!(*status, Some(StatusError::DataRange));
+            // The one wording check of the refusal: the report names the servo, the address and why.
+            assert_eq!(
+                error,
+                "ID 3 refused Write at address 38: data range error (0x04): value outside the item's range"
+            );
             assert!(
                 restored.contains(&"operating_mode") && restored.contains(&"return_delay_time"),
                 "{restored:?}"
