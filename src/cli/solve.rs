@@ -500,6 +500,7 @@ fn reach(a: ReachArgs) -> anyhow::Result<ExitCode> {
 mod tests {
     use super::*;
     use crate::cli::test_support::*;
+    use tendon::hand::PoseError;
 
     fn parse(args: &[&str]) -> What {
         let cli = Cli::try_parse_from(args).unwrap_or_else(|e| panic!("{args:?}: {e}"));
@@ -597,19 +598,39 @@ mod tests {
     #[test]
     fn an_angle_outside_its_limits_names_the_joint_and_the_limits() {
         let h = shipped_hand("robot-hand");
-        let err = pose(&h, &[("index.pip".into(), 130.0)]).unwrap_err().to_string();
-        assert!(err.contains("index.pip") && err.contains("130") && err.contains("100"), "{err}");
-        let err = pose(&h, &[("index.knuckle".into(), 10.0)]).unwrap_err().to_string();
-        assert!(err.contains("index.knuckle") && err.contains("index.mcp_flex"), "{err}");
+        let err = pose(&h, &[("index.pip".into(), 130.0)]).unwrap_err();
+        assert!(
+            matches!(err.downcast_ref::<PoseError>(), Some(PoseError::OutOfLimits { joint, value_deg, max_deg, .. })
+            if joint == "index.pip" && *value_deg == 130.0 && *max_deg == 100.0),
+            "{err}"
+        );
+        let err = pose(&h, &[("index.knuckle".into(), 10.0)]).unwrap_err();
+        assert!(
+            matches!(err.downcast_ref::<PoseError>(), Some(PoseError::UnknownJoint { joint, known })
+            if joint == "index.knuckle" && known.split(", ").any(|j| j == "index.mcp_flex")),
+            "{err}"
+        );
     }
 
     #[test]
     fn a_length_outside_its_limits_or_an_unknown_tendon_is_refused_with_the_name() {
         let h = shipped_hand("robot-hand");
-        let err = solve::commanded_lengths(&h, &[("flex_index", 10.0)]).unwrap_err().to_string();
-        assert!(err.contains("flex_index") && err.contains("200") && err.contains("300"), "{err}");
-        let err = solve::commanded_lengths(&h, &[("flex_pinky", 250.0)]).unwrap_err().to_string();
-        assert!(err.contains("flex_pinky") && err.contains("flex_index"), "{err}");
+        let err = solve::commanded_lengths(&h, &[("flex_index", 10.0)]).unwrap_err();
+        assert_eq!(
+            err,
+            SolveError::LengthOutOfLimits {
+                tendon: "flex_index".into(),
+                length_mm: 10.0,
+                min_mm: 200.0,
+                max_mm: 300.0
+            }
+        );
+        let err = solve::commanded_lengths(&h, &[("flex_pinky", 250.0)]).unwrap_err();
+        assert!(
+            matches!(&err, SolveError::UnknownTendon { tendon, known }
+            if tendon == "flex_pinky" && known.split(", ").any(|t| t == "flex_index")),
+            "{err}"
+        );
         let err = solve::commanded_lengths(&h, &[("flex_index", 250.0), ("flex_index", 260.0)]).unwrap_err();
         assert_eq!(err, SolveError::TendonGivenTwice { tendon: "flex_index".into() });
         let err = solve::commanded_lengths(&h, &[("flex_index", f64::NAN)]).unwrap_err();

@@ -39,6 +39,8 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
 #[cfg(test)]
 mod tests {
     use crate::cli::test_support::*;
+    use tendon::dynamixel::control_table::ControlTableError;
+    use tendon::ops::OpsError;
 
     #[test]
     fn parses_write_with_units_and_negative_values() {
@@ -60,9 +62,15 @@ mod tests {
     #[test]
     fn an_unknown_register_or_value_is_refused_by_the_plan() {
         let table = tendon::dynamixel::control_table::Model::Xc330T288.table();
-        let err = tendon::ops::plan_write(table, "goal_postion", "90deg").unwrap_err().to_string();
-        assert!(err.contains("goal_postion"), "{err}");
-        let err = tendon::ops::plan_write(table, "goal_position", "90 dgr").unwrap_err().to_string();
-        assert!(err.contains("dgr"), "{err}");
+        let err = tendon::ops::plan_write(table, "goal_postion", "90deg").unwrap_err();
+        assert!(
+            matches!(&err, OpsError::Table(ControlTableError::UnknownRegister { name, .. }) if name == "goal_postion"),
+            "{err}"
+        );
+        let err = tendon::ops::plan_write(table, "goal_position", "90 dgr").unwrap_err();
+        assert!(
+            matches!(&err, OpsError::BadValue { register: "goal_position", text, .. } if text == "90 dgr"),
+            "{err}"
+        );
     }
 }
