@@ -1046,7 +1046,8 @@ mod tests {
         assert_eq!((m.zero_offset_ticks, m.direction), (500, Winding::Positive));
         assert!((m.radius_mm - 9.2 / (1000.0 * crate::spool::RAD_PER_TICK)).abs() < 1e-9);
         assert_eq!(failed.measured(), None);
-        assert!(matches!(&failed.status, CalibStatus::Failed { reason } if reason.contains("never taut")));
+        // The recorded reason is the guard's own message, evidence and all.
+        assert_eq!(failed.status, CalibStatus::Failed { reason: guard.to_string() });
     }
 
     fn failed_tendon(name: &str, id: u8, reason: &str) -> TendonCalib {
