@@ -78,6 +78,9 @@ mod tests {
     fn refuses_bad_resets() {
         let bad = |argv: &[&str]| Cli::try_parse_from(argv).unwrap_err().to_string();
         assert!(bad(&["tendon", "factory-reset", "3", "--port", "p", "--keep", "gains"]).contains("gains"));
-        assert!(bad(&["tendon", "factory-reset", "253", "--port", "p"]).contains("253"));
+        assert!(refused_by_ops(&["tendon", "factory-reset", "253", "--port", "p"], |e| matches!(
+            e,
+            OpsError::BadId { text, .. } if text == "253"
+        )));
     }
 }

@@ -145,6 +145,14 @@ pub fn error_chain(err: &anyhow::Error) -> String {
 pub(crate) mod test_support {
     pub(crate) use super::{Cli, Command};
     pub(crate) use clap::Parser;
+    pub(crate) use tendon::ops::OpsError;
+
+    /// Whether clap refused `argv` with the library's `OpsError` (one of its value parsers)
+    /// matching `expected`.
+    pub(crate) fn refused_by_ops(argv: &[&str], expected: impl Fn(&OpsError) -> bool) -> bool {
+        let err = Cli::try_parse_from(argv).unwrap_err();
+        std::error::Error::source(&err).and_then(|s| s.downcast_ref::<OpsError>()).is_some_and(expected)
+    }
 
     /// `tendon move --hand h.ron --port p` and `extra`, parsed.
     pub(crate) fn parse_move(extra: &[&str]) -> Result<super::r#move::Args, clap::Error> {

@@ -55,10 +55,14 @@ mod tests {
 
     #[test]
     fn refuses_ids_that_are_not_servo_ids() {
-        for id in ["253", "254", "300", "-1", "x"] {
-            let err = Cli::try_parse_from(["tendon", "ping", id, "--port", "p"]).unwrap_err().to_string();
-            assert!(err.contains(id), "{id}: {err}");
+        // `-1` reads as an option: clap refuses it before the library's parser sees it.
+        let err = Cli::try_parse_from(["tendon", "ping", "-1", "--port", "p"]).unwrap_err();
+        assert_eq!(err.kind(), clap::error::ErrorKind::UnknownArgument, "{err}");
+        for id in ["253", "254", "300", "x"] {
+            let refused = |e: &OpsError| matches!(e, OpsError::BadId { text, .. } if text == id);
+            assert!(refused_by_ops(&["tendon", "ping", id, "--port", "p"], refused), "{id}");
         }
+        // The one wording check of the family: the message says what the IDs are.
         let err = Cli::try_parse_from(["tendon", "ping", "253", "--port", "p"]).unwrap_err().to_string();
         assert!(err.contains("0..=252"), "{err}");
     }

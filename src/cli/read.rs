@@ -77,10 +77,16 @@ mod tests {
     #[test]
     fn refuses_bad_reads() {
         let bad = |argv: &[&str]| Cli::try_parse_from(argv).unwrap_err().to_string();
-        assert!(bad(&["tendon", "read", "253", "present_position", "--port", "p"]).contains("253"));
+        assert!(refused_by_ops(&["tendon", "read", "253", "present_position", "--port", "p"], |e| matches!(
+            e,
+            OpsError::BadId { text, .. } if text == "253"
+        )));
         assert!(bad(&["tendon", "read", "1", "--port", "p"]).contains("ITEM"));
         assert!(bad(&["tendon", "read", "1", "132", "0", "--port", "p"]).contains("0"));
-        assert!(bad(&["tendon", "read", "1", "99999", "--port", "p"]).contains("0..=65535"));
+        assert!(refused_by_ops(&["tendon", "read", "1", "99999", "--port", "p"], |e| matches!(
+            e,
+            OpsError::BadItem { text, .. } if text == "99999"
+        )));
         assert!(bad(&["tendon", "read", "1", "present_position"]).contains("--port"));
     }
 }

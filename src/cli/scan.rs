@@ -77,8 +77,10 @@ mod tests {
         assert!(bad(&["tendon", "scan"]).contains("--port"));
         assert!(bad(&["tendon", "scan", "--port", "p", "--baud", "57600", "--all-bauds"])
             .contains("cannot be used"));
-        assert!(bad(&["tendon", "scan", "--port", "p", "--ids", "0-253"]).contains("253"));
-        assert!(bad(&["tendon", "scan", "--port", "p", "--ids", "9-3"]).contains("9 is above 3"));
+        for ids in ["0-253", "9-3"] {
+            let refused = |e: &OpsError| matches!(e, OpsError::BadIdRange { text, .. } if text == ids);
+            assert!(refused_by_ops(&["tendon", "scan", "--port", "p", "--ids", ids], refused), "{ids}");
+        }
         assert!(bad(&["tendon", "scan", "--port", "p", "--protocol", "3"]).contains("3"));
         assert!(bad(&["tendon", "scan", "--port", "p", "--baud", "fast"]).contains("fast"));
     }

@@ -53,7 +53,13 @@ mod tests {
     #[test]
     fn refuses_bad_writes() {
         let bad = |argv: &[&str]| Cli::try_parse_from(argv).unwrap_err().to_string();
-        assert!(bad(&["tendon", "write", "253", "goal_position", "0", "--port", "p"]).contains("253"));
+        assert!(refused_by_ops(
+            &["tendon", "write", "253", "goal_position", "0", "--port", "p"],
+            |e| matches!(
+                e,
+                OpsError::BadId { text, .. } if text == "253"
+            )
+        ));
         assert!(bad(&["tendon", "write", "1", "goal_position", "--port", "p"]).contains("VALUE"));
     }
 
