@@ -386,7 +386,11 @@ mod tests {
         ]
         .map(|(t, problem)| RefusedTendon { tendon: t.into(), problem });
         assert_eq!(r, expected);
-        assert!(r[2].to_string().contains("outside 6.00..10.00 mm (nominal 8 mm ± 25 %)"), "{}", r[2]);
+        // The one wording check of the family: the message names the tendon, the radius and the band.
+        assert_eq!(
+            r[2].to_string(),
+            "tendon `edc`: measured radius 800 mm is outside 6.00..10.00 mm (nominal 8 mm ± 25 %)"
+        );
 
         // Allowed: those tendons go nominal, the others stay measured.
         let allow = SelectOptions {
