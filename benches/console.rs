@@ -58,7 +58,7 @@ async fn main() {
     let phase = seconds("CONSOLE_BENCH_SECONDS", 10);
     let session = seconds("CONSOLE_BENCH_SESSION_SECONDS", 60);
     let hand = Hand::load(root.join("hands/robot-hand.ron")).unwrap();
-    let sim = sim_setup(&hand, &root.join("sim/robot-hand.ron")).unwrap();
+    let sim = sim_setup(&hand, &root.join("sim/robot-hand.ron"), None).unwrap();
     let out_dir = std::env::temp_dir().join(format!("tendon-console-bench-{}", std::process::id()));
     let config = ConsoleConfig {
         hand: hand.clone(),

@@ -75,7 +75,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         out_dir: args.out.clone(),
     };
     let running = if let Some(path) = &args.sim {
-        let sim = sim_setup(&hand, path)?;
+        // The hand's calibration as `tendon move` picks it (`--calib`, else calib/<hand>.ron),
+        // measured on this simulator; `--no-calib`: the plant's truth.
+        let source = select::source(&hand, args.loop_args.calib.as_deref(), args.loop_args.no_calib);
+        let file = match &source {
+            Some(s) => Some((s.path(), tendon::calib::file::load(s.path())?)),
+            None => None,
+        };
+        let sim = sim_setup(&hand, path, file.as_ref().map(|(p, f)| (*p, f)))?;
+        match &source {
+            Some(s) => eprintln!("calibration: {}", s.path().display()),
+            None => eprintln!("calibration: none; the simulator's true spools (--no-calib)"),
+        }
         worker::spawn(
             sim.client,
             config(sim.measured, sim.source, sim.calibration),

@@ -73,6 +73,9 @@ pub enum ConsoleError {
     /// The simulator refused its scenario.
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
+    /// The calibration file refused (wrong hand, a tendon that does not fit).
+    #[error(transparent)]
+    Calib(#[from] crate::calib::CalibError),
     /// The server could not listen or serve.
     #[error("server: {0}")]
     Server(String),

@@ -17,7 +17,10 @@ use crate::sim::{Scenario, SimBus};
 use crate::spool::MeasuredSpool;
 
 use super::protocol::CalibrationInfo;
+use super::session::calibration_in_use;
 use super::ConsoleError;
+use crate::calib::file::CalibFile;
+use crate::calib::select::{self, SelectOptions};
 use crate::solve;
 
 /// One servo as the simulator has it.
@@ -144,7 +147,7 @@ impl Transport for RealTimeSim {
 pub struct SimSetup {
     /// A client on the real-time simulator.
     pub client: Client<RealTimeSim>,
-    /// The spools, as a perfect calibration would find them.
+    /// The spools: as the calibration measured them, or from the plant's truth.
     pub measured: Vec<Option<MeasuredSpool>>,
     /// The calibration in use per tendon, as `hello` says it.
     pub calibration: Vec<CalibrationInfo>,
@@ -152,12 +155,40 @@ pub struct SimSetup {
     pub source: String,
 }
 
-/// The scenario at `path` simulated for `hand` in real time: the hand at its reference
-/// pose, every tendon just taut, the spools from the plant's truth
-/// ([`taut_with_true_spools`]).
-pub fn sim_setup(hand: &Hand, path: &std::path::Path) -> Result<SimSetup, ConsoleError> {
+/// The scenario at `path` simulated for `hand` in real time.
+///
+/// With a calibration (`calib`: its path and contents, as `tendon calibrate` measured it on
+/// this simulator), the spools are driven as it measured them from where the simulator powers
+/// them on, as on a rig: the plant's true spool parameters stay hidden. Without one, the hand
+/// is put at its reference pose with every tendon just taut and the spools are taken from the
+/// plant's truth ([`taut_with_true_spools`]), and `hello` says "plant truth".
+pub fn sim_setup(
+    hand: &Hand,
+    path: &std::path::Path,
+    calib: Option<(&std::path::Path, &CalibFile)>,
+) -> Result<SimSetup, ConsoleError> {
     let mut scenario = Scenario::load(path)?;
-    let measured = taut_with_true_spools(&mut scenario, hand)?;
+    let (measured, calibration) = match calib {
+        Some((calib_path, file)) => {
+            let spools = select::for_hand(file, calib_path, hand, &SelectOptions::default())?;
+            let calibration = calibration_in_use(hand, Some((calib_path, file)), &spools.measured);
+            (spools.measured, calibration)
+        }
+        None => {
+            let measured = taut_with_true_spools(&mut scenario, hand)?;
+            let calibration = hand
+                .tendons
+                .iter()
+                .map(|t| CalibrationInfo {
+                    tendon: t.name.clone(),
+                    file: path.display().to_string(),
+                    date: String::new(),
+                    measured_over: "plant truth".into(),
+                })
+                .collect();
+            (measured, calibration)
+        }
+    };
     let bus = scenario.build_bus_with_hand(hand)?;
     let sim = RealTimeSim::new(bus, Arc::new(hand.clone()));
     // The simulator answers at once: the loop's reply margin can be tight.
@@ -165,15 +196,5 @@ pub fn sim_setup(hand: &Hand, path: &std::path::Path) -> Result<SimSetup, Consol
         sim,
         ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
     );
-    let calibration = hand
-        .tendons
-        .iter()
-        .map(|t| CalibrationInfo {
-            tendon: t.name.clone(),
-            file: path.display().to_string(),
-            date: String::new(),
-            measured_over: "plant truth".into(),
-        })
-        .collect();
     Ok(SimSetup { client, measured, calibration, source: format!("sim {}", path.display()) })
 }

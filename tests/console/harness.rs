@@ -36,7 +36,7 @@ pub async fn serve(hand: &str) -> Served {
 /// `hands/<hand>.ron` on the scenario at `scenario`, served.
 pub async fn serve_on(hand: &str, scenario: &std::path::Path) -> Served {
     let hand = Hand::load(repo_path(&format!("hands/{hand}.ron"))).unwrap();
-    let sim = sim_setup(&hand, scenario).unwrap();
+    let sim = sim_setup(&hand, scenario, None).unwrap();
     let layout = KeyboardLayout::load(&repo_path("keyboards/qwerty.ron")).unwrap();
     let out_dir = std::env::temp_dir().join(format!("tendon-console-{}-{}", hand.name, unique()));
     let config = ConsoleConfig {

@@ -79,7 +79,39 @@ async fn tendon_console_on_its_simulator_prints_a_loopback_url_serves_and_ends_s
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     assert!(armed, "the hand came up");
-    assert_eq!(get(addr, "/api/sim").await.0, 200);
+    // The spools as the shipped calibration measured them on this simulator, not the
+    // plant's truth: a joint slider moves the true joint there.
+    let (ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws")).await.unwrap();
+    let mut c = crate::harness::Client { ws };
+    let hello = c.next_of("hello", Duration::from_secs(5)).await;
+    let calib = &hello["calibration"][0];
+    assert_eq!(
+        (calib["file"].as_str(), calib["measured_over"].as_str()),
+        (Some("calib/robot-hand.ron"), Some("pty")),
+        "{calib}"
+    );
+    let joints: Vec<String> = hello["hand"]["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["name"].as_str().unwrap().to_owned())
+        .collect();
+    let pip = joints.iter().position(|j| j == "index.pip").expect("index.pip");
+    c.take_control("process").await;
+    c.send(json!({"type": "joints", "deg": {"index.pip": 50.0}})).await;
+    let mut true_pip_deg = f64::NAN;
+    for _ in 0..100 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let (status, _, body) = get(addr, "/api/sim").await;
+        assert_eq!(status, 200);
+        let truth: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        true_pip_deg = truth["joints_deg"][pip].as_f64().unwrap();
+        if (true_pip_deg - 50.0).abs() < 2.0 {
+            break;
+        }
+    }
+    assert!((true_pip_deg - 50.0).abs() < 2.0, "the plant's index.pip at {true_pip_deg} deg");
+    drop(c);
     let (rest, status) = tokio::task::spawn_blocking(move || console.interrupt()).await.unwrap();
     assert!(rest.contains("safe: 20 servos holding"), "{rest}");
     assert_eq!(status.code(), Some(130), "SIGINT's exit status");
