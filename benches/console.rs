@@ -55,8 +55,11 @@ fn rss_kib() -> u64 {
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let phase = seconds("CONSOLE_BENCH_SECONDS", 10);
-    let session = seconds("CONSOLE_BENCH_SESSION_SECONDS", 60);
+    // `cargo bench` passes `--bench`; `cargo test --all-targets` runs this once as a check
+    // that it works, in a few seconds.
+    let measuring = std::env::args().any(|a| a == "--bench");
+    let phase = seconds("CONSOLE_BENCH_SECONDS", if measuring { 10 } else { 1 });
+    let session = seconds("CONSOLE_BENCH_SESSION_SECONDS", if measuring { 60 } else { 2 });
     let hand = Hand::load(root.join("hands/robot-hand.ron")).unwrap();
     let sim = sim_setup(&hand, &root.join("sim/robot-hand.ron"), None).unwrap();
     let out_dir = std::env::temp_dir().join(format!("tendon-console-bench-{}", std::process::id()));
