@@ -15,7 +15,7 @@ use tokio::sync::broadcast;
 use crate::calib::file::{CalibFile, MeasuredOver};
 use crate::control::core::joint_limiter;
 use crate::control::keyboard::{Assignment, KeyboardLayout, SkipReason, StrokeTiming, TypingPlan};
-use crate::control::live::LiveInput;
+use crate::control::live::{LiveInput, Progress};
 use crate::control::loss;
 use crate::control::recording::Recorder;
 use crate::control::run::LoopOptions;
@@ -576,10 +576,10 @@ impl Console {
                 }
             }
         }
-        let typing = session.typing.as_ref().map(|t| typing_info(t, progress.playing));
-        if session.typing.as_ref().is_some_and(|t| !progress.playing.is_some_and(|(g, _)| g == t.generation))
-            && !progress.moving
-        {
+        let typing = session.typing.as_ref().map(|t| typing_info(t, progress));
+        // Typed only once the loop has played the plan's trajectory (not while it is still
+        // queued or waiting for the hand to reach its start).
+        if session.typing.as_ref().is_some_and(|t| progress.finished >= t.generation) && !progress.moving {
             // Typed: back to idle (the last state still shows the keys pressed).
             session.mode = "idle";
         }
@@ -610,11 +610,12 @@ impl Console {
 }
 
 /// Typing's progress: the stroke at the playing trajectory's time.
-fn typing_info(t: &Typing, playing: Option<(u64, f64)>) -> TypingInfo {
-    let into_s = match playing {
+fn typing_info(t: &Typing, progress: Progress) -> TypingInfo {
+    let into_s = match progress.playing {
         Some((g, s)) if g == t.generation => s - TYPING_LEAD_IN_S,
-        // Not started yet, or done.
-        _ => f64::INFINITY,
+        _ if progress.finished >= t.generation => f64::INFINITY,
+        // Queued, not started: nothing pressed yet, the first key next.
+        _ => f64::NEG_INFINITY,
     };
     let strokes = &t.plan.strokes;
     let pressed: Vec<String> =

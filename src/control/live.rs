@@ -100,6 +100,10 @@ pub struct Progress {
     pub moving: bool,
     /// Seconds into the queued trajectory that plays, if one does, and its generation.
     pub playing: Option<(u64, f64)>,
+    /// The generation of the last queued trajectory that is over: played to its end, or
+    /// given up for a new setpoint or trajectory. One queued and not yet over has a higher
+    /// generation (it may still be waiting for the hand to reach its start).
+    pub finished: u64,
 }
 
 /// The front end's side of a live source: the latest setpoint, a queued trajectory, an
@@ -191,6 +195,8 @@ struct Follower {
     target_rad: Vec<f64>,
     setpoint_generation: u64,
     queued_generation: u64,
+    /// See [`Progress::finished`].
+    finished_generation: u64,
     /// The trajectory that plays, and when it started (source clock).
     playing: Option<(Trajectory, f64)>,
     /// The last sample's run time, and the clock at the start of this run.
@@ -232,6 +238,7 @@ impl LiveSource {
             target_rad: start_rad.to_vec(),
             setpoint_generation: 0,
             queued_generation: 0,
+            finished_generation: 0,
             playing: None,
             last_run_t_s: None,
             run_origin_s: 0.0,
@@ -286,9 +293,13 @@ impl LiveSource {
             if w.setpoint_generation != s.setpoint_generation {
                 s.setpoint_generation = w.setpoint_generation;
                 s.target_rad.copy_from_slice(&w.setpoint_rad);
-                s.playing = None;
+                if s.playing.take().is_some() {
+                    s.finished_generation = s.queued_generation;
+                }
             }
             if w.queued_generation != s.queued_generation {
+                // One still queued or playing is given up for the new one.
+                s.finished_generation = s.finished_generation.max(w.queued_generation - 1);
                 s.queued_generation = w.queued_generation;
                 if let Some(t) = w.queued.take() {
                     s.target_rad.copy_from_slice(t.sample(0.0).position_rad.as_slice());
@@ -334,10 +345,15 @@ impl LiveSource {
                 s.velocity_rad_s.fill(0.0);
                 s.acceleration_rad_s2.fill(0.0);
                 s.playing = None;
+                s.finished_generation = generation;
             }
             let moving = s.playing.is_some();
-            lock(&self.input.wanted).progress =
-                Progress { t_s: now_s, moving, playing: moving.then_some((generation, into_s)) };
+            lock(&self.input.wanted).progress = Progress {
+                t_s: now_s,
+                moving,
+                playing: moving.then_some((generation, into_s)),
+                finished: s.finished_generation,
+            };
             return;
         }
         let l = s.limits;
@@ -365,7 +381,8 @@ impl LiveSource {
             moving |= v_out != 0.0 || p != s.target_rad[j];
         }
         moving |= s.playing.is_some();
-        lock(&self.input.wanted).progress = Progress { t_s: now_s, moving, playing: None };
+        lock(&self.input.wanted).progress =
+            Progress { t_s: now_s, moving, playing: None, finished: s.finished_generation };
     }
 }
 
@@ -444,23 +461,29 @@ mod tests {
         let mut t = Trajectory::new(vec![0.0]).unwrap();
         t.move_to(vec![0.4], 0.5, "press").unwrap().move_to(vec![0.1], 0.5, "release").unwrap();
         let generation = input.play(t).unwrap();
+        // Queued, not yet taken by the loop: not over.
+        assert!(input.progress().finished < generation);
         let mut out = JointSample::default();
         source.sample_into(0.0, &mut out);
         source.sample_into(0.25, &mut out);
         assert!(matches!(input.progress().playing, Some((g, _)) if g == generation));
+        assert!(input.progress().finished < generation);
         let path = run_for(&source, 0.25, 2.0, 0.01, &mut out);
         let peak = path.iter().map(|q| q[0]).fold(0.0, f64::max);
         assert!((peak - 0.4).abs() < 1e-3, "{peak}");
         assert!((path.last().unwrap()[0] - 0.1).abs() < 1e-12);
         assert_eq!(input.progress().playing, None);
-        // A new setpoint cancels a trajectory that plays.
+        assert_eq!(input.progress().finished, generation, "played to its end");
+        // A new setpoint cancels a trajectory that plays: it is over.
         let mut t = Trajectory::new(vec![0.1]).unwrap();
         t.move_to(vec![1.0], 1.0, "far").unwrap();
-        input.play(t).unwrap();
+        let far = input.play(t).unwrap();
         source.sample_into(2.01, &mut out);
+        assert!(input.progress().finished < far);
         input.set_setpoint(&[0.1]).unwrap();
         let path = run_for(&source, 2.02, 3.0, 0.01, &mut out);
         assert!(path.iter().all(|q| q[0] < 0.2), "{path:?}");
+        assert_eq!(input.progress().finished, far, "given up for the setpoint");
     }
 
     #[test]

@@ -159,6 +159,11 @@ async fn typing_plays_the_plan_through_the_loop_and_each_fingertip_goes_to_its_k
         [at(&k["center_mm"], 0), at(&k["center_mm"], 1)]
     };
     c.send(json!({"type": "type", "text": "hi"})).await;
+    // Until the loop plays the plan, nothing is pressed and typing is not over.
+    let _ = c.next_of("state", Duration::from_secs(2)).await;
+    let st = served.state_json();
+    assert_eq!(st["typing"]["pressed"], json!([]), "{}", st["typing"]);
+    assert_eq!(st["mode"], "typing", "{}", st["mode"]);
     let mut targets = Vec::new();
     let mut closest = std::collections::BTreeMap::<String, f64>::new();
     let start = std::time::Instant::now();
