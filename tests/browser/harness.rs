@@ -364,12 +364,21 @@ impl Page {
         c.split_whitespace().any(|x| x == class)
     }
 
+    /// Waits until the page has enabled `css` (it greys every control until a `state` says
+    /// the hand is armed and this page may move it; a loaded machine renders late).
+    pub async fn wait_enabled(&self, css: &str) {
+        let script = format!("const e = document.querySelector('{css}'); return !!e && !e.disabled;");
+        self.wait_js(Duration::from_secs(20), &format!("{css} enabled"), &script).await;
+    }
+
     pub async fn click(&self, css: &str) {
+        self.wait_enabled(css).await;
         self.find(css).await.click().await.unwrap_or_else(|e| panic!("clicking {css}: {e}"));
     }
 
     /// Types a name and presses "Take control"; waits until the page says it has it.
     pub async fn take_control(&self, name: &str) {
+        self.wait_enabled("#control-name").await;
         let field = self.find("#control-name").await;
         field.clear().await.unwrap();
         field.send_keys(name).await.unwrap();
@@ -384,6 +393,8 @@ impl Page {
 
     /// The messages of `type` the page sent.
     pub async fn sent(&self, kind: &str) -> Vec<Value> {
+        let any = format!("return (window.sentLog || []).some((m) => m.type === '{kind}');");
+        self.wait_js(Duration::from_secs(10), &format!("a {kind} message sent"), &any).await;
         let v = self.js(&format!("return (window.sentLog || []).filter((m) => m.type === '{kind}');")).await;
         v.as_array().cloned().unwrap_or_default()
     }
@@ -410,6 +421,7 @@ impl Page {
     /// Drags a range input's thumb to `value` (what the browser makes of the pixel is read
     /// back from what the page sent).
     pub async fn drag_slider(&self, css: &str, value: f64) {
+        self.wait_enabled(css).await;
         let r = self
             .js(&format!(
                 "const e = document.querySelector('{css}'); const r = e.getBoundingClientRect(); \

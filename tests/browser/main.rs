@@ -200,7 +200,11 @@ async fn drag_fingertip(page: &harness::Page, toward_base: f64) -> [f64; 3] {
     let (tip, base) = ((p(0, 0), p(0, 1)), (p(1, 0), p(1, 1)));
     let to = (tip.0 + (base.0 - tip.0) * toward_base, tip.1 + (base.1 - tip.1) * toward_base);
     page.drag(tip, to).await;
-    tokio::time::sleep(Duration::from_millis(800)).await;
+    // The answer to the drag's last target shown (the page formats it as it came).
+    page.wait_js(Duration::from_secs(30), "the reach report of the drag's last target",
+        "const m = window.sentLog.filter((m) => m.type === 'fingertip').at(-1); \
+         return !!m && document.getElementById('reach-report').textContent.includes(`(${m.target_mm.map((v) => v.toFixed(1)).join(', ')})`);")
+        .await;
     let sent = page.sent("fingertip").await;
     let last = sent.last().expect("the drag sent a fingertip message");
     assert_eq!(last["chain"], "index");
@@ -297,6 +301,7 @@ async fn e_stop_by_button_and_by_escape_reaches_the_verified_safe_state_within_a
                 page.click("#estop").await;
             } else {
                 // From the text box: Escape stops the hand from anywhere on the page.
+                page.wait_enabled("#type-text").await;
                 page.find("#type-text").await.send_keys("\u{e00c}").await.unwrap();
             }
             page.wait_js(
@@ -366,6 +371,7 @@ async fn typing_hello_presses_h_e_l_l_o_and_the_fingertips_go_to_each_key() {
                 samples
             })
         };
+        page.wait_enabled("#type-text").await;
         let field = page.find("#type-text").await;
         field.send_keys("hello").await.unwrap();
         field.send_keys("\u{e007}").await.unwrap();
