@@ -368,7 +368,7 @@ impl Page {
     /// the hand is armed and this page may move it; a loaded machine renders late).
     pub async fn wait_enabled(&self, css: &str) {
         let script = format!("const e = document.querySelector('{css}'); return !!e && !e.disabled;");
-        self.wait_js(Duration::from_secs(20), &format!("{css} enabled"), &script).await;
+        self.wait_js(Duration::from_secs(30), &format!("{css} enabled"), &script).await;
     }
 
     pub async fn click(&self, css: &str) {
@@ -384,7 +384,7 @@ impl Page {
         field.send_keys(name).await.unwrap();
         self.click("#take-control").await;
         self.wait_js(
-            Duration::from_secs(10),
+            Duration::from_secs(30),
             "control granted",
             "return document.getElementById('owner').classList.contains('me')",
         )
@@ -443,7 +443,22 @@ impl Page {
         if std::env::var_os("TENDON_SCREENSHOTS").is_none() {
             return;
         }
-        let png = self.client.screenshot().await.expect("a screenshot");
+        // A renderer busy drawing on the CPU may miss chromedriver's 10 s: tried again, and
+        // a screenshot not taken is said, not failed on.
+        let mut png = None;
+        for _ in 0..3 {
+            match self.client.screenshot().await {
+                Ok(p) => {
+                    png = Some(p);
+                    break;
+                }
+                Err(e) => eprintln!("screenshot {name}: {e}"),
+            }
+        }
+        let Some(png) = png else {
+            println!("screenshot {name} NOT taken: the renderer did not answer");
+            return;
+        };
         let path = repo_path(&format!("docs/img/{name}"));
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         std::fs::write(&path, png).unwrap();
