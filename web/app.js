@@ -4,7 +4,8 @@
 //
 // `?fixture=URL` loads {hello, state} from a JSON file instead of connecting (development
 // without a server; messages that would be sent are kept in `window.consoleSent`).
-// `?view=2d` uses the 2D fallback even where WebGL works.
+// `?view=2d` uses the 2D fallback even where WebGL works. `?fps=N` lowers the drawing rate
+// (at most MAX_FPS; the panels at most MAX_PANEL_HZ) for slow machines and software WebGL.
 
 import { buildKeyboard, applyKeyMarks, keyCaption } from './keyboard.js';
 import { Plots } from './telemetry.js';
@@ -29,6 +30,11 @@ const REPEAT_MS = 300;
 const PRESS_SHOW_MS = 300;
 const FALLBACK_REFRESH_MS = 250;
 const FAULT_LOG_MAX = 200;
+// State comes 50 times a second; every message is taken, but drawn at most this often.
+const MAX_FPS = 30;
+const MAX_PANEL_HZ = 20;
+const FPS = Math.min(Math.max(Number(params.get('fps')) || MAX_FPS, 1), MAX_FPS);
+const PANEL_MS = 1000 / Math.min(FPS, MAX_PANEL_HZ);
 
 const ui = {
   hello: null,
@@ -49,6 +55,7 @@ const ui = {
   fallbackTimer: null,
   pendingTake: false,
   dirty: false,
+  lastRender: -Infinity,
 };
 
 window.consoleSent = [];
@@ -252,7 +259,7 @@ function onHello(h) {
   $('keyboard-panel').hidden = !h.keyboard;
   renderLoss();
   ui.plots?.dispose();
-  ui.plots = new Plots($('plots'), h.hand.tendons, ui.colors);
+  ui.plots = new Plots($('plots'), h.hand.tendons, ui.colors, FPS);
   setUpView(h);
   if (ui.state) scheduleRender();
 }
@@ -443,6 +450,7 @@ async function setUpView(h) {
         ui.view = new mod.View3D(container, h, {
           colors: ui.colors,
           caption: keyCaption,
+          maxFps: FPS,
           onDrag: (chain, target_mm, done) =>
             command({ type: 'fingertip', chain: chainName(h, chain), target_mm }, 'fingertip', done),
         });
@@ -487,14 +495,18 @@ function onState(s) {
   scheduleRender();
 }
 
+/** The panels are redrawn from the newest state at most every PANEL_MS. A timeout, not
+ * requestAnimationFrame, which does not run in a hidden tab (the page stays current for the
+ * tests' reads of the DOM and for the next time it is shown). */
 function scheduleRender() {
   if (ui.dirty) return;
   ui.dirty = true;
-  // requestAnimationFrame does not run in a hidden tab; the timeout keeps the page current
-  // (for the tests' reads of the DOM and for the next time it is shown).
-  const run = () => { if (ui.dirty) { ui.dirty = false; render(); } };
-  requestAnimationFrame(run);
-  setTimeout(run, 100);
+  const wait = Math.max(0, ui.lastRender + PANEL_MS - performance.now());
+  setTimeout(() => {
+    ui.dirty = false;
+    ui.lastRender = performance.now();
+    render();
+  }, wait);
 }
 
 function hold(input) {

@@ -1,12 +1,12 @@
 // Rolling plots of the last 10 s per spool (current, tension, position error), one uPlot
 // each with a line per tendon in the tendon's colour. Every state is kept; the plots are
-// redrawn at most 10 times a second, and samples older than the window are dropped, so memory
-// stays flat over a long session.
+// redrawn at most 10 times a second (fewer with the page's lower `fps`), and samples older
+// than the window are dropped, so memory stays flat over a long session.
 
 import uPlot from './vendor/uplot/uPlot.esm.js';
 
 const WINDOW_S = 10;
-const REDRAW_MS = 100;
+const MAX_REDRAW_HZ = 10;
 
 const QUANTITIES = [
   { key: 'current_ma', title: 'current', unit: 'mA' },
@@ -15,9 +15,11 @@ const QUANTITIES = [
 ];
 
 export class Plots {
-  /** `tendons`: hello.hand.tendons; `colors`: one CSS colour per tendon. */
-  constructor(container, tendons, colors) {
+  /** `tendons`: hello.hand.tendons; `colors`: one CSS colour per tendon; `maxFps`: the
+   * page's drawing rate cap. */
+  constructor(container, tendons, colors, maxFps = MAX_REDRAW_HZ) {
     this.container = container;
+    this.redrawMs = 1000 / Math.min(Math.max(maxFps, 1), MAX_REDRAW_HZ);
     container.replaceChildren();
     this.t = [];
     this.values = QUANTITIES.map(() => tendons.map(() => []));
@@ -66,7 +68,7 @@ export class Plots {
       for (const q of this.values) for (const s of q) s.splice(0, drop);
     }
     const now = performance.now();
-    if (now - this.lastDraw >= REDRAW_MS) {
+    if (now - this.lastDraw >= this.redrawMs) {
       this.lastDraw = now;
       this.plots.forEach((p, qi) => p.setData([this.t, ...this.values[qi]]));
     }

@@ -197,9 +197,10 @@ function keyTexture(caption) {
 export class View3D {
   /**
    * `hello`: the server's hello; `colors`: a CSS colour per tendon; `caption(label)`: a key's
-   * caption; `onDrag(chain, target_mm, done)`: a fingertip dragged to a point.
+   * caption; `onDrag(chain, target_mm, done)`: a fingertip dragged to a point; `maxFps`: the
+   * most frames drawn per second.
    */
-  constructor(container, hello, { colors, caption, onDrag }) {
+  constructor(container, hello, { colors, caption, onDrag, maxFps = 30 }) {
     this.container = container;
     this.onDrag = onDrag;
     this.enabled = true;
@@ -281,14 +282,30 @@ export class View3D {
     this.resizer.observe(container);
     this.resize();
     this.dirty = true;
-    const loop = () => {
+    // Software WebGL cannot redraw for every state (50/s): the newest state is applied and
+    // drawn at most `maxFps` times a second, and only when something changed.
+    this.frameMs = 1000 / Math.max(maxFps, 1);
+    this.lastFrame = -Infinity;
+    this.pending = null;
+    const loop = (now) => {
       this.frame = requestAnimationFrame(loop);
-      if (this.dirty) {
-        this.dirty = false;
-        this.renderer.render(this.scene, this.camera);
+      if ((this.dirty || this.pending) && now - this.lastFrame >= this.frameMs - 1) {
+        this.lastFrame = now;
+        this.draw();
       }
     };
-    loop();
+    this.frame = requestAnimationFrame(loop);
+  }
+
+  /** Applies the newest state (if one came since the last frame) and draws the scene. */
+  draw() {
+    if (this.pending) {
+      const s = this.pending;
+      this.pending = null;
+      this.applyState(s);
+    }
+    this.dirty = false;
+    this.renderer.render(this.scene, this.camera);
   }
 
   resize() {
@@ -320,9 +337,15 @@ export class View3D {
     this.framed = true;
   }
 
-  /** Draws one state message. */
+  /** Takes one state message; the next frame draws the newest one taken. */
   setState(state) {
     this.lastState = state;
+    this.pending = state;
+    // Framed at once, so the fingertip's place on screen is known before the first frame.
+    if (!this.framed) this.frameScene(state);
+  }
+
+  applyState(state) {
     if (state.estimate?.chains) {
       this.solid.update(state.estimate.chains);
       this.palm.update(state.estimate.chains);
@@ -345,7 +368,6 @@ export class View3D {
       t.line.material = slack ? t.slackMat : t.solidMat;
       if (slack && t.line.visible) t.line.computeLineDistances();
     });
-    if (!this.framed) this.frameScene(state);
     if (this.dragging) this.updateMarkerLine();
     this.dirty = true;
   }
