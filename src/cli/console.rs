@@ -117,7 +117,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             None,
         )?
     };
-    println!("console: http://{addr}/");
+    say(&format_args!("console: http://{addr}/"));
     let console = running.console.clone();
     let shutdown = async move {
         while !stop.load(std::sync::atomic::Ordering::SeqCst) {
@@ -130,7 +130,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let cause = tendon::control::interrupt::requested();
     match safe {
         Some(safe) if safe.verified() => {
-            println!("{safe}");
+            say(&safe);
             Ok(cause.map_or(ExitCode::SUCCESS, |c| ExitCode::from(c.exit_code())))
         }
         Some(safe) => {
@@ -138,8 +138,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::from(exit::NOT_SAFE))
         }
         None => {
-            println!("no servo was touched");
+            say(&"no servo was touched");
             Ok(ExitCode::SUCCESS)
         }
+    }
+}
+
+/// A line on stdout; where stdout is gone (its reader closed it before shutdown), on stderr
+/// instead of a panic, so the safe state read back is still said somewhere.
+fn say(line: &dyn std::fmt::Display) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if writeln!(out, "{line}").and_then(|()| out.flush()).is_err() {
+        let _ = writeln!(std::io::stderr(), "{line}");
     }
 }
