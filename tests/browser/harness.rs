@@ -23,6 +23,8 @@ pub const CHROMIUM: &str = "/usr/bin/chromium";
 pub const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
 /// The browser window (CSS px): the page's three columns side by side.
 pub const WINDOW: (u32, u32) = (1400, 1000);
+/// The page's drawing rate (`?fps=`): enough to watch, little enough for software WebGL.
+pub const PAGE_FPS: u32 = 10;
 
 /// A hand and its scenario.
 #[derive(Debug, Clone, Copy)]
@@ -322,7 +324,8 @@ impl Page {
             .connect(&format!("http://127.0.0.1:{port}"))
             .await
             .expect("a chromium session from chromedriver");
-        client.goto(url).await.expect("the console's page");
+        let sep = if url.contains('?') { '&' } else { '?' };
+        client.goto(&format!("{url}{sep}fps={PAGE_FPS}")).await.expect("the console's page");
         let page = Page { client };
         page.wait_js(Duration::from_secs(30), "the page connected, with hello and a state",
             "return !!(window.consoleHello && window.consoleState) && document.getElementById('link').classList.contains('ok')")
@@ -435,7 +438,21 @@ impl Page {
         let x_of =
             |val: f64| left + thumb / 2.0 + (val.clamp(min, max) - min) / (max - min) * (width - thumb);
         let y = top + height / 2.0;
+        // The pointer actions can return before the page has handled them: done when the
+        // slider's `change` (the release) has run, after the page's own handler.
+        self.js(&format!(
+            "const e = document.querySelector('{css}'); window.sliderReleased = false; \
+             e.addEventListener('change', () => setTimeout(() => {{ window.sliderReleased = true; }}), {{ once: true }}); \
+             return true;"
+        ))
+        .await;
         self.drag((x_of(now), y), (x_of(value), y)).await;
+        self.wait_js(
+            Duration::from_secs(10),
+            &format!("{css} released"),
+            "return window.sliderReleased === true;",
+        )
+        .await;
     }
 
     /// A PNG of the window, into `docs/img/<name>` when `TENDON_SCREENSHOTS` is set.
@@ -480,6 +497,11 @@ where
     if !browser_available(test) {
         return;
     }
+    // One browser at a time: software WebGL and a real-time simulator each want a core, and
+    // tests side by side starve each other into timeouts (tokio's lock: no poisoning, so a
+    // failed test does not fail the next).
+    static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+    let _turn = ONE_AT_A_TIME.lock().await;
     // The body runs on the test's own thread (block_on), the session's tasks on the
     // runtime's workers: the body may block on the console's HTTP and sleep.
     let console = Arc::new(ConsoleProcess::start(test, rig));

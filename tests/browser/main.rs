@@ -152,11 +152,13 @@ async fn a_joint_slider_past_a_limit_is_clamped_and_the_abduction_range_narrows_
             "the plant's PIP is at {:.1} deg for a limit of {pip_max}",
             sim.joints_deg[pip]
         );
-        let shown: f64 = page.text("#row-joint-index-pip .val").await.parse().unwrap();
-        assert!(
-            (shown - pip_max).abs() < 0.05,
-            "the page shows the PIP at {shown}, the hand is at {pip_max}"
-        );
+        // The page shows it once its next state is drawn.
+        page.wait_js(
+            Duration::from_secs(5),
+            &format!("the page showing the PIP at {pip_max}"),
+            &format!("return Math.abs(+document.querySelector('#row-joint-index-pip .val').textContent - {pip_max}) < 0.05;"),
+        )
+        .await;
 
         // Full MCP flexion closes the abduction range to 40 % of itself (k = 0.6 in the
         // hand file): an abduction slider at its end gets 0.4 x 20 = 8 deg.
@@ -357,9 +359,11 @@ async fn typing_hello_presses_h_e_l_l_o_and_the_fingertips_go_to_each_key() {
         let layout = KeyboardLayout::load(&harness::repo_path("keyboards/qwerty.ron")).unwrap();
         let digits: Vec<usize> = tendon::control::typing::digit_chains(&hand).into_iter().flatten().collect();
         page.take_control("typist").await;
-        page.js("window.pressLog = []; new MutationObserver((ms) => { for (const m of ms) { \
-                   const was = (m.oldValue || '').split(' ').includes('pressed'); \
-                   if (!was && m.target.classList.contains('pressed')) window.pressLog.push(m.target.dataset.label); } }) \
+        // Per key and batch of changes: pressed now, and not before the batch's first change
+        // (one redraw toggles several classes of a key, each its own record).
+        page.js("window.pressLog = []; new MutationObserver((ms) => { const before = new Map(); \
+                   for (const m of ms) if (!before.has(m.target)) before.set(m.target, (m.oldValue || '').split(' ').includes('pressed')); \
+                   for (const [k, was] of before) if (!was && k.classList.contains('pressed')) window.pressLog.push(k.dataset.label); }) \
                  .observe(document.getElementById('keyboard'), { subtree: true, attributes: true, attributeFilter: ['class'], attributeOldValue: true }); \
                  return true;").await;
 
