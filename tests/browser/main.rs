@@ -357,8 +357,7 @@ async fn e_stop_by_button_and_by_escape_reaches_the_verified_safe_state_within_a
 #[ignore = "not reliable yet: one run in two the simulated hand stops at the second l of hello (index 2, pressed h e l) and typing is not done in 30 s"]
 async fn typing_hello_presses_h_e_l_l_o_and_the_fingertips_go_to_each_key() {
     with_console("typing", WRIST_HAND, |console, page| async move {
-        let hand = load_hand(WRIST_HAND);
-        let layout = KeyboardLayout::load(&harness::repo_path("keyboards/qwerty.ron")).unwrap();
+        let (hand, layout) = wrist_hand_and_qwerty();
         let digits: Vec<usize> = tendon::control::typing::digit_chains(&hand).into_iter().flatten().collect();
         page.take_control("typist").await;
         // Per key and batch of changes: pressed now, and not before the batch's first change
@@ -450,9 +449,8 @@ async fn typing_hello_presses_h_e_l_l_o_and_the_fingertips_go_to_each_key() {
 #[ignore = "fails every run: the lost flex_ring's spool (servo 9) does not pay out 90 % of the way to its 300 mm limit within 10 s on the simulator (cause not found: the loop's length limiter or the test's expectation)"]
 async fn muscle_loss_marks_the_keys_no_finger_reaches_any_more() {
     with_console("loss", WRIST_HAND, |console, page| async move {
-        let hand = load_hand(WRIST_HAND);
-        let layout = KeyboardLayout::load(&harness::repo_path("keyboards/qwerty.ron")).unwrap();
         let lost = "flex_ring";
+        let (hand, layout) = wrist_hand_and_qwerty();
         let t = hand.tendon_index(lost).unwrap();
         let expected = tendon::control::loss::muscle_loss(&hand, Some(&layout), &[lost]).unwrap();
         let mut unreachable: Vec<&str> =
@@ -587,4 +585,10 @@ async fn closing_the_page_mid_move_leaves_the_hand_in_its_safe_state() {
         );
     })
     .await;
+}
+
+/// The wrist hand and the shipped QWERTY layout it types on.
+fn wrist_hand_and_qwerty() -> (Hand, KeyboardLayout) {
+    let layout = KeyboardLayout::load(&harness::repo_path("keyboards/qwerty.ron")).unwrap();
+    (load_hand(WRIST_HAND), layout)
 }

@@ -11,16 +11,14 @@ use tendon::dynamixel::{Client, ClientConfig};
 use tendon::sim::tendon_plant::taut_with_true_spools;
 use tendon::sim::Scenario;
 
-use crate::harness::{at, serve};
+use crate::harness::{at, serve_owned};
 use crate::support::paths::repo_path;
 
 const SETTLE: Duration = Duration::from_secs(10);
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_joint_slider_past_its_limit_is_clamped_and_the_abduction_range_narrows_with_flexion() {
-    let served = serve("test-finger").await;
-    let (mut c, _) = served.client().await;
-    assert_eq!(c.take_control("tester").await["granted"], true);
+    let (served, mut c, _) = serve_owned("test-finger", "tester").await;
     let (pip, mcp, abd) =
         (served.joint("index.pip"), served.joint("index.mcp_flex"), served.joint("index.mcp_abd"));
     let fdp_servo = served.hand.tendons[served.tendon("fdp")].spool.servo_id;
@@ -50,17 +48,14 @@ async fn a_joint_slider_past_its_limit_is_clamped_and_the_abduction_range_narrow
     let goal_after = served.truth().servos.iter().find(|s| s.id == fdp_servo).unwrap().goal_position;
     assert_ne!(goal_before, goal_after, "the flexor's spool was commanded");
     // An unknown joint and a non-number are refused by name; nothing moves.
-    c.send(json!({"type": "joints", "deg": {"index.knuckle": 10.0}})).await;
-    let e = c.next_of("error", Duration::from_secs(2)).await;
-    assert!(e["message"].as_str().unwrap().contains("no joint named `index.knuckle`"), "{e}");
+    let e = c.refused(json!({"type": "joints", "deg": {"index.knuckle": 10.0}})).await;
+    assert!(e.contains("no joint named `index.knuckle`"), "{e}");
     served.shutdown().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_puppet_slider_flexes_the_joints_it_crosses_in_its_order_and_multitask_reports_slack() {
-    let served = serve("test-finger").await;
-    let (mut c, _) = served.client().await;
-    c.take_control("tester").await;
+    let (served, mut c, _) = serve_owned("test-finger", "tester").await;
     let (mcp, pip, dip) =
         (served.joint("index.mcp_flex"), served.joint("index.pip"), served.joint("index.dip"));
     let fdp = served.tendon("fdp");
@@ -92,12 +87,12 @@ async fn a_puppet_slider_flexes_the_joints_it_crosses_in_its_order_and_multitask
         .wait_for(SETTLE, "the plant's DIP flexed", |s| (s.truth().joints_deg[dip] - 80.0).abs() < 5.0)
         .await;
     // Two tendons in puppet mode are refused; out of range names the range.
-    c.send(json!({"type": "muscles", "mode": "puppet", "lengths_mm": {"fdp": 100.0, "fds": 100.0}})).await;
-    let e = c.next_of("error", Duration::from_secs(2)).await;
-    assert!(e["message"].as_str().unwrap().contains("puppet mode takes one tendon"), "{e}");
-    c.send(json!({"type": "muscles", "mode": "puppet", "lengths_mm": {"fdp": 10.0}})).await;
-    let e = c.next_of("error", Duration::from_secs(2)).await;
-    assert!(e["message"].as_str().unwrap().contains("outside [60, 160]"), "{e}");
+    let e = c
+        .refused(json!({"type": "muscles", "mode": "puppet", "lengths_mm": {"fdp": 100.0, "fds": 100.0}}))
+        .await;
+    assert!(e.contains("puppet mode takes one tendon"), "{e}");
+    let e = c.refused(json!({"type": "muscles", "mode": "puppet", "lengths_mm": {"fdp": 10.0}})).await;
+    assert!(e.contains("outside [60, 160]"), "{e}");
     // Multitask: the flexor pulled, its antagonists pay out and read slack.
     c.send(json!({"type": "muscles", "mode": "multitask", "lengths_mm": {"fdp": rest_mm - 8.0}})).await;
     served
@@ -111,9 +106,7 @@ async fn a_puppet_slider_flexes_the_joints_it_crosses_in_its_order_and_multitask
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_pose_button_and_a_fingertip_target_move_the_plant_and_an_unreachable_target_names_its_limit() {
-    let served = serve("test-finger").await;
-    let (mut c, _) = served.client().await;
-    c.take_control("tester").await;
+    let (served, mut c, _) = serve_owned("test-finger", "tester").await;
     c.send(json!({"type": "pose", "name": "hook"})).await;
     let hook = served.hand.named_pose("hook").unwrap().to_vec();
     served
@@ -142,17 +135,14 @@ async fn a_pose_button_and_a_fingertip_target_move_the_plant_and_an_unreachable_
     assert!(r["limiting_joint"].is_string(), "{r}");
     let nearest = r["joints_at_limit"].as_array().unwrap().clone();
     assert!(nearest.contains(&r["limiting_joint"]), "{r}");
-    c.send(json!({"type": "pose", "name": "splits"})).await;
-    let e = c.next_of("error", Duration::from_secs(2)).await;
-    assert!(e["message"].as_str().unwrap().contains("splits"), "{e}");
+    let e = c.refused(json!({"type": "pose", "name": "splits"})).await;
+    assert!(e.contains("splits"), "{e}");
     served.shutdown().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn typing_plays_the_plan_through_the_loop_and_each_fingertip_goes_to_its_key() {
-    let served = serve("robot-hand").await;
-    let (mut c, hello) = served.client().await;
-    c.take_control("typist").await;
+    let (served, mut c, hello) = serve_owned("robot-hand", "typist").await;
     let keys = hello["keyboard"]["keys"].as_array().unwrap().clone();
     let key_at = |label: &str| {
         let k = keys.iter().find(|k| k["label"] == label).unwrap();
@@ -201,9 +191,7 @@ async fn typing_plays_the_plan_through_the_loop_and_each_fingertip_goes_to_its_k
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn muscle_loss_reports_what_is_lost_and_the_loop_pays_the_tendon_out() {
-    let served = serve("test-finger").await;
-    let (mut c, _) = served.client().await;
-    c.take_control("tester").await;
+    let (served, mut c, _) = serve_owned("test-finger", "tester").await;
     c.send(json!({"type": "muscle_loss", "without": ["fdp", "fds"]})).await;
     let loss = c.next_of("loss", Duration::from_secs(30)).await;
     assert_eq!(loss["without"], json!(["fdp", "fds"]));
@@ -226,9 +214,7 @@ async fn muscle_loss_reports_what_is_lost_and_the_loop_pays_the_tendon_out() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_recorded_session_replays_through_the_controller_to_where_it_ended() {
-    let served = serve("test-finger").await;
-    let (mut c, _) = served.client().await;
-    c.take_control("tester").await;
+    let (served, mut c, _) = serve_owned("test-finger", "tester").await;
     c.send(json!({"type": "record", "on": true})).await;
     served.wait_for(SETTLE, "recording", |s| s.state_json()["recording"] == true).await;
     c.send(json!({"type": "joints", "deg": {"index.pip": 60.0, "index.mcp_flex": 30.0}})).await;

@@ -179,11 +179,27 @@ impl Client {
         }
     }
 
+    /// Sends `msg`, which must be refused: the `error` message's text.
+    pub async fn refused(&mut self, msg: Value) -> String {
+        self.send(msg).await;
+        let e = self.next_of("error", Duration::from_secs(2)).await;
+        e["message"].as_str().unwrap_or_else(|| panic!("an error without a message: {e}")).to_owned()
+    }
+
     /// Takes control under `name`: whether granted.
     pub async fn take_control(&mut self, name: &str) -> Value {
         self.send(json!({"type": "take_control", "name": name})).await;
         self.next_of("control", Duration::from_secs(5)).await
     }
+}
+
+/// The console of `hand` served, and a client holding control under `owner` (granted), its
+/// `hello` read.
+pub async fn serve_owned(hand: &str, owner: &str) -> (Served, Client, Value) {
+    let served = serve(hand).await;
+    let (mut c, hello) = served.client().await;
+    assert_eq!(c.take_control(owner).await["granted"], true, "control for {owner}");
+    (served, c, hello)
 }
 
 /// Degrees from a JSON array at `i`.

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use serde_json::json;
 
-use crate::harness::{at, serve, serve_on, Served};
+use crate::harness::{at, serve, serve_on, serve_owned, Served};
 use crate::support::paths::repo_path;
 
 const SETTLE: Duration = Duration::from_secs(10);
@@ -42,12 +42,10 @@ async fn estop_from_any_client_reaches_the_verified_safe_state_and_a_rearm_moves
     assert!(held.iter().zip(&armed_current).all(|(h, a)| h < a), "held {held:?} armed {armed_current:?}");
     assert_eq!(owner.next_of("safe", Duration::from_secs(2)).await["safe"], true, "every client is told");
     served.wait_for(SETTLE, "the state says estop", |s| s.state_json()["estop"] == true).await;
-    owner.send(json!({"type": "pose", "name": "open"})).await;
-    let e = owner.next_of("error", Duration::from_secs(2)).await;
-    assert!(e["message"].as_str().unwrap().contains("re-arm"), "{e}");
-    other.send(json!({"type": "rearm"})).await;
-    let e = other.next_of("error", Duration::from_secs(2)).await;
-    assert!(e["message"].as_str().unwrap().contains("held by `alice`"), "{e}");
+    let e = owner.refused(json!({"type": "pose", "name": "open"})).await;
+    assert!(e.contains("re-arm"), "{e}");
+    let e = other.refused(json!({"type": "rearm"})).await;
+    assert!(e.contains("held by `alice`"), "{e}");
     owner.send(json!({"type": "rearm"})).await;
     served.wait_for(SETTLE, "re-armed", |s| s.state_json()["estop"] == false).await;
     assert!(goal_currents(&served).iter().zip(&armed_current).all(|(n, a)| n == a), "moving current again");
@@ -63,9 +61,7 @@ async fn estop_from_any_client_reaches_the_verified_safe_state_and_a_rearm_moves
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn estop_while_the_loop_is_stalled_is_carried_out_by_the_server() {
-    let served = serve("test-finger").await;
-    let (mut c, _) = served.client().await;
-    c.take_control("alice").await;
+    let (served, mut c, _) = serve_owned("test-finger", "alice").await;
     served.console.stall_loop_once(Duration::from_millis(1500));
     // The stall starts at the next cycle.
     tokio::time::sleep(Duration::from_millis(50)).await;
@@ -96,9 +92,8 @@ async fn one_owner_at_a_time_the_others_are_told_who_and_refused() {
     assert_eq!(refused["owner"]["name"], "alice");
     let pip = served.joint("index.pip");
     let before = served.truth().joints_deg[pip];
-    bob.send(json!({"type": "joints", "deg": {"index.pip": 80.0}})).await;
-    let e = bob.next_of("error", Duration::from_secs(2)).await;
-    assert!(e["message"].as_str().unwrap().contains("control is held by `alice`"), "{e}");
+    let e = bob.refused(json!({"type": "joints", "deg": {"index.pip": 80.0}})).await;
+    assert!(e.contains("control is held by `alice`"), "{e}");
     tokio::time::sleep(Duration::from_millis(500)).await;
     let (now, commanded) = (served.truth().joints_deg[pip], at(&served.state_json()["commanded_deg"], pip));
     assert!(
@@ -115,9 +110,7 @@ async fn one_owner_at_a_time_the_others_are_told_who_and_refused() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_last_client_gone_mid_move_leaves_the_hand_safe() {
-    let served = serve("test-finger").await;
-    let (mut c, _) = served.client().await;
-    c.take_control("alice").await;
+    let (served, mut c, _) = serve_owned("test-finger", "alice").await;
     c.send(json!({"type": "pose", "name": "fist"})).await;
     served.wait_for(SETTLE, "moving", |s| s.state_json()["mode"] == "pose").await;
     tokio::time::sleep(Duration::from_millis(100)).await;
@@ -141,9 +134,7 @@ async fn the_last_client_gone_mid_move_leaves_the_hand_safe() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_reload_gets_hello_and_the_live_state_with_its_owner() {
-    let served = serve("test-finger").await;
-    let (mut a, _) = served.client().await;
-    a.take_control("alice").await;
+    let (served, mut a, _) = serve_owned("test-finger", "alice").await;
     a.send(json!({"type": "pose", "name": "hook"})).await;
     let pip = served.joint("index.pip");
     served.wait_for(SETTLE, "at the hook", |s| (s.truth().joints_deg[pip] - 90.0).abs() < 4.0).await;

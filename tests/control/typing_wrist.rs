@@ -7,8 +7,9 @@ use crate::rig::{assert_pressed, powered_at_taut};
 use crate::support::paths::repo_path;
 
 use tendon::calib::select::{self, SelectOptions};
-use tendon::control::keyboard::{Assignment, Digit, KeyboardLayout, SkipReason, StrokeTiming};
-use tendon::control::run::{Controller, CycleView, LoopOptions};
+use tendon::control::keyboard::{Assignment, Digit, KeyboardLayout, SkipReason, StrokeTiming, TypingPlan};
+use tendon::control::run::{ClientHandle, Controller, CycleView, LoopOptions};
+use tendon::control::trajectory::Trajectory;
 use tendon::control::typing;
 use tendon::dynamixel::{Client, ClientConfig};
 use tendon::hand::Hand;
@@ -127,27 +128,12 @@ fn the_demo_path_types_every_character_of_hello_world_on_the_simulator() {
     let calib_path = repo_path("calib/robot-hand-wrist.ron");
     let file = tendon::calib::file::load(&calib_path).unwrap();
     let measured = select::for_hand(&file, &calib_path, &hand, &SelectOptions::default()).unwrap().measured;
-    let truth = std::rc::Rc::new(std::cell::RefCell::new(vec![0.0; hand.joint_count()]));
-    let tap = TruthTap { bus: scenario.build_bus_with_hand(&hand).unwrap(), truth_rad: truth.clone() };
-    let mut client = Client::with_config(
-        tap,
-        ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
-    );
+    let (mut client, truth) = tapped(scenario.build_bus_with_hand(&hand).unwrap(), hand.joint_count());
     let options = LoopOptions { settle_s: 0.2, ..LoopOptions::default() };
     let mut c = Controller::start(&mut client, &hand, &measured, options).unwrap();
     let lead_in = 0.8;
     let (trajectory, _) = typing::typing_trajectory(&hand, &plan, c.estimate_rad(), lead_in).unwrap();
-    let press_at: Vec<f64> = plan.strokes.iter().map(|s| lead_in + s.pressed_at_s).collect();
-    let mut at_press: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; press_at.len()];
-    c.run(&trajectory, &mut |v: &CycleView<'_>| {
-        for (k, &t) in press_at.iter().enumerate() {
-            if at_press[k].is_none() && v.trajectory_s >= t {
-                at_press[k] = Some((v.estimated_rad.to_vec(), truth.borrow().clone()));
-            }
-        }
-        Ok(())
-    })
-    .unwrap();
+    let at_press = play_and_take_presses(&mut c, &trajectory, &plan, lead_in, &truth);
     let chains = typing::digit_chains(&hand);
     let w = hand.chain_joints(hand.wrist.unwrap());
     for (k, s) in plan.strokes.iter().enumerate() {
@@ -176,6 +162,37 @@ fn the_demo_path_types_every_character_of_hello_world_on_the_simulator() {
             );
         }
     }
+}
+
+/// Plays `trajectory` (the typing of `plan` after `lead_in_s`): at each stroke's press, the
+/// joints as estimated from the spools and as the plant truly has them.
+fn play_and_take_presses<C: ClientHandle>(
+    c: &mut Controller<'_, C>,
+    trajectory: &Trajectory,
+    plan: &TypingPlan,
+    lead_in_s: f64,
+    truth: &std::cell::RefCell<Vec<f64>>,
+) -> Vec<Option<(Vec<f64>, Vec<f64>)>> {
+    let press_at: Vec<f64> = plan.strokes.iter().map(|s| lead_in_s + s.pressed_at_s).collect();
+    let mut at_press: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; press_at.len()];
+    c.run(trajectory, &mut |v: &CycleView<'_>| {
+        for (k, &t) in press_at.iter().enumerate() {
+            if at_press[k].is_none() && v.trajectory_s >= t {
+                at_press[k] = Some((v.estimated_rad.to_vec(), truth.borrow().clone()));
+            }
+        }
+        Ok(())
+    })
+    .unwrap();
+    at_press
+}
+
+/// A client on `bus` through a [`TruthTap`] (for `joints` joints), and the truth it keeps.
+fn tapped(bus: SimBus, joints: usize) -> (Client<TruthTap>, std::rc::Rc<std::cell::RefCell<Vec<f64>>>) {
+    let truth = std::rc::Rc::new(std::cell::RefCell::new(vec![0.0; joints]));
+    let tap = TruthTap { bus, truth_rad: truth.clone() };
+    let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
+    (Client::with_config(tap, config), truth)
 }
 
 /// A transport that keeps the plant's true joint angles as of its last read, so that a
@@ -229,12 +246,7 @@ fn every_key_of_hello_world_is_pressed_to_its_point_with_one_wrist_pose_per_key(
         .unwrap();
     assert!(plan.skipped.is_empty(), "{:?}", plan.skipped);
     let (bus, measured) = wrist_hand_plant(&hand);
-    let truth = std::rc::Rc::new(std::cell::RefCell::new(vec![0.0; hand.joint_count()]));
-    let tap = TruthTap { bus, truth_rad: truth.clone() };
-    let mut client = Client::with_config(
-        tap,
-        ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() },
-    );
+    let (mut client, truth) = tapped(bus, hand.joint_count());
     let options = LoopOptions { settle_s: 0.2, ..LoopOptions::default() };
     let mut c = Controller::start(&mut client, &hand, &measured, options).unwrap();
     let lead_in = 0.8;
@@ -257,17 +269,7 @@ fn every_key_of_hello_world_is_pressed_to_its_point_with_one_wrist_pose_per_key(
         }
     }
 
-    let press_at: Vec<f64> = plan.strokes.iter().map(|s| lead_in + s.pressed_at_s).collect();
-    let mut at_press: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; press_at.len()];
-    c.run(&trajectory, &mut |v: &CycleView<'_>| {
-        for (k, &t) in press_at.iter().enumerate() {
-            if at_press[k].is_none() && v.trajectory_s >= t {
-                at_press[k] = Some((v.estimated_rad.to_vec(), truth.borrow().clone()));
-            }
-        }
-        Ok(())
-    })
-    .unwrap();
+    let at_press = play_and_take_presses(&mut c, &trajectory, &plan, lead_in, &truth);
     let chains = typing::digit_chains(&hand);
     let tip_at = |chain: usize, q: &[f64]| {
         typing::forearm_from_hand(&hand, q).transform_point3(solve::fingertip(&hand, chain, q).unwrap())
