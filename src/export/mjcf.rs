@@ -9,8 +9,19 @@
 //!   each with a capsule along its +x so the model renders. Geoms do not collide.
 //! - Joints: hinges named as in the hand file, axis in the body frame, `range` = the file's
 //!   limits with `limited="true"`, passive `stiffness` about `springref` = the rest angle.
-//!   The abduction range shrinking with MCP flexion has no MJCF form: the full range is
-//!   exported. DIP-PIP style couplings are `<equality><joint polycoef="0 ratio 0 0 0"/>`.
+//!   DIP-PIP style couplings are `<equality><joint polycoef="0 ratio 0 0 0"/>` (the wrist has
+//!   none).
+//! - The abduction range that narrows with flexion, `min·s ≤ abd ≤ max·s` with
+//!   `s = 1 − k·clamp(flex, 0, flex_max)/flex_max`: for flexion in `[0, flex_max]` each side
+//!   is linear in the joints, `abd + (k·max/flex_max)·flex ≤ max` and
+//!   `abd + (k·min/flex_max)·flex ≥ min`, so each is a `<fixed>` tendon
+//!   `ABDUCTION.limit_max` / `.limit_min` over the two joints with `limited="true"`. MuJoCo
+//!   limits a tendon on both ends of its `range`, so the other end is put out of the joints'
+//!   reach. In hyperextension (flex < 0, our scale 1) the linear bound moves outward, by
+//!   `k·max·|flex|/flex_max` (5.3° for the human hand's 20° range at −30° flexion), while the
+//!   joint's own range still binds: the exported range is ours exactly whenever the abduction
+//!   range contains 0 (every shipped hand); otherwise that side is tighter than ours in
+//!   hyperextension and the document says by how much.
 //! - Path-routed tendons: `<spatial>` tendons through one `<site>` per path point, in the
 //!   body the file names (or, for a point on a fixed body MJCF does not have, the body it is
 //!   rigidly fixed to). MuJoCo's spatial length is the sum of straight segments, as ours.
@@ -27,9 +38,10 @@
 //! - A motor per tendon (`ctrlrange = -max_tension..0` N): a tendon only pulls.
 //! - Named poses become keyframes.
 //! - Not in the hand file, chosen so the exported model simulates well: joint armature
-//!   1e-5 kg·m², damping 0.02 s × stiffness, and stiff joint-limit and equality constraints
-//!   (`solref` 0.002 s at a 1 ms time step), so limits and couplings hold to about 0.05° with
-//!   every tendon at its maximum tension (the fingers' own inertia is tiny).
+//!   1e-5 kg·m², damping 0.02 s × stiffness, and stiff joint-limit, tendon-limit and equality
+//!   constraints (`SOLREF`, `SOLIMP`), so limits, the narrowing abduction range and
+//!   couplings hold to about 0.015° against a joint pushed as hard as its strongest tendon can
+//!   (the fingers' own inertia is tiny).
 //!
 //! MuJoCo's `ten_J` is `dl/dq`, so our moment arm is `-ten_J` (times 1000 for mm).
 
@@ -47,6 +59,14 @@ pub const MJCF_METRES_PER_MM: f64 = 1e-3;
 /// the straight segment from it is the projection to ~1e-6 mm, small enough that doubles keep
 /// ~1e-7 mm of resolution at that distance.
 pub const MUSCLE_SITE_DISTANCE_M: f64 = 1e6;
+
+/// MuJoCo's `solref` of every joint limit, tendon limit and equality: a 2 ms time constant
+/// (the least MuJoCo keeps at a 1 ms step), critically damped.
+const SOLREF: &str = "0.002 1";
+/// MuJoCo's `solimp` of the same constraints: impedance 0.99 at the boundary rising to 0.999
+/// within 1e-4 rad, so a joint pushed as hard as its strongest tendon can stays within about
+/// 0.015 deg of a limit or a coupling (0.95 to 0.99 over 1e-3 rad gave 0.15 deg).
+const SOLIMP: &str = "0.99 0.999 0.0001";
 
 /// Rigid frames tendon points are resolved in.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -145,13 +165,18 @@ pub fn mjcf(hand: &Hand) -> String {
         }
     }
 
+    for side in narrowing_limits(hand) {
+        tendon_xml.push_str(&side.xml(hand));
+    }
+
     let mut x = String::new();
     let _ = writeln!(x, "<mujoco model=\"{}\">", escape(&hand.name));
     x.push_str(
         "  <!-- Exported by `tendon export mjcf`. Units: metres, radians, kg, N. Tendon lengths:\n\
          \x20      ours = MuJoCo's + the custom numeric TENDON.length_offset (metres); moment arm =\n\
          \x20      -ten_J. Far muscles are sites 1e6 m away (length offset -1e6 m). The abduction\n\
-         \x20      range that shrinks with MCP flexion is exported at its full width. -->\n",
+         \x20      range that shrinks with MCP flexion is two limited fixed tendons per finger,\n\
+         \x20      JOINT.limit_max and JOINT.limit_min (abduction + c * flexion, in radians). -->\n",
     );
     x.push_str("  <compiler angle=\"radian\" autolimits=\"true\"/>\n");
     x.push_str("  <option gravity=\"0 0 -9.81\" timestep=\"0.001\"/>\n");
@@ -160,9 +185,13 @@ pub fn mjcf(hand: &Hand) -> String {
     x.push_str(
         "  <visual>\n    <global azimuth=\"90\" elevation=\"-20\"/>\n  </visual>\n\
          \x20 <default>\n    <geom type=\"capsule\" contype=\"0\" conaffinity=\"0\" rgba=\"0.85 0.75 0.65 1\"/>\n\
-         \x20   <site size=\"0.0012\"/>\n\
-         \x20   <joint armature=\"0.00001\" solreflimit=\"0.002 1\" solimplimit=\"0.95 0.99 0.001\"/>\n\
-         \x20   <equality solref=\"0.002 1\" solimp=\"0.95 0.99 0.001\"/>\n  </default>\n",
+         \x20   <site size=\"0.0012\"/>\n",
+    );
+    let _ = writeln!(
+        x,
+        "    <joint armature=\"0.00001\" solreflimit=\"{SOLREF}\" solimplimit=\"{SOLIMP}\"/>\n\
+         \x20   <tendon solreflimit=\"{SOLREF}\" solimplimit=\"{SOLIMP}\"/>\n\
+         \x20   <equality solref=\"{SOLREF}\" solimp=\"{SOLIMP}\"/>\n  </default>"
     );
     x.push_str("  <custom>\n");
     for (t, off) in hand.tendons.iter().zip(&offsets_m) {
@@ -324,6 +353,116 @@ pub fn mjcf(hand: &Hand) -> String {
     }
     x.push_str("</mujoco>\n");
     x
+}
+
+/// One side of an abduction range that narrows with flexion, as a limited fixed tendon:
+/// `abduction + flex_coef * flexion` held on the `bound_rad` side. Our bound on that side is
+/// `bound * (1 - k * clamp(flexion, 0, flex_max) / flex_max)`, so with `flex_coef =
+/// k * bound / flex_max` the tendon's limit is that bound exactly for flexion in
+/// `[0, flex_max]`; flexion above `flex_max` is outside the joint's range.
+struct NarrowingLimit {
+    /// The tendon's name (`index.mcp_abd.limit_max`).
+    name: String,
+    /// Global joint indices.
+    abduction: usize,
+    flexion: usize,
+    flex_coef: f64,
+    /// The abduction joint's limit on this side (radians).
+    bound_rad: f64,
+    /// Whether the bound is the upper one (the tendon's length must stay at or below it).
+    upper: bool,
+    /// The far end of the tendon's range: out of reach of the joints' own ranges, because
+    /// MuJoCo's tendon limits bind on both ends of `range`.
+    far_rad: f64,
+    /// How much tighter than ours the linear bound is in hyperextension (radians, at the
+    /// flexion joint's lower limit): 0 when the abduction range contains 0, as in every
+    /// shipped hand.
+    hyperextension_excess_rad: f64,
+}
+
+/// How far beyond the reachable lengths the unused end of a narrowing tendon's range is put
+/// (radians): the joint limits are soft by well under a degree.
+const NARROWING_FAR_MARGIN_RAD: f64 = 1.0;
+
+/// The two sides of every chain's narrowing abduction range (none where the range does not
+/// narrow: `k = 0`, a side whose bound is 0, or a flexion joint that cannot flex).
+///
+/// In hyperextension (flexion < 0) our scale is 1, while the linear bound moves by
+/// `-flex_coef * flexion`: outward (looser than the joint's own range, which then binds, so the
+/// exported range is ours exactly) when the bound's sign and `flex_coef`'s agree, i.e. when the
+/// abduction range contains 0; inward otherwise, by `hyperextension_excess_rad` at most, noted
+/// in the document.
+fn narrowing_limits(hand: &Hand) -> Vec<NarrowingLimit> {
+    let mut out = Vec::new();
+    for c in &hand.chains {
+        let Some(a) = c.model.abduction_limit else { continue };
+        let abd = &c.model.joints[a.abduction];
+        let flex = &c.model.joints[a.flexion];
+        if a.k == 0.0 || flex.max_rad <= 0.0 {
+            continue;
+        }
+        for (bound_rad, upper) in [(abd.max_rad, true), (abd.min_rad, false)] {
+            if bound_rad == 0.0 {
+                continue;
+            }
+            let flex_coef = a.k * bound_rad / flex.max_rad;
+            // The tendon's reachable lengths over the joints' boxes.
+            let at_flex = [flex_coef * flex.min_rad, flex_coef * flex.max_rad];
+            let far_rad = if upper {
+                abd.min_rad + at_flex[0].min(at_flex[1]) - NARROWING_FAR_MARGIN_RAD
+            } else {
+                abd.max_rad + at_flex[0].max(at_flex[1]) + NARROWING_FAR_MARGIN_RAD
+            };
+            // At flexion f < 0 the tendon bound is `bound - flex_coef * f`, ours `bound`.
+            let shift = -flex_coef * flex.min_rad.min(0.0);
+            let hyperextension_excess_rad = if upper { (-shift).max(0.0) } else { shift.max(0.0) };
+            let abduction = c.first_joint + a.abduction;
+            let base = format!("{}.limit_{}", hand.joints[abduction].name, if upper { "max" } else { "min" });
+            // Tendon names are free text: keep the constraint's name off every tendon's.
+            let mut name = base.clone();
+            while hand.tendons.iter().any(|t| t.name == name) {
+                name.push('_');
+            }
+            out.push(NarrowingLimit {
+                name,
+                abduction,
+                flexion: c.first_joint + a.flexion,
+                flex_coef,
+                bound_rad,
+                upper,
+                far_rad,
+                hyperextension_excess_rad,
+            });
+        }
+    }
+    out
+}
+
+impl NarrowingLimit {
+    fn xml(&self, hand: &Hand) -> String {
+        let (lo, hi) =
+            if self.upper { (self.far_rad, self.bound_rad) } else { (self.bound_rad, self.far_rad) };
+        let mut x = String::new();
+        if self.hyperextension_excess_rad > 0.0 {
+            let _ = writeln!(
+                x,
+                "    <!-- In hyperextension this bound is up to {} rad tighter than the hand file's. -->",
+                self.hyperextension_excess_rad
+            );
+        }
+        let _ =
+            writeln!(x, "    <fixed name=\"{}\" limited=\"true\" range=\"{lo} {hi}\">", escape(&self.name));
+        let _ =
+            writeln!(x, "      <joint joint=\"{}\" coef=\"1\"/>", escape(&hand.joints[self.abduction].name));
+        let _ = writeln!(
+            x,
+            "      <joint joint=\"{}\" coef=\"{}\"/>",
+            escape(&hand.joints[self.flexion].name),
+            self.flex_coef
+        );
+        x.push_str("    </fixed>\n");
+        x
+    }
 }
 
 /// Every MJCF body with the rigid frames it is fixed in. Canonical bodies of a frame come
@@ -569,6 +708,67 @@ mod tests {
             let e = eqs.iter().find(|e| e.attribute("joint1") == Some(follower)).unwrap();
             assert_eq!(e.attribute("joint2"), Some(leader.as_str()));
             assert_eq!(attr(e, "polycoef"), format!("0 {} 0 0 0", cp.ratio));
+        }
+    }
+
+    /// The narrowing abduction range as limited fixed tendons: each one's length at the
+    /// joints' pose is at its limit exactly where our bound is, the far end of its range out of
+    /// the joints' reach, and no tendon limited other than these.
+    #[test]
+    fn the_narrowing_abduction_range_is_two_limited_fixed_tendons_that_bind_on_our_bound() {
+        for hand in shipped() {
+            let xml = mjcf(&hand);
+            let doc = roxmltree::Document::parse(&xml).unwrap();
+            let limited: Vec<_> =
+                doc.root_element().descendants().filter(|n| n.attribute("limited") == Some("true")).collect();
+            let tendons: Vec<_> = limited.iter().filter(|n| n.has_tag_name("fixed")).collect();
+            let with_limit = hand.chains.iter().filter(|c| c.model.abduction_limit.is_some()).count();
+            assert_eq!(tendons.len(), 2 * with_limit, "{}", hand.name);
+            assert_eq!(
+                limited.len(),
+                tendons.len() + hand.joint_count(),
+                "{}: only joints and these",
+                hand.name
+            );
+            for c in hand.chains.iter().filter(|c| c.model.abduction_limit.is_some()) {
+                let a = c.model.abduction_limit.unwrap();
+                let abd = &hand.joints[c.first_joint + a.abduction].name;
+                let flex = &hand.joints[c.first_joint + a.flexion].name;
+                let fj = &c.model.joints[a.flexion];
+                let (abd_min, abd_max) =
+                    (c.model.joints[a.abduction].min_rad, c.model.joints[a.abduction].max_rad);
+                for (side, upper) in [("max", true), ("min", false)] {
+                    let name = format!("{abd}.limit_{side}");
+                    let t = tendons.iter().find(|n| n.attribute("name") == Some(&name)).unwrap();
+                    let coef = |joint: &str| -> f64 {
+                        let j = t.children().find(|j| j.attribute("joint") == Some(joint)).unwrap();
+                        attr(&j, "coef").parse().unwrap()
+                    };
+                    let range: Vec<f64> = attr(t, "range").split(' ').map(|v| v.parse().unwrap()).collect();
+                    let (limit, far) = if upper { (range[1], range[0]) } else { (range[0], range[1]) };
+                    let length = |abd_rad: f64, flex_rad: f64| coef(abd) * abd_rad + coef(flex) * flex_rad;
+                    for i in 0..=10 {
+                        let flex_rad = fj.max_rad * i as f64 / 10.0;
+                        let mut q = [0.0; crate::hand::MAX_JOINTS];
+                        q[a.flexion] = flex_rad;
+                        let (lo, hi) = c.model.bounds(a.abduction, &q);
+                        let ours = if upper { hi } else { lo };
+                        assert!((length(ours, flex_rad) - limit).abs() < 1e-12, "{name} at {flex_rad} rad");
+                    }
+                    for corner in [
+                        (abd_min, fj.min_rad),
+                        (abd_min, fj.max_rad),
+                        (abd_max, fj.min_rad),
+                        (abd_max, fj.max_rad),
+                    ] {
+                        let l = length(corner.0, corner.1);
+                        assert!(
+                            if upper { l > far + 0.5 } else { l < far - 0.5 },
+                            "{name}: {far} within reach"
+                        );
+                    }
+                }
+            }
         }
     }
 

@@ -1,8 +1,9 @@
 //! Exports of a checked hand to other tools' formats, so their kinematics can be compared
 //! with ours and the hand can be simulated or viewed there.
 //!
-//! - [`mod@mjcf`]: a MuJoCo model (bodies, hinge joints with limits, couplings, spatial tendons
-//!   through sites and fixed tendons for pulley routing, tendon actuators that only pull).
+//! - [`mod@mjcf`]: a MuJoCo model (bodies, hinge joints with limits, the abduction range
+//!   narrowing with flexion, couplings, spatial tendons through sites and fixed tendons for
+//!   pulley routing, tendon actuators that only pull).
 
 pub mod mjcf;
 

@@ -7,6 +7,8 @@ EXPECTED.json (written by tests/mjcf_mujoco.rs) holds the joint and tendon names
 limits, a few poses (radians) and, at each, our tendon lengths and moment arms (mm). This loads
 the model with MuJoCo, sets each pose by joint name, runs the position stage and compares
 MuJoCo's tendon lengths (plus the model's `TENDON.length_offset` numeric) and -ten_J with ours.
+Then it simulates: the narrowing abduction ranges (our bounds sampled in `abduction_limits`)
+and the couplings must hold against the joints pushed as hard as a tendon can (`push_nm`).
 
 Exit codes: 0 all agree, 1 a mismatch (report on stderr), 2 bad input, 3 mujoco or numpy
 missing (the caller decides whether that is a failure).
@@ -89,7 +91,8 @@ def check_couplings(model, exp):
 
 def check_simulation(model, data, exp):
     """The model simulates: every tendon pulling at a quarter of its maximum for 2 s keeps the
-    state finite, the joints within their limits and the couplings held (0.5 degree)."""
+    state finite, the joints within their limits (the narrowing abduction ranges too) and the
+    couplings held (0.5 degree)."""
     problems = []
     mujoco.mj_resetData(model, data)
     data.ctrl[:] = 0.25 * model.actuator_ctrlrange[:, 0]
@@ -103,12 +106,125 @@ def check_simulation(model, data, exp):
         lo, hi = exp["limits_rad"][j]
         if q < lo - tol or q > hi + tol:
             problems.append(f"simulation: joint `{name}` at {np.degrees(q):.3f} deg, limits [{np.degrees(lo):.3f}, {np.degrees(hi):.3f}]")
+    for lim in exp["abduction_limits"]:
+        flex = data.qpos[joint_dof(model, lim["flexion"])[0]]
+        abd = data.qpos[joint_dof(model, lim["abduction"])[0]]
+        for side in (1, -1):
+            gap = outside_abduction_limit(lim, flex, abd, side)
+            if gap > tol:
+                problems.append(f"simulation: abduction `{lim['abduction']}` {np.degrees(gap):.3f} deg outside its narrowing range")
     for follower, leader, ratio in exp["couplings"]:
         qf = data.qpos[model.jnt_qposadr[joint_id(model, follower)]]
         ql = data.qpos[model.jnt_qposadr[joint_id(model, leader)]]
         if abs(qf - ratio * ql) > tol:
             problems.append(f"simulation: coupling `{follower}` = {ratio} `{leader}` off by {np.degrees(qf - ratio * ql):.3f} deg")
     return problems
+
+
+def joint_dof(model, name):
+    j = joint_id(model, name)
+    return model.jnt_qposadr[j], model.jnt_dofadr[j]
+
+
+def narrowing_tendons(model):
+    """The tendons that are limited: the export limits only the narrowing abduction range's."""
+    return [t for t in range(model.ntendon) if model.tendon_limited[t]]
+
+
+def push_into_abduction_limit(model, data, lim, flex_target, side, push_nm):
+    """Holds the flexion joint near `flex_target` (a PD torque, 30 Hz at the joint's own inertia)
+    and pushes the abduction joint outward (`side` +1: toward its upper limit) with `push_nm`
+    for 1.5 s. Returns the final (flexion, abduction) in radians."""
+    qf, df = joint_dof(model, lim["flexion"])
+    qa, da = joint_dof(model, lim["abduction"])
+    mujoco.mj_resetData(model, data)
+    w = 2 * np.pi * 30.0
+    kp, kd = model.dof_M0[df] * w * w, 2 * model.dof_M0[df] * w
+    for _ in range(int(1.5 / model.opt.timestep)):
+        data.qfrc_applied[:] = 0.0
+        data.qfrc_applied[df] = kp * (flex_target - data.qpos[qf]) - kd * data.qvel[df]
+        data.qfrc_applied[da] = side * push_nm
+        mujoco.mj_step(model, data)
+    return data.qpos[qf], data.qpos[qa]
+
+
+def outside_abduction_limit(lim, flex, abd, side):
+    """How far (radians) `abd` is beyond our bound on `side` at `flex` (negative: inside). The
+    table samples our bounds at the kinks (0 and the flexion limits), so interpolating it is
+    exact."""
+    table = np.asarray(lim["table"])
+    bound = np.interp(flex, table[:, 0], table[:, 2] if side > 0 else table[:, 1])
+    return side * (abd - bound)
+
+
+def check_abduction_limits(model, data, exp):
+    """MuJoCo's physics keeps each finger inside its narrowing abduction range: pushed outward
+    as hard as its strongest tendon can at five flexions (hyperextended, a quarter to full), the
+    abduction ends on our bound within the tolerance (inside it, and not held short of it). With
+    the narrowing limits switched off (the export before them) the finger must get out, or the
+    check proves nothing. Returns (problems, worst distance to the bound, least escape)."""
+    problems = []
+    tol = exp["tolerance_narrowing_rad"]
+    limited = narrowing_tendons(model)
+    worst, least_escape = 0.0, np.inf
+    for lim in exp["abduction_limits"]:
+        table = np.asarray(lim["table"])
+        flex_min, flex_max = table[0, 0], table[-1, 0]
+        push = exp["push_nm"][lim["abduction"]]
+        for frac in (None, 0.25, 0.5, 0.75, 1.0):
+            target = flex_min if frac is None else frac * flex_max
+            for side in (1, -1):
+                model.tendon_limited[limited] = 1
+                flex, abd = push_into_abduction_limit(model, data, lim, target, side, push)
+                gap = outside_abduction_limit(lim, flex, abd, side)
+                worst = max(worst, abs(gap))
+                if abs(gap) > tol:
+                    where = "outside" if gap > 0 else "short of"
+                    problems.append(
+                        f"abduction `{lim['abduction']}` pushed {'up' if side > 0 else 'down'} at flexion "
+                        f"{np.degrees(flex):.2f} deg: {np.degrees(abs(gap)):.4f} deg {where} our bound "
+                        f"(tolerance {np.degrees(tol):.3f} deg)"
+                    )
+                if frac is not None and frac >= 0.5:
+                    model.tendon_limited[limited] = 0
+                    flex, abd = push_into_abduction_limit(model, data, lim, target, side, push)
+                    escape = outside_abduction_limit(lim, flex, abd, side)
+                    least_escape = min(least_escape, escape)
+                    if escape < 10 * tol:
+                        problems.append(
+                            f"abduction `{lim['abduction']}` without the narrowing limits stays within "
+                            f"{np.degrees(escape):.4f} deg of our bound at flexion {np.degrees(flex):.2f} deg: "
+                            "the check would not see a missing limit"
+                        )
+    model.tendon_limited[limited] = 1
+    return problems, worst, least_escape
+
+
+def check_couplings_hold(model, data, exp):
+    """Each coupling holds against its leader and follower pushed apart as hard as the strongest
+    tendon at the follower can, within the narrowing tolerance."""
+    problems = []
+    tol = exp["tolerance_narrowing_rad"]
+    worst = 0.0
+    for follower, leader, ratio in exp["couplings"]:
+        qf, df = joint_dof(model, follower)
+        ql, dl = joint_dof(model, leader)
+        push = exp["push_nm"][follower]
+        for side in (1, -1):
+            mujoco.mj_resetData(model, data)
+            for _ in range(int(1.0 / model.opt.timestep)):
+                data.qfrc_applied[:] = 0.0
+                data.qfrc_applied[df] = side * push
+                data.qfrc_applied[dl] = -side * push
+                mujoco.mj_step(model, data)
+            off = data.qpos[qf] - ratio * data.qpos[ql]
+            worst = max(worst, abs(off))
+            if abs(off) > tol:
+                problems.append(
+                    f"coupling `{follower}` = {ratio} `{leader}` pushed apart with {push:.3f} N m: off by "
+                    f"{np.degrees(off):.4f} deg (tolerance {np.degrees(tol):.3f} deg)"
+                )
+    return problems, worst
 
 
 def main(argv):
@@ -178,10 +294,17 @@ def main(argv):
     problems += check_keyframes(model, data, exp)
     problems += check_couplings(model, exp)
     problems += check_simulation(model, data, exp)
+    limit_problems, worst_bound, least_escape = check_abduction_limits(model, data, exp)
+    problems += limit_problems
+    coupling_problems, worst_coupling = check_couplings_hold(model, data, exp)
+    problems += coupling_problems
 
     print(
         f"check_mjcf: {exp['hand']}: {len(exp['poses'])} poses, {len(exp['tendons'])} tendons, {len(exp['joints'])} joints; "
-        f"max length diff {worst_len[0]:.3e} mm at {worst_len[1]}, max moment-arm diff {worst_arm[0]:.3e} mm at {worst_arm[1]}"
+        f"max length diff {worst_len[0]:.3e} mm at {worst_len[1]}, max moment-arm diff {worst_arm[0]:.3e} mm at {worst_arm[1]}; "
+        f"{len(exp['abduction_limits'])} narrowing abduction ranges pushed on: max {np.degrees(worst_bound):.4f} deg from the bound"
+        + (f", at least {np.degrees(least_escape):.2f} deg out without the limits; " if exp["abduction_limits"] else "; ")
+        + f"{len(exp['couplings'])} couplings pushed apart: max {np.degrees(worst_coupling):.4f} deg off"
     )
     if problems:
         for p in problems[:40]:

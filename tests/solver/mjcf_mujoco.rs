@@ -16,7 +16,7 @@ use tendon::solve::{self, Forward};
 
 use crate::support::finger_on_a_wrist::finger_on_a_wrist;
 
-const SHIPPED: [&str; 3] = ["test-finger.ron", "robot-hand.ron", "human.ron"];
+const SHIPPED: [&str; 4] = ["test-finger.ron", "robot-hand.ron", "robot-hand-wrist.ron", "human.ron"];
 
 const POSES: usize = 8;
 /// Tendons MuJoCo measures exactly as we do (straight segments, fixed tendons).
@@ -24,6 +24,14 @@ const EXACT_TOLERANCE_MM: f64 = 1e-6;
 /// Tendons whose far muscle is a site 1e6 m away: the straight segment from it differs from
 /// our projection by lateral² / (2 distance), under 2e-6 mm, plus rounding at that distance.
 const FAR_MUSCLE_TOLERANCE_MM: f64 = 1e-5;
+
+/// How far (degrees) MuJoCo's soft constraints may let a joint pushed as hard as its strongest
+/// tendon can past the narrowing abduction bound or a coupling: the export's limit and
+/// equality constraints (`solref` 0.002 s, `solimp` 0.99-0.999 within 1e-4 rad) give up to
+/// 0.015 deg there.
+const PUSHED_TOLERANCE_DEG: f64 = 0.03;
+/// Flexion samples of each narrowing abduction range (besides 0 and the flexion limits).
+const BOUND_SAMPLES: usize = 16;
 
 /// xorshift64*: the same poses on every run.
 struct Rng(u64);
@@ -103,7 +111,8 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
     }
     format!(
         "{{\"hand\": {}, \"model_unit_mm\": {:e}, \"joints\": {}, \"limits_rad\": {}, \"tendons\": {}, \
-         \"tolerance_length_mm\": {}, \"tolerance_arm_mm\": {}, \"couplings\": {}, \"keyframes\": {}, \"poses\": [{}]}}\n",
+         \"tolerance_length_mm\": {}, \"tolerance_arm_mm\": {}, \"couplings\": {}, \"keyframes\": {}, \
+         \"tolerance_narrowing_rad\": {:e}, \"push_nm\": {}, \"abduction_limits\": {}, \"poses\": [{}]}}\n",
         json_str(&hand.name),
         1.0 / MJCF_METRES_PER_MM,
         json_list(&hand.joints, |j| json_str(&j.name)),
@@ -127,8 +136,54 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
             json_str(&p.name),
             json_list(p.joints_rad.iter(), |v| format!("{v:e}"))
         )),
+        PUSHED_TOLERANCE_DEG.to_radians(),
+        push_nm_json(hand),
+        abduction_limits_json(hand),
         poses_json.join(",\n  "),
     )
+}
+
+/// Per joint, the largest torque (N m) one tendon at its maximum tension applies there at
+/// rest: how hard `check_mjcf.py` pushes a joint against a constraint.
+fn push_nm_json(hand: &Hand) -> String {
+    let mut f = Forward::new(hand);
+    solve::forward(hand, &hand.rest_pose(), &mut f).unwrap();
+    let per_joint = hand.joints.iter().enumerate().map(|(j, info)| {
+        let nmm = (0..hand.tendon_count())
+            .map(|t| hand.tendons[t].max_tension_n * f.moment_arms.get(t, j).abs())
+            .fold(0.0, f64::max);
+        format!("{}: {:e}", json_str(&info.name), nmm * MJCF_METRES_PER_MM)
+    });
+    format!("{{{}}}", per_joint.collect::<Vec<_>>().join(", "))
+}
+
+/// Each chain's narrowing abduction range as our own bounds (`ChainModel::bounds`) sampled over
+/// the flexion joint's range, the kinks (0 and the limits) included, so that interpolating the
+/// table is exact.
+fn abduction_limits_json(hand: &Hand) -> String {
+    json_list(hand.chains.iter().filter_map(|c| c.model.abduction_limit.map(|a| (c, a))), |(c, a)| {
+        let flex = &c.model.joints[a.flexion];
+        let mut samples: Vec<f64> = (0..=BOUND_SAMPLES)
+            .map(|i| flex.min_rad + (flex.max_rad - flex.min_rad) * i as f64 / BOUND_SAMPLES as f64)
+            .collect();
+        if flex.min_rad < 0.0 && flex.max_rad > 0.0 {
+            samples.push(0.0);
+        }
+        samples.sort_by(f64::total_cmp);
+        samples.dedup();
+        let rest: Vec<f64> = c.model.joints[..c.model.joint_count].iter().map(|j| j.rest_rad).collect();
+        let table = json_list(samples, |flex_rad| {
+            let mut q = rest.clone();
+            q[a.flexion] = flex_rad;
+            let (lo, hi) = c.model.bounds(a.abduction, &q);
+            format!("[{flex_rad:e}, {lo:e}, {hi:e}]")
+        });
+        format!(
+            "{{\"abduction\": {}, \"flexion\": {}, \"table\": {table}}}",
+            json_str(&hand.joints[c.first_joint + a.abduction].name),
+            json_str(&hand.joints[c.first_joint + a.flexion].name),
+        )
+    })
 }
 
 #[test]
