@@ -546,10 +546,8 @@ impl<'h> ControlCore<'h> {
     fn gather_readings(&mut self, r: &Readings, command: &Command) {
         let hand = self.hand;
         let (held, lost) = (&self.held, &self.lost);
-        let chain_has = |marks: &[bool], i: usize| {
-            let chain = hand.tendons[i].chain;
-            (0..marks.len()).any(|k| marks[k] && hand.tendons[k].chain == chain)
-        };
+        let chain_has =
+            |marks: &[bool], i: usize| (0..marks.len()).any(|k| marks[k] && hand.share_a_chain(i, k));
         // A spool held at zero current takes the pull off its chain's other tendons too.
         let held_chain = |i: usize| chain_has(held, i);
         // A lost muscle leaves its chain where the other tendons and the joints' springs

@@ -425,10 +425,11 @@ const MAX_HOMING_OFFSET_TICKS: u32 = 1_044_479;
 const TURN_MATCH_TAUT_MM: f64 = 3.0;
 
 /// Each tendon's shortest and longest path over its chain's joint ranges, sampled at
-/// each joint's limits and middle (limits and constraints applied).
+/// each joint's limits and middle (limits and constraints applied); for a tendon that splits,
+/// the weighted sums of its slips' shortest and longest.
 pub(crate) fn path_ranges_mm(hand: &Hand) -> Result<Vec<(f64, f64)>, ControlError> {
-    let mut ranges = vec![(f64::INFINITY, f64::NEG_INFINITY); hand.tendon_count()];
-    let mut lengths = vec![0.0; hand.tendon_count()];
+    let mut strings: Vec<Vec<(f64, f64)>> =
+        hand.tendons.iter().map(|t| vec![(f64::INFINITY, f64::NEG_INFINITY); t.slips.len()]).collect();
     for (ci, chain) in hand.chains.iter().enumerate() {
         let m = &chain.model;
         let n = m.joint_count;
@@ -442,13 +443,23 @@ pub(crate) fn path_ranges_mm(hand: &Hand) -> Result<Vec<(f64, f64)>, ControlErro
                 c /= 3;
             }
             m.clamp(local);
-            solve::tendon_lengths(hand, &q, &mut lengths)?;
-            for &t in &chain.tendon_ids {
-                ranges[t] = (ranges[t].0.min(lengths[t]), ranges[t].1.max(lengths[t]));
+            let lengths = solve::string_lengths(hand, &q)?;
+            for (&t, &s) in chain.tendon_ids.iter().zip(&chain.tendon_slips) {
+                let r = &mut strings[t][s];
+                *r = (r.0.min(lengths[t][s]), r.1.max(lengths[t][s]));
             }
         }
     }
-    Ok(ranges)
+    Ok(hand
+        .tendons
+        .iter()
+        .zip(&strings)
+        .map(|(t, r)| {
+            let sum =
+                |f: fn(&(f64, f64)) -> f64| t.slips.iter().zip(r).map(|(s, x)| s.weight * f(x)).sum::<f64>();
+            (sum(|x| x.0), sum(|x| x.1))
+        })
+        .collect())
 }
 
 /// Share of a tendon's tension limit its spool's Goal Current allows at stall.

@@ -19,6 +19,9 @@ pub struct HandFile {
     pub wrist: Option<WristFile>,
     /// Every tendon.
     pub tendons: Vec<TendonFile>,
+    /// Elastic links between the excursions of two strings (juncturae tendinum).
+    #[serde(default)]
+    pub links: Vec<LinkFile>,
     /// Named poses (`open`, `fist`, ...).
     #[serde(default)]
     pub poses: Vec<PoseFile>,
@@ -150,10 +153,10 @@ pub struct TendonFile {
     pub max_tension_n: f64,
     /// One-sided spring: tension = stiffness * max(0, path length - available string).
     pub stiffness_n_per_mm: f64,
-    /// Where it runs across the joints.
+    /// Where it runs across the joints: one routing, or `Slips` to several fingers.
     pub routing: RoutingFile,
     /// Joints (full names) flexed one at a time by the puppet solve; default: the joints it
-    /// crosses, distal first.
+    /// crosses, distal first. With slips each slip gives its own.
     #[serde(default)]
     pub puppet_order: Vec<String>,
 }
@@ -187,6 +190,41 @@ pub enum RoutingFile {
     Path(PathFile),
     /// Pulleys of fixed signed radius per joint: `l = length_at_zero_mm - sum r_j q_j`.
     Pulleys(PulleysFile),
+    /// One spool, several strings through a whiffletree: each slip a routing of its own
+    /// onto its own chain; the spool's string is the weighted mean of the slips' paths and
+    /// every slip carries its weight's share of the spool's tension.
+    Slips(Vec<SlipFile>),
+}
+
+/// One slip of a tendon that splits: a string to one chain.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Slip")]
+pub struct SlipFile {
+    /// The slip's name, unique among tendons and slips (links and errors name it).
+    pub name: String,
+    /// The slip's share of the whiffletree (its lever, relative to the others'); all slips
+    /// of a tendon give one or none (then equal shares). Normalised to sum 1 on load.
+    #[serde(default)]
+    pub weight: Option<f64>,
+    /// Where the slip runs: `Path` or `Pulleys`.
+    pub routing: RoutingFile,
+    /// As the tendon's `puppet_order`, for this slip's joints.
+    #[serde(default)]
+    pub puppet_order: Vec<String>,
+}
+
+/// A spring between the excursions of two strings (tendons or slips, by name) from the hand's
+/// rest pose: energy `k/2 * band(dl_a - dl_b)^2`, `band(d) = sign(d) max(0, |d| - slack_mm)`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Link")]
+pub struct LinkFile {
+    /// The two strings it joins (a tendon's name for a tendon that does not split).
+    pub between: (String, String),
+    /// Its stiffness, in N/mm.
+    pub stiffness_n_per_mm: f64,
+    /// Difference in excursion (mm) either way it takes before it pulls; default 0.
+    #[serde(default)]
+    pub slack_mm: f64,
 }
 
 /// A tendon path through points on bodies.

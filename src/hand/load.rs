@@ -7,9 +7,12 @@
 //! 3. [`constrain`]: each finger's abduction limit and coupling, joint names resolved in the
 //!    finger.
 //! 4. [`Bodies::of`]: every body a tendon point may name, fixed in the hand or moving.
-//! 5. [`build_tendon`]: per tendon its numbers, its routing resolved onto one chain
-//!    ([`path_routing`], [`pulley_routing`]), then [`attach`] and [`puppet_order`].
-//! 6. [`build_pose`]: the named poses, checked against the finished hand.
+//! 5. [`build_tendon`]: per tendon its numbers, its strings ([`strings_of`]: the tendon, or
+//!    its slips) each resolved onto one chain ([`path_routing`], [`pulley_routing`]), then
+//!    [`attach`] and [`puppet_order`].
+//! 6. [`check_string_names`], [`build_link`] per link, [`group_chains`]: the chains that
+//!    split tendons and links couple, solved together.
+//! 7. [`build_pose`]: the named poses, checked against the finished hand.
 //!
 //! Every inconsistency is reported with its place: serde keeps no spans, so [`Places`] finds
 //! the nth occurrence of a name, counting the names in the order the steps meet them.
@@ -20,13 +23,14 @@ use glam::{DAffine3, DQuat, DVec3, EulerRot};
 
 use super::error::{FilePos, HandError, Locator};
 use super::file::{
-    AbductionLimitFile, ChainKind, CouplingFile, FingerFile, HandFile, JointFile, PathFile, PoseFile,
-    PulleysFile, RoutingFile, SegmentFile, TendonFile, TransformFile,
+    AbductionLimitFile, ChainKind, CouplingFile, FingerFile, HandFile, JointFile, LinkFile, PathFile,
+    PoseFile, PulleysFile, RoutingFile, SegmentFile, TendonFile, TransformFile,
 };
 use super::ranges::{self, PhysicalRange};
 use super::{
-    AbductionLimit, Chain, ChainModel, Coupling, Hand, Joint, JointInfo, NamedPose, PathPoint, Routing,
-    Segment, Spool, Tendon, MAX_JOINTS, MAX_POINTS, MAX_SEGMENTS, MAX_TENDONS,
+    AbductionLimit, Chain, ChainGroup, ChainModel, Coupling, Hand, Joint, JointInfo, Link, NamedPose,
+    PathPoint, Routing, Segment, Slip, Spool, Tendon, MAX_GROUP_CHAINS, MAX_GROUP_TENDONS, MAX_JOINTS,
+    MAX_POINTS, MAX_SEGMENTS, MAX_SLIPS, MAX_TENDONS,
 };
 use crate::ron_file::{self, Optionals};
 
@@ -43,8 +47,23 @@ pub(super) fn load(source: &str) -> Result<Hand, HandError> {
         let tendon = build_tendon(tf, &tendons, &bodies, wrist, &mut built, &mut places)?;
         tendons.push(tendon);
     }
+    check_string_names(&tendons, &places)?;
     let Chains { chains, joints, .. } = built;
-    let mut hand = Hand { name: file.name.clone(), chains, joints, tendons, poses: Vec::new(), wrist };
+    let mut hand = Hand {
+        name: file.name.clone(),
+        chains,
+        joints,
+        tendons,
+        poses: Vec::new(),
+        wrist,
+        links: Vec::new(),
+        groups: Vec::new(),
+    };
+    for lf in &file.links {
+        let link = build_link(lf, &hand, &mut places)?;
+        hand.links.push(link);
+    }
+    group_chains(&mut hand, &places)?;
     for pf in &file.poses {
         let pose = build_pose(pf, &hand, &mut places)?;
         hand.poses.push(pose);
@@ -185,6 +204,8 @@ fn build_chain(
         segment_names,
         first_joint,
         tendon_ids: Vec::new(),
+        tendon_slips: Vec::new(),
+        group: None,
         model,
     })
 }
@@ -369,7 +390,8 @@ impl Bodies {
 
 // ---- Step 5: tendons ----
 
-/// Tendon `tf` (named after the `earlier` ones), routed onto its chain in `built`.
+/// Tendon `tf` (named after the `earlier` ones), each of its strings routed onto its chain
+/// in `built`.
 fn build_tendon(
     tf: &TendonFile,
     earlier: &[Tendon],
@@ -383,18 +405,39 @@ fn build_tendon(
         return Err(HandError::DuplicateName { at, what: "tendon", name: tf.name.clone() });
     }
     check_tendon_numbers(tf, at)?;
-    let routed = match &tf.routing {
-        RoutingFile::Path(p) => path_routing(tf, p, at, bodies, wrist, &built.chains, places)?,
-        RoutingFile::Pulleys(p) => pulley_routing(tf, p, at, &built.chains, &built.joints, places)?,
-    };
-    if routed.crossed_local.is_empty() {
-        return Err(HandError::CrossesNoJoint { at, tendon: tf.name.clone() });
+    let strings = strings_of(tf, at, places)?;
+    let global = earlier.len();
+    let mut slips: Vec<Slip> = Vec::new();
+    for (slip_index, (sf, weight, sat)) in strings.iter().enumerate() {
+        let routed = match &sf.routing {
+            RoutingFile::Path(p) => path_routing(sf, p, *sat, bodies, wrist, &built.chains, places)?,
+            RoutingFile::Pulleys(p) => pulley_routing(sf, p, *sat, &built.chains, &built.joints, places)?,
+            RoutingFile::Slips(_) => return Err(invalid(*sat, &sf.name, "a slip cannot split again")),
+        };
+        if routed.crossed_local.is_empty() {
+            return Err(HandError::CrossesNoJoint { at: *sat, tendon: sf.name.clone() });
+        }
+        if slips.iter().any(|s| s.chain == routed.chain) {
+            let problem =
+                format!("two slips of `{}` on chain `{}`", tf.name, built.chains[routed.chain].name);
+            return Err(invalid(*sat, &sf.name, problem));
+        }
+        let chain = &mut built.chains[routed.chain];
+        let local = attach(sf, &routed, global, slip_index, chain, *sat)?;
+        let crossed: Vec<usize> = routed.crossed_local.iter().map(|&j| chain.first_joint + j).collect();
+        let puppet_order = puppet_order(sf, &crossed, &built.joints, places)?;
+        slips.push(Slip {
+            name: sf.name.clone(),
+            chain: routed.chain,
+            local,
+            weight: *weight,
+            crossed,
+            puppet_order,
+            point_bodies: routed.point_bodies,
+        });
     }
-    let chain = &mut built.chains[routed.chain];
-    let local = attach(tf, &routed, earlier.len(), chain, at)?;
-    let crossed: Vec<usize> = routed.crossed_local.iter().map(|&j| chain.first_joint + j).collect();
-    let puppet_order = puppet_order(tf, &crossed, &built.joints, places)?;
     let (min_length_mm, max_length_mm) = tf.length_limits_mm;
+    let first = &slips[0];
     Ok(Tendon {
         name: tf.name.clone(),
         spool: Spool {
@@ -406,12 +449,57 @@ fn build_tendon(
         max_length_mm,
         max_tension_n: tf.max_tension_n,
         stiffness_n_per_mm: tf.stiffness_n_per_mm,
-        chain: routed.chain,
-        local,
-        crossed,
-        puppet_order,
-        point_bodies: routed.point_bodies,
+        chain: first.chain,
+        local: first.local,
+        crossed: slips.iter().flat_map(|s| s.crossed.iter().copied()).collect(),
+        puppet_order: first.puppet_order.clone(),
+        point_bodies: first.point_bodies.clone(),
+        slips,
     })
+}
+
+/// A tendon's strings as tendons of their own (a slip's name, routing and puppet order in
+/// the tendon's numbers), with their normalised weights and where each is named: the tendon
+/// itself at weight 1, or its slips.
+fn strings_of(
+    tf: &TendonFile,
+    at: FilePos,
+    places: &mut Places,
+) -> Result<Vec<(TendonFile, f64, FilePos)>, HandError> {
+    let RoutingFile::Slips(slips) = &tf.routing else {
+        return Ok(vec![(tf.clone(), 1.0, at)]);
+    };
+    if slips.len() < 2 || slips.len() > MAX_SLIPS {
+        return Err(invalid(at, &tf.name, format!("a tendon that splits has 2 to {MAX_SLIPS} slips")));
+    }
+    if !tf.puppet_order.is_empty() {
+        return Err(invalid(at, &tf.name, "a tendon that splits gives each slip its own puppet_order"));
+    }
+    let given = slips.iter().filter(|s| s.weight.is_some()).count();
+    if given != 0 && given != slips.len() {
+        return Err(invalid(at, &tf.name, "give every slip a weight, or none (equal shares)"));
+    }
+    let mut out = Vec::new();
+    for sf in slips {
+        let sat = places.next("name", &sf.name);
+        if sf.name == tf.name || out.iter().any(|(o, _, _): &(TendonFile, f64, FilePos)| o.name == sf.name) {
+            return Err(HandError::DuplicateName { at: sat, what: "slip", name: sf.name.clone() });
+        }
+        let weight = sf.weight.unwrap_or(1.0);
+        in_range(ranges::SLIP_WEIGHT, sat, &sf.name, "weight", weight)?;
+        let string = TendonFile {
+            name: sf.name.clone(),
+            routing: sf.routing.clone(),
+            puppet_order: sf.puppet_order.clone(),
+            ..tf.clone()
+        };
+        out.push((string, weight, sat));
+    }
+    let total: f64 = out.iter().map(|s| s.1).sum();
+    for s in &mut out {
+        s.1 /= total;
+    }
+    Ok(out)
 }
 
 /// The tendon's length limits, tension limit, stiffness and spool.
@@ -654,11 +742,13 @@ fn pulley_routing(
     })
 }
 
-/// Adds the routing to its chain as tendon `global` of the hand; its index in the chain.
+/// Adds the routing to its chain as slip `slip` of tendon `global` of the hand; its index
+/// in the chain.
 fn attach(
     tf: &TendonFile,
     routed: &Routed,
     global: usize,
+    slip: usize,
     chain: &mut Chain,
     at: FilePos,
 ) -> Result<usize, HandError> {
@@ -672,6 +762,7 @@ fn attach(
     m.tendon_stiffness_n_per_mm[local] = tf.stiffness_n_per_mm;
     m.tendon_count += 1;
     chain.tendon_ids.push(global);
+    chain.tendon_slips.push(slip);
     Ok(local)
 }
 
@@ -704,7 +795,120 @@ fn puppet_order(
         .collect()
 }
 
-// ---- Step 6: poses ----
+// ---- Step 6: links and coupled groups ----
+
+/// Every string's name (a slip's, or a tendon's that does not split) names one string: a
+/// slip may not take a tendon's name, nor another slip's.
+fn check_string_names(tendons: &[Tendon], places: &Places) -> Result<(), HandError> {
+    let mut seen: Vec<&str> = Vec::new();
+    for t in tendons {
+        let names = t.slips.iter().map(|s| s.name.as_str());
+        let names: Vec<&str> = if t.splits() {
+            std::iter::once(t.name.as_str()).chain(names).collect()
+        } else {
+            names.collect()
+        };
+        for name in names {
+            if seen.contains(&name) {
+                let at = places.locator.find("name", name, 1);
+                return Err(HandError::DuplicateName { at, what: "tendon or slip", name: name.to_string() });
+            }
+            seen.push(name);
+        }
+    }
+    Ok(())
+}
+
+/// A link between two distinct strings, by name (a tendon that splits is named by a slip).
+fn build_link(lf: &LinkFile, hand: &Hand, places: &mut Places) -> Result<Link, HandError> {
+    let (a_name, b_name) = (&lf.between.0, &lf.between.1);
+    let at = places.next("", a_name);
+    let find = |name: &String, at: FilePos| {
+        hand.string_named(name).ok_or_else(|| {
+            let known: Vec<&str> =
+                hand.tendons.iter().flat_map(|t| t.slips.iter().map(|s| s.name.as_str())).collect();
+            invalid(at, name, format!("a link names no such string (strings: {})", known.join(", ")))
+        })
+    };
+    let a = find(a_name, at)?;
+    let b_at = places.next("", b_name);
+    let b = find(b_name, b_at)?;
+    if a == b {
+        return Err(invalid(at, a_name, "a link joins two different strings"));
+    }
+    let name = format!("{a_name}-{b_name}");
+    in_range(ranges::LINK_STIFFNESS_N_PER_MM, at, &name, "stiffness_n_per_mm", lf.stiffness_n_per_mm)?;
+    in_range(ranges::LINK_SLACK_MM, at, &name, "slack_mm", lf.slack_mm)?;
+    Ok(Link { a, b, stiffness_n_per_mm: lf.stiffness_n_per_mm, slack_mm: lf.slack_mm })
+}
+
+/// The chains joined by tendons that split or by links, as groups one solve takes
+/// together; within the solver's sizes.
+fn group_chains(hand: &mut Hand, places: &Places) -> Result<(), HandError> {
+    let n = hand.chains.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &mut [usize], mut c: usize) -> usize {
+        while parent[c] != c {
+            parent[c] = parent[parent[c]];
+            c = parent[c];
+        }
+        c
+    }
+    let mut coupled = vec![false; n];
+    let mut joins: Vec<(usize, usize)> = Vec::new();
+    for t in hand.tendons.iter().filter(|t| t.splits()) {
+        for s in &t.slips {
+            joins.push((t.slips[0].chain, s.chain));
+        }
+    }
+    for l in &hand.links {
+        joins.push((hand.slip(l.a).chain, hand.slip(l.b).chain));
+    }
+    for &(a, b) in &joins {
+        coupled[a] = true;
+        coupled[b] = true;
+        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+        parent[ra] = rb;
+    }
+    let mut groups: Vec<ChainGroup> = Vec::new();
+    let mut group_of_root: HashMap<usize, usize> = HashMap::new();
+    for c in (0..n).filter(|&c| coupled[c]) {
+        let r = root(&mut parent, c);
+        let g = *group_of_root.entry(r).or_insert_with(|| {
+            groups.push(ChainGroup::default());
+            groups.len() - 1
+        });
+        groups[g].chains.push(c);
+        hand.chains[c].group = Some(g);
+    }
+    for g in &mut groups {
+        g.tendons = (0..hand.tendons.len())
+            .filter(|&t| g.chains.iter().any(|&c| hand.tendons[t].acts_on(c)))
+            .collect();
+        g.links =
+            (0..hand.links.len()).filter(|&l| g.chains.contains(&hand.slip(hand.links[l].a).chain)).collect();
+        if g.chains.len() > MAX_GROUP_CHAINS
+            || g.tendons.len() > MAX_GROUP_TENDONS
+            || g.links.len() > MAX_TENDONS
+        {
+            let names: Vec<&str> = g.chains.iter().map(|&c| hand.chains[c].name.as_str()).collect();
+            let at = places.first("name", &hand.chains[g.chains[0]].name);
+            let problem = format!(
+                "the chains {} are coupled by split tendons or links into one solve of {} chains, {} tendons \
+                 and {} links; at most {MAX_GROUP_CHAINS}, {MAX_GROUP_TENDONS} and {MAX_TENDONS}",
+                names.join(", "),
+                g.chains.len(),
+                g.tendons.len(),
+                g.links.len()
+            );
+            return Err(invalid(at, &hand.chains[g.chains[0]].name, problem));
+        }
+    }
+    hand.groups = groups;
+    Ok(())
+}
+
+// ---- Step 7: poses ----
 
 /// A named pose, checked against the hand's joints, limits and constraints.
 fn build_pose(pf: &PoseFile, hand: &Hand, places: &mut Places) -> Result<NamedPose, HandError> {

@@ -50,6 +50,12 @@ pub const MAX_SEGMENTS: usize = 5;
 pub const MAX_TENDONS: usize = 8;
 /// Most points on one tendon path.
 pub const MAX_POINTS: usize = 10;
+/// Most slips of one tendon that splits.
+pub const MAX_SLIPS: usize = 5;
+/// Most chains in one coupled group (see [`ChainGroup`]).
+pub const MAX_GROUP_CHAINS: usize = 5;
+/// Most tendons acting on one coupled group.
+pub const MAX_GROUP_TENDONS: usize = 32;
 
 /// One revolute joint of a chain, in radians and N·mm/rad.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -172,8 +178,15 @@ pub struct Chain {
     pub segment_names: Vec<String>,
     /// Global index of the chain's first joint; its joints are contiguous.
     pub first_joint: usize,
-    /// Global indices of the tendons acting on the chain, by local index.
+    /// Global indices of the tendons acting on the chain, by local index (a tendon that
+    /// splits appears in the chain of each of its slips).
     pub tendon_ids: Vec<usize>,
+    /// Which of its tendon's slips each local string is, by local index (0 for a tendon
+    /// that does not split).
+    pub tendon_slips: Vec<usize>,
+    /// The coupled group ([`Hand::groups`]) the chain is in, if a split tendon or a link
+    /// joins it to another string: its solves run over the whole group.
+    pub group: Option<usize>,
     /// The chain's numbers, for the solver.
     pub model: ChainModel,
 }
@@ -200,6 +213,75 @@ pub struct Spool {
     pub winding: Winding,
 }
 
+/// One string of a tendon, routed on one chain: the tendon's only one, or one of the slips
+/// a tendon that splits sends to several fingers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Slip {
+    /// The slip's name (the tendon's own for a tendon that does not split).
+    pub name: String,
+    /// Index of the chain it acts on in [`Hand::chains`].
+    pub chain: usize,
+    /// Index among its chain's tendons (its routing is `chains[chain].model.tendons[local]`).
+    pub local: usize,
+    /// Its share of the whiffletree (the slips' weights sum to 1): the spool's string is
+    /// `sum_s weight_s * path_s`, and slip `s` carries `weight_s` times the spool's tension.
+    pub weight: f64,
+    /// Global joints it crosses, proximal first.
+    pub crossed: Vec<usize>,
+    /// Global joints in the order the puppet solve flexes them.
+    pub puppet_order: Vec<usize>,
+    /// Body name of each path point as written in the file (empty for pulleys).
+    pub point_bodies: Vec<String>,
+}
+
+/// A string of the hand: tendon `tendon`'s slip `slip` (slip 0 for a tendon that does not
+/// split).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StringRef {
+    /// Index in [`Hand::tendons`].
+    pub tendon: usize,
+    /// Index in that tendon's [`Tendon::slips`].
+    pub slip: usize,
+}
+
+/// An elastic link between the excursions of two strings from the hand's rest pose (the
+/// juncturae tendinum between the extensor slips): energy `k/2 * band(dl_a - dl_b)^2`,
+/// `dl` a string's path length minus its length at [`Hand::rest_pose`], and
+/// `band(d) = sign(d) * max(0, |d| - slack_mm)`. It pulls the string that lags along with
+/// the one that moves: flexing one finger lengthens its extensor slip, and the link lengthens
+/// the neighbour's, which flexes it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Link {
+    /// One string.
+    pub a: StringRef,
+    /// The other.
+    pub b: StringRef,
+    /// Its stiffness, in N/mm.
+    pub stiffness_n_per_mm: f64,
+    /// Excursion difference (mm) it takes up before it pulls.
+    pub slack_mm: f64,
+}
+
+impl Link {
+    /// The link's force (N) at an excursion difference `d_mm = dl_a - dl_b`: positive when
+    /// it pulls `b` along `a`'s excursion.
+    pub fn force_n(&self, d_mm: f64) -> f64 {
+        self.stiffness_n_per_mm * d_mm.signum() * (d_mm.abs() - self.slack_mm).max(0.0)
+    }
+}
+
+/// Chains that one solve must take together: joined by tendons that split over them or by
+/// links (a single chain with a link between its own strings is a group too).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChainGroup {
+    /// The chains, in hand order.
+    pub chains: Vec<usize>,
+    /// Every tendon acting on them, in hand order.
+    pub tendons: Vec<usize>,
+    /// The links between their strings (indices in [`Hand::links`]).
+    pub links: Vec<usize>,
+}
+
 /// One tendon: its spool, limits and where it runs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tendon {
@@ -215,20 +297,35 @@ pub struct Tendon {
     pub max_tension_n: f64,
     /// The tendon's elastic stiffness, in N/mm.
     pub stiffness_n_per_mm: f64,
-    /// Index of the chain it acts on in [`Hand::chains`].
+    /// Index of the chain it acts on in [`Hand::chains`] (its first slip's, for a tendon
+    /// that splits: see [`Tendon::slips`]).
     pub chain: usize,
-    /// Index among its chain's tendons.
+    /// Index among its chain's tendons (of its first slip).
     pub local: usize,
     /// Global joints the tendon crosses (path: between its first and last moving point;
-    /// pulleys: nonzero radius), proximal first.
+    /// pulleys: nonzero radius), proximal first; every slip's, for a tendon that splits.
     pub crossed: Vec<usize>,
-    /// Global joints in the order the puppet solve flexes them.
+    /// Global joints in the order the puppet solve flexes them (its first slip's).
     pub puppet_order: Vec<usize>,
-    /// Body name of each path point as written in the file (empty for pulleys).
+    /// Body name of each path point as written in the file (empty for pulleys; its first
+    /// slip's).
     pub point_bodies: Vec<String>,
+    /// Its strings: one for a tendon that does not split (named as the tendon, weight 1),
+    /// else one per slip, each on its own chain.
+    pub slips: Vec<Slip>,
 }
 
 impl Tendon {
+    /// Whether the tendon splits into slips to several chains.
+    pub fn splits(&self) -> bool {
+        self.slips.len() > 1
+    }
+
+    /// Whether one of its strings acts on `chain`.
+    pub fn acts_on(&self, chain: usize) -> bool {
+        self.slips.iter().any(|s| s.chain == chain)
+    }
+
     /// Whether `length_mm` is within the tendon's length limits (NaN is not).
     pub fn within_length_limits(&self, length_mm: f64) -> bool {
         length_mm >= self.min_length_mm && length_mm <= self.max_length_mm
@@ -259,6 +356,10 @@ pub struct Hand {
     pub poses: Vec<NamedPose>,
     /// Chain index of the wrist.
     pub wrist: Option<usize>,
+    /// The elastic links between strings, in file order.
+    pub links: Vec<Link>,
+    /// The coupled groups of chains (see [`ChainGroup`]); chains in none solve alone.
+    pub groups: Vec<ChainGroup>,
 }
 
 impl Hand {
@@ -293,6 +394,25 @@ impl Hand {
     /// Index of the tendon named `name`.
     pub fn tendon_index(&self, name: &str) -> Option<usize> {
         self.tendons.iter().position(|t| t.name == name)
+    }
+
+    /// The string named `name`: a slip, or a tendon that does not split.
+    pub fn string_named(&self, name: &str) -> Option<StringRef> {
+        self.tendons.iter().enumerate().find_map(|(tendon, t)| {
+            let slip = t.slips.iter().position(|s| s.name == name)?;
+            Some(StringRef { tendon, slip })
+        })
+    }
+
+    /// The slip behind a string.
+    pub fn slip(&self, s: StringRef) -> &Slip {
+        &self.tendons[s.tendon].slips[s.slip]
+    }
+
+    /// Whether two tendons act on a chain in common (a spool held or lost takes the pull off
+    /// every tendon of its chains).
+    pub fn share_a_chain(&self, a: usize, b: usize) -> bool {
+        self.tendons[a].slips.iter().any(|s| self.tendons[b].acts_on(s.chain))
     }
 
     /// Index of the chain named `name`.

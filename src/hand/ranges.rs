@@ -68,6 +68,12 @@ pub const TENSION_LIMIT_N: PhysicalRange = PhysicalRange { min: 1.0, max: 5000.0
 /// A tendon's stiffness (`stiffness_n_per_mm`): an elastic cord to a steel cable.
 pub const TENDON_STIFFNESS_N_PER_MM: PhysicalRange =
     PhysicalRange { min: 0.01, max: 100_000.0, unit: "N/mm" };
+/// A link's stiffness (zero: a link that pulls nothing, to compare a hand without it).
+pub const LINK_STIFFNESS_N_PER_MM: PhysicalRange = PhysicalRange { min: 0.0, max: 10_000.0, unit: "N/mm" };
+/// A link's slack band.
+pub const LINK_SLACK_MM: PhysicalRange = PhysicalRange { min: 0.0, max: 100.0, unit: "mm" };
+/// A slip's whiffletree weight, before the slips' weights are normalised.
+pub const SLIP_WEIGHT: PhysicalRange = PhysicalRange { min: 0.01, max: 100.0, unit: "" };
 /// A pulley routing's moment arm at a joint (`radii_mm`; signed, 0: the joint is not crossed).
 pub const MOMENT_ARM_MM: PhysicalRange = PhysicalRange { min: -50.0, max: 50.0, unit: "mm" };
 

@@ -4,9 +4,11 @@
 //!   distal up; for a right hand the thumb is on the right.
 //! - **side**: looking from the radial side (+x into the page), distal up, dorsal to the right.
 //!
-//! Bones are thick lines with a circle at each joint, path-routed tendons thin coloured lines
+//! Bones are thick lines with a circle at each joint, path-routed tendons (each slip of a
+//! tendon that splits, in its colour) thin coloured lines
 //! through their path points (a dashed stub shows the way to a far muscle), pulley-routed ones
-//! lines along the bones offset to the side their radii put them on. The [`Layout`] is fixed
+//! lines along the bones offset to the side their radii put them on; an elastic link between
+//! two strings is a dark dashed line between their nearest points. The [`Layout`] is fixed
 //! for a hand (it does not depend on the pose), so frames of an animation line up:
 //! [`draw_frame`] draws one pose into a `<g>`, [`document`] writes a whole drawing with labels,
 //! a legend and a scale bar, [`animated_document`] plays a sequence of poses in a loop.
@@ -121,7 +123,7 @@ impl Layout {
             let Ok(sc) = scene(hand, q) else { continue };
             let pts =
                 sc.bones.iter().flat_map(|b| b.1.iter().map(|p| p.0)).chain(
-                    sc.tendons.iter().flat_map(|t| t.0.iter().copied().chain(t.1.into_iter().flatten())),
+                    sc.tendons.iter().flat_map(|t| t.1.iter().copied().chain(t.2.into_iter().flatten())),
                 );
             for p in pts {
                 for (vi, view) in View::ALL.iter().enumerate() {
@@ -215,8 +217,11 @@ struct Scene {
     /// Per chain: the joint positions and the tip (segment starts then the last end), with
     /// each point's bone width and whether a joint sits there.
     bones: Vec<(String, BonePoints)>,
-    /// Per tendon: its polyline, and a stub towards a far muscle.
-    tendons: Vec<(Vec<DVec3>, Option<[DVec3; 2]>)>,
+    /// Per string (each tendon's slips in turn, one for a tendon that does not split): its
+    /// tendon, its polyline, and a stub towards a far muscle.
+    tendons: Vec<(usize, Vec<DVec3>, Option<[DVec3; 2]>)>,
+    /// Per link: the nearest points of its two strings.
+    links: Vec<[DVec3; 2]>,
 }
 
 fn scene(hand: &Hand, q: &[f64]) -> Result<Scene, RenderError> {
@@ -242,47 +247,64 @@ fn scene(hand: &Hand, q: &[f64]) -> Result<Scene, RenderError> {
         frames_by_chain.push(frames);
     }
     let mut tendons = Vec::new();
-    for (ti, t) in hand.tendons.iter().enumerate() {
-        let c = &hand.chains[t.chain];
-        let m = &c.model;
-        let to_world = world.parent(t.chain);
-        match m.tendons[t.local] {
-            Routing::Path { muscle_toward, .. } => {
-                let pts: Vec<DVec3> = solve::tendon_path_points(hand, ti, q)?
-                    .into_iter()
-                    .map(|p| to_world.transform_point3(p))
-                    .collect();
-                let stub = muscle_toward.and_then(|toward| {
-                    let dir = (to_world * m.parent_from_base).transform_vector3(toward).normalize();
-                    pts.first().map(|&p0| [p0, p0 + dir * 20.0])
-                });
-                tendons.push((pts, stub));
-            }
-            Routing::Pulleys { radius_mm, .. } => {
-                // The side of the bones the radii put the tendon on: a radius r about axis a
-                // sits at r (a x X) from the bone.
-                let mut offset = DVec3::ZERO;
-                let mut r_max: f64 = 0.0;
-                for j in 0..m.joint_count {
-                    offset += radius_mm[j] * m.joints[j].axis.cross(DVec3::X);
-                    r_max = r_max.max(radius_mm[j].abs());
+    let mut string_at = Vec::new();
+    for (ti, td) in hand.tendons.iter().enumerate() {
+        for (si, t) in td.slips.iter().enumerate() {
+            string_at.push((ti, si));
+            let c = &hand.chains[t.chain];
+            let m = &c.model;
+            let to_world = world.parent(t.chain);
+            match m.tendons[t.local] {
+                Routing::Path { muscle_toward, .. } => {
+                    let pts: Vec<DVec3> = solve::slip_path_points(hand, ti, si, q)?
+                        .into_iter()
+                        .map(|p| to_world.transform_point3(p))
+                        .collect();
+                    let stub = muscle_toward.and_then(|toward| {
+                        let dir = (to_world * m.parent_from_base).transform_vector3(toward).normalize();
+                        pts.first().map(|&p0| [p0, p0 + dir * 20.0])
+                    });
+                    tendons.push((ti, pts, stub));
                 }
-                let offset = offset.normalize_or_zero() * r_max;
-                let crossed: Vec<usize> = (0..m.joint_count).filter(|&j| radius_mm[j] != 0.0).collect();
-                let first_seg = crossed.iter().map(|&j| m.joints[j].segment).min().unwrap_or(0);
-                let last_seg = crossed.iter().map(|&j| m.joints[j].segment).max().unwrap_or(0);
-                let frames = &frames_by_chain[t.chain];
-                let mut pts = Vec::new();
-                for s in first_seg.saturating_sub(1)..=last_seg {
-                    let len = m.segments[s].length_mm;
-                    pts.push(frames[s].transform_point3(offset));
-                    pts.push(frames[s].transform_point3(DVec3::X * len + offset));
+                Routing::Pulleys { radius_mm, .. } => {
+                    // The side of the bones the radii put the tendon on: a radius r about axis a
+                    // sits at r (a x X) from the bone.
+                    let mut offset = DVec3::ZERO;
+                    let mut r_max: f64 = 0.0;
+                    for j in 0..m.joint_count {
+                        offset += radius_mm[j] * m.joints[j].axis.cross(DVec3::X);
+                        r_max = r_max.max(radius_mm[j].abs());
+                    }
+                    let offset = offset.normalize_or_zero() * r_max;
+                    let crossed: Vec<usize> = (0..m.joint_count).filter(|&j| radius_mm[j] != 0.0).collect();
+                    let first_seg = crossed.iter().map(|&j| m.joints[j].segment).min().unwrap_or(0);
+                    let last_seg = crossed.iter().map(|&j| m.joints[j].segment).max().unwrap_or(0);
+                    let frames = &frames_by_chain[t.chain];
+                    let mut pts = Vec::new();
+                    for s in first_seg.saturating_sub(1)..=last_seg {
+                        let len = m.segments[s].length_mm;
+                        pts.push(frames[s].transform_point3(offset));
+                        pts.push(frames[s].transform_point3(DVec3::X * len + offset));
+                    }
+                    tendons.push((ti, pts, None));
                 }
-                tendons.push((pts, None));
             }
         }
     }
-    Ok(Scene { bones, tendons })
+    let polyline = |s: crate::hand::StringRef| {
+        let k = string_at.iter().position(|&(t, si)| (t, si) == (s.tendon, s.slip)).unwrap_or(0);
+        &tendons[k].1
+    };
+    let links = hand
+        .links
+        .iter()
+        .filter_map(|l| {
+            let (a, b) = (polyline(l.a), polyline(l.b));
+            let pairs = a.iter().flat_map(|&p| b.iter().map(move |&r| [p, r]));
+            pairs.min_by(|x, y| x[0].distance(x[1]).total_cmp(&y[0].distance(y[1])))
+        })
+        .collect();
+    Ok(Scene { bones, tendons, links })
 }
 
 fn fmt_px(v: f64) -> String {
@@ -363,7 +385,8 @@ pub fn draw_frame(hand: &Hand, q: &[f64], layout: &Layout) -> Result<String, Ren
                 );
             }
         }
-        for (ti, (pts, stub)) in sc.tendons.iter().enumerate() {
+        for (ti, pts, stub) in &sc.tendons {
+            let ti = *ti;
             let color = tendon_color(ti);
             let name = escape(&hand.tendons[ti].name);
             let mut el = String::new();
@@ -383,6 +406,14 @@ pub fn draw_frame(hand: &Hand, q: &[f64], layout: &Layout) -> Result<String, Ren
             );
             let depth = pts.iter().map(|&p| view.depth(p)).sum::<f64>() / pts.len().max(1) as f64;
             items.push((depth, el));
+        }
+        for [a, b] in &sc.links {
+            let (pa, pb) = (to_px(*a), to_px(*b));
+            let el = format!(
+                "    <path class=\"link\" d=\"{}\" fill=\"none\" stroke=\"#555\" stroke-width=\"2.2\" stroke-dasharray=\"2 1.5\"/>\n",
+                path_d(&[pa, pb])
+            );
+            items.push((view.depth((*a + *b) * 0.5) - 1.0, el));
         }
         items.sort_by(|a, b| b.0.total_cmp(&a.0));
         for (_, el) in items {
@@ -596,7 +627,7 @@ mod tests {
                         .bones
                         .iter()
                         .flat_map(|b| b.1.iter().map(|p| p.0))
-                        .chain(sc.tendons.iter().flat_map(|t| t.0.clone()));
+                        .chain(sc.tendons.iter().flat_map(|t| t.1.clone()));
                     for p in pts {
                         let px = layout.px_of(vi, view.project(p));
                         let o = layout.panel_origin_px[vi];

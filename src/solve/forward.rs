@@ -225,19 +225,38 @@ pub fn forward(hand: &Hand, q: &[f64], out: &mut Forward) -> Result<(), SolveErr
     check_len("moment-arm rows", hand.tendon_count(), out.moment_arms.tendons)?;
     check_len("moment-arm columns", hand.joint_count(), out.moment_arms.joints)?;
     let nj = out.moment_arms.joints;
+    zero_split(hand, &mut out.lengths_mm);
     for chain in &hand.chains {
         let m = &chain.model;
         let first = chain.first_joint;
         let qc = &q[first..first + m.joint_count];
         let mut k = None;
-        for (local, &t) in chain.tendon_ids.iter().enumerate() {
+        for (local, (&t, &slip)) in chain.tendon_ids.iter().zip(&chain.tendon_slips).enumerate() {
             let (length, arms) = length_and_arms_lazy(m, &mut k, qc, local);
-            out.lengths_mm[t] = length;
+            let td = &hand.tendons[t];
+            // A tendon that splits: the weighted mean of its slips' paths and arms.
+            let w = td.slips[slip].weight;
+            if td.splits() {
+                out.lengths_mm[t] += w * length;
+            } else {
+                out.lengths_mm[t] = length;
+            }
             let row = t * nj + first;
-            out.moment_arms.data[row..row + m.joint_count].copy_from_slice(&arms[..m.joint_count]);
+            for j in 0..m.joint_count {
+                out.moment_arms.data[row + j] = w * arms[j];
+            }
         }
     }
     Ok(())
+}
+
+/// Zeroes the lengths of the tendons that split, which their slips then add up.
+fn zero_split(hand: &Hand, lengths_mm: &mut [f64]) {
+    for (t, td) in hand.tendons.iter().enumerate() {
+        if td.splits() {
+            lengths_mm[t] = 0.0;
+        }
+    }
 }
 
 /// [`tendon_length_and_arms`], computing the chain's frames only when a path needs them
@@ -266,14 +285,35 @@ fn length_and_arms_lazy(
 pub fn tendon_lengths(hand: &Hand, q: &[f64], lengths_mm: &mut [f64]) -> Result<(), SolveError> {
     check_len("joint angles", hand.joint_count(), q.len())?;
     check_len("tendon lengths", hand.tendon_count(), lengths_mm.len())?;
+    zero_split(hand, lengths_mm);
     for chain in &hand.chains {
         let m = &chain.model;
         let f = ChainForward::new(m, &q[chain.first_joint..chain.first_joint + m.joint_count]);
-        for (local, &t) in chain.tendon_ids.iter().enumerate() {
-            lengths_mm[t] = f.length_mm[local];
+        for (local, (&t, &slip)) in chain.tendon_ids.iter().zip(&chain.tendon_slips).enumerate() {
+            let td = &hand.tendons[t];
+            if td.splits() {
+                lengths_mm[t] += td.slips[slip].weight * f.length_mm[local];
+            } else {
+                lengths_mm[t] = f.length_mm[local];
+            }
         }
     }
     Ok(())
+}
+
+/// Every string's path length (mm) at `q`: by tendon, then slip (one for a tendon that does
+/// not split), as [`crate::hand::Tendon::slips`] lists them.
+pub fn string_lengths(hand: &Hand, q: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
+    check_len("joint angles", hand.joint_count(), q.len())?;
+    let mut out: Vec<Vec<f64>> = hand.tendons.iter().map(|t| vec![0.0; t.slips.len()]).collect();
+    for chain in &hand.chains {
+        let m = &chain.model;
+        let f = ChainForward::new(m, &q[chain.first_joint..chain.first_joint + m.joint_count]);
+        for (local, (&t, &slip)) in chain.tendon_ids.iter().zip(&chain.tendon_slips).enumerate() {
+            out[t][slip] = f.length_mm[local];
+        }
+    }
+    Ok(out)
 }
 
 /// A chain's fingertip (end of its last segment) in the hand frame (the forearm frame for the
@@ -296,13 +336,25 @@ pub fn segment_frames(hand: &Hand, chain: usize, q: &[f64]) -> Result<Vec<DAffin
     Ok((0..c.model.segment_count).map(|s| c.model.parent_from_base * k.base_from_segment(s)).collect())
 }
 
-/// Every point of every tendon path in the hand frame (forearm frame for wrist tendons);
-/// empty for pulley-routed tendons.
+/// Every point of a tendon's path in the hand frame (forearm frame for wrist tendons);
+/// empty for pulley-routed tendons. For a tendon that splits, its first slip's
+/// ([`slip_path_points`] gives each).
 pub fn tendon_path_points(hand: &Hand, tendon: usize, q: &[f64]) -> Result<Vec<DVec3>, SolveError> {
+    slip_path_points(hand, tendon, 0, q)
+}
+
+/// Every point of slip `slip` of a tendon's path, as [`tendon_path_points`].
+pub fn slip_path_points(
+    hand: &Hand,
+    tendon: usize,
+    slip: usize,
+    q: &[f64],
+) -> Result<Vec<DVec3>, SolveError> {
     check_len("joint angles", hand.joint_count(), q.len())?;
     let t = hand
         .tendons
         .get(tendon)
+        .and_then(|t| t.slips.get(slip))
         .ok_or(SolveError::NoSuchTendon { index: tendon, count: hand.tendon_count() })?;
     let c = &hand.chains[t.chain];
     let k = ChainKinematics::new(&c.model, &q[hand.chain_joints(t.chain)]);

@@ -14,13 +14,15 @@
 //! - [`mod@reach`]: fingertip IK, a target position (optionally the distal direction) -> joint
 //!   angles within limits and constraints -> tendon lengths.
 //!
-//! Chains (fingers, thumb, wrist) share no tendon, so every solve runs chain by chain on
-//! fixed-size arrays; the hot paths do not allocate.
+//! Chains (fingers, thumb, wrist) solve one by one on fixed-size arrays, except those a
+//! tendon that splits into slips or an elastic link couples: those solve as one group
+//! (module `group`, where the model of slips and links is written); the hot paths do not allocate.
 
 // Parallel fixed-size arrays are indexed together; index loops read clearer than zips.
 #![allow(clippy::needless_range_loop)]
 
 pub mod forward;
+mod group;
 pub mod hold;
 mod linalg;
 pub mod pull;
@@ -29,7 +31,8 @@ pub mod reach;
 pub mod simultaneous;
 
 pub use forward::{
-    fingertip, forward, segment_frames, tendon_lengths, tendon_path_points, Forward, MomentArms,
+    fingertip, forward, segment_frames, slip_path_points, string_lengths, tendon_lengths, tendon_path_points,
+    Forward, MomentArms,
 };
 pub use hold::{
     chain_held_ranges, hand_within, held_ranges, lost_tendons, nearest_held_pose, HeldPose, HeldRange,

@@ -23,9 +23,9 @@ pub fn pose_for_lengths(hand: &Hand, commanded: &[Option<f64>]) -> Result<Vec<f6
     }
     let mut l = vec![0.0; hand.tendon_count()];
     tendon_lengths(hand, &hand.rest_pose(), &mut l)?;
-    for (i, t) in hand.tendons.iter().enumerate() {
+    for i in 0..hand.tendon_count() {
         let chain_commanded =
-            commanded.iter().zip(&hand.tendons).any(|(mm, other)| mm.is_some() && other.chain == t.chain);
+            commanded.iter().enumerate().any(|(k, mm)| mm.is_some() && hand.share_a_chain(i, k));
         if chain_commanded {
             l[i] += GIVING_SLACK_MM;
         }

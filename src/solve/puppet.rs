@@ -8,10 +8,14 @@
 //! whose muscle is far along the metacarpal it is the deep-flexor construction (both
 //! reproduced in the tests).
 //!
+//! A tendon that splits into slips pulls them all through its whiffletree: each slip's
+//! path shortens by the same amount, its own joints in its order, until a slip's finger is
+//! at its limits; the others go on (`puppet_split`).
+//!
 //! A coupled follower is not moved on its own: it follows its leader's stage. Moving a flexion
 //! joint shrinks the abduction range; the abduction is clamped into it after the stage.
 
-use crate::hand::{Hand, MAX_JOINTS};
+use crate::hand::{Hand, Slip, MAX_JOINTS};
 
 use super::forward::{check_len, tendon_length_and_arms, ChainKinematics};
 use super::linalg::Free;
@@ -49,6 +53,86 @@ pub fn puppet(
         .ok_or(SolveError::NoSuchTendon { index: tendon, count: hand.tendon_count() })?;
     hand.check_pose(start)?;
     out.copy_from_slice(start);
+    if td.splits() {
+        return puppet_split(hand, tendon, length_mm, start, out);
+    }
+    Ok(puppet_slip(hand, &td.slips[0], length_mm, start, out))
+}
+
+/// A tendon that splits, pulled to `length_mm` from `start` (checked) into `out` (a copy of
+/// `start`): the whiffletree shares the pull, so every slip's path shortens by the same
+/// `delta` (each slip a puppet solve of its own) until a slip's joints are all at their
+/// limits; its path stops there and the others go on. `delta` is the one at which the
+/// weighted mean of the slips' paths is the length (bisection; the mean falls with `delta`).
+fn puppet_split(
+    hand: &Hand,
+    tendon: usize,
+    length_mm: f64,
+    start: &[f64],
+    out: &mut [f64],
+) -> Result<PuppetResult, SolveError> {
+    let td = &hand.tendons[tendon];
+    let mut lengths = vec![0.0; hand.tendon_count()];
+    super::tendon_lengths(hand, start, &mut lengths)?;
+    let strings = super::string_lengths(hand, start)?;
+    let start_mm = &strings[tendon];
+    let mut result = PuppetResult {
+        moving_joint: None,
+        at_limit: Vec::new(),
+        slack: false,
+        fully_flexed: false,
+        path_length_mm: lengths[tendon],
+    };
+    if result.path_length_mm <= length_mm {
+        result.slack = true;
+        return Ok(result);
+    }
+    // Each slip pulled `delta` shorter than at the start; the pose and the mean path.
+    let pull = |delta: f64, out: &mut [f64]| {
+        let mut mean_mm = 0.0;
+        let mut stages = Vec::new();
+        for (s, slip) in td.slips.iter().enumerate() {
+            let r = puppet_slip(hand, slip, start_mm[s] - delta, start, out);
+            mean_mm += slip.weight * r.path_length_mm;
+            stages.push(r);
+        }
+        (mean_mm, stages)
+    };
+    let mut work = start.to_vec();
+    let mut hi = start_mm.iter().fold(0.0f64, |a, &b| a.max(b));
+    let (mean_hi, _) = pull(hi, &mut work);
+    if mean_hi > length_mm {
+        work.copy_from_slice(start);
+        let (mean_mm, stages) = pull(hi, out);
+        result.at_limit = stages.iter().flat_map(|r| r.at_limit.iter().copied()).collect();
+        result.fully_flexed = true;
+        result.path_length_mm = mean_mm;
+        return Ok(result);
+    }
+    let mut lo = 0.0;
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        work.copy_from_slice(start);
+        let (mean_mm, _) = pull(mid, &mut work);
+        if mean_mm > length_mm {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo < 1e-12 {
+            break;
+        }
+    }
+    let (mean_mm, stages) = pull(hi, out);
+    result.moving_joint = stages.iter().find_map(|r| r.moving_joint);
+    result.at_limit = stages.iter().flat_map(|r| r.at_limit.iter().copied()).collect();
+    result.path_length_mm = mean_mm;
+    Ok(result)
+}
+
+/// One string (a tendon's slip) pulled to `length_mm` from `start` (checked); its chain's
+/// joints into `out`, the rest of `out` untouched.
+fn puppet_slip(hand: &Hand, td: &Slip, length_mm: f64, start: &[f64], out: &mut [f64]) -> PuppetResult {
     let chain = &hand.chains[td.chain];
     let m = &chain.model;
     let first = chain.first_joint;
@@ -68,7 +152,8 @@ pub fn puppet(
     };
     if result.path_length_mm <= length_mm {
         result.slack = true;
-        return Ok(result);
+        out[first..first + m.joint_count].copy_from_slice(&q[..m.joint_count]);
+        return result;
     }
     for &g in &td.puppet_order {
         let j = g - first;
@@ -134,5 +219,5 @@ pub fn puppet(
     result.path_length_mm = length_at(&q).0;
     result.fully_flexed = result.moving_joint.is_none() && result.path_length_mm > length_mm;
     out[first..first + m.joint_count].copy_from_slice(&q[..m.joint_count]);
-    Ok(result)
+    result
 }

@@ -27,9 +27,10 @@
 //! mode the tendons whose tension would exceed their maximum. The closest pose is in the
 //! output either way.
 
-use crate::hand::{Chain, ChainModel, Hand, Routing, MAX_JOINTS, MAX_TENDONS};
+use crate::hand::{Chain, ChainModel, Hand, Routing, MAX_GROUP_TENDONS, MAX_JOINTS, MAX_TENDONS};
 
 use super::forward::{check_len, ChainForward};
+use super::group::{self, Layout, Terms};
 use super::linalg::{cholesky_solve, minimize, Free, Mat, Outcome, Problem, Residuals, Stop};
 use super::SolveError;
 
@@ -320,6 +321,52 @@ pub fn solve_lengths(
         }
         outcome
     });
+    let mut all_converged = all_converged;
+    for gi in 0..hand.groups.len() {
+        let layout = Layout::new(hand, gi);
+        let mut terms = Terms {
+            physics: options.mode == SimultaneousMode::Spring,
+            length_mm: [0.0; MAX_GROUP_TENDONS],
+            stiffness_n_per_mm: [1.0; MAX_GROUP_TENDONS],
+        };
+        for (gt, &t) in layout.tendons.iter().enumerate() {
+            terms.length_mm[gt] = lengths_mm[t];
+            if terms.physics {
+                terms.stiffness_n_per_mm[gt] = layout.stiffness_n_per_mm[gt];
+            }
+        }
+        let mut gq = layout.gather(&out.joints_rad);
+        let group_stop = match options.mode {
+            SimultaneousMode::Spring => stop,
+            SimultaneousMode::Exact => {
+                Stop { cost: 0.5 * (0.01 * options.length_tolerance_mm).powi(2), ..stop }
+            }
+        };
+        let outcome = group::minimize(&layout, &terms, &mut gq, group_stop);
+        all_converged &= outcome.converged;
+        out.iterations = out.iterations.max(outcome.iterations);
+        layout.scatter(&gq, &mut out.joints_rad);
+        let f = layout.forward(&gq);
+        let exact_tensions = match options.mode {
+            SimultaneousMode::Spring => None,
+            SimultaneousMode::Exact => {
+                let p = Pretension::taut(options.pretension_n);
+                group::balance(&layout, &gq, p.target_n, p.floor_n).ok()
+            }
+        };
+        for (gt, &t) in layout.tendons.iter().enumerate() {
+            out.path_lengths_mm[t] = f.length_mm[gt];
+            out.residual_mm[t] = f.length_mm[gt] - lengths_mm[t];
+            out.tensions_n[t] = match options.mode {
+                SimultaneousMode::Spring => layout.stiffness_n_per_mm[gt] * out.residual_mm[t].max(0.0),
+                SimultaneousMode::Exact => exact_tensions.map_or(0.0, |x| x[gt]),
+            };
+            out.taut[t] = match options.mode {
+                SimultaneousMode::Spring => out.tensions_n[t] > 0.0,
+                SimultaneousMode::Exact => true,
+            };
+        }
+    }
     let over = over_constraints(hand, options, out);
     if !over.is_empty() {
         return Err(SolveError::Unsatisfiable { closest_pose_rad: out.joints_rad.clone(), tendons: over });
@@ -373,6 +420,34 @@ pub fn solve_tensions(
         }
         outcome
     });
+    let mut all_converged = all_converged;
+    for gi in 0..hand.groups.len() {
+        let layout = Layout::new(hand, gi);
+        let mut gq = layout.gather(&out.joints_rad);
+        layout.clamp_pose(&mut gq);
+        let start = layout.forward(&gq);
+        // A constant tension as a soft spring, as for one chain.
+        let mut terms = Terms {
+            physics: true,
+            length_mm: [0.0; MAX_GROUP_TENDONS],
+            stiffness_n_per_mm: [0.0; MAX_GROUP_TENDONS],
+        };
+        for (gt, &t) in layout.tendons.iter().enumerate() {
+            terms.length_mm[gt] = start.length_mm[gt] - SOFT_STRETCH_MM;
+            terms.stiffness_n_per_mm[gt] = tensions_n[t] / SOFT_STRETCH_MM;
+        }
+        let outcome = group::minimize(&layout, &terms, &mut gq, stop);
+        all_converged &= outcome.converged;
+        out.iterations = out.iterations.max(outcome.iterations);
+        layout.scatter(&gq, &mut out.joints_rad);
+        let f = layout.forward(&gq);
+        for (gt, &t) in layout.tendons.iter().enumerate() {
+            out.path_lengths_mm[t] = f.length_mm[gt];
+            out.residual_mm[t] = 0.0;
+            out.tensions_n[t] = tensions_n[t];
+            out.taut[t] = tensions_n[t] > 0.0;
+        }
+    }
     if !all_converged {
         return Err(SolveError::NoConvergence {
             what: "solve under constant tensions",
@@ -403,7 +478,7 @@ pub(crate) fn chain_under_tensions(
     minimize(m, &SpringProblem { m, free, lengths_mm, stiffness_n_per_mm }, q, stop)
 }
 
-/// Solves each chain of `hand` from its warm start in `out.joints_rad`: `solve_chain` gets
+/// Solves each chain of `hand` in no coupled group from its warm start in `out.joints_rad`: `solve_chain` gets
 /// the chain's index, the chain and its joints (to solve in place) and fills its tendons'
 /// results in `out`; the joints go back into `out`. Whether every chain converged.
 fn per_chain(
@@ -414,6 +489,9 @@ fn per_chain(
     let mut all_converged = true;
     out.iterations = 0;
     for (ci, chain) in hand.chains.iter().enumerate() {
+        if chain.group.is_some() {
+            continue; // solved with its group
+        }
         let n = chain.model.joint_count;
         let range = chain.first_joint..chain.first_joint + n;
         let mut q = [0.0; MAX_JOINTS];
@@ -584,7 +662,7 @@ pub fn lengths_for_pose_with(
 ) -> Result<(), SolveError> {
     hand.check_pose(q)?;
     check_len("tendon lengths", hand.tendon_count(), out.lengths_mm.len())?;
-    for chain in &hand.chains {
+    for chain in hand.chains.iter().filter(|c| c.group.is_none()) {
         let m = &chain.model;
         let mut qc = [0.0; MAX_JOINTS];
         qc[..m.joint_count].copy_from_slice(&q[chain.first_joint..chain.first_joint + m.joint_count]);
@@ -597,31 +675,63 @@ pub fn lengths_for_pose_with(
             }
         })?;
         for (local, &t) in chain.tendon_ids.iter().enumerate() {
-            let td = &hand.tendons[t];
-            let length = if tensions[local] > 0.0 {
-                f.length_mm[local] - tensions[local] / m.tendon_stiffness_n_per_mm[local]
-            } else {
-                f.length_mm[local] + plan.slack_mm
-            };
-            if tensions[local] > td.max_tension_n {
-                return Err(SolveError::TensionAboveLimit {
-                    tendon: td.name.clone(),
-                    tension_n: tensions[local],
-                    max_n: td.max_tension_n,
-                });
-            }
-            if length < td.min_length_mm || length > td.max_length_mm {
-                return Err(SolveError::LengthOutOfLimits {
-                    tendon: td.name.clone(),
-                    length_mm: length,
-                    min_mm: td.min_length_mm,
-                    max_mm: td.max_length_mm,
-                });
-            }
-            out.lengths_mm[t] = length;
-            out.tensions_n[t] = tensions[local];
-            out.path_lengths_mm[t] = f.length_mm[local];
+            let k = m.tendon_stiffness_n_per_mm[local];
+            pretensioned_length(hand, t, f.length_mm[local], tensions[local], k, plan, out)?;
         }
     }
+    for gi in 0..hand.groups.len() {
+        let layout = Layout::new(hand, gi);
+        let gq = layout.gather(q);
+        let f = layout.forward(&gq);
+        let tensions =
+            group::balance(&layout, &gq, plan.target_n, plan.floor_n).map_err(|(worst, tension_n)| {
+                let names: Vec<&str> = layout.chains.iter().map(|&c| hand.chains[c].name.as_str()).collect();
+                SolveError::TensionInfeasible {
+                    chain: names.join("+"),
+                    tendon: hand.tendons[layout.tendons[worst]].name.clone(),
+                    tension_n,
+                }
+            })?;
+        for (gt, &t) in layout.tendons.iter().enumerate() {
+            let k = layout.stiffness_n_per_mm[gt];
+            pretensioned_length(hand, t, f.length_mm[gt], tensions[gt], k, plan, out)?;
+        }
+    }
+    Ok(())
+}
+
+/// Tendon `t`'s commanded length for a path of `path_mm` at `tension_n` (its stretch at
+/// `stiffness_n_per_mm` taken off, or the plan's slack added when it pulls nothing),
+/// checked against its limits, into `out`.
+fn pretensioned_length(
+    hand: &Hand,
+    t: usize,
+    path_mm: f64,
+    tension_n: f64,
+    stiffness_n_per_mm: f64,
+    plan: &Pretension,
+    out: &mut PretensionedLengths,
+) -> Result<(), SolveError> {
+    let td = &hand.tendons[t];
+    let length =
+        if tension_n > 0.0 { path_mm - tension_n / stiffness_n_per_mm } else { path_mm + plan.slack_mm };
+    if tension_n > td.max_tension_n {
+        return Err(SolveError::TensionAboveLimit {
+            tendon: td.name.clone(),
+            tension_n,
+            max_n: td.max_tension_n,
+        });
+    }
+    if length < td.min_length_mm || length > td.max_length_mm {
+        return Err(SolveError::LengthOutOfLimits {
+            tendon: td.name.clone(),
+            length_mm: length,
+            min_mm: td.min_length_mm,
+            max_mm: td.max_length_mm,
+        });
+    }
+    out.lengths_mm[t] = length;
+    out.tensions_n[t] = tension_n;
+    out.path_lengths_mm[t] = path_mm;
     Ok(())
 }

@@ -12,6 +12,7 @@ mod support {
 }
 
 mod config_fuzz;
+mod finger_dependence;
 mod hand_forward;
 mod mjcf_mujoco;
 mod puppet_paper;

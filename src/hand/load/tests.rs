@@ -312,9 +312,9 @@ fn attach_refuses_a_tendon_past_the_chains_limit() {
     };
     let at = FilePos { line: 1, column: 8 };
     for k in 0..MAX_TENDONS {
-        assert_eq!(attach(&tf, &routed, 10 + k, &mut chain, at).unwrap(), k);
+        assert_eq!(attach(&tf, &routed, 10 + k, 0, &mut chain, at).unwrap(), k);
     }
-    let err = attach(&tf, &routed, 99, &mut chain, at).unwrap_err();
+    let err = attach(&tf, &routed, 99, 0, &mut chain, at).unwrap_err();
     assert_eq!(problem(&err), "chain `ring` already has 8 tendons");
     assert_eq!(chain.tendon_ids, (10..18).collect::<Vec<_>>());
 }

@@ -1,0 +1,164 @@
+//! Finger dependence: a tendon that splits into slips to several fingers (one spool, a
+//! whiffletree) and elastic links between strings. The coupled robot hand
+//! (`hands/robot-hand-coupled.ron`: ring and little flexors on servo 9) and the human hand
+//! (`hands/human.ron`: the common FDP belly of middle, ring and little, the EDC's four slips
+//! and the juncturae between them).
+
+use crate::support::hands::load;
+
+use tendon::hand::Hand;
+use tendon::solve::{
+    self, lengths_for_pose, puppet, solve_lengths, Equilibrium, PretensionedLengths, SimultaneousMode,
+    SimultaneousOptions,
+};
+
+fn joint(hand: &Hand, name: &str) -> usize {
+    hand.joint_index(name).unwrap_or_else(|| panic!("no joint {name}"))
+}
+
+fn tendon(hand: &Hand, name: &str) -> usize {
+    hand.tendon_index(name).unwrap_or_else(|| panic!("no tendon {name}"))
+}
+
+/// The sum of a finger's flexion angles (MCP, PIP, DIP), degrees.
+fn flexion_deg(hand: &Hand, q: &[f64], finger: &str) -> f64 {
+    ["mcp_flex", "pip", "dip"].iter().map(|j| q[joint(hand, &format!("{finger}.{j}"))].to_degrees()).sum()
+}
+
+#[test]
+fn a_split_tendon_is_the_mean_of_its_slips_with_half_the_arms_in_each_finger() {
+    let hand = load("robot-hand-coupled.ron");
+    let t = tendon(&hand, "flex_ring_little");
+    assert!(hand.tendons[t].splits());
+    assert_eq!(hand.tendon_count(), 19, "servo 13 is not fitted");
+    let ring = hand.chain_index("ring").unwrap();
+    let little = hand.chain_index("little").unwrap();
+    assert_eq!(hand.groups.len(), 1);
+    assert_eq!(hand.groups[0].chains, vec![ring, little]);
+    let mut q = hand.rest_pose();
+    q[joint(&hand, "ring.mcp_flex")] = 30f64.to_radians();
+    let mut f = solve::Forward::new(&hand);
+    solve::forward(&hand, &q, &mut f).unwrap();
+    // Ring path 250 - 8 * 30 deg, little path 250: the spool sees the mean.
+    let expected = 250.0 - 0.5 * 8.0 * 30f64.to_radians();
+    assert!((f.lengths_mm[t] - expected).abs() < 1e-9, "{} vs {expected}", f.lengths_mm[t]);
+    assert!((f.moment_arms.get(t, joint(&hand, "ring.mcp_flex")) - 4.0).abs() < 1e-12);
+    assert!((f.moment_arms.get(t, joint(&hand, "little.pip")) - 3.0).abs() < 1e-12);
+    assert_eq!(f.moment_arms.get(t, joint(&hand, "middle.pip")), 0.0);
+    let strings = solve::string_lengths(&hand, &q).unwrap();
+    assert!((strings[t][0] - (250.0 - 8.0 * 30f64.to_radians())).abs() < 1e-9);
+    assert!((strings[t][1] - 250.0).abs() < 1e-9);
+}
+
+#[test]
+fn pulling_the_shared_spool_flexes_both_fingers_and_a_blocked_one_leaves_the_rest_to_the_other() {
+    let hand = load("robot-hand-coupled.ron");
+    let t = tendon(&hand, "flex_ring_little");
+    let rest = hand.rest_pose();
+    let mut out = rest.clone();
+    // 10 mm of spool: each slip shortens 10 mm (the whiffletree's mean), each finger flexes.
+    let r = puppet(&hand, t, 240.0, &rest, &mut out).unwrap();
+    assert!(!r.slack && !r.fully_flexed);
+    let strings = solve::string_lengths(&hand, &out).unwrap();
+    assert!((strings[t][0] - 240.0).abs() < 1e-6 && (strings[t][1] - 240.0).abs() < 1e-6, "{:?}", strings[t]);
+    assert!(flexion_deg(&hand, &out, "ring") > 10.0 && flexion_deg(&hand, &out, "little") > 10.0);
+    // The ring finger already curled to its limits: the little finger takes all of it, its
+    // path shortening twice the spool's pull.
+    let mut curled = rest.clone();
+    for (j, deg) in [("ring.mcp_flex", 95.0f64), ("ring.pip", 100.0), ("ring.dip", 80.0)] {
+        curled[joint(&hand, j)] = deg.to_radians();
+    }
+    let before = solve::string_lengths(&hand, &curled).unwrap();
+    let mut l = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(&hand, &curled, &mut l).unwrap();
+    let r = puppet(&hand, t, l[t] - 5.0, &curled, &mut out).unwrap();
+    assert!(!r.fully_flexed, "{r:?}");
+    let after = solve::string_lengths(&hand, &out).unwrap();
+    assert!((after[t][0] - before[t][0]).abs() < 1e-9, "the ring is at its stops");
+    assert!((before[t][1] - after[t][1] - 10.0).abs() < 1e-6, "little: {} -> {}", before[t][1], after[t][1]);
+}
+
+/// The spring equilibrium with every tendon at its rest path but the shared flexor, wound in
+/// by `pull_mm` (the extensors held, the abductors' strings let out by 30 mm).
+fn spring_pose(hand: &Hand, pull_mm: f64) -> Equilibrium {
+    let t = tendon(hand, "flex_ring_little");
+    let mut l = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &hand.rest_pose(), &mut l).unwrap();
+    for (i, td) in hand.tendons.iter().enumerate() {
+        if td.name.starts_with("abd_") || td.name.starts_with("ext_") {
+            l[i] += 30.0;
+        }
+    }
+    l[t] -= pull_mm;
+    let mut eq = Equilibrium::new(hand);
+    solve_lengths(hand, &l, &SimultaneousOptions::default(), &mut eq).unwrap();
+    eq
+}
+
+#[test]
+fn the_spring_equilibrium_shares_the_spool_and_a_finger_at_its_stop_leaves_the_pull_to_the_other() {
+    let hand = load("robot-hand-coupled.ron");
+    let t = tendon(&hand, "flex_ring_little");
+    let eq = spring_pose(&hand, 15.0);
+    let (ring, little) =
+        (flexion_deg(&hand, &eq.joints_rad, "ring"), flexion_deg(&hand, &eq.joints_rad, "little"));
+    // Same radii and stiffnesses: both flex alike.
+    assert!(ring > 20.0 && (ring - little).abs() < 0.5, "ring {ring} little {little}");
+    assert!(eq.taut[t] && eq.tensions_n[t] > 0.0);
+    // Torque balance in each finger with half the spool's tension: K q = (T / 2) r.
+    let m = &hand.chains[hand.chain_index("ring").unwrap()].model;
+    let k_mcp = m.joints[1].stiffness_nmm_per_rad;
+    let q_mcp = eq.joints_rad[joint(&hand, "ring.mcp_flex")];
+    assert!(
+        (k_mcp * q_mcp - 0.5 * eq.tensions_n[t] * 8.0).abs() < 1e-3 * k_mcp,
+        "{} vs {}",
+        k_mcp * q_mcp,
+        eq.tensions_n[t]
+    );
+    // Block the ring finger at 20 deg of MCP, 15 of PIP: the little finger goes on.
+    let mut blocked = hand.clone();
+    let ring_chain = blocked.chain_index("ring").unwrap();
+    let rm = &mut blocked.chains[ring_chain].model;
+    rm.joints[1].max_rad = 20f64.to_radians();
+    rm.joints[2].max_rad = 15f64.to_radians();
+    let eq_b = spring_pose(&blocked, 15.0);
+    let (ring_b, little_b) =
+        (flexion_deg(&blocked, &eq_b.joints_rad, "ring"), flexion_deg(&blocked, &eq_b.joints_rad, "little"));
+    assert!(ring_b < 20.0 + 15.0 + 12.0 + 1e-6, "the ring stops: {ring_b}");
+    assert!(little_b > little + 10.0, "the little finger takes the rest: {little_b} vs {little}");
+}
+
+#[test]
+fn a_pose_of_the_coupled_pair_round_trips_through_pretensioned_lengths() {
+    let hand = load("robot-hand-coupled.ron");
+    let q = hand
+        .pose_from_degrees(&[
+            ("ring.mcp_flex", 30.0),
+            ("ring.pip", 20.0),
+            ("little.mcp_flex", 10.0),
+            ("little.pip", 45.0),
+            ("little.mcp_abd", -5.0),
+        ])
+        .unwrap();
+    let mut pre = PretensionedLengths::new(&hand);
+    lengths_for_pose(&hand, &q, 5.0, &mut pre).unwrap();
+    let t = tendon(&hand, "flex_ring_little");
+    assert!(pre.tensions_n[t] > 0.0);
+    let mut eq = Equilibrium::new(&hand);
+    solve_lengths(&hand, &pre.lengths_mm, &SimultaneousOptions::default(), &mut eq).unwrap();
+    for (j, info) in hand.joints.iter().enumerate() {
+        assert!((eq.joints_rad[j] - q[j]).abs() < 1e-4, "{}: {} vs {}", info.name, eq.joints_rad[j], q[j]);
+    }
+    for (i, td) in hand.tendons.iter().enumerate() {
+        assert!((eq.tensions_n[i] - pre.tensions_n[i]).abs() < 1e-2, "{}", td.name);
+    }
+    // The exact solve of the bare paths finds the pose too.
+    let mut paths = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(&hand, &q, &mut paths).unwrap();
+    let options = SimultaneousOptions { mode: SimultaneousMode::Exact, ..Default::default() };
+    let mut eq = Equilibrium::new(&hand);
+    solve_lengths(&hand, &paths, &options, &mut eq).unwrap();
+    for (j, info) in hand.joints.iter().enumerate() {
+        assert!((eq.joints_rad[j] - q[j]).abs() < 1e-4, "{}: {} vs {}", info.name, eq.joints_rad[j], q[j]);
+    }
+}
