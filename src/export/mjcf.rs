@@ -33,6 +33,21 @@
 //!   `lateral / distance` relative (under 1e-7).
 //! - Pulley-routed tendons: `<fixed>` tendons with `coef = -radius` per joint, so their length
 //!   is ours minus `length_at_zero_mm`.
+//! - A tendon that splits into slips (one spool, a whiffletree): each slip is a tendon of its
+//!   own, named as the slip; the tendon (the spool's string, `Σ weight·slip`) is a `<spatial>`
+//!   tendon with one branch per slip behind a `<pulley divisor="1/weight">` (path slips), a
+//!   `<fixed>` tendon of the weighted coefficients (pulley slips), or, for slips that mix the
+//!   two, a `<fixed>` tendon over the slips' excursion joints. Its motor pulls the spool's
+//!   string, so each slip carries its weight's share of the tension.
+//! - A link `k/2·band(Δl_a − Δl_b)²` between two strings: a passive spring (`stiffness` in
+//!   N/m, `springlength` the two ends of the slack) on a `<fixed>` tendon over the two strings'
+//!   excursion joints. An excursion joint (`STRING.excursion`, a slide joint on a body of
+//!   `EXCURSION_MASS_KG` off the hand) is held to its string's length minus the length at
+//!   zero joints by a tendon equality. Not a soft `<equality><tendon>` between the strings: a
+//!   direct `solref` stiffness is an acceleration, so the force it gives depends on the masses
+//!   (checked on two hinges and a 0.2 N/mm link: the dragged one at 8.6°, 16.7° and 18.8° as
+//!   the armature went 1e-5, 1e-4, 1e-3 kg·m², against 8.8° from the spring at each).
+//!   Keyframes give the excursion joints their values at the pose.
 //! - Each tendon's offset (ours = MuJoCo's + offset, metres) is stored as a custom numeric
 //!   `TENDON.length_offset`, readable as `model.numeric("fdp.length_offset").data`.
 //! - A motor per tendon (`ctrlrange = -max_tension..0` N): a tendon only pulls.
@@ -90,79 +105,73 @@ pub fn mjcf(hand: &Hand) -> String {
     // Sites and tendon bodies first: each body's sites are written inside it.
     let mut sites: Vec<(usize, String)> = Vec::new(); // (body index, element)
     let mut tendon_xml = String::new();
-    let mut offsets_m: Vec<f64> = Vec::new();
+    let mut offsets_m: Vec<(String, f64)> = Vec::new();
+    let lengths_at_zero_mm = string_lengths_mm(hand, &vec![0.0; hand.joint_count()]);
+    let excursions = excursion_strings(hand);
+    let mut color_index = 0;
     for (ti, t) in hand.tendons.iter().enumerate() {
-        let chain = &hand.chains[t.chain];
-        let model = &chain.model;
-        let is_wrist = hand.wrist == Some(t.chain);
-        match model.tendons[t.local] {
-            Routing::Pulleys { length_at_zero_mm, radius_mm } => {
-                let _ = writeln!(tendon_xml, "    <fixed name=\"{}\">", escape(&t.name));
-                for (j, &r) in radius_mm[..model.joint_count].iter().enumerate() {
-                    if r != 0.0 {
-                        let jname = &hand.joints[chain.first_joint + j].name;
-                        let _ = writeln!(
-                            tendon_xml,
-                            "      <joint joint=\"{}\" coef=\"{}\"/>",
-                            escape(jname),
-                            -m(r)
-                        );
-                    }
+        let runs: Vec<StringRun> =
+            t.slips.iter().map(|slip| string_run(hand, slip, &bodies, &mut sites, ti)).collect();
+        for (slip, run) in t.slips.iter().zip(&runs) {
+            tendon_xml.push_str(&run.element(hand, &slip.name, tendon_color(color_index)));
+            offsets_m.push((slip.name.clone(), run.offset_m()));
+            color_index += 1;
+        }
+        if !t.splits() {
+            continue;
+        }
+        // The spool's string: the slips' weighted mean (the whiffletree).
+        let weights: Vec<f64> = t.slips.iter().map(|s| s.weight).collect();
+        let offset_m: f64;
+        if runs.iter().all(|r| matches!(r, StringRun::Sites { .. })) {
+            // A spatial tendon with one branch per slip, each divided by 1 / weight.
+            let _ = writeln!(tendon_xml, "    <spatial name=\"{}\" width=\"0\">", escape(&t.name));
+            for (run, w) in runs.iter().zip(&weights) {
+                let StringRun::Sites { refs, .. } = run else { continue };
+                let _ = writeln!(tendon_xml, "      <pulley divisor=\"{}\"/>", 1.0 / w);
+                for r in refs {
+                    let _ = writeln!(tendon_xml, "      <site site=\"{}\"/>", escape(r));
                 }
-                tendon_xml.push_str("    </fixed>\n");
-                offsets_m.push(m(length_at_zero_mm));
             }
-            Routing::Path { points, count, muscle_toward } => {
-                let color = tendon_color(ti);
+            tendon_xml.push_str("    </spatial>\n");
+            offset_m = runs.iter().zip(&weights).map(|(r, w)| w * r.offset_m()).sum();
+        } else if runs.iter().all(|r| matches!(r, StringRun::Joints { .. })) {
+            let mut coefs: Vec<(usize, f64)> = Vec::new();
+            for (run, w) in runs.iter().zip(&weights) {
+                let StringRun::Joints { coefs: c, .. } = run else { continue };
+                coefs.extend(c.iter().map(|&(j, coef)| (j, w * coef)));
+            }
+            let run = StringRun::Joints { coefs, offset_m: 0.0 };
+            tendon_xml.push_str(&run.element(hand, &t.name, ""));
+            offset_m = runs.iter().zip(&weights).map(|(r, w)| w * r.offset_m()).sum();
+        } else {
+            // Path and pulley slips do not mix in one MuJoCo tendon: the mean of the slips'
+            // excursion joints instead, each tied to its slip by a tendon equality.
+            let _ = writeln!(tendon_xml, "    <fixed name=\"{}\">", escape(&t.name));
+            for (slip, w) in t.slips.iter().zip(&weights) {
                 let _ = writeln!(
                     tendon_xml,
-                    "    <spatial name=\"{}\" width=\"0.0006\" rgba=\"{color} 1\">",
-                    escape(&t.name)
+                    "      <joint joint=\"{}\" coef=\"{w}\"/>",
+                    escape(&excursion_name(&slip.name))
                 );
-                let mut offset_m = 0.0;
-                for (k, &pt) in points[..count].iter().enumerate() {
-                    let (frame, in_frame_mm) = match pt.segment {
-                        Some(segment) => (Frame::Segment { chain: t.chain, segment }, pt.point_mm),
-                        None => (
-                            if is_wrist { Frame::Forearm } else { Frame::Palm },
-                            model.parent_from_base.transform_point3(pt.point_mm),
-                        ),
-                    };
-                    let preferred = t.point_bodies.get(k).map(String::as_str).unwrap_or("");
-                    let (bi, frame_from_body) = place(&bodies, frame, preferred);
-                    let body_from_frame = frame_from_body.inverse();
-                    let site = format!("{}.p{k}", t.name);
-                    let at = body_from_frame.transform_point3(in_frame_mm) * MJCF_METRES_PER_MM;
-                    sites.push((
-                        bi,
-                        format!("<site name=\"{}\" pos=\"{}\" rgba=\"{color} 1\"/>", escape(&site), v3(at)),
-                    ));
-                    if k == 0 {
-                        if let Some(toward) = muscle_toward {
-                            // The first point is fixed; `toward` is in the chain base frame.
-                            let toward_in_frame = model.parent_from_base.transform_vector3(toward);
-                            let dir = body_from_frame.transform_vector3(toward_in_frame).normalize();
-                            let far = at + dir * MUSCLE_SITE_DISTANCE_M;
-                            let muscle = format!("{}.muscle", t.name);
-                            sites.push((
-                                bi,
-                                format!(
-                                    "<site name=\"{}\" pos=\"{}\" group=\"4\" rgba=\"{color} 1\"/>",
-                                    escape(&muscle),
-                                    v3(far)
-                                ),
-                            ));
-                            let _ = writeln!(tendon_xml, "      <site site=\"{}\"/>", escape(&muscle));
-                            offset_m = -MUSCLE_SITE_DISTANCE_M;
-                            continue;
-                        }
-                    }
-                    let _ = writeln!(tendon_xml, "      <site site=\"{}\"/>", escape(&site));
-                }
-                tendon_xml.push_str("    </spatial>\n");
-                offsets_m.push(offset_m);
             }
+            tendon_xml.push_str("    </fixed>\n");
+            // An excursion is the slip's length minus its length with every joint at zero.
+            offset_m = (0..t.slips.len()).map(|s| weights[s] * m(lengths_at_zero_mm[ti][s])).sum();
         }
+        offsets_m.push((t.name.clone(), offset_m));
+    }
+    for &(ti, si) in &excursions {
+        let name = excursion_name(&hand.tendons[ti].slips[si].name);
+        let _ = writeln!(
+            tendon_xml,
+            "    <fixed name=\"{}\">\n      <joint joint=\"{}\" coef=\"1\"/>\n    </fixed>",
+            escape(&name),
+            escape(&name)
+        );
+    }
+    for link in &hand.links {
+        tendon_xml.push_str(&link_xml(hand, link, &lengths_at_zero_mm));
     }
 
     for side in narrowing_limits(hand) {
@@ -194,8 +203,8 @@ pub fn mjcf(hand: &Hand) -> String {
          \x20   <equality solref=\"{SOLREF}\" solimp=\"{SOLIMP}\"/>\n  </default>"
     );
     x.push_str("  <custom>\n");
-    for (t, off) in hand.tendons.iter().zip(&offsets_m) {
-        let _ = writeln!(x, "    <numeric name=\"{}.length_offset\" data=\"{off}\"/>", escape(&t.name));
+    for (name, off) in &offsets_m {
+        let _ = writeln!(x, "    <numeric name=\"{}.length_offset\" data=\"{off}\"/>", escape(name));
     }
     x.push_str("  </custom>\n");
 
@@ -302,9 +311,19 @@ pub fn mjcf(hand: &Hand) -> String {
         let _ = writeln!(x, "{}</body>", indent(depth));
         depth -= 1;
     }
+    // Excursion joints: abstract (no geometry), sliding across gravity so it does not load them.
+    for &(ti, si) in &excursions {
+        let name = excursion_name(&hand.tendons[ti].slips[si].name);
+        let _ = writeln!(
+            x,
+            "    <body name=\"{0}\">\n      <inertial pos=\"0 0 0\" mass=\"{EXCURSION_MASS_KG}\" \
+             diaginertia=\"1e-9 1e-9 1e-9\"/>\n      <joint name=\"{0}\" type=\"slide\" axis=\"1 0 0\"/>\n    </body>",
+            escape(&name)
+        );
+    }
     x.push_str("  </worldbody>\n");
 
-    let couplings: Vec<String> = hand
+    let mut couplings: Vec<String> = hand
         .chains
         .iter()
         .filter_map(|c| {
@@ -321,6 +340,14 @@ pub fn mjcf(hand: &Hand) -> String {
             })
         })
         .collect();
+    for &(ti, si) in &excursions {
+        let name = excursion_name(&hand.tendons[ti].slips[si].name);
+        couplings.push(format!(
+            "    <tendon name=\"{0}\" tendon1=\"{0}\" tendon2=\"{1}\" polycoef=\"0 1 0 0 0\"/>\n",
+            escape(&name),
+            escape(&hand.tendons[ti].slips[si].name)
+        ));
+    }
     if !couplings.is_empty() {
         x.push_str("  <equality>\n");
         couplings.iter().for_each(|c| x.push_str(c));
@@ -346,13 +373,201 @@ pub fn mjcf(hand: &Hand) -> String {
     if !hand.poses.is_empty() {
         x.push_str("  <keyframe>\n");
         for p in &hand.poses {
-            let qpos: Vec<String> = joint_order.iter().map(|&g| p.joints_rad[g].to_string()).collect();
+            let mut qpos: Vec<String> = joint_order.iter().map(|&g| p.joints_rad[g].to_string()).collect();
+            let at_pose_mm = string_lengths_mm(hand, &p.joints_rad);
+            for &(ti, si) in &excursions {
+                qpos.push(m(at_pose_mm[ti][si] - lengths_at_zero_mm[ti][si]).to_string());
+            }
             let _ = writeln!(x, "    <key name=\"{}\" qpos=\"{}\"/>", escape(&p.name), qpos.join(" "));
         }
         x.push_str("  </keyframe>\n");
     }
     x.push_str("</mujoco>\n");
     x
+}
+
+/// The mass (kg) of an excursion joint's body. A soft equality gives way in proportion to the
+/// acceleration the force would cause, so the body is heavy enough that a link's pull leaves
+/// its equality ~1e-6 m off (1e-3 kg: 5e-5 m, 0.36° at the ring finger a link drags); it only
+/// adds inertia (0.1 kg at an 8 mm moment arm: 6.4e-6 kg·m², a fifth of a finger's).
+const EXCURSION_MASS_KG: f64 = 0.1;
+
+/// How one string runs in MJCF.
+enum StringRun {
+    /// Through these sites (a `<spatial>` tendon); ours = MuJoCo's + `offset_m`.
+    Sites { refs: Vec<String>, offset_m: f64, width: bool },
+    /// Over these global joints with these coefficients (m/rad; a `<fixed>` tendon).
+    Joints { coefs: Vec<(usize, f64)>, offset_m: f64 },
+}
+
+impl StringRun {
+    fn offset_m(&self) -> f64 {
+        match self {
+            StringRun::Sites { offset_m, .. } | StringRun::Joints { offset_m, .. } => *offset_m,
+        }
+    }
+
+    /// The string as a tendon of its own called `name`.
+    fn element(&self, hand: &Hand, name: &str, color: &str) -> String {
+        let mut x = String::new();
+        match self {
+            StringRun::Sites { refs, width, .. } => {
+                let look =
+                    if *width { format!(" width=\"0.0006\" rgba=\"{color} 1\"") } else { String::new() };
+                let _ = writeln!(x, "    <spatial name=\"{}\"{look}>", escape(name));
+                for r in refs {
+                    let _ = writeln!(x, "      <site site=\"{}\"/>", escape(r));
+                }
+                x.push_str("    </spatial>\n");
+            }
+            StringRun::Joints { coefs, .. } => {
+                let _ = writeln!(x, "    <fixed name=\"{}\">", escape(name));
+                for &(j, coef) in coefs {
+                    let _ = writeln!(
+                        x,
+                        "      <joint joint=\"{}\" coef=\"{coef}\"/>",
+                        escape(&hand.joints[j].name)
+                    );
+                }
+                x.push_str("    </fixed>\n");
+            }
+        }
+        x
+    }
+}
+
+/// A string's run, its sites added to `sites` (named after the string).
+fn string_run(
+    hand: &Hand,
+    slip: &crate::hand::Slip,
+    bodies: &[BodyInfo],
+    sites: &mut Vec<(usize, String)>,
+    tendon_index: usize,
+) -> StringRun {
+    let chain = &hand.chains[slip.chain];
+    let model = &chain.model;
+    let is_wrist = hand.wrist == Some(slip.chain);
+    match model.tendons[slip.local] {
+        Routing::Pulleys { length_at_zero_mm, radius_mm } => StringRun::Joints {
+            coefs: (0..model.joint_count)
+                .filter(|&j| radius_mm[j] != 0.0)
+                .map(|j| (chain.first_joint + j, -radius_mm[j] * MJCF_METRES_PER_MM))
+                .collect(),
+            offset_m: length_at_zero_mm * MJCF_METRES_PER_MM,
+        },
+        Routing::Path { points, count, muscle_toward } => {
+            let color = tendon_color(tendon_index);
+            let mut refs = Vec::new();
+            let mut offset_m = 0.0;
+            for (k, &pt) in points[..count].iter().enumerate() {
+                let (frame, in_frame_mm) = match pt.segment {
+                    Some(segment) => (Frame::Segment { chain: slip.chain, segment }, pt.point_mm),
+                    None => (
+                        if is_wrist { Frame::Forearm } else { Frame::Palm },
+                        model.parent_from_base.transform_point3(pt.point_mm),
+                    ),
+                };
+                let preferred = slip.point_bodies.get(k).map(String::as_str).unwrap_or("");
+                let (bi, frame_from_body) = place(bodies, frame, preferred);
+                let body_from_frame = frame_from_body.inverse();
+                let site = format!("{}.p{k}", slip.name);
+                let at = body_from_frame.transform_point3(in_frame_mm) * MJCF_METRES_PER_MM;
+                sites.push((
+                    bi,
+                    format!("<site name=\"{}\" pos=\"{}\" rgba=\"{color} 1\"/>", escape(&site), v3(at)),
+                ));
+                if k == 0 {
+                    if let Some(toward) = muscle_toward {
+                        // The first point is fixed; `toward` is in the chain base frame.
+                        let toward_in_frame = model.parent_from_base.transform_vector3(toward);
+                        let dir = body_from_frame.transform_vector3(toward_in_frame).normalize();
+                        let far = at + dir * MUSCLE_SITE_DISTANCE_M;
+                        let muscle = format!("{}.muscle", slip.name);
+                        sites.push((
+                            bi,
+                            format!(
+                                "<site name=\"{}\" pos=\"{}\" group=\"4\" rgba=\"{color} 1\"/>",
+                                escape(&muscle),
+                                v3(far)
+                            ),
+                        ));
+                        refs.push(muscle);
+                        offset_m = -MUSCLE_SITE_DISTANCE_M;
+                        continue;
+                    }
+                }
+                refs.push(site);
+            }
+            StringRun::Sites { refs, offset_m, width: true }
+        }
+    }
+}
+
+/// Every string's length (mm) at `q`, by tendon and slip (zeros for a pose the solve refuses,
+/// which a checked hand's joint vector is not).
+fn string_lengths_mm(hand: &Hand, q: &[f64]) -> Vec<Vec<f64>> {
+    crate::solve::string_lengths(hand, q)
+        .unwrap_or_else(|_| hand.tendons.iter().map(|t| vec![0.0; t.slips.len()]).collect())
+}
+
+/// The strings (tendon, slip) that get an excursion joint: the ends of every link, and the
+/// slips of a tendon whose slips mix path and pulley routing.
+fn excursion_strings(hand: &Hand) -> Vec<(usize, usize)> {
+    let mut out: Vec<(usize, usize)> = Vec::new();
+    let mut add = |s: (usize, usize)| {
+        if !out.contains(&s) {
+            out.push(s);
+        }
+    };
+    for l in &hand.links {
+        add((l.a.tendon, l.a.slip));
+        add((l.b.tendon, l.b.slip));
+    }
+    for (ti, t) in hand.tendons.iter().enumerate() {
+        let path = |s: &crate::hand::Slip| {
+            matches!(hand.chains[s.chain].model.tendons[s.local], Routing::Path { .. })
+        };
+        if t.splits() && t.slips.iter().any(path) && !t.slips.iter().all(path) {
+            (0..t.slips.len()).for_each(|si| add((ti, si)));
+        }
+    }
+    out
+}
+
+/// The excursion joint (and its body and fixed tendon) of string `name`: its length minus its
+/// length with every joint at zero, in metres.
+fn excursion_name(name: &str) -> String {
+    format!("{name}.excursion")
+}
+
+/// A link as a spring on the difference of its strings' excursion joints: MuJoCo's passive
+/// tendon spring is a force in N per metre (unlike a soft equality's `solref`, whose direct
+/// stiffness is an acceleration and so depends on the masses), and its two-value
+/// `springlength` is the slack either way. Ours measures excursions from the rest pose, the
+/// excursion joints from every joint at zero: the spring's centre is the difference at rest.
+fn link_xml(hand: &Hand, link: &crate::hand::Link, at_zero_mm: &[Vec<f64>]) -> String {
+    let m = |v: f64| v * MJCF_METRES_PER_MM;
+    let at_rest_mm = string_lengths_mm(hand, &hand.rest_pose());
+    let excursion = |s: crate::hand::StringRef| at_rest_mm[s.tendon][s.slip] - at_zero_mm[s.tendon][s.slip];
+    let centre_m = m(excursion(link.a) - excursion(link.b));
+    let (a, b) = (&hand.slip(link.a).name, &hand.slip(link.b).name);
+    let stiffness_n_per_m = link.stiffness_n_per_mm / MJCF_METRES_PER_MM;
+    format!(
+        "    <fixed name=\"{}\" stiffness=\"{stiffness_n_per_m}\" damping=\"{}\" springlength=\"{} {}\">\n\
+         \x20     <joint joint=\"{}\" coef=\"1\"/>\n      <joint joint=\"{}\" coef=\"-1\"/>\n    </fixed>\n",
+        escape(&link_name(a, b)),
+        // Not in the hand file: enough damping that the exported model settles.
+        stiffness_n_per_m * 0.02,
+        centre_m - m(link.slack_mm),
+        centre_m + m(link.slack_mm),
+        escape(&excursion_name(a)),
+        escape(&excursion_name(b)),
+    )
+}
+
+/// A link's tendon: `a-b.link`.
+fn link_name(a: &str, b: &str) -> String {
+    format!("{a}-{b}.link")
 }
 
 /// One side of an abduction range that narrows with flexion, as a limited fixed tendon:
@@ -769,6 +984,66 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// A tendon that splits: each slip a tendon of its own, the spool's string their weighted
+    /// mean (pulley slips: a fixed tendon of the weighted coefficients), one motor on it; a
+    /// link: a spring in N/m on two excursion joints, each tied to its string by an equality.
+    #[test]
+    fn slips_are_tendons_their_spool_the_weighted_mean_and_a_link_a_spring_on_excursions() {
+        let path = format!("{}/hands/robot-hand-coupled.ron", env!("CARGO_MANIFEST_DIR"));
+        let src = std::fs::read_to_string(path).unwrap().replacen(
+            "    poses: [",
+            "    links: [(between: (\"ext_middle\", \"ext_ring\"), stiffness_n_per_mm: 2.0, slack_mm: 0.5)],\n    poses: [",
+            1,
+        );
+        let hand = Hand::from_ron_str(&src).unwrap();
+        let xml = mjcf(&hand);
+        let doc = roxmltree::Document::parse(&xml).unwrap();
+        let root = doc.root_element();
+        let named = |tag: &str, name: &str| {
+            root.descendants()
+                .find(|n| n.has_tag_name(tag) && n.attribute("name") == Some(name))
+                .unwrap_or_else(|| panic!("no <{tag}> `{name}`"))
+        };
+        let coefs = |n: roxmltree::Node| -> Vec<(String, f64)> {
+            n.children()
+                .filter(|c| c.has_tag_name("joint"))
+                .map(|c| (attr(&c, "joint").to_string(), attr(&c, "coef").parse().unwrap()))
+                .collect()
+        };
+        let muscle = coefs(named("fixed", "flex_ring_little"));
+        let ring = coefs(named("fixed", "flex_ring"));
+        let little = coefs(named("fixed", "flex_little"));
+        assert_eq!(muscle.len(), ring.len() + little.len());
+        for (joint, coef) in ring.iter().chain(&little) {
+            let (_, c) = muscle.iter().find(|(j, _)| j == joint).unwrap();
+            assert!((c - 0.5 * coef).abs() < 1e-15, "{joint}: {c} vs {coef}");
+        }
+        let motors: Vec<_> = root.descendants().filter(|n| n.has_tag_name("motor")).collect();
+        assert_eq!(motors.len(), hand.tendon_count());
+        assert!(motors.iter().any(|n| n.attribute("tendon") == Some("flex_ring_little")));
+        assert!(!motors.iter().any(|n| n.attribute("tendon") == Some("flex_ring")));
+
+        let link = named("fixed", "ext_middle-ext_ring.link");
+        assert_eq!(attr(&link, "stiffness"), "2000");
+        let spring: Vec<f64> = attr(&link, "springlength").split(' ').map(|v| v.parse().unwrap()).collect();
+        // Every joint rests at zero, so the excursions do too: the spring is centred on 0.
+        assert!((spring[0] + 0.0005).abs() < 1e-12 && (spring[1] - 0.0005).abs() < 1e-12, "{spring:?}");
+        assert_eq!(
+            coefs(link),
+            vec![("ext_middle.excursion".to_string(), 1.0), ("ext_ring.excursion".to_string(), -1.0)]
+        );
+        for string in ["ext_middle", "ext_ring"] {
+            let joint = named("joint", &format!("{string}.excursion"));
+            assert_eq!(attr(&joint, "type"), "slide");
+            let eq = named("tendon", &format!("{string}.excursion"));
+            assert_eq!(attr(&eq, "tendon2"), string);
+            assert_eq!(attr(&eq, "polycoef"), "0 1 0 0 0");
+        }
+        for key in root.descendants().filter(|n| n.has_tag_name("key")) {
+            assert_eq!(attr(&key, "qpos").split(' ').count(), hand.joint_count() + 2);
         }
     }
 

@@ -227,6 +227,92 @@ def check_couplings_hold(model, data, exp):
     return problems, worst
 
 
+def check_strings(model, data, exp):
+    """Each slip of a tendon that splits is a tendon of its own whose length (plus its
+    `SLIP.length_offset`) is ours at every pose."""
+    problems, worst = [], 0.0
+    unit_mm = float(exp["model_unit_mm"])
+    for s in exp["strings"]:
+        tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, s["name"])
+        if tid < 0:
+            problems.append(f"slip `{s['name']}` is not a tendon of the model")
+            continue
+        offset = float(model.numeric(f"{s['name']}.length_offset").data[0])
+        for pi, (pose, ours) in enumerate(zip(exp["poses"], s["lengths_mm"])):
+            mujoco.mj_resetData(model, data)
+            for name, q in zip(exp["joints"], pose["q_rad"]):
+                data.qpos[joint_dof(model, name)[0]] = q
+            mujoco.mj_fwdPosition(model, data)
+            diff = abs((data.ten_length[tid] + offset) * unit_mm - ours)
+            worst = max(worst, diff)
+            if diff > s["tolerance_mm"]:
+                problems.append(f"pose {pi}: slip `{s['name']}` length off ours by {diff:.3e} mm")
+    return problems, worst
+
+
+def settle_on_springs(model, data, exp, commanded_mm):
+    """MuJoCo's pose with each tendon a one-sided spring of our stiffness pulling once its path
+    is longer than the commanded string (each motor turned into a position actuator on the
+    tendon's length, pulling only), no gravity (ours has none), after 3 s of implicit steps."""
+    unit_mm = float(exp["model_unit_mm"])
+    saved = (model.opt.gravity.copy(), model.opt.integrator)
+    model.opt.gravity[:] = 0.0
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    for i, name in enumerate(exp["tendons"]):
+        a = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        kp = exp["tendon_stiffness_n_per_mm"][i] * unit_mm
+        model.actuator_gainprm[a, 0] = kp
+        model.actuator_biastype[a] = mujoco.mjtBias.mjBIAS_AFFINE
+        model.actuator_biasprm[a, :3] = [0.0, -kp, -0.002 * kp]
+        model.actuator_ctrllimited[a] = 0
+        model.actuator_forcelimited[a] = 1
+        model.actuator_forcerange[a] = [-1e9, 0.0]
+    mujoco.mj_resetData(model, data)
+    for i, name in enumerate(exp["tendons"]):
+        a = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        offset = float(model.numeric(f"{name}.length_offset").data[0])
+        data.ctrl[a] = commanded_mm[i] / unit_mm - offset
+    for _ in range(int(3.0 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    q = np.array([data.qpos[joint_dof(model, n)[0]] for n in exp["joints"]])
+    model.opt.gravity[:], model.opt.integrator = saved
+    return q
+
+
+def check_equilibria(xml_path, exp):
+    """Where fingers depend on each other (a shared spool, links), MuJoCo settles where our
+    spring equilibrium does, joint by joint within the tolerance; and with the links' springs
+    switched off the fingers a link drags stay put, or the check proves nothing about links."""
+    problems, worst, worst_at, report = [], 0.0, None, []
+    tol = exp["tolerance_equilibrium_rad"]
+    for eq in exp["equilibria"]:
+        model = mujoco.MjModel.from_xml_path(xml_path)
+        data = mujoco.MjData(model)
+        q = settle_on_springs(model, data, exp, eq["commanded_mm"])
+        ours = np.asarray(eq["joints_rad"])
+        if not np.all(np.isfinite(q)):
+            problems.append(f"equilibrium `{eq['name']}`: the state is not finite")
+            continue
+        off = np.abs(q - ours)
+        j = int(off.argmax())
+        if off[j] >= worst:
+            worst, worst_at = float(off[j]), f"{exp['joints'][j]} in `{eq['name']}`"
+        for j in np.nonzero(off > tol)[0]:
+            problems.append(
+                f"equilibrium `{eq['name']}`: joint `{exp['joints'][j]}` MuJoCo {np.degrees(q[j]):.3f} deg, ours {np.degrees(ours[j]):.3f} deg"
+            )
+        links = [t for t in range(model.ntendon) if model.tendon(t).name.endswith(".link")]
+        if links:
+            model.tendon_stiffness[links] = 0.0
+            unlinked = settle_on_springs(model, data, exp, eq["commanded_mm"])
+            moved = np.abs(unlinked - ours)
+            j = int(moved.argmax())
+            report.append(f"`{eq['name']}`: the links move `{exp['joints'][j]}` {np.degrees(moved[j]):.2f} deg")
+            if moved[j] < 10 * tol:
+                problems.append(f"equilibrium `{eq['name']}`: the links make no difference in MuJoCo")
+    return problems, (worst, worst_at), report
+
+
 def main(argv):
     if len(argv) != 3:
         print(__doc__, file=sys.stderr)
@@ -298,13 +384,20 @@ def main(argv):
     problems += limit_problems
     coupling_problems, worst_coupling = check_couplings_hold(model, data, exp)
     problems += coupling_problems
+    string_problems, worst_string = check_strings(model, data, exp)
+    problems += string_problems
+    eq_problems, worst_eq, eq_report = check_equilibria(xml_path, exp)
+    problems += eq_problems
 
     print(
         f"check_mjcf: {exp['hand']}: {len(exp['poses'])} poses, {len(exp['tendons'])} tendons, {len(exp['joints'])} joints; "
         f"max length diff {worst_len[0]:.3e} mm at {worst_len[1]}, max moment-arm diff {worst_arm[0]:.3e} mm at {worst_arm[1]}; "
         f"{len(exp['abduction_limits'])} narrowing abduction ranges pushed on: max {np.degrees(worst_bound):.4f} deg from the bound"
         + (f", at least {np.degrees(least_escape):.2f} deg out without the limits; " if exp["abduction_limits"] else "; ")
-        + f"{len(exp['couplings'])} couplings pushed apart: max {np.degrees(worst_coupling):.4f} deg off"
+        + f"{len(exp['couplings'])} couplings pushed apart: max {np.degrees(worst_coupling):.4f} deg off; "
+        f"{len(exp['strings'])} slips: max length diff {worst_string:.3e} mm; "
+        f"{len(exp['equilibria'])} spring equilibria: max {np.degrees(worst_eq[0]):.4f} deg from ours at {worst_eq[1]}"
+        + "".join(f"; {r}" for r in eq_report)
     )
     if problems:
         for p in problems[:40]:

@@ -12,11 +12,16 @@ use std::process::Command;
 
 use tendon::export::MJCF_METRES_PER_MM;
 use tendon::hand::{Hand, Routing};
-use tendon::solve::{self, Forward};
+use tendon::solve::{self, solve_lengths, Equilibrium, Forward, SimultaneousOptions};
 
 use crate::support::finger_on_a_wrist::finger_on_a_wrist;
 
-const SHIPPED: [&str; 4] = ["test-finger.ron", "robot-hand.ron", "robot-hand-wrist.ron", "human.ron"];
+const SHIPPED: [&str; 5] =
+    ["test-finger.ron", "robot-hand.ron", "robot-hand-wrist.ron", "robot-hand-coupled.ron", "human.ron"];
+/// How far (degrees) MuJoCo's settled pose may be from our spring equilibrium, joint by
+/// joint: its tendons are ours as one-sided springs (position actuators), its links soft only
+/// through the equalities tying their excursion joints to the strings (0.01 deg measured).
+const EQUILIBRIUM_TOLERANCE_DEG: f64 = 0.05;
 
 const POSES: usize = 8;
 /// Tendons MuJoCo measures exactly as we do (straight segments, fixed tendons).
@@ -112,7 +117,8 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
     format!(
         "{{\"hand\": {}, \"model_unit_mm\": {:e}, \"joints\": {}, \"limits_rad\": {}, \"tendons\": {}, \
          \"tolerance_length_mm\": {}, \"tolerance_arm_mm\": {}, \"couplings\": {}, \"keyframes\": {}, \
-         \"tolerance_narrowing_rad\": {:e}, \"push_nm\": {}, \"abduction_limits\": {}, \"poses\": [{}]}}\n",
+         \"tolerance_narrowing_rad\": {:e}, \"push_nm\": {}, \"abduction_limits\": {}, \"strings\": {}, \
+         \"tendon_stiffness_n_per_mm\": {}, \"tolerance_equilibrium_rad\": {:e}, \"equilibria\": {}, \"poses\": [{}]}}\n",
         json_str(&hand.name),
         1.0 / MJCF_METRES_PER_MM,
         json_list(&hand.joints, |j| json_str(&j.name)),
@@ -139,6 +145,15 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
         PUSHED_TOLERANCE_DEG.to_radians(),
         push_nm_json(hand),
         abduction_limits_json(hand),
+        strings_json(hand, &poses(hand, seed)),
+        json_list(&hand.tendons, |t| format!("{:e}", t.stiffness_n_per_mm)),
+        EQUILIBRIUM_TOLERANCE_DEG.to_radians(),
+        json_list(equilibria(hand), |(name, commanded, eq)| format!(
+            "{{\"name\": {}, \"commanded_mm\": {}, \"joints_rad\": {}}}",
+            json_str(&name),
+            json_list(commanded, |v| format!("{v:e}")),
+            json_list(eq.joints_rad, |v| format!("{v:e}"))
+        )),
         poses_json.join(",\n  "),
     )
 }
@@ -186,6 +201,72 @@ fn abduction_limits_json(hand: &Hand) -> String {
     })
 }
 
+/// The slips of every tendon that splits: our length of each at every pose (the tendon itself,
+/// the slips' weighted mean, is among the tendons).
+fn strings_json(hand: &Hand, poses: &[Vec<f64>]) -> String {
+    let at_poses: Vec<Vec<Vec<f64>>> =
+        poses.iter().map(|q| solve::string_lengths(hand, q).unwrap()).collect();
+    let slips = hand
+        .tendons
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.splits())
+        .flat_map(|(ti, t)| t.slips.iter().enumerate().map(move |(si, s)| (ti, si, s)));
+    json_list(slips, |(ti, si, s)| {
+        let far = matches!(
+            hand.chains[s.chain].model.tendons[s.local],
+            Routing::Path { muscle_toward: Some(_), .. }
+        );
+        format!(
+            "{{\"name\": {}, \"tolerance_mm\": {:e}, \"lengths_mm\": {}}}",
+            json_str(&s.name),
+            if far { FAR_MUSCLE_TOLERANCE_MM } else { EXACT_TOLERANCE_MM },
+            json_list(at_poses.iter(), |l| format!("{:e}", l[ti][si]))
+        )
+    })
+}
+
+/// Our spring equilibria for the hands whose fingers depend on each other: every tendon at
+/// its rest path, but the abductors and extensors let out 30 mm and one flexor wound in 15 mm.
+/// The shared flexor of the coupled hand flexes both its fingers; the middle flexor of the
+/// linked hand flexes the middle finger, whose extensor drags the ring's through the link.
+fn equilibria(hand: &Hand) -> Vec<(String, Vec<f64>, Equilibrium)> {
+    let pulled: Vec<&str> = match hand.name.as_str() {
+        "robot-hand-coupled" => vec!["flex_ring_little"],
+        "robot-hand-linked" => vec!["flex_middle", "flex_ring_little"],
+        _ => return Vec::new(),
+    };
+    let mut rest = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &hand.rest_pose(), &mut rest).unwrap();
+    for (i, t) in hand.tendons.iter().enumerate() {
+        if t.name.starts_with("abd_") || t.name.starts_with("ext_") {
+            rest[i] += 30.0;
+        }
+    }
+    pulled
+        .into_iter()
+        .map(|name| {
+            let mut l = rest.clone();
+            l[hand.tendon_index(name).unwrap()] -= 15.0;
+            let mut eq = Equilibrium::new(hand);
+            solve_lengths(hand, &l, &SimultaneousOptions::default(), &mut eq).unwrap();
+            (format!("{name} wound in 15 mm"), l, eq)
+        })
+        .collect()
+}
+
+/// The coupled robot hand with a link between the middle and ring extensors.
+fn linked_hand() -> Hand {
+    let src = std::fs::read_to_string(repo_path("hands/robot-hand-coupled.ron")).unwrap();
+    let link = "    links: [(between: (\"ext_middle\", \"ext_ring\"), stiffness_n_per_mm: 2.0, slack_mm: 0.5)],\n    poses: [";
+    let src = src.replacen("    poses: [", link, 1).replacen(
+        "name: \"robot-hand-coupled\"",
+        "name: \"robot-hand-linked\"",
+        1,
+    );
+    Hand::from_ron_str(&src).unwrap()
+}
+
 #[test]
 fn mujoco_computes_our_tendon_lengths_and_moment_arms_for_every_shipped_hand_and_a_wrist() {
     let dir = std::env::temp_dir().join(format!("tendon-mjcf-{}", std::process::id()));
@@ -197,6 +278,7 @@ fn mujoco_computes_our_tendon_lengths_and_moment_arms_for_every_shipped_hand_and
     let mut on_wrist = finger_on_a_wrist();
     on_wrist.name = "test-finger-on-a-wrist".into();
     hands.push(on_wrist);
+    hands.push(linked_hand());
     for (i, hand) in hands.iter().enumerate() {
         let xml = dir.join(format!("{}.xml", hand.name));
         let expected = dir.join(format!("{}.json", hand.name));
