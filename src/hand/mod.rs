@@ -376,6 +376,44 @@ impl Hand {
         load::load(source)
     }
 
+    /// The hand without finger dependence: every slip of a tendon that splits a tendon of
+    /// its own (named as the slip, on the same spool, with the tendon's limits), and no
+    /// links: the paper's model of independent muscles, to compare against. A model only
+    /// (slips of one tendon share a servo ID), not a hand to drive.
+    pub fn with_independent_slips(&self) -> Hand {
+        let mut out = self.clone();
+        out.tendons.clear();
+        out.links.clear();
+        out.groups.clear();
+        let mut new_index = Vec::new();
+        for t in &self.tendons {
+            let mut ids = Vec::new();
+            for slip in &t.slips {
+                ids.push(out.tendons.len());
+                let alone = Slip { weight: 1.0, name: slip.name.clone(), ..slip.clone() };
+                out.tendons.push(Tendon {
+                    name: slip.name.clone(),
+                    chain: slip.chain,
+                    local: slip.local,
+                    crossed: slip.crossed.clone(),
+                    puppet_order: slip.puppet_order.clone(),
+                    point_bodies: slip.point_bodies.clone(),
+                    slips: vec![alone],
+                    ..t.clone()
+                });
+            }
+            new_index.push(ids);
+        }
+        for c in &mut out.chains {
+            c.group = None;
+            for (local, t) in c.tendon_ids.iter_mut().enumerate() {
+                *t = new_index[*t][c.tendon_slips[local]];
+            }
+            c.tendon_slips.iter_mut().for_each(|s| *s = 0);
+        }
+        out
+    }
+
     /// How many joints the hand has.
     pub fn joint_count(&self) -> usize {
         self.joints.len()

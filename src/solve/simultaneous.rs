@@ -342,7 +342,43 @@ pub fn solve_lengths(
                 Stop { cost: 0.5 * (0.01 * options.length_tolerance_mm).powi(2), ..stop }
             }
         };
-        let outcome = group::minimize(&layout, &terms, &mut gq, group_stop);
+        let mut outcome = group::minimize(&layout, &terms, &mut gq, group_stop);
+        if options.mode == SimultaneousMode::Exact {
+            // As for one chain: from a false minimum, the other starts, then each chain's
+            // abduction mirrored; the best kept.
+            let satisfied = |cost: f64| (2.0 * cost).sqrt() <= options.length_tolerance_mm;
+            let mut k = 0;
+            while !satisfied(outcome.cost) {
+                let mut start = gq;
+                let mut any = false;
+                for (gc, &c) in layout.chains.iter().enumerate() {
+                    if let Some(q) = super::linalg::alternative_start(hand, c, k) {
+                        start[gc] = q;
+                        any = true;
+                    }
+                }
+                if !any {
+                    break;
+                }
+                k += 1;
+                let trial = group::minimize(&layout, &terms, &mut start, group_stop);
+                if trial.cost < outcome.cost {
+                    outcome = trial;
+                    gq = start;
+                }
+            }
+            for (gc, &c) in layout.chains.iter().enumerate() {
+                let m = &hand.chains[c].model;
+                let Some(a) = m.abduction_limit.filter(|_| !satisfied(outcome.cost)) else { continue };
+                let mut start = gq;
+                start[gc][a.abduction] = -start[gc][a.abduction];
+                let trial = group::minimize(&layout, &terms, &mut start, group_stop);
+                if trial.cost < outcome.cost {
+                    outcome = trial;
+                    gq = start;
+                }
+            }
+        }
         all_converged &= outcome.converged;
         out.iterations = out.iterations.max(outcome.iterations);
         layout.scatter(&gq, &mut out.joints_rad);

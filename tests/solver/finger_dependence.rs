@@ -162,3 +162,97 @@ fn a_pose_of_the_coupled_pair_round_trips_through_pretensioned_lengths() {
         assert!((eq.joints_rad[j] - q[j]).abs() < 1e-4, "{}: {} vs {}", info.name, eq.joints_rad[j], q[j]);
     }
 }
+
+/// The human hand with every tendon's string let out `slack_mm` past its rest path, but
+/// `pulled` wound in by `pull_mm`: the spring equilibrium.
+fn human_pulling(hand: &Hand, pulled: &str, pull_mm: f64) -> Equilibrium {
+    let mut l = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(hand, &hand.rest_pose(), &mut l).unwrap();
+    for v in l.iter_mut() {
+        *v += 40.0;
+    }
+    let t = tendon(hand, pulled);
+    l[t] -= 40.0 + pull_mm;
+    let mut eq = Equilibrium::new(hand);
+    solve_lengths(hand, &l, &SimultaneousOptions::default(), &mut eq).unwrap();
+    eq
+}
+
+/// The human hand with its juncturae set to `stiffness_n_per_mm`.
+fn human_with_juncturae(stiffness_n_per_mm: f64) -> Hand {
+    let mut hand = load("human.ron");
+    assert_eq!(hand.links.len(), 2);
+    for l in &mut hand.links {
+        l.stiffness_n_per_mm = stiffness_n_per_mm;
+    }
+    hand
+}
+
+#[test]
+fn flexing_the_middle_finger_drags_the_ring_finger_through_the_juncturae() {
+    let hand = human_with_juncturae(1.0);
+    let rest = hand.rest_pose();
+    // The middle finger's own superficial flexor, 12 mm: the middle curls, its EDC slip is
+    // drawn distally and the junctura drags the ring's slip along.
+    let eq = human_pulling(&hand, "fds_middle", 12.0);
+    let middle = flexion_deg(&hand, &eq.joints_rad, "middle") - flexion_deg(&hand, &rest, "middle");
+    let ring = flexion_deg(&hand, &eq.joints_rad, "ring") - flexion_deg(&hand, &rest, "ring");
+    let little = flexion_deg(&hand, &eq.joints_rad, "little") - flexion_deg(&hand, &rest, "little");
+    let index = flexion_deg(&hand, &eq.joints_rad, "index") - flexion_deg(&hand, &rest, "index");
+    println!(
+        "fds_middle 12 mm: middle +{middle:.2} deg, ring +{ring:.2}, little +{little:.2}, index +{index:.2}"
+    );
+    // As measured at 1 N/mm: middle +38.8 deg, ring +14.0, little +3.7 (the sum of MCP, PIP
+    // and DIP flexion; a third of the middle's goes to the ring).
+    assert!(middle > 30.0, "the middle curls: {middle}");
+    assert!((12.0..16.0).contains(&ring), "the ring is dragged: {ring}");
+    assert!(little > 0.5 && little < ring, "the little, by the ring-little band, less: {little}");
+    assert!(index.abs() < 1e-6, "no band to the index: {index}");
+    // Without the juncturae the ring does not move.
+    let free = human_with_juncturae(0.0);
+    let eq0 = human_pulling(&free, "fds_middle", 12.0);
+    let ring0 = flexion_deg(&free, &eq0.joints_rad, "ring") - flexion_deg(&free, &rest, "ring");
+    let middle0 = flexion_deg(&free, &eq0.joints_rad, "middle") - flexion_deg(&free, &rest, "middle");
+    assert!(ring0.abs() < 1e-6, "ring without juncturae: {ring0}");
+    assert!(middle0 > middle, "the middle, no longer held back by its neighbour, curls more");
+}
+
+#[test]
+fn the_common_fdp_belly_flexes_middle_ring_and_little_together() {
+    let hand = load("human.ron");
+    let fdp = tendon(&hand, "fdp");
+    assert_eq!(hand.tendons[fdp].slips.len(), 3);
+    assert!(hand.string_named("fdp_ring").is_some() && hand.tendon_index("fdp_ring").is_none());
+    let rest = hand.rest_pose();
+    let eq = human_pulling(&hand, "fdp", 8.0);
+    for finger in ["middle", "ring", "little"] {
+        let d = flexion_deg(&hand, &eq.joints_rad, finger) - flexion_deg(&hand, &rest, finger);
+        assert!(d > 10.0, "{finger} flexes: {d}");
+    }
+    let d = flexion_deg(&hand, &eq.joints_rad, "index") - flexion_deg(&hand, &rest, "index");
+    assert!(d.abs() < 1e-6, "the index has its own FDP: {d}");
+    // Puppet mode: the belly's pull shared by the three slips.
+    let mut out = rest.clone();
+    let mut l = vec![0.0; hand.tendon_count()];
+    solve::tendon_lengths(&hand, &rest, &mut l).unwrap();
+    let r = puppet(&hand, fdp, l[fdp] - 6.0, &rest, &mut out).unwrap();
+    assert!(!r.slack && !r.fully_flexed);
+    let before = solve::string_lengths(&hand, &rest).unwrap();
+    let after = solve::string_lengths(&hand, &out).unwrap();
+    for s in 0..3 {
+        assert!((before[fdp][s] - after[fdp][s] - 6.0).abs() < 1e-6, "slip {s}");
+    }
+}
+
+#[test]
+fn the_exact_solve_of_the_human_hand_finds_a_pose_with_every_tendon_length_of_its_named_poses() {
+    let hand = load("human.ron");
+    let options = SimultaneousOptions { mode: SimultaneousMode::Exact, ..Default::default() };
+    for pose in &hand.poses {
+        let mut paths = vec![0.0; hand.tendon_count()];
+        solve::tendon_lengths(&hand, &pose.joints_rad, &mut paths).unwrap();
+        let mut eq = Equilibrium::new(&hand);
+        solve_lengths(&hand, &paths, &options, &mut eq).unwrap_or_else(|e| panic!("{}: {e}", pose.name));
+        assert!(eq.residual_mm.iter().all(|r| r.abs() < 1e-6), "{}", pose.name);
+    }
+}

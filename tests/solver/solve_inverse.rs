@@ -98,13 +98,16 @@ proptest! {
     }
 
     /// Path lengths of a pose, solved as hard constraints from the rest pose, give back the
-    /// pose: every shipped hand, every pose inside the limits.
+    /// pose: every shipped hand, every pose inside the limits, each slip of the human hand's
+    /// common bellies a muscle of its own (one FDP string for middle, ring and little, one
+    /// EDC string for all four leave its fingers' poses not fully observable from the
+    /// tendon lengths; `finger_dependence` solves those).
     #[test]
     fn exact_round_trip_on_every_shipped_hand(
         u in proptest::collection::vec(0.0..1.0f64, 20),
         which in 0..3usize,
     ) {
-        let hand = load(SHIPPED[which]);
+        let hand = load(SHIPPED[which]).with_independent_slips();
         let q = pose_inside(&hand, &u, 0.02);
         let mut lengths = vec![0.0; hand.tendon_count()];
         solve::tendon_lengths(&hand, &q, &mut lengths).unwrap();
@@ -312,7 +315,9 @@ fn a_barely_stable_pose_is_held_from_a_start_a_degree_away() {
     // maximum. The taut tendons' paths curve enough that the energy's softest direction
     // (PIP against DIP) is 100 times softer than the moment arms alone say: steps that
     // leave out the tendons' curvature crawl along it and run out of iterations.
-    let hand = load("human.ron");
+    // The paper's independent muscles: with the common FDP belly the ring and little would
+    // be pulled as hard, and no set of tensions holds all three in this pose.
+    let hand = load("human.ron").with_independent_slips();
     let mut u = vec![0.0; 20];
     u[2] = 0.887;
     u[5] = 0.6395;
