@@ -843,3 +843,52 @@ fn replies_late_for_the_loop_still_set_the_hand_up_and_the_loop_keeps_its_margin
         Err(e) => panic!("expected late replies to count as missed, got {e:?}"),
     }
 }
+
+/// The coupled robot hand (`hands/robot-hand-coupled.ron`, `sim/robot-hand-coupled.ron`):
+/// servo 9 pulls the ring and little flexors through one whiffletree. The loop drives it as
+/// one servo from the mean of the two paths; the plant's truth says where the fingers went.
+#[test]
+fn the_coupled_robot_hand_reaches_every_shipped_pose_with_one_spool_for_two_flexors() {
+    let hand = Hand::load(repo_path("hands/robot-hand-coupled.ron")).unwrap();
+    assert!(hand.tendons[hand.tendon_index("flex_ring_little").unwrap()].splits());
+    for pose in &hand.poses {
+        let scenario = Scenario::load(&repo_path("sim/robot-hand-coupled.ron")).unwrap();
+        let (bus, measured) = powered_at_taut(scenario, &hand);
+        let mut client = Client::with_config(bus, client_config());
+        let worst = move_within_a_degree(&mut client, &hand, &measured, &pose.name, 0.8);
+        eprintln!(
+            "coupled pose {}: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
+            pose.name, worst.2, worst.0, worst.1
+        );
+    }
+}
+
+/// A pose the whiffletree can hold with the two fingers apart: the ring curled, the little
+/// half open, both held by their extensors against the one flexor's shared pull.
+#[test]
+fn the_coupled_robot_hand_holds_the_ring_curled_and_the_little_half_open() {
+    let hand = Hand::load(repo_path("hands/robot-hand-coupled.ron")).unwrap();
+    let want = hand
+        .pose_from_degrees(&[
+            ("ring.mcp_flex", 70.0),
+            ("ring.pip", 80.0),
+            ("little.mcp_flex", 20.0),
+            ("little.pip", 30.0),
+        ])
+        .unwrap();
+    let scenario = Scenario::load(&repo_path("sim/robot-hand-coupled.ron")).unwrap();
+    let (bus, measured) = powered_at_taut(scenario, &hand);
+    let mut client = Client::with_config(bus, client_config());
+    let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
+    let report = run::run_move(&mut client, &hand, &measured, &want, 0.8, options, &mut ignore).unwrap();
+    let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+    for (j, w) in want.iter().enumerate() {
+        let (est, tru) =
+            ((report.estimated_rad[j] - w).abs().to_degrees(), (truth[j] - w).abs().to_degrees());
+        assert!(
+            est < 1.0 && tru < 1.0,
+            "{}: estimate {est:.3} deg, truth {tru:.3} deg off",
+            hand.joints[j].name
+        );
+    }
+}
