@@ -8,7 +8,8 @@
 //! tendon that splits, in its colour) thin coloured lines
 //! through their path points (a dashed stub shows the way to a far muscle), pulley-routed ones
 //! lines along the bones offset to the side their radii put them on; an elastic link between
-//! two strings is a dark dashed line between their nearest points. The [`Layout`] is fixed
+//! two strings is a dark dashed line between their last points fixed in the hand (the
+//! nearest points of their lines when one has none). The [`Layout`] is fixed
 //! for a hand (it does not depend on the pose), so frames of an animation line up:
 //! [`draw_frame`] draws one pose into a `<g>`, [`document`] writes a whole drawing with labels,
 //! a legend and a scale bar, [`animated_document`] plays a sequence of poses in a loop.
@@ -248,6 +249,7 @@ fn scene(hand: &Hand, q: &[f64]) -> Result<Scene, RenderError> {
     }
     let mut tendons = Vec::new();
     let mut string_at = Vec::new();
+    let mut anchors: Vec<Option<usize>> = Vec::new();
     for (ti, td) in hand.tendons.iter().enumerate() {
         for (si, t) in td.slips.iter().enumerate() {
             string_at.push((ti, si));
@@ -255,7 +257,10 @@ fn scene(hand: &Hand, q: &[f64]) -> Result<Scene, RenderError> {
             let m = &c.model;
             let to_world = world.parent(t.chain);
             match m.tendons[t.local] {
-                Routing::Path { muscle_toward, .. } => {
+                Routing::Path { muscle_toward, points, count } => {
+                    // A link is drawn at the string's last point fixed in the hand (over the
+                    // metacarpal head, where the juncturae lie).
+                    anchors.push(points[..count].iter().rposition(|p| p.segment.is_none()));
                     let pts: Vec<DVec3> = solve::slip_path_points(hand, ti, si, q)?
                         .into_iter()
                         .map(|p| to_world.transform_point3(p))
@@ -286,20 +291,26 @@ fn scene(hand: &Hand, q: &[f64]) -> Result<Scene, RenderError> {
                         pts.push(frames[s].transform_point3(offset));
                         pts.push(frames[s].transform_point3(DVec3::X * len + offset));
                     }
+                    anchors.push(None);
                     tendons.push((ti, pts, None));
                 }
             }
         }
     }
-    let polyline = |s: crate::hand::StringRef| {
+    // A string's anchor point, or its whole polyline to find the nearest points in.
+    let points_of = |s: crate::hand::StringRef| {
         let k = string_at.iter().position(|&(t, si)| (t, si) == (s.tendon, s.slip)).unwrap_or(0);
-        &tendons[k].1
+        let pts = &tendons[k].1;
+        match anchors[k].and_then(|i| pts.get(i)) {
+            Some(p) => vec![*p],
+            None => pts.clone(),
+        }
     };
     let links = hand
         .links
         .iter()
         .filter_map(|l| {
-            let (a, b) = (polyline(l.a), polyline(l.b));
+            let (a, b) = (points_of(l.a), points_of(l.b));
             let pairs = a.iter().flat_map(|&p| b.iter().map(move |&r| [p, r]));
             pairs.min_by(|x, y| x[0].distance(x[1]).total_cmp(&y[0].distance(y[1])))
         })

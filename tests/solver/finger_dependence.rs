@@ -256,3 +256,29 @@ fn the_exact_solve_of_the_human_hand_finds_a_pose_with_every_tendon_length_of_it
         assert!(eq.residual_mm.iter().all(|r| r.abs() < 1e-6), "{}", pose.name);
     }
 }
+
+/// The figure of the README (`docs/img/ring-dragged-by-middle.svg`): the human hand with the
+/// middle finger's superficial flexor wound in 12 mm, the ring finger dragged along by the
+/// juncturae (dashed), drawn from the palm side and the radial side. Written when
+/// `TENDON_FIGURES` is set; otherwise the committed file must be what this draws.
+#[test]
+fn the_figure_of_the_ring_finger_dragged_by_the_middle_is_what_the_solver_draws() {
+    let hand = human_with_juncturae(1.0);
+    let eq = human_pulling(&hand, "fds_middle", 12.0);
+    let rest = hand.rest_pose();
+    let ring = flexion_deg(&hand, &eq.joints_rad, "ring") - flexion_deg(&hand, &rest, "ring");
+    let middle = flexion_deg(&hand, &eq.joints_rad, "middle") - flexion_deg(&hand, &rest, "middle");
+    let title = format!(
+        "human — fds_middle wound in 12 mm: middle +{middle:.1}°, ring dragged +{ring:.1}° by the juncturae (dashed)"
+    );
+    let layout = tendon::render::Layout::for_hand(&hand, 2.0);
+    let svg = tendon::render::document(&hand, &eq.joints_rad, &layout, &title).unwrap();
+    assert_eq!(svg.matches("class=\"link\"").count(), 4, "two links in two views");
+    assert_eq!(svg.matches("class=\"tendon\" data-tendon=\"edc\"").count(), 8, "four EDC slips in two views");
+    let path = crate::support::paths::repo_path("docs/img/ring-dragged-by-middle.svg");
+    if std::env::var_os("TENDON_FIGURES").is_some() {
+        std::fs::write(&path, &svg).unwrap();
+    }
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(committed == svg, "{} is not what the solver draws: run with TENDON_FIGURES=1", path.display());
+}
