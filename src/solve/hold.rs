@@ -18,8 +18,11 @@
 //! - [`hand_within`]: the hand with its joint limits narrowed to given ranges, for fingertip
 //!   IK that may only use what the remaining tendons can hold.
 //!
-//! Chains share no tendon, so everything runs chain by chain; a chain keeps its static
-//! limits where its tendons can drive it there.
+//! Everything runs chain by chain; a chain keeps its static limits where its tendons can
+//! drive it there. A tendon that splits pulls each slip with its share of its tension, so
+//! each chain's held ranges stand as they are; but the search here lets a split tendon take
+//! a different tension in each of its chains (in [`nearest_held_pose`] the tension reported
+//! is the last chain's), and it leaves out links between strings.
 
 use crate::hand::{ChainModel, Hand, MAX_JOINTS, MAX_TENDONS};
 
@@ -88,7 +91,9 @@ impl<'a> ChainHold<'a> {
         let mut max_n = [0.0; MAX_TENDONS];
         let mut pulling = Vec::new();
         for (local, &t) in c.tendon_ids.iter().enumerate() {
-            max_n[local] = hand.tendons[t].max_tension_n;
+            // A slip pulls its share of its tendon's tension.
+            max_n[local] =
+                hand.tendons[t].max_tension_n * hand.tendons[t].slips[c.tendon_slips[local]].weight;
             if !lost[t] {
                 pulling.push(local);
             }
@@ -419,7 +424,7 @@ pub fn nearest_held_pose(
         let (t, q) = ChainHold::new(hand, ci, lost).nearest(&target);
         out.joints_rad[range.clone()].copy_from_slice(&q[..range.len()]);
         for (local, &g) in c.tendon_ids.iter().enumerate() {
-            out.tensions_n[g] = t[local];
+            out.tensions_n[g] = t[local] / hand.tendons[g].slips[c.tendon_slips[local]].weight;
         }
     }
     Ok(out)
