@@ -125,7 +125,12 @@ pub fn mjcf(hand: &Hand) -> String {
         let offset_m: f64;
         if runs.iter().all(|r| matches!(r, StringRun::Sites { .. })) {
             // A spatial tendon with one branch per slip, each divided by 1 / weight.
-            let _ = writeln!(tendon_xml, "    <spatial name=\"{}\" width=\"0\">", escape(&t.name));
+            // Drawn by its slips: transparent (MuJoCo wants a positive width).
+            let _ = writeln!(
+                tendon_xml,
+                "    <spatial name=\"{}\" width=\"0.0006\" rgba=\"0 0 0 0\">",
+                escape(&t.name)
+            );
             for (run, w) in runs.iter().zip(&weights) {
                 let StringRun::Sites { refs, .. } = run else { continue };
                 let _ = writeln!(tendon_xml, "      <pulley divisor=\"{}\"/>", 1.0 / w);

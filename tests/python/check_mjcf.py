@@ -281,8 +281,9 @@ def settle_on_springs(model, data, exp, commanded_mm):
 
 def check_equilibria(xml_path, exp):
     """Where fingers depend on each other (a shared spool, links), MuJoCo settles where our
-    spring equilibrium does, joint by joint within the tolerance; and with the links' springs
-    switched off the fingers a link drags stay put, or the check proves nothing about links."""
+    spring equilibrium does, joint by joint within the tolerance; where a pulled finger drags
+    its neighbour through links, the neighbour flexes (over 1 degree) and stays put (under a
+    tenth of that) with the links' springs switched off, or the check proves nothing."""
     problems, worst, worst_at, report = [], 0.0, None, []
     tol = exp["tolerance_equilibrium_rad"]
     for eq in exp["equilibria"]:
@@ -301,15 +302,21 @@ def check_equilibria(xml_path, exp):
             problems.append(
                 f"equilibrium `{eq['name']}`: joint `{exp['joints'][j]}` MuJoCo {np.degrees(q[j]):.3f} deg, ours {np.degrees(ours[j]):.3f} deg"
             )
-        links = [t for t in range(model.ntendon) if model.tendon(t).name.endswith(".link")]
-        if links:
+        finger = eq["dragged"]
+        if finger:
+            # The dragged finger's flexion (MCP, PIP, DIP) from rest, with and without links.
+            idx = [exp["joints"].index(f"{finger}.{j}") for j in ("mcp_flex", "pip", "dip")]
+            rest = np.asarray(eq["rest_rad"])
+            flexion = lambda v: float(np.degrees(sum(v[i] - rest[i] for i in idx)))
+            links = [t for t in range(model.ntendon) if model.tendon(t).name.endswith(".link")]
             model.tendon_stiffness[links] = 0.0
             unlinked = settle_on_springs(model, data, exp, eq["commanded_mm"])
-            moved = np.abs(unlinked - ours)
-            j = int(moved.argmax())
-            report.append(f"`{eq['name']}`: the links move `{exp['joints'][j]}` {np.degrees(moved[j]):.2f} deg")
-            if moved[j] < 10 * tol:
-                problems.append(f"equilibrium `{eq['name']}`: the links make no difference in MuJoCo")
+            report.append(
+                f"`{eq['name']}` drags the {finger} +{flexion(q):.2f} deg (ours +{flexion(ours):.2f}), "
+                f"+{flexion(unlinked):.2f} deg without the links"
+            )
+            if not flexion(q) > 1.0 or abs(flexion(unlinked)) > 0.1 * flexion(q):
+                problems.append(f"equilibrium `{eq['name']}`: MuJoCo does not show the {finger} dragged by the links")
     return problems, (worst, worst_at), report
 
 

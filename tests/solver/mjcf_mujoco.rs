@@ -149,8 +149,10 @@ fn expected_json(hand: &Hand, seed: u64) -> String {
         json_list(&hand.tendons, |t| format!("{:e}", t.stiffness_n_per_mm)),
         EQUILIBRIUM_TOLERANCE_DEG.to_radians(),
         json_list(equilibria(hand), |(name, commanded, eq)| format!(
-            "{{\"name\": {}, \"commanded_mm\": {}, \"joints_rad\": {}}}",
+            "{{\"name\": {}, \"dragged\": {}, \"rest_rad\": {}, \"commanded_mm\": {}, \"joints_rad\": {}}}",
             json_str(&name),
+            dragged(&name).map_or("null".to_string(), json_str),
+            json_list(hand.rest_pose(), |v| format!("{v:e}")),
             json_list(commanded, |v| format!("{v:e}")),
             json_list(eq.joints_rad, |v| format!("{v:e}"))
         )),
@@ -226,33 +228,43 @@ fn strings_json(hand: &Hand, poses: &[Vec<f64>]) -> String {
     })
 }
 
-/// Our spring equilibria for the hands whose fingers depend on each other: every tendon at
-/// its rest path, but the abductors and extensors let out 30 mm and one flexor wound in 15 mm.
-/// The shared flexor of the coupled hand flexes both its fingers; the middle flexor of the
-/// linked hand flexes the middle finger, whose extensor drags the ring's through the link.
+/// Our spring equilibria for the hands whose fingers depend on each other, one flexor wound
+/// in from the rest paths. Robot hands: the abductors and extensors let out 30 mm, the flexor
+/// 15 mm; the shared flexor of the coupled hand flexes both its fingers, the middle flexor of
+/// the linked hand the middle finger, whose extensor drags the ring's through the link. The
+/// human hand: every string let out 40 mm, `fds_middle` wound in 12 mm (the middle drags the
+/// ring through the juncturae between the EDC's slips) or the common `fdp` 8 mm.
 fn equilibria(hand: &Hand) -> Vec<(String, Vec<f64>, Equilibrium)> {
-    let pulled: Vec<&str> = match hand.name.as_str() {
-        "robot-hand-coupled" => vec!["flex_ring_little"],
-        "robot-hand-linked" => vec!["flex_middle", "flex_ring_little"],
+    let (pulled, let_out_mm, pull_mm): (Vec<&str>, f64, f64) = match hand.name.as_str() {
+        "robot-hand-coupled" => (vec!["flex_ring_little"], 30.0, 15.0),
+        "robot-hand-linked" => (vec!["flex_middle", "flex_ring_little"], 30.0, 15.0),
+        "human" => (vec!["fds_middle", "fdp"], 40.0, 12.0),
         _ => return Vec::new(),
     };
     let mut rest = vec![0.0; hand.tendon_count()];
     solve::tendon_lengths(hand, &hand.rest_pose(), &mut rest).unwrap();
     for (i, t) in hand.tendons.iter().enumerate() {
-        if t.name.starts_with("abd_") || t.name.starts_with("ext_") {
-            rest[i] += 30.0;
+        if hand.name == "human" || t.name.starts_with("abd_") || t.name.starts_with("ext_") {
+            rest[i] += let_out_mm;
         }
     }
     pulled
         .into_iter()
         .map(|name| {
+            let t = hand.tendon_index(name).unwrap();
             let mut l = rest.clone();
-            l[hand.tendon_index(name).unwrap()] -= 15.0;
+            let wound_mm = if name == "fdp" { 8.0 } else { pull_mm };
+            l[t] -= wound_mm + if hand.name == "human" { let_out_mm } else { 0.0 };
             let mut eq = Equilibrium::new(hand);
             solve_lengths(hand, &l, &SimultaneousOptions::default(), &mut eq).unwrap();
-            (format!("{name} wound in 15 mm"), l, eq)
+            (format!("{name} wound in {wound_mm} mm"), l, eq)
         })
         .collect()
+}
+
+/// The finger a scenario's link drags (by a pulled neighbour), if that is what it shows.
+fn dragged(scenario: &str) -> Option<&'static str> {
+    (scenario.starts_with("flex_middle ") || scenario.starts_with("fds_middle ")).then_some("ring")
 }
 
 /// The coupled robot hand with a link between the middle and ring extensors.
