@@ -838,7 +838,7 @@ mod tests {
 
             let joints: Vec<_> = root
                 .descendants()
-                .filter(|n| n.has_tag_name("joint") && n.attribute("type").is_some())
+                .filter(|n| n.has_tag_name("joint") && n.attribute("type") == Some("hinge"))
                 .collect();
             assert_eq!(joints.len(), hand.joint_count(), "{}", hand.name);
             for info in &hand.joints {
@@ -856,6 +856,19 @@ mod tests {
                 .filter_map(|n| n.attribute("name"))
                 .collect();
             for t in &hand.tendons {
+                assert!(
+                    root.descendants().any(|n| (n.has_tag_name("spatial") || n.has_tag_name("fixed"))
+                        && n.attribute("name") == Some(&t.name)),
+                    "{}: no tendon `{}`",
+                    hand.name,
+                    t.name
+                );
+                assert!(root
+                    .descendants()
+                    .any(|n| n.has_tag_name("motor") && n.attribute("tendon") == Some(&t.name)));
+            }
+            // Every string (a tendon that does not split, or a slip) runs as the file says.
+            for t in hand.tendons.iter().flat_map(|t| &t.slips) {
                 let el = root
                     .descendants()
                     .find(|n| {
@@ -896,15 +909,13 @@ mod tests {
                         .any(|n| n.has_tag_name("numeric") && n.attribute("name") == Some(&numeric)),
                     "{numeric}"
                 );
-                assert!(root
-                    .descendants()
-                    .any(|n| n.has_tag_name("motor") && n.attribute("tendon") == Some(&t.name)));
             }
 
             let keys: Vec<_> = root.descendants().filter(|n| n.has_tag_name("key")).collect();
             assert_eq!(keys.len(), hand.poses.len());
+            let excursions = excursion_strings(&hand).len();
             for k in keys {
-                assert_eq!(attr(&k, "qpos").split(' ').count(), hand.joint_count());
+                assert_eq!(attr(&k, "qpos").split(' ').count(), hand.joint_count() + excursions);
             }
         }
     }

@@ -52,6 +52,36 @@ def joint_id(model, name):
     return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
 
 
+EXCURSION = ".excursion"
+
+
+def excursions_at(model, data):
+    """Each excursion joint's value that agrees with the hand's pose in `data.qpos`: its
+    string's length minus the length at qpos0 (every joint zero), as its equality holds it.
+    Returns [(qpos address, value)]."""
+    at_zero = mujoco.MjData(model)
+    mujoco.mj_fwdPosition(model, at_zero)
+    mujoco.mj_fwdPosition(model, data)
+    out = []
+    for j in range(model.njnt):
+        name = model.joint(j).name
+        if name.endswith(EXCURSION):
+            t = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, name[: -len(EXCURSION)])
+            out.append((model.jnt_qposadr[j], data.ten_length[t] - at_zero.ten_length[t]))
+    return out
+
+
+def set_pose(model, data, names, q_rad):
+    """Resets `data` to the hand's pose (joints by name), the excursion joints agreeing with
+    it, and runs the position stage."""
+    mujoco.mj_resetData(model, data)
+    for name, q in zip(names, q_rad):
+        data.qpos[joint_dof(model, name)[0]] = q
+    for adr, value in excursions_at(model, data):
+        data.qpos[adr] = value
+    mujoco.mj_fwdPosition(model, data)
+
+
 def check_keyframes(model, data, exp):
     """Every named pose is a keyframe with the same angle at every joint (MJCF's joint order
     is the body tree's, not the hand file's)."""
@@ -66,6 +96,9 @@ def check_keyframes(model, data, exp):
             got = data.qpos[model.jnt_qposadr[joint_id(model, name)]]
             if abs(got - q) > 1e-12:
                 problems.append(f"keyframe `{key['name']}`: joint `{name}` {got}, ours {q}")
+        for adr, value in excursions_at(model, data):
+            if abs(data.qpos[adr] - value) > 1e-9:
+                problems.append(f"keyframe `{key['name']}`: excursion at qpos[{adr}] {data.qpos[adr]}, its string says {value}")
     return problems
 
 
@@ -239,10 +272,7 @@ def check_strings(model, data, exp):
             continue
         offset = float(model.numeric(f"{s['name']}.length_offset").data[0])
         for pi, (pose, ours) in enumerate(zip(exp["poses"], s["lengths_mm"])):
-            mujoco.mj_resetData(model, data)
-            for name, q in zip(exp["joints"], pose["q_rad"]):
-                data.qpos[joint_dof(model, name)[0]] = q
-            mujoco.mj_fwdPosition(model, data)
+            set_pose(model, data, exp["joints"], pose["q_rad"])
             diff = abs((data.ten_length[tid] + offset) * unit_mm - ours)
             worst = max(worst, diff)
             if diff > s["tolerance_mm"]:
@@ -359,10 +389,7 @@ def main(argv):
     worst_len = (0.0, None)
     worst_arm = (0.0, None)
     for pi, pose in enumerate(exp["poses"]):
-        mujoco.mj_resetData(model, data)
-        for jid, q in zip(joint_ids, pose["q_rad"]):
-            data.qpos[model.jnt_qposadr[jid]] = q
-        mujoco.mj_fwdPosition(model, data)
+        set_pose(model, data, exp["joints"], pose["q_rad"])
         jac = dense_tendon_jacobian(model, data)
         for t, (name, tid) in enumerate(zip(exp["tendons"], tendon_ids)):
             ours = pose["lengths_mm"][t]
