@@ -40,6 +40,21 @@ def dense_tendon_jacobian(model, data):
     return flat.reshape(nt, nv)
 
 
+def through_excursions(model, jac):
+    """The tendon Jacobian with each excursion joint's column carried on to the hand's joints
+    through its string (the equality holds the excursion at the string's length minus a
+    constant): a tendon over excursion joints then has its moment arms at the joints."""
+    jac = jac.copy()
+    for j in range(model.njnt):
+        name = model.joint(j).name
+        if name.endswith(EXCURSION):
+            e = model.jnt_dofadr[j]
+            string = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, name[: -len(EXCURSION)])
+            jac += np.outer(jac[:, e], jac[string, :])
+            jac[:, e] = 0.0
+    return jac
+
+
 def model_id(model, obj, kind, name, problems):
     """The id of the `kind` called `name`, or -1 with the problem noted."""
     i = mujoco.mj_name2id(model, obj, name)
@@ -390,7 +405,7 @@ def main(argv):
     worst_arm = (0.0, None)
     for pi, pose in enumerate(exp["poses"]):
         set_pose(model, data, exp["joints"], pose["q_rad"])
-        jac = dense_tendon_jacobian(model, data)
+        jac = through_excursions(model, dense_tendon_jacobian(model, data))
         for t, (name, tid) in enumerate(zip(exp["tendons"], tendon_ids)):
             ours = pose["lengths_mm"][t]
             theirs = (data.ten_length[tid] + offsets[t]) * unit_mm

@@ -1,6 +1,11 @@
-//! The exported MJCF against MuJoCo itself: for every shipped hand, MuJoCo's tendon lengths
-//! and moment arms (`-ten_J`) at random poses within the limits must equal ours. Runs
-//! `tests/python/check_mjcf.py` (needs python3 with `mujoco` and `numpy`, installed by
+//! The exported MJCF against MuJoCo itself, for every shipped hand, the test finger on a
+//! wrist and two variants of the coupled hand (a link between the middle and ring extensors;
+//! the shared flexor's little slip as a path, so its slips mix routings): MuJoCo's tendon and
+//! slip lengths and moment arms (`-ten_J`) at random poses within the limits must equal ours,
+//! the narrowing abduction ranges and couplings must hold against joints pushed as hard as a
+//! tendon can (and the export without the narrowing limits must let the finger out), and the
+//! hands with slips or links must settle on tendon springs where our spring equilibrium does.
+//! Runs `tests/python/check_mjcf.py` (needs python3 with `mujoco` and `numpy`, installed by
 //! `scripts/test.sh`); without them the test fails under CI (env `CI` set) and is skipped
 //! with a loud message otherwise.
 
@@ -236,7 +241,7 @@ fn strings_json(hand: &Hand, poses: &[Vec<f64>]) -> String {
 /// ring through the juncturae between the EDC's slips) or the common `fdp` 8 mm.
 fn equilibria(hand: &Hand) -> Vec<(String, Vec<f64>, Equilibrium)> {
     let (pulled, let_out_mm, pull_mm): (Vec<&str>, f64, f64) = match hand.name.as_str() {
-        "robot-hand-coupled" => (vec!["flex_ring_little"], 30.0, 15.0),
+        "robot-hand-coupled" | "robot-hand-mixed" => (vec!["flex_ring_little"], 30.0, 15.0),
         "robot-hand-linked" => (vec!["flex_middle", "flex_ring_little"], 30.0, 15.0),
         "human" => (vec!["fds_middle", "fdp"], 40.0, 12.0),
         _ => return Vec::new(),
@@ -260,6 +265,27 @@ fn equilibria(hand: &Hand) -> Vec<(String, Vec<f64>, Equilibrium)> {
             (format!("{name} wound in {wound_mm} mm"), l, eq)
         })
         .collect()
+}
+
+/// The coupled robot hand with the little finger's slip of the shared flexor routed along a
+/// path instead of over pulleys: a tendon whose slips mix the two (its MJCF runs over the
+/// slips' excursion joints).
+fn mixed_hand() -> Hand {
+    let src = std::fs::read_to_string(repo_path("hands/robot-hand-coupled.ron")).unwrap();
+    let pulleys = "routing: Pulleys((length_at_zero_mm: 250.0, radii_mm: [(\"little.mcp_flex\", 8.0), \
+                   (\"little.pip\", 6.0), (\"little.dip\", 4.0)]))";
+    assert!(src.contains(pulleys), "the little finger's flexor slip");
+    let path = "routing: Path((muscle_toward: (0.0, -1.0, 0.0), points: [\
+                (body: \"palm\", at_mm: (27.0, -10.0, -8.0)), (body: \"little.metacarpal\", at_mm: (50.0, 0.0, -8.0)), \
+                (body: \"little.proximal\", at_mm: (6.0, 0.0, -7.0)), (body: \"little.proximal\", at_mm: (28.0, 0.0, -6.0)), \
+                (body: \"little.middle\", at_mm: (5.0, 0.0, -5.0)), (body: \"little.middle\", at_mm: (18.0, 0.0, -4.0)), \
+                (body: \"little.distal\", at_mm: (5.0, 0.0, -4.0))]))";
+    let src = src.replacen(pulleys, path, 1).replacen(
+        "name: \"robot-hand-coupled\"",
+        "name: \"robot-hand-mixed\"",
+        1,
+    );
+    Hand::from_ron_str(&src).unwrap()
 }
 
 /// The finger a scenario's link drags (by a pulled neighbour), if that is what it shows.
@@ -291,6 +317,7 @@ fn mujoco_computes_our_tendon_lengths_and_moment_arms_for_every_shipped_hand_and
     on_wrist.name = "test-finger-on-a-wrist".into();
     hands.push(on_wrist);
     hands.push(linked_hand());
+    hands.push(mixed_hand());
     for (i, hand) in hands.iter().enumerate() {
         let xml = dir.join(format!("{}.xml", hand.name));
         let expected = dir.join(format!("{}.json", hand.name));
