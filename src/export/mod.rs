@@ -3,7 +3,8 @@
 //!
 //! - [`mod@mjcf`]: a MuJoCo model (bodies, hinge joints with limits, the abduction range
 //!   narrowing with flexion, couplings, spatial tendons through sites and fixed tendons for
-//!   pulley routing, tendon actuators that only pull).
+//!   pulley routing, slips through a whiffletree, links as springs, tendon actuators that
+//!   only pull).
 
 pub mod mjcf;
 
