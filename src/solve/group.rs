@@ -104,14 +104,20 @@ impl<'a> Layout<'a> {
             let s = &hand.tendons[t].slips[0];
             layout.stiffness_n_per_mm[gt] = hand.chains[s.chain].model.tendon_stiffness_n_per_mm[s.local];
         }
-        let rest = hand.rest_pose();
         for (k, &l) in g.links.iter().enumerate() {
             let link = &hand.links[l];
+            // A string's length at its chain's rest pose (as `Hand::rest_pose`, without
+            // allocating it).
             let at = |s: crate::hand::StringRef| {
                 let slip = hand.slip(s);
                 let gc = g.chains.iter().position(|&c| c == slip.chain).unwrap_or(0);
-                let chain = &hand.chains[slip.chain];
-                let f = ChainForward::new(&chain.model, &rest[hand.chain_joints(slip.chain)]);
+                let m = &hand.chains[slip.chain].model;
+                let mut rest = [0.0; MAX_JOINTS];
+                for j in 0..m.joint_count {
+                    rest[j] = m.joints[j].rest_rad;
+                }
+                m.apply_coupling(&mut rest[..m.joint_count]);
+                let f = ChainForward::new(m, &rest);
                 ((gc, slip.local), f.length_mm[slip.local])
             };
             let (a, rest_a_mm) = at(link.a);
@@ -460,6 +466,15 @@ pub(crate) fn balance(
     let mut worst = (0, f64::NAN);
     let mut held = [false; MAX_GROUP_TENDONS];
     let mut tried = 0;
+    // `A^T A` over every tendon; a set held at the floor takes its own out.
+    let mut ata_all: GMat = [[0.0; MAX_FREE]; MAX_FREE];
+    for t in 0..nt {
+        for a in 0..n {
+            for c in 0..n {
+                ata_all[a][c] += f.arm[t][a] * f.arm[t][c];
+            }
+        }
+    }
     for size in 0..=nt.saturating_sub(n) {
         // Every set of `size` tendons, as increasing index lists.
         let mut pick: [usize; MAX_GROUP_TENDONS] = [0; MAX_GROUP_TENDONS];
@@ -476,16 +491,16 @@ pub(crate) fn balance(
                 held[p] = true;
             }
             let mut b = tau;
-            let mut ata: GMat = [[0.0; MAX_FREE]; MAX_FREE];
+            let mut ata = ata_all;
             for t in 0..nt {
                 let level = if held[t] { floor_n } else { target_n };
                 for i in 0..n {
                     b[i] -= f.arm[t][i] * level;
                 }
-                if !held[t] {
+                if held[t] {
                     for a in 0..n {
                         for c in 0..n {
-                            ata[a][c] += f.arm[t][a] * f.arm[t][c];
+                            ata[a][c] -= f.arm[t][a] * f.arm[t][c];
                         }
                     }
                 }

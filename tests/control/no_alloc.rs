@@ -218,11 +218,12 @@ impl Transport for Uncounted {
     }
 }
 
-fn loop_allocations_per_cycle(options: LoopOptions) -> Vec<usize> {
-    let hand = Hand::load(repo_path("hands/robot-hand.ron")).unwrap();
+fn loop_allocations_per_cycle(hand_file: &str, options: LoopOptions) -> Vec<usize> {
+    let hand = Hand::load(repo_path(hand_file)).unwrap();
     let n = hand.tendon_count();
-    let mut bus = SimBus::with_servos(3_000_000, Model::Xc330T288, 1..=n as u8).unwrap();
-    for id in 1..=n as u8 {
+    let ids: Vec<u8> = hand.tendons.iter().map(|t| t.spool.servo_id).collect();
+    let mut bus = SimBus::with_servos(3_000_000, Model::Xc330T288, ids.iter().copied()).unwrap();
+    for &id in &ids {
         bus.servo_mut(id).unwrap().configure("return_delay_time", 0).unwrap();
     }
     let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
@@ -251,10 +252,13 @@ fn the_control_loop_cycle_does_not_allocate_in_the_steady_state() {
         ),
         ("with the temperature sweep", LoopOptions { expect_taut: false, ..LoopOptions::default() }),
     ] {
-        let per_cycle = loop_allocations_per_cycle(options);
-        // The first cycles grow the buffers; after that, nothing.
-        let late = &per_cycle[5..];
-        assert!(late.iter().all(|&n| n == 0), "{what}: allocations per cycle {late:?}");
+        // The coupled hand: one spool for the ring and little flexors, solved as one group.
+        for hand in ["hands/robot-hand.ron", "hands/robot-hand-coupled.ron"] {
+            let per_cycle = loop_allocations_per_cycle(hand, options);
+            // The first cycles grow the buffers; after that, nothing.
+            let late = &per_cycle[5..];
+            assert!(late.iter().all(|&n| n == 0), "{hand}, {what}: allocations per cycle {late:?}");
+        }
     }
 }
 
