@@ -392,3 +392,89 @@ fn a_winding_is_written_by_name() {
     let hand = Hand::from_ron_str(&with("winding: Positive", "winding: Negative")).unwrap();
     assert_eq!(hand.tendons[0].spool.winding, crate::spool::Winding::Negative);
 }
+
+/// Two one-joint fingers, a flexor that splits over both, an extensor on each, a link.
+const TWO: &str = r#"Hand(
+    name: "two",
+    fingers: [
+        Finger(name: "a", base: (translation_mm: (0.0, 0.0, 0.0), rotation_zyx_deg: (90.0, 0.0, 0.0)),
+            segments: [(name: "m", length_mm: 60.0), (name: "p", length_mm: 40.0, joints: [
+                (name: "flex", axis: (0.0, 1.0, 0.0), limits_deg: (-20.0, 90.0), stiffness_nmm_per_rad: 40.0)])]),
+        Finger(name: "b", base: (translation_mm: (20.0, 0.0, 0.0), rotation_zyx_deg: (90.0, 0.0, 0.0)),
+            segments: [(name: "m", length_mm: 60.0), (name: "p", length_mm: 40.0, joints: [
+                (name: "flex", axis: (0.0, 1.0, 0.0), limits_deg: (-20.0, 90.0), stiffness_nmm_per_rad: 40.0)])]),
+    ],
+    tendons: [
+        (name: "flexor", spool: (servo_id: 1, radius_mm: 8.0, winding: Positive),
+         length_limits_mm: (10.0, 300.0), max_tension_n: 40.0, stiffness_n_per_mm: 40.0,
+         routing: Slips([
+            (name: "flex_a", weight: 3.0, routing: Pulleys((length_at_zero_mm: 100.0, radii_mm: [("a.flex", 8.0)]))),
+            (name: "flex_b", weight: 1.0, routing: Pulleys((length_at_zero_mm: 100.0, radii_mm: [("b.flex", 8.0)]))),
+         ])),
+        (name: "ext_a", spool: (servo_id: 2, radius_mm: 8.0, winding: Positive),
+         length_limits_mm: (10.0, 300.0), max_tension_n: 40.0, stiffness_n_per_mm: 40.0,
+         routing: Pulleys((length_at_zero_mm: 100.0, radii_mm: [("a.flex", -8.0)]))),
+        (name: "ext_b", spool: (servo_id: 3, radius_mm: 8.0, winding: Positive),
+         length_limits_mm: (10.0, 300.0), max_tension_n: 40.0, stiffness_n_per_mm: 40.0,
+         routing: Pulleys((length_at_zero_mm: 100.0, radii_mm: [("b.flex", -8.0)]))),
+    ],
+    links: [(between: ("ext_a", "ext_b"), stiffness_n_per_mm: 2.0, slack_mm: 0.5)],
+)"#;
+
+fn two_with(from: &str, to: &str) -> String {
+    assert!(TWO.contains(from), "{from}");
+    TWO.replacen(from, to, 1)
+}
+
+#[test]
+fn a_split_tendon_loads_with_normalised_weights_and_one_group() {
+    let hand = Hand::from_ron_str(TWO).unwrap();
+    let t = &hand.tendons[0];
+    assert!(t.splits());
+    assert_eq!(t.slips.iter().map(|s| s.weight).collect::<Vec<_>>(), vec![0.75, 0.25]);
+    assert_eq!(t.slips[1].chain, 1);
+    assert_eq!(t.crossed, vec![0, 1]);
+    assert_eq!(hand.groups.len(), 1);
+    assert_eq!(hand.groups[0].chains, vec![0, 1]);
+    assert_eq!(hand.groups[0].tendons, vec![0, 1, 2]);
+    assert_eq!(hand.links[0].a, StringRef { tendon: 1, slip: 0 });
+    assert_eq!(hand.links[0].force_n(1.5), 2.0);
+    assert_eq!(hand.links[0].force_n(-0.25), 0.0);
+    assert_eq!(hand.chains[1].tendon_ids, vec![0, 2]);
+    assert_eq!(hand.chains[1].tendon_slips, vec![1, 0]);
+    assert!(hand.share_a_chain(0, 2) && !hand.share_a_chain(1, 2));
+    let alone = hand.with_independent_slips();
+    assert_eq!(alone.tendon_count(), 4);
+    assert!(alone.groups.is_empty() && alone.links.is_empty());
+    assert_eq!(alone.chains[1].tendon_ids, vec![1, 3]);
+}
+
+#[test]
+fn slips_and_links_are_checked_with_their_place() {
+    let cases: Vec<(String, &str, &str)> = vec![
+        (two_with("weight: 1.0, ", ""), "flexor", "give every slip a weight"),
+        (two_with("\"b.flex\", 8.0", "\"a.flex\", 8.0"), "flex_b", "two slips of `flexor` on chain `a`"),
+        (two_with("name: \"flex_b\"", "name: \"ext_a\""), "ext_a\", spool", "duplicate tendon or slip name"),
+        (two_with("(\"ext_a\", \"ext_b\")", "(\"ext_a\", \"flexor\")"), "flexor", "names no such string"),
+        (two_with("(\"ext_a\", \"ext_b\")", "(\"ext_a\", \"ext_a\")"), "ext_a", "two different strings"),
+        (two_with("stiffness_n_per_mm: 2.0", "stiffness_n_per_mm: -2.0"), "ext_a", "stiffness_n_per_mm"),
+        (two_with("weight: 3.0", "weight: 0.0"), "flex_a", "weight"),
+        (
+            two_with(
+                "routing: Pulleys((length_at_zero_mm: 100.0, radii_mm: [(\"a.flex\", 8.0)]))",
+                "routing: Slips([])",
+            ),
+            "flex_a",
+            "cannot split again",
+        ),
+    ];
+    for (src, name, says) in cases {
+        let err = Hand::from_ron_str(&src).unwrap_err();
+        let at = err.position().unwrap();
+        assert!(err.to_string().contains(says), "{err}");
+        // At the quoted name at fault (a duplicate at its second use).
+        assert_eq!(at.line, line_of(&src, &format!("\"{name}")), "{err}");
+    }
+    let err = Hand::from_ron_str(&two_with("slack_mm: 0.5)", "slack_mm: 0.5, colour: 1)")).unwrap_err();
+    assert!(matches!(&err, HandError::Parse { message, .. } if message.contains("colour")), "{err}");
+}
