@@ -600,7 +600,7 @@ mod tests {
                         .count();
                     assert_eq!(
                         paths,
-                        1,
+                        t.slips.len(),
                         "{}: tendon {} in view {:?}",
                         hand.name,
                         t.name,
