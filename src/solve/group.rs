@@ -21,7 +21,7 @@
 use crate::hand::{Hand, MAX_GROUP_CHAINS, MAX_GROUP_TENDONS, MAX_JOINTS, MAX_TENDONS};
 
 use super::forward::ChainForward;
-use super::linalg::{Free, Outcome, Stop};
+use super::linalg::{cholesky_solve_sized, Free, Outcome, Stop};
 
 /// Most free coordinates of a group.
 pub(crate) const MAX_FREE: usize = MAX_GROUP_CHAINS * MAX_JOINTS;
@@ -310,44 +310,6 @@ impl Terms {
     }
 }
 
-/// Solves `a x = b` for symmetric positive definite `a` (leading `n` x `n`).
-fn cholesky(a: &GMat, b: &[f64; MAX_FREE], n: usize) -> Option<[f64; MAX_FREE]> {
-    let mut l: GMat = [[0.0; MAX_FREE]; MAX_FREE];
-    for i in 0..n {
-        for j in 0..=i {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            if i == j {
-                if s.is_nan() || s <= 1e-12 * a[i][i].abs() || s <= 0.0 {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
-    }
-    let mut y = [0.0; MAX_FREE];
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i][k] * y[k];
-        }
-        y[i] = s / l[i][i];
-    }
-    let mut x = [0.0; MAX_FREE];
-    for i in (0..n).rev() {
-        let mut s = y[i];
-        for k in i + 1..n {
-            s -= l[k][i] * x[k];
-        }
-        x[i] = s / l[i][i];
-    }
-    Some(x)
-}
-
 /// Bounded Gauss-Newton with Levenberg-Marquardt damping over the group's free coordinates,
 /// from `gq` (clamped first) in place: as [`super::linalg::minimize`] for one chain.
 pub(crate) fn minimize(layout: &Layout, terms: &Terms, gq: &mut GroupPose, stop: Stop) -> Outcome {
@@ -401,7 +363,7 @@ pub(crate) fn minimize(layout: &Layout, terms: &Terms, gq: &mut GroupPose, stop:
                 }
                 hr[a][a] += mu * (h[map[a]][map[a]] + 1e-9 * scale) + 1e-14 * scale;
             }
-            let Some(delta) = cholesky(&hr, &gr, nr) else {
+            let Some(delta) = cholesky_solve_sized(&hr, &gr, nr) else {
                 mu = if mu == 0.0 { 1e-6 } else { mu * 10.0 };
                 continue;
             };
@@ -505,7 +467,7 @@ pub(crate) fn balance(
                     }
                 }
             }
-            if let Some(y) = cholesky(&ata, &b, n) {
+            if let Some(y) = cholesky_solve_sized(&ata, &b, n) {
                 let mut tension = [0.0; MAX_GROUP_TENDONS];
                 let mut lowest = (f64::INFINITY, 0);
                 let mut distance = 0.0;

@@ -12,7 +12,17 @@ pub(crate) type Mat = [[f64; MAX_JOINTS]; MAX_JOINTS];
 
 /// Solves `a x = b` for symmetric positive definite `a` (leading `n` x `n`).
 pub(crate) fn cholesky_solve(a: &Mat, b: &[f64; MAX_JOINTS], n: usize) -> Option<[f64; MAX_JOINTS]> {
-    let mut l = [[0.0; MAX_JOINTS]; MAX_JOINTS];
+    cholesky_solve_sized(a, b, n)
+}
+
+/// [`cholesky_solve`] on `N` x `N` storage (a coupled group's coordinates are more than one
+/// chain's).
+pub(crate) fn cholesky_solve_sized<const N: usize>(
+    a: &[[f64; N]; N],
+    b: &[f64; N],
+    n: usize,
+) -> Option<[f64; N]> {
+    let mut l = [[0.0; N]; N];
     for i in 0..n {
         for j in 0..=i {
             let mut s = a[i][j];
@@ -30,7 +40,7 @@ pub(crate) fn cholesky_solve(a: &Mat, b: &[f64; MAX_JOINTS], n: usize) -> Option
             }
         }
     }
-    let mut y = [0.0; MAX_JOINTS];
+    let mut y = [0.0; N];
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
@@ -38,7 +48,7 @@ pub(crate) fn cholesky_solve(a: &Mat, b: &[f64; MAX_JOINTS], n: usize) -> Option
         }
         y[i] = s / l[i][i];
     }
-    let mut x = [0.0; MAX_JOINTS];
+    let mut x = [0.0; N];
     for i in (0..n).rev() {
         let mut s = y[i];
         for k in i + 1..n {
