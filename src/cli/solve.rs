@@ -219,8 +219,11 @@ fn lengths(a: LengthsArgs) -> anyhow::Result<ExitCode> {
             .map(|(t, td)| TendonLengthJson {
                 length_mm: f.lengths_mm[t],
                 limits_mm: [td.min_length_mm, td.max_length_mm],
-                moment_arms_mm: hand
-                    .chain_joints(td.chain)
+                // Over every chain the tendon's slips reach.
+                moment_arms_mm: td
+                    .slips
+                    .iter()
+                    .flat_map(|s| hand.chain_joints(s.chain))
                     .map(|j| (hand.joints[j].name.clone(), f.moment_arms.get(t, j)))
                     .collect(),
                 name: td.name.clone(),
