@@ -21,7 +21,7 @@
 use crate::hand::{Hand, MAX_GROUP_CHAINS, MAX_GROUP_TENDONS, MAX_JOINTS, MAX_TENDONS};
 
 use super::forward::ChainForward;
-use super::linalg::{Free, Outcome, Stop};
+use super::linalg::{cholesky_solve_sized, Free, Outcome, Stop};
 
 /// Most free coordinates of a group.
 pub(crate) const MAX_FREE: usize = MAX_GROUP_CHAINS * MAX_JOINTS;
@@ -104,14 +104,20 @@ impl<'a> Layout<'a> {
             let s = &hand.tendons[t].slips[0];
             layout.stiffness_n_per_mm[gt] = hand.chains[s.chain].model.tendon_stiffness_n_per_mm[s.local];
         }
-        let rest = hand.rest_pose();
         for (k, &l) in g.links.iter().enumerate() {
             let link = &hand.links[l];
+            // A string's length at its chain's rest pose (as `Hand::rest_pose`, without
+            // allocating it).
             let at = |s: crate::hand::StringRef| {
                 let slip = hand.slip(s);
                 let gc = g.chains.iter().position(|&c| c == slip.chain).unwrap_or(0);
-                let chain = &hand.chains[slip.chain];
-                let f = ChainForward::new(&chain.model, &rest[hand.chain_joints(slip.chain)]);
+                let m = &hand.chains[slip.chain].model;
+                let mut rest = [0.0; MAX_JOINTS];
+                for j in 0..m.joint_count {
+                    rest[j] = m.joints[j].rest_rad;
+                }
+                m.apply_coupling(&mut rest[..m.joint_count]);
+                let f = ChainForward::new(m, &rest);
                 ((gc, slip.local), f.length_mm[slip.local])
             };
             let (a, rest_a_mm) = at(link.a);
@@ -304,44 +310,6 @@ impl Terms {
     }
 }
 
-/// Solves `a x = b` for symmetric positive definite `a` (leading `n` x `n`).
-fn cholesky(a: &GMat, b: &[f64; MAX_FREE], n: usize) -> Option<[f64; MAX_FREE]> {
-    let mut l: GMat = [[0.0; MAX_FREE]; MAX_FREE];
-    for i in 0..n {
-        for j in 0..=i {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            if i == j {
-                if s.is_nan() || s <= 1e-12 * a[i][i].abs() || s <= 0.0 {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
-    }
-    let mut y = [0.0; MAX_FREE];
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i][k] * y[k];
-        }
-        y[i] = s / l[i][i];
-    }
-    let mut x = [0.0; MAX_FREE];
-    for i in (0..n).rev() {
-        let mut s = y[i];
-        for k in i + 1..n {
-            s -= l[k][i] * x[k];
-        }
-        x[i] = s / l[i][i];
-    }
-    Some(x)
-}
-
 /// Bounded Gauss-Newton with Levenberg-Marquardt damping over the group's free coordinates,
 /// from `gq` (clamped first) in place: as [`super::linalg::minimize`] for one chain.
 pub(crate) fn minimize(layout: &Layout, terms: &Terms, gq: &mut GroupPose, stop: Stop) -> Outcome {
@@ -395,7 +363,7 @@ pub(crate) fn minimize(layout: &Layout, terms: &Terms, gq: &mut GroupPose, stop:
                 }
                 hr[a][a] += mu * (h[map[a]][map[a]] + 1e-9 * scale) + 1e-14 * scale;
             }
-            let Some(delta) = cholesky(&hr, &gr, nr) else {
+            let Some(delta) = cholesky_solve_sized(&hr, &gr, nr) else {
                 mu = if mu == 0.0 { 1e-6 } else { mu * 10.0 };
                 continue;
             };
@@ -460,6 +428,15 @@ pub(crate) fn balance(
     let mut worst = (0, f64::NAN);
     let mut held = [false; MAX_GROUP_TENDONS];
     let mut tried = 0;
+    // `A^T A` over every tendon; a set held at the floor takes its own out.
+    let mut ata_all: GMat = [[0.0; MAX_FREE]; MAX_FREE];
+    for t in 0..nt {
+        for a in 0..n {
+            for c in 0..n {
+                ata_all[a][c] += f.arm[t][a] * f.arm[t][c];
+            }
+        }
+    }
     for size in 0..=nt.saturating_sub(n) {
         // Every set of `size` tendons, as increasing index lists.
         let mut pick: [usize; MAX_GROUP_TENDONS] = [0; MAX_GROUP_TENDONS];
@@ -476,21 +453,21 @@ pub(crate) fn balance(
                 held[p] = true;
             }
             let mut b = tau;
-            let mut ata: GMat = [[0.0; MAX_FREE]; MAX_FREE];
+            let mut ata = ata_all;
             for t in 0..nt {
                 let level = if held[t] { floor_n } else { target_n };
                 for i in 0..n {
                     b[i] -= f.arm[t][i] * level;
                 }
-                if !held[t] {
+                if held[t] {
                     for a in 0..n {
                         for c in 0..n {
-                            ata[a][c] += f.arm[t][a] * f.arm[t][c];
+                            ata[a][c] -= f.arm[t][a] * f.arm[t][c];
                         }
                     }
                 }
             }
-            if let Some(y) = cholesky(&ata, &b, n) {
+            if let Some(y) = cholesky_solve_sized(&ata, &b, n) {
                 let mut tension = [0.0; MAX_GROUP_TENDONS];
                 let mut lowest = (f64::INFINITY, 0);
                 let mut distance = 0.0;
