@@ -357,8 +357,8 @@ def check_equilibria(xml_path, exp):
             model.tendon_stiffness[links] = 0.0
             unlinked = settle_on_springs(model, data, exp, eq["commanded_mm"])
             report.append(
-                f"`{eq['name']}` drags the {finger} +{flexion(q):.2f} deg (ours +{flexion(ours):.2f}), "
-                f"+{flexion(unlinked):.2f} deg without the links"
+                f"`{eq['name']}` drags the {finger} {flexion(q):+.2f} deg (ours {flexion(ours):+.2f}), "
+                f"{flexion(unlinked):+.2f} deg without the links"
             )
             if not flexion(q) > 1.0 or abs(flexion(unlinked)) > 0.1 * flexion(q):
                 problems.append(f"equilibrium `{eq['name']}`: MuJoCo does not show the {finger} dragged by the links")
