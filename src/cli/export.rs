@@ -15,8 +15,9 @@ pub struct Args {
 
 #[derive(Debug, clap::Subcommand)]
 pub enum Format {
-    /// A MuJoCo model (MJCF, metres): bodies, hinge joints with limits, couplings, tendons
-    /// through sites (path routing) or over joints (pulley routing).
+    /// A MuJoCo model (MJCF, metres): bodies, hinge joints with limits, the abduction range
+    /// narrowing with flexion, couplings, tendons through sites (path routing) or over joints
+    /// (pulley routing), slips through a whiffletree, links as springs.
     Mjcf(MjcfArgs),
 }
 
