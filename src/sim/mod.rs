@@ -2,7 +2,7 @@
 //! an in-process bus with a virtual clock ([`bus::SimBus`], a
 //! [`crate::bus::Transport`]) or on a pseudo-terminal ([`pty`]), with the mechanical
 //! plant behind the spools ([`plant`]; the tendon-driven hand: [`tendon_plant`]),
-//! deterministic faults ([`faults`]) and
+//! deterministic faults ([`faults`]), the model error a plant may hide ([`mismatch`]) and
 //! scenario files ([`scenario`]).
 //!
 //! Servos answer Protocol 2.0, or 1.0 when their Protocol Type (address 13) is 1; a
@@ -37,6 +37,7 @@
 
 pub mod bus;
 pub mod faults;
+pub mod mismatch;
 pub mod plant;
 pub mod pty;
 pub mod scenario;
@@ -44,6 +45,7 @@ pub mod servo;
 pub mod tendon_plant;
 
 pub use bus::SimBus;
+pub use mismatch::{Mismatch, MismatchSpec};
 pub use plant::{NoLoad, Plant, SpoolState, SpringStop, SpringStopPlant};
 pub use scenario::Scenario;
 pub use servo::VirtualServo;

@@ -27,6 +27,7 @@
 use std::path::{Path, PathBuf};
 
 use super::faults::SplitMix64;
+use super::mismatch::{Mismatch, MismatchSpec};
 use super::plant::{Plant, SpoolState};
 use super::scenario::{Scenario, ServoSpec};
 use super::{SimBus, SimError};
@@ -86,6 +87,10 @@ pub struct PlantSpec {
     /// `initial_angle_deg` wins). Default: each spool at its `initial_angle_deg`, else 0.
     #[serde(default)]
     pub power_on_short_of_taut_mm: Option<f64>,
+    /// Model error hidden from the controller: the plant runs on a perturbed copy of the
+    /// hand ([`super::mismatch`]). None: the hand file as it is.
+    #[serde(default)]
+    pub mismatch: Option<MismatchSpec>,
 }
 
 /// The hidden truth about one spool and its tendon, as a scenario writes it.
@@ -456,6 +461,8 @@ pub struct TendonPlant {
     options: SimultaneousOptions,
     steps: u64,
     unconverged_steps: u64,
+    /// The model error the plant was built with, if any.
+    mismatch: Option<Mismatch>,
 }
 
 /// Puts the hand of `scenario` at its reference pose with every tendon just taut (each
@@ -554,6 +561,7 @@ impl TendonPlant {
             },
             steps: 0,
             unconverged_steps: 0,
+            mismatch: None,
         };
         // Start at rest with every tendon slack; the first step finds the real state.
         solve::tendon_lengths(&plant.truth_hand, &plant.state.joints_rad, &mut plant.state.path_lengths_mm)
@@ -578,13 +586,29 @@ impl TendonPlant {
         let spec = scenario.plant.clone().unwrap_or_default();
         let ids: Vec<u8> = scenario.servos.iter().map(|s| s.id).collect();
         spec.validate(&scenario.name, |id| ids.contains(&id))?;
-        let truth = spec.resolve_truth(hand, &ids, &scenario.name)?;
-        TendonPlant::new(hand, truth, spec.passive())
+        let Some(mismatch) = &spec.mismatch else {
+            let truth = spec.resolve_truth(hand, &ids, &scenario.name)?;
+            return TendonPlant::new(hand, truth, spec.passive());
+        };
+        let mismatch = mismatch.resolve(hand, &scenario.name)?;
+        // The reference lengths, and so the zero offsets, are the perturbed hand's: the
+        // string matches the rig's path there, not the hand file's.
+        let plant_hand = mismatch.apply(hand, &scenario.name)?;
+        let truth = spec.resolve_truth(&plant_hand, &ids, &scenario.name)?;
+        let mut plant = TendonPlant::new(&plant_hand, truth, spec.passive())?;
+        plant.mismatch = Some(mismatch);
+        Ok(plant)
     }
 
-    /// The hand with the true stiffnesses (joint and tendon), for solving as the plant does.
+    /// The hand the plant runs on: the hand file, perturbed by the scenario's mismatch, with
+    /// the true stiffnesses (joint and tendon), for solving as the plant does.
     pub fn true_hand(&self) -> &Hand {
         &self.truth_hand
+    }
+
+    /// The model error hidden from the controller, if the scenario has one.
+    pub fn mismatch(&self) -> Option<&Mismatch> {
+        self.mismatch.as_ref()
     }
 
     /// Every tendon's truth, in hand order.

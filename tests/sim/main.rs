@@ -15,6 +15,7 @@ mod link_process;
 mod plant_client;
 mod plant_faults;
 mod plant_finger;
+mod plant_mismatch;
 mod plant_scenarios;
 mod robust;
 mod scenarios;

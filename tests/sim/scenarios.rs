@@ -17,7 +17,13 @@ fn every_scenario_file_parses_and_builds() {
     let files = scenario_files();
     let names: Vec<String> =
         files.iter().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect();
-    for expected in ["faults.ron", "robot-hand.ron", "test-finger.ron"] {
+    for expected in [
+        "faults.ron",
+        "robot-hand.ron",
+        "test-finger.ron",
+        "test-finger-mismatch.ron",
+        "robot-hand-mismatch.ron",
+    ] {
         assert!(names.iter().any(|n| n == expected), "sim/{expected} is missing: {names:?}");
     }
     for path in files {

@@ -1,0 +1,82 @@
+//! The mismatch scenarios: the plant runs on a perturbed copy of the hand file (moment
+//! arms, stops, narrowing, joint stiffness) that the controller never reads; the truth
+//! says by how much, and the plant on the bus holds to it.
+
+use crate::support::paths::repo_path;
+use crate::support::plant::*;
+use tendon::hand::Hand;
+use tendon::solve;
+
+fn arms(hand: &Hand, q: &[f64]) -> solve::Forward {
+    let mut f = solve::Forward::new(hand);
+    solve::forward(hand, q, &mut f).unwrap();
+    f
+}
+
+#[test]
+fn the_mismatch_scenarios_hide_a_hand_off_the_file_by_the_truth() {
+    for (file, hand_file) in [
+        ("test-finger-mismatch.ron", "hands/test-finger.ron"),
+        ("robot-hand-mismatch.ron", "hands/robot-hand.ron"),
+    ] {
+        let bus = bus_for(file);
+        let p = plant(&bus);
+        let m = p.mismatch().unwrap_or_else(|| panic!("{file}: a mismatch"));
+        let file_hand = Hand::load(repo_path(hand_file)).unwrap();
+        let q = file_hand.rest_pose();
+        let (nominal, plant_arms) = (arms(&file_hand, &q), arms(p.true_hand(), &q));
+        let mut off = 0;
+        for (t, tendon) in file_hand.tendons.iter().enumerate() {
+            for &g in &tendon.crossed {
+                let want = m.arm_factor(&file_hand, t, g) * nominal.moment_arms.get(t, g);
+                let got = plant_arms.moment_arms.get(t, g);
+                assert!((got - want).abs() < 1e-3 * want.abs().max(1.0), "{file}: {} at {g}", tendon.name);
+                off += usize::from((got / nominal.moment_arms.get(t, g) - 1.0).abs() > 0.02);
+            }
+        }
+        assert!(off >= 4, "{file}: moment arms off the file's: {off}");
+        // Stops and stiffness as the truth says, none of it in the file the controller reads.
+        for (g, jm) in m.joints.iter().enumerate() {
+            let j = p.true_hand().joint(&p.true_hand().joints[g]);
+            assert!((j.max_rad.to_degrees() - jm.max_deg).abs() < 1e-9, "{file}: {}", jm.joint);
+            assert!((j.min_rad.to_degrees() - jm.min_deg).abs() < 1e-9, "{file}: {}", jm.joint);
+            let nominal = file_hand.joint(&file_hand.joints[g]);
+            assert!((nominal.max_rad.to_degrees() - jm.nominal_max_deg).abs() < 1e-9);
+        }
+        // The spools' truth is the scenario's list, as in the scenario without the mismatch.
+        let plain = bus_for(&file.replace("-mismatch", ""));
+        for (a, b) in p.tendons().iter().zip(plant(&plain).tendons()) {
+            assert_eq!(
+                (a.radius_mm, a.zero_offset_ticks, a.slack_mm),
+                (b.radius_mm, b.zero_offset_ticks, b.slack_mm)
+            );
+        }
+        assert!(plant(&plain).mismatch().is_none());
+    }
+}
+
+#[test]
+fn a_flexor_pulls_the_finger_into_the_shifted_stops_not_the_files() {
+    let mut bus = bus_for("test-finger-mismatch.ron");
+    let fdp = truth(&bus, "fdp");
+    current_based(&mut bus, fdp.servo_id, 600);
+    goal(&mut bus, fdp.servo_id, ticks_winding(&fdp, 45.0));
+    settle(&mut bus, 1500);
+    let p = plant(&bus);
+    let m = p.mismatch().unwrap();
+    let hand = p.true_hand();
+    let q = p.joint_angles_rad();
+    assert!(p.tension_n("fdp").unwrap() > 5.0, "{:?}", p.tensions_n());
+    for name in ["index.pip", "index.dip"] {
+        let g = hand.joint_index(name).unwrap();
+        let jm = &m.joints[g];
+        let got = q[g].to_degrees();
+        assert!((jm.max_deg - jm.nominal_max_deg).abs() > 0.5, "{name}: the seed shifts this stop");
+        assert!(
+            (got - jm.max_deg).abs() < 0.01,
+            "{name} at {got} deg, its true stop {} deg (file {})",
+            jm.max_deg,
+            jm.nominal_max_deg
+        );
+    }
+}
