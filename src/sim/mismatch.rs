@@ -25,6 +25,22 @@
 //! - **Joint stiffness** per joint, scaled within ±[`JOINT_STIFFNESS_BOUND`] (on top of the
 //!   scenario's global `joint_stiffness_scale`).
 //!
+//! - **Sheath friction** per tendon (capstan): the tendon runs through a sheath of friction
+//!   coefficient μ wrapped through θ, halfway along its compliance (each side twice the
+//!   tendon's stiffness). While the spool pulls it in, the finger-side tension is the
+//!   spool-side one times e^(−μθ); while it pays out (the finger pulls string through),
+//!   times e^(+μθ); between the two the string sticks in the sheath and the tensions keep
+//!   any ratio in the band: hysteresis. Drawn: μ in [`FRICTION_MU`] (times `amplitude`),
+//!   θ in [`FRICTION_WRAP_DEG`].
+//! - **Creep and relaxation** per tendon: extra slack `gained_mm + creep_mm·(1 − e^(−t/τ))`
+//!   and stiffness `k·(1 − stiffness_loss·(1 − e^(−t/τ)))`, t the tendon's time under
+//!   tension in this plant (summed while it pulls; a slack tendon does not creep), τ in
+//!   minutes. `gained_mm` is slack gained since the rig was calibrated, there from power-on,
+//!   so that a test of it needs no hour; the rig powers on and calibrates as without it
+//!   ([`super::tendon_plant::taut_with_true_spools`] leaves it out). Drawn: `creep_mm` in
+//!   [`CREEP_MM`] (times `amplitude`), τ in [`CREEP_TAU_MIN`], `stiffness_loss` up to
+//!   [`CREEP_STIFFNESS_LOSS`] (times `amplitude`), `gained_mm` 0.
+//!
 //! The resolved values ([`Mismatch`]) are the truth tests outside the controller judge by
 //! (`tendon sim --truth`).
 
@@ -51,12 +67,26 @@ pub const NARROWING_K_BOUND: f64 = 0.10;
 /// Largest drawn deviation of a joint's stiffness (fraction).
 pub const JOINT_STIFFNESS_BOUND: f64 = 0.20;
 
+/// Range of the drawn sheath friction coefficient.
+pub const FRICTION_MU: (f64, f64) = (0.05, 0.12);
+/// Range of the drawn sheath wrap angle (degrees).
+pub const FRICTION_WRAP_DEG: (f64, f64) = (60.0, 120.0);
+/// Range of the drawn creep over a long time under tension (mm).
+pub const CREEP_MM: (f64, f64) = (0.5, 2.0);
+/// Range of the drawn creep time constant (minutes).
+pub const CREEP_TAU_MIN: (f64, f64) = (10.0, 30.0);
+/// Largest drawn loss of tendon stiffness to relaxation (fraction).
+pub const CREEP_STIFFNESS_LOSS: f64 = 0.10;
+
 /// Listed values beyond these are refused: a hand file this far off is not a mismatch.
 const LISTED_ARM_FACTOR: (f64, f64) = (0.5, 1.5);
 const LISTED_STOP_SHIFT_DEG: f64 = 15.0;
 const LISTED_STIFFNESS_SCALE: (f64, f64) = (0.25, 4.0);
 /// Least range a joint keeps once its stops are shifted (degrees).
 const MIN_RANGE_DEG: f64 = 1.0;
+const LISTED_MU_THETA: f64 = 2.0;
+const LISTED_SLACK_MM: f64 = 20.0;
+const LISTED_STIFFNESS_LOSS: f64 = 0.9;
 
 /// The `plant.mismatch` section of a scenario.
 #[derive(Clone, Debug, Default, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -80,6 +110,44 @@ pub struct MismatchSpec {
     /// Stiffness factors by joint.
     #[serde(default)]
     pub joint_stiffness: Vec<JointStiffnessSpec>,
+    /// Sheath friction by tendon.
+    #[serde(default)]
+    pub friction: Vec<FrictionSpec>,
+    /// Creep and relaxation by tendon.
+    #[serde(default)]
+    pub creep: Vec<CreepSpec>,
+}
+
+/// Listed sheath friction of one tendon.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionSpec {
+    /// The tendon.
+    pub tendon: String,
+    /// Friction coefficient of the sheath.
+    pub mu: f64,
+    /// Angle the sheath wraps the tendon through (degrees).
+    pub wrap_deg: f64,
+}
+
+/// Listed creep and relaxation of one tendon (a field not given is 0).
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CreepSpec {
+    /// The tendon.
+    pub tendon: String,
+    /// Slack gained since calibration, there from power-on (mm).
+    #[serde(default)]
+    pub gained_mm: f64,
+    /// Slack the tendon gains over a long time under tension (mm).
+    #[serde(default)]
+    pub creep_mm: f64,
+    /// Time constant of creep and relaxation (minutes); needed with either.
+    #[serde(default)]
+    pub tau_min: Option<f64>,
+    /// Fraction of its stiffness the tendon loses over a long time under tension.
+    #[serde(default)]
+    pub stiffness_loss: f64,
 }
 
 /// A listed moment-arm factor.
@@ -150,6 +218,46 @@ pub struct TendonMismatch {
     pub tendon: String,
     /// Moment-arm factor at each joint it crosses, proximal first.
     pub arm_factors: Vec<ArmFactor>,
+    /// Sheath friction coefficient (0: no sheath friction).
+    pub mu: f64,
+    /// Sheath wrap angle (degrees).
+    pub wrap_deg: f64,
+    /// μθ: the finger-side tension is e^(∓μθ) times the spool-side one while sliding.
+    pub mu_theta: f64,
+    /// Slack gained since calibration, there from power-on (mm).
+    pub gained_mm: f64,
+    /// Slack gained over a long time under tension (mm).
+    pub creep_mm: f64,
+    /// Time constant of creep and relaxation (minutes; 0 with neither).
+    pub tau_min: f64,
+    /// Fraction of stiffness lost over a long time under tension.
+    pub stiffness_loss: f64,
+}
+
+impl TendonMismatch {
+    /// Whether the tendon creeps, relaxes or has gained slack.
+    pub fn creeps(&self) -> bool {
+        self.gained_mm != 0.0 || self.creep_mm != 0.0 || self.stiffness_loss != 0.0
+    }
+
+    /// How far creep and relaxation have gone after `under_tension_s` of pull (0 to 1).
+    pub fn creep_progress(&self, under_tension_s: f64) -> f64 {
+        if self.tau_min > 0.0 {
+            1.0 - (-under_tension_s / (60.0 * self.tau_min)).exp()
+        } else {
+            0.0
+        }
+    }
+
+    /// Slack gained (mm) after `under_tension_s` of pull: `gained + creep·(1 − e^(−t/τ))`.
+    pub fn extra_slack_mm(&self, under_tension_s: f64) -> f64 {
+        self.gained_mm + self.creep_mm * self.creep_progress(under_tension_s)
+    }
+
+    /// Stiffness left (fraction of the tendon's own) after `under_tension_s` of pull.
+    pub fn stiffness_left(&self, under_tension_s: f64) -> f64 {
+        1.0 - self.stiffness_loss * self.creep_progress(under_tension_s)
+    }
 }
 
 /// The plant's moment arm of a tendon at a joint over the hand file's.
@@ -231,6 +339,7 @@ fn symmetric(rng: &mut SplitMix64) -> f64 {
 const KIND_TENDON: u64 = 1;
 const KIND_JOINT: u64 = 2;
 const KIND_CHAIN: u64 = 3;
+const KIND_TENDON_SHEATH: u64 = 4;
 
 impl MismatchSpec {
     /// The mismatch on `hand`: the listed values, the rest drawn from the seed (or the hand
@@ -292,7 +401,72 @@ impl MismatchSpec {
                 .zip(factors)
                 .map(|(&g, factor)| ArmFactor { joint: hand.joints[g].name.clone(), factor })
                 .collect();
-            out.tendons.push(TendonMismatch { tendon: t.name.clone(), arm_factors });
+            let mut m = TendonMismatch { tendon: t.name.clone(), arm_factors, ..TendonMismatch::default() };
+            if let Some(seed) = self.seed {
+                // Dice of their own, so that the factors' redraws leave these alone.
+                let mut rng = dice(seed, KIND_TENDON_SHEATH, i);
+                let within = |(lo, hi): (f64, f64), rng: &mut SplitMix64| lo + (hi - lo) * rng.next_f64();
+                m.mu = amplitude * within(FRICTION_MU, &mut rng);
+                m.wrap_deg = within(FRICTION_WRAP_DEG, &mut rng);
+                m.creep_mm = amplitude * within(CREEP_MM, &mut rng);
+                m.tau_min = within(CREEP_TAU_MIN, &mut rng);
+                m.stiffness_loss = amplitude * CREEP_STIFFNESS_LOSS * rng.next_f64();
+            }
+            out.tendons.push(m);
+        }
+        for (n, f) in self.friction.iter().enumerate() {
+            let i = tendon_named(&f.tendon)?;
+            let mu_theta = f.mu * f.wrap_deg.to_radians();
+            if !(f.mu >= 0.0 && f.wrap_deg >= 0.0 && mu_theta <= LISTED_MU_THETA) {
+                return Err(bad(format!(
+                    "mismatch: friction of `{}`: mu {} and wrap_deg {} must be >= 0 with mu·θ (rad) at \
+                     most {LISTED_MU_THETA}",
+                    f.tendon, f.mu, f.wrap_deg
+                )));
+            }
+            if self.friction[..n].iter().any(|b| b.tendon == f.tendon) {
+                return Err(bad(format!("mismatch: friction of `{}` listed twice", f.tendon)));
+            }
+            out.tendons[i].mu = f.mu;
+            out.tendons[i].wrap_deg = f.wrap_deg;
+        }
+        for (n, c) in self.creep.iter().enumerate() {
+            let i = tendon_named(&c.tendon)?;
+            let name = &c.tendon;
+            for (what, mm) in [("gained_mm", c.gained_mm), ("creep_mm", c.creep_mm)] {
+                if !(0.0..=LISTED_SLACK_MM).contains(&mm) {
+                    return Err(bad(format!(
+                        "mismatch: creep of `{name}`: {what} {mm} is outside [0, {LISTED_SLACK_MM}] mm"
+                    )));
+                }
+            }
+            if !(0.0..=LISTED_STIFFNESS_LOSS).contains(&c.stiffness_loss) {
+                return Err(bad(format!(
+                    "mismatch: creep of `{name}`: stiffness_loss {} is outside [0, {LISTED_STIFFNESS_LOSS}]",
+                    c.stiffness_loss
+                )));
+            }
+            let tau_min = match c.tau_min {
+                Some(tau) if tau.is_finite() && tau > 0.0 => tau,
+                Some(tau) => {
+                    return Err(bad(format!("mismatch: creep of `{name}`: tau_min {tau} must be > 0")))
+                }
+                None if c.creep_mm == 0.0 && c.stiffness_loss == 0.0 => 0.0,
+                None => {
+                    return Err(bad(format!(
+                        "mismatch: creep of `{name}`: creep_mm or stiffness_loss needs tau_min (minutes)"
+                    )))
+                }
+            };
+            if self.creep[..n].iter().any(|b| &b.tendon == name) {
+                return Err(bad(format!("mismatch: creep of `{name}` listed twice")));
+            }
+            let m = &mut out.tendons[i];
+            (m.gained_mm, m.creep_mm, m.tau_min, m.stiffness_loss) =
+                (c.gained_mm, c.creep_mm, tau_min, c.stiffness_loss);
+        }
+        for m in &mut out.tendons {
+            m.mu_theta = m.mu * m.wrap_deg.to_radians();
         }
         for (n, a) in self.moment_arms.iter().enumerate() {
             let i = tendon_named(&a.tendon)?;

@@ -20,6 +20,13 @@
 //! is unpowered is held by its gear train ([`super::servo`]), so the finger stays where
 //! its tendons left it.
 //!
+//! A scenario's `mismatch` ([`super::mismatch`]) builds the plant on a perturbed copy of the
+//! hand (moment arms, stops, joint stiffness) and adds what no hand file describes: sheath
+//! friction, with each side of the sheath a spring of twice the tendon's stiffness and the
+//! string sliding in it only beyond the capstan band (the finger solved on the string past
+//! the sheath, the spool pulled by its side), and creep, which lets out string by the slack
+//! gained. Without a mismatch none of this runs and the plant steps as it always did.
+//!
 //! Ticks in the truth are raw spool ticks: the physical angle over one encoder pulse, as
 //! Present Position reads with Drive Mode's reverse bit clear, no Homing Offset and the
 //! turn count never cleared.
@@ -463,6 +470,15 @@ pub struct TendonPlant {
     unconverged_steps: u64,
     /// The model error the plant was built with, if any.
     mismatch: Option<Mismatch>,
+    /// e^(μθ) of each tendon's sheath; None: no sheath friction.
+    sheath_e: Vec<Option<f64>>,
+    /// String available on the finger side of each tendon's sheath (mm): what the finger's
+    /// solve gets (the spool's available string for a tendon without sheath friction).
+    finger_side_mm: Vec<f64>,
+    /// Each tendon's time under tension (s), which its creep follows.
+    under_tension_s: Vec<f64>,
+    /// Each tendon's stiffness now (N/mm), relaxed by creep.
+    stiffness_now: Vec<f64>,
 }
 
 /// Puts the hand of `scenario` at its reference pose with every tendon just taut (each
@@ -562,6 +578,10 @@ impl TendonPlant {
             steps: 0,
             unconverged_steps: 0,
             mismatch: None,
+            sheath_e: vec![None; nt],
+            finger_side_mm: vec![NEVER_TAUT_MM; nt],
+            under_tension_s: vec![0.0; nt],
+            stiffness_now: tendon_stiffness.clone(),
         };
         // Start at rest with every tendon slack; the first step finds the real state.
         solve::tendon_lengths(&plant.truth_hand, &plant.state.joints_rad, &mut plant.state.path_lengths_mm)
@@ -596,7 +616,7 @@ impl TendonPlant {
         let plant_hand = mismatch.apply(hand, &scenario.name)?;
         let truth = spec.resolve_truth(&plant_hand, &ids, &scenario.name)?;
         let mut plant = TendonPlant::new(&plant_hand, truth, spec.passive())?;
-        plant.mismatch = Some(mismatch);
+        plant.install(mismatch);
         Ok(plant)
     }
 
@@ -609,6 +629,57 @@ impl TendonPlant {
     /// The model error hidden from the controller, if the scenario has one.
     pub fn mismatch(&self) -> Option<&Mismatch> {
         self.mismatch.as_ref()
+    }
+
+    /// Takes on the friction and creep of `mismatch` (its geometry is in the hand already).
+    fn install(&mut self, mismatch: Mismatch) {
+        for (i, m) in mismatch.tendons.iter().enumerate().take(self.tendons.len()) {
+            if m.mu_theta > 0.0 {
+                self.sheath_e[i] = Some(m.mu_theta.exp());
+                self.set_solver_stiffness(i);
+            }
+        }
+        self.mismatch = Some(mismatch);
+    }
+
+    /// Puts tendon `i`'s present stiffness into the hands the finger is solved on: the finger
+    /// side of a sheath, halfway along the tendon's compliance, is twice as stiff.
+    fn set_solver_stiffness(&mut self, i: usize) {
+        let k = self.stiffness_now[i] * if self.sheath_e[i].is_some() { 2.0 } else { 1.0 };
+        let (chain, local) = (self.truth_hand.tendons[i].chain, self.truth_hand.tendons[i].local);
+        for hand in [&mut self.truth_hand, &mut self.work] {
+            hand.tendons[i].stiffness_n_per_mm = k;
+            hand.chains[chain].model.tendon_stiffness_n_per_mm[local] = k;
+        }
+    }
+
+    /// Tension of every tendon at the finger, past its sheath (N; the elastic part): the
+    /// spool's tension times e^(∓μθ) while the tendon slides in its sheath, the spool's
+    /// elastic tension without sheath friction.
+    pub fn finger_tensions_n(&self) -> &[f64] {
+        &self.state.tensions_n
+    }
+
+    /// Slack every tendon has gained by creep, and since calibration (mm).
+    pub fn extra_slack_mm(&self) -> Vec<f64> {
+        (0..self.tendons.len()).map(|i| self.creep_slack_mm(i)).collect()
+    }
+
+    /// Every tendon's time under tension (s): the clock its creep runs on.
+    pub fn under_tension_s(&self) -> &[f64] {
+        &self.under_tension_s
+    }
+
+    /// Every tendon's stiffness now (N/mm, the whole tendon's): relaxed by creep.
+    pub fn stiffness_now_n_per_mm(&self) -> &[f64] {
+        &self.stiffness_now
+    }
+
+    fn creep_slack_mm(&self, i: usize) -> f64 {
+        match self.mismatch.as_ref().and_then(|m| m.tendons.get(i)).filter(|m| m.creeps()) {
+            Some(m) => m.extra_slack_mm(self.under_tension_s[i]),
+            None => 0.0,
+        }
     }
 
     /// Every tendon's truth, in hand order.
@@ -642,12 +713,14 @@ impl TendonPlant {
         self.truth_hand.tendon_index(name).map(|i| self.tension_n[i])
     }
 
-    /// The elastic part of every tendon's tension (N): stiffness x stretch.
+    /// The elastic part of every tendon's tension (N): stiffness x stretch, at the finger
+    /// (the same as [`TendonPlant::finger_tensions_n`]).
     pub fn elastic_tensions_n(&self) -> &[f64] {
         &self.state.tensions_n
     }
 
-    /// Available string of every tendon at the last step (mm; huge when snapped).
+    /// Available string of every tendon at the last step, from its spool (mm; huge when
+    /// snapped), any slack gained by creep included.
     pub fn available_lengths_mm(&self) -> &[f64] {
         &self.available_mm
     }
@@ -681,7 +754,66 @@ impl TendonPlant {
                 _ => NEVER_TAUT_MM,
             };
         }
+        if self.mismatch.is_none() {
+            self.finger_side_mm.copy_from_slice(&self.available_mm);
+            self.relax(dt_s);
+            return;
+        }
+        for i in 0..self.tendons.len() {
+            let Some(m) = self.mismatch.as_ref().and_then(|m| m.tendons.get(i)).filter(|m| m.creeps()) else {
+                continue;
+            };
+            if self.available_mm[i] < NEVER_TAUT_MM {
+                self.available_mm[i] += m.extra_slack_mm(self.under_tension_s[i]);
+            }
+            if m.stiffness_loss > 0.0 {
+                self.stiffness_now[i] =
+                    self.tendons[i].stiffness_n_per_mm * m.stiffness_left(self.under_tension_s[i]);
+                self.set_solver_stiffness(i);
+            }
+        }
+        for i in 0..self.tendons.len() {
+            self.finger_side_mm[i] = match self.sheath_e[i] {
+                Some(e) => self.slide_sheath(i, e),
+                None => self.available_mm[i],
+            };
+        }
         self.relax(dt_s);
+        for i in 0..self.tendons.len() {
+            if self.tension_n[i] > 0.0 {
+                self.under_tension_s[i] += dt_s.max(0.0);
+            }
+        }
+    }
+
+    /// Where tendon `i`'s string stands in its sheath this step (the string on the finger side,
+    /// mm), for a sheath of e^(μθ) = `e`. Each side is a spring of twice the tendon's
+    /// stiffness: finger side `T_f = 2k (path - x)`, spool side `T_s = 2k (x - available)`.
+    /// The string sticks while `T_s / e <= T_f <= T_s e`; outside the band it slides (the
+    /// finger held as it is this step) until the band's edge: `T_f = T_s e^(-μθ)` pulled in,
+    /// `T_f = T_s e^(+μθ)` paid out.
+    fn slide_sheath(&self, i: usize, e: f64) -> f64 {
+        let available = self.available_mm[i];
+        let mut x = self.finger_side_mm[i];
+        if available >= NEVER_TAUT_MM || x >= NEVER_TAUT_MM {
+            // Hanging free, or just caught: the string starts unstrained.
+            return available;
+        }
+        let path = self.state.path_lengths_mm[i];
+        let finger = (path - x).max(0.0);
+        let spool = (x - available).max(0.0);
+        let ratio = if finger < spool / e {
+            Some(1.0 / e)
+        } else if finger > spool * e {
+            Some(e)
+        } else {
+            None
+        };
+        if let Some(c) = ratio {
+            // (path - x) = c (x - available), both sides taut; or both slack, x where it was.
+            x = if path > available { (path + c * available) / (1.0 + c) } else { x.clamp(path, available) };
+        }
+        x
     }
 
     /// One implicit step of the damped joints towards the spring equilibrium.
@@ -701,7 +833,7 @@ impl TendonPlant {
         self.previous_joints_rad.copy_from_slice(&self.state.joints_rad);
         // The pose and tensions are filled even when the solve stops short; a solve that
         // ends short only delays the equilibrium by a step.
-        let result = solve::solve_lengths(&self.work, &self.available_mm, &self.options, &mut self.state);
+        let result = solve::solve_lengths(&self.work, &self.finger_side_mm, &self.options, &mut self.state);
         self.steps += 1;
         if result.is_err() {
             self.unconverged_steps += 1;
@@ -710,9 +842,16 @@ impl TendonPlant {
             self.state.joints_rad.copy_from_slice(&self.previous_joints_rad);
         }
         for i in 0..self.tendons.len() {
-            let elastic = self.state.tensions_n[i];
-            let k = self.tendons[i].stiffness_n_per_mm;
-            let stretch = if elastic.is_finite() { elastic / k } else { 0.0 };
+            let (elastic, k, stretch) = if self.sheath_e[i].is_some() {
+                // The spool feels its side of the sheath.
+                let k = 2.0 * self.stiffness_now[i];
+                let stretch = (self.finger_side_mm[i] - self.available_mm[i]).max(0.0);
+                (k * stretch, k, stretch)
+            } else {
+                let elastic = self.state.tensions_n[i];
+                let k = self.stiffness_now[i];
+                (elastic, k, if elastic.is_finite() { elastic / k } else { 0.0 })
+            };
             let rate = (stretch - self.stretch_mm[i]) / dt;
             self.stretch_mm[i] = stretch;
             // A tendon only pulls: its damping may slacken it, never make it push.
@@ -788,6 +927,17 @@ impl Scenario {
         if let Some(p) = s.plant.as_mut() {
             p.seed = Some(seed);
             p.spools.clear();
+        }
+        s
+    }
+
+    /// The scenario with the plant's mismatch drawn from `seed` (its listed values kept,
+    /// amplitude as it was; a scenario without one gets one): one hand file, many hidden
+    /// model errors.
+    pub fn with_mismatch_seed(&self, seed: u64) -> Scenario {
+        let mut s = self.clone();
+        if let Some(p) = s.plant.as_mut() {
+            p.mismatch.get_or_insert_with(MismatchSpec::default).seed = Some(seed);
         }
         s
     }

@@ -80,3 +80,32 @@ fn a_flexor_pulls_the_finger_into_the_shifted_stops_not_the_files() {
         );
     }
 }
+
+#[test]
+fn the_creep_scenario_has_gained_slack_on_two_tendons_since_calibration() {
+    // What a calibration before the creep found: the same spools as on test-finger.ron.
+    let hand = Hand::load(repo_path("hands/test-finger.ron")).unwrap();
+    let mut before = scenario("test-finger.ron");
+    let mut after = scenario("test-finger-creep.ron");
+    let calibrated = tendon::sim::tendon_plant::taut_with_true_spools(&mut before, &hand).unwrap();
+    assert_eq!(tendon::sim::tendon_plant::taut_with_true_spools(&mut after, &hand).unwrap(), calibrated);
+    for name in ["fdp", "edc", "radial_interosseous", "ulnar_interosseous", "fds"] {
+        // Wound 1 mm past where that calibration has it taut, the others hanging free.
+        let mut bus = bus_for("test-finger-creep.ron");
+        let t = truth(&bus, name);
+        current_based(&mut bus, t.servo_id, 300);
+        goal(&mut bus, t.servo_id, ticks_winding(&t, 1.0));
+        // Up to two thirds of a turn from power-on at 0 ticks.
+        settle(&mut bus, 1200);
+        let p = plant(&bus);
+        let gained = p.extra_slack_mm()[p.true_hand().tendon_index(name).unwrap()];
+        let tension = p.tension_n(name).unwrap();
+        if name == "fdp" || name == "radial_interosseous" {
+            assert!((gained - 1.5).abs() < 1e-6, "{name}: {gained} mm, a slack tendon does not creep");
+            assert_eq!(tension, 0.0, "{name}: still 0.5 mm slack");
+        } else {
+            assert_eq!(gained, 0.0, "{name}");
+            assert!(tension > 0.05, "{name}: taut, {tension} N");
+        }
+    }
+}

@@ -180,3 +180,117 @@ fn a_rig_powers_on_as_short_of_taut_as_its_scenario_says() {
     let angle = bus.servo(own.servos[0].id).unwrap().spool_angle_rad();
     assert!((angle - 10f64.to_radians()).abs() < 1e-12, "{angle}");
 }
+
+/// The test rig's plant (listed spool truth) with `mismatch` (RON of a `plant.mismatch`).
+fn finger_with(mismatch: &str) -> TendonPlant {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/test-finger.ron");
+    let mut scenario = Scenario::load(&path).unwrap();
+    let spec = crate::ron_file::parse(mismatch, crate::ron_file::Optionals::Bare).unwrap();
+    scenario.plant.as_mut().unwrap().mismatch = Some(spec);
+    TendonPlant::for_scenario(&scenario).unwrap().unwrap()
+}
+
+/// Steps `plant` for `steps` of 0.5 ms with tendon `i` wound `wound_mm(step)` past taut and
+/// every other tendon hanging free.
+fn drive(plant: &mut TendonPlant, i: usize, steps: usize, wound_mm: impl Fn(usize) -> f64) {
+    for n in 0..steps {
+        let angle = angle_for(&plant.tendons()[i], wound_mm(n));
+        plant.step_angles(0.0005, |k, _| (k == i).then_some(angle));
+    }
+}
+
+#[test]
+fn sheath_friction_holds_the_finger_side_tension_by_the_capstan_factor_either_way() {
+    let mut plant = finger_with(r#"(friction: [(tendon: "fdp", mu: 0.1, wrap_deg: 90.0)])"#);
+    let hand = plant.true_hand().clone();
+    let fdp = hand.tendon_index("fdp").unwrap();
+    let dip = hand.joint_index("index.dip").unwrap();
+    let e = (0.1 * std::f64::consts::FRAC_PI_2).exp();
+    let m = plant.mismatch().unwrap().tendons[fdp].clone();
+    assert!((m.mu_theta - e.ln()).abs() < 1e-12);
+    // The tension at the joint: only the deep flexor crosses the DIP, so the DIP's spring
+    // holds its finger-side tension times its moment arm there.
+    let at_joint = |plant: &TendonPlant| {
+        let mut f = solve::Forward::new(&hand);
+        solve::forward(&hand, plant.joint_angles_rad(), &mut f).unwrap();
+        let j = hand.joint(&hand.joints[dip]);
+        j.stiffness_nmm_per_rad * (plant.joint_angles_rad()[dip] - j.rest_rad) / f.moment_arms.get(fdp, dip)
+    };
+    // Pulled in over 2 s, then held.
+    drive(&mut plant, fdp, 4000, |n| 12.0 * n as f64 / 4000.0);
+    drive(&mut plant, fdp, 1000, |_| 12.0);
+    let (spool, finger) = (plant.tensions_n()[fdp], plant.finger_tensions_n()[fdp]);
+    assert!(spool > 1.0, "{spool} N");
+    assert!((finger / spool - 1.0 / e).abs() < 0.01 / e, "pulled in: {finger} / {spool} N");
+    assert!((at_joint(&plant) / finger - 1.0).abs() < 0.01, "{} vs {finger}", at_joint(&plant));
+    // A few µm paid out (less than the band, some 7 µm of the spool side's stretch here):
+    // the string sticks, both tensions drop, their ratio inside the band.
+    drive(&mut plant, fdp, 1000, |_| 11.997);
+    let (spool_stuck, finger_stuck) = (plant.tensions_n()[fdp], plant.finger_tensions_n()[fdp]);
+    assert!(spool_stuck < spool, "{spool_stuck} N");
+    let r = finger_stuck / spool_stuck;
+    assert!(r > 1.0 / e + 1e-3 && r < e - 1e-3, "stuck: {r}");
+    // Paid out by 4 mm over 1 s, then held: the finger pulls string through.
+    drive(&mut plant, fdp, 2000, |n| 11.997 - 4.0 * (n as f64 / 2000.0));
+    drive(&mut plant, fdp, 1000, |_| 7.997);
+    let (spool, finger) = (plant.tensions_n()[fdp], plant.finger_tensions_n()[fdp]);
+    assert!(finger > 1.0, "{finger} N");
+    assert!((finger / spool - e).abs() < 0.01 * e, "paid out: {finger} / {spool} N");
+    assert!((at_joint(&plant) / finger - 1.0).abs() < 0.01, "{} vs {finger}", at_joint(&plant));
+}
+
+#[test]
+fn a_tendon_under_tension_creeps_and_relaxes_as_its_time_constant_says() {
+    let mut plant = finger_with(
+        r#"(creep: [(tendon: "fdp", gained_mm: 0.5, creep_mm: 1.0, tau_min: 1.0, stiffness_loss: 0.2),
+                    (tendon: "edc", creep_mm: 1.0, tau_min: 1.0)])"#,
+    );
+    let fdp = plant.true_hand().tendon_index("fdp").unwrap();
+    let edc = plant.true_hand().tendon_index("edc").unwrap();
+    let truth = plant.tendons()[fdp].clone();
+    let k0 = truth.stiffness_n_per_mm;
+    let angle = angle_for(&truth, 6.0);
+    // The gained slack is there from the start; the creep follows the time under tension.
+    let mut first = None;
+    for minute in 1..=3 {
+        for _ in 0..6000 {
+            plant.step_angles(0.01, |k, _| (k == fdp).then_some(angle));
+        }
+        let t = plant.under_tension_s()[fdp];
+        assert!((t - 60.0 * minute as f64).abs() < 0.05, "taut from the first step: {t} s");
+        let progress = 1.0 - (-t / 60.0).exp();
+        let slack = plant.extra_slack_mm()[fdp];
+        assert!((slack - (0.5 + progress)).abs() < 1e-9, "minute {minute}: {slack} mm");
+        // The last step ran on the slack and stiffness at its start, 10 ms of pull before.
+        let progress = 1.0 - (-(t - 0.01) / 60.0).exp();
+        let string = truth.available_length_mm(angle) + 0.5 + progress;
+        assert!((plant.available_lengths_mm()[fdp] - string).abs() < 1e-9);
+        let k = plant.stiffness_now_n_per_mm()[fdp];
+        assert!((k - k0 * (1.0 - 0.2 * progress)).abs() < 1e-9, "minute {minute}: {k} N/mm");
+        let tension = plant.tensions_n()[fdp];
+        assert!(tension > 0.5 && first.is_none_or(|f| tension < f), "minute {minute}: {tension} N");
+        first.get_or_insert(tension);
+    }
+    // The extensor hung slack all along: it has not crept.
+    assert_eq!(plant.under_tension_s()[edc], 0.0);
+    assert_eq!(plant.extra_slack_mm()[edc], 0.0);
+}
+
+#[test]
+fn a_plant_without_mismatch_steps_exactly_as_one_with_an_empty_mismatch() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/test-finger.ron");
+    let scenario = Scenario::load(&path).unwrap();
+    let mut plain = TendonPlant::for_scenario(&scenario).unwrap().unwrap();
+    let mut empty = finger_with("()");
+    assert!(plain.mismatch().is_none() && empty.mismatch().is_some());
+    for n in 0..400 {
+        let wound = 8.0 * (n as f64 / 400.0);
+        for p in [&mut plain, &mut empty] {
+            let angles: Vec<f64> = p.tendons().iter().map(|t| angle_for(t, wound)).collect();
+            p.step_angles(0.0005, |k, _| Some(angles[k]));
+        }
+    }
+    assert_eq!(plain.joint_angles_rad(), empty.joint_angles_rad());
+    assert_eq!(plain.tensions_n(), empty.tensions_n());
+    assert!(plain.tensions_n().iter().any(|&t| t > 1.0));
+}
