@@ -35,8 +35,10 @@ pub struct Args {
     pub plant_seed: Option<u64>,
     /// Keep the simulator's hidden truth in this JSON file (rewritten every 50 ms while
     /// idle and at the end, by rename): each servo's torque, goal current and watchdog as
-    /// the servo holds them, the plant's true joint angles. For checking a controller from
-    /// outside.
+    /// the servo holds them, the plant's true joint angles, each tendon's tensions at the
+    /// spool and the finger and its slack gained, and the scenario's model error (moment-arm
+    /// factors, shifted stops, joint stiffness, sheath μθ, creep). For checking a controller
+    /// from outside.
     #[arg(long)]
     pub truth: Option<PathBuf>,
 }
@@ -48,6 +50,10 @@ struct Truth {
     servos: Vec<ServoTruth>,
     /// By joint name, degrees; empty without a plant.
     joints_deg: Vec<(String, f64)>,
+    /// Each tendon's state, hand order; empty without a plant.
+    tendons: Vec<tendon::sim::TendonState>,
+    /// The model error the plant hides; null without one.
+    mismatch: Option<tendon::sim::Mismatch>,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -85,7 +91,14 @@ fn truth_of(bus: &mut tendon::sim::SimBus) -> Truth {
                 .collect()
         })
         .unwrap_or_default();
-    Truth { physics_time_s: bus.physics_time().as_secs_f64(), servos, joints_deg }
+    let plant = bus.tendon_plant();
+    Truth {
+        physics_time_s: bus.physics_time().as_secs_f64(),
+        servos,
+        joints_deg,
+        tendons: plant.map(|p| p.tendon_states()).unwrap_or_default(),
+        mismatch: plant.and_then(|p| p.mismatch().cloned()),
+    }
 }
 
 /// Writes `truth` to `path` whole (a temporary file renamed over it).

@@ -49,7 +49,7 @@ pub use mismatch::{Mismatch, MismatchSpec};
 pub use plant::{NoLoad, Plant, SpoolState, SpringStop, SpringStopPlant};
 pub use scenario::Scenario;
 pub use servo::VirtualServo;
-pub use tendon_plant::{TendonPlant, TrueTendon};
+pub use tendon_plant::{TendonPlant, TendonState, TrueTendon};
 
 /// Errors of the simulator layer.
 #[derive(Debug, thiserror::Error)]

@@ -423,6 +423,23 @@ impl TrueTendon {
     }
 }
 
+/// One tendon's present state in the plant ([`TendonPlant::tendon_states`]).
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+pub struct TendonState {
+    /// The tendon.
+    pub tendon: String,
+    /// Tension the spool feels (N), damping included.
+    pub spool_tension_n: f64,
+    /// Tension at the finger, past the sheath (N).
+    pub finger_tension_n: f64,
+    /// Slack gained by creep and since calibration (mm).
+    pub extra_slack_mm: f64,
+    /// Stiffness now, relaxed by creep (N/mm).
+    pub stiffness_n_per_mm: f64,
+    /// Time under tension so far (s).
+    pub under_tension_s: f64,
+}
+
 /// Passive joint parameters of the plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Passive {
@@ -673,6 +690,24 @@ impl TendonPlant {
     /// Every tendon's stiffness now (N/mm, the whole tendon's): relaxed by creep.
     pub fn stiffness_now_n_per_mm(&self) -> &[f64] {
         &self.stiffness_now
+    }
+
+    /// Every tendon's state as the plant holds it, hand order: for checking a controller
+    /// from outside (`tendon sim --truth`).
+    pub fn tendon_states(&self) -> Vec<TendonState> {
+        let slack = self.extra_slack_mm();
+        self.tendons
+            .iter()
+            .enumerate()
+            .map(|(i, t)| TendonState {
+                tendon: t.name.clone(),
+                spool_tension_n: self.tension_n[i],
+                finger_tension_n: self.state.tensions_n[i],
+                extra_slack_mm: slack[i],
+                stiffness_n_per_mm: self.stiffness_now[i],
+                under_tension_s: self.under_tension_s[i],
+            })
+            .collect()
     }
 
     fn creep_slack_mm(&self, i: usize) -> f64 {

@@ -109,3 +109,72 @@ fn the_creep_scenario_has_gained_slack_on_two_tendons_since_calibration() {
         }
     }
 }
+
+#[test]
+fn tendon_sim_writes_the_mismatch_and_the_true_joints_to_its_truth_file() {
+    let dir = std::env::temp_dir().join(format!("tendon-mismatch-truth-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (link, truth_path) = (dir.join("bus"), dir.join("truth.json"));
+    let scenario = repo_path("sim/test-finger-mismatch.ron");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_tendon"))
+        .args(["sim", "--link"])
+        .arg(&link)
+        .arg("--scenario")
+        .arg(&scenario)
+        .arg("--truth")
+        .arg(&truth_path)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut text = None;
+    for _ in 0..400 {
+        if let Ok(t) = std::fs::read_to_string(&truth_path) {
+            text = Some(t);
+            break;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "tendon sim exited early");
+        std::thread::sleep(std::time::Duration::from_millis(25));
+    }
+    // SAFETY: plain kill(2) of our own child.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    child.wait().unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    let truth: serde_json::Value = serde_json::from_str(&text.expect("a truth file")).unwrap();
+    // What the file says is what the same scenario builds in process.
+    let bus = bus_for("test-finger-mismatch.ron");
+    let p = plant(&bus);
+    let written: tendon::sim::Mismatch = serde_json::from_value(truth["mismatch"].clone()).unwrap();
+    same_to_the_last_digits(&truth["mismatch"], &serde_json::to_value(p.mismatch().unwrap()).unwrap());
+    assert!(written.tendons.iter().all(|t| t.mu_theta > 0.0 && !t.arm_factors.is_empty()));
+    let joints = truth["joints_deg"].as_array().unwrap();
+    assert_eq!(joints.len(), 4);
+    assert_eq!(joints[3][0], "index.dip");
+    let tendons: Vec<tendon::sim::TendonState> = serde_json::from_value(truth["tendons"].clone()).unwrap();
+    assert_eq!(
+        tendons.iter().map(|t| t.tendon.as_str()).collect::<Vec<_>>(),
+        ["fdp", "fds", "edc", "radial_interosseous", "ulnar_interosseous"]
+    );
+    assert!(tendons.iter().all(|t| t.spool_tension_n == 0.0), "nothing pulls at power-on");
+}
+
+/// The same JSON but for the last digit or so of each number (the parser's rounding).
+fn same_to_the_last_digits(a: &serde_json::Value, b: &serde_json::Value) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!((x - y).abs() <= 1e-12 * x.abs().max(1.0), "{x} vs {y}");
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len());
+            x.iter().zip(y).for_each(|(x, y)| same_to_the_last_digits(x, y));
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            assert_eq!(x.keys().collect::<Vec<_>>(), y.keys().collect::<Vec<_>>());
+            x.iter().zip(y.values()).for_each(|((_, x), y)| same_to_the_last_digits(x, y));
+        }
+        _ => assert_eq!(a, b),
+    }
+}
