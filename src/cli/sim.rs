@@ -33,6 +33,11 @@ pub struct Args {
     /// instead of the scenario's list.
     #[arg(long)]
     pub plant_seed: Option<u64>,
+    /// Draw the model error the plant hides (moment arms, stops, joint stiffness, sheath
+    /// friction, creep; see README "What the simulated plant hides") from this seed; the
+    /// scenario's listed values stay.
+    #[arg(long)]
+    pub mismatch_seed: Option<u64>,
     /// Keep the simulator's hidden truth in this JSON file (rewritten every 50 ms while
     /// idle and at the end, by rename): each servo's torque, goal current and watchdog as
     /// the servo holds them, the plant's true joint angles, each tendon's tensions at the
@@ -115,6 +120,9 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<ExitCode> {
     };
     if let Some(seed) = args.plant_seed {
         scenario = scenario.with_plant_seed(seed);
+    }
+    if let Some(seed) = args.mismatch_seed {
+        scenario = scenario.with_mismatch_seed(seed);
     }
     let mut bus = if built_in {
         let hand = tendon::hand::Hand::from_ron_str(DEFAULT_HAND).context("the built-in hand")?;
@@ -245,6 +253,10 @@ mod tests {
         let Command::Sim(args) = cli.command else { panic!("not sim") };
         assert_eq!(args.plant_seed, Some(7));
         assert!(Cli::try_parse_from(["tendon", "sim", "--link", "/tmp/bus", "--plant-seed", "x"]).is_err());
+        let cli =
+            Cli::try_parse_from(["tendon", "sim", "--link", "/tmp/bus", "--mismatch-seed", "3"]).unwrap();
+        let Command::Sim(args) = cli.command else { panic!("not sim") };
+        assert_eq!((args.plant_seed, args.mismatch_seed), (None, Some(3)));
     }
 
     #[test]

@@ -178,3 +178,26 @@ fn same_to_the_last_digits(a: &serde_json::Value, b: &serde_json::Value) {
         _ => assert_eq!(a, b),
     }
 }
+
+#[test]
+fn a_mismatch_seed_draws_another_hidden_hand_and_keeps_the_listed_values() {
+    let base = scenario("test-finger-creep.ron");
+    let build = |s: &tendon::sim::Scenario| {
+        let bus = s.build_bus().unwrap();
+        plant(&bus).mismatch().unwrap().clone()
+    };
+    let (a, b) = (build(&base.with_mismatch_seed(1)), build(&base.with_mismatch_seed(2)));
+    assert_eq!(a, build(&base.with_mismatch_seed(1)));
+    assert_ne!(a.joints, b.joints);
+    assert_ne!(a.tendons[0].arm_factors, b.tendons[0].arm_factors);
+    for m in [&a, &b] {
+        // The scenario's listed creep stays over the drawn one.
+        assert_eq!(
+            (m.tendons[0].tendon.as_str(), m.tendons[0].gained_mm, m.tendons[0].tau_min),
+            ("fdp", 1.5, 20.0)
+        );
+    }
+    // A scenario without a mismatch gets one.
+    let plain = scenario("test-finger.ron").with_mismatch_seed(1);
+    assert_eq!(plain.plant.as_ref().unwrap().mismatch.as_ref().unwrap().seed, Some(1));
+}
