@@ -8,23 +8,26 @@
 //! - **Moment arms**, per tendon and per joint it crosses, by a factor within
 //!   ±[`ARM_FACTOR_BOUND`]. Pulleys: the joint's `radius_mm` is scaled (exact). Paths: the
 //!   two points of the straight stretch that crosses the joint are moved about the joint
-//!   centre, their offsets perpendicular to the joint's axis scaled by the factor (at q = 0,
-//!   in the segment frames), which scales the perpendicular distance of that stretch from the
-//!   axis at every angle: exact for a one-axis joint whose stretch runs square to its axis.
+//!   centre (at q = 0, in the segment frames), their offsets from it scaled by the factor:
+//!   the scaling commutes with the joint's rotation, so the stretch is the factor times as
+//!   long at every angle, and so is its moment arm (exact).
 //!   Where two square axes share a centre (an MCP: abduction, then flexion), the offset along
 //!   the first axis takes the second's factor, the offset along the second the first's, and
 //!   the offset along the bone the factor of the joint with the wider range: exact over the
-//!   flexion range at zero abduction, close (within 2 %) across the abduction range.
-//!   Drawn, the factor of the narrower joint at such a centre is within
-//!   ±[`SHARED_CENTRE_ARM_SPREAD`] of the wider one's. The drawn factors of one tendon are
-//!   drawn anew until they spread by at least [`MIN_DRAWN_ARM_SPREAD`]: one factor over every joint of a tendon is, to its spool, the
-//!   same as a spool radius error, which calibration fits and no check can notice.
+//!   flexion range at zero abduction; abducted, the two factors mix, and the arms stay within
+//!   5 % of theirs (measured on the test finger, five seeds). Drawn, the factor of the
+//!   narrower joint at such a centre is within ±[`SHARED_CENTRE_ARM_SPREAD`] of the wider
+//!   one's. The drawn factors of one tendon are drawn anew until they spread by at least
+//!   [`MIN_DRAWN_ARM_SPREAD`]: one factor over every joint of a tendon is, to its spool, the
+//!   same as a spool radius error, which calibration fits and no check can notice. A
+//!   stretch that crosses the joints of two bones in one straight line (a thumb tendon from
+//!   the base past the CMC and the MCP), or shares a point with another crossing stretch,
+//!   cannot be scaled apart: its joints are drawn at factor 1 and refuse any other listed.
 //! - **Joint stops**: each joint's min and max shifted independently within
 //!   ±[`STOP_SHIFT_BOUND_DEG`]. The abduction range that narrows with flexion narrows from
 //!   the shifted stops, and its `k` is shifted within ±[`NARROWING_K_BOUND`] (kept in [0, 1]).
 //! - **Joint stiffness** per joint, scaled within ±[`JOINT_STIFFNESS_BOUND`] (on top of the
 //!   scenario's global `joint_stiffness_scale`).
-//!
 //! - **Sheath friction** per tendon (capstan): the tendon runs through a sheath of friction
 //!   coefficient μ wrapped through θ, halfway along its compliance (each side twice the
 //!   tendon's stiffness). While the spool pulls it in, the finger-side tension is the
@@ -36,8 +39,10 @@
 //!   and stiffness `k·(1 − stiffness_loss·(1 − e^(−t/τ)))`, t the tendon's time under
 //!   tension in this plant (summed while it pulls; a slack tendon does not creep), τ in
 //!   minutes. `gained_mm` is slack gained since the rig was calibrated, there from power-on,
-//!   so that a test of it needs no hour; the rig powers on and calibrates as without it
-//!   ([`super::tendon_plant::taut_with_true_spools`] leaves it out). Drawn: `creep_mm` in
+//!   so that a test of it needs no hour: the spools power on where they would without it,
+//!   and the perfect calibration of the front ends on the simulator
+//!   ([`super::tendon_plant::taut_with_true_spools`]) leaves it out, as does one made on the
+//!   same scenario without the creep; a calibration run on the rig finds it. Drawn: `creep_mm` in
 //!   [`CREEP_MM`] (times `amplitude`), τ in [`CREEP_TAU_MIN`], `stiffness_loss` up to
 //!   [`CREEP_STIFFNESS_LOSS`] (times `amplitude`), `gained_mm` 0.
 //!
@@ -378,6 +383,9 @@ impl MismatchSpec {
             if let Some(seed) = self.seed {
                 let mut rng = dice(seed, KIND_TENDON, i);
                 let lead = site_leads(hand, &t.crossed);
+                let chain = &hand.chains[t.chain];
+                let scalable = scalable_joints(&chain.model, &chain.model.tendons[t.local]);
+                let free: Vec<bool> = t.crossed.iter().map(|&g| scalable[g - chain.first_joint]).collect();
                 for _ in 0..1000 {
                     for f in &mut factors {
                         *f = 1.0 + amplitude * ARM_FACTOR_BOUND * symmetric(&mut rng);
@@ -388,9 +396,15 @@ impl MismatchSpec {
                             factors[k] = f.clamp(1.0 - ARM_FACTOR_BOUND, 1.0 + ARM_FACTOR_BOUND);
                         }
                     }
-                    let spread = factors.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
-                        - factors.iter().fold(f64::INFINITY, |a, &b| a.min(b));
-                    if factors.len() < 2 || spread >= amplitude * MIN_DRAWN_ARM_SPREAD {
+                    for (f, &free) in factors.iter_mut().zip(&free) {
+                        if !free {
+                            *f = 1.0;
+                        }
+                    }
+                    let drawn = || factors.iter().zip(&free).filter(|(_, &free)| free).map(|(&f, _)| f);
+                    let spread =
+                        drawn().fold(f64::NEG_INFINITY, f64::max) - drawn().fold(f64::INFINITY, f64::min);
+                    if drawn().count() < 2 || spread >= amplitude * MIN_DRAWN_ARM_SPREAD {
                         break;
                     }
                 }
@@ -651,6 +665,44 @@ impl Mismatch {
     }
 }
 
+/// Which local joints a routing's moment arms can be scaled at: every joint a pulley crosses;
+/// on a path, the joints of a straight stretch that crosses one bone's joints only, neither of
+/// its points ending another stretch that crosses joints.
+fn scalable_joints(m: &ChainModel, routing: &Routing) -> [bool; crate::hand::MAX_JOINTS] {
+    let mut out = [false; crate::hand::MAX_JOINTS];
+    match routing {
+        Routing::Pulleys { .. } => out = [true; crate::hand::MAX_JOINTS],
+        Routing::Path { points, count, .. } => {
+            let seg = |s: Option<usize>| s.map_or(-1, |s| s as i64);
+            let sites: Vec<Vec<usize>> = (0..count.saturating_sub(1))
+                .map(|i| {
+                    let (a, b) = (seg(points[i].segment), seg(points[i + 1].segment));
+                    (0..m.joint_count)
+                        .filter(|&j| {
+                            (a.min(b)..=a.max(b)).contains(&(m.joints[j].segment as i64))
+                                && a.min(b) < m.joints[j].segment as i64
+                        })
+                        .collect()
+                })
+                .collect();
+            let mut ends = [0usize; crate::hand::MAX_POINTS];
+            for (i, site) in sites.iter().enumerate() {
+                if !site.is_empty() {
+                    ends[i] += 1;
+                    ends[i + 1] += 1;
+                }
+            }
+            for (i, site) in sites.iter().enumerate() {
+                let one_bone = site.iter().all(|&j| m.joints[j].segment == m.joints[site[0]].segment);
+                if !site.is_empty() && one_bone && ends[i] == 1 && ends[i + 1] == 1 {
+                    site.iter().for_each(|&j| out[j] = true);
+                }
+            }
+        }
+    }
+    out
+}
+
 /// Scales a routing's moment arm at each local joint by `factor[j]` (see the module docs).
 fn scale_routing(m: &ChainModel, routing: &mut Routing, factor: &[f64]) -> Result<(), String> {
     match routing {
@@ -718,11 +770,9 @@ fn site_map(m: &ChainModel, site: &[usize], factor: &[f64]) -> Result<impl Fn(DV
     let range = |j: usize| m.joints[j].max_rad - m.joints[j].min_rad;
     // Components (unit direction, factor): the map is sum of factor * (d . v) v.
     let parts: [(DVec3, f64); 3] = match *site {
-        [j] => {
-            let a = axis(j);
-            let u = a.any_orthonormal_vector();
-            [(a, 1.0), (u, factor[j]), (a.cross(u), factor[j])]
-        }
+        // One joint: scaled about its centre alike in every direction, which commutes with
+        // its rotation, so the stretch is the factor times as long at every angle.
+        [j] => [(DVec3::X, factor[j]), (DVec3::Y, factor[j]), (DVec3::Z, factor[j])],
         [j1, j2] if axis(j1).dot(axis(j2)).abs() < 1e-9 => {
             let (a1, a2) = (axis(j1), axis(j2));
             let wide = if range(j1) > range(j2) { factor[j1] } else { factor[j2] };

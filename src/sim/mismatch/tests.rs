@@ -35,22 +35,28 @@ fn arms_by_differences(hand: &Hand, q: &[f64]) -> Vec<Vec<f64>> {
     arms
 }
 
-/// Poses spread over the joint ranges (couplings ignored: the lengths are defined anyway).
+/// Poses spread over the joint ranges (couplings ignored: the lengths are defined anyway);
+/// with `abduct` false the narrower joint of two on one bone (an abduction) stays at 0.
 fn poses(hand: &Hand, n: usize, abduct: bool) -> Vec<Vec<f64>> {
     let mut rng = SplitMix64::new(11);
-    let mut out = vec![hand.rest_pose()];
+    let range = |j: &crate::hand::Joint| j.max_rad - j.min_rad;
+    let narrower = |info: &crate::hand::JointInfo| {
+        let m = &hand.chains[info.chain].model;
+        let j = &m.joints[info.local];
+        (0..m.joint_count)
+            .any(|k| k != info.local && m.joints[k].segment == j.segment && range(&m.joints[k]) > range(j))
+    };
+    let mut out = if abduct { vec![hand.rest_pose()] } else { Vec::new() };
     for _ in 0..n {
         let q = hand
             .joints
             .iter()
             .map(|info| {
                 let j = hand.joint(info);
-                let is_abd =
-                    hand.chains[info.chain].model.abduction_limit.is_some_and(|a| a.abduction == info.local);
-                if is_abd && !abduct {
+                if narrower(info) && !abduct {
                     0.0
                 } else {
-                    j.min_rad + (j.max_rad - j.min_rad) * rng.next_f64()
+                    j.min_rad + range(j) * rng.next_f64()
                 }
             })
             .collect();
@@ -205,4 +211,27 @@ fn listed_values_win_and_bad_ones_are_named() {
     assert!(err.contains("`middle`") && err.contains("index"), "{err}");
     let err = refused(r#"(amplitude: 2.0)"#);
     assert!(err.contains("amplitude 2") && err.contains("[0, 1]"), "{err}");
+}
+
+#[test]
+fn every_shipped_hand_takes_a_drawn_mismatch() {
+    for source in [
+        include_str!("../../../hands/human.ron"),
+        include_str!("../../../hands/robot-hand-wrist.ron"),
+        include_str!("../../../hands/test-finger.ron"),
+        include_str!("../../../hands/robot-hand.ron"),
+    ] {
+        let hand = Hand::from_ron_str(source).unwrap();
+        let m = drawn(&hand, 9);
+        // Flexing, the arms hold their factors (an MCP's mix abducted, and a little where a
+        // stretch runs along the flexion axis, as the human hand's interossei do).
+        let flexing = worst_arm_error(&hand, &m, &poses(&hand, 10, false), 1.0);
+        assert!(flexing < 0.01, "{}: {flexing}", hand.name);
+        let off = m.tendons.iter().flat_map(|t| &t.arm_factors).filter(|a| a.factor != 1.0).count();
+        assert!(
+            off * 2 > m.tendons.iter().map(|t| t.arm_factors.len()).sum::<usize>(),
+            "{}: {off}",
+            hand.name
+        );
+    }
 }
