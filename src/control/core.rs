@@ -123,6 +123,11 @@ const POSE_HOLD_MARGIN: f64 = 1.25;
 /// String left over a tendon the plan lets go slack (mm): clear of the path, not so much
 /// that taking it up again is slow.
 const PLANNED_SLACK_MM: f64 = 1.0;
+/// Ticks of stretch above the slack check's threshold that a tendon the plan leaves
+/// pulling keeps at least: a joint 20 % softer than the hand file's, a tick of goal
+/// rounding and the servo's dead band each take about one off, so a pose planned with
+/// a tendon a tick above slack (the interossei of a fist) faults where the hand is fine.
+const TAUT_MARGIN_TICKS: f64 = 4.0;
 /// String a lost muscle's spool leaves beyond the longest path its chain can give the
 /// tendon (mm): slack at every pose whatever the other tendons do, with room for a spool's
 /// calibration error; no more, so the loose string stays in the spool's groove and is
@@ -162,6 +167,11 @@ pub struct ControlCore<'h> {
     held: Vec<bool>,
     /// Inside a stretch of targets the pretension cannot hold (noted once per stretch).
     pretension_unheld: bool,
+    /// Least tension of a tendon a slack plan leaves pulling (N): the slack threshold and
+    /// [`TAUT_MARGIN_TICKS`] of the stiffest tendon's stretch per tick.
+    least_taut_n: f64,
+    /// The target `pre` was last planned for, and how that went.
+    planned_for: Option<(Vec<f64>, Result<(), solve::SolveError>)>,
     /// Where the spools were at start, until the first move has wound them in.
     take_up: Option<TakeUp>,
     readings: Vec<ServoReading>,
@@ -219,9 +229,19 @@ impl<'h> ControlCore<'h> {
             .zip(&hand.tendons)
             .map(|(&(_, longest), t)| (longest + LOST_SLACK_MM).clamp(t.min_length_mm, t.max_length_mm))
             .collect();
+        let least_taut_n = options.slack_below_n
+            + TAUT_MARGIN_TICKS
+                * hand
+                    .tendons
+                    .iter()
+                    .zip(&servos)
+                    .map(|(t, s)| t.stiffness_n_per_mm * s.spool.mm_per_tick())
+                    .fold(0.0, f64::max);
         Ok(ControlCore {
             hand,
             options,
+            least_taut_n,
+            planned_for: None,
             joint_limiter: joint_limiter(hand)?,
             length_limiter,
             length_limits,
@@ -398,17 +418,37 @@ impl<'h> ControlCore<'h> {
         let mut clamps = self.joint_limiter.limit(&mut out.target_rad)?;
         out.planned_slack.resize(self.servos.len(), false);
         self.lengths_mm.clear();
-        match pretensioned(self.hand, &out.target_rad, self.options.pretension_n, &mut self.pre) {
+        // A held target is planned once: the plan depends on the target alone, and the
+        // margin's search costs a fist on the test finger about 0.2 ms a cycle.
+        let plan = if self.planned_for.as_ref().is_some_and(|(q, _)| *q == out.target_rad) {
+            self.planned_for.as_ref().map_or(Ok(()), |(_, r)| r.clone())
+        } else {
+            let r = pretensioned(
+                self.hand,
+                &out.target_rad,
+                self.options.pretension_n,
+                self.least_taut_n,
+                &mut self.pre,
+            );
+            match self.planned_for.as_mut() {
+                Some((q, last)) => {
+                    q.clear();
+                    q.extend_from_slice(&out.target_rad);
+                    *last = r.clone();
+                }
+                None => self.planned_for = Some((out.target_rad.clone(), r.clone())),
+            }
+            r
+        };
+        match plan {
             Ok(()) => {
                 self.pretension_unheld = false;
-                // A tendon the plan leaves pulling less than the slack check's threshold and
-                // one spool tick of stretch (what the goal's rounding and the servo's dead
-                // band may take off) can read slack where the plan is met: a pose near the
-                // end of a narrowed abduction range leaves its antagonist a few hundredths
-                // of a newton.
-                for (i, (slack, &t)) in out.planned_slack.iter_mut().zip(&self.pre.tensions_n).enumerate() {
-                    let tick_n = self.hand.tendons[i].stiffness_n_per_mm * self.servos[i].spool.mm_per_tick();
-                    *slack = t < self.options.slack_below_n + tick_n;
+                // A tendon the plan leaves pulling less than the margin (a pose no plan with
+                // the margin holds) can read slack where the plan is met: on a joint softer
+                // than the hand file's, after a tick of the goal's rounding or in the servo's
+                // dead band. It is not expected taut.
+                for (slack, &t) in out.planned_slack.iter_mut().zip(&self.pre.tensions_n) {
+                    *slack = t < self.least_taut_n - 1e-9;
                 }
                 self.lengths_mm.extend_from_slice(&self.pre.lengths_mm);
             }
@@ -655,19 +695,34 @@ fn ordered(a: f64, b: f64) -> (f64, f64) {
 /// the configured pretension; then tendons the pose needs no pull from let go slack
 /// (a pose the chain cannot hold with all of them pulling: a hook, a fist); then, where a
 /// tendon would pass its tension limit, at a half and a quarter of the pretension (less
-/// pull on the antagonists leaves less for the agonists to overcome).
+/// pull on the antagonists leaves less for the agonists to overcome). In the plans that let
+/// tendons go slack, one left pulling pulls at least `least_taut_n`.
 fn pretensioned(
     hand: &Hand,
     q: &[f64],
     pretension_n: f64,
+    least_taut_n: f64,
     out: &mut PretensionedLengths,
 ) -> Result<(), solve::SolveError> {
-    let slack = |target_n: f64| Pretension { target_n, floor_n: 0.0, slack_mm: PLANNED_SLACK_MM };
+    let slack = |target_n: f64| Pretension {
+        target_n,
+        floor_n: 0.0,
+        slack_mm: PLANNED_SLACK_MM,
+        least_taut_n: least_taut_n.min(target_n),
+    };
+    let unmargined = |target_n: f64| Pretension { least_taut_n: 0.0, ..slack(target_n) };
+    // With the margin first; a pose that no plan with it holds (the test finger's fist:
+    // its balance leaves the superficial flexor or the interossei under a newton
+    // whatever the rest pull) is planned without, and its tendons under the margin are
+    // not expected taut ([`ControlCore::command`]).
     let plans = [
         Pretension::taut(pretension_n),
         slack(pretension_n),
         slack(0.5 * pretension_n),
         slack(0.25 * pretension_n),
+        unmargined(pretension_n),
+        unmargined(0.5 * pretension_n),
+        unmargined(0.25 * pretension_n),
     ];
     let mut result = Ok(());
     for plan in &plans {
@@ -783,32 +838,70 @@ mod tests {
     }
 
     #[test]
-    fn a_tendon_planned_below_the_slack_threshold_is_not_expected_taut() {
-        let hand = finger();
-        let q_at = |abd_deg: f64| {
-            let mut q = hand.rest_pose();
-            for (name, deg) in [
-                ("index.mcp_abd", abd_deg),
-                ("index.mcp_flex", 90.0),
-                ("index.pip", 100.0),
-                ("index.dip", 10.0),
-            ] {
-                q[hand.joint_index(name).unwrap()] = deg.to_radians();
+    fn every_tendon_a_plan_leaves_pulling_is_clear_of_the_slack_threshold() {
+        // The fist, the other named poses and the abduction range's narrowed ends at full
+        // flexion: each tendon is planned slack or pulling at least the threshold and
+        // TAUT_MARGIN_TICKS of stretch, never a hair above zero where a softer joint or a
+        // tick of rounding reads slack.
+        for hand in [finger(), robot_hand()] {
+            let mut poses: Vec<(String, Vec<f64>)> =
+                hand.poses.iter().map(|p| (p.name.clone(), p.joints_rad.clone())).collect();
+            if let Some(ci) = hand.chain_index("index") {
+                for abd_deg in [-8.0f64, -4.0, 0.0, 4.0, 8.0] {
+                    let mut q = hand.rest_pose();
+                    for (name, deg) in [
+                        ("index.mcp_abd", abd_deg),
+                        ("index.mcp_flex", 90.0),
+                        ("index.pip", 100.0),
+                        ("index.dip", 10.0),
+                    ] {
+                        q[hand.joint_index(name).unwrap()] = deg.to_radians();
+                    }
+                    hand.chains[ci].model.clamp(&mut q[hand.chain_joints(ci)]);
+                    poses.push((format!("index flexed, abducted {abd_deg} deg"), q));
+                }
             }
-            q
-        };
-        let ulnar = hand.tendon_index("ulnar_interosseous").unwrap();
-        // Abducted to the end of the range full flexion leaves (8 deg): the plan holds it
-        // with the ulnar interosseous at a few hundredths of a newton.
-        let (c, cmd) = commanding(&hand, &q_at(8.0));
-        assert!(c.pre.tensions_n[ulnar] < LoopOptions::default().slack_below_n, "{:?}", c.pre.tensions_n);
-        assert!(cmd.planned_slack[ulnar], "{:?}", cmd.planned_slack);
-        // Read slack there for longer than a slack fault takes, it is no fault.
-        let mut c = c;
+            for (name, q) in &poses {
+                let (c, cmd) = commanding(&hand, q);
+                let least = c.least_taut_n;
+                assert!(least > LoopOptions::default().slack_below_n + 1.0, "{least} N");
+                for (i, (&t, &planned_slack)) in c.pre.tensions_n.iter().zip(&cmd.planned_slack).enumerate() {
+                    let tendon = &hand.tendons[i].name;
+                    // Under the margin only where no plan with it holds the pose (the test
+                    // finger's fist and hook), and then not expected taut.
+                    assert_eq!(planned_slack, t < least - 1e-9, "{}, {name}: {tendon} at {t} N", hand.name);
+                    if hand.name == "robot-hand" {
+                        assert!(
+                            t == 0.0 || t >= least - 1e-9,
+                            "{name}: {tendon} pulls {t} N, least {least} N"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_tendon_planned_slack_reads_slack_without_a_fault() {
+        // Full flexion at the end of the narrowed abduction range (8 deg): the plan lets the
+        // ulnar interosseous go slack; read slack for longer than a slack fault takes, it is
+        // no fault.
+        let hand = finger();
+        let mut q = hand.rest_pose();
+        for (name, deg) in
+            [("index.mcp_abd", 8.0f64), ("index.mcp_flex", 90.0), ("index.pip", 100.0), ("index.dip", 10.0)]
+        {
+            q[hand.joint_index(name).unwrap()] = deg.to_radians();
+        }
+        let (mut c, cmd) = commanding(&hand, &q);
+        let slack: Vec<usize> = (0..hand.tendon_count()).filter(|&i| cmd.planned_slack[i]).collect();
+        assert!(!slack.is_empty(), "{:?}", c.pre.tensions_n);
         for k in 1..=40u64 {
             let at = Duration::from_millis(5 * k);
             let mut r = readings_at(&c, &cmd, 6.0, at);
-            r.current_ma[ulnar] = Some(0.0);
+            for &i in &slack {
+                r.current_ma[i] = Some(0.0);
+            }
             c.estimate_tensions(&r);
             let d = c.decide(at, &r, &cmd).unwrap();
             assert_eq!(d.action, Action::Continue, "cycle {k}: {d:?}");

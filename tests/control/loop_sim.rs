@@ -843,3 +843,70 @@ fn replies_late_for_the_loop_still_set_the_hand_up_and_the_loop_keeps_its_margin
         Err(e) => panic!("expected late replies to count as missed, got {e:?}"),
     }
 }
+
+/// `hand_ron` with each joint named in `scales` (`mcp_flex`, `pip`, ...) `scale` times as
+/// stiff, in every chain.
+fn with_joint_stiffness(hand_ron: &str, scales: &[(&str, f64)]) -> String {
+    let mut out = String::with_capacity(hand_ron.len());
+    let mut rest = hand_ron;
+    const KEY: &str = "stiffness_nmm_per_rad: ";
+    while let Some(at) = rest.find("(name: \"") {
+        let (head, tail) = rest.split_at(at + 8);
+        out.push_str(head);
+        let name = &tail[..tail.find('"').unwrap()];
+        let next_entry = tail.find("(name: \"").unwrap_or(tail.len());
+        match (scales.iter().find(|(j, _)| *j == name), tail[..next_entry].find(KEY)) {
+            (Some(&(_, scale)), Some(k)) => {
+                let from = k + KEY.len();
+                let len = tail[from..].find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap();
+                let value: f64 = tail[from..from + len].parse().unwrap();
+                out.push_str(&tail[..from]);
+                out.push_str(&format!("{:.4}", value * scale));
+                rest = &tail[from + len..];
+            }
+            _ => rest = tail,
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+/// The fist on joints up to 20 % softer and stiffer than the hand file says, joint by
+/// joint (the plant's hidden truth; the controller plans with the file's): every tendon
+/// the plan leaves pulling is clear of the slack threshold by a margin, so no slack
+/// fault, and the fist is reached by the estimate and by the plant's truth on both hands.
+/// (A fist planned with the test finger's interossei a tick above slack faulted on an MCP
+/// 18 % softer than its file's.)
+#[test]
+fn the_fist_holds_on_joints_a_fifth_softer_or_stiffer_than_the_model() {
+    let dir = std::env::temp_dir().join(format!("tendon-stiffness-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let patterns: [&[(&str, f64)]; 4] = [
+        &[("mcp_flex", 0.8)],
+        &[("mcp_flex", 1.2)],
+        &[("mcp_flex", 0.8), ("mcp_abd", 0.8), ("pip", 0.8), ("dip", 0.8), ("cmc_flex", 0.8), ("ip", 0.8)],
+        &[("mcp_flex", 1.2), ("mcp_abd", 1.2), ("pip", 1.2), ("dip", 1.2), ("cmc_flex", 1.2), ("ip", 1.2)],
+    ];
+    for (file, hand_file, hand) in [
+        ("sim/test-finger.ron", "hands/test-finger.ron", test_finger()),
+        ("sim/robot-hand.ron", "hands/robot-hand.ron", robot_hand()),
+    ] {
+        for (k, scales) in patterns.iter().enumerate() {
+            let plant_hand = dir.join(format!("{}-{k}.ron", hand.name));
+            let source = std::fs::read_to_string(repo_path(hand_file)).unwrap();
+            let changed = with_joint_stiffness(&source, scales);
+            assert_ne!(changed, source);
+            std::fs::write(&plant_hand, changed).unwrap();
+            let mut scenario = Scenario::load(&repo_path(file)).unwrap();
+            scenario.plant.as_mut().unwrap().hand = Some(plant_hand.display().to_string());
+            let (bus, measured) = powered_at_taut(scenario, &hand);
+            let mut client = Client::with_config(bus, client_config());
+            let worst = move_within_a_degree(&mut client, &hand, &measured, "fist", 1.5);
+            eprintln!(
+                "{}, joint stiffness {scales:?}, fist: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
+                hand.name, worst.2, worst.0, worst.1
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
