@@ -418,8 +418,8 @@ impl<'h> ControlCore<'h> {
         let mut clamps = self.joint_limiter.limit(&mut out.target_rad)?;
         out.planned_slack.resize(self.servos.len(), false);
         self.lengths_mm.clear();
-        // A held target is planned once: the plan depends on the target alone, and the
-        // margin's search costs a fist on the test finger about 0.2 ms a cycle.
+        // A held target is planned once: the plan depends on the target alone, and a pose
+        // held by a slack plan tries every plan before it each time.
         let plan = if self.planned_for.as_ref().is_some_and(|(q, _)| *q == out.target_rad) {
             self.planned_for.as_ref().map_or(Ok(()), |(_, r)| r.clone())
         } else {
@@ -695,8 +695,8 @@ fn ordered(a: f64, b: f64) -> (f64, f64) {
 /// the configured pretension; then tendons the pose needs no pull from let go slack
 /// (a pose the chain cannot hold with all of them pulling: a hook, a fist); then, where a
 /// tendon would pass its tension limit, at a half and a quarter of the pretension (less
-/// pull on the antagonists leaves less for the agonists to overcome). In the plans that let
-/// tendons go slack, one left pulling pulls at least `least_taut_n`.
+/// pull on the antagonists leaves less for the agonists to overcome). Between the first
+/// two, every tendon taut at `least_taut_n` at least.
 fn pretensioned(
     hand: &Hand,
     q: &[f64],
@@ -704,25 +704,19 @@ fn pretensioned(
     least_taut_n: f64,
     out: &mut PretensionedLengths,
 ) -> Result<(), solve::SolveError> {
-    let slack = |target_n: f64| Pretension {
-        target_n,
-        floor_n: 0.0,
-        slack_mm: PLANNED_SLACK_MM,
-        least_taut_n: least_taut_n.min(target_n),
-    };
-    let unmargined = |target_n: f64| Pretension { least_taut_n: 0.0, ..slack(target_n) };
-    // With the margin first; a pose that no plan with it holds (the test finger's fist:
-    // its balance leaves the superficial flexor or the interossei under a newton
-    // whatever the rest pull) is planned without, and its tendons under the margin are
-    // not expected taut ([`ControlCore::command`]).
+    let slack = |target_n: f64| Pretension { target_n, floor_n: 0.0, slack_mm: PLANNED_SLACK_MM };
+    // Every tendon taut at the pretension's floor; else at the margin over the slack
+    // threshold; else the pose (the test finger's fist and hook: its balance leaves the
+    // superficial flexor under a newton whatever the rest pull) is planned with tendons
+    // let go, and those under the margin are not expected taut ([`ControlCore::command`]).
+    let at_margin =
+        Pretension { floor_n: least_taut_n.min(0.5 * pretension_n), ..Pretension::taut(pretension_n) };
     let plans = [
         Pretension::taut(pretension_n),
+        at_margin,
         slack(pretension_n),
         slack(0.5 * pretension_n),
         slack(0.25 * pretension_n),
-        unmargined(pretension_n),
-        unmargined(0.5 * pretension_n),
-        unmargined(0.25 * pretension_n),
     ];
     let mut result = Ok(());
     for plan in &plans {

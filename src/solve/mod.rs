@@ -1,5 +1,7 @@
 //! The tendon solver: joint angles <-> tendon lengths on a checked [`crate::hand::Hand`].
 //!
+//! - [`confirm`]: what the spools confirm of a pose estimate: the joints taut tendons pin,
+//!   and whether the tensions read balance the model's joint springs.
 //! - [`mod@forward`]: joint angles -> every tendon's path length, the moment-arm matrix
 //!   (`-dl/dq`, analytic), fingertips and segment frames.
 //! - [`mod@puppet`]: the one-string mode: one tendon's length -> joint angles, the joints it
@@ -20,6 +22,7 @@
 // Parallel fixed-size arrays are indexed together; index loops read clearer than zips.
 #![allow(clippy::needless_range_loop)]
 
+pub mod confirm;
 pub mod forward;
 pub mod hold;
 mod linalg;

@@ -305,14 +305,9 @@ pub fn solve_lengths(
                 }
                 Some(t)
             }
-            SimultaneousMode::Exact => balance_tensions(
-                m,
-                q,
-                &f,
-                &Pretension::taut(options.pretension_n),
-                &[f64::INFINITY; MAX_TENDONS],
-            )
-            .ok(),
+            SimultaneousMode::Exact => {
+                balance_tensions(m, q, &f, &Pretension::taut(options.pretension_n)).ok()
+            }
         };
         for (local, &t) in chain.tendon_ids.iter().enumerate() {
             out.path_lengths_mm[t] = f.length_mm[local];
@@ -460,7 +455,6 @@ fn balance_tensions(
     q: &[f64; MAX_JOINTS],
     f: &ChainForward,
     plan: &Pretension,
-    max_n: &[f64; MAX_TENDONS],
 ) -> Result<[f64; MAX_TENDONS], (usize, f64)> {
     let pretension_n = plan.target_n;
     let free = Free::new(m);
@@ -476,49 +470,29 @@ fn balance_tensions(
         arms[t] = free.project(m, &f.arm_mm[t]);
     }
     let floor = plan.floor_n;
-    let least_free = floor.max(plan.least_taut_n);
     let mut best: Option<(f64, [f64; MAX_TENDONS])> = None;
-    // The closest that passes a tension limit, returned only when nothing within them
-    // balances (the caller then names the tendon over its limit).
-    let mut best_over: Option<(f64, [f64; MAX_TENDONS])> = None;
     let mut worst = (0, f64::NAN);
-    // Fewer free tendons than free joints balance only where the joints they cannot
-    // reach need no torque from them (the fist's abduction at rest with both interossei
-    // let go): a rank-deficient system is solved regularised and kept only when it balances.
+    // Tendons held taut at a floor above zero may leave fewer free tendons than free
+    // joints: that balances only where the joints they cannot reach need no more torque
+    // from them (two abductors held equal at abduction rest), so a rank-deficient system
+    // is solved regularised and kept only when it balances. Slack plans keep one free
+    // tendon per free joint.
     let balance_tol = 1e-6 * (1.0 + tau[..n].iter().fold(0.0f64, |m, t| m.max(t.abs())));
-    // Each tendon free, held at the floor, or (when the plan asks a least pull above the
-    // floor) held at that least pull: every combination, base 2 or 3.
-    let states: u32 = if least_free > floor { 3 } else { 2 };
-    let combinations = states.pow(nt as u32);
-    let mut held_at = [Held::Free; MAX_TENDONS];
-    for code in 0..combinations {
-        let mut rest = code;
-        let mut all_held = true;
-        for h in held_at[..nt].iter_mut() {
-            *h = match rest % states {
-                0 => Held::Free,
-                1 => Held::Floor,
-                _ => Held::Least,
-            };
-            rest /= states;
-            all_held &= *h != Held::Free;
-        }
-        if all_held && n > 0 {
+    for mask in 0u32..(1 << nt) {
+        let held = mask.count_ones() as usize;
+        if held + n > nt && (floor <= 0.0 || held == nt) {
             continue;
         }
-        let level = |h: Held| match h {
-            Held::Free => pretension_n,
-            Held::Floor => floor,
-            Held::Least => least_free,
-        };
         // Free tendons at pretension + delta, delta = A_F (A_F^T A_F)^-1 b: the least change.
         let mut b = tau;
         let mut ata: Mat = [[0.0; MAX_JOINTS]; MAX_JOINTS];
         for t in 0..nt {
+            let fixed = mask & (1 << t) != 0;
+            let level = if fixed { floor } else { pretension_n };
             for i in 0..n {
-                b[i] -= arms[t][i] * level(held_at[t]);
+                b[i] -= arms[t][i] * level;
             }
-            if held_at[t] == Held::Free {
+            if !fixed {
                 for a in 0..n {
                     for c in 0..n {
                         ata[a][c] += arms[t][a] * arms[t][c];
@@ -528,7 +502,7 @@ fn balance_tensions(
         }
         let y = match cholesky_solve(&ata, &b, n) {
             Some(y) => y,
-            None => {
+            None if held + n > nt => {
                 let scale = (0..n).fold(0.0f64, |m, i| m.max(ata[i][i]));
                 if scale <= 0.0 {
                     continue;
@@ -539,56 +513,39 @@ fn balance_tensions(
                 let Some(y) = cholesky_solve(&ata, &b, n) else { continue };
                 y
             }
+            None => continue,
         };
         let mut tension = [0.0; MAX_TENDONS];
         let mut lowest = (f64::INFINITY, 0);
-        let mut lowest_free = f64::INFINITY;
         let mut distance = 0.0;
         for t in 0..nt {
-            tension[t] = match held_at[t] {
-                Held::Free => pretension_n + (0..n).map(|i| arms[t][i] * y[i]).sum::<f64>(),
-                h => level(h),
+            tension[t] = if mask & (1 << t) != 0 {
+                floor
+            } else {
+                pretension_n + (0..n).map(|i| arms[t][i] * y[i]).sum::<f64>()
             };
             distance += (tension[t] - pretension_n).powi(2);
             if tension[t] < lowest.0 {
                 lowest = (tension[t], t);
             }
-            if held_at[t] == Held::Free {
-                lowest_free = lowest_free.min(tension[t]);
-            }
         }
-        if code == 0 {
+        if mask == 0 {
             worst = (lowest.1, lowest.0);
         }
-        let balanced = (0..n).all(|i| {
-            let torque: f64 = (0..nt).map(|t| arms[t][i] * tension[t]).sum();
-            (torque - tau[i]).abs() <= balance_tol
-        });
-        if !balanced {
-            continue;
+        if held + n > nt {
+            let balanced = (0..n).all(|i| {
+                let torque: f64 = (0..nt).map(|t| arms[t][i] * tension[t]).sum();
+                (torque - tau[i]).abs() <= balance_tol
+            });
+            if !balanced {
+                continue;
+            }
         }
-        if lowest_free < least_free - 1e-9 {
-            continue;
-        }
-        let over = (0..nt).any(|t| tension[t] > max_n[t]);
-        let slot = if over { &mut best_over } else { &mut best };
-        if slot.map_or(true, |(d, _)| distance < d) {
-            *slot = Some((distance, tension));
+        if lowest.0 >= floor - 1e-9 && best.map_or(true, |(d, _)| distance < d) {
+            best = Some((distance, tension));
         }
     }
-    let best = best.or(best_over);
     best.map(|(_, t)| t).ok_or(worst)
-}
-
-/// Where [`balance_tensions`] holds a tendon.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Held {
-    /// Pretension plus the least change that balances.
-    Free,
-    /// At the plan's floor (slack, when it is zero).
-    Floor,
-    /// At the plan's least pull of a taut tendon.
-    Least,
 }
 
 /// Commanded lengths for a pose, pretensioned: `lengths_mm`, the tensions they will hold
@@ -624,16 +581,12 @@ pub struct Pretension {
     pub floor_n: f64,
     /// How much longer than its path a slack (zero-tension) tendon's string is commanded.
     pub slack_mm: f64,
-    /// Least tension (N) of a tendon the plan leaves pulling, when above the floor: a
-    /// tendon is then either slack or well clear of reading slack, never a hair above
-    /// zero where a softer joint or a tick of rounding would leave it slack.
-    pub least_taut_n: f64,
 }
 
 impl Pretension {
     /// Every tendon taut: floor at half the target.
     pub fn taut(target_n: f64) -> Pretension {
-        Pretension { target_n, floor_n: 0.5 * target_n, slack_mm: 0.0, least_taut_n: 0.0 }
+        Pretension { target_n, floor_n: 0.5 * target_n, slack_mm: 0.0 }
     }
 }
 
@@ -665,11 +618,7 @@ pub fn lengths_for_pose_with(
         let mut qc = [0.0; MAX_JOINTS];
         qc[..m.joint_count].copy_from_slice(&q[chain.first_joint..chain.first_joint + m.joint_count]);
         let f = ChainForward::new(m, &qc);
-        let mut max_n = [f64::INFINITY; MAX_TENDONS];
-        for (local, &t) in chain.tendon_ids.iter().enumerate() {
-            max_n[local] = hand.tendons[t].max_tension_n;
-        }
-        let tensions = balance_tensions(m, &qc, &f, plan, &max_n).map_err(|(worst, tension_n)| {
+        let tensions = balance_tensions(m, &qc, &f, plan).map_err(|(worst, tension_n)| {
             SolveError::TensionInfeasible {
                 chain: chain.name.clone(),
                 tendon: hand.tendons[chain.tendon_ids[worst]].name.clone(),

@@ -266,7 +266,7 @@ fn forward_simultaneous_and_reach_do_not_allocate() {
         let mut forward = Forward::new(&hand);
         let mut lengths = vec![0.0; hand.tendon_count()];
         let mut cmd = PretensionedLengths::new(&hand);
-        let plan = solve::Pretension { target_n: 5.0, floor_n: 0.0, slack_mm: 1.0, least_taut_n: 0.0 };
+        let plan = solve::Pretension { target_n: 5.0, floor_n: 0.0, slack_mm: 1.0 };
         solve::lengths_for_pose_with(&hand, &pose, &plan, &mut cmd).unwrap();
         let mut eq = Equilibrium::new(&hand);
         eq.joints_rad.copy_from_slice(&pose);

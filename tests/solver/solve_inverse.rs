@@ -64,7 +64,7 @@ proptest! {
         let hand = load(["test-finger.ron", "human.ron"][which]);
         let q = pose_inside(&hand, &u, 0.02);
         let mut cmd = PretensionedLengths::new(&hand);
-        let plan = Pretension { target_n: 5.0, floor_n: 0.0, slack_mm: 1.0, least_taut_n: 0.0 };
+        let plan = Pretension { target_n: 5.0, floor_n: 0.0, slack_mm: 1.0 };
         match solve::lengths_for_pose_with(&hand, &q, &plan, &mut cmd) {
             Err(SolveError::TensionInfeasible { .. } | SolveError::TensionAboveLimit { .. }) => return Ok(()),
             other => other.unwrap(),
@@ -325,7 +325,7 @@ fn a_barely_stable_pose_is_held_from_a_start_a_degree_away() {
     u[18] = 0.6401;
     let q = pose_inside(&hand, &u, 0.02);
     let mut cmd = PretensionedLengths::new(&hand);
-    let plan = Pretension { target_n: 5.0, floor_n: 0.0, slack_mm: 1.0, least_taut_n: 0.0 };
+    let plan = Pretension { target_n: 5.0, floor_n: 0.0, slack_mm: 1.0 };
     solve::lengths_for_pose_with(&hand, &q, &plan, &mut cmd).unwrap();
     assert!(is_stable_minimum(&hand, &q, &cmd.lengths_mm));
     let dip = hand.joint_index("middle.dip").unwrap();
