@@ -9,7 +9,7 @@ use anyhow::{bail, Context};
 use glam::DVec3;
 use tendon::control::check::check_tolerance_deg;
 use tendon::control::recording::load_recording;
-use tendon::control::target::{fingertip_targets, worst_joint};
+use tendon::control::target::{fingertip_targets, EndOfMove};
 use tendon::hand::Hand;
 
 use super::common::{pairs, parse_assignment, parse_fingertip, HandOnBusArgs};
@@ -99,21 +99,34 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         Ok(trajectory)
     };
+    let slack_below_n = args.loop_args.options().slack_below_n;
     drive(&hand, &args.on.bus, &args.loop_args, plan, |r, trajectory| {
-        reached(&hand, &r.estimated_rad, trajectory.end_rad(), args.tolerance_deg)
+        let end =
+            EndOfMove::judge(&hand, &r.estimated_rad, &r.tensions_n, trajectory.end_rad(), slack_below_n);
+        reached(&hand, &end, trajectory.end_rad(), args.tolerance_deg)
     })
 }
 
 /// Says whether the estimate is within `tolerance_deg` of the (clamped) target on every
-/// joint; a joint further off is named and the exit is non-zero.
-fn reached(hand: &Hand, estimate_rad: &[f64], target_rad: &[f64], tolerance_deg: f64) -> ExitCode {
-    let worst = worst_joint(estimate_rad, target_rad);
+/// joint and the spools confirm it; a joint further off is named, what the spools cannot
+/// confirm is said, and the exit is non-zero.
+fn reached(hand: &Hand, end: &EndOfMove, target_rad: &[f64], tolerance_deg: f64) -> ExitCode {
+    let worst = end.worst;
     let off_deg = worst.off_deg;
-    if worst.within(tolerance_deg) {
+    for line in end.doubts(hand) {
+        eprintln!("{line}");
+    }
+    if end.reached(tolerance_deg) {
         println!(
             "reached: every joint within {off_deg:.2} deg of the target (tolerance {tolerance_deg} deg)"
         );
         ExitCode::SUCCESS
+    } else if worst.within(tolerance_deg) {
+        eprintln!(
+            "not reached: every joint within {off_deg:.2} deg of the target by the estimate, which the spools do \
+             not confirm (tolerance {tolerance_deg} deg)"
+        );
+        ExitCode::from(exit::NOT_REACHED)
     } else {
         eprintln!(
             "not reached: {} is {off_deg:.2} deg from its target {:.2} deg (tolerance {tolerance_deg} deg)",
@@ -130,13 +143,31 @@ mod tests {
     use crate::cli::test_support::*;
 
     #[test]
-    fn a_move_short_of_its_target_exits_as_not_reached() {
+    fn a_move_short_of_its_target_or_not_confirmed_exits_as_not_reached() {
         let hand = shipped_hand("test-finger");
-        let target = vec![0.0; hand.joint_count()];
+        let target = hand.pose("point").unwrap().to_vec();
+        let mut pre = tendon::solve::PretensionedLengths::new(&hand);
+        tendon::solve::lengths_for_pose(&hand, &target, 6.0, &mut pre).unwrap();
         let mut off = target.clone();
-        off[2] = 1.5f64.to_radians();
-        assert_eq!(reached(&hand, &off, &target, 2.0), ExitCode::SUCCESS);
-        assert_eq!(reached(&hand, &off, &target, 1.0), ExitCode::from(exit::NOT_REACHED));
+        off[2] += 1.5f64.to_radians();
+        let end = |q: &[f64], t: &[f64]| EndOfMove::judge(&hand, q, t, &target, 0.2);
+        assert_eq!(reached(&hand, &end(&off, &pre.tensions_n), &target, 2.0), ExitCode::SUCCESS);
+        assert_eq!(
+            reached(&hand, &end(&off, &pre.tensions_n), &target, 1.0),
+            ExitCode::from(exit::NOT_REACHED)
+        );
+        // On target by the estimate, but with the interossei slack the abduction is the
+        // model's word, not the spools'.
+        let mut slack = pre.tensions_n.clone();
+        slack[hand.tendon_index("radial_interosseous").unwrap()] = 0.0;
+        slack[hand.tendon_index("ulnar_interosseous").unwrap()] = 0.0;
+        let e = end(&target, &slack);
+        assert!(
+            e.doubts(&hand).iter().any(|l| l.starts_with("not confirmed: index.mcp_abd")),
+            "{:?}",
+            e.doubts(&hand)
+        );
+        assert_eq!(reached(&hand, &e, &target, 2.0), ExitCode::from(exit::NOT_REACHED));
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! A move's target as a front end names it, turned into joint targets, and the judgment at
-//! the end of whether the hand reached it. Named poses and joint angles come from
+//! the end of whether the hand reached it: the estimate within the tolerance of the target
+//! on every joint, and every joint pinned by taut tendons ([`solve::confirm`]); a joint the
+//! spools leave to the hand file's joint springs is not confirmed, so not reached. Named poses and joint angles come from
 //! [`Hand::named_pose`] and [`Hand::targets_from_degrees`], tendon lengths from
 //! [`solve::pose_for_lengths`]; a fingertip target is solved here, from the typing start.
 
@@ -40,6 +42,69 @@ pub fn worst_joint(estimate_rad: &[f64], target_rad: &[f64]) -> WorstJoint {
         WorstJoint { joint: 0, off_deg: 0.0 },
         |w, (joint, off_deg)| if off_deg > w.off_deg { WorstJoint { joint, off_deg } } else { w },
     )
+}
+
+/// The end of a move judged: how far off the estimate is, and what the spools confirm.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EndOfMove {
+    /// The joint furthest from its target by the estimate.
+    pub worst: WorstJoint,
+    /// Joints the taut tendons pin, and the model's balance at the estimate.
+    pub confirmation: solve::confirm::Confirmation,
+}
+
+impl EndOfMove {
+    /// Judges `estimate_rad` against `target_rad` with the tensions read at the end (a
+    /// tendon under `slack_below_n` counts as slack).
+    pub fn judge(
+        hand: &Hand,
+        estimate_rad: &[f64],
+        tensions_n: &[f64],
+        target_rad: &[f64],
+        slack_below_n: f64,
+    ) -> EndOfMove {
+        EndOfMove {
+            worst: worst_joint(estimate_rad, target_rad),
+            confirmation: solve::confirm::confirm(hand, estimate_rad, tensions_n, slack_below_n),
+        }
+    }
+
+    /// Reached: every joint within `tolerance_deg` by the estimate, and pinned by taut
+    /// tendons (an estimate the model's joint springs made is not the spools' word).
+    pub fn reached(&self, tolerance_deg: f64) -> bool {
+        self.worst.within(tolerance_deg) && self.confirmation.unpinned.is_empty()
+    }
+
+    /// Lines that say what the spools cannot confirm, for the front ends to print.
+    pub fn doubts(&self, hand: &Hand) -> Vec<String> {
+        let c = &self.confirmation;
+        let mut lines = Vec::new();
+        if !c.unpinned.is_empty() {
+            let joints: Vec<&str> = c.unpinned.iter().map(|u| hand.joints[u.joint].name.as_str()).collect();
+            let mut slack: Vec<&str> = c
+                .unpinned
+                .iter()
+                .flat_map(|u| u.slack_tendons.iter().map(|&t| hand.tendons[t].name.as_str()))
+                .collect();
+            slack.sort_unstable();
+            slack.dedup();
+            lines.push(format!(
+                "not confirmed: {} placed by the hand file's joint springs, not by the spools ({} slack): \
+                 the rig's joints may sit elsewhere",
+                joints.join(", "),
+                if slack.is_empty() { "tendons pulling together".to_string() } else { slack.join(", ") }
+            ));
+        }
+        for u in &c.unbalanced {
+            lines.push(format!(
+                "model mismatch: at {} the tensions read leave {:+.1} N·mm that the hand file's joint spring \
+                 ({:.1} N·mm) does not balance: the joint's stiffness, a moment arm or a stop differs from the \
+                 file's, or a tendon drags in its sheath",
+                hand.joints[u.joint].name, u.left_over_nmm, u.spring_nmm
+            ));
+        }
+        lines
+    }
 }
 
 #[cfg(test)]

@@ -910,3 +910,69 @@ fn the_fist_holds_on_joints_a_fifth_softer_or_stiffer_than_the_model() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// On joints that are softer and stiffer than the file's by turns (each up to 20 %), a
+/// fist the move calls reached is within the tolerance by the plant's truth; where the
+/// spools cannot tell (a joint their taut tendons do not pin), the end of the move says so
+/// and does not claim it.
+#[test]
+fn a_fist_claimed_reached_on_joints_unlike_the_model_is_there_by_the_plants_truth() {
+    use tendon::control::target::EndOfMove;
+    let dir = std::env::temp_dir().join(format!("tendon-claims-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let patterns: [&[(&str, f64)]; 2] = [
+        &[("mcp_flex", 0.8), ("pip", 1.2), ("dip", 0.8), ("mcp_abd", 1.2), ("cmc_flex", 0.8), ("ip", 1.2)],
+        &[("mcp_flex", 1.2), ("pip", 0.8), ("dip", 1.2), ("mcp_abd", 0.8), ("cmc_flex", 1.2), ("ip", 0.8)],
+    ];
+    const TOLERANCE_DEG: f64 = 2.0;
+    let mut doubted = 0;
+    for (file, hand_file, hand) in [
+        ("sim/test-finger.ron", "hands/test-finger.ron", test_finger()),
+        ("sim/robot-hand.ron", "hands/robot-hand.ron", robot_hand()),
+    ] {
+        for (k, scales) in patterns.iter().enumerate() {
+            let plant_hand = dir.join(format!("{}-{k}.ron", hand.name));
+            let source = std::fs::read_to_string(repo_path(hand_file)).unwrap();
+            std::fs::write(&plant_hand, with_joint_stiffness(&source, scales)).unwrap();
+            let mut scenario = Scenario::load(&repo_path(file)).unwrap();
+            scenario.plant.as_mut().unwrap().hand = Some(plant_hand.display().to_string());
+            let (bus, measured) = powered_at_taut(scenario, &hand);
+            let mut client = Client::with_config(bus, client_config());
+            let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
+            let want = hand.pose("fist").unwrap();
+            let report = run::run_move(&mut client, &hand, &measured, want, 1.5, options, &mut ignore)
+                .unwrap_or_else(|e| panic!("{}: {e}", hand.name));
+            let truth = client.transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
+            let end = EndOfMove::judge(
+                &hand,
+                &report.estimated_rad,
+                &report.tensions_n,
+                want,
+                options.slack_below_n,
+            );
+            let truth_off = tendon::control::target::worst_joint(&truth, want);
+            eprintln!(
+                "{} {scales:?}: estimate {:.2} deg off ({}), truth {:.2} deg off ({}); reached {}; {:?}",
+                hand.name,
+                end.worst.off_deg,
+                hand.joints[end.worst.joint].name,
+                truth_off.off_deg,
+                hand.joints[truth_off.joint].name,
+                end.reached(TOLERANCE_DEG),
+                end.doubts(&hand)
+            );
+            if end.reached(TOLERANCE_DEG) {
+                assert!(
+                    truth_off.within(TOLERANCE_DEG),
+                    "{}: claimed reached, truth {truth_off:?}",
+                    hand.name
+                );
+            } else {
+                doubted += 1;
+                assert!(!end.doubts(&hand).is_empty() || !end.worst.within(TOLERANCE_DEG));
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    eprintln!("{doubted} of 4 fists not claimed");
+}
