@@ -586,9 +586,15 @@ fn balance_tensions(
     let floor = plan.floor_n;
     let mut best: Option<(f64, [f64; MAX_TENDONS])> = None;
     let mut worst = (0, f64::NAN);
+    // Tendons held taut at a floor above zero may leave fewer free tendons than free
+    // joints: that balances only where the joints they cannot reach need no more torque
+    // from them (two abductors held equal at abduction rest), so a rank-deficient system
+    // is solved regularised and kept only when it balances. Slack plans keep one free
+    // tendon per free joint.
+    let balance_tol = 1e-6 * (1.0 + tau[..n].iter().fold(0.0f64, |m, t| m.max(t.abs())));
     for mask in 0u32..(1 << nt) {
         let held = mask.count_ones() as usize;
-        if held + n > nt {
+        if held + n > nt && (floor <= 0.0 || held == nt) {
             continue;
         }
         // Free tendons at pretension + delta, delta = A_F (A_F^T A_F)^-1 b: the least change.
@@ -608,7 +614,21 @@ fn balance_tensions(
                 }
             }
         }
-        let Some(y) = cholesky_solve(&ata, &b, n) else { continue };
+        let y = match cholesky_solve(&ata, &b, n) {
+            Some(y) => y,
+            None if held + n > nt => {
+                let scale = (0..n).fold(0.0f64, |m, i| m.max(ata[i][i]));
+                if scale <= 0.0 {
+                    continue;
+                }
+                for i in 0..n {
+                    ata[i][i] += 1e-9 * scale;
+                }
+                let Some(y) = cholesky_solve(&ata, &b, n) else { continue };
+                y
+            }
+            None => continue,
+        };
         let mut tension = [0.0; MAX_TENDONS];
         let mut lowest = (f64::INFINITY, 0);
         let mut distance = 0.0;
@@ -625,6 +645,15 @@ fn balance_tensions(
         }
         if mask == 0 {
             worst = (lowest.1, lowest.0);
+        }
+        if held + n > nt {
+            let balanced = (0..n).all(|i| {
+                let torque: f64 = (0..nt).map(|t| arms[t][i] * tension[t]).sum();
+                (torque - tau[i]).abs() <= balance_tol
+            });
+            if !balanced {
+                continue;
+            }
         }
         if lowest.0 >= floor - 1e-9 && best.map_or(true, |(d, _)| distance < d) {
             best = Some((distance, tension));
