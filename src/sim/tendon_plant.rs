@@ -638,7 +638,9 @@ impl TendonPlant {
     }
 
     /// The hand the plant runs on: the hand file, perturbed by the scenario's mismatch, with
-    /// the true stiffnesses (joint and tendon), for solving as the plant does.
+    /// the true stiffnesses (joint and tendon; a tendon with sheath friction has its finger
+    /// side's, twice its own, and a creeping one its stiffness now), for solving as the
+    /// plant does.
     pub fn true_hand(&self) -> &Hand {
         &self.truth_hand
     }
