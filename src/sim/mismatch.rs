@@ -380,7 +380,9 @@ impl MismatchSpec {
         // Tendons: drawn factors, then the listed ones over them.
         for (i, t) in hand.tendons.iter().enumerate() {
             let mut factors = vec![1.0; t.crossed.len()];
-            if let Some(seed) = self.seed {
+            // A tendon that splits into slips keeps its moment arms: one factor per joint
+            // would have to be shared out among the slips' routings (not modelled).
+            if let Some(seed) = self.seed.filter(|_| !t.splits()) {
                 let mut rng = dice(seed, KIND_TENDON, i);
                 let lead = site_leads(hand, &t.crossed);
                 let chain = &hand.chains[t.chain];
@@ -496,6 +498,12 @@ impl MismatchSpec {
                 return Err(bad(format!(
                     "mismatch: moment arm of `{}` at `{}` listed twice",
                     a.tendon, a.joint
+                )));
+            }
+            if hand.tendons[i].splits() {
+                return Err(bad(format!(
+                    "mismatch: moment arm of `{}`: a tendon that splits into slips keeps its moment arms",
+                    a.tendon
                 )));
             }
             let Some(k) = hand.tendons[i].crossed.iter().position(|&c| c == g) else {
@@ -649,7 +657,7 @@ impl Mismatch {
         }
         for (i, t) in hand.tendons.iter().enumerate() {
             let Some(m) = self.tendons.get(i).filter(|m| m.tendon == t.name) else { continue };
-            if m.arm_factors.iter().all(|a| a.factor == 1.0) {
+            if t.splits() || m.arm_factors.iter().all(|a| a.factor == 1.0) {
                 continue;
             }
             let chain = &hand.chains[t.chain];

@@ -12,7 +12,9 @@
 //! The tensions read from the currents must also balance the file's joint springs at the
 //! estimate. Where they do not, the hand differs from its file there (a joint stiffer or
 //! softer, a moment arm off, a stop the model does not have, a tendon dragging in its
-//! sheath): the joint is named with the torque left over.
+//! sheath): the joint is named with the torque left over. Chains are judged one by one: a
+//! slip pulls with its share of its tendon's tension, and a link between strings (its
+//! torque not counted here) can leave a linked joint unbalanced.
 
 // Parallel fixed-size arrays are indexed together; index loops read clearer than zips.
 #![allow(clippy::needless_range_loop)]
@@ -91,8 +93,21 @@ pub fn confirm(hand: &Hand, q: &[f64], tensions_n: &[f64], slack_below_n: f64) -
         let f = ChainForward::new(m, &qc);
         let free = Free::new(m);
         let n = free.n;
-        let taut: Vec<usize> =
-            (0..m.tendon_count).filter(|&t| tensions_n[chain.tendon_ids[t]] >= slack_below_n).collect();
+        // A slip carries its share of its tendon's tension.
+        let local_tension_n = |t: usize| {
+            let tendon = &hand.tendons[chain.tendon_ids[t]];
+            let weight = tendon.slips.get(chain.tendon_slips[t]).map_or(1.0, |s| s.weight);
+            tensions_n[chain.tendon_ids[t]] * weight
+        };
+        // A tendon that splits pins none of its chains: its spool gives only the weighted
+        // mean of its slips' paths (the safe side: its chain may be called unpinned where the
+        // other chains' strings would pin it).
+        let taut: Vec<usize> = (0..m.tendon_count)
+            .filter(|&t| {
+                let id = chain.tendon_ids[t];
+                tensions_n[id] >= slack_below_n && !hand.tendons[id].splits()
+            })
+            .collect();
         let arms: Vec<[f64; MAX_JOINTS]> =
             (0..m.tendon_count).map(|t| free.project(m, &f.arm_mm[t])).collect();
 
@@ -139,7 +154,7 @@ pub fn confirm(hand: &Hand, q: &[f64], tensions_n: &[f64], slack_below_n: f64) -
             let mut pulled = 0.0;
             let mut acting = spring[i].abs();
             for t in 0..m.tendon_count {
-                let torque = tensions_n[chain.tendon_ids[t]] * arms[t][i];
+                let torque = local_tension_n(t) * arms[t][i];
                 pulled += torque;
                 acting += torque.abs();
             }
