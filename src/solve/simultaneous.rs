@@ -22,6 +22,11 @@
 //! `L_i = l_i(q) - T_i / k_i`. Solving those lengths in `Spring` mode returns the pose and the
 //! tensions (round trip, tested), wherever the chain is fully controllable at that pose.
 //!
+//! Each chain solves alone, except the chains of a coupled group (tendons that split into
+//! slips, links between strings): those solve together in the same formulations, on the
+//! energy and balance written in the `group` module (a tendon's length the weighted mean of
+//! its slips', each slip pulled with its share of the tension, the links' springs added).
+//!
 //! When no pose satisfies the lengths ([`SolveError::Unsatisfiable`]): in `Exact` mode the
 //! tendons whose path cannot match its length (residual above the tolerance); in `Spring`
 //! mode the tendons whose tension would exceed their maximum. The closest pose is in the
