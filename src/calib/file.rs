@@ -12,6 +12,7 @@
 //! tendon's `Ok` calibration when a later run fails it, and writes the failure beside it
 //! (`last_failure`); only a newer good measurement replaces it.
 
+use super::check::ModelCheck;
 use super::fit::SpoolFit;
 use super::{CalibError, CalibPoint};
 use crate::ron_file::{self, Optionals, RonError};
@@ -71,6 +72,9 @@ pub struct TendonCalib {
     /// `Ok`): the measurement stays in use until a newer good one replaces it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub last_failure: Option<FailedAttempt>,
+    /// Whether the hand model fits what was measured (absent in older files: not checked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_check: Option<ModelCheck>,
 }
 
 /// A run that failed a tendon whose earlier good calibration was kept.
@@ -162,6 +166,7 @@ impl TendonCalib {
             measured_over: MeasuredOver::default(),
             measured_at: None,
             last_failure: None,
+            model_check: None,
         }
     }
 
@@ -232,6 +237,14 @@ impl TendonCalib {
         if let Some(at) = &self.measured_at {
             if parse_iso8601_utc(at).is_none() {
                 return Err(format!("measured_at `{at}` is not UTC ISO-8601 (YYYY-MM-DDTHH:MM:SSZ)"));
+            }
+        }
+        if let Some(c) = &self.model_check {
+            if !(c.reference_residual_mm.is_finite() && c.radius_share_of_nominal.is_finite()) {
+                return Err("model_check has a non-finite number".into());
+            }
+            if c.flags.iter().chain(&c.notes).any(|f| f.trim().is_empty()) {
+                return Err("model_check has an empty flag or note".into());
             }
         }
         if let Some(f) = &self.last_failure {
@@ -727,6 +740,7 @@ mod tests {
             measured_over: MeasuredOver::SerialDevice,
             measured_at: None,
             last_failure: None,
+            model_check: None,
         }
     }
 

@@ -3,6 +3,8 @@
 //!
 //! - [`mod@file`]: the strict RON format, atomic saving with a backup, per-tendon upsert
 //!   that never replaces a good measurement with a failure.
+//! - [`check`]: whether the hand model fits what was measured (a third pose), and the
+//!   likely cause when it does not.
 //! - [`fit`]: least-squares radius and zero offset, taut detection, the guards that fail
 //!   one tendon with a clear reason, and the bounded re-drive decision.
 //! - [`svg`]: each tendon's measured points against its fitted model.
@@ -10,6 +12,7 @@
 //! - [`procedure`]: the calibration run on a bus (generic over the transport).
 //! - [`select`]: a calibration checked against the hand before its spools are used.
 
+pub mod check;
 pub mod file;
 pub mod fit;
 pub mod procedure;

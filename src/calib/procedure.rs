@@ -39,8 +39,9 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, SystemTime};
 
+use super::check::{check_tendon, CheckInput, Checked};
 use super::file::{Backup, MeasuredOver, Recorded};
-use super::fit::{fit_spool, GuardFailure, Guards, RedriveDecision, RedrivePolicy, TautDetector};
+use super::fit::{fit_spool, taut_tick, GuardFailure, Guards, RedriveDecision, RedrivePolicy, TautDetector};
 use super::{CalibError, CalibPoint, SaveOptions, ServoInfo, TendonCalib};
 use crate::bus::Transport;
 use crate::control::bring_up::{bring_up_servo, BringUpStep, ServoBringUp};
@@ -440,7 +441,12 @@ impl<T: Transport> Rig<'_, T> {
     }
 
     /// Winds spool `s` from where it is in steps of `step` ticks until the detector fires;
-    /// returns the position where tension began. `budget` ticks of travel at most.
+    /// returns the position where tension began. `budget` ticks of travel at most. With
+    /// `refine_steps`, up to that many steps more are wound and the position is where the
+    /// current's rise extrapolates back to the slack level ([`taut_tick`]): the joints at
+    /// rest give under the pull, so the threshold is crossed only after the finger has
+    /// moved (tenths of a millimetre of string past the point where the tendon got taut).
+    #[allow(clippy::too_many_arguments)]
     fn wind_until_taut(
         &mut self,
         s: usize,
@@ -449,12 +455,14 @@ impl<T: Transport> Rig<'_, T> {
         threshold_ma: f64,
         budget: i64,
         started: Duration,
+        refine_steps: usize,
     ) -> Result<i32, Stop> {
         let dir = self.spools[s].direction as i32;
         let start = self.position(s)?;
         let mut goal = start;
         let mut detector = TautDetector::new(threshold_ma, 2);
         let mut positions = Vec::new();
+        let mut currents = Vec::new();
         let mut moved_checked = false;
         loop {
             goal += dir * step;
@@ -463,6 +471,7 @@ impl<T: Transport> Rig<'_, T> {
             let here = self.position(s)?;
             let current = self.pull_current_ma(s)?;
             positions.push(here);
+            currents.push(current.max(0.0));
             // Only a pull counts: braking after a step reads the other way.
             if let Some(onset) = detector.push(current.max(0.0)) {
                 // Barely taut, a spool still follows its goal; one that lags by a step is
@@ -470,7 +479,25 @@ impl<T: Transport> Rig<'_, T> {
                 if (i64::from(goal) - i64::from(here)).abs() > i64::from(step / 2) {
                     self.options.guards.check_spool_moved(i64::from(goal) - i64::from(start), start, here)?;
                 }
-                return Ok(positions[onset.first_index]);
+                // Present Current counts in whole units: wind on until the rise spans
+                // several of them, so that the line through it is not one step of the staircase.
+                for _ in 0..refine_steps {
+                    if currents.iter().rev().take(3).filter(|&&c| c >= REFINE_RISE * threshold_ma).count()
+                        == 3
+                    {
+                        break;
+                    }
+                    goal += dir * step;
+                    self.set_goal(s, goal)?;
+                    self.sleep(dwell)?;
+                    positions.push(self.position(s)?);
+                    currents.push(self.pull_current_ma(s)?.max(0.0));
+                }
+                let refined = (refine_steps > 0)
+                    .then(|| taut_tick(&positions, &currents, onset))
+                    .flatten()
+                    .filter(|t| t.is_finite());
+                return Ok(refined.map_or(positions[onset.first_index], |t| t.round() as i32));
             }
             let commanded = i64::from(goal) - i64::from(start);
             if !moved_checked && commanded.abs() >= 10 * self.options.guards.min_motion_ticks {
@@ -1061,7 +1088,11 @@ fn measure<T: Transport>(
             let outcome = known_pose_fit(&mut rig, s, started, &mut redrives);
             let info = rig.spools[s].servo.info;
             let calib = match outcome {
-                Ok((fit, points)) => TendonCalib::calibrated(&name, info, &fit, points),
+                Ok((fit, points, checked)) => {
+                    let mut calib = TendonCalib::calibrated(&name, info, &fit, points);
+                    calib.model_check = Some(checked.check);
+                    calib
+                }
                 Err(Stop::Guard(reason)) => TendonCalib::failed(&name, info, reason, Vec::new()),
                 Err(Stop::Bus(e)) => return Err(e),
             };
@@ -1204,20 +1235,33 @@ fn release_to_rest<T: Transport>(rig: &mut Rig<'_, T>) -> Result<Vec<Released>, 
         .collect())
 }
 
+/// Most steps wound past the fine search's threshold to find where the current's rise began.
+const REFINE_STEPS: usize = 40;
+/// The refinement winds on until the current reaches this many times the fine threshold.
+const REFINE_RISE: f64 = 2.0;
+
 fn taut_search<T: Transport>(rig: &mut Rig<'_, T>, s: usize, started: Duration) -> Result<i32, Stop> {
     let budget = rig.options.guards.max_travel_before_taut_ticks;
     let o = rig.options;
     // A spool reads current until it has settled to well within a tick (the position loop
     // is stiff), so every reading waits for that.
     let coarse =
-        rig.wind_until_taut(s, 48, Duration::from_millis(120), o.coarse_threshold_ma, budget, started)?;
+        rig.wind_until_taut(s, 48, Duration::from_millis(120), o.coarse_threshold_ma, budget, started, 0)?;
     // Back off 5 mm of string and come again slowly.
     let dir = rig.spools[s].direction;
     let back = (f64::from(coarse) - dir * rig.ticks_for_mm(s, 5.0)).round() as i32;
     rig.set_goal(s, back)?;
     rig.sleep(Duration::from_millis(500))?;
     let fine_budget = rig.ticks_for_mm(s, 10.0) as i64;
-    rig.wind_until_taut(s, 6, Duration::from_millis(100), o.fine_threshold_ma, fine_budget, started)
+    rig.wind_until_taut(
+        s,
+        6,
+        Duration::from_millis(100),
+        o.fine_threshold_ma,
+        fine_budget,
+        started,
+        REFINE_STEPS,
+    )
 }
 
 /// Where spool `s` leaves its tendon slack at a pose where its path is
@@ -1240,7 +1284,7 @@ fn known_pose_fit<T: Transport>(
     s: usize,
     started: Duration,
     redrives: &mut u32,
-) -> Result<(super::fit::SpoolFit, Vec<CalibPoint>), Stop> {
+) -> Result<(super::fit::SpoolFit, Vec<CalibPoint>, Checked), Stop> {
     let hand = rig.hand;
     let tendon = rig.spools[s].tendon;
     let usable: Vec<bool> = rig.spools.iter().map(|sp| sp.taut_ticks.is_some()).collect();
@@ -1343,7 +1387,17 @@ fn known_pose_fit<T: Transport>(
         )));
     }
     rig.options.guards.check_time(rig.now().saturating_sub(started))?;
-    Ok((fit, points))
+    // The third pose: the taut search's, at the reference, where the line must pass.
+    let input = CheckInput {
+        tendon,
+        self_pull_rad: &poses.self_pull_rad,
+        held_rad: &poses.held_rad,
+        taut_ticks: taut,
+        radius_mm: fit.radius_mm,
+    };
+    let checked = check_tendon(hand, &input, |t| fit.predicted_length_change_mm(t), held_dl, self_dl)
+        .map_err(Stop::Guard)?;
+    Ok((fit, points, checked))
 }
 
 /// Least spread of Goal Current over one pose's readings (mA).

@@ -473,6 +473,7 @@ mod tests {
             measured_over: crate::calib::file::MeasuredOver::SerialDevice,
             measured_at: None,
             last_failure: None,
+            model_check: None,
         };
         let mut file = CalibFile::new("h & <co>", std::time::UNIX_EPOCH);
         file.tendons.push(t);

@@ -43,6 +43,16 @@ fn errors(client: &mut Client<SimBus>, run: &CalibrationRun) -> Vec<(String, f64
             * truth.radius_mm
             * RAD_PER_PULSE;
         let radius_pct = (m.radius_mm / truth.radius_mm - 1.0).abs() * 100.0;
+        if let Some(c) = &t.calib.model_check {
+            let taut_mm = (f64::from(c.taut_ticks) - (truth.taut_ticks() + frame))
+                * truth.direction()
+                * truth.radius_mm
+                * RAD_PER_PULSE;
+            eprintln!(
+                "{}: taut search {taut_mm:+.3} mm past the true taut point, miss at reference {:+.3} mm, flags {:?}",
+                t.calib.tendon, c.reference_residual_mm, c.flags
+            );
+        }
         out.push((t.calib.tendon.clone(), zero_mm, radius_pct));
     }
     out
@@ -66,6 +76,11 @@ fn check_recovers_on(hand: &Hand, scenario: &Scenario, label: &str) {
     let errs = errors(&mut client, &run);
     for (name, zero_mm, radius_pct) in &errs {
         eprintln!("{label}: {name}: zero offset off by {zero_mm:.3} mm, radius by {radius_pct:.3} %");
+    }
+    // The plant is the model: no tendon is flagged as not fitting it.
+    for t in &run.tendons {
+        let check = t.calib.model_check.as_ref().expect("a model check with every fit");
+        assert!(!check.flagged(), "{label}: {}: a false alarm: {:?}", t.calib.tendon, check.flags);
     }
     for (name, zero_mm, radius_pct) in &errs {
         assert!(*zero_mm < 0.2, "{label}: {name}: zero offset off by {zero_mm:.3} mm");

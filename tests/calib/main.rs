@@ -11,4 +11,5 @@ mod support {
 
 mod calibrate_interrupt;
 mod calibrate_sim;
+mod mismatch;
 mod pipeline;
