@@ -301,16 +301,16 @@ pub fn agree_on_stops(checked: &[Option<&Checked>]) -> Vec<Option<Cause>> {
     out
 }
 
+/// What a flag whose cause two tendons agree on says of it.
+pub const AGREED_ACROSS_TENDONS: &str = "as another tendon across the joint shows";
+
 /// The flag's text with `cause` named as the likely one, agreed across tendons.
 pub fn with_agreed_cause(hand: &Hand, checked: &mut Checked, cause: &Cause) {
     let named = cause.describe(hand);
     for f in &mut checked.check.flags {
         if let Some(at) = f.find(" (likely cause: ") {
             let tail = f[at..].find("); ").map(|e| f[at + e + 1..].to_string()).unwrap_or_default();
-            *f = format!(
-                "{} (likely cause: {named}, as another tendon across the joint shows){tail}",
-                &f[..at]
-            );
+            *f = format!("{} (likely cause: {named}, {AGREED_ACROSS_TENDONS}){tail}", &f[..at]);
         }
     }
 }

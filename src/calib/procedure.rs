@@ -1072,6 +1072,7 @@ fn measure<T: Transport>(
     }
     // Phase 2: the known poses and the fit.
     let mut save = options.save;
+    let mut checks: Vec<Option<Checked>> = vec![None; count];
     for (k, &s) in selected.iter().enumerate() {
         let name = hand.tendons[s].name.clone();
         if reports[k].is_none() {
@@ -1090,7 +1091,8 @@ fn measure<T: Transport>(
             let calib = match outcome {
                 Ok((fit, points, checked)) => {
                     let mut calib = TendonCalib::calibrated(&name, info, &fit, points);
-                    calib.model_check = Some(checked.check);
+                    calib.model_check = Some(checked.check.clone());
+                    checks[k] = Some(checked);
                     calib
                 }
                 Err(Stop::Guard(reason)) => TendonCalib::failed(&name, info, reason, Vec::new()),
@@ -1122,6 +1124,19 @@ fn measure<T: Transport>(
             fraction: (count + k + 1) as f64 / (2 * count) as f64,
             finished: Some(report),
         });
+    }
+    // A stop shifted on the rig bends every tendon across its joint alike: where two
+    // flagged tendons agree on it, it is named as the likely cause, and saved again.
+    let agreed = super::check::agree_on_stops(&checks.iter().map(Option::as_ref).collect::<Vec<_>>());
+    for (k, cause) in agreed.into_iter().enumerate() {
+        let (Some(cause), Some(checked)) = (cause, checks[k].as_mut()) else { continue };
+        super::check::with_agreed_cause(hand, checked, &cause);
+        let name = &hand.tendons[selected[k]].name;
+        let Some(report) = session.run.tendons.iter_mut().find(|t| &t.calib.tendon == name) else { continue };
+        report.calib.model_check = Some(checked.check.clone());
+        if let Some(path) = &options.out {
+            super::file::upsert_tendon(path, &hand.name, report.calib.clone(), SystemTime::now(), save)?;
+        }
     }
     // Leave every spool slack near the reference pose: a few mm of string short of taut
     // where that was found (after a power cycle the control loop matches the spool's turn

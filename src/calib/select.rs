@@ -182,6 +182,9 @@ pub struct Selection {
     pub nominal: Vec<RefusedTendon>,
     /// A calibration measured over a pseudo-terminal drives a serial device, as asked.
     pub other_rig: bool,
+    /// Tendons whose calibration the model check flagged (kept in use, with a warning at
+    /// start and beside a move's "reached"), each with what it found.
+    pub model_flagged: Vec<String>,
 }
 
 impl Selection {
@@ -203,6 +206,7 @@ impl Selection {
                 )
             })
             .collect();
+        out.extend(self.model_flagged.iter().cloned());
         if self.other_rig {
             out.push(format!(
                 "{} was measured over a pseudo-terminal (the simulator, or a bridge) and drives a serial device, \
@@ -263,6 +267,14 @@ pub fn for_hand(
             None => {
                 let c = file.tendon(&tendon.name).expect("checked above");
                 selection.measured[i] = c.measured();
+                if let Some(check) = c.model_check.as_ref().filter(|k| k.flagged()) {
+                    selection.model_flagged.push(format!(
+                        "tendon `{}`: its calibration does not fit the hand model ({}); its spool is used as \
+                         measured, and what the estimate says of the joints it moves rests on that model",
+                        tendon.name,
+                        check.flags.join("; ")
+                    ));
+                }
                 selection.model_numbers[i] = Some(c.model_number);
             }
             Some(problem) => {

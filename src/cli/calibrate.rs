@@ -90,6 +90,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             r.tendon, r.paid_out_mm
         );
     }
+    for t in &run.tendons {
+        let agreed = t
+            .calib
+            .model_check
+            .iter()
+            .flat_map(|c| &c.flags)
+            .filter(|f| f.contains(tendon::calib::check::AGREED_ACROSS_TENDONS));
+        for f in agreed {
+            println!("{}: FLAGGED, across tendons: {f}", t.calib.tendon);
+        }
+    }
     println!("{}", saved_line(&run, &out));
     if let Some(stop) = &stopped {
         eprintln!("error: calibration {stop}");
@@ -134,17 +145,32 @@ fn write_plot(out: &Path, plot: &Path) -> anyhow::Result<()> {
 fn tendon_line(t: &TendonReport) -> String {
     let c = &t.calib;
     match (c.measured(), &c.status) {
-        (Some(m), _) => format!(
-            "{} (ID {}): zero offset {} ticks, radius {:.3} mm, winding {}, residual {:.4} mm rms, {} points{}",
-            c.tendon,
-            c.servo_id,
-            m.zero_offset_ticks,
-            m.radius_mm,
-            i8::from(m.direction),
-            c.residual_mm_rms.unwrap_or(f64::NAN),
-            c.point_count,
-            if t.redrives > 0 { format!(", {} re-drive(s)", t.redrives) } else { String::new() }
-        ),
+        (Some(m), _) => {
+            let mut line = format!(
+                "{} (ID {}): zero offset {} ticks, radius {:.3} mm, winding {}, residual {:.4} mm rms, {} points{}",
+                c.tendon,
+                c.servo_id,
+                m.zero_offset_ticks,
+                m.radius_mm,
+                i8::from(m.direction),
+                c.residual_mm_rms.unwrap_or(f64::NAN),
+                c.point_count,
+                if t.redrives > 0 { format!(", {} re-drive(s)", t.redrives) } else { String::new() }
+            );
+            if let Some(check) = &c.model_check {
+                line.push_str(&format!(
+                    ", miss at the reference pose {:+.3} mm",
+                    check.reference_residual_mm
+                ));
+                for f in &check.flags {
+                    line.push_str(&format!("\n  FLAGGED: {f}; kept in use, `tendon move` warns"));
+                }
+                for n in &check.notes {
+                    line.push_str(&format!("\n  note: {n}"));
+                }
+            }
+            line
+        }
         (None, CalibStatus::Failed { reason }) => match &t.recorded {
             Some(Recorded::KeptEarlier { measured_at }) => format!(
                 "{} (ID {}): FAILED: {reason}; its earlier measurement{} is kept and stays in use",

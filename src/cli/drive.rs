@@ -218,6 +218,14 @@ pub fn drive(
         Ok(d) => d,
         Err(e) => return stopped(hand, measured, e),
     };
+    // A "reached" from a model the calibration found not to fit says so again.
+    let done = |report: &RunReport, trajectory: &Trajectory| {
+        let code = done(report, trajectory);
+        for f in &spools.model_flagged {
+            eprintln!("warning: {f}");
+        }
+        code
+    };
     finish_run(hand, measured, &mut controller, log.as_mut(), outcome, done)
 }
 

@@ -93,6 +93,12 @@ fn abduction_stops_moved_by_four_degrees_are_flagged_or_fitted() {
         let (_, _, flagged, flags) = results.iter().find(|r| r.0 == name).unwrap();
         assert!(*flagged, "{name} flagged");
         assert!(flags.iter().any(|f| f.contains("index.mcp_abd")), "{name}: {flags:?}");
+        // Both point at the same stop: named as agreed across the tendons.
+        assert!(
+            flags.iter().any(|f| f.contains("likely cause: stops of index.mcp_abd")
+                && f.contains(tendon::calib::check::AGREED_ACROSS_TENDONS)),
+            "{name}: {flags:?}"
+        );
     }
     // The flexors and the extensor span no abduction: fitted as before.
     for name in ["fdp", "fds", "edc"] {
