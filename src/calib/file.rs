@@ -75,6 +75,10 @@ pub struct TendonCalib {
     /// Whether the hand model fits what was measured (absent in older files: not checked).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model_check: Option<ModelCheck>,
+    /// When a quick re-zero (`tendon calibrate --quick`) last moved the zero offset, UTC
+    /// ISO-8601; the radius is still the one measured at `measured_at`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rezeroed_at: Option<String>,
 }
 
 /// A run that failed a tendon whose earlier good calibration was kept.
@@ -167,6 +171,7 @@ impl TendonCalib {
             measured_at: None,
             last_failure: None,
             model_check: None,
+            rezeroed_at: None,
         }
     }
 
@@ -237,6 +242,11 @@ impl TendonCalib {
         if let Some(at) = &self.measured_at {
             if parse_iso8601_utc(at).is_none() {
                 return Err(format!("measured_at `{at}` is not UTC ISO-8601 (YYYY-MM-DDTHH:MM:SSZ)"));
+            }
+        }
+        if let Some(at) = &self.rezeroed_at {
+            if parse_iso8601_utc(at).is_none() {
+                return Err(format!("rezeroed_at `{at}` is not UTC ISO-8601 (YYYY-MM-DDTHH:MM:SSZ)"));
             }
         }
         if let Some(c) = &self.model_check {
@@ -741,6 +751,7 @@ mod tests {
             measured_at: None,
             last_failure: None,
             model_check: None,
+            rezeroed_at: None,
         }
     }
 

@@ -199,6 +199,19 @@ pub enum CalibError {
         /// The calibration file.
         path: PathBuf,
     },
+    /// A quick re-zero without a good calibration to keep the radius of.
+    #[error(
+        "{}: tendon `{tendon}`: nothing to re-zero ({reason}); run `tendon calibrate` in full first",
+        path.display()
+    )]
+    NoCalibrationToKeep {
+        /// The calibration file.
+        path: PathBuf,
+        /// The tendon.
+        tendon: String,
+        /// Why its calibration cannot be kept.
+        reason: String,
+    },
     /// A point with a NaN or infinite value.
     #[error("point {index} has a non-finite length change ({value})")]
     NotFinite {

@@ -87,6 +87,10 @@ pub struct CalibrateOptions {
     /// Set (by a signal: [`crate::control::interrupt::install`]) to stop the run at its
     /// next step; `None`: it runs to the end.
     pub stop: Option<&'static AtomicBool>,
+    /// Quick re-zero: the taut search only, each tendon's radius and model check kept from
+    /// the calibration in `out` (which must hold a good one for every tendon of the run)
+    /// and its zero offset moved by as much as the taut position has.
+    pub quick: bool,
 }
 
 impl Default for CalibrateOptions {
@@ -105,6 +109,7 @@ impl Default for CalibrateOptions {
             settle: Duration::from_millis(500),
             measured_over: MeasuredOver::default(),
             stop: None,
+            quick: false,
         }
     }
 }
@@ -140,6 +145,9 @@ pub struct TendonReport {
     /// What the file made of it (`None`: no file): a failure beside an earlier good
     /// measurement keeps that one in use.
     pub recorded: Option<Recorded>,
+    /// A quick re-zero: how far the zero offset moved (ticks, winding direction positive:
+    /// the tendon had gained that much slack).
+    pub rezero_shift_ticks: Option<i32>,
 }
 
 /// A spool that held tension at the start and paid out string until it did not.
@@ -824,12 +832,15 @@ pub fn calibrate<T: Transport>(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<CalibrationRun, CalibError> {
     let selected = selected_tendons(hand, options)?;
-    if let Some(path) = &options.out {
-        super::file::check_target(path, &hand.name, options.save)?;
-    }
+    let existing = match &options.out {
+        Some(path) => super::file::check_target(path, &hand.name, options.save)?,
+        None => None,
+    };
+    let kept =
+        if options.quick { quick_bases(hand, &selected, options, existing.as_ref())? } else { Vec::new() };
     let mut session = Session { servos: Vec::new(), watchdogs: Vec::new(), run: CalibrationRun::new() };
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        measure(client, hand, options, &selected, progress, &mut session)
+        measure(client, hand, options, &selected, &kept, progress, &mut session)
     }));
     let stop = match outcome {
         Ok(Ok(())) => None,
@@ -872,6 +883,81 @@ pub fn calibrate<T: Transport>(
     }
 }
 
+/// For a quick re-zero, the good calibration of each selected tendon that it keeps (in
+/// `selected` order): refused, before anything moves, without a file, or for a tendon
+/// whose calibration is not good, is of another servo, or predates the stored taut
+/// position.
+fn quick_bases(
+    hand: &Hand,
+    selected: &[usize],
+    options: &CalibrateOptions,
+    existing: Option<&super::CalibFile>,
+) -> Result<Vec<TendonCalib>, CalibError> {
+    let path = options.out.clone().unwrap_or_default();
+    let refuse = |tendon: &str, reason: &str| CalibError::NoCalibrationToKeep {
+        path: path.clone(),
+        tendon: tendon.to_owned(),
+        reason: reason.to_owned(),
+    };
+    let Some(file) = existing else {
+        let name = selected.first().map_or("", |&s| hand.tendons[s].name.as_str());
+        return Err(refuse(name, "there is no calibration file"));
+    };
+    selected
+        .iter()
+        .map(|&s| {
+            let t = &hand.tendons[s];
+            let Some(c) = file.tendon(&t.name) else { return Err(refuse(&t.name, "not calibrated")) };
+            if c.measured().is_none() {
+                return Err(refuse(&t.name, "its calibration failed"));
+            }
+            if c.servo_id != t.spool.servo_id {
+                return Err(refuse(&t.name, "calibrated on another servo"));
+            }
+            if c.measured_over != options.measured_over {
+                return Err(refuse(&t.name, "measured over another kind of port"));
+            }
+            if c.model_check.is_none() {
+                return Err(refuse(&t.name, "its calibration predates the stored taut position"));
+            }
+            Ok(c.clone())
+        })
+        .collect()
+}
+
+/// `kept` with its zero offset (and points) moved by as much as the taut position at the
+/// reference pose moved since: `taut` from this run's search (`None`: failed, and `kept`
+/// is not touched). The shift is measured in the servo's present frame of turns on both
+/// sides (the zero is the new taut position plus the calibration's own offset from it), so
+/// a power cycle between the runs does not matter.
+fn rezeroed(
+    kept: &TendonCalib,
+    taut: Option<i32>,
+    info: ServoInfo,
+    now: SystemTime,
+) -> (TendonCalib, Option<i32>) {
+    let (Some(taut), Some(check), Some(zero)) = (taut, kept.model_check.as_ref(), kept.zero_offset_ticks)
+    else {
+        let reason = "taut search failed: the earlier calibration is kept";
+        return (TendonCalib::failed(&kept.tendon, info, reason, Vec::new()), None);
+    };
+    let new_zero = taut + (zero - check.taut_ticks);
+    let shift = new_zero - zero;
+    let mut calib = kept.clone();
+    calib.zero_offset_ticks = Some(new_zero);
+    for p in &mut calib.points {
+        p.ticks += shift;
+    }
+    if let Some(c) = calib.model_check.as_mut() {
+        c.taut_ticks = taut;
+    }
+    calib.firmware_version = info.firmware_version;
+    calib.last_failure = None;
+    calib.rezeroed_at = Some(super::file::iso8601_utc(now));
+    let direction = kept.direction.map_or(1, |d| d.sign() as i32);
+    (calib, Some(shift * direction))
+}
+
 /// What the safe state at the end of a run needs, kept outside the procedure so that a
 /// panic in it leaves it behind.
 struct Session {
@@ -902,11 +988,13 @@ fn selected_tendons(hand: &Hand, options: &CalibrateOptions) -> Result<Vec<usize
 
 /// The run itself: the servos found, the hand released to its rest pose, the two phases,
 /// each tendon saved as it is done, every spool left slack near the reference pose.
+#[allow(clippy::too_many_arguments)]
 fn measure<T: Transport>(
     client: &mut Client<T>,
     hand: &Hand,
     options: &CalibrateOptions,
     selected: &[usize],
+    kept: &[TendonCalib],
     progress: &mut dyn FnMut(&Progress),
     session: &mut Session,
 ) -> Result<(), CalibError> {
@@ -1019,8 +1107,9 @@ fn measure<T: Transport>(
     // Phase 1: taut search at the reference pose, every other spool slack. Every tendon
     // of the hand takes part (the selected ones' antagonists must be known to hold
     // poses); only the selected ones are reported.
-    let order: Vec<usize> =
-        selected.iter().copied().chain((0..rig.spools.len()).filter(|s| !selected.contains(s))).collect();
+    // (A quick re-zero holds no poses: its tendons alone.)
+    let others = (0..rig.spools.len()).filter(|s| !selected.contains(s) && !options.quick);
+    let order: Vec<usize> = selected.iter().copied().chain(others).collect();
     for &s in &order {
         let name = hand.tendons[s].name.clone();
         let k = selected.iter().position(|&x| x == s);
@@ -1055,6 +1144,7 @@ fn measure<T: Transport>(
                         redrives: 0,
                         elapsed: Duration::ZERO,
                         recorded: None,
+                        rezero_shift_ticks: None,
                     });
                 }
             }
@@ -1068,6 +1158,23 @@ fn measure<T: Transport>(
         }
         if let Some(k) = k {
             elapsed[k] = rig.now().saturating_sub(started);
+        }
+    }
+    // A quick re-zero: each tendon's zero offset follows its taut position.
+    if options.quick {
+        for (k, &s) in selected.iter().enumerate() {
+            if reports[k].is_none() {
+                let (calib, shift) =
+                    rezeroed(&kept[k], taut_found[k], rig.spools[s].servo.info, SystemTime::now());
+                reports[k] = Some(TendonReport {
+                    calib,
+                    taut_search_ticks: taut_found[k],
+                    redrives: 0,
+                    elapsed: elapsed[k],
+                    recorded: None,
+                    rezero_shift_ticks: shift,
+                });
+            }
         }
     }
     // Phase 2: the known poses and the fit.
@@ -1104,6 +1211,7 @@ fn measure<T: Transport>(
                 redrives,
                 elapsed: rig.now().saturating_sub(started),
                 recorded: None,
+                rezero_shift_ticks: None,
             });
         }
         let Some(mut report) = reports[k].take() else { continue };
@@ -1250,6 +1358,8 @@ fn release_to_rest<T: Transport>(rig: &mut Rig<'_, T>) -> Result<Vec<Released>, 
         .collect())
 }
 
+/// String the fine taut search starts short of where the coarse one found tension (mm).
+const FINE_BACK_OFF_MM: f64 = 2.5;
 /// Most steps wound past the fine search's threshold to find where the current's rise began.
 const REFINE_STEPS: usize = 40;
 /// The refinement winds on until the current reaches this many times the fine threshold.
@@ -1262,9 +1372,10 @@ fn taut_search<T: Transport>(rig: &mut Rig<'_, T>, s: usize, started: Duration) 
     // is stiff), so every reading waits for that.
     let coarse =
         rig.wind_until_taut(s, 48, Duration::from_millis(120), o.coarse_threshold_ma, budget, started, 0)?;
-    // Back off 5 mm of string and come again slowly.
+    // Back off and come again slowly: the coarse search stops a step or two past taut
+    // (about a millimetre), and the fine one needs slack samples before it.
     let dir = rig.spools[s].direction;
-    let back = (f64::from(coarse) - dir * rig.ticks_for_mm(s, 5.0)).round() as i32;
+    let back = (f64::from(coarse) - dir * rig.ticks_for_mm(s, FINE_BACK_OFF_MM)).round() as i32;
     rig.set_goal(s, back)?;
     rig.sleep(Duration::from_millis(500))?;
     let fine_budget = rig.ticks_for_mm(s, 10.0) as i64;

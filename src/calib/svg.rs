@@ -474,6 +474,7 @@ mod tests {
             measured_at: None,
             last_failure: None,
             model_check: None,
+            rezeroed_at: None,
         };
         let mut file = CalibFile::new("h & <co>", std::time::UNIX_EPOCH);
         file.tendons.push(t);

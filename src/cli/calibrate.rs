@@ -36,6 +36,10 @@ pub struct Args {
     /// Replace a calibration file that does not load (kept as .ron.corrupt).
     #[arg(long)]
     pub overwrite_corrupt: bool,
+    /// Quick re-zero: the taut search only, keeping the radii of the calibration file and
+    /// moving its zero offsets (after tendons crept or were re-tensioned).
+    #[arg(long)]
+    pub quick: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -55,6 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         save: SaveOptions { overwrite_corrupt: args.overwrite_corrupt, ..SaveOptions::default() },
         measured_over: select::measured_over(&args.on.bus.port),
         stop: Some(stop),
+        quick: args.quick,
         ..CalibrateOptions::default()
     };
     let bar = ProgressBar::new(1000);
@@ -157,6 +162,13 @@ fn tendon_line(t: &TendonReport) -> String {
                 c.point_count,
                 if t.redrives > 0 { format!(", {} re-drive(s)", t.redrives) } else { String::new() }
             );
+            if let Some(shift) = t.rezero_shift_ticks {
+                line.push_str(&format!(
+                    ", re-zeroed: moved {shift:+} ticks ({:+.2} mm of string{}), radius kept",
+                    f64::from(shift) * m.radius_mm * tendon::spool::RAD_PER_TICK,
+                    if shift > 0 { " of slack gained" } else { "" }
+                ));
+            }
             if let Some(check) = &c.model_check {
                 line.push_str(&format!(
                     ", miss at the reference pose {:+.3} mm",

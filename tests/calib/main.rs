@@ -13,3 +13,4 @@ mod calibrate_interrupt;
 mod calibrate_sim;
 mod mismatch;
 mod pipeline;
+mod quick;
