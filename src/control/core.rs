@@ -129,6 +129,55 @@ const PLANNED_SLACK_MM: f64 = 1.0;
 /// quickly taken up again when the muscle is switched back on.
 pub const LOST_SLACK_MM: f64 = 5.0;
 
+/// Tensions off the spring model's by more than this RMS (N) over a chain start the search
+/// for gained slack ([`ControlCore::gained_slack`]).
+pub const CREEP_TENSION_RMS_N: f64 = 0.8;
+/// The most gained slack searched for (mm).
+pub const CREEP_SEARCH_MM: f64 = 8.0;
+/// Gained slack above this (mm of string) is said: a calibrated zero is good to about
+/// 0.2 mm, and ORCA's tendons gained 10-20 degrees of spool (1.5-3 mm on an 8 mm spool)
+/// within an hour.
+pub const CREEP_NOTICE_MM: f64 = 0.5;
+
+/// A tendon that seems to have gained slack since its calibration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GainedSlack {
+    /// The tendon.
+    pub tendon: String,
+    /// Its spool's servo.
+    pub id: u8,
+    /// String its spool leaves out beyond what the calibration says (mm).
+    pub gained_mm: f64,
+    /// The same in the spool's ticks.
+    pub ticks: i64,
+    /// The chain's tensions off the model's (RMS, N): as calibrated, and with the slack.
+    pub tensions_rms_n: (f64, f64),
+    /// The tendon read slack: it has gained at least this much.
+    pub at_least: bool,
+}
+
+impl std::fmt::Display for GainedSlack {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "tendon {} (servo {}) seems to have gained {}{:.1} mm of slack since calibration ({} ticks of its spool; \
+             the tensions are {:.1} N RMS off the model's, {:.1} N with it): {}",
+            self.tendon,
+            self.id,
+            if self.at_least { "at least " } else { "" },
+            self.gained_mm,
+            self.ticks,
+            self.tensions_rms_n.0,
+            self.tensions_rms_n.1,
+            if self.at_least {
+                "re-zero with `tendon calibrate --quick` (it measures how much), or re-tension it"
+            } else {
+                "re-tension it by that much, or re-zero with `tendon calibrate --quick`"
+            }
+        )
+    }
+}
+
 /// The first move's take-up of slack string: a spool that starts with its tendon slack
 /// (after a calibration, which leaves every spool a few mm short of taut, or a hand put
 /// down) is wound to its first goal along a minimum-jerk ramp in ticks instead of one
@@ -483,6 +532,95 @@ impl<'h> ControlCore<'h> {
         // Loose string is expected while it is wound in.
         out.moving = true;
         true
+    }
+
+    /// Tendons that seem to have gained slack since calibration, from the last readings
+    /// (call where the hand holds a pose: the end of a move, a fault). Creep makes a tendon
+    /// longer than its spool map says; its antagonists then pull the finger until it is taut
+    /// again, so it shows less as slack than as tensions that do not match the string the
+    /// spools leave out. In each chain whose tensions are off the spring model's (RMS over
+    /// [`CREEP_TENSION_RMS_N`]), each calibrated tendon is given extra string in turn
+    /// (0 to [`CREEP_SEARCH_MM`]): the tendon and length that explain the tensions best, if
+    /// they explain at least three quarters of the mismatch and exceed
+    /// [`CREEP_NOTICE_MM`] (or the tendon reads slack: then it is "at least", and the quick
+    /// re-zero measures how much), are said.
+    pub fn gained_slack(&self) -> Vec<GainedSlack> {
+        let hand = self.hand;
+        let options = SimultaneousOptions {
+            mode: SimultaneousMode::Spring,
+            max_iterations: 100,
+            step_tolerance_rad: 1e-9,
+            length_tolerance_mm: 1e-6,
+            pretension_n: self.options.pretension_n,
+        };
+        let mut eq = self.eq.clone();
+        let mut lengths = self.available_mm.clone();
+        // The mismatch of each chain's tensions with the string `lengths` leave out.
+        let mut mismatch = |lengths: &[f64], chain: usize| -> Option<f64> {
+            solve::solve_lengths(hand, lengths, &options, &mut eq).ok()?;
+            let tendons = &hand.chains[chain].tendon_ids;
+            let sum: f64 = tendons.iter().map(|&t| (eq.tensions_n[t] - self.tension_n[t]).powi(2)).sum();
+            Some((sum / tendons.len().max(1) as f64).sqrt())
+        };
+        let mut out = Vec::new();
+        for chain in 0..hand.chains.len() {
+            let Some(base) = mismatch(&lengths, chain) else { continue };
+            if base < CREEP_TENSION_RMS_N {
+                continue;
+            }
+            let mut best: Option<(f64, usize, f64)> = None;
+            for &t in &hand.chains[chain].tendon_ids {
+                if !self.servos[t].calibrated || self.lost[t] {
+                    continue;
+                }
+                let mut try_at = |extra: f64| {
+                    lengths[t] = self.available_mm[t] + extra;
+                    let m = mismatch(&lengths, chain);
+                    lengths[t] = self.available_mm[t];
+                    m.unwrap_or(f64::INFINITY)
+                };
+                // A coarse scan, then a golden-section refinement about its best.
+                let step = 0.25;
+                let (mut at, mut low) = (0.0, base);
+                for k in 1..=(CREEP_SEARCH_MM / step) as usize {
+                    let m = try_at(k as f64 * step);
+                    if m < low {
+                        (at, low) = (k as f64 * step, m);
+                    }
+                }
+                let (mut a, mut b) = ((at - step).max(0.0), at + step);
+                for _ in 0..12 {
+                    let (c, d) = (b - 0.618 * (b - a), a + 0.618 * (b - a));
+                    if try_at(c) < try_at(d) {
+                        b = d;
+                    } else {
+                        a = c;
+                    }
+                }
+                let refined = 0.5 * (a + b);
+                let m = try_at(refined);
+                let (at, low) = if m < low { (refined, m) } else { (at, low) };
+                if best.map_or(true, |b| low < b.2) {
+                    best = Some((at, t, low));
+                }
+            }
+            if let Some((gained_mm, t, low)) = best {
+                // A tendon read slack where its plan pulls has gained at least the string
+                // found: any more explains the readings as well.
+                let slack = self.tension_n[t] < self.options.slack_below_n;
+                if gained_mm > 0.0 && (gained_mm > CREEP_NOTICE_MM || slack) && low < 0.25 * base {
+                    out.push(GainedSlack {
+                        tendon: hand.tendons[t].name.clone(),
+                        id: self.servos[t].id,
+                        gained_mm,
+                        ticks: (gained_mm / self.servos[t].spool.mm_per_tick()).round() as i64,
+                        tensions_rms_n: (base, low),
+                        at_least: slack,
+                    });
+                }
+            }
+        }
+        out
     }
 
     /// The tensions from the currents read, the string out from the spools' positions

@@ -1347,6 +1347,9 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
 
     /// The end of a run that went to its end.
     fn report(&mut self, run: RunState) -> RunReport {
+        for g in self.core.gained_slack() {
+            self.notices.push(g.to_string());
+        }
         RunReport {
             timing: run.timing.report(),
             cycles: run.cycles,
@@ -1563,6 +1566,11 @@ impl<'h, C: ClientHandle> Controller<'h, C> {
             Action::Safe { state, faults } => {
                 let faults = self.attribute_to_watchdog(faults);
                 let safe = self.go_safe(*state);
+                // Safe first; then what the last readings say of slack gained (a slack
+                // tendon the plan pulls is often one that crept).
+                for g in self.core.gained_slack() {
+                    self.notices.push(g.to_string());
+                }
                 return Err(ControlError::Fault { safe, faults });
             }
             Action::Freeze => false,
