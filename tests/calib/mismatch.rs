@@ -142,3 +142,60 @@ fn moment_arms_off_alike_at_every_joint_are_taken_into_the_radius() {
         assert!(*flagged || off_pct.abs() < 0.5, "{name}: radius {off_pct:+.2} % off and not flagged");
     }
 }
+
+/// The effective ratio of a tendon over the finger's working range: the model's string from
+/// the open pose to the fist over the plant's true one.
+fn working_range_ratio(model: &Hand, truth: &Hand, name: &str) -> f64 {
+    let travel = |hand: &Hand| {
+        let t = hand.tendon_index(name).unwrap();
+        let (mut open, mut fist) = (vec![0.0; hand.tendon_count()], vec![0.0; hand.tendon_count()]);
+        tendon::solve::tendon_lengths(hand, model.pose("open").unwrap(), &mut open).unwrap();
+        tendon::solve::tendon_lengths(hand, model.pose("fist").unwrap(), &mut fist).unwrap();
+        fist[t] - open[t]
+    };
+    travel(model) / travel(truth)
+}
+
+// Not met yet: with moment arms off by different shares at each joint and stops moved at
+// both ends, the third pose (the reference) is too close to the held pose to see every
+// bias: over the five seeds 8 of 23 fits are flagged, 13 unflagged ones are 0.6-5.4 % off
+// the open-to-fist effective radius (the interosseous worst), and the ulnar interosseous
+// fails on seeds 2 and 3 (travel short). More known poses per tendon are what it needs.
+// `MISMATCH_PRINT_ONLY=1 cargo test --test calib the_shipped -- --ignored --nocapture`
+// prints the figures.
+#[test]
+#[ignore = "target not met: 13 of 23 unflagged fits off by more than 0.5 % (see above)"]
+fn the_shipped_mismatch_scenario_is_flagged_or_fitted_for_several_seeds() {
+    // sim/test-finger-mismatch.ron: moment arms ±10 % per tendon and joint, stops ±4°,
+    // joint stiffness ±20 %, from the scenario's seed and four more.
+    let base = Scenario::load(&repo_path("sim/test-finger-mismatch.ron")).unwrap();
+    let model = finger();
+    let mut flagged_count = 0;
+    for seed in [None, Some(1u64), Some(2), Some(3), Some(4)] {
+        let scenario = match seed {
+            None => base.clone(),
+            Some(s) => base.with_mismatch_seed(s),
+        };
+        let mut client = Client::new(scenario.build_bus().unwrap(), Protocol::V2);
+        client.config_mut().return_delay_us = 0;
+        let run = calibrate(&mut client, &model, &CalibrateOptions::default(), &mut |_| {}).unwrap();
+        let truth = client.transport().tendon_plant().unwrap().true_hand().clone();
+        let results = outcome(&client, &run, &|name| working_range_ratio(&model, &truth, name));
+        for t in run.failed() {
+            eprintln!("mismatch seed {seed:?}: {}: failed: {:?}", t.calib.tendon, t.calib.status);
+        }
+        for (name, off_pct, flagged, flags) in &results {
+            eprintln!("mismatch seed {seed:?}: {name}: radius {off_pct:+.2} % off its effective, flagged {flagged}: {flags:?}");
+            flagged_count += usize::from(*flagged);
+        }
+        for (name, off_pct, flagged, _) in &results {
+            if std::env::var_os("MISMATCH_PRINT_ONLY").is_none() {
+                assert!(
+                    *flagged || off_pct.abs() < 0.5,
+                    "seed {seed:?}: {name}: radius {off_pct:+.2} % off and not flagged"
+                );
+            }
+        }
+    }
+    eprintln!("{flagged_count} tendon fits flagged over the five seeds");
+}
