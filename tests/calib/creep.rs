@@ -113,3 +113,36 @@ fn slack_gained_since_calibration_is_noticed_and_a_quick_re_zero_clears_it() {
     assert!(after.is_empty(), "still noticed after the quick re-zero: {after:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_shipped_creep_scenario_is_noticed_and_cleared_by_a_quick_re_zero() {
+    // sim/test-finger-creep.ron: the deep flexor and the radial interosseous 1.5 mm longer
+    // since calibration, and creeping on under tension.
+    let dir = std::env::temp_dir().join(format!("tendon-calib-creep-shipped-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("test-finger.ron");
+    let hand = finger();
+    let options = |quick| CalibrateOptions {
+        out: Some(out.clone()),
+        measured_over: MeasuredOver::PseudoTerminal,
+        quick,
+        ..CalibrateOptions::default()
+    };
+    calibrate(&mut rig(0.0), &hand, &options(false), &mut |_| {}).unwrap();
+    let scenario = Scenario::load(&repo_path("sim/test-finger-creep.ron")).unwrap();
+    let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
+    let mut crept = Client::with_config(scenario.build_bus().unwrap(), config);
+    let (_, said) = slack_notices(&mut crept, &hand, &spools(&out, &hand), "open");
+    eprintln!("shipped creep scenario: {said:?}");
+    assert!(
+        said.iter().any(|l| l.contains("tendon fdp") || l.contains("tendon radial_interosseous")),
+        "{said:?}"
+    );
+    let run = calibrate(&mut crept, &hand, &options(true), &mut |_| {}).unwrap();
+    for t in &run.tendons {
+        eprintln!("re-zero: {}: {:?} ticks", t.calib.tendon, t.rezero_shift_ticks);
+    }
+    let (ended, after) = slack_notices(&mut crept, &hand, &spools(&out, &hand), "open");
+    assert!(ended && after.is_empty(), "after the quick re-zero: ended {ended}, {after:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
