@@ -72,18 +72,29 @@ fn slack_notices(
     (ended, notices.into_iter().filter(|n| n.contains("gained")).collect())
 }
 
-#[test]
-fn slack_gained_since_calibration_is_noticed_and_a_quick_re_zero_clears_it() {
-    let dir = std::env::temp_dir().join(format!("tendon-calib-creep-{}", std::process::id()));
+/// A fresh scratch directory and the calibration file in it.
+fn scratch(label: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("{label}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.join("test-finger.ron");
-    let hand = finger();
-    let options = |quick| CalibrateOptions {
-        out: Some(out.clone()),
+    (dir, out)
+}
+
+/// A run saved to `out`, over the simulator's pty, full or `quick`.
+fn over_pty(out: &std::path::Path, quick: bool) -> CalibrateOptions {
+    CalibrateOptions {
+        out: Some(out.to_owned()),
         measured_over: MeasuredOver::PseudoTerminal,
         quick,
         ..CalibrateOptions::default()
-    };
+    }
+}
+
+#[test]
+fn slack_gained_since_calibration_is_noticed_and_a_quick_re_zero_clears_it() {
+    let (dir, out) = scratch("tendon-calib-creep");
+    let hand = finger();
+    let options = |quick| over_pty(&out, quick);
     // Calibrated as the rig was; a move right after says nothing of slack.
     let mut fresh = rig(0.0);
     calibrate(&mut fresh, &hand, &options(false), &mut |_| {}).unwrap();
@@ -118,16 +129,9 @@ fn slack_gained_since_calibration_is_noticed_and_a_quick_re_zero_clears_it() {
 fn the_shipped_creep_scenario_is_noticed_and_cleared_by_a_quick_re_zero() {
     // sim/test-finger-creep.ron: the deep flexor and the radial interosseous 1.5 mm longer
     // since calibration, and creeping on under tension.
-    let dir = std::env::temp_dir().join(format!("tendon-calib-creep-shipped-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let out = dir.join("test-finger.ron");
+    let (dir, out) = scratch("tendon-calib-creep-shipped");
     let hand = finger();
-    let options = |quick| CalibrateOptions {
-        out: Some(out.clone()),
-        measured_over: MeasuredOver::PseudoTerminal,
-        quick,
-        ..CalibrateOptions::default()
-    };
+    let options = |quick| over_pty(&out, quick);
     calibrate(&mut rig(0.0), &hand, &options(false), &mut |_| {}).unwrap();
     let scenario = Scenario::load(&repo_path("sim/test-finger-creep.ron")).unwrap();
     let config = ClientConfig { return_delay_us: 0, margin_us: 300, ..ClientConfig::default() };
