@@ -86,3 +86,36 @@ fn sigterm_mid_calibration_ends_torque_off_with_what_was_saved() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_quick_re_zero_without_a_calibration_is_refused_before_anything_moves() {
+    let sim = SimProcess::start("cli-calibrate-quick-refused", "sim/test-finger.ron", &[]);
+    let dir = std::env::temp_dir().join(format!("tendon-cli-calibrate-quick-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("test-finger.ron");
+    let hand = repo_path("hands/test-finger.ron");
+    let output = Command::new(env!("CARGO_BIN_EXE_tendon"))
+        .arg("calibrate")
+        .arg("--quick")
+        .arg("--hand")
+        .arg(&hand)
+        .args(["--port", sim.link_str()])
+        .arg("--out")
+        .arg(&out)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run tendon calibrate --quick");
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{err}");
+    assert!(err.contains("nothing to re-zero (there is no calibration file)"), "{err}");
+    assert!(err.contains("run `tendon calibrate` in full first"), "{err}");
+    assert!(!out.exists(), "no file written");
+    // Nothing was driven: every servo is as it powered on, torque off.
+    for id in 1..=5 {
+        let (ok, read, read_err) =
+            tendon(&["read", &id.to_string(), "torque_enable", "--port", sim.link_str()]);
+        assert!(ok, "{read_err}");
+        assert!(read.contains(" = 0 "), "servo {id}: {read}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
