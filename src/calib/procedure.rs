@@ -39,8 +39,9 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, SystemTime};
 
+use super::check::{check_tendon, CheckInput, Checked};
 use super::file::{Backup, MeasuredOver, Recorded};
-use super::fit::{fit_spool, GuardFailure, Guards, RedriveDecision, RedrivePolicy, TautDetector};
+use super::fit::{fit_spool, taut_tick, GuardFailure, Guards, RedriveDecision, RedrivePolicy, TautDetector};
 use super::{CalibError, CalibPoint, SaveOptions, ServoInfo, TendonCalib};
 use crate::bus::Transport;
 use crate::control::bring_up::{bring_up_servo, BringUpStep, ServoBringUp};
@@ -86,6 +87,10 @@ pub struct CalibrateOptions {
     /// Set (by a signal: [`crate::control::interrupt::install`]) to stop the run at its
     /// next step; `None`: it runs to the end.
     pub stop: Option<&'static AtomicBool>,
+    /// Quick re-zero: the taut search only, each tendon's radius and model check kept from
+    /// the calibration in `out` (which must hold a good one for every tendon of the run)
+    /// and its zero offset moved by as much as the taut position has.
+    pub quick: bool,
 }
 
 impl Default for CalibrateOptions {
@@ -104,6 +109,7 @@ impl Default for CalibrateOptions {
             settle: Duration::from_millis(500),
             measured_over: MeasuredOver::default(),
             stop: None,
+            quick: false,
         }
     }
 }
@@ -139,6 +145,9 @@ pub struct TendonReport {
     /// What the file made of it (`None`: no file): a failure beside an earlier good
     /// measurement keeps that one in use.
     pub recorded: Option<Recorded>,
+    /// A quick re-zero: how far the zero offset moved (ticks, winding direction positive:
+    /// the tendon had gained that much slack).
+    pub rezero_shift_ticks: Option<i32>,
 }
 
 /// A spool that held tension at the start and paid out string until it did not.
@@ -440,7 +449,12 @@ impl<T: Transport> Rig<'_, T> {
     }
 
     /// Winds spool `s` from where it is in steps of `step` ticks until the detector fires;
-    /// returns the position where tension began. `budget` ticks of travel at most.
+    /// returns the position where tension began. `budget` ticks of travel at most. With
+    /// `refine_steps`, up to that many steps more are wound and the position is where the
+    /// current's rise extrapolates back to the slack level ([`taut_tick`]): the joints at
+    /// rest give under the pull, so the threshold is crossed only after the finger has
+    /// moved (tenths of a millimetre of string past the point where the tendon got taut).
+    #[allow(clippy::too_many_arguments)]
     fn wind_until_taut(
         &mut self,
         s: usize,
@@ -449,12 +463,14 @@ impl<T: Transport> Rig<'_, T> {
         threshold_ma: f64,
         budget: i64,
         started: Duration,
+        refine_steps: usize,
     ) -> Result<i32, Stop> {
         let dir = self.spools[s].direction as i32;
         let start = self.position(s)?;
         let mut goal = start;
         let mut detector = TautDetector::new(threshold_ma, 2);
         let mut positions = Vec::new();
+        let mut currents = Vec::new();
         let mut moved_checked = false;
         loop {
             goal += dir * step;
@@ -463,6 +479,7 @@ impl<T: Transport> Rig<'_, T> {
             let here = self.position(s)?;
             let current = self.pull_current_ma(s)?;
             positions.push(here);
+            currents.push(current.max(0.0));
             // Only a pull counts: braking after a step reads the other way.
             if let Some(onset) = detector.push(current.max(0.0)) {
                 // Barely taut, a spool still follows its goal; one that lags by a step is
@@ -470,7 +487,25 @@ impl<T: Transport> Rig<'_, T> {
                 if (i64::from(goal) - i64::from(here)).abs() > i64::from(step / 2) {
                     self.options.guards.check_spool_moved(i64::from(goal) - i64::from(start), start, here)?;
                 }
-                return Ok(positions[onset.first_index]);
+                // Present Current counts in whole units: wind on until the rise spans
+                // several of them, so that the line through it is not one step of the staircase.
+                for _ in 0..refine_steps {
+                    if currents.iter().rev().take(3).filter(|&&c| c >= REFINE_RISE * threshold_ma).count()
+                        == 3
+                    {
+                        break;
+                    }
+                    goal += dir * step;
+                    self.set_goal(s, goal)?;
+                    self.sleep(dwell)?;
+                    positions.push(self.position(s)?);
+                    currents.push(self.pull_current_ma(s)?.max(0.0));
+                }
+                let refined = (refine_steps > 0)
+                    .then(|| taut_tick(&positions, &currents, onset))
+                    .flatten()
+                    .filter(|t| t.is_finite());
+                return Ok(refined.map_or(positions[onset.first_index], |t| t.round() as i32));
             }
             let commanded = i64::from(goal) - i64::from(start);
             if !moved_checked && commanded.abs() >= 10 * self.options.guards.min_motion_ticks {
@@ -797,12 +832,15 @@ pub fn calibrate<T: Transport>(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<CalibrationRun, CalibError> {
     let selected = selected_tendons(hand, options)?;
-    if let Some(path) = &options.out {
-        super::file::check_target(path, &hand.name, options.save)?;
-    }
+    let existing = match &options.out {
+        Some(path) => super::file::check_target(path, &hand.name, options.save)?,
+        None => None,
+    };
+    let kept =
+        if options.quick { quick_bases(hand, &selected, options, existing.as_ref())? } else { Vec::new() };
     let mut session = Session { servos: Vec::new(), watchdogs: Vec::new(), run: CalibrationRun::new() };
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        measure(client, hand, options, &selected, progress, &mut session)
+        measure(client, hand, options, &selected, &kept, progress, &mut session)
     }));
     let stop = match outcome {
         Ok(Ok(())) => None,
@@ -845,6 +883,81 @@ pub fn calibrate<T: Transport>(
     }
 }
 
+/// For a quick re-zero, the good calibration of each selected tendon that it keeps (in
+/// `selected` order): refused, before anything moves, without a file, or for a tendon
+/// whose calibration is not good, is of another servo, or predates the stored taut
+/// position.
+fn quick_bases(
+    hand: &Hand,
+    selected: &[usize],
+    options: &CalibrateOptions,
+    existing: Option<&super::CalibFile>,
+) -> Result<Vec<TendonCalib>, CalibError> {
+    let path = options.out.clone().unwrap_or_default();
+    let refuse = |tendon: &str, reason: &str| CalibError::NoCalibrationToKeep {
+        path: path.clone(),
+        tendon: tendon.to_owned(),
+        reason: reason.to_owned(),
+    };
+    let Some(file) = existing else {
+        let name = selected.first().map_or("", |&s| hand.tendons[s].name.as_str());
+        return Err(refuse(name, "there is no calibration file"));
+    };
+    selected
+        .iter()
+        .map(|&s| {
+            let t = &hand.tendons[s];
+            let Some(c) = file.tendon(&t.name) else { return Err(refuse(&t.name, "not calibrated")) };
+            if c.measured().is_none() {
+                return Err(refuse(&t.name, "its calibration failed"));
+            }
+            if c.servo_id != t.spool.servo_id {
+                return Err(refuse(&t.name, "calibrated on another servo"));
+            }
+            if c.measured_over != options.measured_over {
+                return Err(refuse(&t.name, "measured over another kind of port"));
+            }
+            if c.model_check.is_none() {
+                return Err(refuse(&t.name, "its calibration predates the stored taut position"));
+            }
+            Ok(c.clone())
+        })
+        .collect()
+}
+
+/// `kept` with its zero offset (and points) moved by as much as the taut position at the
+/// reference pose moved since: `taut` from this run's search (`None`: failed, and `kept`
+/// is not touched). The shift is measured in the servo's present frame of turns on both
+/// sides (the zero is the new taut position plus the calibration's own offset from it), so
+/// a power cycle between the runs does not matter.
+fn rezeroed(
+    kept: &TendonCalib,
+    taut: Option<i32>,
+    info: ServoInfo,
+    now: SystemTime,
+) -> (TendonCalib, Option<i32>) {
+    let (Some(taut), Some(check), Some(zero)) = (taut, kept.model_check.as_ref(), kept.zero_offset_ticks)
+    else {
+        let reason = "taut search failed: the earlier calibration is kept";
+        return (TendonCalib::failed(&kept.tendon, info, reason, Vec::new()), None);
+    };
+    let new_zero = taut + (zero - check.taut_ticks);
+    let shift = new_zero - zero;
+    let mut calib = kept.clone();
+    calib.zero_offset_ticks = Some(new_zero);
+    for p in &mut calib.points {
+        p.ticks += shift;
+    }
+    if let Some(c) = calib.model_check.as_mut() {
+        c.taut_ticks = taut;
+    }
+    calib.firmware_version = info.firmware_version;
+    calib.last_failure = None;
+    calib.rezeroed_at = Some(super::file::iso8601_utc(now));
+    let direction = kept.direction.map_or(1, |d| d.sign() as i32);
+    (calib, Some(shift * direction))
+}
+
 /// What the safe state at the end of a run needs, kept outside the procedure so that a
 /// panic in it leaves it behind.
 struct Session {
@@ -875,11 +988,13 @@ fn selected_tendons(hand: &Hand, options: &CalibrateOptions) -> Result<Vec<usize
 
 /// The run itself: the servos found, the hand released to its rest pose, the two phases,
 /// each tendon saved as it is done, every spool left slack near the reference pose.
+#[allow(clippy::too_many_arguments)]
 fn measure<T: Transport>(
     client: &mut Client<T>,
     hand: &Hand,
     options: &CalibrateOptions,
     selected: &[usize],
+    kept: &[TendonCalib],
     progress: &mut dyn FnMut(&Progress),
     session: &mut Session,
 ) -> Result<(), CalibError> {
@@ -992,8 +1107,9 @@ fn measure<T: Transport>(
     // Phase 1: taut search at the reference pose, every other spool slack. Every tendon
     // of the hand takes part (the selected ones' antagonists must be known to hold
     // poses); only the selected ones are reported.
-    let order: Vec<usize> =
-        selected.iter().copied().chain((0..rig.spools.len()).filter(|s| !selected.contains(s))).collect();
+    // (A quick re-zero holds no poses: its tendons alone.)
+    let others = (0..rig.spools.len()).filter(|s| !selected.contains(s) && !options.quick);
+    let order: Vec<usize> = selected.iter().copied().chain(others).collect();
     for &s in &order {
         let name = hand.tendons[s].name.clone();
         let k = selected.iter().position(|&x| x == s);
@@ -1028,6 +1144,7 @@ fn measure<T: Transport>(
                         redrives: 0,
                         elapsed: Duration::ZERO,
                         recorded: None,
+                        rezero_shift_ticks: None,
                     });
                 }
             }
@@ -1043,8 +1160,26 @@ fn measure<T: Transport>(
             elapsed[k] = rig.now().saturating_sub(started);
         }
     }
+    // A quick re-zero: each tendon's zero offset follows its taut position.
+    if options.quick {
+        for (k, &s) in selected.iter().enumerate() {
+            if reports[k].is_none() {
+                let (calib, shift) =
+                    rezeroed(&kept[k], taut_found[k], rig.spools[s].servo.info, SystemTime::now());
+                reports[k] = Some(TendonReport {
+                    calib,
+                    taut_search_ticks: taut_found[k],
+                    redrives: 0,
+                    elapsed: elapsed[k],
+                    recorded: None,
+                    rezero_shift_ticks: shift,
+                });
+            }
+        }
+    }
     // Phase 2: the known poses and the fit.
     let mut save = options.save;
+    let mut checks: Vec<Option<Checked>> = vec![None; count];
     for (k, &s) in selected.iter().enumerate() {
         let name = hand.tendons[s].name.clone();
         if reports[k].is_none() {
@@ -1061,7 +1196,12 @@ fn measure<T: Transport>(
             let outcome = known_pose_fit(&mut rig, s, started, &mut redrives);
             let info = rig.spools[s].servo.info;
             let calib = match outcome {
-                Ok((fit, points)) => TendonCalib::calibrated(&name, info, &fit, points),
+                Ok((fit, points, checked)) => {
+                    let mut calib = TendonCalib::calibrated(&name, info, &fit, points);
+                    calib.model_check = Some(checked.check.clone());
+                    checks[k] = Some(checked);
+                    calib
+                }
                 Err(Stop::Guard(reason)) => TendonCalib::failed(&name, info, reason, Vec::new()),
                 Err(Stop::Bus(e)) => return Err(e),
             };
@@ -1071,6 +1211,7 @@ fn measure<T: Transport>(
                 redrives,
                 elapsed: rig.now().saturating_sub(started),
                 recorded: None,
+                rezero_shift_ticks: None,
             });
         }
         let Some(mut report) = reports[k].take() else { continue };
@@ -1091,6 +1232,19 @@ fn measure<T: Transport>(
             fraction: (count + k + 1) as f64 / (2 * count) as f64,
             finished: Some(report),
         });
+    }
+    // A stop shifted on the rig bends every tendon across its joint alike: where two
+    // flagged tendons agree on it, it is named as the likely cause, and saved again.
+    let agreed = super::check::agree_on_stops(&checks.iter().map(Option::as_ref).collect::<Vec<_>>());
+    for (k, cause) in agreed.into_iter().enumerate() {
+        let (Some(cause), Some(checked)) = (cause, checks[k].as_mut()) else { continue };
+        super::check::with_agreed_cause(hand, checked, &cause);
+        let name = &hand.tendons[selected[k]].name;
+        let Some(report) = session.run.tendons.iter_mut().find(|t| &t.calib.tendon == name) else { continue };
+        report.calib.model_check = Some(checked.check.clone());
+        if let Some(path) = &options.out {
+            super::file::upsert_tendon(path, &hand.name, report.calib.clone(), SystemTime::now(), save)?;
+        }
     }
     // Leave every spool slack near the reference pose: a few mm of string short of taut
     // where that was found (after a power cycle the control loop matches the spool's turn
@@ -1204,20 +1358,36 @@ fn release_to_rest<T: Transport>(rig: &mut Rig<'_, T>) -> Result<Vec<Released>, 
         .collect())
 }
 
+/// String the fine taut search starts short of where the coarse one found tension (mm).
+const FINE_BACK_OFF_MM: f64 = 2.5;
+/// Most steps wound past the fine search's threshold to find where the current's rise began.
+const REFINE_STEPS: usize = 40;
+/// The refinement winds on until the current reaches this many times the fine threshold.
+const REFINE_RISE: f64 = 2.0;
+
 fn taut_search<T: Transport>(rig: &mut Rig<'_, T>, s: usize, started: Duration) -> Result<i32, Stop> {
     let budget = rig.options.guards.max_travel_before_taut_ticks;
     let o = rig.options;
     // A spool reads current until it has settled to well within a tick (the position loop
     // is stiff), so every reading waits for that.
     let coarse =
-        rig.wind_until_taut(s, 48, Duration::from_millis(120), o.coarse_threshold_ma, budget, started)?;
-    // Back off 5 mm of string and come again slowly.
+        rig.wind_until_taut(s, 48, Duration::from_millis(120), o.coarse_threshold_ma, budget, started, 0)?;
+    // Back off and come again slowly: the coarse search stops a step or two past taut
+    // (about a millimetre), and the fine one needs slack samples before it.
     let dir = rig.spools[s].direction;
-    let back = (f64::from(coarse) - dir * rig.ticks_for_mm(s, 5.0)).round() as i32;
+    let back = (f64::from(coarse) - dir * rig.ticks_for_mm(s, FINE_BACK_OFF_MM)).round() as i32;
     rig.set_goal(s, back)?;
     rig.sleep(Duration::from_millis(500))?;
     let fine_budget = rig.ticks_for_mm(s, 10.0) as i64;
-    rig.wind_until_taut(s, 6, Duration::from_millis(100), o.fine_threshold_ma, fine_budget, started)
+    rig.wind_until_taut(
+        s,
+        6,
+        Duration::from_millis(100),
+        o.fine_threshold_ma,
+        fine_budget,
+        started,
+        REFINE_STEPS,
+    )
 }
 
 /// Where spool `s` leaves its tendon slack at a pose where its path is
@@ -1240,7 +1410,7 @@ fn known_pose_fit<T: Transport>(
     s: usize,
     started: Duration,
     redrives: &mut u32,
-) -> Result<(super::fit::SpoolFit, Vec<CalibPoint>), Stop> {
+) -> Result<(super::fit::SpoolFit, Vec<CalibPoint>, Checked), Stop> {
     let hand = rig.hand;
     let tendon = rig.spools[s].tendon;
     let usable: Vec<bool> = rig.spools.iter().map(|sp| sp.taut_ticks.is_some()).collect();
@@ -1343,7 +1513,17 @@ fn known_pose_fit<T: Transport>(
         )));
     }
     rig.options.guards.check_time(rig.now().saturating_sub(started))?;
-    Ok((fit, points))
+    // The third pose: the taut search's, at the reference, where the line must pass.
+    let input = CheckInput {
+        tendon,
+        self_pull_rad: &poses.self_pull_rad,
+        held_rad: &poses.held_rad,
+        taut_ticks: taut,
+        radius_mm: fit.radius_mm,
+    };
+    let checked = check_tendon(hand, &input, |t| fit.predicted_length_change_mm(t), held_dl, self_dl)
+        .map_err(Stop::Guard)?;
+    Ok((fit, points, checked))
 }
 
 /// Least spread of Goal Current over one pose's readings (mA).

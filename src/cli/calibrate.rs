@@ -36,6 +36,10 @@ pub struct Args {
     /// Replace a calibration file that does not load (kept as .ron.corrupt).
     #[arg(long)]
     pub overwrite_corrupt: bool,
+    /// Quick re-zero: the taut search only, keeping the radii of the calibration file and
+    /// moving its zero offsets (after tendons crept or were re-tensioned).
+    #[arg(long)]
+    pub quick: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -55,6 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         save: SaveOptions { overwrite_corrupt: args.overwrite_corrupt, ..SaveOptions::default() },
         measured_over: select::measured_over(&args.on.bus.port),
         stop: Some(stop),
+        quick: args.quick,
         ..CalibrateOptions::default()
     };
     let bar = ProgressBar::new(1000);
@@ -89,6 +94,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "released {}: paid out {:.0} mm of string that held the hand off its rest pose{left}",
             r.tendon, r.paid_out_mm
         );
+    }
+    for t in &run.tendons {
+        let agreed = t
+            .calib
+            .model_check
+            .iter()
+            .flat_map(|c| &c.flags)
+            .filter(|f| f.contains(tendon::calib::check::AGREED_ACROSS_TENDONS));
+        for f in agreed {
+            println!("{}: FLAGGED, across tendons: {f}", t.calib.tendon);
+        }
     }
     println!("{}", saved_line(&run, &out));
     if let Some(stop) = &stopped {
@@ -134,17 +150,39 @@ fn write_plot(out: &Path, plot: &Path) -> anyhow::Result<()> {
 fn tendon_line(t: &TendonReport) -> String {
     let c = &t.calib;
     match (c.measured(), &c.status) {
-        (Some(m), _) => format!(
-            "{} (ID {}): zero offset {} ticks, radius {:.3} mm, winding {}, residual {:.4} mm rms, {} points{}",
-            c.tendon,
-            c.servo_id,
-            m.zero_offset_ticks,
-            m.radius_mm,
-            i8::from(m.direction),
-            c.residual_mm_rms.unwrap_or(f64::NAN),
-            c.point_count,
-            if t.redrives > 0 { format!(", {} re-drive(s)", t.redrives) } else { String::new() }
-        ),
+        (Some(m), _) => {
+            let mut line = format!(
+                "{} (ID {}): zero offset {} ticks, radius {:.3} mm, winding {}, residual {:.4} mm rms, {} points{}",
+                c.tendon,
+                c.servo_id,
+                m.zero_offset_ticks,
+                m.radius_mm,
+                i8::from(m.direction),
+                c.residual_mm_rms.unwrap_or(f64::NAN),
+                c.point_count,
+                if t.redrives > 0 { format!(", {} re-drive(s)", t.redrives) } else { String::new() }
+            );
+            if let Some(shift) = t.rezero_shift_ticks {
+                line.push_str(&format!(
+                    ", re-zeroed: moved {shift:+} ticks ({:+.2} mm of string{}), radius kept",
+                    f64::from(shift) * m.radius_mm * tendon::spool::RAD_PER_TICK,
+                    if shift > 0 { " of slack gained" } else { "" }
+                ));
+            }
+            if let Some(check) = &c.model_check {
+                line.push_str(&format!(
+                    ", miss at the reference pose {:+.3} mm",
+                    check.reference_residual_mm
+                ));
+                for f in &check.flags {
+                    line.push_str(&format!("\n  FLAGGED: {f}; kept in use, `tendon move` warns"));
+                }
+                for n in &check.notes {
+                    line.push_str(&format!("\n  note: {n}"));
+                }
+            }
+            line
+        }
         (None, CalibStatus::Failed { reason }) => match &t.recorded {
             Some(Recorded::KeptEarlier { measured_at }) => format!(
                 "{} (ID {}): FAILED: {reason}; its earlier measurement{} is kept and stays in use",
