@@ -185,6 +185,8 @@ pub struct Selection {
     /// Tendons whose calibration the model check flagged (kept in use, with a warning at
     /// start and beside a move's "reached"), each with what it found.
     pub model_flagged: Vec<String>,
+    /// The indices of those tendons in the hand.
+    pub model_flagged_tendons: Vec<usize>,
 }
 
 impl Selection {
@@ -268,6 +270,7 @@ pub fn for_hand(
                 let c = file.tendon(&tendon.name).expect("checked above");
                 selection.measured[i] = c.measured();
                 if let Some(check) = c.model_check.as_ref().filter(|k| k.flagged()) {
+                    selection.model_flagged_tendons.push(i);
                     selection.model_flagged.push(format!(
                         "tendon `{}`: its calibration does not fit the hand model ({}); its spool is used as \
                          measured, and what the estimate says of the joints it moves rests on that model",

@@ -195,7 +195,7 @@ pub fn drive(
     bus: &BusOptions,
     loop_args: &LoopArgs,
     plan: impl FnOnce(&LoopController<'_, '_>) -> Result<Trajectory, ControlError>,
-    done: impl FnOnce(&RunReport, &Trajectory) -> ExitCode,
+    done: impl FnOnce(&RunReport, &Trajectory, &Selection) -> ExitCode,
 ) -> anyhow::Result<ExitCode> {
     let spools = loop_args.spools(hand, &bus.port)?;
     let measured = &spools.measured;
@@ -220,7 +220,7 @@ pub fn drive(
     };
     // A "reached" from a model the calibration found not to fit says so again.
     let done = |report: &RunReport, trajectory: &Trajectory| {
-        let code = done(report, trajectory);
+        let code = done(report, trajectory, &spools);
         for f in &spools.model_flagged {
             eprintln!("warning: {f}");
         }

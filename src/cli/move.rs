@@ -100,9 +100,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Ok(trajectory)
     };
     let slack_below_n = args.loop_args.options().slack_below_n;
-    drive(&hand, &args.on.bus, &args.loop_args, plan, |r, trajectory| {
+    drive(&hand, &args.on.bus, &args.loop_args, plan, |r, trajectory, spools| {
         let end =
-            EndOfMove::judge(&hand, &r.estimated_rad, &r.tensions_n, trajectory.end_rad(), slack_below_n);
+            EndOfMove::judge(&hand, &r.estimated_rad, &r.tensions_n, trajectory.end_rad(), slack_below_n)
+                .with_model_flagged(&hand, &spools.model_flagged_tendons);
         reached(&hand, &end, trajectory.end_rad(), args.tolerance_deg)
     })
 }

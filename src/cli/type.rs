@@ -113,7 +113,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let plan_run = |controller: &crate::cli::drive::LoopController<'_, '_>| {
         Ok(typing::typing_trajectory(&hand, &plan, controller.estimate_rad(), 1.0)?.0)
     };
-    drive(&hand, &bus, &args.loop_args, plan_run, |_, _| untyped(&summary, ExitCode::SUCCESS))
+    drive(&hand, &bus, &args.loop_args, plan_run, |_, _, _| untyped(&summary, ExitCode::SUCCESS))
 }
 
 /// `done`, unless keys were left untyped: then the summary, and the exit status of a target

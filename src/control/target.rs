@@ -51,6 +51,10 @@ pub struct EndOfMove {
     pub worst: WorstJoint,
     /// Joints the taut tendons pin, and the model's balance at the estimate.
     pub confirmation: solve::confirm::Confirmation,
+    /// Tendons whose calibration found the model not to fit (hand indices).
+    pub model_flagged_tendons: Vec<usize>,
+    /// The joints they cross (global indices).
+    pub model_flagged_joints: Vec<usize>,
 }
 
 impl EndOfMove {
@@ -66,13 +70,33 @@ impl EndOfMove {
         EndOfMove {
             worst: worst_joint(estimate_rad, target_rad),
             confirmation: solve::confirm::confirm(hand, estimate_rad, tensions_n, slack_below_n),
+            model_flagged_tendons: Vec::new(),
+            model_flagged_joints: Vec::new(),
         }
     }
 
-    /// Reached: every joint within `tolerance_deg` by the estimate, and pinned by taut
-    /// tendons (an estimate the model's joint springs made is not the spools' word).
+    /// With the tendons (hand indices) whose calibration found the model not to fit: the
+    /// joints they cross are the model's word, not confirmed.
+    pub fn with_model_flagged(mut self, hand: &Hand, flagged: &[usize]) -> EndOfMove {
+        for &t in flagged {
+            for &j in &hand.tendons[t].crossed {
+                if !self.model_flagged_joints.contains(&j) {
+                    self.model_flagged_joints.push(j);
+                }
+            }
+            self.model_flagged_tendons.push(t);
+        }
+        self.model_flagged_joints.sort_unstable();
+        self
+    }
+
+    /// Reached: every joint within `tolerance_deg` by the estimate, pinned by taut tendons
+    /// (an estimate the model's joint springs made is not the spools' word), and no
+    /// joint moved by a tendon whose calibration found the model not to fit.
     pub fn reached(&self, tolerance_deg: f64) -> bool {
-        self.worst.within(tolerance_deg) && self.confirmation.unpinned.is_empty()
+        self.worst.within(tolerance_deg)
+            && self.confirmation.unpinned.is_empty()
+            && self.model_flagged_joints.is_empty()
     }
 
     /// Lines that say what the spools cannot confirm, for the front ends to print.
@@ -93,6 +117,18 @@ impl EndOfMove {
                  the rig's joints may sit elsewhere",
                 joints.join(", "),
                 if slack.is_empty() { "tendons pulling together".to_string() } else { slack.join(", ") }
+            ));
+        }
+        if !self.model_flagged_joints.is_empty() {
+            let joints: Vec<&str> =
+                self.model_flagged_joints.iter().map(|&j| hand.joints[j].name.as_str()).collect();
+            let tendons: Vec<&str> =
+                self.model_flagged_tendons.iter().map(|&t| hand.tendons[t].name.as_str()).collect();
+            lines.push(format!(
+                "not confirmed: {} moved by {}, whose calibration found the hand model not to fit: the estimate \
+                 there rests on that model",
+                joints.join(", "),
+                tendons.join(", ")
             ));
         }
         for u in &c.unbalanced {

@@ -11,6 +11,7 @@ mod support {
 
 mod calibrate_interrupt;
 mod calibrate_sim;
+mod claims;
 mod creep;
 mod mismatch;
 mod pipeline;
