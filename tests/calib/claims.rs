@@ -5,15 +5,14 @@
 //! ([`EndOfMove::reached`], with the calibration's model flags) is within the tolerance by
 //! the plant's truth, and the rest are said as not confirmed or not reached.
 
+use crate::mismatch::{shipped_mismatch_rig, MISMATCH_SEEDS};
 use crate::support::paths::repo_path;
 
 use tendon::bus::Transport;
 use tendon::calib::procedure::{calibrate, CalibrateOptions};
 use tendon::control::run::{Controller, LoopOptions};
 use tendon::control::target::{worst_joint, EndOfMove};
-use tendon::dynamixel::{Client, Protocol};
 use tendon::hand::Hand;
-use tendon::sim::Scenario;
 
 const TOLERANCE_DEG: f64 = 2.0;
 
@@ -21,16 +20,10 @@ const TOLERANCE_DEG: f64 = 2.0;
 #[ignore = "target not met: claims on unflagged fits off by a few percent are not all backed (see README)"]
 fn every_pose_claimed_reached_on_the_mismatch_scenario_is_there_by_the_plants_truth() {
     let hand = Hand::load(repo_path("hands/test-finger.ron")).unwrap();
-    let base = Scenario::load(&repo_path("sim/test-finger-mismatch.ron")).unwrap();
     let (mut claimed, mut doubted, mut faulted) = (0, 0, 0);
     let mut false_claims = Vec::new();
-    for seed in [None, Some(1u64), Some(2), Some(3), Some(4)] {
-        let scenario = match seed {
-            None => base.clone(),
-            Some(s) => base.with_mismatch_seed(s),
-        };
-        let mut client = Client::new(scenario.build_bus().unwrap(), Protocol::V2);
-        client.config_mut().return_delay_us = 0;
+    for seed in MISMATCH_SEEDS {
+        let mut client = shipped_mismatch_rig(seed);
         let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
         let measured: Vec<_> = hand
             .tendons

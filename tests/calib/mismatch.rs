@@ -37,6 +37,22 @@ fn perturbed_rig(label: &str, edits: &[(&str, &str)]) -> Client<SimBus> {
     client
 }
 
+/// The shipped finger mismatch scenario's seed and four more.
+pub const MISMATCH_SEEDS: [Option<u64>; 5] = [None, Some(1), Some(2), Some(3), Some(4)];
+
+/// `sim/test-finger-mismatch.ron` with its hidden error drawn from `seed` (None: the
+/// scenario's own), on a client with return delay 0.
+pub fn shipped_mismatch_rig(seed: Option<u64>) -> Client<SimBus> {
+    let base = Scenario::load(&repo_path("sim/test-finger-mismatch.ron")).unwrap();
+    let scenario = match seed {
+        None => base,
+        Some(s) => base.with_mismatch_seed(s),
+    };
+    let mut client = Client::new(scenario.build_bus().unwrap(), Protocol::V2);
+    client.config_mut().return_delay_us = 0;
+    client
+}
+
 /// (tendon, radius off its effective truth in %, flagged, the flags) per calibrated tendon.
 fn outcome(
     client: &Client<SimBus>,
@@ -168,16 +184,10 @@ fn working_range_ratio(model: &Hand, truth: &Hand, name: &str) -> f64 {
 fn the_shipped_mismatch_scenario_is_flagged_or_fitted_for_several_seeds() {
     // sim/test-finger-mismatch.ron: moment arms ±10 % per tendon and joint, stops ±4°,
     // joint stiffness ±20 %, from the scenario's seed and four more.
-    let base = Scenario::load(&repo_path("sim/test-finger-mismatch.ron")).unwrap();
     let model = finger();
     let mut flagged_count = 0;
-    for seed in [None, Some(1u64), Some(2), Some(3), Some(4)] {
-        let scenario = match seed {
-            None => base.clone(),
-            Some(s) => base.with_mismatch_seed(s),
-        };
-        let mut client = Client::new(scenario.build_bus().unwrap(), Protocol::V2);
-        client.config_mut().return_delay_us = 0;
+    for seed in MISMATCH_SEEDS {
+        let mut client = shipped_mismatch_rig(seed);
         let run = calibrate(&mut client, &model, &CalibrateOptions::default(), &mut |_| {}).unwrap();
         let truth = client.transport().tendon_plant().unwrap().true_hand().clone();
         let results = outcome(&client, &run, &|name| working_range_ratio(&model, &truth, name));
