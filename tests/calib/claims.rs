@@ -12,19 +12,20 @@ use tendon::bus::Transport;
 use tendon::calib::procedure::{calibrate, CalibrateOptions};
 use tendon::control::run::{Controller, LoopOptions};
 use tendon::control::target::{worst_joint, EndOfMove};
+use tendon::dynamixel::{Client, Protocol};
 use tendon::hand::Hand;
+use tendon::sim::{Scenario, SimBus};
 
 const TOLERANCE_DEG: f64 = 2.0;
 
-#[test]
-#[ignore = "target not met: claims on unflagged fits off by a few percent are not all backed (see README)"]
-fn every_pose_claimed_reached_on_the_mismatch_scenario_is_there_by_the_plants_truth() {
-    let hand = Hand::load(repo_path("hands/test-finger.ron")).unwrap();
+/// Calibrates `hand` on `rig(seed)` for each of the five seeds and moves it to every shipped
+/// pose; each claim judged by the plant's truth. Panics naming the claims not backed.
+fn claims_over_the_seeds(hand: &Hand, rig: impl Fn(Option<u64>) -> Client<SimBus>) {
     let (mut claimed, mut doubted, mut faulted) = (0, 0, 0);
     let mut false_claims = Vec::new();
     for seed in MISMATCH_SEEDS {
-        let mut client = shipped_mismatch_rig(seed);
-        let run = calibrate(&mut client, &hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
+        let mut client = rig(seed);
+        let run = calibrate(&mut client, hand, &CalibrateOptions::default(), &mut |_| {}).unwrap();
         let measured: Vec<_> = hand
             .tendons
             .iter()
@@ -47,7 +48,7 @@ fn every_pose_claimed_reached_on_the_mismatch_scenario_is_there_by_the_plants_tr
             .collect();
         let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
         for pose in &hand.poses {
-            let mut c = match Controller::start(&mut client, &hand, &measured, options) {
+            let mut c = match Controller::start(&mut client, hand, &measured, options) {
                 Ok(c) => c,
                 Err(e) => panic!("seed {seed:?}: start: {e}"),
             };
@@ -66,13 +67,13 @@ fn every_pose_claimed_reached_on_the_mismatch_scenario_is_there_by_the_plants_tr
             let truth = c.client().transport().tendon_plant().unwrap().joint_angles_rad().to_vec();
             drop(c);
             let end = EndOfMove::judge(
-                &hand,
+                hand,
                 &report.estimated_rad,
                 &report.tensions_n,
                 &want,
                 options.slack_below_n,
             )
-            .with_model_flagged(&hand, &flagged);
+            .with_model_flagged(hand, &flagged);
             let truth_off = worst_joint(&truth, &want);
             eprintln!(
                 "seed {seed:?}, {}: estimate {:.2} deg off, truth {:.2} deg off ({}); reached {}; {:?}",
@@ -81,7 +82,7 @@ fn every_pose_claimed_reached_on_the_mismatch_scenario_is_there_by_the_plants_tr
                 truth_off.off_deg,
                 hand.joints[truth_off.joint].name,
                 end.reached(TOLERANCE_DEG),
-                end.doubts(&hand)
+                end.doubts(hand)
             );
             if end.reached(TOLERANCE_DEG) {
                 claimed += 1;
@@ -93,15 +94,39 @@ fn every_pose_claimed_reached_on_the_mismatch_scenario_is_there_by_the_plants_tr
                 }
             } else {
                 doubted += 1;
-                assert!(!end.doubts(&hand).is_empty() || !end.worst.within(TOLERANCE_DEG));
+                assert!(!end.doubts(hand).is_empty() || !end.worst.within(TOLERANCE_DEG));
             }
             client.transport_mut().sleep(std::time::Duration::from_millis(300));
         }
     }
-    eprintln!("{claimed} poses claimed reached, {doubted} not claimed, {faulted} stopped by a fault");
+    eprintln!(
+        "{}: {claimed} poses claimed reached, {doubted} not claimed, {faulted} stopped by a fault",
+        hand.name
+    );
     assert!(
         false_claims.is_empty(),
         "{} of {claimed} claims not backed: {false_claims:#?}",
         false_claims.len()
     );
+}
+
+#[test]
+#[ignore = "target not met: claims on unflagged fits off by a few percent are not all backed (see README)"]
+fn every_pose_claimed_reached_on_the_finger_mismatch_scenario_is_there_by_the_plants_truth() {
+    claims_over_the_seeds(&Hand::load(repo_path("hands/test-finger.ron")).unwrap(), shipped_mismatch_rig);
+}
+
+#[test]
+fn every_pose_claimed_reached_on_the_robot_hand_mismatch_scenario_is_there_by_the_plants_truth() {
+    let rig = |seed: Option<u64>| {
+        let base = Scenario::load(&repo_path("sim/robot-hand-mismatch.ron")).unwrap();
+        let scenario = match seed {
+            None => base,
+            Some(s) => base.with_mismatch_seed(s),
+        };
+        let mut client = Client::new(scenario.build_bus().unwrap(), Protocol::V2);
+        client.config_mut().return_delay_us = 0;
+        client
+    };
+    claims_over_the_seeds(&Hand::load(repo_path("hands/robot-hand.ron")).unwrap(), rig);
 }
