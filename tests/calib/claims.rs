@@ -5,16 +5,16 @@
 //! ([`EndOfMove::reached`], with the calibration's model flags) is within the tolerance by
 //! the plant's truth, and the rest are said as not confirmed or not reached.
 
-use crate::mismatch::{shipped_mismatch_rig, MISMATCH_SEEDS};
+use crate::mismatch::{mismatch_rig, shipped_mismatch_rig, MISMATCH_SEEDS};
 use crate::support::paths::repo_path;
 
 use tendon::bus::Transport;
 use tendon::calib::procedure::{calibrate, CalibrateOptions};
 use tendon::control::run::{Controller, LoopOptions};
 use tendon::control::target::{worst_joint, EndOfMove};
-use tendon::dynamixel::{Client, Protocol};
+use tendon::dynamixel::Client;
 use tendon::hand::Hand;
-use tendon::sim::{Scenario, SimBus};
+use tendon::sim::SimBus;
 
 const TOLERANCE_DEG: f64 = 2.0;
 
@@ -118,15 +118,6 @@ fn every_pose_claimed_reached_on_the_finger_mismatch_scenario_is_there_by_the_pl
 
 #[test]
 fn every_pose_claimed_reached_on_the_robot_hand_mismatch_scenario_is_there_by_the_plants_truth() {
-    let rig = |seed: Option<u64>| {
-        let base = Scenario::load(&repo_path("sim/robot-hand-mismatch.ron")).unwrap();
-        let scenario = match seed {
-            None => base,
-            Some(s) => base.with_mismatch_seed(s),
-        };
-        let mut client = Client::new(scenario.build_bus().unwrap(), Protocol::V2);
-        client.config_mut().return_delay_us = 0;
-        client
-    };
+    let rig = |seed| mismatch_rig("sim/robot-hand-mismatch.ron", seed);
     claims_over_the_seeds(&Hand::load(repo_path("hands/robot-hand.ron")).unwrap(), rig);
 }

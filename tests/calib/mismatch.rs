@@ -43,7 +43,13 @@ pub const MISMATCH_SEEDS: [Option<u64>; 5] = [None, Some(1), Some(2), Some(3), S
 /// `sim/test-finger-mismatch.ron` with its hidden error drawn from `seed` (None: the
 /// scenario's own), on a client with return delay 0.
 pub fn shipped_mismatch_rig(seed: Option<u64>) -> Client<SimBus> {
-    let base = Scenario::load(&repo_path("sim/test-finger-mismatch.ron")).unwrap();
+    mismatch_rig("sim/test-finger-mismatch.ron", seed)
+}
+
+/// The mismatch scenario at `scenario` (repo path) with its hidden error drawn from `seed`
+/// (None: the scenario's own), on a client with return delay 0.
+pub fn mismatch_rig(scenario: &str, seed: Option<u64>) -> Client<SimBus> {
+    let base = Scenario::load(&repo_path(scenario)).unwrap();
     let scenario = match seed {
         None => base,
         Some(s) => base.with_mismatch_seed(s),
