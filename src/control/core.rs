@@ -216,11 +216,12 @@ pub struct ControlCore<'h> {
     held: Vec<bool>,
     /// Inside a stretch of targets the pretension cannot hold (noted once per stretch).
     pretension_unheld: bool,
-    /// Least tension of a tendon a slack plan leaves pulling (N): the slack threshold and
+    /// Every tendon's least tension in the margin's plan (N): the slack threshold and
     /// [`TAUT_MARGIN_TICKS`] of the stiffest tendon's stretch per tick.
     least_taut_n: f64,
-    /// The target `pre` was last planned for, and how that went.
-    planned_for: Option<(Vec<f64>, Result<(), solve::SolveError>)>,
+    /// The target `pre` was last planned for (empty before the first), and how that went.
+    planned_for_rad: Vec<f64>,
+    planned: Result<(), solve::SolveError>,
     /// Where the spools were at start, until the first move has wound them in.
     take_up: Option<TakeUp>,
     readings: Vec<ServoReading>,
@@ -290,7 +291,8 @@ impl<'h> ControlCore<'h> {
             hand,
             options,
             least_taut_n,
-            planned_for: None,
+            planned_for_rad: Vec::with_capacity(hand.joint_count()),
+            planned: Ok(()),
             joint_limiter: joint_limiter(hand)?,
             length_limiter,
             length_limits,
@@ -469,25 +471,18 @@ impl<'h> ControlCore<'h> {
         self.lengths_mm.clear();
         // A held target is planned once: the plan depends on the target alone, and a pose
         // held by a slack plan tries every plan before it each time.
-        let plan = if self.planned_for.as_ref().is_some_and(|(q, _)| *q == out.target_rad) {
-            self.planned_for.as_ref().map_or(Ok(()), |(_, r)| r.clone())
+        let plan = if self.planned_for_rad == out.target_rad {
+            self.planned.clone()
         } else {
-            let r = pretensioned(
+            self.planned = pretensioned(
                 self.hand,
                 &out.target_rad,
                 self.options.pretension_n,
                 self.least_taut_n,
                 &mut self.pre,
             );
-            match self.planned_for.as_mut() {
-                Some((q, last)) => {
-                    q.clear();
-                    q.extend_from_slice(&out.target_rad);
-                    *last = r.clone();
-                }
-                None => self.planned_for = Some((out.target_rad.clone(), r.clone())),
-            }
-            r
+            self.planned_for_rad.clone_from(&out.target_rad);
+            self.planned.clone()
         };
         match plan {
             Ok(()) => {

@@ -20,7 +20,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::forward::ChainForward;
-use super::linalg::Free;
+use super::linalg::{symmetric_eigen, Free};
 use crate::hand::{Hand, MAX_JOINTS};
 
 /// Relative size under which a direction of the taut tendons' arm matrix counts as not
@@ -171,83 +171,12 @@ pub fn confirm(hand: &Hand, q: &[f64], tensions_n: &[f64], slack_below_n: f64) -
     out
 }
 
-/// Eigenvalues and eigenvectors (columns) of the symmetric `n`×`n` matrix `a`, by cyclic
-/// Jacobi rotations: a few sweeps for the 5×5 of a chain.
-fn symmetric_eigen(
-    mut a: [[f64; MAX_JOINTS]; MAX_JOINTS],
-    n: usize,
-) -> ([f64; MAX_JOINTS], [[f64; MAX_JOINTS]; MAX_JOINTS]) {
-    let mut v = [[0.0; MAX_JOINTS]; MAX_JOINTS];
-    for i in 0..n {
-        v[i][i] = 1.0;
-    }
-    for _sweep in 0..50 {
-        let off: f64 = (0..n)
-            .flat_map(|p| (0..n).filter(move |&q| q != p).map(move |q| (p, q)))
-            .map(|(p, q)| a[p][q] * a[p][q])
-            .sum();
-        let scale: f64 = (0..n).map(|p| a[p][p] * a[p][p]).sum::<f64>().max(1e-300);
-        if off <= 1e-24 * scale {
-            break;
-        }
-        for p in 0..n {
-            for q in p + 1..n {
-                if a[p][q].abs() < 1e-300 {
-                    continue;
-                }
-                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for k in 0..n {
-                    let (akp, akq) = (a[k][p], a[k][q]);
-                    a[k][p] = c * akp - s * akq;
-                    a[k][q] = s * akp + c * akq;
-                }
-                for k in 0..n {
-                    let (apk, aqk) = (a[p][k], a[q][k]);
-                    a[p][k] = c * apk - s * aqk;
-                    a[q][k] = s * apk + c * aqk;
-                }
-                for k in 0..n {
-                    let (vkp, vkq) = (v[k][p], v[k][q]);
-                    v[k][p] = c * vkp - s * vkq;
-                    v[k][q] = s * vkp + c * vkq;
-                }
-            }
-        }
-    }
-    let mut values = [0.0; MAX_JOINTS];
-    for i in 0..n {
-        values[i] = a[i][i];
-    }
-    (values, v)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn finger() -> Hand {
         Hand::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/test-finger.ron")).unwrap()
-    }
-
-    #[test]
-    fn the_eigen_decomposition_rebuilds_its_matrix() {
-        let mut a = [[0.0; MAX_JOINTS]; MAX_JOINTS];
-        let rows =
-            [[2.0, -1.0, 0.5, 0.0], [-1.0, 3.0, 0.2, 0.1], [0.5, 0.2, 1.0, -0.3], [0.0, 0.1, -0.3, 0.5]];
-        for i in 0..4 {
-            a[i][..4].copy_from_slice(&rows[i]);
-        }
-        let (values, v) = symmetric_eigen(a, 4);
-        for i in 0..4 {
-            for j in 0..4 {
-                let rebuilt: f64 = (0..4).map(|k| v[i][k] * values[k] * v[j][k]).sum();
-                assert!((rebuilt - a[i][j]).abs() < 1e-9, "{i},{j}: {rebuilt} vs {}", a[i][j]);
-            }
-        }
     }
 
     #[test]

@@ -178,14 +178,19 @@ fn move_within_a_degree(
 
 #[test]
 fn every_shipped_pose_is_reached_within_a_degree_by_the_plants_truth_and_the_estimate() {
-    let hand = robot_hand();
+    every_pose_within_a_degree(&robot_hand(), robot_hand_plant);
+}
+
+/// Each shipped pose of `hand` from a fresh `bus()`, within a degree by the estimate and
+/// the plant's truth ([`move_within_a_degree`]).
+fn every_pose_within_a_degree(hand: &Hand, bus: impl Fn() -> (SimBus, Vec<Option<MeasuredSpool>>)) {
     for pose in &hand.poses {
-        let (bus, measured) = robot_hand_plant();
+        let (bus, measured) = bus();
         let mut client = Client::with_config(bus, client_config());
-        let worst = move_within_a_degree(&mut client, &hand, &measured, &pose.name, 0.8);
+        let worst = move_within_a_degree(&mut client, hand, &measured, &pose.name, 0.8);
         eprintln!(
-            "pose {}: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
-            pose.name, worst.2, worst.0, worst.1
+            "{} pose {}: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
+            hand.name, pose.name, worst.2, worst.0, worst.1
         );
     }
 }
@@ -851,16 +856,9 @@ fn replies_late_for_the_loop_still_set_the_hand_up_and_the_loop_keeps_its_margin
 fn the_coupled_robot_hand_reaches_every_shipped_pose_with_one_spool_for_two_flexors() {
     let hand = Hand::load(repo_path("hands/robot-hand-coupled.ron")).unwrap();
     assert!(hand.tendons[hand.tendon_index("flex_ring_little").unwrap()].splits());
-    for pose in &hand.poses {
-        let scenario = Scenario::load(&repo_path("sim/robot-hand-coupled.ron")).unwrap();
-        let (bus, measured) = powered_at_taut(scenario, &hand);
-        let mut client = Client::with_config(bus, client_config());
-        let worst = move_within_a_degree(&mut client, &hand, &measured, &pose.name, 0.8);
-        eprintln!(
-            "coupled pose {}: worst joint {} estimate {:.3} deg, truth {:.3} deg off",
-            pose.name, worst.2, worst.0, worst.1
-        );
-    }
+    every_pose_within_a_degree(&hand, || {
+        powered_at_taut(Scenario::load(&repo_path("sim/robot-hand-coupled.ron")).unwrap(), &hand)
+    });
 }
 
 /// A pose the whiffletree can hold with the two fingers apart: the ring curled, the little
@@ -920,6 +918,24 @@ fn with_joint_stiffness(hand_ron: &str, scales: &[(&str, f64)]) -> String {
     out
 }
 
+/// The scenario `file` with its plant on `hand_file`'s joints scaled by `scales` (written to
+/// `plant_hand`), powered on at taut for `hand`: the bus and a perfect calibration.
+fn on_joints_scaled(
+    file: &str,
+    hand_file: &str,
+    hand: &Hand,
+    scales: &[(&str, f64)],
+    plant_hand: &std::path::Path,
+) -> (SimBus, Vec<Option<MeasuredSpool>>) {
+    let source = std::fs::read_to_string(repo_path(hand_file)).unwrap();
+    let changed = with_joint_stiffness(&source, scales);
+    assert_ne!(changed, source);
+    std::fs::write(plant_hand, changed).unwrap();
+    let mut scenario = Scenario::load(&repo_path(file)).unwrap();
+    scenario.plant.as_mut().unwrap().hand = Some(plant_hand.display().to_string());
+    powered_at_taut(scenario, hand)
+}
+
 /// The fist on joints up to 20 % softer and stiffer than the hand file says, joint by
 /// joint (the plant's hidden truth; the controller plans with the file's): every tendon
 /// the plan leaves pulling is clear of the slack threshold by a margin, so no slack
@@ -942,13 +958,7 @@ fn the_fist_holds_on_joints_a_fifth_softer_or_stiffer_than_the_model() {
     ] {
         for (k, scales) in patterns.iter().enumerate() {
             let plant_hand = dir.join(format!("{}-{k}.ron", hand.name));
-            let source = std::fs::read_to_string(repo_path(hand_file)).unwrap();
-            let changed = with_joint_stiffness(&source, scales);
-            assert_ne!(changed, source);
-            std::fs::write(&plant_hand, changed).unwrap();
-            let mut scenario = Scenario::load(&repo_path(file)).unwrap();
-            scenario.plant.as_mut().unwrap().hand = Some(plant_hand.display().to_string());
-            let (bus, measured) = powered_at_taut(scenario, &hand);
+            let (bus, measured) = on_joints_scaled(file, hand_file, &hand, scales, &plant_hand);
             let mut client = Client::with_config(bus, client_config());
             let worst = move_within_a_degree(&mut client, &hand, &measured, "fist", 1.5);
             eprintln!(
@@ -981,11 +991,7 @@ fn a_fist_claimed_reached_on_joints_unlike_the_model_is_there_by_the_plants_trut
     ] {
         for (k, scales) in patterns.iter().enumerate() {
             let plant_hand = dir.join(format!("{}-{k}.ron", hand.name));
-            let source = std::fs::read_to_string(repo_path(hand_file)).unwrap();
-            std::fs::write(&plant_hand, with_joint_stiffness(&source, scales)).unwrap();
-            let mut scenario = Scenario::load(&repo_path(file)).unwrap();
-            scenario.plant.as_mut().unwrap().hand = Some(plant_hand.display().to_string());
-            let (bus, measured) = powered_at_taut(scenario, &hand);
+            let (bus, measured) = on_joints_scaled(file, hand_file, &hand, scales, &plant_hand);
             let mut client = Client::with_config(bus, client_config());
             let options = LoopOptions { settle_s: 0.5, ..LoopOptions::default() };
             let want = hand.pose("fist").unwrap();
